@@ -1,0 +1,135 @@
+//! Error types of raig-core: invalid configs (naming the key) and inconsistent recordings.
+
+use thiserror::Error;
+
+/// A config or parameter that cannot be used. Every variant names the key at fault.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ConfigError {
+    /// A value outside what the key accepts.
+    #[error("`{key}`: expected {expected}, found {found}")]
+    Invalid {
+        /// Dotted path of the offending key, e.g. `filter.noise.sigma_dps`.
+        key: String,
+        /// What the key accepts, in words.
+        expected: String,
+        /// What was given.
+        found: String,
+    },
+    /// A config file or string that does not parse (syntax, unknown key, wrong type).
+    #[error("{origin}: {message}")]
+    Parse {
+        /// Where the text came from (a path, or `<string>`).
+        origin: String,
+        /// The parser's message, which names the key and line where it can.
+        message: String,
+    },
+    /// A config that is valid alone but cannot be built in this context.
+    #[error("`{key}`: {message}")]
+    Incompatible {
+        /// The key whose value does not fit.
+        key: String,
+        /// Why.
+        message: String,
+    },
+}
+
+impl ConfigError {
+    /// Shorthand for [`ConfigError::Invalid`].
+    pub fn invalid(
+        key: impl Into<String>,
+        expected: impl Into<String>,
+        found: impl std::fmt::Display,
+    ) -> Self {
+        Self::Invalid {
+            key: key.into(),
+            expected: expected.into(),
+            found: found.to_string(),
+        }
+    }
+
+    /// Prefix the key with a parent path (`noise` + `sigma_dps` -> `noise.sigma_dps`).
+    #[must_use]
+    pub fn within(self, parent: &str) -> Self {
+        let join = |key: String| {
+            if key.is_empty() {
+                parent.to_string()
+            } else {
+                format!("{parent}.{key}")
+            }
+        };
+        match self {
+            Self::Invalid {
+                key,
+                expected,
+                found,
+            } => Self::Invalid {
+                key: join(key),
+                expected,
+                found,
+            },
+            Self::Incompatible { key, message } => Self::Incompatible {
+                key: join(key),
+                message,
+            },
+            other => other,
+        }
+    }
+}
+
+/// A recording whose parts do not fit together.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum RecordingError {
+    /// A frame with a different number of gyro rates than the recording has gyros.
+    #[error("frame {frame}: {found} gyro rates, the recording has {expected} gyros")]
+    GyroCount {
+        /// Index of the frame.
+        frame: usize,
+        /// Gyros in the recording.
+        expected: usize,
+        /// Rates in the frame.
+        found: usize,
+    },
+    /// A time that does not increase.
+    #[error("frame {frame}: time {time_s} s is not after the previous frame's {previous_s} s")]
+    NonIncreasingTime {
+        /// Index of the frame.
+        frame: usize,
+        /// Its time.
+        time_s: f64,
+        /// The previous frame's time.
+        previous_s: f64,
+    },
+    /// NaN or infinity in a frame.
+    #[error("frame {frame}: {what} is {value}, expected a finite number")]
+    NonFinite {
+        /// Index of the frame.
+        frame: usize,
+        /// Which value.
+        what: String,
+        /// The value.
+        value: f64,
+    },
+    /// Truth given for some frames but not others.
+    #[error(
+        "frame {frame}: {what} is {presence} here but not in frame 0; truth must be given for every frame or none"
+    )]
+    TruthPresence {
+        /// Index of the frame.
+        frame: usize,
+        /// Which truth column.
+        what: &'static str,
+        /// `present` or `missing`.
+        presence: &'static str,
+    },
+    /// No gyros at all.
+    #[error("a recording needs at least one gyro")]
+    NoGyros,
+    /// A gyro index or frame range outside the recording.
+    #[error("{what} out of range: {detail}")]
+    OutOfRange {
+        /// What was out of range.
+        what: &'static str,
+        /// Details.
+        detail: String,
+    },
+}

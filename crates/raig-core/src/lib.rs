@@ -1,0 +1,27 @@
+//! raig-core: the shared vocabulary of raig (grids, recordings, model and filter traits,
+//! serializable configs, heading metrics, errors). Light by design: no linear algebra, no I/O
+//! formats, no plotting.
+//!
+//! The crates around it implement these traits (`raig-models`), run them (`raig-filters`),
+//! read and write data (`raig-io`) and drive experiments (`raig-bench`).
+
+pub mod config;
+pub mod duration;
+pub mod error;
+pub mod filter;
+pub mod grid;
+pub mod heading;
+pub mod models;
+pub mod recording;
+
+pub use config::{
+    BiasModelConfig, BuildContext, FilterConfig, MotionModelConfig, NoiseModelConfig, Validate,
+    WindowConfig,
+};
+pub use duration::Seconds;
+pub use error::{ConfigError, RecordingError};
+pub use filter::{FilterDiagnostics, InitialConditions, RateEstimate, RateFilter};
+pub use grid::{RateGrid, WindowSpan};
+pub use heading::{HeadingIntegrator, RateSampling, heading_error_deg, integrate_heading};
+pub use models::{BiasModel, MotionModel, NoiseModel, StateWindow};
+pub use recording::{Frame, Metadata, Recording};

@@ -1,0 +1,158 @@
+//! The four model traits of the windowed forward algorithm: where the active states are
+//! (`StateWindow`), how likely the readings are (`NoiseModel`, `BiasModel`) and how the rate
+//! moves (`MotionModel`). Every method works on a whole window and writes into caller-owned
+//! slices; none allocates.
+//!
+//! Boxed trait objects implement the traits too, so a filter generic over them can be built
+//! from serialized configs (`Box<dyn NoiseModel>`) or monomorphised for speed.
+
+use crate::grid::{RateGrid, WindowSpan};
+
+/// Chooses, each step, which contiguous run of grid states is active.
+///
+/// Implementers guarantee: `place` returns a span inside the grid whose length is between 1
+/// and `max_len(grid)`; the same inputs give the same span (no hidden randomness).
+pub trait StateWindow: Send {
+    /// The longest span `place` can return on `grid`; filters size their buffers with it.
+    fn max_len(&self, grid: &RateGrid) -> usize;
+
+    /// The span for this step, given the prefilter's rate estimate (deg/s; the paper uses the
+    /// mean of the bias-corrected readings). A non-finite estimate must still give a valid span.
+    fn place(&mut self, grid: &RateGrid, prefilter_rate_dps: f64) -> WindowSpan;
+}
+
+/// The observation model of the angle random walk: how likely this frame's readings are under
+/// each candidate true rate.
+///
+/// Implementers guarantee: `add_log_likelihood` adds, for every `k < span.len`, a finite
+/// `log P(z | x = grid.rate_dps(span.start + k))` (up to one additive constant shared by the
+/// whole span) to `out[k]`, for any finite readings; it neither allocates nor panics on
+/// finite input. `rates_dps` and `biases_dps` have one entry per gyro; `out.len() == span.len`.
+pub trait NoiseModel: Send {
+    /// Add each state's log-likelihood of the bias-corrected readings `rates_dps - biases_dps`.
+    fn add_log_likelihood(
+        &self,
+        grid: &RateGrid,
+        span: WindowSpan,
+        rates_dps: &[f64],
+        biases_dps: &[f64],
+        out: &mut [f64],
+    );
+}
+
+/// The bias model. Biases are not states (the state space stays one rate axis whatever the
+/// number of gyros): each gyro's bias follows from the estimate, `b_i = z_i - omega`, and a
+/// model may add a log-penalty on implausible bias changes to the observation term.
+///
+/// Implementers guarantee: `biases_dps` has one finite entry per gyro after `reset`;
+/// `add_log_likelihood` adds finite values for finite input (up to a constant shared by the
+/// span) and does not allocate; `update` uses only its arguments and the model's own state, so
+/// runs are reproducible.
+pub trait BiasModel: Send {
+    /// Start again from these per-gyro biases (deg/s), usually the stationary calibration.
+    fn reset(&mut self, initial_biases_dps: &[f64]);
+
+    /// The current bias estimates `b_{t-1}` (deg/s), one per gyro.
+    fn biases_dps(&self) -> &[f64];
+
+    /// Add the bias term `log P(bias change | x)` for each state of the span to `out`.
+    /// `dt_s` is the time since the previous frame.
+    fn add_log_likelihood(
+        &self,
+        grid: &RateGrid,
+        span: WindowSpan,
+        rates_dps: &[f64],
+        dt_s: f64,
+        out: &mut [f64],
+    );
+
+    /// Advance the biases after the filter settled on `estimate_rate_dps` for this frame.
+    fn update(&mut self, rates_dps: &[f64], estimate_rate_dps: f64, dt_s: f64);
+}
+
+/// The motion model `P(x_t | x_{t-1})`, applied to a whole window at once.
+///
+/// Implementers guarantee: every row of the transition (a fixed `x_{t-1}`) sums to 1 over the
+/// *whole grid*, so propagation into a window keeps at most the prior's mass and the deficit is
+/// exactly the mass that left the window; entries are non-negative and finite; `propagate`
+/// uses at most `scratch_len(max_len)` values of scratch and does not allocate.
+pub trait MotionModel: Send {
+    /// Scratch (`f64`s) that `propagate` needs for windows of up to `max_window_len` states.
+    fn scratch_len(&self, max_window_len: usize) -> usize {
+        let _ = max_window_len;
+        0
+    }
+
+    /// `out[j] = sum_k prior[k] * P(x_t = grid[to.start + j] | x_{t-1} = grid[from.start + k])`.
+    /// `prior.len() == from.len`, `out.len() == to.len`; `out` is overwritten.
+    fn propagate(
+        &self,
+        grid: &RateGrid,
+        from: WindowSpan,
+        prior: &[f64],
+        to: WindowSpan,
+        out: &mut [f64],
+        scratch: &mut [f64],
+    );
+}
+
+impl<T: StateWindow + ?Sized> StateWindow for Box<T> {
+    fn max_len(&self, grid: &RateGrid) -> usize {
+        (**self).max_len(grid)
+    }
+    fn place(&mut self, grid: &RateGrid, prefilter_rate_dps: f64) -> WindowSpan {
+        (**self).place(grid, prefilter_rate_dps)
+    }
+}
+
+impl<T: NoiseModel + ?Sized> NoiseModel for Box<T> {
+    fn add_log_likelihood(
+        &self,
+        grid: &RateGrid,
+        span: WindowSpan,
+        rates_dps: &[f64],
+        biases_dps: &[f64],
+        out: &mut [f64],
+    ) {
+        (**self).add_log_likelihood(grid, span, rates_dps, biases_dps, out);
+    }
+}
+
+impl<T: BiasModel + ?Sized> BiasModel for Box<T> {
+    fn reset(&mut self, initial_biases_dps: &[f64]) {
+        (**self).reset(initial_biases_dps);
+    }
+    fn biases_dps(&self) -> &[f64] {
+        (**self).biases_dps()
+    }
+    fn add_log_likelihood(
+        &self,
+        grid: &RateGrid,
+        span: WindowSpan,
+        rates_dps: &[f64],
+        dt_s: f64,
+        out: &mut [f64],
+    ) {
+        (**self).add_log_likelihood(grid, span, rates_dps, dt_s, out);
+    }
+    fn update(&mut self, rates_dps: &[f64], estimate_rate_dps: f64, dt_s: f64) {
+        (**self).update(rates_dps, estimate_rate_dps, dt_s);
+    }
+}
+
+impl<T: MotionModel + ?Sized> MotionModel for Box<T> {
+    fn scratch_len(&self, max_window_len: usize) -> usize {
+        (**self).scratch_len(max_window_len)
+    }
+    fn propagate(
+        &self,
+        grid: &RateGrid,
+        from: WindowSpan,
+        prior: &[f64],
+        to: WindowSpan,
+        out: &mut [f64],
+        scratch: &mut [f64],
+    ) {
+        (**self).propagate(grid, from, prior, to, out, scratch);
+    }
+}

@@ -1,0 +1,384 @@
+//! Recordings of a gyro array: one contiguous frame-major buffer of rates (deg/s), the times,
+//! optional ground truth and provenance. A `Frame` is a borrowed view of one timestep.
+
+use std::collections::BTreeMap;
+use std::ops::Range;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::RecordingError;
+
+/// Where a recording came from and what was done to it on the way in.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Metadata {
+    /// Free-form provenance: the file, the simulator preset and seed, the licence...
+    pub source: String,
+    /// Factor that turned the stored readings into deg/s (1 when they were deg/s already).
+    pub scale_to_dps: f64,
+    /// Anything else worth carrying along (key -> value), kept sorted for stable output.
+    pub extra: BTreeMap<String, String>,
+}
+
+/// One logged timestep, borrowed from a [`Recording`]: no allocation per frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Frame<'a> {
+    /// Time of the frame, s.
+    pub time_s: f64,
+    /// One angular rate per gyro, deg/s.
+    pub rates_dps: &'a [f64],
+    /// Ground-truth angular rate, deg/s, where the recording has it.
+    pub truth_rate_dps: Option<f64>,
+    /// Ground-truth heading, deg, where the recording has it.
+    pub truth_heading_deg: Option<f64>,
+}
+
+/// A recording of `n` gyros over time.
+///
+/// Storage is one frame-major `Vec<f64>` (frame `k`'s rates at `k*n .. (k+1)*n`) plus one
+/// `Vec<f64>` of times and, optionally, one each of truth rate and heading: 72 gyros for 10 h at
+/// 100 Hz is 2.1 GB, with no per-frame heap allocation. Invariants, upheld by every
+/// constructor: at least one gyro; times finite and strictly increasing; every rate finite;
+/// truth present for all frames or none.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Recording {
+    gyro_names: Vec<String>,
+    time_s: Vec<f64>,
+    rates_dps: Vec<f64>,
+    truth_rate_dps: Option<Vec<f64>>,
+    truth_heading_deg: Option<Vec<f64>>,
+    metadata: Metadata,
+}
+
+impl Recording {
+    /// An empty recording of the named gyros.
+    pub fn new(gyro_names: Vec<String>, metadata: Metadata) -> Result<Self, RecordingError> {
+        if gyro_names.is_empty() {
+            return Err(RecordingError::NoGyros);
+        }
+        Ok(Self {
+            gyro_names,
+            time_s: Vec::new(),
+            rates_dps: Vec::new(),
+            truth_rate_dps: None,
+            truth_heading_deg: None,
+            metadata,
+        })
+    }
+
+    /// An empty recording with room for `frames` frames.
+    pub fn with_capacity(
+        gyro_names: Vec<String>,
+        metadata: Metadata,
+        frames: usize,
+    ) -> Result<Self, RecordingError> {
+        let mut recording = Self::new(gyro_names, metadata)?;
+        recording.time_s.reserve(frames);
+        recording.rates_dps.reserve(frames * recording.n_gyros());
+        Ok(recording)
+    }
+
+    /// Append one frame. Checks every invariant of the type.
+    pub fn push_frame(
+        &mut self,
+        time_s: f64,
+        rates_dps: &[f64],
+        truth_rate_dps: Option<f64>,
+        truth_heading_deg: Option<f64>,
+    ) -> Result<(), RecordingError> {
+        let frame = self.time_s.len();
+        if rates_dps.len() != self.n_gyros() {
+            return Err(RecordingError::GyroCount {
+                frame,
+                expected: self.n_gyros(),
+                found: rates_dps.len(),
+            });
+        }
+        let non_finite = |what: String, value: f64| RecordingError::NonFinite {
+            frame,
+            what,
+            value,
+        };
+        if !time_s.is_finite() {
+            return Err(non_finite("time".into(), time_s));
+        }
+        if let Some(&previous_s) = self.time_s.last()
+            && time_s <= previous_s
+        {
+            return Err(RecordingError::NonIncreasingTime {
+                frame,
+                time_s,
+                previous_s,
+            });
+        }
+        if let Some(gyro) = rates_dps.iter().position(|r| !r.is_finite()) {
+            return Err(non_finite(
+                format!("the rate of gyro `{}`", self.gyro_names[gyro]),
+                rates_dps[gyro],
+            ));
+        }
+        for (value, what) in [
+            (truth_rate_dps, "truth rate"),
+            (truth_heading_deg, "truth heading"),
+        ] {
+            if let Some(v) = value
+                && !v.is_finite()
+            {
+                return Err(non_finite(what.into(), v));
+            }
+        }
+        Self::push_truth(&mut self.truth_rate_dps, truth_rate_dps, frame, "truth rate")?;
+        Self::push_truth(
+            &mut self.truth_heading_deg,
+            truth_heading_deg,
+            frame,
+            "truth heading",
+        )?;
+        self.time_s.push(time_s);
+        self.rates_dps.extend_from_slice(rates_dps);
+        Ok(())
+    }
+
+    fn push_truth(
+        column: &mut Option<Vec<f64>>,
+        value: Option<f64>,
+        frame: usize,
+        what: &'static str,
+    ) -> Result<(), RecordingError> {
+        match (column.as_mut(), value) {
+            (Some(values), Some(v)) => values.push(v),
+            (None, None) => {}
+            (None, Some(v)) if frame == 0 => *column = Some(vec![v]),
+            (None, Some(_)) => {
+                return Err(RecordingError::TruthPresence {
+                    frame,
+                    what,
+                    presence: "present",
+                });
+            }
+            (Some(_), None) => {
+                return Err(RecordingError::TruthPresence {
+                    frame,
+                    what,
+                    presence: "missing",
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Number of gyros.
+    pub fn n_gyros(&self) -> usize {
+        self.gyro_names.len()
+    }
+
+    /// Number of frames.
+    pub fn len(&self) -> usize {
+        self.time_s.len()
+    }
+
+    /// Whether there are no frames.
+    pub fn is_empty(&self) -> bool {
+        self.time_s.is_empty()
+    }
+
+    /// Gyro names, in column order.
+    pub fn gyro_names(&self) -> &[String] {
+        &self.gyro_names
+    }
+
+    /// Provenance.
+    pub fn metadata(&self) -> &Metadata {
+        &self.metadata
+    }
+
+    /// Provenance, for amending.
+    pub fn metadata_mut(&mut self) -> &mut Metadata {
+        &mut self.metadata
+    }
+
+    /// Frame times, s.
+    pub fn time_s(&self) -> &[f64] {
+        &self.time_s
+    }
+
+    /// All rates, frame-major (`n_gyros` per frame), deg/s.
+    pub fn rates_dps(&self) -> &[f64] {
+        &self.rates_dps
+    }
+
+    /// Ground-truth rates, deg/s, if recorded.
+    pub fn truth_rate_dps(&self) -> Option<&[f64]> {
+        self.truth_rate_dps.as_deref()
+    }
+
+    /// Ground-truth headings, deg, if recorded.
+    pub fn truth_heading_deg(&self) -> Option<&[f64]> {
+        self.truth_heading_deg.as_deref()
+    }
+
+    /// Frame `index` (panics when out of range, like slice indexing).
+    pub fn frame(&self, index: usize) -> Frame<'_> {
+        let n = self.n_gyros();
+        Frame {
+            time_s: self.time_s[index],
+            rates_dps: &self.rates_dps[index * n..(index + 1) * n],
+            truth_rate_dps: self.truth_rate_dps.as_ref().map(|v| v[index]),
+            truth_heading_deg: self.truth_heading_deg.as_ref().map(|v| v[index]),
+        }
+    }
+
+    /// All frames in order.
+    pub fn frames(&self) -> impl ExactSizeIterator<Item = Frame<'_>> + '_ {
+        (0..self.len()).map(|k| self.frame(k))
+    }
+
+    /// The frames in `range`, in order.
+    pub fn frames_in(
+        &self,
+        range: Range<usize>,
+    ) -> Result<impl ExactSizeIterator<Item = Frame<'_>> + '_, RecordingError> {
+        if range.start > range.end || range.end > self.len() {
+            return Err(RecordingError::OutOfRange {
+                what: "frame range",
+                detail: format!("{range:?} in a recording of {} frames", self.len()),
+            });
+        }
+        Ok(range.map(|k| self.frame(k)))
+    }
+
+    /// The rates of gyro `gyro` over time (a strided view, no copy).
+    pub fn gyro_rates_dps(&self, gyro: usize) -> impl ExactSizeIterator<Item = f64> + '_ {
+        let n = self.n_gyros();
+        self.rates_dps.iter().skip(gyro).step_by(n).copied()
+    }
+
+    /// Duration from the first to the last frame, s (0 for fewer than two frames).
+    pub fn duration_s(&self) -> f64 {
+        match (self.time_s.first(), self.time_s.last()) {
+            (Some(first), Some(last)) => last - first,
+            _ => 0.0,
+        }
+    }
+
+    /// The nominal sample period: the median spacing of the times, s. `None` for fewer than
+    /// two frames. The median is robust to the odd gap; gaps are reported by the readers.
+    pub fn sample_period_s(&self) -> Option<f64> {
+        if self.len() < 2 {
+            return None;
+        }
+        let mut dts: Vec<f64> = self.time_s.windows(2).map(|w| w[1] - w[0]).collect();
+        let mid = dts.len() / 2;
+        let (_, median, _) = dts.select_nth_unstable_by(mid, f64::total_cmp);
+        Some(*median)
+    }
+
+    /// The nominal sample rate, Hz (the inverse of [`Recording::sample_period_s`]).
+    pub fn sample_rate_hz(&self) -> Option<f64> {
+        self.sample_period_s().map(|dt| 1.0 / dt)
+    }
+
+    /// The first index whose time is at least `time_s` from the start (`len()` if none).
+    pub fn index_after(&self, elapsed_s: f64) -> usize {
+        let Some(&t0) = self.time_s.first() else {
+            return 0;
+        };
+        self.time_s.partition_point(|&t| t - t0 < elapsed_s)
+    }
+
+    /// A new recording with only the gyros at `indices`, in that order.
+    pub fn select_gyros(&self, indices: &[usize]) -> Result<Recording, RecordingError> {
+        if let Some(&bad) = indices.iter().find(|&&i| i >= self.n_gyros()) {
+            return Err(RecordingError::OutOfRange {
+                what: "gyro index",
+                detail: format!("{bad} in a recording of {} gyros", self.n_gyros()),
+            });
+        }
+        let names = indices.iter().map(|&i| self.gyro_names[i].clone()).collect();
+        let mut out = Recording::with_capacity(names, self.metadata.clone(), self.len())?;
+        let n = self.n_gyros();
+        for frame in self.rates_dps.chunks_exact(n) {
+            out.rates_dps.extend(indices.iter().map(|&i| frame[i]));
+        }
+        out.time_s.clone_from(&self.time_s);
+        out.truth_rate_dps.clone_from(&self.truth_rate_dps);
+        out.truth_heading_deg.clone_from(&self.truth_heading_deg);
+        Ok(out)
+    }
+
+    /// A new recording of the frames in `range`.
+    pub fn slice(&self, range: Range<usize>) -> Result<Recording, RecordingError> {
+        if range.start > range.end || range.end > self.len() {
+            return Err(RecordingError::OutOfRange {
+                what: "frame range",
+                detail: format!("{range:?} in a recording of {} frames", self.len()),
+            });
+        }
+        let n = self.n_gyros();
+        Ok(Recording {
+            gyro_names: self.gyro_names.clone(),
+            time_s: self.time_s[range.clone()].to_vec(),
+            rates_dps: self.rates_dps[range.start * n..range.end * n].to_vec(),
+            truth_rate_dps: self.truth_rate_dps.as_ref().map(|v| v[range.clone()].to_vec()),
+            truth_heading_deg: self.truth_heading_deg.as_ref().map(|v| v[range].to_vec()),
+            metadata: self.metadata.clone(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn names(n: usize) -> Vec<String> {
+        (0..n).map(|i| format!("g{i:02}")).collect()
+    }
+
+    #[test]
+    fn frames_are_views_into_one_buffer() {
+        let mut rec = Recording::new(names(3), Metadata::default()).unwrap();
+        for k in 0..5 {
+            let t = k as f64 * 0.01;
+            rec.push_frame(t, &[k as f64, 10.0 + k as f64, 20.0], Some(1.0), None)
+                .unwrap();
+        }
+        assert_eq!(rec.len(), 5);
+        let f = rec.frame(2);
+        assert_eq!(f.rates_dps, &[2.0, 12.0, 20.0]);
+        assert_eq!(f.truth_rate_dps, Some(1.0));
+        assert_eq!(f.truth_heading_deg, None);
+        assert_eq!(
+            rec.gyro_rates_dps(1).collect::<Vec<_>>(),
+            vec![10.0, 11.0, 12.0, 13.0, 14.0]
+        );
+        approx::assert_relative_eq!(rec.sample_rate_hz().unwrap(), 100.0, max_relative = 1e-9);
+        approx::assert_relative_eq!(rec.duration_s(), 0.04, max_relative = 1e-12);
+        let sub = rec.select_gyros(&[2, 0]).unwrap();
+        assert_eq!(sub.frame(3).rates_dps, &[20.0, 3.0]);
+        assert_eq!(sub.gyro_names(), &["g02".to_string(), "g00".to_string()]);
+        let part = rec.slice(1..3).unwrap();
+        assert_eq!(part.len(), 2);
+        assert_eq!(part.frame(0).rates_dps, rec.frame(1).rates_dps);
+        assert_eq!(rec.index_after(0.02), 2);
+    }
+
+    #[test]
+    fn invariants_are_enforced() {
+        assert_eq!(
+            Recording::new(vec![], Metadata::default()).unwrap_err(),
+            RecordingError::NoGyros
+        );
+        let mut rec = Recording::new(names(2), Metadata::default()).unwrap();
+        rec.push_frame(0.0, &[0.0, 0.0], None, None).unwrap();
+        let err = rec.push_frame(0.0, &[0.0, 0.0], None, None).unwrap_err();
+        assert!(matches!(err, RecordingError::NonIncreasingTime { frame: 1, .. }));
+        let err = rec.push_frame(1.0, &[0.0], None, None).unwrap_err();
+        assert!(matches!(err, RecordingError::GyroCount { found: 1, .. }));
+        let err = rec.push_frame(1.0, &[0.0, f64::NAN], None, None).unwrap_err();
+        assert!(err.to_string().contains("g01"), "{err}");
+        let err = rec.push_frame(1.0, &[0.0, 0.0], Some(2.0), None).unwrap_err();
+        assert!(matches!(err, RecordingError::TruthPresence { .. }));
+        assert!(rec.select_gyros(&[5]).is_err());
+        assert!(rec.slice(0..9).is_err());
+        assert_eq!(rec.len(), 1, "failed pushes leave the recording unchanged");
+    }
+}
