@@ -1,0 +1,268 @@
+//! The shared stationary-start calibration: every filter takes its initial per-gyro biases and
+//! noise levels from the first `period` of a recording, the same way. The paper takes the period
+//! from the Allan-deviation minimum; the default here is 30 s.
+
+use raig_core::{InitialConditions, Recording, Seconds};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// The default averaging period of the stationary calibration, s.
+pub const DEFAULT_CALIBRATION_S: f64 = 30.0;
+
+/// A coherence ratio above this marks a calibration segment as moving (see
+/// [`CalibrationWarning::Moving`]).
+pub const MOVING_RATIO_THRESHOLD: f64 = 3.0;
+
+/// How to calibrate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationConfig {
+    /// Length of the stationary segment at the start of the recording.
+    pub period: Seconds,
+}
+
+impl Default for CalibrationConfig {
+    fn default() -> Self {
+        Self {
+            period: Seconds(DEFAULT_CALIBRATION_S),
+        }
+    }
+}
+
+/// Why a calibration could not be made.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum CalibrationError {
+    /// The period is not positive.
+    #[error("calibration period: expected a positive duration, found {0} s")]
+    BadPeriod(f64),
+    /// The recording is shorter than the period.
+    #[error(
+        "calibration period {period_s} s is longer than the recording ({duration_s} s); choose a shorter period (e.g. --calibration 10s)"
+    )]
+    TooLong {
+        /// Requested period, s.
+        period_s: f64,
+        /// Recording duration, s.
+        duration_s: f64,
+    },
+    /// Too few frames to estimate a spread.
+    #[error(
+        "calibration period {period_s} s holds {frames} frames; at least 10 are needed to estimate biases and noise"
+    )]
+    TooFewFrames {
+        /// Requested period, s.
+        period_s: f64,
+        /// Frames in it.
+        frames: usize,
+    },
+}
+
+/// Something suspicious about the calibration segment; the calibration is still made.
+#[derive(Clone, Debug, PartialEq)]
+pub enum CalibrationWarning {
+    /// The array-mean rate wanders far more than its sample-to-sample noise explains: the
+    /// platform probably moved during calibration, and the biases absorb that motion.
+    Moving {
+        /// Standard deviation of the array-mean rate over the segment, deg/s.
+        spread_dps: f64,
+        /// Its white-noise level estimated from first differences, deg/s.
+        noise_dps: f64,
+        /// `spread_dps / noise_dps` (about 1 when still).
+        ratio: f64,
+    },
+}
+
+impl std::fmt::Display for CalibrationWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Moving {
+                spread_dps,
+                noise_dps,
+                ratio,
+            } => write!(
+                f,
+                "the calibration segment does not look stationary: the array-mean rate spreads \
+                 {spread_dps:.4} deg/s, {ratio:.1} times its sample noise of {noise_dps:.4} deg/s; \
+                 the platform probably moved, so the biases include motion (use a shorter \
+                 --calibration that ends before the motion starts)"
+            ),
+        }
+    }
+}
+
+/// The outcome of a stationary calibration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Calibration {
+    /// Initial biases (the per-gyro mean over the segment) and noise (per-gyro standard
+    /// deviation), deg/s, plus the recording's nominal sample period.
+    pub initial: InitialConditions,
+    /// Frames in the segment.
+    pub frames: usize,
+    /// Length of the segment actually used, s.
+    pub period_s: f64,
+    /// Anything suspicious, for the caller to show.
+    pub warnings: Vec<CalibrationWarning>,
+}
+
+impl Calibration {
+    /// Calibrate from the frames in the first `period_s` of `recording`.
+    pub fn from_recording(
+        recording: &Recording,
+        config: &CalibrationConfig,
+    ) -> Result<Self, CalibrationError> {
+        let period_s = config.period.as_secs();
+        if !(period_s.is_finite() && period_s > 0.0) {
+            return Err(CalibrationError::BadPeriod(period_s));
+        }
+        let sample_period_s = recording.sample_period_s().unwrap_or(f64::NAN);
+        // A period equal to the duration up to one sample still fits.
+        if period_s > recording.duration_s() + sample_period_s.max(0.0) || recording.len() < 2 {
+            return Err(CalibrationError::TooLong {
+                period_s,
+                duration_s: recording.duration_s(),
+            });
+        }
+        let frames = recording.index_after(period_s);
+        if frames < 10 {
+            return Err(CalibrationError::TooFewFrames { period_s, frames });
+        }
+        let n = recording.n_gyros();
+        let rates = &recording.rates_dps()[..frames * n];
+
+        // Per-gyro mean and standard deviation, in two passes for accuracy.
+        let mut mean = vec![0.0; n];
+        for frame in rates.chunks_exact(n) {
+            for (m, r) in mean.iter_mut().zip(frame) {
+                *m += r;
+            }
+        }
+        mean.iter_mut().for_each(|m| *m /= frames as f64);
+        let mut var = vec![0.0; n];
+        for frame in rates.chunks_exact(n) {
+            for ((v, r), m) in var.iter_mut().zip(frame).zip(&mean) {
+                *v += (r - m) * (r - m);
+            }
+        }
+        let noise_std_dps: Vec<f64> = var
+            .iter()
+            .map(|v| (v / (frames - 1) as f64).sqrt())
+            .collect();
+
+        let warnings = moving_check(rates, n).into_iter().collect();
+        Ok(Self {
+            initial: InitialConditions {
+                biases_dps: mean,
+                noise_std_dps,
+                sample_period_s,
+            },
+            frames,
+            period_s,
+            warnings,
+        })
+    }
+}
+
+/// Compare the spread of the array-mean rate with its white noise, estimated from first
+/// differences (which smooth motion barely touches): for a still platform the two agree.
+fn moving_check(rates: &[f64], n: usize) -> Option<CalibrationWarning> {
+    let array_mean: Vec<f64> = rates
+        .chunks_exact(n)
+        .map(|f| f.iter().sum::<f64>() / n as f64)
+        .collect();
+    let len = array_mean.len() as f64;
+    let mu = array_mean.iter().sum::<f64>() / len;
+    let spread_dps =
+        (array_mean.iter().map(|x| (x - mu) * (x - mu)).sum::<f64>() / (len - 1.0)).sqrt();
+    let diff_var = array_mean
+        .windows(2)
+        .map(|w| (w[1] - w[0]) * (w[1] - w[0]))
+        .sum::<f64>()
+        / (len - 1.0);
+    let noise_dps = (diff_var / 2.0).sqrt();
+    if spread_dps == 0.0 {
+        return None;
+    }
+    // A quantised, noise-free signal can have zero differences almost everywhere.
+    let ratio = if noise_dps > 0.0 {
+        spread_dps / noise_dps
+    } else {
+        f64::INFINITY
+    };
+    (ratio > MOVING_RATIO_THRESHOLD).then_some(CalibrationWarning::Moving {
+        spread_dps,
+        noise_dps,
+        ratio,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use raig_core::Metadata;
+
+    /// Deterministic pseudo-noise in [-0.5, 0.5) (a small LCG: no dependency needed here).
+    fn noise(state: &mut u64) -> f64 {
+        *state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*state >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+    }
+
+    fn recording(motion: impl Fn(f64) -> f64) -> Recording {
+        let names = vec!["a".to_string(), "b".to_string()];
+        let mut rec = Recording::new(names, Metadata::default()).unwrap();
+        let mut state = 7;
+        for k in 0..6000 {
+            let t = k as f64 * 0.01;
+            let rates = [
+                0.3 + motion(t) + 0.1 * noise(&mut state),
+                -0.2 + motion(t) + 0.1 * noise(&mut state),
+            ];
+            rec.push_frame(t, &rates, None, None).unwrap();
+        }
+        rec
+    }
+
+    #[test]
+    fn still_segment_gives_biases_and_noise() {
+        let rec = recording(|_| 0.0);
+        let cal = Calibration::from_recording(&rec, &CalibrationConfig::default()).unwrap();
+        assert_eq!(cal.frames, 3000);
+        approx::assert_abs_diff_eq!(cal.initial.biases_dps[0], 0.3, epsilon = 0.005);
+        approx::assert_abs_diff_eq!(cal.initial.biases_dps[1], -0.2, epsilon = 0.005);
+        // Uniform noise of width 0.1 has standard deviation 0.1/sqrt(12).
+        let expected = 0.1 / 12f64.sqrt();
+        for s in &cal.initial.noise_std_dps {
+            approx::assert_relative_eq!(*s, expected, max_relative = 0.05);
+        }
+        assert!(cal.warnings.is_empty(), "{:?}", cal.warnings);
+    }
+
+    #[test]
+    fn moving_segment_is_flagged() {
+        let rec = recording(|t| 5.0 * (t * 0.5).sin());
+        let cal = Calibration::from_recording(&rec, &CalibrationConfig::default()).unwrap();
+        assert_eq!(cal.warnings.len(), 1);
+        let text = cal.warnings[0].to_string();
+        assert!(text.contains("does not look stationary"), "{text}");
+    }
+
+    #[test]
+    fn impossible_periods_are_refused() {
+        let rec = recording(|_| 0.0);
+        let too_long = CalibrationConfig {
+            period: Seconds(120.0),
+        };
+        let err = Calibration::from_recording(&rec, &too_long).unwrap_err();
+        assert!(err.to_string().contains("longer than the recording"), "{err}");
+        let tiny = CalibrationConfig {
+            period: Seconds(0.05),
+        };
+        let err = Calibration::from_recording(&rec, &tiny).unwrap_err();
+        assert!(matches!(err, CalibrationError::TooFewFrames { frames: 5, .. }));
+        let zero = CalibrationConfig {
+            period: Seconds(0.0),
+        };
+        assert!(Calibration::from_recording(&rec, &zero).is_err());
+    }
+}

@@ -1,0 +1,164 @@
+//! The mean filter: the average of the bias-corrected gyros of each frame, generic over the
+//! bias model (by default the fixed stationary calibration).
+
+use raig_core::config::{BiasModelConfig, BuildContext, FilterConfig};
+use raig_core::{
+    BiasModel, ConfigError, FilterDiagnostics, Frame, InitialConditions, RateEstimate, RateFilter,
+};
+use raig_models::{CalibratedBias, CalibratedBiasConfig};
+use serde::{Deserialize, Serialize};
+
+/// Averages `z_i - b_i` over the gyros of each frame. The reported uncertainty is the standard
+/// deviation of that average for independent white noise, `sqrt(sum sigma_i^2) / n`.
+#[derive(Clone, Debug)]
+pub struct MeanFilter<B: BiasModel = CalibratedBias> {
+    bias: B,
+    rate_std_dps: f64,
+    steps: u64,
+}
+
+impl MeanFilter<CalibratedBias> {
+    /// A mean filter over `n_gyros` with fixed calibrated biases.
+    pub fn new(n_gyros: usize) -> Self {
+        Self::with_bias(CalibratedBias::new(n_gyros))
+    }
+}
+
+impl<B: BiasModel> MeanFilter<B> {
+    /// A mean filter with the given bias model.
+    pub fn with_bias(bias: B) -> Self {
+        Self {
+            bias,
+            rate_std_dps: f64::NAN,
+            steps: 0,
+        }
+    }
+}
+
+impl<B: BiasModel> RateFilter for MeanFilter<B> {
+    fn name(&self) -> &str {
+        "mean"
+    }
+
+    fn reset(&mut self, init: &InitialConditions) {
+        self.bias.reset(&init.biases_dps);
+        let n = init.n_gyros().max(1) as f64;
+        let sum_var: f64 = init.noise_std_dps.iter().map(|s| s * s).sum();
+        self.rate_std_dps = sum_var.sqrt() / n;
+        self.steps = 0;
+    }
+
+    fn step(&mut self, frame: &Frame<'_>, dt_s: f64) -> RateEstimate {
+        let biases = self.bias.biases_dps();
+        let n = frame.rates_dps.len() as f64;
+        let rate_dps = frame
+            .rates_dps
+            .iter()
+            .zip(biases)
+            .map(|(z, b)| z - b)
+            .sum::<f64>()
+            / n;
+        self.bias.update(frame.rates_dps, rate_dps, dt_s);
+        self.steps += 1;
+        RateEstimate {
+            rate_dps,
+            rate_std_dps: self.rate_std_dps.is_finite().then_some(self.rate_std_dps),
+        }
+    }
+
+    fn diagnostics(&self) -> FilterDiagnostics {
+        FilterDiagnostics::from([("steps".to_string(), self.steps as f64)])
+    }
+}
+
+/// Config of the mean filter (TOML: `type = "mean"`).
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeanFilterConfig {
+    /// The bias model; `calibrated` (fixed at the stationary calibration) when absent.
+    #[serde(default = "default_bias")]
+    pub bias: Box<dyn BiasModelConfig>,
+}
+
+fn default_bias() -> Box<dyn BiasModelConfig> {
+    Box::new(CalibratedBiasConfig {})
+}
+
+impl Default for MeanFilterConfig {
+    fn default() -> Self {
+        Self {
+            bias: default_bias(),
+        }
+    }
+}
+
+#[typetag::serde(name = "mean")]
+impl FilterConfig for MeanFilterConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        self.bias.validate().map_err(|e| e.within("bias"))
+    }
+
+    fn build(&self, context: &BuildContext) -> Result<Box<dyn RateFilter>, ConfigError> {
+        self.validate()?;
+        let bias = self.bias.build(context).map_err(|e| e.within("bias"))?;
+        Ok(Box::new(MeanFilter::with_bias(bias)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use raig_core::config::{from_json_str, from_toml_str, to_toml_string};
+
+    #[test]
+    fn averages_bias_corrected_readings() {
+        let mut filter = MeanFilter::new(3);
+        filter.reset(&InitialConditions {
+            biases_dps: vec![1.0, -1.0, 0.5],
+            noise_std_dps: vec![0.3, 0.4, 0.0],
+            sample_period_s: 0.01,
+        });
+        let frame = Frame {
+            time_s: 0.0,
+            rates_dps: &[11.0, 9.0, 10.5],
+            truth_rate_dps: None,
+            truth_heading_deg: None,
+        };
+        let estimate = filter.step(&frame, 0.01);
+        assert_eq!(estimate.rate_dps, 10.0);
+        approx::assert_relative_eq!(estimate.rate_std_dps.unwrap(), 0.5 / 3.0, max_relative = 1e-12);
+        assert_eq!(filter.diagnostics()["steps"], 1.0);
+    }
+
+    #[test]
+    fn config_round_trips_through_toml_and_json() {
+        let config: Box<dyn FilterConfig> = Box::new(MeanFilterConfig::default());
+        let toml_text = to_toml_string(&config).unwrap();
+        assert!(toml_text.contains("type = \"mean\""), "{toml_text}");
+        let back: Box<dyn FilterConfig> = from_toml_str(&toml_text, "<test>").unwrap();
+        assert_eq!(to_toml_string(&back).unwrap(), toml_text);
+
+        let json_text = serde_json::to_string(&config).unwrap();
+        let back: Box<dyn FilterConfig> = from_json_str(&json_text, "<test>").unwrap();
+        assert_eq!(serde_json::to_string(&back).unwrap(), json_text);
+        assert_eq!(
+            json_text,
+            r#"{"type":"mean","bias":{"type":"calibrated"}}"#
+        );
+    }
+
+    #[test]
+    fn config_errors_name_the_key() {
+        let err = from_toml_str::<Box<dyn FilterConfig>>("type = \"mean\"\nwindow = 3\n", "f.toml")
+            .unwrap_err();
+        let text = err.to_string();
+        assert!(text.starts_with("f.toml"), "{text}");
+        assert!(text.contains("window"), "{text}");
+        let err = from_toml_str::<Box<dyn FilterConfig>>(
+            "type = \"mean\"\n[bias]\ntype = \"wobbly\"\n",
+            "f.toml",
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("wobbly"), "{err}");
+    }
+}

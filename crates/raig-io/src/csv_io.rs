@@ -1,0 +1,690 @@
+//! CSV recordings: `read_csv` (select columns by name or glob, scale to deg/s, validate every
+//! field) and `write_csv` (shortest round-trip float formatting, so a write-read cycle is
+//! bit-exact).
+
+use std::collections::VecDeque;
+use std::fs::File;
+use std::io::{self, BufReader, BufWriter, Read, Write};
+use std::path::Path;
+
+use raig_core::{Metadata, Recording, RecordingError};
+use thiserror::Error;
+
+/// Name of the time column written by raig and looked for by default.
+pub const DEFAULT_TIME_COLUMN: &str = "t_s";
+/// Name of the truth-rate column raig writes.
+pub const TRUTH_RATE_COLUMN: &str = "truth_rate_dps";
+/// Name of the truth-heading column raig writes.
+pub const TRUTH_HEADING_COLUMN: &str = "truth_heading_deg";
+
+/// A time step larger than this many nominal periods is reported as a gap.
+pub const GAP_FACTOR: f64 = 1.5;
+
+/// Which columns of a CSV file make the recording, and how to scale them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ColumnSelection {
+    /// The time column, seconds.
+    pub time: String,
+    /// Gyro columns: exact names or glob patterns (`imu*_gz`), matched in file order; each
+    /// pattern must match at least one column. Empty: every column that is not the time or a
+    /// truth column.
+    pub gyros: Vec<String>,
+    /// Factor from the file's units to deg/s (`0.06097561` for 16.4 counts per deg/s,
+    /// `57.29578` for rad/s). Applied to the gyros and the truth rate, not to time or heading.
+    pub scale: f64,
+    /// Optional ground-truth rate column (scaled like the gyros).
+    pub truth_rate: Option<String>,
+    /// Optional ground-truth heading column, deg.
+    pub truth_heading: Option<String>,
+}
+
+impl Default for ColumnSelection {
+    fn default() -> Self {
+        Self {
+            time: DEFAULT_TIME_COLUMN.into(),
+            gyros: Vec::new(),
+            scale: 1.0,
+            truth_rate: None,
+            truth_heading: None,
+        }
+    }
+}
+
+impl ColumnSelection {
+    /// The selection matching raig's own output: `t_s`, every other column a gyro, and the
+    /// truth columns when the header has them.
+    pub fn raig_default() -> Self {
+        Self::default()
+    }
+}
+
+/// A jump in time larger than [`GAP_FACTOR`] nominal periods.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TimeGap {
+    /// File line of the first row after the gap (the header is line 1).
+    pub line: u64,
+    /// Time of the row before the gap, s.
+    pub from_s: f64,
+    /// Time of the row after it, s.
+    pub to_s: f64,
+    /// The nominal period (median spacing), s.
+    pub nominal_period_s: f64,
+}
+
+impl std::fmt::Display for TimeGap {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "line {}: time jumps from {} s to {} s ({:.1} nominal periods of {} s)",
+            self.line,
+            self.from_s,
+            self.to_s,
+            (self.to_s - self.from_s) / self.nominal_period_s,
+            self.nominal_period_s
+        )
+    }
+}
+
+/// What a read found besides the data.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ReadReport {
+    /// Data rows read.
+    pub rows: usize,
+    /// Gaps in time (kept in the data as they are, never filled in).
+    pub gaps: Vec<TimeGap>,
+    /// The gyro columns chosen, in order.
+    pub gyro_columns: Vec<String>,
+}
+
+/// Why a CSV file could not be read or written. Every variant names the file, and the line and
+/// column where there is one.
+#[derive(Debug, Error)]
+pub enum CsvError {
+    /// The file could not be opened, read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: io::Error,
+    },
+    /// The file has no header row.
+    #[error("{path}: the file is empty; expected a header row naming the columns")]
+    Empty {
+        /// The file.
+        path: String,
+    },
+    /// A header but no data rows.
+    #[error("{path}: the header has no data rows below it")]
+    NoRows {
+        /// The file.
+        path: String,
+    },
+    /// Two header columns with one name.
+    #[error("{path}, line 1: column `{name}` appears twice (columns {first} and {second})")]
+    DuplicateColumn {
+        /// The file.
+        path: String,
+        /// The name.
+        name: String,
+        /// 1-based index of its first occurrence.
+        first: usize,
+        /// 1-based index of the second.
+        second: usize,
+    },
+    /// A named column that is not in the header.
+    #[error("{path}, line 1: no column named `{name}` (the {role} column); the header has: {header}")]
+    MissingColumn {
+        /// The file.
+        path: String,
+        /// The name asked for.
+        name: String,
+        /// What it was for.
+        role: &'static str,
+        /// The header's names, comma-separated.
+        header: String,
+    },
+    /// A gyro pattern that matches no column.
+    #[error("{path}, line 1: the gyro pattern `{pattern}` matches no column; the header has: {header}")]
+    NoMatch {
+        /// The file.
+        path: String,
+        /// The pattern.
+        pattern: String,
+        /// The header's names.
+        header: String,
+    },
+    /// A pattern that is not a valid glob.
+    #[error("gyro pattern `{pattern}` is not a valid glob: {message}")]
+    BadPattern {
+        /// The pattern.
+        pattern: String,
+        /// Why.
+        message: String,
+    },
+    /// No gyro columns at all.
+    #[error("{path}, line 1: no gyro columns (the header has only: {header}); name them with --gyros")]
+    NoGyros {
+        /// The file.
+        path: String,
+        /// The header's names.
+        header: String,
+    },
+    /// A row with a different number of fields from the header.
+    #[error("{path}, line {line}: {found} fields, but the header has {expected} columns")]
+    Ragged {
+        /// The file.
+        path: String,
+        /// File line.
+        line: u64,
+        /// Fields in the header.
+        expected: usize,
+        /// Fields in the row.
+        found: usize,
+    },
+    /// A field that is not a number.
+    #[error("{path}, line {line}, column {column} (`{name}`): `{field}` is not a number")]
+    NotNumeric {
+        /// The file.
+        path: String,
+        /// File line.
+        line: u64,
+        /// 1-based column index.
+        column: usize,
+        /// Column name.
+        name: String,
+        /// The text found.
+        field: String,
+    },
+    /// NaN or infinity.
+    #[error("{path}, line {line}, column {column} (`{name}`): `{field}` is not finite; expected a finite number")]
+    NonFinite {
+        /// The file.
+        path: String,
+        /// File line.
+        line: u64,
+        /// 1-based column index.
+        column: usize,
+        /// Column name.
+        name: String,
+        /// The text found.
+        field: String,
+    },
+    /// Time that does not increase.
+    #[error("{path}, line {line}: time {time_s} s is not after the previous row's {previous_s} s; timestamps must increase")]
+    NonIncreasingTime {
+        /// The file.
+        path: String,
+        /// File line.
+        line: u64,
+        /// This row's time.
+        time_s: f64,
+        /// The previous row's.
+        previous_s: f64,
+    },
+    /// A scale factor that is not a positive finite number.
+    #[error("--scale: expected a positive finite factor into deg/s, found {0}")]
+    BadScale(f64),
+    /// Malformed CSV (bad quoting, invalid UTF-8 in the header).
+    #[error("{path}, line {line}: {message}")]
+    Malformed {
+        /// The file.
+        path: String,
+        /// File line.
+        line: u64,
+        /// The parser's message.
+        message: String,
+    },
+    /// Columns of different lengths handed to the writer.
+    #[error("{path}: column `{name}` has {found} values, expected {expected}")]
+    ColumnLength {
+        /// The file.
+        path: String,
+        /// The column.
+        name: String,
+        /// Values expected.
+        expected: usize,
+        /// Values given.
+        found: usize,
+    },
+    /// The rows do not form a valid recording.
+    #[error("{path}: {source}")]
+    Recording {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: RecordingError,
+    },
+}
+
+/// Read the recording in the CSV file at `path`.
+pub fn read_csv(
+    path: &Path,
+    columns: &ColumnSelection,
+) -> Result<(Recording, ReadReport), CsvError> {
+    let origin = path.display().to_string();
+    let file = File::open(path).map_err(|source| CsvError::Io {
+        path: origin.clone(),
+        source,
+    })?;
+    read_csv_from(BufReader::with_capacity(1 << 20, file), &origin, columns)
+}
+
+/// Where each recording field comes from in a row.
+struct Plan {
+    time: usize,
+    gyros: Vec<usize>,
+    truth_rate: Option<usize>,
+    truth_heading: Option<usize>,
+}
+
+fn plan_columns(
+    header: &[String],
+    columns: &ColumnSelection,
+    origin: &str,
+) -> Result<Plan, CsvError> {
+    let header_list = || header.join(", ");
+    for (i, name) in header.iter().enumerate() {
+        if let Some(j) = header[..i].iter().position(|n| n == name) {
+            return Err(CsvError::DuplicateColumn {
+                path: origin.into(),
+                name: name.clone(),
+                first: j + 1,
+                second: i + 1,
+            });
+        }
+    }
+    let find = |name: &str, role: &'static str| {
+        header
+            .iter()
+            .position(|n| n == name)
+            .ok_or_else(|| CsvError::MissingColumn {
+                path: origin.into(),
+                name: name.into(),
+                role,
+                header: header_list(),
+            })
+    };
+    let time = find(&columns.time, "time")?;
+    let truth_rate = columns
+        .truth_rate
+        .as_deref()
+        .map(|n| find(n, "truth rate"))
+        .transpose()?;
+    let truth_heading = columns
+        .truth_heading
+        .as_deref()
+        .map(|n| find(n, "truth heading"))
+        .transpose()?;
+    let reserved = |i: usize| i == time || Some(i) == truth_rate || Some(i) == truth_heading;
+
+    let mut gyros = Vec::new();
+    if columns.gyros.is_empty() {
+        gyros.extend((0..header.len()).filter(|&i| !reserved(i)));
+    } else {
+        for pattern in &columns.gyros {
+            let glob = glob::Pattern::new(pattern).map_err(|e| CsvError::BadPattern {
+                pattern: pattern.clone(),
+                message: e.to_string(),
+            })?;
+            let before = gyros.len();
+            for (i, name) in header.iter().enumerate() {
+                if !reserved(i) && glob.matches(name) && !gyros.contains(&i) {
+                    gyros.push(i);
+                }
+            }
+            if gyros.len() == before {
+                return Err(CsvError::NoMatch {
+                    path: origin.into(),
+                    pattern: pattern.clone(),
+                    header: header_list(),
+                });
+            }
+        }
+    }
+    if gyros.is_empty() {
+        return Err(CsvError::NoGyros {
+            path: origin.into(),
+            header: header_list(),
+        });
+    }
+    Ok(Plan {
+        time,
+        gyros,
+        truth_rate,
+        truth_heading,
+    })
+}
+
+/// Read a recording from any reader; `origin` names it in errors.
+pub fn read_csv_from<R: Read>(
+    reader: R,
+    origin: &str,
+    columns: &ColumnSelection,
+) -> Result<(Recording, ReadReport), CsvError> {
+    if !(columns.scale.is_finite() && columns.scale > 0.0) {
+        return Err(CsvError::BadScale(columns.scale));
+    }
+    let mut csv_reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(LineTracker::new(reader));
+    let malformed = |e: csv::Error| {
+        let line = e.position().map_or(0, |p| p.line());
+        match e.into_kind() {
+            csv::ErrorKind::Io(source) => CsvError::Io {
+                path: origin.into(),
+                source,
+            },
+            other => CsvError::Malformed {
+                path: origin.into(),
+                line,
+                message: format!("{other:?}"),
+            },
+        }
+    };
+
+    let mut record = csv::ByteRecord::new();
+    if !csv_reader.read_byte_record(&mut record).map_err(malformed)? {
+        return Err(CsvError::Empty {
+            path: origin.into(),
+        });
+    }
+    let header: Vec<String> = record
+        .iter()
+        .map(|f| String::from_utf8_lossy(f).into_owned())
+        .collect();
+    let plan = plan_columns(&header, columns, origin)?;
+    let gyro_names: Vec<String> = plan.gyros.iter().map(|&i| header[i].clone()).collect();
+    let metadata = Metadata {
+        source: origin.into(),
+        scale_to_dps: columns.scale,
+        extra: [
+            ("time_column".to_string(), header[plan.time].clone()),
+            ("gyro_columns".to_string(), gyro_names.join(",")),
+        ]
+        .into_iter()
+        .collect(),
+    };
+    let mut recording = Recording::new(gyro_names.clone(), metadata).map_err(|source| {
+        CsvError::Recording {
+            path: origin.into(),
+            source,
+        }
+    })?;
+
+    let parse = |record: &csv::ByteRecord, column: usize, line: u64| -> Result<f64, CsvError> {
+        let bytes = &record[column];
+        let text = std::str::from_utf8(bytes).unwrap_or("");
+        match text.parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            Ok(_) => Err(CsvError::NonFinite {
+                path: origin.into(),
+                line,
+                column: column + 1,
+                name: header[column].clone(),
+                field: text.into(),
+            }),
+            Err(_) => Err(CsvError::NotNumeric {
+                path: origin.into(),
+                line,
+                column: column + 1,
+                name: header[column].clone(),
+                field: String::from_utf8_lossy(bytes).into_owned(),
+            }),
+        }
+    };
+
+    // Lines of rows that do not sit on line `row + 2` (blank lines, quoted newlines): sparse.
+    let mut line_breaks: Vec<(usize, u64)> = Vec::new();
+    let mut rates = vec![0.0; plan.gyros.len()];
+    let mut previous_time: Option<f64> = None;
+    let mut row = 0usize;
+    while csv_reader.read_byte_record(&mut record).map_err(malformed)? {
+        let byte = record.position().map_or(0, |p| p.byte());
+        let line = csv_reader.get_mut().line_at(byte);
+        if line != row as u64 + 2 {
+            line_breaks.push((row, line));
+        }
+        if record.len() != header.len() {
+            return Err(CsvError::Ragged {
+                path: origin.into(),
+                line,
+                expected: header.len(),
+                found: record.len(),
+            });
+        }
+        let time_s = parse(&record, plan.time, line)?;
+        if let Some(previous_s) = previous_time
+            && time_s <= previous_s
+        {
+            return Err(CsvError::NonIncreasingTime {
+                path: origin.into(),
+                line,
+                time_s,
+                previous_s,
+            });
+        }
+        previous_time = Some(time_s);
+        for (rate, &column) in rates.iter_mut().zip(&plan.gyros) {
+            *rate = parse(&record, column, line)? * columns.scale;
+        }
+        let truth_rate = plan
+            .truth_rate
+            .map(|c| parse(&record, c, line).map(|v| v * columns.scale))
+            .transpose()?;
+        let truth_heading = plan
+            .truth_heading
+            .map(|c| parse(&record, c, line))
+            .transpose()?;
+        recording
+            .push_frame(time_s, &rates, truth_rate, truth_heading)
+            .map_err(|source| CsvError::Recording {
+                path: origin.into(),
+                source,
+            })?;
+        row += 1;
+    }
+    if row == 0 {
+        return Err(CsvError::NoRows {
+            path: origin.into(),
+        });
+    }
+    let line_of = |row: usize| -> u64 {
+        match line_breaks.partition_point(|&(r, _)| r <= row) {
+            0 => row as u64 + 2,
+            k => {
+                let (r, l) = line_breaks[k - 1];
+                l + (row - r) as u64
+            }
+        }
+    };
+    let gaps = find_gaps(recording.time_s(), recording.sample_period_s(), line_of);
+    Ok((
+        recording,
+        ReadReport {
+            rows: row,
+            gaps,
+            gyro_columns: gyro_names,
+        },
+    ))
+}
+
+/// Counts lines as the bytes pass to the CSV parser (whose own line numbers are off after
+/// blank lines and CRLF endings): remembers where each non-blank line starts, for the lines
+/// read ahead but not yet parsed (bounded by the parser's buffer).
+struct LineTracker<R> {
+    inner: R,
+    offset: u64,
+    line: u64,
+    at_line_start: bool,
+    starts: VecDeque<(u64, u64)>,
+}
+
+impl<R> LineTracker<R> {
+    fn new(inner: R) -> Self {
+        Self {
+            inner,
+            offset: 0,
+            line: 1,
+            at_line_start: true,
+            starts: VecDeque::new(),
+        }
+    }
+
+    /// The line of the first non-blank line starting at or after byte `byte`.
+    fn line_at(&mut self, byte: u64) -> u64 {
+        while let Some(&(start, _)) = self.starts.front() {
+            if start >= byte {
+                break;
+            }
+            self.starts.pop_front();
+        }
+        self.starts.front().map_or(self.line, |&(_, line)| line)
+    }
+}
+
+impl<R: Read> Read for LineTracker<R> {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        let read = self.inner.read(buf)?;
+        for (i, &b) in buf[..read].iter().enumerate() {
+            if b == b'\n' {
+                self.line += 1;
+                self.at_line_start = true;
+            } else if self.at_line_start && b != b'\r' {
+                self.starts.push_back((self.offset + i as u64, self.line));
+                self.at_line_start = false;
+            }
+        }
+        self.offset += read as u64;
+        Ok(read)
+    }
+}
+
+fn find_gaps(
+    time_s: &[f64],
+    nominal_period_s: Option<f64>,
+    line_of: impl Fn(usize) -> u64,
+) -> Vec<TimeGap> {
+    let Some(nominal_period_s) = nominal_period_s else {
+        return Vec::new();
+    };
+    time_s
+        .windows(2)
+        .enumerate()
+        .filter(|(_, w)| w[1] - w[0] > GAP_FACTOR * nominal_period_s)
+        .map(|(k, w)| TimeGap {
+            line: line_of(k + 1),
+            from_s: w[0],
+            to_s: w[1],
+            nominal_period_s,
+        })
+        .collect()
+}
+
+fn push_f64(line: &mut Vec<u8>, value: f64, buffer: &mut ryu::Buffer) {
+    line.extend_from_slice(buffer.format_finite(value).as_bytes());
+}
+
+/// Write `recording` as CSV to `path`: `t_s`, one column per gyro (deg/s), then
+/// `truth_rate_dps` and `truth_heading_deg` where present.
+pub fn write_csv(path: &Path, recording: &Recording) -> Result<(), CsvError> {
+    let origin = path.display().to_string();
+    let io_error = |source| CsvError::Io {
+        path: origin.clone(),
+        source,
+    };
+    let file = File::create(path).map_err(io_error)?;
+    let mut writer = BufWriter::with_capacity(1 << 20, file);
+    write_csv_to(&mut writer, recording).map_err(io_error)?;
+    writer.flush().map_err(io_error)
+}
+
+/// Write `recording` as CSV to any writer (see [`write_csv`]). Floats use the shortest text
+/// that parses back to the same bits.
+pub fn write_csv_to<W: Write>(writer: &mut W, recording: &Recording) -> io::Result<()> {
+    let mut line = Vec::with_capacity(64 + 24 * recording.n_gyros());
+    line.extend_from_slice(DEFAULT_TIME_COLUMN.as_bytes());
+    for name in recording.gyro_names() {
+        line.push(b',');
+        line.extend_from_slice(name.as_bytes());
+    }
+    if recording.truth_rate_dps().is_some() {
+        line.extend_from_slice(b",");
+        line.extend_from_slice(TRUTH_RATE_COLUMN.as_bytes());
+    }
+    if recording.truth_heading_deg().is_some() {
+        line.extend_from_slice(b",");
+        line.extend_from_slice(TRUTH_HEADING_COLUMN.as_bytes());
+    }
+    line.push(b'\n');
+    writer.write_all(&line)?;
+    let mut buffer = ryu::Buffer::new();
+    for frame in recording.frames() {
+        line.clear();
+        push_f64(&mut line, frame.time_s, &mut buffer);
+        for &rate in frame.rates_dps {
+            line.push(b',');
+            push_f64(&mut line, rate, &mut buffer);
+        }
+        for value in [frame.truth_rate_dps, frame.truth_heading_deg]
+            .into_iter()
+            .flatten()
+        {
+            line.push(b',');
+            push_f64(&mut line, value, &mut buffer);
+        }
+        line.push(b'\n');
+        writer.write_all(&line)?;
+    }
+    Ok(())
+}
+
+/// Write named columns of equal length as CSV (for filter outputs and analysis tables).
+/// Values must be finite; they are written in shortest round-trip form.
+pub fn write_columns_csv(path: &Path, names: &[&str], columns: &[&[f64]]) -> Result<(), CsvError> {
+    let origin = path.display().to_string();
+    let rows = columns.first().map_or(0, |c| c.len());
+    for (name, column) in names.iter().zip(columns) {
+        if column.len() != rows {
+            return Err(CsvError::ColumnLength {
+                path: origin,
+                name: (*name).into(),
+                expected: rows,
+                found: column.len(),
+            });
+        }
+        if let Some(k) = column.iter().position(|v| !v.is_finite()) {
+            return Err(CsvError::NonFinite {
+                path: origin,
+                line: k as u64 + 2,
+                column: names.iter().position(|n| n == name).unwrap_or(0) + 1,
+                name: (*name).into(),
+                field: column[k].to_string(),
+            });
+        }
+    }
+    let io_error = |source| CsvError::Io {
+        path: origin.clone(),
+        source,
+    };
+    let file = File::create(path).map_err(io_error)?;
+    let mut writer = BufWriter::new(file);
+    let mut line = names.join(",").into_bytes();
+    line.push(b'\n');
+    writer.write_all(&line).map_err(io_error)?;
+    let mut buffer = ryu::Buffer::new();
+    for row in 0..rows {
+        line.clear();
+        for (i, column) in columns.iter().enumerate() {
+            if i > 0 {
+                line.push(b',');
+            }
+            push_f64(&mut line, column[row], &mut buffer);
+        }
+        line.push(b'\n');
+        writer.write_all(&line).map_err(io_error)?;
+    }
+    writer.flush().map_err(io_error)
+}

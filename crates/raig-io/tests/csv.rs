@@ -1,0 +1,303 @@
+//! Integration tests of raig-io's CSV reader and writer: every bad input named in the
+//! foundation issue, the bit-exact round trip, a golden file of the written format, and the two
+//! real recordings in `shared/data`.
+
+use std::io::Cursor;
+use std::path::PathBuf;
+
+use proptest::prelude::*;
+use raig_core::{Metadata, Recording};
+use raig_io::{ColumnSelection, CsvError, read_csv, read_csv_from, write_csv_to};
+
+fn read(text: &str, columns: &ColumnSelection) -> Result<Recording, CsvError> {
+    read_csv_from(Cursor::new(text.as_bytes()), "in.csv", columns).map(|(r, _)| r)
+}
+
+fn err(text: &str, columns: &ColumnSelection) -> String {
+    read(text, columns).unwrap_err().to_string()
+}
+
+fn gyros(patterns: &[&str]) -> ColumnSelection {
+    ColumnSelection {
+        gyros: patterns.iter().map(|s| s.to_string()).collect(),
+        ..ColumnSelection::default()
+    }
+}
+
+#[test]
+fn selects_columns_by_name_and_glob_and_scales() {
+    let text = "t_s,imu0_gx,imu0_gz,imu1_gx,imu1_gz,truth\n0,1,2,3,4,5\n0.5,10,20,30,40,50\n";
+    let columns = ColumnSelection {
+        gyros: vec!["imu*_gz".into()],
+        scale: 0.5,
+        truth_rate: Some("truth".into()),
+        ..ColumnSelection::default()
+    };
+    let rec = read(text, &columns).unwrap();
+    assert_eq!(rec.gyro_names(), &["imu0_gz".to_string(), "imu1_gz".to_string()]);
+    assert_eq!(rec.frame(1).rates_dps, &[10.0, 20.0]);
+    assert_eq!(rec.truth_rate_dps().unwrap(), &[2.5, 25.0]);
+    assert_eq!(rec.metadata().scale_to_dps, 0.5);
+    // No --gyros: every column but time and truth.
+    let rec = read(
+        text,
+        &ColumnSelection {
+            truth_rate: Some("truth".into()),
+            ..ColumnSelection::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(rec.n_gyros(), 4);
+}
+
+#[test]
+fn empty_file() {
+    let text = err("", &ColumnSelection::default());
+    assert!(text.contains("in.csv") && text.contains("empty"), "{text}");
+}
+
+#[test]
+fn header_without_rows() {
+    let text = err("t_s,g0\n", &ColumnSelection::default());
+    assert!(text.contains("in.csv") && text.contains("no data rows"), "{text}");
+}
+
+#[test]
+fn missing_time_column() {
+    let text = err("time,g0\n0,1\n", &ColumnSelection::default());
+    assert!(text.contains("in.csv, line 1"), "{text}");
+    assert!(text.contains("`t_s`") && text.contains("time column"), "{text}");
+    assert!(text.contains("time, g0"), "lists the header: {text}");
+}
+
+#[test]
+fn missing_truth_column() {
+    let columns = ColumnSelection {
+        truth_heading: Some("yaw".into()),
+        ..ColumnSelection::default()
+    };
+    let text = err("t_s,g0\n0,1\n", &columns);
+    assert!(text.contains("line 1") && text.contains("`yaw`"), "{text}");
+}
+
+#[test]
+fn duplicate_column() {
+    let text = err("t_s,g0,g1,g0\n0,1,2,3\n", &ColumnSelection::default());
+    assert!(text.contains("in.csv, line 1"), "{text}");
+    assert!(text.contains("`g0` appears twice (columns 2 and 4)"), "{text}");
+}
+
+#[test]
+fn glob_matching_nothing() {
+    let text = err("t_s,g0\n0,1\n", &gyros(&["imu*_gz"]));
+    assert!(text.contains("line 1") && text.contains("`imu*_gz` matches no column"), "{text}");
+}
+
+#[test]
+fn invalid_glob() {
+    let text = err("t_s,g0\n0,1\n", &gyros(&["imu[_gz"]));
+    assert!(text.contains("`imu[_gz` is not a valid glob"), "{text}");
+}
+
+#[test]
+fn non_numeric_field() {
+    let text = err("t_s,g0,g1\n0,1,2\n0.01,1,abc\n", &ColumnSelection::default());
+    assert!(text.contains("in.csv, line 3, column 3 (`g1`)"), "{text}");
+    assert!(text.contains("`abc` is not a number"), "{text}");
+}
+
+#[test]
+fn empty_field() {
+    let text = err("t_s,g0,g1\n0,1,\n", &ColumnSelection::default());
+    assert!(text.contains("line 2, column 3 (`g1`)"), "{text}");
+}
+
+#[test]
+fn nan_and_inf() {
+    for bad in ["NaN", "inf", "-inf"] {
+        let text = err(&format!("t_s,g0\n0,1\n0.01,{bad}\n"), &ColumnSelection::default());
+        assert!(text.contains("line 3, column 2 (`g0`)"), "{text}");
+        assert!(text.contains("is not finite"), "{text}");
+    }
+    let text = err("t_s,g0\nnan,1\n", &ColumnSelection::default());
+    assert!(text.contains("line 2, column 1 (`t_s`)"), "{text}");
+}
+
+#[test]
+fn ragged_rows() {
+    let text = err("t_s,g0,g1\n0,1,2\n0.01,1\n", &ColumnSelection::default());
+    assert!(text.contains("in.csv, line 3: 2 fields"), "{text}");
+    assert!(text.contains("header has 3 columns"), "{text}");
+    let text = err("t_s,g0\n0,1\n0.01,1,2\n", &ColumnSelection::default());
+    assert!(text.contains("line 3: 3 fields"), "{text}");
+}
+
+#[test]
+fn non_increasing_timestamps() {
+    let text = err("t_s,g0\n0,1\n0.02,1\n0.02,1\n", &ColumnSelection::default());
+    assert!(text.contains("in.csv, line 4"), "{text}");
+    assert!(text.contains("not after the previous row's 0.02 s"), "{text}");
+    let text = err("t_s,g0\n0,1\n-1,1\n", &ColumnSelection::default());
+    assert!(text.contains("line 3"), "{text}");
+}
+
+#[test]
+fn bad_scale() {
+    for scale in [0.0, -1.0, f64::NAN] {
+        let columns = ColumnSelection {
+            scale,
+            ..ColumnSelection::default()
+        };
+        assert!(err("t_s,g0\n0,1\n", &columns).contains("--scale"));
+    }
+}
+
+#[test]
+fn gaps_are_reported_not_filled() {
+    let text = "t_s,g0\n0,1\n0.01,1\n0.02,1\n0.05,1\n0.06,1\n";
+    let (rec, report) =
+        read_csv_from(Cursor::new(text.as_bytes()), "in.csv", &ColumnSelection::default())
+            .unwrap();
+    assert_eq!(rec.len(), 5, "every row kept");
+    assert_eq!(report.gaps.len(), 1);
+    assert_eq!(report.gaps[0].line, 5);
+    assert!(report.gaps[0].to_string().contains("line 5"));
+}
+
+#[test]
+fn lines_stay_right_after_blank_lines() {
+    let text = "t_s,g0\n0,1\n\n0.01,x\n";
+    let text = err(text, &ColumnSelection::default());
+    assert!(text.contains("line 4"), "{text}");
+}
+
+fn sample_recording(n: usize, frames: usize, truth: bool) -> Recording {
+    let names = (0..n).map(|i| format!("g{i:02}")).collect();
+    let mut rec = Recording::new(names, Metadata::default()).unwrap();
+    for k in 0..frames {
+        let t = k as f64 * 0.01 + 1e-7 * (k % 3) as f64;
+        let rates: Vec<f64> = (0..n)
+            .map(|i| ((k * 31 + i * 17) as f64).sin() * 3.7e-3 + i as f64 / 3.0)
+            .collect();
+        let (tr, th) = if truth {
+            (Some((k as f64 * 0.1).cos() * 90.0), Some(k as f64 / 7.0))
+        } else {
+            (None, None)
+        };
+        rec.push_frame(t, &rates, tr, th).unwrap();
+    }
+    rec
+}
+
+fn round_trip(rec: &Recording) -> Recording {
+    let mut bytes = Vec::new();
+    write_csv_to(&mut bytes, rec).unwrap();
+    let columns = ColumnSelection {
+        truth_rate: rec.truth_rate_dps().map(|_| "truth_rate_dps".to_string()),
+        truth_heading: rec.truth_heading_deg().map(|_| "truth_heading_deg".to_string()),
+        ..ColumnSelection::default()
+    };
+    read_csv_from(Cursor::new(bytes), "mem.csv", &columns).unwrap().0
+}
+
+fn bits(values: &[f64]) -> Vec<u64> {
+    values.iter().map(|v| v.to_bits()).collect()
+}
+
+#[test]
+fn round_trip_is_bit_exact() {
+    for truth in [false, true] {
+        let rec = sample_recording(5, 500, truth);
+        let back = round_trip(&rec);
+        assert_eq!(back.gyro_names(), rec.gyro_names());
+        assert_eq!(bits(back.time_s()), bits(rec.time_s()));
+        assert_eq!(bits(back.rates_dps()), bits(rec.rates_dps()));
+        assert_eq!(
+            back.truth_rate_dps().map(bits),
+            rec.truth_rate_dps().map(bits)
+        );
+        assert_eq!(
+            back.truth_heading_deg().map(bits),
+            rec.truth_heading_deg().map(bits)
+        );
+    }
+}
+
+proptest! {
+    #[test]
+    fn any_finite_values_round_trip(values in proptest::collection::vec(proptest::num::f64::NORMAL | proptest::num::f64::SUBNORMAL | proptest::num::f64::ZERO, 3..60)) {
+        let names = vec!["a".to_string(), "b".to_string(), "c".to_string()];
+        let mut rec = Recording::new(names, Metadata::default()).unwrap();
+        for (k, chunk) in values.chunks_exact(3).enumerate() {
+            rec.push_frame(k as f64 * 0.5 - 3.0, chunk, None, None).unwrap();
+        }
+        prop_assume!(!rec.is_empty());
+        let back = round_trip(&rec);
+        prop_assert_eq!(bits(back.rates_dps()), bits(rec.rates_dps()));
+        prop_assert_eq!(bits(back.time_s()), bits(rec.time_s()));
+    }
+}
+
+#[test]
+fn written_format_matches_golden_file() {
+    let rec = sample_recording(3, 4, true);
+    let mut bytes = Vec::new();
+    write_csv_to(&mut bytes, &rec).unwrap();
+    let golden = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden/recording.csv");
+    if std::env::var_os("RAIG_BLESS").is_some() {
+        std::fs::write(&golden, &bytes).unwrap();
+    }
+    let expected = std::fs::read_to_string(&golden).unwrap();
+    assert_eq!(String::from_utf8(bytes).unwrap(), expected);
+}
+
+/// The shared data folder: `RAIG_SHARED_DATA`, or `../shared/data` beside the repository.
+fn shared_data() -> PathBuf {
+    let dir = std::env::var_os("RAIG_SHARED_DATA").map_or_else(
+        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
+        PathBuf::from,
+    );
+    assert!(
+        dir.join("README.md").exists(),
+        "the real recordings are expected in {} (set RAIG_SHARED_DATA)",
+        dir.display()
+    );
+    dir
+}
+
+#[test]
+fn real_mimu4444_loads_by_glob_and_scale() {
+    let path = shared_data().join("real/mimu4444-array/exp1.csv");
+    let columns = ColumnSelection {
+        gyros: vec!["imu*_gz".into()],
+        scale: 1.0 / 16.4,
+        ..ColumnSelection::default()
+    };
+    let (rec, report) = read_csv(&path, &columns).unwrap();
+    assert_eq!(rec.len(), 37_439);
+    assert_eq!(rec.n_gyros(), 8);
+    assert_eq!(rec.gyro_names()[7], "imu7_gz");
+    let rate = rec.sample_rate_hz().unwrap();
+    assert!((rate - 62.5).abs() < 0.5, "{rate} Hz");
+    assert_eq!(report.rows, 37_439);
+    // Raw counts scaled into deg/s: the first reading of imu0_gz is -3 counts.
+    assert_eq!(rec.frame(0).rates_dps[0], -3.0 / 16.4);
+}
+
+#[test]
+fn real_adis16405_loads_by_name() {
+    let path = shared_data().join("real/adis16405-static/session1.csv");
+    let (rec, report) = read_csv(&path, &gyros(&["gz_dps"])).unwrap();
+    assert_eq!(rec.len(), 1_000_000);
+    assert_eq!(rec.n_gyros(), 1);
+    assert!((rec.sample_rate_hz().unwrap() - 100.0).abs() < 1e-6);
+    assert!((rec.duration_s() - 9999.99).abs() < 1e-6);
+    assert!(report.gaps.is_empty(), "{:?}", &report.gaps[..report.gaps.len().min(3)]);
+}
+
+#[test]
+fn lines_stay_right_with_crlf_endings() {
+    let text = "t_s,g0\r\n0,1\r\n\r\n\r\n0.01,x\r\n";
+    let text = err(text, &ColumnSelection::default());
+    assert!(text.contains("line 5"), "{text}");
+}
