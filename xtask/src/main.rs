@@ -1,1 +1,45 @@
-fn main(){}
+//! `cargo xtask`: project automation (rust-analyzer's pattern). `reproduce` re-creates the
+//! paper's results; `bench` compares raig with its Python peers side by side.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(name = "cargo xtask", about = "raig's project tasks")]
+struct Xtask {
+    #[command(subcommand)]
+    task: Task,
+}
+
+#[derive(Debug, Subcommand)]
+enum Task {
+    /// Reproduce every published result of the RAIG paper on the built-in simulator and write
+    /// one report that sets raig's numbers beside the paper's.
+    Reproduce {
+        /// The same pipeline on fewer hours and runs (minutes instead of tens of minutes).
+        #[arg(long)]
+        quick: bool,
+        /// Folder for the report, figures and tables.
+        #[arg(long, default_value = "out/reproduce")]
+        out: std::path::PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    let args = Xtask::parse();
+    match args.task {
+        Task::Reproduce { quick, out } => {
+            eprintln!(
+                "cargo xtask reproduce{}: not available yet.\n\
+                 It will run the experiment files in experiments/paper/ on the simulated 72-gyro \
+                 testbed and write {}/REPORT.md with Figs. 2 and 4-9 of the paper beside raig's \
+                 numbers. It needs the simulator, the Allan-deviation tools, the RAIG filter, the \
+                 baselines and the experiment runner, which are still open issues.",
+                if quick { " --quick" } else { "" },
+                out.display()
+            );
+            ExitCode::from(2)
+        }
+    }
+}

@@ -64,7 +64,11 @@ impl RateGrid {
     /// A grid of `len` states from `min_dps` in steps of `step_dps` (deg/s).
     pub fn new(min_dps: f64, step_dps: f64, len: usize) -> Result<Self, ConfigError> {
         if !min_dps.is_finite() {
-            return Err(ConfigError::invalid("min_dps", "a finite rate in deg/s", min_dps));
+            return Err(ConfigError::invalid(
+                "min_dps",
+                "a finite rate in deg/s",
+                min_dps,
+            ));
         }
         if !(step_dps.is_finite() && step_dps > 0.0) {
             return Err(ConfigError::invalid(

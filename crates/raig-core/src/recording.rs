@@ -93,11 +93,8 @@ impl Recording {
                 found: rates_dps.len(),
             });
         }
-        let non_finite = |what: String, value: f64| RecordingError::NonFinite {
-            frame,
-            what,
-            value,
-        };
+        let non_finite =
+            |what: String, value: f64| RecordingError::NonFinite { frame, what, value };
         if !time_s.is_finite() {
             return Err(non_finite("time".into(), time_s));
         }
@@ -126,7 +123,12 @@ impl Recording {
                 return Err(non_finite(what.into(), v));
             }
         }
-        Self::push_truth(&mut self.truth_rate_dps, truth_rate_dps, frame, "truth rate")?;
+        Self::push_truth(
+            &mut self.truth_rate_dps,
+            truth_rate_dps,
+            frame,
+            "truth rate",
+        )?;
         Self::push_truth(
             &mut self.truth_heading_deg,
             truth_heading_deg,
@@ -293,7 +295,10 @@ impl Recording {
                 detail: format!("{bad} in a recording of {} gyros", self.n_gyros()),
             });
         }
-        let names = indices.iter().map(|&i| self.gyro_names[i].clone()).collect();
+        let names = indices
+            .iter()
+            .map(|&i| self.gyro_names[i].clone())
+            .collect();
         let mut out = Recording::with_capacity(names, self.metadata.clone(), self.len())?;
         let n = self.n_gyros();
         for frame in self.rates_dps.chunks_exact(n) {
@@ -318,7 +323,10 @@ impl Recording {
             gyro_names: self.gyro_names.clone(),
             time_s: self.time_s[range.clone()].to_vec(),
             rates_dps: self.rates_dps[range.start * n..range.end * n].to_vec(),
-            truth_rate_dps: self.truth_rate_dps.as_ref().map(|v| v[range.clone()].to_vec()),
+            truth_rate_dps: self
+                .truth_rate_dps
+                .as_ref()
+                .map(|v| v[range.clone()].to_vec()),
             truth_heading_deg: self.truth_heading_deg.as_ref().map(|v| v[range].to_vec()),
             metadata: self.metadata.clone(),
         })
@@ -370,12 +378,19 @@ mod tests {
         let mut rec = Recording::new(names(2), Metadata::default()).unwrap();
         rec.push_frame(0.0, &[0.0, 0.0], None, None).unwrap();
         let err = rec.push_frame(0.0, &[0.0, 0.0], None, None).unwrap_err();
-        assert!(matches!(err, RecordingError::NonIncreasingTime { frame: 1, .. }));
+        assert!(matches!(
+            err,
+            RecordingError::NonIncreasingTime { frame: 1, .. }
+        ));
         let err = rec.push_frame(1.0, &[0.0], None, None).unwrap_err();
         assert!(matches!(err, RecordingError::GyroCount { found: 1, .. }));
-        let err = rec.push_frame(1.0, &[0.0, f64::NAN], None, None).unwrap_err();
+        let err = rec
+            .push_frame(1.0, &[0.0, f64::NAN], None, None)
+            .unwrap_err();
         assert!(err.to_string().contains("g01"), "{err}");
-        let err = rec.push_frame(1.0, &[0.0, 0.0], Some(2.0), None).unwrap_err();
+        let err = rec
+            .push_frame(1.0, &[0.0, 0.0], Some(2.0), None)
+            .unwrap_err();
         assert!(matches!(err, RecordingError::TruthPresence { .. }));
         assert!(rec.select_gyros(&[5]).is_err());
         assert!(rec.slice(0..9).is_err());

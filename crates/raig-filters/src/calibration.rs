@@ -254,12 +254,18 @@ mod tests {
             period: Seconds(120.0),
         };
         let err = Calibration::from_recording(&rec, &too_long).unwrap_err();
-        assert!(err.to_string().contains("longer than the recording"), "{err}");
+        assert!(
+            err.to_string().contains("longer than the recording"),
+            "{err}"
+        );
         let tiny = CalibrationConfig {
             period: Seconds(0.05),
         };
         let err = Calibration::from_recording(&rec, &tiny).unwrap_err();
-        assert!(matches!(err, CalibrationError::TooFewFrames { frames: 5, .. }));
+        assert!(matches!(
+            err,
+            CalibrationError::TooFewFrames { frames: 5, .. }
+        ));
         let zero = CalibrationConfig {
             period: Seconds(0.0),
         };

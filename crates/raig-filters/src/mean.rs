@@ -126,7 +126,11 @@ mod tests {
         };
         let estimate = filter.step(&frame, 0.01);
         assert_eq!(estimate.rate_dps, 10.0);
-        approx::assert_relative_eq!(estimate.rate_std_dps.unwrap(), 0.5 / 3.0, max_relative = 1e-12);
+        approx::assert_relative_eq!(
+            estimate.rate_std_dps.unwrap(),
+            0.5 / 3.0,
+            max_relative = 1e-12
+        );
         assert_eq!(filter.diagnostics()["steps"], 1.0);
     }
 
@@ -141,10 +145,7 @@ mod tests {
         let json_text = serde_json::to_string(&config).unwrap();
         let back: Box<dyn FilterConfig> = from_json_str(&json_text, "<test>").unwrap();
         assert_eq!(serde_json::to_string(&back).unwrap(), json_text);
-        assert_eq!(
-            json_text,
-            r#"{"type":"mean","bias":{"type":"calibrated"}}"#
-        );
+        assert_eq!(json_text, r#"{"type":"mean","bias":{"type":"calibrated"}}"#);
     }
 
     #[test]

@@ -133,7 +133,9 @@ pub enum CsvError {
         second: usize,
     },
     /// A named column that is not in the header.
-    #[error("{path}, line 1: no column named `{name}` (the {role} column); the header has: {header}")]
+    #[error(
+        "{path}, line 1: no column named `{name}` (the {role} column); the header has: {header}"
+    )]
     MissingColumn {
         /// The file.
         path: String,
@@ -145,7 +147,9 @@ pub enum CsvError {
         header: String,
     },
     /// A gyro pattern that matches no column.
-    #[error("{path}, line 1: the gyro pattern `{pattern}` matches no column; the header has: {header}")]
+    #[error(
+        "{path}, line 1: the gyro pattern `{pattern}` matches no column; the header has: {header}"
+    )]
     NoMatch {
         /// The file.
         path: String,
@@ -163,7 +167,9 @@ pub enum CsvError {
         message: String,
     },
     /// No gyro columns at all.
-    #[error("{path}, line 1: no gyro columns (the header has only: {header}); name them with --gyros")]
+    #[error(
+        "{path}, line 1: no gyro columns (the header has only: {header}); name them with --gyros"
+    )]
     NoGyros {
         /// The file.
         path: String,
@@ -197,7 +203,9 @@ pub enum CsvError {
         field: String,
     },
     /// NaN or infinity.
-    #[error("{path}, line {line}, column {column} (`{name}`): `{field}` is not finite; expected a finite number")]
+    #[error(
+        "{path}, line {line}, column {column} (`{name}`): `{field}` is not finite; expected a finite number"
+    )]
     NonFinite {
         /// The file.
         path: String,
@@ -211,7 +219,9 @@ pub enum CsvError {
         field: String,
     },
     /// Time that does not increase.
-    #[error("{path}, line {line}: time {time_s} s is not after the previous row's {previous_s} s; timestamps must increase")]
+    #[error(
+        "{path}, line {line}: time {time_s} s is not after the previous row's {previous_s} s; timestamps must increase"
+    )]
     NonIncreasingTime {
         /// The file.
         path: String,
@@ -386,7 +396,10 @@ pub fn read_csv_from<R: Read>(
     };
 
     let mut record = csv::ByteRecord::new();
-    if !csv_reader.read_byte_record(&mut record).map_err(malformed)? {
+    if !csv_reader
+        .read_byte_record(&mut record)
+        .map_err(malformed)?
+    {
         return Err(CsvError::Empty {
             path: origin.into(),
         });
@@ -407,12 +420,11 @@ pub fn read_csv_from<R: Read>(
         .into_iter()
         .collect(),
     };
-    let mut recording = Recording::new(gyro_names.clone(), metadata).map_err(|source| {
-        CsvError::Recording {
+    let mut recording =
+        Recording::new(gyro_names.clone(), metadata).map_err(|source| CsvError::Recording {
             path: origin.into(),
             source,
-        }
-    })?;
+        })?;
 
     let parse = |record: &csv::ByteRecord, column: usize, line: u64| -> Result<f64, CsvError> {
         let bytes = &record[column];
@@ -441,7 +453,10 @@ pub fn read_csv_from<R: Read>(
     let mut rates = vec![0.0; plan.gyros.len()];
     let mut previous_time: Option<f64> = None;
     let mut row = 0usize;
-    while csv_reader.read_byte_record(&mut record).map_err(malformed)? {
+    while csv_reader
+        .read_byte_record(&mut record)
+        .map_err(malformed)?
+    {
         let byte = record.position().map_or(0, |p| p.byte());
         let line = csv_reader.get_mut().line_at(byte);
         if line != row as u64 + 2 {

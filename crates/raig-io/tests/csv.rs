@@ -34,7 +34,10 @@ fn selects_columns_by_name_and_glob_and_scales() {
         ..ColumnSelection::default()
     };
     let rec = read(text, &columns).unwrap();
-    assert_eq!(rec.gyro_names(), &["imu0_gz".to_string(), "imu1_gz".to_string()]);
+    assert_eq!(
+        rec.gyro_names(),
+        &["imu0_gz".to_string(), "imu1_gz".to_string()]
+    );
     assert_eq!(rec.frame(1).rates_dps, &[10.0, 20.0]);
     assert_eq!(rec.truth_rate_dps().unwrap(), &[2.5, 25.0]);
     assert_eq!(rec.metadata().scale_to_dps, 0.5);
@@ -59,14 +62,20 @@ fn empty_file() {
 #[test]
 fn header_without_rows() {
     let text = err("t_s,g0\n", &ColumnSelection::default());
-    assert!(text.contains("in.csv") && text.contains("no data rows"), "{text}");
+    assert!(
+        text.contains("in.csv") && text.contains("no data rows"),
+        "{text}"
+    );
 }
 
 #[test]
 fn missing_time_column() {
     let text = err("time,g0\n0,1\n", &ColumnSelection::default());
     assert!(text.contains("in.csv, line 1"), "{text}");
-    assert!(text.contains("`t_s`") && text.contains("time column"), "{text}");
+    assert!(
+        text.contains("`t_s`") && text.contains("time column"),
+        "{text}"
+    );
     assert!(text.contains("time, g0"), "lists the header: {text}");
 }
 
@@ -84,13 +93,19 @@ fn missing_truth_column() {
 fn duplicate_column() {
     let text = err("t_s,g0,g1,g0\n0,1,2,3\n", &ColumnSelection::default());
     assert!(text.contains("in.csv, line 1"), "{text}");
-    assert!(text.contains("`g0` appears twice (columns 2 and 4)"), "{text}");
+    assert!(
+        text.contains("`g0` appears twice (columns 2 and 4)"),
+        "{text}"
+    );
 }
 
 #[test]
 fn glob_matching_nothing() {
     let text = err("t_s,g0\n0,1\n", &gyros(&["imu*_gz"]));
-    assert!(text.contains("line 1") && text.contains("`imu*_gz` matches no column"), "{text}");
+    assert!(
+        text.contains("line 1") && text.contains("`imu*_gz` matches no column"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -101,7 +116,10 @@ fn invalid_glob() {
 
 #[test]
 fn non_numeric_field() {
-    let text = err("t_s,g0,g1\n0,1,2\n0.01,1,abc\n", &ColumnSelection::default());
+    let text = err(
+        "t_s,g0,g1\n0,1,2\n0.01,1,abc\n",
+        &ColumnSelection::default(),
+    );
     assert!(text.contains("in.csv, line 3, column 3 (`g1`)"), "{text}");
     assert!(text.contains("`abc` is not a number"), "{text}");
 }
@@ -115,7 +133,10 @@ fn empty_field() {
 #[test]
 fn nan_and_inf() {
     for bad in ["NaN", "inf", "-inf"] {
-        let text = err(&format!("t_s,g0\n0,1\n0.01,{bad}\n"), &ColumnSelection::default());
+        let text = err(
+            &format!("t_s,g0\n0,1\n0.01,{bad}\n"),
+            &ColumnSelection::default(),
+        );
         assert!(text.contains("line 3, column 2 (`g0`)"), "{text}");
         assert!(text.contains("is not finite"), "{text}");
     }
@@ -136,7 +157,10 @@ fn ragged_rows() {
 fn non_increasing_timestamps() {
     let text = err("t_s,g0\n0,1\n0.02,1\n0.02,1\n", &ColumnSelection::default());
     assert!(text.contains("in.csv, line 4"), "{text}");
-    assert!(text.contains("not after the previous row's 0.02 s"), "{text}");
+    assert!(
+        text.contains("not after the previous row's 0.02 s"),
+        "{text}"
+    );
     let text = err("t_s,g0\n0,1\n-1,1\n", &ColumnSelection::default());
     assert!(text.contains("line 3"), "{text}");
 }
@@ -155,9 +179,12 @@ fn bad_scale() {
 #[test]
 fn gaps_are_reported_not_filled() {
     let text = "t_s,g0\n0,1\n0.01,1\n0.02,1\n0.05,1\n0.06,1\n";
-    let (rec, report) =
-        read_csv_from(Cursor::new(text.as_bytes()), "in.csv", &ColumnSelection::default())
-            .unwrap();
+    let (rec, report) = read_csv_from(
+        Cursor::new(text.as_bytes()),
+        "in.csv",
+        &ColumnSelection::default(),
+    )
+    .unwrap();
     assert_eq!(rec.len(), 5, "every row kept");
     assert_eq!(report.gaps.len(), 1);
     assert_eq!(report.gaps[0].line, 5);
@@ -194,10 +221,14 @@ fn round_trip(rec: &Recording) -> Recording {
     write_csv_to(&mut bytes, rec).unwrap();
     let columns = ColumnSelection {
         truth_rate: rec.truth_rate_dps().map(|_| "truth_rate_dps".to_string()),
-        truth_heading: rec.truth_heading_deg().map(|_| "truth_heading_deg".to_string()),
+        truth_heading: rec
+            .truth_heading_deg()
+            .map(|_| "truth_heading_deg".to_string()),
         ..ColumnSelection::default()
     };
-    read_csv_from(Cursor::new(bytes), "mem.csv", &columns).unwrap().0
+    read_csv_from(Cursor::new(bytes), "mem.csv", &columns)
+        .unwrap()
+        .0
 }
 
 fn bits(values: &[f64]) -> Vec<u64> {
@@ -292,7 +323,11 @@ fn real_adis16405_loads_by_name() {
     assert_eq!(rec.n_gyros(), 1);
     assert!((rec.sample_rate_hz().unwrap() - 100.0).abs() < 1e-6);
     assert!((rec.duration_s() - 9999.99).abs() < 1e-6);
-    assert!(report.gaps.is_empty(), "{:?}", &report.gaps[..report.gaps.len().min(3)]);
+    assert!(
+        report.gaps.is_empty(),
+        "{:?}",
+        &report.gaps[..report.gaps.len().min(3)]
+    );
 }
 
 #[test]

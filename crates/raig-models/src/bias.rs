@@ -87,8 +87,8 @@ mod tests {
         )
         .unwrap_err();
         assert!(err.to_string().contains("sigma"), "{err}");
-        let err =
-            serde_json::from_str::<Box<dyn BiasModelConfig>>(r#"{"type": "nonesuch"}"#).unwrap_err();
+        let err = serde_json::from_str::<Box<dyn BiasModelConfig>>(r#"{"type": "nonesuch"}"#)
+            .unwrap_err();
         assert!(err.to_string().contains("nonesuch"), "{err}");
     }
 }

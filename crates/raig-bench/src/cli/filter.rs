@@ -1,0 +1,102 @@
+//! `raig filter`: calibrate, run a filter over a recording, write rate and heading as CSV.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+use raig_core::config::{BuildContext, FilterConfig, from_toml_str};
+use raig_core::{RateSampling, Seconds};
+use raig_filters::{Calibration, CalibrationConfig, run_filter};
+
+use super::columns::{ColumnArgs, ensure_parent, parse_seconds};
+use raig_bench::registry;
+
+/// How logged values relate to the motion (sets the heading integration rule).
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum SamplingArg {
+    /// Values are instantaneous rates: trapezoid rule.
+    Instantaneous,
+    /// Values are mean rates over the interval ending at their time stamp (integrating
+    /// loggers such as the paper's): rectangle sums.
+    IntervalMean,
+}
+
+/// Arguments of `raig filter`.
+#[derive(Debug, Args)]
+pub struct FilterArgs {
+    #[command(flatten)]
+    columns: ColumnArgs,
+    /// The filter, by name (see --help for the list).
+    #[arg(long, default_value = "mean", value_name = "NAME", long_help = filter_help())]
+    filter: String,
+    /// A filter config file (TOML, `type = "mean"` and its keys); overrides --filter.
+    #[arg(long, value_name = "FILTER.toml")]
+    config: Option<PathBuf>,
+    /// Length of the stationary segment at the start used to calibrate biases and noise
+    /// (e.g. 30s, 1min). It must end before the platform first moves.
+    #[arg(long, default_value = "30s", value_parser = parse_seconds, value_name = "DURATION")]
+    calibration: Seconds,
+    /// How to integrate the heading.
+    #[arg(long, value_enum, default_value = "instantaneous")]
+    sampling: SamplingArg,
+    /// Output CSV: t_s, rate_dps, heading_deg, and rate_std_dps where the filter has one.
+    #[arg(short, long, value_name = "OUT.csv")]
+    output: PathBuf,
+}
+
+fn filter_help() -> String {
+    let mut text = String::from("The filter, by name:\n");
+    for (name, about) in registry::FILTER_NAMES {
+        text.push_str(&format!("  {name:<10} {about}\n"));
+    }
+    text
+}
+
+pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
+    let config: Box<dyn FilterConfig> = match &args.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            from_toml_str(&text, &path.display().to_string())?
+        }
+        None => registry::filter_config(&args.filter).map_err(anyhow::Error::msg)?,
+    };
+    let (recording, _) = args.columns.read()?;
+    let calibration = Calibration::from_recording(
+        &recording,
+        &CalibrationConfig {
+            period: args.calibration,
+        },
+    )?;
+    for warning in &calibration.warnings {
+        eprintln!("warning: {}: {warning}", args.columns.input.display());
+    }
+    let context = BuildContext::new(recording.n_gyros(), calibration.initial.sample_period_s);
+    let mut filter = config.build(&context)?;
+    let sampling = match args.sampling {
+        SamplingArg::Instantaneous => RateSampling::Instantaneous,
+        SamplingArg::IntervalMean => RateSampling::IntervalMean,
+    };
+    let output = run_filter(&mut filter, &recording, &calibration.initial, sampling);
+
+    ensure_parent(&args.output)?;
+    let mut names = vec!["t_s", "rate_dps", "heading_deg"];
+    let mut columns: Vec<&[f64]> = vec![&output.time_s, &output.rate_dps, &output.heading_deg];
+    if let Some(std) = &output.rate_std_dps {
+        names.push("rate_std_dps");
+        columns.push(std);
+    }
+    raig_io::write_columns_csv(&args.output, &names, &columns)?;
+    eprintln!(
+        "{}: {} frames of {} gyros through `{}` (calibration {} s, {} frames); final heading {:.4} deg -> {}",
+        args.columns.input.display(),
+        recording.len(),
+        recording.n_gyros(),
+        filter.name(),
+        calibration.period_s,
+        calibration.frames,
+        output.heading_deg.last().copied().unwrap_or(0.0),
+        args.output.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,5 @@
+//! raig-bench: the experiment bench. Holds the `raig` command's building blocks (column flags,
+//! the registry of named filters) so the binary, the experiment runner and the benches share
+//! them.
+
+pub mod registry;

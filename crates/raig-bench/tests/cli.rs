@@ -1,0 +1,342 @@
+//! End-to-end tests of the `raig` command and the library paths behind it, on the real
+//! recordings in `shared/data` and on small generated files.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use raig_core::{RateFilter, RateSampling, Recording};
+use raig_filters::{Calibration, CalibrationConfig, MeanFilter, run_filter};
+use raig_io::{ColumnSelection, read_csv};
+
+/// The shared data folder: `RAIG_SHARED_DATA`, or `../shared/data` beside the repository.
+fn shared_data() -> PathBuf {
+    let dir = std::env::var_os("RAIG_SHARED_DATA").map_or_else(
+        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
+        PathBuf::from,
+    );
+    assert!(
+        dir.join("README.md").exists(),
+        "the real recordings are expected in {} (set RAIG_SHARED_DATA)",
+        dir.display()
+    );
+    dir
+}
+
+fn mimu(exp: u32) -> PathBuf {
+    shared_data().join(format!("real/mimu4444-array/exp{exp}.csv"))
+}
+
+fn adis() -> PathBuf {
+    shared_data().join("real/adis16405-static/session1.csv")
+}
+
+fn raig(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_raig"))
+        .args(args)
+        .output()
+        .expect("the raig binary runs");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn read_columns(path: &Path, columns: &[&str]) -> Vec<Vec<f64>> {
+    let selection = ColumnSelection {
+        gyros: columns.iter().map(|c| c.to_string()).collect(),
+        ..ColumnSelection::default()
+    };
+    let (rec, _) = read_csv(path, &selection).unwrap();
+    (0..rec.n_gyros())
+        .map(|i| rec.gyro_rates_dps(i).collect())
+        .collect()
+}
+
+#[test]
+fn info_describes_both_real_recordings() {
+    let m = mimu(1);
+    let (ok, stdout, stderr) = raig(&[
+        "info",
+        m.to_str().unwrap(),
+        "--gyros",
+        "imu*_gz",
+        "--scale",
+        "0.06097561",
+    ]);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("rows         37439"), "{stdout}");
+    assert!(stdout.contains("62.5000 Hz"), "{stdout}");
+    assert!(stdout.contains("imu7_gz"), "{stdout}");
+
+    let a = adis();
+    let (ok, stdout, stderr) = raig(&["info", a.to_str().unwrap(), "--gyros", "gz_dps", "--json"]);
+    assert!(ok, "{stderr}");
+    let json: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(json["rows"], 1_000_000);
+    assert!((json["sample_rate_hz"].as_f64().unwrap() - 100.0).abs() < 1e-6);
+    assert_eq!(json["gyros"][0]["name"], "gz_dps");
+}
+
+#[test]
+fn filter_mean_runs_on_both_real_recordings() {
+    let dir = temp_dir("filter_mean");
+    let out = dir.join("mimu.csv");
+    let m = mimu(1);
+    let (ok, _, stderr) = raig(&[
+        "filter",
+        m.to_str().unwrap(),
+        "--gyros",
+        "imu*_gz",
+        "--scale",
+        "0.06097561",
+        "--calibration",
+        "20s",
+        "--filter",
+        "mean",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    let header = std::fs::read_to_string(&out).unwrap();
+    assert!(header.starts_with("t_s,rate_dps,heading_deg,rate_std_dps\n"));
+    let cols = read_columns(&out, &["rate_dps", "heading_deg"]);
+    assert_eq!(cols[0].len(), 37_439);
+
+    let out = dir.join("adis.csv");
+    let a = adis();
+    let (ok, _, stderr) = raig(&[
+        "filter",
+        a.to_str().unwrap(),
+        "--gyros",
+        "gz_dps",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    let cols = read_columns(&out, &["rate_dps"]);
+    assert_eq!(cols[0].len(), 1_000_000);
+    // A static gyro after calibration: the mean rate over the record is near zero (the
+    // calibration removes the -0.29 deg/s bias; what remains is drift).
+    let mean = cols[0].iter().sum::<f64>() / cols[0].len() as f64;
+    assert!(mean.abs() < 0.05, "mean rate {mean} deg/s");
+}
+
+#[test]
+fn filter_errors_name_the_problem() {
+    let m = mimu(1);
+    let (ok, _, stderr) = raig(&[
+        "filter",
+        m.to_str().unwrap(),
+        "--gyros",
+        "gyro*",
+        "-o",
+        "/dev/null",
+    ]);
+    assert!(!ok);
+    assert!(stderr.contains("`gyro*` matches no column"), "{stderr}");
+    let (ok, _, stderr) = raig(&[
+        "filter",
+        m.to_str().unwrap(),
+        "--gyros",
+        "imu*_gz",
+        "--filter",
+        "magic",
+        "-o",
+        "/dev/null",
+    ]);
+    assert!(!ok);
+    assert!(stderr.contains("unknown filter `magic`"), "{stderr}");
+    let (ok, _, stderr) = raig(&[
+        "filter",
+        m.to_str().unwrap(),
+        "--calibration",
+        "soon",
+        "-o",
+        "/dev/null",
+    ]);
+    assert!(!ok);
+    assert!(stderr.contains("expected a duration"), "{stderr}");
+    let (ok, _, stderr) = raig(&[
+        "filter",
+        m.to_str().unwrap(),
+        "--gyros",
+        "imu*_gz",
+        "--calibration",
+        "2h",
+        "-o",
+        "/dev/null",
+    ]);
+    assert!(!ok);
+    assert!(stderr.contains("longer than the recording"), "{stderr}");
+}
+
+#[test]
+fn filter_reads_a_config_file_and_reports_bad_keys() {
+    let dir = temp_dir("filter_config");
+    let good = dir.join("mean.toml");
+    std::fs::write(&good, "type = \"mean\"\n[bias]\ntype = \"calibrated\"\n").unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "type = \"mean\"\nsmoothing = 3\n").unwrap();
+    let m = mimu(1);
+    let out = dir.join("out.csv");
+    let base = [
+        m.to_str().unwrap(),
+        "--gyros",
+        "imu*_gz",
+        "--calibration",
+        "20s",
+    ];
+    let mut args = vec!["filter"];
+    args.extend(base);
+    args.extend([
+        "--config",
+        good.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let (ok, _, stderr) = raig(&args);
+    assert!(ok, "{stderr}");
+    let mut args = vec!["filter"];
+    args.extend(base);
+    args.extend([
+        "--config",
+        bad.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let (ok, _, stderr) = raig(&args);
+    assert!(!ok);
+    assert!(
+        stderr.contains("bad.toml") && stderr.contains("smoothing"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn calibration_on_a_moving_start_warns() {
+    let m = mimu(1);
+    // 30 s runs past the first hold (0 to ~23 s) into the first rotation.
+    let (ok, _, stderr) = raig(&[
+        "filter",
+        m.to_str().unwrap(),
+        "--gyros",
+        "imu*_gz",
+        "--scale",
+        "0.06097561",
+        "--calibration",
+        "30s",
+        "-o",
+        temp_dir("moving").join("o.csv").to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    assert!(stderr.contains("does not look stationary"), "{stderr}");
+}
+
+/// Static holds of the MIMU4444 file, found as the data README says: 1-s blocks where every
+/// axis of the 8-IMU mean gyro spreads (standard deviation) less than 0.3 deg/s and the mean
+/// accelerometer less than 0.01 g. Returns frame ranges of runs of at least 5 such blocks.
+fn static_holds(path: &Path) -> Vec<std::ops::Range<usize>> {
+    let load = |pattern: &str, scale: f64| {
+        let selection = ColumnSelection {
+            gyros: vec![pattern.into()],
+            scale,
+            ..ColumnSelection::default()
+        };
+        read_csv(path, &selection).unwrap().0
+    };
+    let axis_means = |rec: &Recording, axis: usize| -> Vec<f64> {
+        // Columns come in file order imu0_x, imu0_y, imu0_z, imu1_x...: axis = i % 3.
+        rec.frames()
+            .map(|f| {
+                f.rates_dps.iter().skip(axis).step_by(3).sum::<f64>()
+                    / (f.rates_dps.len() / 3) as f64
+            })
+            .collect()
+    };
+    let gyro = load("imu*_g?", 1.0 / 16.4);
+    let accel = load("imu*_a?", 1.0 / 2048.0);
+    let series: Vec<(Vec<f64>, f64)> = (0..3)
+        .map(|a| (axis_means(&gyro, a), 0.3))
+        .chain((0..3).map(|a| (axis_means(&accel, a), 0.01)))
+        .collect();
+    let block = 62; // frames per second at 62.5 Hz, rounded down
+    let blocks = gyro.len() / block;
+    let still: Vec<bool> = (0..blocks)
+        .map(|b| {
+            series.iter().all(|(s, limit)| {
+                let part = &s[b * block..(b + 1) * block];
+                let mean = part.iter().sum::<f64>() / block as f64;
+                let var = part.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>();
+                (var / (block - 1) as f64).sqrt() < *limit
+            })
+        })
+        .collect();
+    let mut holds = Vec::new();
+    let mut b = 0;
+    while b < blocks {
+        if still[b] {
+            let start = b;
+            while b < blocks && still[b] {
+                b += 1;
+            }
+            if b - start >= 5 {
+                holds.push(start * block..b * block);
+            }
+        } else {
+            b += 1;
+        }
+    }
+    holds
+}
+
+/// The foundation issue's acceptance: on a MIMU4444 static hold the mean-filter rate is within
+/// 0.05 deg/s of zero after calibration (20 s, inside the first hold). Checked on every hold of
+/// both files: the hold-averaged rate, which is what a bias error shows as.
+#[test]
+fn mean_filter_is_near_zero_on_mimu4444_static_holds() {
+    for exp in [1, 2] {
+        let path = mimu(exp);
+        let holds = static_holds(&path);
+        assert!(
+            holds.len() >= 15,
+            "exp{exp}: found only {} holds",
+            holds.len()
+        );
+        let selection = ColumnSelection {
+            gyros: vec!["imu*_gz".into()],
+            scale: 1.0 / 16.4,
+            ..ColumnSelection::default()
+        };
+        let (rec, _) = read_csv(&path, &selection).unwrap();
+        let cal = Calibration::from_recording(
+            &rec,
+            &CalibrationConfig {
+                period: raig_core::Seconds(20.0),
+            },
+        )
+        .unwrap();
+        assert!(cal.warnings.is_empty(), "{:?}", cal.warnings);
+        let mut filter = MeanFilter::new(rec.n_gyros());
+        assert_eq!(filter.name(), "mean");
+        let out = run_filter(&mut filter, &rec, &cal.initial, RateSampling::Instantaneous);
+        let mut worst: f64 = 0.0;
+        for hold in &holds {
+            let part = &out.rate_dps[hold.clone()];
+            let mean = part.iter().sum::<f64>() / part.len() as f64;
+            eprintln!(
+                "exp{exp} hold {:7.2}-{:7.2} s: mean rate {mean:+.4} deg/s",
+                rec.time_s()[hold.start],
+                rec.time_s()[hold.end - 1]
+            );
+            worst = worst.max(mean.abs());
+        }
+        assert!(worst < 0.05, "exp{exp}: worst hold-mean rate {worst} deg/s");
+    }
+}
