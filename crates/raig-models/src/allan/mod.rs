@@ -1,0 +1,16 @@
+//! Noise characterisation of gyros: Allan-family deviations (`deviation`), their confidence
+//! intervals (`edf`), the IEEE Std 952 noise terms read off and fitted from a curve (`terms`),
+//! the correlation between gyros (`correlation`) and the virtual-gyro scaling with n (`scaling`).
+//!
+//! Conventions: inputs are rates in deg/s sampled every `tau0_s` seconds (or angles in deg);
+//! deviations come out in deg/s; noise terms carry their unit in their name.
+
+pub mod correlation;
+pub mod deviation;
+pub mod edf;
+pub mod terms;
+
+pub use correlation::{CorrelationMatrix, correlation_matrix};
+pub use deviation::{AllanCurve, AllanError, CurvePoint, Deviation, Phase, TauSet, allan_curves};
+pub use edf::{EDF_METHOD, ONE_SIGMA};
+pub use terms::{FittedTerms, KalibrImu, NoiseReport, ReadOffTerm, noise_report};
