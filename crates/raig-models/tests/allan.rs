@@ -263,7 +263,7 @@ fn noise_terms_are_recovered_within_ten_percent() {
         .map(|k| 10f64.powf(-1.0 + k as f64 * 0.015))
         .map(|tau| gyro.avar(tau).sqrt())
         .fold(f64::INFINITY, f64::min);
-    let known_b = floor / 0.664_282_410_457_754_1 * 3600.0;
+    let known_b = floor / 0.664_282_470_267_960_1 * 3600.0;
     let known_n = gyro.arw_deg_per_sqrt_s * 60.0;
     let known_k = gyro.rrw_deg_per_s_per_sqrt_s * 3600.0 * 60.0;
     let series: Vec<Vec<f64>> = (0..4).map(|seed| gyro.generate(4_000_000, seed)).collect();

@@ -11,7 +11,7 @@ use statrs::distribution::{ChiSquared, ContinuousCDF};
 use super::deviation::{CurvePoint, Deviation};
 
 /// One-sigma confidence, erf(1/sqrt(2)).
-pub const ONE_SIGMA: f64 = 0.682_689_492_137_085_9;
+pub const ONE_SIGMA: f64 = 0.682_689_492_137_086;
 
 /// How raig computes EDF, for reports.
 pub const EDF_METHOD: &str = "NIST SP 1065 Table 5 simple EDF (Stein 1985) with the noise type from the local slope; \

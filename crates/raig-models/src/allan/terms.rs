@@ -12,7 +12,7 @@ use serde::Serialize;
 use super::deviation::AllanCurve;
 
 /// sqrt(2 ln 2 / pi): the flat floor of a bias-instability (flicker) term, sigma = 0.664 B.
-pub const FLICKER_FLOOR: f64 = 0.664_282_410_457_754_1;
+pub const FLICKER_FLOOR: f64 = 0.664_282_470_267_960_1;
 
 /// A slope counts as a term's own when within this of the term's slope.
 pub const SLOPE_TOLERANCE: f64 = 0.12;
