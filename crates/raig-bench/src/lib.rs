@@ -2,4 +2,5 @@
 //! the registry of named filters) so the binary, the experiment runner and the benches share
 //! them.
 
+pub mod plot;
 pub mod registry;

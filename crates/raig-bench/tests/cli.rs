@@ -340,3 +340,71 @@ fn mean_filter_is_near_zero_on_mimu4444_static_holds() {
         assert!(worst < 0.05, "exp{exp}: worst hold-mean rate {worst} deg/s");
     }
 }
+
+/// The ADIS16405 static session: the data README expects an angle random walk of about
+/// 2.4 deg/sqrt(h) and an Allan-deviation floor of about 26 deg/h near tau = 100 s (x axis).
+#[test]
+fn noise_terms_of_the_adis16405_match_the_data_readme() {
+    let a = adis();
+    let (ok, stdout, stderr) = raig(&["noise", a.to_str().unwrap(), "--gyros", "gx_dps", "--json"]);
+    assert!(ok, "{stderr}");
+    let json: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let terms = &json[0]["terms"];
+    let arw = terms["arw_deg_per_sqrt_h"]["value"].as_f64().unwrap();
+    let floor = terms["bias_stability_deg_per_h"].as_f64().unwrap();
+    let tau = terms["tau_at_minimum_s"].as_f64().unwrap();
+    eprintln!("ADIS16405 x: ARW {arw:.3} deg/sqrt(h), floor {floor:.2} deg/h at {tau:.0} s");
+    assert!((arw / 2.4 - 1.0).abs() < 0.10, "ARW {arw}");
+    assert!((floor / 26.0 - 1.0).abs() < 0.15, "floor {floor}");
+    assert!((30.0..=300.0).contains(&tau), "floor at {tau} s");
+}
+
+#[test]
+fn allan_writes_csv_and_plot_and_refuses_uneven_time() {
+    let dir = temp_dir("allan");
+    let csv = dir.join("allan.csv");
+    let png = dir.join("allan.png");
+    let m = mimu(1);
+    let (ok, _, stderr) = raig(&[
+        "allan",
+        m.to_str().unwrap(),
+        "--gyros",
+        "imu*_gz",
+        "--scale",
+        "0.06097561",
+        "-o",
+        csv.to_str().unwrap(),
+        "--plot",
+        png.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let header = text.lines().next().unwrap();
+    assert!(
+        header.starts_with("gyro,tau_s,m,n_terms,oadev,oadev_lo,oadev_hi,oadev_n_terms,adev"),
+        "{header}"
+    );
+    assert!(
+        text.lines().any(|l| l.starts_with("mean,")),
+        "the all-gyro mean is included"
+    );
+    assert!(
+        !text.contains("NaN") && !text.contains("inf"),
+        "no non-finite values"
+    );
+    let png_bytes = std::fs::read(&png).unwrap();
+    assert!(png_bytes.starts_with(b"\x89PNG") && png_bytes.len() > 10_000);
+
+    let uneven = dir.join("uneven.csv");
+    std::fs::write(
+        &uneven,
+        "t_s,g0\n0,1\n0.01,2\n0.02,1\n0.05,3\n0.06,1\n0.07,2\n",
+    )
+    .unwrap();
+    let (ok, _, stderr) = raig(&["allan", uneven.to_str().unwrap()]);
+    assert!(!ok);
+    assert!(
+        stderr.contains("not uniform") && stderr.contains("tolerance 5%"),
+        "{stderr}"
+    );
+}

@@ -1,5 +1,6 @@
 //! Command-line parsing (clap) and dispatch for `raig`; errors are reported once, here.
 
+mod analysis;
 mod columns;
 mod filter;
 mod info;
@@ -25,6 +26,14 @@ enum Command {
     Info(info::InfoArgs),
     /// Fuse the gyros of a recording into one rate (deg/s) and heading (deg).
     Filter(filter::FilterArgs),
+    /// Allan-family deviations (deg/s) per gyro and for the all-gyro mean.
+    Allan(analysis::AllanArgs),
+    /// IEEE Std 952 noise terms (ARW deg/sqrt(h), bias instability deg/h, RRW deg/h/sqrt(h)...).
+    Noise(analysis::NoiseArgs),
+    /// Correlation between gyros of their low-passed zero-rate signal (Fig. 4).
+    Correlate(analysis::CorrelateArgs),
+    /// ARW and bias stability of the mean of n random gyros against 1/sqrt(n) (Fig. 6).
+    Scaling(analysis::ScalingArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -32,6 +41,10 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info(args) => info::run(&args),
         Command::Filter(args) => filter::run(&args),
+        Command::Allan(args) => analysis::run_allan(&args),
+        Command::Noise(args) => analysis::run_noise(&args),
+        Command::Correlate(args) => analysis::run_correlate(&args),
+        Command::Scaling(args) => analysis::run_scaling(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

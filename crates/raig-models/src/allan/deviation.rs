@@ -15,6 +15,11 @@ use super::edf;
 /// The fewest terms behind a reported value. Taus with fewer are skipped and listed.
 pub const MIN_TERMS: usize = 2;
 
+/// The fewest independent averaging intervals (record length / tau) a point needs to count for
+/// the curve's minimum: with fewer, its uncertainty (EDF of order N/m for white, flicker and
+/// random-walk FM) is too large to define a floor.
+pub const MIN_FLOOR_INTERVALS: f64 = 20.0;
+
 /// Which deviation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -255,7 +260,9 @@ pub fn uniform_sample_period(time_s: &[f64], tolerance: f64) -> Result<f64, Alla
             });
         }
     }
-    Ok(nominal)
+    // Uniform within tolerance: the mean step is the most accurate period (the median of
+    // rounded time stamps carries their rounding).
+    Ok((time_s[time_s.len() - 1] - time_s[0]) / (time_s.len() - 1) as f64)
 }
 
 /// An angle (phase) series, deg, at a fixed sample period: what every deviation is computed
@@ -540,11 +547,17 @@ impl AllanCurve {
         })
     }
 
-    /// The point with the smallest deviation.
+    /// The point with the smallest deviation among those with at least
+    /// [`MIN_FLOOR_INTERVALS`] independent intervals (the last, sparse taus are too uncertain to
+    /// define a floor); the overall minimum when no point has that many.
     pub fn minimum(&self) -> Option<&CurvePoint> {
+        let intervals = |p: &CurvePoint| self.n_phase.saturating_sub(1) as f64 / p.m as f64;
+        let by_dev = |a: &&CurvePoint, b: &&CurvePoint| a.dev_dps.total_cmp(&b.dev_dps);
         self.points
             .iter()
-            .min_by(|a, b| a.dev_dps.total_cmp(&b.dev_dps))
+            .filter(|p| intervals(p) >= MIN_FLOOR_INTERVALS)
+            .min_by(by_dev)
+            .or_else(|| self.points.iter().min_by(by_dev))
     }
 
     /// The deviation at `tau_s` by log-log interpolation between neighbouring points, or

@@ -1,0 +1,296 @@
+//! PNG figures with plotters: log-log deviation plots with reference lines and marked points,
+//! linear line plots and correlation heatmaps. Text uses the embedded DejaVu Sans font, so
+//! figures render the same on machines without system fonts.
+
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+/// DejaVu Sans (Bitstream Vera licence, see `assets/DejaVuSans-LICENSE.txt`).
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // The font is embedded and known valid; failure would be a build defect.
+        plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
+            .map_err(|_| ())
+            .expect("embedded DejaVu Sans parses");
+    });
+}
+
+/// How a series is drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Style {
+    /// A solid line.
+    Line,
+    /// A thin line with circles at the points.
+    LineMarkers,
+    /// A dashed reference line.
+    Dashed,
+    /// Only markers.
+    Markers,
+}
+
+/// One named series of (x, y) points.
+#[derive(Clone, Debug)]
+pub struct Series {
+    /// Legend label (empty: not in the legend).
+    pub label: String,
+    /// The points.
+    pub points: Vec<(f64, f64)>,
+    /// How to draw it.
+    pub style: Style,
+    /// Palette index (or `None` for grey).
+    pub color: Option<usize>,
+}
+
+/// A figure with labelled axes and a legend.
+#[derive(Clone, Debug)]
+pub struct Figure {
+    /// Title.
+    pub title: String,
+    /// X axis label, with unit.
+    pub x_label: String,
+    /// Y axis label, with unit.
+    pub y_label: String,
+    /// Log-scaled axes.
+    pub log_x: bool,
+    /// Log-scaled y axis.
+    pub log_y: bool,
+    /// The series.
+    pub series: Vec<Series>,
+    /// Labelled points to mark (x, y, text).
+    pub marks: Vec<(f64, f64, String)>,
+}
+
+fn color(index: Option<usize>) -> RGBColor {
+    match index {
+        Some(i) => {
+            let p = Palette99::pick(i).to_rgba();
+            RGBColor(p.0, p.1, p.2)
+        }
+        None => RGBColor(150, 150, 150),
+    }
+}
+
+fn bounds(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite() && (!log || *v > 0.0)) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (1.0, 10.0);
+    }
+    if log {
+        let (a, b) = (lo.log10().floor(), hi.log10().ceil());
+        let b = if b <= a { a + 1.0 } else { b };
+        (10f64.powf(a), 10f64.powf(b))
+    } else {
+        let pad = ((hi - lo) * 0.05).max(1e-12);
+        (lo - pad, hi + pad)
+    }
+}
+
+type PlotError = Box<dyn std::error::Error + Send + Sync>;
+
+impl Figure {
+    /// Render to a PNG of `width` x `height` pixels.
+    pub fn save_png(&self, path: &Path, width: u32, height: u32) -> Result<(), PlotError> {
+        register_font();
+        let all = || self.series.iter().flat_map(|s| s.points.iter().copied());
+        let (x0, x1) = bounds(all().map(|p| p.0), self.log_x);
+        let (y0, y1) = bounds(all().map(|p| p.1), self.log_y);
+        let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut builder = ChartBuilder::on(&root);
+        builder
+            .caption(&self.title, ("sans-serif", 22))
+            .margin(14)
+            .x_label_area_size(48)
+            .y_label_area_size(78);
+        macro_rules! draw {
+            ($chart:expr) => {{
+                let mut chart = $chart;
+                chart
+                    .configure_mesh()
+                    .x_desc(&self.x_label)
+                    .y_desc(&self.y_label)
+                    .label_style(("sans-serif", 14))
+                    .axis_desc_style(("sans-serif", 16))
+                    .x_label_formatter(&|v| format_tick(*v))
+                    .y_label_formatter(&|v| format_tick(*v))
+                    .draw()?;
+                for s in &self.series {
+                    let c = color(s.color);
+                    let pts: Vec<(f64, f64)> = s
+                        .points
+                        .iter()
+                        .copied()
+                        .filter(|p| p.0.is_finite() && p.1.is_finite())
+                        .collect();
+                    let anno = match s.style {
+                        Style::Line => {
+                            chart.draw_series(LineSeries::new(pts, c.stroke_width(2)))?
+                        }
+                        Style::LineMarkers => {
+                            chart.draw_series(LineSeries::new(pts.clone(), c.stroke_width(1)))?;
+                            chart.draw_series(pts.iter().map(|p| Circle::new(*p, 3, c.filled())))?
+                        }
+                        Style::Markers => {
+                            chart.draw_series(pts.iter().map(|p| Circle::new(*p, 3, c.filled())))?
+                        }
+                        Style::Dashed => chart.draw_series(DashedLineSeries::new(
+                            pts,
+                            8,
+                            5,
+                            c.stroke_width(1),
+                        ))?,
+                    };
+                    if !s.label.is_empty() {
+                        anno.label(s.label.clone()).legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                        });
+                    }
+                }
+                for (x, y, text) in &self.marks {
+                    chart.draw_series(std::iter::once(Cross::new(
+                        (*x, *y),
+                        7,
+                        BLACK.stroke_width(2),
+                    )))?;
+                    // Labels in the right half of the plot are written to the left of the mark.
+                    let right_half = if self.log_x {
+                        x.ln() > (x0.ln() + x1.ln()) / 2.0
+                    } else {
+                        *x > (x0 + x1) / 2.0
+                    };
+                    let anchor = if right_half { HPos::Right } else { HPos::Left };
+                    let style = ("sans-serif", 14)
+                        .into_font()
+                        .into_text_style(&root)
+                        .pos(Pos::new(anchor, VPos::Bottom));
+                    chart.draw_series(std::iter::once(Text::new(text.clone(), (*x, *y), style)))?;
+                }
+                if self.series.iter().any(|s| !s.label.is_empty()) {
+                    chart
+                        .configure_series_labels()
+                        .background_style(WHITE.mix(0.85))
+                        .border_style(BLACK)
+                        .label_font(("sans-serif", 13))
+                        .position(SeriesLabelPosition::UpperRight)
+                        .draw()?;
+                }
+            }};
+        }
+        match (self.log_x, self.log_y) {
+            (true, true) => {
+                draw!(builder.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?)
+            }
+            (true, false) => draw!(builder.build_cartesian_2d((x0..x1).log_scale(), y0..y1)?),
+            (false, true) => draw!(builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale())?),
+            (false, false) => draw!(builder.build_cartesian_2d(x0..x1, y0..y1)?),
+        }
+        root.present()?;
+        Ok(())
+    }
+}
+
+fn format_tick(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 {
+        "0".into()
+    } else if !(1e-3..1e5).contains(&a) {
+        format!("{v:.0e}")
+    } else if a >= 100.0 {
+        format!("{v:.0}")
+    } else {
+        let s = format!("{v:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
+
+/// A square heatmap of `values` (row-major, `names.len()` squared) on a blue-white-red scale
+/// from `-limit` to `+limit`.
+pub fn heatmap(
+    path: &Path,
+    title: &str,
+    names: &[String],
+    values: &[f64],
+    limit: f64,
+) -> Result<(), PlotError> {
+    register_font();
+    let n = names.len();
+    let root = BitMapBackend::new(path, (760, 700)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (main, bar) = root.split_horizontally(640);
+    let mut chart = ChartBuilder::on(&main)
+        .caption(title, ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0..n, 0..n)?;
+    let step = n.div_ceil(12).max(1);
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("gyro")
+        .y_desc("gyro")
+        .x_labels(n.min(12))
+        .y_labels(n.min(12))
+        .label_style(("sans-serif", 12))
+        .x_label_formatter(&|i| {
+            if i % step == 0 {
+                format!("{}", i + 1)
+            } else {
+                String::new()
+            }
+        })
+        .y_label_formatter(&|i| {
+            if i % step == 0 {
+                format!("{}", i + 1)
+            } else {
+                String::new()
+            }
+        })
+        .draw()?;
+    let shade = |v: f64| -> RGBColor {
+        let t = (v / limit).clamp(-1.0, 1.0);
+        if t >= 0.0 {
+            let k = (255.0 * (1.0 - t)) as u8;
+            RGBColor(255, k, k)
+        } else {
+            let k = (255.0 * (1.0 + t)) as u8;
+            RGBColor(k, k, 255)
+        }
+    };
+    chart.draw_series((0..n * n).map(|k| {
+        let (i, j) = (k / n, k % n);
+        Rectangle::new([(j, n - 1 - i), (j + 1, n - i)], shade(values[k]).filled())
+    }))?;
+    // Colour bar.
+    let mut bar_chart = ChartBuilder::on(&bar)
+        .margin_top(40)
+        .margin_bottom(50)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..1.0, -limit..limit)?;
+    bar_chart
+        .configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .label_style(("sans-serif", 12))
+        .y_label_formatter(&|v| format!("{v:.2}"))
+        .draw()?;
+    let steps = 100;
+    bar_chart.draw_series((0..steps).map(|s| {
+        let a = -limit + 2.0 * limit * s as f64 / steps as f64;
+        let b = -limit + 2.0 * limit * (s + 1) as f64 / steps as f64;
+        Rectangle::new([(0.0, a), (1.0, b)], shade((a + b) / 2.0).filled())
+    }))?;
+    root.present()?;
+    Ok(())
+}

@@ -1,0 +1,131 @@
+//! Virtual-gyro scaling (the paper's Fig. 6): angle random walk and bias stability of the mean
+//! of n randomly chosen gyros, for each n, against the 1/sqrt(n) law.
+
+use rand::SeedableRng;
+use rand::rngs::Xoshiro256PlusPlus;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::deviation::{AllanCurve, AllanError, Deviation, Phase, TauSet};
+use super::edf::ONE_SIGMA;
+
+/// One row of the scaling table.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ScalingRow {
+    /// Gyros averaged.
+    pub n: usize,
+    /// Random subsets drawn (1 when n is every gyro).
+    pub draws: usize,
+    /// Mean over draws of the OADEV at tau = 1 s, deg/sqrt(h).
+    pub arw_deg_per_sqrt_h: f64,
+    /// Mean over draws of the OADEV minimum, deg/h.
+    pub bias_stability_deg_per_h: f64,
+    /// The n = 1 value divided by sqrt(n), deg/sqrt(h).
+    pub arw_ideal_deg_per_sqrt_h: f64,
+    /// The n = 1 value divided by sqrt(n), deg/h.
+    pub bias_stability_ideal_deg_per_h: f64,
+}
+
+/// The seed of draw `draw` at size `n`: every (n, draw) has its own stream, so results do not
+/// depend on the order or threads that compute them.
+fn draw_seed(seed: u64, n: usize, draw: usize) -> u64 {
+    let mut z = seed
+        ^ (n as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (draw as u64).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// ARW (OADEV at 1 s, deg/sqrt(h)) and bias stability (OADEV minimum, deg/h) of one series.
+fn arw_and_stability(rates: &[f64], tau0_s: f64) -> Result<(f64, f64), AllanError> {
+    let phase = Phase::from_rates(rates, tau0_s)?;
+    let curve = AllanCurve::compute(
+        &phase,
+        Deviation::Oadev,
+        &TauSet::LogPerDecade(10),
+        ONE_SIGMA,
+    )?;
+    let arw = curve.at_tau(1.0).ok_or(AllanError::TooShort {
+        samples: rates.len(),
+        deviation: Deviation::Oadev,
+        needed: (4.0 / tau0_s).ceil() as usize,
+        min_terms: 2,
+    })?;
+    let minimum = curve.minimum().map_or(f64::NAN, |p| p.dev_dps);
+    Ok((arw * 60.0, minimum * 3600.0))
+}
+
+/// Scaling of the mean of `n` gyros for every `n` in `ns` (each at most the number of series),
+/// `draws` random subsets per n, seeded by `seed`. Deterministic whatever the thread count.
+pub fn virtual_gyro_scaling(
+    series_dps: &[Vec<f64>],
+    tau0_s: f64,
+    ns: &[usize],
+    draws: usize,
+    seed: u64,
+) -> Result<Vec<ScalingRow>, AllanError> {
+    let total = series_dps.len();
+    let len = series_dps.iter().map(Vec::len).min().unwrap_or(0);
+    if total == 0 || len == 0 {
+        return Err(AllanError::Empty);
+    }
+    let cases: Vec<(usize, usize)> = ns
+        .iter()
+        .filter(|&&n| n >= 1 && n <= total)
+        .flat_map(|&n| {
+            let d = if n == total { 1 } else { draws.max(1) };
+            (0..d).map(move |draw| (n, draw))
+        })
+        .collect();
+    let values: Vec<(usize, f64, f64)> = cases
+        .par_iter()
+        .map(|&(n, draw)| {
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(draw_seed(seed, n, draw));
+            let chosen = rand::seq::index::sample(&mut rng, total, n).into_vec();
+            let mut mean = vec![0.0; len];
+            for &g in &chosen {
+                for (m, v) in mean.iter_mut().zip(&series_dps[g][..len]) {
+                    *m += v;
+                }
+            }
+            mean.iter_mut().for_each(|m| *m /= n as f64);
+            let (arw, bs) = arw_and_stability(&mean, tau0_s)?;
+            Ok((n, arw, bs))
+        })
+        .collect::<Result<_, AllanError>>()?;
+    let mut rows: Vec<ScalingRow> = Vec::new();
+    for &(n, arw, bs) in &values {
+        match rows.last_mut() {
+            Some(row) if row.n == n => {
+                row.draws += 1;
+                row.arw_deg_per_sqrt_h += arw;
+                row.bias_stability_deg_per_h += bs;
+            }
+            _ => rows.push(ScalingRow {
+                n,
+                draws: 1,
+                arw_deg_per_sqrt_h: arw,
+                bias_stability_deg_per_h: bs,
+                arw_ideal_deg_per_sqrt_h: 0.0,
+                bias_stability_ideal_deg_per_h: 0.0,
+            }),
+        }
+    }
+    for row in &mut rows {
+        row.arw_deg_per_sqrt_h /= row.draws as f64;
+        row.bias_stability_deg_per_h /= row.draws as f64;
+    }
+    let (arw1, bs1) = rows
+        .iter()
+        .find(|r| r.n == 1)
+        .map_or((f64::NAN, f64::NAN), |r| {
+            (r.arw_deg_per_sqrt_h, r.bias_stability_deg_per_h)
+        });
+    for row in &mut rows {
+        let root = (row.n as f64).sqrt();
+        row.arw_ideal_deg_per_sqrt_h = arw1 / root;
+        row.bias_stability_ideal_deg_per_h = bs1 / root;
+    }
+    Ok(rows)
+}
