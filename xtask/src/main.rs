@@ -1,6 +1,8 @@
 //! `cargo xtask`: project automation (rust-analyzer's pattern). `reproduce` re-creates the
 //! paper's results; `bench` compares raig with its Python peers side by side.
 
+mod bench;
+
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
@@ -14,6 +16,13 @@ struct Xtask {
 
 #[derive(Debug, Subcommand)]
 enum Task {
+    /// Time raig beside its Python peers on the same data (installs them into a local venv)
+    /// and check that the values agree.
+    Bench {
+        /// Which comparison: allan, or all.
+        #[arg(default_value = "all")]
+        what: String,
+    },
     /// Reproduce every published result of the RAIG paper on the built-in simulator and write
     /// one report that sets raig's numbers beside the paper's.
     Reproduce {
@@ -29,6 +38,21 @@ enum Task {
 fn main() -> ExitCode {
     let args = Xtask::parse();
     match args.task {
+        Task::Bench { what } => {
+            let result = match what.as_str() {
+                "allan" | "all" => bench::allan(),
+                other => Err(anyhow::anyhow!(
+                    "unknown comparison `{other}`; expected allan or all"
+                )),
+            };
+            match result {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
         Task::Reproduce { quick, out } => {
             eprintln!(
                 "cargo xtask reproduce{}: not available yet.\n\

@@ -413,47 +413,87 @@ fn check_finite(values: &[f64]) -> Result<(), AllanError> {
     }
 }
 
-const LANES: usize = 8;
-
-/// `sum (a - 2b + c)^2` over equal-length slices, in 8 fixed lanes (vectorisable, and the same
-/// order on every run).
+/// `sum (a - 2b + c)^2` over equal-length slices (the overlapping Allan sum), compiled for the
+/// best instruction set of the CPU at run time (pulp dispatch: AVX-512, AVX2+FMA or SSE2).
+/// Four vector accumulators in a fixed order: the same result on every run of one machine.
 fn sum_sq_second_diff(a: &[f64], b: &[f64], c: &[f64]) -> f64 {
-    let mut acc = [0.0f64; LANES];
-    let chunks = a.len() / LANES;
-    for k in 0..chunks {
-        let r = k * LANES..(k + 1) * LANES;
-        let (ca, cb, cc) = (&a[r.clone()], &b[r.clone()], &c[r]);
-        for l in 0..LANES {
-            let d = ca[l] - 2.0 * cb[l] + cc[l];
-            acc[l] += d * d;
-        }
-    }
-    let mut s: f64 = acc.iter().sum();
-    for i in chunks * LANES..a.len() {
-        let d = a[i] - 2.0 * b[i] + c[i];
-        s += d * d;
-    }
-    s
+    pulp::Arch::new().dispatch(SecondDiff { a, b, c })
 }
 
-/// `sum (a - 3b + 3c - d)^2` over equal-length slices, in 8 fixed lanes.
+/// `sum (a - 3b + 3c - d)^2` (the overlapping Hadamard sum), dispatched the same way.
 fn sum_sq_third_diff(a: &[f64], b: &[f64], c: &[f64], d: &[f64]) -> f64 {
-    let mut acc = [0.0f64; LANES];
-    let chunks = a.len() / LANES;
-    for k in 0..chunks {
-        let r = k * LANES..(k + 1) * LANES;
-        let (ca, cb, cc, cd) = (&a[r.clone()], &b[r.clone()], &c[r.clone()], &d[r]);
-        for l in 0..LANES {
-            let h = ca[l] - 3.0 * cb[l] + 3.0 * cc[l] - cd[l];
-            acc[l] += h * h;
+    pulp::Arch::new().dispatch(ThirdDiff { a, b, c, d })
+}
+
+struct SecondDiff<'a> {
+    a: &'a [f64],
+    b: &'a [f64],
+    c: &'a [f64],
+}
+
+impl pulp::WithSimd for SecondDiff<'_> {
+    type Output = f64;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) -> f64 {
+        let (a, a_tail) = S::as_simd_f64s(self.a);
+        let (b, b_tail) = S::as_simd_f64s(self.b);
+        let (c, c_tail) = S::as_simd_f64s(self.c);
+        let minus_two = simd.splat_f64s(-2.0);
+        let zero = simd.splat_f64s(0.0);
+        let mut acc = [zero; 4];
+        let blocks = a.len() / 4;
+        for k in 0..blocks {
+            for l in 0..4 {
+                let i = 4 * k + l;
+                let d = simd.mul_add_f64s(minus_two, b[i], simd.add_f64s(a[i], c[i]));
+                acc[l] = simd.mul_add_f64s(d, d, acc[l]);
+            }
         }
+        for i in 4 * blocks..a.len() {
+            let d = simd.mul_add_f64s(minus_two, b[i], simd.add_f64s(a[i], c[i]));
+            acc[0] = simd.mul_add_f64s(d, d, acc[0]);
+        }
+        let total = simd.add_f64s(simd.add_f64s(acc[0], acc[1]), simd.add_f64s(acc[2], acc[3]));
+        let mut s = simd.reduce_sum_f64s(total);
+        for ((x, y), z) in a_tail.iter().zip(b_tail).zip(c_tail) {
+            let d = x - 2.0 * y + z;
+            s += d * d;
+        }
+        s
     }
-    let mut s: f64 = acc.iter().sum();
-    for i in chunks * LANES..a.len() {
-        let h = a[i] - 3.0 * b[i] + 3.0 * c[i] - d[i];
-        s += h * h;
+}
+
+struct ThirdDiff<'a> {
+    a: &'a [f64],
+    b: &'a [f64],
+    c: &'a [f64],
+    d: &'a [f64],
+}
+
+impl pulp::WithSimd for ThirdDiff<'_> {
+    type Output = f64;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) -> f64 {
+        let (a, a_tail) = S::as_simd_f64s(self.a);
+        let (b, b_tail) = S::as_simd_f64s(self.b);
+        let (c, c_tail) = S::as_simd_f64s(self.c);
+        let (d, d_tail) = S::as_simd_f64s(self.d);
+        let three = simd.splat_f64s(3.0);
+        let mut acc = [simd.splat_f64s(0.0); 2];
+        for i in 0..a.len() {
+            // a - 3b + 3c - d = (a - d) + 3 (c - b)
+            let h = simd.mul_add_f64s(three, simd.sub_f64s(c[i], b[i]), simd.sub_f64s(a[i], d[i]));
+            acc[i % 2] = simd.mul_add_f64s(h, h, acc[i % 2]);
+        }
+        let mut s = simd.reduce_sum_f64s(simd.add_f64s(acc[0], acc[1]));
+        for (((w, x), y), z) in a_tail.iter().zip(b_tail).zip(c_tail).zip(d_tail) {
+            let h = (w - z) + 3.0 * (y - x);
+            s += h * h;
+        }
+        s
     }
-    s
 }
 
 /// One value of a deviation curve.

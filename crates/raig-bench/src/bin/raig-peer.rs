@@ -1,0 +1,108 @@
+//! raig's side of the `cargo xtask bench` peer comparisons: runs one raig kernel on the data the
+//! peer script wrote and prints the values and the best wall time as JSON on stdout.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use clap::{Parser, Subcommand};
+use raig_models::allan::{AllanCurve, Deviation, ONE_SIGMA, Phase, TauSet};
+
+#[derive(Debug, Parser)]
+#[command(about = "raig kernels timed for side-by-side peer comparisons")]
+struct Args {
+    #[command(subcommand)]
+    kernel: Kernel,
+}
+
+#[derive(Debug, Subcommand)]
+enum Kernel {
+    /// Overlapping Allan deviation of raw little-endian float64 rate data.
+    Oadev {
+        /// The raw data file.
+        #[arg(long)]
+        data: PathBuf,
+        /// Sample rate, Hz.
+        #[arg(long, default_value_t = 100.0)]
+        rate_hz: f64,
+        /// File holding the averaging factors, comma-separated.
+        #[arg(long)]
+        factors_file: PathBuf,
+        /// Worker threads (rayon); 0 for all cores.
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Runs; the best time is reported.
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
+    },
+}
+
+fn read_f64(path: &PathBuf) -> anyhow::Result<Vec<f64>> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    if bytes.len() % 8 != 0 {
+        bail!(
+            "{}: {} bytes is not a whole number of float64 values",
+            path.display(),
+            bytes.len()
+        );
+    }
+    Ok(bytes
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+        .collect())
+}
+
+fn main() -> anyhow::Result<()> {
+    match Args::parse().kernel {
+        Kernel::Oadev {
+            data,
+            rate_hz,
+            factors_file,
+            threads,
+            repeat,
+        } => {
+            let y = read_f64(&data)?;
+            let text = std::fs::read_to_string(&factors_file)
+                .with_context(|| format!("cannot read {}", factors_file.display()))?;
+            let factors = text
+                .trim()
+                .split(',')
+                .map(|f| {
+                    f.parse::<usize>().with_context(|| {
+                        format!("{}: `{f}` is not a factor", factors_file.display())
+                    })
+                })
+                .collect::<anyhow::Result<Vec<usize>>>()?;
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()?;
+            let mut best = f64::INFINITY;
+            let mut curve = None;
+            for _ in 0..repeat.max(1) {
+                let start = Instant::now();
+                let c = pool.install(|| -> anyhow::Result<AllanCurve> {
+                    let phase = Phase::from_rates(&y, 1.0 / rate_hz)?;
+                    Ok(AllanCurve::compute(
+                        &phase,
+                        Deviation::Oadev,
+                        &TauSet::Factors(factors.clone()),
+                        ONE_SIGMA,
+                    )?)
+                })?;
+                best = best.min(start.elapsed().as_secs_f64());
+                curve = Some(c);
+            }
+            let curve = curve.expect("at least one run");
+            let out = serde_json::json!({
+                "peer": "raig",
+                "threads": pool.current_num_threads(),
+                "seconds": best,
+                "m": curve.points.iter().map(|p| p.m).collect::<Vec<_>>(),
+                "oadev": curve.points.iter().map(|p| p.dev_dps).collect::<Vec<_>>(),
+                "n_terms": curve.points.iter().map(|p| p.n_terms).collect::<Vec<_>>(),
+            });
+            println!("{out}");
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,189 @@
+//! `cargo xtask bench`: raig beside its Python peers, in one run on this machine, with ratios.
+//! Peers are installed into `target/peer-venv` from `xtask/peers/requirements.txt`.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use anyhow::{Context, bail, ensure};
+use serde_json::Value;
+
+/// The project root (xtask lives one level below it).
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("xtask sits in the workspace root")
+        .to_path_buf()
+}
+
+fn run(cmd: &mut Command) -> anyhow::Result<String> {
+    let mut shown = format!("{cmd:?}");
+    if shown.len() > 400 {
+        shown.truncate(400);
+        shown.push_str(" ...");
+    }
+    let out = cmd
+        .output()
+        .with_context(|| format!("cannot start {shown}"))?;
+    if !out.status.success() {
+        bail!(
+            "{shown} failed ({}):\n{}{}",
+            out.status,
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
+/// Create the peer venv if needed and return its python.
+fn peer_python() -> anyhow::Result<PathBuf> {
+    let root = root();
+    let venv = root.join("target/peer-venv");
+    let python = venv.join("bin/python");
+    let requirements = root.join("xtask/peers/requirements.txt");
+    let stamp = venv.join(".raig-requirements");
+    let wanted = std::fs::read_to_string(&requirements)?;
+    if std::fs::read_to_string(&stamp).ok().as_deref() != Some(wanted.as_str()) {
+        eprintln!("xtask: installing peers into {} ...", venv.display());
+        run(Command::new("python3").args(["-m", "venv"]).arg(&venv))?;
+        run(Command::new(&python)
+            .args(["-m", "pip", "install", "--quiet", "-r"])
+            .arg(&requirements))?;
+        std::fs::write(&stamp, wanted)?;
+    }
+    Ok(python)
+}
+
+fn build_release() -> anyhow::Result<PathBuf> {
+    let root = root();
+    eprintln!("xtask: building raig-peer (release) ...");
+    run(Command::new(env!("CARGO")).current_dir(&root).args([
+        "build",
+        "--release",
+        "--quiet",
+        "-p",
+        "raig-bench",
+        "--bin",
+        "raig-peer",
+    ]))?;
+    Ok(root.join("target/release/raig-peer"))
+}
+
+fn floats(v: &Value, key: &str) -> anyhow::Result<Vec<f64>> {
+    v[key]
+        .as_array()
+        .with_context(|| format!("missing `{key}`"))?
+        .iter()
+        .map(|x| {
+            x.as_f64()
+                .with_context(|| format!("`{key}` holds a non-number"))
+        })
+        .collect()
+}
+
+/// One OADEV comparison: returns (raig seconds all threads, raig 1 thread, allantools, max
+/// relative difference).
+fn oadev_case(
+    python: &Path,
+    raig_peer: &Path,
+    label: &str,
+    samples: usize,
+    factors: &[usize],
+    peer_repeat: usize,
+) -> anyhow::Result<()> {
+    let dir = root().join("target/xtask-bench");
+    std::fs::create_dir_all(&dir)?;
+    let data = dir.join(format!("{label}.f64"));
+    let peer_json = dir.join(format!("{label}.allantools.json"));
+    let factor_list = factors
+        .iter()
+        .map(|m| m.to_string())
+        .collect::<Vec<_>>()
+        .join(",");
+    let factor_file = dir.join(format!("{label}.factors"));
+    std::fs::write(&factor_file, &factor_list)?;
+    eprintln!(
+        "xtask: allantools.oadev, {label}: {samples} samples, {} taus ...",
+        factors.len()
+    );
+    run(Command::new(python)
+        .arg(root().join("xtask/peers/allan_bench.py"))
+        .args(["--samples", &samples.to_string()])
+        .arg("--factors-file")
+        .arg(&factor_file)
+        .args(["--repeat", &peer_repeat.to_string()])
+        .arg("--data")
+        .arg(&data)
+        .arg("--out")
+        .arg(&peer_json))?;
+    let peer: Value = serde_json::from_str(&std::fs::read_to_string(&peer_json)?)?;
+    let mut raig_runs = Vec::new();
+    for threads in [0usize, 1] {
+        let out = run(Command::new(raig_peer)
+            .args(["oadev", "--threads", &threads.to_string()])
+            .arg("--factors-file")
+            .arg(&factor_file)
+            .arg("--data")
+            .arg(&data))?;
+        raig_runs.push(serde_json::from_str::<Value>(&out)?);
+    }
+    let peer_m = floats(&peer, "m")?;
+    let peer_dev = floats(&peer, "oadev")?;
+    let raig_m = floats(&raig_runs[0], "m")?;
+    let raig_dev = floats(&raig_runs[0], "oadev")?;
+    let mut worst: f64 = 0.0;
+    let mut compared = 0;
+    for (m, d) in peer_m.iter().zip(&peer_dev) {
+        if let Some(i) = raig_m.iter().position(|x| x == m) {
+            worst = worst.max((raig_dev[i] - d).abs() / d.abs());
+            compared += 1;
+        }
+    }
+    ensure!(
+        compared > 0,
+        "{label}: no tau in common between raig and allantools"
+    );
+    let peer_s = peer["seconds"].as_f64().unwrap_or(f64::NAN);
+    let all_s = raig_runs[0]["seconds"].as_f64().unwrap_or(f64::NAN);
+    let one_s = raig_runs[1]["seconds"].as_f64().unwrap_or(f64::NAN);
+    let threads = raig_runs[0]["threads"].as_u64().unwrap_or(0);
+    println!(
+        "| oadev {label} | {samples} | {compared} | {peer_s:.3} | {one_s:.4} | {all_s:.4} ({threads} threads) | {:.1}x | {:.1}x | {worst:.1e} |",
+        peer_s / one_s,
+        peer_s / all_s
+    );
+    ensure!(
+        worst <= 1e-9,
+        "{label}: raig and allantools differ by {worst:e} relative (limit 1e-9)"
+    );
+    Ok(())
+}
+
+/// Octave averaging factors with at least 2 terms for `samples` rate samples.
+fn octave(samples: usize) -> Vec<usize> {
+    let n_phase = samples + 1;
+    std::iter::successors(Some(1usize), |m| Some(m * 2))
+        .take_while(|&m| n_phase >= 2 * m + 2)
+        .collect()
+}
+
+pub fn allan() -> anyhow::Result<()> {
+    let python = peer_python()?;
+    let raig_peer = build_release()?;
+    println!("\n## Overlapping Allan deviation: raig vs allantools (`cargo xtask bench allan`)\n");
+    println!(
+        "| case | samples | taus compared | allantools s | raig s (1 thread) | raig s | ratio (1 thread) | ratio | max rel. diff |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    oadev_case(
+        &python,
+        &raig_peer,
+        "octave-25h",
+        9_000_000,
+        &octave(9_000_000),
+        3,
+    )?;
+    let all: Vec<usize> = (1..=(100_000 + 1 - 2) / 2).collect();
+    oadev_case(&python, &raig_peer, "all-100k", 100_000, &all, 1)?;
+    Ok(())
+}
