@@ -444,10 +444,10 @@ impl pulp::WithSimd for SecondDiff<'_> {
         let mut acc = [zero; 4];
         let blocks = a.len() / 4;
         for k in 0..blocks {
-            for l in 0..4 {
+            for (l, acc_l) in acc.iter_mut().enumerate() {
                 let i = 4 * k + l;
                 let d = simd.mul_add_f64s(minus_two, b[i], simd.add_f64s(a[i], c[i]));
-                acc[l] = simd.mul_add_f64s(d, d, acc[l]);
+                *acc_l = simd.mul_add_f64s(d, d, *acc_l);
             }
         }
         for i in 4 * blocks..a.len() {
