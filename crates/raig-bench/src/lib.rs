@@ -3,4 +3,5 @@
 //! them.
 
 pub mod plot;
+pub mod protocol;
 pub mod registry;

@@ -319,6 +319,7 @@ fn mean_filter_is_near_zero_on_mimu4444_static_holds() {
             &rec,
             &CalibrationConfig {
                 period: raig_core::Seconds(20.0),
+                ..CalibrationConfig::default()
             },
         )
         .unwrap();

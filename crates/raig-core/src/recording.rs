@@ -310,6 +310,40 @@ impl Recording {
         Ok(out)
     }
 
+    /// A new recording of the frames in `range` and the gyros at `gyros`, in that order (one
+    /// copy of just that part).
+    pub fn subset(
+        &self,
+        range: Range<usize>,
+        gyros: &[usize],
+    ) -> Result<Recording, RecordingError> {
+        if range.start > range.end || range.end > self.len() {
+            return Err(RecordingError::OutOfRange {
+                what: "frame range",
+                detail: format!("{range:?} in a recording of {} frames", self.len()),
+            });
+        }
+        if let Some(&bad) = gyros.iter().find(|&&i| i >= self.n_gyros()) {
+            return Err(RecordingError::OutOfRange {
+                what: "gyro index",
+                detail: format!("{bad} in a recording of {} gyros", self.n_gyros()),
+            });
+        }
+        let names = gyros.iter().map(|&i| self.gyro_names[i].clone()).collect();
+        let mut out = Recording::with_capacity(names, self.metadata.clone(), range.len())?;
+        let n = self.n_gyros();
+        for frame in self.rates_dps[range.start * n..range.end * n].chunks_exact(n) {
+            out.rates_dps.extend(gyros.iter().map(|&i| frame[i]));
+        }
+        out.time_s = self.time_s[range.clone()].to_vec();
+        out.truth_rate_dps = self
+            .truth_rate_dps
+            .as_ref()
+            .map(|v| v[range.clone()].to_vec());
+        out.truth_heading_deg = self.truth_heading_deg.as_ref().map(|v| v[range].to_vec());
+        Ok(out)
+    }
+
     /// A new recording of the frames in `range`.
     pub fn slice(&self, range: Range<usize>) -> Result<Recording, RecordingError> {
         if range.start > range.end || range.end > self.len() {
@@ -363,6 +397,11 @@ mod tests {
         let sub = rec.select_gyros(&[2, 0]).unwrap();
         assert_eq!(sub.frame(3).rates_dps, &[20.0, 3.0]);
         assert_eq!(sub.gyro_names(), &["g02".to_string(), "g00".to_string()]);
+        let both = rec.subset(1..4, &[2, 1]).unwrap();
+        assert_eq!(both.len(), 3);
+        assert_eq!(both.frame(0).rates_dps, &[21.0 - 1.0, 11.0]);
+        assert_eq!(both.frame(2).truth_rate_dps, Some(1.0));
+        assert!(rec.subset(0..9, &[0]).is_err() && rec.subset(0..2, &[3]).is_err());
         let part = rec.slice(1..3).unwrap();
         assert_eq!(part.len(), 2);
         assert_eq!(part.frame(0).rates_dps, rec.frame(1).rates_dps);

@@ -13,18 +13,34 @@ pub const DEFAULT_CALIBRATION_S: f64 = 30.0;
 /// [`CalibrationWarning::Moving`]).
 pub const MOVING_RATIO_THRESHOLD: f64 = 3.0;
 
+/// What the gyros are assumed to read during calibration.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CalibrationReference {
+    /// The platform is still: each bias is the mean reading.
+    #[default]
+    Stationary,
+    /// The platform moves with a known (ground-truth) rate: each bias is the mean of reading
+    /// minus truth. Experiments use it to start every filter from the same footing mid-motion.
+    Truth,
+}
+
 /// How to calibrate.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CalibrationConfig {
-    /// Length of the stationary segment at the start of the recording.
+    /// Length of the calibration segment (at the start of the recording for `raig filter`).
     pub period: Seconds,
+    /// What the gyros read during it.
+    #[serde(default)]
+    pub reference: CalibrationReference,
 }
 
 impl Default for CalibrationConfig {
     fn default() -> Self {
         Self {
             period: Seconds(DEFAULT_CALIBRATION_S),
+            reference: CalibrationReference::Stationary,
         }
     }
 }
@@ -45,6 +61,9 @@ pub enum CalibrationError {
         /// Recording duration, s.
         duration_s: f64,
     },
+    /// Truth-referenced calibration of a recording without truth.
+    #[error("calibration against truth needs a truth-rate column; the recording has none")]
+    NoTruth,
     /// Too few frames to estimate a spread.
     #[error(
         "calibration period {period_s} s holds {frames} frames; at least 10 are needed to estimate biases and noise"
@@ -123,37 +142,95 @@ impl Calibration {
             });
         }
         let frames = recording.index_after(period_s);
-        if frames < 10 {
+        let mut calibration = Self::from_segment(recording, 0..frames, config.reference)?;
+        calibration.period_s = period_s;
+        Ok(calibration)
+    }
+
+    /// Calibrate from the frames in `range` of `recording` (used by experiments, which start
+    /// runs anywhere in a long recording). Needs at least 10 frames.
+    pub fn from_segment(
+        recording: &Recording,
+        range: std::ops::Range<usize>,
+        reference: CalibrationReference,
+    ) -> Result<Self, CalibrationError> {
+        let frames = range.len();
+        let period_s = match (
+            recording.time_s().get(range.start),
+            recording.time_s().get(range.end.saturating_sub(1)),
+        ) {
+            (Some(a), Some(b)) => b - a + recording.sample_period_s().unwrap_or(0.0),
+            _ => 0.0,
+        };
+        if frames < 10 || range.end > recording.len() {
             return Err(CalibrationError::TooFewFrames { period_s, frames });
         }
         let n = recording.n_gyros();
-        let rates = &recording.rates_dps()[..frames * n];
-
-        // Per-gyro mean and standard deviation, in two passes for accuracy.
-        let mut mean = vec![0.0; n];
+        let rates = &recording.rates_dps()[range.start * n..range.end * n];
+        let truth = match reference {
+            CalibrationReference::Stationary => None,
+            CalibrationReference::Truth => Some(
+                &recording
+                    .truth_rate_dps()
+                    .ok_or(CalibrationError::NoTruth)?[range.clone()],
+            ),
+        };
+        // Against truth, each gyro is fitted as z = gain * truth + bias, so a scale-factor
+        // error does not leak into the bias when the platform moves during calibration; with
+        // too little motion to fit a gain (truth spread below 1 deg/s) the gain is taken as 1.
+        let (truth_mean, truth_var) = truth.map_or((0.0, 0.0), |t| {
+            let m = t.iter().sum::<f64>() / frames as f64;
+            (
+                m,
+                t.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / frames as f64,
+            )
+        });
+        let fit_gain = truth_var > 1.0;
+        let truth_at = |k: usize| truth.map_or(0.0, |t| t[k]);
+        let mut mean_z = vec![0.0; n];
         for frame in rates.chunks_exact(n) {
-            for (m, r) in mean.iter_mut().zip(frame) {
+            for (m, r) in mean_z.iter_mut().zip(frame) {
                 *m += r;
             }
         }
-        mean.iter_mut().for_each(|m| *m /= frames as f64);
+        mean_z.iter_mut().for_each(|m| *m /= frames as f64);
+        let gain: Vec<f64> = if fit_gain {
+            let mut cov = vec![0.0; n];
+            for (k, frame) in rates.chunks_exact(n).enumerate() {
+                let dt = truth_at(k) - truth_mean;
+                for ((c, r), m) in cov.iter_mut().zip(frame).zip(&mean_z) {
+                    *c += (r - m) * dt;
+                }
+            }
+            cov.iter().map(|c| c / frames as f64 / truth_var).collect()
+        } else {
+            vec![1.0; n]
+        };
+        let mean: Vec<f64> = mean_z
+            .iter()
+            .zip(&gain)
+            .map(|(m, g)| m - g * truth_mean)
+            .collect();
         let mut var = vec![0.0; n];
-        for frame in rates.chunks_exact(n) {
-            for ((v, r), m) in var.iter_mut().zip(frame).zip(&mean) {
-                *v += (r - m) * (r - m);
+        for (k, frame) in rates.chunks_exact(n).enumerate() {
+            for (((v, r), m), g) in var.iter_mut().zip(frame).zip(&mean).zip(&gain) {
+                let e = r - g * truth_at(k) - m;
+                *v += e * e;
             }
         }
         let noise_std_dps: Vec<f64> = var
             .iter()
             .map(|v| (v / (frames - 1) as f64).sqrt())
             .collect();
-
-        let warnings = moving_check(rates, n).into_iter().collect();
+        let warnings = match reference {
+            CalibrationReference::Stationary => moving_check(rates, n).into_iter().collect(),
+            CalibrationReference::Truth => Vec::new(),
+        };
         Ok(Self {
             initial: InitialConditions {
                 biases_dps: mean,
                 noise_std_dps,
-                sample_period_s,
+                sample_period_s: recording.sample_period_s().unwrap_or(f64::NAN),
             },
             frames,
             period_s,
@@ -252,6 +329,7 @@ mod tests {
         let rec = recording(|_| 0.0);
         let too_long = CalibrationConfig {
             period: Seconds(120.0),
+            ..CalibrationConfig::default()
         };
         let err = Calibration::from_recording(&rec, &too_long).unwrap_err();
         assert!(
@@ -260,6 +338,7 @@ mod tests {
         );
         let tiny = CalibrationConfig {
             period: Seconds(0.05),
+            ..CalibrationConfig::default()
         };
         let err = Calibration::from_recording(&rec, &tiny).unwrap_err();
         assert!(matches!(
@@ -268,6 +347,7 @@ mod tests {
         ));
         let zero = CalibrationConfig {
             period: Seconds(0.0),
+            ..CalibrationConfig::default()
         };
         assert!(Calibration::from_recording(&rec, &zero).is_err());
     }

@@ -6,6 +6,8 @@ pub mod calibration;
 pub mod mean;
 pub mod run;
 
-pub use calibration::{Calibration, CalibrationConfig, CalibrationError, CalibrationWarning};
+pub use calibration::{
+    Calibration, CalibrationConfig, CalibrationError, CalibrationReference, CalibrationWarning,
+};
 pub use mean::{MeanFilter, MeanFilterConfig};
 pub use run::{FilterOutput, run_filter};

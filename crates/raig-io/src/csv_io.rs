@@ -281,14 +281,14 @@ pub fn read_csv(
 }
 
 /// Where each recording field comes from in a row.
-struct Plan {
-    time: usize,
-    gyros: Vec<usize>,
-    truth_rate: Option<usize>,
-    truth_heading: Option<usize>,
+pub(crate) struct Plan {
+    pub(crate) time: usize,
+    pub(crate) gyros: Vec<usize>,
+    pub(crate) truth_rate: Option<usize>,
+    pub(crate) truth_heading: Option<usize>,
 }
 
-fn plan_columns(
+pub(crate) fn plan_columns(
     header: &[String],
     columns: &ColumnSelection,
     origin: &str,

@@ -3,8 +3,26 @@
 //! and column. Writers emit plain CSV that pandas and numpy read as is.
 
 pub mod csv_io;
+pub mod sim;
+pub mod writer;
 
 pub use csv_io::{
     ColumnSelection, CsvError, ReadReport, TimeGap, read_csv, read_csv_from, write_columns_csv,
     write_csv, write_csv_to,
 };
+pub use writer::{NpySidecar, RecordingWriter, read_npy, write_recording};
+
+/// Read a recording from `.csv` or `.npy` (by extension).
+pub fn read_recording(
+    path: &std::path::Path,
+    columns: &ColumnSelection,
+) -> Result<(raig_core::Recording, ReadReport), CsvError> {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("npy"))
+    {
+        read_npy(path, columns)
+    } else {
+        read_csv(path, columns)
+    }
+}

@@ -10,7 +10,7 @@ use raig_io::{ColumnSelection, ReadReport};
 /// Which columns of the input CSV to use.
 #[derive(Debug, Args, Clone)]
 pub struct ColumnArgs {
-    /// Input CSV file with a header row.
+    /// Input recording: CSV with a header row, or .npy with its .npy.json sidecar.
     pub input: PathBuf,
     /// Name of the time column (seconds).
     #[arg(long, default_value = "t_s", value_name = "COL")]
@@ -44,7 +44,7 @@ impl ColumnArgs {
 
     /// Read the recording, printing any gaps in time to stderr (they stay in the data).
     pub fn read(&self) -> anyhow::Result<(Recording, ReadReport)> {
-        let (recording, report) = raig_io::read_csv(&self.input, &self.selection())?;
+        let (recording, report) = raig_io::read_recording(&self.input, &self.selection())?;
         report_gaps(&self.input, &report);
         Ok((recording, report))
     }

@@ -66,6 +66,7 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         &recording,
         &CalibrationConfig {
             period: args.calibration,
+            ..CalibrationConfig::default()
         },
     )?;
     for warning in &calibration.warnings {

@@ -4,6 +4,7 @@ mod analysis;
 mod columns;
 mod filter;
 mod info;
+mod simulate;
 
 use std::process::ExitCode;
 
@@ -26,6 +27,8 @@ enum Command {
     Info(info::InfoArgs),
     /// Fuse the gyros of a recording into one rate (deg/s) and heading (deg).
     Filter(filter::FilterArgs),
+    /// Simulate the paper's 72-gyro testbed (static or servo) to CSV or .npy.
+    Simulate(simulate::SimulateArgs),
     /// Allan-family deviations (deg/s) per gyro and for the all-gyro mean.
     Allan(analysis::AllanArgs),
     /// IEEE Std 952 noise terms (ARW deg/sqrt(h), bias instability deg/h, RRW deg/h/sqrt(h)...).
@@ -41,6 +44,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info(args) => info::run(&args),
         Command::Filter(args) => filter::run(&args),
+        Command::Simulate(args) => simulate::run(&args),
         Command::Allan(args) => analysis::run_allan(&args),
         Command::Noise(args) => analysis::run_noise(&args),
         Command::Correlate(args) => analysis::run_correlate(&args),

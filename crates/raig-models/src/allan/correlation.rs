@@ -1,5 +1,7 @@
 //! Correlation between gyros of their low-passed zero-rate signals (the quantity behind the
-//! paper's Fig. 4): block means over an averaging time, then Pearson correlation.
+//! paper's Fig. 4): block means over an averaging time, differenced (so that random-walk bias
+//! and slow temperature drift, which make spurious correlations between independent walks, drop
+//! out), then Pearson correlation.
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -15,7 +17,7 @@ pub struct CorrelationMatrix {
     pub values: Vec<f64>,
     /// The low-pass averaging time, s.
     pub averaging_s: f64,
-    /// Block means each coefficient was computed from.
+    /// Block means each coefficient was computed from (one fewer differences).
     pub blocks: usize,
 }
 
@@ -26,8 +28,8 @@ impl CorrelationMatrix {
     }
 }
 
-/// Correlation of the series (deg/s, one per gyro, sampled every `tau0_s`) after averaging over
-/// blocks of `averaging_s`. Needs at least 3 blocks.
+/// Correlation of the series (deg/s, one per gyro, sampled every `tau0_s`): block means over
+/// `averaging_s`, first differences of those, Pearson correlation. Needs at least 3 blocks.
 pub fn correlation_matrix(
     names: &[String],
     series_dps: &[Vec<f64>],
@@ -52,11 +54,12 @@ pub fn correlation_matrix(
     let normalised: Vec<Vec<f64>> = series_dps
         .par_iter()
         .map(|s| {
-            let means: Vec<f64> = s[..blocks * block]
+            let block_means: Vec<f64> = s[..blocks * block]
                 .chunks_exact(block)
                 .map(|c| c.iter().sum::<f64>() / block as f64)
                 .collect();
-            let mu = means.iter().sum::<f64>() / blocks as f64;
+            let means: Vec<f64> = block_means.windows(2).map(|w| w[1] - w[0]).collect();
+            let mu = means.iter().sum::<f64>() / means.len() as f64;
             let centred: Vec<f64> = means.iter().map(|m| m - mu).collect();
             let norm = centred.iter().map(|c| c * c).sum::<f64>().sqrt();
             centred

@@ -1,0 +1,98 @@
+//! `raig simulate`: the simulated 72-gyro testbed to CSV or NumPy, streamed in chunks with a
+//! progress bar.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use raig_core::Seconds;
+use raig_core::config::from_toml_str;
+use raig_io::RecordingWriter;
+use raig_io::sim::{Chunk, PRESETS, SimConfig, Simulator};
+
+use super::columns::{ensure_parent, parse_seconds};
+
+/// Arguments of `raig simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// A built-in preset: paper-static (72 gyros, 25 h, still) or paper-servo (72 gyros, servo).
+    #[arg(long, default_value = "paper-servo", value_name = "NAME")]
+    preset: String,
+    /// A full simulator config in TOML (every key of the preset; see README); overrides --preset.
+    #[arg(long, value_name = "SIM.toml")]
+    config: Option<PathBuf>,
+    /// Length of the recording, e.g. 2h, 90min.
+    #[arg(long, value_parser = parse_seconds, value_name = "DURATION")]
+    duration: Option<Seconds>,
+    /// Seed of every random stream.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Keep the first N gyros (gyro i is the same whatever N).
+    #[arg(long, value_name = "N")]
+    gyros: Option<usize>,
+    /// Print the resulting config as TOML and exit.
+    #[arg(long)]
+    print_config: bool,
+    /// Output: .csv (t_s, g00.., truth_rate_dps, truth_heading_deg) or .npy (+ .npy.json sidecar).
+    #[arg(
+        short,
+        long,
+        value_name = "OUT.csv|OUT.npy",
+        required_unless_present = "print_config"
+    )]
+    output: Option<PathBuf>,
+}
+
+pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
+    let mut config = match &args.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            from_toml_str::<SimConfig>(&text, &path.display().to_string())?
+        }
+        None => SimConfig::preset(&args.preset)
+            .with_context(|| format!("--preset: choose one of {}", PRESETS.join(", ")))?,
+    };
+    if let Some(d) = args.duration {
+        config.duration = d;
+    }
+    if let Some(seed) = args.seed {
+        config.seed = seed;
+    }
+    if let Some(n) = args.gyros {
+        config.n_gyros = n;
+    }
+    if args.print_config {
+        print!("{}", toml::to_string_pretty(&config)?);
+        return Ok(());
+    }
+    let output = args.output.as_ref().context("-o OUT is required")?;
+    let mut sim = Simulator::new(config)?;
+    ensure_parent(output)?;
+    let frames = sim.remaining();
+    let names = sim.gyro_names();
+    let truth = sim.has_truth();
+    let mut writer =
+        RecordingWriter::create(output, &names, truth, frames as u64, &sim.metadata())?;
+    let bar = ProgressBar::new(frames as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} simulating [{bar:40}] {percent}% {pos}/{len} frames, eta {eta}",
+        )
+        .expect("valid template"),
+    );
+    let n = names.len();
+    let mut chunk = Chunk::default();
+    while sim.next_chunk(20_000, &mut chunk) > 0 {
+        for (k, &t) in chunk.time_s.iter().enumerate() {
+            let tr = truth.then(|| (chunk.truth_rate_dps[k], chunk.truth_heading_deg[k]));
+            writer.push(t, &chunk.rates_dps[k * n..(k + 1) * n], tr)?;
+        }
+        bar.inc(chunk.time_s.len() as u64);
+    }
+    writer.finish()?;
+    bar.finish_and_clear();
+    eprintln!("wrote {} ({frames} frames of {n} gyros)", output.display());
+    Ok(())
+}

@@ -1,0 +1,197 @@
+//! The paper's evaluation protocol: many runs, each a random segment of a long recording with a
+//! random subset of n gyros, calibrated just before it against the truth, filtered, and scored
+//! by the magnitude of the yaw error accumulated over the integration period.
+
+use raig_core::config::{BuildContext, FilterConfig};
+use raig_core::{Frame, RateSampling, Recording};
+use raig_filters::{Calibration, CalibrationError, CalibrationReference};
+use rand::RngExt;
+use rand::SeedableRng;
+use rand::rngs::Xoshiro256PlusPlus;
+use rayon::prelude::*;
+use thiserror::Error;
+
+/// How runs are drawn and scored.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Protocol {
+    /// Integration period of each run, s.
+    pub period_s: f64,
+    /// Calibration segment just before each run, s.
+    pub calibration_s: f64,
+    /// Runs per gyro count.
+    pub runs: usize,
+    /// Seed of the run draws.
+    pub seed: u64,
+    /// How logged rates relate to motion (the simulator logs interval means).
+    pub sampling: RateSampling,
+}
+
+/// One run's outcome.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunResult {
+    /// Gyros used.
+    pub n: usize,
+    /// Run index.
+    pub run: usize,
+    /// First frame of the integration period.
+    pub start_frame: usize,
+    /// The chosen gyros.
+    pub gyros: Vec<usize>,
+    /// |estimated - true| heading change over the period, deg.
+    pub heading_error_deg: f64,
+    /// Signed estimated minus true heading change, deg.
+    pub signed_error_deg: f64,
+}
+
+/// Why runs could not be made.
+#[derive(Debug, Error)]
+pub enum ProtocolError {
+    /// The recording has no truth heading.
+    #[error("the recording has no truth heading column; heading errors need ground truth")]
+    NoTruth,
+    /// The recording is shorter than one run.
+    #[error(
+        "a run needs {needed_s} s (calibration {calibration_s} s + period {period_s} s), the recording has {available_s} s"
+    )]
+    TooShort {
+        /// Needed, s.
+        needed_s: f64,
+        /// Calibration, s.
+        calibration_s: f64,
+        /// Period, s.
+        period_s: f64,
+        /// Available, s.
+        available_s: f64,
+    },
+    /// More gyros asked for than the recording has.
+    #[error("n = {n} gyros asked for, the recording has {available}")]
+    TooManyGyros {
+        /// Asked.
+        n: usize,
+        /// Available.
+        available: usize,
+    },
+    /// The filter config does not build.
+    #[error(transparent)]
+    Config(#[from] raig_core::ConfigError),
+    /// Calibration failed.
+    #[error(transparent)]
+    Calibration(#[from] CalibrationError),
+    /// A subset could not be taken.
+    #[error(transparent)]
+    Recording(#[from] raig_core::RecordingError),
+}
+
+fn run_seed(seed: u64, n: usize, run: usize) -> u64 {
+    let mut z = seed
+        ^ (n as u64).wrapping_mul(0xD6E8_FEB8_6659_FD93)
+        ^ (run as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 32)).wrapping_mul(0xD6E8_FEB8_6659_FD93);
+    z ^ (z >> 32)
+}
+
+/// Which frames and gyros run `run` at gyro count `n` uses (deterministic in the seed).
+pub fn draw_run(
+    recording: &Recording,
+    protocol: &Protocol,
+    n: usize,
+    run: usize,
+) -> Result<(usize, Vec<usize>), ProtocolError> {
+    let dt = recording.sample_period_s().unwrap_or(f64::NAN);
+    let cal = (protocol.calibration_s / dt).round() as usize;
+    let period = (protocol.period_s / dt).round() as usize;
+    if cal + period + 1 > recording.len() {
+        return Err(ProtocolError::TooShort {
+            needed_s: protocol.calibration_s + protocol.period_s,
+            calibration_s: protocol.calibration_s,
+            period_s: protocol.period_s,
+            available_s: recording.duration_s(),
+        });
+    }
+    if n > recording.n_gyros() || n == 0 {
+        return Err(ProtocolError::TooManyGyros {
+            n,
+            available: recording.n_gyros(),
+        });
+    }
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(run_seed(protocol.seed, n, run));
+    let start = cal.max(1) + rng.random_range(0..=(recording.len() - period - cal.max(1)));
+    let gyros = rand::seq::index::sample(&mut rng, recording.n_gyros(), n).into_vec();
+    Ok((start, gyros))
+}
+
+/// Run one case: calibrate on the segment before `start`, filter `period`, score.
+pub fn run_case(
+    recording: &Recording,
+    config: &dyn FilterConfig,
+    protocol: &Protocol,
+    n: usize,
+    run: usize,
+) -> Result<RunResult, ProtocolError> {
+    let truth_heading = recording
+        .truth_heading_deg()
+        .ok_or(ProtocolError::NoTruth)?;
+    let (start, gyros) = draw_run(recording, protocol, n, run)?;
+    let dt = recording.sample_period_s().unwrap_or(f64::NAN);
+    let cal = ((protocol.calibration_s / dt).round() as usize).max(10);
+    let period = (protocol.period_s / dt).round() as usize;
+    let from = start.saturating_sub(cal);
+    let part = recording.subset(from..start + period, &gyros)?;
+    let offset = start - from;
+    let calibration = Calibration::from_segment(&part, 0..offset, CalibrationReference::Truth)?;
+    let context = BuildContext::new(n, dt);
+    let mut filter = config.build(&context)?;
+    filter.reset(&calibration.initial);
+    let times = part.time_s();
+    let mut change = 0.0;
+    let mut previous: Option<f64> = None;
+    for k in offset..part.len() {
+        let frame: Frame<'_> = part.frame(k);
+        let step_dt = times[k] - times[k - 1];
+        let estimate = filter.step(&frame, step_dt).rate_dps;
+        change += match protocol.sampling {
+            RateSampling::IntervalMean => estimate * step_dt,
+            RateSampling::Instantaneous => previous.map_or(0.0, |p| 0.5 * (p + estimate) * step_dt),
+        };
+        previous = Some(estimate);
+    }
+    let truth_change = match protocol.sampling {
+        RateSampling::IntervalMean => truth_heading[start + period - 1] - truth_heading[start - 1],
+        RateSampling::Instantaneous => truth_heading[start + period - 1] - truth_heading[start],
+    };
+    let signed = change - truth_change;
+    Ok(RunResult {
+        n,
+        run,
+        start_frame: start,
+        gyros,
+        heading_error_deg: signed.abs(),
+        signed_error_deg: signed,
+    })
+}
+
+/// All runs at gyro count `n`, in parallel; results in run order, identical for a seed
+/// whatever the thread count.
+pub fn run_cases(
+    recording: &Recording,
+    config: &dyn FilterConfig,
+    protocol: &Protocol,
+    n: usize,
+) -> Result<Vec<RunResult>, ProtocolError> {
+    (0..protocol.runs)
+        .into_par_iter()
+        .map(|run| run_case(recording, config, protocol, n, run))
+        .collect()
+}
+
+/// Mean of the absolute heading errors and its standard error, deg.
+pub fn mean_and_standard_error(results: &[RunResult]) -> (f64, f64) {
+    let k = results.len() as f64;
+    let mean = results.iter().map(|r| r.heading_error_deg).sum::<f64>() / k;
+    let var = results
+        .iter()
+        .map(|r| (r.heading_error_deg - mean).powi(2))
+        .sum::<f64>()
+        / (k - 1.0).max(1.0);
+    (mean, (var / k).sqrt())
+}

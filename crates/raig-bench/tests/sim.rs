@@ -1,0 +1,201 @@
+//! Acceptance tests of the simulated testbed, measured with raig's own Allan deviation and
+//! evaluation protocol: the paper's Fig. 5 noise figures, Fig. 6's 1/sqrt(n) averaging, Fig. 4's
+//! block correlation and Fig. 8's flattening of the mean filter beyond n = 10; plus determinism
+//! and subset consistency.
+
+use raig_bench::protocol::{Protocol, mean_and_standard_error, run_cases};
+use raig_core::{RateSampling, Recording, Seconds};
+use raig_filters::MeanFilterConfig;
+use raig_io::sim::{SimConfig, simulate};
+use raig_models::allan::{
+    AllanCurve, Deviation, ONE_SIGMA, Phase, TauSet, correlation_matrix, virtual_gyro_scaling,
+};
+
+fn columns(rec: &Recording) -> Vec<Vec<f64>> {
+    (0..rec.n_gyros())
+        .map(|g| rec.gyro_rates_dps(g).collect())
+        .collect()
+}
+
+/// Fig. 8: mean-filter heading error after 10 minutes against n on the servo preset.
+#[test]
+fn mean_filter_flattens_beyond_ten_gyros() {
+    let mut config = SimConfig::preset("paper-servo").unwrap();
+    config.duration = Seconds(3.0 * 3600.0);
+    let rec = simulate(config).unwrap();
+    let protocol = Protocol {
+        period_s: 600.0,
+        calibration_s: 30.0,
+        runs: 300,
+        seed: 7,
+        sampling: RateSampling::IntervalMean,
+    };
+    let filter = MeanFilterConfig::default();
+    let mut errors = Vec::new();
+    for n in [1, 10, 72] {
+        let results = run_cases(&rec, &filter, &protocol, n).unwrap();
+        let (mean, se) = mean_and_standard_error(&results);
+        eprintln!("n = {n:2}: mean |heading error| after 10 min {mean:.3} +- {se:.3} deg");
+        errors.push(mean);
+    }
+    let (e1, e10, e72) = (errors[0], errors[1], errors[2]);
+    assert!(
+        e1 / e10 >= 1.5,
+        "n 1 -> 10 improves {:.2}x (needs >= 1.5x)",
+        e1 / e10
+    );
+    assert!(
+        e10 / e72 < 1.25,
+        "n 10 -> 72 improves {:.2}x (needs < 1.25x)",
+        e10 / e72
+    );
+}
+
+/// Fig. 5 and Fig. 6 on 6 hours of the static preset: per-gyro ARW and bias stability, their
+/// scaling with n, and the Fig. 4 block signs on one board.
+#[test]
+fn static_preset_reproduces_figs_4_5_and_6() {
+    let mut config = SimConfig::preset("paper-static").unwrap();
+    config.duration = Seconds(6.0 * 3600.0);
+    let rec = simulate(config).unwrap();
+    let series = columns(&rec);
+    let tau0 = rec.sample_period_s().unwrap();
+
+    // Fig. 5: mean ARW (OADEV at 1 s) and bias stability (its minimum), and where it falls.
+    let curves: Vec<AllanCurve> = series
+        .iter()
+        .map(|s| {
+            AllanCurve::compute(
+                &Phase::from_rates(s, tau0).unwrap(),
+                Deviation::Oadev,
+                &TauSet::LogPerDecade(10),
+                ONE_SIGMA,
+            )
+            .unwrap()
+        })
+        .collect();
+    let n = curves.len() as f64;
+    let arw = curves
+        .iter()
+        .map(|c| c.at_tau(1.0).unwrap() * 60.0)
+        .sum::<f64>()
+        / n;
+    let stability = curves
+        .iter()
+        .map(|c| c.minimum().unwrap().dev_dps * 3600.0)
+        .sum::<f64>()
+        / n;
+    // The minimum of the average curve (Fig. 5's population).
+    let points = curves[0].points.len();
+    let average: Vec<(f64, f64)> = (0..points)
+        .map(|i| {
+            (
+                curves[0].points[i].tau_s,
+                curves.iter().map(|c| c.points[i].dev_dps).sum::<f64>() / n,
+            )
+        })
+        .collect();
+    let (tau_min, _) = average
+        .iter()
+        .filter(|(tau, _)| *tau <= rec.duration_s() / 20.0)
+        .cloned()
+        .fold(
+            (0.0, f64::INFINITY),
+            |best, p| if p.1 < best.1 { p } else { best },
+        );
+    eprintln!(
+        "72 gyros, 6 h: mean ARW {arw:.4} deg/sqrt(h), mean bias stability {stability:.3} deg/h, minimum of the mean curve at {tau_min:.1} s"
+    );
+    assert!((arw - 0.23).abs() <= 0.02, "ARW {arw}");
+    assert!((stability - 5.8).abs() <= 0.6, "bias stability {stability}");
+    assert!((10.0..=100.0).contains(&tau_min), "minimum at {tau_min} s");
+
+    // Fig. 6: ARW of the mean of n random gyros within 10% of 1/sqrt(n).
+    let ns = [1, 2, 4, 8, 16, 32, 72];
+    let rows = virtual_gyro_scaling(&series, tau0, &ns, 8, 3).unwrap();
+    for row in &rows {
+        let ratio = row.arw_deg_per_sqrt_h / row.arw_ideal_deg_per_sqrt_h;
+        eprintln!(
+            "n = {:2}: ARW {:.4} deg/sqrt(h) ({ratio:.3} of 1/sqrt(n)), bias stability {:.3} deg/h",
+            row.n, row.arw_deg_per_sqrt_h, row.bias_stability_deg_per_h
+        );
+        assert!(
+            (ratio - 1.0).abs() <= 0.10,
+            "n = {}: ARW at {ratio} of 1/sqrt(n)",
+            row.n
+        );
+    }
+
+    // Fig. 4: on board 1, gyros facing the same way correlate positively, the rotated block
+    // (gyros 9-16) negatively with the others.
+    let names: Vec<String> = rec.gyro_names()[..24].to_vec();
+    let matrix = correlation_matrix(&names, &series[..24], tau0, 10.0).unwrap();
+    let rotated = |i: usize| (8..16).contains(&i);
+    let (mut same, mut cross, mut ns_same, mut ns_cross) = (0.0, 0.0, 0, 0);
+    let mut cross_negative = 0;
+    for i in 0..24 {
+        for j in 0..24 {
+            if i == j {
+                continue;
+            }
+            let c = matrix.get(i, j);
+            if rotated(i) == rotated(j) {
+                same += c;
+                ns_same += 1;
+            } else {
+                cross += c;
+                ns_cross += 1;
+                if c < 0.0 {
+                    cross_negative += 1;
+                }
+            }
+        }
+    }
+    let (same, cross) = (same / ns_same as f64, cross / ns_cross as f64);
+    eprintln!(
+        "board 1: mean correlation within orientation {same:.3}, across {cross:.3} ({cross_negative}/{ns_cross} negative)"
+    );
+    assert!(
+        same > 0.0 && cross < 0.0,
+        "block signs: same {same}, across {cross}"
+    );
+    assert!(
+        same < 0.3 && cross > -0.3,
+        "magnitudes stay small, as in the paper"
+    );
+    assert!(
+        cross_negative * 10 >= ns_cross * 8,
+        "most cross-block pairs negative"
+    );
+}
+
+/// The same seed gives the same recording; gyro i does not depend on how many are simulated.
+#[test]
+fn simulation_is_deterministic_and_subset_consistent() {
+    let mut config = SimConfig::preset("paper-servo").unwrap();
+    config.duration = Seconds(120.0);
+    config.n_gyros = 72;
+    let full = simulate(config.clone()).unwrap();
+    let again = simulate(config.clone()).unwrap();
+    assert_eq!(full, again, "bit-identical for a seed");
+    config.n_gyros = 10;
+    let ten = simulate(config.clone()).unwrap();
+    let first_ten: Vec<usize> = (0..10).collect();
+    let expected = full.select_gyros(&first_ten).unwrap();
+    assert_eq!(
+        ten.rates_dps(),
+        expected.rates_dps(),
+        "a 10-gyro run equals the first 10 of 72"
+    );
+    assert_eq!(ten.truth_heading_deg(), expected.truth_heading_deg());
+    // A different thread count gives the same bits.
+    let one_thread = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let serial = one_thread.install(|| simulate(config.clone()).unwrap());
+    assert_eq!(serial.rates_dps(), ten.rates_dps());
+    config.seed += 1;
+    let other = simulate(config).unwrap();
+    assert_ne!(other.rates_dps(), ten.rates_dps());
+}

@@ -1,0 +1,459 @@
+//! The simulator's configuration: every parameter of the sensor, temperature, board, outlier and
+//! motion models, with units in the names, TOML via serde, validated on load (errors name the
+//! key), and the two paper presets.
+
+use raig_core::config::{require_non_negative, require_positive};
+use raig_core::{ConfigError, Seconds, Validate};
+use serde::{Deserialize, Serialize};
+
+/// A whole simulation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimConfig {
+    /// Seed of every random stream (each gyro, the temperature, each board, the motion).
+    pub seed: u64,
+    /// Length of the recording.
+    pub duration: Seconds,
+    /// Gyros simulated (three boards of 24 in the paper).
+    pub n_gyros: usize,
+    /// Gyros per board (the Fig. 4 block structure repeats per board).
+    pub gyros_per_board: usize,
+    /// Rate at which the gyros are read, Hz (the MPU-6000's 1 kHz).
+    pub raw_rate_hz: f64,
+    /// Rate at which the integrated readings are logged, Hz.
+    pub log_rate_hz: f64,
+    /// Per-gyro sensor model.
+    pub sensor: SensorConfig,
+    /// Board temperature and each gyro's sensitivity to it.
+    pub temperature: TemperatureConfig,
+    /// The block correlation within a board.
+    pub board: BoardConfig,
+    /// Gyros with occasional bias jumps.
+    pub outliers: OutlierConfig,
+    /// How the platform moves.
+    pub motion: MotionConfig,
+}
+
+/// Per-gyro noise, bias and digitisation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorConfig {
+    /// Counts per deg/s (65.5 for the MPU-6000's +-500 deg/s range).
+    pub sensitivity_lsb_per_dps: f64,
+    /// ADC resolution, bits (16); readings saturate at the signed range.
+    pub adc_bits: u32,
+    /// Population mean of the angle random walk, deg/sqrt(h).
+    pub arw_deg_per_sqrt_h: f64,
+    /// Relative spread of the per-gyro ARW (log-normal sigma).
+    pub arw_spread: f64,
+    /// Standard deviation of the turn-on bias, deg/s.
+    pub turn_on_bias_sd_dps: f64,
+    /// Bias instability B (flat Allan floor 0.664 B), deg/h, population mean.
+    pub bias_instability_deg_per_h: f64,
+    /// Relative spread of the per-gyro B (log-normal sigma).
+    pub bias_instability_spread: f64,
+    /// Correlation times of the Gauss-Markov processes whose sum makes the flat floor, s.
+    pub bias_correlation_times_s: Vec<f64>,
+    /// Rate random walk K, deg/h/sqrt(h), population mean.
+    pub rrw_deg_per_h_per_sqrt_h: f64,
+    /// Relative spread of the per-gyro K (log-normal sigma).
+    pub rrw_spread: f64,
+    /// Standard deviation of the scale-factor error (a fraction: 0.003 = 0.3%).
+    pub scale_factor_error_sd: f64,
+}
+
+/// One slowly varying board temperature shared by all gyros (warm-up plus wander) and a
+/// per-gyro sensitivity: the common mode that stops averaging from paying off.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TemperatureConfig {
+    /// Temperature at switch-on, deg C.
+    pub initial_c: f64,
+    /// Rise during warm-up, deg C.
+    pub warmup_c: f64,
+    /// Warm-up time constant, s.
+    pub warmup_time_s: f64,
+    /// Standard deviation of the slow wander, deg C.
+    pub wander_sd_c: f64,
+    /// Correlation time of the wander, s.
+    pub wander_time_s: f64,
+    /// Mean bias sensitivity to temperature, deg/s per deg C.
+    pub sensitivity_mean_dps_per_c: f64,
+    /// Spread of the sensitivity between gyros, deg/s per deg C.
+    pub sensitivity_sd_dps_per_c: f64,
+}
+
+/// The Fig. 4 block correlation: per board, a shared Gauss-Markov process that enters gyros
+/// 1-8 and 17-24 with + sign and the rotated gyros 9-16 with - sign.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoardConfig {
+    /// Standard deviation of the shared process, deg/s.
+    pub shared_sd_dps: f64,
+    /// Its correlation time, s.
+    pub shared_time_s: f64,
+    /// The 1-based range of rotated gyros within a board, inclusive.
+    pub rotated_first: usize,
+    /// Last rotated gyro (1-based, inclusive).
+    pub rotated_last: usize,
+}
+
+/// Gyros with bias jumps not described by a random walk (Fig. 2's outliers).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutlierConfig {
+    /// Probability that a gyro is an outlier.
+    pub fraction: f64,
+    /// Mean number of jumps per hour of an outlier gyro.
+    pub jumps_per_hour: f64,
+    /// Standard deviation of a jump, deg/s.
+    pub jump_sd_dps: f64,
+}
+
+/// The platform's motion.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum MotionConfig {
+    /// Still: zero rate throughout.
+    Static,
+    /// The paper's servo: back and forth over `amplitude_deg`.
+    Servo(ServoConfig),
+    /// A list of segments, each a linear rate ramp, repeated until the end.
+    Scripted {
+        /// The segments, in order.
+        segments: Vec<Segment>,
+    },
+}
+
+/// The servo profile of the paper's Section IV-D.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServoConfig {
+    /// Sweep between the two end positions, deg.
+    pub amplitude_deg: f64,
+    /// Slowest target speed, deg/s.
+    pub min_speed_dps: f64,
+    /// Fastest target speed, deg/s.
+    pub max_speed_dps: f64,
+    /// Constant acceleration up to the target speed, deg/s^2.
+    pub accel_dps2: f64,
+    /// The fastest deceleration at the goal, deg/s^2.
+    pub decel_dps2: f64,
+    /// Shortest dwell between moves, s.
+    pub dwell_min_s: f64,
+    /// Longest dwell between moves, s.
+    pub dwell_max_s: f64,
+    /// Still time at the start (room for a stationary calibration), s.
+    pub initial_dwell_s: f64,
+    /// Resolution of the logged truth heading, deg (0: exact; 0.088 for a 12-bit Dynamixel).
+    pub heading_resolution_deg: f64,
+}
+
+/// One segment of a scripted profile: the rate ramps linearly from `start_rate_dps` to
+/// `end_rate_dps` over `duration`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Segment {
+    /// How long.
+    pub duration: Seconds,
+    /// Rate at the start, deg/s.
+    pub start_rate_dps: f64,
+    /// Rate at the end, deg/s (the start rate when absent: a constant segment).
+    #[serde(default)]
+    pub end_rate_dps: Option<f64>,
+}
+
+/// The names of the built-in presets.
+pub const PRESETS: &[&str] = &["paper-static", "paper-servo"];
+
+impl SimConfig {
+    /// A built-in preset: `paper-static` (72 gyros, 25 h, still) or `paper-servo` (72 gyros,
+    /// the servo profile, 2 h unless changed).
+    pub fn preset(name: &str) -> Result<Self, ConfigError> {
+        let sensor = SensorConfig {
+            sensitivity_lsb_per_dps: 65.5,
+            adc_bits: 16,
+            arw_deg_per_sqrt_h: 0.23,
+            arw_spread: 0.08,
+            turn_on_bias_sd_dps: 0.5,
+            bias_instability_deg_per_h: 6.6,
+            bias_instability_spread: 0.1,
+            bias_correlation_times_s: vec![8.0, 40.0, 200.0],
+            rrw_deg_per_h_per_sqrt_h: 24.0,
+            rrw_spread: 0.1,
+            scale_factor_error_sd: 0.008,
+        };
+        let temperature = TemperatureConfig {
+            initial_c: 25.0,
+            warmup_c: 4.0,
+            warmup_time_s: 1800.0,
+            wander_sd_c: 0.4,
+            wander_time_s: 3600.0,
+            sensitivity_mean_dps_per_c: 0.009,
+            sensitivity_sd_dps_per_c: 0.004,
+        };
+        let board = BoardConfig {
+            shared_sd_dps: 0.0012,
+            shared_time_s: 20.0,
+            rotated_first: 9,
+            rotated_last: 16,
+        };
+        let outliers = OutlierConfig {
+            fraction: 0.04,
+            jumps_per_hour: 0.3,
+            jump_sd_dps: 0.03,
+        };
+        let base = Self {
+            seed: 1,
+            duration: Seconds(25.0 * 3600.0),
+            n_gyros: 72,
+            gyros_per_board: 24,
+            raw_rate_hz: 1000.0,
+            log_rate_hz: 100.0,
+            sensor,
+            temperature,
+            board,
+            outliers,
+            motion: MotionConfig::Static,
+        };
+        match name {
+            "paper-static" => Ok(base),
+            "paper-servo" => Ok(Self {
+                duration: Seconds(2.0 * 3600.0),
+                motion: MotionConfig::Servo(ServoConfig {
+                    amplitude_deg: 180.0,
+                    min_speed_dps: 10.0,
+                    max_speed_dps: 90.0,
+                    accel_dps2: 30.0,
+                    decel_dps2: 1000.0,
+                    dwell_min_s: 1.0,
+                    dwell_max_s: 6.0,
+                    initial_dwell_s: 60.0,
+                    heading_resolution_deg: 0.0,
+                }),
+                ..base
+            }),
+            other => Err(ConfigError::invalid(
+                "preset",
+                format!("one of {}", PRESETS.join(", ")),
+                format!("`{other}`"),
+            )),
+        }
+    }
+
+    /// Raw samples per logged frame (validated to be a whole number).
+    pub fn raw_per_log(&self) -> usize {
+        (self.raw_rate_hz / self.log_rate_hz).round() as usize
+    }
+
+    /// Logged frames in the recording.
+    pub fn frames(&self) -> usize {
+        (self.duration.as_secs() * self.log_rate_hz).round() as usize
+    }
+}
+
+fn within(result: Result<(), ConfigError>, parent: &str) -> Result<(), ConfigError> {
+    result.map_err(|e| e.within(parent))
+}
+
+impl Validate for SimConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        require_positive("duration", self.duration.as_secs(), "s")?;
+        if self.n_gyros == 0 {
+            return Err(ConfigError::invalid("n_gyros", "at least 1 gyro", 0));
+        }
+        if self.gyros_per_board == 0 {
+            return Err(ConfigError::invalid("gyros_per_board", "at least 1", 0));
+        }
+        require_positive("raw_rate_hz", self.raw_rate_hz, "Hz")?;
+        require_positive("log_rate_hz", self.log_rate_hz, "Hz")?;
+        let ratio = self.raw_rate_hz / self.log_rate_hz;
+        if ratio < 1.0 || (ratio - ratio.round()).abs() > 1e-9 {
+            return Err(ConfigError::invalid(
+                "log_rate_hz",
+                "a rate that divides raw_rate_hz a whole number of times",
+                self.log_rate_hz,
+            ));
+        }
+        within(self.sensor.validate(), "sensor")?;
+        within(self.temperature.validate(), "temperature")?;
+        within(self.board.validate(), "board")?;
+        within(self.outliers.validate(), "outliers")?;
+        within(self.motion.validate(), "motion")
+    }
+}
+
+impl Validate for SensorConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        require_positive(
+            "sensitivity_lsb_per_dps",
+            self.sensitivity_lsb_per_dps,
+            "counts per deg/s",
+        )?;
+        if !(2..=32).contains(&self.adc_bits) {
+            return Err(ConfigError::invalid(
+                "adc_bits",
+                "2 to 32 bits",
+                self.adc_bits,
+            ));
+        }
+        require_non_negative("arw_deg_per_sqrt_h", self.arw_deg_per_sqrt_h, "deg/sqrt(h)")?;
+        require_non_negative("arw_spread", self.arw_spread, "(relative)")?;
+        require_non_negative("turn_on_bias_sd_dps", self.turn_on_bias_sd_dps, "deg/s")?;
+        require_non_negative(
+            "bias_instability_deg_per_h",
+            self.bias_instability_deg_per_h,
+            "deg/h",
+        )?;
+        require_non_negative(
+            "bias_instability_spread",
+            self.bias_instability_spread,
+            "(relative)",
+        )?;
+        for (i, t) in self.bias_correlation_times_s.iter().enumerate() {
+            require_positive(&format!("bias_correlation_times_s[{i}]"), *t, "s")?;
+        }
+        if self.bias_instability_deg_per_h > 0.0 && self.bias_correlation_times_s.is_empty() {
+            return Err(ConfigError::invalid(
+                "bias_correlation_times_s",
+                "at least one correlation time when bias_instability_deg_per_h > 0",
+                "[]",
+            ));
+        }
+        require_non_negative(
+            "rrw_deg_per_h_per_sqrt_h",
+            self.rrw_deg_per_h_per_sqrt_h,
+            "deg/h/sqrt(h)",
+        )?;
+        require_non_negative("rrw_spread", self.rrw_spread, "(relative)")?;
+        require_non_negative(
+            "scale_factor_error_sd",
+            self.scale_factor_error_sd,
+            "(fraction)",
+        )
+    }
+}
+
+impl Validate for TemperatureConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        if !self.initial_c.is_finite() {
+            return Err(ConfigError::invalid(
+                "initial_c",
+                "a finite temperature in deg C",
+                self.initial_c,
+            ));
+        }
+        if !self.warmup_c.is_finite() {
+            return Err(ConfigError::invalid(
+                "warmup_c",
+                "a finite rise in deg C",
+                self.warmup_c,
+            ));
+        }
+        require_positive("warmup_time_s", self.warmup_time_s, "s")?;
+        require_non_negative("wander_sd_c", self.wander_sd_c, "deg C")?;
+        require_positive("wander_time_s", self.wander_time_s, "s")?;
+        if !self.sensitivity_mean_dps_per_c.is_finite() {
+            return Err(ConfigError::invalid(
+                "sensitivity_mean_dps_per_c",
+                "a finite sensitivity in deg/s per deg C",
+                self.sensitivity_mean_dps_per_c,
+            ));
+        }
+        require_non_negative(
+            "sensitivity_sd_dps_per_c",
+            self.sensitivity_sd_dps_per_c,
+            "deg/s per deg C",
+        )
+    }
+}
+
+impl Validate for BoardConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        require_non_negative("shared_sd_dps", self.shared_sd_dps, "deg/s")?;
+        require_positive("shared_time_s", self.shared_time_s, "s")?;
+        if self.rotated_first == 0 || self.rotated_first > self.rotated_last {
+            return Err(ConfigError::invalid(
+                "rotated_first",
+                "a 1-based gyro index no larger than rotated_last",
+                self.rotated_first,
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl Validate for OutlierConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        if !(0.0..=1.0).contains(&self.fraction) {
+            return Err(ConfigError::invalid(
+                "fraction",
+                "a probability between 0 and 1",
+                self.fraction,
+            ));
+        }
+        require_non_negative("jumps_per_hour", self.jumps_per_hour, "per hour")?;
+        require_non_negative("jump_sd_dps", self.jump_sd_dps, "deg/s")
+    }
+}
+
+impl Validate for MotionConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        match self {
+            Self::Static => Ok(()),
+            Self::Servo(s) => {
+                require_positive("amplitude_deg", s.amplitude_deg, "deg")?;
+                require_positive("min_speed_dps", s.min_speed_dps, "deg/s")?;
+                require_positive("max_speed_dps", s.max_speed_dps, "deg/s")?;
+                if s.max_speed_dps < s.min_speed_dps {
+                    return Err(ConfigError::invalid(
+                        "max_speed_dps",
+                        format!("at least min_speed_dps ({})", s.min_speed_dps),
+                        s.max_speed_dps,
+                    ));
+                }
+                require_positive("accel_dps2", s.accel_dps2, "deg/s^2")?;
+                require_positive("decel_dps2", s.decel_dps2, "deg/s^2")?;
+                require_non_negative("dwell_min_s", s.dwell_min_s, "s")?;
+                require_non_negative("dwell_max_s", s.dwell_max_s, "s")?;
+                if s.dwell_max_s < s.dwell_min_s {
+                    return Err(ConfigError::invalid(
+                        "dwell_max_s",
+                        format!("at least dwell_min_s ({})", s.dwell_min_s),
+                        s.dwell_max_s,
+                    ));
+                }
+                require_non_negative("initial_dwell_s", s.initial_dwell_s, "s")?;
+                require_non_negative("heading_resolution_deg", s.heading_resolution_deg, "deg")
+            }
+            Self::Scripted { segments } => {
+                if segments.is_empty() {
+                    return Err(ConfigError::invalid(
+                        "segments",
+                        "at least one segment",
+                        "[]",
+                    ));
+                }
+                for (i, seg) in segments.iter().enumerate() {
+                    let key = format!("segments[{i}]");
+                    require_positive(&format!("{key}.duration"), seg.duration.as_secs(), "s")?;
+                    for (name, v) in [
+                        ("start_rate_dps", Some(seg.start_rate_dps)),
+                        ("end_rate_dps", seg.end_rate_dps),
+                    ] {
+                        if let Some(v) = v
+                            && !v.is_finite()
+                        {
+                            return Err(ConfigError::invalid(
+                                format!("{key}.{name}"),
+                                "a finite rate in deg/s",
+                                v,
+                            ));
+                        }
+                    }
+                }
+                Ok(())
+            }
+        }
+    }
+}
