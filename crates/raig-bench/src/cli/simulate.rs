@@ -12,6 +12,7 @@ use raig_io::RecordingWriter;
 use raig_io::sim::{Chunk, PRESETS, SimConfig, Simulator};
 
 use super::columns::{ensure_parent, parse_seconds};
+use raig_bench::plot::{Figure, Series, Style};
 
 /// Arguments of `raig simulate`.
 #[derive(Debug, Args)]
@@ -34,6 +35,10 @@ pub struct SimulateArgs {
     /// Print the resulting config as TOML and exit.
     #[arg(long)]
     print_config: bool,
+    /// PNG of each gyro's zero-rate bias change (1-min means minus the first minute) over the
+    /// run, as in the paper's Fig. 2.
+    #[arg(long, value_name = "biases.png")]
+    bias_plot: Option<PathBuf>,
     /// Output: .csv (t_s, g00.., truth_rate_dps, truth_heading_deg) or .npy (+ .npy.json sidecar).
     #[arg(
         short,
@@ -83,16 +88,68 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         .expect("valid template"),
     );
     let n = names.len();
+    let block = (60.0 * sim.config().log_rate_hz).round() as usize;
+    let mut sums = vec![0.0; n];
+    let mut in_block = 0usize;
+    let mut block_means: Vec<Vec<f64>> = vec![Vec::new(); n];
     let mut chunk = Chunk::default();
     while sim.next_chunk(20_000, &mut chunk) > 0 {
         for (k, &t) in chunk.time_s.iter().enumerate() {
+            let rates = &chunk.rates_dps[k * n..(k + 1) * n];
             let tr = truth.then(|| (chunk.truth_rate_dps[k], chunk.truth_heading_deg[k]));
-            writer.push(t, &chunk.rates_dps[k * n..(k + 1) * n], tr)?;
+            writer.push(t, rates, tr)?;
+            if args.bias_plot.is_some() {
+                let truth_rate = if truth { chunk.truth_rate_dps[k] } else { 0.0 };
+                for (s, r) in sums.iter_mut().zip(rates) {
+                    *s += r - truth_rate;
+                }
+                in_block += 1;
+                if in_block == block {
+                    for (m, s) in block_means.iter_mut().zip(&mut sums) {
+                        m.push(*s / block as f64);
+                        *s = 0.0;
+                    }
+                    in_block = 0;
+                }
+            }
         }
         bar.inc(chunk.time_s.len() as u64);
     }
     writer.finish()?;
     bar.finish_and_clear();
     eprintln!("wrote {} ({frames} frames of {n} gyros)", output.display());
+    if let Some(path) = &args.bias_plot {
+        bias_figure(&block_means)
+            .save_png(path, 1000, 650)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        eprintln!("wrote {}", path.display());
+    }
     Ok(())
+}
+
+fn bias_figure(block_means: &[Vec<f64>]) -> Figure {
+    let series = block_means
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| !m.is_empty())
+        .map(|(g, m)| Series {
+            label: String::new(),
+            points: m
+                .iter()
+                .enumerate()
+                .map(|(k, v)| ((k as f64 + 0.5) / 60.0, v - m[0]))
+                .collect(),
+            style: Style::Line,
+            color: Some(g),
+        })
+        .collect();
+    Figure {
+        title: "Zero-rate bias change of each gyro (1-min means)".into(),
+        x_label: "time (h)".into(),
+        y_label: "bias change since the first minute (deg/s)".into(),
+        log_x: false,
+        log_y: false,
+        series,
+        marks: Vec::new(),
+    }
 }

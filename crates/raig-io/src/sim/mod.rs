@@ -203,6 +203,19 @@ struct Shared<'a> {
     count_max: f64,
 }
 
+/// Round to the nearest integer (ties to even) with two additions: exact for |x| < 2^51, and
+/// far faster than `f64::round` on baseline x86-64, which has no rounding instruction. Counts
+/// beyond that range saturate anyway.
+#[inline(always)]
+fn round_to_count(x: f64) -> f64 {
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
+    if x.abs() < 4.0e15 {
+        (x + MAGIC) - MAGIC
+    } else {
+        x
+    }
+}
+
 fn generate_gyro(gyro: &mut GyroState, shared: &Shared<'_>, out: &mut [f64]) {
     let r = shared.raw_per_log;
     let gain = 1.0 + gyro.params.scale_factor_error;
@@ -223,8 +236,7 @@ fn generate_gyro(gyro: &mut GyroState, shared: &Shared<'_>, out: &mut [f64]) {
         let mut counts = 0.0;
         for &rate in truth {
             let reading = rate * gain + bias + gyro.white_sd_raw_dps * normal(&mut gyro.rng);
-            counts += (reading * shared.sensitivity)
-                .round()
+            counts += round_to_count(reading * shared.sensitivity)
                 .clamp(shared.count_min, shared.count_max);
         }
         *value = counts / (r as f64 * shared.sensitivity);
