@@ -199,3 +199,41 @@ fn simulation_is_deterministic_and_subset_consistent() {
     let other = simulate(config).unwrap();
     assert_ne!(other.rates_dps(), ten.rates_dps());
 }
+
+/// The paper's main result on the simulated servo: the RAIG filter with the zero-velocity model
+/// against the mean filter, 10-minute heading error over many seeds' worth of random runs.
+#[test]
+fn hmm_zero_velocity_beats_the_mean_filter_on_the_servo() {
+    let mut config = SimConfig::preset("paper-servo").unwrap();
+    config.duration = Seconds(3.0 * 3600.0);
+    let rec = simulate(config).unwrap();
+    let protocol = Protocol {
+        period_s: 600.0,
+        calibration_s: 30.0,
+        runs: 200,
+        seed: 11,
+        sampling: RateSampling::IntervalMean,
+    };
+    for n in [10, 72] {
+        let mean = run_cases(&rec, &MeanFilterConfig::default(), &protocol, n).unwrap();
+        let hmm = run_cases(
+            &rec,
+            &raig_filters::HmmFilterConfig::default(),
+            &protocol,
+            n,
+        )
+        .unwrap();
+        let (m, m_se) = mean_and_standard_error(&mean);
+        let (h, h_se) = mean_and_standard_error(&hmm);
+        let reduction = 1.0 - h / m;
+        eprintln!(
+            "n = {n:2}: mean filter {m:.3} +- {m_se:.3} deg, RAIG zero-velocity {h:.3} +- {h_se:.3} deg: {:.0}% lower",
+            100.0 * reduction
+        );
+        assert!(
+            reduction >= 0.30,
+            "n = {n}: RAIG only {:.0}% below the mean filter",
+            100.0 * reduction
+        );
+    }
+}

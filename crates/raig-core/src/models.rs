@@ -29,6 +29,12 @@ pub trait StateWindow: Send {
 /// whole span) to `out[k]`, for any finite readings; it neither allocates nor panics on
 /// finite input. `rates_dps` and `biases_dps` have one entry per gyro; `out.len() == span.len`.
 pub trait NoiseModel: Send {
+    /// Take per-gyro noise levels from the filter's initial conditions (models with fixed
+    /// parameters ignore it).
+    fn reset(&mut self, init: &crate::filter::InitialConditions) {
+        let _ = init;
+    }
+
     /// Add each state's log-likelihood of the bias-corrected readings `rates_dps - biases_dps`.
     fn add_log_likelihood(
         &self,
@@ -106,6 +112,9 @@ impl<T: StateWindow + ?Sized> StateWindow for Box<T> {
 }
 
 impl<T: NoiseModel + ?Sized> NoiseModel for Box<T> {
+    fn reset(&mut self, init: &crate::filter::InitialConditions) {
+        (**self).reset(init);
+    }
     fn add_log_likelihood(
         &self,
         grid: &RateGrid,

@@ -3,11 +3,13 @@
 //! recording and integrates its heading.
 
 pub mod calibration;
+pub mod hmm;
 pub mod mean;
 pub mod run;
 
 pub use calibration::{
     Calibration, CalibrationConfig, CalibrationError, CalibrationReference, CalibrationWarning,
 };
+pub use hmm::{HmmFilterConfig, StepOutput, WindowedForward};
 pub use mean::{MeanFilter, MeanFilterConfig};
 pub use run::{FilterOutput, run_filter};

@@ -92,3 +92,122 @@ mod tests {
         assert!(err.to_string().contains("nonesuch"), "{err}");
     }
 }
+
+/// The paper's implicit random-walk bias model (III-B): biases are not states. After each step
+/// every gyro's bias follows from the estimate, `b_i = z_i - omega`, low-pass filtered with time
+/// constant `smoothing_s` to remove the angle random walk; the observation term penalises the
+/// bias change a candidate rate implies, `b_dot_i(x) = (1 - a) (z_i - x - b_i) / dt`, as a
+/// Gaussian random walk with `sigma_b_dps_per_s`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RandomWalkBias {
+    biases_dps: Vec<f64>,
+    sigma_b_dps_per_s: f64,
+    smoothing_s: f64,
+}
+
+impl RandomWalkBias {
+    /// A model for `n_gyros` gyros.
+    pub fn new(n_gyros: usize, sigma_b_dps_per_s: f64, smoothing_s: f64) -> Self {
+        Self {
+            biases_dps: vec![0.0; n_gyros],
+            sigma_b_dps_per_s,
+            smoothing_s,
+        }
+    }
+
+    fn keep(&self, dt_s: f64) -> f64 {
+        (-dt_s / self.smoothing_s).exp()
+    }
+}
+
+impl BiasModel for RandomWalkBias {
+    fn reset(&mut self, initial_biases_dps: &[f64]) {
+        self.biases_dps.clear();
+        self.biases_dps.extend_from_slice(initial_biases_dps);
+    }
+
+    fn biases_dps(&self) -> &[f64] {
+        &self.biases_dps
+    }
+
+    fn add_log_likelihood(
+        &self,
+        grid: &RateGrid,
+        span: WindowSpan,
+        rates_dps: &[f64],
+        dt_s: f64,
+        out: &mut [f64],
+    ) {
+        // sum_i (g (c_i - x))^2 / (2 s^2) with c_i = z_i - b_i: a Gaussian in x around mean(c).
+        let g = (1.0 - self.keep(dt_s)) / dt_s;
+        let n = rates_dps.len() as f64;
+        let mean_c = rates_dps
+            .iter()
+            .zip(&self.biases_dps)
+            .map(|(z, b)| z - b)
+            .sum::<f64>()
+            / n;
+        let a = n * g * g / (self.sigma_b_dps_per_s * self.sigma_b_dps_per_s);
+        for (k, o) in out.iter_mut().enumerate() {
+            let d = grid.rate_dps(span.start + k) - mean_c;
+            *o -= 0.5 * a * d * d;
+        }
+    }
+
+    fn update(&mut self, rates_dps: &[f64], estimate_rate_dps: f64, dt_s: f64) {
+        let keep = self.keep(dt_s);
+        for (b, z) in self.biases_dps.iter_mut().zip(rates_dps) {
+            *b = keep * *b + (1.0 - keep) * (z - estimate_rate_dps);
+        }
+    }
+}
+
+/// Config of [`RandomWalkBias`] (TOML: `type = "random-walk"`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RandomWalkBiasConfig {
+    /// Standard deviation of the bias derivative, deg/s per s.
+    #[serde(default = "default_sigma_b")]
+    pub sigma_b_dps_per_s: f64,
+    /// Low-pass time constant of the implied biases, s.
+    #[serde(default = "default_smoothing")]
+    pub smoothing_s: f64,
+}
+
+fn default_sigma_b() -> f64 {
+    1.0
+}
+
+fn default_smoothing() -> f64 {
+    5.0
+}
+
+impl Default for RandomWalkBiasConfig {
+    fn default() -> Self {
+        Self {
+            sigma_b_dps_per_s: default_sigma_b(),
+            smoothing_s: default_smoothing(),
+        }
+    }
+}
+
+#[typetag::serde(name = "random-walk")]
+impl BiasModelConfig for RandomWalkBiasConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        raig_core::config::require_positive(
+            "sigma_b_dps_per_s",
+            self.sigma_b_dps_per_s,
+            "deg/s per s",
+        )?;
+        raig_core::config::require_positive("smoothing_s", self.smoothing_s, "s")
+    }
+
+    fn build(&self, context: &BuildContext) -> Result<Box<dyn BiasModel>, ConfigError> {
+        self.validate()?;
+        Ok(Box::new(RandomWalkBias::new(
+            context.n_gyros,
+            self.sigma_b_dps_per_s,
+            self.smoothing_s,
+        )))
+    }
+}

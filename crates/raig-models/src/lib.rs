@@ -4,5 +4,11 @@
 
 pub mod allan;
 pub mod bias;
+pub mod motion;
+pub mod noise;
+pub mod window;
 
-pub use bias::{CalibratedBias, CalibratedBiasConfig};
+pub use bias::{CalibratedBias, CalibratedBiasConfig, RandomWalkBias, RandomWalkBiasConfig};
+pub use motion::{Uninformative, UninformativeConfig, ZeroVelocity, ZeroVelocityConfig};
+pub use noise::{GaussianNoise, GaussianNoiseConfig};
+pub use window::{FullGrid, FullGridConfig, PrefilterWindow, PrefilterWindowConfig};

@@ -1,0 +1,332 @@
+//! The RAIG filter: the windowed forward algorithm over a discretised rate (paper Section III),
+//! generic over the four model traits. Each step places a window of states (centred by the
+//! prefilter, the mean of the bias-corrected readings), propagates the previous posterior
+//! through the motion model into it, multiplies by the observation terms and normalises. All
+//! buffers are sized when the filter is built: a step allocates nothing.
+
+use raig_core::config::{
+    BiasModelConfig, BuildContext, FilterConfig, MotionModelConfig, NoiseModelConfig, WindowConfig,
+};
+use raig_core::grid::RateGridConfig;
+use raig_core::{
+    BiasModel, ConfigError, FilterDiagnostics, Frame, InitialConditions, MotionModel, NoiseModel,
+    RateEstimate, RateFilter, RateGrid, StateWindow, WindowSpan,
+};
+use raig_models::{
+    GaussianNoiseConfig, PrefilterWindowConfig, RandomWalkBiasConfig, ZeroVelocityConfig,
+};
+use serde::{Deserialize, Serialize};
+
+/// What one step produced, beyond the estimate.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepOutput {
+    /// Maximum-a-posteriori rate (the paper's estimate), deg/s.
+    pub map_dps: f64,
+    /// Posterior mean, deg/s.
+    pub mean_dps: f64,
+    /// Posterior standard deviation, deg/s.
+    pub std_dps: f64,
+    /// Log of this step's normalising constant (up to the observation model's constant).
+    pub log_likelihood: f64,
+    /// The window of active states.
+    pub span: WindowSpan,
+    /// Prior mass that fell outside the window when propagating.
+    pub dropped_fraction: f64,
+    /// Whether all mass vanished and the filter restarted from the observation alone.
+    pub reinitialised: bool,
+}
+
+/// The windowed forward algorithm.
+pub struct WindowedForward<N, B, M, W> {
+    grid: RateGrid,
+    noise: N,
+    bias: B,
+    motion: M,
+    window: W,
+    posterior: Vec<f64>,
+    predicted: Vec<f64>,
+    log_likelihood: Vec<f64>,
+    scratch: Vec<f64>,
+    span: Option<WindowSpan>,
+    last: StepOutput,
+    steps: u64,
+    reinitialisations: u64,
+    dropped_sum: f64,
+    log_likelihood_sum: f64,
+}
+
+impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForward<N, B, M, W> {
+    /// A filter on `grid` with these models; buffers are sized here.
+    pub fn new(grid: RateGrid, noise: N, bias: B, motion: M, window: W) -> Self {
+        let max_len = window.max_len(&grid);
+        let scratch = motion.scratch_len(max_len);
+        Self {
+            grid,
+            noise,
+            bias,
+            motion,
+            window,
+            posterior: vec![0.0; max_len],
+            predicted: vec![0.0; max_len],
+            log_likelihood: vec![0.0; max_len],
+            scratch: vec![0.0; scratch],
+            span: None,
+            last: StepOutput::default(),
+            steps: 0,
+            reinitialisations: 0,
+            dropped_sum: 0.0,
+            log_likelihood_sum: 0.0,
+        }
+    }
+
+    /// The last step's output.
+    pub fn last_step(&self) -> &StepOutput {
+        &self.last
+    }
+
+    /// The posterior over the last window (sums to 1).
+    pub fn posterior(&self) -> &[f64] {
+        let len = self.span.map_or(0, |s| s.len);
+        &self.posterior[..len]
+    }
+
+    /// The rate grid.
+    pub fn grid(&self) -> &RateGrid {
+        &self.grid
+    }
+
+    /// One step, with every output.
+    pub fn step_full(&mut self, rates_dps: &[f64], dt_s: f64) -> StepOutput {
+        let biases = self.bias.biases_dps();
+        let n = rates_dps.len() as f64;
+        let prefilter = rates_dps
+            .iter()
+            .zip(biases)
+            .map(|(z, b)| z - b)
+            .sum::<f64>()
+            / n;
+        let max_len = self.posterior.len();
+        let mut span = self.window.place(&self.grid, prefilter);
+        span.len = span.len.min(max_len);
+        let len = span.len;
+
+        let loglik = &mut self.log_likelihood[..len];
+        loglik.fill(0.0);
+        self.noise
+            .add_log_likelihood(&self.grid, span, rates_dps, biases, loglik);
+        self.bias
+            .add_log_likelihood(&self.grid, span, rates_dps, dt_s, loglik);
+        let peak = loglik.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+
+        let predicted = &mut self.predicted[..len];
+        let mut dropped_fraction = 0.0;
+        match self.span {
+            Some(previous) => {
+                self.motion.propagate(
+                    &self.grid,
+                    previous,
+                    &self.posterior[..previous.len],
+                    span,
+                    predicted,
+                    &mut self.scratch,
+                );
+                dropped_fraction = (1.0 - predicted.iter().sum::<f64>()).clamp(0.0, 1.0);
+            }
+            None => predicted.fill(1.0 / len as f64),
+        }
+
+        // Scaled recursion: weights relative to the best observation term, then normalise.
+        let post = &mut self.posterior[..len];
+        let mut total = 0.0;
+        for ((p, q), l) in post.iter_mut().zip(predicted.iter()).zip(loglik.iter()) {
+            *p = q * (l - peak).exp();
+            total += *p;
+        }
+        let mut reinitialised = false;
+        if !(total > 0.0 && total.is_finite() && peak.is_finite()) {
+            // All mass vanished (a jump the window missed, a wild reading): restart from the
+            // observation alone.
+            reinitialised = true;
+            self.reinitialisations += 1;
+            total = 0.0;
+            for (p, l) in post.iter_mut().zip(loglik.iter()) {
+                *p = if peak.is_finite() {
+                    (l - peak).exp()
+                } else {
+                    1.0
+                };
+                total += *p;
+            }
+        }
+        let mut best = 0;
+        let mut mean = 0.0;
+        for (k, p) in post.iter_mut().enumerate() {
+            *p /= total;
+            mean += *p * self.grid.rate_dps(span.start + k);
+        }
+        for k in 1..len {
+            if post[k] > post[best] {
+                best = k;
+            }
+        }
+        let var = post
+            .iter()
+            .enumerate()
+            .map(|(k, p)| p * (self.grid.rate_dps(span.start + k) - mean).powi(2))
+            .sum::<f64>();
+        let map_dps = self.grid.rate_dps(span.start + best);
+        self.bias.update(rates_dps, map_dps, dt_s);
+        self.span = Some(span);
+        self.steps += 1;
+        self.dropped_sum += dropped_fraction;
+        let log_likelihood = if reinitialised {
+            peak
+        } else {
+            total.ln() + peak
+        };
+        if log_likelihood.is_finite() {
+            self.log_likelihood_sum += log_likelihood;
+        }
+        self.last = StepOutput {
+            map_dps,
+            mean_dps: mean,
+            std_dps: var.sqrt(),
+            log_likelihood,
+            span,
+            dropped_fraction,
+            reinitialised,
+        };
+        self.last
+    }
+}
+
+impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
+    for WindowedForward<N, B, M, W>
+{
+    fn name(&self) -> &str {
+        "hmm"
+    }
+
+    fn reset(&mut self, init: &InitialConditions) {
+        self.noise.reset(init);
+        self.bias.reset(&init.biases_dps);
+        self.span = None;
+        self.steps = 0;
+        self.reinitialisations = 0;
+        self.dropped_sum = 0.0;
+        self.log_likelihood_sum = 0.0;
+    }
+
+    fn step(&mut self, frame: &Frame<'_>, dt_s: f64) -> RateEstimate {
+        let out = self.step_full(frame.rates_dps, dt_s);
+        RateEstimate {
+            rate_dps: out.map_dps,
+            rate_std_dps: Some(out.std_dps),
+        }
+    }
+
+    fn diagnostics(&self) -> FilterDiagnostics {
+        let steps = self.steps.max(1) as f64;
+        FilterDiagnostics::from([
+            ("steps".to_string(), self.steps as f64),
+            (
+                "reinitialisations".to_string(),
+                self.reinitialisations as f64,
+            ),
+            (
+                "mean_dropped_fraction".to_string(),
+                self.dropped_sum / steps,
+            ),
+            ("log_likelihood".to_string(), self.log_likelihood_sum),
+        ])
+    }
+}
+
+/// Config of the RAIG filter (TOML: `type = "hmm"`), every model a table with its own `type`.
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HmmFilterConfig {
+    /// The rate grid (default +-500 deg/s at 1/512 deg/s).
+    #[serde(default = "default_grid")]
+    pub grid: RateGridConfig,
+    /// The window of active states (default `prefilter`, 128 states).
+    #[serde(default = "default_window")]
+    pub window: Box<dyn WindowConfig>,
+    /// The angle-random-walk model (default `gaussian`, sigma from the calibration).
+    #[serde(default = "default_noise")]
+    pub noise: Box<dyn NoiseModelConfig>,
+    /// The bias model (default `random-walk`).
+    #[serde(default = "default_bias")]
+    pub bias: Box<dyn BiasModelConfig>,
+    /// The motion model (default `zero-velocity`, peak 10).
+    #[serde(default = "default_motion")]
+    pub motion: Box<dyn MotionModelConfig>,
+}
+
+fn default_grid() -> RateGridConfig {
+    RateGrid::default().into()
+}
+fn default_window() -> Box<dyn WindowConfig> {
+    Box::new(PrefilterWindowConfig::default())
+}
+fn default_noise() -> Box<dyn NoiseModelConfig> {
+    Box::new(GaussianNoiseConfig::default())
+}
+fn default_bias() -> Box<dyn BiasModelConfig> {
+    Box::new(RandomWalkBiasConfig::default())
+}
+fn default_motion() -> Box<dyn MotionModelConfig> {
+    Box::new(ZeroVelocityConfig::default())
+}
+
+impl Default for HmmFilterConfig {
+    fn default() -> Self {
+        Self {
+            grid: default_grid(),
+            window: default_window(),
+            noise: default_noise(),
+            bias: default_bias(),
+            motion: default_motion(),
+        }
+    }
+}
+
+/// The filter `HmmFilterConfig` builds: every model boxed.
+pub type DynWindowedForward = WindowedForward<
+    Box<dyn NoiseModel>,
+    Box<dyn BiasModel>,
+    Box<dyn MotionModel>,
+    Box<dyn StateWindow>,
+>;
+
+#[typetag::serde(name = "hmm")]
+impl FilterConfig for HmmFilterConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        RateGrid::try_from(self.grid).map_err(|e| e.within("grid"))?;
+        self.window.validate().map_err(|e| e.within("window"))?;
+        self.noise.validate().map_err(|e| e.within("noise"))?;
+        self.bias.validate().map_err(|e| e.within("bias"))?;
+        self.motion.validate().map_err(|e| e.within("motion"))
+    }
+
+    fn build(&self, context: &BuildContext) -> Result<Box<dyn RateFilter>, ConfigError> {
+        self.validate()?;
+        let grid = RateGrid::try_from(self.grid).map_err(|e| e.within("grid"))?;
+        let context = BuildContext {
+            grid,
+            ..context.clone()
+        };
+        let window = self
+            .window
+            .build(&context)
+            .map_err(|e| e.within("window"))?;
+        let noise = self.noise.build(&context).map_err(|e| e.within("noise"))?;
+        let bias = self.bias.build(&context).map_err(|e| e.within("bias"))?;
+        let motion = self
+            .motion
+            .build(&context)
+            .map_err(|e| e.within("motion"))?;
+        let filter: DynWindowedForward = WindowedForward::new(grid, noise, bias, motion, window);
+        Ok(Box::new(filter))
+    }
+}
