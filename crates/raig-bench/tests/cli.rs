@@ -409,3 +409,42 @@ fn allan_writes_csv_and_plot_and_refuses_uneven_time() {
         "{stderr}"
     );
 }
+
+/// Issue 5's real-data check: during the static holds of the MIMU4444 file the RAIG filter's
+/// estimated rate has a lower RMS than the mean filter's (it knows that still is likely).
+#[test]
+fn hmm_is_quieter_than_the_mean_filter_on_mimu4444_static_holds() {
+    let path = mimu(1);
+    let holds = static_holds(&path);
+    let selection = ColumnSelection {
+        gyros: vec!["imu*_gz".into()],
+        scale: 1.0 / 16.4,
+        ..ColumnSelection::default()
+    };
+    let (rec, _) = read_csv(&path, &selection).unwrap();
+    let cal = Calibration::from_recording(
+        &rec,
+        &CalibrationConfig {
+            period: raig_core::Seconds(20.0),
+            ..CalibrationConfig::default()
+        },
+    )
+    .unwrap();
+    let context = raig_core::BuildContext::new(rec.n_gyros(), cal.initial.sample_period_s);
+    let rms_over_holds = |config: &dyn raig_core::FilterConfig| {
+        let mut filter = config.build(&context).unwrap();
+        let out = run_filter(&mut filter, &rec, &cal.initial, RateSampling::Instantaneous);
+        let (mut sum, mut count) = (0.0, 0usize);
+        for hold in &holds {
+            for r in &out.rate_dps[hold.clone()] {
+                sum += r * r;
+                count += 1;
+            }
+        }
+        (sum / count as f64).sqrt()
+    };
+    let mean = rms_over_holds(&raig_filters::MeanFilterConfig::default());
+    let hmm = rms_over_holds(&raig_filters::HmmFilterConfig::default());
+    eprintln!("MIMU4444 exp1 static holds: RMS rate, mean filter {mean:.4} deg/s, RAIG filter {hmm:.4} deg/s");
+    assert!(hmm < mean, "RAIG {hmm} vs mean {mean}");
+}
