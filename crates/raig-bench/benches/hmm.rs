@@ -1,0 +1,46 @@
+//! Criterion benches of one RAIG-filter step at n = 72 gyros, window 128, on the default grid
+//! (`cargo bench -p raig-bench --bench hmm`): the zero-velocity model must stay within 1 us.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use raig_core::{InitialConditions, RateFilter, RateGrid};
+use raig_filters::WindowedForward;
+use raig_models::{GaussianNoise, PrefilterWindow, RandomWalkBias, ZeroVelocity};
+
+fn frames(n: usize, steps: usize) -> Vec<Vec<f64>> {
+    let mut state: u64 = 5;
+    (0..steps)
+        .map(|k| {
+            (0..n)
+                .map(|_| {
+                    state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    let u = (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                    let rate = if (k / 200) % 2 == 0 { 0.0 } else { 20.0 };
+                    rate + 0.12 * u
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn step_zero_velocity(c: &mut Criterion) {
+    let n = 72;
+    let data = frames(n, 4000);
+    let mut filter = WindowedForward::new(
+        RateGrid::default(),
+        GaussianNoise::new(n, None),
+        RandomWalkBias::new(n, 1.0, 5.0),
+        ZeroVelocity { peak: 10.0 },
+        PrefilterWindow { len: 128 },
+    );
+    filter.reset(&InitialConditions::zero_bias(n, 0.04, 0.01));
+    let mut k = 0;
+    c.bench_function("hmm step, zero-velocity, n = 72, window 128", |b| {
+        b.iter(|| {
+            k = (k + 1) % data.len();
+            std::hint::black_box(filter.step_full(&data[k], 0.01))
+        })
+    });
+}
+
+criterion_group!(benches, step_zero_velocity);
+criterion_main!(benches);
