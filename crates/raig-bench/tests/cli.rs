@@ -445,6 +445,8 @@ fn hmm_is_quieter_than_the_mean_filter_on_mimu4444_static_holds() {
     };
     let mean = rms_over_holds(&raig_filters::MeanFilterConfig::default());
     let hmm = rms_over_holds(&raig_filters::HmmFilterConfig::default());
-    eprintln!("MIMU4444 exp1 static holds: RMS rate, mean filter {mean:.4} deg/s, RAIG filter {hmm:.4} deg/s");
+    eprintln!(
+        "MIMU4444 exp1 static holds: RMS rate, mean filter {mean:.4} deg/s, RAIG filter {hmm:.4} deg/s"
+    );
     assert!(hmm < mean, "RAIG {hmm} vs mean {mean}");
 }
