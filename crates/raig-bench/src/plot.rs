@@ -294,3 +294,59 @@ pub fn heatmap(
     root.present()?;
     Ok(())
 }
+
+/// A heatmap of a row-major `bins x bins` matrix of log-probabilities over rate bins (rows:
+/// x_{t-1}, columns: x_t), as in the paper's Fig. 7. Colours run from dark (low) to yellow.
+pub fn log_probability_map(
+    path: &Path,
+    title: &str,
+    min_dps: f64,
+    bin_dps: f64,
+    bins: usize,
+    log_p: &[f64],
+) -> Result<(), PlotError> {
+    register_font();
+    let root = BitMapBackend::new(path, (820, 760)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let max_dps = min_dps + bin_dps * bins as f64;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(min_dps..max_dps, min_dps..max_dps)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("previous rate x(t-1) (deg/s)")
+        .y_desc("rate x(t) (deg/s)")
+        .label_style(("sans-serif", 13))
+        .axis_desc_style(("sans-serif", 15))
+        .draw()?;
+    let finite = log_p.iter().copied().filter(|v| v.is_finite());
+    let hi = finite.clone().fold(f64::NEG_INFINITY, f64::max);
+    let lo = (hi - 25.0).max(finite.fold(f64::INFINITY, f64::min));
+    let shade = |v: f64| -> RGBColor {
+        let t = if v.is_finite() {
+            ((v - lo) / (hi - lo)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        // A dark-blue -> teal -> yellow ramp.
+        let r = (255.0 * t.powf(1.5)) as u8;
+        let g = (40.0 + 200.0 * t) as u8;
+        let b = (90.0 + 60.0 * (1.0 - t)) as u8;
+        RGBColor(r, g, b)
+    };
+    chart.draw_series((0..bins * bins).map(|k| {
+        let (row, col) = (k / bins, k % bins);
+        let x0 = min_dps + row as f64 * bin_dps;
+        let y0 = min_dps + col as f64 * bin_dps;
+        Rectangle::new(
+            [(x0, y0), (x0 + bin_dps, y0 + bin_dps)],
+            shade(log_p[k]).filled(),
+        )
+    }))?;
+    root.present()?;
+    Ok(())
+}

@@ -38,3 +38,31 @@ pub fn filter_config(name: &str) -> Result<Box<dyn FilterConfig>, String> {
         )),
     }
 }
+
+/// The hmm filter with the motion model named on the command line: `zero-velocity`,
+/// `uninformative` or `learned:PATH`.
+pub fn hmm_with_motion(filter: &str, motion: &str) -> Result<Box<dyn FilterConfig>, String> {
+    if !filter.starts_with("hmm") {
+        return Err(format!(
+            "--motion applies to the hmm filter, not to `{filter}`"
+        ));
+    }
+    let motion: Box<dyn raig_core::MotionModelConfig> = match motion {
+        "zero-velocity" => Box::new(raig_models::ZeroVelocityConfig::default()),
+        "uninformative" => Box::new(raig_models::UninformativeConfig {}),
+        other => match other.strip_prefix("learned:") {
+            Some(path) if !path.is_empty() => {
+                Box::new(raig_models::LearnedMotionConfig { path: path.into() })
+            }
+            _ => {
+                return Err(format!(
+                    "--motion `{other}`: expected zero-velocity, uninformative or learned:PATH"
+                ));
+            }
+        },
+    };
+    Ok(Box::new(HmmFilterConfig {
+        motion,
+        ..HmmFilterConfig::default()
+    }))
+}

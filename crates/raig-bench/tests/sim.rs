@@ -214,6 +214,26 @@ fn hmm_zero_velocity_beats_the_mean_filter_on_the_servo() {
         seed: 11,
         sampling: RateSampling::IntervalMean,
     };
+    // The learned model is trained on the truth of a separate recording (another seed).
+    let mut training = SimConfig::preset("paper-servo").unwrap();
+    training.duration = Seconds(3600.0);
+    training.seed = 2;
+    training.n_gyros = 1;
+    let train = simulate(training).unwrap();
+    let model = raig_models::LearnedMotion::train(
+        train.truth_rate_dps().unwrap(),
+        raig_core::RateGrid::default(),
+        1.0,
+        2.0,
+        "seed 2",
+    )
+    .unwrap();
+    let path = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("servo-motion.json");
+    model.save(&path).unwrap();
+    let learned = raig_filters::HmmFilterConfig {
+        motion: Box::new(raig_models::LearnedMotionConfig { path }),
+        ..raig_filters::HmmFilterConfig::default()
+    };
     for n in [10, 72] {
         let mean = run_cases(&rec, &MeanFilterConfig::default(), &protocol, n).unwrap();
         let hmm = run_cases(
@@ -223,11 +243,13 @@ fn hmm_zero_velocity_beats_the_mean_filter_on_the_servo() {
             n,
         )
         .unwrap();
+        let hmm_learned = run_cases(&rec, &learned, &protocol, n).unwrap();
         let (m, m_se) = mean_and_standard_error(&mean);
         let (h, h_se) = mean_and_standard_error(&hmm);
+        let (l, l_se) = mean_and_standard_error(&hmm_learned);
         let reduction = 1.0 - h / m;
         eprintln!(
-            "n = {n:2}: mean filter {m:.3} +- {m_se:.3} deg, RAIG zero-velocity {h:.3} +- {h_se:.3} deg: {:.0}% lower",
+            "n = {n:2}: mean filter {m:.3} +- {m_se:.3} deg, RAIG zero-velocity {h:.3} +- {h_se:.3} deg ({:.0}% lower), RAIG learned {l:.3} +- {l_se:.3} deg",
             100.0 * reduction
         );
         assert!(
@@ -235,5 +257,14 @@ fn hmm_zero_velocity_beats_the_mean_filter_on_the_servo() {
             "n = {n}: RAIG only {:.0}% below the mean filter",
             100.0 * reduction
         );
+        // The paper finds no gain from the learned model; on the simulated servo it is better
+        // than the simple one (see the README). What is asserted is what holds: it beats the
+        // mean filter too, and is no worse than the simple model.
+        assert!(
+            1.0 - l / m >= 0.30,
+            "n = {n}: learned only {:.0}% below the mean filter",
+            100.0 * (1.0 - l / m)
+        );
+        assert!(l <= 1.10 * h, "n = {n}: learned {l} worse than simple {h}");
     }
 }

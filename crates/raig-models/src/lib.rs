@@ -4,11 +4,13 @@
 
 pub mod allan;
 pub mod bias;
+pub mod learned;
 pub mod motion;
 pub mod noise;
 pub mod window;
 
 pub use bias::{CalibratedBias, CalibratedBiasConfig, RandomWalkBias, RandomWalkBiasConfig};
+pub use learned::{LearnedMotion, LearnedMotionConfig, LearnedMotionError};
 pub use motion::{Uninformative, UninformativeConfig, ZeroVelocity, ZeroVelocityConfig};
 pub use noise::{GaussianNoise, GaussianNoiseConfig};
 pub use window::{FullGrid, FullGridConfig, PrefilterWindow, PrefilterWindowConfig};

@@ -29,6 +29,10 @@ pub struct FilterArgs {
     /// The filter, by name (see --help for the list).
     #[arg(long, default_value = "mean", value_name = "NAME", long_help = filter_help())]
     filter: String,
+    /// Motion model of the hmm filter: zero-velocity, uninformative, or learned:PATH (a file
+    /// from `raig train-motion`).
+    #[arg(long, value_name = "MODEL")]
+    motion: Option<String>,
     /// A filter config file (TOML, `type = "mean"` and its keys); overrides --filter.
     #[arg(long, value_name = "FILTER.toml")]
     config: Option<PathBuf>,
@@ -59,7 +63,12 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
                 .with_context(|| format!("cannot read {}", path.display()))?;
             from_toml_str(&text, &path.display().to_string())?
         }
-        None => registry::filter_config(&args.filter).map_err(anyhow::Error::msg)?,
+        None => match &args.motion {
+            Some(motion) => {
+                registry::hmm_with_motion(&args.filter, motion).map_err(anyhow::Error::msg)?
+            }
+            None => registry::filter_config(&args.filter).map_err(anyhow::Error::msg)?,
+        },
     };
     let (recording, _) = args.columns.read()?;
     let calibration = Calibration::from_recording(

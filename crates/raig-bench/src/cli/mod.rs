@@ -5,6 +5,7 @@ mod columns;
 mod filter;
 mod info;
 mod simulate;
+mod train;
 
 use std::process::ExitCode;
 
@@ -29,6 +30,8 @@ enum Command {
     Filter(filter::FilterArgs),
     /// Simulate the paper's 72-gyro testbed (static or servo) to CSV or .npy.
     Simulate(simulate::SimulateArgs),
+    /// Learn a motion model (transition histogram, Fig. 7) from a recording's ground truth.
+    TrainMotion(train::TrainArgs),
     /// Allan-family deviations (deg/s) per gyro and for the all-gyro mean.
     Allan(analysis::AllanArgs),
     /// IEEE Std 952 noise terms (ARW deg/sqrt(h), bias instability deg/h, RRW deg/h/sqrt(h)...).
@@ -45,6 +48,7 @@ pub fn main() -> ExitCode {
         Command::Info(args) => info::run(&args),
         Command::Filter(args) => filter::run(&args),
         Command::Simulate(args) => simulate::run(&args),
+        Command::TrainMotion(args) => train::run(&args),
         Command::Allan(args) => analysis::run_allan(&args),
         Command::Noise(args) => analysis::run_noise(&args),
         Command::Correlate(args) => analysis::run_correlate(&args),

@@ -1,0 +1,79 @@
+//! `raig train-motion`: learn the transition histogram of the true rate from a training
+//! recording's ground truth (paper Fig. 7) and save it for `[motion] type = "learned"`.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+use clap::Args;
+use raig_core::RateGrid;
+use raig_models::LearnedMotion;
+
+use super::columns::{ColumnArgs, ensure_parent};
+use raig_bench::plot::log_probability_map;
+
+/// Arguments of `raig train-motion`.
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    #[command(flatten)]
+    columns: ColumnArgs,
+    /// Width of the histogram's rate bins, deg/s.
+    #[arg(long, default_value_t = 1.0, value_name = "DPS")]
+    bin: f64,
+    /// Standard deviation of the regularising Gaussian kernel, deg/s.
+    #[arg(long, default_value_t = 2.0, value_name = "DPS")]
+    kernel: f64,
+    /// The trained model (JSON).
+    #[arg(short, long, value_name = "motion.json")]
+    output: PathBuf,
+    /// PNG of log P(x_t | x_t-1) (the paper's Fig. 7).
+    #[arg(long, value_name = "motion.png")]
+    plot: Option<PathBuf>,
+}
+
+pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
+    if args.columns.truth_rate.is_none() {
+        bail!(
+            "--truth-rate COL is required: the model is learned from ground truth (e.g. --truth-rate truth_rate_dps)"
+        );
+    }
+    let (recording, _) = args.columns.read()?;
+    let truth = recording
+        .truth_rate_dps()
+        .context("the recording has no truth rate")?;
+    let model = LearnedMotion::train(
+        truth,
+        RateGrid::default(),
+        args.bin,
+        args.kernel,
+        &args.columns.input.display().to_string(),
+    )?;
+    ensure_parent(&args.output)?;
+    model.save(&args.output)?;
+    eprintln!(
+        "trained on {} transitions of {}: {} bins of {} deg/s, P(stay at 0) = {:.4}; wrote {}",
+        model.samples,
+        args.columns.input.display(),
+        model.bins,
+        model.bin_dps,
+        model.stay_zero,
+        args.output.display()
+    );
+    if let Some(path) = &args.plot {
+        let log_p: Vec<f64> = model
+            .density
+            .iter()
+            .map(|d| (d * model.bin_dps).ln())
+            .collect();
+        log_probability_map(
+            path,
+            "Learned motion model: log P(x(t) | x(t-1))",
+            model.min_dps,
+            model.bin_dps,
+            model.bins,
+            &log_p,
+        )
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}

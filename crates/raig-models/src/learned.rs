@@ -1,0 +1,445 @@
+//! The learned motion model (paper Section IV-D, Fig. 7): a transition histogram of the true
+//! rate, trained from ground truth of a separate recording, regularised with a Gaussian kernel
+//! around each sample, plus an exact-zero component at state resolution (the zero-velocity peak
+//! that coarse bins would smear). Saved to and loaded from JSON; a step is O(window^2).
+
+use std::path::{Path, PathBuf};
+
+use raig_core::config::{BuildContext, MotionModelConfig, require_positive};
+use raig_core::grid::RateGridConfig;
+use raig_core::{ConfigError, MotionModel, RateGrid, WindowSpan};
+use serde::{Deserialize, Serialize};
+
+/// A trained transition model.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearnedMotion {
+    /// The state grid the model was trained for.
+    pub grid: RateGridConfig,
+    /// Lower edge of the first coarse bin, deg/s.
+    pub min_dps: f64,
+    /// Width of a coarse bin, deg/s.
+    pub bin_dps: f64,
+    /// Number of coarse bins per axis.
+    pub bins: usize,
+    /// Standard deviation of the regularising Gaussian kernel, deg/s.
+    pub kernel_sigma_dps: f64,
+    /// Row-major `bins x bins` densities: row = bin of x_{t-1}, column = bin of x_t; each row
+    /// integrates to 1 (per deg/s).
+    pub density: Vec<f64>,
+    /// Per bin of x_{t-1}: probability that x_t is exactly 0.
+    pub to_zero: Vec<f64>,
+    /// From the exact-zero state: probability of staying exactly at 0.
+    pub stay_zero: f64,
+    /// Transition pairs it was trained on.
+    pub samples: usize,
+    /// Where the training data came from.
+    pub trained_from: String,
+}
+
+/// Why a model could not be trained or loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum LearnedMotionError {
+    /// Too little training data.
+    #[error("training needs at least 100 truth samples, found {0}")]
+    TooFewSamples(usize),
+    /// A file problem.
+    #[error("{path}: {message}")]
+    File {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        message: String,
+    },
+    /// A bad parameter.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+}
+
+impl LearnedMotion {
+    /// Train from a truth-rate series (deg/s, one value per frame) on `grid`, with coarse bins
+    /// of `bin_dps` spanning the observed rates and a Gaussian kernel of `kernel_sigma_dps`.
+    pub fn train(
+        truth_rate_dps: &[f64],
+        grid: RateGrid,
+        bin_dps: f64,
+        kernel_sigma_dps: f64,
+        trained_from: &str,
+    ) -> Result<Self, LearnedMotionError> {
+        require_positive("bin_dps", bin_dps, "deg/s")?;
+        require_positive("kernel_sigma_dps", kernel_sigma_dps, "deg/s")?;
+        if truth_rate_dps.len() < 100 {
+            return Err(LearnedMotionError::TooFewSamples(truth_rate_dps.len()));
+        }
+        let lo = truth_rate_dps.iter().cloned().fold(f64::INFINITY, f64::min);
+        let hi = truth_rate_dps
+            .iter()
+            .cloned()
+            .fold(f64::NEG_INFINITY, f64::max);
+        // A margin of three kernel widths and one bin on each side.
+        let margin = 3.0 * kernel_sigma_dps + bin_dps;
+        let min_dps = ((lo - margin) / bin_dps).floor() * bin_dps;
+        let bins = (((hi + margin) - min_dps) / bin_dps).ceil() as usize;
+        let bin_of = |x: f64| (((x - min_dps) / bin_dps).floor().max(0.0) as usize).min(bins - 1);
+        let mut counts = vec![0.0; bins * bins];
+        let mut to_zero_count = vec![0.0; bins];
+        let mut from_count = vec![0.0; bins];
+        let (mut zero_zero, mut zero_from) = (0.0f64, 0.0f64);
+        for w in truth_rate_dps.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            let row = bin_of(a);
+            from_count[row] += 1.0;
+            if b == 0.0 {
+                to_zero_count[row] += 1.0;
+            } else {
+                counts[row * bins + bin_of(b)] += 1.0;
+            }
+            if a == 0.0 {
+                zero_from += 1.0;
+                if b == 0.0 {
+                    zero_zero += 1.0;
+                }
+            }
+        }
+        // Gaussian-kernel regularisation, separable over both axes, then a floor so no
+        // transition has probability exactly 0, then row normalisation.
+        let radius = (3.0 * kernel_sigma_dps / bin_dps).ceil() as isize;
+        let kernel: Vec<f64> = (-radius..=radius)
+            .map(|d| (-0.5 * (d as f64 * bin_dps / kernel_sigma_dps).powi(2)).exp())
+            .collect();
+        let smooth = |src: &[f64], along_rows: bool| -> Vec<f64> {
+            let mut out = vec![0.0; bins * bins];
+            for r in 0..bins {
+                for c in 0..bins {
+                    let mut s = 0.0;
+                    for (k, w) in kernel.iter().enumerate() {
+                        let d = k as isize - radius;
+                        let (rr, cc) = if along_rows {
+                            (r as isize + d, c as isize)
+                        } else {
+                            (r as isize, c as isize + d)
+                        };
+                        if rr >= 0 && cc >= 0 && (rr as usize) < bins && (cc as usize) < bins {
+                            s += w * src[rr as usize * bins + cc as usize];
+                        }
+                    }
+                    out[r * bins + c] = s;
+                }
+            }
+            out
+        };
+        let smoothed = smooth(&smooth(&counts, false), true);
+        let mut density = vec![0.0; bins * bins];
+        let mut to_zero = vec![0.0; bins];
+        let floor = 1e-9;
+        for r in 0..bins {
+            let row = &smoothed[r * bins..(r + 1) * bins];
+            let total: f64 = row.iter().sum::<f64>() + floor * bins as f64;
+            let p_zero: f64 = if from_count[r] > 0.0 {
+                to_zero_count[r] / from_count[r]
+            } else {
+                0.0
+            };
+            to_zero[r] = p_zero.min(1.0 - 1e-9);
+            for c in 0..bins {
+                density[r * bins + c] = (row[c] + floor) / total / bin_dps;
+            }
+        }
+        let stay_zero = if zero_from > 0.0 {
+            (zero_zero / zero_from).min(1.0 - 1e-9)
+        } else {
+            0.0
+        };
+        Ok(Self {
+            grid: grid.into(),
+            min_dps,
+            bin_dps,
+            bins,
+            kernel_sigma_dps,
+            density,
+            to_zero,
+            stay_zero,
+            samples: truth_rate_dps.len() - 1,
+            trained_from: trained_from.to_string(),
+        })
+    }
+
+    fn bin(&self, x: f64) -> Option<usize> {
+        let b = ((x - self.min_dps) / self.bin_dps).floor();
+        (b >= 0.0 && (b as usize) < self.bins).then_some(b as usize)
+    }
+
+    /// Log transition probability from rate `from_dps` to rate `to_dps` on the model's grid
+    /// (for plots such as the paper's Fig. 7).
+    pub fn log_probability(&self, grid: &RateGrid, from_dps: f64, to_dps: f64) -> f64 {
+        let from = grid.nearest_index(from_dps);
+        let to = grid.nearest_index(to_dps);
+        match (from, to) {
+            (Some(f), Some(t)) => self.probability(grid, f, t).ln(),
+            _ => f64::NEG_INFINITY,
+        }
+    }
+
+    #[inline]
+    fn probability(&self, grid: &RateGrid, from: usize, to: usize) -> f64 {
+        let zero = grid.zero_index();
+        let x_to = grid.rate_dps(to);
+        let row = self.bin(grid.rate_dps(from));
+        let p_zero = if Some(from) == zero {
+            self.stay_zero
+        } else {
+            row.map_or(0.0, |r| self.to_zero[r])
+        };
+        if Some(to) == zero {
+            return p_zero;
+        }
+        let moving = 1.0 - p_zero;
+        match (row, self.bin(x_to)) {
+            (Some(r), Some(c)) => moving * self.density[r * self.bins + c] * grid.step_dps(),
+            // Outside the trained range: a tiny uniform probability, never exactly 0.
+            _ => moving * 1e-12 / grid.len() as f64,
+        }
+    }
+
+    /// Load from a JSON file, validated.
+    pub fn load(path: &Path) -> Result<Self, LearnedMotionError> {
+        let file_error = |message: String| LearnedMotionError::File {
+            path: path.display().to_string(),
+            message,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| file_error(e.to_string()))?;
+        let model: Self = serde_json::from_str(&text).map_err(|e| file_error(e.to_string()))?;
+        if model.density.len() != model.bins * model.bins || model.to_zero.len() != model.bins {
+            return Err(file_error(format!(
+                "`density` must hold bins^2 = {} values and `to_zero` {} values",
+                model.bins * model.bins,
+                model.bins
+            )));
+        }
+        RateGrid::try_from(model.grid).map_err(|e| file_error(e.to_string()))?;
+        Ok(model)
+    }
+
+    /// Save as JSON.
+    pub fn save(&self, path: &Path) -> Result<(), LearnedMotionError> {
+        let text = serde_json::to_string(self).map_err(|e| LearnedMotionError::File {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        std::fs::write(path, text).map_err(|e| LearnedMotionError::File {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })
+    }
+}
+
+impl MotionModel for LearnedMotion {
+    fn scratch_len(&self, max_window_len: usize) -> usize {
+        // One mass per coarse bin a window can touch.
+        max_window_len + 2
+    }
+
+    /// The prior's mass is first gathered per coarse bin of x_{t-1} (a window of 128 states
+    /// touches one to three bins), so a step costs O(window x bins touched), at most
+    /// O(window^2).
+    fn propagate(
+        &self,
+        grid: &RateGrid,
+        from: WindowSpan,
+        prior: &[f64],
+        to: WindowSpan,
+        out: &mut [f64],
+        scratch: &mut [f64],
+    ) {
+        let zero = grid.zero_index();
+        let first = self.bin(grid.rate_dps(from.start));
+        let last = self.bin(grid.rate_dps(from.end() - 1));
+        let (r0, r1) = match (first, last) {
+            (Some(a), Some(b)) if b - a < scratch.len() => (a, b),
+            _ => {
+                // Outside the trained range (or a window wider than the bins): the direct sum.
+                out.fill(0.0);
+                for (k, p) in prior.iter().enumerate() {
+                    for (j, o) in out.iter_mut().enumerate() {
+                        *o += p * self.probability(grid, from.start + k, to.start + j);
+                    }
+                }
+                return;
+            }
+        };
+        let mass = &mut scratch[..=r1 - r0];
+        mass.fill(0.0);
+        let mut still = 0.0;
+        for (k, p) in prior.iter().enumerate() {
+            if Some(from.start + k) == zero {
+                still += p;
+            } else if let Some(r) = self.bin(grid.rate_dps(from.start + k)) {
+                mass[r - r0] += p;
+            }
+        }
+        let step = grid.step_dps();
+        let zero_row = self.bin(0.0);
+        for (j, o) in out.iter_mut().enumerate() {
+            let index = to.start + j;
+            if Some(index) == zero {
+                *o = still * self.stay_zero
+                    + mass
+                        .iter()
+                        .enumerate()
+                        .map(|(i, m)| m * self.to_zero[r0 + i])
+                        .sum::<f64>();
+                continue;
+            }
+            match self.bin(grid.rate_dps(index)) {
+                Some(c) => {
+                    let mut v = 0.0;
+                    for (i, m) in mass.iter().enumerate() {
+                        let r = r0 + i;
+                        v += m * (1.0 - self.to_zero[r]) * self.density[r * self.bins + c];
+                    }
+                    if let Some(zr) = zero_row {
+                        v += still * (1.0 - self.stay_zero) * self.density[zr * self.bins + c];
+                    }
+                    *o = v * step;
+                }
+                None => {
+                    let moving: f64 = mass
+                        .iter()
+                        .enumerate()
+                        .map(|(i, m)| m * (1.0 - self.to_zero[r0 + i]))
+                        .sum::<f64>()
+                        + still * (1.0 - self.stay_zero);
+                    *o = moving * 1e-12 / grid.len() as f64;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn servo_like_truth() -> Vec<f64> {
+        // Still, ramp up to 30 deg/s, hold, stop dead, repeat.
+        let mut v = Vec::new();
+        for _ in 0..20 {
+            v.extend(std::iter::repeat_n(0.0, 300));
+            v.extend((0..100).map(|k| 0.3 * k as f64));
+            v.extend(std::iter::repeat_n(30.0, 200));
+        }
+        v
+    }
+
+    #[test]
+    fn fast_propagation_equals_the_direct_sum_and_rows_are_normalised() {
+        let grid = RateGrid::default();
+        let model = LearnedMotion::train(&servo_like_truth(), grid, 1.0, 2.0, "test").unwrap();
+        let from = grid.centred_span(grid.nearest_index(0.1).unwrap(), 128);
+        let to = grid.centred_span(grid.nearest_index(0.05).unwrap(), 128);
+        let prior: Vec<f64> = (0..128).map(|k| 1.0 + (k % 7) as f64).collect();
+        let mut fast = vec![0.0; 128];
+        let mut scratch = vec![0.0; model.scratch_len(128)];
+        model.propagate(&grid, from, &prior, to, &mut fast, &mut scratch);
+        for (j, f) in fast.iter().enumerate() {
+            let direct: f64 = prior
+                .iter()
+                .enumerate()
+                .map(|(k, p)| p * model.probability(&grid, from.start + k, to.start + j))
+                .sum();
+            assert!(
+                (f - direct).abs() <= 1e-12 * direct.abs().max(1e-300),
+                "state {j}: {f} vs {direct}"
+            );
+        }
+        // Rows sum to 1 over the grid (checked on the states of two rows).
+        for from_dps in [0.0, 15.0] {
+            let f = grid.nearest_index(from_dps).unwrap();
+            let total: f64 = (0..grid.len())
+                .map(|t| model.probability(&grid, f, t))
+                .sum();
+            assert!((total - 1.0).abs() < 1e-6, "row {from_dps}: {total}");
+        }
+        // Staying still is likely, and resolved at state resolution.
+        let zero = grid.zero_index().unwrap();
+        assert!(model.probability(&grid, zero, zero) > 0.9);
+        assert!(model.probability(&grid, zero, zero + 1) < 1e-3);
+    }
+
+    #[test]
+    fn saves_and_loads_and_refuses_another_grid() {
+        let grid = RateGrid::default();
+        let model = LearnedMotion::train(&servo_like_truth(), grid, 1.0, 2.0, "test").unwrap();
+        let path = std::env::temp_dir().join(format!("raig-learned-{}.json", std::process::id()));
+        model.save(&path).unwrap();
+        let back = LearnedMotion::load(&path).unwrap();
+        assert!(
+            back == model,
+            "the model survives a JSON round trip bit for bit"
+        );
+        let config = LearnedMotionConfig { path: path.clone() };
+        assert!(config.build(&BuildContext::new(4, 0.01)).is_ok());
+        let other = BuildContext {
+            grid: RateGrid::symmetric(100.0, 1.0 / 256.0).unwrap(),
+            ..BuildContext::new(4, 0.01)
+        };
+        let err = config.build(&other).err().unwrap().to_string();
+        assert!(
+            err.contains("`path`") && err.contains("another grid"),
+            "{err}"
+        );
+        std::fs::write(&path, "{\"grid\": 3}").unwrap();
+        assert!(LearnedMotion::load(&path).is_err());
+        std::fs::remove_file(&path).ok();
+        assert!(matches!(
+            LearnedMotion::train(&[0.0; 10], grid, 1.0, 2.0, "x"),
+            Err(LearnedMotionError::TooFewSamples(10))
+        ));
+    }
+}
+
+/// Config of the learned model (TOML: `type = "learned"`, `path = "motion.json"`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearnedMotionConfig {
+    /// The trained model file (from `raig train-motion`).
+    pub path: PathBuf,
+}
+
+#[typetag::serde(name = "learned")]
+impl MotionModelConfig for LearnedMotionConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        if self.path.as_os_str().is_empty() {
+            return Err(ConfigError::invalid(
+                "path",
+                "the path of a trained motion file",
+                "an empty path",
+            ));
+        }
+        Ok(())
+    }
+
+    fn build(&self, context: &BuildContext) -> Result<Box<dyn MotionModel>, ConfigError> {
+        let model = LearnedMotion::load(&self.path).map_err(|e| ConfigError::Incompatible {
+            key: "path".into(),
+            message: e.to_string(),
+        })?;
+        let trained = RateGrid::try_from(model.grid).map_err(|e| e.within("path"))?;
+        if trained != context.grid {
+            return Err(ConfigError::Incompatible {
+                key: "path".into(),
+                message: format!(
+                    "{} was trained for another grid ({} states from {} deg/s in steps of {} deg/s); the filter's grid has {} states from {} deg/s in steps of {} deg/s",
+                    self.path.display(),
+                    trained.len(),
+                    trained.min_dps(),
+                    trained.step_dps(),
+                    context.grid.len(),
+                    context.grid.min_dps(),
+                    context.grid.step_dps()
+                ),
+            });
+        }
+        Ok(Box::new(model))
+    }
+}
