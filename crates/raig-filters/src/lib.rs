@@ -13,3 +13,10 @@ pub use calibration::{
 pub use hmm::{HmmFilterConfig, StepOutput, WindowedForward};
 pub use mean::{MeanFilter, MeanFilterConfig};
 pub use run::{FilterOutput, run_filter};
+
+/// Does nothing but guarantees this crate (and the model crate it uses) is linked, so that its
+/// typetag config registrations (`type = "mean"`, `"hmm"`, the models) are seen by a binary
+/// that deserialises filter configs by name without otherwise naming a raig-filters item.
+pub fn link_registered_configs() {
+    std::hint::black_box(raig_models::link_registered_configs as fn());
+}

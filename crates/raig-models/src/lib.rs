@@ -14,3 +14,7 @@ pub use learned::{LearnedMotion, LearnedMotionConfig, LearnedMotionError};
 pub use motion::{Uninformative, UninformativeConfig, ZeroVelocity, ZeroVelocityConfig};
 pub use noise::{GaussianNoise, GaussianNoiseConfig};
 pub use window::{FullGrid, FullGridConfig, PrefilterWindow, PrefilterWindowConfig};
+
+/// Does nothing but guarantees this crate is linked, so that its typetag model registrations
+/// are seen by binaries that deserialise model configs by name only.
+pub fn link_registered_configs() {}
