@@ -135,45 +135,52 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             None => predicted.fill(1.0 / len as f64),
         }
 
-        // Scaled recursion: weights relative to the best observation term, then normalise.
+        // Scaled recursion: weights relative to the best observation term. One pass computes
+        // the weights, their total, the first two moments (about the window start, to keep the
+        // variance well conditioned) and the argmax; a second pass normalises.
         let post = &mut self.posterior[..len];
-        let mut total = 0.0;
-        for ((p, q), l) in post.iter_mut().zip(predicted.iter()).zip(loglik.iter()) {
-            *p = q * (l - peak).exp();
-            total += *p;
-        }
+        let step = self.grid.step_dps();
+        let moments = |post: &mut [f64], weight: &dyn Fn(usize) -> f64| {
+            let (mut total, mut s1, mut s2, mut best, mut best_w) =
+                (0.0, 0.0, 0.0, 0usize, f64::NEG_INFINITY);
+            for (k, p) in post.iter_mut().enumerate() {
+                let w = weight(k);
+                *p = w;
+                let d = k as f64 * step;
+                total += w;
+                s1 += w * d;
+                s2 += w * d * d;
+                if w > best_w {
+                    best_w = w;
+                    best = k;
+                }
+            }
+            (total, s1, s2, best)
+        };
+        let (mut total, mut s1, mut s2, mut best) =
+            moments(post, &|k| predicted[k] * (loglik[k] - peak).exp());
         let mut reinitialised = false;
         if !(total > 0.0 && total.is_finite() && peak.is_finite()) {
             // All mass vanished (a jump the window missed, a wild reading): restart from the
             // observation alone.
             reinitialised = true;
             self.reinitialisations += 1;
-            total = 0.0;
-            for (p, l) in post.iter_mut().zip(loglik.iter()) {
-                *p = if peak.is_finite() {
-                    (l - peak).exp()
+            (total, s1, s2, best) = moments(post, &|k| {
+                if peak.is_finite() {
+                    (loglik[k] - peak).exp()
                 } else {
                     1.0
-                };
-                total += *p;
-            }
+                }
+            });
         }
-        let mut best = 0;
-        let mut mean = 0.0;
-        for (k, p) in post.iter_mut().enumerate() {
-            *p /= total;
-            mean += *p * self.grid.rate_dps(span.start + k);
+        let inverse = 1.0 / total;
+        for p in post.iter_mut() {
+            *p *= inverse;
         }
-        for k in 1..len {
-            if post[k] > post[best] {
-                best = k;
-            }
-        }
-        let var = post
-            .iter()
-            .enumerate()
-            .map(|(k, p)| p * (self.grid.rate_dps(span.start + k) - mean).powi(2))
-            .sum::<f64>();
+        let mean_offset = s1 * inverse;
+        // E[d^2] - E[d]^2 can round a hair below zero for a point mass; it is a variance.
+        let var = (s2 * inverse - mean_offset * mean_offset).max(0.0);
+        let mean = self.grid.rate_dps(span.start) + mean_offset;
         let map_dps = self.grid.rate_dps(span.start + best);
         self.bias.update(rates_dps, map_dps, dt_s);
         self.span = Some(span);
