@@ -90,6 +90,14 @@ fn run_seed(seed: u64, n: usize, run: usize) -> u64 {
     z ^ (z >> 32)
 }
 
+/// Frames of calibration (at least 10, what a calibration needs) and of the period.
+fn frames_of(recording: &Recording, protocol: &Protocol) -> (f64, usize, usize) {
+    let dt = recording.sample_period_s().unwrap_or(f64::NAN);
+    let cal = ((protocol.calibration_s / dt).round() as usize).max(10);
+    let period = (protocol.period_s / dt).round() as usize;
+    (dt, cal, period)
+}
+
 /// Which frames and gyros run `run` at gyro count `n` uses (deterministic in the seed).
 pub fn draw_run(
     recording: &Recording,
@@ -97,9 +105,7 @@ pub fn draw_run(
     n: usize,
     run: usize,
 ) -> Result<(usize, Vec<usize>), ProtocolError> {
-    let dt = recording.sample_period_s().unwrap_or(f64::NAN);
-    let cal = (protocol.calibration_s / dt).round() as usize;
-    let period = (protocol.period_s / dt).round() as usize;
+    let (_, cal, period) = frames_of(recording, protocol);
     if cal + period + 1 > recording.len() {
         return Err(ProtocolError::TooShort {
             needed_s: protocol.calibration_s + protocol.period_s,
@@ -115,7 +121,7 @@ pub fn draw_run(
         });
     }
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(run_seed(protocol.seed, n, run));
-    let start = cal.max(1) + rng.random_range(0..=(recording.len() - period - cal.max(1)));
+    let start = cal + rng.random_range(0..=(recording.len() - period - cal));
     let gyros = rand::seq::index::sample(&mut rng, recording.n_gyros(), n).into_vec();
     Ok((start, gyros))
 }
@@ -132,10 +138,8 @@ pub fn run_case(
         .truth_heading_deg()
         .ok_or(ProtocolError::NoTruth)?;
     let (start, gyros) = draw_run(recording, protocol, n, run)?;
-    let dt = recording.sample_period_s().unwrap_or(f64::NAN);
-    let cal = ((protocol.calibration_s / dt).round() as usize).max(10);
-    let period = (protocol.period_s / dt).round() as usize;
-    let from = start.saturating_sub(cal);
+    let (dt, cal, period) = frames_of(recording, protocol);
+    let from = start - cal;
     let part = recording.subset(from..start + period, &gyros)?;
     let offset = start - from;
     let calibration = Calibration::from_segment(&part, 0..offset, CalibrationReference::Truth)?;

@@ -50,14 +50,6 @@ impl Default for ColumnSelection {
     }
 }
 
-impl ColumnSelection {
-    /// The selection matching raig's own output: `t_s`, every other column a gyro, and the
-    /// truth columns when the header has them.
-    pub fn raig_default() -> Self {
-        Self::default()
-    }
-}
-
 /// A jump in time larger than [`GAP_FACTOR`] nominal periods.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TimeGap {

@@ -48,6 +48,20 @@ fn load(columns: &ColumnArgs, jitter: f64, with_mean: bool) -> anyhow::Result<Lo
     })
 }
 
+/// Write a table to `path`, or print it when no path was given.
+fn write_or_print(path: Option<&Path>, text: &str) -> anyhow::Result<()> {
+    match path {
+        Some(path) => {
+            ensure_parent(path)?;
+            std::fs::write(path, text)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            eprintln!("wrote {}", path.display());
+        }
+        None => print!("{text}"),
+    }
+    Ok(())
+}
+
 fn parse_percent(text: &str) -> Result<f64, String> {
     let number = text.strip_suffix('%').unwrap_or(text);
     match number.parse::<f64>() {
@@ -500,15 +514,7 @@ pub fn run_correlate(args: &CorrelateArgs) -> anyhow::Result<()> {
         let row: Vec<String> = (0..n).map(|j| format!("{:.6}", matrix.get(i, j))).collect();
         text.push_str(&format!("{},{}\n", matrix.names[i], row.join(",")));
     }
-    match &args.output {
-        Some(path) => {
-            ensure_parent(path)?;
-            std::fs::write(path, &text)
-                .with_context(|| format!("cannot write {}", path.display()))?;
-            eprintln!("wrote {}", path.display());
-        }
-        None => print!("{text}"),
-    }
+    write_or_print(args.output.as_deref(), &text)?;
     if let Some(path) = &args.plot {
         let off: f64 = (0..n * n)
             .filter(|k| k / n != k % n)
@@ -567,15 +573,7 @@ pub fn run_scaling(args: &ScalingArgs) -> anyhow::Result<()> {
             r.bias_stability_ideal_deg_per_h
         ));
     }
-    match &args.output {
-        Some(path) => {
-            ensure_parent(path)?;
-            std::fs::write(path, &text)
-                .with_context(|| format!("cannot write {}", path.display()))?;
-            eprintln!("wrote {}", path.display());
-        }
-        None => print!("{text}"),
-    }
+    write_or_print(args.output.as_deref(), &text)?;
     if let Some(path) = &args.plot {
         scaling_figure(&rows)
             .save_png(path, 900, 650)
