@@ -131,50 +131,27 @@ fn filter_mean_runs_on_both_real_recordings() {
 #[test]
 fn filter_errors_name_the_problem() {
     let m = mimu(1);
-    let (ok, _, stderr) = raig(&[
-        "filter",
-        m.to_str().unwrap(),
-        "--gyros",
-        "gyro*",
-        "-o",
-        "/dev/null",
-    ]);
-    assert!(!ok);
-    assert!(stderr.contains("`gyro*` matches no column"), "{stderr}");
-    let (ok, _, stderr) = raig(&[
-        "filter",
-        m.to_str().unwrap(),
-        "--gyros",
-        "imu*_gz",
-        "--filter",
-        "magic",
-        "-o",
-        "/dev/null",
-    ]);
-    assert!(!ok);
-    assert!(stderr.contains("unknown filter `magic`"), "{stderr}");
-    let (ok, _, stderr) = raig(&[
-        "filter",
-        m.to_str().unwrap(),
-        "--calibration",
-        "soon",
-        "-o",
-        "/dev/null",
-    ]);
-    assert!(!ok);
-    assert!(stderr.contains("expected a duration"), "{stderr}");
-    let (ok, _, stderr) = raig(&[
-        "filter",
-        m.to_str().unwrap(),
-        "--gyros",
-        "imu*_gz",
-        "--calibration",
-        "2h",
-        "-o",
-        "/dev/null",
-    ]);
-    assert!(!ok);
-    assert!(stderr.contains("longer than the recording"), "{stderr}");
+    let input = m.to_str().unwrap();
+    let cases: [(&[&str], &str); 4] = [
+        (&["--gyros", "gyro*"], "`gyro*` matches no column"),
+        (
+            &["--gyros", "imu*_gz", "--filter", "magic"],
+            "unknown filter `magic`",
+        ),
+        (&["--calibration", "soon"], "expected a duration"),
+        (
+            &["--gyros", "imu*_gz", "--calibration", "2h"],
+            "longer than the recording",
+        ),
+    ];
+    for (flags, expected) in cases {
+        let mut args = vec!["filter", input];
+        args.extend_from_slice(flags);
+        args.extend(["-o", "/dev/null"]);
+        let (ok, _, stderr) = raig(&args);
+        assert!(!ok, "{flags:?} should fail");
+        assert!(stderr.contains(expected), "{flags:?}: {stderr}");
+    }
 }
 
 #[test]

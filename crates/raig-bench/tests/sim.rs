@@ -11,6 +11,17 @@ use raig_models::allan::{
     AllanCurve, Deviation, ONE_SIGMA, Phase, TauSet, correlation_matrix, virtual_gyro_scaling,
 };
 
+/// The paper's protocol: 10-minute runs after a 30-s calibration, on interval-mean data.
+fn ten_minute_runs(runs: usize, seed: u64) -> Protocol {
+    Protocol {
+        period_s: 600.0,
+        calibration_s: 30.0,
+        runs,
+        seed,
+        sampling: RateSampling::IntervalMean,
+    }
+}
+
 fn columns(rec: &Recording) -> Vec<Vec<f64>> {
     (0..rec.n_gyros())
         .map(|g| rec.gyro_rates_dps(g).collect())
@@ -23,13 +34,7 @@ fn mean_filter_flattens_beyond_ten_gyros() {
     let mut config = SimConfig::preset("paper-servo").unwrap();
     config.duration = Seconds(3.0 * 3600.0);
     let rec = simulate(config).unwrap();
-    let protocol = Protocol {
-        period_s: 600.0,
-        calibration_s: 30.0,
-        runs: 300,
-        seed: 7,
-        sampling: RateSampling::IntervalMean,
-    };
+    let protocol = ten_minute_runs(300, 7);
     let filter = MeanFilterConfig::default();
     let mut errors = Vec::new();
     for n in [1, 10, 72] {
@@ -207,13 +212,7 @@ fn hmm_zero_velocity_beats_the_mean_filter_on_the_servo() {
     let mut config = SimConfig::preset("paper-servo").unwrap();
     config.duration = Seconds(3.0 * 3600.0);
     let rec = simulate(config).unwrap();
-    let protocol = Protocol {
-        period_s: 600.0,
-        calibration_s: 30.0,
-        runs: 200,
-        seed: 11,
-        sampling: RateSampling::IntervalMean,
-    };
+    let protocol = ten_minute_runs(200, 11);
     // The learned model is trained on the truth of a separate recording (another seed).
     let mut training = SimConfig::preset("paper-servo").unwrap();
     training.duration = Seconds(3600.0);

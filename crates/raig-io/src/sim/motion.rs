@@ -219,17 +219,14 @@ mod tests {
     use super::*;
     use raig_core::Seconds;
 
+    /// The servo of the `paper-servo` preset.
     fn servo() -> ServoConfig {
-        ServoConfig {
-            amplitude_deg: 180.0,
-            min_speed_dps: 10.0,
-            max_speed_dps: 90.0,
-            accel_dps2: 30.0,
-            decel_dps2: 1000.0,
-            dwell_min_s: 1.0,
-            dwell_max_s: 6.0,
-            initial_dwell_s: 60.0,
-            heading_resolution_deg: 0.0,
+        match super::super::SimConfig::preset("paper-servo")
+            .unwrap()
+            .motion
+        {
+            MotionConfig::Servo(servo) => servo,
+            other => panic!("paper-servo moves with a servo, found {other:?}"),
         }
     }
 
