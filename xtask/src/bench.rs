@@ -187,3 +187,95 @@ pub fn allan() -> anyhow::Result<()> {
     oadev_case(&python, &raig_peer, "all-100k", 100_000, &all, 1)?;
     Ok(())
 }
+
+/// Where the Rust test finds the filterpy golden case.
+const KALMAN_GOLDEN: &str = "crates/raig-filters/tests/data/kalman-filterpy-golden.json";
+
+/// One Kalman comparison: raig's time-varying filter and filterpy's `KalmanFilter` on the same
+/// case; returns (raig s/step, filterpy s/step, max relative difference, the case, filterpy's).
+fn kalman_case(
+    python: &Path,
+    raig_peer: &Path,
+    n: usize,
+    frames: usize,
+    rho: f64,
+) -> anyhow::Result<(f64, f64, f64, Value, Value)> {
+    let dir = root().join("target/xtask-bench");
+    std::fs::create_dir_all(&dir)?;
+    let case_path = dir.join(format!("kalman-{n}.json"));
+    let peer_path = dir.join(format!("kalman-{n}.filterpy.json"));
+    run(Command::new(raig_peer)
+        .args([
+            "kalman",
+            "--n",
+            &n.to_string(),
+            "--frames",
+            &frames.to_string(),
+        ])
+        .arg(format!("--rho={rho}"))
+        .arg("--out")
+        .arg(&case_path))?;
+    eprintln!("xtask: filterpy KalmanFilter, n = {n}, {frames} steps ...");
+    run(Command::new(python)
+        .arg(root().join("xtask/peers/kalman_bench.py"))
+        .arg("--case")
+        .arg(&case_path)
+        .arg("--out")
+        .arg(&peer_path))?;
+    let case: Value = serde_json::from_str(&std::fs::read_to_string(&case_path)?)?;
+    let peer: Value = serde_json::from_str(&std::fs::read_to_string(&peer_path)?)?;
+    let ours = floats(&case, "raig_rates")?;
+    let theirs = floats(&peer, "rates")?;
+    ensure!(ours.len() == theirs.len(), "n = {n}: rate counts differ");
+    let worst = ours
+        .iter()
+        .zip(&theirs)
+        .map(|(a, b)| (a - b).abs() / b.abs().max(1.0))
+        .fold(0.0f64, f64::max);
+    let raig_s = case["raig_seconds_per_step"].as_f64().unwrap_or(f64::NAN);
+    let peer_s = peer["seconds_per_step"].as_f64().unwrap_or(f64::NAN);
+    Ok((raig_s, peer_s, worst, case, peer))
+}
+
+/// `cargo xtask bench kalman [--update-golden]`: equivalence with filterpy to 1e-9 (8 gyros)
+/// and the time per step side by side (72 gyros, the paper's array).
+pub fn kalman(update_golden: bool) -> anyhow::Result<()> {
+    let python = peer_python()?;
+    let raig_peer = build_release()?;
+    println!("\n## Kalman filter: raig vs filterpy (`cargo xtask bench kalman`)\n");
+    println!(
+        "| gyros (states) | steps | filterpy us/step | raig us/step | ratio | max rel. diff of the rates |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for (n, frames) in [(8usize, 600usize), (72, 2000)] {
+        let (raig_s, peer_s, worst, case, peer) =
+            kalman_case(&python, &raig_peer, n, frames, -0.01)?;
+        println!(
+            "| {n} ({}) | {frames} | {:.1} | {:.1} | {:.1}x | {worst:.1e} |",
+            n + 1,
+            peer_s * 1e6,
+            raig_s * 1e6,
+            peer_s / raig_s
+        );
+        ensure!(
+            worst <= 1e-9,
+            "n = {n}: raig and filterpy differ by {worst:e} relative (limit 1e-9)"
+        );
+        if update_golden && n == 8 {
+            // A short prefix keeps the golden file small.
+            let keep = 200;
+            let golden = serde_json::json!({
+                "about": "raig's Kalman model (8 simulated gyros, paper-servo, rho = -0.01) and filterpy's KalmanFilter rates on it; written by `cargo xtask bench kalman --update-golden`",
+                "peer": peer["peer"],
+                "model": case["model"],
+                "readings": case["readings"].as_array().map(|r| r[..keep].to_vec()),
+                "filterpy_rates": peer["rates"].as_array().map(|r| r[..keep].to_vec()),
+            });
+            let path = root().join(KALMAN_GOLDEN);
+            std::fs::create_dir_all(path.parent().expect("a folder"))?;
+            std::fs::write(&path, serde_json::to_string_pretty(&golden)?)?;
+            eprintln!("xtask: wrote {}", path.display());
+        }
+    }
+    Ok(())
+}

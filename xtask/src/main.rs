@@ -19,9 +19,12 @@ enum Task {
     /// Time raig beside its Python peers on the same data (installs them into a local venv)
     /// and check that the values agree.
     Bench {
-        /// Which comparison: allan, or all.
+        /// Which comparison: allan, kalman, or all.
         #[arg(default_value = "all")]
         what: String,
+        /// Rewrite the golden files the Rust tests compare against (kalman).
+        #[arg(long)]
+        update_golden: bool,
     },
     /// Reproduce every published result of the RAIG paper on the built-in simulator and write
     /// one report that sets raig's numbers beside the paper's.
@@ -38,11 +41,16 @@ enum Task {
 fn main() -> ExitCode {
     let args = Xtask::parse();
     match args.task {
-        Task::Bench { what } => {
+        Task::Bench {
+            what,
+            update_golden,
+        } => {
             let result = match what.as_str() {
-                "allan" | "all" => bench::allan(),
+                "allan" => bench::allan(),
+                "kalman" => bench::kalman(update_golden),
+                "all" => bench::allan().and_then(|()| bench::kalman(update_golden)),
                 other => Err(anyhow::anyhow!(
-                    "unknown comparison `{other}`; expected allan or all"
+                    "unknown comparison `{other}`; expected allan, kalman or all"
                 )),
             };
             match result {

@@ -34,7 +34,9 @@ fn step_zero_velocity(c: &mut Criterion) {
         ZeroVelocity { peak: 10.0 },
         PrefilterWindow { len: 128 },
     );
-    filter.reset(&InitialConditions::zero_bias(n, 0.04, 0.01));
+    filter
+        .reset(&InitialConditions::zero_bias(n, 0.04, 0.01))
+        .unwrap();
     let mut k = 0;
     c.bench_function("hmm step, zero-velocity, n = 72, window 128", |b| {
         b.iter(|| {

@@ -77,6 +77,9 @@ pub enum ProtocolError {
     /// Calibration failed.
     #[error(transparent)]
     Calibration(#[from] CalibrationError),
+    /// The filter cannot start from the calibration.
+    #[error(transparent)]
+    Reset(#[from] raig_core::ResetError),
     /// A subset could not be taken.
     #[error(transparent)]
     Recording(#[from] raig_core::RecordingError),
@@ -145,7 +148,7 @@ pub fn run_case(
     let calibration = Calibration::from_segment(&part, 0..offset, CalibrationReference::Truth)?;
     let context = BuildContext::new(n, dt);
     let mut filter = config.build(&context)?;
-    filter.reset(&calibration.initial);
+    filter.reset(&calibration.initial)?;
     let times = part.time_s();
     let mut change = 0.0;
     let mut previous: Option<f64> = None;

@@ -303,7 +303,7 @@ fn mean_filter_is_near_zero_on_mimu4444_static_holds() {
         assert!(cal.warnings.is_empty(), "{:?}", cal.warnings);
         let mut filter = MeanFilter::new(rec.n_gyros());
         assert_eq!(filter.name(), "mean");
-        let out = run_filter(&mut filter, &rec, &cal.initial, RateSampling::Instantaneous);
+        let out = run_filter(&mut filter, &rec, &cal.initial, RateSampling::Instantaneous).unwrap();
         let mut worst: f64 = 0.0;
         for hold in &holds {
             let part = &out.rate_dps[hold.clone()];
@@ -410,7 +410,7 @@ fn hmm_is_quieter_than_the_mean_filter_on_mimu4444_static_holds() {
     let context = raig_core::BuildContext::new(rec.n_gyros(), cal.initial.sample_period_s);
     let rms_over_holds = |config: &dyn raig_core::FilterConfig| {
         let mut filter = config.build(&context).unwrap();
-        let out = run_filter(&mut filter, &rec, &cal.initial, RateSampling::Instantaneous);
+        let out = run_filter(&mut filter, &rec, &cal.initial, RateSampling::Instantaneous).unwrap();
         let (mut sum, mut count) = (0.0, 0usize);
         for hold in &holds {
             for r in &out.rate_dps[hold.clone()] {

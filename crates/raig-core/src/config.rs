@@ -49,6 +49,39 @@ pub trait FilterConfig: Debug + Send + Sync {
     fn build(&self, context: &BuildContext) -> Result<Box<dyn RateFilter>, ConfigError>;
 }
 
+/// The linear-Gaussian form of a noise model: white Gaussian noise on each gyro.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GaussianNoiseForm {
+    /// Per-sample standard deviation shared by all gyros, deg/s; `None`: each gyro's standard
+    /// deviation over the calibration segment.
+    pub sigma_dps: Option<f64>,
+}
+
+/// The linear-Gaussian form of a bias model: each bias a random walk.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BiasRandomWalkForm {
+    /// Intensity of each bias's random walk, (deg/s)^2/s (a step of `dt` adds variance
+    /// `q * dt`); 0 for constant biases.
+    pub q_bias_dps2_per_s: f64,
+}
+
+/// The linear-Gaussian form of a motion model: the rate itself a random walk.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RateRandomWalkForm {
+    /// Intensity of the rate's random walk, (deg/s)^2/s; `None`: the filter's own default for
+    /// an uninformative model (large).
+    pub q_rate_dps2_per_s: Option<f64>,
+}
+
+fn no_linear_form(kind: &str, name: &str, needed: &str) -> ConfigError {
+    ConfigError::Incompatible {
+        key: "type".into(),
+        message: format!(
+            "the `{name}` {kind} model has no linear-Gaussian form, which a Kalman-type filter needs; use {needed}"
+        ),
+    }
+}
+
 /// A noise-model config.
 #[typetag::serde(tag = "type")]
 pub trait NoiseModelConfig: Debug + Send + Sync {
@@ -56,6 +89,11 @@ pub trait NoiseModelConfig: Debug + Send + Sync {
     fn validate(&self) -> Result<(), ConfigError>;
     /// Make the runtime model.
     fn build(&self, context: &BuildContext) -> Result<Box<dyn NoiseModel>, ConfigError>;
+    /// The model's linear-Gaussian form, for filters that need one; models without one
+    /// refuse with an error naming themselves.
+    fn gaussian_form(&self) -> Result<GaussianNoiseForm, ConfigError> {
+        Err(no_linear_form("noise", self.typetag_name(), "`gaussian`"))
+    }
 }
 
 /// A bias-model config.
@@ -65,6 +103,16 @@ pub trait BiasModelConfig: Debug + Send + Sync {
     fn validate(&self) -> Result<(), ConfigError>;
     /// Make the runtime model.
     fn build(&self, context: &BuildContext) -> Result<Box<dyn BiasModel>, ConfigError>;
+    /// The model's linear-Gaussian form at the context's sample period, for filters that need
+    /// one; models without one refuse with an error naming themselves.
+    fn random_walk_form(&self, context: &BuildContext) -> Result<BiasRandomWalkForm, ConfigError> {
+        let _ = context;
+        Err(no_linear_form(
+            "bias",
+            self.typetag_name(),
+            "`calibrated`, `random-walk` or `rate-random-walk`",
+        ))
+    }
 }
 
 /// A motion-model config.
@@ -74,6 +122,15 @@ pub trait MotionModelConfig: Debug + Send + Sync {
     fn validate(&self) -> Result<(), ConfigError>;
     /// Make the runtime model.
     fn build(&self, context: &BuildContext) -> Result<Box<dyn MotionModel>, ConfigError>;
+    /// The model's linear-Gaussian form, for filters that need one; models without one (the
+    /// zero-velocity peak, a learned histogram) refuse with an error naming themselves.
+    fn random_walk_form(&self) -> Result<RateRandomWalkForm, ConfigError> {
+        Err(no_linear_form(
+            "motion",
+            self.typetag_name(),
+            "`uninformative`",
+        ))
+    }
 }
 
 /// A state-window config.

@@ -15,6 +15,12 @@ pub struct InitialConditions {
     pub noise_std_dps: Vec<f64>,
     /// Nominal time between frames, s.
     pub sample_period_s: f64,
+    /// The calibration segment's residuals (reading minus bias, and minus truth for a
+    /// truth-referenced calibration), frame-major: `frames x n` values, deg/s. Filters that
+    /// estimate covariances between gyros (the Kalman filter's empirical correlation, the
+    /// optimal linear combination) read them; empty when the conditions were not made from a
+    /// calibration.
+    pub residuals_dps: Vec<f64>,
 }
 
 impl InitialConditions {
@@ -24,6 +30,7 @@ impl InitialConditions {
             biases_dps: vec![0.0; n],
             noise_std_dps: vec![noise_std_dps; n],
             sample_period_s,
+            residuals_dps: Vec::new(),
         }
     }
 
@@ -31,6 +38,52 @@ impl InitialConditions {
     pub fn n_gyros(&self) -> usize {
         self.biases_dps.len()
     }
+
+    /// Frames in [`Self::residuals_dps`].
+    pub fn residual_frames(&self) -> usize {
+        self.residuals_dps.len() / self.n_gyros().max(1)
+    }
+}
+
+/// Why a filter cannot start from the given initial conditions.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum ResetError {
+    /// Initial conditions for another number of gyros than the filter was built for.
+    #[error("initial conditions for {found} gyros, the filter was built for {expected}")]
+    GyroCount {
+        /// Gyros the filter was built for.
+        expected: usize,
+        /// Gyros in the initial conditions.
+        found: usize,
+    },
+    /// A quantity estimated from the calibration segment needs more frames than it has.
+    #[error(
+        "{what} needs at least {needed} calibration frames, the calibration segment has {found}; use a longer calibration period"
+    )]
+    TooFewFrames {
+        /// What is being estimated.
+        what: String,
+        /// Frames needed.
+        needed: usize,
+        /// Frames available.
+        found: usize,
+    },
+    /// A matrix that must be positive definite is not.
+    #[error("{what} is not positive definite: {detail}")]
+    NotPositiveDefinite {
+        /// Which matrix.
+        what: String,
+        /// Why, with the offending values where they help.
+        detail: String,
+    },
+    /// An initial value that cannot be used (a zero noise level for a filter that divides by it).
+    #[error("{what}: {detail}")]
+    Invalid {
+        /// Which value.
+        what: String,
+        /// Why.
+        detail: String,
+    },
 }
 
 /// One step's output.
@@ -55,8 +108,10 @@ pub trait RateFilter: Send {
     /// A short name for reports (`mean`, `hmm`, `kalman`).
     fn name(&self) -> &str;
 
-    /// Forget everything and start from `init`.
-    fn reset(&mut self, init: &InitialConditions);
+    /// Forget everything and start from `init`. Fails, naming the quantity, when the
+    /// conditions do not fit the filter (another gyro count, too short a calibration for a
+    /// covariance the filter estimates from it, a zero noise level it must divide by).
+    fn reset(&mut self, init: &InitialConditions) -> Result<(), ResetError>;
 
     /// Consume one frame; `dt_s` is the time since the previous frame (the nominal period for
     /// the first frame).
@@ -72,8 +127,8 @@ impl<T: RateFilter + ?Sized> RateFilter for Box<T> {
     fn name(&self) -> &str {
         (**self).name()
     }
-    fn reset(&mut self, init: &InitialConditions) {
-        (**self).reset(init);
+    fn reset(&mut self, init: &InitialConditions) -> Result<(), ResetError> {
+        (**self).reset(init)
     }
     fn step(&mut self, frame: &Frame<'_>, dt_s: f64) -> RateEstimate {
         (**self).step(frame, dt_s)

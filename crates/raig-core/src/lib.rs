@@ -15,12 +15,12 @@ pub mod models;
 pub mod recording;
 
 pub use config::{
-    BiasModelConfig, BuildContext, FilterConfig, MotionModelConfig, NoiseModelConfig, Validate,
-    WindowConfig,
+    BiasModelConfig, BiasRandomWalkForm, BuildContext, FilterConfig, GaussianNoiseForm,
+    MotionModelConfig, NoiseModelConfig, RateRandomWalkForm, Validate, WindowConfig,
 };
 pub use duration::Seconds;
 pub use error::{ConfigError, RecordingError};
-pub use filter::{FilterDiagnostics, InitialConditions, RateEstimate, RateFilter};
+pub use filter::{FilterDiagnostics, InitialConditions, RateEstimate, RateFilter, ResetError};
 pub use grid::{RateGrid, WindowSpan};
 pub use heading::{HeadingIntegrator, RateSampling, heading_error_deg, integrate_heading};
 pub use models::{BiasModel, MotionModel, NoiseModel, StateWindow};

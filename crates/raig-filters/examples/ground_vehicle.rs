@@ -84,7 +84,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let config: Box<dyn FilterConfig> = from_toml_str(FILTER_TOML, "ground-vehicle.toml")?;
     let n = 4;
     let mut filter = config.build(&BuildContext::new(n, 0.01))?;
-    filter.reset(&InitialConditions::zero_bias(n, 0.05, 0.01));
+    filter
+        .reset(&InitialConditions::zero_bias(n, 0.05, 0.01))
+        .unwrap();
     // Drive straight for 2 s, turn at 10 deg/s for 1 s, drive straight again.
     let mut state: u64 = 3;
     let mut heading = 0.0;

@@ -212,10 +212,12 @@ impl Calibration {
             .map(|(m, g)| m - g * truth_mean)
             .collect();
         let mut var = vec![0.0; n];
+        let mut residuals_dps = Vec::with_capacity(rates.len());
         for (k, frame) in rates.chunks_exact(n).enumerate() {
             for (((v, r), m), g) in var.iter_mut().zip(frame).zip(&mean).zip(&gain) {
                 let e = r - g * truth_at(k) - m;
                 *v += e * e;
+                residuals_dps.push(e);
             }
         }
         let noise_std_dps: Vec<f64> = var
@@ -231,6 +233,7 @@ impl Calibration {
                 biases_dps: mean,
                 noise_std_dps,
                 sample_period_s: recording.sample_period_s().unwrap_or(f64::NAN),
+                residuals_dps,
             },
             frames,
             period_s,

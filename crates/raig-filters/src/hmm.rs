@@ -10,7 +10,7 @@ use raig_core::config::{
 use raig_core::grid::RateGridConfig;
 use raig_core::{
     BiasModel, ConfigError, FilterDiagnostics, Frame, InitialConditions, MotionModel, NoiseModel,
-    RateEstimate, RateFilter, RateGrid, StateWindow, WindowSpan,
+    RateEstimate, RateFilter, RateGrid, ResetError, StateWindow, WindowSpan,
 };
 use raig_models::{
     GaussianNoiseConfig, PrefilterWindowConfig, RandomWalkBiasConfig, ZeroVelocityConfig,
@@ -214,7 +214,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
         "hmm"
     }
 
-    fn reset(&mut self, init: &InitialConditions) {
+    fn reset(&mut self, init: &InitialConditions) -> Result<(), ResetError> {
         self.noise.reset(init);
         self.bias.reset(&init.biases_dps);
         self.span = None;
@@ -222,6 +222,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
         self.reinitialisations = 0;
         self.dropped_sum = 0.0;
         self.log_likelihood_sum = 0.0;
+        Ok(())
     }
 
     fn step(&mut self, frame: &Frame<'_>, dt_s: f64) -> RateEstimate {

@@ -3,14 +3,18 @@
 //! recording and integrates its heading.
 
 pub mod calibration;
+pub mod covariance;
 pub mod hmm;
+pub mod kalman;
 pub mod mean;
 pub mod run;
 
 pub use calibration::{
     Calibration, CalibrationConfig, CalibrationError, CalibrationReference, CalibrationWarning,
 };
+pub use covariance::CorrelationSpec;
 pub use hmm::{HmmFilterConfig, StepOutput, WindowedForward};
+pub use kalman::{GainMode, KalmanFilter, KalmanFilterConfig, KalmanModel, KalmanParams};
 pub use mean::{MeanFilter, MeanFilterConfig};
 pub use run::{FilterOutput, run_filter};
 

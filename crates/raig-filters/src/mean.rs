@@ -4,6 +4,7 @@
 use raig_core::config::{BiasModelConfig, BuildContext, FilterConfig};
 use raig_core::{
     BiasModel, ConfigError, FilterDiagnostics, Frame, InitialConditions, RateEstimate, RateFilter,
+    ResetError,
 };
 use raig_models::{CalibratedBias, CalibratedBiasConfig};
 use serde::{Deserialize, Serialize};
@@ -40,12 +41,13 @@ impl<B: BiasModel> RateFilter for MeanFilter<B> {
         "mean"
     }
 
-    fn reset(&mut self, init: &InitialConditions) {
+    fn reset(&mut self, init: &InitialConditions) -> Result<(), ResetError> {
         self.bias.reset(&init.biases_dps);
         let n = init.n_gyros().max(1) as f64;
         let sum_var: f64 = init.noise_std_dps.iter().map(|s| s * s).sum();
         self.rate_std_dps = sum_var.sqrt() / n;
         self.steps = 0;
+        Ok(())
     }
 
     fn step(&mut self, frame: &Frame<'_>, dt_s: f64) -> RateEstimate {
@@ -113,11 +115,14 @@ mod tests {
     #[test]
     fn averages_bias_corrected_readings() {
         let mut filter = MeanFilter::new(3);
-        filter.reset(&InitialConditions {
-            biases_dps: vec![1.0, -1.0, 0.5],
-            noise_std_dps: vec![0.3, 0.4, 0.0],
-            sample_period_s: 0.01,
-        });
+        filter
+            .reset(&InitialConditions {
+                biases_dps: vec![1.0, -1.0, 0.5],
+                noise_std_dps: vec![0.3, 0.4, 0.0],
+                sample_period_s: 0.01,
+                residuals_dps: Vec::new(),
+            })
+            .unwrap();
         let frame = Frame {
             time_s: 0.0,
             rates_dps: &[11.0, 9.0, 10.5],

@@ -3,6 +3,7 @@
 
 use raig_core::{
     FilterDiagnostics, HeadingIntegrator, InitialConditions, RateFilter, RateSampling, Recording,
+    ResetError,
 };
 
 /// A filter's estimates over a recording, one entry per frame.
@@ -21,14 +22,14 @@ pub struct FilterOutput {
 }
 
 /// Reset `filter` from `init`, run it over every frame of `recording` and integrate the
-/// heading with `sampling`.
+/// heading with `sampling`. Fails only when the filter cannot start from `init`.
 pub fn run_filter<F: RateFilter + ?Sized>(
     filter: &mut F,
     recording: &Recording,
     init: &InitialConditions,
     sampling: RateSampling,
-) -> FilterOutput {
-    filter.reset(init);
+) -> Result<FilterOutput, ResetError> {
+    filter.reset(init)?;
     let frames = recording.len();
     let mut rate_dps = Vec::with_capacity(frames);
     let mut rate_std: Vec<f64> = Vec::with_capacity(frames);
@@ -47,11 +48,11 @@ pub fn run_filter<F: RateFilter + ?Sized>(
         }
         heading_deg.push(heading.push(frame.time_s, estimate.rate_dps));
     }
-    FilterOutput {
+    Ok(FilterOutput {
         time_s: recording.time_s().to_vec(),
         rate_dps,
         rate_std_dps: (all_std && frames > 0).then_some(rate_std),
         heading_deg,
         diagnostics: filter.diagnostics(),
-    }
+    })
 }

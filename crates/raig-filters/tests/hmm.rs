@@ -83,7 +83,9 @@ fn full_grid_window_equals_the_dense_forward_algorithm() {
         ZeroVelocity { peak: 10.0 },
         FullGrid,
     );
-    filter.reset(&InitialConditions::zero_bias(n, sigma, 0.01));
+    filter
+        .reset(&InitialConditions::zero_bias(n, sigma, 0.01))
+        .unwrap();
     let expected = dense_forward(&grid, 10.0, sigma, &data);
     for (k, z) in data.iter().enumerate() {
         filter.step_full(z, 0.01);
@@ -115,7 +117,9 @@ fn uninformative_map_is_the_mean_of_the_gyros() {
         Uninformative,
         PrefilterWindow { len: 128 },
     );
-    filter.reset(&InitialConditions::zero_bias(n, 0.1, 0.01));
+    filter
+        .reset(&InitialConditions::zero_bias(n, 0.1, 0.01))
+        .unwrap();
     for z in &data {
         let out = filter.step_full(z, 0.01);
         let mean = z.iter().sum::<f64>() / n as f64;
@@ -134,7 +138,9 @@ fn uninformative_map_is_the_mean_of_the_gyros() {
 fn wild_readings_never_produce_nan() {
     let config = HmmFilterConfig::default();
     let mut filter = config.build(&BuildContext::new(3, 0.01)).unwrap();
-    filter.reset(&InitialConditions::zero_bias(3, 0.05, 0.01));
+    filter
+        .reset(&InitialConditions::zero_bias(3, 0.05, 0.01))
+        .unwrap();
     let frames = [
         [0.0, 0.01, -0.01],
         [400.0, 400.0, 400.0],
@@ -189,7 +195,9 @@ fn vanished_mass_reinitialises_from_the_observation_and_is_counted() {
         StayPut,
         PrefilterWindow { len: 64 },
     );
-    filter.reset(&InitialConditions::zero_bias(2, 0.05, 0.01));
+    filter
+        .reset(&InitialConditions::zero_bias(2, 0.05, 0.01))
+        .unwrap();
     filter.step_full(&[0.0, 0.0], 0.01);
     let jumped = filter.step_full(&[50.0, 50.0], 0.01);
     assert!(jumped.reinitialised);

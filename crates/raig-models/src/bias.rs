@@ -1,7 +1,7 @@
 //! Bias models: `CalibratedBias` holds the stationary-start calibration fixed for the whole run
 //! and adds no likelihood term (the paper's baseline assumption, and the mean filter's).
 
-use raig_core::config::{BiasModelConfig, BuildContext};
+use raig_core::config::{BiasModelConfig, BiasRandomWalkForm, BuildContext};
 use raig_core::{BiasModel, ConfigError, RateGrid, WindowSpan};
 use serde::{Deserialize, Serialize};
 
@@ -56,6 +56,13 @@ impl BiasModelConfig for CalibratedBiasConfig {
 
     fn build(&self, context: &BuildContext) -> Result<Box<dyn BiasModel>, ConfigError> {
         Ok(Box::new(CalibratedBias::new(context.n_gyros)))
+    }
+
+    /// Constant biases: a random walk of intensity 0.
+    fn random_walk_form(&self, _context: &BuildContext) -> Result<BiasRandomWalkForm, ConfigError> {
+        Ok(BiasRandomWalkForm {
+            q_bias_dps2_per_s: 0.0,
+        })
     }
 }
 
@@ -209,5 +216,83 @@ impl BiasModelConfig for RandomWalkBiasConfig {
             self.sigma_b_dps_per_s,
             self.smoothing_s,
         )))
+    }
+
+    /// A derivative of standard deviation `sigma_b` held over one sample period `dt` moves the
+    /// bias by `sigma_b * dt`: a random walk of intensity `sigma_b^2 * dt`.
+    fn random_walk_form(&self, context: &BuildContext) -> Result<BiasRandomWalkForm, ConfigError> {
+        self.validate()?;
+        Ok(BiasRandomWalkForm {
+            q_bias_dps2_per_s: self.sigma_b_dps_per_s.powi(2) * context.sample_period_s,
+        })
+    }
+}
+
+/// Degrees per hour per root hour (IEEE-952 rate random walk) in deg/s per root second.
+const DEG_PER_H_PER_SQRT_H_IN_DPS_PER_SQRT_S: f64 = 1.0 / (3600.0 * 60.0);
+
+/// The same bias model as [`RandomWalkBiasConfig`], parameterised the way a noise
+/// characterisation reports it (TOML: `type = "rate-random-walk"`): the IEEE-952 rate random
+/// walk `rrw_deg_per_h_per_sqrt_h` (what `raig noise` prints as RRW). The default, 24
+/// deg/h/sqrt(h), is that of an MPU-6000-class MEMS gyro (the paper's testbed and the
+/// simulator's `paper-servo` preset). For the HMM it becomes `sigma_b = sqrt(q / dt)` with
+/// `q = rrw^2`; for the Kalman filter it is `q_bias` directly.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RateRandomWalkBiasConfig {
+    /// Rate random walk, deg/h/sqrt(h).
+    #[serde(default = "default_rrw")]
+    pub rrw_deg_per_h_per_sqrt_h: f64,
+    /// Low-pass time constant of the implied biases in the HMM, s.
+    #[serde(default = "default_smoothing")]
+    pub smoothing_s: f64,
+}
+
+fn default_rrw() -> f64 {
+    24.0
+}
+
+impl Default for RateRandomWalkBiasConfig {
+    fn default() -> Self {
+        Self {
+            rrw_deg_per_h_per_sqrt_h: default_rrw(),
+            smoothing_s: default_smoothing(),
+        }
+    }
+}
+
+impl RateRandomWalkBiasConfig {
+    /// The random-walk intensity, (deg/s)^2/s.
+    pub fn q_bias_dps2_per_s(&self) -> f64 {
+        (self.rrw_deg_per_h_per_sqrt_h * DEG_PER_H_PER_SQRT_H_IN_DPS_PER_SQRT_S).powi(2)
+    }
+}
+
+#[typetag::serde(name = "rate-random-walk")]
+impl BiasModelConfig for RateRandomWalkBiasConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        raig_core::config::require_positive(
+            "rrw_deg_per_h_per_sqrt_h",
+            self.rrw_deg_per_h_per_sqrt_h,
+            "deg/h/sqrt(h)",
+        )?;
+        raig_core::config::require_positive("smoothing_s", self.smoothing_s, "s")
+    }
+
+    fn build(&self, context: &BuildContext) -> Result<Box<dyn BiasModel>, ConfigError> {
+        self.validate()?;
+        let sigma_b = (self.q_bias_dps2_per_s() / context.sample_period_s).sqrt();
+        Ok(Box::new(RandomWalkBias::new(
+            context.n_gyros,
+            sigma_b,
+            self.smoothing_s,
+        )))
+    }
+
+    fn random_walk_form(&self, _context: &BuildContext) -> Result<BiasRandomWalkForm, ConfigError> {
+        self.validate()?;
+        Ok(BiasRandomWalkForm {
+            q_bias_dps2_per_s: self.q_bias_dps2_per_s(),
+        })
     }
 }

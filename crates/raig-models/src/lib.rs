@@ -9,7 +9,10 @@ pub mod motion;
 pub mod noise;
 pub mod window;
 
-pub use bias::{CalibratedBias, CalibratedBiasConfig, RandomWalkBias, RandomWalkBiasConfig};
+pub use bias::{
+    CalibratedBias, CalibratedBiasConfig, RandomWalkBias, RandomWalkBiasConfig,
+    RateRandomWalkBiasConfig,
+};
 pub use learned::{LearnedMotion, LearnedMotionConfig, LearnedMotionError};
 pub use motion::{Uninformative, UninformativeConfig, ZeroVelocity, ZeroVelocityConfig};
 pub use noise::{GaussianNoise, GaussianNoiseConfig};

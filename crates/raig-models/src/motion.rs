@@ -79,6 +79,13 @@ impl MotionModelConfig for UninformativeConfig {
     fn build(&self, _context: &BuildContext) -> Result<Box<dyn MotionModel>, ConfigError> {
         Ok(Box::new(Uninformative))
     }
+
+    /// Any rate may follow any other: a random walk of (the filter's default) large intensity.
+    fn random_walk_form(&self) -> Result<raig_core::RateRandomWalkForm, ConfigError> {
+        Ok(raig_core::RateRandomWalkForm {
+            q_rate_dps2_per_s: None,
+        })
+    }
 }
 
 /// Config of [`ZeroVelocity`] (TOML: `type = "zero-velocity"`, `peak = 10`).

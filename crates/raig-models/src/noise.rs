@@ -93,4 +93,11 @@ impl NoiseModelConfig for GaussianNoiseConfig {
             self.sigma_dps,
         )))
     }
+
+    fn gaussian_form(&self) -> Result<raig_core::GaussianNoiseForm, ConfigError> {
+        self.validate()?;
+        Ok(raig_core::GaussianNoiseForm {
+            sigma_dps: self.sigma_dps,
+        })
+    }
 }

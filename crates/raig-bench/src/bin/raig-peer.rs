@@ -35,6 +35,25 @@ enum Kernel {
         #[arg(long, default_value_t = 3)]
         repeat: usize,
     },
+    /// The time-varying Kalman filter on a simulated paper-servo recording: writes the case
+    /// (model matrices, readings, raig's rates, raig's time per step) as JSON for filterpy.
+    Kalman {
+        /// Gyros.
+        #[arg(long, default_value_t = 8)]
+        n: usize,
+        /// Filtered frames (after a 10-s calibration).
+        #[arg(long, default_value_t = 600)]
+        frames: usize,
+        /// Uniform correlation of noise and drift.
+        #[arg(long, default_value_t = -0.01, allow_hyphen_values = true)]
+        rho: f64,
+        /// Simulator seed.
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
+        /// Where to write the case.
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 fn read_f64(path: &PathBuf) -> anyhow::Result<Vec<f64>> {
@@ -103,6 +122,58 @@ fn main() -> anyhow::Result<()> {
             });
             println!("{out}");
         }
+        Kernel::Kalman {
+            n,
+            frames,
+            rho,
+            seed,
+            out,
+        } => kalman_case(n, frames, rho, seed, &out)?,
     }
+    Ok(())
+}
+
+fn kalman_case(n: usize, frames: usize, rho: f64, seed: u64, out: &PathBuf) -> anyhow::Result<()> {
+    use raig_core::config::BuildContext;
+    use raig_core::{RateFilter, Seconds};
+    use raig_filters::{Calibration, CalibrationReference, KalmanFilter, KalmanFilterConfig};
+
+    let mut sim = raig_io::sim::SimConfig::preset("paper-servo")?;
+    sim.n_gyros = n;
+    sim.seed = seed;
+    let dt = 1.0 / sim.log_rate_hz;
+    let calibration_frames = (10.0 / dt).round() as usize;
+    sim.duration = Seconds((calibration_frames + frames) as f64 * dt);
+    let recording = raig_io::sim::simulate(sim)?;
+    let calibration = Calibration::from_segment(
+        &recording,
+        0..calibration_frames,
+        CalibrationReference::Truth,
+    )?;
+    let context = BuildContext::new(n, dt);
+    let params = KalmanFilterConfig::uniform(rho).params(&context)?;
+    let mut filter = KalmanFilter::new(params, n, dt);
+    filter.reset(&calibration.initial)?;
+    let model = filter.model().context("a model after reset")?.clone();
+    let mut readings = Vec::with_capacity(frames);
+    let mut rates = Vec::with_capacity(frames);
+    let start = Instant::now();
+    for k in calibration_frames..recording.len() {
+        let frame = recording.frame(k);
+        rates.push(filter.step(&frame, dt).rate_dps);
+    }
+    let seconds_per_step = start.elapsed().as_secs_f64() / rates.len().max(1) as f64;
+    for k in calibration_frames..recording.len() {
+        readings.push(recording.frame(k).rates_dps.to_vec());
+    }
+    let case = serde_json::json!({
+        "model": model,
+        "rho": rho,
+        "readings": readings,
+        "raig_rates": rates,
+        "raig_seconds_per_step": seconds_per_step,
+    });
+    std::fs::write(out, serde_json::to_string(&case)?)
+        .with_context(|| format!("cannot write {}", out.display()))?;
     Ok(())
 }

@@ -87,7 +87,14 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         SamplingArg::Instantaneous => RateSampling::Instantaneous,
         SamplingArg::IntervalMean => RateSampling::IntervalMean,
     };
-    let output = run_filter(&mut filter, &recording, &calibration.initial, sampling);
+    let output =
+        run_filter(&mut filter, &recording, &calibration.initial, sampling).with_context(|| {
+            format!(
+                "{}: filter `{}`",
+                args.columns.input.display(),
+                filter.name()
+            )
+        })?;
 
     ensure_parent(&args.output)?;
     let mut names = vec!["t_s", "rate_dps", "heading_deg"];

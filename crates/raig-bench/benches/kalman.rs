@@ -1,0 +1,85 @@
+//! Criterion benches of one Kalman-filter step at n = 72 gyros (73 states, 72 measurements)
+//! (`cargo bench -p raig-bench --bench kalman`): time-varying (Joseph form, diagonal and full
+//! R) and steady-state.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use raig_core::{Frame, InitialConditions, RateFilter};
+use raig_filters::{CorrelationSpec, GainMode, KalmanFilter, KalmanParams};
+
+fn frames(n: usize, steps: usize) -> Vec<Vec<f64>> {
+    let mut state: u64 = 5;
+    (0..steps)
+        .map(|k| {
+            (0..n)
+                .map(|_| {
+                    state = state
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    let u = (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                    let rate = if (k / 200) % 2 == 0 { 0.0 } else { 20.0 };
+                    rate + 0.12 * u
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn params(gain: GainMode, rho: f64) -> KalmanParams {
+    KalmanParams {
+        sigma_dps: None,
+        q_rate_dps2_per_s: 1e4,
+        q_bias_dps2_per_s: 1.2e-8,
+        p_rate_dps2: 1e4,
+        p_bias_dps2: Some(1e-4),
+        noise_correlation: CorrelationSpec::Uniform { rho },
+        drift_correlation: CorrelationSpec::Uniform { rho },
+        gain,
+        freeze_tolerance: 1e-9,
+    }
+}
+
+fn bench_step(c: &mut Criterion, label: &str, gain: GainMode, rho: f64) {
+    let n = 72;
+    let data = frames(n, 4000);
+    let mut filter = KalmanFilter::new(params(gain, rho), n, 0.01);
+    filter
+        .reset(&InitialConditions::zero_bias(n, 0.04, 0.01))
+        .unwrap();
+    let mut k = 0;
+    c.bench_function(label, |b| {
+        b.iter(|| {
+            k = (k + 1) % data.len();
+            let frame = Frame {
+                time_s: 0.0,
+                rates_dps: &data[k],
+                truth_rate_dps: None,
+                truth_heading_deg: None,
+            };
+            std::hint::black_box(filter.step(&frame, 0.01))
+        })
+    });
+}
+
+fn steps(c: &mut Criterion) {
+    bench_step(
+        c,
+        "kalman time-varying step, n = 72, R diagonal",
+        GainMode::TimeVarying,
+        0.0,
+    );
+    bench_step(
+        c,
+        "kalman time-varying step, n = 72, R full (rho = -0.01)",
+        GainMode::TimeVarying,
+        -0.01,
+    );
+    bench_step(
+        c,
+        "kalman steady-state step, n = 72",
+        GainMode::SteadyState,
+        -0.01,
+    );
+}
+
+criterion_group!(benches, steps);
+criterion_main!(benches);

@@ -1,0 +1,760 @@
+//! The Kalman-filter "virtual gyro" of Bayard and Ploen: one rate state and one bias per gyro,
+//! time-varying (Joseph-form update) or steady-state (gain from the discrete algebraic Riccati
+//! equation), with uniform or empirical correlations between the gyros' noise and drift.
+//!
+//! The model, exactly:
+//!
+//! - state `x = [omega, b_1, ..., b_n]` (deg/s), `x_{k+1} = x_k + w_k`,
+//!   `w_k ~ N(0, Q)`, `Q = dt * blockdiag(q_rate, q_bias * C_w)`; `q_rate` is the rate's
+//!   random walk ((deg/s)^2/s; the uninformative motion model, large by default) and `q_bias`
+//!   the biases' (the rate random walk of each gyro);
+//! - `z_k = H x_k + v_k`, `H = [1 | I_n]`, `R = S C_v S` with `S = diag(sigma_i)`;
+//! - `C_v`, `C_w`: uniform `(1 - rho) I + rho 1 1^T` or the empirical correlation of the
+//!   calibration segment's residuals; by default one choice for both;
+//! - `x_0 = [0, calibrated biases]`, `P_0 = diag(p_rate, p_bias_1, ..., p_bias_n)`.
+//!
+//! `omega` and the common part of the biases are not separately observable (adding `d` to the
+//! rate and `-d` to every bias changes no reading), so the rate's variance grows without bound
+//! while the gain converges; the steady-state gain is therefore computed in the observable
+//! coordinates `c_i = omega + b_i`, where the Riccati equation has a stabilising solution.
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::cholesky_in_place_scratch;
+use faer::linalg::cholesky::llt::factor::{LltRegularization, cholesky_in_place};
+use faer::linalg::cholesky::llt::solve::solve_in_place;
+use faer::linalg::matmul::matmul;
+use faer::linalg::solvers::Solve;
+use faer::{Accum, Mat, Par, Side};
+use raig_core::config::{
+    BiasModelConfig, BuildContext, FilterConfig, MotionModelConfig, NoiseModelConfig,
+    require_non_negative, require_positive,
+};
+use raig_core::{
+    ConfigError, FilterDiagnostics, Frame, InitialConditions, RateEstimate, RateFilter, ResetError,
+};
+use raig_models::{GaussianNoiseConfig, RateRandomWalkBiasConfig, UninformativeConfig};
+use serde::{Deserialize, Serialize};
+
+use crate::covariance::{CorrelationSpec, require_positive_definite};
+
+/// The rate random walk used for an uninformative motion model, (deg/s)^2/s: a 10 deg/s
+/// standard deviation per step at 100 Hz, far above any motion the filter must follow.
+pub const DEFAULT_Q_RATE_DPS2_PER_S: f64 = 1.0e4;
+
+/// The initial rate variance, (deg/s)^2: the calibration says nothing about the rate when the
+/// run starts.
+pub const DEFAULT_P_RATE_DPS2: f64 = 1.0e4;
+
+/// How the gain is obtained.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GainMode {
+    /// Predict and update the covariance every step (Joseph form).
+    #[default]
+    TimeVarying,
+    /// The steady-state gain, solved once from the discrete algebraic Riccati equation at the
+    /// nominal sample period.
+    SteadyState,
+    /// Time-varying until the gain changes by less than `freeze_tolerance` (relative, largest
+    /// entry) from one step to the next, then frozen.
+    Freeze,
+}
+
+/// The resolved numbers of a Kalman filter (what a config becomes once the models have given
+/// their linear-Gaussian forms).
+#[derive(Clone, Debug, PartialEq)]
+pub struct KalmanParams {
+    /// Shared per-sample noise sigma, deg/s; `None`: each gyro's calibration standard deviation.
+    pub sigma_dps: Option<f64>,
+    /// Rate random walk, (deg/s)^2/s.
+    pub q_rate_dps2_per_s: f64,
+    /// Bias random walk, (deg/s)^2/s.
+    pub q_bias_dps2_per_s: f64,
+    /// Initial rate variance, (deg/s)^2.
+    pub p_rate_dps2: f64,
+    /// Initial bias variance, (deg/s)^2; `None`: each gyro's `sigma_i^2 / frames` of the
+    /// calibration (the variance of a mean over the segment), or `sigma_i^2` without one.
+    pub p_bias_dps2: Option<f64>,
+    /// Correlation of the measurement noise, `C_v`.
+    pub noise_correlation: CorrelationSpec,
+    /// Correlation of the bias drift, `C_w`.
+    pub drift_correlation: CorrelationSpec,
+    /// How the gain is obtained.
+    pub gain: GainMode,
+    /// Relative gain change below which `GainMode::Freeze` freezes.
+    pub freeze_tolerance: f64,
+}
+
+/// The matrices of one filter run, row-major, as filterpy's `KalmanFilter` takes them (with
+/// `F = I` and `Q` per second, to be multiplied by `dt`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct KalmanModel {
+    /// Gyros.
+    pub n_gyros: usize,
+    /// Process noise per second, `(n+1) x (n+1)`, (deg/s)^2/s.
+    pub q_per_s: Vec<f64>,
+    /// Measurement noise covariance, `n x n`, (deg/s)^2.
+    pub r: Vec<f64>,
+    /// Initial state.
+    pub x0: Vec<f64>,
+    /// Initial covariance, `(n+1) x (n+1)`.
+    pub p0: Vec<f64>,
+    /// Nominal sample period, s.
+    pub dt_s: f64,
+}
+
+/// The Bayard-Ploen Kalman filter (see the module docs for the model).
+pub struct KalmanFilter {
+    params: KalmanParams,
+    n: usize,
+    nominal_dt_s: f64,
+    x: Vec<f64>,
+    p: Mat<f64>,
+    q_per_s: Mat<f64>,
+    r: Mat<f64>,
+    r_diagonal: bool,
+    /// `K^T`, `n x (n+1)`; fixed when steady or frozen.
+    kt: Mat<f64>,
+    kt_previous: Mat<f64>,
+    gain_fixed: bool,
+    u: Mat<f64>,
+    s: Mat<f64>,
+    ap: Mat<f64>,
+    v: Mat<f64>,
+    kr: Mat<f64>,
+    innovation: Vec<f64>,
+    stack: MemBuffer,
+    steps: u64,
+    failed_updates: u64,
+    frozen_at_step: Option<u64>,
+    model: Option<KalmanModel>,
+}
+
+impl std::fmt::Debug for KalmanFilter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("KalmanFilter")
+            .field("params", &self.params)
+            .field("n", &self.n)
+            .finish_non_exhaustive()
+    }
+}
+
+impl KalmanFilter {
+    /// A filter over `n_gyros` gyros with nominal sample period `sample_period_s`.
+    pub fn new(params: KalmanParams, n_gyros: usize, sample_period_s: f64) -> Self {
+        let n = n_gyros;
+        let d = n + 1;
+        let stack = MemBuffer::new(cholesky_in_place_scratch::<f64>(
+            n,
+            Par::Seq,
+            Default::default(),
+        ));
+        Self {
+            params,
+            n,
+            nominal_dt_s: sample_period_s,
+            x: vec![0.0; d],
+            p: Mat::zeros(d, d),
+            q_per_s: Mat::zeros(d, d),
+            r: Mat::zeros(n, n),
+            r_diagonal: true,
+            kt: Mat::zeros(n, d),
+            kt_previous: Mat::zeros(n, d),
+            gain_fixed: false,
+            u: Mat::zeros(d, n),
+            s: Mat::zeros(n, n),
+            ap: Mat::zeros(d, d),
+            v: Mat::zeros(d, n),
+            kr: Mat::zeros(d, n),
+            innovation: vec![0.0; n],
+            stack,
+            steps: 0,
+            failed_updates: 0,
+            frozen_at_step: None,
+            model: None,
+        }
+    }
+
+    /// The matrices of the current run (after `reset`), for comparisons with other
+    /// implementations.
+    pub fn model(&self) -> Option<&KalmanModel> {
+        self.model.as_ref()
+    }
+
+    /// Start from explicit matrices instead of initial conditions (the filterpy comparison).
+    pub fn reset_from_model(&mut self, model: &KalmanModel) -> Result<(), ResetError> {
+        let n = self.n;
+        let d = n + 1;
+        if model.n_gyros != n
+            || model.q_per_s.len() != d * d
+            || model.p0.len() != d * d
+            || model.r.len() != n * n
+            || model.x0.len() != d
+        {
+            return Err(ResetError::GyroCount {
+                expected: n,
+                found: model.n_gyros,
+            });
+        }
+        self.q_per_s = Mat::from_fn(d, d, |i, j| model.q_per_s[i * d + j]);
+        self.p = Mat::from_fn(d, d, |i, j| model.p0[i * d + j]);
+        self.r = Mat::from_fn(n, n, |i, j| model.r[i * n + j]);
+        self.r_diagonal = (0..n).all(|j| (0..n).all(|i| i == j || self.r[(i, j)] == 0.0));
+        self.x.copy_from_slice(&model.x0);
+        self.nominal_dt_s = model.dt_s;
+        require_positive_definite(&self.r, "the measurement noise covariance R")?;
+        self.steps = 0;
+        self.failed_updates = 0;
+        self.frozen_at_step = None;
+        self.gain_fixed = false;
+        if self.params.gain == GainMode::SteadyState {
+            let kt = steady_state_gain_t(&self.q_per_s, &self.r, self.nominal_dt_s)?;
+            self.kt.copy_from(&kt);
+            self.gain_fixed = true;
+        }
+        self.model = Some(model.clone());
+        Ok(())
+    }
+
+    /// The current gain transposed, `n x (n+1)` (row `j` holds the gains of measurement `j`).
+    pub fn gain_transposed(&self) -> &Mat<f64> {
+        &self.kt
+    }
+
+    /// The state estimate `[omega, b_1, ..., b_n]`.
+    pub fn state(&self) -> &[f64] {
+        &self.x
+    }
+
+    /// The state covariance.
+    pub fn covariance(&self) -> &Mat<f64> {
+        &self.p
+    }
+
+    fn build_model(&self, init: &InitialConditions) -> Result<KalmanModel, ResetError> {
+        let n = self.n;
+        let d = n + 1;
+        if init.n_gyros() != n {
+            return Err(ResetError::GyroCount {
+                expected: n,
+                found: init.n_gyros(),
+            });
+        }
+        let sigma: Vec<f64> = match self.params.sigma_dps {
+            Some(s) => vec![s; n],
+            None => init.noise_std_dps.clone(),
+        };
+        if let Some(i) = sigma.iter().position(|s| !(s.is_finite() && *s > 0.0)) {
+            return Err(ResetError::Invalid {
+                what: format!("noise sigma of gyro {i}"),
+                detail: format!(
+                    "{} deg/s from the calibration; the Kalman filter needs a positive noise level (set sigma_dps)",
+                    sigma[i]
+                ),
+            });
+        }
+        let c_v = self
+            .params
+            .noise_correlation
+            .matrix(init, "the noise correlation C_v")?;
+        let c_w = self
+            .params
+            .drift_correlation
+            .matrix(init, "the drift correlation C_w")?;
+        let frames = init.residual_frames().max(1) as f64;
+        let p_bias: Vec<f64> = match self.params.p_bias_dps2 {
+            Some(p) => vec![p; n],
+            None => sigma.iter().map(|s| s * s / frames).collect(),
+        };
+        let mut q_per_s = vec![0.0; d * d];
+        q_per_s[0] = self.params.q_rate_dps2_per_s;
+        let mut p0 = vec![0.0; d * d];
+        p0[0] = self.params.p_rate_dps2;
+        let mut r = vec![0.0; n * n];
+        for i in 0..n {
+            p0[(i + 1) * d + i + 1] = p_bias[i];
+            for j in 0..n {
+                q_per_s[(i + 1) * d + j + 1] = self.params.q_bias_dps2_per_s * c_w[(i, j)];
+                r[i * n + j] = sigma[i] * sigma[j] * c_v[(i, j)];
+            }
+        }
+        let mut x0 = vec![0.0; d];
+        x0[1..].copy_from_slice(&init.biases_dps);
+        Ok(KalmanModel {
+            n_gyros: n,
+            q_per_s,
+            r,
+            x0,
+            p0,
+            dt_s: init.sample_period_s,
+        })
+    }
+
+    /// One time-varying predict/update; returns false (and leaves the prediction) when the
+    /// innovation covariance cannot be factorised.
+    fn time_varying_step(&mut self, z: &[f64], dt_s: f64) -> bool {
+        let n = self.n;
+        let d = n + 1;
+        // Predict: F = I, P += dt Q.
+        for j in 0..d {
+            for i in 0..d {
+                self.p[(i, j)] += dt_s * self.q_per_s[(i, j)];
+            }
+        }
+        // U = P H^T (d x n), S = H U + R (n x n), exploiting H = [1 | I].
+        for j in 0..n {
+            for i in 0..d {
+                self.u[(i, j)] = self.p[(i, 0)] + self.p[(i, j + 1)];
+            }
+        }
+        for j in 0..n {
+            for i in 0..n {
+                self.s[(i, j)] = self.u[(0, j)] + self.u[(i + 1, j)] + self.r[(i, j)];
+            }
+        }
+        let stack = MemStack::new(&mut self.stack);
+        if cholesky_in_place(
+            self.s.as_mut(),
+            LltRegularization::default(),
+            Par::Seq,
+            stack,
+            Default::default(),
+        )
+        .is_err()
+        {
+            return false;
+        }
+        // K^T = S^-1 U^T.
+        if self.params.gain == GainMode::Freeze {
+            self.kt_previous.copy_from(&self.kt);
+        }
+        self.kt.copy_from(self.u.transpose());
+        solve_in_place(
+            self.s.as_ref(),
+            self.kt.as_mut(),
+            Par::Seq,
+            MemStack::new(&mut []),
+        );
+        self.update_state(z);
+        // Joseph form: P = (I - K H) P (I - K H)^T + K R K^T, with (I - K H) P = P - K U^T
+        // (H P = U^T as P is symmetric) and (A P) H^T formed like U.
+        self.ap.copy_from(&self.p);
+        matmul(
+            self.ap.as_mut(),
+            Accum::Add,
+            self.kt.transpose(),
+            self.u.transpose(),
+            -1.0,
+            Par::Seq,
+        );
+        for j in 0..n {
+            for i in 0..d {
+                self.v[(i, j)] = self.ap[(i, 0)] + self.ap[(i, j + 1)];
+            }
+        }
+        self.p.copy_from(&self.ap);
+        matmul(
+            self.p.as_mut(),
+            Accum::Add,
+            self.v.as_ref(),
+            self.kt.as_ref(),
+            -1.0,
+            Par::Seq,
+        );
+        if self.r_diagonal {
+            for j in 0..n {
+                let rj = self.r[(j, j)];
+                for i in 0..d {
+                    self.kr[(i, j)] = self.kt[(j, i)] * rj;
+                }
+            }
+        } else {
+            matmul(
+                self.kr.as_mut(),
+                Accum::Replace,
+                self.kt.transpose(),
+                self.r.as_ref(),
+                1.0,
+                Par::Seq,
+            );
+        }
+        matmul(
+            self.p.as_mut(),
+            Accum::Add,
+            self.kr.as_ref(),
+            self.kt.as_ref(),
+            1.0,
+            Par::Seq,
+        );
+        true
+    }
+
+    /// `x += K (z - H x)` with the current gain.
+    fn update_state(&mut self, z: &[f64]) {
+        let n = self.n;
+        let d = n + 1;
+        for (j, y) in self.innovation.iter_mut().enumerate() {
+            *y = z[j] - self.x[0] - self.x[j + 1];
+        }
+        for i in 0..d {
+            self.x[i] += dot(self.kt.col_as_slice(i), &self.innovation);
+        }
+    }
+
+    fn gain_converged(&self) -> bool {
+        let mut largest = 0.0f64;
+        let mut change = 0.0f64;
+        for j in 0..self.n + 1 {
+            for i in 0..self.n {
+                largest = largest.max(self.kt[(i, j)].abs());
+                change = change.max((self.kt[(i, j)] - self.kt_previous[(i, j)]).abs());
+            }
+        }
+        self.steps > 1 && change <= self.params.freeze_tolerance * largest
+    }
+}
+
+impl RateFilter for KalmanFilter {
+    fn name(&self) -> &str {
+        match self.params.gain {
+            GainMode::TimeVarying => "kalman",
+            GainMode::SteadyState => "kalman-steady",
+            GainMode::Freeze => "kalman-freeze",
+        }
+    }
+
+    fn reset(&mut self, init: &InitialConditions) -> Result<(), ResetError> {
+        let model = self.build_model(init)?;
+        self.reset_from_model(&model)
+    }
+
+    fn step(&mut self, frame: &Frame<'_>, dt_s: f64) -> RateEstimate {
+        self.steps += 1;
+        if self.gain_fixed {
+            self.update_state(frame.rates_dps);
+        } else if self.time_varying_step(frame.rates_dps, dt_s) {
+            if self.params.gain == GainMode::Freeze && self.gain_converged() {
+                self.gain_fixed = true;
+                self.frozen_at_step = Some(self.steps);
+            }
+        } else {
+            self.failed_updates += 1;
+        }
+        if !self.x[0].is_finite() {
+            // Cannot happen for finite input and a positive definite R; never emit NaN.
+            self.x[0] = 0.0;
+            self.failed_updates += 1;
+        }
+        let std = if self.gain_fixed {
+            None
+        } else {
+            Some(self.p[(0, 0)].max(0.0).sqrt())
+        };
+        RateEstimate {
+            rate_dps: self.x[0],
+            rate_std_dps: std,
+        }
+    }
+
+    fn diagnostics(&self) -> FilterDiagnostics {
+        let mut d = FilterDiagnostics::from([
+            ("steps".to_string(), self.steps as f64),
+            ("failed_updates".to_string(), self.failed_updates as f64),
+        ]);
+        if let Some(k) = self.frozen_at_step {
+            d.insert("frozen_at_step".to_string(), k as f64);
+        }
+        d
+    }
+}
+
+/// A dot product with eight independent accumulators, so that it vectorises (a single running
+/// sum cannot be reordered by the compiler).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 8];
+    let (a8, a_rest) = a.split_at(a.len() - a.len() % 8);
+    let (b8, b_rest) = b.split_at(a8.len());
+    for (x, y) in a8.chunks_exact(8).zip(b8.chunks_exact(8)) {
+        for l in 0..8 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    let tail: f64 = a_rest.iter().zip(b_rest).map(|(x, y)| x * y).sum();
+    acc.iter().sum::<f64>() + tail
+}
+
+/// The steady-state gain (transposed, `n x (n+1)`) for process noise `q_per_s * dt_s` and
+/// measurement noise `r`, from the discrete algebraic Riccati equation of the observable
+/// coordinates `c = omega + b`, solved by the structure-preserving doubling algorithm.
+pub fn steady_state_gain_t(
+    q_per_s: &Mat<f64>,
+    r: &Mat<f64>,
+    dt_s: f64,
+) -> Result<Mat<f64>, ResetError> {
+    let n = r.nrows();
+    let d = n + 1;
+    let q_rate = q_per_s[(0, 0)] * dt_s;
+    // Process noise of c: q_rate 1 1^T + Q_b.
+    let qc = Mat::from_fn(n, n, |i, j| q_rate + q_per_s[(i + 1, j + 1)] * dt_s);
+    let x = solve_dare_identity(&qc, r)?;
+    // Gain of c: X (X + R)^-1 = ((X + R)^-1 X)^T.
+    let s = &x + r;
+    let llt_s = s
+        .as_ref()
+        .llt(Side::Lower)
+        .map_err(|e| ResetError::NotPositiveDefinite {
+            what: "the steady-state innovation covariance".into(),
+            detail: format!("{e:?}"),
+        })?;
+    let kc_t = llt_s.solve(&x); // (X+R)^-1 X = Kc^T
+    // Gain of omega: q_rate 1^T X^-1.
+    let llt_x = x
+        .as_ref()
+        .llt(Side::Lower)
+        .map_err(|e| ResetError::NotPositiveDefinite {
+            what: "the steady-state predicted covariance".into(),
+            detail: format!("{e:?} (is q_rate or q_bias zero?)"),
+        })?;
+    let x_inv_ones = llt_x.solve(Mat::<f64>::ones(n, 1));
+    let mut kt = Mat::zeros(n, d);
+    for j in 0..n {
+        let k_omega = q_rate * x_inv_ones[(j, 0)];
+        kt[(j, 0)] = k_omega;
+        for i in 0..n {
+            kt[(j, i + 1)] = kc_t[(j, i)] - k_omega;
+        }
+    }
+    Ok(kt)
+}
+
+/// The stabilising solution `X` (the predicted covariance) of `X = X - X (X + R)^-1 X + Q`
+/// (F = H = I) by the structure-preserving doubling algorithm.
+fn solve_dare_identity(q: &Mat<f64>, r: &Mat<f64>) -> Result<Mat<f64>, ResetError> {
+    let n = q.nrows();
+    let r_llt = r
+        .as_ref()
+        .llt(Side::Lower)
+        .map_err(|e| ResetError::NotPositiveDefinite {
+            what: "the measurement noise covariance R".into(),
+            detail: format!("{e:?}"),
+        })?;
+    let identity = Mat::<f64>::identity(n, n);
+    let mut a = identity.clone();
+    let mut g = r_llt.solve(&identity);
+    let mut h = q.clone();
+    for _ in 0..200 {
+        let w = &identity + &g * &h;
+        let lu = w.as_ref().partial_piv_lu();
+        let w_a = lu.solve(&a);
+        let w_g = lu.solve(&g);
+        let a_next = &a * &w_a;
+        let g_next = &g + &a * &w_g * a.transpose();
+        let h_next = &h + a.transpose() * &h * &w_a;
+        let change = (&h_next - &h).norm_l2();
+        let size = h_next.norm_l2();
+        a = a_next;
+        g = g_next;
+        h = h_next;
+        if !size.is_finite() {
+            break;
+        }
+        if change <= 1e-15 * size {
+            // Symmetrise away rounding.
+            let hs = Mat::from_fn(n, n, |i, j| 0.5 * (h[(i, j)] + h[(j, i)]));
+            return Ok(hs);
+        }
+    }
+    Err(ResetError::NotPositiveDefinite {
+        what: "the steady-state Riccati equation".into(),
+        detail: "the doubling algorithm did not converge (is q_bias or q_rate zero?)".into(),
+    })
+}
+
+/// Config of the Kalman filter (TOML: `type = "kalman"`). The models give the linear-Gaussian
+/// forms (Gaussian noise gives `R`, a random-walk bias `q_bias`, the uninformative motion
+/// `q_rate`); the optional keys override them by name.
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KalmanFilterConfig {
+    /// Noise model; `gaussian` (each gyro's calibration sigma) when absent.
+    #[serde(default = "default_noise")]
+    pub noise: Box<dyn NoiseModelConfig>,
+    /// Bias model; `rate-random-walk` (24 deg/h/sqrt(h)) when absent.
+    #[serde(default = "default_bias")]
+    pub bias: Box<dyn BiasModelConfig>,
+    /// Motion model; `uninformative` when absent.
+    #[serde(default = "default_motion")]
+    pub motion: Box<dyn MotionModelConfig>,
+    /// Correlation between gyros used for both noise and drift unless overridden.
+    #[serde(default)]
+    pub correlation: CorrelationSpec,
+    /// Override of the noise correlation `C_v`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise_correlation: Option<CorrelationSpec>,
+    /// Override of the drift correlation `C_w`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drift_correlation: Option<CorrelationSpec>,
+    /// Override of the noise model's sigma, deg/s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma_dps: Option<f64>,
+    /// Override of the motion model's rate random walk, (deg/s)^2/s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q_rate_dps2_per_s: Option<f64>,
+    /// Override of the bias model's random walk, (deg/s)^2/s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q_bias_dps2_per_s: Option<f64>,
+    /// Initial rate variance, (deg/s)^2.
+    #[serde(default = "default_p_rate")]
+    pub p_rate_dps2: f64,
+    /// Initial bias variance, (deg/s)^2; absent: each gyro's sigma^2 / calibration frames.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub p_bias_dps2: Option<f64>,
+    /// How the gain is obtained: `time-varying`, `steady-state` or `freeze`.
+    #[serde(default)]
+    pub gain: GainMode,
+    /// Relative gain change that freezes the gain in `freeze` mode.
+    #[serde(default = "default_freeze_tolerance")]
+    pub freeze_tolerance: f64,
+}
+
+fn default_noise() -> Box<dyn NoiseModelConfig> {
+    Box::new(GaussianNoiseConfig::default())
+}
+fn default_bias() -> Box<dyn BiasModelConfig> {
+    Box::new(RateRandomWalkBiasConfig::default())
+}
+fn default_motion() -> Box<dyn MotionModelConfig> {
+    Box::new(UninformativeConfig {})
+}
+fn default_p_rate() -> f64 {
+    DEFAULT_P_RATE_DPS2
+}
+fn default_freeze_tolerance() -> f64 {
+    1e-9
+}
+
+impl Default for KalmanFilterConfig {
+    fn default() -> Self {
+        Self {
+            noise: default_noise(),
+            bias: default_bias(),
+            motion: default_motion(),
+            correlation: CorrelationSpec::default(),
+            noise_correlation: None,
+            drift_correlation: None,
+            sigma_dps: None,
+            q_rate_dps2_per_s: None,
+            q_bias_dps2_per_s: None,
+            p_rate_dps2: DEFAULT_P_RATE_DPS2,
+            p_bias_dps2: None,
+            gain: GainMode::TimeVarying,
+            freeze_tolerance: default_freeze_tolerance(),
+        }
+    }
+}
+
+impl KalmanFilterConfig {
+    /// The time-varying filter with a uniform correlation `rho`.
+    pub fn uniform(rho: f64) -> Self {
+        Self {
+            correlation: CorrelationSpec::Uniform { rho },
+            ..Self::default()
+        }
+    }
+
+    /// Resolve the models' linear-Gaussian forms and the overrides into numbers.
+    pub fn params(&self, context: &BuildContext) -> Result<KalmanParams, ConfigError> {
+        self.validate()?;
+        let noise = self.noise.gaussian_form().map_err(|e| e.within("noise"))?;
+        let bias = self
+            .bias
+            .random_walk_form(context)
+            .map_err(|e| e.within("bias"))?;
+        let motion = self
+            .motion
+            .random_walk_form()
+            .map_err(|e| e.within("motion"))?;
+        let noise_correlation = self
+            .noise_correlation
+            .clone()
+            .unwrap_or_else(|| self.correlation.clone());
+        let drift_correlation = self
+            .drift_correlation
+            .clone()
+            .unwrap_or_else(|| self.correlation.clone());
+        let noise_key = if self.noise_correlation.is_some() {
+            "noise_correlation"
+        } else {
+            "correlation"
+        };
+        let drift_key = if self.drift_correlation.is_some() {
+            "drift_correlation"
+        } else {
+            "correlation"
+        };
+        noise_correlation.validate_for(context.n_gyros, noise_key, true)?;
+        drift_correlation.validate_for(context.n_gyros, drift_key, false)?;
+        Ok(KalmanParams {
+            sigma_dps: self.sigma_dps.or(noise.sigma_dps),
+            q_rate_dps2_per_s: self
+                .q_rate_dps2_per_s
+                .or(motion.q_rate_dps2_per_s)
+                .unwrap_or(DEFAULT_Q_RATE_DPS2_PER_S),
+            q_bias_dps2_per_s: self.q_bias_dps2_per_s.unwrap_or(bias.q_bias_dps2_per_s),
+            p_rate_dps2: self.p_rate_dps2,
+            p_bias_dps2: self.p_bias_dps2,
+            noise_correlation,
+            drift_correlation,
+            gain: self.gain,
+            freeze_tolerance: self.freeze_tolerance,
+        })
+    }
+}
+
+#[typetag::serde(name = "kalman")]
+impl FilterConfig for KalmanFilterConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        self.noise.validate().map_err(|e| e.within("noise"))?;
+        self.bias.validate().map_err(|e| e.within("bias"))?;
+        self.motion.validate().map_err(|e| e.within("motion"))?;
+        if let Some(s) = self.sigma_dps {
+            require_positive("sigma_dps", s, "deg/s")?;
+        }
+        if let Some(q) = self.q_rate_dps2_per_s {
+            require_positive("q_rate_dps2_per_s", q, "(deg/s)^2/s")?;
+        }
+        if let Some(q) = self.q_bias_dps2_per_s {
+            require_non_negative("q_bias_dps2_per_s", q, "(deg/s)^2/s")?;
+        }
+        require_positive("p_rate_dps2", self.p_rate_dps2, "(deg/s)^2")?;
+        if let Some(p) = self.p_bias_dps2 {
+            require_positive("p_bias_dps2", p, "(deg/s)^2")?;
+        }
+        require_positive("freeze_tolerance", self.freeze_tolerance, "(relative)")?;
+        for (key, spec) in [
+            ("correlation", Some(&self.correlation)),
+            ("noise_correlation", self.noise_correlation.as_ref()),
+            ("drift_correlation", self.drift_correlation.as_ref()),
+        ] {
+            if let Some(CorrelationSpec::Uniform { rho }) = spec
+                && !(rho.is_finite() && *rho > -1.0 && *rho <= 1.0)
+            {
+                return Err(ConfigError::invalid(
+                    format!("{key}.rho"),
+                    "a correlation in (-1, 1]",
+                    rho,
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn build(&self, context: &BuildContext) -> Result<Box<dyn RateFilter>, ConfigError> {
+        let params = self.params(context)?;
+        Ok(Box::new(KalmanFilter::new(
+            params,
+            context.n_gyros,
+            context.sample_period_s,
+        )))
+    }
+}
