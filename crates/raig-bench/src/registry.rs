@@ -1,7 +1,10 @@
 //! Filters by name (`--filter mean`): each name maps to a default, serializable filter config.
 
 use raig_core::config::FilterConfig;
-use raig_filters::{HmmFilterConfig, MeanFilterConfig};
+use raig_filters::{
+    CorrelationSpec, GainMode, HmmFilterConfig, KalmanFilterConfig, MeanFilterConfig,
+    OlcFilterConfig, ZuptMeanConfig,
+};
 
 /// The names `--filter` accepts, with one line on each.
 pub const FILTER_NAMES: &[(&str, &str)] = &[
@@ -17,6 +20,26 @@ pub const FILTER_NAMES: &[(&str, &str)] = &[
         "hmm-uninformative",
         "the RAIG filter with the uninformative motion model",
     ),
+    (
+        "kalman",
+        "Bayard-Ploen Kalman virtual gyro, time-varying, uncorrelated gyros (rho = 0)",
+    ),
+    (
+        "kalman-empirical",
+        "the Kalman filter with the calibration segment's empirical correlation",
+    ),
+    (
+        "kalman-steady",
+        "the Kalman filter with its steady-state (Riccati) gain",
+    ),
+    (
+        "olc",
+        "optimal linear combination, weights from the calibration covariance",
+    ),
+    (
+        "zupt-mean",
+        "the mean filter with biases re-estimated while a zero-rate detector says still",
+    ),
 ];
 
 /// The default config of the filter called `name`.
@@ -28,6 +51,17 @@ pub fn filter_config(name: &str) -> Result<Box<dyn FilterConfig>, String> {
             motion: Box::new(raig_models::UninformativeConfig {}),
             ..HmmFilterConfig::default()
         })),
+        "kalman" => Ok(Box::new(KalmanFilterConfig::default())),
+        "kalman-empirical" => Ok(Box::new(KalmanFilterConfig {
+            correlation: CorrelationSpec::Empirical,
+            ..KalmanFilterConfig::default()
+        })),
+        "kalman-steady" => Ok(Box::new(KalmanFilterConfig {
+            gain: GainMode::SteadyState,
+            ..KalmanFilterConfig::default()
+        })),
+        "olc" => Ok(Box::new(OlcFilterConfig::default())),
+        "zupt-mean" => Ok(Box::new(ZuptMeanConfig::default())),
         other => Err(format!(
             "unknown filter `{other}`; expected one of: {}",
             FILTER_NAMES

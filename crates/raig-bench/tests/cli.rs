@@ -426,4 +426,15 @@ fn hmm_is_quieter_than_the_mean_filter_on_mimu4444_static_holds() {
         "MIMU4444 exp1 static holds: RMS rate, mean filter {mean:.4} deg/s, RAIG filter {hmm:.4} deg/s"
     );
     assert!(hmm < mean, "RAIG {hmm} vs mean {mean}");
+    // The baselines on the same holds. The zero-rate-gated mean re-estimates the biases that
+    // shift from hold to hold (g-sensitivity), which the data's README says pays here; the
+    // Kalman filter and the OLC calibrate once, like the mean filter.
+    let zupt = rms_over_holds(&raig_filters::ZuptMeanConfig::default());
+    let kalman = rms_over_holds(&raig_filters::KalmanFilterConfig::default());
+    let olc = rms_over_holds(&raig_filters::OlcFilterConfig::default());
+    eprintln!(
+        "MIMU4444 exp1 static holds: RMS rate, zupt-mean {zupt:.4}, kalman {kalman:.4}, olc {olc:.4} deg/s"
+    );
+    assert!(zupt < mean, "zupt-mean {zupt} vs mean {mean}");
+    assert!(kalman.is_finite() && olc.is_finite());
 }

@@ -267,3 +267,69 @@ fn hmm_zero_velocity_beats_the_mean_filter_on_the_servo() {
         assert!(l <= 1.10 * h, "n = {n}: learned {l} worse than simple {h}");
     }
 }
+
+/// Issue 6 on the simulated servo: the three Kalman variants (rho = 0, rho = -0.01, the
+/// empirical correlation) and the mean filter are within 15% of each other in 10-minute
+/// heading error (the paper's finding), over 100 runs. At n = 10 the time-varying filter runs
+/// (and the steady-state one beside it); at n = 72 the steady-state gain stands in for it
+/// (a time-varying step costs about 120 us there, see `cargo bench --bench kalman`).
+#[test]
+fn kalman_variants_match_the_mean_filter_on_the_servo() {
+    use raig_filters::{CorrelationSpec, GainMode, KalmanFilterConfig};
+    let mut config = SimConfig::preset("paper-servo").unwrap();
+    config.duration = Seconds(3.0 * 3600.0);
+    let rec = simulate(config).unwrap();
+    let protocol = ten_minute_runs(100, 13);
+    for (n, gain) in [(10, GainMode::TimeVarying), (72, GainMode::SteadyState)] {
+        let kalman = |correlation: CorrelationSpec| KalmanFilterConfig {
+            correlation,
+            gain,
+            ..KalmanFilterConfig::default()
+        };
+        let (mean, _) = mean_and_standard_error(
+            &run_cases(&rec, &MeanFilterConfig::default(), &protocol, n).unwrap(),
+        );
+        let mut errors = vec![("mean".to_string(), mean)];
+        for (label, spec) in [
+            ("kalman rho=0", CorrelationSpec::Uniform { rho: 0.0 }),
+            ("kalman rho=-0.01", CorrelationSpec::Uniform { rho: -0.01 }),
+            ("kalman empirical", CorrelationSpec::Empirical),
+        ] {
+            let (e, _) =
+                mean_and_standard_error(&run_cases(&rec, &kalman(spec), &protocol, n).unwrap());
+            errors.push((format!("{label} ({gain:?})"), e));
+        }
+        let (olc, _) = mean_and_standard_error(
+            &run_cases(
+                &rec,
+                &raig_filters::OlcFilterConfig::default(),
+                &protocol,
+                n,
+            )
+            .unwrap(),
+        );
+        let (zupt, _) = mean_and_standard_error(
+            &run_cases(&rec, &raig_filters::ZuptMeanConfig::default(), &protocol, n).unwrap(),
+        );
+        if gain == GainMode::TimeVarying {
+            let steady = KalmanFilterConfig {
+                gain: GainMode::SteadyState,
+                ..KalmanFilterConfig::default()
+            };
+            let (s, _) = mean_and_standard_error(&run_cases(&rec, &steady, &protocol, n).unwrap());
+            eprintln!("n = {n:2}: kalman rho=0 steady-state {s:.3} deg");
+        }
+        let shown: Vec<String> = errors.iter().map(|(l, e)| format!("{l} {e:.3}")).collect();
+        eprintln!(
+            "n = {n:2}: {}; olc {olc:.3}, zupt-mean {zupt:.3} deg",
+            shown.join(", ")
+        );
+        let lo = errors.iter().map(|e| e.1).fold(f64::INFINITY, f64::min);
+        let hi = errors.iter().map(|e| e.1).fold(0.0, f64::max);
+        assert!(
+            hi <= 1.15 * lo,
+            "n = {n}: spread {lo:.3}..{hi:.3} deg: {shown:?}"
+        );
+        assert!(olc.is_finite() && zupt.is_finite());
+    }
+}

@@ -208,3 +208,117 @@ pub fn require_non_negative(key: &str, value: f64, unit: &str) -> Result<(), Con
         ))
     }
 }
+
+/// Apply `key=value` overrides (the CLI's `--set`) to a config and validate the result.
+///
+/// A key is a dotted path into the config's TOML form (`noise.sigma_dps`); a plain key that
+/// the top level lacks but exactly one nested table has (`rho` for `correlation.rho`) goes
+/// there. The value is read as a TOML value (`0.1`, `true`, `"text"`), else taken as a string
+/// (`gain=steady-state`). Setting a `type` replaces the table with one holding just the new
+/// type, so the new kind starts from its own defaults. Unknown keys fail on re-reading, with
+/// the expected keys named.
+pub fn apply_overrides<T: Serialize + DeserializeOwned + Validate>(
+    config: &T,
+    overrides: &[String],
+) -> Result<T, ConfigError> {
+    let mut root = toml::Table::try_from(config).map_err(|e| ConfigError::Parse {
+        origin: "<serialize>".into(),
+        message: e.to_string(),
+    })?;
+    for item in overrides {
+        let Some((key, raw)) = item.split_once('=') else {
+            return Err(ConfigError::invalid(
+                item.as_str(),
+                "an override of the form key=value",
+                item,
+            ));
+        };
+        let key = key.trim();
+        let value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+        let path = resolve_key(&root, key)?;
+        let (leaf, parents) = path.split_last().expect("a key has at least one part");
+        let mut table = &mut root;
+        for (depth, part) in parents.iter().enumerate() {
+            let entry = table
+                .entry(part.clone())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            table = entry.as_table_mut().ok_or_else(|| {
+                ConfigError::invalid(
+                    parents[..=depth].join("."),
+                    "a table (it holds a single value, so it has no keys to set)",
+                    key,
+                )
+            })?;
+        }
+        if leaf == "type" {
+            table.clear();
+        }
+        table.insert(leaf.clone(), value);
+    }
+    let text = toml::to_string(&root).map_err(|e| ConfigError::Parse {
+        origin: "--set".into(),
+        message: e.to_string(),
+    })?;
+    from_toml_str(&text, "--set").map_err(|e| match e {
+        // The parser quotes the re-serialised text, which the user never wrote: keep its
+        // message (which names the key) and drop the quote.
+        ConfigError::Parse { origin, message } => ConfigError::Parse {
+            origin,
+            message: message
+                .lines()
+                .rev()
+                .find(|l| !l.trim().is_empty())
+                .unwrap_or_default()
+                .to_string(),
+        },
+        other => other,
+    })
+}
+
+fn resolve_key(root: &toml::Table, key: &str) -> Result<Vec<String>, ConfigError> {
+    let parts: Vec<String> = key.split('.').map(str::to_string).collect();
+    if parts.iter().any(String::is_empty) {
+        return Err(ConfigError::invalid(
+            key,
+            "a dotted key such as noise.sigma_dps",
+            key,
+        ));
+    }
+    if parts.len() > 1 || root.contains_key(key) {
+        return Ok(parts);
+    }
+    fn find(table: &toml::Table, key: &str, prefix: &mut Vec<String>, hits: &mut Vec<Vec<String>>) {
+        for (name, value) in table {
+            if let toml::Value::Table(inner) = value {
+                prefix.push(name.clone());
+                if inner.contains_key(key) {
+                    let mut hit = prefix.clone();
+                    hit.push(key.to_string());
+                    hits.push(hit);
+                }
+                find(inner, key, prefix, hits);
+                prefix.pop();
+            }
+        }
+    }
+    let mut hits = Vec::new();
+    find(root, key, &mut Vec::new(), &mut hits);
+    match hits.len() {
+        1 => Ok(hits.pop().expect("one hit")),
+        0 => Ok(parts),
+        _ => Err(ConfigError::invalid(
+            key,
+            format!(
+                "a key that names one place; it is in {}, so write the full path",
+                hits.iter()
+                    .map(|h| h.join("."))
+                    .collect::<Vec<_>>()
+                    .join(" and ")
+            ),
+            key,
+        )),
+    }
+}

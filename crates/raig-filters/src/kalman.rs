@@ -572,7 +572,8 @@ fn solve_dare_identity(q: &Mat<f64>, r: &Mat<f64>) -> Result<Mat<f64>, ResetErro
 
 /// Config of the Kalman filter (TOML: `type = "kalman"`). The models give the linear-Gaussian
 /// forms (Gaussian noise gives `R`, a random-walk bias `q_bias`, the uninformative motion
-/// `q_rate`); the optional keys override them by name.
+/// `q_rate`); the optional keys override them by name (short aliases: `sigma`, `q_rate`,
+/// `q_bias`, `p_rate`, `p_bias`).
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct KalmanFilterConfig {
@@ -595,19 +596,19 @@ pub struct KalmanFilterConfig {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub drift_correlation: Option<CorrelationSpec>,
     /// Override of the noise model's sigma, deg/s.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none", alias = "sigma")]
     pub sigma_dps: Option<f64>,
     /// Override of the motion model's rate random walk, (deg/s)^2/s.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none", alias = "q_rate")]
     pub q_rate_dps2_per_s: Option<f64>,
     /// Override of the bias model's random walk, (deg/s)^2/s.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none", alias = "q_bias")]
     pub q_bias_dps2_per_s: Option<f64>,
     /// Initial rate variance, (deg/s)^2.
-    #[serde(default = "default_p_rate")]
+    #[serde(default = "default_p_rate", alias = "p_rate")]
     pub p_rate_dps2: f64,
     /// Initial bias variance, (deg/s)^2; absent: each gyro's sigma^2 / calibration frames.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none", alias = "p_bias")]
     pub p_bias_dps2: Option<f64>,
     /// How the gain is obtained: `time-varying`, `steady-state` or `freeze`.
     #[serde(default)]

@@ -7,7 +7,9 @@ pub mod covariance;
 pub mod hmm;
 pub mod kalman;
 pub mod mean;
+pub mod olc;
 pub mod run;
+pub mod zupt;
 
 pub use calibration::{
     Calibration, CalibrationConfig, CalibrationError, CalibrationReference, CalibrationWarning,
@@ -16,7 +18,9 @@ pub use covariance::CorrelationSpec;
 pub use hmm::{HmmFilterConfig, StepOutput, WindowedForward};
 pub use kalman::{GainMode, KalmanFilter, KalmanFilterConfig, KalmanModel, KalmanParams};
 pub use mean::{MeanFilter, MeanFilterConfig};
+pub use olc::{OlcFilterConfig, OptimalLinearCombination};
 pub use run::{FilterOutput, run_filter};
+pub use zupt::{ZeroRateGatedMean, ZuptMeanConfig};
 
 /// Does nothing but guarantees this crate (and the model crate it uses) is linked, so that its
 /// typetag config registrations (`type = "mean"`, `"hmm"`, the models) are seen by a binary

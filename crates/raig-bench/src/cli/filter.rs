@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::{Args, ValueEnum};
-use raig_core::config::{BuildContext, FilterConfig, from_toml_str};
+use raig_core::config::{BuildContext, FilterConfig, apply_overrides, from_toml_str};
 use raig_core::{RateSampling, Seconds};
 use raig_filters::{Calibration, CalibrationConfig, run_filter};
 
@@ -36,6 +36,11 @@ pub struct FilterArgs {
     /// A filter config file (TOML, `type = "mean"` and its keys); overrides --filter.
     #[arg(long, value_name = "FILTER.toml")]
     config: Option<PathBuf>,
+    /// Override one config key, e.g. `--set rho=-0.01`, `--set q_bias=1e-8`,
+    /// `--set noise.sigma_dps=0.05`, `--set gain=steady-state` (repeatable; see
+    /// `raig config NAME` for the keys).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
     /// Length of the stationary segment at the start used to calibrate biases and noise
     /// (e.g. 30s, 1min). It must end before the platform first moves.
     #[arg(long, default_value = "30s", value_parser = parse_seconds, value_name = "DURATION")]
@@ -70,6 +75,12 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
             None => registry::filter_config(&args.filter).map_err(anyhow::Error::msg)?,
         },
     };
+    let config = if args.set.is_empty() {
+        config
+    } else {
+        apply_overrides(&config, &args.set)?
+    };
+
     let (recording, _) = args.columns.read()?;
     let calibration = Calibration::from_recording(
         &recording,
@@ -115,5 +126,25 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         output.heading_deg.last().copied().unwrap_or(0.0),
         args.output.display()
     );
+    Ok(())
+}
+
+/// Arguments of `raig config`.
+#[derive(Debug, Args)]
+pub struct ConfigArgs {
+    /// The filter, by name (as for `raig filter --filter`).
+    #[arg(default_value = "mean", value_name = "NAME", long_help = filter_help())]
+    filter: String,
+    /// Override keys as for `raig filter --set`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+}
+
+/// Print a filter's full config, with every default, as TOML (a starting point for
+/// `--config` files and experiment files).
+pub fn run_config(args: &ConfigArgs) -> anyhow::Result<()> {
+    let config = registry::filter_config(&args.filter).map_err(anyhow::Error::msg)?;
+    let config = apply_overrides(&config, &args.set)?;
+    print!("{}", raig_core::config::to_toml_string(&config)?);
     Ok(())
 }

@@ -28,6 +28,8 @@ enum Command {
     Info(info::InfoArgs),
     /// Fuse the gyros of a recording into one rate (deg/s) and heading (deg).
     Filter(filter::FilterArgs),
+    /// Print a filter's config with all its defaults as TOML (the keys `--set` takes).
+    Config(filter::ConfigArgs),
     /// Simulate the paper's 72-gyro testbed (static or servo) to CSV or .npy.
     Simulate(simulate::SimulateArgs),
     /// Learn a motion model (transition histogram, Fig. 7) from a recording's ground truth.
@@ -47,6 +49,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info(args) => info::run(&args),
         Command::Filter(args) => filter::run(&args),
+        Command::Config(args) => filter::run_config(&args),
         Command::Simulate(args) => simulate::run(&args),
         Command::TrainMotion(args) => train::run(&args),
         Command::Allan(args) => analysis::run_allan(&args),

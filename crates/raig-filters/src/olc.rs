@@ -1,0 +1,229 @@
+//! The optimal linear combination (Vaccaro and Zaki, 2017): fixed weights
+//! `w = S^-1 1 / (1^T S^-1 1)` from the gyros' covariance `S` at a chosen averaging time,
+//! applied to bias-corrected readings; the minimum-variance unbiased combination for that `S`.
+
+use faer::linalg::solvers::Solve;
+use faer::{Mat, Side};
+use raig_core::config::{BiasModelConfig, BuildContext, FilterConfig};
+use raig_core::{
+    BiasModel, ConfigError, FilterDiagnostics, Frame, InitialConditions, RateEstimate, RateFilter,
+    ResetError, Seconds,
+};
+use raig_models::{CalibratedBias, CalibratedBiasConfig};
+use serde::{Deserialize, Serialize};
+
+use crate::covariance::residual_covariance;
+
+/// The minimum-variance weights for covariance `s`: `S^-1 1 / (1^T S^-1 1)`.
+pub fn optimal_weights(s: &Mat<f64>) -> Result<Vec<f64>, ResetError> {
+    let n = s.nrows();
+    let llt = s
+        .as_ref()
+        .llt(Side::Lower)
+        .map_err(|e| ResetError::NotPositiveDefinite {
+            what: "the gyro covariance of the optimal linear combination".into(),
+            detail: format!("{e:?}"),
+        })?;
+    let s_inv_ones = llt.solve(Mat::<f64>::ones(n, 1));
+    let total: f64 = (0..n).map(|i| s_inv_ones[(i, 0)]).sum();
+    Ok((0..n).map(|i| s_inv_ones[(i, 0)] / total).collect())
+}
+
+/// The optimal linear combination over bias-corrected readings.
+#[derive(Clone, Debug)]
+pub struct OptimalLinearCombination<B: BiasModel = CalibratedBias> {
+    bias: B,
+    averaging_samples: usize,
+    weights: Vec<f64>,
+    rate_std_dps: f64,
+    steps: u64,
+}
+
+impl<B: BiasModel> OptimalLinearCombination<B> {
+    /// Weights from the calibration covariance at `averaging_samples` samples.
+    pub fn new(bias: B, averaging_samples: usize) -> Self {
+        Self {
+            bias,
+            averaging_samples,
+            weights: Vec::new(),
+            rate_std_dps: f64::NAN,
+            steps: 0,
+        }
+    }
+
+    /// The weights in use (after `reset`).
+    pub fn weights(&self) -> &[f64] {
+        &self.weights
+    }
+}
+
+impl<B: BiasModel> RateFilter for OptimalLinearCombination<B> {
+    fn name(&self) -> &str {
+        "olc"
+    }
+
+    fn reset(&mut self, init: &InitialConditions) -> Result<(), ResetError> {
+        let what = "the optimal linear combination's covariance";
+        let s = residual_covariance(init, self.averaging_samples, what)?;
+        self.weights = optimal_weights(&s)?;
+        // Per-sample spread of the combination, from the per-sample covariance.
+        let s1 = if self.averaging_samples == 1 {
+            s
+        } else {
+            residual_covariance(init, 1, what)?
+        };
+        let n = self.weights.len();
+        let mut var = 0.0;
+        for i in 0..n {
+            for j in 0..n {
+                var += self.weights[i] * s1[(i, j)] * self.weights[j];
+            }
+        }
+        self.rate_std_dps = var.max(0.0).sqrt();
+        self.bias.reset(&init.biases_dps);
+        self.steps = 0;
+        Ok(())
+    }
+
+    fn step(&mut self, frame: &Frame<'_>, dt_s: f64) -> RateEstimate {
+        let rate_dps = frame
+            .rates_dps
+            .iter()
+            .zip(self.bias.biases_dps())
+            .zip(&self.weights)
+            .map(|((z, b), w)| w * (z - b))
+            .sum::<f64>();
+        self.bias.update(frame.rates_dps, rate_dps, dt_s);
+        self.steps += 1;
+        RateEstimate {
+            rate_dps,
+            rate_std_dps: self.rate_std_dps.is_finite().then_some(self.rate_std_dps),
+        }
+    }
+
+    fn diagnostics(&self) -> FilterDiagnostics {
+        let largest = self.weights.iter().fold(0.0f64, |m, w| m.max(w.abs()));
+        FilterDiagnostics::from([
+            ("steps".to_string(), self.steps as f64),
+            ("largest_weight".to_string(), largest),
+        ])
+    }
+}
+
+/// Config of the optimal linear combination (TOML: `type = "olc"`).
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OlcFilterConfig {
+    /// Averaging time of the covariance (Allan-covariance style); absent: one sample, the
+    /// plain covariance of the calibration residuals.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub averaging: Option<Seconds>,
+    /// The bias model; `calibrated` when absent.
+    #[serde(default = "default_bias")]
+    pub bias: Box<dyn BiasModelConfig>,
+}
+
+fn default_bias() -> Box<dyn BiasModelConfig> {
+    Box::new(CalibratedBiasConfig {})
+}
+
+impl Default for OlcFilterConfig {
+    fn default() -> Self {
+        Self {
+            averaging: None,
+            bias: default_bias(),
+        }
+    }
+}
+
+#[typetag::serde(name = "olc")]
+impl FilterConfig for OlcFilterConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        if let Some(a) = self.averaging {
+            raig_core::config::require_positive("averaging", a.as_secs(), "s")?;
+        }
+        self.bias.validate().map_err(|e| e.within("bias"))
+    }
+
+    fn build(&self, context: &BuildContext) -> Result<Box<dyn RateFilter>, ConfigError> {
+        self.validate()?;
+        let samples = match self.averaging {
+            None => 1,
+            Some(a) => {
+                let m = (a.as_secs() / context.sample_period_s).round();
+                if m < 1.0 {
+                    return Err(ConfigError::invalid(
+                        "averaging",
+                        format!("at least one sample period ({} s)", context.sample_period_s),
+                        format!("{} s", a.as_secs()),
+                    ));
+                }
+                m as usize
+            }
+        };
+        let bias = self.bias.build(context).map_err(|e| e.within("bias"))?;
+        Ok(Box::new(OptimalLinearCombination::new(bias, samples)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn identical_uncorrelated_gyros_get_equal_weights() {
+        let s = Mat::from_fn(5, 5, |i, j| if i == j { 0.04 } else { 0.0 });
+        let w = optimal_weights(&s).unwrap();
+        for wi in w {
+            approx::assert_relative_eq!(wi, 0.2, max_relative = 1e-14);
+        }
+    }
+
+    #[test]
+    fn a_noisier_gyro_gets_less_weight_in_inverse_variance_proportion() {
+        let s = Mat::from_fn(2, 2, |i, j| match (i, j) {
+            (0, 0) => 1.0,
+            (1, 1) => 4.0,
+            _ => 0.0,
+        });
+        let w = optimal_weights(&s).unwrap();
+        approx::assert_relative_eq!(w[0], 0.8, max_relative = 1e-14);
+        approx::assert_relative_eq!(w[1], 0.2, max_relative = 1e-14);
+    }
+
+    #[test]
+    fn with_the_exact_covariance_it_equals_the_mean_filter() {
+        // Residuals whose sample covariance is exactly diagonal and equal: +-1 patterns.
+        let n = 4;
+        let patterns = [
+            [1.0, 1.0, 1.0, 1.0],
+            [1.0, -1.0, 1.0, -1.0],
+            [1.0, 1.0, -1.0, -1.0],
+            [1.0, -1.0, -1.0, 1.0],
+        ];
+        let mut residuals = Vec::new();
+        for k in 0..64 {
+            let sign = if (k / 4) % 2 == 0 { 1.0 } else { -1.0 };
+            residuals.extend(patterns[k % 4].iter().map(|v| sign * 0.1 * v));
+        }
+        let init = InitialConditions {
+            biases_dps: vec![0.1, -0.2, 0.3, 0.0],
+            residuals_dps: residuals,
+            ..InitialConditions::zero_bias(n, 0.1, 0.01)
+        };
+        let mut olc = OptimalLinearCombination::new(CalibratedBias::new(n), 1);
+        olc.reset(&init).unwrap();
+        let mut mean = crate::MeanFilter::new(n);
+        mean.reset(&init).unwrap();
+        let z = [1.0, 2.0, -0.5, 0.25];
+        let frame = Frame {
+            time_s: 0.0,
+            rates_dps: &z,
+            truth_rate_dps: None,
+            truth_heading_deg: None,
+        };
+        let a = olc.step(&frame, 0.01).rate_dps;
+        let b = mean.step(&frame, 0.01).rate_dps;
+        approx::assert_relative_eq!(a, b, max_relative = 1e-12);
+    }
+}
