@@ -2,6 +2,7 @@
 //! the registry of named filters) so the binary, the experiment runner and the benches share
 //! them.
 
+pub mod experiment;
 pub mod plot;
 pub mod protocol;
 pub mod registry;

@@ -3,12 +3,13 @@
 //! by the magnitude of the yaw error accumulated over the integration period.
 
 use raig_core::config::{BuildContext, FilterConfig};
-use raig_core::{Frame, RateSampling, Recording};
+use raig_core::{FilterDiagnostics, Frame, RateSampling, Recording};
 use raig_filters::{Calibration, CalibrationError, CalibrationReference};
 use rand::RngExt;
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 /// How runs are drawn and scored.
@@ -24,6 +25,33 @@ pub struct Protocol {
     pub seed: u64,
     /// How logged rates relate to motion (the simulator logs interval means).
     pub sampling: RateSampling,
+    /// Where runs start.
+    pub segments: SegmentChoice,
+    /// Which gyros a run uses.
+    pub gyro_subsets: SubsetChoice,
+}
+
+/// Where each run's calibration and integration period lie in the recording.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SegmentChoice {
+    /// Anywhere, uniformly at random (runs may overlap; the paper's protocol).
+    #[default]
+    Random,
+    /// One after the other from the start, without overlap (needs `runs` times
+    /// calibration + period of data).
+    Sequential,
+}
+
+/// Which gyros each run uses.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SubsetChoice {
+    /// n distinct gyros drawn at random per run.
+    #[default]
+    Random,
+    /// Always the first n gyros.
+    First,
 }
 
 /// One run's outcome.
@@ -41,6 +69,8 @@ pub struct RunResult {
     pub heading_error_deg: f64,
     /// Signed estimated minus true heading change, deg.
     pub signed_error_deg: f64,
+    /// The filter's end-of-run diagnostics.
+    pub diagnostics: FilterDiagnostics,
 }
 
 /// Why runs could not be made.
@@ -101,17 +131,24 @@ fn frames_of(recording: &Recording, protocol: &Protocol) -> (f64, usize, usize) 
     (dt, cal, period)
 }
 
-/// Which frames and gyros run `run` at gyro count `n` uses (deterministic in the seed).
-pub fn draw_run(
+/// Fail unless `runs` runs of the protocol fit in `recording` with `n` gyros.
+pub fn check_fits(
     recording: &Recording,
     protocol: &Protocol,
     n: usize,
-    run: usize,
-) -> Result<(usize, Vec<usize>), ProtocolError> {
+) -> Result<(), ProtocolError> {
     let (_, cal, period) = frames_of(recording, protocol);
-    if cal + period + 1 > recording.len() {
+    let needed_frames = match protocol.segments {
+        SegmentChoice::Random => cal + period + 1,
+        SegmentChoice::Sequential => protocol.runs * (cal + period) + 1,
+    };
+    if needed_frames > recording.len() {
+        let per_run = protocol.calibration_s + protocol.period_s;
         return Err(ProtocolError::TooShort {
-            needed_s: protocol.calibration_s + protocol.period_s,
+            needed_s: match protocol.segments {
+                SegmentChoice::Random => per_run,
+                SegmentChoice::Sequential => per_run * protocol.runs as f64,
+            },
             calibration_s: protocol.calibration_s,
             period_s: protocol.period_s,
             available_s: recording.duration_s(),
@@ -123,9 +160,29 @@ pub fn draw_run(
             available: recording.n_gyros(),
         });
     }
+    Ok(())
+}
+
+/// Which frames and gyros run `run` at gyro count `n` uses (deterministic in the seed).
+pub fn draw_run(
+    recording: &Recording,
+    protocol: &Protocol,
+    n: usize,
+    run: usize,
+) -> Result<(usize, Vec<usize>), ProtocolError> {
+    check_fits(recording, protocol, n)?;
+    let (_, cal, period) = frames_of(recording, protocol);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(run_seed(protocol.seed, n, run));
-    let start = cal + rng.random_range(0..=(recording.len() - period - cal));
-    let gyros = rand::seq::index::sample(&mut rng, recording.n_gyros(), n).into_vec();
+    let start = match protocol.segments {
+        SegmentChoice::Random => cal + rng.random_range(0..=(recording.len() - period - cal)),
+        SegmentChoice::Sequential => cal + run * (cal + period),
+    };
+    let gyros = match protocol.gyro_subsets {
+        SubsetChoice::Random => {
+            rand::seq::index::sample(&mut rng, recording.n_gyros(), n).into_vec()
+        }
+        SubsetChoice::First => (0..n).collect(),
+    };
     Ok((start, gyros))
 }
 
@@ -137,6 +194,20 @@ pub fn run_case(
     n: usize,
     run: usize,
 ) -> Result<RunResult, ProtocolError> {
+    Ok(run_case_group(recording, &[config], protocol, n, run)?
+        .pop()
+        .expect("one result per config"))
+}
+
+/// Run `(n, run)` with every config in `configs` on the same segment, gyros and calibration
+/// (a paired comparison); results in the order of `configs`.
+pub fn run_case_group(
+    recording: &Recording,
+    configs: &[&dyn FilterConfig],
+    protocol: &Protocol,
+    n: usize,
+    run: usize,
+) -> Result<Vec<RunResult>, ProtocolError> {
     let truth_heading = recording
         .truth_heading_deg()
         .ok_or(ProtocolError::NoTruth)?;
@@ -147,34 +218,41 @@ pub fn run_case(
     let offset = start - from;
     let calibration = Calibration::from_segment(&part, 0..offset, CalibrationReference::Truth)?;
     let context = BuildContext::new(n, dt);
-    let mut filter = config.build(&context)?;
-    filter.reset(&calibration.initial)?;
-    let times = part.time_s();
-    let mut change = 0.0;
-    let mut previous: Option<f64> = None;
-    for k in offset..part.len() {
-        let frame: Frame<'_> = part.frame(k);
-        let step_dt = times[k] - times[k - 1];
-        let estimate = filter.step(&frame, step_dt).rate_dps;
-        change += match protocol.sampling {
-            RateSampling::IntervalMean => estimate * step_dt,
-            RateSampling::Instantaneous => previous.map_or(0.0, |p| 0.5 * (p + estimate) * step_dt),
-        };
-        previous = Some(estimate);
-    }
     let truth_change = match protocol.sampling {
         RateSampling::IntervalMean => truth_heading[start + period - 1] - truth_heading[start - 1],
         RateSampling::Instantaneous => truth_heading[start + period - 1] - truth_heading[start],
     };
-    let signed = change - truth_change;
-    Ok(RunResult {
-        n,
-        run,
-        start_frame: start,
-        gyros,
-        heading_error_deg: signed.abs(),
-        signed_error_deg: signed,
-    })
+    let times = part.time_s();
+    let mut results = Vec::with_capacity(configs.len());
+    for config in configs {
+        let mut filter = config.build(&context)?;
+        filter.reset(&calibration.initial)?;
+        let mut change = 0.0;
+        let mut previous: Option<f64> = None;
+        for k in offset..part.len() {
+            let frame: Frame<'_> = part.frame(k);
+            let step_dt = times[k] - times[k - 1];
+            let estimate = filter.step(&frame, step_dt).rate_dps;
+            change += match protocol.sampling {
+                RateSampling::IntervalMean => estimate * step_dt,
+                RateSampling::Instantaneous => {
+                    previous.map_or(0.0, |p| 0.5 * (p + estimate) * step_dt)
+                }
+            };
+            previous = Some(estimate);
+        }
+        let signed = change - truth_change;
+        results.push(RunResult {
+            n,
+            run,
+            start_frame: start,
+            gyros: gyros.clone(),
+            heading_error_deg: signed.abs(),
+            signed_error_deg: signed,
+            diagnostics: filter.diagnostics(),
+        });
+    }
+    Ok(results)
 }
 
 /// All runs at gyro count `n`, in parallel; results in run order, identical for a seed

@@ -19,6 +19,8 @@ fn ten_minute_runs(runs: usize, seed: u64) -> Protocol {
         runs,
         seed,
         sampling: RateSampling::IntervalMean,
+        segments: raig_bench::protocol::SegmentChoice::Random,
+        gyro_subsets: raig_bench::protocol::SubsetChoice::Random,
     }
 }
 

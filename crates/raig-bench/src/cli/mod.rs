@@ -2,6 +2,7 @@
 
 mod analysis;
 mod columns;
+mod experiment;
 mod filter;
 mod info;
 mod simulate;
@@ -30,6 +31,8 @@ enum Command {
     Filter(filter::FilterArgs),
     /// Print a filter's config with all its defaults as TOML (the keys `--set` takes).
     Config(filter::ConfigArgs),
+    /// Run a declarative experiment (TOML): filters x gyro counts x runs, with a report.
+    Experiment(experiment::ExperimentArgs),
     /// Simulate the paper's 72-gyro testbed (static or servo) to CSV or .npy.
     Simulate(simulate::SimulateArgs),
     /// Learn a motion model (transition histogram, Fig. 7) from a recording's ground truth.
@@ -50,6 +53,7 @@ pub fn main() -> ExitCode {
         Command::Info(args) => info::run(&args),
         Command::Filter(args) => filter::run(&args),
         Command::Config(args) => filter::run_config(&args),
+        Command::Experiment(args) => experiment::run(&args),
         Command::Simulate(args) => simulate::run(&args),
         Command::TrainMotion(args) => train::run(&args),
         Command::Allan(args) => analysis::run_allan(&args),

@@ -1,0 +1,53 @@
+//! `raig experiment FILE.toml -o DIR`: run a declarative experiment (see
+//! `raig_bench::experiment`) and write its results, summary, figure and report.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use raig_bench::experiment::Experiment;
+
+/// Arguments of `raig experiment`.
+#[derive(Debug, Args)]
+pub struct ExperimentArgs {
+    /// The experiment file (TOML).
+    pub file: PathBuf,
+    /// Output folder: results.csv, summary.csv, summary.json, PNG figures, REPORT.md.
+    #[arg(short, long, value_name = "DIR")]
+    pub output: PathBuf,
+    /// Apply the file's [quick] overrides (fewer hours and runs).
+    #[arg(long)]
+    pub quick: bool,
+    /// Worker threads; 0 for all cores. Results are identical whatever the count.
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+}
+
+pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
+    raig_filters::link_registered_configs();
+    let experiment = Experiment::load(&args.file, args.quick, &args.output)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads)
+        .build()?;
+    let output = pool.install(|| experiment.run())?;
+    for claim in &output.claims {
+        eprintln!(
+            "{}: {} -> {} ({})",
+            if claim.holds {
+                "holds"
+            } else {
+                "DOES NOT HOLD"
+            },
+            claim.claim,
+            claim.raig,
+            claim.paper
+        );
+    }
+    eprintln!(
+        "{}: {} cases in {:.1} s -> {}",
+        output.name,
+        output.cases,
+        output.wall_s,
+        args.output.join("REPORT.md").display()
+    );
+    Ok(())
+}
