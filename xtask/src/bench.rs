@@ -279,3 +279,37 @@ pub fn kalman(update_golden: bool) -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+/// `cargo xtask reproduce`: build `raig` (release) and run `raig reproduce` with the paper's
+/// experiment files; the progress bars and the claim lines go straight to the terminal.
+pub fn reproduce(quick: bool, out: &Path) -> anyhow::Result<()> {
+    let root = root();
+    eprintln!("xtask: building raig (release) ...");
+    run(Command::new(env!("CARGO")).current_dir(&root).args([
+        "build",
+        "--release",
+        "--quiet",
+        "-p",
+        "raig-bench",
+        "--bin",
+        "raig",
+    ]))?;
+    let out = if out.is_absolute() {
+        out.to_path_buf()
+    } else {
+        root.join(out)
+    };
+    let mut cmd = Command::new(root.join("target/release/raig"));
+    cmd.current_dir(&root)
+        .arg("reproduce")
+        .arg("--experiments")
+        .arg(root.join("experiments/paper"))
+        .arg("--out")
+        .arg(&out);
+    if quick {
+        cmd.arg("--quick");
+    }
+    let status = cmd.status().context("cannot start target/release/raig")?;
+    ensure!(status.success(), "raig reproduce failed ({status})");
+    Ok(())
+}

@@ -61,17 +61,12 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Task::Reproduce { quick, out } => {
-            eprintln!(
-                "cargo xtask reproduce{}: not available yet.\n\
-                 It will run the experiment files in experiments/paper/ on the simulated 72-gyro \
-                 testbed and write {}/REPORT.md with Figs. 2 and 4-9 of the paper beside raig's \
-                 numbers. It needs the simulator, the Allan-deviation tools, the RAIG filter, the \
-                 baselines and the experiment runner, which are still open issues.",
-                if quick { " --quick" } else { "" },
-                out.display()
-            );
-            ExitCode::from(2)
-        }
+        Task::Reproduce { quick, out } => match bench::reproduce(quick, &out) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                ExitCode::FAILURE
+            }
+        },
     }
 }

@@ -1154,8 +1154,14 @@ impl Experiment {
         self.write_file("summary.json", &json)
     }
 
-    /// The report section of this experiment (tables, claims, figures), Markdown.
-    pub fn report_section(&self, output: &ExperimentOutput, heading: &str) -> String {
+    /// The report section of this experiment (tables, claims, figures), Markdown; image links
+    /// get `image_prefix` (the experiment's folder, seen from the report).
+    pub fn report_section(
+        &self,
+        output: &ExperimentOutput,
+        heading: &str,
+        image_prefix: &str,
+    ) -> String {
         let mut md = format!("{heading} {}\n\n", output.name);
         if !output.title.is_empty() {
             md.push_str(&format!("{}\n\n", output.title));
@@ -1173,7 +1179,7 @@ impl Experiment {
             self.baseline()
         ));
         for f in &output.figures {
-            md.push_str(&format!("![{f}]({f})\n\n"));
+            md.push_str(&format!("![{f}]({image_prefix}{f})\n\n"));
         }
         md.push_str("| filter | n | runs | mean abs. error (deg) | std. error | median | reduction vs baseline |\n|---|---|---|---|---|---|---|\n");
         for r in &output.summary {
@@ -1205,7 +1211,7 @@ impl Experiment {
     }
 
     fn write_report(&self, output: &ExperimentOutput) -> Result<(), ExperimentError> {
-        let mut md = self.report_section(output, "#");
+        let mut md = self.report_section(output, "#", "");
         md.push_str(&format!(
             "{} cases in {:.1} s wall time, raig {}.\n\n## Config\n\n```toml\n{}\n```\n",
             output.cases,

@@ -6,3 +6,4 @@ pub mod experiment;
 pub mod plot;
 pub mod protocol;
 pub mod registry;
+pub mod reproduce;

@@ -350,3 +350,44 @@ pub fn log_probability_map(
     root.present()?;
     Ok(())
 }
+
+/// The Fig. 6 style plot of a scaling table.
+pub fn scaling_figure(rows: &[raig_models::allan::ScalingRow]) -> Figure {
+    let pick = |f: fn(&raig_models::allan::ScalingRow) -> f64| {
+        rows.iter().map(|r| (r.n as f64, f(r))).collect::<Vec<_>>()
+    };
+    Figure {
+        title: "Virtual gyro: mean of n gyros".into(),
+        x_label: "number of gyros n".into(),
+        y_label: "ARW (deg/sqrt(h)), bias stability (deg/h)".into(),
+        log_x: true,
+        log_y: true,
+        series: vec![
+            Series {
+                label: "angle random walk".into(),
+                points: pick(|r| r.arw_deg_per_sqrt_h),
+                style: Style::LineMarkers,
+                color: Some(0),
+            },
+            Series {
+                label: "ARW 1/sqrt(n)".into(),
+                points: pick(|r| r.arw_ideal_deg_per_sqrt_h),
+                style: Style::Dashed,
+                color: Some(0),
+            },
+            Series {
+                label: "bias stability".into(),
+                points: pick(|r| r.bias_stability_deg_per_h),
+                style: Style::LineMarkers,
+                color: Some(1),
+            },
+            Series {
+                label: "bias stability 1/sqrt(n)".into(),
+                points: pick(|r| r.bias_stability_ideal_deg_per_h),
+                style: Style::Dashed,
+                color: Some(1),
+            },
+        ],
+        marks: Vec::new(),
+    }
+}

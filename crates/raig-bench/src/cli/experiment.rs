@@ -51,3 +51,48 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     );
     Ok(())
 }
+
+/// Arguments of `raig reproduce`.
+#[derive(Debug, Args)]
+pub struct ReproduceArgs {
+    /// Folder of the paper's experiment files (static.toml, fig8.toml, fig9.toml).
+    #[arg(long, default_value = "experiments/paper", value_name = "DIR")]
+    pub experiments: PathBuf,
+    /// Output folder for REPORT.md, figures and tables.
+    #[arg(long, default_value = "out/reproduce", value_name = "DIR")]
+    pub out: PathBuf,
+    /// The same pipeline on fewer hours and runs.
+    #[arg(long)]
+    pub quick: bool,
+    /// Worker threads; 0 for all cores. Results are identical whatever the count.
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+}
+
+pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
+    raig_filters::link_registered_configs();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads)
+        .build()?;
+    let sections = pool
+        .install(|| raig_bench::reproduce::reproduce(&args.experiments, &args.out, args.quick))?;
+    let claims: Vec<_> = sections.iter().flat_map(|s| s.claims.iter()).collect();
+    for s in &sections {
+        for c in &s.claims {
+            eprintln!(
+                "{:<7} {:<13} {} -> {}",
+                s.figure,
+                if c.holds { "holds" } else { "DOES NOT HOLD" },
+                c.claim,
+                c.raig
+            );
+        }
+    }
+    eprintln!(
+        "{} of {} claims hold; report: {}",
+        claims.iter().filter(|c| c.holds).count(),
+        claims.len(),
+        args.out.join("REPORT.md").display()
+    );
+    Ok(())
+}

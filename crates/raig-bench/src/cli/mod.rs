@@ -33,6 +33,8 @@ enum Command {
     Config(filter::ConfigArgs),
     /// Run a declarative experiment (TOML): filters x gyro counts x runs, with a report.
     Experiment(experiment::ExperimentArgs),
+    /// Reproduce the paper's figures and claims (what `cargo xtask reproduce` runs).
+    Reproduce(experiment::ReproduceArgs),
     /// Simulate the paper's 72-gyro testbed (static or servo) to CSV or .npy.
     Simulate(simulate::SimulateArgs),
     /// Learn a motion model (transition histogram, Fig. 7) from a recording's ground truth.
@@ -54,6 +56,7 @@ pub fn main() -> ExitCode {
         Command::Filter(args) => filter::run(&args),
         Command::Config(args) => filter::run_config(&args),
         Command::Experiment(args) => experiment::run(&args),
+        Command::Reproduce(args) => experiment::run_reproduce(&args),
         Command::Simulate(args) => simulate::run(&args),
         Command::TrainMotion(args) => train::run(&args),
         Command::Allan(args) => analysis::run_allan(&args),

@@ -1,0 +1,543 @@
+//! The paper's results, figure by figure, from the experiment files in `experiments/paper/`:
+//! the static analyses (Figs. 2, 4, 5, 6) from `static.toml`, the learned motion model (Fig. 7)
+//! and the heading-error comparisons (Figs. 8, 9) from `fig8.toml` and `fig9.toml`; one
+//! `REPORT.md` sets every claim of the paper beside raig's value and says whether it holds.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use raig_core::Seconds;
+use raig_models::allan::{
+    AllanCurve, Deviation, ONE_SIGMA, Phase, TauSet, correlation_matrix, virtual_gyro_scaling,
+};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::experiment::{ClaimResult, DataSource, Experiment, ExperimentError, ExperimentOutput};
+use crate::plot::{Figure, Series, Style, heatmap, scaling_figure};
+
+/// The static-testbed analyses (`static.toml`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StaticFile {
+    /// The static recording (a simulator preset, or a recording).
+    pub data: DataSource,
+    /// Block length of the bias curves of Fig. 2.
+    #[serde(default = "default_block")]
+    pub bias_block: Seconds,
+    /// Gyros of the board whose correlation Fig. 4 shows (the first this many).
+    #[serde(default = "default_board")]
+    pub board_gyros: usize,
+    /// Indices (0-based) of the board's gyros mounted at 90 degrees (Fig. 4's middle block).
+    #[serde(default = "default_rotated")]
+    pub rotated: Vec<usize>,
+    /// Averaging time of the correlation (low-pass), s.
+    #[serde(default = "default_correlation_s")]
+    pub correlation_averaging_s: f64,
+    /// Gyro counts of Fig. 6.
+    #[serde(default = "default_scaling_n")]
+    pub scaling_n: Vec<usize>,
+    /// Random draws per n in Fig. 6.
+    #[serde(default = "default_draws")]
+    pub scaling_draws: usize,
+    /// `--quick`: the recording's length.
+    #[serde(default)]
+    pub quick_duration: Option<Seconds>,
+}
+
+fn default_block() -> Seconds {
+    Seconds(60.0)
+}
+fn default_board() -> usize {
+    24
+}
+fn default_rotated() -> Vec<usize> {
+    (8..16).collect()
+}
+fn default_correlation_s() -> f64 {
+    10.0
+}
+fn default_scaling_n() -> Vec<usize> {
+    vec![1, 2, 4, 8, 16, 32, 72]
+}
+fn default_draws() -> usize {
+    8
+}
+
+/// One figure's section of the report.
+#[derive(Clone, Debug, Serialize)]
+pub struct FigureSection {
+    /// `Fig. 5` and so on.
+    pub figure: String,
+    /// What it shows.
+    pub caption: String,
+    /// PNG files, relative to the report.
+    pub images: Vec<String>,
+    /// Claims checked.
+    pub claims: Vec<ClaimResult>,
+    /// Extra Markdown (tables).
+    pub body: String,
+}
+
+fn claim(claim: &str, paper: &str, raig: String, holds: bool) -> ClaimResult {
+    ClaimResult {
+        claim: claim.into(),
+        paper: paper.into(),
+        raig,
+        holds,
+    }
+}
+
+fn write_err(path: &Path, e: impl std::fmt::Display) -> ExperimentError {
+    ExperimentError::Write {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// Figs. 2, 4, 5 and 6 from the static recording described by `file`.
+pub fn static_figures(
+    file: &Path,
+    quick: bool,
+    out_dir: &Path,
+) -> Result<Vec<FigureSection>, ExperimentError> {
+    let text = std::fs::read_to_string(file).map_err(|source| ExperimentError::Read {
+        path: file.display().to_string(),
+        source,
+    })?;
+    let mut spec: StaticFile = toml::from_str(&text).map_err(|e| ExperimentError::Invalid {
+        path: file.display().to_string(),
+        message: e.to_string().trim_end().to_string(),
+    })?;
+    if quick
+        && let (Some(d), DataSource::Simulator { duration, .. }) =
+            (spec.quick_duration, &mut spec.data)
+    {
+        *duration = Some(d);
+    }
+    let base = file.parent().unwrap_or(Path::new("."));
+    let invalid = |m: String| ExperimentError::Invalid {
+        path: file.display().to_string(),
+        message: m,
+    };
+    // Validate before the (long) simulation.
+    spec.data.sim_config(base).map_err(invalid)?;
+    eprintln!("static: preparing the data ...");
+    let rec = spec.data.load(base).map_err(invalid)?;
+    let tau0 = rec.sample_period_s().unwrap_or(f64::NAN);
+    let n = rec.n_gyros();
+    if spec.board_gyros > n || spec.rotated.iter().any(|i| *i >= spec.board_gyros) {
+        return Err(invalid(format!(
+            "board_gyros/rotated: the recording has {n} gyros, the board needs {} and rotated indices below it",
+            spec.board_gyros
+        )));
+    }
+    let truth = rec.truth_rate_dps().map(<[f64]>::to_vec);
+    let series: Vec<Vec<f64>> = (0..n)
+        .into_par_iter()
+        .map(|g| {
+            rec.gyro_rates_dps(g)
+                .enumerate()
+                .map(|(k, r)| r - truth.as_ref().map_or(0.0, |t| t[k]))
+                .collect()
+        })
+        .collect();
+    drop(rec);
+    std::fs::create_dir_all(out_dir).map_err(|e| write_err(out_dir, e))?;
+    let mut sections = Vec::new();
+    let hours = series[0].len() as f64 * tau0 / 3600.0;
+
+    // Fig. 2: bias change of each gyro, block means.
+    let block = ((spec.bias_block.as_secs() / tau0).round() as usize).max(1);
+    let means: Vec<Vec<f64>> = series
+        .par_iter()
+        .map(|s| {
+            s.chunks_exact(block)
+                .map(|c| c.iter().sum::<f64>() / block as f64)
+                .collect()
+        })
+        .collect();
+    let blocks = means[0].len();
+    let block_h = block as f64 * tau0 / 3600.0;
+    let spread_at = |k: usize| {
+        let d: Vec<f64> = means.iter().map(|m| m[k] - m[0]).collect();
+        let mu = d.iter().sum::<f64>() / d.len() as f64;
+        (d.iter().map(|x| (x - mu).powi(2)).sum::<f64>() / (d.len() as f64 - 1.0).max(1.0)).sqrt()
+    };
+    // Log-log slope of the spread from a twentieth of the record to its end.
+    let points: Vec<(f64, f64)> = (1..blocks)
+        .filter(|k| *k as f64 * block_h >= hours / 20.0)
+        .map(|k| ((k as f64 * block_h).ln(), spread_at(k).ln()))
+        .filter(|(_, y)| y.is_finite())
+        .collect();
+    let slope = least_squares_slope(&points);
+    let fig2 = Figure {
+        title: format!("Zero-rate bias change of {n} gyros over {hours:.1} h"),
+        x_label: "time (h)".into(),
+        y_label: format!(
+            "bias change since the first block ({}-s means, deg/s)",
+            spec.bias_block.as_secs()
+        ),
+        log_x: false,
+        log_y: false,
+        series: means
+            .iter()
+            .enumerate()
+            .map(|(g, m)| Series {
+                label: String::new(),
+                points: m
+                    .iter()
+                    .enumerate()
+                    .map(|(k, v)| ((k as f64 + 0.5) * block_h, v - m[0]))
+                    .collect(),
+                style: Style::Line,
+                color: Some(g),
+            })
+            .collect(),
+        marks: Vec::new(),
+    };
+    let png = "fig2-biases.png";
+    fig2.save_png(&out_dir.join(png), 1000, 650)
+        .map_err(|e| write_err(&out_dir.join(png), e))?;
+    sections.push(FigureSection {
+        figure: "Fig. 2".into(),
+        caption: format!("Zero-rate bias of {n} gyros over {hours:.1} hours (static preset)."),
+        images: vec![format!("static/{png}")],
+        claims: vec![claim(
+            "the spread of the bias changes grows like sqrt(t) (log-log slope 0.3..0.7)",
+            "most biases follow a random walk, spread proportional to sqrt(t)",
+            format!("slope {slope:.2}"),
+            (0.3..=0.7).contains(&slope),
+        )],
+        body: String::new(),
+    });
+
+    // Fig. 4: correlation on one board.
+    let names: Vec<String> = (1..=spec.board_gyros).map(|i| format!("{i}")).collect();
+    let matrix = correlation_matrix(
+        &names,
+        &series[..spec.board_gyros],
+        tau0,
+        spec.correlation_averaging_s,
+    )
+    .map_err(|e| invalid(format!("correlation: {e}")))?;
+    let rotated = |i: usize| spec.rotated.contains(&i);
+    let (mut same, mut cross, mut n_same, mut n_cross) = (0.0, 0.0, 0usize, 0usize);
+    for i in 0..spec.board_gyros {
+        for j in 0..spec.board_gyros {
+            if i == j {
+                continue;
+            }
+            if rotated(i) == rotated(j) {
+                same += matrix.get(i, j);
+                n_same += 1;
+            } else {
+                cross += matrix.get(i, j);
+                n_cross += 1;
+            }
+        }
+    }
+    let (same, cross) = (same / n_same.max(1) as f64, cross / n_cross.max(1) as f64);
+    let values: Vec<f64> = (0..spec.board_gyros)
+        .flat_map(|i| (0..spec.board_gyros).map(move |j| (i, j)))
+        .map(|(i, j)| matrix.get(i, j))
+        .collect();
+    let png = "fig4-correlation.png";
+    let limit = values
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| k / spec.board_gyros != k % spec.board_gyros)
+        .fold(0.0f64, |m, (_, v)| m.max(v.abs()));
+    heatmap(
+        &out_dir.join(png),
+        "Correlation of the low-passed zero-rate signal, board 1",
+        &names,
+        &values,
+        limit.max(1e-6),
+    )
+    .map_err(|e| write_err(&out_dir.join(png), e))?;
+    sections.push(FigureSection {
+        figure: "Fig. 4".into(),
+        caption: format!(
+            "Correlation between the {} gyros of board 1 ({} s means, differenced).",
+            spec.board_gyros, spec.correlation_averaging_s
+        ),
+        images: vec![format!("static/{png}")],
+        claims: vec![claim(
+            "block structure: same-orientation pairs correlate positively, rotated-vs-other pairs negatively",
+            "gyros 9-16 negatively correlated with 1-8 and 17-24",
+            format!("mean within {same:+.3}, across {cross:+.3}"),
+            same > 0.0 && cross < 0.0,
+        )],
+        body: String::new(),
+    });
+
+    // Fig. 5: Allan deviation of every gyro.
+    let curves: Vec<AllanCurve> = series
+        .par_iter()
+        .map(|s| {
+            let phase = Phase::from_rates(s, tau0)?;
+            AllanCurve::compute(
+                &phase,
+                Deviation::Oadev,
+                &TauSet::LogPerDecade(10),
+                ONE_SIGMA,
+            )
+        })
+        .collect::<Result<_, _>>()
+        .map_err(|e| invalid(format!("allan: {e}")))?;
+    let count = curves.len() as f64;
+    let arw = curves
+        .iter()
+        .filter_map(|c| c.at_tau(1.0))
+        .map(|v| v * 60.0)
+        .sum::<f64>()
+        / count;
+    let stability = curves
+        .iter()
+        .filter_map(|c| c.minimum())
+        .map(|p| p.dev_dps * 3600.0)
+        .sum::<f64>()
+        / count;
+    let points = curves[0].points.len();
+    let average: Vec<(f64, f64)> = (0..points)
+        .map(|i| {
+            (
+                curves[0].points[i].tau_s,
+                curves.iter().map(|c| c.points[i].dev_dps).sum::<f64>() / count,
+            )
+        })
+        .collect();
+    let tau_min = average
+        .iter()
+        .filter(|(tau, _)| *tau <= hours * 3600.0 / 20.0)
+        .fold(
+            (f64::NAN, f64::INFINITY),
+            |b, p| if p.1 < b.1 { *p } else { b },
+        )
+        .0;
+    let mut fig5_series: Vec<Series> = curves
+        .iter()
+        .map(|c| Series {
+            label: String::new(),
+            points: c
+                .points
+                .iter()
+                .map(|p| (p.tau_s, p.dev_dps * 3600.0))
+                .collect(),
+            style: Style::Line,
+            color: None,
+        })
+        .collect();
+    fig5_series.push(Series {
+        label: "mean of the gyros".into(),
+        points: average.iter().map(|(t, d)| (*t, d * 3600.0)).collect(),
+        style: Style::LineMarkers,
+        color: Some(0),
+    });
+    let fig5 = Figure {
+        title: format!("Overlapping Allan deviation of {n} gyros"),
+        x_label: "averaging time tau (s)".into(),
+        y_label: "Allan deviation (deg/h)".into(),
+        log_x: true,
+        log_y: true,
+        series: fig5_series,
+        marks: vec![(
+            1.0,
+            arw / 60.0 * 3600.0,
+            format!("ARW {arw:.3} deg/sqrt(h)"),
+        )],
+    };
+    let png = "fig5-allan.png";
+    fig5.save_png(&out_dir.join(png), 1000, 700)
+        .map_err(|e| write_err(&out_dir.join(png), e))?;
+    sections.push(FigureSection {
+        figure: "Fig. 5".into(),
+        caption: format!("Allan deviation of {n} gyros ({hours:.1} h static)."),
+        images: vec![format!("static/{png}")],
+        claims: vec![
+            claim(
+                "mean angle random walk within 10% of the paper's",
+                "0.23 deg/sqrt(h)",
+                format!("{arw:.3} deg/sqrt(h)"),
+                (arw / 0.23 - 1.0).abs() <= 0.10,
+            ),
+            claim(
+                "mean bias stability within 15% of the paper's",
+                "5.8 deg/h",
+                format!("{stability:.2} deg/h"),
+                (stability / 5.8 - 1.0).abs() <= 0.15,
+            ),
+            claim(
+                "the minimum lies between 10 and 100 s",
+                "between 10 and 100 s",
+                format!("{tau_min:.1} s"),
+                (10.0..=100.0).contains(&tau_min),
+            ),
+        ],
+        body: String::new(),
+    });
+
+    // Fig. 6: the mean of n random gyros.
+    let ns: Vec<usize> = spec.scaling_n.iter().copied().filter(|k| *k <= n).collect();
+    let rows = virtual_gyro_scaling(&series, tau0, &ns, spec.scaling_draws, 6)
+        .map_err(|e| invalid(format!("scaling: {e}")))?;
+    let png = "fig6-scaling.png";
+    scaling_figure(&rows)
+        .save_png(&out_dir.join(png), 900, 650)
+        .map_err(|e| write_err(&out_dir.join(png), e))?;
+    let worst_arw = rows
+        .iter()
+        .map(|r| (r.arw_deg_per_sqrt_h / r.arw_ideal_deg_per_sqrt_h - 1.0).abs())
+        .fold(0.0f64, f64::max);
+    let last = rows.last().expect("at least n = 1");
+    let stability_ratio = last.bias_stability_deg_per_h / last.bias_stability_ideal_deg_per_h;
+    let mut body = String::from(
+        "| n | ARW (deg/sqrt(h)) | 1/sqrt(n) line | bias stability (deg/h) | 1/sqrt(n) line |\n|---|---|---|---|---|\n",
+    );
+    for r in &rows {
+        body.push_str(&format!(
+            "| {} | {:.4} | {:.4} | {:.3} | {:.3} |\n",
+            r.n,
+            r.arw_deg_per_sqrt_h,
+            r.arw_ideal_deg_per_sqrt_h,
+            r.bias_stability_deg_per_h,
+            r.bias_stability_ideal_deg_per_h
+        ));
+    }
+    sections.push(FigureSection {
+        figure: "Fig. 6".into(),
+        caption: format!(
+            "ARW and bias stability of the mean of n random gyros ({} draws per n).",
+            spec.scaling_draws
+        ),
+        images: vec![format!("static/{png}")],
+        claims: vec![
+            claim(
+                "ARW of the mean of n gyros within 10% of 1/sqrt(n) at every n",
+                "tracks the sqrt(n) decrease",
+                format!("worst deviation {:.1}%", 100.0 * worst_arw),
+                worst_arw <= 0.10,
+            ),
+            claim(
+                &format!(
+                    "bias stability of the mean of {} gyros within 25% of 1/sqrt(n)",
+                    last.n
+                ),
+                "tracks the sqrt(n) decrease",
+                format!("{:.2} of the 1/sqrt(n) value", stability_ratio),
+                (stability_ratio - 1.0).abs() <= 0.25,
+            ),
+        ],
+        body,
+    });
+    Ok(sections)
+}
+
+fn least_squares_slope(points: &[(f64, f64)]) -> f64 {
+    let k = points.len() as f64;
+    if k < 2.0 {
+        return f64::NAN;
+    }
+    let mx = points.iter().map(|p| p.0).sum::<f64>() / k;
+    let my = points.iter().map(|p| p.1).sum::<f64>() / k;
+    let sxy: f64 = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = points.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    sxy / sxx
+}
+
+/// Run everything and write `out_dir/REPORT.md`; returns whether every claim holds.
+pub fn reproduce(
+    experiments: &Path,
+    out_dir: &Path,
+    quick: bool,
+) -> Result<Vec<FigureSection>, ExperimentError> {
+    let started = Instant::now();
+    let static_file = experiments.join("static.toml");
+    let mut sections = static_figures(&static_file, quick, &out_dir.join("static"))?;
+    let mut outputs: Vec<(Experiment, ExperimentOutput, PathBuf)> = Vec::new();
+    for (name, figure) in [("fig8", "Fig. 8"), ("fig9", "Fig. 9")] {
+        let dir = out_dir.join(name);
+        let experiment = Experiment::load(&experiments.join(format!("{name}.toml")), quick, &dir)?;
+        eprintln!("{figure}: {} ...", experiment.file.title);
+        let output = experiment.run()?;
+        outputs.push((experiment, output, dir));
+    }
+    // Fig. 7 is the learned model of the Fig. 8 experiment.
+    if let Some((_, out8, _)) = outputs.first() {
+        let learned: Vec<String> = out8
+            .figures
+            .iter()
+            .filter(|f| f.as_str() != "fig8.png")
+            .map(|f| format!("fig8/{f}"))
+            .collect();
+        sections.push(FigureSection {
+            figure: "Fig. 7".into(),
+            caption: "The learned motion model, log P(x_t | x_t-1), trained on the truth of a separate simulated servo recording.".into(),
+            images: learned,
+            claims: Vec::new(),
+            body: String::new(),
+        });
+    }
+    for ((experiment, output, _), figure) in outputs.iter().zip(["Fig. 8", "Fig. 9"]) {
+        sections.push(FigureSection {
+            figure: figure.into(),
+            caption: output.title.clone(),
+            images: Vec::new(),
+            claims: output.claims.clone(),
+            body: experiment.report_section(output, "###", &format!("{}/", output.name)),
+        });
+    }
+    let wall_s = started.elapsed().as_secs_f64();
+    write_report(out_dir, &sections, quick, wall_s)?;
+    Ok(sections)
+}
+
+fn write_report(
+    out_dir: &Path,
+    sections: &[FigureSection],
+    quick: bool,
+    wall_s: f64,
+) -> Result<(), ExperimentError> {
+    let order = [
+        "Fig. 2", "Fig. 4", "Fig. 5", "Fig. 6", "Fig. 7", "Fig. 8", "Fig. 9",
+    ];
+    let mut sorted: Vec<&FigureSection> = sections.iter().collect();
+    sorted.sort_by_key(|s| order.iter().position(|o| *o == s.figure).unwrap_or(99));
+    let all: Vec<&ClaimResult> = sorted.iter().flat_map(|s| s.claims.iter()).collect();
+    let held = all.iter().filter(|c| c.holds).count();
+    let mut md = format!(
+        "# raig reproduces the RAIG paper{}\n\nraig {} on the built-in simulator of the 72-gyro testbed; {} of {} claims hold; wall time {:.0} s on {} threads.\n\n## Claims\n\n| figure | claim | paper | raig | holds |\n|---|---|---|---|---|\n",
+        if quick { " (--quick)" } else { "" },
+        env!("CARGO_PKG_VERSION"),
+        held,
+        all.len(),
+        wall_s,
+        rayon::current_num_threads()
+    );
+    for s in &sorted {
+        for c in &s.claims {
+            md.push_str(&format!(
+                "| {} | {} | {} | {} | {} |\n",
+                s.figure,
+                c.claim,
+                c.paper,
+                c.raig,
+                if c.holds { "yes" } else { "**no**" }
+            ));
+        }
+    }
+    for s in &sorted {
+        md.push_str(&format!("\n## {}\n\n{}\n\n", s.figure, s.caption));
+        for img in &s.images {
+            md.push_str(&format!("![{}]({img})\n\n", s.figure));
+        }
+        if !s.body.is_empty() {
+            md.push_str(&s.body);
+            md.push('\n');
+        }
+    }
+    md.push_str("\nEach experiment's folder holds its `results.csv` (one row per case), `summary.csv`, `summary.json` and `REPORT.md` with the config used.\n");
+    let path = out_dir.join("REPORT.md");
+    std::fs::write(&path, md).map_err(|e| write_err(&path, e))
+}
