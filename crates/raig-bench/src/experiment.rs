@@ -875,7 +875,7 @@ impl Experiment {
         let mut rows: Vec<(usize, &RunResult)> =
             results.iter().flat_map(|g| g.iter().enumerate()).collect();
         rows.sort_by_key(|(f, r)| (*f, self.n_index(r.n), r.run));
-        self.write_results(&rows, &labels, dt)?;
+        self.write_results(&rows, &labels, recording.time_s())?;
         let _ = std::fs::remove_file(&partial_path);
         let summary = self.summarise(&rows, &labels);
         let claims = self.check_claims(&summary);
@@ -916,7 +916,7 @@ impl Experiment {
         &self,
         rows: &[(usize, &RunResult)],
         labels: &[String],
-        dt: f64,
+        time_s: &[f64],
     ) -> Result<(), ExperimentError> {
         let diag_names: BTreeSet<&String> = rows
             .iter()
@@ -937,7 +937,7 @@ impl Experiment {
                 r.n,
                 r.run,
                 r.start_frame,
-                r.start_frame as f64 * dt,
+                time_s[r.start_frame],
                 gyros.join(" "),
                 r.heading_error_deg,
                 r.signed_error_deg

@@ -337,3 +337,49 @@ fn config_round_trips_and_names_its_models() {
     let back: Box<dyn FilterConfig> = from_toml_str(&text, "<test>").unwrap();
     assert_eq!(raig_core::config::to_toml_string(&back).unwrap(), text);
 }
+
+/// `--set` overrides: plain keys find their table, `type` starts a kind afresh, ambiguity and
+/// unknown keys are errors naming the key.
+#[test]
+fn overrides_reach_nested_keys_and_refuse_ambiguity() {
+    use raig_core::config::{apply_overrides, to_toml_string};
+    let base: Box<dyn FilterConfig> = Box::new(KalmanFilterConfig::default());
+    let set = |items: &[&str]| {
+        apply_overrides(
+            &base,
+            &items.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
+        )
+    };
+    let text =
+        to_toml_string(&set(&["rho=-0.01", "q_bias=2e-8", "gain=steady-state"]).unwrap()).unwrap();
+    assert!(text.contains("rho = -0.01"), "{text}");
+    assert!(
+        text.contains("q_bias_dps2_per_s = 2e-8") || text.contains("0.00000002"),
+        "{text}"
+    );
+    assert!(text.contains("gain = \"steady-state\""), "{text}");
+    let text = to_toml_string(&set(&["correlation.type=empirical"]).unwrap()).unwrap();
+    assert!(text.contains("type = \"empirical\""), "{text}");
+    assert!(!text.contains("rho"), "{text}");
+    let err = set(&["wobble=1"]).unwrap_err().to_string();
+    assert!(err.contains("wobble"), "{err}");
+    let err = set(&["gain=sometimes"]).unwrap_err().to_string();
+    assert!(err.contains("sometimes"), "{err}");
+    let err = set(&["rho"]).unwrap_err().to_string();
+    assert!(err.contains("key=value"), "{err}");
+    let both: Box<dyn FilterConfig> = Box::new(KalmanFilterConfig {
+        noise_correlation: Some(CorrelationSpec::Uniform { rho: 0.1 }),
+        ..KalmanFilterConfig::default()
+    });
+    let err = apply_overrides(&both, &["rho=0.2".to_string()])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("correlation.rho") && err.contains("noise_correlation.rho"),
+        "{err}"
+    );
+    let err = apply_overrides(&both, &["correlation.rho=-2".to_string()])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("correlation.rho"), "{err}");
+}
