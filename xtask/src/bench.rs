@@ -313,3 +313,49 @@ pub fn reproduce(quick: bool, out: &Path) -> anyhow::Result<()> {
     ensure!(status.success(), "raig reproduce failed ({status})");
     Ok(())
 }
+
+/// `cargo xtask bench hmm`: raig's dense forward path beside hmmlearn's `forward_scaling` on
+/// the same 128-state problem (same transition matrix, same frame likelihoods).
+pub fn hmm() -> anyhow::Result<()> {
+    let python = peer_python()?;
+    let raig_peer = build_release()?;
+    let dir = root().join("target/xtask-bench/hmm-dense");
+    eprintln!("xtask: dense forward pass, 128 states, 20000 frames ...");
+    run(Command::new(&raig_peer)
+        .args(["hmm-dense", "--states", "128", "--frames", "20000", "--out"])
+        .arg(&dir))?;
+    let peer_path = dir.join("hmmlearn.json");
+    run(Command::new(&python)
+        .arg(root().join("xtask/peers/hmm_bench.py"))
+        .arg("--dir")
+        .arg(&dir)
+        .arg("--out")
+        .arg(&peer_path))?;
+    let ours: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("raig.json"))?)?;
+    let theirs: Value = serde_json::from_str(&std::fs::read_to_string(&peer_path)?)?;
+    let (a, b) = (
+        ours["log_likelihood"].as_f64().unwrap_or(f64::NAN),
+        theirs["log_likelihood"].as_f64().unwrap_or(f64::NAN),
+    );
+    let diff = (a - b).abs() / b.abs();
+    let (ra, pe) = (
+        ours["seconds_per_step"].as_f64().unwrap_or(f64::NAN),
+        theirs["seconds_per_step"].as_f64().unwrap_or(f64::NAN),
+    );
+    println!("\n## Dense forward pass: raig vs hmmlearn (`cargo xtask bench hmm`)\n");
+    println!(
+        "| states | frames | hmmlearn us/step | raig us/step | ratio | log-likelihood rel. diff |"
+    );
+    println!("|---|---|---|---|---|---|");
+    println!(
+        "| 128 | 20000 | {:.2} | {:.2} | {:.1}x | {diff:.1e} |",
+        pe * 1e6,
+        ra * 1e6,
+        pe / ra
+    );
+    ensure!(
+        diff <= 1e-9,
+        "raig and hmmlearn log-likelihoods differ by {diff:e} relative"
+    );
+    Ok(())
+}

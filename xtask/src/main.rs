@@ -19,7 +19,7 @@ enum Task {
     /// Time raig beside its Python peers on the same data (installs them into a local venv)
     /// and check that the values agree.
     Bench {
-        /// Which comparison: allan, kalman, or all.
+        /// Which comparison: allan, kalman, hmm, or all.
         #[arg(default_value = "all")]
         what: String,
         /// Rewrite the golden files the Rust tests compare against (kalman).
@@ -48,9 +48,12 @@ fn main() -> ExitCode {
             let result = match what.as_str() {
                 "allan" => bench::allan(),
                 "kalman" => bench::kalman(update_golden),
-                "all" => bench::allan().and_then(|()| bench::kalman(update_golden)),
+                "hmm" => bench::hmm(),
+                "all" => bench::allan()
+                    .and_then(|()| bench::kalman(update_golden))
+                    .and_then(|()| bench::hmm()),
                 other => Err(anyhow::anyhow!(
-                    "unknown comparison `{other}`; expected allan, kalman or all"
+                    "unknown comparison `{other}`; expected allan, kalman, hmm or all"
                 )),
             };
             match result {

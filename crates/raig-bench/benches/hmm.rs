@@ -1,10 +1,12 @@
 //! Criterion benches of one RAIG-filter step at n = 72 gyros, window 128, on the default grid
-//! (`cargo bench -p raig-bench --bench hmm`): the zero-velocity model must stay within 1 us.
+//! (`cargo bench -p raig-bench --bench hmm`): the zero-velocity model (target 1 us) and the
+//! learned model (target 5 us), trained here on a servo-like truth of still dwells and
+//! constant-acceleration moves.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use raig_core::{InitialConditions, RateFilter, RateGrid};
 use raig_filters::WindowedForward;
-use raig_models::{GaussianNoise, PrefilterWindow, RandomWalkBias, ZeroVelocity};
+use raig_models::{GaussianNoise, LearnedMotion, PrefilterWindow, RandomWalkBias, ZeroVelocity};
 
 fn frames(n: usize, steps: usize) -> Vec<Vec<f64>> {
     let mut state: u64 = 5;
@@ -46,5 +48,62 @@ fn step_zero_velocity(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, step_zero_velocity);
+/// A servo-like truth: dwell, accelerate to a random rate, decelerate, repeat (100 Hz).
+fn servo_truth(seconds: f64) -> Vec<f64> {
+    let mut state: u64 = 17;
+    let mut uniform = move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let dt = 0.01;
+    let mut truth = Vec::new();
+    while (truth.len() as f64) * dt < seconds {
+        let dwell = (100.0 + 400.0 * uniform()) as usize;
+        truth.extend(std::iter::repeat_n(0.0, dwell));
+        let target = (20.0 + 80.0 * uniform()) * if uniform() < 0.5 { -1.0 } else { 1.0 };
+        let ramp = 150;
+        for k in 0..ramp {
+            truth.push(target * k as f64 / ramp as f64);
+        }
+        truth.extend(std::iter::repeat_n(target, 100));
+        for k in 0..10 {
+            truth.push(target * (10 - k) as f64 / 10.0);
+        }
+    }
+    truth
+}
+
+fn step_learned(c: &mut Criterion) {
+    let n = 72;
+    let data = frames(n, 4000);
+    let model = LearnedMotion::train(
+        &servo_truth(3600.0),
+        RateGrid::default(),
+        1.0,
+        2.0,
+        "bench servo truth",
+    )
+    .unwrap();
+    let mut filter = WindowedForward::new(
+        RateGrid::default(),
+        GaussianNoise::new(n, None),
+        RandomWalkBias::new(n, 1.0, 5.0),
+        model,
+        PrefilterWindow { len: 128 },
+    );
+    filter
+        .reset(&InitialConditions::zero_bias(n, 0.04, 0.01))
+        .unwrap();
+    let mut k = 0;
+    c.bench_function("hmm step, learned, n = 72, window 128", |b| {
+        b.iter(|| {
+            k = (k + 1) % data.len();
+            std::hint::black_box(filter.step_full(&data[k], 0.01))
+        })
+    });
+}
+
+criterion_group!(benches, step_zero_velocity, step_learned);
 criterion_main!(benches);

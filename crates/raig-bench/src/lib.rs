@@ -3,6 +3,7 @@
 //! them.
 
 pub mod experiment;
+pub mod inspect;
 pub mod plot;
 pub mod protocol;
 pub mod registry;

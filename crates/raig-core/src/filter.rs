@@ -95,6 +95,19 @@ pub struct RateEstimate {
     pub rate_std_dps: Option<f64>,
 }
 
+/// A filter's current belief over a window of rate states, for inspection (rerun logging).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PosteriorView<'a> {
+    /// Rate of the first state of the window, deg/s.
+    pub first_rate_dps: f64,
+    /// Spacing of the states, deg/s.
+    pub resolution_dps: f64,
+    /// Normalised probabilities of the window's states.
+    pub probabilities: &'a [f64],
+    /// The prefilter rate that placed the window, deg/s.
+    pub prefilter_dps: f64,
+}
+
 /// Named end-of-run diagnostics (counts, fractions), sorted by name for stable output.
 pub type FilterDiagnostics = BTreeMap<String, f64>;
 
@@ -121,6 +134,11 @@ pub trait RateFilter: Send {
     fn diagnostics(&self) -> FilterDiagnostics {
         FilterDiagnostics::new()
     }
+
+    /// The belief after the last step, for filters over a state grid (`None` for the others).
+    fn posterior(&self) -> Option<PosteriorView<'_>> {
+        None
+    }
 }
 
 impl<T: RateFilter + ?Sized> RateFilter for Box<T> {
@@ -135,5 +153,8 @@ impl<T: RateFilter + ?Sized> RateFilter for Box<T> {
     }
     fn diagnostics(&self) -> FilterDiagnostics {
         (**self).diagnostics()
+    }
+    fn posterior(&self) -> Option<PosteriorView<'_>> {
+        (**self).posterior()
     }
 }

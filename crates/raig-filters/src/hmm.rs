@@ -10,7 +10,7 @@ use raig_core::config::{
 use raig_core::grid::RateGridConfig;
 use raig_core::{
     BiasModel, ConfigError, FilterDiagnostics, Frame, InitialConditions, MotionModel, NoiseModel,
-    RateEstimate, RateFilter, RateGrid, ResetError, StateWindow, WindowSpan,
+    PosteriorView, RateEstimate, RateFilter, RateGrid, ResetError, StateWindow, WindowSpan,
 };
 use raig_models::{
     GaussianNoiseConfig, PrefilterWindowConfig, RandomWalkBiasConfig, ZeroVelocityConfig,
@@ -34,6 +34,8 @@ pub struct StepOutput {
     pub dropped_fraction: f64,
     /// Whether all mass vanished and the filter restarted from the observation alone.
     pub reinitialised: bool,
+    /// The prefilter (mean of the bias-corrected readings) that placed the window, deg/s.
+    pub prefilter_dps: f64,
 }
 
 /// The windowed forward algorithm.
@@ -202,6 +204,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             span,
             dropped_fraction,
             reinitialised,
+            prefilter_dps: prefilter,
         };
         self.last
     }
@@ -247,6 +250,16 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
             ),
             ("log_likelihood".to_string(), self.log_likelihood_sum),
         ])
+    }
+
+    fn posterior(&self) -> Option<PosteriorView<'_>> {
+        let span = self.span?;
+        Some(PosteriorView {
+            first_rate_dps: self.grid.rate_dps(span.start),
+            resolution_dps: self.grid.step_dps(),
+            probabilities: &self.posterior[..span.len],
+            prefilter_dps: self.last.prefilter_dps,
+        })
     }
 }
 

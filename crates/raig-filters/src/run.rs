@@ -2,8 +2,8 @@
 //! integrate the heading; the output columns are what `raig filter` writes.
 
 use raig_core::{
-    FilterDiagnostics, HeadingIntegrator, InitialConditions, RateFilter, RateSampling, Recording,
-    ResetError,
+    FilterDiagnostics, Frame, HeadingIntegrator, InitialConditions, RateEstimate, RateFilter,
+    RateSampling, Recording, ResetError,
 };
 
 /// A filter's estimates over a recording, one entry per frame.
@@ -29,6 +29,22 @@ pub fn run_filter<F: RateFilter + ?Sized>(
     init: &InitialConditions,
     sampling: RateSampling,
 ) -> Result<FilterOutput, ResetError> {
+    run_filter_observed(filter, recording, init, sampling, |_, _, _, _| {})
+}
+
+/// [`run_filter`], calling `observe(frame_index, frame, estimate, filter)` after every step
+/// (for inspection, e.g. logging the filter's posterior).
+pub fn run_filter_observed<F, O>(
+    filter: &mut F,
+    recording: &Recording,
+    init: &InitialConditions,
+    sampling: RateSampling,
+    mut observe: O,
+) -> Result<FilterOutput, ResetError>
+where
+    F: RateFilter + ?Sized,
+    O: FnMut(usize, &Frame<'_>, &RateEstimate, &F),
+{
     filter.reset(init)?;
     let frames = recording.len();
     let mut rate_dps = Vec::with_capacity(frames);
@@ -37,10 +53,11 @@ pub fn run_filter<F: RateFilter + ?Sized>(
     let mut heading_deg = Vec::with_capacity(frames);
     let mut heading = HeadingIntegrator::new(sampling);
     let mut previous_time = None;
-    for frame in recording.frames() {
+    for (k, frame) in recording.frames().enumerate() {
         let dt_s = previous_time.map_or(init.sample_period_s, |t| frame.time_s - t);
         previous_time = Some(frame.time_s);
         let estimate = filter.step(&frame, dt_s);
+        observe(k, &frame, &estimate, filter);
         rate_dps.push(estimate.rate_dps);
         match estimate.rate_std_dps {
             Some(s) => rate_std.push(s),

@@ -35,6 +35,20 @@ enum Kernel {
         #[arg(long, default_value_t = 3)]
         repeat: usize,
     },
+    /// The dense forward algorithm on a 128-state problem: writes the transition matrix and the
+    /// frame likelihoods as raw float64 files and raig's log-likelihood and time per step as
+    /// JSON, for hmmlearn's `forward_scaling` on the same arrays.
+    HmmDense {
+        /// States.
+        #[arg(long, default_value_t = 128)]
+        states: usize,
+        /// Frames.
+        #[arg(long, default_value_t = 20_000)]
+        frames: usize,
+        /// Folder for the arrays and the JSON.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// The time-varying Kalman filter on a simulated paper-servo recording: writes the case
     /// (model matrices, readings, raig's rates, raig's time per step) as JSON for filterpy.
     Kalman {
@@ -129,6 +143,11 @@ fn main() -> anyhow::Result<()> {
             seed,
             out,
         } => kalman_case(n, frames, rho, seed, &out)?,
+        Kernel::HmmDense {
+            states,
+            frames,
+            out,
+        } => hmm_dense_case(states, frames, &out)?,
     }
     Ok(())
 }
@@ -175,5 +194,64 @@ fn kalman_case(n: usize, frames: usize, rho: f64, seed: u64, out: &PathBuf) -> a
     });
     std::fs::write(out, serde_json::to_string(&case)?)
         .with_context(|| format!("cannot write {}", out.display()))?;
+    Ok(())
+}
+
+fn write_f64(path: &std::path::Path, values: &[f64]) -> anyhow::Result<()> {
+    let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
+    std::fs::write(path, bytes).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// A motion-like banded transition matrix and Gaussian frame likelihoods of a wandering
+/// signal, deterministic (no seed needed).
+fn hmm_dense_case(k: usize, frames: usize, out: &std::path::Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out)?;
+    let mut transition = vec![0.0; k * k];
+    for i in 0..k {
+        let row = &mut transition[i * k..(i + 1) * k];
+        for (j, p) in row.iter_mut().enumerate() {
+            let d = i as f64 - j as f64;
+            *p = (-0.5 * d * d / 9.0).exp() + 1e-3;
+        }
+        let sum: f64 = row.iter().sum();
+        row.iter_mut().for_each(|p| *p /= sum);
+    }
+    let start = vec![1.0 / k as f64; k];
+    let mut state: u64 = 99;
+    let mut uniform = move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut signal = k as f64 / 2.0;
+    let mut likelihood = vec![0.0; frames * k];
+    for t in 0..frames {
+        signal = (signal + (uniform() - 0.5) * 2.0).clamp(0.0, (k - 1) as f64);
+        let z = signal + (uniform() - 0.5) * 4.0;
+        for j in 0..k {
+            let d = j as f64 - z;
+            likelihood[t * k + j] = (-0.5 * d * d / 16.0).exp();
+        }
+    }
+    let mut filter = raig_filters::dense::DenseForward::new(&transition, &start)?;
+    let mut best = f64::INFINITY;
+    for _ in 0..3 {
+        filter.reset();
+        let t0 = Instant::now();
+        for row in likelihood.chunks_exact(k) {
+            filter.step(row);
+        }
+        best = best.min(t0.elapsed().as_secs_f64());
+    }
+    write_f64(&out.join("transition.f64"), &transition)?;
+    write_f64(&out.join("likelihood.f64"), &likelihood)?;
+    let json = serde_json::json!({
+        "states": k,
+        "frames": frames,
+        "log_likelihood": filter.log_likelihood(),
+        "seconds_per_step": best / frames as f64,
+    });
+    std::fs::write(out.join("raig.json"), json.to_string())?;
     Ok(())
 }

@@ -6,7 +6,7 @@ use anyhow::Context;
 use clap::{Args, ValueEnum};
 use raig_core::config::{BuildContext, FilterConfig, apply_overrides, from_toml_str};
 use raig_core::{RateSampling, Seconds};
-use raig_filters::{Calibration, CalibrationConfig, run_filter};
+use raig_filters::{Calibration, CalibrationConfig, run_filter_observed};
 
 use super::columns::{ColumnArgs, ensure_parent, parse_seconds};
 use raig_bench::registry;
@@ -48,6 +48,10 @@ pub struct FilterArgs {
     /// How to integrate the heading.
     #[arg(long, value_enum, default_value = "instantaneous")]
     sampling: SamplingArg,
+    /// Log every step (the RAIG filter's window posterior, the estimate, the prefilter, the
+    /// truth) to a rerun .rrd file; needs a raig built with `--features rerun`.
+    #[arg(long, value_name = "OUT.rrd")]
+    rerun: Option<PathBuf>,
     /// Output CSV: t_s, rate_dps, heading_deg, and rate_std_dps where the filter has one.
     #[arg(short, long, value_name = "OUT.csv")]
     output: PathBuf,
@@ -98,14 +102,42 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         SamplingArg::Instantaneous => RateSampling::Instantaneous,
         SamplingArg::IntervalMean => RateSampling::IntervalMean,
     };
-    let output =
-        run_filter(&mut filter, &recording, &calibration.initial, sampling).with_context(|| {
-            format!(
-                "{}: filter `{}`",
-                args.columns.input.display(),
-                filter.name()
-            )
-        })?;
+    let rerun_log = match &args.rerun {
+        Some(path) => {
+            ensure_parent(path)?;
+            Some(raig_bench::inspect::RerunLog::create(path).map_err(anyhow::Error::msg)?)
+        }
+        None => None,
+    };
+    let mut log_error = None;
+    let output = run_filter_observed(
+        &mut filter,
+        &recording,
+        &calibration.initial,
+        sampling,
+        |k, frame, estimate, filter| {
+            if let Some(log) = &rerun_log
+                && log_error.is_none()
+                && let Err(e) = log.log_step(k, frame, estimate, filter.posterior())
+            {
+                log_error = Some(e);
+            }
+        },
+    )
+    .with_context(|| {
+        format!(
+            "{}: filter `{}`",
+            args.columns.input.display(),
+            filter.name()
+        )
+    })?;
+    if let Some(e) = log_error {
+        anyhow::bail!(e);
+    }
+    if let (Some(log), Some(path)) = (rerun_log, &args.rerun) {
+        log.finish().map_err(anyhow::Error::msg)?;
+        eprintln!("wrote {}", path.display());
+    }
 
     ensure_parent(&args.output)?;
     let mut names = vec!["t_s", "rate_dps", "heading_deg"];
