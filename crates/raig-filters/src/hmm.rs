@@ -142,32 +142,15 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         // variance well conditioned) and the argmax; a second pass normalises.
         let post = &mut self.posterior[..len];
         let step = self.grid.step_dps();
-        let moments = |post: &mut [f64], weight: &dyn Fn(usize) -> f64| {
-            let (mut total, mut s1, mut s2, mut best, mut best_w) =
-                (0.0, 0.0, 0.0, 0usize, f64::NEG_INFINITY);
-            for (k, p) in post.iter_mut().enumerate() {
-                let w = weight(k);
-                *p = w;
-                let d = k as f64 * step;
-                total += w;
-                s1 += w * d;
-                s2 += w * d * d;
-                if w > best_w {
-                    best_w = w;
-                    best = k;
-                }
-            }
-            (total, s1, s2, best)
-        };
         let (mut total, mut s1, mut s2, mut best) =
-            moments(post, &|k| predicted[k] * (loglik[k] - peak).exp());
+            moments(post, step, |k| predicted[k] * (loglik[k] - peak).exp());
         let mut reinitialised = false;
         if !(total > 0.0 && total.is_finite() && peak.is_finite()) {
             // All mass vanished (a jump the window missed, a wild reading): restart from the
             // observation alone.
             reinitialised = true;
             self.reinitialisations += 1;
-            (total, s1, s2, best) = moments(post, &|k| {
+            (total, s1, s2, best) = moments(post, step, |k| {
                 if peak.is_finite() {
                     (loglik[k] - peak).exp()
                 } else {
@@ -208,6 +191,27 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         };
         self.last
     }
+}
+
+/// Fill `post` with `weight(k)` and return its total, first and second moments of the offset
+/// `k * step` from the window start, and the argmax: one pass, inlined per weight function.
+#[inline(always)]
+fn moments(post: &mut [f64], step: f64, weight: impl Fn(usize) -> f64) -> (f64, f64, f64, usize) {
+    let (mut total, mut s1, mut s2, mut best, mut best_w) =
+        (0.0, 0.0, 0.0, 0usize, f64::NEG_INFINITY);
+    for (k, p) in post.iter_mut().enumerate() {
+        let w = weight(k);
+        *p = w;
+        let d = k as f64 * step;
+        total += w;
+        s1 += w * d;
+        s2 += w * d * d;
+        if w > best_w {
+            best_w = w;
+            best = k;
+        }
+    }
+    (total, s1, s2, best)
 }
 
 impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
