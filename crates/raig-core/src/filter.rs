@@ -136,7 +136,7 @@ pub trait RateFilter: Send {
     }
 
     /// The belief after the last step, for filters over a state grid (`None` for the others).
-    fn posterior(&self) -> Option<PosteriorView<'_>> {
+    fn posterior_view(&self) -> Option<PosteriorView<'_>> {
         None
     }
 }
@@ -154,7 +154,7 @@ impl<T: RateFilter + ?Sized> RateFilter for Box<T> {
     fn diagnostics(&self) -> FilterDiagnostics {
         (**self).diagnostics()
     }
-    fn posterior(&self) -> Option<PosteriorView<'_>> {
-        (**self).posterior()
+    fn posterior_view(&self) -> Option<PosteriorView<'_>> {
+        (**self).posterior_view()
     }
 }

@@ -8,6 +8,49 @@
 
 use crate::grid::{RateGrid, WindowSpan};
 
+/// A log-likelihood that is a quadratic in the rate:
+/// `offset - 0.5 * curvature * (x - centre_dps)^2` (up to a constant shared by every step). Gaussian noise and the random-walk bias penalty are of this form; a filter
+/// that sees only quadratics can weight a window with a few exponentials instead of one per
+/// state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Quadratic {
+    /// `a >= 0`, 1/(deg/s)^2 (0: flat, no information).
+    pub curvature: f64,
+    /// Where the quadratic peaks, deg/s.
+    pub centre_dps: f64,
+    /// Its value there.
+    pub offset: f64,
+}
+
+impl Quadratic {
+    /// No information.
+    pub const FLAT: Self = Self {
+        curvature: 0.0,
+        centre_dps: 0.0,
+        offset: 0.0,
+    };
+
+    /// The sum of two quadratics (the product of the two likelihoods).
+    pub fn plus(self, other: Self) -> Self {
+        let a = self.curvature + other.curvature;
+        if a > 0.0 {
+            let gap = self.centre_dps - other.centre_dps;
+            Self {
+                curvature: a,
+                centre_dps: (self.curvature * self.centre_dps + other.curvature * other.centre_dps)
+                    / a,
+                offset: self.offset + other.offset
+                    - 0.5 * self.curvature * other.curvature / a * gap * gap,
+            }
+        } else {
+            Self {
+                offset: self.offset + other.offset,
+                ..Self::FLAT
+            }
+        }
+    }
+}
+
 /// Chooses, each step, which contiguous run of grid states is active.
 ///
 /// Implementers guarantee: `place` returns a span inside the grid whose length is between 1
@@ -44,6 +87,14 @@ pub trait NoiseModel: Send {
         biases_dps: &[f64],
         out: &mut [f64],
     );
+
+    /// The log-likelihood as a [`Quadratic`] in the rate, when it is one; `add_log_likelihood`
+    /// must then add exactly that quadratic (up to a constant). `None` (the default): the
+    /// filter evaluates `add_log_likelihood` state by state.
+    fn quadratic_log_likelihood(&self, rates_dps: &[f64], biases_dps: &[f64]) -> Option<Quadratic> {
+        let _ = (rates_dps, biases_dps);
+        None
+    }
 }
 
 /// The bias model. Biases are not states (the state space stays one rate axis whatever the
@@ -74,6 +125,13 @@ pub trait BiasModel: Send {
 
     /// Advance the biases after the filter settled on `estimate_rate_dps` for this frame.
     fn update(&mut self, rates_dps: &[f64], estimate_rate_dps: f64, dt_s: f64);
+
+    /// The bias term as a [`Quadratic`] in the rate, when it is one (`add_log_likelihood` must
+    /// then add exactly it, up to a constant); `None` (the default): evaluated state by state.
+    fn quadratic_log_likelihood(&self, rates_dps: &[f64], dt_s: f64) -> Option<Quadratic> {
+        let _ = (rates_dps, dt_s);
+        None
+    }
 }
 
 /// The motion model `P(x_t | x_{t-1})`, applied to a whole window at once.
@@ -125,6 +183,9 @@ impl<T: NoiseModel + ?Sized> NoiseModel for Box<T> {
     ) {
         (**self).add_log_likelihood(grid, span, rates_dps, biases_dps, out);
     }
+    fn quadratic_log_likelihood(&self, rates_dps: &[f64], biases_dps: &[f64]) -> Option<Quadratic> {
+        (**self).quadratic_log_likelihood(rates_dps, biases_dps)
+    }
 }
 
 impl<T: BiasModel + ?Sized> BiasModel for Box<T> {
@@ -146,6 +207,9 @@ impl<T: BiasModel + ?Sized> BiasModel for Box<T> {
     }
     fn update(&mut self, rates_dps: &[f64], estimate_rate_dps: f64, dt_s: f64) {
         (**self).update(rates_dps, estimate_rate_dps, dt_s);
+    }
+    fn quadratic_log_likelihood(&self, rates_dps: &[f64], dt_s: f64) -> Option<Quadratic> {
+        (**self).quadratic_log_likelihood(rates_dps, dt_s)
     }
 }
 

@@ -112,13 +112,30 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         span.len = span.len.min(max_len);
         let len = span.len;
 
-        let loglik = &mut self.log_likelihood[..len];
-        loglik.fill(0.0);
-        self.noise
-            .add_log_likelihood(&self.grid, span, rates_dps, biases, loglik);
-        self.bias
-            .add_log_likelihood(&self.grid, span, rates_dps, dt_s, loglik);
-        let peak = loglik.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        // Observation weights exp(log-likelihood - peak): from the combined quadratic when both
+        // models are Gaussian in the rate (a few exponentials per window), else state by state.
+        let step = self.grid.step_dps();
+        let weights = &mut self.log_likelihood[..len];
+        let quadratic = match (
+            self.noise.quadratic_log_likelihood(rates_dps, biases),
+            self.bias.quadratic_log_likelihood(rates_dps, dt_s),
+        ) {
+            (Some(a), Some(b)) => Some(a.plus(b)),
+            _ => None,
+        };
+        let peak = match quadratic {
+            Some(q) => gaussian_weights(weights, self.grid.rate_dps(span.start), step, q),
+            None => {
+                weights.fill(0.0);
+                self.noise
+                    .add_log_likelihood(&self.grid, span, rates_dps, biases, weights);
+                self.bias
+                    .add_log_likelihood(&self.grid, span, rates_dps, dt_s, weights);
+                let peak = weights.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+                weights.iter_mut().for_each(|l| *l = (*l - peak).exp());
+                peak
+            }
+        };
 
         let predicted = &mut self.predicted[..len];
         let mut dropped_fraction = 0.0;
@@ -141,9 +158,8 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         // the weights, their total, the first two moments (about the window start, to keep the
         // variance well conditioned) and the argmax; a second pass normalises.
         let post = &mut self.posterior[..len];
-        let step = self.grid.step_dps();
         let (mut total, mut s1, mut s2, mut best) =
-            moments(post, step, |k| predicted[k] * (loglik[k] - peak).exp());
+            moments(post, step, |k| predicted[k] * weights[k]);
         let mut reinitialised = false;
         if !(total > 0.0 && total.is_finite() && peak.is_finite()) {
             // All mass vanished (a jump the window missed, a wild reading): restart from the
@@ -151,8 +167,8 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             reinitialised = true;
             self.reinitialisations += 1;
             (total, s1, s2, best) = moments(post, step, |k| {
-                if peak.is_finite() {
-                    (loglik[k] - peak).exp()
+                if peak.is_finite() && weights[k].is_finite() {
+                    weights[k]
                 } else {
                     1.0
                 }
@@ -191,6 +207,66 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         };
         self.last
     }
+}
+
+/// Anchor the exact exponential every this many states in [`gaussian_weights`]; in between,
+/// products of ratios (rounding grows with the square of the run, about 3e-14 here).
+const WEIGHT_ANCHOR: usize = 16;
+
+/// `out[k] = exp(log L(x0 + k h) - peak)` for a quadratic log-likelihood `L`, with `peak` the
+/// largest log-likelihood in the window (returned, offset included). Outward from the best state the ratio
+/// of neighbours is itself geometric, so a run costs two exponentials and two products per
+/// state; the exact value is recomputed every `WEIGHT_ANCHOR` states.
+fn gaussian_weights(out: &mut [f64], x0: f64, h: f64, q: raig_core::Quadratic) -> f64 {
+    let len = out.len();
+    let a = q.curvature;
+    if len == 0 {
+        return f64::NEG_INFINITY;
+    }
+    if a == 0.0 {
+        out.fill(1.0);
+        return q.offset;
+    }
+    let log_l = |d: f64| -0.5 * a * d * d;
+    let best = ((q.centre_dps - x0) / h)
+        .round()
+        .clamp(0.0, (len - 1) as f64) as usize;
+    let peak = log_l(x0 + best as f64 * h - q.centre_dps);
+    if !(peak.is_finite() && q.offset.is_finite()) {
+        out.fill(f64::NAN);
+        return f64::NAN;
+    }
+    let ratio_step = (-a * h * h).exp();
+    let mut k = best;
+    while k < len {
+        let d = x0 + k as f64 * h - q.centre_dps;
+        let mut w = (log_l(d) - peak).exp();
+        let mut ratio = (-a * h * d - 0.5 * a * h * h).exp();
+        let end = (k + WEIGHT_ANCHOR).min(len);
+        out[k] = w;
+        for o in &mut out[k + 1..end] {
+            w *= ratio;
+            ratio *= ratio_step;
+            *o = w;
+        }
+        k = end;
+    }
+    let mut k = best;
+    while k > 0 {
+        let top = k - 1;
+        let d = x0 + top as f64 * h - q.centre_dps;
+        let mut w = (log_l(d) - peak).exp();
+        let mut ratio = (a * h * d - 0.5 * a * h * h).exp();
+        let bottom = top.saturating_sub(WEIGHT_ANCHOR - 1);
+        out[top] = w;
+        for o in out[bottom..top].iter_mut().rev() {
+            w *= ratio;
+            ratio *= ratio_step;
+            *o = w;
+        }
+        k = bottom;
+    }
+    q.offset + peak
 }
 
 /// Fill `post` with `weight(k)` and return its total, first and second moments of the offset
@@ -256,7 +332,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
         ])
     }
 
-    fn posterior(&self) -> Option<PosteriorView<'_>> {
+    fn posterior_view(&self) -> Option<PosteriorView<'_>> {
         let span = self.span?;
         Some(PosteriorView {
             first_rate_dps: self.grid.rate_dps(span.start),

@@ -250,3 +250,69 @@ fn bad_configs_name_the_key() {
     .to_string();
     assert!(err.contains("teleport"), "{err}");
 }
+
+/// Gaussian noise that hides its quadratic form, so the filter weights the window state by
+/// state (the path every user model without a quadratic form takes).
+struct Opaque(GaussianNoise);
+
+impl raig_core::NoiseModel for Opaque {
+    fn reset(&mut self, init: &InitialConditions) {
+        self.0.reset(init);
+    }
+    fn add_log_likelihood(
+        &self,
+        grid: &RateGrid,
+        span: raig_core::WindowSpan,
+        rates_dps: &[f64],
+        biases_dps: &[f64],
+        out: &mut [f64],
+    ) {
+        self.0
+            .add_log_likelihood(grid, span, rates_dps, biases_dps, out);
+    }
+}
+
+/// The quadratic fast path (a few exponentials per window) equals the state-by-state path:
+/// same MAP, posteriors to 1e-12, step log-likelihoods to 1e-9, over moves and stills.
+#[test]
+fn quadratic_fast_path_equals_the_state_by_state_path() {
+    let n = 12;
+    let grid = RateGrid::default();
+    let mut data = readings(600, n);
+    for (k, frame) in data.iter_mut().enumerate() {
+        let rate = if (k / 100) % 2 == 1 { 25.0 } else { 0.0 };
+        frame.iter_mut().for_each(|z| *z += rate);
+    }
+    let init = InitialConditions::zero_bias(n, 0.1, 0.01);
+    let mut fast = WindowedForward::new(
+        grid,
+        GaussianNoise::new(n, None),
+        raig_models::RandomWalkBias::new(n, 1.0, 5.0),
+        ZeroVelocity { peak: 10.0 },
+        PrefilterWindow { len: 128 },
+    );
+    let mut slow = WindowedForward::new(
+        grid,
+        Opaque(GaussianNoise::new(n, None)),
+        raig_models::RandomWalkBias::new(n, 1.0, 5.0),
+        ZeroVelocity { peak: 10.0 },
+        PrefilterWindow { len: 128 },
+    );
+    fast.reset(&init).unwrap();
+    slow.reset(&init).unwrap();
+    for (k, z) in data.iter().enumerate() {
+        let a = fast.step_full(z, 0.01);
+        let b = slow.step_full(z, 0.01);
+        assert_eq!(a.map_dps, b.map_dps, "step {k}");
+        assert_eq!(a.span, b.span, "step {k}");
+        for (j, (p, q)) in fast.posterior().iter().zip(slow.posterior()).enumerate() {
+            assert!((p - q).abs() < 1e-12, "step {k}, state {j}: {p} vs {q}");
+        }
+        assert!(
+            (a.log_likelihood - b.log_likelihood).abs() <= 1e-9 * b.log_likelihood.abs().max(1.0),
+            "step {k}: {} vs {}",
+            a.log_likelihood,
+            b.log_likelihood
+        );
+    }
+}

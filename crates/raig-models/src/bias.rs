@@ -2,7 +2,7 @@
 //! and adds no likelihood term (the paper's baseline assumption, and the mean filter's).
 
 use raig_core::config::{BiasModelConfig, BiasRandomWalkForm, BuildContext};
-use raig_core::{BiasModel, ConfigError, RateGrid, WindowSpan};
+use raig_core::{BiasModel, ConfigError, Quadratic, RateGrid, WindowSpan};
 use serde::{Deserialize, Serialize};
 
 /// Biases fixed at their initial (calibrated) values: no penalty, no update.
@@ -41,6 +41,10 @@ impl BiasModel for CalibratedBias {
     }
 
     fn update(&mut self, _rates_dps: &[f64], _estimate_rate_dps: f64, _dt_s: f64) {}
+
+    fn quadratic_log_likelihood(&self, _rates_dps: &[f64], _dt_s: f64) -> Option<Quadratic> {
+        Some(Quadratic::FLAT)
+    }
 }
 
 /// Config of [`CalibratedBias`] (TOML: `type = "calibrated"`). It has no parameters.
@@ -125,6 +129,24 @@ impl RandomWalkBias {
     fn keep(&self, dt_s: f64) -> f64 {
         (-dt_s / self.smoothing_s).exp()
     }
+
+    /// `sum_i (g (c_i - x))^2 / (2 s^2)` with `c_i = z_i - b_i`: a Gaussian in x around
+    /// mean(c).
+    fn quadratic(&self, rates_dps: &[f64], dt_s: f64) -> Quadratic {
+        let g = (1.0 - self.keep(dt_s)) / dt_s;
+        let n = rates_dps.len() as f64;
+        let mean_c = rates_dps
+            .iter()
+            .zip(&self.biases_dps)
+            .map(|(z, b)| z - b)
+            .sum::<f64>()
+            / n;
+        Quadratic {
+            curvature: n * g * g / (self.sigma_b_dps_per_s * self.sigma_b_dps_per_s),
+            centre_dps: mean_c,
+            offset: 0.0,
+        }
+    }
 }
 
 impl BiasModel for RandomWalkBias {
@@ -145,20 +167,15 @@ impl BiasModel for RandomWalkBias {
         dt_s: f64,
         out: &mut [f64],
     ) {
-        // sum_i (g (c_i - x))^2 / (2 s^2) with c_i = z_i - b_i: a Gaussian in x around mean(c).
-        let g = (1.0 - self.keep(dt_s)) / dt_s;
-        let n = rates_dps.len() as f64;
-        let mean_c = rates_dps
-            .iter()
-            .zip(&self.biases_dps)
-            .map(|(z, b)| z - b)
-            .sum::<f64>()
-            / n;
-        let a = n * g * g / (self.sigma_b_dps_per_s * self.sigma_b_dps_per_s);
+        let q = self.quadratic(rates_dps, dt_s);
         for (k, o) in out.iter_mut().enumerate() {
-            let d = grid.rate_dps(span.start + k) - mean_c;
-            *o -= 0.5 * a * d * d;
+            let d = grid.rate_dps(span.start + k) - q.centre_dps;
+            *o -= 0.5 * q.curvature * d * d;
         }
+    }
+
+    fn quadratic_log_likelihood(&self, rates_dps: &[f64], dt_s: f64) -> Option<Quadratic> {
+        Some(self.quadratic(rates_dps, dt_s))
     }
 
     fn update(&mut self, rates_dps: &[f64], estimate_rate_dps: f64, dt_s: f64) {

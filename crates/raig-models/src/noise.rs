@@ -3,7 +3,7 @@
 //! O(n x window).
 
 use raig_core::config::{BuildContext, NoiseModelConfig, require_positive};
-use raig_core::{ConfigError, InitialConditions, NoiseModel, RateGrid, WindowSpan};
+use raig_core::{ConfigError, InitialConditions, NoiseModel, Quadratic, RateGrid, WindowSpan};
 use serde::{Deserialize, Serialize};
 
 /// White Gaussian noise per gyro: `log P(z | x) = -sum_i (z_i - b_i - x)^2 / (2 sigma_i^2)`.
@@ -53,16 +53,30 @@ impl NoiseModel for GaussianNoise {
         biases_dps: &[f64],
         out: &mut [f64],
     ) {
-        // sum_i w_i (c_i - x)^2 = A (x - mu)^2 + const, A = sum w_i, mu = sum w_i c_i / A.
+        let q = self.quadratic(rates_dps, biases_dps);
+        for (k, o) in out.iter_mut().enumerate() {
+            let d = grid.rate_dps(span.start + k) - q.centre_dps;
+            *o -= 0.5 * q.curvature * d * d;
+        }
+    }
+
+    fn quadratic_log_likelihood(&self, rates_dps: &[f64], biases_dps: &[f64]) -> Option<Quadratic> {
+        Some(self.quadratic(rates_dps, biases_dps))
+    }
+}
+
+impl GaussianNoise {
+    /// `sum_i w_i (c_i - x)^2 = A (x - mu)^2 + const`, `A = sum w_i`, `mu = sum w_i c_i / A`.
+    fn quadratic(&self, rates_dps: &[f64], biases_dps: &[f64]) -> Quadratic {
         let (mut a, mut b) = (0.0, 0.0);
         for ((z, bias), w) in rates_dps.iter().zip(biases_dps).zip(&self.inverse_variance) {
             a += w;
             b += w * (z - bias);
         }
-        let mu = b / a;
-        for (k, o) in out.iter_mut().enumerate() {
-            let d = grid.rate_dps(span.start + k) - mu;
-            *o -= 0.5 * a * d * d;
+        Quadratic {
+            curvature: a,
+            centre_dps: b / a,
+            offset: 0.0,
         }
     }
 }

@@ -118,7 +118,7 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         |k, frame, estimate, filter| {
             if let Some(log) = &rerun_log
                 && log_error.is_none()
-                && let Err(e) = log.log_step(k, frame, estimate, filter.posterior())
+                && let Err(e) = log.log_step(k, frame, estimate, filter.posterior_view())
             {
                 log_error = Some(e);
             }
