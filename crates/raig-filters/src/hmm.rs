@@ -149,7 +149,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
                     predicted,
                     &mut self.scratch,
                 );
-                dropped_fraction = (1.0 - predicted.iter().sum::<f64>()).clamp(0.0, 1.0);
+                dropped_fraction = (1.0 - lane_sum(predicted)).clamp(0.0, 1.0);
             }
             None => predicted.fill(1.0 / len as f64),
         }
@@ -273,21 +273,64 @@ fn gaussian_weights(out: &mut [f64], x0: f64, h: f64, q: raig_core::Quadratic) -
 /// `k * step` from the window start, and the argmax: one pass, inlined per weight function.
 #[inline(always)]
 fn moments(post: &mut [f64], step: f64, weight: impl Fn(usize) -> f64) -> (f64, f64, f64, usize) {
-    let (mut total, mut s1, mut s2, mut best, mut best_w) =
-        (0.0, 0.0, 0.0, 0usize, f64::NEG_INFINITY);
-    for (k, p) in post.iter_mut().enumerate() {
+    // Four independent lanes (so the sums vectorise), combined in a fixed order; the argmax
+    // keeps the first of equal weights, as a single pass would.
+    const LANES: usize = 4;
+    let mut total = [0.0; LANES];
+    let mut s1 = [0.0; LANES];
+    let mut s2 = [0.0; LANES];
+    let mut best_w = [f64::NEG_INFINITY; LANES];
+    let mut best = [usize::MAX; LANES];
+    let full = post.len() / LANES * LANES;
+    for (c, chunk) in post[..full].chunks_exact_mut(LANES).enumerate() {
+        for (l, p) in chunk.iter_mut().enumerate() {
+            let k = c * LANES + l;
+            let w = weight(k);
+            *p = w;
+            let d = k as f64 * step;
+            total[l] += w;
+            s1[l] += w * d;
+            s2[l] += w * d * d;
+            if w > best_w[l] {
+                best_w[l] = w;
+                best[l] = k;
+            }
+        }
+    }
+    for (k, p) in post.iter_mut().enumerate().skip(full) {
         let w = weight(k);
         *p = w;
         let d = k as f64 * step;
-        total += w;
-        s1 += w * d;
-        s2 += w * d * d;
-        if w > best_w {
-            best_w = w;
-            best = k;
+        total[0] += w;
+        s1[0] += w * d;
+        s2[0] += w * d * d;
+        if w > best_w[0] {
+            best_w[0] = w;
+            best[0] = k;
         }
     }
-    (total, s1, s2, best)
+    let (mut top_w, mut top) = (f64::NEG_INFINITY, 0usize);
+    for l in 0..LANES {
+        if best_w[l] > top_w || (best_w[l] == top_w && best[l] < top) {
+            top_w = best_w[l];
+            top = best[l];
+        }
+    }
+    let sum = |v: [f64; LANES]| (v[0] + v[1]) + (v[2] + v[3]);
+    (sum(total), sum(s1), sum(s2), top)
+}
+
+/// A sum in four lanes (vectorisable), combined in a fixed order.
+fn lane_sum(values: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let full = values.len() / 4 * 4;
+    for chunk in values[..full].chunks_exact(4) {
+        for l in 0..4 {
+            acc[l] += chunk[l];
+        }
+    }
+    let tail: f64 = values[full..].iter().sum();
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
