@@ -54,9 +54,10 @@ fn peer_python() -> anyhow::Result<PathBuf> {
     Ok(python)
 }
 
-fn build_release() -> anyhow::Result<PathBuf> {
+/// Build one raig-bench binary in release mode and return its path.
+fn build_release_bin(bin: &str) -> anyhow::Result<PathBuf> {
     let root = root();
-    eprintln!("xtask: building raig-peer (release) ...");
+    eprintln!("xtask: building {bin} (release) ...");
     run(Command::new(env!("CARGO")).current_dir(&root).args([
         "build",
         "--release",
@@ -64,9 +65,13 @@ fn build_release() -> anyhow::Result<PathBuf> {
         "-p",
         "raig-bench",
         "--bin",
-        "raig-peer",
+        bin,
     ]))?;
-    Ok(root.join("target/release/raig-peer"))
+    Ok(root.join("target/release").join(bin))
+}
+
+fn build_release() -> anyhow::Result<PathBuf> {
+    build_release_bin("raig-peer")
 }
 
 fn floats(v: &Value, key: &str) -> anyhow::Result<Vec<f64>> {
@@ -284,22 +289,13 @@ pub fn kalman(update_golden: bool) -> anyhow::Result<()> {
 /// experiment files; the progress bars and the claim lines go straight to the terminal.
 pub fn reproduce(quick: bool, out: &Path) -> anyhow::Result<()> {
     let root = root();
-    eprintln!("xtask: building raig (release) ...");
-    run(Command::new(env!("CARGO")).current_dir(&root).args([
-        "build",
-        "--release",
-        "--quiet",
-        "-p",
-        "raig-bench",
-        "--bin",
-        "raig",
-    ]))?;
+    let raig = build_release_bin("raig")?;
     let out = if out.is_absolute() {
         out.to_path_buf()
     } else {
         root.join(out)
     };
-    let mut cmd = Command::new(root.join("target/release/raig"));
+    let mut cmd = Command::new(raig);
     cmd.current_dir(&root)
         .arg("reproduce")
         .arg("--experiments")

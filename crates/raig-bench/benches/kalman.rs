@@ -6,23 +6,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use raig_core::{Frame, InitialConditions, RateFilter};
 use raig_filters::{CorrelationSpec, GainMode, KalmanFilter, KalmanParams};
 
-fn frames(n: usize, steps: usize) -> Vec<Vec<f64>> {
-    let mut state: u64 = 5;
-    (0..steps)
-        .map(|k| {
-            (0..n)
-                .map(|_| {
-                    state = state
-                        .wrapping_mul(6364136223846793005)
-                        .wrapping_add(1442695040888963407);
-                    let u = (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
-                    let rate = if (k / 200) % 2 == 0 { 0.0 } else { 20.0 };
-                    rate + 0.12 * u
-                })
-                .collect()
-        })
-        .collect()
-}
+mod common;
+use common::frames;
 
 fn params(gain: GainMode, rho: f64) -> KalmanParams {
     KalmanParams {

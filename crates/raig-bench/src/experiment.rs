@@ -23,7 +23,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::plot::{Figure, Series, Style, log_probability_map};
+use crate::plot::{Figure, Series, Style, learned_motion_map};
 use crate::protocol::{
     Protocol, ProtocolError, RunResult, SegmentChoice, SubsetChoice, check_fits, run_case_group,
 };
@@ -757,22 +757,11 @@ impl Experiment {
                 "{}.png",
                 l.output.trim_end_matches(".json").trim_end_matches(".toml")
             );
-            let log_p: Vec<f64> = model
-                .density
-                .iter()
-                .map(|d| (d * model.bin_dps).ln())
-                .collect();
-            log_probability_map(
-                &self.out_dir.join(&png),
-                "Learned motion model: log P(x(t) | x(t-1))",
-                model.min_dps,
-                model.bin_dps,
-                model.bins,
-                &log_p,
-            )
-            .map_err(|e| ExperimentError::Write {
-                path: png.clone(),
-                message: e.to_string(),
+            learned_motion_map(&self.out_dir.join(&png), &model).map_err(|e| {
+                ExperimentError::Write {
+                    path: png.clone(),
+                    message: e.to_string(),
+                }
             })?;
             figures.push(png);
         }

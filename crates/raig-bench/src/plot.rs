@@ -391,3 +391,23 @@ pub fn scaling_figure(rows: &[raig_models::allan::ScalingRow]) -> Figure {
         marks: Vec::new(),
     }
 }
+
+/// The learned motion model as the paper's Fig. 7: `log P(x_t | x_t-1)` over its bins.
+pub fn learned_motion_map(
+    path: &Path,
+    model: &raig_models::LearnedMotion,
+) -> Result<(), PlotError> {
+    let log_p: Vec<f64> = model
+        .density
+        .iter()
+        .map(|d| (d * model.bin_dps).ln())
+        .collect();
+    log_probability_map(
+        path,
+        "Learned motion model: log P(x(t) | x(t-1))",
+        model.min_dps,
+        model.bin_dps,
+        model.bins,
+        &log_p,
+    )
+}

@@ -2,7 +2,7 @@
 //! `.rrd` of the RAIG filter's window posteriors (CI builds and runs this with
 //! `--features rerun`); without it, the flag is refused with the way to get it.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn raig(args: &[&str]) -> (bool, String) {
@@ -35,13 +35,9 @@ fn small_recording(name: &str) -> (PathBuf, PathBuf) {
     (dir, csv)
 }
 
-#[cfg(feature = "rerun")]
-#[test]
-fn filter_writes_a_rerun_recording() {
-    let (dir, csv) = small_recording("rerun-on");
-    let rrd = dir.join("posterior.rrd");
-    let out = dir.join("out.csv");
-    let (ok, stderr) = raig(&[
+/// `raig filter CSV --filter hmm ... --rerun RRD -o OUT`.
+fn filter_with_rerun(csv: &Path, rrd: &Path, out: &Path) -> (bool, String) {
+    raig(&[
         "filter",
         csv.to_str().unwrap(),
         "--truth-rate",
@@ -54,7 +50,16 @@ fn filter_writes_a_rerun_recording() {
         rrd.to_str().unwrap(),
         "-o",
         out.to_str().unwrap(),
-    ]);
+    ])
+}
+
+#[cfg(feature = "rerun")]
+#[test]
+fn filter_writes_a_rerun_recording() {
+    let (dir, csv) = small_recording("rerun-on");
+    let rrd = dir.join("posterior.rrd");
+    let out = dir.join("out.csv");
+    let (ok, stderr) = filter_with_rerun(&csv, &rrd, &out);
     assert!(ok, "{stderr}");
     let bytes = std::fs::read(&rrd).unwrap();
     // 1500 frames, each with a 128-bar chart of f64: far more than a header.
@@ -67,20 +72,7 @@ fn filter_writes_a_rerun_recording() {
 fn without_the_feature_the_flag_is_refused_with_advice() {
     let (dir, csv) = small_recording("rerun-off");
     let rrd = dir.join("posterior.rrd");
-    let (ok, stderr) = raig(&[
-        "filter",
-        csv.to_str().unwrap(),
-        "--truth-rate",
-        "truth_rate_dps",
-        "--filter",
-        "hmm",
-        "--calibration",
-        "5s",
-        "--rerun",
-        rrd.to_str().unwrap(),
-        "-o",
-        dir.join("out.csv").to_str().unwrap(),
-    ]);
+    let (ok, stderr) = filter_with_rerun(&csv, &rrd, &dir.join("out.csv"));
     assert!(!ok);
     assert!(stderr.contains("--features rerun"), "{stderr}");
     assert!(!rrd.exists());

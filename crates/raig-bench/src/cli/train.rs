@@ -9,7 +9,7 @@ use raig_core::RateGrid;
 use raig_models::LearnedMotion;
 
 use super::columns::{ColumnArgs, ensure_parent};
-use raig_bench::plot::log_probability_map;
+use raig_bench::plot::learned_motion_map;
 
 /// Arguments of `raig train-motion`.
 #[derive(Debug, Args)]
@@ -59,20 +59,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
         args.output.display()
     );
     if let Some(path) = &args.plot {
-        let log_p: Vec<f64> = model
-            .density
-            .iter()
-            .map(|d| (d * model.bin_dps).ln())
-            .collect();
-        log_probability_map(
-            path,
-            "Learned motion model: log P(x(t) | x(t-1))",
-            model.min_dps,
-            model.bin_dps,
-            model.bins,
-            &log_p,
-        )
-        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        learned_motion_map(path, &model).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         eprintln!("wrote {}", path.display());
     }
     Ok(())
