@@ -276,6 +276,26 @@ fn static_holds(path: &Path) -> Vec<std::ops::Range<usize>> {
 /// The foundation issue's acceptance: on a MIMU4444 static hold the mean-filter rate is within
 /// 0.05 deg/s of zero after calibration (20 s, inside the first hold). Checked on every hold of
 /// both files: the hold-averaged rate, which is what a bias error shows as.
+/// The MIMU4444 z gyros in deg/s (16.4 counts per deg/s), calibrated on the first 20 s (the
+/// first hold ends near 23 s).
+fn mimu_z_gyros_calibrated(path: &Path) -> (Recording, Calibration) {
+    let selection = ColumnSelection {
+        gyros: vec!["imu*_gz".into()],
+        scale: 1.0 / 16.4,
+        ..ColumnSelection::default()
+    };
+    let (rec, _) = read_csv(path, &selection).unwrap();
+    let cal = Calibration::from_recording(
+        &rec,
+        &CalibrationConfig {
+            period: raig_core::Seconds(20.0),
+            ..CalibrationConfig::default()
+        },
+    )
+    .unwrap();
+    (rec, cal)
+}
+
 #[test]
 fn mean_filter_is_near_zero_on_mimu4444_static_holds() {
     for exp in [1, 2] {
@@ -286,20 +306,7 @@ fn mean_filter_is_near_zero_on_mimu4444_static_holds() {
             "exp{exp}: found only {} holds",
             holds.len()
         );
-        let selection = ColumnSelection {
-            gyros: vec!["imu*_gz".into()],
-            scale: 1.0 / 16.4,
-            ..ColumnSelection::default()
-        };
-        let (rec, _) = read_csv(&path, &selection).unwrap();
-        let cal = Calibration::from_recording(
-            &rec,
-            &CalibrationConfig {
-                period: raig_core::Seconds(20.0),
-                ..CalibrationConfig::default()
-            },
-        )
-        .unwrap();
+        let (rec, cal) = mimu_z_gyros_calibrated(&path);
         assert!(cal.warnings.is_empty(), "{:?}", cal.warnings);
         let mut filter = MeanFilter::new(rec.n_gyros());
         assert_eq!(filter.name(), "mean");
@@ -393,20 +400,7 @@ fn allan_writes_csv_and_plot_and_refuses_uneven_time() {
 fn hmm_is_quieter_than_the_mean_filter_on_mimu4444_static_holds() {
     let path = mimu(1);
     let holds = static_holds(&path);
-    let selection = ColumnSelection {
-        gyros: vec!["imu*_gz".into()],
-        scale: 1.0 / 16.4,
-        ..ColumnSelection::default()
-    };
-    let (rec, _) = read_csv(&path, &selection).unwrap();
-    let cal = Calibration::from_recording(
-        &rec,
-        &CalibrationConfig {
-            period: raig_core::Seconds(20.0),
-            ..CalibrationConfig::default()
-        },
-    )
-    .unwrap();
+    let (rec, cal) = mimu_z_gyros_calibrated(&path);
     let context = raig_core::BuildContext::new(rec.n_gyros(), cal.initial.sample_period_s);
     let rms_over_holds = |config: &dyn raig_core::FilterConfig| {
         let mut filter = config.build(&context).unwrap();
