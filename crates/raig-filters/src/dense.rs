@@ -10,11 +10,17 @@
 /// A dense forward filter over `k` states.
 #[derive(Clone, Debug)]
 pub struct DenseForward {
+    /// The transition matrix, row-major with rows `stride` apart, from `offset` on (both
+    /// chosen so that every row starts on a 64-byte cache line: SIMD loads never straddle two).
     transition: Vec<f64>,
+    offset: usize,
+    stride: usize,
     alpha: Vec<f64>,
     next: Vec<f64>,
     log_likelihood: f64,
     started: bool,
+    /// Whether the next product walks the matrix backwards (see [`RowCombination`]).
+    reverse: bool,
     start: Vec<f64>,
 }
 
@@ -55,12 +61,25 @@ impl DenseForward {
                 return Err(DenseError::BadRow { row, sum });
             }
         }
+        const LINE_F64S: usize = 8;
+        let stride = k.next_multiple_of(LINE_F64S);
+        let mut storage = vec![0.0; stride * k + LINE_F64S];
+        let offset = storage.as_ptr().align_offset(64).min(LINE_F64S);
+        for (to, from) in storage[offset..]
+            .chunks_exact_mut(stride)
+            .zip(transition.chunks_exact(k))
+        {
+            to[..k].copy_from_slice(from);
+        }
         Ok(Self {
-            transition: transition.to_vec(),
+            transition: storage,
+            offset,
+            stride,
             alpha: vec![0.0; k],
             next: vec![0.0; k],
             log_likelihood: 0.0,
             started: false,
+            reverse: false,
             start: start.to_vec(),
         })
     }
@@ -74,6 +93,7 @@ impl DenseForward {
     pub fn reset(&mut self) {
         self.log_likelihood = 0.0;
         self.started = false;
+        self.reverse = false;
     }
 
     /// One step with the frame's likelihoods `f_t` (one per state, not logs). Returns the
@@ -84,9 +104,12 @@ impl DenseForward {
         if self.started {
             pulp::Arch::new().dispatch(RowCombination {
                 weights: &self.alpha,
-                rows: &self.transition,
+                rows: &self.transition[self.offset..self.offset + self.stride * k],
+                stride: self.stride,
                 out: &mut self.next,
+                reverse: self.reverse,
             });
+            self.reverse = !self.reverse;
         } else {
             self.next.copy_from_slice(&self.start);
             self.started = true;
@@ -121,11 +144,18 @@ impl DenseForward {
     }
 }
 
-/// `out = sum_i weights[i] * rows[i, :]` for row-major `rows`.
+/// `out = sum_i weights[i] * rows[i, :]` for row-major `rows`, `stride` apart.
+///
+/// A 128-state matrix (128 KiB) does not fit the 32 KiB L1 cache, so the product streams it from
+/// L2 and L2 bandwidth bounds the step. Successive steps walk the matrix in opposite orders
+/// (`reverse`): the part the previous step touched last, still in L1, is read first. The sums
+/// then run in opposite orders too, which changes results only by rounding.
 struct RowCombination<'a> {
     weights: &'a [f64],
     rows: &'a [f64],
+    stride: usize,
     out: &'a mut [f64],
+    reverse: bool,
 }
 
 impl pulp::WithSimd for RowCombination<'_> {
@@ -140,25 +170,33 @@ impl pulp::WithSimd for RowCombination<'_> {
         let lanes = S::F64_LANES;
         let width = BLOCK * lanes;
         let zero = simd.splat_f64s(0.0);
-        let mut start = 0;
-        while start + width <= k {
+        let blocks = k / width;
+        let block_sum = |start: usize, acc: &mut [S::f64s; BLOCK], row: &[f64], w: f64| {
+            let (r, _) = S::as_simd_f64s(&row[start..start + width]);
+            let wv = simd.splat_f64s(w);
+            for l in 0..BLOCK {
+                acc[l] = simd.mul_add_f64s(wv, r[l], acc[l]);
+            }
+        };
+        for b in 0..blocks {
+            let block = if self.reverse { blocks - 1 - b } else { b };
+            let start = block * width;
             let mut acc = [zero; BLOCK];
-            for (row, w) in self.rows.chunks_exact(k).zip(self.weights) {
-                let (r, _) = S::as_simd_f64s(&row[start..start + width]);
-                let wv = simd.splat_f64s(*w);
-                for l in 0..BLOCK {
-                    acc[l] = simd.mul_add_f64s(wv, r[l], acc[l]);
-                }
+            let rows = self.rows.chunks_exact(self.stride).zip(self.weights);
+            if self.reverse {
+                rows.rev()
+                    .for_each(|(row, w)| block_sum(start, &mut acc, row, *w));
+            } else {
+                rows.for_each(|(row, w)| block_sum(start, &mut acc, row, *w));
             }
             let (out, _) = S::as_mut_simd_f64s(&mut self.out[start..start + width]);
             out.copy_from_slice(&acc);
-            start += width;
         }
         // The remaining columns, one at a time.
-        for j in start..k {
+        for j in blocks * width..k {
             let mut acc = 0.0;
             for (i, w) in self.weights.iter().enumerate() {
-                acc = w.mul_add(self.rows[i * k + j], acc);
+                acc = w.mul_add(self.rows[i * self.stride + j], acc);
             }
             self.out[j] = acc;
         }
