@@ -126,6 +126,7 @@ fn oadev_case(
     for threads in [0usize, 1] {
         let out = run(Command::new(raig_peer)
             .args(["oadev", "--threads", &threads.to_string()])
+            .args(["--repeat", &peer_repeat.to_string()])
             .arg("--factors-file")
             .arg(&factor_file)
             .arg("--data")
@@ -151,11 +152,13 @@ fn oadev_case(
     let peer_s = peer["seconds"].as_f64().unwrap_or(f64::NAN);
     let all_s = raig_runs[0]["seconds"].as_f64().unwrap_or(f64::NAN);
     let one_s = raig_runs[1]["seconds"].as_f64().unwrap_or(f64::NAN);
+    let curve_s = raig_runs[0]["seconds_curve"].as_f64().unwrap_or(f64::NAN);
     let threads = raig_runs[0]["threads"].as_u64().unwrap_or(0);
     println!(
-        "| oadev {label} | {samples} | {compared} | {peer_s:.3} | {one_s:.4} | {all_s:.4} ({threads} threads) | {:.1}x | {:.1}x | {worst:.1e} |",
+        "| oadev {label} | {samples} | {compared} | {peer_s:.3} | {one_s:.4} | {all_s:.4} ({threads} threads) | {:.1}x | {:.1}x | {curve_s:.4} ({:.1}x) | {worst:.1e} |",
         peer_s / one_s,
-        peer_s / all_s
+        peer_s / all_s,
+        peer_s / curve_s
     );
     ensure!(
         worst <= 1e-9,
@@ -172,14 +175,18 @@ fn octave(samples: usize) -> Vec<usize> {
         .collect()
 }
 
+/// `cargo xtask bench allan`: `allantools.oadev` and raig on the same data, best of the same
+/// number of runs. "raig s" is what allantools returns (deviations and term counts) from the
+/// rates, with raig forming the angles in the record's buffer (`Phase::from_rates_vec`); "raig
+/// full curve" is `raig allan`'s path: a new angle buffer and chi-squared intervals per point.
 pub fn allan() -> anyhow::Result<()> {
     let python = peer_python()?;
     let raig_peer = build_release()?;
     println!("\n## Overlapping Allan deviation: raig vs allantools (`cargo xtask bench allan`)\n");
     println!(
-        "| case | samples | taus compared | allantools s | raig s (1 thread) | raig s | ratio (1 thread) | ratio | max rel. diff |"
+        "| case | samples | taus compared | allantools s | raig s (1 thread) | raig s | ratio (1 thread) | ratio | raig full curve s (ratio) | max rel. diff |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     oadev_case(
         &python,
         &raig_peer,

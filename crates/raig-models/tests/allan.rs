@@ -60,10 +60,99 @@ fn nbs_thousand_point_set() {
         "OADEV tau=100",
     );
     assert_rel(dev_at(&y, Deviation::Mdev, 10), 6.172376e-02, "MDEV tau=10");
+    // The same values through the batched sweep that curves use.
+    let phase = Phase::from_rates(&y, 1.0).unwrap();
+    let batch = phase.deviations(Deviation::Oadev, &[100, 1, 10]);
+    assert_eq!(batch.iter().map(|v| v.0).collect::<Vec<_>>(), [1, 10, 100]);
+    assert_rel(batch[0].1, 2.922319e-01, "batched OADEV tau=1");
+    assert_rel(batch[1].1, 9.159953e-02, "batched OADEV tau=10");
+    assert_rel(batch[2].1, 3.241343e-02, "batched OADEV tau=100");
     assert_rel(
         dev_at(&y, Deviation::Ohdev, 10),
         9.581083e-02,
         "OHDEV tau=10",
+    );
+}
+
+/// A record long enough for both paths of the batched overlapping ADEV: the blocked sweep
+/// (factors below 65536 or not multiples of it) and the column pass (multiples of 65536).
+fn long_record(samples: usize, seed: u64) -> Vec<f64> {
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(seed);
+    let mut walk = 0.0;
+    (0..samples)
+        .map(|_| {
+            let w: f64 = StandardNormal.sample(&mut rng);
+            let v: f64 = StandardNormal.sample(&mut rng);
+            walk += 1e-3 * v;
+            0.3 + 0.05 * w + walk
+        })
+        .collect()
+}
+
+/// The batched sweep gives what the one-factor-at-a-time sum gives, for octave, dense and
+/// irregular factor sets, term counts included.
+#[test]
+fn batched_oadev_equals_one_factor_at_a_time() {
+    let y = long_record(300_000, 7);
+    let phase = Phase::from_rates(&y, 0.01).unwrap();
+    let octave = TauSet::Octave.factors(phase.max_factor(Deviation::Oadev));
+    assert!(octave.contains(&65_536) && octave.contains(&131_072));
+    let mut dense: Vec<usize> = (1..=300).collect();
+    dense.extend([1023, 1024, 1025, 65_535, 65_536, 65_537, 131_072, 149_999]);
+    let decade = TauSet::Decade.factors(phase.max_factor(Deviation::Oadev));
+    for factors in [octave, dense, decade] {
+        let batch = phase.deviations(Deviation::Oadev, &factors);
+        assert_eq!(batch.len(), factors.len());
+        for ((m, dev, n), &want_m) in batch.into_iter().zip(&factors) {
+            assert_eq!(m, want_m);
+            let (one, n_one) = phase.deviation(Deviation::Oadev, m).unwrap();
+            assert_eq!(n, n_one, "m = {m}");
+            assert!(
+                (dev - one).abs() <= 1e-12 * one,
+                "m = {m}: batched {dev} vs one at a time {one}"
+            );
+        }
+    }
+    // A factor without terms is left out, not reported as NaN.
+    let beyond = phase.deviations(Deviation::Oadev, &[2, 150_001, 200_000]);
+    assert_eq!(beyond.iter().map(|v| v.0).collect::<Vec<_>>(), [2]);
+}
+
+/// Angles formed in place equal the copied ones bit for bit, and neither they nor the batched
+/// deviations depend on the number of threads.
+#[test]
+fn in_place_angles_and_batched_sums_do_not_depend_on_threads() {
+    let y = long_record(200_000, 11);
+    let factors = TauSet::Octave.factors(100_000);
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let phase = Phase::from_rates_vec(y.clone(), 0.01).unwrap();
+                let devs: Vec<u64> = phase
+                    .deviations(Deviation::Oadev, &factors)
+                    .iter()
+                    .map(|v| v.1.to_bits())
+                    .collect();
+                (phase, devs)
+            })
+    };
+    let (one, devs_one) = run(1);
+    let (two, devs_two) = run(2);
+    assert_eq!(one, two);
+    assert_eq!(devs_one, devs_two);
+    assert_eq!(one, Phase::from_rates(&y, 0.01).unwrap());
+    assert_eq!(one.len(), y.len() + 1);
+    let err = Phase::from_rates_vec(vec![0.0, 1.0, f64::INFINITY, f64::NAN], 0.01).unwrap_err();
+    assert!(
+        matches!(err, AllanError::NonFinite { index: 2, .. }),
+        "{err}"
+    );
+    assert_eq!(
+        Phase::from_rates_vec(Vec::new(), 0.01).unwrap_err(),
+        AllanError::Empty
     );
 }
 

@@ -109,12 +109,33 @@ fn main() -> anyhow::Result<()> {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()?;
+            // Timed from rates to deviations, the data load excluded (as on the allantools
+            // side): raig forms the angles in the record's own buffer, as a caller with a
+            // loaded record does; each repeat gets a fresh copy made outside the timing.
+            let tau0 = 1.0 / rate_hz;
+            let copy = || {
+                let mut v = Vec::with_capacity(y.len() + 1);
+                v.extend_from_slice(&y);
+                v
+            };
             let mut best = f64::INFINITY;
-            let mut curve = None;
+            let mut values = Vec::new();
+            for _ in 0..repeat.max(1) {
+                let buffer = copy();
+                let start = Instant::now();
+                values = pool.install(|| -> anyhow::Result<_> {
+                    let phase = Phase::from_rates_vec(buffer, tau0)?;
+                    Ok(phase.deviations(Deviation::Oadev, &factors))
+                })?;
+                best = best.min(start.elapsed().as_secs_f64());
+            }
+            // The full curve as `raig allan` makes it: from a borrowed record (a new angle
+            // buffer) and with chi-squared intervals, which allantools does not compute.
+            let mut best_curve = f64::INFINITY;
             for _ in 0..repeat.max(1) {
                 let start = Instant::now();
-                let c = pool.install(|| -> anyhow::Result<AllanCurve> {
-                    let phase = Phase::from_rates(&y, 1.0 / rate_hz)?;
+                pool.install(|| -> anyhow::Result<AllanCurve> {
+                    let phase = Phase::from_rates(&y, tau0)?;
                     Ok(AllanCurve::compute(
                         &phase,
                         Deviation::Oadev,
@@ -122,17 +143,16 @@ fn main() -> anyhow::Result<()> {
                         ONE_SIGMA,
                     )?)
                 })?;
-                best = best.min(start.elapsed().as_secs_f64());
-                curve = Some(c);
+                best_curve = best_curve.min(start.elapsed().as_secs_f64());
             }
-            let curve = curve.expect("at least one run");
             let out = serde_json::json!({
                 "peer": "raig",
                 "threads": pool.current_num_threads(),
                 "seconds": best,
-                "m": curve.points.iter().map(|p| p.m).collect::<Vec<_>>(),
-                "oadev": curve.points.iter().map(|p| p.dev_dps).collect::<Vec<_>>(),
-                "n_terms": curve.points.iter().map(|p| p.n_terms).collect::<Vec<_>>(),
+                "seconds_curve": best_curve,
+                "m": values.iter().map(|v| v.0).collect::<Vec<_>>(),
+                "oadev": values.iter().map(|v| v.1).collect::<Vec<_>>(),
+                "n_terms": values.iter().map(|v| v.2).collect::<Vec<_>>(),
             });
             println!("{out}");
         }

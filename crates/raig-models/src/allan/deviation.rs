@@ -278,20 +278,66 @@ impl Phase {
     /// leading 0 (N rates give N + 1 angles). Removing the mean changes no deviation and keeps
     /// the sum well conditioned.
     pub fn from_rates(rates_dps: &[f64], tau0_s: f64) -> Result<Self, AllanError> {
+        let mut buffer = Vec::with_capacity(rates_dps.len() + 1);
+        buffer.extend_from_slice(rates_dps);
+        Self::from_rates_vec(buffer, tau0_s)
+    }
+
+    /// From rates (deg/s) in a buffer the phase may take over: the same angles as
+    /// [`Phase::from_rates`] (bit for bit), formed in place, so a long record costs no second
+    /// buffer (for 9 million samples, the 72 MB a new buffer costs in page faults alone is
+    /// several times the deviation's own work). The angles need one slot more than the rates:
+    /// a buffer without spare capacity is grown (and copied) once.
+    ///
+    /// The record is summed in chunks of [`ANGLE_CHUNK`] rates, in parallel: a first pass finds
+    /// each chunk's sum (and any non-finite sample), the mean and so each chunk's starting
+    /// angle; a second forms the angles of every chunk from its start. Chunks are fixed, so the
+    /// angles do not depend on the thread count.
+    pub fn from_rates_vec(mut rates_dps: Vec<f64>, tau0_s: f64) -> Result<Self, AllanError> {
         check_period(tau0_s)?;
-        check_finite(rates_dps)?;
         if rates_dps.is_empty() {
             return Err(AllanError::Empty);
         }
-        let mean = rates_dps.iter().sum::<f64>() / rates_dps.len() as f64;
-        let mut angle_deg = Vec::with_capacity(rates_dps.len() + 1);
-        let mut angle = 0.0;
-        angle_deg.push(angle);
-        for &r in rates_dps {
-            angle += (r - mean) * tau0_s;
-            angle_deg.push(angle);
+        let chunk_sums: Vec<f64> = rates_dps
+            .par_chunks(ANGLE_CHUNK)
+            .map(|chunk| pulp::Arch::new().dispatch(SumWithFiniteCheck { values: chunk }))
+            .collect();
+        if chunk_sums.iter().any(|s| s.is_nan()) {
+            check_finite(&rates_dps)?;
         }
-        Ok(Self { angle_deg, tau0_s })
+        let n = rates_dps.len() as f64;
+        let mut total = 0.0;
+        for s in &chunk_sums {
+            total += s;
+        }
+        if !total.is_finite() {
+            // Finite samples whose sum overflows: a mean that avoids the sum.
+            check_finite(&rates_dps)?;
+            total = rates_dps.iter().map(|r| r / n).sum::<f64>() * n;
+        }
+        let mean = total / n;
+        let mut starts = Vec::with_capacity(chunk_sums.len());
+        let mut angle = 0.0;
+        for (chunk, s) in rates_dps.chunks(ANGLE_CHUNK).zip(&chunk_sums) {
+            starts.push(angle);
+            angle += (s - chunk.len() as f64 * mean) * tau0_s;
+        }
+        // Shift right by one while summing: slot k receives the angle after k rates.
+        rates_dps
+            .par_chunks_mut(ANGLE_CHUNK)
+            .zip(&starts)
+            .for_each(|(chunk, &start)| {
+                let mut angle = start;
+                for slot in chunk.iter_mut() {
+                    let rate = std::mem::replace(slot, angle);
+                    angle += (rate - mean) * tau0_s;
+                }
+            });
+        rates_dps.push(angle);
+        Ok(Self {
+            angle_deg: rates_dps,
+            tau0_s,
+        })
     }
 
     /// From angles (deg) sampled every `tau0_s`.
@@ -395,6 +441,43 @@ impl Phase {
     }
 }
 
+impl Phase {
+    /// The deviation (deg/s) and its number of terms at each of `factors` that has terms:
+    /// `(m, deviation, terms)` by ascending `m` (factors without terms, and repeats, are left
+    /// out). The overlapping Allan deviation takes all factors in one cache-blocked sweep
+    /// ([`oadev_sums`]); the others take one pass per factor, factors in parallel.
+    pub fn deviations(&self, deviation: Deviation, factors: &[usize]) -> Vec<(usize, f64, usize)> {
+        let mut factors = factors.to_vec();
+        factors.sort_unstable();
+        factors.dedup();
+        factors.retain(|&m| deviation.n_terms(self.len(), m) > 0);
+        let factors = &factors[..];
+        if deviation == Deviation::Oadev {
+            let t0 = self.tau0_s;
+            let n = self.len();
+            return factors
+                .iter()
+                .zip(oadev_sums(&self.angle_deg, factors))
+                .map(|(&m, s)| {
+                    let n_terms = deviation.n_terms(n, m);
+                    let mf = m as f64;
+                    let var = s / (2.0 * n_terms as f64 * mf * mf * t0 * t0);
+                    (m, var.sqrt(), n_terms)
+                })
+                .collect();
+        }
+        factors
+            .par_iter()
+            .map(|&m| {
+                let (dev, n) = self
+                    .deviation(deviation, m)
+                    .expect("factors passed to `deviations` have terms");
+                (m, dev, n)
+            })
+            .collect()
+    }
+}
+
 fn check_period(tau0_s: f64) -> Result<(), AllanError> {
     if tau0_s.is_finite() && tau0_s > 0.0 {
         Ok(())
@@ -436,9 +519,17 @@ impl pulp::WithSimd for SecondDiff<'_> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, simd: S) -> f64 {
-        let (a, a_tail) = S::as_simd_f64s(self.a);
-        let (b, b_tail) = S::as_simd_f64s(self.b);
-        let (c, c_tail) = S::as_simd_f64s(self.c);
+        second_diff_simd(simd, self.a, self.b, self.c)
+    }
+}
+
+/// The body of [`sum_sq_second_diff`] for one instruction set.
+#[inline(always)]
+fn second_diff_simd<S: pulp::Simd>(simd: S, a: &[f64], b: &[f64], c: &[f64]) -> f64 {
+    {
+        let (a, a_tail) = S::as_simd_f64s(a);
+        let (b, b_tail) = S::as_simd_f64s(b);
+        let (c, c_tail) = S::as_simd_f64s(c);
         let minus_two = simd.splat_f64s(-2.0);
         let zero = simd.splat_f64s(0.0);
         let mut acc = [zero; 4];
@@ -464,6 +555,264 @@ impl pulp::WithSimd for SecondDiff<'_> {
     }
 }
 
+/// Overlapping Allan sums `sum_i (x[i+2m] - 2 x[i+m] + x[i])^2` for ascending, distinct
+/// factors `m`, in one cache-blocked sweep instead of one pass over the record per factor.
+///
+/// The record is cut into spans of [`SWEEP_SPAN`] starting points and the factors into groups
+/// of [`SWEEP_GROUP`]; each (span, group) is one parallel work item. Inside an item, blocks of
+/// [`SWEEP_BLOCK`] starting points are taken one at a time and every factor of the group is
+/// summed over the block before the next block: the block's own angles stay in L1 for all
+/// factors, and for neighbouring factors so do the shifted windows (consecutive factors
+/// overlap, and an octave's `2m` window is the next factor's `m` window). A 9-million-sample
+/// record at octave factors then reads memory a few times instead of 23 times. Partial sums are
+/// combined in span order, so the result does not depend on the thread count.
+///
+/// Factors that are multiples of [`COLUMN_PERIOD`] (the long taus of an octave or decade set)
+/// go instead through [`column_sums`], which reads the record from memory once for all of them.
+pub(crate) fn oadev_sums(x: &[f64], factors: &[usize]) -> Vec<f64> {
+    debug_assert!(factors.windows(2).all(|w| w[0] < w[1]));
+    let (far, near): (Vec<usize>, Vec<usize>) =
+        factors.iter().partition(|&&m| m % COLUMN_PERIOD == 0);
+    let mut far_sums = column_sums(x, &far).into_iter();
+    let mut near_sums = sweep_sums(x, &near).into_iter();
+    factors
+        .iter()
+        .map(|&m| {
+            let next = if m % COLUMN_PERIOD == 0 {
+                far_sums.next()
+            } else {
+                near_sums.next()
+            };
+            next.expect("one sum per factor")
+        })
+        .collect()
+}
+
+/// The period of [`column_sums`]: 65536 angles (512 KiB).
+const COLUMN_PERIOD: usize = 1 << 16;
+/// Starting points per column block (4 KiB of angles).
+const COLUMN_BLOCK: usize = 512;
+
+/// Overlapping Allan sums for factors that are multiples of [`COLUMN_PERIOD`] `P`.
+///
+/// A term at start `i` reads the angles at `i`, `i + m` and `i + 2m`, which all lie in the
+/// same residue class modulo `P`. So the record is taken as `P / B` columns, column `r` being
+/// the blocks of `B` angles starting at `r + kP`, k = 0, 1, ...: every term of these factors
+/// starting in a block of the column reads only blocks of that column. A column of a
+/// 9-million-sample record is about 140 blocks of 4 KiB, held in L2 while every factor is summed
+/// over it, so each angle comes from memory once for all long taus (a sweep per tau would read
+/// the 72 MB record once per tau, with three streams far apart). Columns are the parallel work
+/// items, combined in column order.
+fn column_sums(x: &[f64], factors: &[usize]) -> Vec<f64> {
+    if factors.is_empty() {
+        return Vec::new();
+    }
+    let partials: Vec<Vec<f64>> = (0..COLUMN_PERIOD / COLUMN_BLOCK)
+        .into_par_iter()
+        .map(|column| {
+            let mut sums = vec![0.0; factors.len()];
+            pulp::Arch::new().dispatch(ColumnItem {
+                x,
+                factors,
+                first: column * COLUMN_BLOCK,
+                sums: &mut sums,
+            });
+            sums
+        })
+        .collect();
+    let mut sums = vec![0.0; factors.len()];
+    for partial in &partials {
+        for (total, p) in sums.iter_mut().zip(partial) {
+            *total += p;
+        }
+    }
+    sums
+}
+
+struct ColumnItem<'a> {
+    x: &'a [f64],
+    factors: &'a [usize],
+    first: usize,
+    sums: &'a mut [f64],
+}
+
+impl pulp::WithSimd for ColumnItem<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
+        let mut i0 = self.first;
+        while i0 < self.x.len() {
+            block_sums(simd, self.x, self.factors, i0, i0 + COLUMN_BLOCK, self.sums);
+            i0 += COLUMN_PERIOD;
+        }
+    }
+}
+
+/// [`oadev_sums`] for any ascending, distinct factors, by spans and blocks.
+fn sweep_sums(x: &[f64], factors: &[usize]) -> Vec<f64> {
+    let n_terms = |m: usize| x.len().saturating_sub(2 * m);
+    let max_terms = factors.iter().map(|&m| n_terms(m)).max().unwrap_or(0);
+    let groups: Vec<&[usize]> = factors.chunks(SWEEP_GROUP).collect();
+    let items: Vec<(usize, usize)> = (0..max_terms.div_ceil(SWEEP_SPAN))
+        .flat_map(|span| (0..groups.len()).map(move |group| (span, group)))
+        .filter(|&(span, group)| n_terms(groups[group][0]) > span * SWEEP_SPAN)
+        .collect();
+    let partials: Vec<Vec<f64>> = items
+        .par_iter()
+        .map(|&(span, group)| {
+            let mut sums = vec![0.0; groups[group].len()];
+            pulp::Arch::new().dispatch(SweepItem {
+                x,
+                factors: groups[group],
+                start: span * SWEEP_SPAN,
+                end: (span + 1) * SWEEP_SPAN,
+                sums: &mut sums,
+            });
+            sums
+        })
+        .collect();
+    let mut sums = vec![0.0; factors.len()];
+    for (&(_, group), partial) in items.iter().zip(&partials) {
+        for (total, p) in sums[group * SWEEP_GROUP..].iter_mut().zip(partial) {
+            *total += p;
+        }
+    }
+    sums
+}
+
+/// Starting points per parallel work item of [`oadev_sums`].
+const SWEEP_SPAN: usize = 1 << 16;
+/// Starting points per cache block (8 KiB of angles).
+const SWEEP_BLOCK: usize = 1024;
+/// Factors per work item.
+const SWEEP_GROUP: usize = 128;
+
+struct SweepItem<'a> {
+    x: &'a [f64],
+    factors: &'a [usize],
+    start: usize,
+    end: usize,
+    sums: &'a mut [f64],
+}
+
+impl pulp::WithSimd for SweepItem<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
+        let mut i0 = self.start;
+        while i0 < self.end {
+            let i1 = (i0 + SWEEP_BLOCK).min(self.end);
+            block_sums(simd, self.x, self.factors, i0, i1, self.sums);
+            i0 = i1;
+        }
+    }
+}
+
+/// Adds to `sums[k]` the overlapping Allan terms of `factors[k]` (ascending) that start in
+/// `i0..i1`. A factor followed by its double (an octave) shares a pass with it: the pair reads
+/// the angles at `i`, `i + m`, `i + 2m` and `i + 4m`, four loads for two terms instead of six.
+#[inline(always)]
+fn block_sums<S: pulp::Simd>(
+    simd: S,
+    x: &[f64],
+    factors: &[usize],
+    i0: usize,
+    i1: usize,
+    sums: &mut [f64],
+) {
+    let last = |m: usize| i1.min(x.len().saturating_sub(2 * m));
+    let mut k = 0;
+    while k < factors.len() {
+        let m = factors[k];
+        let last_m = last(m);
+        // Factors ascend, so their term counts descend: once a factor has no terms in this
+        // block, none of the larger ones has.
+        if last_m <= i0 {
+            break;
+        }
+        if k + 1 < factors.len() && factors[k + 1] == 2 * m && last(2 * m) > i0 {
+            let last_2m = last(2 * m);
+            let (a, b) = second_diff_pair_simd(
+                simd,
+                &x[i0..last_2m],
+                &x[i0 + m..last_2m + m],
+                &x[i0 + 2 * m..last_2m + 2 * m],
+                &x[i0 + 4 * m..last_2m + 4 * m],
+            );
+            sums[k] += a;
+            sums[k + 1] += b;
+            if last_m > last_2m {
+                sums[k] += second_diff_simd(
+                    simd,
+                    &x[last_2m + 2 * m..last_m + 2 * m],
+                    &x[last_2m + m..last_m + m],
+                    &x[last_2m..last_m],
+                );
+            }
+            k += 2;
+        } else {
+            sums[k] += second_diff_simd(
+                simd,
+                &x[i0 + 2 * m..last_m + 2 * m],
+                &x[i0 + m..last_m + m],
+                &x[i0..last_m],
+            );
+            k += 1;
+        }
+    }
+}
+
+/// `(sum (x2 - 2 x1 + x0)^2, sum (x4 - 2 x2 + x0)^2)` over equal-length slices: the
+/// overlapping Allan sums of a factor and its double.
+#[inline(always)]
+fn second_diff_pair_simd<S: pulp::Simd>(
+    simd: S,
+    x0: &[f64],
+    x1: &[f64],
+    x2: &[f64],
+    x4: &[f64],
+) -> (f64, f64) {
+    let (v0, t0) = S::as_simd_f64s(x0);
+    let (v1, t1) = S::as_simd_f64s(x1);
+    let (v2, t2) = S::as_simd_f64s(x2);
+    let (v4, t4) = S::as_simd_f64s(x4);
+    let minus_two = simd.splat_f64s(-2.0);
+    let zero = simd.splat_f64s(0.0);
+    // Two accumulators per sum in named variables (indexing an array by `i % 2` would keep
+    // them in memory), so the multiply-adds of consecutive vectors overlap.
+    let (mut a0, mut a1, mut b0, mut b1) = (zero, zero, zero, zero);
+    let pairs = v0.len() / 2;
+    for i in 0..pairs {
+        let (j, k) = (2 * i, 2 * i + 1);
+        let d = simd.mul_add_f64s(minus_two, v1[j], simd.add_f64s(v2[j], v0[j]));
+        a0 = simd.mul_add_f64s(d, d, a0);
+        let d = simd.mul_add_f64s(minus_two, v2[j], simd.add_f64s(v4[j], v0[j]));
+        b0 = simd.mul_add_f64s(d, d, b0);
+        let d = simd.mul_add_f64s(minus_two, v1[k], simd.add_f64s(v2[k], v0[k]));
+        a1 = simd.mul_add_f64s(d, d, a1);
+        let d = simd.mul_add_f64s(minus_two, v2[k], simd.add_f64s(v4[k], v0[k]));
+        b1 = simd.mul_add_f64s(d, d, b1);
+    }
+    if v0.len() % 2 == 1 {
+        let j = v0.len() - 1;
+        let d = simd.mul_add_f64s(minus_two, v1[j], simd.add_f64s(v2[j], v0[j]));
+        a0 = simd.mul_add_f64s(d, d, a0);
+        let d = simd.mul_add_f64s(minus_two, v2[j], simd.add_f64s(v4[j], v0[j]));
+        b0 = simd.mul_add_f64s(d, d, b0);
+    }
+    let mut a = simd.reduce_sum_f64s(simd.add_f64s(a0, a1));
+    let mut b = simd.reduce_sum_f64s(simd.add_f64s(b0, b1));
+    for (((w, y1), y2), y4) in t0.iter().zip(t1).zip(t2).zip(t4) {
+        let d_a = y2 - 2.0 * y1 + w;
+        let d_b = y4 - 2.0 * y2 + w;
+        a += d_a * d_a;
+        b += d_b * d_b;
+    }
+    (a, b)
+}
+
 struct ThirdDiff<'a> {
     a: &'a [f64],
     b: &'a [f64],
@@ -481,18 +830,71 @@ impl pulp::WithSimd for ThirdDiff<'_> {
         let (c, c_tail) = S::as_simd_f64s(self.c);
         let (d, d_tail) = S::as_simd_f64s(self.d);
         let three = simd.splat_f64s(3.0);
-        let mut acc = [simd.splat_f64s(0.0); 2];
-        for i in 0..a.len() {
+        let (mut acc0, mut acc1) = (simd.splat_f64s(0.0), simd.splat_f64s(0.0));
+        let h = |i: usize| {
             // a - 3b + 3c - d = (a - d) + 3 (c - b)
-            let h = simd.mul_add_f64s(three, simd.sub_f64s(c[i], b[i]), simd.sub_f64s(a[i], d[i]));
-            acc[i % 2] = simd.mul_add_f64s(h, h, acc[i % 2]);
+            simd.mul_add_f64s(three, simd.sub_f64s(c[i], b[i]), simd.sub_f64s(a[i], d[i]))
+        };
+        for i in 0..a.len() / 2 {
+            let (h0, h1) = (h(2 * i), h(2 * i + 1));
+            acc0 = simd.mul_add_f64s(h0, h0, acc0);
+            acc1 = simd.mul_add_f64s(h1, h1, acc1);
         }
-        let mut s = simd.reduce_sum_f64s(simd.add_f64s(acc[0], acc[1]));
+        if a.len() % 2 == 1 {
+            let h0 = h(a.len() - 1);
+            acc0 = simd.mul_add_f64s(h0, h0, acc0);
+        }
+        let mut s = simd.reduce_sum_f64s(simd.add_f64s(acc0, acc1));
         for (((w, x), y), z) in a_tail.iter().zip(b_tail).zip(c_tail).zip(d_tail) {
             let h = (w - z) + 3.0 * (y - x);
             s += h * h;
         }
         s
+    }
+}
+
+/// Rates per chunk when angles are formed ([`Phase::from_rates_vec`]).
+pub const ANGLE_CHUNK: usize = 1 << 16;
+
+/// The sum of `values` in eight vector lanes (a fixed order), NaN when any value is not
+/// finite (the sum of `v * 0` is 0 for finite values and NaN otherwise).
+struct SumWithFiniteCheck<'a> {
+    values: &'a [f64],
+}
+
+impl pulp::WithSimd for SumWithFiniteCheck<'_> {
+    type Output = f64;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) -> f64 {
+        let (head, tail) = S::as_simd_f64s(self.values);
+        let zero = simd.splat_f64s(0.0);
+        let mut sums = [zero; 4];
+        let mut probes = [zero; 4];
+        let mut blocks = head.chunks_exact(4);
+        for block in blocks.by_ref() {
+            for l in 0..4 {
+                sums[l] = simd.add_f64s(sums[l], block[l]);
+                probes[l] = simd.mul_add_f64s(block[l], zero, probes[l]);
+            }
+        }
+        for v in blocks.remainder() {
+            sums[0] = simd.add_f64s(sums[0], *v);
+            probes[0] = simd.mul_add_f64s(*v, zero, probes[0]);
+        }
+        let sum = simd.add_f64s(
+            simd.add_f64s(sums[0], sums[1]),
+            simd.add_f64s(sums[2], sums[3]),
+        );
+        let probe = simd.add_f64s(
+            simd.add_f64s(probes[0], probes[1]),
+            simd.add_f64s(probes[2], probes[3]),
+        );
+        let mut total = simd.reduce_sum_f64s(sum) + simd.reduce_sum_f64s(probe);
+        for v in tail {
+            total += v + v * 0.0;
+        }
+        total
     }
 }
 
@@ -566,15 +968,7 @@ impl AllanCurve {
                 min_terms: MIN_TERMS,
             });
         }
-        let values: Vec<(usize, f64, usize)> = usable
-            .par_iter()
-            .map(|&m| {
-                let (dev, n) = phase
-                    .deviation(deviation, m)
-                    .expect("usable factors have terms");
-                (m, dev, n)
-            })
-            .collect();
+        let values = phase.deviations(deviation, &usable);
         let points =
             edf::with_intervals(&values, phase.len(), phase.tau0_s(), deviation, confidence);
         Ok(Self {

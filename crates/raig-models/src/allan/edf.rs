@@ -6,6 +6,7 @@
 //! Allan deviation; raig applies it to OADEV, and, as a stated approximation, to MDEV and
 //! OHDEV. The non-overlapping ADEV and HDEV use their number of terms as EDF.
 
+use rayon::prelude::*;
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
 use super::deviation::{CurvePoint, Deviation};
@@ -87,7 +88,10 @@ pub fn with_intervals(
         let (m, dev, _) = values[i];
         ((m as f64).ln(), dev.ln())
     };
+    // Points in parallel (each interval inverts two chi-squared distributions: the bulk of
+    // the work for the `all` tau set); the order of the output is the input's.
     (0..values.len())
+        .into_par_iter()
         .map(|i| {
             let (m, dev, n_terms) = values[i];
             let slope = if values.len() < 2 || dev <= 0.0 {
