@@ -119,9 +119,7 @@ pub struct KalmanFilter {
     gain_fixed: bool,
     u: Mat<f64>,
     s: Mat<f64>,
-    ap: Mat<f64>,
     v: Mat<f64>,
-    kr: Mat<f64>,
     innovation: Vec<f64>,
     stack: MemBuffer,
     steps: u64,
@@ -163,9 +161,7 @@ impl KalmanFilter {
             gain_fixed: false,
             u: Mat::zeros(d, n),
             s: Mat::zeros(n, n),
-            ap: Mat::zeros(d, d),
             v: Mat::zeros(d, n),
-            kr: Mat::zeros(d, n),
             innovation: vec![0.0; n],
             stack,
             steps: 0,
@@ -295,21 +291,26 @@ impl KalmanFilter {
     fn time_varying_step(&mut self, z: &[f64], dt_s: f64) -> bool {
         let n = self.n;
         let d = n + 1;
-        // Predict: F = I, P += dt Q.
+        // Predict: F = I, P += dt Q. (Column slices: contiguous, vectorised, no index checks.)
         for j in 0..d {
-            for i in 0..d {
-                self.p[(i, j)] += dt_s * self.q_per_s[(i, j)];
+            let q = self.q_per_s.col_as_slice(j);
+            for (p, q) in self.p.col_as_slice_mut(j).iter_mut().zip(q) {
+                *p += dt_s * q;
             }
         }
         // U = P H^T (d x n), S = H U + R (n x n), exploiting H = [1 | I].
+        let p0: &[f64] = self.p.col_as_slice(0);
         for j in 0..n {
-            for i in 0..d {
-                self.u[(i, j)] = self.p[(i, 0)] + self.p[(i, j + 1)];
+            let pj = self.p.col_as_slice(j + 1);
+            for ((u, a), b) in self.u.col_as_slice_mut(j).iter_mut().zip(p0).zip(pj) {
+                *u = a + b;
             }
         }
         for j in 0..n {
-            for i in 0..n {
-                self.s[(i, j)] = self.u[(0, j)] + self.u[(i + 1, j)] + self.r[(i, j)];
+            let u = self.u.col_as_slice(j);
+            let r = self.r.col_as_slice(j);
+            for ((s, u_i), r) in self.s.col_as_slice_mut(j).iter_mut().zip(&u[1..]).zip(r) {
+                *s = u[0] + u_i + r;
             }
         }
         let stack = MemStack::new(&mut self.stack);
@@ -337,53 +338,50 @@ impl KalmanFilter {
         );
         self.update_state(z);
         // Joseph form: P = (I - K H) P (I - K H)^T + K R K^T, with (I - K H) P = P - K U^T
-        // (H P = U^T as P is symmetric) and (A P) H^T formed like U.
-        self.ap.copy_from(&self.p);
+        // (H P = U^T as P is symmetric) and (A P) H^T formed like U. The two trailing terms
+        // share their right factor: (A P) (I - K H)^T + K R K^T = A P - (A P H^T - K R) K^T,
+        // one product instead of two (an identity for any K, not the optimal-gain shortcut).
+        // P becomes A P in place (U holds what is left of the prediction).
         matmul(
-            self.ap.as_mut(),
+            self.p.as_mut(),
             Accum::Add,
             self.kt.transpose(),
             self.u.transpose(),
             -1.0,
             Par::Seq,
         );
+        let p0: &[f64] = self.p.col_as_slice(0);
         for j in 0..n {
-            for i in 0..d {
-                self.v[(i, j)] = self.ap[(i, 0)] + self.ap[(i, j + 1)];
+            let pj = self.p.col_as_slice(j + 1);
+            for ((v, a), b) in self.v.col_as_slice_mut(j).iter_mut().zip(p0).zip(pj) {
+                *v = a + b;
             }
         }
-        self.p.copy_from(&self.ap);
-        matmul(
-            self.p.as_mut(),
-            Accum::Add,
-            self.v.as_ref(),
-            self.kt.as_ref(),
-            -1.0,
-            Par::Seq,
-        );
         if self.r_diagonal {
+            // V -= K R with R diagonal: row j of K^T scaled into column j of V.
             for j in 0..n {
                 let rj = self.r[(j, j)];
-                for i in 0..d {
-                    self.kr[(i, j)] = self.kt[(j, i)] * rj;
+                let v = self.v.col_as_slice_mut(j);
+                for (i, v_i) in v.iter_mut().enumerate() {
+                    *v_i -= self.kt[(j, i)] * rj;
                 }
             }
         } else {
             matmul(
-                self.kr.as_mut(),
-                Accum::Replace,
+                self.v.as_mut(),
+                Accum::Add,
                 self.kt.transpose(),
                 self.r.as_ref(),
-                1.0,
+                -1.0,
                 Par::Seq,
             );
         }
         matmul(
             self.p.as_mut(),
             Accum::Add,
-            self.kr.as_ref(),
+            self.v.as_ref(),
             self.kt.as_ref(),
-            1.0,
+            -1.0,
             Par::Seq,
         );
         true
