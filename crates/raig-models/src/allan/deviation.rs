@@ -611,10 +611,13 @@ fn column_sums(x: &[f64], factors: &[usize]) -> Vec<f64> {
         .into_par_iter()
         .map(|column| {
             let mut sums = vec![0.0; factors.len()];
-            pulp::Arch::new().dispatch(ColumnItem {
+            pulp::Arch::new().dispatch(BlockWalk {
                 x,
                 factors,
                 first: column * COLUMN_BLOCK,
+                block: COLUMN_BLOCK,
+                stride: COLUMN_PERIOD,
+                end: x.len(),
                 sums: &mut sums,
             });
             sums
@@ -627,26 +630,6 @@ fn column_sums(x: &[f64], factors: &[usize]) -> Vec<f64> {
         }
     }
     sums
-}
-
-struct ColumnItem<'a> {
-    x: &'a [f64],
-    factors: &'a [usize],
-    first: usize,
-    sums: &'a mut [f64],
-}
-
-impl pulp::WithSimd for ColumnItem<'_> {
-    type Output = ();
-
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, simd: S) {
-        let mut i0 = self.first;
-        while i0 < self.x.len() {
-            block_sums(simd, self.x, self.factors, i0, i0 + COLUMN_BLOCK, self.sums);
-            i0 += COLUMN_PERIOD;
-        }
-    }
 }
 
 /// [`oadev_sums`] for any ascending, distinct factors, by spans and blocks.
@@ -662,10 +645,12 @@ fn sweep_sums(x: &[f64], factors: &[usize]) -> Vec<f64> {
         .par_iter()
         .map(|&(span, group)| {
             let mut sums = vec![0.0; groups[group].len()];
-            pulp::Arch::new().dispatch(SweepItem {
+            pulp::Arch::new().dispatch(BlockWalk {
                 x,
                 factors: groups[group],
-                start: span * SWEEP_SPAN,
+                first: span * SWEEP_SPAN,
+                block: SWEEP_BLOCK,
+                stride: SWEEP_BLOCK,
                 end: (span + 1) * SWEEP_SPAN,
                 sums: &mut sums,
             });
@@ -688,24 +673,28 @@ const SWEEP_BLOCK: usize = 1024;
 /// Factors per work item.
 const SWEEP_GROUP: usize = 128;
 
-struct SweepItem<'a> {
+/// One work item of [`sweep_sums`] or [`column_sums`]: blocks of `block` starting points at
+/// `first`, `first + stride`, ... below `end`, every factor summed over a block before the next.
+struct BlockWalk<'a> {
     x: &'a [f64],
     factors: &'a [usize],
-    start: usize,
+    first: usize,
+    block: usize,
+    stride: usize,
     end: usize,
     sums: &'a mut [f64],
 }
 
-impl pulp::WithSimd for SweepItem<'_> {
+impl pulp::WithSimd for BlockWalk<'_> {
     type Output = ();
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, simd: S) {
-        let mut i0 = self.start;
+        let mut i0 = self.first;
         while i0 < self.end {
-            let i1 = (i0 + SWEEP_BLOCK).min(self.end);
+            let i1 = (i0 + self.block).min(self.end);
             block_sums(simd, self.x, self.factors, i0, i1, self.sums);
-            i0 = i1;
+            i0 += self.stride;
         }
     }
 }
