@@ -35,13 +35,7 @@ fn step_zero_velocity(c: &mut Criterion) {
 
 /// A servo-like truth: dwell, accelerate to a random rate, decelerate, repeat (100 Hz).
 fn servo_truth(seconds: f64) -> Vec<f64> {
-    let mut state: u64 = 17;
-    let mut uniform = move || {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut uniform = common::uniform(17);
     let dt = 0.01;
     let mut truth = Vec::new();
     while (truth.len() as f64) * dt < seconds {

@@ -311,8 +311,8 @@ impl Phase {
             total += s;
         }
         if !total.is_finite() {
-            // Finite samples whose sum overflows: a mean that avoids the sum.
-            check_finite(&rates_dps)?;
+            // Finite samples (no chunk's probe is NaN) whose sum overflows: a mean that avoids
+            // the sum.
             total = rates_dps.iter().map(|r| r / n).sum::<f64>() * n;
         }
         let mean = total / n;
