@@ -1,8 +1,9 @@
-//! raig-bench: the experiment bench. Holds the `raig` command's building blocks (column flags,
-//! the registry of named filters) so the binary, the experiment runner and the benches share
-//! them.
+//! raig-bench: the experiment bench. Holds the `raig` command's building blocks (the registry
+//! of named filters, the fusing pipeline, experiments, the reproduction, plots) so the binary,
+//! the Python package, the experiment runner and the benches share them.
 
 pub mod experiment;
+pub mod fuse;
 pub mod inspect;
 pub mod plot;
 pub mod protocol;

@@ -49,6 +49,67 @@ pub struct Recording {
     metadata: Metadata,
 }
 
+/// Check one frame as a [`Recording`] would accept it: `expected_gyros` rates, all finite, a
+/// finite time after `previous_s`. `gyro_name(i)` names gyro `i` in the error. Used by
+/// [`Recording::push_frame`] and by streaming callers that never build a recording.
+pub fn check_frame(
+    frame: usize,
+    time_s: f64,
+    previous_s: Option<f64>,
+    rates_dps: &[f64],
+    expected_gyros: usize,
+    gyro_name: impl Fn(usize) -> String,
+) -> Result<(), RecordingError> {
+    if rates_dps.len() != expected_gyros {
+        return Err(RecordingError::GyroCount {
+            frame,
+            expected: expected_gyros,
+            found: rates_dps.len(),
+        });
+    }
+    if !time_s.is_finite() {
+        return Err(RecordingError::NonFinite {
+            frame,
+            what: "time".into(),
+            value: time_s,
+        });
+    }
+    if let Some(previous_s) = previous_s
+        && time_s <= previous_s
+    {
+        return Err(RecordingError::NonIncreasingTime {
+            frame,
+            time_s,
+            previous_s,
+        });
+    }
+    if let Some(gyro) = rates_dps.iter().position(|r| !r.is_finite()) {
+        return Err(RecordingError::NonFinite {
+            frame,
+            what: format!("the rate of gyro `{}`", gyro_name(gyro)),
+            value: rates_dps[gyro],
+        });
+    }
+    Ok(())
+}
+
+/// A recording taken apart (see [`Recording::into_columns`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RecordingColumns {
+    /// Gyro names.
+    pub gyro_names: Vec<String>,
+    /// Times, s.
+    pub time_s: Vec<f64>,
+    /// Frame-major rates, deg/s (`len() * n_gyros` values).
+    pub rates_dps: Vec<f64>,
+    /// Truth rate per frame, deg/s.
+    pub truth_rate_dps: Option<Vec<f64>>,
+    /// Truth heading per frame, deg.
+    pub truth_heading_deg: Option<Vec<f64>>,
+    /// Provenance.
+    pub metadata: Metadata,
+}
+
 impl Recording {
     /// An empty recording of the named gyros.
     pub fn new(gyro_names: Vec<String>, metadata: Metadata) -> Result<Self, RecordingError> {
@@ -86,33 +147,17 @@ impl Recording {
         truth_heading_deg: Option<f64>,
     ) -> Result<(), RecordingError> {
         let frame = self.time_s.len();
-        if rates_dps.len() != self.n_gyros() {
-            return Err(RecordingError::GyroCount {
-                frame,
-                expected: self.n_gyros(),
-                found: rates_dps.len(),
-            });
-        }
+        let names = &self.gyro_names;
+        check_frame(
+            frame,
+            time_s,
+            self.time_s.last().copied(),
+            rates_dps,
+            names.len(),
+            |g| names[g].clone(),
+        )?;
         let non_finite =
             |what: String, value: f64| RecordingError::NonFinite { frame, what, value };
-        if !time_s.is_finite() {
-            return Err(non_finite("time".into(), time_s));
-        }
-        if let Some(&previous_s) = self.time_s.last()
-            && time_s <= previous_s
-        {
-            return Err(RecordingError::NonIncreasingTime {
-                frame,
-                time_s,
-                previous_s,
-            });
-        }
-        if let Some(gyro) = rates_dps.iter().position(|r| !r.is_finite()) {
-            return Err(non_finite(
-                format!("the rate of gyro `{}`", self.gyro_names[gyro]),
-                rates_dps[gyro],
-            ));
-        }
         for (value, what) in [
             (truth_rate_dps, "truth rate"),
             (truth_heading_deg, "truth heading"),
@@ -166,6 +211,19 @@ impl Recording {
             }
         }
         Ok(())
+    }
+
+    /// Take the recording apart into its buffers, without copying them (for handing them to
+    /// other owners, such as numpy arrays).
+    pub fn into_columns(self) -> RecordingColumns {
+        RecordingColumns {
+            gyro_names: self.gyro_names,
+            time_s: self.time_s,
+            rates_dps: self.rates_dps,
+            truth_rate_dps: self.truth_rate_dps,
+            truth_heading_deg: self.truth_heading_deg,
+            metadata: self.metadata,
+        }
     }
 
     /// Number of gyros.

@@ -21,6 +21,49 @@ pub struct FilterOutput {
     pub diagnostics: FilterDiagnostics,
 }
 
+/// The per-frame part of running a filter, for callers that receive frames one at a time (a
+/// robot loop, the Python package's streaming `Filter`): the time step (the nominal period for
+/// the first frame, then the difference of the frames' times) and the heading integration.
+/// [`run_filter`] is this loop over a whole recording, so both give bit-identical output.
+#[derive(Clone, Debug)]
+pub struct FrameLoop {
+    heading: HeadingIntegrator,
+    previous_time_s: Option<f64>,
+    nominal_dt_s: f64,
+}
+
+impl FrameLoop {
+    /// A loop at the start of a run, integrating with `sampling`; `nominal_dt_s` is the step
+    /// given to the filter with the first frame (the calibration's sample period).
+    pub fn new(sampling: RateSampling, nominal_dt_s: f64) -> Self {
+        Self {
+            heading: HeadingIntegrator::new(sampling),
+            previous_time_s: None,
+            nominal_dt_s,
+        }
+    }
+
+    /// Step `filter` with `frame`; returns its estimate and the heading integrated so far, deg.
+    pub fn step<F: RateFilter + ?Sized>(
+        &mut self,
+        filter: &mut F,
+        frame: &Frame<'_>,
+    ) -> (RateEstimate, f64) {
+        let dt_s = self
+            .previous_time_s
+            .map_or(self.nominal_dt_s, |t| frame.time_s - t);
+        self.previous_time_s = Some(frame.time_s);
+        let estimate = filter.step(frame, dt_s);
+        let heading = self.heading.push(frame.time_s, estimate.rate_dps);
+        (estimate, heading)
+    }
+
+    /// The time of the last frame stepped, s (`None` before the first).
+    pub fn last_time_s(&self) -> Option<f64> {
+        self.previous_time_s
+    }
+}
+
 /// Reset `filter` from `init`, run it over every frame of `recording` and integrate the
 /// heading with `sampling`. Fails only when the filter cannot start from `init`.
 pub fn run_filter<F: RateFilter + ?Sized>(
@@ -51,19 +94,16 @@ where
     let mut rate_std: Vec<f64> = Vec::with_capacity(frames);
     let mut all_std = true;
     let mut heading_deg = Vec::with_capacity(frames);
-    let mut heading = HeadingIntegrator::new(sampling);
-    let mut previous_time = None;
+    let mut frame_loop = FrameLoop::new(sampling, init.sample_period_s);
     for (k, frame) in recording.frames().enumerate() {
-        let dt_s = previous_time.map_or(init.sample_period_s, |t| frame.time_s - t);
-        previous_time = Some(frame.time_s);
-        let estimate = filter.step(&frame, dt_s);
+        let (estimate, heading) = frame_loop.step(filter, &frame);
         observe(k, &frame, &estimate, filter);
         rate_dps.push(estimate.rate_dps);
         match estimate.rate_std_dps {
             Some(s) => rate_std.push(s),
             None => all_std = false,
         }
-        heading_deg.push(heading.push(frame.time_s, estimate.rate_dps));
+        heading_deg.push(heading);
     }
     Ok(FilterOutput {
         time_s: recording.time_s().to_vec(),

@@ -390,10 +390,7 @@ fn fmt_opt(t: &Option<raig_models::allan::ReadOffTerm>) -> String {
 
 pub fn run_noise(args: &NoiseArgs) -> anyhow::Result<()> {
     let loaded = load(&args.columns, args.options.jitter_tolerance, true)?;
-    let taus = match args.options.taus {
-        TauSet::Octave => TauSet::LogPerDecade(10),
-        ref other => other.clone(),
-    };
+    let taus = raig_models::allan::noise_taus(&args.options.taus);
     let curves = curves_for(&loaded, &[Deviation::Oadev], &taus)?;
     let mut reports = Vec::new();
     for (name, cs) in loaded.names.iter().zip(&curves) {

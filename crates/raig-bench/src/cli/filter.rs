@@ -4,11 +4,11 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::{Args, ValueEnum};
-use raig_core::config::{BuildContext, FilterConfig, apply_overrides, from_toml_str};
+use raig_core::config::apply_overrides;
 use raig_core::{RateSampling, Seconds};
-use raig_filters::{Calibration, CalibrationConfig, run_filter_observed};
 
 use super::columns::{ColumnArgs, ensure_parent, parse_seconds};
+use raig_bench::fuse::{FilterChoice, fuse_observed, output_columns};
 use raig_bench::registry;
 
 /// How logged values relate to the motion (sets the heading integration rule).
@@ -66,38 +66,23 @@ fn filter_help() -> String {
 }
 
 pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
-    let config: Box<dyn FilterConfig> = match &args.config {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read {}", path.display()))?;
-            from_toml_str(&text, &path.display().to_string())?
-        }
-        None => match &args.motion {
-            Some(motion) => {
-                registry::hmm_with_motion(&args.filter, motion).map_err(anyhow::Error::msg)?
-            }
-            None => registry::filter_config(&args.filter).map_err(anyhow::Error::msg)?,
-        },
+    let text = match &args.config {
+        Some(path) => Some((
+            std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?,
+            path.display().to_string(),
+        )),
+        None => None,
     };
-    let config = if args.set.is_empty() {
-        config
-    } else {
-        apply_overrides(&config, &args.set)?
+    let choice = FilterChoice {
+        name: &args.filter,
+        motion: args.motion.as_deref(),
+        toml: text.as_ref().map(|(t, o)| (t.as_str(), o.as_str())),
+        overrides: &args.set,
     };
+    let config = choice.config()?;
 
     let (recording, _) = args.columns.read()?;
-    let calibration = Calibration::from_recording(
-        &recording,
-        &CalibrationConfig {
-            period: args.calibration,
-            ..CalibrationConfig::default()
-        },
-    )?;
-    for warning in &calibration.warnings {
-        eprintln!("warning: {}: {warning}", args.columns.input.display());
-    }
-    let context = BuildContext::new(recording.n_gyros(), calibration.initial.sample_period_s);
-    let mut filter = config.build(&context)?;
     let sampling = match args.sampling {
         SamplingArg::Instantaneous => RateSampling::Instantaneous,
         SamplingArg::IntervalMean => RateSampling::IntervalMean,
@@ -110,10 +95,10 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         None => None,
     };
     let mut log_error = None;
-    let output = run_filter_observed(
-        &mut filter,
+    let fused = fuse_observed(
+        config.as_ref(),
         &recording,
-        &calibration.initial,
+        args.calibration,
         sampling,
         |k, frame, estimate, filter| {
             if let Some(log) = &rerun_log
@@ -124,13 +109,10 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
             }
         },
     )
-    .with_context(|| {
-        format!(
-            "{}: filter `{}`",
-            args.columns.input.display(),
-            filter.name()
-        )
-    })?;
+    .with_context(|| args.columns.input.display().to_string())?;
+    for warning in &fused.calibration.warnings {
+        eprintln!("warning: {}: {warning}", args.columns.input.display());
+    }
     if let Some(e) = log_error {
         anyhow::bail!(e);
     }
@@ -140,22 +122,17 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
     }
 
     ensure_parent(&args.output)?;
-    let mut names = vec!["t_s", "rate_dps", "heading_deg"];
-    let mut columns: Vec<&[f64]> = vec![&output.time_s, &output.rate_dps, &output.heading_deg];
-    if let Some(std) = &output.rate_std_dps {
-        names.push("rate_std_dps");
-        columns.push(std);
-    }
+    let (names, columns) = output_columns(&fused.output);
     raig_io::write_columns_csv(&args.output, &names, &columns)?;
     eprintln!(
         "{}: {} frames of {} gyros through `{}` (calibration {} s, {} frames); final heading {:.4} deg -> {}",
         args.columns.input.display(),
         recording.len(),
         recording.n_gyros(),
-        filter.name(),
-        calibration.period_s,
-        calibration.frames,
-        output.heading_deg.last().copied().unwrap_or(0.0),
+        fused.filter_name,
+        fused.calibration.period_s,
+        fused.calibration.frames,
+        fused.output.heading_deg.last().copied().unwrap_or(0.0),
         args.output.display()
     );
     Ok(())

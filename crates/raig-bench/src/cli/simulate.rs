@@ -50,7 +50,7 @@ pub struct SimulateArgs {
 }
 
 pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
-    let mut config = match &args.config {
+    let config = match &args.config {
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("cannot read {}", path.display()))?;
@@ -59,15 +59,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         None => SimConfig::preset(&args.preset)
             .with_context(|| format!("--preset: choose one of {}", PRESETS.join(", ")))?,
     };
-    if let Some(d) = args.duration {
-        config.duration = d;
-    }
-    if let Some(seed) = args.seed {
-        config.seed = seed;
-    }
-    if let Some(n) = args.gyros {
-        config.n_gyros = n;
-    }
+    let config = config.with_overrides(args.duration, args.seed, args.gyros);
     if args.print_config {
         print!("{}", toml::to_string_pretty(&config)?);
         return Ok(());

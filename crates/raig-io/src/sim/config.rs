@@ -167,6 +167,26 @@ pub struct Segment {
 pub const PRESETS: &[&str] = &["paper-static", "paper-servo"];
 
 impl SimConfig {
+    /// Apply the usual command-line changes to a config (`raig simulate --duration --seed
+    /// --gyros`, the Python package's `raig.simulate`): each `Some` replaces the field.
+    pub fn with_overrides(
+        mut self,
+        duration: Option<Seconds>,
+        seed: Option<u64>,
+        n_gyros: Option<usize>,
+    ) -> Self {
+        if let Some(d) = duration {
+            self.duration = d;
+        }
+        if let Some(seed) = seed {
+            self.seed = seed;
+        }
+        if let Some(n) = n_gyros {
+            self.n_gyros = n;
+        }
+        self
+    }
+
     /// A built-in preset: `paper-static` (72 gyros, 25 h, still) or `paper-servo` (72 gyros,
     /// the servo profile, 2 h unless changed).
     pub fn preset(name: &str) -> Result<Self, ConfigError> {

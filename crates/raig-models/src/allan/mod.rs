@@ -15,4 +15,4 @@ pub use correlation::{CorrelationMatrix, correlation_matrix};
 pub use deviation::{AllanCurve, AllanError, CurvePoint, Deviation, Phase, TauSet, allan_curves};
 pub use edf::{EDF_METHOD, ONE_SIGMA};
 pub use scaling::{ScalingRow, virtual_gyro_scaling};
-pub use terms::{FittedTerms, KalibrImu, NoiseReport, ReadOffTerm, noise_report};
+pub use terms::{FittedTerms, KalibrImu, NoiseReport, ReadOffTerm, noise_report, noise_taus};

@@ -94,6 +94,16 @@ impl KalibrImu {
     }
 }
 
+/// The taus a noise-term read-off uses for a requested set: octave spacing is too sparse to
+/// fit the slopes, so it becomes 10 log-spaced points per decade; any other set is kept.
+/// (`raig noise` and the Python package's `raig.noise_terms`.)
+pub fn noise_taus(requested: &super::TauSet) -> super::TauSet {
+    match requested {
+        super::TauSet::Octave => super::TauSet::LogPerDecade(10),
+        other => other.clone(),
+    }
+}
+
 /// Every noise term of one curve.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct NoiseReport {

@@ -1,0 +1,184 @@
+//! Fusing a recording: choose a filter config (by name, motion model, TOML text, overrides),
+//! calibrate on the stationary start, build and run the filter. The one pipeline behind
+//! `raig filter` and the Python package's `raig.filter` / `raig.Filter`.
+
+use raig_core::config::{BuildContext, FilterConfig, apply_overrides, from_toml_str};
+use raig_core::{
+    ConfigError, Frame, RateEstimate, RateFilter, RateSampling, Recording, ResetError, Seconds,
+};
+use raig_filters::{
+    Calibration, CalibrationConfig, CalibrationError, FilterOutput, run_filter_observed,
+};
+use thiserror::Error;
+
+use crate::registry;
+
+/// Why a recording could not be fused.
+#[derive(Debug, Error)]
+pub enum FuseError {
+    /// The filter name, motion model or their combination is not known.
+    #[error("{0}")]
+    Name(String),
+    /// The filter config (TOML text or an override) is wrong; the message names the key.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The calibration segment cannot be used.
+    #[error(transparent)]
+    Calibration(#[from] CalibrationError),
+    /// A nominal sample period that is not a positive finite number.
+    #[error("sample_period_s: expected a positive finite period in s, found {0}")]
+    SamplePeriod(f64),
+    /// The filter cannot start from the calibration.
+    #[error("filter `{filter}`: {source}")]
+    Reset {
+        /// The filter's name.
+        filter: String,
+        /// What the filter refused.
+        #[source]
+        source: ResetError,
+    },
+}
+
+/// How the filter is chosen: the CLI's `--filter`, `--motion`, `--config` and `--set`.
+#[derive(Clone, Debug, Default)]
+pub struct FilterChoice<'a> {
+    /// A registry name (`mean`, `hmm`, ...; see [`registry::FILTER_NAMES`]).
+    pub name: &'a str,
+    /// The hmm filter's motion model: `zero-velocity`, `uninformative` or `learned:PATH`.
+    pub motion: Option<&'a str>,
+    /// A full filter config as TOML text and where it came from (a path, `<string>`); it
+    /// replaces `name` and `motion`.
+    pub toml: Option<(&'a str, &'a str)>,
+    /// `key=value` overrides applied last.
+    pub overrides: &'a [String],
+}
+
+impl FilterChoice<'_> {
+    /// The config this choice describes, validated.
+    pub fn config(&self) -> Result<Box<dyn FilterConfig>, FuseError> {
+        raig_filters::link_registered_configs();
+        let config: Box<dyn FilterConfig> = match (self.toml, self.motion) {
+            (Some((text, origin)), _) => from_toml_str(text, origin)?,
+            (None, Some(motion)) => {
+                registry::hmm_with_motion(self.name, motion).map_err(FuseError::Name)?
+            }
+            (None, None) => registry::filter_config(self.name).map_err(FuseError::Name)?,
+        };
+        if self.overrides.is_empty() {
+            Ok(config)
+        } else {
+            Ok(apply_overrides(&config, self.overrides)?)
+        }
+    }
+}
+
+/// A filter built for a recording's array and reset from its calibration, ready to step.
+pub struct Prepared {
+    /// The stationary calibration the filter starts from.
+    pub calibration: Calibration,
+    /// The filter.
+    pub filter: Box<dyn RateFilter>,
+}
+
+/// Calibrate on the first `calibration` of `recording` (which may hold only the calibration
+/// frames) and build `config` for its array; the filter is reset and ready to step. The nominal
+/// sample period is the recording's median spacing unless `sample_period_s` gives it.
+pub fn prepare(
+    config: &dyn FilterConfig,
+    recording: &Recording,
+    calibration: Seconds,
+    sample_period_s: Option<f64>,
+) -> Result<Prepared, FuseError> {
+    let mut calibration = Calibration::from_recording(
+        recording,
+        &CalibrationConfig {
+            period: calibration,
+            ..CalibrationConfig::default()
+        },
+    )?;
+    if let Some(dt) = sample_period_s {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(FuseError::SamplePeriod(dt));
+        }
+        calibration.initial.sample_period_s = dt;
+    }
+    let context = BuildContext::new(recording.n_gyros(), calibration.initial.sample_period_s);
+    let mut filter = config.build(&context)?;
+    filter
+        .reset(&calibration.initial)
+        .map_err(|source| FuseError::Reset {
+            filter: filter.name().to_string(),
+            source,
+        })?;
+    Ok(Prepared {
+        calibration,
+        filter,
+    })
+}
+
+/// A fused recording: the filter's output and what it started from.
+pub struct Fused {
+    /// The calibration.
+    pub calibration: Calibration,
+    /// The filter's name.
+    pub filter_name: String,
+    /// Rate, heading, std and diagnostics per frame.
+    pub output: FilterOutput,
+}
+
+/// Calibrate, build and run `config` over every frame of `recording`, calling
+/// `observe(frame_index, frame, estimate, filter)` after every step.
+pub fn fuse_observed<O>(
+    config: &dyn FilterConfig,
+    recording: &Recording,
+    calibration: Seconds,
+    sampling: RateSampling,
+    observe: O,
+) -> Result<Fused, FuseError>
+where
+    O: FnMut(usize, &Frame<'_>, &RateEstimate, &Box<dyn RateFilter>),
+{
+    let Prepared {
+        calibration,
+        mut filter,
+    } = prepare(config, recording, calibration, None)?;
+    let filter_name = filter.name().to_string();
+    let output = run_filter_observed(
+        &mut filter,
+        recording,
+        &calibration.initial,
+        sampling,
+        observe,
+    )
+    .map_err(|source| FuseError::Reset {
+        filter: filter_name.clone(),
+        source,
+    })?;
+    Ok(Fused {
+        calibration,
+        filter_name,
+        output,
+    })
+}
+
+/// [`fuse_observed`] without an observer.
+pub fn fuse(
+    config: &dyn FilterConfig,
+    recording: &Recording,
+    calibration: Seconds,
+    sampling: RateSampling,
+) -> Result<Fused, FuseError> {
+    fuse_observed(config, recording, calibration, sampling, |_, _, _, _| {})
+}
+
+/// The output columns `raig filter` writes, in order: `t_s`, `rate_dps`, `heading_deg` and,
+/// when the filter reports one at every step, `rate_std_dps`.
+pub fn output_columns(output: &FilterOutput) -> (Vec<&'static str>, Vec<&[f64]>) {
+    let mut names = vec!["t_s", "rate_dps", "heading_deg"];
+    let mut columns: Vec<&[f64]> = vec![&output.time_s, &output.rate_dps, &output.heading_deg];
+    if let Some(std) = &output.rate_std_dps {
+        names.push("rate_std_dps");
+        columns.push(std);
+    }
+    (names, columns)
+}

@@ -1,0 +1,76 @@
+"""Typed stubs of the native module ``raig._raig`` (PyO3). Use the wrappers in ``raig``:
+they check shapes and dtypes and name the argument in every error."""
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+def filter_batch(
+    rates: npt.NDArray[np.float64],
+    t: npt.NDArray[np.float64] | None,
+    rate_hz: float | None,
+    filter: str,
+    motion: str | None,
+    config_toml: str | None,
+    config_origin: str,
+    overrides: dict[str, bool | int | float | str] | None,
+    calibration_s: float,
+    sampling: str,
+) -> dict[str, Any]: ...
+
+class NativeFilter:
+    def __init__(
+        self,
+        n_gyros: int,
+        rate_hz: float | None,
+        filter: str,
+        motion: str | None,
+        config_toml: str | None,
+        config_origin: str,
+        overrides: dict[str, bool | int | float | str] | None,
+        calibration_s: float,
+        sampling: str,
+        sample_period_s: float | None,
+    ) -> None: ...
+    def calibrate(
+        self, block: npt.NDArray[np.float64], t: npt.NDArray[np.float64] | None = None
+    ) -> dict[str, Any]: ...
+    def step(
+        self, frame: npt.NDArray[np.float64], t: float | None = None
+    ) -> tuple[float, float | None, float]: ...
+    def step_many(
+        self, block: npt.NDArray[np.float64], t: npt.NDArray[np.float64] | None = None
+    ) -> dict[str, npt.NDArray[np.float64] | None]: ...
+    def diagnostics(self) -> list[tuple[str, float]]: ...
+    @property
+    def frames_stepped(self) -> int: ...
+
+def allan_native(
+    y: npt.NDArray[np.float64],
+    rate: float,
+    kind: str,
+    taus_name: str | None,
+    taus_s: npt.NDArray[np.float64] | None,
+    data_type: str,
+) -> tuple[
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.uint64],
+]: ...
+def noise_terms_json(
+    y: npt.NDArray[np.float64], rate: float, taus_name: str | None, data_type: str
+) -> str: ...
+def simulate_native(
+    preset: str,
+    config_toml: str | None,
+    duration: str | None,
+    seed: int | None,
+    gyros: int | None,
+) -> dict[str, Any]: ...
+def run_experiment_json(path: str, out: str, quick: bool, threads: int) -> str: ...
+def filter_names() -> list[tuple[str, str]]: ...
+def filter_config_toml(name: str) -> str: ...
