@@ -19,7 +19,7 @@ enum Task {
     /// Time raig beside its Python peers on the same data (installs them into a local venv)
     /// and check that the values agree.
     Bench {
-        /// Which comparison: allan, kalman, hmm, or all.
+        /// Which comparison: allan, kalman, hmm, python, or all.
         #[arg(default_value = "all")]
         what: String,
         /// Rewrite the golden files the Rust tests compare against (kalman).
@@ -49,11 +49,13 @@ fn main() -> ExitCode {
                 "allan" => bench::allan(),
                 "kalman" => bench::kalman(update_golden),
                 "hmm" => bench::hmm(),
+                "python" => bench::python(),
                 "all" => bench::allan()
                     .and_then(|()| bench::kalman(update_golden))
-                    .and_then(|()| bench::hmm()),
+                    .and_then(|()| bench::hmm())
+                    .and_then(|()| bench::python()),
                 other => Err(anyhow::anyhow!(
-                    "unknown comparison `{other}`; expected allan, kalman, hmm or all"
+                    "unknown comparison `{other}`; expected allan, kalman, hmm, python or all"
                 )),
             };
             match result {
