@@ -370,13 +370,21 @@ pub fn python() -> anyhow::Result<()> {
     let python = peer_python()?;
     let root = root();
     eprintln!("xtask: pip install ./crates/raig-py into the peer venv (release build) ...");
-    run(Command::new(&python)
-        .current_dir(&root)
-        .args(["-m", "pip", "install", "--quiet", "./crates/raig-py"]))?;
+    run(Command::new(&python).current_dir(&root).args([
+        "-m",
+        "pip",
+        "install",
+        "--quiet",
+        "./crates/raig-py",
+    ]))?;
     let data = std::env::var_os("RAIG_SHARED_DATA")
         .map_or_else(|| root.join("../shared/data"), PathBuf::from)
         .join("real/adis16405-static/session1.csv");
-    ensure!(data.exists(), "{} is missing (set RAIG_SHARED_DATA)", data.display());
+    ensure!(
+        data.exists(),
+        "{} is missing (set RAIG_SHARED_DATA)",
+        data.display()
+    );
     let out = run(Command::new(&python)
         .arg(root.join("xtask/peers/python_bench.py"))
         .arg("--adis")

@@ -114,6 +114,20 @@ fn times(
     }
 }
 
+/// An optional 1-D array as a slice (float64, contiguous).
+fn optional_slice<'a>(
+    array: Option<&'a PyReadonlyArray1<'_, f64>>,
+    argument: &str,
+) -> PyResult<Option<&'a [f64]>> {
+    array
+        .map(|a| {
+            a.as_slice().map_err(|_| {
+                PyValueError::new_err(format!("{argument}: expected a contiguous float64 array"))
+            })
+        })
+        .transpose()
+}
+
 fn recording_from(rates: &[f64], n: usize, time_s: &[f64], source: &str) -> PyResult<Recording> {
     let names = (0..n).map(|g| g.to_string()).collect();
     let metadata = Metadata {
@@ -223,13 +237,7 @@ fn filter_batch<'py>(
     let sampling = sampling_from(sampling)?;
     let (slice, n) = rates_slice(&rates, "rates")?;
     let frames = rates.shape()[0];
-    let t_slice = match &t {
-        Some(t) => Some(
-            t.as_slice()
-                .map_err(|_| PyValueError::new_err("t: expected a contiguous float64 array"))?,
-        ),
-        None => None,
-    };
+    let t_slice = optional_slice(t.as_ref(), "t")?;
     let fused = py.detach(|| -> PyResult<fuse::Fused> {
         let time_s = times(frames, t_slice, rate_hz, 0)?;
         let recording = recording_from(slice, n, &time_s, "numpy array")?;
@@ -303,6 +311,23 @@ fn block_times(
     Ok(time_s)
 }
 
+impl NativeFilter {
+    /// A block of frames of this filter's array, as one frame-major slice.
+    fn block_slice<'a>(
+        &self,
+        block: &'a PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<(&'a [f64], usize)> {
+        let (slice, n) = rates_slice(block, "block")?;
+        if n != self.n_gyros {
+            return Err(PyValueError::new_err(format!(
+                "block: expected {} gyros (columns), found {n}",
+                self.n_gyros
+            )));
+        }
+        Ok((slice, n))
+    }
+}
+
 #[pymethods]
 impl NativeFilter {
     #[new]
@@ -347,20 +372,8 @@ impl NativeFilter {
         block: PyReadonlyArray2<'py, f64>,
         t: Option<PyReadonlyArray1<'py, f64>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let (slice, n) = rates_slice(&block, "block")?;
-        if n != self.n_gyros {
-            return Err(PyValueError::new_err(format!(
-                "block: expected {} gyros (columns), found {n}",
-                self.n_gyros
-            )));
-        }
-        let t_slice = match &t {
-            Some(t) => Some(
-                t.as_slice()
-                    .map_err(|_| PyValueError::new_err("t: expected a contiguous float64 array"))?,
-            ),
-            None => None,
-        };
+        let (slice, n) = self.block_slice(&block)?;
+        let t_slice = optional_slice(t.as_ref(), "t")?;
         let frames = block.shape()[0];
         let prepared = py.detach(|| -> PyResult<Prepared> {
             let time_s = times(frames, t_slice, self.rate_hz, 0)?;
@@ -437,20 +450,8 @@ impl NativeFilter {
         block: PyReadonlyArray2<'py, f64>,
         t: Option<PyReadonlyArray1<'py, f64>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let (slice, n) = rates_slice(&block, "block")?;
-        if n != self.n_gyros {
-            return Err(PyValueError::new_err(format!(
-                "block: expected {} gyros (columns), found {n}",
-                self.n_gyros
-            )));
-        }
-        let t_slice = match &t {
-            Some(t) => Some(
-                t.as_slice()
-                    .map_err(|_| PyValueError::new_err("t: expected a contiguous float64 array"))?,
-            ),
-            None => None,
-        };
+        let (slice, n) = self.block_slice(&block)?;
+        let t_slice = optional_slice(t.as_ref(), "t")?;
         type Columns = (Vec<f64>, Vec<f64>, Option<Vec<f64>>, Vec<f64>);
         let (time_s, rate, std, heading) = py.detach(|| -> PyResult<Columns> {
             let mut guard = self.running.lock().map_err(|_| not_calibrated())?;
@@ -575,13 +576,7 @@ fn allan_native<'py>(
     let y = y
         .as_slice()
         .map_err(|_| PyValueError::new_err("y: expected a contiguous float64 array"))?;
-    let taus_slice = match &taus_s {
-        Some(t) => Some(
-            t.as_slice()
-                .map_err(|_| PyValueError::new_err("taus: expected a contiguous float64 array"))?,
-        ),
-        None => None,
-    };
+    let taus_slice = optional_slice(taus_s.as_ref(), "taus")?;
     type Columns = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<u64>);
     let (taus, devs, errs, ns) = py.detach(|| -> PyResult<Columns> {
         let set = tau_set(taus_name, taus_slice, rate)?;

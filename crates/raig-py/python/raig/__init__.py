@@ -129,6 +129,29 @@ def _overrides(overrides: Mapping[str, Any]) -> dict[str, Any]:
     return {key.replace("__", "."): value for key, value in overrides.items()}
 
 
+def _native_choice(
+    rate_hz: float | None,
+    filter: str,
+    motion: str | None,
+    config: Any,
+    overrides: Mapping[str, Any],
+    calibration_s: float,
+    sampling: str,
+) -> tuple[Any, ...]:
+    """The filter-choice arguments both native entry points take, in their order."""
+    text, origin = _config_args(config)
+    return (
+        None if rate_hz is None else float(rate_hz),
+        filter,
+        motion,
+        text,
+        origin,
+        _overrides(overrides),
+        float(calibration_s),
+        sampling,
+    )
+
+
 @dataclass
 class FilterResult:
     """A fused recording: one value per frame, plus what the filter started from."""
@@ -208,18 +231,10 @@ def filter(
     """
     rates = _float_array(rates, "rates", 2)
     t_array = None if t is None else _float_array(t, "t", 1)
-    text, origin = _config_args(config)
     out = _raig.filter_batch(
         rates,
         t_array,
-        None if rate_hz is None else float(rate_hz),
-        filter,
-        motion,
-        text,
-        origin,
-        _overrides(overrides),
-        float(calibration_s),
-        sampling,
+        *_native_choice(rate_hz, filter, motion, config, overrides, calibration_s, sampling),
     )
     return FilterResult(
         t_s=out["t_s"],
@@ -260,21 +275,13 @@ class Filter:
         sample_period_s: float | None = None,
         **overrides: Any,
     ) -> None:
-        text, origin = _config_args(config)
         if not isinstance(n_gyros, (int, np.integer)) or isinstance(n_gyros, bool) or n_gyros < 1:
             raise ValueError(f"n_gyros: expected a positive integer, found {n_gyros!r}")
         self.n_gyros = int(n_gyros)
         self.rate_hz = rate_hz
         self._native = _raig.NativeFilter(
             int(n_gyros),
-            None if rate_hz is None else float(rate_hz),
-            filter,
-            motion,
-            text,
-            origin,
-            _overrides(overrides),
-            float(calibration_s),
-            sampling,
+            *_native_choice(rate_hz, filter, motion, config, overrides, calibration_s, sampling),
             None if sample_period_s is None else float(sample_period_s),
         )
         self.calibration: dict[str, Any] | None = None
