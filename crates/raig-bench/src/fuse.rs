@@ -72,7 +72,8 @@ impl FilterChoice<'_> {
     }
 }
 
-/// A filter built for a recording's array and reset from its calibration, ready to step.
+/// A filter built for a recording's array and the calibration it starts from ([`prepare`]
+/// returns it reset, ready to step).
 pub struct Prepared {
     /// The stationary calibration the filter starts from.
     pub calibration: Calibration,
@@ -81,9 +82,9 @@ pub struct Prepared {
 }
 
 /// Calibrate on the first `calibration` of `recording` (which may hold only the calibration
-/// frames) and build `config` for its array; the filter is reset and ready to step. The nominal
-/// sample period is the recording's median spacing unless `sample_period_s` gives it.
-pub fn prepare(
+/// frames) and build `config` for its array, not yet reset. The nominal sample period is the
+/// recording's median spacing unless `sample_period_s` gives it.
+fn calibrate_and_build(
     config: &dyn FilterConfig,
     recording: &Recording,
     calibration: Seconds,
@@ -103,17 +104,30 @@ pub fn prepare(
         calibration.initial.sample_period_s = dt;
     }
     let context = BuildContext::new(recording.n_gyros(), calibration.initial.sample_period_s);
-    let mut filter = config.build(&context)?;
-    filter
-        .reset(&calibration.initial)
-        .map_err(|source| FuseError::Reset {
-            filter: filter.name().to_string(),
-            source,
-        })?;
+    let filter = config.build(&context)?;
     Ok(Prepared {
         calibration,
         filter,
     })
+}
+
+/// [`calibrate_and_build`], then reset the filter from the calibration: ready to step frame by
+/// frame (the streaming path; [`fuse`] leaves the reset to `run_filter`).
+pub fn prepare(
+    config: &dyn FilterConfig,
+    recording: &Recording,
+    calibration: Seconds,
+    sample_period_s: Option<f64>,
+) -> Result<Prepared, FuseError> {
+    let mut prepared = calibrate_and_build(config, recording, calibration, sample_period_s)?;
+    prepared
+        .filter
+        .reset(&prepared.calibration.initial)
+        .map_err(|source| FuseError::Reset {
+            filter: prepared.filter.name().to_string(),
+            source,
+        })?;
+    Ok(prepared)
 }
 
 /// A fused recording: the filter's output and what it started from.
@@ -141,7 +155,7 @@ where
     let Prepared {
         calibration,
         mut filter,
-    } = prepare(config, recording, calibration, None)?;
+    } = calibrate_and_build(config, recording, calibration, None)?;
     let filter_name = filter.name().to_string();
     let output = run_filter_observed(
         &mut filter,

@@ -722,6 +722,15 @@ fn run_experiment_json(
     })
 }
 
+/// A config given as a Python dict (JSON text) as TOML text, for the config loaders (the
+/// `toml` crate writes it; a value TOML has no form for, such as None, is refused).
+#[pyfunction]
+fn toml_from_json(json: &str) -> PyResult<String> {
+    let value: toml::Value =
+        serde_json::from_str(json).map_err(|e| PyValueError::new_err(format!("config: {e}")))?;
+    toml::to_string(&value).map_err(|e| PyValueError::new_err(format!("config: {e}")))
+}
+
 /// The registered filter names with one line on each.
 #[pyfunction]
 fn filter_names() -> Vec<(&'static str, &'static str)> {
@@ -749,6 +758,7 @@ fn _raig(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate_native, m)?)?;
     m.add_function(wrap_pyfunction!(run_experiment_json, m)?)?;
     m.add_function(wrap_pyfunction!(filter_names, m)?)?;
+    m.add_function(wrap_pyfunction!(toml_from_json, m)?)?;
     m.add_function(wrap_pyfunction!(filter_config_toml, m)?)?;
     m.add_class::<NativeFilter>()?;
     Ok(())

@@ -260,6 +260,8 @@ def _small():
         (lambda r: raig.filter(r, rate_hz=100.0, sampling="sometimes"), r"^sampling: "),
         (lambda r: raig.filter(r, rate_hz=100.0, config="/no/such/file.toml"), r"^config: cannot read"),
         (lambda r: raig.filter(r, rate_hz=100.0, config='type = "hmm"\nwindow = 3\n'), r"<string>"),
+        (lambda r: raig.filter(r, rate_hz=100.0, config={"type": "hmm", "window": None}), r"^config: "),
+        (lambda r: raig.filter(r, rate_hz=100.0, config={"type": "hmm", "windw": {"len": 64}}), r"windw"),
         (lambda r: raig.allan(r, 100.0), r"^y: expected a 1-D array"),
         (lambda r: raig.allan(r[:, 0], 100.0, kind="xdev"), r"^kind: unknown deviation"),
         (lambda r: raig.allan(r[:, 0], 100.0, taus="weekly"), r"^taus: unknown tau set"),

@@ -68,7 +68,11 @@ def _config_args(config: Any) -> tuple[str | None, str]:
     if config is None:
         return None, "<config>"
     if isinstance(config, Mapping):
-        return _toml_of(config), "<dict>"
+        try:
+            text = json.dumps(config, allow_nan=True)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"config: the dict cannot be written as a config: {e}") from None
+        return _raig.toml_from_json(text), "<dict>"
     if isinstance(config, os.PathLike) or (
         isinstance(config, str) and "\n" not in config and "=" not in config
     ):
@@ -83,45 +87,6 @@ def _config_args(config: Any) -> tuple[str | None, str]:
     raise ValueError(
         f"config: expected a dict, TOML text or a path, found {type(config).__name__}"
     )
-
-
-def _toml_value(value: Any, key: str) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, float)):
-        return repr(value) if isinstance(value, int) else _toml_float(value)
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(v, key) for v in value) + "]"
-    if isinstance(value, Mapping):
-        return "{" + ", ".join(f"{k} = {_toml_value(v, k)}" for k, v in value.items()) + "}"
-    raise ValueError(f"config.{key}: expected a bool, number, str, list or table")
-
-
-def _toml_float(value: float) -> str:
-    if value != value:
-        return "nan"
-    if value in (float("inf"), float("-inf")):
-        return "inf" if value > 0 else "-inf"
-    text = repr(value)
-    return text if any(c in text for c in ".en") else text + ".0"
-
-
-def _toml_of(table: Mapping[str, Any], prefix: str = "") -> str:
-    """A (nested) dict as TOML text: plain keys first, then one [table] per nested dict."""
-    lines = []
-    nested = []
-    for key, value in table.items():
-        if isinstance(value, Mapping):
-            nested.append((key, value))
-        else:
-            lines.append(f"{key} = {_toml_value(value, key)}")
-    for key, value in nested:
-        name = f"{prefix}{key}"
-        lines.append(f"[{name}]")
-        lines.append(_toml_of(value, name + "."))
-    return "\n".join(lines)
 
 
 def _overrides(overrides: Mapping[str, Any]) -> dict[str, Any]:
