@@ -29,7 +29,7 @@ pub enum FuseError {
     #[error("sample_period_s: expected a positive finite period in s, found {0}")]
     SamplePeriod(f64),
     /// The filter cannot start from the calibration.
-    #[error("filter `{filter}`: {source}")]
+    #[error("filter `{filter}`")]
     Reset {
         /// The filter's name.
         filter: String,

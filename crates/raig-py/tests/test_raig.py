@@ -164,7 +164,7 @@ def test_simulate_is_seeded_and_has_truth() -> None:
 
 
 def test_allan_equals_allantools_on_the_adis16405() -> None:
-    allantools = pytest.importorskip("allantools")
+    import allantools  # a test requirement (requirements-test.txt): missing is a failure
     y = read_columns(ADIS, ["gx_dps"])["gx_dps"]
     taus, devs, errs, ns = raig.allan(y, 100.0)
     t2, d2, e2, n2 = allantools.oadev(y, rate=100.0, data_type="freq", taus=taus)
@@ -276,6 +276,16 @@ def _small():
 def test_bad_input_raises_a_value_error_naming_it(call, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         call(_small())
+
+
+def test_a_refused_reset_is_reported_once() -> None:
+    r = _small()
+    r[:, 2] = 0.25  # a stuck gyro: zero calibration variance, which the Kalman filter refuses
+    with pytest.raises(ValueError) as caught:
+        raig.filter(r, rate_hz=100.0, filter="kalman", calibration_s=10.0)
+    text = str(caught.value)
+    assert text.startswith("filter `kalman`: ")
+    assert text.count("noise sigma of gyro 2") == 1, text
 
 
 def test_streaming_bad_input() -> None:
