@@ -28,6 +28,9 @@ pub enum FuseError {
     /// A nominal sample period that is not a positive finite number.
     #[error("sample_period_s: expected a positive finite period in s, found {0}")]
     SamplePeriod(f64),
+    /// A full scale that is not a positive finite rate.
+    #[error("full_scale_dps: expected a positive finite rate in deg/s, found {0}")]
+    FullScale(f64),
     /// The filter cannot start from the calibration.
     #[error("filter `{filter}`")]
     Reset {
@@ -81,15 +84,37 @@ pub struct Prepared {
     pub filter: Box<dyn RateFilter>,
 }
 
+/// The sensors' range a filter is built for: the full scale given (`--full-scale`) or, when
+/// none is, the recording's clipping level when it is obviously clipped
+/// ([`Recording::clipping_level_dps`]); and the rate range to cover (the full scale or the
+/// largest reading, whichever is larger).
+pub fn sensor_range(
+    recording: &Recording,
+    full_scale_dps: Option<f64>,
+) -> (Option<f64>, Option<f64>) {
+    let full_scale = full_scale_dps.or_else(|| recording.clipping_level_dps());
+    (full_scale, recording.max_abs_rate_dps())
+}
+
+/// A full scale that is not a positive finite rate.
+fn check_full_scale(full_scale_dps: Option<f64>) -> Result<(), FuseError> {
+    match full_scale_dps {
+        Some(f) if !(f.is_finite() && f > 0.0) => Err(FuseError::FullScale(f)),
+        _ => Ok(()),
+    }
+}
+
 /// Calibrate on the first `calibration` of `recording` (which may hold only the calibration
-/// frames) and build `config` for its array, not yet reset. The nominal sample period is the
-/// recording's median spacing unless `sample_period_s` gives it.
+/// frames) and build `config` for its array and range ([`sensor_range`]), not yet reset. The
+/// nominal sample period is the recording's median spacing unless `sample_period_s` gives it.
 fn calibrate_and_build(
     config: &dyn FilterConfig,
     recording: &Recording,
     calibration: Seconds,
     sample_period_s: Option<f64>,
+    full_scale_dps: Option<f64>,
 ) -> Result<Prepared, FuseError> {
+    check_full_scale(full_scale_dps)?;
     let mut calibration = Calibration::from_recording(
         recording,
         &CalibrationConfig {
@@ -103,7 +128,9 @@ fn calibrate_and_build(
         }
         calibration.initial.sample_period_s = dt;
     }
-    let context = BuildContext::new(recording.n_gyros(), calibration.initial.sample_period_s);
+    let (full_scale, range) = sensor_range(recording, full_scale_dps);
+    let context = BuildContext::new(recording.n_gyros(), calibration.initial.sample_period_s)
+        .with_range(full_scale, range);
     let filter = config.build(&context)?;
     Ok(Prepared {
         calibration,
@@ -118,8 +145,15 @@ pub fn prepare(
     recording: &Recording,
     calibration: Seconds,
     sample_period_s: Option<f64>,
+    full_scale_dps: Option<f64>,
 ) -> Result<Prepared, FuseError> {
-    let mut prepared = calibrate_and_build(config, recording, calibration, sample_period_s)?;
+    let mut prepared = calibrate_and_build(
+        config,
+        recording,
+        calibration,
+        sample_period_s,
+        full_scale_dps,
+    )?;
     prepared
         .filter
         .reset(&prepared.calibration.initial)
@@ -140,13 +174,15 @@ pub struct Fused {
     pub output: FilterOutput,
 }
 
-/// Calibrate, build and run `config` over every frame of `recording`, calling
+/// Calibrate, build and run `config` over every frame of `recording` (sensors of
+/// `full_scale_dps`, or the detected clipping level when `None`), calling
 /// `observe(frame_index, frame, estimate, filter)` after every step.
 pub fn fuse_observed<O>(
     config: &dyn FilterConfig,
     recording: &Recording,
     calibration: Seconds,
     sampling: RateSampling,
+    full_scale_dps: Option<f64>,
     observe: O,
 ) -> Result<Fused, FuseError>
 where
@@ -155,7 +191,7 @@ where
     let Prepared {
         calibration,
         mut filter,
-    } = calibrate_and_build(config, recording, calibration, None)?;
+    } = calibrate_and_build(config, recording, calibration, None, full_scale_dps)?;
     let filter_name = filter.name().to_string();
     let output = run_filter_observed(
         &mut filter,
@@ -181,8 +217,16 @@ pub fn fuse(
     recording: &Recording,
     calibration: Seconds,
     sampling: RateSampling,
+    full_scale_dps: Option<f64>,
 ) -> Result<Fused, FuseError> {
-    fuse_observed(config, recording, calibration, sampling, |_, _, _, _| {})
+    fuse_observed(
+        config,
+        recording,
+        calibration,
+        sampling,
+        full_scale_dps,
+        |_, _, _, _| {},
+    )
 }
 
 /// The output columns `raig filter` writes, in order: `t_s`, `rate_dps`, `heading_deg` and,
@@ -195,4 +239,57 @@ pub fn output_columns(output: &FilterOutput) -> (Vec<&'static str>, Vec<&[f64]>)
         columns.push(std);
     }
     (names, columns)
+}
+
+/// One line per gyro the fault monitor left out at some point (from a filter's diagnostics,
+/// see [`raig_filters::FaultMonitor::add_diagnostics`]), naming it by `gyro_names`: the
+/// fraction of frames excluded and saturated and the first and last fault times.
+pub fn fault_summary(
+    diagnostics: &raig_core::FilterDiagnostics,
+    gyro_names: &[String],
+) -> Vec<String> {
+    let mut lines = Vec::new();
+    for (i, name) in gyro_names.iter().enumerate() {
+        let get = |what: &str| diagnostics.get(&format!("faults.gyro{i}.{what}")).copied();
+        let excluded = get("excluded_fraction");
+        let saturated = get("saturated_fraction");
+        if excluded.is_none() && saturated.is_none() {
+            continue;
+        }
+        let mut line = format!(
+            "gyro {i} ({name}): excluded {:.2}% of frames, saturated {:.2}%",
+            100.0 * excluded.unwrap_or(0.0),
+            100.0 * saturated.unwrap_or(0.0)
+        );
+        if let Some(start) = get("first_start_s") {
+            line.push_str(&format!(", first fault at {start:.2} s"));
+            match get("last_end_s") {
+                Some(end) => line.push_str(&format!(", last readmitted at {end:.2} s")),
+                None => line.push_str(", still excluded at the end"),
+            }
+        }
+        lines.push(line);
+    }
+    if let Some(n) = diagnostics.get("faults.frames_all_rejected")
+        && *n > 0.0
+    {
+        lines.push(format!(
+            "{n} frames where the residual test rejected every gyro (motion beyond the scale-factor and time-skew tolerances): all unsaturated gyros were used"
+        ));
+    }
+    if let Some(n) = diagnostics.get("off_grid_steps")
+        && *n > 0.0
+    {
+        lines.push(format!(
+            "{n} frames beyond the rate grid: the estimate there follows the prefilter, no bias was learnt"
+        ));
+    }
+    if let Some(n) = diagnostics.get("window_edge_steps")
+        && *n > 0.0
+    {
+        lines.push(format!(
+            "{n} frames with the posterior's peak on the window's edge: the estimate there follows the prefilter, no bias was learnt"
+        ));
+    }
+    lines
 }

@@ -21,16 +21,34 @@ pub struct BuildContext {
     pub sample_period_s: f64,
     /// The rate grid of the HMM (ignored by filters without one).
     pub grid: RateGrid,
+    /// The sensors' full scale, deg/s: a reading at it is saturated (`None`: not known, no
+    /// saturation test).
+    pub full_scale_dps: Option<f64>,
+    /// The largest rate the filter must represent, deg/s (the full scale, or the data's
+    /// largest reading); an HMM without an explicit grid covers it.
+    pub rate_range_dps: Option<f64>,
 }
 
 impl BuildContext {
-    /// A context on the default grid.
+    /// A context on the default grid, with no known full scale.
     pub fn new(n_gyros: usize, sample_period_s: f64) -> Self {
         Self {
             n_gyros,
             sample_period_s,
             grid: RateGrid::default(),
+            full_scale_dps: None,
+            rate_range_dps: None,
         }
+    }
+
+    /// The same context for a sensor of `full_scale_dps` whose data reach `rate_range_dps`.
+    pub fn with_range(mut self, full_scale_dps: Option<f64>, rate_range_dps: Option<f64>) -> Self {
+        self.full_scale_dps = full_scale_dps;
+        self.rate_range_dps = match (full_scale_dps, rate_range_dps) {
+            (Some(f), Some(r)) => Some(f.max(r)),
+            (f, r) => f.or(r),
+        };
+        self
     }
 }
 

@@ -70,7 +70,9 @@ pub trait StateWindow: Send {
 /// Implementers guarantee: `add_log_likelihood` adds, for every `k < span.len`, a finite
 /// `log P(z | x = grid.rate_dps(span.start + k))` (up to one additive constant shared by the
 /// whole span) to `out[k]`, for any finite readings; it neither allocates nor panics on
-/// finite input. `rates_dps` and `biases_dps` have one entry per gyro; `out.len() == span.len`.
+/// finite input. `rates_dps`, `biases_dps` and `active` have one entry per gyro; only the gyros
+/// `active` marks enter (the others are faulty this frame: saturated, stuck or outlying), and
+/// at least one is active; `out.len() == span.len`.
 pub trait NoiseModel: Send {
     /// Take per-gyro noise levels from the filter's initial conditions (models with fixed
     /// parameters ignore it).
@@ -85,14 +87,20 @@ pub trait NoiseModel: Send {
         span: WindowSpan,
         rates_dps: &[f64],
         biases_dps: &[f64],
+        active: &[bool],
         out: &mut [f64],
     );
 
     /// The log-likelihood as a [`Quadratic`] in the rate, when it is one; `add_log_likelihood`
     /// must then add exactly that quadratic (up to a constant). `None` (the default): the
     /// filter evaluates `add_log_likelihood` state by state.
-    fn quadratic_log_likelihood(&self, rates_dps: &[f64], biases_dps: &[f64]) -> Option<Quadratic> {
-        let _ = (rates_dps, biases_dps);
+    fn quadratic_log_likelihood(
+        &self,
+        rates_dps: &[f64],
+        biases_dps: &[f64],
+        active: &[bool],
+    ) -> Option<Quadratic> {
+        let _ = (rates_dps, biases_dps, active);
         None
     }
 }
@@ -112,24 +120,32 @@ pub trait BiasModel: Send {
     /// The current bias estimates `b_{t-1}` (deg/s), one per gyro.
     fn biases_dps(&self) -> &[f64];
 
-    /// Add the bias term `log P(bias change | x)` for each state of the span to `out`.
-    /// `dt_s` is the time since the previous frame.
+    /// Add the bias term `log P(bias change | x)` of the `active` gyros for each state of the
+    /// span to `out`. `dt_s` is the time since the previous frame.
     fn add_log_likelihood(
         &self,
         grid: &RateGrid,
         span: WindowSpan,
         rates_dps: &[f64],
+        active: &[bool],
         dt_s: f64,
         out: &mut [f64],
     );
 
-    /// Advance the biases after the filter settled on `estimate_rate_dps` for this frame.
-    fn update(&mut self, rates_dps: &[f64], estimate_rate_dps: f64, dt_s: f64);
+    /// Advance the biases of the gyros `learn` marks after the filter settled on
+    /// `estimate_rate_dps` for this frame (the others keep theirs: a saturated or stuck
+    /// reading says nothing about its bias).
+    fn update(&mut self, rates_dps: &[f64], learn: &[bool], estimate_rate_dps: f64, dt_s: f64);
 
     /// The bias term as a [`Quadratic`] in the rate, when it is one (`add_log_likelihood` must
     /// then add exactly it, up to a constant); `None` (the default): evaluated state by state.
-    fn quadratic_log_likelihood(&self, rates_dps: &[f64], dt_s: f64) -> Option<Quadratic> {
-        let _ = (rates_dps, dt_s);
+    fn quadratic_log_likelihood(
+        &self,
+        rates_dps: &[f64],
+        active: &[bool],
+        dt_s: f64,
+    ) -> Option<Quadratic> {
+        let _ = (rates_dps, active, dt_s);
         None
     }
 }
@@ -179,12 +195,18 @@ impl<T: NoiseModel + ?Sized> NoiseModel for Box<T> {
         span: WindowSpan,
         rates_dps: &[f64],
         biases_dps: &[f64],
+        active: &[bool],
         out: &mut [f64],
     ) {
-        (**self).add_log_likelihood(grid, span, rates_dps, biases_dps, out);
+        (**self).add_log_likelihood(grid, span, rates_dps, biases_dps, active, out);
     }
-    fn quadratic_log_likelihood(&self, rates_dps: &[f64], biases_dps: &[f64]) -> Option<Quadratic> {
-        (**self).quadratic_log_likelihood(rates_dps, biases_dps)
+    fn quadratic_log_likelihood(
+        &self,
+        rates_dps: &[f64],
+        biases_dps: &[f64],
+        active: &[bool],
+    ) -> Option<Quadratic> {
+        (**self).quadratic_log_likelihood(rates_dps, biases_dps, active)
     }
 }
 
@@ -200,16 +222,22 @@ impl<T: BiasModel + ?Sized> BiasModel for Box<T> {
         grid: &RateGrid,
         span: WindowSpan,
         rates_dps: &[f64],
+        active: &[bool],
         dt_s: f64,
         out: &mut [f64],
     ) {
-        (**self).add_log_likelihood(grid, span, rates_dps, dt_s, out);
+        (**self).add_log_likelihood(grid, span, rates_dps, active, dt_s, out);
     }
-    fn update(&mut self, rates_dps: &[f64], estimate_rate_dps: f64, dt_s: f64) {
-        (**self).update(rates_dps, estimate_rate_dps, dt_s);
+    fn update(&mut self, rates_dps: &[f64], learn: &[bool], estimate_rate_dps: f64, dt_s: f64) {
+        (**self).update(rates_dps, learn, estimate_rate_dps, dt_s);
     }
-    fn quadratic_log_likelihood(&self, rates_dps: &[f64], dt_s: f64) -> Option<Quadratic> {
-        (**self).quadratic_log_likelihood(rates_dps, dt_s)
+    fn quadratic_log_likelihood(
+        &self,
+        rates_dps: &[f64],
+        active: &[bool],
+        dt_s: f64,
+    ) -> Option<Quadratic> {
+        (**self).quadratic_log_likelihood(rates_dps, active, dt_s)
     }
 }
 

@@ -332,6 +332,41 @@ impl Recording {
         Some(*median)
     }
 
+    /// The largest absolute reading of any gyro, deg/s (`None` for an empty recording).
+    pub fn max_abs_rate_dps(&self) -> Option<f64> {
+        self.rates_dps
+            .iter()
+            .map(|r| r.abs())
+            .filter(|r| r.is_finite())
+            .reduce(f64::max)
+    }
+
+    /// The level the readings are clipped at, deg/s, when that is obvious: the largest absolute
+    /// reading is held by one gyro for at least two consecutive frames and reached at least
+    /// three times in all (a free-running noisy sensor repeats its extreme value with vanishing
+    /// probability; a saturated one sits on it). `None` otherwise.
+    pub fn clipping_level_dps(&self) -> Option<f64> {
+        let top = self.max_abs_rate_dps()?;
+        if top == 0.0 {
+            return None;
+        }
+        let n = self.n_gyros();
+        let at_top = |k: usize, g: usize| self.rates_dps[k * n + g].abs() == top;
+        let mut count = 0usize;
+        let mut plateau = false;
+        for k in 0..self.len() {
+            for g in 0..n {
+                if at_top(k, g) {
+                    count += 1;
+                    if k > 0 && at_top(k - 1, g) {
+                        plateau = true;
+                    }
+                }
+            }
+        }
+        (plateau && count >= 3).then_some(top)
+    }
+
     /// The nominal sample rate, Hz (the inverse of [`Recording::sample_period_s`]).
     pub fn sample_rate_hz(&self) -> Option<f64> {
         self.sample_period_s().map(|dt| 1.0 / dt)

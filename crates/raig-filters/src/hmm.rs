@@ -17,6 +17,8 @@ use raig_models::{
 };
 use serde::{Deserialize, Serialize};
 
+use crate::faults::{FaultConfig, FaultMonitor};
+
 /// What one step produced, beyond the estimate.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StepOutput {
@@ -34,8 +36,15 @@ pub struct StepOutput {
     pub dropped_fraction: f64,
     /// Whether all mass vanished and the filter restarted from the observation alone.
     pub reinitialised: bool,
-    /// The prefilter (mean of the bias-corrected readings) that placed the window, deg/s.
+    /// The prefilter (mean of the bias-corrected readings of the active gyros) that placed the
+    /// window, deg/s.
     pub prefilter_dps: f64,
+    /// Whether the grid could not hold this frame (the prefilter beyond the grid, no usable
+    /// gyro, or the posterior's peak on the window's edge): the estimate is the prefilter and
+    /// no bias was learnt.
+    pub off_grid: bool,
+    /// Gyros used this frame.
+    pub active_gyros: usize,
 }
 
 /// The windowed forward algorithm.
@@ -55,10 +64,15 @@ pub struct WindowedForward<N, B, M, W> {
     reinitialisations: u64,
     dropped_sum: f64,
     log_likelihood_sum: f64,
+    faults: FaultMonitor,
+    off_grid_steps: u64,
+    off_grid_episodes: u64,
+    edge_steps: u64,
 }
 
 impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForward<N, B, M, W> {
-    /// A filter on `grid` with these models; buffers are sized here.
+    /// A filter on `grid` with these models and no fault detection (the paper's algorithm);
+    /// buffers are sized here.
     pub fn new(grid: RateGrid, noise: N, bias: B, motion: M, window: W) -> Self {
         let max_len = window.max_len(&grid);
         let scratch = motion.scratch_len(max_len);
@@ -78,7 +92,28 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             reinitialisations: 0,
             dropped_sum: 0.0,
             log_likelihood_sum: 0.0,
+            faults: FaultMonitor::new(
+                FaultConfig {
+                    enabled: false,
+                    ..FaultConfig::default()
+                },
+                None,
+            ),
+            off_grid_steps: 0,
+            off_grid_episodes: 0,
+            edge_steps: 0,
         }
+    }
+
+    /// The same filter with this fault monitor.
+    pub fn with_faults(mut self, faults: FaultMonitor) -> Self {
+        self.faults = faults;
+        self
+    }
+
+    /// The fault monitor (its intervals, after a run).
+    pub fn faults(&self) -> &FaultMonitor {
+        &self.faults
     }
 
     /// The last step's output.
@@ -99,17 +134,43 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
 
     /// One step, with every output.
     pub fn step_full(&mut self, rates_dps: &[f64], dt_s: f64) -> StepOutput {
+        let check = self.faults.check(rates_dps, self.bias.biases_dps(), dt_s);
         let biases = self.bias.biases_dps();
-        let n = rates_dps.len() as f64;
-        let prefilter = rates_dps
-            .iter()
-            .zip(biases)
-            .map(|(z, b)| z - b)
-            .sum::<f64>()
-            / n;
+        let active = self.faults.active();
+        let (mut sum, mut inverse_variance) = (0.0f64, 0.0f64);
+        for (i, on) in active.iter().enumerate() {
+            if *on {
+                sum += rates_dps[i] - biases[i];
+                let s = self.faults.sigma_dps()[i];
+                inverse_variance += 1.0 / (s * s);
+            }
+        }
+        let prefilter = if check.active > 0 {
+            sum / check.active as f64
+        } else if check.fallback_dps.is_finite() {
+            check.fallback_dps
+        } else {
+            0.0
+        };
+        let prefilter_std = if check.active > 0 {
+            (1.0 / inverse_variance).sqrt()
+        } else {
+            // Every gyro saturated or faulty: the rate is at least the prefilter, by an
+            // unknown amount; the full scale (or the grid's range) stands for that.
+            self.faults
+                .full_scale_dps()
+                .unwrap_or(self.grid.rate_dps(self.grid.len() - 1).abs())
+        };
         let max_len = self.posterior.len();
         let mut span = self.window.place(&self.grid, prefilter);
         span.len = span.len.min(max_len);
+        // The grid cannot hold this frame when the prefilter lies beyond the window it placed
+        // (a window pinned at the grid's edge: the rate is off the grid).
+        let inside = prefilter >= self.grid.rate_dps(span.start)
+            && prefilter <= self.grid.rate_dps(span.start + span.len - 1);
+        if check.active == 0 || !inside {
+            return self.off_grid_step(prefilter, prefilter_std, check.active);
+        }
         let len = span.len;
 
         // Observation weights exp(log-likelihood - peak): from the combined quadratic when both
@@ -117,8 +178,9 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         let step = self.grid.step_dps();
         let weights = &mut self.log_likelihood[..len];
         let quadratic = match (
-            self.noise.quadratic_log_likelihood(rates_dps, biases),
-            self.bias.quadratic_log_likelihood(rates_dps, dt_s),
+            self.noise
+                .quadratic_log_likelihood(rates_dps, biases, active),
+            self.bias.quadratic_log_likelihood(rates_dps, active, dt_s),
         ) {
             (Some(a), Some(b)) => Some(a.plus(b)),
             _ => None,
@@ -128,9 +190,9 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             None => {
                 weights.fill(0.0);
                 self.noise
-                    .add_log_likelihood(&self.grid, span, rates_dps, biases, weights);
+                    .add_log_likelihood(&self.grid, span, rates_dps, biases, active, weights);
                 self.bias
-                    .add_log_likelihood(&self.grid, span, rates_dps, dt_s, weights);
+                    .add_log_likelihood(&self.grid, span, rates_dps, active, dt_s, weights);
                 let peak = weights.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
                 weights.iter_mut().for_each(|l| *l = (*l - peak).exp());
                 peak
@@ -181,9 +243,23 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         let mean_offset = s1 * inverse;
         // E[d^2] - E[d]^2 can round a hair below zero for a point mass; it is a variance.
         let var = (s2 * inverse - mean_offset * mean_offset).max(0.0);
-        let mean = self.grid.rate_dps(span.start) + mean_offset;
-        let map_dps = self.grid.rate_dps(span.start + best);
-        self.bias.update(rates_dps, map_dps, dt_s);
+        let mut mean = self.grid.rate_dps(span.start) + mean_offset;
+        let mut map_dps = self.grid.rate_dps(span.start + best);
+        let mut std_dps = var.sqrt();
+        // The posterior's peak on an edge of the window (not of the grid): the window cut the
+        // belief off, the peak is an artefact of where it was placed. Follow the prefilter and
+        // learn nothing from this frame.
+        let at_edge = (best == 0 && span.start > 0)
+            || (best + 1 == len && span.start + len < self.grid.len());
+        if at_edge {
+            self.edge_steps += 1;
+            map_dps = prefilter;
+            mean = prefilter;
+            std_dps = std_dps.max(prefilter_std);
+        } else {
+            let learn = self.faults.learnable_at(map_dps);
+            self.bias.update(rates_dps, learn, map_dps, dt_s);
+        }
         self.span = Some(span);
         self.steps += 1;
         self.dropped_sum += dropped_fraction;
@@ -198,12 +274,38 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         self.last = StepOutput {
             map_dps,
             mean_dps: mean,
-            std_dps: var.sqrt(),
+            std_dps,
             log_likelihood,
             span,
             dropped_fraction,
             reinitialised,
             prefilter_dps: prefilter,
+            off_grid: at_edge,
+            active_gyros: check.active,
+        };
+        self.last
+    }
+
+    /// A frame the grid cannot hold: report the prefilter, learn no bias, and restart the
+    /// posterior (from the observation alone) when the rate is back on the grid.
+    fn off_grid_step(&mut self, prefilter: f64, prefilter_std: f64, active: usize) -> StepOutput {
+        if self.span.is_some() || self.steps == 0 {
+            self.off_grid_episodes += 1;
+        }
+        self.off_grid_steps += 1;
+        self.steps += 1;
+        self.span = None;
+        self.last = StepOutput {
+            map_dps: prefilter,
+            mean_dps: prefilter,
+            std_dps: prefilter_std,
+            log_likelihood: 0.0,
+            span: WindowSpan { start: 0, len: 0 },
+            dropped_fraction: 0.0,
+            reinitialised: false,
+            prefilter_dps: prefilter,
+            off_grid: true,
+            active_gyros: active,
         };
         self.last
     }
@@ -348,6 +450,11 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
         self.reinitialisations = 0;
         self.dropped_sum = 0.0;
         self.log_likelihood_sum = 0.0;
+        self.faults.reset(init);
+        self.off_grid_steps = 0;
+        self.off_grid_episodes = 0;
+        self.edge_steps = 0;
+        self.last = StepOutput::default();
         Ok(())
     }
 
@@ -361,7 +468,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
 
     fn diagnostics(&self) -> FilterDiagnostics {
         let steps = self.steps.max(1) as f64;
-        FilterDiagnostics::from([
+        let mut d = FilterDiagnostics::from([
             ("steps".to_string(), self.steps as f64),
             (
                 "reinitialisations".to_string(),
@@ -372,7 +479,15 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
                 self.dropped_sum / steps,
             ),
             ("log_likelihood".to_string(), self.log_likelihood_sum),
-        ])
+            ("off_grid_steps".to_string(), self.off_grid_steps as f64),
+            (
+                "off_grid_episodes".to_string(),
+                self.off_grid_episodes as f64,
+            ),
+            ("window_edge_steps".to_string(), self.edge_steps as f64),
+        ]);
+        self.faults.add_diagnostics(&mut d);
+        d
     }
 
     fn posterior_view(&self) -> Option<PosteriorView<'_>> {
@@ -390,9 +505,10 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HmmFilterConfig {
-    /// The rate grid (default +-500 deg/s at 1/512 deg/s).
-    #[serde(default = "default_grid")]
-    pub grid: RateGridConfig,
+    /// The rate grid; absent: 1/512 deg/s over +-500 deg/s, or over the sensor's full scale
+    /// (or the data's largest reading) when that is wider.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grid: Option<RateGridConfig>,
     /// The window of active states (default `prefilter`, 128 states).
     #[serde(default = "default_window")]
     pub window: Box<dyn WindowConfig>,
@@ -405,10 +521,20 @@ pub struct HmmFilterConfig {
     /// The motion model (default `zero-velocity`, peak 10).
     #[serde(default = "default_motion")]
     pub motion: Box<dyn MotionModelConfig>,
+    /// Fault detection and exclusion (saturated, stuck and outlying gyros).
+    #[serde(default)]
+    pub faults: FaultConfig,
 }
 
-fn default_grid() -> RateGridConfig {
-    RateGrid::default().into()
+/// The grid an HMM without an explicit one uses: the paper's step over +-500 deg/s, widened to
+/// the context's rate range (plus 5%) when that is larger.
+pub fn default_grid(context: &BuildContext) -> Result<RateGrid, ConfigError> {
+    match context.rate_range_dps {
+        Some(r) if r * 1.05 > raig_core::grid::DEFAULT_FULL_SCALE_DPS => {
+            RateGrid::symmetric(r * 1.05, raig_core::grid::DEFAULT_STEP_DPS)
+        }
+        _ => Ok(RateGrid::default()),
+    }
 }
 fn default_window() -> Box<dyn WindowConfig> {
     Box::new(PrefilterWindowConfig::default())
@@ -426,11 +552,12 @@ fn default_motion() -> Box<dyn MotionModelConfig> {
 impl Default for HmmFilterConfig {
     fn default() -> Self {
         Self {
-            grid: default_grid(),
+            grid: None,
             window: default_window(),
             noise: default_noise(),
             bias: default_bias(),
             motion: default_motion(),
+            faults: FaultConfig::default(),
         }
     }
 }
@@ -446,7 +573,10 @@ pub type DynWindowedForward = WindowedForward<
 #[typetag::serde(name = "hmm")]
 impl FilterConfig for HmmFilterConfig {
     fn validate(&self) -> Result<(), ConfigError> {
-        RateGrid::try_from(self.grid).map_err(|e| e.within("grid"))?;
+        if let Some(grid) = self.grid {
+            RateGrid::try_from(grid).map_err(|e| e.within("grid"))?;
+        }
+        self.faults.validate().map_err(|e| e.within("faults"))?;
         self.window.validate().map_err(|e| e.within("window"))?;
         self.noise.validate().map_err(|e| e.within("noise"))?;
         self.bias.validate().map_err(|e| e.within("bias"))?;
@@ -455,7 +585,10 @@ impl FilterConfig for HmmFilterConfig {
 
     fn build(&self, context: &BuildContext) -> Result<Box<dyn RateFilter>, ConfigError> {
         self.validate()?;
-        let grid = RateGrid::try_from(self.grid).map_err(|e| e.within("grid"))?;
+        let grid = match self.grid {
+            Some(grid) => RateGrid::try_from(grid).map_err(|e| e.within("grid"))?,
+            None => default_grid(context)?,
+        };
         let context = BuildContext {
             grid,
             ..context.clone()
@@ -470,7 +603,11 @@ impl FilterConfig for HmmFilterConfig {
             .motion
             .build(&context)
             .map_err(|e| e.within("motion"))?;
-        let filter: DynWindowedForward = WindowedForward::new(grid, noise, bias, motion, window);
+        let filter: DynWindowedForward = WindowedForward::new(grid, noise, bias, motion, window)
+            .with_faults(FaultMonitor::new(
+                self.faults.clone(),
+                context.full_scale_dps,
+            ));
         Ok(Box::new(filter))
     }
 }

@@ -36,6 +36,12 @@ use raig_models::{GaussianNoiseConfig, RateRandomWalkBiasConfig, UninformativeCo
 use serde::{Deserialize, Serialize};
 
 use crate::covariance::{CorrelationSpec, require_positive_definite};
+use crate::faults::{FaultConfig, FaultMonitor};
+
+/// How much a faulty gyro's innovation variance is inflated, relative to its own, to leave it
+/// out of the time-varying update (its gain becomes ~1e-12 of what it was; the Joseph form
+/// keeps the covariance exact for that gain).
+const EXCLUDED_INFLATION: f64 = 1e12;
 
 /// The rate random walk used for an uninformative motion model, (deg/s)^2/s: a 10 deg/s
 /// standard deviation per step at 100 Hz, far above any motion the filter must follow.
@@ -126,6 +132,7 @@ pub struct KalmanFilter {
     failed_updates: u64,
     frozen_at_step: Option<u64>,
     model: Option<KalmanModel>,
+    faults: FaultMonitor,
 }
 
 impl std::fmt::Debug for KalmanFilter {
@@ -168,7 +175,23 @@ impl KalmanFilter {
             failed_updates: 0,
             frozen_at_step: None,
             model: None,
+            faults: FaultMonitor::new(
+                FaultConfig {
+                    enabled: false,
+                    ..FaultConfig::default()
+                },
+                None,
+            ),
         }
+    }
+
+    /// The same filter with this fault monitor: a faulty gyro's innovation is left out (the
+    /// time-varying gain inflates its innovation variance; a fixed gain imputes the other
+    /// gyros' mean innovation), and a gyro without calibration variance starts excluded with
+    /// the others' median noise level instead of being refused.
+    pub fn with_faults(mut self, faults: FaultMonitor) -> Self {
+        self.faults = faults;
+        self
     }
 
     /// The matrices of the current run (after `reset`), for comparisons with other
@@ -212,6 +235,16 @@ impl KalmanFilter {
         Ok(())
     }
 
+    /// The rate to report when no gyro is usable (all saturated or faulty): the monitor's
+    /// consensus; the state only predicts meanwhile.
+    fn unsupported_rate(consensus_dps: f64, state_dps: f64) -> f64 {
+        if consensus_dps.is_finite() {
+            consensus_dps
+        } else {
+            state_dps
+        }
+    }
+
     /// The current gain transposed, `n x (n+1)` (row `j` holds the gains of measurement `j`).
     pub fn gain_transposed(&self) -> &Mat<f64> {
         &self.kt
@@ -238,6 +271,15 @@ impl KalmanFilter {
         }
         let sigma: Vec<f64> = match self.params.sigma_dps {
             Some(s) => vec![s; n],
+            // A gyro without calibration variance starts excluded, with the others' median
+            // noise level; when no gyro has any, there is nothing to stand in.
+            None if self.faults.enabled()
+                && init.noise_std_dps.iter().any(|s| s.is_finite() && *s > 0.0) =>
+            {
+                let mut monitor = self.faults.clone();
+                monitor.reset(init);
+                monitor.sigma_dps().to_vec()
+            }
             None => init.noise_std_dps.clone(),
         };
         if let Some(i) = sigma.iter().position(|s| !(s.is_finite() && *s > 0.0)) {
@@ -288,7 +330,7 @@ impl KalmanFilter {
 
     /// One time-varying predict/update; returns false (and leaves the prediction) when the
     /// innovation covariance cannot be factorised.
-    fn time_varying_step(&mut self, z: &[f64], dt_s: f64) -> bool {
+    fn time_varying_step(&mut self, z: &[f64], dt_s: f64, masked: bool) -> bool {
         let n = self.n;
         let d = n + 1;
         // Predict: F = I, P += dt Q. (Column slices: contiguous, vectorised, no index checks.)
@@ -311,6 +353,13 @@ impl KalmanFilter {
             let r = self.r.col_as_slice(j);
             for ((s, u_i), r) in self.s.col_as_slice_mut(j).iter_mut().zip(&u[1..]).zip(r) {
                 *s = u[0] + u_i + r;
+            }
+        }
+        if masked {
+            for (j, on) in self.faults.active().iter().enumerate() {
+                if !on {
+                    self.s[(j, j)] *= 1.0 + EXCLUDED_INFLATION;
+                }
             }
         }
         let stack = MemStack::new(&mut self.stack);
@@ -336,7 +385,7 @@ impl KalmanFilter {
             Par::Seq,
             MemStack::new(&mut []),
         );
-        self.update_state(z);
+        self.update_state(z, masked);
         // Joseph form: P = (I - K H) P (I - K H)^T + K R K^T, with (I - K H) P = P - K U^T
         // (H P = U^T as P is symmetric) and (A P) H^T formed like U. The two trailing terms
         // share their right factor: (A P) (I - K H)^T + K R K^T = A P - (A P H^T - K R) K^T,
@@ -387,12 +436,34 @@ impl KalmanFilter {
         true
     }
 
-    /// `x += K (z - H x)` with the current gain.
-    fn update_state(&mut self, z: &[f64]) {
+    /// `x += K (z - H x)` with the current gain; with `masked`, a faulty gyro's innovation is
+    /// zero (time-varying gain, which already leaves it out) or the active gyros' mean
+    /// (a fixed gain, which does not).
+    fn update_state(&mut self, z: &[f64], masked: bool) {
         let n = self.n;
         let d = n + 1;
         for (j, y) in self.innovation.iter_mut().enumerate() {
             *y = z[j] - self.x[0] - self.x[j + 1];
+        }
+        if masked {
+            let active = self.faults.active();
+            let (mut sum, mut m) = (0.0, 0usize);
+            for (y, on) in self.innovation.iter().zip(active) {
+                if *on {
+                    sum += y;
+                    m += 1;
+                }
+            }
+            let fill = if self.gain_fixed && m > 0 {
+                sum / m as f64
+            } else {
+                0.0
+            };
+            for (y, on) in self.innovation.iter_mut().zip(active) {
+                if !on {
+                    *y = fill;
+                }
+            }
         }
         for i in 0..d {
             self.x[i] += dot(self.kt.col_as_slice(i), &self.innovation);
@@ -423,14 +494,36 @@ impl RateFilter for KalmanFilter {
 
     fn reset(&mut self, init: &InitialConditions) -> Result<(), ResetError> {
         let model = self.build_model(init)?;
+        self.faults.reset(init);
         self.reset_from_model(&model)
     }
 
     fn step(&mut self, frame: &Frame<'_>, dt_s: f64) -> RateEstimate {
         self.steps += 1;
+        let mut masked = false;
+        if self.faults.enabled() {
+            let check = self.faults.check(frame.rates_dps, &self.x[1..], dt_s);
+            if check.active == 0 {
+                // Nothing to update with: predict only, report the consensus.
+                if !self.gain_fixed {
+                    for j in 0..self.n + 1 {
+                        let q = self.q_per_s.col_as_slice(j);
+                        for (p, q) in self.p.col_as_slice_mut(j).iter_mut().zip(q) {
+                            *p += dt_s * q;
+                        }
+                    }
+                }
+                let rate = Self::unsupported_rate(check.fallback_dps, self.x[0]);
+                return RateEstimate {
+                    rate_dps: rate,
+                    rate_std_dps: (!self.gain_fixed).then(|| self.p[(0, 0)].max(0.0).sqrt()),
+                };
+            }
+            masked = check.active < self.n;
+        }
         if self.gain_fixed {
-            self.update_state(frame.rates_dps);
-        } else if self.time_varying_step(frame.rates_dps, dt_s) {
+            self.update_state(frame.rates_dps, masked);
+        } else if self.time_varying_step(frame.rates_dps, dt_s, masked) {
             if self.params.gain == GainMode::Freeze && self.gain_converged() {
                 self.gain_fixed = true;
                 self.frozen_at_step = Some(self.steps);
@@ -461,6 +554,9 @@ impl RateFilter for KalmanFilter {
         ]);
         if let Some(k) = self.frozen_at_step {
             d.insert("frozen_at_step".to_string(), k as f64);
+        }
+        if self.faults.enabled() {
+            self.faults.add_diagnostics(&mut d);
         }
         d
     }
@@ -614,6 +710,9 @@ pub struct KalmanFilterConfig {
     /// Relative gain change that freezes the gain in `freeze` mode.
     #[serde(default = "default_freeze_tolerance")]
     pub freeze_tolerance: f64,
+    /// Fault detection and exclusion.
+    #[serde(default)]
+    pub faults: FaultConfig,
 }
 
 fn default_noise() -> Box<dyn NoiseModelConfig> {
@@ -648,6 +747,7 @@ impl Default for KalmanFilterConfig {
             p_bias_dps2: None,
             gain: GainMode::TimeVarying,
             freeze_tolerance: default_freeze_tolerance(),
+            faults: FaultConfig::default(),
         }
     }
 }
@@ -730,6 +830,7 @@ impl FilterConfig for KalmanFilterConfig {
             require_positive("p_bias_dps2", p, "(deg/s)^2")?;
         }
         require_positive("freeze_tolerance", self.freeze_tolerance, "(relative)")?;
+        self.faults.validate().map_err(|e| e.within("faults"))?;
         for (key, spec) in [
             ("correlation", Some(&self.correlation)),
             ("noise_correlation", self.noise_correlation.as_ref()),
@@ -750,10 +851,10 @@ impl FilterConfig for KalmanFilterConfig {
 
     fn build(&self, context: &BuildContext) -> Result<Box<dyn RateFilter>, ConfigError> {
         let params = self.params(context)?;
-        Ok(Box::new(KalmanFilter::new(
-            params,
-            context.n_gyros,
-            context.sample_period_s,
-        )))
+        Ok(Box::new(
+            KalmanFilter::new(params, context.n_gyros, context.sample_period_s).with_faults(
+                FaultMonitor::new(self.faults.clone(), context.full_scale_dps),
+            ),
+        ))
     }
 }

@@ -5,6 +5,7 @@
 pub mod calibration;
 pub mod covariance;
 pub mod dense;
+pub mod faults;
 pub mod hmm;
 pub mod kalman;
 pub mod mean;
@@ -16,6 +17,7 @@ pub use calibration::{
     Calibration, CalibrationConfig, CalibrationError, CalibrationReference, CalibrationWarning,
 };
 pub use covariance::CorrelationSpec;
+pub use faults::{FaultConfig, FaultInterval, FaultKind, FaultMonitor};
 pub use hmm::{HmmFilterConfig, StepOutput, WindowedForward};
 pub use kalman::{GainMode, KalmanFilter, KalmanFilterConfig, KalmanModel, KalmanParams};
 pub use mean::{MeanFilter, MeanFilterConfig};

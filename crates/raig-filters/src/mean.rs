@@ -9,11 +9,16 @@ use raig_core::{
 use raig_models::{CalibratedBias, CalibratedBiasConfig};
 use serde::{Deserialize, Serialize};
 
-/// Averages `z_i - b_i` over the gyros of each frame. The reported uncertainty is the standard
-/// deviation of that average for independent white noise, `sqrt(sum sigma_i^2) / n`.
+use crate::faults::{FaultConfig, FaultMonitor};
+
+/// Averages `z_i - b_i` over the gyros of each frame (the active ones, when a fault monitor
+/// leaves some out; their median when it leaves none). The reported uncertainty is the
+/// standard deviation of that average for independent white noise, `sqrt(sum sigma_i^2) / m`
+/// over the `m` gyros averaged.
 #[derive(Clone, Debug)]
 pub struct MeanFilter<B: BiasModel = CalibratedBias> {
     bias: B,
+    faults: FaultMonitor,
     rate_std_dps: f64,
     steps: u64,
 }
@@ -26,14 +31,56 @@ impl MeanFilter<CalibratedBias> {
 }
 
 impl<B: BiasModel> MeanFilter<B> {
-    /// A mean filter with the given bias model.
+    /// A mean filter with the given bias model and no fault detection.
     pub fn with_bias(bias: B) -> Self {
         Self {
             bias,
+            faults: FaultMonitor::new(
+                FaultConfig {
+                    enabled: false,
+                    ..FaultConfig::default()
+                },
+                None,
+            ),
             rate_std_dps: f64::NAN,
             steps: 0,
         }
     }
+
+    /// The same filter with this fault monitor.
+    pub fn with_faults(mut self, faults: FaultMonitor) -> Self {
+        self.faults = faults;
+        self
+    }
+}
+
+/// The average of the bias-corrected readings of the gyros `active` marks, and its white-noise
+/// standard deviation; the fault monitor's fallback mean (and the largest sigma) when none is.
+/// Shared by the mean and zero-rate-gated filters.
+pub(crate) fn active_mean(
+    rates_dps: &[f64],
+    biases_dps: &[f64],
+    faults: &FaultMonitor,
+    consensus_dps: f64,
+) -> (f64, f64) {
+    let (mut sum, mut var, mut m) = (0.0, 0.0, 0usize);
+    for (i, on) in faults.active().iter().enumerate() {
+        if *on {
+            sum += rates_dps[i] - biases_dps[i];
+            var += faults.sigma_dps()[i].powi(2);
+            m += 1;
+        }
+    }
+    if m == 0 {
+        let largest = faults.sigma_dps().iter().copied().fold(0.0, f64::max);
+        let rate = if consensus_dps.is_finite() {
+            consensus_dps
+        } else {
+            0.0
+        };
+        return (rate, largest);
+    }
+    (sum / m as f64, var.sqrt() / m as f64)
 }
 
 impl<B: BiasModel> RateFilter for MeanFilter<B> {
@@ -46,30 +93,55 @@ impl<B: BiasModel> RateFilter for MeanFilter<B> {
         let n = init.n_gyros().max(1) as f64;
         let sum_var: f64 = init.noise_std_dps.iter().map(|s| s * s).sum();
         self.rate_std_dps = sum_var.sqrt() / n;
+        self.faults.reset(init);
         self.steps = 0;
         Ok(())
     }
 
     fn step(&mut self, frame: &Frame<'_>, dt_s: f64) -> RateEstimate {
-        let biases = self.bias.biases_dps();
-        let n = frame.rates_dps.len() as f64;
-        let rate_dps = frame
-            .rates_dps
-            .iter()
-            .zip(biases)
-            .map(|(z, b)| z - b)
-            .sum::<f64>()
-            / n;
-        self.bias.update(frame.rates_dps, rate_dps, dt_s);
         self.steps += 1;
+        if !self.faults.enabled() {
+            let biases = self.bias.biases_dps();
+            let n = frame.rates_dps.len() as f64;
+            let rate_dps = frame
+                .rates_dps
+                .iter()
+                .zip(biases)
+                .map(|(z, b)| z - b)
+                .sum::<f64>()
+                / n;
+            self.bias
+                .update(frame.rates_dps, self.faults.active(), rate_dps, dt_s);
+            return RateEstimate {
+                rate_dps,
+                rate_std_dps: self.rate_std_dps.is_finite().then_some(self.rate_std_dps),
+            };
+        }
+        let check = self
+            .faults
+            .check(frame.rates_dps, self.bias.biases_dps(), dt_s);
+        let (rate_dps, rate_std_dps) = active_mean(
+            frame.rates_dps,
+            self.bias.biases_dps(),
+            &self.faults,
+            check.fallback_dps,
+        );
+        if check.active > 0 {
+            let learn = self.faults.learnable_at(rate_dps);
+            self.bias.update(frame.rates_dps, learn, rate_dps, dt_s);
+        }
         RateEstimate {
             rate_dps,
-            rate_std_dps: self.rate_std_dps.is_finite().then_some(self.rate_std_dps),
+            rate_std_dps: rate_std_dps.is_finite().then_some(rate_std_dps),
         }
     }
 
     fn diagnostics(&self) -> FilterDiagnostics {
-        FilterDiagnostics::from([("steps".to_string(), self.steps as f64)])
+        let mut d = FilterDiagnostics::from([("steps".to_string(), self.steps as f64)]);
+        if self.faults.enabled() {
+            self.faults.add_diagnostics(&mut d);
+        }
+        d
     }
 }
 
@@ -80,6 +152,9 @@ pub struct MeanFilterConfig {
     /// The bias model; `calibrated` (fixed at the stationary calibration) when absent.
     #[serde(default = "default_bias")]
     pub bias: Box<dyn BiasModelConfig>,
+    /// Fault detection and exclusion.
+    #[serde(default)]
+    pub faults: FaultConfig,
 }
 
 fn default_bias() -> Box<dyn BiasModelConfig> {
@@ -90,6 +165,7 @@ impl Default for MeanFilterConfig {
     fn default() -> Self {
         Self {
             bias: default_bias(),
+            faults: FaultConfig::default(),
         }
     }
 }
@@ -97,13 +173,16 @@ impl Default for MeanFilterConfig {
 #[typetag::serde(name = "mean")]
 impl FilterConfig for MeanFilterConfig {
     fn validate(&self) -> Result<(), ConfigError> {
+        self.faults.validate().map_err(|e| e.within("faults"))?;
         self.bias.validate().map_err(|e| e.within("bias"))
     }
 
     fn build(&self, context: &BuildContext) -> Result<Box<dyn RateFilter>, ConfigError> {
         self.validate()?;
         let bias = self.bias.build(context).map_err(|e| e.within("bias"))?;
-        Ok(Box::new(MeanFilter::with_bias(bias)))
+        Ok(Box::new(MeanFilter::with_bias(bias).with_faults(
+            FaultMonitor::new(self.faults.clone(), context.full_scale_dps),
+        )))
     }
 }
 
@@ -150,7 +229,12 @@ mod tests {
         let json_text = serde_json::to_string(&config).unwrap();
         let back: Box<dyn FilterConfig> = from_json_str(&json_text, "<test>").unwrap();
         assert_eq!(serde_json::to_string(&back).unwrap(), json_text);
-        assert_eq!(json_text, r#"{"type":"mean","bias":{"type":"calibrated"}}"#);
+        assert!(
+            json_text.starts_with(
+                r#"{"type":"mean","bias":{"type":"calibrated"},"faults":{"enabled":true,"#
+            ),
+            "{json_text}"
+        );
     }
 
     #[test]

@@ -13,6 +13,8 @@ use raig_models::{CalibratedBias, CalibratedBiasConfig};
 use serde::{Deserialize, Serialize};
 
 use crate::covariance::residual_covariance;
+use crate::faults::{FaultConfig, FaultMonitor};
+use crate::mean::active_mean;
 
 /// The minimum-variance weights for covariance `s`: `S^-1 1 / (1^T S^-1 1)`.
 pub fn optimal_weights(s: &Mat<f64>) -> Result<Vec<f64>, ResetError> {
@@ -37,6 +39,7 @@ pub struct OptimalLinearCombination<B: BiasModel = CalibratedBias> {
     weights: Vec<f64>,
     rate_std_dps: f64,
     steps: u64,
+    faults: FaultMonitor,
 }
 
 impl<B: BiasModel> OptimalLinearCombination<B> {
@@ -48,7 +51,22 @@ impl<B: BiasModel> OptimalLinearCombination<B> {
             weights: Vec::new(),
             rate_std_dps: f64::NAN,
             steps: 0,
+            faults: FaultMonitor::new(
+                FaultConfig {
+                    enabled: false,
+                    ..FaultConfig::default()
+                },
+                None,
+            ),
         }
+    }
+
+    /// The same filter with this fault monitor. A faulty gyro's weight is dropped and the
+    /// others' renormalised (the minimum-variance weights of the remaining gyros only when
+    /// their noise is uncorrelated).
+    pub fn with_faults(mut self, faults: FaultMonitor) -> Self {
+        self.faults = faults;
+        self
     }
 
     /// The weights in use (after `reset`).
@@ -81,11 +99,45 @@ impl<B: BiasModel> RateFilter for OptimalLinearCombination<B> {
         }
         self.rate_std_dps = var.max(0.0).sqrt();
         self.bias.reset(&init.biases_dps);
+        self.faults.reset(init);
         self.steps = 0;
         Ok(())
     }
 
     fn step(&mut self, frame: &Frame<'_>, dt_s: f64) -> RateEstimate {
+        self.steps += 1;
+        if self.faults.enabled() {
+            let check = self
+                .faults
+                .check(frame.rates_dps, self.bias.biases_dps(), dt_s);
+            if check.active < frame.rates_dps.len() {
+                let (mut sum, mut total) = (0.0, 0.0);
+                for (i, on) in self.faults.active().iter().enumerate() {
+                    if *on {
+                        sum += self.weights[i] * (frame.rates_dps[i] - self.bias.biases_dps()[i]);
+                        total += self.weights[i];
+                    }
+                }
+                let (rate_dps, std) = if total > 0.1 {
+                    (sum / total, self.rate_std_dps / total)
+                } else {
+                    active_mean(
+                        frame.rates_dps,
+                        self.bias.biases_dps(),
+                        &self.faults,
+                        check.fallback_dps,
+                    )
+                };
+                if check.active > 0 {
+                    let learn = self.faults.learnable_at(rate_dps);
+                    self.bias.update(frame.rates_dps, learn, rate_dps, dt_s);
+                }
+                return RateEstimate {
+                    rate_dps,
+                    rate_std_dps: std.is_finite().then_some(std),
+                };
+            }
+        }
         let rate_dps = frame
             .rates_dps
             .iter()
@@ -93,8 +145,8 @@ impl<B: BiasModel> RateFilter for OptimalLinearCombination<B> {
             .zip(&self.weights)
             .map(|((z, b), w)| w * (z - b))
             .sum::<f64>();
-        self.bias.update(frame.rates_dps, rate_dps, dt_s);
-        self.steps += 1;
+        self.bias
+            .update(frame.rates_dps, self.faults.active(), rate_dps, dt_s);
         RateEstimate {
             rate_dps,
             rate_std_dps: self.rate_std_dps.is_finite().then_some(self.rate_std_dps),
@@ -103,10 +155,14 @@ impl<B: BiasModel> RateFilter for OptimalLinearCombination<B> {
 
     fn diagnostics(&self) -> FilterDiagnostics {
         let largest = self.weights.iter().fold(0.0f64, |m, w| m.max(w.abs()));
-        FilterDiagnostics::from([
+        let mut d = FilterDiagnostics::from([
             ("steps".to_string(), self.steps as f64),
             ("largest_weight".to_string(), largest),
-        ])
+        ]);
+        if self.faults.enabled() {
+            self.faults.add_diagnostics(&mut d);
+        }
+        d
     }
 }
 
@@ -121,6 +177,9 @@ pub struct OlcFilterConfig {
     /// The bias model; `calibrated` when absent.
     #[serde(default = "default_bias")]
     pub bias: Box<dyn BiasModelConfig>,
+    /// Fault detection and exclusion.
+    #[serde(default)]
+    pub faults: FaultConfig,
 }
 
 fn default_bias() -> Box<dyn BiasModelConfig> {
@@ -132,6 +191,7 @@ impl Default for OlcFilterConfig {
         Self {
             averaging: None,
             bias: default_bias(),
+            faults: FaultConfig::default(),
         }
     }
 }
@@ -142,6 +202,7 @@ impl FilterConfig for OlcFilterConfig {
         if let Some(a) = self.averaging {
             raig_core::config::require_positive("averaging", a.as_secs(), "s")?;
         }
+        self.faults.validate().map_err(|e| e.within("faults"))?;
         self.bias.validate().map_err(|e| e.within("bias"))
     }
 
@@ -162,7 +223,12 @@ impl FilterConfig for OlcFilterConfig {
             }
         };
         let bias = self.bias.build(context).map_err(|e| e.within("bias"))?;
-        Ok(Box::new(OptimalLinearCombination::new(bias, samples)))
+        Ok(Box::new(
+            OptimalLinearCombination::new(bias, samples).with_faults(FaultMonitor::new(
+                self.faults.clone(),
+                context.full_scale_dps,
+            )),
+        ))
     }
 }
 

@@ -11,6 +11,9 @@ use raig_core::{
 use serde::{Deserialize, Serialize};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
+use crate::faults::{FaultConfig, FaultMonitor};
+use crate::mean::active_mean;
+
 /// The mean filter with zero-rate-gated bias updates.
 ///
 /// Detector: `T = (1 / W) sum over the last W frames of (m_k / s)^2`, with `m_k` the mean of
@@ -32,6 +35,7 @@ pub struct ZeroRateGatedMean {
     mean_std_dps: f64,
     steps: u64,
     still_steps: u64,
+    faults: FaultMonitor,
 }
 
 impl ZeroRateGatedMean {
@@ -50,7 +54,20 @@ impl ZeroRateGatedMean {
             mean_std_dps: f64::NAN,
             steps: 0,
             still_steps: 0,
+            faults: FaultMonitor::new(
+                FaultConfig {
+                    enabled: false,
+                    ..FaultConfig::default()
+                },
+                None,
+            ),
         }
+    }
+
+    /// The same filter with this fault monitor: faulty gyros leave the mean and learn no bias.
+    pub fn with_faults(mut self, faults: FaultMonitor) -> Self {
+        self.faults = faults;
+        self
     }
 
     /// The detector threshold in use.
@@ -85,19 +102,31 @@ impl RateFilter for ZeroRateGatedMean {
         self.energy_sum = 0.0;
         self.steps = 0;
         self.still_steps = 0;
+        self.faults.reset(init);
         Ok(())
     }
 
     fn step(&mut self, frame: &Frame<'_>, dt_s: f64) -> RateEstimate {
-        let n = frame.rates_dps.len() as f64;
-        let rate_dps = frame
-            .rates_dps
-            .iter()
-            .zip(&self.biases_dps)
-            .map(|(z, b)| z - b)
-            .sum::<f64>()
-            / n;
-        let e = (rate_dps / self.mean_std_dps).powi(2);
+        let (rate_dps, mean_std_dps) = if self.faults.enabled() {
+            let check = self.faults.check(frame.rates_dps, &self.biases_dps, dt_s);
+            active_mean(
+                frame.rates_dps,
+                &self.biases_dps,
+                &self.faults,
+                check.fallback_dps,
+            )
+        } else {
+            let n = frame.rates_dps.len() as f64;
+            let rate = frame
+                .rates_dps
+                .iter()
+                .zip(&self.biases_dps)
+                .map(|(z, b)| z - b)
+                .sum::<f64>()
+                / n;
+            (rate, self.mean_std_dps)
+        };
+        let e = (rate_dps / mean_std_dps).powi(2);
         self.energy_sum += e - self.energy[self.next];
         self.energy[self.next] = e;
         self.next = (self.next + 1) % self.window;
@@ -111,19 +140,22 @@ impl RateFilter for ZeroRateGatedMean {
         if still {
             self.still_steps += 1;
             let gain = (dt_s / self.bias_time_s).min(1.0);
-            for (b, z) in self.biases_dps.iter_mut().zip(frame.rates_dps) {
-                *b += gain * (z - *b);
+            let learn = self.faults.learnable_at(rate_dps);
+            for ((b, z), l) in self.biases_dps.iter_mut().zip(frame.rates_dps).zip(learn) {
+                if *l {
+                    *b += gain * (z - *b);
+                }
             }
         }
         self.steps += 1;
         RateEstimate {
             rate_dps,
-            rate_std_dps: Some(self.mean_std_dps),
+            rate_std_dps: Some(mean_std_dps),
         }
     }
 
     fn diagnostics(&self) -> FilterDiagnostics {
-        FilterDiagnostics::from([
+        let mut d = FilterDiagnostics::from([
             ("steps".to_string(), self.steps as f64),
             (
                 "still_fraction".to_string(),
@@ -133,7 +165,11 @@ impl RateFilter for ZeroRateGatedMean {
                     0.0
                 },
             ),
-        ])
+        ]);
+        if self.faults.enabled() {
+            self.faults.add_diagnostics(&mut d);
+        }
+        d
     }
 }
 
@@ -154,6 +190,9 @@ pub struct ZuptMeanConfig {
     /// Time constant of the bias updates while still, s.
     #[serde(default = "default_bias_time")]
     pub bias_time_s: f64,
+    /// Fault detection and exclusion.
+    #[serde(default)]
+    pub faults: FaultConfig,
 }
 
 fn default_window() -> Seconds {
@@ -173,6 +212,7 @@ impl Default for ZuptMeanConfig {
             false_alarm: default_false_alarm(),
             threshold: None,
             bias_time_s: default_bias_time(),
+            faults: FaultConfig::default(),
         }
     }
 }
@@ -191,6 +231,7 @@ impl FilterConfig for ZuptMeanConfig {
         if let Some(t) = self.threshold {
             require_positive("threshold", t, "(dimensionless)")?;
         }
+        self.faults.validate().map_err(|e| e.within("faults"))?;
         require_positive("bias_time_s", self.bias_time_s, "s")
     }
 
@@ -216,11 +257,11 @@ impl FilterConfig for ZuptMeanConfig {
                 chi2.inverse_cdf(1.0 - self.false_alarm) / window as f64
             }
         };
-        Ok(Box::new(ZeroRateGatedMean::new(
-            window,
-            threshold,
-            self.bias_time_s,
-        )))
+        Ok(Box::new(
+            ZeroRateGatedMean::new(window, threshold, self.bias_time_s).with_faults(
+                FaultMonitor::new(self.faults.clone(), context.full_scale_dps),
+            ),
+        ))
     }
 }
 

@@ -265,10 +265,11 @@ impl raig_core::NoiseModel for Opaque {
         span: raig_core::WindowSpan,
         rates_dps: &[f64],
         biases_dps: &[f64],
+        active: &[bool],
         out: &mut [f64],
     ) {
         self.0
-            .add_log_likelihood(grid, span, rates_dps, biases_dps, out);
+            .add_log_likelihood(grid, span, rates_dps, biases_dps, active, out);
     }
 }
 

@@ -602,10 +602,11 @@ pub fn write_csv(path: &Path, recording: &Recording) -> Result<(), CsvError> {
         path: origin.clone(),
         source,
     };
-    let file = File::create(path).map_err(io_error)?;
+    let file = crate::atomic::AtomicFile::create(path).map_err(io_error)?;
     let mut writer = BufWriter::with_capacity(1 << 20, file);
     write_csv_to(&mut writer, recording).map_err(io_error)?;
-    writer.flush().map_err(io_error)
+    let file = writer.into_inner().map_err(|e| io_error(e.into_error()))?;
+    file.commit().map_err(io_error)
 }
 
 /// Write `recording` as CSV to any writer (see [`write_csv`]). Floats use the shortest text
@@ -676,7 +677,7 @@ pub fn write_columns_csv(path: &Path, names: &[&str], columns: &[&[f64]]) -> Res
         path: origin.clone(),
         source,
     };
-    let file = File::create(path).map_err(io_error)?;
+    let file = crate::atomic::AtomicFile::create(path).map_err(io_error)?;
     let mut writer = BufWriter::new(file);
     let mut line = names.join(",").into_bytes();
     line.push(b'\n');
@@ -693,5 +694,6 @@ pub fn write_columns_csv(path: &Path, names: &[&str], columns: &[&[f64]]) -> Res
         line.push(b'\n');
         writer.write_all(&line).map_err(io_error)?;
     }
-    writer.flush().map_err(io_error)
+    let file = writer.into_inner().map_err(|e| io_error(e.into_error()))?;
+    file.commit().map_err(io_error)
 }

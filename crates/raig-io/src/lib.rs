@@ -1,11 +1,14 @@
 //! raig-io: recordings in and out of files. CSV with a header row, columns chosen by name or
 //! glob, a unit scale into deg/s, optional truth columns, and errors that name the file, line
-//! and column. Writers emit plain CSV that pandas and numpy read as is.
+//! and column. Writers emit plain CSV that pandas and numpy read as is, atomically (`atomic`).
+//! The simulator of the paper's testbed (`sim`) makes recordings of the same shape.
 
+pub mod atomic;
 pub mod csv_io;
 pub mod sim;
 pub mod writer;
 
+pub use atomic::{AtomicFile, refuse_same_file, write_atomic};
 pub use csv_io::{
     ColumnSelection, CsvError, ReadReport, TimeGap, read_csv, read_csv_from, write_columns_csv,
     write_csv, write_csv_to,

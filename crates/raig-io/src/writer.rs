@@ -44,6 +44,7 @@ enum Sink {
 /// Writes frames of a recording to `.csv` or `.npy`.
 pub struct RecordingWriter {
     path: PathBuf,
+    temp: tempfile::TempPath,
     sink: Sink,
     columns: usize,
     row: Vec<f64>,
@@ -78,7 +79,9 @@ impl RecordingWriter {
             units.push("deg/s".into());
             units.push("deg".into());
         }
-        let file = File::create(path).map_err(io(path))?;
+        let (file, temp, _) = crate::atomic::AtomicFile::create(path)
+            .map_err(io(path))?
+            .into_parts();
         let out = BufWriter::with_capacity(1 << 20, file);
         let is_npy = path
             .extension()
@@ -94,7 +97,8 @@ impl RecordingWriter {
                 path: sidecar_path(path).display().to_string(),
                 source: std::io::Error::other(e),
             })?;
-            std::fs::write(sidecar_path(path), text).map_err(io(&sidecar_path(path)))?;
+            crate::atomic::write_atomic(&sidecar_path(path), text.as_bytes())
+                .map_err(io(&sidecar_path(path)))?;
             let writer = npyz::WriteOptions::new()
                 .default_dtype()
                 .shape(&[rows, columns.len() as u64])
@@ -109,6 +113,7 @@ impl RecordingWriter {
         };
         Ok(Self {
             path: path.to_path_buf(),
+            temp,
             sink,
             columns: columns.len(),
             row: Vec::with_capacity(columns.len()),
@@ -171,22 +176,27 @@ impl RecordingWriter {
         Ok(())
     }
 
-    /// Flush and close; checks that a `.npy` got every row its header declared.
+    /// Flush and close, then rename into place (until then the target is untouched; a writer
+    /// dropped unfinished leaves no file); checks that a `.npy` got every row its header
+    /// declared.
     pub fn finish(self) -> Result<(), CsvError> {
+        let path = self.path.clone();
+        let temp = self.temp;
         match self.sink {
-            Sink::Csv(mut out) => out.flush().map_err(io(&self.path)),
+            Sink::Csv(mut out) => out.flush().map_err(io(&path))?,
             Sink::Npy(w) => {
                 if let Some(left) = self.rows_left
                     && left > 0
                 {
                     return Err(CsvError::Io {
-                        path: self.path.display().to_string(),
+                        path: path.display().to_string(),
                         source: std::io::Error::other(format!("{left} rows missing from the .npy")),
                     });
                 }
-                w.finish().map_err(io(&self.path))
+                w.finish().map_err(io(&path))?
             }
         }
+        crate::atomic::commit_path(temp, &path).map_err(io(&path))
     }
 }
 

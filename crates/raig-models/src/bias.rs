@@ -35,14 +35,21 @@ impl BiasModel for CalibratedBias {
         _grid: &RateGrid,
         _span: WindowSpan,
         _rates_dps: &[f64],
+        _active: &[bool],
         _dt_s: f64,
         _out: &mut [f64],
     ) {
     }
 
-    fn update(&mut self, _rates_dps: &[f64], _estimate_rate_dps: f64, _dt_s: f64) {}
+    fn update(&mut self, _rates_dps: &[f64], _learn: &[bool], _estimate_rate_dps: f64, _dt_s: f64) {
+    }
 
-    fn quadratic_log_likelihood(&self, _rates_dps: &[f64], _dt_s: f64) -> Option<Quadratic> {
+    fn quadratic_log_likelihood(
+        &self,
+        _rates_dps: &[f64],
+        _active: &[bool],
+        _dt_s: f64,
+    ) -> Option<Quadratic> {
         Some(Quadratic::FLAT)
     }
 }
@@ -78,13 +85,14 @@ mod tests {
     fn holds_the_calibration() {
         let mut model = CalibratedBias::new(2);
         model.reset(&[0.5, -0.25]);
-        model.update(&[10.0, 10.0], 3.0, 0.01);
+        model.update(&[10.0, 10.0], &[true, true], 3.0, 0.01);
         assert_eq!(model.biases_dps(), &[0.5, -0.25]);
         let mut out = vec![1.0; 4];
         model.add_log_likelihood(
             &RateGrid::default(),
             WindowSpan { start: 0, len: 4 },
             &[0.0, 0.0],
+            &[true, true],
             0.01,
             &mut out,
         );
@@ -130,17 +138,22 @@ impl RandomWalkBias {
         (-dt_s / self.smoothing_s).exp()
     }
 
-    /// `sum_i (g (c_i - x))^2 / (2 s^2)` with `c_i = z_i - b_i`: a Gaussian in x around
-    /// mean(c).
-    fn quadratic(&self, rates_dps: &[f64], dt_s: f64) -> Quadratic {
+    /// `sum_i (g (c_i - x))^2 / (2 s^2)` over the active gyros, with `c_i = z_i - b_i`: a
+    /// Gaussian in x around their mean(c).
+    fn quadratic(&self, rates_dps: &[f64], active: &[bool], dt_s: f64) -> Quadratic {
         let g = (1.0 - self.keep(dt_s)) / dt_s;
-        let n = rates_dps.len() as f64;
-        let mean_c = rates_dps
-            .iter()
-            .zip(&self.biases_dps)
-            .map(|(z, b)| z - b)
-            .sum::<f64>()
-            / n;
+        let (mut n, mut sum) = (0usize, 0.0);
+        for ((z, b), a) in rates_dps.iter().zip(&self.biases_dps).zip(active) {
+            if *a {
+                n += 1;
+                sum += z - b;
+            }
+        }
+        if n == 0 {
+            return Quadratic::FLAT;
+        }
+        let n = n as f64;
+        let mean_c = sum / n;
         Quadratic {
             curvature: n * g * g / (self.sigma_b_dps_per_s * self.sigma_b_dps_per_s),
             centre_dps: mean_c,
@@ -164,24 +177,32 @@ impl BiasModel for RandomWalkBias {
         grid: &RateGrid,
         span: WindowSpan,
         rates_dps: &[f64],
+        active: &[bool],
         dt_s: f64,
         out: &mut [f64],
     ) {
-        let q = self.quadratic(rates_dps, dt_s);
+        let q = self.quadratic(rates_dps, active, dt_s);
         for (k, o) in out.iter_mut().enumerate() {
             let d = grid.rate_dps(span.start + k) - q.centre_dps;
             *o -= 0.5 * q.curvature * d * d;
         }
     }
 
-    fn quadratic_log_likelihood(&self, rates_dps: &[f64], dt_s: f64) -> Option<Quadratic> {
-        Some(self.quadratic(rates_dps, dt_s))
+    fn quadratic_log_likelihood(
+        &self,
+        rates_dps: &[f64],
+        active: &[bool],
+        dt_s: f64,
+    ) -> Option<Quadratic> {
+        Some(self.quadratic(rates_dps, active, dt_s))
     }
 
-    fn update(&mut self, rates_dps: &[f64], estimate_rate_dps: f64, dt_s: f64) {
+    fn update(&mut self, rates_dps: &[f64], learn: &[bool], estimate_rate_dps: f64, dt_s: f64) {
         let keep = self.keep(dt_s);
-        for (b, z) in self.biases_dps.iter_mut().zip(rates_dps) {
-            *b = keep * *b + (1.0 - keep) * (z - estimate_rate_dps);
+        for ((b, z), l) in self.biases_dps.iter_mut().zip(rates_dps).zip(learn) {
+            if *l {
+                *b = keep * *b + (1.0 - keep) * (z - estimate_rate_dps);
+            }
         }
     }
 }

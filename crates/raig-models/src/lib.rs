@@ -15,7 +15,7 @@ pub use bias::{
 };
 pub use learned::{LearnedMotion, LearnedMotionConfig, LearnedMotionError};
 pub use motion::{Uninformative, UninformativeConfig, ZeroVelocity, ZeroVelocityConfig};
-pub use noise::{GaussianNoise, GaussianNoiseConfig};
+pub use noise::{GaussianNoise, GaussianNoiseConfig, StudentTNoise, StudentTNoiseConfig};
 pub use window::{FullGrid, FullGridConfig, PrefilterWindow, PrefilterWindowConfig};
 
 /// Does nothing but guarantees this crate is linked, so that its typetag model registrations

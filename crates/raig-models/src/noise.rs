@@ -51,27 +51,44 @@ impl NoiseModel for GaussianNoise {
         span: WindowSpan,
         rates_dps: &[f64],
         biases_dps: &[f64],
+        active: &[bool],
         out: &mut [f64],
     ) {
-        let q = self.quadratic(rates_dps, biases_dps);
+        let q = self.quadratic(rates_dps, biases_dps, active);
         for (k, o) in out.iter_mut().enumerate() {
             let d = grid.rate_dps(span.start + k) - q.centre_dps;
             *o -= 0.5 * q.curvature * d * d;
         }
     }
 
-    fn quadratic_log_likelihood(&self, rates_dps: &[f64], biases_dps: &[f64]) -> Option<Quadratic> {
-        Some(self.quadratic(rates_dps, biases_dps))
+    fn quadratic_log_likelihood(
+        &self,
+        rates_dps: &[f64],
+        biases_dps: &[f64],
+        active: &[bool],
+    ) -> Option<Quadratic> {
+        Some(self.quadratic(rates_dps, biases_dps, active))
     }
 }
 
 impl GaussianNoise {
-    /// `sum_i w_i (c_i - x)^2 = A (x - mu)^2 + const`, `A = sum w_i`, `mu = sum w_i c_i / A`.
-    fn quadratic(&self, rates_dps: &[f64], biases_dps: &[f64]) -> Quadratic {
+    /// `sum_i w_i (c_i - x)^2 = A (x - mu)^2 + const` over the active gyros, `A = sum w_i`,
+    /// `mu = sum w_i c_i / A` (flat when none is active).
+    fn quadratic(&self, rates_dps: &[f64], biases_dps: &[f64], active: &[bool]) -> Quadratic {
         let (mut a, mut b) = (0.0, 0.0);
-        for ((z, bias), w) in rates_dps.iter().zip(biases_dps).zip(&self.inverse_variance) {
-            a += w;
-            b += w * (z - bias);
+        for (((z, bias), w), on) in rates_dps
+            .iter()
+            .zip(biases_dps)
+            .zip(&self.inverse_variance)
+            .zip(active)
+        {
+            if *on {
+                a += w;
+                b += w * (z - bias);
+            }
+        }
+        if a == 0.0 {
+            return Quadratic::FLAT;
         }
         Quadratic {
             curvature: a,
@@ -113,5 +130,178 @@ impl NoiseModelConfig for GaussianNoiseConfig {
         Ok(raig_core::GaussianNoiseForm {
             sigma_dps: self.sigma_dps,
         })
+    }
+}
+
+/// Heavy-tailed noise per gyro (Student-t with `nu` degrees of freedom and scale `sigma_i`):
+/// `log P(z | x) = -(nu + 1) / 2 sum_i ln(1 + (z_i - b_i - x)^2 / (nu sigma_i^2))`. A reading
+/// far from the others costs only the log of its distance, so one wild gyro moves the estimate
+/// little (the Gaussian's cost grows with the square). Not a quadratic in the rate: a window
+/// costs `n x window` logarithms.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StudentTNoise {
+    nu: f64,
+    fixed_sigma_dps: Option<f64>,
+    inverse_scale2: Vec<f64>,
+}
+
+impl StudentTNoise {
+    /// Student-t noise with `nu` degrees of freedom; scale `fixed_sigma_dps` for every gyro or,
+    /// when `None`, each gyro's calibration standard deviation.
+    pub fn new(n_gyros: usize, nu: f64, fixed_sigma_dps: Option<f64>) -> Self {
+        let s = fixed_sigma_dps.unwrap_or(1.0);
+        Self {
+            nu,
+            fixed_sigma_dps,
+            inverse_scale2: vec![1.0 / (s * s); n_gyros],
+        }
+    }
+}
+
+impl NoiseModel for StudentTNoise {
+    fn reset(&mut self, init: &InitialConditions) {
+        self.inverse_scale2.clear();
+        match self.fixed_sigma_dps {
+            Some(s) => self.inverse_scale2.resize(init.n_gyros(), 1.0 / (s * s)),
+            None => self
+                .inverse_scale2
+                .extend(init.noise_std_dps.iter().map(|s| 1.0 / s.max(1e-6).powi(2))),
+        }
+    }
+
+    fn add_log_likelihood(
+        &self,
+        grid: &RateGrid,
+        span: WindowSpan,
+        rates_dps: &[f64],
+        biases_dps: &[f64],
+        active: &[bool],
+        out: &mut [f64],
+    ) {
+        let half = 0.5 * (self.nu + 1.0);
+        let inv_nu = 1.0 / self.nu;
+        for i in 0..rates_dps.len() {
+            if !active[i] {
+                continue;
+            }
+            let c = rates_dps[i] - biases_dps[i];
+            let w = self.inverse_scale2[i] * inv_nu;
+            for (k, o) in out.iter_mut().enumerate() {
+                let d = c - grid.rate_dps(span.start + k);
+                *o -= half * (d * d * w).ln_1p();
+            }
+        }
+    }
+}
+
+/// Config of [`StudentTNoise`] (TOML: `type = "student-t"`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudentTNoiseConfig {
+    /// Degrees of freedom (small: heavy tails; large: close to Gaussian). Default 4.
+    #[serde(default = "default_nu")]
+    pub nu: f64,
+    /// Scale shared by all gyros, deg/s; absent: each gyro's calibration standard deviation.
+    #[serde(default)]
+    pub sigma_dps: Option<f64>,
+}
+
+fn default_nu() -> f64 {
+    4.0
+}
+
+impl Default for StudentTNoiseConfig {
+    fn default() -> Self {
+        Self {
+            nu: default_nu(),
+            sigma_dps: None,
+        }
+    }
+}
+
+#[typetag::serde(name = "student-t")]
+impl NoiseModelConfig for StudentTNoiseConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        require_positive("nu", self.nu, "degrees of freedom")?;
+        match self.sigma_dps {
+            Some(s) => require_positive("sigma_dps", s, "deg/s"),
+            None => Ok(()),
+        }
+    }
+
+    fn build(&self, context: &BuildContext) -> Result<Box<dyn NoiseModel>, ConfigError> {
+        self.validate()?;
+        Ok(Box::new(StudentTNoise::new(
+            context.n_gyros,
+            self.nu,
+            self.sigma_dps,
+        )))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The argmax over a fine grid of the noise term alone.
+    fn best_rate(model: &dyn NoiseModel, rates: &[f64]) -> f64 {
+        let grid = RateGrid::symmetric(20.0, 0.01).unwrap();
+        let span = grid.full_span();
+        let mut out = vec![0.0; span.len];
+        let active = vec![true; rates.len()];
+        model.add_log_likelihood(
+            &grid,
+            span,
+            rates,
+            &vec![0.0; rates.len()],
+            &active,
+            &mut out,
+        );
+        let k = (0..out.len())
+            .max_by(|a, b| out[*a].total_cmp(&out[*b]))
+            .unwrap();
+        grid.rate_dps(k)
+    }
+
+    #[test]
+    fn one_wild_gyro_moves_student_t_little_and_gaussian_much() {
+        let init = InitialConditions::zero_bias(10, 0.1, 0.01);
+        let mut t = StudentTNoise::new(10, 4.0, None);
+        t.reset(&init);
+        let mut g = GaussianNoise::new(10, None);
+        g.reset(&init);
+        let mut rates = vec![1.0; 10];
+        rates[3] = 15.0;
+        // The Gaussian's optimum is the mean, 2.4; the Student-t stays at the nine others' 1.0.
+        assert!((best_rate(&g, &rates) - 2.4).abs() < 0.011);
+        assert!(
+            (best_rate(&t, &rates) - 1.0).abs() < 0.011,
+            "{}",
+            best_rate(&t, &rates)
+        );
+    }
+
+    #[test]
+    fn inactive_gyros_do_not_enter() {
+        let init = InitialConditions::zero_bias(3, 0.1, 0.01);
+        let mut g = GaussianNoise::new(3, None);
+        g.reset(&init);
+        let q = g
+            .quadratic_log_likelihood(&[1.0, 2.0, 100.0], &[0.0; 3], &[true, true, false])
+            .unwrap();
+        assert!((q.centre_dps - 1.5).abs() < 1e-12);
+        let flat = g
+            .quadratic_log_likelihood(&[1.0, 2.0, 100.0], &[0.0; 3], &[false; 3])
+            .unwrap();
+        assert_eq!(flat, Quadratic::FLAT);
+    }
+
+    #[test]
+    fn student_t_config_names_its_keys() {
+        let bad = StudentTNoiseConfig {
+            nu: 0.0,
+            sigma_dps: None,
+        };
+        assert!(bad.validate().unwrap_err().to_string().contains("nu"));
     }
 }

@@ -218,7 +218,7 @@ fn calibration_dict<'py>(
 
 /// Fuse a whole recording (the native half of `raig.filter`).
 #[pyfunction]
-#[pyo3(signature = (rates, t, rate_hz, filter, motion, config_toml, config_origin, overrides, calibration_s, sampling))]
+#[pyo3(signature = (rates, t, rate_hz, filter, motion, config_toml, config_origin, overrides, calibration_s, sampling, full_scale_dps=None))]
 #[allow(clippy::too_many_arguments)]
 fn filter_batch<'py>(
     py: Python<'py>,
@@ -232,6 +232,7 @@ fn filter_batch<'py>(
     overrides: Option<&Bound<'py, PyDict>>,
     calibration_s: f64,
     sampling: &str,
+    full_scale_dps: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let config = config_from(filter, motion, config_toml, config_origin, overrides)?;
     let sampling = sampling_from(sampling)?;
@@ -246,6 +247,7 @@ fn filter_batch<'py>(
             &recording,
             Seconds(calibration_s),
             sampling,
+            full_scale_dps,
         )
         .map_err(|e| value_error(&e))
     })?;
@@ -283,6 +285,7 @@ struct NativeFilter {
     calibration_s: f64,
     sampling: RateSampling,
     sample_period_s: Option<f64>,
+    full_scale_dps: Option<f64>,
     running: Mutex<Option<Running>>,
 }
 
@@ -331,7 +334,7 @@ impl NativeFilter {
 #[pymethods]
 impl NativeFilter {
     #[new]
-    #[pyo3(signature = (n_gyros, rate_hz, filter, motion, config_toml, config_origin, overrides, calibration_s, sampling, sample_period_s))]
+    #[pyo3(signature = (n_gyros, rate_hz, filter, motion, config_toml, config_origin, overrides, calibration_s, sampling, sample_period_s, full_scale_dps=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         n_gyros: usize,
@@ -344,6 +347,7 @@ impl NativeFilter {
         calibration_s: f64,
         sampling: &str,
         sample_period_s: Option<f64>,
+        full_scale_dps: Option<f64>,
     ) -> PyResult<Self> {
         if n_gyros == 0 {
             return Err(PyValueError::new_err(
@@ -360,6 +364,7 @@ impl NativeFilter {
             calibration_s,
             sampling: sampling_from(sampling)?,
             sample_period_s,
+            full_scale_dps,
             running: Mutex::new(None),
         })
     }
@@ -383,6 +388,7 @@ impl NativeFilter {
                 &recording,
                 Seconds(self.calibration_s),
                 self.sample_period_s,
+                self.full_scale_dps,
             )
             .map_err(|e: FuseError| value_error(&e))
         })?;

@@ -53,7 +53,7 @@ fn write_or_print(path: Option<&Path>, text: &str) -> anyhow::Result<()> {
     match path {
         Some(path) => {
             ensure_parent(path)?;
-            std::fs::write(path, text)
+            raig_io::write_atomic(path, text.as_bytes())
                 .with_context(|| format!("cannot write {}", path.display()))?;
             eprintln!("wrote {}", path.display());
         }
@@ -216,8 +216,8 @@ fn write_allan_csv(
 ) -> anyhow::Result<()> {
     use std::io::Write;
     ensure_parent(path)?;
-    let file =
-        std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    let file = raig_io::AtomicFile::create(path)
+        .with_context(|| format!("cannot create {}", path.display()))?;
     let mut w = std::io::BufWriter::new(file);
     let mut header = vec![
         "gyro".to_string(),
@@ -268,7 +268,7 @@ fn write_allan_csv(
             writeln!(w, "{row}")?;
         }
     }
-    w.flush()?;
+    w.into_inner().map_err(|e| e.into_error())?.commit()?;
     Ok(())
 }
 

@@ -70,6 +70,12 @@ pub fn parse_seconds(text: &str) -> Result<raig_core::Seconds, String> {
 }
 
 /// Make sure an output path's folder exists.
+/// Refuse an output that is the run's input (through symlinks too), then make its folder.
+pub fn ensure_output(input: &Path, output: &Path) -> anyhow::Result<()> {
+    raig_io::refuse_same_file(input, output)?;
+    ensure_parent(output)
+}
+
 pub fn ensure_parent(path: &Path) -> anyhow::Result<()> {
     if let Some(parent) = path.parent()
         && !parent.as_os_str().is_empty()

@@ -7,8 +7,8 @@ use clap::{Args, ValueEnum};
 use raig_core::config::apply_overrides;
 use raig_core::{RateSampling, Seconds};
 
-use super::columns::{ColumnArgs, ensure_parent, parse_seconds};
-use raig_bench::fuse::{FilterChoice, fuse_observed, output_columns};
+use super::columns::{ColumnArgs, ensure_output, ensure_parent, parse_seconds};
+use raig_bench::fuse::{FilterChoice, fault_summary, fuse_observed, output_columns};
 use raig_bench::registry;
 
 /// How logged values relate to the motion (sets the heading integration rule).
@@ -45,6 +45,11 @@ pub struct FilterArgs {
     /// (e.g. 30s, 1min). It must end before the platform first moves.
     #[arg(long, default_value = "30s", value_parser = parse_seconds, value_name = "DURATION")]
     calibration: Seconds,
+    /// The gyros' full scale, deg/s: a reading within 1% of it is saturated and carries no
+    /// information beyond "at least this fast". Default: the data's clipping level when the
+    /// readings are obviously clipped (held at their extreme), else none.
+    #[arg(long, value_name = "DPS")]
+    full_scale: Option<f64>,
     /// How to integrate the heading.
     #[arg(long, value_enum, default_value = "instantaneous")]
     sampling: SamplingArg,
@@ -81,6 +86,10 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         overrides: &args.set,
     };
     let config = choice.config()?;
+    ensure_output(&args.columns.input, &args.output)?;
+    if let Some(path) = &args.config {
+        ensure_output(path, &args.output)?;
+    }
 
     let (recording, _) = args.columns.read()?;
     let sampling = match args.sampling {
@@ -100,6 +109,7 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         &recording,
         args.calibration,
         sampling,
+        args.full_scale,
         |k, frame, estimate, filter| {
             if let Some(log) = &rerun_log
                 && log_error.is_none()
@@ -113,6 +123,9 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
     for warning in &fused.calibration.warnings {
         eprintln!("warning: {}: {warning}", args.columns.input.display());
     }
+    for line in fault_summary(&fused.output.diagnostics, recording.gyro_names()) {
+        eprintln!("faults: {line}");
+    }
     if let Some(e) = log_error {
         anyhow::bail!(e);
     }
@@ -121,7 +134,6 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         eprintln!("wrote {}", path.display());
     }
 
-    ensure_parent(&args.output)?;
     let (names, columns) = output_columns(&fused.output);
     raig_io::write_columns_csv(&args.output, &names, &columns)?;
     eprintln!(

@@ -8,7 +8,7 @@ use clap::Args;
 use raig_core::RateGrid;
 use raig_models::LearnedMotion;
 
-use super::columns::{ColumnArgs, ensure_parent};
+use super::columns::{ColumnArgs, ensure_output};
 use raig_bench::plot::learned_motion_map;
 
 /// Arguments of `raig train-motion`.
@@ -47,7 +47,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
         args.kernel,
         &args.columns.input.display().to_string(),
     )?;
-    ensure_parent(&args.output)?;
+    ensure_output(&args.columns.input, &args.output)?;
     model.save(&args.output)?;
     eprintln!(
         "trained on {} transitions of {}: {} bins of {} deg/s, P(stay at 0) = {:.4}; wrote {}",

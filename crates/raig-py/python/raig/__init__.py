@@ -160,6 +160,7 @@ def filter(
     *,
     motion: str | None = None,
     sampling: str = "instantaneous",
+    full_scale_dps: float | None = None,
     **overrides: Any,
 ) -> FilterResult:
     """Fuse a recording of ``n`` gyros into one rate and heading.
@@ -185,6 +186,9 @@ def filter(
         ``learned:PATH``.
     sampling : str
         ``instantaneous`` (trapezoid heading) or ``interval-mean`` (rectangle sums).
+    full_scale_dps : float, optional
+        The gyros' full scale, deg/s (``raig filter --full-scale``): readings within 1% of it
+        are saturated and left out. Default: the data's clipping level when obviously clipped.
     **overrides
         Config keys as ``raig filter --set`` takes them, e.g. ``rho=-0.01``,
         ``noise__sigma_dps=0.05`` (``__`` stands for ``.``).
@@ -200,6 +204,7 @@ def filter(
         rates,
         t_array,
         *_native_choice(rate_hz, filter, motion, config, overrides, calibration_s, sampling),
+        None if full_scale_dps is None else float(full_scale_dps),
     )
     return FilterResult(
         t_s=out["t_s"],
@@ -238,6 +243,7 @@ class Filter:
         motion: str | None = None,
         sampling: str = "instantaneous",
         sample_period_s: float | None = None,
+        full_scale_dps: float | None = None,
         **overrides: Any,
     ) -> None:
         if not isinstance(n_gyros, (int, np.integer)) or isinstance(n_gyros, bool) or n_gyros < 1:
@@ -248,6 +254,7 @@ class Filter:
             int(n_gyros),
             *_native_choice(rate_hz, filter, motion, config, overrides, calibration_s, sampling),
             None if sample_period_s is None else float(sample_period_s),
+            None if full_scale_dps is None else float(full_scale_dps),
         )
         self.calibration: dict[str, Any] | None = None
 

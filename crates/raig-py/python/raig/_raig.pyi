@@ -19,6 +19,7 @@ def filter_batch(
     overrides: dict[str, bool | int | float | str] | None,
     calibration_s: float,
     sampling: str,
+    full_scale_dps: float | None = None,
 ) -> dict[str, Any]: ...
 
 class NativeFilter:
@@ -34,6 +35,7 @@ class NativeFilter:
         calibration_s: float,
         sampling: str,
         sample_period_s: float | None,
+        full_scale_dps: float | None = None,
     ) -> None: ...
     def calibrate(
         self, block: npt.NDArray[np.float64], t: npt.NDArray[np.float64] | None = None

@@ -1,0 +1,694 @@
+//! Sensor faults, one monitor every filter shares: saturation (a reading at the sensor's full
+//! scale), stuck gyros (no calibration variance, or a reading frozen while the others move) and
+//! bias jumps or wild readings (a residual test against the other gyros). A faulty gyro is left
+//! out of that step's estimate and bias update and readmitted once it passes the tests again;
+//! each fault interval is kept for the diagnostics.
+//!
+//! The residual test is the parity idea of redundant-IMU fault detection reduced to one axis:
+//! with every gyro measuring the same rate, `r_i = (z_i - b_i) - median_j (z_j - b_j)` is white
+//! noise of variance `sigma_i^2 (1 + pi / (2 m))` (the median of `m` gyros has variance
+//! `pi sigma^2 / (2 m)`) for a healthy gyro. Two statistics are tested against the normal
+//! quantile `k` that a healthy gyro exceeds with probability `false_alarm` per frame:
+//!
+//! - the residual itself (`|r_i| > k s_i`, a wild reading), and
+//! - its exponential average over `jump_time_s` (`|e_i| > k s_i sqrt(l / (2 - l))`, with
+//!   `l = 1 - exp(-dt / jump_time_s)`, a bias jump too small to see in one frame).
+//!
+//! Both thresholds add `scale_factor_tolerance * |rate| + time_skew_s * |d rate / dt|` (gyros
+//! that disagree by their scale factors during fast motion, or that are sampled a little apart
+//! while the rate changes, are not faulty; rate and acceleration are envelopes that remember
+//! the last `motion_memory_s`), and the averaged one adds `jump_min_dps` (slow bias drift of a
+//! filter with fixed biases is not a jump) and is only updated while that allowance is within
+//! the noise. On the MIMU4444 board of
+//! `shared/data` (eight chips, uncalibrated) the residuals during motion average
+//! `0.009 |rate| + 0.00016 s |d rate / dt|`; the defaults allow about three times that.
+
+// Per-gyro state lives in parallel vectors indexed by gyro; index loops read clearer here.
+#![allow(clippy::needless_range_loop)]
+
+use raig_core::config::{require_non_negative, require_positive};
+use raig_core::{ConfigError, FilterDiagnostics, InitialConditions};
+use serde::{Deserialize, Serialize};
+use statrs::distribution::{ContinuousCDF, Normal};
+
+/// Fault handling settings (TOML: the `faults` table of every filter config).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FaultConfig {
+    /// Whether faults are detected and excluded (false: every gyro is used every frame, the
+    /// paper's filters as published).
+    pub enabled: bool,
+    /// Probability per frame that a healthy gyro fails a residual test.
+    pub false_alarm: f64,
+    /// Averaging time of the bias-jump test, s.
+    pub jump_time_s: f64,
+    /// Smallest averaged residual that counts as a bias jump, deg/s.
+    pub jump_min_dps: f64,
+    /// Relative disagreement allowed between gyros at rate (scale factor and misalignment).
+    pub scale_factor_tolerance: f64,
+    /// Sampling-time difference allowed between gyros, s: at angular acceleration `a` their
+    /// readings may differ by `a * time_skew_s`.
+    pub time_skew_s: f64,
+    /// How long the tolerances remember the motion, s: the rate and acceleration they scale
+    /// are envelopes decaying with this time constant, since a filter's bias estimates lag
+    /// the motion (the RAIG filter's implicit biases are smoothed over seconds) and keep part
+    /// of the gyros' disagreement for about as long.
+    pub motion_memory_s: f64,
+    /// A reading frozen this long while the others move means a stuck gyro, s.
+    pub stuck_time_s: f64,
+    /// A faulty gyro passes every test this long before it is readmitted, s.
+    pub recover_time_s: f64,
+    /// A reading within this fraction of the full scale counts as saturated (a 16-bit
+    /// converter's last code lies just below its nominal range: 32767 / 16.4 = 1998 deg/s).
+    pub saturation_margin: f64,
+}
+
+impl Default for FaultConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            false_alarm: 1e-6,
+            jump_time_s: 1.0,
+            jump_min_dps: 0.05,
+            scale_factor_tolerance: 0.03,
+            time_skew_s: 0.002,
+            motion_memory_s: 10.0,
+            stuck_time_s: 0.5,
+            recover_time_s: 1.0,
+            saturation_margin: 0.01,
+        }
+    }
+}
+
+impl FaultConfig {
+    /// Every value usable; errors name the key (relative to the `faults` table).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if !(self.false_alarm > 0.0 && self.false_alarm < 0.5) {
+            return Err(ConfigError::invalid(
+                "false_alarm",
+                "a probability in (0, 0.5)",
+                self.false_alarm,
+            ));
+        }
+        require_positive("jump_time_s", self.jump_time_s, "s")?;
+        require_non_negative("jump_min_dps", self.jump_min_dps, "deg/s")?;
+        require_non_negative("scale_factor_tolerance", self.scale_factor_tolerance, "")?;
+        require_non_negative("time_skew_s", self.time_skew_s, "s")?;
+        require_non_negative("motion_memory_s", self.motion_memory_s, "s")?;
+        require_positive("stuck_time_s", self.stuck_time_s, "s")?;
+        require_non_negative("recover_time_s", self.recover_time_s, "s")?;
+        if !(0.0..0.5).contains(&self.saturation_margin) {
+            return Err(ConfigError::invalid(
+                "saturation_margin",
+                "a fraction in [0, 0.5)",
+                self.saturation_margin,
+            ));
+        }
+        Ok(())
+    }
+
+    /// The normal quantile a healthy gyro exceeds with probability `false_alarm` (two-sided).
+    pub fn threshold_sigmas(&self) -> f64 {
+        let normal = Normal::standard();
+        normal.inverse_cdf(1.0 - 0.5 * self.false_alarm)
+    }
+}
+
+/// Why a gyro was left out.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FaultKind {
+    /// No variance over the calibration, or a reading frozen while the others moved.
+    Stuck,
+    /// A residual beyond the test (a wild reading or a bias jump).
+    Residual,
+}
+
+impl FaultKind {
+    /// The name used in diagnostics.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Stuck => "stuck",
+            Self::Residual => "residual",
+        }
+    }
+}
+
+/// One interval during which a gyro was excluded.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FaultInterval {
+    /// Index of the gyro (its column among the selected gyros).
+    pub gyro: usize,
+    /// Why it was excluded (the first test it failed).
+    pub kind: FaultKind,
+    /// Time since the filter's reset when the fault was detected, s.
+    pub start_s: f64,
+    /// When it was readmitted, s; `None`: still excluded at the end of the run.
+    pub end_s: Option<f64>,
+}
+
+/// At most this many intervals are listed; later ones are counted in the diagnostics.
+pub const MAX_LISTED_INTERVALS: usize = 4096;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Open {
+    kind: FaultKind,
+    interval: usize,
+    clean_s: f64,
+}
+
+/// What the monitor decided for one frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FaultStep {
+    /// Gyros used this frame (0 only when every gyro is saturated or stuck).
+    pub active: usize,
+    /// Gyros at their full scale this frame.
+    pub saturated: usize,
+    /// The median of the bias-corrected readings of the gyros that are neither saturated nor
+    /// stuck (all gyros' when none is left), deg/s: what the residual test compares with.
+    pub consensus_dps: f64,
+    /// The mean of the bias-corrected readings of the gyros that are neither saturated nor
+    /// stuck (all gyros' when none is left), deg/s: the rate to report when no gyro passes the
+    /// residual test (motion beyond the tolerances) or all are saturated.
+    pub fallback_dps: f64,
+}
+
+/// The fault monitor (see the module docs). Buffers are sized at `reset`; a check does not
+/// allocate.
+#[derive(Clone, Debug)]
+pub struct FaultMonitor {
+    config: FaultConfig,
+    k: f64,
+    full_scale_dps: Option<f64>,
+    sigma_dps: Vec<f64>,
+    average_dps: Vec<f64>,
+    last_reading: Vec<f64>,
+    frozen_s: Vec<f64>,
+    consensus_at_change: Vec<f64>,
+    open: Vec<Option<Open>>,
+    active: Vec<bool>,
+    saturated: Vec<bool>,
+    usable: Vec<bool>,
+    learn: Vec<bool>,
+    scratch: Vec<f64>,
+    previous_consensus_dps: f64,
+    rate_envelope_dps: f64,
+    acceleration_envelope_dps2: f64,
+    spread_dps: f64,
+    time_s: f64,
+    started: bool,
+    intervals: Vec<FaultInterval>,
+    unlisted: u64,
+    excluded_frames: Vec<u64>,
+    saturated_frames: Vec<u64>,
+    frames: u64,
+    frames_without_active: u64,
+}
+
+impl FaultMonitor {
+    /// A monitor with `config` for a sensor of `full_scale_dps` (none: no saturation test).
+    pub fn new(config: FaultConfig, full_scale_dps: Option<f64>) -> Self {
+        let k = config.threshold_sigmas();
+        Self {
+            config,
+            k,
+            full_scale_dps,
+            sigma_dps: Vec::new(),
+            average_dps: Vec::new(),
+            last_reading: Vec::new(),
+            frozen_s: Vec::new(),
+            consensus_at_change: Vec::new(),
+            open: Vec::new(),
+            active: Vec::new(),
+            saturated: Vec::new(),
+            usable: Vec::new(),
+            learn: Vec::new(),
+            scratch: Vec::new(),
+            previous_consensus_dps: f64::NAN,
+            rate_envelope_dps: 0.0,
+            acceleration_envelope_dps2: 0.0,
+            spread_dps: 0.0,
+            time_s: 0.0,
+            started: false,
+            intervals: Vec::new(),
+            unlisted: 0,
+            excluded_frames: Vec::new(),
+            saturated_frames: Vec::new(),
+            frames: 0,
+            frames_without_active: 0,
+        }
+    }
+
+    /// Whether detection is on.
+    pub fn enabled(&self) -> bool {
+        self.config.enabled
+    }
+
+    /// The full scale in use, deg/s.
+    pub fn full_scale_dps(&self) -> Option<f64> {
+        self.full_scale_dps
+    }
+
+    /// Forget everything; size the buffers for `init`'s gyros and take their noise levels. A
+    /// gyro without calibration variance starts out stuck.
+    pub fn reset(&mut self, init: &InitialConditions) {
+        let n = init.n_gyros();
+        let mut positive: Vec<f64> = init
+            .noise_std_dps
+            .iter()
+            .copied()
+            .filter(|s| s.is_finite() && *s > 0.0)
+            .collect();
+        positive.sort_by(f64::total_cmp);
+        let typical = positive.get(positive.len() / 2).copied().unwrap_or(1.0);
+        self.sigma_dps.clear();
+        self.sigma_dps.extend(init.noise_std_dps.iter().map(|s| {
+            if s.is_finite() && *s > 1e-3 * typical {
+                *s
+            } else {
+                typical
+            }
+        }));
+        for v in [
+            &mut self.average_dps,
+            &mut self.last_reading,
+            &mut self.frozen_s,
+            &mut self.consensus_at_change,
+            &mut self.scratch,
+        ] {
+            v.clear();
+            v.resize(n, 0.0);
+        }
+        self.last_reading.fill(f64::NAN);
+        self.open.clear();
+        self.open.resize(n, None);
+        for v in [
+            &mut self.active,
+            &mut self.saturated,
+            &mut self.usable,
+            &mut self.learn,
+        ] {
+            v.clear();
+            v.resize(n, true);
+        }
+        self.saturated.fill(false);
+        self.intervals.clear();
+        self.intervals.reserve(MAX_LISTED_INTERVALS);
+        self.unlisted = 0;
+        for v in [&mut self.excluded_frames, &mut self.saturated_frames] {
+            v.clear();
+            v.resize(n, 0);
+        }
+        self.frames = 0;
+        self.frames_without_active = 0;
+        self.time_s = 0.0;
+        self.started = false;
+        self.previous_consensus_dps = f64::NAN;
+        self.rate_envelope_dps = 0.0;
+        self.acceleration_envelope_dps2 = 0.0;
+        self.spread_dps = 0.0;
+        if self.config.enabled {
+            for (i, s) in init.noise_std_dps.iter().enumerate() {
+                if !(s.is_finite() && *s > 1e-3 * typical) {
+                    self.open_fault(i, FaultKind::Stuck);
+                }
+            }
+        }
+    }
+
+    fn open_fault(&mut self, gyro: usize, kind: FaultKind) {
+        let interval = self.intervals.len();
+        if interval < MAX_LISTED_INTERVALS {
+            self.intervals.push(FaultInterval {
+                gyro,
+                kind,
+                start_s: self.time_s,
+                end_s: None,
+            });
+        } else {
+            self.unlisted += 1;
+        }
+        self.open[gyro] = Some(Open {
+            kind,
+            interval,
+            clean_s: 0.0,
+        });
+    }
+
+    /// Decide which gyros this frame may use: `rates_dps` are the readings, `biases_dps` the
+    /// filter's current bias estimates, `dt_s` the time since the previous frame.
+    pub fn check(&mut self, rates_dps: &[f64], biases_dps: &[f64], dt_s: f64) -> FaultStep {
+        let n = rates_dps.len();
+        if self.started {
+            self.time_s += dt_s;
+        }
+        self.started = true;
+        self.frames += 1;
+        let full_scale = self
+            .full_scale_dps
+            .map(|f| f * (1.0 - self.config.saturation_margin));
+        let mut saturated = 0;
+        for i in 0..n {
+            let z = rates_dps[i];
+            // NaN compares false: a non-finite reading counts as saturated.
+            let sat = full_scale.is_some_and(|f| z.abs() >= f || z.is_nan());
+            self.saturated[i] = sat;
+            if sat {
+                saturated += 1;
+                self.saturated_frames[i] += 1;
+            }
+        }
+        if !self.config.enabled {
+            // The filters as published: every gyro, every frame (saturation is only counted).
+            self.active[..n].fill(true);
+            self.usable[..n].fill(true);
+            let consensus = median(&mut self.scratch, rates_dps, biases_dps, |_| true);
+            return self.finish(rates_dps, biases_dps, saturated, consensus);
+        }
+        // Frozen readings (bit-identical to the previous frame).
+        for i in 0..n {
+            let z = rates_dps[i];
+            if z == self.last_reading[i] {
+                self.frozen_s[i] += dt_s;
+            } else {
+                self.frozen_s[i] = 0.0;
+            }
+            self.last_reading[i] = z;
+        }
+        let stuck_time = self.config.stuck_time_s;
+        let consensus = {
+            let frozen = &self.frozen_s;
+            let saturated = &self.saturated;
+            let open = &self.open;
+            let candidate = |i: usize| {
+                let stuck =
+                    frozen[i] >= stuck_time && open[i].is_some_and(|o| o.kind == FaultKind::Stuck);
+                !(saturated[i] || stuck)
+            };
+            let c = median(&mut self.scratch, rates_dps, biases_dps, candidate);
+            if c.is_finite() {
+                c
+            } else {
+                median(&mut self.scratch, rates_dps, biases_dps, |_| true)
+            }
+        };
+        let m = self.usable.iter().filter(|u| **u).count().max(1) as f64;
+        let lambda = 1.0 - (-dt_s.max(0.0) / self.config.jump_time_s).exp();
+        let average_scale = (lambda / (2.0 - lambda)).sqrt();
+        let acceleration = if self.previous_consensus_dps.is_finite() && dt_s > 0.0 {
+            (consensus - self.previous_consensus_dps).abs() / dt_s
+        } else {
+            0.0
+        };
+        self.previous_consensus_dps = consensus;
+        let decay = if self.config.motion_memory_s > 0.0 {
+            (-dt_s.max(0.0) / self.config.motion_memory_s).exp()
+        } else {
+            0.0
+        };
+        self.rate_envelope_dps = consensus.abs().max(self.rate_envelope_dps * decay);
+        self.acceleration_envelope_dps2 = acceleration.max(self.acceleration_envelope_dps2 * decay);
+        let spread = self.config.scale_factor_tolerance * self.rate_envelope_dps
+            + self.config.time_skew_s * self.acceleration_envelope_dps2;
+        self.spread_dps = spread;
+        for i in 0..n {
+            let c = rates_dps[i] - biases_dps[i];
+            let s = self.sigma_dps[i] * (1.0 + std::f64::consts::FRAC_PI_2 / m).sqrt();
+            let instant_limit = self.k * s + spread;
+            let average_limit = self.k * s * average_scale + spread + self.config.jump_min_dps;
+            let r = c - consensus;
+            let mut residual_fault = false;
+            if !self.saturated[i] && r.is_finite() {
+                // The average follows only frames whose motion leaves the gyros agreeing to
+                // within their noise (a jump is judged while the platform is slow), and its
+                // input is Huber-limited: one wild reading cannot hold it up for long.
+                if spread <= self.k * s {
+                    let limited = r.clamp(-instant_limit, instant_limit);
+                    self.average_dps[i] += lambda * (limited - self.average_dps[i]);
+                }
+                residual_fault =
+                    r.abs() > instant_limit || self.average_dps[i].abs() > average_limit;
+            } else if !r.is_finite() {
+                residual_fault = true;
+            }
+            // Stuck: frozen while the consensus moved more than this gyro's noise allows.
+            if self.frozen_s[i] == 0.0 {
+                self.consensus_at_change[i] = consensus;
+            }
+            let stuck = self.frozen_s[i] >= stuck_time
+                && (consensus - self.consensus_at_change[i]).abs() > self.k * s;
+            let stuck = stuck
+                || (self.frozen_s[i] > 0.0
+                    && self.open[i].is_some_and(|o| o.kind == FaultKind::Stuck));
+            match self.open[i] {
+                None => {
+                    if stuck {
+                        self.open_fault(i, FaultKind::Stuck);
+                    } else if residual_fault {
+                        self.open_fault(i, FaultKind::Residual);
+                    }
+                }
+                Some(mut o) => {
+                    if stuck || residual_fault || self.saturated[i] {
+                        o.clean_s = 0.0;
+                        self.open[i] = Some(o);
+                    } else {
+                        o.clean_s += dt_s;
+                        if o.clean_s >= self.config.recover_time_s {
+                            if let Some(interval) = self.intervals.get_mut(o.interval) {
+                                interval.end_s = Some(self.time_s);
+                            }
+                            self.open[i] = None;
+                        } else {
+                            self.open[i] = Some(o);
+                        }
+                    }
+                }
+            }
+            let excluded = self.open[i].is_some();
+            self.active[i] = !excluded && !self.saturated[i];
+            self.usable[i] =
+                !self.saturated[i] && !self.open[i].is_some_and(|o| o.kind == FaultKind::Stuck);
+            if excluded {
+                self.excluded_frames[i] += 1;
+            }
+        }
+        self.finish(rates_dps, biases_dps, saturated, consensus)
+    }
+
+    fn finish(
+        &mut self,
+        rates_dps: &[f64],
+        biases_dps: &[f64],
+        saturated: usize,
+        consensus_dps: f64,
+    ) -> FaultStep {
+        let n = rates_dps.len();
+        let mut active = self.active[..n].iter().filter(|a| **a).count();
+        if active == 0 {
+            // The residual test rejected every gyro: the motion is beyond the tolerances (or
+            // most of the array failed at once); a test against the others means nothing then,
+            // so every gyro that is neither saturated nor stuck is used.
+            self.frames_without_active += 1;
+            for i in 0..n {
+                self.active[i] = self.usable[i];
+            }
+            active = self.active[..n].iter().filter(|a| **a).count();
+        }
+        let (mut sum, mut m, mut all) = (0.0, 0usize, 0.0);
+        for i in 0..n {
+            let c = rates_dps[i] - biases_dps[i];
+            all += c;
+            if self.usable[i] {
+                sum += c;
+                m += 1;
+            }
+        }
+        let fallback_dps = if m > 0 {
+            sum / m as f64
+        } else {
+            all / n.max(1) as f64
+        };
+        FaultStep {
+            active,
+            saturated,
+            consensus_dps,
+            fallback_dps,
+        }
+    }
+
+    /// Gyros used by the last check.
+    pub fn active(&self) -> &[bool] {
+        &self.active
+    }
+
+    /// Gyros at full scale in the last check.
+    pub fn saturated(&self) -> &[bool] {
+        &self.saturated
+    }
+
+    /// Gyros whose bias may be learnt from the last frame: neither saturated nor stuck (a gyro
+    /// excluded for its residual keeps learning its bias against the others' estimate, which
+    /// is how it recovers from a bias jump).
+    pub fn learnable(&self) -> &[bool] {
+        &self.usable
+    }
+
+    /// The gyros whose bias may be learnt from the last frame at the estimated rate
+    /// `rate_dps`: the active ones, and the ones excluded for their residual (a bias jump
+    /// recovers by learning the new bias against the others' estimate) only while the
+    /// disagreement the motion allows (`scale_factor_tolerance * |rate| + time_skew_s *
+    /// |d rate / dt|`) stays within the test's threshold (beyond it `b = z - rate` would absorb
+    /// scale-factor and timing error). Never a saturated or stuck gyro.
+    pub fn learnable_at(&mut self, rate_dps: f64) -> &[bool] {
+        if !self.config.enabled {
+            return &self.usable;
+        }
+        let spread = self
+            .spread_dps
+            .max(self.config.scale_factor_tolerance * rate_dps.abs());
+        for i in 0..self.usable.len() {
+            self.learn[i] =
+                self.usable[i] && (self.active[i] || spread <= self.k * self.sigma_dps[i]);
+        }
+        &self.learn
+    }
+
+    /// Per-gyro noise levels the tests use (the calibration's, a zero one replaced by the
+    /// median of the others), deg/s.
+    pub fn sigma_dps(&self) -> &[f64] {
+        &self.sigma_dps
+    }
+
+    /// The threshold in standard deviations of the residual tests.
+    pub fn threshold_sigmas(&self) -> f64 {
+        self.k
+    }
+
+    /// Every fault interval since `reset` (at most [`MAX_LISTED_INTERVALS`]).
+    pub fn intervals(&self) -> &[FaultInterval] {
+        &self.intervals
+    }
+
+    /// Add the monitor's counts to a filter's diagnostics: `faults.intervals`,
+    /// `faults.unlisted_intervals`, `faults.frames_all_rejected` (frames whose residual test rejected every gyro, which then
+    /// all entered), and per faulty gyro
+    /// `faults.gyro<i>.excluded_fraction`, `.saturated_fraction`, `.first_start_s`,
+    /// `.last_end_s` (absent while still excluded).
+    pub fn add_diagnostics(&self, d: &mut FilterDiagnostics) {
+        let frames = self.frames.max(1) as f64;
+        d.insert("faults.intervals".into(), self.intervals.len() as f64);
+        d.insert("faults.unlisted_intervals".into(), self.unlisted as f64);
+        d.insert(
+            "faults.frames_all_rejected".into(),
+            self.frames_without_active as f64,
+        );
+        for i in 0..self.excluded_frames.len() {
+            if self.excluded_frames[i] > 0 {
+                d.insert(
+                    format!("faults.gyro{i}.excluded_fraction"),
+                    self.excluded_frames[i] as f64 / frames,
+                );
+            }
+            if self.saturated_frames[i] > 0 {
+                d.insert(
+                    format!("faults.gyro{i}.saturated_fraction"),
+                    self.saturated_frames[i] as f64 / frames,
+                );
+            }
+        }
+        for interval in &self.intervals {
+            let key = format!("faults.gyro{}.first_start_s", interval.gyro);
+            d.entry(key).or_insert(interval.start_s);
+        }
+        for interval in self.intervals.iter().rev() {
+            if let Some(end) = interval.end_s {
+                let key = format!("faults.gyro{}.last_end_s", interval.gyro);
+                d.entry(key).or_insert(end);
+            }
+        }
+    }
+}
+
+/// Median of `z_i - b_i` over the gyros `keep` accepts (NaN when none).
+fn median(scratch: &mut [f64], rates: &[f64], biases: &[f64], keep: impl Fn(usize) -> bool) -> f64 {
+    let mut m = 0;
+    for i in 0..rates.len() {
+        let c = rates[i] - biases[i];
+        if keep(i) && c.is_finite() {
+            scratch[m] = c;
+            m += 1;
+        }
+    }
+    let values = &mut scratch[..m];
+    match m {
+        0 => f64::NAN,
+        _ => {
+            let (_, upper, _) = values.select_nth_unstable_by(m / 2, f64::total_cmp);
+            let upper = *upper;
+            if m % 2 == 1 {
+                upper
+            } else {
+                let lower = values[..m / 2]
+                    .iter()
+                    .copied()
+                    .fold(f64::NEG_INFINITY, f64::max);
+                0.5 * (lower + upper)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn init(sigmas: &[f64]) -> InitialConditions {
+        InitialConditions {
+            biases_dps: vec![0.0; sigmas.len()],
+            noise_std_dps: sigmas.to_vec(),
+            sample_period_s: 0.01,
+            residuals_dps: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn threshold_matches_the_false_alarm_rate() {
+        let c = FaultConfig::default();
+        // Phi^-1(1 - 5e-7) = 4.8916...
+        assert!((c.threshold_sigmas() - 4.8916).abs() < 1e-3);
+    }
+
+    #[test]
+    fn a_zero_variance_gyro_is_stuck_from_the_start() {
+        let mut m = FaultMonitor::new(FaultConfig::default(), None);
+        m.reset(&init(&[0.1, 0.0, 0.1]));
+        m.check(&[0.0, 0.0, 0.0], &[0.0; 3], 0.01);
+        assert_eq!(m.active(), &[true, false, true]);
+        assert_eq!(m.intervals()[0].gyro, 1);
+        assert_eq!(m.intervals()[0].kind, FaultKind::Stuck);
+    }
+
+    #[test]
+    fn saturation_uses_the_margin() {
+        let mut m = FaultMonitor::new(FaultConfig::default(), Some(2000.0));
+        m.reset(&init(&[0.1, 0.1]));
+        m.check(&[1998.0, 1970.0], &[0.0; 2], 0.01);
+        assert_eq!(m.saturated(), &[true, false]);
+        assert_eq!(m.learnable(), &[false, true]);
+    }
+
+    #[test]
+    fn validation_names_the_key() {
+        let c = FaultConfig {
+            false_alarm: 0.7,
+            ..FaultConfig::default()
+        };
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("false_alarm")
+        );
+    }
+}
