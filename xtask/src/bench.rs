@@ -317,6 +317,24 @@ pub fn reproduce(quick: bool, out: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `cargo xtask fuzz --minutes N`: the fuzz harness in release mode for `minutes`.
+pub fn fuzz(minutes: f64, seed: u64) -> anyhow::Result<()> {
+    ensure!(
+        minutes.is_finite() && minutes > 0.0,
+        "--minutes: expected a positive number, found {minutes}"
+    );
+    let fuzzer = build_release_bin("raig-fuzz")?;
+    let status = Command::new(fuzzer)
+        .arg("--seconds")
+        .arg((minutes * 60.0).to_string())
+        .arg("--seed")
+        .arg(seed.to_string())
+        .status()
+        .context("cannot start target/release/raig-fuzz")?;
+    ensure!(status.success(), "the fuzz harness failed ({status})");
+    Ok(())
+}
+
 /// `cargo xtask bench hmm`: raig's dense forward path beside hmmlearn's `forward_scaling` on
 /// the same 128-state problem (same transition matrix, same frame likelihoods).
 pub fn hmm() -> anyhow::Result<()> {

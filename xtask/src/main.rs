@@ -1,5 +1,6 @@
 //! `cargo xtask`: project automation (rust-analyzer's pattern). `reproduce` re-creates the
-//! paper's results; `bench` compares raig with its Python peers side by side.
+//! paper's results; `bench` compares raig with its Python peers side by side; `fuzz` runs the
+//! stable-Rust fuzz harness for longer than CI does.
 
 mod bench;
 
@@ -36,6 +37,16 @@ enum Task {
         #[arg(long, default_value = "out/reproduce")]
         out: std::path::PathBuf,
     },
+    /// Fuzz the CSV and TOML readers and the filters (`raig_bench::fuzz`) for a while; CI runs
+    /// the same harness for 20 s.
+    Fuzz {
+        /// How long, in minutes.
+        #[arg(long, default_value_t = 10.0)]
+        minutes: f64,
+        /// Seed of the input stream.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
 }
 
 fn main() -> ExitCode {
@@ -66,6 +77,13 @@ fn main() -> ExitCode {
                 }
             }
         }
+        Task::Fuzz { minutes, seed } => match bench::fuzz(minutes, seed) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                ExitCode::FAILURE
+            }
+        },
         Task::Reproduce { quick, out } => match bench::reproduce(quick, &out) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {

@@ -4,6 +4,7 @@
 
 pub mod experiment;
 pub mod fuse;
+pub mod fuzz;
 pub mod inspect;
 pub mod plot;
 pub mod protocol;
