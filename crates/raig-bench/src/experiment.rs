@@ -230,6 +230,9 @@ pub struct ProtocolSpec {
     /// Which gyros a run uses: `random` or `first`.
     #[serde(default)]
     pub gyro_subsets: SubsetChoice,
+    /// Run even when the memory estimate exceeds the 8 GB cap (the CLI's `--allow-large`).
+    #[serde(default)]
+    pub allow_large: bool,
 }
 
 fn default_calibration() -> Seconds {
@@ -499,6 +502,16 @@ fn sampling_of(text: &str) -> Option<RateSampling> {
 impl Experiment {
     /// Read and validate `path`; `out_dir` is where learned models will be written.
     pub fn load(path: &Path, quick: bool, out_dir: &Path) -> Result<Self, ExperimentError> {
+        Self::load_with(path, quick, out_dir, false)
+    }
+
+    /// [`Self::load`], `allow_large` lifting the memory cap as `protocol.allow_large` does.
+    pub fn load_with(
+        path: &Path,
+        quick: bool,
+        out_dir: &Path,
+        allow_large: bool,
+    ) -> Result<Self, ExperimentError> {
         let text = std::fs::read_to_string(path).map_err(|source| ExperimentError::Read {
             path: path.display().to_string(),
             source,
@@ -659,6 +672,32 @@ impl Experiment {
                 ));
             }
         }
+        // Caps before work: the data held in memory, the learning data, and the cases.
+        let cases = p.n.len() as f64 * p.runs as f64 * file.filters.len() as f64;
+        let mut estimate = cases * 512.0;
+        let mut what = format!(
+            "{} runs x {} gyro counts x {} filters",
+            p.runs,
+            p.n.len(),
+            file.filters.len()
+        );
+        if let Some(sim) = &sim {
+            estimate += sim.memory_estimate_bytes();
+            what.push_str(&format!(" on {}", sim.size_description()));
+        }
+        for l in &file.learn {
+            if let Ok(Some(sim)) = l.data.sim_config(&base_dir) {
+                estimate += sim.memory_estimate_bytes();
+            }
+        }
+        raig_core::budget::check(
+            what,
+            estimate,
+            raig_core::budget::Resource::Memory,
+            allow_large || p.allow_large,
+            "reduce protocol.runs or data.duration, or set protocol.allow_large = true (raig experiment --allow-large)",
+        )
+        .map_err(|e| invalid(path, format!("protocol: {e}")))?;
         let mut learned = BTreeSet::new();
         for (i, l) in file.learn.iter().enumerate() {
             if l.output.contains('/') || l.output.is_empty() || !learned.insert(l.output.clone()) {

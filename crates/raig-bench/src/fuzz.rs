@@ -6,12 +6,12 @@
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::time::{Duration, Instant};
 
-use rand::rngs::Xoshiro256PlusPlus;
-use rand::{RngExt, SeedableRng};
 use raig_core::config::{BuildContext, FilterConfig, from_toml_str};
 use raig_core::{Frame, InitialConditions};
 use raig_io::ColumnSelection;
 use raig_io::sim::SimConfig;
+use rand::rngs::Xoshiro256PlusPlus;
+use rand::{RngExt, SeedableRng};
 
 use crate::registry;
 
@@ -34,9 +34,41 @@ impl FuzzReport {
 const CSV_SEED: &str = "t_s,g0,g1,truth_rate_dps,truth_heading_deg\n0,0.1,-0.2,0,0\n0.01,0.11,-0.19,0,0\n0.02,0.09,-0.21,0,0\n0.03,0.1,-0.2,0,0\n";
 
 const TOKENS: &[&str] = &[
-    "nan", "inf", "-inf", "1e308", "-1e308", "1e-320", "0", "-0", ",", "\n", "\r\n", "\"", "=",
-    "[", "]", "{", "}", "#", "t_s", "g0", "type", "\"hmm\"", "\"kalman\"", "len", "step_dps",
-    "9999999999999999999999", "-1", "true", "\u{feff}", "\0", "  ", ".", "e", "1min", "h",
+    "nan",
+    "inf",
+    "-inf",
+    "1e308",
+    "-1e308",
+    "1e-320",
+    "0",
+    "-0",
+    ",",
+    "\n",
+    "\r\n",
+    "\"",
+    "=",
+    "[",
+    "]",
+    "{",
+    "}",
+    "#",
+    "t_s",
+    "g0",
+    "type",
+    "\"hmm\"",
+    "\"kalman\"",
+    "len",
+    "step_dps",
+    "9999999999999999999999",
+    "-1",
+    "true",
+    "\u{feff}",
+    "\0",
+    "  ",
+    ".",
+    "e",
+    "1min",
+    "h",
 ];
 
 fn mutate(rng: &mut Xoshiro256PlusPlus, seed: &[u8]) -> Vec<u8> {
@@ -84,7 +116,9 @@ fn mutate(rng: &mut Xoshiro256PlusPlus, seed: &[u8]) -> Vec<u8> {
 fn guarded(report: &mut FuzzReport, what: &str, case: u64, f: impl FnOnce() -> Option<String>) {
     match catch_unwind(AssertUnwindSafe(f)) {
         Ok(None) => {}
-        Ok(Some(problem)) => report.failures.push(format!("{what} case {case}: {problem}")),
+        Ok(Some(problem)) => report
+            .failures
+            .push(format!("{what} case {case}: {problem}")),
         Err(panic) => {
             let message = panic
                 .downcast_ref::<String>()
@@ -127,8 +161,14 @@ fn filter_seeds() -> Vec<String> {
 }
 
 /// Step `filter` over `frames` arbitrary finite frames; a non-finite rate is a failure.
-fn drive(filter: &mut dyn raig_core::RateFilter, n: usize, rng: &mut Xoshiro256PlusPlus) -> Option<String> {
-    let extremes = [0.0, 1e-300, -1e-300, 1e6, -1e6, 1e300, -1e300, 2000.0, -2000.0];
+fn drive(
+    filter: &mut dyn raig_core::RateFilter,
+    n: usize,
+    rng: &mut Xoshiro256PlusPlus,
+) -> Option<String> {
+    let extremes = [
+        0.0, 1e-300, -1e-300, 1e6, -1e6, 1e300, -1e300, 2000.0, -2000.0,
+    ];
     let mut rates = vec![0.0; n];
     let mut t = 0.0;
     for k in 0..rng.random_range(1..200) {
@@ -142,7 +182,8 @@ fn drive(filter: &mut dyn raig_core::RateFilter, n: usize, rng: &mut Xoshiro256P
         if rng.random_range(0..20) == 0 {
             rates.fill(extremes[rng.random_range(0..extremes.len())]);
         }
-        let dt: f64 = [0.01, 1e-9, 1e3, 0.0][rng.random_range(0..4usize).min(if k == 0 { 0 } else { 3 })];
+        let dt: f64 =
+            [0.01, 1e-9, 1e3, 0.0][rng.random_range(0..4usize).min(if k == 0 { 0 } else { 3 })];
         t += dt.max(1e-9);
         let estimate = filter.step(
             &Frame {
@@ -154,7 +195,11 @@ fn drive(filter: &mut dyn raig_core::RateFilter, n: usize, rng: &mut Xoshiro256P
             dt.max(1e-9),
         );
         if !estimate.rate_dps.is_finite() {
-            return Some(format!("{} emitted {} at frame {k}", filter.name(), estimate.rate_dps));
+            return Some(format!(
+                "{} emitted {} at frame {k}",
+                filter.name(),
+                estimate.rate_dps
+            ));
         }
         if let Some(s) = estimate.rate_std_dps
             && s.is_nan()
@@ -167,14 +212,20 @@ fn drive(filter: &mut dyn raig_core::RateFilter, n: usize, rng: &mut Xoshiro256P
 
 fn initial(n: usize, rng: &mut Xoshiro256PlusPlus) -> InitialConditions {
     let mut init = InitialConditions::zero_bias(n, rng.random_range(0.001..1.0), 0.01);
-    for (b, s) in init.biases_dps.iter_mut().zip(init.noise_std_dps.iter_mut()) {
+    for (b, s) in init
+        .biases_dps
+        .iter_mut()
+        .zip(init.noise_std_dps.iter_mut())
+    {
         *b = rng.random_range(-2.0..2.0);
         if rng.random_range(0..8) == 0 {
             *s = 0.0;
         }
     }
     let frames = rng.random_range(0..400);
-    init.residuals_dps = (0..frames * n).map(|_| rng.random_range(-0.1..0.1)).collect();
+    init.residuals_dps = (0..frames * n)
+        .map(|_| rng.random_range(-0.1..0.1))
+        .collect();
     init
 }
 
@@ -223,7 +274,8 @@ pub fn run(budget: Duration, seed: u64) -> FuzzReport {
     let start = Instant::now();
     let mut case = 0u64;
     while start.elapsed() < budget && report.failures.len() < 20 {
-        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ case.wrapping_mul(0x9e37_79b9_7f4a_7c15));
+        let mut rng =
+            Xoshiro256PlusPlus::seed_from_u64(seed ^ case.wrapping_mul(0x9e37_79b9_7f4a_7c15));
         let target = (case % 4) as usize;
         report.cases[target] += 1;
         match target {
@@ -231,7 +283,9 @@ pub fn run(budget: Duration, seed: u64) -> FuzzReport {
             1 => guarded(&mut report, "filter-toml", case, || {
                 fuzz_filter_toml(&mut rng, &seeds)
             }),
-            2 => guarded(&mut report, "sim-toml", case, || fuzz_sim_toml(&mut rng, &sim_seed)),
+            2 => guarded(&mut report, "sim-toml", case, || {
+                fuzz_sim_toml(&mut rng, &sim_seed)
+            }),
             _ => guarded(&mut report, "frames", case, || fuzz_frames(&mut rng)),
         }
         case += 1;

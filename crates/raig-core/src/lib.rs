@@ -5,6 +5,7 @@
 //! The crates around it implement these traits (`raig-models`), run them (`raig-filters`),
 //! read and write data (`raig-io`) and drive experiments (`raig-bench`).
 
+pub mod budget;
 pub mod config;
 pub mod duration;
 pub mod error;

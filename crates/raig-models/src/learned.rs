@@ -54,6 +54,9 @@ pub enum LearnedMotionError {
     /// A bad parameter.
     #[error(transparent)]
     Config(#[from] ConfigError),
+    /// A histogram too large to hold.
+    #[error("bin_dps")]
+    TooLarge(#[from] raig_core::budget::TooLarge),
 }
 
 impl LearnedMotion {
@@ -79,7 +82,19 @@ impl LearnedMotion {
         // A margin of three kernel widths and one bin on each side.
         let margin = 3.0 * kernel_sigma_dps + bin_dps;
         let min_dps = ((lo - margin) / bin_dps).floor() * bin_dps;
-        let bins = (((hi + margin) - min_dps) / bin_dps).ceil() as usize;
+        let bins_f = (((hi + margin) - min_dps) / bin_dps).ceil();
+        // Caps before work: two bins x bins tables of f64 (the counts and the probabilities).
+        raig_core::budget::check(
+            format!(
+                "a transition histogram of {bins_f} x {bins_f} bins ({bin_dps} deg/s over {:.1} deg/s)",
+                (hi + margin) - min_dps
+            ),
+            bins_f * bins_f * 16.0,
+            raig_core::budget::Resource::Memory,
+            false,
+            "choose a coarser bin (raig train-motion --bin, learn.bin_dps)",
+        )?;
+        let bins = bins_f as usize;
         let bin_of = |x: f64| (((x - min_dps) / bin_dps).floor().max(0.0) as usize).min(bins - 1);
         let mut counts = vec![0.0; bins * bins];
         let mut to_zero_count = vec![0.0; bins];

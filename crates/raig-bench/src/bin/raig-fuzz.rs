@@ -47,6 +47,9 @@ fn main() -> anyhow::Result<()> {
     for f in &report.failures {
         println!("  {f}");
     }
-    anyhow::ensure!(report.failures.is_empty(), "the fuzz harness found failures");
+    anyhow::ensure!(
+        report.failures.is_empty(),
+        "the fuzz harness found failures"
+    );
     Ok(())
 }

@@ -20,11 +20,14 @@ pub struct ExperimentArgs {
     /// Worker threads; 0 for all cores. Results are identical whatever the count.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// Run even when the memory estimate exceeds the 8 GB cap.
+    #[arg(long)]
+    pub allow_large: bool,
 }
 
 pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     raig_filters::link_registered_configs();
-    let experiment = Experiment::load(&args.file, args.quick, &args.output)?;
+    let experiment = Experiment::load_with(&args.file, args.quick, &args.output, args.allow_large)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads)
         .build()?;

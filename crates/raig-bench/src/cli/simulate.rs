@@ -35,6 +35,9 @@ pub struct SimulateArgs {
     /// Print the resulting config as TOML and exit.
     #[arg(long)]
     print_config: bool,
+    /// Run even when the output's size estimate exceeds the 10 GB disk cap.
+    #[arg(long)]
+    allow_large: bool,
     /// PNG of each gyro's zero-rate bias change (1-min means minus the first minute) over the
     /// run, as in the paper's Fig. 2.
     #[arg(long, value_name = "biases.png")]
@@ -65,6 +68,16 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     let output = args.output.as_ref().context("-o OUT is required")?;
+    let npy = output
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("npy"));
+    raig_core::budget::check(
+        format!("raig simulate: {}", config.size_description()),
+        config.disk_estimate_bytes(npy),
+        raig_core::budget::Resource::Disk,
+        args.allow_large,
+        "shorten --duration, reduce --gyros, or pass --allow-large",
+    )?;
     let mut sim = Simulator::new(config)?;
     ensure_parent(output)?;
     let frames = sim.remaining();
@@ -85,7 +98,9 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     let mut in_block = 0usize;
     let mut block_means: Vec<Vec<f64>> = vec![Vec::new(); n];
     let mut chunk = Chunk::default();
-    while sim.next_chunk(20_000, &mut chunk) > 0 {
+    // At most about 2 million values (16 MB) per chunk, whatever the gyro count.
+    let chunk_frames = (2_000_000 / n.max(1)).clamp(1, 20_000);
+    while sim.next_chunk(chunk_frames, &mut chunk) > 0 {
         for (k, &t) in chunk.time_s.iter().enumerate() {
             let rates = &chunk.rates_dps[k * n..(k + 1) * n];
             let tr = truth.then(|| (chunk.truth_rate_dps[k], chunk.truth_heading_deg[k]));

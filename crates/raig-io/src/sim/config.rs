@@ -270,6 +270,32 @@ impl SimConfig {
     pub fn frames(&self) -> usize {
         (self.duration.as_secs() * self.log_rate_hz).round() as usize
     }
+
+    /// What the run is, for size messages: `72 gyros x 6000 frames (60 s at 100 Hz)`.
+    pub fn size_description(&self) -> String {
+        format!(
+            "{} gyros x {} frames ({} s at {} Hz)",
+            self.n_gyros,
+            self.frames(),
+            self.duration.as_secs(),
+            self.log_rate_hz
+        )
+    }
+
+    /// Bytes of memory a whole run held as one recording takes (rates, time, truth: 8 bytes
+    /// each), computed in floating point so that it cannot overflow.
+    pub fn memory_estimate_bytes(&self) -> f64 {
+        (self.duration.as_secs() * self.log_rate_hz).round() * (self.n_gyros as f64 + 3.0) * 8.0
+    }
+
+    /// Bytes of disk the run takes as `.npy` (8 per value) or CSV (about 21 per value: the
+    /// shortest round-trip text of a reading and its comma).
+    pub fn disk_estimate_bytes(&self, npy: bool) -> f64 {
+        let per_value = if npy { 8.0 } else { 21.0 };
+        (self.duration.as_secs() * self.log_rate_hz).round()
+            * (self.n_gyros as f64 + 3.0)
+            * per_value
+    }
 }
 
 fn within(result: Result<(), ConfigError>, parent: &str) -> Result<(), ConfigError> {
