@@ -86,7 +86,19 @@ pub struct ReadReport {
     pub gaps: Vec<TimeGap>,
     /// The gyro columns chosen, in order.
     pub gyro_columns: Vec<String>,
+    /// Readings beyond any gyro's range ([`PLAUSIBLE_RATE_DPS`] after scaling): the first
+    /// [`LISTED_IMPLAUSIBLE`] as (line, column name, value in deg/s); kept in the data.
+    pub implausible: Vec<(u64, String, f64)>,
+    /// How many readings were beyond the range in all.
+    pub implausible_count: usize,
 }
+
+/// No gyro measures beyond this rate, deg/s (about 280 revolutions per second): a reading past
+/// it is a unit or scale mistake, and the reader warns with its line.
+pub const PLAUSIBLE_RATE_DPS: f64 = 1e5;
+
+/// Implausible readings listed in a [`ReadReport`].
+pub const LISTED_IMPLAUSIBLE: usize = 5;
 
 /// Why a CSV file could not be read or written. Every variant names the file, and the line and
 /// column where there is one.
@@ -149,6 +161,30 @@ pub enum CsvError {
         pattern: String,
         /// The header's names.
         header: String,
+    },
+    /// A gyro pattern that matches only the time or truth columns.
+    #[error(
+        "{path}, line 1: the gyro pattern `{pattern}` matches only `{name}`, which is the time or a truth column and cannot also be a gyro"
+    )]
+    ReservedMatch {
+        /// The file.
+        path: String,
+        /// The pattern.
+        pattern: String,
+        /// The reserved column it matched.
+        name: String,
+    },
+    /// A line longer than [`MAX_LINE_BYTES`] (not a text CSV file, e.g. `/dev/zero`).
+    #[error(
+        "{path}, line {line}: a line longer than {max} bytes; this does not look like a CSV recording"
+    )]
+    LineTooLong {
+        /// The file.
+        path: String,
+        /// The line.
+        line: u64,
+        /// The limit, bytes.
+        max: u64,
     },
     /// A pattern that is not a valid glob.
     #[error("gyro pattern `{pattern}` is not a valid glob: {message}")]
@@ -285,9 +321,12 @@ pub(crate) fn plan_columns(
     columns: &ColumnSelection,
     origin: &str,
 ) -> Result<Plan, CsvError> {
-    let header_list = || header.join(", ");
+    let header_list = || list_names(header);
+    // Hash lookups: a header of a million columns is matched in linear time.
+    let mut index: std::collections::HashMap<&str, usize> =
+        std::collections::HashMap::with_capacity(header.len());
     for (i, name) in header.iter().enumerate() {
-        if let Some(j) = header[..i].iter().position(|n| n == name) {
+        if let Some(&j) = index.get(name.as_str()) {
             return Err(CsvError::DuplicateColumn {
                 path: origin.into(),
                 name: name.clone(),
@@ -295,11 +334,12 @@ pub(crate) fn plan_columns(
                 second: i + 1,
             });
         }
+        index.insert(name, i);
     }
     let find = |name: &str, role: &'static str| {
-        header
-            .iter()
-            .position(|n| n == name)
+        index
+            .get(name)
+            .copied()
             .ok_or_else(|| CsvError::MissingColumn {
                 path: origin.into(),
                 name: name.into(),
@@ -324,22 +364,37 @@ pub(crate) fn plan_columns(
     if columns.gyros.is_empty() {
         gyros.extend((0..header.len()).filter(|&i| !reserved(i)));
     } else {
+        let mut taken = vec![false; header.len()];
         for pattern in &columns.gyros {
             let glob = glob::Pattern::new(pattern).map_err(|e| CsvError::BadPattern {
                 pattern: pattern.clone(),
                 message: e.to_string(),
             })?;
             let before = gyros.len();
+            let mut reserved_match = None;
             for (i, name) in header.iter().enumerate() {
-                if !reserved(i) && glob.matches(name) && !gyros.contains(&i) {
+                if !glob.matches(name) {
+                    continue;
+                }
+                if reserved(i) {
+                    reserved_match.get_or_insert(name.clone());
+                } else if !taken[i] {
+                    taken[i] = true;
                     gyros.push(i);
                 }
             }
             if gyros.len() == before {
-                return Err(CsvError::NoMatch {
-                    path: origin.into(),
-                    pattern: pattern.clone(),
-                    header: header_list(),
+                return Err(match reserved_match {
+                    Some(name) => CsvError::ReservedMatch {
+                        path: origin.into(),
+                        pattern: pattern.clone(),
+                        name,
+                    },
+                    None => CsvError::NoMatch {
+                        path: origin.into(),
+                        pattern: pattern.clone(),
+                        header: header_list(),
+                    },
                 });
             }
         }
@@ -375,9 +430,19 @@ pub fn read_csv_from<R: Read>(
     let malformed = |e: csv::Error| {
         let line = e.position().map_or(0, |p| p.line());
         match e.into_kind() {
-            csv::ErrorKind::Io(source) => CsvError::Io {
-                path: origin.into(),
-                source,
+            csv::ErrorKind::Io(source) => match source
+                .get_ref()
+                .and_then(|e| e.downcast_ref::<LineTooLongMarker>())
+            {
+                Some(marker) => CsvError::LineTooLong {
+                    path: origin.into(),
+                    line: marker.0,
+                    max: MAX_LINE_BYTES,
+                },
+                None => CsvError::Io {
+                    path: origin.into(),
+                    source,
+                },
             },
             other => CsvError::Malformed {
                 path: origin.into(),
@@ -445,6 +510,8 @@ pub fn read_csv_from<R: Read>(
     let mut rates = vec![0.0; plan.gyros.len()];
     let mut previous_time: Option<f64> = None;
     let mut row = 0usize;
+    let mut implausible = Vec::new();
+    let mut implausible_count = 0usize;
     while csv_reader
         .read_byte_record(&mut record)
         .map_err(malformed)?
@@ -476,6 +543,12 @@ pub fn read_csv_from<R: Read>(
         previous_time = Some(time_s);
         for (rate, &column) in rates.iter_mut().zip(&plan.gyros) {
             *rate = parse(&record, column, line)? * columns.scale;
+            if rate.abs() > PLAUSIBLE_RATE_DPS {
+                implausible_count += 1;
+                if implausible.len() < LISTED_IMPLAUSIBLE {
+                    implausible.push((line, header[column].clone(), *rate));
+                }
+            }
         }
         let truth_rate = plan
             .truth_rate
@@ -514,6 +587,8 @@ pub fn read_csv_from<R: Read>(
             rows: row,
             gaps,
             gyro_columns: gyro_names,
+            implausible,
+            implausible_count,
         },
     ))
 }
@@ -521,9 +596,29 @@ pub fn read_csv_from<R: Read>(
 /// Counts lines as the bytes pass to the CSV parser (whose own line numbers are off after
 /// blank lines and CRLF endings): remembers where each non-blank line starts, for the lines
 /// read ahead but not yet parsed (bounded by the parser's buffer).
+/// The longest line a CSV recording may have: 64 MB (a million columns of 60 characters).
+pub const MAX_LINE_BYTES: u64 = 64_000_000;
+
+/// At most this many names are listed in an error message about the header.
+const LISTED_NAMES: usize = 40;
+
+/// The header's names for a message: all of them, or the first [`LISTED_NAMES`] and a count.
+fn list_names(header: &[String]) -> String {
+    if header.len() <= LISTED_NAMES {
+        header.join(", ")
+    } else {
+        format!(
+            "{}, ... ({} columns in all)",
+            header[..LISTED_NAMES].join(", "),
+            header.len()
+        )
+    }
+}
+
 struct LineTracker<R> {
     inner: R,
     offset: u64,
+    line_start_offset: u64,
     line: u64,
     at_line_start: bool,
     starts: VecDeque<(u64, u64)>,
@@ -534,6 +629,7 @@ impl<R> LineTracker<R> {
         Self {
             inner,
             offset: 0,
+            line_start_offset: 0,
             line: 1,
             at_line_start: true,
             starts: VecDeque::new(),
@@ -559,15 +655,34 @@ impl<R: Read> Read for LineTracker<R> {
             if b == b'\n' {
                 self.line += 1;
                 self.at_line_start = true;
+                self.line_start_offset = self.offset + i as u64 + 1;
             } else if self.at_line_start && b != b'\r' {
                 self.starts.push_back((self.offset + i as u64, self.line));
                 self.at_line_start = false;
             }
         }
         self.offset += read as u64;
+        if self.offset - self.line_start_offset > MAX_LINE_BYTES {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidData,
+                LineTooLongMarker(self.line),
+            ));
+        }
         Ok(read)
     }
 }
+
+/// The reason a [`LineTracker`] stopped reading (turned into [`CsvError::LineTooLong`]).
+#[derive(Debug)]
+struct LineTooLongMarker(u64);
+
+impl std::fmt::Display for LineTooLongMarker {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "line {} is longer than {MAX_LINE_BYTES} bytes", self.0)
+    }
+}
+
+impl std::error::Error for LineTooLongMarker {}
 
 fn find_gaps(
     time_s: &[f64],

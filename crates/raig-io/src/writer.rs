@@ -250,7 +250,21 @@ pub fn read_npy(
             found: shape.get(1).copied().unwrap_or(0) as usize,
         });
     }
+    let fortran = npy.order() == npyz::Order::Fortran;
     let data: Vec<f64> = npy.into_vec().map_err(io(path))?;
+    // `fortran_order: True` stores column by column: lay it out row by row.
+    let data = if fortran {
+        let rows = shape[0] as usize;
+        let mut c_order = vec![0.0; data.len()];
+        for c in 0..cols {
+            for r in 0..rows {
+                c_order[r * cols + c] = data[c * rows + r];
+            }
+        }
+        c_order
+    } else {
+        data
+    };
     let plan = plan_columns(&sidecar.columns, columns, &origin)?;
     let names: Vec<String> = plan
         .gyros
@@ -268,9 +282,18 @@ pub fn read_npy(
             source,
         })?;
     let mut rates = vec![0.0; names.len()];
+    let mut implausible = Vec::new();
+    let mut implausible_count = 0usize;
     for (r, row) in data.chunks_exact(cols).enumerate() {
         for (v, &c) in rates.iter_mut().zip(&plan.gyros) {
             *v = row[c] * columns.scale;
+            if v.abs() > crate::csv_io::PLAUSIBLE_RATE_DPS {
+                implausible_count += 1;
+                if implausible.len() < crate::csv_io::LISTED_IMPLAUSIBLE {
+                    // Rows are "lines" of the array, counted from 1 like a CSV's data.
+                    implausible.push((r as u64 + 1, sidecar.columns[c].clone(), *v));
+                }
+            }
         }
         let tr = plan.truth_rate.map(|c| row[c] * columns.scale);
         let th = plan.truth_heading.map(|c| row[c]);
@@ -288,6 +311,8 @@ pub fn read_npy(
             rows,
             gaps: Vec::new(),
             gyro_columns: names,
+            implausible,
+            implausible_count,
         },
     ))
 }

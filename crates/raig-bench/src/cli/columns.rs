@@ -62,6 +62,20 @@ fn report_gaps(path: &Path, report: &ReadReport) {
             report.gaps.len() - SHOWN
         );
     }
+    for (line, name, value) in &report.implausible {
+        eprintln!(
+            "warning: {}, line {line}, column `{name}`: {value:e} deg/s is beyond any gyro's range ({} deg/s); check --scale and the units",
+            path.display(),
+            raig_io::csv_io::PLAUSIBLE_RATE_DPS
+        );
+    }
+    if report.implausible_count > report.implausible.len() {
+        eprintln!(
+            "warning: {}: {} more readings beyond any gyro's range",
+            path.display(),
+            report.implausible_count - report.implausible.len()
+        );
+    }
 }
 
 /// Parse a duration flag (`30s`, `10min`, `1h`).
