@@ -174,10 +174,86 @@ pub fn from_toml_str<T: DeserializeOwned + Validate>(
 ) -> Result<T, ConfigError> {
     let value: T = toml::from_str(text).map_err(|e| ConfigError::Parse {
         origin: origin.to_string(),
-        message: e.to_string().trim_end().to_string(),
+        message: toml_error_message(text, &e),
     })?;
     value.validate()?;
     Ok(value)
+}
+
+/// A TOML error as `line L, column C, key `a.b`: what`. Tagged configs (`type = "..."`) are
+/// parsed from a buffer, so the parser's own position is the start of the document and its
+/// message ends in `in `key`` lines, innermost first; the key path is rebuilt from those and
+/// its line found in the text.
+pub fn toml_error_message(text: &str, error: &toml::de::Error) -> String {
+    let full = error.to_string();
+    let message = error.message().trim();
+    let mut keys: Vec<&str> = Vec::new();
+    for line in message.lines() {
+        if let Some(key) = line
+            .trim()
+            .strip_prefix("in `")
+            .and_then(|l| l.strip_suffix('`'))
+        {
+            keys.push(key);
+        }
+    }
+    keys.reverse();
+    let what = message.lines().next().unwrap_or("").trim();
+    // `unknown field `foo`` and `missing field `type``: the field is the key at fault.
+    let field = ["unknown field `", "missing field `"]
+        .iter()
+        .find_map(|p| what.strip_prefix(p).and_then(|rest| rest.split('`').next()));
+    if let Some(f) = field {
+        keys.push(f);
+    }
+    let span_is_start = error.span().is_none_or(|s| s.start == 0);
+    if keys.is_empty() || !span_is_start {
+        // The parser's own position is right: keep its message (the caret snippet included).
+        return full.trim_end().to_string();
+    }
+    let path = keys.join(".");
+    match find_key_line(text, &keys) {
+        Some((line, column)) => format!("line {line}, column {column}, key `{path}`: {what}"),
+        None => format!("key `{path}`: {what}"),
+    }
+}
+
+/// Where `keys` (a table path, then a key) is written in `text`, 1-based line and column: the
+/// key's own line, or its table's header when the key is missing.
+fn find_key_line(text: &str, keys: &[&str]) -> Option<(usize, usize)> {
+    let (tables, last) = keys.split_at(keys.len().saturating_sub(1));
+    let header = format!("[{}]", tables.join("."));
+    let mut in_table = tables.is_empty();
+    let mut header_line = None;
+    for (i, raw) in text.lines().enumerate() {
+        let line = raw.trim_start();
+        let column = raw.len() - line.len() + 1;
+        if line.starts_with('[') {
+            in_table = !tables.is_empty() && line.trim_end() == header;
+            if in_table {
+                header_line = Some((i + 1, column));
+            }
+            continue;
+        }
+        if in_table
+            && let Some(key) = last.first()
+            && let Some(rest) = line.strip_prefix(key)
+            && rest.trim_start().starts_with('=')
+        {
+            return Some((i + 1, column));
+        }
+        // An inline table or dotted key: `window = { type = ... }`, `window.type = ...`.
+        if tables.len() == 1
+            && tables.first().is_some_and(|t| {
+                line.strip_prefix(t)
+                    .is_some_and(|r| r.trim_start().starts_with('=') || r.starts_with('.'))
+            })
+            && header_line.is_none()
+        {
+            return Some((i + 1, column));
+        }
+    }
+    header_line
 }
 
 /// Parse JSON into a config and validate it.

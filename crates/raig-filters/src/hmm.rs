@@ -7,7 +7,7 @@
 use raig_core::config::{
     BiasModelConfig, BuildContext, FilterConfig, MotionModelConfig, NoiseModelConfig, WindowConfig,
 };
-use raig_core::grid::RateGridConfig;
+use raig_core::grid::{DEFAULT_FULL_SCALE_DPS, DEFAULT_STEP_DPS};
 use raig_core::{
     BiasModel, ConfigError, FilterDiagnostics, Frame, InitialConditions, MotionModel, NoiseModel,
     PosteriorView, RateEstimate, RateFilter, RateGrid, ResetError, StateWindow, WindowSpan,
@@ -505,10 +505,10 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HmmFilterConfig {
-    /// The rate grid; absent: 1/512 deg/s over +-500 deg/s, or over the sensor's full scale
-    /// (or the data's largest reading) when that is wider.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub grid: Option<RateGridConfig>,
+    /// The rate grid (default: 1/512 deg/s over +-500 deg/s, or over the sensor's full scale
+    /// or the data's largest reading when that is wider).
+    #[serde(default)]
+    pub grid: HmmGridConfig,
     /// The window of active states (default `prefilter`, 128 states).
     #[serde(default = "default_window")]
     pub window: Box<dyn WindowConfig>,
@@ -526,14 +526,104 @@ pub struct HmmFilterConfig {
     pub faults: FaultConfig,
 }
 
-/// The grid an HMM without an explicit one uses: the paper's step over +-500 deg/s, widened to
-/// the context's rate range (plus 5%) when that is larger.
-pub fn default_grid(context: &BuildContext) -> Result<RateGrid, ConfigError> {
-    match context.rate_range_dps {
-        Some(r) if r * 1.05 > raig_core::grid::DEFAULT_FULL_SCALE_DPS => {
-            RateGrid::symmetric(r * 1.05, raig_core::grid::DEFAULT_STEP_DPS)
+/// The HMM's rate grid (TOML: the `grid` table): a step and, optionally, a half-range; or an
+/// explicit grid (`min_dps` and `len` with the step).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HmmGridConfig {
+    /// Spacing of the states, deg/s (the paper's 1/512).
+    pub step_dps: f64,
+    /// The grid covers +-range_dps; absent: +-500 deg/s, or the sensor's full scale (or the
+    /// data's largest reading) plus 5% when that is wider.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub range_dps: Option<f64>,
+    /// Rate of state 0, deg/s, for an explicit grid (with `len`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_dps: Option<f64>,
+    /// Number of states of an explicit grid (with `min_dps`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub len: Option<usize>,
+}
+
+impl Default for HmmGridConfig {
+    fn default() -> Self {
+        Self {
+            step_dps: DEFAULT_STEP_DPS,
+            range_dps: None,
+            min_dps: None,
+            len: None,
         }
-        _ => Ok(RateGrid::default()),
+    }
+}
+
+/// Grids beyond this many states are refused (a window moves over them, but a learned model or
+/// a full-grid window would allocate per state): 100 million states.
+pub const MAX_GRID_STATES: f64 = 1e8;
+
+impl HmmGridConfig {
+    /// The grid for `context`; errors name the key (relative to `grid`).
+    pub fn grid(&self, context: &BuildContext) -> Result<RateGrid, ConfigError> {
+        raig_core::config::require_positive("step_dps", self.step_dps, "deg/s")?;
+        let grid = match (self.min_dps, self.len) {
+            (Some(min), Some(len)) => RateGrid::new(min, self.step_dps, len)?,
+            (None, None) => {
+                let range = match (self.range_dps, context.rate_range_dps) {
+                    (Some(r), _) => {
+                        raig_core::config::require_positive("range_dps", r, "deg/s")?;
+                        r
+                    }
+                    (None, Some(r)) if r * 1.05 > DEFAULT_FULL_SCALE_DPS => r * 1.05,
+                    _ => DEFAULT_FULL_SCALE_DPS,
+                };
+                let states = 2.0 * (range / self.step_dps).ceil() + 1.0;
+                if states > MAX_GRID_STATES {
+                    return Err(ConfigError::invalid(
+                        "step_dps",
+                        format!(
+                            "a step that keeps +-{range} deg/s within {MAX_GRID_STATES:e} states (at least {} deg/s)",
+                            2.0 * range / MAX_GRID_STATES
+                        ),
+                        self.step_dps,
+                    ));
+                }
+                RateGrid::symmetric(range, self.step_dps)?
+            }
+            _ => {
+                return Err(ConfigError::invalid(
+                    if self.min_dps.is_some() {
+                        "len"
+                    } else {
+                        "min_dps"
+                    },
+                    "min_dps and len together (an explicit grid), or neither",
+                    "only one of them",
+                ));
+            }
+        };
+        // A grid much coarser than the noise cannot resolve the rate: at least 16 states across
+        // the range the window covers.
+        if grid.len() < 16 {
+            return Err(ConfigError::invalid(
+                "step_dps",
+                format!(
+                    "a step that gives the grid at least 16 states (this one gives {})",
+                    grid.len()
+                ),
+                self.step_dps,
+            ));
+        }
+        Ok(grid)
+    }
+}
+
+impl From<RateGrid> for HmmGridConfig {
+    fn from(grid: RateGrid) -> Self {
+        Self {
+            step_dps: grid.step_dps(),
+            range_dps: None,
+            min_dps: Some(grid.rate_dps(0)),
+            len: Some(grid.len()),
+        }
     }
 }
 fn default_window() -> Box<dyn WindowConfig> {
@@ -552,7 +642,7 @@ fn default_motion() -> Box<dyn MotionModelConfig> {
 impl Default for HmmFilterConfig {
     fn default() -> Self {
         Self {
-            grid: None,
+            grid: HmmGridConfig::default(),
             window: default_window(),
             noise: default_noise(),
             bias: default_bias(),
@@ -573,9 +663,9 @@ pub type DynWindowedForward = WindowedForward<
 #[typetag::serde(name = "hmm")]
 impl FilterConfig for HmmFilterConfig {
     fn validate(&self) -> Result<(), ConfigError> {
-        if let Some(grid) = self.grid {
-            RateGrid::try_from(grid).map_err(|e| e.within("grid"))?;
-        }
+        self.grid
+            .grid(&BuildContext::new(1, 0.01))
+            .map_err(|e| e.within("grid"))?;
         self.faults.validate().map_err(|e| e.within("faults"))?;
         self.window.validate().map_err(|e| e.within("window"))?;
         self.noise.validate().map_err(|e| e.within("noise"))?;
@@ -585,10 +675,7 @@ impl FilterConfig for HmmFilterConfig {
 
     fn build(&self, context: &BuildContext) -> Result<Box<dyn RateFilter>, ConfigError> {
         self.validate()?;
-        let grid = match self.grid {
-            Some(grid) => RateGrid::try_from(grid).map_err(|e| e.within("grid"))?,
-            None => default_grid(context)?,
-        };
+        let grid = self.grid.grid(context).map_err(|e| e.within("grid"))?;
         let context = BuildContext {
             grid,
             ..context.clone()

@@ -18,7 +18,7 @@ pub use calibration::{
 };
 pub use covariance::CorrelationSpec;
 pub use faults::{FaultConfig, FaultInterval, FaultKind, FaultMonitor};
-pub use hmm::{HmmFilterConfig, StepOutput, WindowedForward};
+pub use hmm::{HmmFilterConfig, HmmGridConfig, StepOutput, WindowedForward};
 pub use kalman::{GainMode, KalmanFilter, KalmanFilterConfig, KalmanModel, KalmanParams};
 pub use mean::{MeanFilter, MeanFilterConfig};
 pub use olc::{OlcFilterConfig, OptimalLinearCombination};

@@ -232,7 +232,72 @@ impl LearnedMotion {
             )));
         }
         RateGrid::try_from(model.grid).map_err(|e| file_error(e.to_string()))?;
+        model.check_values().map_err(file_error)?;
         Ok(model)
+    }
+
+    /// Every value a probability model can hold: finite non-negative densities whose rows
+    /// integrate to 1 (to 1e-6), probabilities in [0, 1], a
+    /// positive bin and kernel. The message names the key and the first bad entry.
+    fn check_values(&self) -> Result<(), String> {
+        if !(self.bin_dps.is_finite() && self.bin_dps > 0.0) {
+            return Err(format!(
+                "`bin_dps`: expected a positive width in deg/s, found {}",
+                self.bin_dps
+            ));
+        }
+        if !(self.kernel_sigma_dps.is_finite() && self.kernel_sigma_dps > 0.0) {
+            return Err(format!(
+                "`kernel_sigma_dps`: expected a positive width in deg/s, found {}",
+                self.kernel_sigma_dps
+            ));
+        }
+        if !self.min_dps.is_finite() {
+            return Err(format!(
+                "`min_dps`: expected a finite rate, found {}",
+                self.min_dps
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.stay_zero) {
+            return Err(format!(
+                "`stay_zero`: expected a probability in [0, 1], found {}",
+                self.stay_zero
+            ));
+        }
+        if let Some((i, p)) = self
+            .to_zero
+            .iter()
+            .enumerate()
+            .find(|(_, p)| !(0.0..=1.0).contains(*p))
+        {
+            return Err(format!(
+                "`to_zero[{i}]`: expected a probability in [0, 1], found {p}"
+            ));
+        }
+        if let Some((i, d)) = self
+            .density
+            .iter()
+            .enumerate()
+            .find(|(_, d)| !(d.is_finite() && **d >= 0.0))
+        {
+            return Err(format!(
+                "`density[{i}]` (row {}, column {}): expected a finite non-negative density per deg/s, found {d}",
+                i / self.bins.max(1),
+                i % self.bins.max(1)
+            ));
+        }
+        for row in 0..self.bins {
+            let total: f64 = self.density[row * self.bins..(row + 1) * self.bins]
+                .iter()
+                .sum::<f64>()
+                * self.bin_dps;
+            if (total - 1.0).abs() > 1e-6 {
+                return Err(format!(
+                    "`density` row {row}: integrates to {total} over its bins; each row is a density over x_t and must integrate to 1"
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Save as JSON.

@@ -1,7 +1,7 @@
 //! `raig experiment FILE.toml -o DIR`: run a declarative experiment (see
 //! `raig_bench::experiment`) and write its results, summary, figure and report.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::Args;
 use raig_bench::experiment::Experiment;
@@ -27,6 +27,7 @@ pub struct ExperimentArgs {
 
 pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     raig_filters::link_registered_configs();
+    check_threads(args.threads)?;
     let experiment = Experiment::load_with(&args.file, args.quick, &args.output, args.allow_large)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads)
@@ -58,9 +59,10 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
 /// Arguments of `raig reproduce`.
 #[derive(Debug, Args)]
 pub struct ReproduceArgs {
-    /// Folder of the paper's experiment files (static.toml, fig8.toml, fig9.toml).
-    #[arg(long, default_value = "experiments/paper", value_name = "DIR")]
-    pub experiments: PathBuf,
+    /// Folder of the paper's experiment files (static.toml, fig8.toml, fig9.toml); default
+    /// `experiments/paper` here, else the repository's copy this raig was built from.
+    #[arg(long, value_name = "DIR")]
+    pub experiments: Option<PathBuf>,
     /// Output folder for REPORT.md, figures and tables.
     #[arg(long, default_value = "out/reproduce", value_name = "DIR")]
     pub out: PathBuf,
@@ -72,13 +74,45 @@ pub struct ReproduceArgs {
     pub threads: usize,
 }
 
+/// The paper's experiment folder: the one given, `experiments/paper` in the working directory,
+/// or the repository's (where this binary was built from), in that order.
+fn experiments_dir(given: Option<&Path>) -> anyhow::Result<PathBuf> {
+    if let Some(dir) = given {
+        return Ok(dir.to_path_buf());
+    }
+    let here = PathBuf::from("experiments/paper");
+    if here.join("static.toml").is_file() {
+        return Ok(here);
+    }
+    let built = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments/paper");
+    if built.join("static.toml").is_file() {
+        return Ok(built);
+    }
+    anyhow::bail!(
+        "cannot find the paper's experiment files (experiments/paper/static.toml) here or in {}: run from the repository root or pass --experiments DIR",
+        built.display()
+    )
+}
+
+/// Refuse a worker count no machine has (each thread reserves a stack).
+pub fn check_threads(threads: usize) -> anyhow::Result<()> {
+    const MAX_THREADS: usize = 1024;
+    anyhow::ensure!(
+        threads <= MAX_THREADS,
+        "--threads: expected at most {MAX_THREADS} worker threads (0 for all cores), found {threads}"
+    );
+    Ok(())
+}
+
 pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
     raig_filters::link_registered_configs();
+    check_threads(args.threads)?;
+    let experiments = experiments_dir(args.experiments.as_deref())?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads)
         .build()?;
-    let sections = pool
-        .install(|| raig_bench::reproduce::reproduce(&args.experiments, &args.out, args.quick))?;
+    let sections =
+        pool.install(|| raig_bench::reproduce::reproduce(&experiments, &args.out, args.quick))?;
     let claims: Vec<_> = sections.iter().flat_map(|s| s.claims.iter()).collect();
     for s in &sections {
         for c in &s.claims {
