@@ -541,3 +541,23 @@ fn write_report(
     let path = out_dir.join("REPORT.md");
     std::fs::write(&path, md).map_err(|e| write_err(&path, e))
 }
+
+/// The paper's experiment folder: the one given, `experiments/paper` in the working directory,
+/// or the repository's (where this binary was built from), in that order.
+pub fn experiments_dir(given: Option<&Path>) -> Result<PathBuf, String> {
+    if let Some(dir) = given {
+        return Ok(dir.to_path_buf());
+    }
+    let here = PathBuf::from("experiments/paper");
+    if here.join("static.toml").is_file() {
+        return Ok(here);
+    }
+    let built = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments/paper");
+    if built.join("static.toml").is_file() {
+        return Ok(built);
+    }
+    Err(format!(
+        "cannot find the paper's experiment files (experiments/paper/static.toml) here or in {}: run from the repository root or pass --experiments DIR",
+        built.display()
+    ))
+}

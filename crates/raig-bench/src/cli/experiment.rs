@@ -1,7 +1,7 @@
 //! `raig experiment FILE.toml -o DIR`: run a declarative experiment (see
 //! `raig_bench::experiment`) and write its results, summary, figure and report.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::Args;
 use raig_bench::experiment::Experiment;
@@ -74,26 +74,6 @@ pub struct ReproduceArgs {
     pub threads: usize,
 }
 
-/// The paper's experiment folder: the one given, `experiments/paper` in the working directory,
-/// or the repository's (where this binary was built from), in that order.
-fn experiments_dir(given: Option<&Path>) -> anyhow::Result<PathBuf> {
-    if let Some(dir) = given {
-        return Ok(dir.to_path_buf());
-    }
-    let here = PathBuf::from("experiments/paper");
-    if here.join("static.toml").is_file() {
-        return Ok(here);
-    }
-    let built = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments/paper");
-    if built.join("static.toml").is_file() {
-        return Ok(built);
-    }
-    anyhow::bail!(
-        "cannot find the paper's experiment files (experiments/paper/static.toml) here or in {}: run from the repository root or pass --experiments DIR",
-        built.display()
-    )
-}
-
 /// Refuse a worker count no machine has (each thread reserves a stack).
 pub fn check_threads(threads: usize) -> anyhow::Result<()> {
     const MAX_THREADS: usize = 1024;
@@ -107,7 +87,8 @@ pub fn check_threads(threads: usize) -> anyhow::Result<()> {
 pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
     raig_filters::link_registered_configs();
     check_threads(args.threads)?;
-    let experiments = experiments_dir(args.experiments.as_deref())?;
+    let experiments = raig_bench::reproduce::experiments_dir(args.experiments.as_deref())
+        .map_err(anyhow::Error::msg)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads)
         .build()?;
