@@ -73,7 +73,7 @@ impl Default for FaultConfig {
             scale_factor_tolerance: 0.03,
             time_skew_s: 0.002,
             motion_memory_s: 10.0,
-            stuck_time_s: 0.5,
+            stuck_time_s: 0.1,
             recover_time_s: 1.0,
             saturation_margin: 0.01,
         }
