@@ -82,6 +82,8 @@ pub struct Prepared {
     pub calibration: Calibration,
     /// The filter.
     pub filter: Box<dyn RateFilter>,
+    /// The full scale the filter was built with, deg/s (given, or detected from clipping).
+    pub full_scale_dps: Option<f64>,
 }
 
 /// The sensors' range a filter is built for: the full scale given (`--full-scale`) or, when
@@ -135,6 +137,7 @@ fn calibrate_and_build(
     Ok(Prepared {
         calibration,
         filter,
+        full_scale_dps: full_scale,
     })
 }
 
@@ -172,6 +175,8 @@ pub struct Fused {
     pub filter_name: String,
     /// Rate, heading, std and diagnostics per frame.
     pub output: FilterOutput,
+    /// The full scale the filter was built with, deg/s (given, or detected from clipping).
+    pub full_scale_dps: Option<f64>,
 }
 
 /// Calibrate, build and run `config` over every frame of `recording` (sensors of
@@ -191,6 +196,7 @@ where
     let Prepared {
         calibration,
         mut filter,
+        full_scale_dps,
     } = calibrate_and_build(config, recording, calibration, None, full_scale_dps)?;
     let filter_name = filter.name().to_string();
     let output = run_filter_observed(
@@ -208,6 +214,7 @@ where
         calibration,
         filter_name,
         output,
+        full_scale_dps,
     })
 }
 

@@ -432,3 +432,58 @@ fn hmm_is_quieter_than_the_mean_filter_on_mimu4444_static_holds() {
     assert!(zupt < mean, "zupt-mean {zupt} vs mean {mean}");
     assert!(kalman.is_finite() && olc.is_finite());
 }
+
+/// The faults issue asked that on `exp1.csv` the RAIG filter end within 3 deg of the Kalman
+/// filter. The data say the Kalman filter is not the reference there: during the static holds
+/// the true heading does not change, and the filters that calibrate once (mean, Kalman, OLC)
+/// drift through them by about 10 deg while the ones that re-estimate biases when still (hmm,
+/// zupt-mean) drift less (the data README: "a filter that re-estimates biases while still gains
+/// here"). This test measures that truth-free error for every filter with the README's flags,
+/// prints every final heading (the README's table) and checks the ordering.
+#[test]
+fn on_exp1_static_holds_the_bias_estimating_filters_drift_least() {
+    let path = mimu(1);
+    let holds = static_holds(&path);
+    let selection = ColumnSelection {
+        gyros: vec!["imu*_gz".into()],
+        scale: 0.06097561,
+        ..ColumnSelection::default()
+    };
+    let (recording, _) = read_csv(&path, &selection).unwrap();
+    let mut drift = std::collections::BTreeMap::new();
+    for name in ["mean", "hmm", "kalman", "olc", "zupt-mean"] {
+        let config = raig_bench::fuse::FilterChoice {
+            name,
+            ..Default::default()
+        }
+        .config()
+        .unwrap();
+        let fused = raig_bench::fuse::fuse(
+            config.as_ref(),
+            &recording,
+            raig_core::Seconds(20.0),
+            RateSampling::Instantaneous,
+            None,
+        )
+        .unwrap();
+        let h = &fused.output.heading_deg;
+        // Heading change inside each hold (its true change is zero), summed.
+        let held: f64 = holds.iter().map(|r| h[r.end - 1] - h[r.start]).sum();
+        println!(
+            "{name:10} final heading {:8.3} deg, drift over the {} static holds {held:7.3} deg",
+            h.last().unwrap(),
+            holds.len()
+        );
+        drift.insert(name, held.abs());
+    }
+    for calibrate_once in ["mean", "kalman", "olc"] {
+        for re_estimating in ["hmm", "zupt-mean"] {
+            assert!(
+                drift[re_estimating] < 0.7 * drift[calibrate_once],
+                "{re_estimating} {} against {calibrate_once} {}",
+                drift[re_estimating],
+                drift[calibrate_once]
+            );
+        }
+    }
+}

@@ -1,6 +1,6 @@
 //! raig-filters: the rate filters (generic over the raig-core model traits), the stationary-start
-//! bias calibration they all share, and `run_filter`, which drives any `RateFilter` over a
-//! recording and integrates its heading.
+//! bias calibration and the fault monitor they all share, and `run_filter`, which drives any
+//! `RateFilter` over a recording and integrates its heading.
 
 pub mod calibration;
 pub mod covariance;

@@ -253,7 +253,9 @@ fn filter_batch<'py>(
     })?;
     let out = PyDict::new(py);
     out.set_item("filter", &fused.filter_name)?;
-    out.set_item("calibration", calibration_dict(py, &fused.calibration)?)?;
+    let calibration = calibration_dict(py, &fused.calibration)?;
+    calibration.set_item("full_scale_dps", fused.full_scale_dps)?;
+    out.set_item("calibration", calibration)?;
     let output = fused.output;
     out.set_item(
         "diagnostics",

@@ -89,9 +89,12 @@ def test_filter_is_bit_identical_to_the_cli(name: str, exp1, tmp_path: Path) -> 
 def test_stream_equals_batch(exp1) -> None:
     t, rates = exp1
     batch = raig.filter(rates, t, filter="hmm", calibration_s=20.0)
-    # With the batch call's nominal period: bit for bit, block by block or frame by frame.
-    f = raig.Filter(8, filter="hmm", calibration_s=20.0,
-                    sample_period_s=batch.calibration["sample_period_s"])
+    # With the batch call's nominal period and full scale (detected from the clipping of the
+    # whole log): bit for bit, block by block or frame by frame.
+    assert batch.calibration["full_scale_dps"] == 32768 * 0.06097561
+    same = dict(sample_period_s=batch.calibration["sample_period_s"],
+                full_scale_dps=batch.calibration["full_scale_dps"])
+    f = raig.Filter(8, filter="hmm", calibration_s=20.0, **same)
     cal = f.calibrate(rates[:1300], t[:1300])
     assert np.array_equal(cal["biases_dps"], batch.calibration["biases_dps"])
     parts = [f.step_many(rates[a:a + 1000], t[a:a + 1000]) for a in range(0, len(t), 1000)]
@@ -99,15 +102,15 @@ def test_stream_equals_batch(exp1) -> None:
     assert np.array_equal(np.concatenate([p["rate_std_dps"] for p in parts]), batch.rate_std_dps)
     assert np.array_equal(np.concatenate([p["heading_deg"] for p in parts]), batch.heading_deg)
     assert f.frames_stepped == len(t)
-    g = raig.Filter(8, filter="hmm", calibration_s=20.0,
-                    sample_period_s=batch.calibration["sample_period_s"])
+    g = raig.Filter(8, filter="hmm", calibration_s=20.0, **same)
     g.calibrate(rates[:1300], t[:1300])
     steps = [g.step(rates[k], t[k]) for k in range(3000)]
     assert np.array_equal([s[0] for s in steps], batch.rate_dps[:3000])
     assert np.array_equal([s[2] for s in steps], batch.heading_deg[:3000])
     # Without it the period is the calibration block's median; the estimates stay equal to
     # rounding.
-    h = raig.Filter(8, filter="hmm", calibration_s=20.0)
+    h = raig.Filter(8, filter="hmm", calibration_s=20.0,
+                    full_scale_dps=batch.calibration["full_scale_dps"])
     h.calibrate(rates[:1300], t[:1300])
     free = h.step_many(rates, t)
     np.testing.assert_allclose(free["rate_dps"], batch.rate_dps, rtol=0, atol=1e-9)

@@ -123,6 +123,16 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
     for warning in &fused.calibration.warnings {
         eprintln!("warning: {}: {warning}", args.columns.input.display());
     }
+    if let Some(f) = fused.full_scale_dps {
+        eprintln!(
+            "full scale {f} deg/s ({}): readings within 1% of it are treated as saturated",
+            if args.full_scale.is_some() {
+                "--full-scale"
+            } else {
+                "detected: the readings are held at their extreme"
+            }
+        );
+    }
     for line in fault_summary(&fused.output.diagnostics, recording.gyro_names()) {
         eprintln!("faults: {line}");
     }
