@@ -301,7 +301,7 @@ fn a_fortran_order_npy_is_read_by_column() {
     // 3 rows x 2 columns (t_s, g0): t = 0, 0.01, 0.02; g0 = 5, 6, 7; stored column-major.
     let header = "{'descr': '<f8', 'fortran_order': True, 'shape': (3, 2), }";
     let mut h = header.to_string();
-    while (10 + h.len() + 1) % 64 != 0 {
+    while !(10 + h.len() + 1).is_multiple_of(64) {
         h.push(' ');
     }
     h.push('\n');
