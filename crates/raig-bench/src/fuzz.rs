@@ -259,37 +259,97 @@ fn fuzz_frames(rng: &mut Xoshiro256PlusPlus) -> Option<String> {
     drive(filter.as_mut(), n, rng)
 }
 
-/// Fuzz every target in turn for `budget`, from `seed`; stops early at 20 failures.
-pub fn run(budget: Duration, seed: u64) -> FuzzReport {
+/// A case that runs longer than this is a failure (a hang or an unbounded input): the
+/// watchdog prints the case and its target and ends the process, since a thread cannot be
+/// stopped from outside.
+pub const CASE_LIMIT: Duration = Duration::from_secs(10);
+
+const TARGETS: [&str; 4] = ["csv", "filter-toml", "sim-toml", "frames"];
+
+/// The inputs every case draws from.
+struct Seeds {
+    filters: Vec<String>,
+    sim: String,
+}
+
+fn seeds() -> Seeds {
     raig_filters::link_registered_configs();
+    Seeds {
+        filters: filter_seeds(),
+        sim: SimConfig::preset("paper-servo")
+            .ok()
+            .and_then(|c| toml::to_string(&c).ok())
+            .unwrap_or_default(),
+    }
+}
+
+fn one_case(report: &mut FuzzReport, seeds: &Seeds, seed: u64, case: u64) {
+    let mut rng =
+        Xoshiro256PlusPlus::seed_from_u64(seed ^ case.wrapping_mul(0x9e37_79b9_7f4a_7c15));
+    let target = (case % 4) as usize;
+    report.cases[target] += 1;
+    let what = TARGETS[target];
+    match target {
+        0 => guarded(report, what, case, || fuzz_csv(&mut rng)),
+        1 => guarded(report, what, case, || {
+            fuzz_filter_toml(&mut rng, &seeds.filters)
+        }),
+        2 => guarded(report, what, case, || fuzz_sim_toml(&mut rng, &seeds.sim)),
+        _ => guarded(report, what, case, || fuzz_frames(&mut rng)),
+    }
+}
+
+/// Replay case `case` of the stream from `seed` (to debug a failure a run names).
+pub fn replay(seed: u64, case: u64) -> FuzzReport {
     let mut report = FuzzReport::default();
-    let seeds = filter_seeds();
-    let sim_seed = SimConfig::preset("paper-servo")
-        .ok()
-        .and_then(|c| toml::to_string(&c).ok())
-        .unwrap_or_default();
+    one_case(&mut report, &seeds(), seed, case);
+    report
+}
+
+/// Fuzz every target in turn for `budget`, from `seed`; stops early at 20 failures. A case
+/// over [`CASE_LIMIT`] ends the process with exit code 3 after naming it.
+pub fn run(budget: Duration, seed: u64) -> FuzzReport {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+    let mut report = FuzzReport::default();
+    let seeds = seeds();
     // Panics are caught and reported; keep the default hook from printing each one.
     let hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
     let start = Instant::now();
+    let current = Arc::new(AtomicU64::new(0));
+    let started_ms = Arc::new(AtomicU64::new(0));
+    let done = Arc::new(AtomicBool::new(false));
+    let watchdog = {
+        let (current, started_ms, done) = (current.clone(), started_ms.clone(), done.clone());
+        std::thread::spawn(move || {
+            while !done.load(Ordering::Relaxed) {
+                std::thread::sleep(Duration::from_millis(200));
+                let now = start.elapsed().as_millis() as u64;
+                let since = started_ms.load(Ordering::Relaxed);
+                if now.saturating_sub(since) > CASE_LIMIT.as_millis() as u64
+                    && !done.load(Ordering::Relaxed)
+                {
+                    let case = current.load(Ordering::Relaxed);
+                    eprintln!(
+                        "fuzz: {} case {case} (seed {seed}) still running after {} s: a hang or an unbounded input (replay: raig-fuzz --seed {seed} --replay {case})",
+                        TARGETS[(case % 4) as usize],
+                        CASE_LIMIT.as_secs()
+                    );
+                    std::process::exit(3);
+                }
+            }
+        })
+    };
     let mut case = 0u64;
     while start.elapsed() < budget && report.failures.len() < 20 {
-        let mut rng =
-            Xoshiro256PlusPlus::seed_from_u64(seed ^ case.wrapping_mul(0x9e37_79b9_7f4a_7c15));
-        let target = (case % 4) as usize;
-        report.cases[target] += 1;
-        match target {
-            0 => guarded(&mut report, "csv", case, || fuzz_csv(&mut rng)),
-            1 => guarded(&mut report, "filter-toml", case, || {
-                fuzz_filter_toml(&mut rng, &seeds)
-            }),
-            2 => guarded(&mut report, "sim-toml", case, || {
-                fuzz_sim_toml(&mut rng, &sim_seed)
-            }),
-            _ => guarded(&mut report, "frames", case, || fuzz_frames(&mut rng)),
-        }
+        current.store(case, Ordering::Relaxed);
+        started_ms.store(start.elapsed().as_millis() as u64, Ordering::Relaxed);
+        one_case(&mut report, &seeds, seed, case);
         case += 1;
     }
+    done.store(true, Ordering::Relaxed);
+    let _ = watchdog.join();
     std::panic::set_hook(hook);
     report
 }

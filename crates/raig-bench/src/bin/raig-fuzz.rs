@@ -10,6 +10,7 @@ fn main() -> anyhow::Result<()> {
     let mut args = std::env::args().skip(1);
     let mut seconds = 60.0f64;
     let mut seed = 1u64;
+    let mut replay = None;
     while let Some(arg) = args.next() {
         match arg.as_str() {
             "--seconds" => {
@@ -26,15 +27,33 @@ fn main() -> anyhow::Result<()> {
                     .parse()
                     .context("--seed: expected an unsigned integer")?
             }
-            other => anyhow::bail!("unknown argument `{other}` (expected --seconds S, --seed N)"),
+            "--replay" => {
+                replay = Some(
+                    args.next()
+                        .context("--replay needs a case number")?
+                        .parse::<u64>()
+                        .context("--replay: expected a case number")?,
+                )
+            }
+            other => anyhow::bail!(
+                "unknown argument `{other}` (expected --seconds S, --seed N, --replay CASE)"
+            ),
         }
     }
     anyhow::ensure!(
         seconds.is_finite() && seconds > 0.0,
         "--seconds: expected a positive number, found {seconds}"
     );
-    eprintln!("fuzzing for {seconds} s from seed {seed} ...");
-    let report = raig_bench::fuzz::run(Duration::from_secs_f64(seconds), seed);
+    let report = match replay {
+        Some(case) => {
+            eprintln!("replaying case {case} of seed {seed} ...");
+            raig_bench::fuzz::replay(seed, case)
+        }
+        None => {
+            eprintln!("fuzzing for {seconds} s from seed {seed} ...");
+            raig_bench::fuzz::run(Duration::from_secs_f64(seconds), seed)
+        }
+    };
     println!(
         "{} inputs (csv {}, filter-toml {}, sim-toml {}, frames {}); {} failures",
         report.total(),
