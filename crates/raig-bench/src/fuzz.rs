@@ -233,6 +233,9 @@ fn fuzz_filter_toml(rng: &mut Xoshiro256PlusPlus, seeds: &[String]) -> Option<St
     let seed = &seeds[rng.random_range(0..seeds.len())];
     let data = mutate(rng, seed.as_bytes());
     let text = String::from_utf8_lossy(&data);
+    if std::env::var_os("RAIG_FUZZ_SHOW").is_some() {
+        eprintln!("--- input ---\n{text}\n-------------");
+    }
     let config: Box<dyn FilterConfig> = from_toml_str(&text, "<fuzz>").ok()?;
     let n = rng.random_range(1..6);
     let context = BuildContext::new(n, 0.01);

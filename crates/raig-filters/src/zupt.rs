@@ -248,6 +248,18 @@ impl FilterConfig for ZuptMeanConfig {
                 format!("{} s", self.window.as_secs()),
             ));
         }
+        // The detector keeps one value per frame of its window: at most a million (8 MB; 2.8 h
+        // at 100 Hz, far beyond any stillness test).
+        if frames > 1e6 {
+            return Err(ConfigError::invalid(
+                "window",
+                format!(
+                    "at most 1e6 sample periods ({} s)",
+                    1e6 * context.sample_period_s
+                ),
+                format!("{} s", self.window.as_secs()),
+            ));
+        }
         let window = frames as usize;
         let threshold = match self.threshold {
             Some(t) => t,
@@ -330,5 +342,27 @@ mod tests {
         .err()
         .unwrap();
         assert!(err.to_string().contains("false_alarm"), "{err}");
+    }
+}
+
+#[cfg(test)]
+mod size_tests {
+    use super::*;
+
+    #[test]
+    fn a_window_beyond_a_million_frames_is_refused_naming_the_key() {
+        let config = ZuptMeanConfig {
+            window: Seconds(1e22),
+            ..ZuptMeanConfig::default()
+        };
+        let err = config
+            .build(&BuildContext::new(3, 0.01))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            err.contains("window") && err.contains("1e6 sample periods"),
+            "{err}"
+        );
     }
 }

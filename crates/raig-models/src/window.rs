@@ -34,6 +34,9 @@ impl StateWindow for FullGrid {
     }
 }
 
+/// The longest prefilter window: a million states (24 MB of filter buffers).
+pub const MAX_WINDOW_STATES: usize = 1_000_000;
+
 /// Config of [`PrefilterWindow`] (TOML: `type = "prefilter"`, `len = 128`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -58,6 +61,14 @@ impl WindowConfig for PrefilterWindowConfig {
     fn validate(&self) -> Result<(), ConfigError> {
         if self.len < 2 {
             return Err(ConfigError::invalid("len", "at least 2 states", self.len));
+        }
+        // The filter keeps three buffers of the window's length.
+        if self.len > MAX_WINDOW_STATES {
+            return Err(ConfigError::invalid(
+                "len",
+                format!("at most {MAX_WINDOW_STATES} states (the paper uses 128)"),
+                self.len,
+            ));
         }
         Ok(())
     }
@@ -98,5 +109,26 @@ impl WindowConfig for FullGridConfig {
             });
         }
         Ok(Box::new(FullGrid))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn window_lengths_are_bounded_and_named() {
+        for (len, ok) in [
+            (1, false),
+            (128, true),
+            (MAX_WINDOW_STATES, true),
+            (MAX_WINDOW_STATES + 1, false),
+        ] {
+            let result = PrefilterWindowConfig { len }.validate();
+            assert_eq!(result.is_ok(), ok, "{len}");
+            if let Err(e) = result {
+                assert!(e.to_string().contains("len"), "{e}");
+            }
+        }
     }
 }
