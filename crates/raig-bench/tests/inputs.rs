@@ -51,6 +51,18 @@ fn small_csv(dir: &Path) -> PathBuf {
     path
 }
 
+/// A recording with a truth rate `amplitude * sin(t)` deg/s to train a motion model on.
+fn training_csv(dir: &Path, amplitude: f64) -> PathBuf {
+    let train = dir.join("train.csv");
+    let mut csv = String::from("t_s,g0,truth_rate_dps\n");
+    for k in 0..2000 {
+        let t = k as f64 * 0.01;
+        csv.push_str(&format!("{t},0,{}\n", amplitude * t.sin()));
+    }
+    std::fs::write(&train, csv).unwrap();
+    train
+}
+
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
@@ -142,17 +154,7 @@ fn oversize_requests_are_refused_with_their_estimate() {
             "{err}"
         );
     }
-    let train = dir.join("train.csv");
-    let mut csv = String::from("t_s,g0,truth_rate_dps\n");
-    for k in 0..2000 {
-        csv.push_str(&format!(
-            "{},{},{}\n",
-            k as f64 * 0.01,
-            0.0,
-            100.0 * (k as f64 * 0.01).sin()
-        ));
-    }
-    std::fs::write(&train, csv).unwrap();
+    let train = training_csv(&dir, 100.0);
     let (ok, _, err) = raig(&[
         "train-motion",
         s(&train),
@@ -240,17 +242,7 @@ fn values_that_mean_nothing_are_refused_or_warned_about() {
         "{err}"
     );
     // A learned-motion file whose numbers are no probabilities.
-    let train = dir.join("train.csv");
-    let mut csv = String::from("t_s,g0,truth_rate_dps\n");
-    for k in 0..2000 {
-        csv.push_str(&format!(
-            "{},{},{}\n",
-            k as f64 * 0.01,
-            0.0,
-            10.0 * (k as f64 * 0.01).sin()
-        ));
-    }
-    std::fs::write(&train, csv).unwrap();
+    let train = training_csv(&dir, 10.0);
     let model = dir.join("m.json");
     let (ok, _, err) = raig(&[
         "train-motion",

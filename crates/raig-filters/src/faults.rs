@@ -239,6 +239,18 @@ impl FaultMonitor {
         }
     }
 
+    /// A monitor that detects nothing: every gyro is used every frame (the paper's filters);
+    /// filters built directly (not from a config) start with it.
+    pub fn disabled() -> Self {
+        Self::new(
+            FaultConfig {
+                enabled: false,
+                ..FaultConfig::default()
+            },
+            None,
+        )
+    }
+
     /// Whether detection is on.
     pub fn enabled(&self) -> bool {
         self.config.enabled

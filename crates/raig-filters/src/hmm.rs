@@ -92,13 +92,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             reinitialisations: 0,
             dropped_sum: 0.0,
             log_likelihood_sum: 0.0,
-            faults: FaultMonitor::new(
-                FaultConfig {
-                    enabled: false,
-                    ..FaultConfig::default()
-                },
-                None,
-            ),
+            faults: FaultMonitor::disabled(),
             off_grid_steps: 0,
             off_grid_episodes: 0,
             edge_steps: 0,

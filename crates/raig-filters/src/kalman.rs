@@ -175,13 +175,7 @@ impl KalmanFilter {
             failed_updates: 0,
             frozen_at_step: None,
             model: None,
-            faults: FaultMonitor::new(
-                FaultConfig {
-                    enabled: false,
-                    ..FaultConfig::default()
-                },
-                None,
-            ),
+            faults: FaultMonitor::disabled(),
         }
     }
 

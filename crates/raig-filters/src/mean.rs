@@ -35,13 +35,7 @@ impl<B: BiasModel> MeanFilter<B> {
     pub fn with_bias(bias: B) -> Self {
         Self {
             bias,
-            faults: FaultMonitor::new(
-                FaultConfig {
-                    enabled: false,
-                    ..FaultConfig::default()
-                },
-                None,
-            ),
+            faults: FaultMonitor::disabled(),
             rate_std_dps: f64::NAN,
             steps: 0,
         }

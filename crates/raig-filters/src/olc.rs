@@ -51,13 +51,7 @@ impl<B: BiasModel> OptimalLinearCombination<B> {
             weights: Vec::new(),
             rate_std_dps: f64::NAN,
             steps: 0,
-            faults: FaultMonitor::new(
-                FaultConfig {
-                    enabled: false,
-                    ..FaultConfig::default()
-                },
-                None,
-            ),
+            faults: FaultMonitor::disabled(),
         }
     }
 

@@ -54,13 +54,7 @@ impl ZeroRateGatedMean {
             mean_std_dps: f64::NAN,
             steps: 0,
             still_steps: 0,
-            faults: FaultMonitor::new(
-                FaultConfig {
-                    enabled: false,
-                    ..FaultConfig::default()
-                },
-                None,
-            ),
+            faults: FaultMonitor::disabled(),
         }
     }
 

@@ -6,6 +6,17 @@ use raig_core::config::{BuildContext, NoiseModelConfig, require_positive};
 use raig_core::{ConfigError, InitialConditions, NoiseModel, Quadratic, RateGrid, WindowSpan};
 use serde::{Deserialize, Serialize};
 
+/// `out[i] = 1 / sigma_i^2` for the fixed sigma or each gyro's calibration one. A gyro whose
+/// calibration shows no spread (quantised, still) gets 1e-6 deg/s instead of an infinite
+/// weight (the fault monitor leaves such a gyro out).
+fn inverse_squares(out: &mut Vec<f64>, fixed_sigma_dps: Option<f64>, init: &InitialConditions) {
+    out.clear();
+    match fixed_sigma_dps {
+        Some(s) => out.resize(init.n_gyros(), 1.0 / (s * s)),
+        None => out.extend(init.noise_std_dps.iter().map(|s| 1.0 / s.max(1e-6).powi(2))),
+    }
+}
+
 /// White Gaussian noise per gyro: `log P(z | x) = -sum_i (z_i - b_i - x)^2 / (2 sigma_i^2)`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GaussianNoise {
@@ -32,17 +43,7 @@ impl GaussianNoise {
 
 impl NoiseModel for GaussianNoise {
     fn reset(&mut self, init: &InitialConditions) {
-        self.inverse_variance.clear();
-        match self.fixed_sigma_dps {
-            Some(s) => self.inverse_variance.resize(init.n_gyros(), 1.0 / (s * s)),
-            None => self.inverse_variance.extend(
-                init.noise_std_dps
-                    .iter()
-                    // A gyro whose calibration shows no spread (quantised, still) gets the
-                    // resolution of the grid as its noise instead of an infinite weight.
-                    .map(|s| 1.0 / s.max(1e-6).powi(2)),
-            ),
-        }
+        inverse_squares(&mut self.inverse_variance, self.fixed_sigma_dps, init);
     }
 
     fn add_log_likelihood(
@@ -160,13 +161,7 @@ impl StudentTNoise {
 
 impl NoiseModel for StudentTNoise {
     fn reset(&mut self, init: &InitialConditions) {
-        self.inverse_scale2.clear();
-        match self.fixed_sigma_dps {
-            Some(s) => self.inverse_scale2.resize(init.n_gyros(), 1.0 / (s * s)),
-            None => self
-                .inverse_scale2
-                .extend(init.noise_std_dps.iter().map(|s| 1.0 / s.max(1e-6).powi(2))),
-        }
+        inverse_squares(&mut self.inverse_scale2, self.fixed_sigma_dps, init);
     }
 
     fn add_log_likelihood(
