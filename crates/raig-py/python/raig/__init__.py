@@ -229,7 +229,9 @@ class Filter:
     (the calibration frames included) gives :func:`filter`'s estimates; bit for bit when
     ``sample_period_s`` is the batch call's ``result.calibration["sample_period_s"]`` (without
     it, the nominal period is the calibration block's median spacing, which a whole log's
-    median may differ from in the last bits).
+    median may differ from in the last bits) and ``full_scale_dps`` its
+    ``result.calibration["full_scale_dps"]`` (the batch call detects clipping in the whole log;
+    a stream sees only the calibration block, so give the sensors' full scale).
     """
 
     def __init__(
