@@ -283,12 +283,19 @@ def test_bad_input_raises_a_value_error_naming_it(call, match: str) -> None:
 
 def test_a_refused_reset_is_reported_once() -> None:
     r = _small()
-    r[:, 2] = 0.25  # a stuck gyro: zero calibration variance, which the Kalman filter refuses
+    r[:, 2] = 0.25  # a stuck gyro: zero calibration variance
+    # The published Kalman filter (fault handling off) refuses it, once.
     with pytest.raises(ValueError) as caught:
-        raig.filter(r, rate_hz=100.0, filter="kalman", calibration_s=10.0)
+        raig.filter(r, rate_hz=100.0, filter="kalman", calibration_s=10.0,
+                    faults__enabled=False)
     text = str(caught.value)
     assert text.startswith("filter `kalman`: ")
     assert text.count("noise sigma of gyro 2") == 1, text
+    # With fault handling (the default) it runs without that gyro and names it.
+    fused = raig.filter(r, rate_hz=100.0, filter="kalman", calibration_s=10.0)
+    assert np.all(np.isfinite(fused.rate_dps))
+    assert fused.diagnostics["faults.gyro2.first_start_s"] == 0.0
+    assert fused.diagnostics["faults.gyro2.excluded_fraction"] > 0.99
 
 
 def test_streaming_bad_input() -> None:
