@@ -7,7 +7,7 @@ use raig_core::{
     ConfigError, Frame, RateEstimate, RateFilter, RateSampling, Recording, ResetError, Seconds,
 };
 use raig_filters::{
-    Calibration, CalibrationConfig, CalibrationError, FilterOutput, run_filter_observed,
+    Calibration, CalibrationConfig, CalibrationError, FilterOutput, run_filter_range,
 };
 use thiserror::Error;
 
@@ -106,9 +106,36 @@ fn check_full_scale(full_scale_dps: Option<f64>) -> Result<(), FuseError> {
     }
 }
 
+/// Which frames [`fuse_observed`] runs the filter over.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum FuseFrames {
+    /// Every frame, the calibration segment included (heading 0 at the first frame).
+    #[default]
+    All,
+    /// Only the frames after the calibration segment (heading 0 where it ends): what an
+    /// experiment's run does with its calibration and integration period.
+    AfterCalibration,
+}
+
+/// Build `config` for `recording`'s array and range ([`sensor_range`]) at the calibration's
+/// sample period, not yet reset: the one place a filter is made for data, used by `raig
+/// filter`, the Python package and every experiment run.
+pub fn build_calibrated(
+    config: &dyn FilterConfig,
+    recording: &Recording,
+    calibration: &Calibration,
+    full_scale_dps: Option<f64>,
+) -> Result<(Box<dyn RateFilter>, Option<f64>), FuseError> {
+    check_full_scale(full_scale_dps)?;
+    let (full_scale, range) = sensor_range(recording, full_scale_dps);
+    let context = BuildContext::new(recording.n_gyros(), calibration.initial.sample_period_s)
+        .with_range(full_scale, range);
+    Ok((config.build(&context)?, full_scale))
+}
+
 /// Calibrate on the first `calibration` of `recording` (which may hold only the calibration
-/// frames) and build `config` for its array and range ([`sensor_range`]), not yet reset. The
-/// nominal sample period is the recording's median spacing unless `sample_period_s` gives it.
+/// frames) and build `config` for it ([`build_calibrated`]), not yet reset. The nominal
+/// sample period is the recording's median spacing unless `sample_period_s` gives it.
 fn calibrate_and_build(
     config: &dyn FilterConfig,
     recording: &Recording,
@@ -130,10 +157,7 @@ fn calibrate_and_build(
         }
         calibration.initial.sample_period_s = dt;
     }
-    let (full_scale, range) = sensor_range(recording, full_scale_dps);
-    let context = BuildContext::new(recording.n_gyros(), calibration.initial.sample_period_s)
-        .with_range(full_scale, range);
-    let filter = config.build(&context)?;
+    let (filter, full_scale) = build_calibrated(config, recording, &calibration, full_scale_dps)?;
     Ok(Prepared {
         calibration,
         filter,
@@ -179,7 +203,7 @@ pub struct Fused {
     pub full_scale_dps: Option<f64>,
 }
 
-/// Calibrate, build and run `config` over every frame of `recording` (sensors of
+/// Calibrate, build and run `config` over the `frames` of `recording` (sensors of
 /// `full_scale_dps`, or the detected clipping level when `None`), calling
 /// `observe(frame_index, frame, estimate, filter)` after every step.
 pub fn fuse_observed<O>(
@@ -188,6 +212,7 @@ pub fn fuse_observed<O>(
     calibration: Seconds,
     sampling: RateSampling,
     full_scale_dps: Option<f64>,
+    frames: FuseFrames,
     observe: O,
 ) -> Result<Fused, FuseError>
 where
@@ -199,9 +224,14 @@ where
         full_scale_dps,
     } = calibrate_and_build(config, recording, calibration, None, full_scale_dps)?;
     let filter_name = filter.name().to_string();
-    let output = run_filter_observed(
+    let start = match frames {
+        FuseFrames::All => 0,
+        FuseFrames::AfterCalibration => calibration.frames,
+    };
+    let output = run_filter_range(
         &mut filter,
         recording,
+        start..recording.len(),
         &calibration.initial,
         sampling,
         observe,
@@ -218,7 +248,7 @@ where
     })
 }
 
-/// [`fuse_observed`] without an observer.
+/// [`fuse_observed`] over every frame, without an observer.
 pub fn fuse(
     config: &dyn FilterConfig,
     recording: &Recording,
@@ -232,6 +262,7 @@ pub fn fuse(
         calibration,
         sampling,
         full_scale_dps,
+        FuseFrames::All,
         |_, _, _, _| {},
     )
 }

@@ -2,9 +2,11 @@
 //! random subset of n gyros, calibrated just before it against the truth, filtered, and scored
 //! by the magnitude of the yaw error accumulated over the integration period.
 
-use raig_core::config::{BuildContext, FilterConfig};
-use raig_core::{FilterDiagnostics, Frame, RateSampling, Recording};
-use raig_filters::{Calibration, CalibrationError, CalibrationReference};
+use raig_core::config::FilterConfig;
+use raig_core::{FilterDiagnostics, RateSampling, Recording};
+use raig_filters::{Calibration, CalibrationError, CalibrationReference, run_filter_range};
+
+use crate::fuse::build_calibrated;
 use rand::RngExt;
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
@@ -65,6 +67,9 @@ pub struct RunResult {
     pub start_frame: usize,
     /// The chosen gyros.
     pub gyros: Vec<usize>,
+    /// The filter's heading change over the period (its heading at the last frame, 0 at the
+    /// first), deg.
+    pub heading_change_deg: f64,
     /// |estimated - true| heading change over the period, deg.
     pub heading_error_deg: f64,
     /// Signed estimated minus true heading change, deg.
@@ -101,9 +106,9 @@ pub enum ProtocolError {
         /// Available.
         available: usize,
     },
-    /// The filter config does not build.
+    /// The filter config does not build for the run's data.
     #[error(transparent)]
-    Config(#[from] raig_core::ConfigError),
+    Build(#[from] crate::fuse::FuseError),
     /// Calibration failed.
     #[error(transparent)]
     Calibration(#[from] CalibrationError),
@@ -212,44 +217,35 @@ pub fn run_case_group(
         .truth_heading_deg()
         .ok_or(ProtocolError::NoTruth)?;
     let (start, gyros) = draw_run(recording, protocol, n, run)?;
-    let (dt, cal, period) = frames_of(recording, protocol);
+    let (_, cal, period) = frames_of(recording, protocol);
     let from = start - cal;
     let part = recording.subset(from..start + period, &gyros)?;
     let offset = start - from;
     let calibration = Calibration::from_segment(&part, 0..offset, CalibrationReference::Truth)?;
-    let context = BuildContext::new(n, dt);
-    let truth_change = match protocol.sampling {
-        RateSampling::IntervalMean => truth_heading[start + period - 1] - truth_heading[start - 1],
-        RateSampling::Instantaneous => truth_heading[start + period - 1] - truth_heading[start],
-    };
-    let times = part.time_s();
+    // Heading 0 at the run's first frame, as `raig filter --after-calibration` on `part`.
+    let truth_change = truth_heading[start + period - 1] - truth_heading[start];
     let mut results = Vec::with_capacity(configs.len());
     for config in configs {
-        let mut filter = config.build(&context)?;
-        filter.reset(&calibration.initial)?;
-        let mut change = 0.0;
-        let mut previous: Option<f64> = None;
-        for k in offset..part.len() {
-            let frame: Frame<'_> = part.frame(k);
-            let step_dt = times[k] - times[k - 1];
-            let estimate = filter.step(&frame, step_dt).rate_dps;
-            change += match protocol.sampling {
-                RateSampling::IntervalMean => estimate * step_dt,
-                RateSampling::Instantaneous => {
-                    previous.map_or(0.0, |p| 0.5 * (p + estimate) * step_dt)
-                }
-            };
-            previous = Some(estimate);
-        }
+        let (mut filter, _) = build_calibrated(*config, &part, &calibration, None)?;
+        let output = run_filter_range(
+            &mut filter,
+            &part,
+            offset..part.len(),
+            &calibration.initial,
+            protocol.sampling,
+            |_, _, _, _| {},
+        )?;
+        let change = output.heading_deg.last().copied().unwrap_or(0.0);
         let signed = change - truth_change;
         results.push(RunResult {
             n,
             run,
             start_frame: start,
             gyros: gyros.clone(),
+            heading_change_deg: change,
             heading_error_deg: signed.abs(),
             signed_error_deg: signed,
-            diagnostics: filter.diagnostics(),
+            diagnostics: output.diagnostics,
         });
     }
     Ok(results)
@@ -269,14 +265,9 @@ pub fn run_cases(
         .collect()
 }
 
-/// Mean of the absolute heading errors and its standard error, deg.
+/// Mean of the absolute heading errors and its standard error, deg
+/// ([`crate::experiment::mean_and_standard_error`] of the runs' errors).
 pub fn mean_and_standard_error(results: &[RunResult]) -> (f64, f64) {
-    let k = results.len() as f64;
-    let mean = results.iter().map(|r| r.heading_error_deg).sum::<f64>() / k;
-    let var = results
-        .iter()
-        .map(|r| (r.heading_error_deg - mean).powi(2))
-        .sum::<f64>()
-        / (k - 1.0).max(1.0);
-    (mean, (var / k).sqrt())
+    let errors: Vec<f64> = results.iter().map(|r| r.heading_error_deg).collect();
+    crate::experiment::mean_and_standard_error(&errors)
 }

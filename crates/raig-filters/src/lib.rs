@@ -22,7 +22,7 @@ pub use hmm::{HmmFilterConfig, HmmGridConfig, StepOutput, WindowedForward};
 pub use kalman::{GainMode, KalmanFilter, KalmanFilterConfig, KalmanModel, KalmanParams};
 pub use mean::{MeanFilter, MeanFilterConfig};
 pub use olc::{OlcFilterConfig, OptimalLinearCombination};
-pub use run::{FilterOutput, FrameLoop, run_filter, run_filter_observed};
+pub use run::{FilterOutput, FrameLoop, run_filter, run_filter_observed, run_filter_range};
 pub use zupt::{ZeroRateGatedMean, ZuptMeanConfig};
 
 /// Does nothing but guarantees this crate (and the model crate it uses) is linked, so that its

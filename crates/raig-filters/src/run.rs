@@ -82,6 +82,34 @@ pub fn run_filter_observed<F, O>(
     recording: &Recording,
     init: &InitialConditions,
     sampling: RateSampling,
+    observe: O,
+) -> Result<FilterOutput, ResetError>
+where
+    F: RateFilter + ?Sized,
+    O: FnMut(usize, &Frame<'_>, &RateEstimate, &F),
+{
+    run_filter_range(
+        filter,
+        recording,
+        0..recording.len(),
+        init,
+        sampling,
+        observe,
+    )
+}
+
+/// The one frame loop: reset `filter` from `init`, step it over the frames in `range` of
+/// `recording` (the first with the nominal period, see [`FrameLoop`]), integrate the heading
+/// (0 at the range's first frame) and call `observe(frame_index, frame, estimate, filter)`
+/// after every step, `frame_index` counting from the recording's start. `raig filter`, the
+/// experiments' runs and the Python package all run filters through it. A range reaching past
+/// the recording is cut at its end.
+pub fn run_filter_range<F, O>(
+    filter: &mut F,
+    recording: &Recording,
+    range: std::ops::Range<usize>,
+    init: &InitialConditions,
+    sampling: RateSampling,
     mut observe: O,
 ) -> Result<FilterOutput, ResetError>
 where
@@ -89,13 +117,15 @@ where
     O: FnMut(usize, &Frame<'_>, &RateEstimate, &F),
 {
     filter.reset(init)?;
-    let frames = recording.len();
+    let range = range.start.min(recording.len())..range.end.min(recording.len());
+    let frames = range.len();
     let mut rate_dps = Vec::with_capacity(frames);
     let mut rate_std: Vec<f64> = Vec::with_capacity(frames);
     let mut all_std = true;
     let mut heading_deg = Vec::with_capacity(frames);
     let mut frame_loop = FrameLoop::new(sampling, init.sample_period_s);
-    for (k, frame) in recording.frames().enumerate() {
+    for k in range.clone() {
+        let frame = recording.frame(k);
         let (estimate, heading) = frame_loop.step(filter, &frame);
         observe(k, &frame, &estimate, filter);
         rate_dps.push(estimate.rate_dps);
@@ -106,7 +136,7 @@ where
         heading_deg.push(heading);
     }
     Ok(FilterOutput {
-        time_s: recording.time_s().to_vec(),
+        time_s: recording.time_s()[range].to_vec(),
         rate_dps,
         rate_std_dps: (all_std && frames > 0).then_some(rate_std),
         heading_deg,

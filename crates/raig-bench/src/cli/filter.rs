@@ -8,7 +8,7 @@ use raig_core::config::apply_overrides;
 use raig_core::{RateSampling, Seconds};
 
 use super::columns::{ColumnArgs, ensure_output, ensure_parent, parse_seconds};
-use raig_bench::fuse::{FilterChoice, fault_summary, fuse_observed, output_columns};
+use raig_bench::fuse::{FilterChoice, FuseFrames, fault_summary, fuse_observed, output_columns};
 use raig_bench::registry;
 
 /// How logged values relate to the motion (sets the heading integration rule).
@@ -45,6 +45,10 @@ pub struct FilterArgs {
     /// (e.g. 30s, 1min). It must end before the platform first moves.
     #[arg(long, default_value = "30s", value_parser = parse_seconds, value_name = "DURATION")]
     calibration: Seconds,
+    /// Fuse only the frames after the calibration segment (heading 0 where it ends), as an
+    /// experiment's run does; default: every frame, the calibration segment included.
+    #[arg(long)]
+    after_calibration: bool,
     /// The gyros' full scale, deg/s: a reading within 1% of it is saturated and carries no
     /// information beyond "at least this fast". Default: the data's clipping level when the
     /// readings are obviously clipped (held at their extreme), else none.
@@ -110,6 +114,11 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         args.calibration,
         sampling,
         args.full_scale,
+        if args.after_calibration {
+            FuseFrames::AfterCalibration
+        } else {
+            FuseFrames::All
+        },
         |k, frame, estimate, filter| {
             if let Some(log) = &rerun_log
                 && log_error.is_none()
