@@ -104,7 +104,7 @@ fn results_are_byte_identical_with_one_thread_and_two() {
     let header = lines.next().unwrap();
     assert!(
         header.starts_with(
-            "filter,n,run,start_frame,start_s,gyros,heading_error_deg,signed_error_deg"
+            "filter,n,run,start_frame,start_s,gyros,heading_change_deg,heading_error_deg,signed_error_deg"
         )
     );
     assert!(header.contains("diag_steps"), "{header}");
@@ -210,4 +210,281 @@ fn quick_overrides_apply() {
     assert_eq!(e.file.protocol.period.as_secs(), 60.0);
     let e = Experiment::load(&file, false, &d.join("out")).unwrap();
     assert_eq!(e.file.protocol.runs, 6);
+}
+
+/// A 4-gyro recording at 128 Hz (exact binary time steps): `still_s` still (truth rate exactly
+/// 0), then a turning platform; biases, noise and a truth heading (trapezoid of the truth rate).
+fn turning_csv(path: &Path, still_s: f64, moving_s: f64, extra_frames: usize) {
+    let dt = 1.0 / 128.0;
+    let frames = ((still_s + moving_s) / dt) as usize + extra_frames;
+    let biases = [0.3, -0.2, 0.05, 0.4];
+    let mut text = String::from("t_s,g0,g1,g2,g3,truth_rate_dps,truth_heading_deg\n");
+    let mut state = 0x2545_F491_4F6C_DD1D_u64;
+    let mut noise = || {
+        // xorshift64*, mapped to a roughly Gaussian sum of uniforms (deg/s).
+        let mut sum = 0.0;
+        for _ in 0..4 {
+            state ^= state >> 12;
+            state ^= state << 25;
+            state ^= state >> 27;
+            sum += (state.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64;
+        }
+        0.1 * (sum - 2.0)
+    };
+    let rate_at = |t: f64| {
+        if t < still_s {
+            0.0
+        } else {
+            40.0 * (0.7 * (t - still_s)).sin()
+        }
+    };
+    let mut heading = 0.0;
+    for k in 0..frames {
+        let t = k as f64 * dt;
+        let truth = rate_at(t);
+        if k > 0 {
+            heading += 0.5 * (rate_at(t - dt) + truth) * dt;
+        }
+        text.push_str(&format!("{t}"));
+        for b in biases {
+            text.push_str(&format!(",{}", truth + b + noise()));
+        }
+        text.push_str(&format!(",{truth},{heading}\n"));
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+/// The last value of column `name` in the CSV at `path`, as written.
+fn column_values(path: &Path, name: &str) -> Vec<(String, String)> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == name).unwrap();
+    lines
+        .map(|l| {
+            let fields: Vec<&str> = l.split(',').collect();
+            (fields[0].to_string(), fields[col].to_string())
+        })
+        .collect()
+}
+
+#[test]
+fn raig_filter_and_raig_experiment_give_bit_identical_headings_for_the_same_frames() {
+    let d = dir("exp-identity");
+    // The experiment's one sequential run takes frames 0..3840 to calibrate and 3840..11520 to
+    // integrate; it needs one frame more in the file. `raig filter` gets exactly those frames.
+    let (still_s, moving_s) = (30.0, 60.0);
+    turning_csv(&d.join("rec.csv"), still_s, moving_s, 1);
+    turning_csv(&d.join("run.csv"), still_s, moving_s, 0);
+    let filters = [
+        ("mean", "type = \"mean\""),
+        ("hmm", "type = \"hmm\""),
+        ("kalman", "type = \"kalman\""),
+        ("zupt", "type = \"zupt-mean\""),
+    ];
+    for sampling in ["instantaneous", "interval-mean"] {
+        let mut toml = format!(
+            r#"
+name = "identity"
+[data]
+type = "recording"
+path = "rec.csv"
+gyros = ["g*"]
+truth_rate = "truth_rate_dps"
+truth_heading = "truth_heading_deg"
+[protocol]
+period = "{moving_s}s"
+calibration = "{still_s}s"
+runs = 1
+n = [4]
+segments = "sequential"
+gyro_subsets = "first"
+sampling = "{sampling}"
+"#
+        );
+        for (label, config) in filters {
+            toml.push_str(&format!(
+                "[[filters]]\nlabel = \"{label}\"\n[filters.config]\n{config}\n"
+            ));
+        }
+        let file = write(&d, "identity.toml", &toml);
+        let out = d.join(format!("out-{sampling}"));
+        run_with_threads(&file, &out, 2);
+        let results = std::fs::read_to_string(out.join("results.csv")).unwrap();
+        let header: Vec<&str> = results.lines().next().unwrap().split(',').collect();
+        let change_col = header
+            .iter()
+            .position(|h| *h == "heading_change_deg")
+            .unwrap();
+        for (label, config) in filters {
+            let config_path = write(&d, &format!("{label}.toml"), config);
+            let output = d.join(format!("{label}-{sampling}.csv"));
+            let status = std::process::Command::new(env!("CARGO_BIN_EXE_raig"))
+                .args(["filter"])
+                .arg(d.join("run.csv"))
+                .args(["--gyros", "g*", "--truth-rate", "truth_rate_dps"])
+                .args(["--truth-heading", "truth_heading_deg", "--config"])
+                .arg(&config_path)
+                .args([
+                    "--calibration",
+                    &format!("{still_s}s"),
+                    "--after-calibration",
+                ])
+                .args(["--sampling", sampling, "-o"])
+                .arg(&output)
+                .output()
+                .unwrap();
+            assert!(
+                status.status.success(),
+                "{}",
+                String::from_utf8_lossy(&status.stderr)
+            );
+            let headings = column_values(&output, "heading_deg");
+            assert_eq!(headings.len(), (moving_s * 128.0) as usize, "{label}");
+            assert_eq!(
+                headings[0].0.parse::<f64>().unwrap(),
+                still_s,
+                "the first fused frame"
+            );
+            let from_filter: f64 = headings.last().unwrap().1.parse().unwrap();
+            let row = results
+                .lines()
+                .find(|l| l.starts_with(&format!("{label},")))
+                .unwrap();
+            let from_experiment: f64 = row.split(',').nth(change_col).unwrap().parse().unwrap();
+            assert!(from_filter.abs() > 1.0, "{label}: the platform turned");
+            assert_eq!(
+                from_filter.to_bits(),
+                from_experiment.to_bits(),
+                "{label} ({sampling}): raig filter {from_filter} deg, raig experiment {from_experiment} deg"
+            );
+        }
+    }
+}
+
+fn raig(args: &[&std::ffi::OsStr]) -> (bool, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_raig"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn three_shards_merged_write_the_same_bytes_as_one_run() {
+    let d = dir("exp-shards");
+    let text = SMALL
+        .replace("runs = 6", "runs = 4")
+        .replace("n = [1, 4, 8]", "n = [1, 4]")
+        .replace("to_n = 8", "to_n = 4")
+        .replace("from_n = 4", "from_n = 1");
+    let file = write(&d, "small.toml", &text);
+    let os = |s: &str| std::ffi::OsString::from(s);
+    let (ok, err) = raig(&[
+        os("experiment").as_os_str(),
+        file.as_os_str(),
+        os("-o").as_os_str(),
+        d.join("whole").as_os_str(),
+    ]);
+    assert!(ok, "{err}");
+    let mut shards = Vec::new();
+    for k in 1..=3 {
+        let out = d.join(format!("shard{k}"));
+        let (ok, err) = raig(&[
+            os("experiment").as_os_str(),
+            file.as_os_str(),
+            os("--shard").as_os_str(),
+            os(&format!("{k}/3")).as_os_str(),
+            os("-o").as_os_str(),
+            out.as_os_str(),
+        ]);
+        assert!(ok, "{err}");
+        assert!(out.join("shard.json").is_file());
+        shards.push(out);
+    }
+    // 2 gyro counts x 4 runs = 8 cases, dealt 3, 3, 2 to the shards, 4 filters each.
+    let rows = |dir: &Path| {
+        std::fs::read_to_string(dir.join("results.csv"))
+            .unwrap()
+            .lines()
+            .count()
+            - 1
+    };
+    assert_eq!(
+        shards.iter().map(|s| rows(s)).collect::<Vec<_>>(),
+        [12, 12, 8]
+    );
+    // Merge in a shuffled order.
+    let mut args = vec![os("experiment"), os("merge")];
+    for k in [2, 3, 1] {
+        args.push(shards[k - 1].clone().into_os_string());
+    }
+    args.extend([os("-o"), d.join("merged").into_os_string()]);
+    let refs: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
+    let (ok, err) = raig(&refs);
+    assert!(ok, "{err}");
+    for name in [
+        "results.csv",
+        "summary.csv",
+        "summary.json",
+        "REPORT.md",
+        "small.png",
+    ] {
+        let a = std::fs::read(d.join("whole").join(name)).unwrap();
+        let b = std::fs::read(d.join("merged").join(name)).unwrap();
+        assert!(!a.is_empty(), "{name}");
+        assert!(
+            a == b,
+            "{name} differs between the run and the merged shards"
+        );
+    }
+
+    // Bad shard specs.
+    for spec in ["0/3", "4/3", "a/b", "3", "1/0"] {
+        let (ok, err) = raig(&[
+            os("experiment").as_os_str(),
+            file.as_os_str(),
+            os("--shard").as_os_str(),
+            os(spec).as_os_str(),
+            os("-o").as_os_str(),
+            d.join("bad").as_os_str(),
+        ]);
+        assert!(!ok, "--shard {spec} was accepted");
+        assert!(
+            err.contains(&format!("shard `{spec}`")) && err.contains("expected K/N"),
+            "{spec}: {err}"
+        );
+    }
+    // Shards of different experiments, a shard twice, a missing shard.
+    let other = write(&d, "other.toml", &text.replace("seed = 5", "seed = 6"));
+    let (ok, err) = raig(&[
+        os("experiment").as_os_str(),
+        other.as_os_str(),
+        os("--shard").as_os_str(),
+        os("1/3").as_os_str(),
+        os("-o").as_os_str(),
+        d.join("other1").as_os_str(),
+    ]);
+    assert!(ok, "{err}");
+    let merge = |dirs: &[PathBuf]| {
+        let mut args = vec![os("experiment"), os("merge")];
+        args.extend(dirs.iter().map(|p| p.clone().into_os_string()));
+        args.extend([os("-o"), d.join("bad-merge").into_os_string()]);
+        let refs: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
+        raig(&refs)
+    };
+    let (ok, err) = merge(&[d.join("other1"), shards[1].clone(), shards[2].clone()]);
+    assert!(
+        !ok && err.contains("shard of a different experiment"),
+        "{err}"
+    );
+    let (ok, err) = merge(&[shards[0].clone(), shards[0].clone(), shards[2].clone()]);
+    assert!(!ok && err.contains("given twice"), "{err}");
+    let (ok, err) = merge(&[shards[0].clone(), shards[2].clone()]);
+    assert!(!ok && err.contains("missing shard(s) 2/3"), "{err}");
+    let (ok, err) = merge(std::slice::from_ref(&d));
+    assert!(!ok && err.contains("shard.json"), "{err}");
 }

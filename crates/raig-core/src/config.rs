@@ -180,6 +180,37 @@ pub fn from_toml_str<T: DeserializeOwned + Validate>(
     Ok(value)
 }
 
+/// The dotted key whose `key = value` line holds byte `offset` of `text`, under the last
+/// `[table]` / `[[array]]` header above it (None off such a line).
+fn key_at(text: &str, offset: usize) -> Option<String> {
+    let mut table = String::new();
+    let mut start = 0;
+    for line in text.split_inclusive('\n') {
+        let end = start + line.len();
+        let trimmed = line.trim();
+        if trimmed.starts_with('[') {
+            table = trimmed
+                .trim_start_matches('[')
+                .split(']')
+                .next()
+                .unwrap_or("")
+                .trim()
+                .to_string();
+        }
+        if (start..end).contains(&offset) {
+            let (key, _) = trimmed.split_once('=')?;
+            let key = key.trim().trim_matches('"');
+            return Some(if table.is_empty() {
+                key.to_string()
+            } else {
+                format!("{table}.{key}")
+            });
+        }
+        start = end;
+    }
+    None
+}
+
 /// A TOML error as `line L, column C, key `a.b`: what`. Tagged configs (`type = "..."`) are
 /// parsed from a buffer, so the parser's own position is the start of the document and its
 /// message ends in `in `key`` lines, innermost first; the key path is rebuilt from those and
@@ -208,8 +239,12 @@ pub fn toml_error_message(text: &str, error: &toml::de::Error) -> String {
     }
     let span_is_start = error.span().is_none_or(|s| s.start == 0);
     if keys.is_empty() || !span_is_start {
-        // The parser's own position is right: keep its message (the caret snippet included).
-        return full.trim_end().to_string();
+        // The parser's own position is right: keep its message (the caret snippet included),
+        // naming the key the position lies in.
+        return match error.span().and_then(|s| key_at(text, s.start)) {
+            Some(key) => format!("key `{key}`: {}", full.trim_end()),
+            None => full.trim_end().to_string(),
+        };
     }
     let path = keys.join(".");
     match find_key_line(text, &keys) {

@@ -112,6 +112,16 @@ pub enum CsvError {
         /// The cause.
         source: io::Error,
     },
+    /// A text table that the CSV parser cannot read.
+    #[error("{path}, line {line}: {message}")]
+    Table {
+        /// The file.
+        path: String,
+        /// 1-based line.
+        line: u64,
+        /// What is wrong.
+        message: String,
+    },
     /// The file has no header row.
     #[error("{path}: the file is empty; expected a header row naming the columns")]
     Empty {
@@ -811,4 +821,84 @@ pub fn write_columns_csv(path: &Path, names: &[&str], columns: &[&[f64]]) -> Res
     }
     let file = writer.into_inner().map_err(|e| io_error(e.into_error()))?;
     file.commit().map_err(io_error)
+}
+
+/// Write a table of text fields as CSV, atomically (header, then one record per row; fields
+/// quoted where they must be, RFC 4180): the one writer of raig's text tables (experiment
+/// results and summaries). Numbers are formatted by the caller (`f64`'s `Display` is the
+/// shortest round-trip form).
+pub fn write_table_csv<S: AsRef<str>>(
+    path: &Path,
+    header: &[S],
+    rows: &[Vec<String>],
+) -> Result<(), CsvError> {
+    let origin = path.display().to_string();
+    let io_error = |source| CsvError::Io {
+        path: origin.clone(),
+        source,
+    };
+    let mut file = crate::atomic::AtomicFile::create(path).map_err(io_error)?;
+    file.write_all(&table_csv_bytes(header, rows))
+        .map_err(io_error)?;
+    file.commit().map_err(io_error)
+}
+
+/// The bytes [`write_table_csv`] writes: the header record, then the rows.
+pub fn table_csv_bytes<S: AsRef<str>>(header: &[S], rows: &[Vec<String>]) -> Vec<u8> {
+    let header: Vec<String> = header.iter().map(|h| h.as_ref().to_string()).collect();
+    let mut bytes = csv_records_bytes(std::slice::from_ref(&header));
+    bytes.extend(csv_records_bytes(rows));
+    bytes
+}
+
+/// CSV records of text fields (quoted where they must be, `\n`-terminated), e.g. rows
+/// appended to a table as they come.
+pub fn csv_records_bytes(rows: &[Vec<String>]) -> Vec<u8> {
+    let mut writer = csv::WriterBuilder::new()
+        .flexible(true)
+        .from_writer(Vec::new());
+    for row in rows {
+        writer
+            .write_record(row)
+            .expect("writing to memory cannot fail");
+    }
+    writer.into_inner().expect("writing to memory cannot fail")
+}
+
+/// Read a CSV table of text fields written by [`write_table_csv`]: the header and the rows,
+/// each checked to have the header's width.
+pub fn read_table_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<String>>), CsvError> {
+    let origin = path.display().to_string();
+    let file = File::open(path).map_err(|source| CsvError::Io {
+        path: origin.clone(),
+        source,
+    })?;
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .from_reader(file);
+    let mut records = reader.records();
+    let table_error = |e: csv::Error| CsvError::Table {
+        path: origin.clone(),
+        line: e.position().map_or(0, |p| p.line()),
+        message: e.to_string(),
+    };
+    let header: Vec<String> = match records.next() {
+        Some(r) => r.map_err(table_error)?.iter().map(str::to_string).collect(),
+        None => return Err(CsvError::Empty { path: origin }),
+    };
+    let mut rows = Vec::new();
+    for (i, record) in records.enumerate() {
+        let record = record.map_err(table_error)?;
+        if record.len() != header.len() {
+            return Err(CsvError::Ragged {
+                path: origin,
+                line: i as u64 + 2,
+                found: record.len(),
+                expected: header.len(),
+            });
+        }
+        rows.push(record.iter().map(str::to_string).collect());
+    }
+    Ok((header, rows))
 }

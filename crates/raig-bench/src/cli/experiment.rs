@@ -3,17 +3,21 @@
 
 use std::path::PathBuf;
 
-use clap::Args;
-use raig_bench::experiment::Experiment;
+use clap::{Args, Subcommand};
+use raig_bench::experiment::{Experiment, ExperimentOutput, Shard};
 
 /// Arguments of `raig experiment`.
 #[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct ExperimentArgs {
+    #[command(subcommand)]
+    pub command: Option<ExperimentCommand>,
     /// The experiment file (TOML).
-    pub file: PathBuf,
+    #[arg(required = true)]
+    pub file: Option<PathBuf>,
     /// Output folder: results.csv, summary.csv, summary.json, PNG figures, REPORT.md.
-    #[arg(short, long, value_name = "DIR")]
-    pub output: PathBuf,
+    #[arg(short, long, value_name = "DIR", required = true)]
+    pub output: Option<PathBuf>,
     /// Apply the file's [quick] overrides (fewer hours and runs).
     #[arg(long)]
     pub quick: bool,
@@ -23,16 +27,33 @@ pub struct ExperimentArgs {
     /// Run even when the memory estimate exceeds the 8 GB cap.
     #[arg(long)]
     pub allow_large: bool,
+    /// Run only the K-th of N deterministic slices of the (n, run) cases (1 <= K <= N), e.g.
+    /// one task of a Slurm array job; the folder then holds that shard's results.csv and
+    /// shard.json, for `raig experiment merge`.
+    #[arg(long, value_name = "K/N", value_parser = parse_shard)]
+    pub shard: Option<Shard>,
 }
 
-pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
-    raig_filters::link_registered_configs();
-    check_threads(args.threads)?;
-    let experiment = Experiment::load_with(&args.file, args.quick, &args.output, args.allow_large)?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.threads)
-        .build()?;
-    let output = pool.install(|| experiment.run())?;
+/// `raig experiment merge`.
+#[derive(Debug, Subcommand)]
+pub enum ExperimentCommand {
+    /// Merge the folders of `raig experiment --shard K/N` (every shard of one experiment, each
+    /// once) into the results, summary, figure and report an unsharded run writes.
+    Merge {
+        /// The shards' output folders.
+        #[arg(required = true, value_name = "DIR")]
+        dirs: Vec<PathBuf>,
+        /// Output folder of the merged run.
+        #[arg(short, long, value_name = "DIR")]
+        output: PathBuf,
+    },
+}
+
+fn parse_shard(text: &str) -> Result<Shard, String> {
+    text.parse()
+}
+
+fn print_claims(output: &ExperimentOutput, report: &std::path::Path) {
     for claim in &output.claims {
         eprintln!(
             "{}: {} -> {} ({})",
@@ -51,8 +72,38 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
         output.name,
         output.cases,
         output.wall_s,
-        args.output.join("REPORT.md").display()
+        report.display()
     );
+}
+
+pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
+    raig_filters::link_registered_configs();
+    if let Some(ExperimentCommand::Merge { dirs, output }) = &args.command {
+        let merged = raig_bench::experiment::merge(dirs, output)?;
+        print_claims(&merged, &output.join("REPORT.md"));
+        return Ok(());
+    }
+    let (Some(file), Some(out)) = (&args.file, &args.output) else {
+        anyhow::bail!("raig experiment: expected FILE.toml and -o DIR (or `merge DIR... -o DIR`)");
+    };
+    check_threads(args.threads)?;
+    let experiment = Experiment::load_with(file, args.quick, out, args.allow_large)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads)
+        .build()?;
+    if let Some(shard) = args.shard {
+        let started = std::time::Instant::now();
+        let rows = pool.install(|| experiment.run_shard(shard))?;
+        eprintln!(
+            "{}: shard {shard}: {rows} cases in {:.1} s -> {} (merge the shards with `raig experiment merge DIR... -o DIR`)",
+            experiment.file.name,
+            started.elapsed().as_secs_f64(),
+            out.join("results.csv").display()
+        );
+        return Ok(());
+    }
+    let output = pool.install(|| experiment.run())?;
+    print_claims(&output, &out.join("REPORT.md"));
     Ok(())
 }
 

@@ -1,0 +1,372 @@
+//! Loading an experiment: parse the file, apply `--quick`, and check everything that can be
+//! checked before any work starts (keys, labels, claims, data, sizes, filter configs), naming
+//! the key in every message.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use raig_core::config::FilterConfig;
+use thiserror::Error;
+
+use super::schema::{Claim, DataSource, ExperimentFile};
+use crate::protocol::{Protocol, ProtocolError, SegmentChoice};
+
+/// Why an experiment cannot be loaded or run. Messages name the file and the key.
+#[derive(Debug, Error)]
+pub enum ExperimentError {
+    /// The file cannot be read.
+    #[error("{path}: cannot read: {source}")]
+    Read {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The file does not parse or a value is wrong; `key` names where.
+    #[error("{path}: {message}")]
+    Invalid {
+        /// The file.
+        path: String,
+        /// What is wrong, with the key.
+        message: String,
+    },
+    /// A run failed.
+    #[error("{path}: {source}")]
+    Protocol {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: ProtocolError,
+    },
+    /// Output could not be written.
+    #[error("{path}: cannot write: {message}")]
+    Write {
+        /// The output file.
+        path: String,
+        /// The cause.
+        message: String,
+    },
+}
+
+/// A loaded, validated experiment.
+#[derive(Debug)]
+pub struct Experiment {
+    /// The file as parsed (after `--quick`).
+    pub file: ExperimentFile,
+    /// Labels and built-ready configs, in file order.
+    pub filters: Vec<(String, Box<dyn FilterConfig>)>,
+    /// The experiment file.
+    pub path: PathBuf,
+    /// The file's text.
+    pub text: String,
+    /// Whether `--quick` applied.
+    pub quick: bool,
+    pub(super) out_dir: PathBuf,
+}
+
+pub(super) fn invalid(path: &Path, message: impl Into<String>) -> ExperimentError {
+    ExperimentError::Invalid {
+        path: path.display().to_string(),
+        message: message.into(),
+    }
+}
+
+/// Rewrite `path` of every `type = "learned"` table: names of `[[learn]]` outputs go to the
+/// output folder, other paths are relative to the experiment file and must exist.
+fn resolve_learned_paths(
+    value: &mut toml::Value,
+    key: &str,
+    learned: &BTreeSet<String>,
+    base_dir: &Path,
+    out_dir: &Path,
+) -> Result<(), String> {
+    if let toml::Value::Table(table) = value {
+        if table.get("type").and_then(|t| t.as_str()) == Some("learned")
+            && let Some(toml::Value::String(p)) = table.get("path").cloned()
+        {
+            let resolved = if learned.contains(&p) {
+                out_dir.join(&p)
+            } else {
+                let candidate = base_dir.join(&p);
+                if !candidate.is_file() {
+                    return Err(format!(
+                        "{key}.path: no such file {} (nor a [[learn]] output of that name)",
+                        candidate.display()
+                    ));
+                }
+                candidate
+            };
+            table.insert(
+                "path".into(),
+                toml::Value::String(resolved.display().to_string()),
+            );
+        }
+        for (name, inner) in table.iter_mut() {
+            resolve_learned_paths(inner, &format!("{key}.{name}"), learned, base_dir, out_dir)?;
+        }
+    }
+    Ok(())
+}
+
+impl Experiment {
+    /// Read and validate `path`; `out_dir` is where learned models will be written.
+    pub fn load(path: &Path, quick: bool, out_dir: &Path) -> Result<Self, ExperimentError> {
+        Self::load_with(path, quick, out_dir, false)
+    }
+
+    /// [`Self::load`], `allow_large` lifting the memory cap as `protocol.allow_large` does.
+    pub fn load_with(
+        path: &Path,
+        quick: bool,
+        out_dir: &Path,
+        allow_large: bool,
+    ) -> Result<Self, ExperimentError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ExperimentError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let mut file: ExperimentFile = toml::from_str(&text)
+            .map_err(|e| invalid(path, raig_core::config::toml_error_message(&text, &e)))?;
+        let base_dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+        if quick && let Some(q) = file.quick.clone() {
+            if let (Some(d), DataSource::Simulator { duration, .. }) = (q.duration, &mut file.data)
+            {
+                *duration = Some(d);
+            }
+            if let Some(p) = q.period {
+                file.protocol.period = p;
+            }
+            if let Some(r) = q.runs {
+                file.protocol.runs = r;
+            }
+            if let Some(n) = q.n {
+                file.protocol.n = n;
+            }
+            if let Some(d) = q.learn_duration {
+                for l in &mut file.learn {
+                    if let DataSource::Simulator { duration, .. } = &mut l.data {
+                        *duration = Some(d);
+                    }
+                }
+            }
+        }
+        let p = &file.protocol;
+        if file.name.trim().is_empty() {
+            return Err(invalid(path, "name: expected a non-empty name"));
+        }
+        if p.runs == 0 {
+            return Err(invalid(path, "protocol.runs: expected at least 1 run"));
+        }
+        if p.n.is_empty() || p.n.contains(&0) {
+            return Err(invalid(
+                path,
+                format!("protocol.n: expected gyro counts >= 1, found {:?}", p.n),
+            ));
+        }
+        if p.period.as_secs().is_nan() || p.period.as_secs() <= 0.0 {
+            return Err(invalid(
+                path,
+                "protocol.period: expected a positive duration",
+            ));
+        }
+        if p.calibration.as_secs().is_nan() || p.calibration.as_secs() <= 0.0 {
+            return Err(invalid(
+                path,
+                "protocol.calibration: expected a positive duration",
+            ));
+        }
+        if file.filters.is_empty() {
+            return Err(invalid(
+                path,
+                "filters: expected at least one [[filters]] entry",
+            ));
+        }
+        let mut labels = BTreeSet::new();
+        for f in &file.filters {
+            if !labels.insert(f.label.clone()) {
+                return Err(invalid(
+                    path,
+                    format!("filters: the label `{}` is used twice", f.label),
+                ));
+            }
+        }
+        let known = |label: &str, key: &str| -> Result<(), ExperimentError> {
+            if labels.contains(label) {
+                Ok(())
+            } else {
+                Err(invalid(
+                    path,
+                    format!(
+                        "{key}: no filter labelled `{label}`; the labels are {}",
+                        labels.iter().cloned().collect::<Vec<_>>().join(", ")
+                    ),
+                ))
+            }
+        };
+        if let Some(b) = &file.baseline {
+            known(b, "baseline")?;
+        }
+        for (i, claim) in file.claims.iter().enumerate() {
+            let key = format!("claims[{i}]");
+            match claim {
+                Claim::Reduction {
+                    filter, against, ..
+                }
+                | Claim::Within {
+                    filter, against, ..
+                } => {
+                    known(filter, &format!("{key}.filter"))?;
+                    known(against, &format!("{key}.against"))?;
+                }
+                Claim::Flattening {
+                    filter,
+                    from_n,
+                    to_n,
+                    ..
+                } => {
+                    known(filter, &format!("{key}.filter"))?;
+                    for (k, n) in [("from_n", from_n), ("to_n", to_n)] {
+                        if !file.protocol.n.contains(n) {
+                            return Err(invalid(
+                                path,
+                                format!("{key}.{k}: n = {n} is not in protocol.n"),
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+        // Data: presets, config files, recording paths; the protocol must fit.
+        let sim = file
+            .data
+            .sim_config(&base_dir)
+            .map_err(|m| invalid(path, m))?;
+        if let Some(sim) = &sim {
+            let needed = match p.segments {
+                SegmentChoice::Random => p.calibration.as_secs() + p.period.as_secs(),
+                SegmentChoice::Sequential => {
+                    (p.calibration.as_secs() + p.period.as_secs()) * p.runs as f64
+                }
+            };
+            if needed > sim.duration.as_secs() {
+                return Err(invalid(
+                    path,
+                    format!(
+                        "protocol: runs need {needed} s of data (calibration + period{}), data.duration is {} s",
+                        if p.segments == SegmentChoice::Sequential {
+                            ", times runs for sequential segments"
+                        } else {
+                            ""
+                        },
+                        sim.duration.as_secs()
+                    ),
+                ));
+            }
+            if let Some(n) = p.n.iter().find(|n| **n > sim.n_gyros) {
+                return Err(invalid(
+                    path,
+                    format!(
+                        "protocol.n: n = {n} gyros asked for, the data has {}",
+                        sim.n_gyros
+                    ),
+                ));
+            }
+        }
+        // Caps before work: the data held in memory, the learning data, and the cases.
+        let cases = p.n.len() as f64 * p.runs as f64 * file.filters.len() as f64;
+        let mut estimate = cases * 512.0;
+        let mut what = format!(
+            "{} runs x {} gyro counts x {} filters",
+            p.runs,
+            p.n.len(),
+            file.filters.len()
+        );
+        if let Some(sim) = &sim {
+            estimate += sim.memory_estimate_bytes();
+            what.push_str(&format!(" on {}", sim.size_description()));
+        }
+        for l in &file.learn {
+            if let Ok(Some(sim)) = l.data.sim_config(&base_dir) {
+                estimate += sim.memory_estimate_bytes();
+            }
+        }
+        raig_core::budget::check(
+            what,
+            estimate,
+            raig_core::budget::Resource::Memory,
+            allow_large || p.allow_large,
+            "reduce protocol.runs or data.duration, or set protocol.allow_large = true (raig experiment --allow-large)",
+        )
+        .map_err(|e| invalid(path, format!("protocol: {e}")))?;
+        let mut learned = BTreeSet::new();
+        for (i, l) in file.learn.iter().enumerate() {
+            if l.output.contains('/') || l.output.is_empty() || !learned.insert(l.output.clone()) {
+                return Err(invalid(
+                    path,
+                    format!(
+                        "learn[{i}].output: expected a unique plain file name, found `{}`",
+                        l.output
+                    ),
+                ));
+            }
+            l.data
+                .sim_config(&base_dir)
+                .map_err(|m| invalid(path, format!("learn[{i}].{m}")))?;
+        }
+        let mut filters = Vec::new();
+        for (i, entry) in file.filters.iter().enumerate() {
+            let key = format!("filters[{i}] (`{}`).config", entry.label);
+            let mut value = entry.config.clone();
+            resolve_learned_paths(&mut value, &key, &learned, &base_dir, out_dir)
+                .map_err(|m| invalid(path, m))?;
+            let config: Box<dyn FilterConfig> = value
+                .try_into()
+                .map_err(|e: toml::de::Error| invalid(path, format!("{key}: {}", e.message())))?;
+            config
+                .validate()
+                .map_err(|e| invalid(path, format!("{key}: {e}")))?;
+            filters.push((entry.label.clone(), config));
+        }
+        Ok(Self {
+            file,
+            filters,
+            path: path.to_path_buf(),
+            text,
+            quick,
+            out_dir: out_dir.to_path_buf(),
+        })
+    }
+
+    pub(super) fn base_dir(&self) -> PathBuf {
+        self.path.parent().unwrap_or(Path::new(".")).to_path_buf()
+    }
+
+    /// The filters' labels, in file order.
+    pub(super) fn labels(&self) -> Vec<String> {
+        self.filters.iter().map(|(l, _)| l.clone()).collect()
+    }
+
+    pub(super) fn baseline(&self) -> String {
+        self.file
+            .baseline
+            .clone()
+            .unwrap_or_else(|| self.filters[0].0.clone())
+    }
+
+    pub(super) fn protocol(&self) -> Protocol {
+        let p = &self.file.protocol;
+        Protocol {
+            period_s: p.period.as_secs(),
+            calibration_s: p.calibration.as_secs(),
+            runs: p.runs,
+            seed: p.seed,
+            sampling: p.sampling,
+            segments: p.segments,
+            gyro_subsets: p.gyro_subsets,
+        }
+    }
+
+    pub(super) fn error(&self, message: impl Into<String>) -> ExperimentError {
+        invalid(&self.path, message)
+    }
+}

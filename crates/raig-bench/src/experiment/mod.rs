@@ -1,0 +1,28 @@
+//! Declarative experiments: a TOML file names the data (a simulator preset or a recording),
+//! the protocol (period, runs, gyro counts, segments, calibration, seed), motion models to learn
+//! first, the filters to compare (label + full filter config) and the claims to check; the
+//! runner executes every (n, run, filter) case in parallel (or one shard of them) and writes
+//! `results.csv`, `summary.csv`, `summary.json`, a PNG and `REPORT.md`.
+//!
+//! Everything that can be checked is checked before any work starts: unknown keys, missing
+//! files, filters that do not build for a gyro count, runs that do not fit in the data.
+//! Modules by job: [`schema`] (the file), [`load`] (validation), [`runner`] (the cases),
+//! [`results`] (the rows), [`stats`] (statistics and claims), [`report`] (the files) and
+//! [`shard`] (slices and their merge).
+
+pub mod load;
+pub mod report;
+pub mod results;
+pub mod runner;
+pub mod schema;
+pub mod shard;
+pub mod stats;
+
+pub use load::{Experiment, ExperimentError};
+pub use report::ExperimentOutput;
+pub use results::{ResultRow, read_results};
+pub use schema::{
+    Claim, DataSource, ExperimentFile, FilterEntry, LearnSpec, ProtocolSpec, QuickSpec,
+};
+pub use shard::{Shard, ShardManifest, merge};
+pub use stats::{ClaimResult, SummaryRow, mean_and_standard_error};

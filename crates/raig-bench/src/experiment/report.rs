@@ -1,0 +1,230 @@
+//! What an experiment writes: `results.csv`, `summary.csv`, `summary.json`, the figure and
+//! `REPORT.md`, all from the result rows (so a merge of shards writes the same bytes as one
+//! run), each file written atomically. Wall time goes to the terminal, not into the files.
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::load::{Experiment, ExperimentError};
+use super::results::{ResultRow, results_table, sort_rows};
+use super::stats::{ClaimResult, SummaryRow, check_claims, summarise};
+use crate::plot::{Figure, Series, Style};
+
+/// What a finished experiment produced.
+#[derive(Clone, Debug, Serialize)]
+pub struct ExperimentOutput {
+    /// Name.
+    pub name: String,
+    /// Title.
+    pub title: String,
+    /// Summary rows (filter order, then n).
+    pub summary: Vec<SummaryRow>,
+    /// Claims.
+    pub claims: Vec<ClaimResult>,
+    /// Figures written (file names in the output folder).
+    pub figures: Vec<String>,
+    /// Wall time of this process's part, s (not written to the files: a merged run and an
+    /// unsharded one write the same bytes).
+    #[serde(skip)]
+    pub wall_s: f64,
+    /// Cases run.
+    pub cases: usize,
+}
+
+/// A write error naming the file.
+pub(super) fn write_error(path: &Path, e: impl std::fmt::Display) -> ExperimentError {
+    ExperimentError::Write {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+impl Experiment {
+    /// Write `bytes` to `name` in the output folder, atomically.
+    pub(super) fn write_file(&self, name: &str, bytes: &[u8]) -> Result<(), ExperimentError> {
+        let path = self.out_dir.join(name);
+        raig_io::write_atomic(&path, bytes).map_err(|e| write_error(&path, e))
+    }
+
+    /// Write `results.csv` for `rows` (sorted into the files' order first).
+    pub(super) fn write_results(&self, rows: &mut [ResultRow]) -> Result<(), ExperimentError> {
+        sort_rows(rows, &self.labels(), &self.file.protocol.n);
+        let (header, records) = results_table(rows);
+        self.write_file("results.csv", &raig_io::table_csv_bytes(&header, &records))
+    }
+
+    /// From all the result rows: `results.csv`, the summary and claims, the figure,
+    /// `summary.*` and `REPORT.md`; `figures` are those already written (learned models).
+    pub(super) fn finish(
+        &self,
+        mut rows: Vec<ResultRow>,
+        mut figures: Vec<String>,
+        wall_s: f64,
+    ) -> Result<ExperimentOutput, ExperimentError> {
+        self.write_results(&mut rows)?;
+        let labels = self.labels();
+        let ns = &self.file.protocol.n;
+        let summary = summarise(&rows, &labels, ns, &self.baseline());
+        let claims = check_claims(&self.file.claims, ns, &summary);
+        figures.push(self.write_figure(&summary, &labels)?);
+        let output = ExperimentOutput {
+            name: self.file.name.clone(),
+            title: self.file.title.clone(),
+            summary,
+            claims,
+            figures,
+            wall_s,
+            cases: rows.len(),
+        };
+        self.write_summary(&output)?;
+        self.write_report(&output)?;
+        Ok(output)
+    }
+
+    fn write_figure(
+        &self,
+        summary: &[SummaryRow],
+        labels: &[String],
+    ) -> Result<String, ExperimentError> {
+        let series = labels
+            .iter()
+            .enumerate()
+            .map(|(i, label)| Series {
+                label: label.clone(),
+                points: summary
+                    .iter()
+                    .filter(|r| r.filter == *label)
+                    .map(|r| (r.n as f64, r.mean_abs_error_deg))
+                    .collect(),
+                style: Style::LineMarkers,
+                color: Some(i),
+            })
+            .collect();
+        let p = &self.file.protocol;
+        let figure = Figure {
+            title: if self.file.title.is_empty() {
+                self.file.name.clone()
+            } else {
+                self.file.title.clone()
+            },
+            x_label: "number of gyros n".into(),
+            y_label: format!(
+                "mean |heading error| after {} over {} runs (deg)",
+                p.period, p.runs
+            ),
+            log_x: true,
+            log_y: false,
+            series,
+            marks: Vec::new(),
+        };
+        let name = format!("{}.png", self.file.name);
+        let path = self.out_dir.join(&name);
+        figure
+            .save_png(&path, 1000, 650)
+            .map_err(|e| write_error(&path, e))?;
+        Ok(name)
+    }
+
+    fn write_summary(&self, output: &ExperimentOutput) -> Result<(), ExperimentError> {
+        let header = [
+            "filter",
+            "n",
+            "runs",
+            "mean_abs_error_deg",
+            "standard_error_deg",
+            "median_abs_error_deg",
+            "rms_error_deg",
+            "reduction_vs_baseline",
+            "baseline",
+        ];
+        let records: Vec<Vec<String>> = output
+            .summary
+            .iter()
+            .map(|r| {
+                vec![
+                    r.filter.clone(),
+                    r.n.to_string(),
+                    r.runs.to_string(),
+                    r.mean_abs_error_deg.to_string(),
+                    r.standard_error_deg.to_string(),
+                    r.median_abs_error_deg.to_string(),
+                    r.rms_error_deg.to_string(),
+                    r.reduction_vs_baseline.to_string(),
+                    r.baseline.clone(),
+                ]
+            })
+            .collect();
+        self.write_file("summary.csv", &raig_io::table_csv_bytes(&header, &records))?;
+        let json = serde_json::to_string_pretty(output)
+            .map_err(|e| write_error(Path::new("summary.json"), e))?;
+        self.write_file("summary.json", json.as_bytes())
+    }
+
+    /// The report section of this experiment (tables, claims, figures), Markdown; image links
+    /// get `image_prefix` (the experiment's folder, seen from the report).
+    pub fn report_section(
+        &self,
+        output: &ExperimentOutput,
+        heading: &str,
+        image_prefix: &str,
+    ) -> String {
+        let mut md = format!("{heading} {}\n\n", output.name);
+        if !output.title.is_empty() {
+            md.push_str(&format!("{}\n\n", output.title));
+        }
+        let p = &self.file.protocol;
+        md.push_str(&format!(
+            "{} runs of {} per n, calibration {} before each run (against truth), segments {:?}, gyro subsets {:?}, seed {}{}. Baseline for reductions: `{}`.\n\n",
+            p.runs,
+            p.period,
+            p.calibration,
+            p.segments,
+            p.gyro_subsets,
+            p.seed,
+            if self.quick { " (--quick)" } else { "" },
+            self.baseline()
+        ));
+        for f in &output.figures {
+            md.push_str(&format!("![{f}]({image_prefix}{f})\n\n"));
+        }
+        md.push_str("| filter | n | runs | mean abs. error (deg) | std. error | median | reduction vs baseline |\n|---|---|---|---|---|---|---|\n");
+        for r in &output.summary {
+            md.push_str(&format!(
+                "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {:+.0}% |\n",
+                r.filter,
+                r.n,
+                r.runs,
+                r.mean_abs_error_deg,
+                r.standard_error_deg,
+                r.median_abs_error_deg,
+                100.0 * r.reduction_vs_baseline
+            ));
+        }
+        if !output.claims.is_empty() {
+            md.push_str("\n| claim | paper | raig | holds |\n|---|---|---|---|\n");
+            for c in &output.claims {
+                md.push_str(&format!(
+                    "| {} | {} | {} | {} |\n",
+                    c.claim,
+                    c.paper,
+                    c.raig,
+                    if c.holds { "yes" } else { "**no**" }
+                ));
+            }
+        }
+        md.push('\n');
+        md
+    }
+
+    fn write_report(&self, output: &ExperimentOutput) -> Result<(), ExperimentError> {
+        let mut md = self.report_section(output, "#", "");
+        md.push_str(&format!(
+            "{} cases, raig {}.\n\n## Config\n\n```toml\n{}\n```\n",
+            output.cases,
+            env!("CARGO_PKG_VERSION"),
+            self.text.trim_end()
+        ));
+        self.write_file("REPORT.md", md.as_bytes())
+    }
+}

@@ -1,0 +1,189 @@
+//! Running an experiment: learn the `[[learn]]` models, make the data, check that every
+//! filter builds and every run fits, then run the (n, run) cases (all filters of a case on
+//! the same segment, gyros and calibration) in parallel with a progress bar. A shard runs a
+//! deterministic slice of the cases and writes its rows for `raig experiment merge`.
+
+use std::io::Write;
+use std::sync::Mutex;
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use raig_core::Recording;
+use raig_core::config::{BuildContext, FilterConfig};
+use raig_models::LearnedMotion;
+use rayon::prelude::*;
+
+use super::load::{Experiment, ExperimentError};
+use super::report::{ExperimentOutput, write_error};
+use super::results::{RESULT_COLUMNS, ResultRow};
+use super::shard::{Shard, ShardManifest};
+use crate::plot::learned_motion_map;
+use crate::protocol::{ProtocolError, check_fits, run_case_group};
+
+impl Experiment {
+    /// Learn the `[[learn]]` models into the output folder (with a PNG each, Fig. 7); returns
+    /// the figures and every file written.
+    fn learn(&self) -> Result<(Vec<String>, Vec<String>), ExperimentError> {
+        let mut figures = Vec::new();
+        let mut learned = Vec::new();
+        for (i, l) in self.file.learn.iter().enumerate() {
+            eprintln!("{}: learning {} ...", self.file.name, l.output);
+            let rec = l
+                .data
+                .load(&self.base_dir())
+                .map_err(|m| self.error(format!("learn[{i}].{m}")))?;
+            let truth = rec.truth_rate_dps().ok_or_else(|| {
+                self.error(format!(
+                    "learn[{i}].data: the training data has no truth rate"
+                ))
+            })?;
+            let model = LearnedMotion::train(
+                truth,
+                raig_core::RateGrid::default(),
+                l.bin_dps,
+                l.kernel_dps,
+                &format!("{} learn[{i}]", self.file.name),
+            )
+            .map_err(|e| self.error(format!("learn[{i}]: {e}")))?;
+            let out = self.out_dir.join(&l.output);
+            model.save(&out).map_err(|e| write_error(&out, e))?;
+            learned.push(l.output.clone());
+            let png = format!(
+                "{}.png",
+                l.output.trim_end_matches(".json").trim_end_matches(".toml")
+            );
+            let png_path = self.out_dir.join(&png);
+            learned_motion_map(&png_path, &model).map_err(|e| write_error(&png_path, e))?;
+            learned.push(png.clone());
+            figures.push(png);
+        }
+        Ok((figures, learned))
+    }
+
+    fn protocol_error(&self, source: ProtocolError) -> ExperimentError {
+        ExperimentError::Protocol {
+            path: self.path.display().to_string(),
+            source,
+        }
+    }
+
+    /// Learn, make the data and check that everything builds and fits; returns the figures
+    /// and files learned, and the recording.
+    fn prepare(&self) -> Result<(Vec<String>, Vec<String>, Recording), ExperimentError> {
+        let out_dir = &self.out_dir;
+        std::fs::create_dir_all(out_dir).map_err(|e| write_error(out_dir, e))?;
+        let (figures, learned) = self.learn()?;
+        eprintln!("{}: preparing the data ...", self.file.name);
+        let recording = self
+            .file
+            .data
+            .load(&self.base_dir())
+            .map_err(|m| self.error(m))?;
+        let protocol = self.protocol();
+        let dt = recording.sample_period_s().unwrap_or(f64::NAN);
+        // Everything builds and fits before the first case runs.
+        for &n in &self.file.protocol.n {
+            check_fits(&recording, &protocol, n).map_err(|e| self.protocol_error(e))?;
+            for (label, config) in &self.filters {
+                config
+                    .build(&BuildContext::new(n, dt))
+                    .map_err(|e| self.error(format!("filters (`{label}`): at n = {n}: {e}")))?;
+            }
+        }
+        if recording.truth_heading_deg().is_none() {
+            return Err(self.error("data: the recording has no truth heading"));
+        }
+        Ok((figures, learned, recording))
+    }
+
+    /// Every (n, run) case, in the order shards slice them.
+    pub(super) fn cases(&self) -> Vec<(usize, usize)> {
+        let runs = self.file.protocol.runs;
+        self.file
+            .protocol
+            .n
+            .iter()
+            .flat_map(|&n| (0..runs).map(move |r| (n, r)))
+            .collect()
+    }
+
+    /// Run `cases` (all filters each) in parallel, appending rows to `results.partial.csv` as
+    /// they finish (removed at the end); rows in no particular order.
+    fn run_cases(
+        &self,
+        recording: &Recording,
+        cases: &[(usize, usize)],
+    ) -> Result<Vec<ResultRow>, ExperimentError> {
+        let protocol = self.protocol();
+        let configs: Vec<&dyn FilterConfig> =
+            self.filters.iter().map(|(_, c)| c.as_ref()).collect();
+        let labels = self.labels();
+        let total = cases.len() * configs.len();
+        let bar = ProgressBar::new(total as u64);
+        bar.set_style(
+            ProgressStyle::with_template(&format!(
+                "{} {{bar:40}} {{pos}}/{{len}} cases, {{elapsed_precise}} elapsed, eta {{eta_precise}}",
+                self.file.name
+            ))
+            .expect("a valid template"),
+        );
+        let partial_path = self.out_dir.join("results.partial.csv");
+        let partial =
+            std::fs::File::create(&partial_path).map_err(|e| write_error(&partial_path, e))?;
+        let partial = Mutex::new(std::io::BufWriter::new(partial));
+        {
+            let header: Vec<String> = RESULT_COLUMNS.iter().map(|c| c.to_string()).collect();
+            let mut w = partial.lock().expect("not poisoned");
+            let _ = w.write_all(&raig_io::csv_records_bytes(&[header]));
+        }
+        let time_s = recording.time_s();
+        let results: Result<Vec<Vec<ResultRow>>, ProtocolError> = cases
+            .par_iter()
+            .map(|&(n, run)| {
+                let group = run_case_group(recording, &configs, &protocol, n, run)?;
+                let rows: Vec<ResultRow> = labels
+                    .iter()
+                    .zip(&group)
+                    .map(|(label, r)| ResultRow::new(label, r, time_s[r.start_frame]))
+                    .collect();
+                let records: Vec<Vec<String>> = rows.iter().map(ResultRow::fixed_fields).collect();
+                let mut w = partial.lock().expect("not poisoned");
+                let _ = w.write_all(&raig_io::csv_records_bytes(&records));
+                let _ = w.flush();
+                drop(w);
+                bar.inc(group.len() as u64);
+                Ok(rows)
+            })
+            .collect();
+        bar.finish_and_clear();
+        let rows = results.map_err(|e| self.protocol_error(e))?;
+        let _ = std::fs::remove_file(&partial_path);
+        Ok(rows.into_iter().flatten().collect())
+    }
+
+    /// Run every case and write the outputs into the output folder.
+    pub fn run(&self) -> Result<ExperimentOutput, ExperimentError> {
+        let started = Instant::now();
+        let (figures, _, recording) = self.prepare()?;
+        let rows = self.run_cases(&recording, &self.cases())?;
+        self.finish(rows, figures, started.elapsed().as_secs_f64())
+    }
+
+    /// Run the cases of `shard` only and write its `results.csv` and `shard.json` (and the
+    /// learned models) for [`super::merge`]; returns the cases run (filters times (n, run)).
+    pub fn run_shard(&self, shard: Shard) -> Result<usize, ExperimentError> {
+        let (_, learned, recording) = self.prepare()?;
+        let cases: Vec<(usize, usize)> = self
+            .cases()
+            .into_iter()
+            .enumerate()
+            .filter(|(i, _)| shard.takes(*i))
+            .map(|(_, c)| c)
+            .collect();
+        let mut rows = self.run_cases(&recording, &cases)?;
+        self.write_results(&mut rows)?;
+        let manifest = ShardManifest::new(self, shard, rows.len(), learned);
+        self.write_file("shard.json", manifest.to_json().as_bytes())?;
+        Ok(rows.len())
+    }
+}
