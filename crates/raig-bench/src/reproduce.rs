@@ -7,8 +7,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use raig_core::Seconds;
+use raig_models::allan::deviation::{DEFAULT_JITTER_TOLERANCE, uniform_sample_period};
 use raig_models::allan::{
-    AllanCurve, Deviation, ONE_SIGMA, Phase, TauSet, correlation_matrix, virtual_gyro_scaling,
+    AllanCurve, AllanError, PaperFigures, correlation_matrix, paper_curve, paper_figures,
+    virtual_gyro_scaling,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -95,6 +97,68 @@ fn write_err(path: &Path, e: impl std::fmt::Display) -> ExperimentError {
     }
 }
 
+/// Fig. 5 of a static recording: every gyro's [`paper_curve`], the mean of their
+/// [`paper_figures`] (ARW and bias stability, each gyro read off its own curve), the average
+/// curve and the tau of its minimum (searched up to a twentieth of `duration_s`, where the
+/// curve still has enough clusters).
+#[derive(Clone, Debug)]
+pub struct Fig5 {
+    /// Every gyro's curve.
+    pub curves: Vec<AllanCurve>,
+    /// Mean ARW over the gyros, deg/sqrt(h).
+    pub arw_deg_per_sqrt_h: f64,
+    /// Mean bias stability over the gyros, deg/h.
+    pub bias_stability_deg_per_h: f64,
+    /// Tau of the average curve's minimum, s.
+    pub tau_at_minimum_s: f64,
+    /// The average curve: (tau s, deviation deg/s).
+    pub average: Vec<(f64, f64)>,
+}
+
+/// [`Fig5`] of `series` (deg/s, one per gyro) sampled every `tau0_s`, `duration_s` long.
+pub fn fig5(series: &[Vec<f64>], tau0_s: f64, duration_s: f64) -> Result<Fig5, AllanError> {
+    let curves: Vec<AllanCurve> = series
+        .par_iter()
+        .map(|s| paper_curve(s, tau0_s))
+        .collect::<Result<_, _>>()?;
+    let figures: Vec<PaperFigures> = curves.iter().filter_map(paper_figures).collect();
+    let count = curves.len() as f64;
+    let arw = figures
+        .iter()
+        .filter_map(|f| f.arw_deg_per_sqrt_h)
+        .sum::<f64>()
+        / count;
+    let stability = figures
+        .iter()
+        .map(|f| f.bias_stability_deg_per_h)
+        .sum::<f64>()
+        / count;
+    let points = curves.first().map_or(0, |c| c.points.len());
+    let average: Vec<(f64, f64)> = (0..points)
+        .map(|i| {
+            (
+                curves[0].points[i].tau_s,
+                curves.iter().map(|c| c.points[i].dev_dps).sum::<f64>() / count,
+            )
+        })
+        .collect();
+    let tau_min = average
+        .iter()
+        .filter(|(tau, _)| *tau <= duration_s / 20.0)
+        .fold(
+            (f64::NAN, f64::INFINITY),
+            |b, p| if p.1 < b.1 { *p } else { b },
+        )
+        .0;
+    Ok(Fig5 {
+        curves,
+        arw_deg_per_sqrt_h: arw,
+        bias_stability_deg_per_h: stability,
+        tau_at_minimum_s: tau_min,
+        average,
+    })
+}
+
 /// Figs. 2, 4, 5 and 6 from the static recording described by `file`.
 pub fn static_figures(
     file: &Path,
@@ -124,7 +188,9 @@ pub fn static_figures(
     spec.data.sim_config(base).map_err(invalid)?;
     eprintln!("static: preparing the data ...");
     let rec = spec.data.load(base).map_err(invalid)?;
-    let tau0 = rec.sample_period_s().unwrap_or(f64::NAN);
+    // The sample period every Allan analysis uses (`raig noise`, `raig scaling` too).
+    let tau0 = uniform_sample_period(rec.time_s(), DEFAULT_JITTER_TOLERANCE)
+        .map_err(|e| invalid(format!("data: {e}")))?;
     let n = rec.n_gyros();
     if spec.board_gyros > n || spec.rotated.iter().any(|i| *i >= spec.board_gyros) {
         return Err(invalid(format!(
@@ -273,49 +339,13 @@ pub fn static_figures(
     });
 
     // Fig. 5: Allan deviation of every gyro.
-    let curves: Vec<AllanCurve> = series
-        .par_iter()
-        .map(|s| {
-            let phase = Phase::from_rates(s, tau0)?;
-            AllanCurve::compute(
-                &phase,
-                Deviation::Oadev,
-                &TauSet::LogPerDecade(10),
-                ONE_SIGMA,
-            )
-        })
-        .collect::<Result<_, _>>()
-        .map_err(|e| invalid(format!("allan: {e}")))?;
-    let count = curves.len() as f64;
-    let arw = curves
-        .iter()
-        .filter_map(|c| c.at_tau(1.0))
-        .map(|v| v * 60.0)
-        .sum::<f64>()
-        / count;
-    let stability = curves
-        .iter()
-        .filter_map(|c| c.minimum())
-        .map(|p| p.dev_dps * 3600.0)
-        .sum::<f64>()
-        / count;
-    let points = curves[0].points.len();
-    let average: Vec<(f64, f64)> = (0..points)
-        .map(|i| {
-            (
-                curves[0].points[i].tau_s,
-                curves.iter().map(|c| c.points[i].dev_dps).sum::<f64>() / count,
-            )
-        })
-        .collect();
-    let tau_min = average
-        .iter()
-        .filter(|(tau, _)| *tau <= hours * 3600.0 / 20.0)
-        .fold(
-            (f64::NAN, f64::INFINITY),
-            |b, p| if p.1 < b.1 { *p } else { b },
-        )
-        .0;
+    let Fig5 {
+        curves,
+        arw_deg_per_sqrt_h: arw,
+        bias_stability_deg_per_h: stability,
+        tau_at_minimum_s: tau_min,
+        average,
+    } = fig5(&series, tau0, hours * 3600.0).map_err(|e| invalid(format!("allan: {e}")))?;
     let mut fig5_series: Vec<Series> = curves
         .iter()
         .map(|c| Series {

@@ -487,3 +487,83 @@ fn on_exp1_static_holds_the_bias_estimating_filters_drift_least() {
         }
     }
 }
+
+/// `raig noise`, `raig scaling` and the reproduction's Fig. 5 read the same ARW (OADEV at 1 s)
+/// and bias stability (OADEV minimum) off the same recording: one definition of each.
+#[test]
+fn noise_scaling_and_the_report_agree_on_arw_and_bias_stability() {
+    let dir = temp_dir("noise-agreement");
+    let mut config = raig_io::sim::SimConfig::preset("paper-static").unwrap();
+    config.duration = raig_core::Seconds(3600.0);
+    config.n_gyros = 1;
+    config.log_rate_hz = 10.0;
+    let rec = raig_io::sim::simulate(config).unwrap();
+    let path = dir.join("static1.csv");
+    raig_io::write_csv(&path, &rec).unwrap();
+    // The report's computation, on the recording as read back from the file.
+    let (read, _) = read_csv(
+        &path,
+        &ColumnSelection {
+            gyros: vec!["g*".into()],
+            ..ColumnSelection::default()
+        },
+    )
+    .unwrap();
+    let series: Vec<Vec<f64>> = vec![read.gyro_rates_dps(0).collect()];
+    let tau0 = raig_models::allan::deviation::uniform_sample_period(
+        read.time_s(),
+        raig_models::allan::deviation::DEFAULT_JITTER_TOLERANCE,
+    )
+    .unwrap();
+    let fig5 = raig_bench::reproduce::fig5(&series, tau0, read.duration_s()).unwrap();
+    let report = (fig5.arw_deg_per_sqrt_h, fig5.bias_stability_deg_per_h);
+
+    let p = path.to_str().unwrap();
+    let (ok, stdout, stderr) = raig(&["noise", p, "--gyros", "g*", "--json"]);
+    assert!(ok, "{stderr}");
+    let json: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let terms = &json[0]["terms"];
+    let noise = (
+        terms["adev_at_1s_deg_per_sqrt_h"].as_f64().unwrap(),
+        terms["bias_stability_deg_per_h"].as_f64().unwrap(),
+    );
+
+    let out = dir.join("scaling.csv");
+    let (ok, _, stderr) = raig(&[
+        "scaling",
+        p,
+        "--gyros",
+        "g*",
+        "--draws",
+        "3",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    let text = std::fs::read_to_string(&out).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let row: Vec<f64> = text
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .map(|f| f.parse().unwrap())
+        .collect();
+    let col = |name: &str| row[header.iter().position(|h| *h == name).unwrap()];
+    assert_eq!(col("n"), 1.0);
+    let scaling = (col("arw_deg_per_sqrt_h"), col("bias_stability_deg_per_h"));
+
+    eprintln!("ARW and bias stability: report {report:?}, noise {noise:?}, scaling {scaling:?}");
+    assert!((0.15..0.35).contains(&report.0), "ARW {}", report.0);
+    assert_eq!(noise, report, "raig noise and the report");
+    for (what, a, b) in [
+        ("scaling ARW", scaling.0, report.0),
+        ("scaling bias stability", scaling.1, report.1),
+    ] {
+        // The scaling averages its 3 (identical) draws: equal up to rounding.
+        assert!(
+            (a - b).abs() <= 1e-12 * b.abs(),
+            "{what}: {a} against the report's {b}"
+        );
+    }
+}

@@ -7,9 +7,7 @@ use raig_bench::protocol::{Protocol, mean_and_standard_error, run_cases};
 use raig_core::{RateSampling, Recording, Seconds};
 use raig_filters::MeanFilterConfig;
 use raig_io::sim::{SimConfig, simulate};
-use raig_models::allan::{
-    AllanCurve, Deviation, ONE_SIGMA, Phase, TauSet, correlation_matrix, virtual_gyro_scaling,
-};
+use raig_models::allan::{correlation_matrix, virtual_gyro_scaling};
 
 /// The paper's protocol: 10-minute runs after a 30-s calibration, on interval-mean data.
 fn ten_minute_runs(runs: usize, seed: u64) -> Protocol {
@@ -66,50 +64,20 @@ fn static_preset_reproduces_figs_4_5_and_6() {
     config.duration = Seconds(6.0 * 3600.0);
     let rec = simulate(config).unwrap();
     let series = columns(&rec);
-    let tau0 = rec.sample_period_s().unwrap();
+    let tau0 = raig_models::allan::deviation::uniform_sample_period(
+        rec.time_s(),
+        raig_models::allan::deviation::DEFAULT_JITTER_TOLERANCE,
+    )
+    .unwrap();
 
-    // Fig. 5: mean ARW (OADEV at 1 s) and bias stability (its minimum), and where it falls.
-    let curves: Vec<AllanCurve> = series
-        .iter()
-        .map(|s| {
-            AllanCurve::compute(
-                &Phase::from_rates(s, tau0).unwrap(),
-                Deviation::Oadev,
-                &TauSet::LogPerDecade(10),
-                ONE_SIGMA,
-            )
-            .unwrap()
-        })
-        .collect();
-    let n = curves.len() as f64;
-    let arw = curves
-        .iter()
-        .map(|c| c.at_tau(1.0).unwrap() * 60.0)
-        .sum::<f64>()
-        / n;
-    let stability = curves
-        .iter()
-        .map(|c| c.minimum().unwrap().dev_dps * 3600.0)
-        .sum::<f64>()
-        / n;
-    // The minimum of the average curve (Fig. 5's population).
-    let points = curves[0].points.len();
-    let average: Vec<(f64, f64)> = (0..points)
-        .map(|i| {
-            (
-                curves[0].points[i].tau_s,
-                curves.iter().map(|c| c.points[i].dev_dps).sum::<f64>() / n,
-            )
-        })
-        .collect();
-    let (tau_min, _) = average
-        .iter()
-        .filter(|(tau, _)| *tau <= rec.duration_s() / 20.0)
-        .cloned()
-        .fold(
-            (0.0, f64::INFINITY),
-            |best, p| if p.1 < best.1 { p } else { best },
-        );
+    // Fig. 5: mean ARW (OADEV at 1 s) and bias stability (its minimum), and where the
+    // minimum of the mean curve (Fig. 5's population) falls: the report's own computation.
+    let fig5 = raig_bench::reproduce::fig5(&series, tau0, rec.duration_s()).unwrap();
+    let (arw, stability, tau_min) = (
+        fig5.arw_deg_per_sqrt_h,
+        fig5.bias_stability_deg_per_h,
+        fig5.tau_at_minimum_s,
+    );
     eprintln!(
         "72 gyros, 6 h: mean ARW {arw:.4} deg/sqrt(h), mean bias stability {stability:.3} deg/h, minimum of the mean curve at {tau_min:.1} s"
     );

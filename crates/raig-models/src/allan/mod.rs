@@ -15,4 +15,7 @@ pub use correlation::{CorrelationMatrix, correlation_matrix};
 pub use deviation::{AllanCurve, AllanError, CurvePoint, Deviation, Phase, TauSet, allan_curves};
 pub use edf::{EDF_METHOD, ONE_SIGMA};
 pub use scaling::{ScalingRow, virtual_gyro_scaling};
-pub use terms::{FittedTerms, KalibrImu, NoiseReport, ReadOffTerm, noise_report, noise_taus};
+pub use terms::{
+    FittedTerms, KalibrImu, NoiseReport, PaperFigures, ReadOffTerm, noise_report, noise_taus,
+    paper_curve, paper_figures,
+};

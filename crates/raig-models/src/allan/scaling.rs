@@ -6,8 +6,7 @@ use rand::rngs::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::deviation::{AllanCurve, AllanError, Deviation, Phase, TauSet};
-use super::edf::ONE_SIGMA;
+use super::deviation::AllanError;
 
 /// One row of the scaling table.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -37,23 +36,19 @@ fn draw_seed(seed: u64, n: usize, draw: usize) -> u64 {
     z ^ (z >> 31)
 }
 
-/// ARW (OADEV at 1 s, deg/sqrt(h)) and bias stability (OADEV minimum, deg/h) of one series.
+/// ARW (OADEV at 1 s, deg/sqrt(h)) and bias stability (OADEV minimum, deg/h) of one series:
+/// [`super::paper_figures`] of [`super::paper_curve`].
 fn arw_and_stability(rates: &[f64], tau0_s: f64) -> Result<(f64, f64), AllanError> {
-    let phase = Phase::from_rates(rates, tau0_s)?;
-    let curve = AllanCurve::compute(
-        &phase,
-        Deviation::Oadev,
-        &TauSet::LogPerDecade(10),
-        ONE_SIGMA,
-    )?;
-    let arw = curve.at_tau(1.0).ok_or(AllanError::TooShort {
+    let curve = super::paper_curve(rates, tau0_s)?;
+    let too_short = AllanError::TooShort {
         samples: rates.len(),
-        deviation: Deviation::Oadev,
+        deviation: super::Deviation::Oadev,
         needed: (4.0 / tau0_s).ceil() as usize,
         min_terms: 2,
-    })?;
-    let minimum = curve.minimum().map_or(f64::NAN, |p| p.dev_dps);
-    Ok((arw * 60.0, minimum * 3600.0))
+    };
+    let figures = super::paper_figures(&curve).ok_or(too_short.clone())?;
+    let arw = figures.arw_deg_per_sqrt_h.ok_or(too_short)?;
+    Ok((arw, figures.bias_stability_deg_per_h))
 }
 
 /// Scaling of the mean of `n` gyros for every `n` in `ns` (each at most the number of series),

@@ -104,6 +104,40 @@ pub fn noise_taus(requested: &super::TauSet) -> super::TauSet {
     }
 }
 
+/// The paper's two headline figures of one gyro (Fig. 5): the angle random walk read as the
+/// overlapping Allan deviation at tau = 1 s, and the bias stability as the curve's minimum.
+/// The one definition `raig noise`, `raig scaling`, the reproduction and the tests use.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PaperFigures {
+    /// OADEV at tau = 1 s, deg/sqrt(h) (None when the curve has no 1-s point).
+    pub arw_deg_per_sqrt_h: Option<f64>,
+    /// The curve's minimum, deg/h.
+    pub bias_stability_deg_per_h: f64,
+    /// Tau of the minimum, s.
+    pub tau_at_minimum_s: f64,
+}
+
+/// The curve the paper's figures are read from: the overlapping Allan deviation of `rates_dps`
+/// (sampled every `tau0_s`) at 10 taus per decade, 1-sigma intervals.
+pub fn paper_curve(rates_dps: &[f64], tau0_s: f64) -> Result<AllanCurve, super::AllanError> {
+    AllanCurve::compute(
+        &super::Phase::from_rates(rates_dps, tau0_s)?,
+        super::Deviation::Oadev,
+        &super::TauSet::LogPerDecade(10),
+        super::ONE_SIGMA,
+    )
+}
+
+/// [`PaperFigures`] of a curve (None when it is empty).
+pub fn paper_figures(curve: &AllanCurve) -> Option<PaperFigures> {
+    let minimum = curve.minimum()?;
+    Some(PaperFigures {
+        arw_deg_per_sqrt_h: curve.at_tau(1.0).map(|s| s * 60.0),
+        bias_stability_deg_per_h: minimum.dev_dps * HOUR,
+        tau_at_minimum_s: minimum.tau_s,
+    })
+}
+
 /// Every noise term of one curve.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct NoiseReport {
@@ -290,6 +324,7 @@ fn fit_five_terms(curve: &AllanCurve) -> Option<FittedTerms> {
 
 /// All noise terms of an Allan-deviation curve (deg/s), with the Kalibr parameters.
 pub fn noise_report(curve: &AllanCurve) -> Option<NoiseReport> {
+    let paper = paper_figures(curve)?;
     let minimum = curve.minimum()?;
     let last = curve.points.last()?;
     let floor_reached = minimum.tau_s < last.tau_s;
@@ -318,10 +353,10 @@ pub fn noise_report(curve: &AllanCurve) -> Option<NoiseReport> {
             tau_range_s: (minimum.tau_s, minimum.tau_s),
             points: 1,
         },
-        bias_stability_deg_per_h: minimum.dev_dps * HOUR,
-        tau_at_minimum_s: minimum.tau_s,
+        bias_stability_deg_per_h: paper.bias_stability_deg_per_h,
+        tau_at_minimum_s: paper.tau_at_minimum_s,
         floor_reached,
-        adev_at_1s_deg_per_sqrt_h: curve.at_tau(1.0).map(|s| s * 60.0),
+        adev_at_1s_deg_per_sqrt_h: paper.arw_deg_per_sqrt_h,
         rrw_deg_per_h_per_sqrt_h: scaled(rrw, HOUR * 60.0),
         rate_ramp_deg_per_h2: scaled(ramp, HOUR * HOUR),
         fit,
