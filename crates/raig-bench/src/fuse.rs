@@ -45,7 +45,7 @@ pub enum FuseError {
 /// How the filter is chosen: the CLI's `--filter`, `--motion`, `--config` and `--set`.
 #[derive(Clone, Debug, Default)]
 pub struct FilterChoice<'a> {
-    /// A registry name (`mean`, `hmm`, ...; see [`registry::FILTER_NAMES`]).
+    /// A registry name (`mean`, `hmm`, ...; see [`registry::FILTERS`]).
     pub name: &'a str,
     /// The hmm filter's motion model: `zero-velocity`, `uninformative` or `learned:PATH`.
     pub motion: Option<&'a str>,
@@ -61,7 +61,12 @@ impl FilterChoice<'_> {
     pub fn config(&self) -> Result<Box<dyn FilterConfig>, FuseError> {
         raig_filters::link_registered_configs();
         let config: Box<dyn FilterConfig> = match (self.toml, self.motion) {
-            (Some((text, origin)), _) => from_toml_str(text, origin)?,
+            (Some((_, origin)), Some(motion)) => {
+                return Err(FuseError::Name(format!(
+                    "--motion {motion} conflicts with the config {origin}: set the motion model there (`[motion]`)"
+                )));
+            }
+            (Some((text, origin)), None) => from_toml_str(text, origin)?,
             (None, Some(motion)) => {
                 registry::hmm_with_motion(self.name, motion).map_err(FuseError::Name)?
             }

@@ -153,9 +153,9 @@ fn fuzz_csv(rng: &mut Xoshiro256PlusPlus) -> Option<String> {
 }
 
 fn filter_seeds() -> Vec<String> {
-    registry::FILTER_NAMES
+    registry::FILTERS
         .iter()
-        .filter_map(|(name, _)| registry::filter_config(name).ok())
+        .map(|f| (f.config)())
         .filter_map(|c| raig_core::config::to_toml_string(&c).ok())
         .collect()
 }
@@ -252,7 +252,9 @@ fn fuzz_sim_toml(rng: &mut Xoshiro256PlusPlus, seed: &str) -> Option<String> {
 }
 
 fn fuzz_frames(rng: &mut Xoshiro256PlusPlus) -> Option<String> {
-    let (name, _) = registry::FILTER_NAMES[rng.random_range(0..registry::FILTER_NAMES.len())];
+    let (name, _) = registry::filter_names()
+        .nth(rng.random_range(0..registry::FILTERS.len()))
+        .expect("in range");
     let config = registry::filter_config(name).ok()?;
     let n = rng.random_range(1..9);
     let full_scale = rng.random::<bool>().then_some(2000.0);

@@ -1,4 +1,6 @@
-//! Filters by name (`--filter mean`): each name maps to a default, serializable filter config.
+//! Filters by name: the single source of the names `--filter`, `raig config`, the fuzz
+//! harness and the Python package accept, their help lines and their default configs (an
+//! experiment file writes the same configs as TOML, `type = "..."`).
 
 use raig_core::config::FilterConfig;
 use raig_filters::{
@@ -6,67 +8,97 @@ use raig_filters::{
     OlcFilterConfig, ZuptMeanConfig,
 };
 
-/// The names `--filter` accepts, with one line on each.
-pub const FILTER_NAMES: &[(&str, &str)] = &[
-    (
-        "mean",
-        "average of the bias-corrected gyros (biases from the stationary calibration)",
-    ),
-    (
-        "hmm",
-        "the RAIG filter: windowed forward algorithm, zero-velocity motion, random-walk bias",
-    ),
-    (
-        "hmm-uninformative",
-        "the RAIG filter with the uninformative motion model",
-    ),
-    (
-        "kalman",
-        "Bayard-Ploen Kalman virtual gyro, time-varying, uncorrelated gyros (rho = 0)",
-    ),
-    (
-        "kalman-empirical",
-        "the Kalman filter with the calibration segment's empirical correlation",
-    ),
-    (
-        "kalman-steady",
-        "the Kalman filter with its steady-state (Riccati) gain",
-    ),
-    (
-        "olc",
-        "optimal linear combination, weights from the calibration covariance",
-    ),
-    (
-        "zupt-mean",
-        "the mean filter with biases re-estimated while a zero-rate detector says still",
-    ),
+/// One named filter: its name, one line on it and its default config.
+pub struct NamedFilter {
+    /// The name (`--filter NAME`).
+    pub name: &'static str,
+    /// One line on it, for help texts.
+    pub about: &'static str,
+    /// Its default config.
+    pub config: fn() -> Box<dyn FilterConfig>,
+}
+
+/// Every named filter, in help order.
+pub const FILTERS: &[NamedFilter] = &[
+    NamedFilter {
+        name: "mean",
+        about: "average of the bias-corrected gyros (biases from the stationary calibration)",
+        config: || Box::new(MeanFilterConfig::default()),
+    },
+    NamedFilter {
+        name: "hmm",
+        about: "the RAIG filter: windowed forward algorithm, zero-velocity motion, random-walk bias",
+        config: || Box::new(HmmFilterConfig::default()),
+    },
+    NamedFilter {
+        name: "hmm-uninformative",
+        about: "the RAIG filter with the uninformative motion model",
+        config: || {
+            Box::new(HmmFilterConfig {
+                motion: Box::new(raig_models::UninformativeConfig {}),
+                ..HmmFilterConfig::default()
+            })
+        },
+    },
+    NamedFilter {
+        name: "kalman",
+        about: "Bayard-Ploen Kalman virtual gyro, time-varying, uncorrelated gyros (rho = 0)",
+        config: || Box::new(KalmanFilterConfig::default()),
+    },
+    NamedFilter {
+        name: "kalman-empirical",
+        about: "the Kalman filter with the calibration segment's empirical correlation",
+        config: || {
+            Box::new(KalmanFilterConfig {
+                correlation: CorrelationSpec::Empirical,
+                ..KalmanFilterConfig::default()
+            })
+        },
+    },
+    NamedFilter {
+        name: "kalman-steady",
+        about: "the Kalman filter with its steady-state (Riccati) gain",
+        config: || {
+            Box::new(KalmanFilterConfig {
+                gain: GainMode::SteadyState,
+                ..KalmanFilterConfig::default()
+            })
+        },
+    },
+    NamedFilter {
+        name: "olc",
+        about: "optimal linear combination, weights from the calibration covariance",
+        config: || Box::new(OlcFilterConfig::default()),
+    },
+    NamedFilter {
+        name: "zupt-mean",
+        about: "the mean filter with biases re-estimated while a zero-rate detector says still",
+        config: || Box::new(ZuptMeanConfig::default()),
+    },
 ];
+
+/// The names and help lines, in order.
+pub fn filter_names() -> impl Iterator<Item = (&'static str, &'static str)> {
+    FILTERS.iter().map(|f| (f.name, f.about))
+}
+
+/// The `--filter` help text: one line per name.
+pub fn help_text() -> String {
+    let mut text = String::from("The filter, by name:\n");
+    for (name, about) in filter_names() {
+        text.push_str(&format!("  {name:<17} {about}\n"));
+    }
+    text
+}
 
 /// The default config of the filter called `name`.
 pub fn filter_config(name: &str) -> Result<Box<dyn FilterConfig>, String> {
-    match name {
-        "mean" => Ok(Box::new(MeanFilterConfig::default())),
-        "hmm" => Ok(Box::new(HmmFilterConfig::default())),
-        "hmm-uninformative" => Ok(Box::new(HmmFilterConfig {
-            motion: Box::new(raig_models::UninformativeConfig {}),
-            ..HmmFilterConfig::default()
-        })),
-        "kalman" => Ok(Box::new(KalmanFilterConfig::default())),
-        "kalman-empirical" => Ok(Box::new(KalmanFilterConfig {
-            correlation: CorrelationSpec::Empirical,
-            ..KalmanFilterConfig::default()
-        })),
-        "kalman-steady" => Ok(Box::new(KalmanFilterConfig {
-            gain: GainMode::SteadyState,
-            ..KalmanFilterConfig::default()
-        })),
-        "olc" => Ok(Box::new(OlcFilterConfig::default())),
-        "zupt-mean" => Ok(Box::new(ZuptMeanConfig::default())),
-        other => Err(format!(
-            "unknown filter `{other}`; expected one of: {}",
-            FILTER_NAMES
-                .iter()
-                .map(|(n, _)| *n)
+    match FILTERS.iter().find(|f| f.name == name) {
+        Some(f) => Ok((f.config)()),
+        None => Err(format!(
+            "unknown filter `{name}`; expected one of: {}",
+            filter_names()
+                .map(|(n, _)| n)
                 .collect::<Vec<_>>()
                 .join(", ")
         )),
@@ -74,12 +106,17 @@ pub fn filter_config(name: &str) -> Result<Box<dyn FilterConfig>, String> {
 }
 
 /// The hmm filter with the motion model named on the command line: `zero-velocity`,
-/// `uninformative` or `learned:PATH`.
+/// `uninformative` or `learned:PATH`. Only `hmm` takes `--motion`: the other names fix their
+/// model already, and combining them would silently drop one.
 pub fn hmm_with_motion(filter: &str, motion: &str) -> Result<Box<dyn FilterConfig>, String> {
-    if !filter.starts_with("hmm") {
-        return Err(format!(
-            "--motion applies to the hmm filter, not to `{filter}`"
-        ));
+    if filter != "hmm" {
+        return Err(if filter.starts_with("hmm") {
+            format!(
+                "--motion conflicts with --filter {filter}, which names its motion model already; use --filter hmm --motion {motion}"
+            )
+        } else {
+            format!("--motion applies to the hmm filter, not to `{filter}`")
+        });
     }
     let motion: Box<dyn raig_core::MotionModelConfig> = match motion {
         "zero-velocity" => Box::new(raig_models::ZeroVelocityConfig::default()),

@@ -567,3 +567,75 @@ fn noise_scaling_and_the_report_agree_on_arw_and_bias_stability() {
         );
     }
 }
+
+/// Every alias the Kalman config documents works with `--set` (the serialised default already
+/// carries the long name), and setting both names of one key is refused.
+#[test]
+fn set_accepts_every_documented_alias() {
+    for (alias, long) in [
+        ("sigma", "sigma_dps"),
+        ("q_rate", "q_rate_dps2_per_s"),
+        ("q_bias", "q_bias_dps2_per_s"),
+        ("p_rate", "p_rate_dps2"),
+        ("p_bias", "p_bias_dps2"),
+    ] {
+        let (ok, stdout, stderr) = raig(&["config", "kalman", "--set", &format!("{alias}=7")]);
+        assert!(ok, "--set {alias}=7: {stderr}");
+        assert!(
+            stdout.lines().any(|l| l.trim() == format!("{long} = 7.0")),
+            "--set {alias}=7 should set {long}: {stdout}"
+        );
+        let (ok, _, stderr) = raig(&[
+            "config",
+            "kalman",
+            "--set",
+            &format!("{alias}=7"),
+            "--set",
+            &format!("{long}=8"),
+        ]);
+        assert!(!ok, "{alias} and {long} both set were accepted");
+        assert!(stderr.contains(long), "{stderr}");
+    }
+}
+
+/// Flags that would silently drop one another are refused with a message.
+#[test]
+fn conflicting_filter_flags_are_refused() {
+    let dir = temp_dir("conflicts");
+    let config = dir.join("mean.toml");
+    std::fs::write(&config, "type = \"mean\"\n").unwrap();
+    let out = dir.join("out.csv");
+    let input = mimu(1);
+    let (i, c, o) = (
+        input.to_str().unwrap(),
+        config.to_str().unwrap(),
+        out.to_str().unwrap(),
+    );
+    let g = ["--gyros", "imu*_gz"];
+    for (args, needle) in [
+        (
+            vec!["--filter", "hmm-uninformative", "--motion", "zero-velocity"],
+            "--motion conflicts with --filter hmm-uninformative",
+        ),
+        (
+            vec!["--filter", "kalman", "--motion", "uninformative"],
+            "--motion applies to the hmm filter",
+        ),
+        (
+            vec!["--filter", "kalman", "--config", c],
+            "cannot be used with",
+        ),
+        (
+            vec!["--motion", "uninformative", "--config", c],
+            "cannot be used with",
+        ),
+    ] {
+        let mut all = vec!["filter", i];
+        all.extend(g);
+        all.extend(args.iter().copied());
+        all.extend(["-o", o]);
+        let (ok, _, stderr) = raig(&all);
+        assert!(!ok, "{args:?} was accepted");
+        assert!(stderr.contains(needle), "{args:?}: {stderr}");
+    }
+}

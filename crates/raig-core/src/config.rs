@@ -354,6 +354,7 @@ pub fn apply_overrides<T: Serialize + DeserializeOwned + Validate>(
         origin: "<serialize>".into(),
         message: e.to_string(),
     })?;
+    let mut inserted: Vec<Vec<String>> = Vec::new();
     for item in overrides {
         let Some((key, raw)) = item.split_once('=') else {
             return Err(ConfigError::invalid(
@@ -386,8 +387,58 @@ pub fn apply_overrides<T: Serialize + DeserializeOwned + Validate>(
             table.clear();
         }
         table.insert(leaf.clone(), value);
+        inserted.push(path);
     }
-    let text = toml::to_string(&root).map_err(|e| ConfigError::Parse {
+    // A key set by a documented alias (`p_rate` for `p_rate_dps2`) duplicates the long name the
+    // serialised config carries: the alias wins, so the long name is dropped and the parse
+    // retried (at most once per override).
+    let mut result = parse_overridden(&root);
+    for _ in 0..inserted.len() {
+        let Err(ConfigError::Parse { message, .. }) = &result else {
+            break;
+        };
+        let Some(field) = message
+            .split("duplicate field `")
+            .nth(1)
+            .and_then(|rest| rest.split('`').next())
+            .map(str::to_string)
+        else {
+            break;
+        };
+        // Both the alias and the long name set: a real conflict, reported as it is.
+        if inserted.iter().any(|p| p.last() == Some(&field)) {
+            break;
+        }
+        let mut dropped = false;
+        for path in &inserted {
+            let (leaf, parents) = path.split_last().expect("a key has at least one part");
+            if *leaf == field {
+                continue;
+            }
+            let mut table = Some(&mut root);
+            for part in parents {
+                table = table
+                    .and_then(|t| t.get_mut(part))
+                    .and_then(|v| v.as_table_mut());
+            }
+            if let Some(t) = table
+                && t.remove(&field).is_some()
+            {
+                dropped = true;
+                break;
+            }
+        }
+        if !dropped {
+            break;
+        }
+        result = parse_overridden(&root);
+    }
+    result
+}
+
+/// Parse a config table that `--set` overrides were applied to.
+fn parse_overridden<T: DeserializeOwned + Validate>(root: &toml::Table) -> Result<T, ConfigError> {
+    let text = toml::to_string(root).map_err(|e| ConfigError::Parse {
         origin: "--set".into(),
         message: e.to_string(),
     })?;

@@ -742,7 +742,7 @@ fn toml_from_json(json: &str) -> PyResult<String> {
 /// The registered filter names with one line on each.
 #[pyfunction]
 fn filter_names() -> Vec<(&'static str, &'static str)> {
-    raig_bench::registry::FILTER_NAMES.to_vec()
+    raig_bench::registry::filter_names().collect()
 }
 
 /// The full config of a named filter as TOML, with every default (as `raig config NAME`).

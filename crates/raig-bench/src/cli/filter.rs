@@ -27,13 +27,14 @@ pub struct FilterArgs {
     #[command(flatten)]
     columns: ColumnArgs,
     /// The filter, by name (see --help for the list).
-    #[arg(long, default_value = "mean", value_name = "NAME", long_help = filter_help())]
+    #[arg(long, default_value = "mean", value_name = "NAME", long_help = filter_help(), conflicts_with = "config")]
     filter: String,
     /// Motion model of the hmm filter: zero-velocity, uninformative, or learned:PATH (a file
     /// from `raig train-motion`).
-    #[arg(long, value_name = "MODEL")]
+    #[arg(long, value_name = "MODEL", conflicts_with = "config")]
     motion: Option<String>,
-    /// A filter config file (TOML, `type = "mean"` and its keys); overrides --filter.
+    /// A filter config file (TOML, `type = "mean"` and its keys), instead of --filter and
+    /// --motion.
     #[arg(long, value_name = "FILTER.toml")]
     config: Option<PathBuf>,
     /// Override one config key, e.g. `--set rho=-0.01`, `--set q_bias=1e-8`,
@@ -67,11 +68,7 @@ pub struct FilterArgs {
 }
 
 fn filter_help() -> String {
-    let mut text = String::from("The filter, by name:\n");
-    for (name, about) in registry::FILTER_NAMES {
-        text.push_str(&format!("  {name:<10} {about}\n"));
-    }
-    text
+    registry::help_text()
 }
 
 pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
