@@ -56,6 +56,16 @@ pub enum ResetError {
         /// Gyros in the initial conditions.
         found: usize,
     },
+    /// Initial conditions at another sample period than the filter was built for.
+    #[error(
+        "initial conditions at a sample period of {found_s} s, the filter was built for {expected_s} s"
+    )]
+    SamplePeriod {
+        /// Period the filter was built for, s.
+        expected_s: f64,
+        /// Period of the initial conditions, s.
+        found_s: f64,
+    },
     /// A quantity estimated from the calibration segment needs more frames than it has.
     #[error(
         "{what} needs at least {needed} calibration frames, the calibration segment has {found}; use a longer calibration period"
@@ -84,6 +94,58 @@ pub enum ResetError {
         /// Why.
         detail: String,
     },
+}
+
+/// The array a filter runs on: its gyro count and sample period, learnt once (from the
+/// `BuildContext` a config builds with, or at the first `reset` of a filter made directly);
+/// every later `reset` refuses initial conditions of another shape with the typed error.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ArrayShape {
+    n_gyros: Option<usize>,
+    sample_period_s: Option<f64>,
+}
+
+impl ArrayShape {
+    /// Relative difference of sample periods still taken as the same period.
+    pub const PERIOD_TOLERANCE: f64 = 1e-6;
+
+    /// The shape of a built filter.
+    pub fn new(n_gyros: usize, sample_period_s: f64) -> Self {
+        Self {
+            n_gyros: Some(n_gyros),
+            sample_period_s: Some(sample_period_s),
+        }
+    }
+
+    /// Check `init` against the shape, learning whatever is not known yet.
+    pub fn check(&mut self, init: &InitialConditions) -> Result<(), ResetError> {
+        let found = init.n_gyros();
+        match self.n_gyros {
+            Some(expected) if expected != found => {
+                return Err(ResetError::GyroCount { expected, found });
+            }
+            _ => self.n_gyros = Some(found),
+        }
+        let found_s = init.sample_period_s;
+        match self.sample_period_s {
+            Some(expected_s) if expected_s.is_finite() => {
+                let same =
+                    (found_s - expected_s).abs() <= Self::PERIOD_TOLERANCE * expected_s.abs();
+                if same {
+                    Ok(())
+                } else {
+                    Err(ResetError::SamplePeriod {
+                        expected_s,
+                        found_s,
+                    })
+                }
+            }
+            _ => {
+                self.sample_period_s = Some(found_s);
+                Ok(())
+            }
+        }
+    }
 }
 
 /// One step's output.

@@ -22,7 +22,8 @@ pub use config::{
 pub use duration::Seconds;
 pub use error::{ConfigError, RecordingError};
 pub use filter::{
-    FilterDiagnostics, InitialConditions, PosteriorView, RateEstimate, RateFilter, ResetError,
+    ArrayShape, FilterDiagnostics, InitialConditions, PosteriorView, RateEstimate, RateFilter,
+    ResetError,
 };
 pub use grid::{RateGrid, WindowSpan};
 pub use heading::{HeadingIntegrator, RateSampling, heading_error_deg, integrate_heading};

@@ -9,8 +9,9 @@ use raig_core::config::{
 };
 use raig_core::grid::{DEFAULT_FULL_SCALE_DPS, DEFAULT_STEP_DPS};
 use raig_core::{
-    BiasModel, ConfigError, FilterDiagnostics, Frame, InitialConditions, MotionModel, NoiseModel,
-    PosteriorView, RateEstimate, RateFilter, RateGrid, ResetError, StateWindow, WindowSpan,
+    ArrayShape, BiasModel, ConfigError, FilterDiagnostics, Frame, InitialConditions, MotionModel,
+    NoiseModel, PosteriorView, RateEstimate, RateFilter, RateGrid, ResetError, StateWindow,
+    WindowSpan,
 };
 use raig_models::{
     GaussianNoiseConfig, PrefilterWindowConfig, RandomWalkBiasConfig, ZeroVelocityConfig,
@@ -68,6 +69,7 @@ pub struct WindowedForward<N, B, M, W> {
     off_grid_steps: u64,
     off_grid_episodes: u64,
     edge_steps: u64,
+    shape: ArrayShape,
 }
 
 impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForward<N, B, M, W> {
@@ -96,7 +98,15 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             off_grid_steps: 0,
             off_grid_episodes: 0,
             edge_steps: 0,
+            shape: ArrayShape::default(),
         }
+    }
+
+    /// The same filter for an array of this shape (what its config's `build` knows): `reset`
+    /// refuses initial conditions of another gyro count or sample period.
+    pub fn with_shape(mut self, shape: ArrayShape) -> Self {
+        self.shape = shape;
+        self
     }
 
     /// The same filter with this fault monitor.
@@ -437,6 +447,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
     }
 
     fn reset(&mut self, init: &InitialConditions) -> Result<(), ResetError> {
+        self.shape.check(init)?;
         self.noise.reset(init);
         self.bias.reset(&init.biases_dps);
         self.span = None;
@@ -688,7 +699,8 @@ impl FilterConfig for HmmFilterConfig {
             .with_faults(FaultMonitor::new(
                 self.faults.clone(),
                 context.full_scale_dps,
-            ));
+            ))
+            .with_shape(ArrayShape::new(context.n_gyros, context.sample_period_s));
         Ok(Box::new(filter))
     }
 }

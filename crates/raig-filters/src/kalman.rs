@@ -30,7 +30,8 @@ use raig_core::config::{
     require_non_negative, require_positive,
 };
 use raig_core::{
-    ConfigError, FilterDiagnostics, Frame, InitialConditions, RateEstimate, RateFilter, ResetError,
+    ArrayShape, ConfigError, FilterDiagnostics, Frame, InitialConditions, RateEstimate, RateFilter,
+    ResetError,
 };
 use raig_models::{GaussianNoiseConfig, RateRandomWalkBiasConfig, UninformativeConfig};
 use serde::{Deserialize, Serialize};
@@ -257,12 +258,7 @@ impl KalmanFilter {
     fn build_model(&self, init: &InitialConditions) -> Result<KalmanModel, ResetError> {
         let n = self.n;
         let d = n + 1;
-        if init.n_gyros() != n {
-            return Err(ResetError::GyroCount {
-                expected: n,
-                found: init.n_gyros(),
-            });
-        }
+        ArrayShape::new(n, self.nominal_dt_s).check(init)?;
         let sigma: Vec<f64> = match self.params.sigma_dps {
             Some(s) => vec![s; n],
             // A gyro without calibration variance starts excluded, with the others' median

@@ -3,8 +3,8 @@
 
 use raig_core::config::{BiasModelConfig, BuildContext, FilterConfig};
 use raig_core::{
-    BiasModel, ConfigError, FilterDiagnostics, Frame, InitialConditions, RateEstimate, RateFilter,
-    ResetError,
+    ArrayShape, BiasModel, ConfigError, FilterDiagnostics, Frame, InitialConditions, RateEstimate,
+    RateFilter, ResetError,
 };
 use raig_models::{CalibratedBias, CalibratedBiasConfig};
 use serde::{Deserialize, Serialize};
@@ -21,6 +21,7 @@ pub struct MeanFilter<B: BiasModel = CalibratedBias> {
     faults: FaultMonitor,
     rate_std_dps: f64,
     steps: u64,
+    shape: ArrayShape,
 }
 
 impl MeanFilter<CalibratedBias> {
@@ -38,7 +39,15 @@ impl<B: BiasModel> MeanFilter<B> {
             faults: FaultMonitor::disabled(),
             rate_std_dps: f64::NAN,
             steps: 0,
+            shape: ArrayShape::default(),
         }
+    }
+
+    /// The same filter for an array of this shape (what its config's `build` knows): `reset`
+    /// refuses initial conditions of another gyro count or sample period.
+    pub fn with_shape(mut self, shape: ArrayShape) -> Self {
+        self.shape = shape;
+        self
     }
 
     /// The same filter with this fault monitor.
@@ -83,6 +92,7 @@ impl<B: BiasModel> RateFilter for MeanFilter<B> {
     }
 
     fn reset(&mut self, init: &InitialConditions) -> Result<(), ResetError> {
+        self.shape.check(init)?;
         self.bias.reset(&init.biases_dps);
         let n = init.n_gyros().max(1) as f64;
         let sum_var: f64 = init.noise_std_dps.iter().map(|s| s * s).sum();
@@ -174,9 +184,14 @@ impl FilterConfig for MeanFilterConfig {
     fn build(&self, context: &BuildContext) -> Result<Box<dyn RateFilter>, ConfigError> {
         self.validate()?;
         let bias = self.bias.build(context).map_err(|e| e.within("bias"))?;
-        Ok(Box::new(MeanFilter::with_bias(bias).with_faults(
-            FaultMonitor::new(self.faults.clone(), context.full_scale_dps),
-        )))
+        Ok(Box::new(
+            MeanFilter::with_bias(bias)
+                .with_faults(FaultMonitor::new(
+                    self.faults.clone(),
+                    context.full_scale_dps,
+                ))
+                .with_shape(ArrayShape::new(context.n_gyros, context.sample_period_s)),
+        ))
     }
 }
 

@@ -6,8 +6,8 @@ use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
 use raig_core::config::{BiasModelConfig, BuildContext, FilterConfig};
 use raig_core::{
-    BiasModel, ConfigError, FilterDiagnostics, Frame, InitialConditions, RateEstimate, RateFilter,
-    ResetError, Seconds,
+    ArrayShape, BiasModel, ConfigError, FilterDiagnostics, Frame, InitialConditions, RateEstimate,
+    RateFilter, ResetError, Seconds,
 };
 use raig_models::{CalibratedBias, CalibratedBiasConfig};
 use serde::{Deserialize, Serialize};
@@ -40,6 +40,7 @@ pub struct OptimalLinearCombination<B: BiasModel = CalibratedBias> {
     rate_std_dps: f64,
     steps: u64,
     faults: FaultMonitor,
+    shape: ArrayShape,
 }
 
 impl<B: BiasModel> OptimalLinearCombination<B> {
@@ -52,7 +53,15 @@ impl<B: BiasModel> OptimalLinearCombination<B> {
             rate_std_dps: f64::NAN,
             steps: 0,
             faults: FaultMonitor::disabled(),
+            shape: ArrayShape::default(),
         }
+    }
+
+    /// The same filter for an array of this shape (what its config's `build` knows): `reset`
+    /// refuses initial conditions of another gyro count or sample period.
+    pub fn with_shape(mut self, shape: ArrayShape) -> Self {
+        self.shape = shape;
+        self
     }
 
     /// The same filter with this fault monitor. A faulty gyro's weight is dropped and the
@@ -75,6 +84,7 @@ impl<B: BiasModel> RateFilter for OptimalLinearCombination<B> {
     }
 
     fn reset(&mut self, init: &InitialConditions) -> Result<(), ResetError> {
+        self.shape.check(init)?;
         let what = "the optimal linear combination's covariance";
         let s = residual_covariance(init, self.averaging_samples, what)?;
         self.weights = optimal_weights(&s)?;
@@ -218,10 +228,12 @@ impl FilterConfig for OlcFilterConfig {
         };
         let bias = self.bias.build(context).map_err(|e| e.within("bias"))?;
         Ok(Box::new(
-            OptimalLinearCombination::new(bias, samples).with_faults(FaultMonitor::new(
-                self.faults.clone(),
-                context.full_scale_dps,
-            )),
+            OptimalLinearCombination::new(bias, samples)
+                .with_faults(FaultMonitor::new(
+                    self.faults.clone(),
+                    context.full_scale_dps,
+                ))
+                .with_shape(ArrayShape::new(context.n_gyros, context.sample_period_s)),
         ))
     }
 }

@@ -5,8 +5,8 @@
 
 use raig_core::config::{BuildContext, FilterConfig, require_positive};
 use raig_core::{
-    ConfigError, FilterDiagnostics, Frame, InitialConditions, RateEstimate, RateFilter, ResetError,
-    Seconds,
+    ArrayShape, ConfigError, FilterDiagnostics, Frame, InitialConditions, RateEstimate, RateFilter,
+    ResetError, Seconds,
 };
 use serde::{Deserialize, Serialize};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
@@ -36,6 +36,7 @@ pub struct ZeroRateGatedMean {
     steps: u64,
     still_steps: u64,
     faults: FaultMonitor,
+    shape: ArrayShape,
 }
 
 impl ZeroRateGatedMean {
@@ -55,7 +56,15 @@ impl ZeroRateGatedMean {
             steps: 0,
             still_steps: 0,
             faults: FaultMonitor::disabled(),
+            shape: ArrayShape::default(),
         }
+    }
+
+    /// The same filter for an array of this shape (what its config's `build` knows): `reset`
+    /// refuses initial conditions of another gyro count or sample period.
+    pub fn with_shape(mut self, shape: ArrayShape) -> Self {
+        self.shape = shape;
+        self
     }
 
     /// The same filter with this fault monitor: faulty gyros leave the mean and learn no bias.
@@ -76,6 +85,7 @@ impl RateFilter for ZeroRateGatedMean {
     }
 
     fn reset(&mut self, init: &InitialConditions) -> Result<(), ResetError> {
+        self.shape.check(init)?;
         let n = init.n_gyros().max(1) as f64;
         let sum_var: f64 = init.noise_std_dps.iter().map(|s| s * s).sum();
         self.mean_std_dps = sum_var.sqrt() / n;
@@ -264,9 +274,12 @@ impl FilterConfig for ZuptMeanConfig {
             }
         };
         Ok(Box::new(
-            ZeroRateGatedMean::new(window, threshold, self.bias_time_s).with_faults(
-                FaultMonitor::new(self.faults.clone(), context.full_scale_dps),
-            ),
+            ZeroRateGatedMean::new(window, threshold, self.bias_time_s)
+                .with_faults(FaultMonitor::new(
+                    self.faults.clone(),
+                    context.full_scale_dps,
+                ))
+                .with_shape(ArrayShape::new(context.n_gyros, context.sample_period_s)),
         ))
     }
 }
