@@ -2,6 +2,7 @@
 //! of named filters, the fusing pipeline, experiments, the reproduction, plots, the fuzz
 //! harness) so the binary, the Python package, the experiment runner and the benches share them.
 
+pub mod claims;
 pub mod experiment;
 pub mod fuse;
 pub mod fuzz;

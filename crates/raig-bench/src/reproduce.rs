@@ -15,6 +15,7 @@ use raig_models::allan::{
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::claims::{Quantities, QuantityClaim};
 use crate::experiment::{ClaimResult, DataSource, Experiment, ExperimentError, ExperimentOutput};
 use crate::plot::{Figure, Series, Style, heatmap, scaling_figure};
 
@@ -45,6 +46,44 @@ pub struct StaticFile {
     /// `--quick`: the recording's length.
     #[serde(default)]
     pub quick_duration: Option<Seconds>,
+    /// The claims checked on the figures' quantities ([`STATIC_QUANTITIES`]).
+    #[serde(default)]
+    pub claims: Vec<QuantityClaim>,
+}
+
+/// The quantities each static figure offers its `[[claims]]`.
+pub const STATIC_QUANTITIES: &[(&str, &[&str])] = &[
+    ("Fig. 2", &["bias_spread_slope", "hours", "gyros"]),
+    (
+        "Fig. 4",
+        &["within_board_correlation", "across_board_correlation"],
+    ),
+    (
+        "Fig. 5",
+        &[
+            "arw_deg_per_sqrt_h",
+            "bias_stability_deg_per_h",
+            "tau_at_minimum_s",
+        ],
+    ),
+    (
+        "Fig. 6",
+        &[
+            "arw_worst_deviation",
+            "arw_worst_deviation_pct",
+            "bias_stability_ratio",
+            "max_n",
+        ],
+    ),
+];
+
+/// The claims of `spec` about `figure`, judged on its quantities.
+fn judge(spec: &StaticFile, figure: &str, quantities: &Quantities) -> Vec<ClaimResult> {
+    spec.claims
+        .iter()
+        .filter(|c| c.figure == figure)
+        .map(|c| c.judge(quantities))
+        .collect()
 }
 
 fn default_block() -> Seconds {
@@ -79,15 +118,6 @@ pub struct FigureSection {
     pub claims: Vec<ClaimResult>,
     /// Extra Markdown (tables).
     pub body: String,
-}
-
-fn claim(claim: &str, paper: &str, raig: String, holds: bool) -> ClaimResult {
-    ClaimResult {
-        claim: claim.into(),
-        paper: paper.into(),
-        raig,
-        holds,
-    }
 }
 
 fn write_err(path: &Path, e: impl std::fmt::Display) -> ExperimentError {
@@ -159,26 +189,41 @@ pub fn fig5(series: &[Vec<f64>], tau0_s: f64, duration_s: f64) -> Result<Fig5, A
     })
 }
 
-/// Figs. 2, 4, 5 and 6 from the static recording described by `file`.
-pub fn static_figures(
-    file: &Path,
-    quick: bool,
-    out_dir: &Path,
-) -> Result<Vec<FigureSection>, ExperimentError> {
+/// Read and validate `static.toml` (its claims against [`STATIC_QUANTITIES`]), `quick`
+/// applying its `quick_duration`.
+pub fn load_static(file: &Path, quick: bool) -> Result<StaticFile, ExperimentError> {
     let text = std::fs::read_to_string(file).map_err(|source| ExperimentError::Read {
         path: file.display().to_string(),
         source,
     })?;
     let mut spec: StaticFile = toml::from_str(&text).map_err(|e| ExperimentError::Invalid {
         path: file.display().to_string(),
-        message: e.to_string().trim_end().to_string(),
+        message: raig_core::config::toml_error_message(&text, &e),
     })?;
+    for (i, claim) in spec.claims.iter().enumerate() {
+        claim
+            .validate(&format!("claims[{i}]"), STATIC_QUANTITIES)
+            .map_err(|message| ExperimentError::Invalid {
+                path: file.display().to_string(),
+                message,
+            })?;
+    }
     if quick
         && let (Some(d), DataSource::Simulator { duration, .. }) =
             (spec.quick_duration, &mut spec.data)
     {
         *duration = Some(d);
     }
+    Ok(spec)
+}
+
+/// Figs. 2, 4, 5 and 6 from the static recording described by `file`.
+pub fn static_figures(
+    file: &Path,
+    quick: bool,
+    out_dir: &Path,
+) -> Result<Vec<FigureSection>, ExperimentError> {
+    let spec = load_static(file, quick)?;
     let base = file.parent().unwrap_or(Path::new("."));
     let invalid = |m: String| ExperimentError::Invalid {
         path: file.display().to_string(),
@@ -269,12 +314,15 @@ pub fn static_figures(
         figure: "Fig. 2".into(),
         caption: format!("Zero-rate bias of {n} gyros over {hours:.1} hours (static preset)."),
         images: vec![format!("static/{png}")],
-        claims: vec![claim(
-            "the spread of the bias changes grows like sqrt(t) (log-log slope 0.3..0.7)",
-            "most biases follow a random walk, spread proportional to sqrt(t)",
-            format!("slope {slope:.2}"),
-            (0.3..=0.7).contains(&slope),
-        )],
+        claims: judge(
+            &spec,
+            "Fig. 2",
+            &Quantities::from([
+                ("bias_spread_slope", slope),
+                ("hours", hours),
+                ("gyros", n as f64),
+            ]),
+        ),
         body: String::new(),
     });
 
@@ -329,12 +377,14 @@ pub fn static_figures(
             spec.board_gyros, spec.correlation_averaging_s
         ),
         images: vec![format!("static/{png}")],
-        claims: vec![claim(
-            "block structure: same-orientation pairs correlate positively, rotated-vs-other pairs negatively",
-            "gyros 9-16 negatively correlated with 1-8 and 17-24",
-            format!("mean within {same:+.3}, across {cross:+.3}"),
-            same > 0.0 && cross < 0.0,
-        )],
+        claims: judge(
+            &spec,
+            "Fig. 4",
+            &Quantities::from([
+                ("within_board_correlation", same),
+                ("across_board_correlation", cross),
+            ]),
+        ),
         body: String::new(),
     });
 
@@ -385,26 +435,15 @@ pub fn static_figures(
         figure: "Fig. 5".into(),
         caption: format!("Allan deviation of {n} gyros ({hours:.1} h static)."),
         images: vec![format!("static/{png}")],
-        claims: vec![
-            claim(
-                "mean angle random walk within 10% of the paper's",
-                "0.23 deg/sqrt(h)",
-                format!("{arw:.3} deg/sqrt(h)"),
-                (arw / 0.23 - 1.0).abs() <= 0.10,
-            ),
-            claim(
-                "mean bias stability within 15% of the paper's",
-                "5.8 deg/h",
-                format!("{stability:.2} deg/h"),
-                (stability / 5.8 - 1.0).abs() <= 0.15,
-            ),
-            claim(
-                "the minimum lies between 10 and 100 s",
-                "between 10 and 100 s",
-                format!("{tau_min:.1} s"),
-                (10.0..=100.0).contains(&tau_min),
-            ),
-        ],
+        claims: judge(
+            &spec,
+            "Fig. 5",
+            &Quantities::from([
+                ("arw_deg_per_sqrt_h", arw),
+                ("bias_stability_deg_per_h", stability),
+                ("tau_at_minimum_s", tau_min),
+            ]),
+        ),
         body: String::new(),
     });
 
@@ -442,23 +481,16 @@ pub fn static_figures(
             spec.scaling_draws
         ),
         images: vec![format!("static/{png}")],
-        claims: vec![
-            claim(
-                "ARW of the mean of n gyros within 10% of 1/sqrt(n) at every n",
-                "tracks the sqrt(n) decrease",
-                format!("worst deviation {:.1}%", 100.0 * worst_arw),
-                worst_arw <= 0.10,
-            ),
-            claim(
-                &format!(
-                    "bias stability of the mean of {} gyros within 25% of 1/sqrt(n)",
-                    last.n
-                ),
-                "tracks the sqrt(n) decrease",
-                format!("{:.2} of the 1/sqrt(n) value", stability_ratio),
-                (stability_ratio - 1.0).abs() <= 0.25,
-            ),
-        ],
+        claims: judge(
+            &spec,
+            "Fig. 6",
+            &Quantities::from([
+                ("arw_worst_deviation", worst_arw),
+                ("arw_worst_deviation_pct", 100.0 * worst_arw),
+                ("bias_stability_ratio", stability_ratio),
+                ("max_n", last.n as f64),
+            ]),
+        ),
         body,
     });
     Ok(sections)

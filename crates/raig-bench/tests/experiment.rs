@@ -488,3 +488,53 @@ fn three_shards_merged_write_the_same_bytes_as_one_run() {
     let (ok, err) = merge(std::slice::from_ref(&d));
     assert!(!ok && err.contains("shard.json"), "{err}");
 }
+
+/// The static analyses' claims live in `experiments/paper/static.toml`: all seven load and
+/// validate, and a claim on an unknown quantity or without a condition is refused by key.
+#[test]
+fn the_static_claims_are_data_and_are_validated_on_load() {
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let file = repo.join("experiments/paper/static.toml");
+    let spec = raig_bench::reproduce::load_static(&file, false).unwrap();
+    let figures: Vec<&str> = spec.claims.iter().map(|c| c.figure.as_str()).collect();
+    assert_eq!(
+        figures,
+        [
+            "Fig. 2", "Fig. 4", "Fig. 5", "Fig. 5", "Fig. 5", "Fig. 6", "Fig. 6"
+        ]
+    );
+    let text = std::fs::read_to_string(&file).unwrap();
+    let d = dir("static-claims");
+    for (bad, needle) in [
+        (
+            text.replace(
+                "quantity = \"tau_at_minimum_s\", min",
+                "quantity = \"tau_min_s\", min",
+            ),
+            "claims[4].checks[0].quantity: unknown quantity `tau_min_s`",
+        ),
+        (
+            text.replace(
+                "checks = [{ quantity = \"arw_worst_deviation\", max = 0.10 }]",
+                "checks = [{ quantity = \"arw_worst_deviation\" }]",
+            ),
+            "claims[5].checks[0]: expected a condition",
+        ),
+        (
+            text.replace("figure = \"Fig. 2\"", "figure = \"Fig. 3\""),
+            "claims[0].figure: unknown figure `Fig. 3`",
+        ),
+        (
+            text.replace(
+                "raig = \"slope {bias_spread_slope:.2}\"",
+                "raig = \"slope {slope}\"",
+            ),
+            "claims[0].raig",
+        ),
+    ] {
+        assert_ne!(bad, text, "{needle}: the replacement did not apply");
+        let path = write(&d, "static.toml", &bad);
+        let err = raig_bench::reproduce::load_static(&path, false).unwrap_err();
+        assert!(err.to_string().contains(needle), "{needle}: {err}");
+    }
+}

@@ -1,7 +1,9 @@
 //! raig-models: implementations of the raig-core model traits (noise, bias, motion, window)
 //! and their serializable configs. Filters in `raig-filters` are generic over the traits; this
-//! crate supplies the models the paper uses and that experiments name in TOML.
+//! crate supplies the models the paper uses and that experiments name in TOML. The Allan
+//! analysis (`allan`) sits behind the default feature `allan`, which raig-filters leaves off.
 
+#[cfg(feature = "allan")]
 pub mod allan;
 pub mod bias;
 pub mod learned;

@@ -1,0 +1,272 @@
+//! Declarative claims on an analysis's named quantities: the `[[claims]]` of
+//! `experiments/paper/static.toml` (Figs. 2, 4, 5, 6). Each names its figure, says what the
+//! paper says, and checks one or more quantities against bounds or a relative target; its
+//! texts are templates (`{name}`, `{name:.3}`, `{name:+.3}`) filled from the quantities.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::experiment::ClaimResult;
+
+/// An analysis's named results (what claims and templates refer to).
+pub type Quantities = BTreeMap<&'static str, f64>;
+
+/// One claim of a static analysis, as written in the file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QuantityClaim {
+    /// The figure whose quantities it checks (`Fig. 5`).
+    pub figure: String,
+    /// The claim in words (a template).
+    pub claim: String,
+    /// What the paper says.
+    pub paper: String,
+    /// raig's value in words (a template).
+    pub raig: String,
+    /// What must hold, all of it.
+    pub checks: Vec<Check>,
+}
+
+/// One condition on one quantity: any of the bounds, or a target with a relative tolerance.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Check {
+    /// The quantity's name.
+    pub quantity: String,
+    /// At least this.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min: Option<f64>,
+    /// At most this.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<f64>,
+    /// Strictly above this.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub above: Option<f64>,
+    /// Strictly below this.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub below: Option<f64>,
+    /// Within `tolerance` (a fraction) of this.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target: Option<f64>,
+    /// Relative tolerance around `target`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerance: Option<f64>,
+}
+
+impl Check {
+    fn validate(&self, key: &str, known: &[&str]) -> Result<(), String> {
+        if !known.contains(&self.quantity.as_str()) {
+            return Err(format!(
+                "{key}.quantity: unknown quantity `{}`; this figure has {}",
+                self.quantity,
+                known.join(", ")
+            ));
+        }
+        let values = [
+            ("min", self.min),
+            ("max", self.max),
+            ("above", self.above),
+            ("below", self.below),
+            ("target", self.target),
+            ("tolerance", self.tolerance),
+        ];
+        if let Some((name, v)) = values
+            .iter()
+            .find(|(_, v)| v.is_some_and(|v| !v.is_finite()))
+        {
+            return Err(format!(
+                "{key}.{name}: expected a finite number, found {}",
+                v.unwrap_or_default()
+            ));
+        }
+        if self.target.is_some() != self.tolerance.is_some() {
+            return Err(format!(
+                "{key}: `target` and `tolerance` go together (a relative tolerance around the target)"
+            ));
+        }
+        if self.tolerance.is_some_and(|t| t < 0.0) {
+            return Err(format!("{key}.tolerance: expected a fraction >= 0"));
+        }
+        if self.target == Some(0.0) {
+            return Err(format!(
+                "{key}.target: a relative tolerance needs a non-zero target; use min/max"
+            ));
+        }
+        if values.iter().all(|(_, v)| v.is_none()) {
+            return Err(format!(
+                "{key}: expected a condition: min, max, above, below, or target with tolerance"
+            ));
+        }
+        if let (Some(lo), Some(hi)) = (self.min, self.max)
+            && lo > hi
+        {
+            return Err(format!("{key}: min {lo} is above max {hi}"));
+        }
+        Ok(())
+    }
+
+    fn holds(&self, value: f64) -> bool {
+        value.is_finite()
+            && self.min.is_none_or(|m| value >= m)
+            && self.max.is_none_or(|m| value <= m)
+            && self.above.is_none_or(|m| value > m)
+            && self.below.is_none_or(|m| value < m)
+            && match (self.target, self.tolerance) {
+                (Some(t), Some(tol)) => (value / t - 1.0).abs() <= tol,
+                _ => true,
+            }
+    }
+}
+
+/// Fill `{name}`, `{name:.N}` and `{name:+.N}` in `template` from `quantities`.
+pub fn fill(template: &str, quantities: &Quantities) -> Result<String, String> {
+    let mut out = String::new();
+    let mut rest = template;
+    while let Some(open) = rest.find('{') {
+        out.push_str(&rest[..open]);
+        let close = rest[open..]
+            .find('}')
+            .ok_or_else(|| format!("`{template}`: a `{{` without its `}}`"))?
+            + open;
+        let inner = &rest[open + 1..close];
+        let (name, spec) = inner.split_once(':').unwrap_or((inner, ""));
+        let value = *quantities
+            .get(name)
+            .ok_or_else(|| format!("`{template}`: unknown quantity `{name}`"))?;
+        let (plus, precision) = match spec.strip_prefix('+') {
+            Some(p) => (true, p),
+            None => (false, spec),
+        };
+        let text = match precision.strip_prefix('.') {
+            Some(digits) => {
+                let p: usize = digits
+                    .parse()
+                    .map_err(|_| format!("`{template}`: `{spec}` is not a format (.N or +.N)"))?;
+                if plus {
+                    format!("{value:+.p$}")
+                } else {
+                    format!("{value:.p$}")
+                }
+            }
+            None if precision.is_empty() && !plus => format!("{value}"),
+            None => {
+                return Err(format!(
+                    "`{template}`: `{spec}` is not a format (.N or +.N)"
+                ));
+            }
+        };
+        out.push_str(&text);
+        rest = &rest[close + 1..];
+    }
+    out.push_str(rest);
+    Ok(out)
+}
+
+impl QuantityClaim {
+    /// Check the claim's keys (`key` is `claims[i]`) against `figures`: each figure's name and
+    /// the quantities it has.
+    pub fn validate(&self, key: &str, figures: &[(&str, &[&'static str])]) -> Result<(), String> {
+        let Some((_, known)) = figures.iter().find(|(f, _)| *f == self.figure) else {
+            return Err(format!(
+                "{key}.figure: unknown figure `{}`; expected one of {}",
+                self.figure,
+                figures
+                    .iter()
+                    .map(|(f, _)| *f)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        };
+        if self.checks.is_empty() {
+            return Err(format!("{key}.checks: expected at least one check"));
+        }
+        for (j, check) in self.checks.iter().enumerate() {
+            check.validate(&format!("{key}.checks[{j}]"), known)?;
+        }
+        let sample: Quantities = known.iter().map(|q| (*q, 1.0)).collect();
+        for (name, template) in [("claim", &self.claim), ("raig", &self.raig)] {
+            fill(template, &sample).map_err(|e| format!("{key}.{name}: {e}"))?;
+        }
+        Ok(())
+    }
+
+    /// Judge the claim on its figure's quantities.
+    pub fn judge(&self, quantities: &Quantities) -> ClaimResult {
+        let text = |t: &str| fill(t, quantities).unwrap_or_else(|e| e);
+        ClaimResult {
+            claim: text(&self.claim),
+            paper: self.paper.clone(),
+            raig: text(&self.raig),
+            holds: self.checks.iter().all(|c| {
+                quantities
+                    .get(c.quantity.as_str())
+                    .is_some_and(|v| c.holds(*v))
+            }),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn templates_fill_and_checks_judge() {
+        let q: Quantities = [("a", 0.256), ("n", 72.0)].into_iter().collect();
+        assert_eq!(
+            fill("{a:.2} of {n} and {a:+.1}", &q).unwrap(),
+            "0.26 of 72 and +0.3"
+        );
+        assert!(fill("{b}", &q).is_err());
+        assert!(fill("{a:x}", &q).is_err());
+        let claim = QuantityClaim {
+            figure: "Fig. 5".into(),
+            claim: "a near 0.25".into(),
+            paper: "0.25".into(),
+            raig: "{a:.3}".into(),
+            checks: vec![Check {
+                quantity: "a".into(),
+                target: Some(0.25),
+                tolerance: Some(0.05),
+                ..Check::default()
+            }],
+        };
+        assert!(claim.judge(&q).holds);
+        let strict = QuantityClaim {
+            checks: vec![Check {
+                quantity: "a".into(),
+                below: Some(0.256),
+                ..Check::default()
+            }],
+            ..claim.clone()
+        };
+        assert!(!strict.judge(&q).holds);
+        let figures: &[(&str, &[&'static str])] = &[("Fig. 5", &["a", "n"])];
+        assert!(claim.validate("claims[0]", figures).is_ok());
+        let bad = QuantityClaim {
+            checks: vec![Check {
+                quantity: "b".into(),
+                min: Some(0.0),
+                ..Check::default()
+            }],
+            ..claim.clone()
+        };
+        let err = bad.validate("claims[3]", figures).unwrap_err();
+        assert!(err.contains("claims[3].checks[0].quantity"), "{err}");
+        let lonely = QuantityClaim {
+            checks: vec![Check {
+                quantity: "a".into(),
+                target: Some(1.0),
+                ..Check::default()
+            }],
+            ..claim
+        };
+        assert!(
+            lonely
+                .validate("claims[0]", figures)
+                .unwrap_err()
+                .contains("go together")
+        );
+    }
+}
