@@ -16,6 +16,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::claims::{Quantities, QuantityClaim};
+use crate::experiment::report::{claim_cells, markdown_table, write_error};
 use crate::experiment::{ClaimResult, DataSource, Experiment, ExperimentError, ExperimentOutput};
 use crate::plot::{Figure, Series, Style, heatmap, scaling_figure};
 
@@ -118,13 +119,6 @@ pub struct FigureSection {
     pub claims: Vec<ClaimResult>,
     /// Extra Markdown (tables).
     pub body: String,
-}
-
-fn write_err(path: &Path, e: impl std::fmt::Display) -> ExperimentError {
-    ExperimentError::Write {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    }
 }
 
 /// Fig. 5 of a static recording: every gyro's [`paper_curve`], the mean of their
@@ -254,7 +248,7 @@ pub fn static_figures(
         })
         .collect();
     drop(rec);
-    std::fs::create_dir_all(out_dir).map_err(|e| write_err(out_dir, e))?;
+    std::fs::create_dir_all(out_dir).map_err(|e| write_error(out_dir, e))?;
     let mut sections = Vec::new();
     let hours = series[0].len() as f64 * tau0 / 3600.0;
 
@@ -309,7 +303,7 @@ pub fn static_figures(
     };
     let png = "fig2-biases.png";
     fig2.save_png(&out_dir.join(png), 1000, 650)
-        .map_err(|e| write_err(&out_dir.join(png), e))?;
+        .map_err(|e| write_error(&out_dir.join(png), e))?;
     sections.push(FigureSection {
         figure: "Fig. 2".into(),
         caption: format!("Zero-rate bias of {n} gyros over {hours:.1} hours (static preset)."),
@@ -369,7 +363,7 @@ pub fn static_figures(
         &values,
         limit.max(1e-6),
     )
-    .map_err(|e| write_err(&out_dir.join(png), e))?;
+    .map_err(|e| write_error(&out_dir.join(png), e))?;
     sections.push(FigureSection {
         figure: "Fig. 4".into(),
         caption: format!(
@@ -430,7 +424,7 @@ pub fn static_figures(
     };
     let png = "fig5-allan.png";
     fig5.save_png(&out_dir.join(png), 1000, 700)
-        .map_err(|e| write_err(&out_dir.join(png), e))?;
+        .map_err(|e| write_error(&out_dir.join(png), e))?;
     sections.push(FigureSection {
         figure: "Fig. 5".into(),
         caption: format!("Allan deviation of {n} gyros ({hours:.1} h static)."),
@@ -454,26 +448,35 @@ pub fn static_figures(
     let png = "fig6-scaling.png";
     scaling_figure(&rows)
         .save_png(&out_dir.join(png), 900, 650)
-        .map_err(|e| write_err(&out_dir.join(png), e))?;
+        .map_err(|e| write_error(&out_dir.join(png), e))?;
     let worst_arw = rows
         .iter()
         .map(|r| (r.arw_deg_per_sqrt_h / r.arw_ideal_deg_per_sqrt_h - 1.0).abs())
         .fold(0.0f64, f64::max);
     let last = rows.last().expect("at least n = 1");
     let stability_ratio = last.bias_stability_deg_per_h / last.bias_stability_ideal_deg_per_h;
-    let mut body = String::from(
-        "| n | ARW (deg/sqrt(h)) | 1/sqrt(n) line | bias stability (deg/h) | 1/sqrt(n) line |\n|---|---|---|---|---|\n",
+    let table: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| {
+            vec![
+                r.n.to_string(),
+                format!("{:.4}", r.arw_deg_per_sqrt_h),
+                format!("{:.4}", r.arw_ideal_deg_per_sqrt_h),
+                format!("{:.3}", r.bias_stability_deg_per_h),
+                format!("{:.3}", r.bias_stability_ideal_deg_per_h),
+            ]
+        })
+        .collect();
+    let body = markdown_table(
+        &[
+            "n",
+            "ARW (deg/sqrt(h))",
+            "1/sqrt(n) line",
+            "bias stability (deg/h)",
+            "1/sqrt(n) line",
+        ],
+        &table,
     );
-    for r in &rows {
-        body.push_str(&format!(
-            "| {} | {:.4} | {:.4} | {:.3} | {:.3} |\n",
-            r.n,
-            r.arw_deg_per_sqrt_h,
-            r.arw_ideal_deg_per_sqrt_h,
-            r.bias_stability_deg_per_h,
-            r.bias_stability_ideal_deg_per_h
-        ));
-    }
     sections.push(FigureSection {
         figure: "Fig. 6".into(),
         caption: format!(
@@ -569,7 +572,7 @@ fn write_report(
     let all: Vec<&ClaimResult> = sorted.iter().flat_map(|s| s.claims.iter()).collect();
     let held = all.iter().filter(|c| c.holds).count();
     let mut md = format!(
-        "# raig reproduces the RAIG paper{}\n\nraig {} on the built-in simulator of the 72-gyro testbed; {} of {} claims hold; wall time {:.0} s on {} threads.\n\n## Claims\n\n| figure | claim | paper | raig | holds |\n|---|---|---|---|---|\n",
+        "# raig reproduces the RAIG paper{}\n\nraig {} on the built-in simulator of the 72-gyro testbed; {} of {} claims hold; wall time {:.0} s on {} threads.\n\n## Claims\n\n",
         if quick { " (--quick)" } else { "" },
         env!("CARGO_PKG_VERSION"),
         held,
@@ -577,18 +580,14 @@ fn write_report(
         wall_s,
         rayon::current_num_threads()
     );
-    for s in &sorted {
-        for c in &s.claims {
-            md.push_str(&format!(
-                "| {} | {} | {} | {} | {} |\n",
-                s.figure,
-                c.claim,
-                c.paper,
-                c.raig,
-                if c.holds { "yes" } else { "**no**" }
-            ));
-        }
-    }
+    let rows: Vec<Vec<String>> = sorted
+        .iter()
+        .flat_map(|s| s.claims.iter().map(|c| claim_cells(&[&s.figure], c)))
+        .collect();
+    md.push_str(&markdown_table(
+        &["figure", "claim", "paper", "raig", "holds"],
+        &rows,
+    ));
     for s in &sorted {
         md.push_str(&format!("\n## {}\n\n{}\n\n", s.figure, s.caption));
         for img in &s.images {
@@ -601,7 +600,7 @@ fn write_report(
     }
     md.push_str("\nEach experiment's folder holds its `results.csv` (one row per case), `summary.csv`, `summary.json` and `REPORT.md` with the config used.\n");
     let path = out_dir.join("REPORT.md");
-    std::fs::write(&path, md).map_err(|e| write_err(&path, e))
+    std::fs::write(&path, md).map_err(|e| write_error(&path, e))
 }
 
 /// The paper's experiment folder: the one given, `experiments/paper` in the working directory,

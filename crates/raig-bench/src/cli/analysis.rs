@@ -556,20 +556,15 @@ pub fn run_scaling(args: &ScalingArgs) -> anyhow::Result<()> {
     let loaded = load(&args.columns, args.jitter_tolerance, false)?;
     let ns: Vec<usize> = (1..=loaded.series.len()).collect();
     let rows = virtual_gyro_scaling(&loaded.series, loaded.tau0_s, &ns, args.draws, args.seed)?;
-    let mut text = String::from(
-        "n,draws,arw_deg_per_sqrt_h,arw_ideal_deg_per_sqrt_h,bias_stability_deg_per_h,bias_stability_ideal_deg_per_h\n",
-    );
-    for r in &rows {
-        text.push_str(&format!(
-            "{},{},{},{},{},{}\n",
-            r.n,
-            r.draws,
-            r.arw_deg_per_sqrt_h,
-            r.arw_ideal_deg_per_sqrt_h,
-            r.bias_stability_deg_per_h,
-            r.bias_stability_ideal_deg_per_h
-        ));
-    }
+    let records: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| r.values().iter().map(f64::to_string).collect())
+        .collect();
+    let text = String::from_utf8(raig_io::table_csv_bytes(
+        &raig_models::allan::ScalingRow::COLUMNS,
+        &records,
+    ))
+    .expect("CSV of numbers is UTF-8");
     write_or_print(args.output.as_deref(), &text)?;
     if let Some(path) = &args.plot {
         scaling_figure(&rows)

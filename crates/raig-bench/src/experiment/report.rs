@@ -32,8 +32,40 @@ pub struct ExperimentOutput {
     pub cases: usize,
 }
 
+/// A Markdown table: the header row, its rule, then one row per record (the one writer of
+/// the reports' tables).
+pub fn markdown_table<S: AsRef<str>>(header: &[S], rows: &[Vec<String>]) -> String {
+    let line = |cells: &mut dyn Iterator<Item = &str>| {
+        let mut text = String::from("|");
+        for cell in cells {
+            text.push_str(&format!(" {cell} |"));
+        }
+        text.push('\n');
+        text
+    };
+    let mut md = line(&mut header.iter().map(|h| h.as_ref()));
+    md.push_str(&format!("|{}\n", "---|".repeat(header.len())));
+    for row in rows {
+        md.push_str(&line(&mut row.iter().map(String::as_str)));
+    }
+    md
+}
+
+/// The claims table rows: claim, paper, raig, holds (`yes` or a bold `no`), after any
+/// leading cells of `lead`.
+pub fn claim_cells(lead: &[&str], claim: &ClaimResult) -> Vec<String> {
+    let mut cells: Vec<String> = lead.iter().map(|c| c.to_string()).collect();
+    cells.extend([
+        claim.claim.clone(),
+        claim.paper.clone(),
+        claim.raig.clone(),
+        if claim.holds { "yes" } else { "**no**" }.to_string(),
+    ]);
+    cells
+}
+
 /// A write error naming the file.
-pub(super) fn write_error(path: &Path, e: impl std::fmt::Display) -> ExperimentError {
+pub fn write_error(path: &Path, e: impl std::fmt::Display) -> ExperimentError {
     ExperimentError::Write {
         path: path.display().to_string(),
         message: e.to_string(),
@@ -188,30 +220,38 @@ impl Experiment {
         for f in &output.figures {
             md.push_str(&format!("![{f}]({image_prefix}{f})\n\n"));
         }
-        md.push_str("| filter | n | runs | mean abs. error (deg) | std. error | median | reduction vs baseline |\n|---|---|---|---|---|---|---|\n");
-        for r in &output.summary {
-            md.push_str(&format!(
-                "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {:+.0}% |\n",
-                r.filter,
-                r.n,
-                r.runs,
-                r.mean_abs_error_deg,
-                r.standard_error_deg,
-                r.median_abs_error_deg,
-                100.0 * r.reduction_vs_baseline
-            ));
-        }
+        let rows: Vec<Vec<String>> = output
+            .summary
+            .iter()
+            .map(|r| {
+                vec![
+                    r.filter.clone(),
+                    r.n.to_string(),
+                    r.runs.to_string(),
+                    format!("{:.3}", r.mean_abs_error_deg),
+                    format!("{:.3}", r.standard_error_deg),
+                    format!("{:.3}", r.median_abs_error_deg),
+                    format!("{:+.0}%", 100.0 * r.reduction_vs_baseline),
+                ]
+            })
+            .collect();
+        md.push_str(&markdown_table(
+            &[
+                "filter",
+                "n",
+                "runs",
+                "mean abs. error (deg)",
+                "std. error",
+                "median",
+                "reduction vs baseline",
+            ],
+            &rows,
+        ));
         if !output.claims.is_empty() {
-            md.push_str("\n| claim | paper | raig | holds |\n|---|---|---|---|\n");
-            for c in &output.claims {
-                md.push_str(&format!(
-                    "| {} | {} | {} | {} |\n",
-                    c.claim,
-                    c.paper,
-                    c.raig,
-                    if c.holds { "yes" } else { "**no**" }
-                ));
-            }
+            let rows: Vec<Vec<String>> =
+                output.claims.iter().map(|c| claim_cells(&[], c)).collect();
+            md.push('\n');
+            md.push_str(&markdown_table(&["claim", "paper", "raig", "holds"], &rows));
         }
         md.push('\n');
         md

@@ -25,6 +25,30 @@ pub struct ScalingRow {
     pub bias_stability_ideal_deg_per_h: f64,
 }
 
+impl ScalingRow {
+    /// The table's columns, in the order of [`ScalingRow::values`] (`raig scaling`'s CSV).
+    pub const COLUMNS: [&'static str; 6] = [
+        "n",
+        "draws",
+        "arw_deg_per_sqrt_h",
+        "arw_ideal_deg_per_sqrt_h",
+        "bias_stability_deg_per_h",
+        "bias_stability_ideal_deg_per_h",
+    ];
+
+    /// The row's values, in the order of [`ScalingRow::COLUMNS`].
+    pub fn values(&self) -> [f64; 6] {
+        [
+            self.n as f64,
+            self.draws as f64,
+            self.arw_deg_per_sqrt_h,
+            self.arw_ideal_deg_per_sqrt_h,
+            self.bias_stability_deg_per_h,
+            self.bias_stability_ideal_deg_per_h,
+        ]
+    }
+}
+
 /// The seed of draw `draw` at size `n`: every (n, draw) has its own stream, so results do not
 /// depend on the order or threads that compute them.
 fn draw_seed(seed: u64, n: usize, draw: usize) -> u64 {
