@@ -8,6 +8,7 @@
 pub mod correlation;
 pub mod deviation;
 pub mod edf;
+mod kernels;
 pub mod scaling;
 pub mod terms;
 

@@ -1,0 +1,212 @@
+//! `CsvError`: why a CSV file could not be read or written, each variant naming the file and,
+//! where it applies, the line, column and field, and saying what was expected.
+
+use std::io;
+
+use raig_core::RecordingError;
+use thiserror::Error;
+
+/// Why a CSV file could not be read or written. Every variant names the file, and the line and
+/// column where there is one.
+#[derive(Debug, Error)]
+pub enum CsvError {
+    /// The file could not be opened, read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: io::Error,
+    },
+    /// A text table that the CSV parser cannot read.
+    #[error("{path}, line {line}: {message}")]
+    Table {
+        /// The file.
+        path: String,
+        /// 1-based line.
+        line: u64,
+        /// What is wrong.
+        message: String,
+    },
+    /// The file has no header row.
+    #[error("{path}: the file is empty; expected a header row naming the columns")]
+    Empty {
+        /// The file.
+        path: String,
+    },
+    /// A header but no data rows.
+    #[error("{path}: the header has no data rows below it")]
+    NoRows {
+        /// The file.
+        path: String,
+    },
+    /// Two header columns with one name.
+    #[error("{path}, line 1: column `{name}` appears twice (columns {first} and {second})")]
+    DuplicateColumn {
+        /// The file.
+        path: String,
+        /// The name.
+        name: String,
+        /// 1-based index of its first occurrence.
+        first: usize,
+        /// 1-based index of the second.
+        second: usize,
+    },
+    /// A named column that is not in the header.
+    #[error(
+        "{path}, line 1: no column named `{name}` (the {role} column); the header has: {header}"
+    )]
+    MissingColumn {
+        /// The file.
+        path: String,
+        /// The name asked for.
+        name: String,
+        /// What it was for.
+        role: &'static str,
+        /// The header's names, comma-separated.
+        header: String,
+    },
+    /// A gyro pattern that matches no column.
+    #[error(
+        "{path}, line 1: the gyro pattern `{pattern}` matches no column; the header has: {header}"
+    )]
+    NoMatch {
+        /// The file.
+        path: String,
+        /// The pattern.
+        pattern: String,
+        /// The header's names.
+        header: String,
+    },
+    /// A gyro pattern that matches only the time or truth columns.
+    #[error(
+        "{path}, line 1: the gyro pattern `{pattern}` matches only `{name}`, which is the time or a truth column and cannot also be a gyro"
+    )]
+    ReservedMatch {
+        /// The file.
+        path: String,
+        /// The pattern.
+        pattern: String,
+        /// The reserved column it matched.
+        name: String,
+    },
+    /// A line longer than [`MAX_LINE_BYTES`] (not a text CSV file, e.g. `/dev/zero`).
+    #[error(
+        "{path}, line {line}: a line longer than {max} bytes; this does not look like a CSV recording"
+    )]
+    LineTooLong {
+        /// The file.
+        path: String,
+        /// The line.
+        line: u64,
+        /// The limit, bytes.
+        max: u64,
+    },
+    /// A pattern that is not a valid glob.
+    #[error("gyro pattern `{pattern}` is not a valid glob: {message}")]
+    BadPattern {
+        /// The pattern.
+        pattern: String,
+        /// Why.
+        message: String,
+    },
+    /// No gyro columns at all.
+    #[error(
+        "{path}, line 1: no gyro columns (the header has only: {header}); name them with --gyros"
+    )]
+    NoGyros {
+        /// The file.
+        path: String,
+        /// The header's names.
+        header: String,
+    },
+    /// A row with a different number of fields from the header.
+    #[error("{path}, line {line}: {found} fields, but the header has {expected} columns")]
+    Ragged {
+        /// The file.
+        path: String,
+        /// File line.
+        line: u64,
+        /// Fields in the header.
+        expected: usize,
+        /// Fields in the row.
+        found: usize,
+    },
+    /// A field that is not a number.
+    #[error("{path}, line {line}, column {column} (`{name}`): `{field}` is not a number")]
+    NotNumeric {
+        /// The file.
+        path: String,
+        /// File line.
+        line: u64,
+        /// 1-based column index.
+        column: usize,
+        /// Column name.
+        name: String,
+        /// The text found.
+        field: String,
+    },
+    /// NaN or infinity.
+    #[error(
+        "{path}, line {line}, column {column} (`{name}`): `{field}` is not finite; expected a finite number"
+    )]
+    NonFinite {
+        /// The file.
+        path: String,
+        /// File line.
+        line: u64,
+        /// 1-based column index.
+        column: usize,
+        /// Column name.
+        name: String,
+        /// The text found.
+        field: String,
+    },
+    /// Time that does not increase.
+    #[error(
+        "{path}, line {line}: time {time_s} s is not after the previous row's {previous_s} s; timestamps must increase"
+    )]
+    NonIncreasingTime {
+        /// The file.
+        path: String,
+        /// File line.
+        line: u64,
+        /// This row's time.
+        time_s: f64,
+        /// The previous row's.
+        previous_s: f64,
+    },
+    /// A scale factor that is not a positive finite number.
+    #[error("--scale: expected a positive finite factor into deg/s, found {0}")]
+    BadScale(f64),
+    /// Malformed CSV (bad quoting, invalid UTF-8 in the header).
+    #[error("{path}, line {line}: {message}")]
+    Malformed {
+        /// The file.
+        path: String,
+        /// File line.
+        line: u64,
+        /// The parser's message.
+        message: String,
+    },
+    /// Columns of different lengths handed to the writer.
+    #[error("{path}: column `{name}` has {found} values, expected {expected}")]
+    ColumnLength {
+        /// The file.
+        path: String,
+        /// The column.
+        name: String,
+        /// Values expected.
+        expected: usize,
+        /// Values given.
+        found: usize,
+    },
+    /// The rows do not form a valid recording.
+    #[error("{path}: {source}")]
+    Recording {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: RecordingError,
+    },
+}
