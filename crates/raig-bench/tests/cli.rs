@@ -1,52 +1,14 @@
 //! End-to-end tests of the `raig` command and the library paths behind it, on the real
 //! recordings in `shared/data` and on small generated files.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::Path;
 
 use raig_core::{RateFilter, RateSampling, Recording};
 use raig_filters::{Calibration, CalibrationConfig, MeanFilter, run_filter};
 use raig_io::{ColumnSelection, read_csv};
 
-/// The shared data folder: `RAIG_SHARED_DATA`, or `../shared/data` beside the repository.
-fn shared_data() -> PathBuf {
-    let dir = std::env::var_os("RAIG_SHARED_DATA").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
-        PathBuf::from,
-    );
-    assert!(
-        dir.join("README.md").exists(),
-        "the real recordings are expected in {} (set RAIG_SHARED_DATA)",
-        dir.display()
-    );
-    dir
-}
-
-fn mimu(exp: u32) -> PathBuf {
-    shared_data().join(format!("real/mimu4444-array/exp{exp}.csv"))
-}
-
-fn adis() -> PathBuf {
-    shared_data().join("real/adis16405-static/session1.csv")
-}
-
-fn raig(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_raig"))
-        .args(args)
-        .output()
-        .expect("the raig binary runs");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+mod common;
+use common::{adis, mimu, raig, temp_dir};
 
 fn read_columns(path: &Path, columns: &[&str]) -> Vec<Vec<f64>> {
     let selection = ColumnSelection {

@@ -5,12 +5,8 @@ use std::path::{Path, PathBuf};
 
 use raig_bench::experiment::Experiment;
 
-fn dir(name: &str) -> PathBuf {
-    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+mod common;
+use common::fresh_dir as dir;
 
 const SMALL: &str = r#"
 name = "small"
@@ -320,7 +316,7 @@ sampling = "{sampling}"
             let config_path = write(&d, &format!("{label}.toml"), config);
             let output = d.join(format!("{label}-{sampling}.csv"));
             let status = std::process::Command::new(env!("CARGO_BIN_EXE_raig"))
-                .args(["filter"])
+                .arg("filter")
                 .arg(d.join("run.csv"))
                 .args(["--gyros", "g*", "--truth-rate", "truth_rate_dps"])
                 .args(["--truth-heading", "truth_heading_deg", "--config"])
@@ -362,15 +358,10 @@ sampling = "{sampling}"
     }
 }
 
+/// Run `raig`: (success, stderr).
 fn raig(args: &[&std::ffi::OsStr]) -> (bool, String) {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_raig"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    let (ok, _, stderr) = common::raig(args);
+    (ok, stderr)
 }
 
 #[test]

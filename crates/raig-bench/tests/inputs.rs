@@ -4,37 +4,9 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::time::Instant;
 
-fn raig(args: &[&str]) -> (bool, String, String) {
-    raig_in(None, args)
-}
-
-fn raig_in(dir: Option<&Path>, args: &[&str]) -> (bool, String, String) {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_raig"));
-    cmd.args(args);
-    if let Some(d) = dir {
-        cmd.current_dir(d);
-    }
-    let start = Instant::now();
-    let out = cmd.output().expect("the raig binary runs");
-    println!(
-        "raig {} took {:.3} s",
-        args.join(" "),
-        start.elapsed().as_secs_f64()
-    );
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+mod common;
+use common::{raig, temp_dir};
 
 fn small_csv(dir: &Path) -> PathBuf {
     let path = dir.join("good.csv");
