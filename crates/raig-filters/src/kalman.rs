@@ -23,8 +23,7 @@ use faer::linalg::cholesky::llt::factor::cholesky_in_place_scratch;
 use faer::linalg::cholesky::llt::factor::{LltRegularization, cholesky_in_place};
 use faer::linalg::cholesky::llt::solve::solve_in_place;
 use faer::linalg::matmul::matmul;
-use faer::linalg::solvers::Solve;
-use faer::{Accum, Mat, Par, Side};
+use faer::{Accum, Mat, Par};
 use raig_core::config::{
     BiasModelConfig, BuildContext, FilterConfig, MotionModelConfig, NoiseModelConfig,
     require_non_negative, require_positive,
@@ -38,6 +37,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::covariance::{CorrelationSpec, require_positive_definite};
 use crate::faults::{FaultConfig, FaultMonitor};
+
+pub use crate::riccati::steady_state_gain_t;
 
 /// How much a faulty gyro's innovation variance is inflated, relative to its own, to leave it
 /// out of the time-varying update (its gain becomes ~1e-12 of what it was; the Joseph form
@@ -565,93 +566,6 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     }
     let tail: f64 = a_rest.iter().zip(b_rest).map(|(x, y)| x * y).sum();
     acc.iter().sum::<f64>() + tail
-}
-
-/// The steady-state gain (transposed, `n x (n+1)`) for process noise `q_per_s * dt_s` and
-/// measurement noise `r`, from the discrete algebraic Riccati equation of the observable
-/// coordinates `c = omega + b`, solved by the structure-preserving doubling algorithm.
-pub fn steady_state_gain_t(
-    q_per_s: &Mat<f64>,
-    r: &Mat<f64>,
-    dt_s: f64,
-) -> Result<Mat<f64>, ResetError> {
-    let n = r.nrows();
-    let d = n + 1;
-    let q_rate = q_per_s[(0, 0)] * dt_s;
-    // Process noise of c: q_rate 1 1^T + Q_b.
-    let qc = Mat::from_fn(n, n, |i, j| q_rate + q_per_s[(i + 1, j + 1)] * dt_s);
-    let x = solve_dare_identity(&qc, r)?;
-    // Gain of c: X (X + R)^-1 = ((X + R)^-1 X)^T.
-    let s = &x + r;
-    let llt_s = s
-        .as_ref()
-        .llt(Side::Lower)
-        .map_err(|e| ResetError::NotPositiveDefinite {
-            what: "the steady-state innovation covariance".into(),
-            detail: format!("{e:?}"),
-        })?;
-    let kc_t = llt_s.solve(&x); // (X+R)^-1 X = Kc^T
-    // Gain of omega: q_rate 1^T X^-1.
-    let llt_x = x
-        .as_ref()
-        .llt(Side::Lower)
-        .map_err(|e| ResetError::NotPositiveDefinite {
-            what: "the steady-state predicted covariance".into(),
-            detail: format!("{e:?} (is q_rate or q_bias zero?)"),
-        })?;
-    let x_inv_ones = llt_x.solve(Mat::<f64>::ones(n, 1));
-    let mut kt = Mat::zeros(n, d);
-    for j in 0..n {
-        let k_omega = q_rate * x_inv_ones[(j, 0)];
-        kt[(j, 0)] = k_omega;
-        for i in 0..n {
-            kt[(j, i + 1)] = kc_t[(j, i)] - k_omega;
-        }
-    }
-    Ok(kt)
-}
-
-/// The stabilising solution `X` (the predicted covariance) of `X = X - X (X + R)^-1 X + Q`
-/// (F = H = I) by the structure-preserving doubling algorithm.
-fn solve_dare_identity(q: &Mat<f64>, r: &Mat<f64>) -> Result<Mat<f64>, ResetError> {
-    let n = q.nrows();
-    let r_llt = r
-        .as_ref()
-        .llt(Side::Lower)
-        .map_err(|e| ResetError::NotPositiveDefinite {
-            what: "the measurement noise covariance R".into(),
-            detail: format!("{e:?}"),
-        })?;
-    let identity = Mat::<f64>::identity(n, n);
-    let mut a = identity.clone();
-    let mut g = r_llt.solve(&identity);
-    let mut h = q.clone();
-    for _ in 0..200 {
-        let w = &identity + &g * &h;
-        let lu = w.as_ref().partial_piv_lu();
-        let w_a = lu.solve(&a);
-        let w_g = lu.solve(&g);
-        let a_next = &a * &w_a;
-        let g_next = &g + &a * &w_g * a.transpose();
-        let h_next = &h + a.transpose() * &h * &w_a;
-        let change = (&h_next - &h).norm_l2();
-        let size = h_next.norm_l2();
-        a = a_next;
-        g = g_next;
-        h = h_next;
-        if !size.is_finite() {
-            break;
-        }
-        if change <= 1e-15 * size {
-            // Symmetrise away rounding.
-            let hs = Mat::from_fn(n, n, |i, j| 0.5 * (h[(i, j)] + h[(j, i)]));
-            return Ok(hs);
-        }
-    }
-    Err(ResetError::NotPositiveDefinite {
-        what: "the steady-state Riccati equation".into(),
-        detail: "the doubling algorithm did not converge (is q_bias or q_rate zero?)".into(),
-    })
 }
 
 /// Config of the Kalman filter (TOML: `type = "kalman"`). The models give the linear-Gaussian

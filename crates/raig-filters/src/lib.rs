@@ -10,6 +10,7 @@ pub mod hmm;
 pub mod kalman;
 pub mod mean;
 pub mod olc;
+pub mod riccati;
 pub mod run;
 pub mod zupt;
 
