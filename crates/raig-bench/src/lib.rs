@@ -1,6 +1,8 @@
 //! raig-bench: the experiment bench. Holds the `raig` command's building blocks (the registry
-//! of named filters, the fusing pipeline, experiments, the reproduction, plots, the fuzz
-//! harness) so the binary, the Python package, the experiment runner and the benches share them.
+//! of named filters, the fusing pipeline, the evaluation protocol, declarative experiments and
+//! their shards, claims on named quantities, the reproduction, plots, rerun inspection, the
+//! fuzz harness) so the binary, the Python package, the experiment runner and the benches
+//! share them.
 
 pub mod claims;
 pub mod experiment;
