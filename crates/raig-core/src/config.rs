@@ -200,6 +200,12 @@ fn key_at(text: &str, offset: usize) -> Option<String> {
         if (start..end).contains(&offset) {
             let (key, _) = trimmed.split_once('=')?;
             let key = key.trim().trim_matches('"');
+            // A continuation line (inside a multi-line array or inline table) has no key of
+            // its own: say nothing rather than name a wrong one.
+            let plain = |c: char| c.is_ascii_alphanumeric() || "_-.".contains(c);
+            if key.is_empty() || !key.chars().all(plain) {
+                return None;
+            }
             return Some(if table.is_empty() {
                 key.to_string()
             } else {
@@ -500,5 +506,23 @@ fn resolve_key(root: &toml::Table, key: &str) -> Result<Vec<String>, ConfigError
             ),
             key,
         )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::key_at;
+
+    #[test]
+    fn key_at_names_the_key_of_a_line_and_nothing_on_a_continuation_line() {
+        let text = "name = \"x\"\n[protocol]\nsampling = \"sometimes\"\n[[claims]]\nchecks = [\n    { quantity = \"a\", min = 1 },\n]\n";
+        let at = |needle: &str| text.find(needle).unwrap();
+        assert_eq!(key_at(text, at("\"x\"")).as_deref(), Some("name"));
+        assert_eq!(
+            key_at(text, at("\"sometimes\"")).as_deref(),
+            Some("protocol.sampling")
+        );
+        assert_eq!(key_at(text, at("[\n")).as_deref(), Some("claims.checks"));
+        assert_eq!(key_at(text, at("quantity")), None);
     }
 }
