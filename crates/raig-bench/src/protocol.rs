@@ -128,21 +128,51 @@ fn run_seed(seed: u64, n: usize, run: usize) -> u64 {
     z ^ (z >> 32)
 }
 
-/// Frames of calibration (at least 10, what a calibration needs) and of the period.
-fn frames_of(recording: &Recording, protocol: &Protocol) -> (f64, usize, usize) {
-    let dt = recording.sample_period_s().unwrap_or(f64::NAN);
-    let cal = ((protocol.calibration_s / dt).round() as usize).max(10);
-    let period = (protocol.period_s / dt).round() as usize;
-    (dt, cal, period)
+/// Where a protocol's cases fall in one recording: its nominal sample period and the frames of
+/// a calibration (at least 10, what a calibration needs) and of a period. Worked out once per
+/// sweep, not per case: the sample period (the median spacing) of a long recording is an
+/// allocation and a selection over all its frames.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CaseFrames {
+    /// The recording's nominal sample period, s.
+    pub sample_period_s: f64,
+    /// Frames of the calibration before each run.
+    pub calibration: usize,
+    /// Frames of each run.
+    pub period: usize,
 }
 
-/// Fail unless `runs` runs of the protocol fit in `recording` with `n` gyros.
+impl CaseFrames {
+    /// The frames of `protocol` in `recording`.
+    pub fn new(recording: &Recording, protocol: &Protocol) -> Self {
+        let dt = recording.sample_period_s().unwrap_or(f64::NAN);
+        Self {
+            sample_period_s: dt,
+            calibration: ((protocol.calibration_s / dt).round() as usize).max(10),
+            period: (protocol.period_s / dt).round() as usize,
+        }
+    }
+}
+
+/// Fail unless `runs` runs of the protocol fit in `recording` with `n` gyros; the case frames
+/// when they do.
 pub fn check_fits(
     recording: &Recording,
     protocol: &Protocol,
     n: usize,
+) -> Result<CaseFrames, ProtocolError> {
+    let frames = CaseFrames::new(recording, protocol);
+    check_frames_fit(recording, protocol, &frames, n)?;
+    Ok(frames)
+}
+
+fn check_frames_fit(
+    recording: &Recording,
+    protocol: &Protocol,
+    frames: &CaseFrames,
+    n: usize,
 ) -> Result<(), ProtocolError> {
-    let (_, cal, period) = frames_of(recording, protocol);
+    let (cal, period) = (frames.calibration, frames.period);
     let needed_frames = match protocol.segments {
         SegmentChoice::Random => cal + period + 1,
         SegmentChoice::Sequential => protocol.runs * (cal + period) + 1,
@@ -168,15 +198,17 @@ pub fn check_fits(
     Ok(())
 }
 
-/// Which frames and gyros run `run` at gyro count `n` uses (deterministic in the seed).
+/// Which frames and gyros run `run` at gyro count `n` uses (deterministic in the seed);
+/// `frames` are the protocol's in `recording` ([`CaseFrames::new`]).
 pub fn draw_run(
     recording: &Recording,
     protocol: &Protocol,
+    frames: &CaseFrames,
     n: usize,
     run: usize,
 ) -> Result<(usize, Vec<usize>), ProtocolError> {
-    check_fits(recording, protocol, n)?;
-    let (_, cal, period) = frames_of(recording, protocol);
+    check_frames_fit(recording, protocol, frames, n)?;
+    let (cal, period) = (frames.calibration, frames.period);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(run_seed(protocol.seed, n, run));
     let start = match protocol.segments {
         SegmentChoice::Random => cal + rng.random_range(0..=(recording.len() - period - cal)),
@@ -199,25 +231,30 @@ pub fn run_case(
     n: usize,
     run: usize,
 ) -> Result<RunResult, ProtocolError> {
-    Ok(run_case_group(recording, &[config], protocol, n, run)?
-        .pop()
-        .expect("one result per config"))
+    let frames = CaseFrames::new(recording, protocol);
+    Ok(
+        run_case_group(recording, &[config], protocol, &frames, n, run)?
+            .pop()
+            .expect("one result per config"),
+    )
 }
 
 /// Run `(n, run)` with every config in `configs` on the same segment, gyros and calibration
-/// (a paired comparison); results in the order of `configs`.
+/// (a paired comparison); results in the order of `configs`. `frames` are the protocol's in
+/// `recording` ([`CaseFrames::new`]).
 pub fn run_case_group(
     recording: &Recording,
     configs: &[&dyn FilterConfig],
     protocol: &Protocol,
+    frames: &CaseFrames,
     n: usize,
     run: usize,
 ) -> Result<Vec<RunResult>, ProtocolError> {
     let truth_heading = recording
         .truth_heading_deg()
         .ok_or(ProtocolError::NoTruth)?;
-    let (start, gyros) = draw_run(recording, protocol, n, run)?;
-    let (_, cal, period) = frames_of(recording, protocol);
+    let (start, gyros) = draw_run(recording, protocol, frames, n, run)?;
+    let (cal, period) = (frames.calibration, frames.period);
     let from = start - cal;
     let part = recording.subset(from..start + period, &gyros)?;
     let offset = start - from;
@@ -259,9 +296,13 @@ pub fn run_cases(
     protocol: &Protocol,
     n: usize,
 ) -> Result<Vec<RunResult>, ProtocolError> {
+    let frames = check_fits(recording, protocol, n)?;
     (0..protocol.runs)
         .into_par_iter()
-        .map(|run| run_case(recording, config, protocol, n, run))
+        .map(|run| {
+            let mut group = run_case_group(recording, &[config], protocol, &frames, n, run)?;
+            Ok(group.pop().expect("one result per config"))
+        })
         .collect()
 }
 

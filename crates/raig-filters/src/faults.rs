@@ -423,9 +423,10 @@ impl FaultMonitor {
         let spread = self.config.scale_factor_tolerance * self.rate_envelope_dps
             + self.config.time_skew_s * self.acceleration_envelope_dps2;
         self.spread_dps = spread;
+        let residual_scale = (1.0 + std::f64::consts::FRAC_PI_2 / m).sqrt();
         for i in 0..n {
             let c = rates_dps[i] - biases_dps[i];
-            let s = self.sigma_dps[i] * (1.0 + std::f64::consts::FRAC_PI_2 / m).sqrt();
+            let s = self.sigma_dps[i] * residual_scale;
             let instant_limit = self.k * s + spread;
             let average_limit = self.k * s * average_scale + spread + self.config.jump_min_dps;
             let r = c - consensus;

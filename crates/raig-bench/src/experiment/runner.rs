@@ -18,7 +18,7 @@ use super::report::{ExperimentOutput, write_error};
 use super::results::{RESULT_COLUMNS, ResultRow};
 use super::shard::{Shard, ShardManifest};
 use crate::plot::learned_motion_map;
-use crate::protocol::{ProtocolError, check_fits, run_case_group};
+use crate::protocol::{CaseFrames, ProtocolError, check_fits, run_case_group};
 
 impl Experiment {
     /// Learn the `[[learn]]` models into the output folder (with a PNG each, Fig. 7); returns
@@ -137,10 +137,11 @@ impl Experiment {
             let _ = w.write_all(&raig_io::csv_records_bytes(&[header]));
         }
         let time_s = recording.time_s();
+        let frames = CaseFrames::new(recording, &protocol);
         let results: Result<Vec<Vec<ResultRow>>, ProtocolError> = cases
             .par_iter()
             .map(|&(n, run)| {
-                let group = run_case_group(recording, &configs, &protocol, n, run)?;
+                let group = run_case_group(recording, &configs, &protocol, &frames, n, run)?;
                 let rows: Vec<ResultRow> = labels
                     .iter()
                     .zip(&group)
