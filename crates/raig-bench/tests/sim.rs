@@ -3,6 +3,8 @@
 //! block correlation and Fig. 8's flattening of the mean filter beyond n = 10; plus determinism
 //! and subset consistency.
 
+use std::sync::OnceLock;
+
 use raig_bench::protocol::{Protocol, mean_and_standard_error, run_cases};
 use raig_core::{RateSampling, Recording, Seconds};
 use raig_filters::MeanFilterConfig;
@@ -22,6 +24,16 @@ fn ten_minute_runs(runs: usize, seed: u64) -> Protocol {
     }
 }
 
+/// Three hours of the servo preset (default seed), simulated once and shared by the servo tests.
+fn servo_3h() -> &'static Recording {
+    static RECORDING: OnceLock<Recording> = OnceLock::new();
+    RECORDING.get_or_init(|| {
+        let mut config = SimConfig::preset("paper-servo").unwrap();
+        config.duration = Seconds(3.0 * 3600.0);
+        simulate(config).unwrap()
+    })
+}
+
 fn columns(rec: &Recording) -> Vec<Vec<f64>> {
     (0..rec.n_gyros())
         .map(|g| rec.gyro_rates_dps(g).collect())
@@ -31,14 +43,12 @@ fn columns(rec: &Recording) -> Vec<Vec<f64>> {
 /// Fig. 8: mean-filter heading error after 10 minutes against n on the servo preset.
 #[test]
 fn mean_filter_flattens_beyond_ten_gyros() {
-    let mut config = SimConfig::preset("paper-servo").unwrap();
-    config.duration = Seconds(3.0 * 3600.0);
-    let rec = simulate(config).unwrap();
+    let rec = servo_3h();
     let protocol = ten_minute_runs(300, 7);
     let filter = MeanFilterConfig::default();
     let mut errors = Vec::new();
     for n in [1, 10, 72] {
-        let results = run_cases(&rec, &filter, &protocol, n).unwrap();
+        let results = run_cases(rec, &filter, &protocol, n).unwrap();
         let (mean, se) = mean_and_standard_error(&results);
         eprintln!("n = {n:2}: mean |heading error| after 10 min {mean:.3} +- {se:.3} deg");
         errors.push(mean);
@@ -179,9 +189,7 @@ fn simulation_is_deterministic_and_subset_consistent() {
 /// against the mean filter, 10-minute heading error over many seeds' worth of random runs.
 #[test]
 fn hmm_zero_velocity_beats_the_mean_filter_on_the_servo() {
-    let mut config = SimConfig::preset("paper-servo").unwrap();
-    config.duration = Seconds(3.0 * 3600.0);
-    let rec = simulate(config).unwrap();
+    let rec = servo_3h();
     let protocol = ten_minute_runs(200, 11);
     // The learned model is trained on the truth of a separate recording (another seed).
     let mut training = SimConfig::preset("paper-servo").unwrap();
@@ -204,15 +212,9 @@ fn hmm_zero_velocity_beats_the_mean_filter_on_the_servo() {
         ..raig_filters::HmmFilterConfig::default()
     };
     for n in [10, 72] {
-        let mean = run_cases(&rec, &MeanFilterConfig::default(), &protocol, n).unwrap();
-        let hmm = run_cases(
-            &rec,
-            &raig_filters::HmmFilterConfig::default(),
-            &protocol,
-            n,
-        )
-        .unwrap();
-        let hmm_learned = run_cases(&rec, &learned, &protocol, n).unwrap();
+        let mean = run_cases(rec, &MeanFilterConfig::default(), &protocol, n).unwrap();
+        let hmm = run_cases(rec, &raig_filters::HmmFilterConfig::default(), &protocol, n).unwrap();
+        let hmm_learned = run_cases(rec, &learned, &protocol, n).unwrap();
         let (m, m_se) = mean_and_standard_error(&mean);
         let (h, h_se) = mean_and_standard_error(&hmm);
         let (l, l_se) = mean_and_standard_error(&hmm_learned);
@@ -246,9 +248,7 @@ fn hmm_zero_velocity_beats_the_mean_filter_on_the_servo() {
 #[test]
 fn kalman_variants_match_the_mean_filter_on_the_servo() {
     use raig_filters::{CorrelationSpec, GainMode, KalmanFilterConfig};
-    let mut config = SimConfig::preset("paper-servo").unwrap();
-    config.duration = Seconds(3.0 * 3600.0);
-    let rec = simulate(config).unwrap();
+    let rec = servo_3h();
     let protocol = ten_minute_runs(100, 13);
     for (n, gain) in [(10, GainMode::TimeVarying), (72, GainMode::SteadyState)] {
         let kalman = |correlation: CorrelationSpec| KalmanFilterConfig {
@@ -257,7 +257,7 @@ fn kalman_variants_match_the_mean_filter_on_the_servo() {
             ..KalmanFilterConfig::default()
         };
         let (mean, _) = mean_and_standard_error(
-            &run_cases(&rec, &MeanFilterConfig::default(), &protocol, n).unwrap(),
+            &run_cases(rec, &MeanFilterConfig::default(), &protocol, n).unwrap(),
         );
         let mut errors = vec![("mean".to_string(), mean)];
         for (label, spec) in [
@@ -266,27 +266,21 @@ fn kalman_variants_match_the_mean_filter_on_the_servo() {
             ("kalman empirical", CorrelationSpec::Empirical),
         ] {
             let (e, _) =
-                mean_and_standard_error(&run_cases(&rec, &kalman(spec), &protocol, n).unwrap());
+                mean_and_standard_error(&run_cases(rec, &kalman(spec), &protocol, n).unwrap());
             errors.push((format!("{label} ({gain:?})"), e));
         }
         let (olc, _) = mean_and_standard_error(
-            &run_cases(
-                &rec,
-                &raig_filters::OlcFilterConfig::default(),
-                &protocol,
-                n,
-            )
-            .unwrap(),
+            &run_cases(rec, &raig_filters::OlcFilterConfig::default(), &protocol, n).unwrap(),
         );
         let (zupt, _) = mean_and_standard_error(
-            &run_cases(&rec, &raig_filters::ZuptMeanConfig::default(), &protocol, n).unwrap(),
+            &run_cases(rec, &raig_filters::ZuptMeanConfig::default(), &protocol, n).unwrap(),
         );
         if gain == GainMode::TimeVarying {
             let steady = KalmanFilterConfig {
                 gain: GainMode::SteadyState,
                 ..KalmanFilterConfig::default()
             };
-            let (s, _) = mean_and_standard_error(&run_cases(&rec, &steady, &protocol, n).unwrap());
+            let (s, _) = mean_and_standard_error(&run_cases(rec, &steady, &protocol, n).unwrap());
             eprintln!("n = {n:2}: kalman rho=0 steady-state {s:.3} deg");
         }
         let shown: Vec<String> = errors.iter().map(|(l, e)| format!("{l} {e:.3}")).collect();
