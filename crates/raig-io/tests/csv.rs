@@ -282,19 +282,9 @@ fn written_format_matches_golden_file() {
     assert_eq!(String::from_utf8(bytes).unwrap(), expected);
 }
 
-/// The shared data folder: `RAIG_SHARED_DATA`, or `../shared/data` beside the repository.
-fn shared_data() -> PathBuf {
-    let dir = std::env::var_os("RAIG_SHARED_DATA").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
-        PathBuf::from,
-    );
-    assert!(
-        dir.join("README.md").exists(),
-        "the real recordings are expected in {} (set RAIG_SHARED_DATA)",
-        dir.display()
-    );
-    dir
-}
+#[path = "support/shared_data.rs"]
+mod support;
+use support::shared_data;
 
 #[test]
 fn real_mimu4444_loads_by_glob_and_scale() {

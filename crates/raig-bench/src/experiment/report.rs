@@ -159,35 +159,15 @@ impl Experiment {
     }
 
     fn write_summary(&self, output: &ExperimentOutput) -> Result<(), ExperimentError> {
-        let header = [
-            "filter",
-            "n",
-            "runs",
-            "mean_abs_error_deg",
-            "standard_error_deg",
-            "median_abs_error_deg",
-            "rms_error_deg",
-            "reduction_vs_baseline",
-            "baseline",
-        ];
         let records: Vec<Vec<String>> = output
             .summary
             .iter()
-            .map(|r| {
-                vec![
-                    r.filter.clone(),
-                    r.n.to_string(),
-                    r.runs.to_string(),
-                    r.mean_abs_error_deg.to_string(),
-                    r.standard_error_deg.to_string(),
-                    r.median_abs_error_deg.to_string(),
-                    r.rms_error_deg.to_string(),
-                    r.reduction_vs_baseline.to_string(),
-                    r.baseline.clone(),
-                ]
-            })
+            .map(|r| r.cells(false).to_vec())
             .collect();
-        self.write_file("summary.csv", &raig_io::table_csv_bytes(&header, &records))?;
+        self.write_file(
+            "summary.csv",
+            &raig_io::table_csv_bytes(&SummaryRow::COLUMNS, &records),
+        )?;
         let json = serde_json::to_string_pretty(output)
             .map_err(|e| write_error(Path::new("summary.json"), e))?;
         self.write_file("summary.json", json.as_bytes())
@@ -220,19 +200,15 @@ impl Experiment {
         for f in &output.figures {
             md.push_str(&format!("![{f}]({image_prefix}{f})\n\n"));
         }
+        // The report shows the summary's cells but the rms error and the baseline's name (in
+        // summary.csv; the baseline is named above).
+        const SHOWN: [usize; 7] = [0, 1, 2, 3, 4, 5, 7];
         let rows: Vec<Vec<String>> = output
             .summary
             .iter()
             .map(|r| {
-                vec![
-                    r.filter.clone(),
-                    r.n.to_string(),
-                    r.runs.to_string(),
-                    format!("{:.3}", r.mean_abs_error_deg),
-                    format!("{:.3}", r.standard_error_deg),
-                    format!("{:.3}", r.median_abs_error_deg),
-                    format!("{:+.0}%", 100.0 * r.reduction_vs_baseline),
-                ]
+                let cells = r.cells(true);
+                SHOWN.iter().map(|&i| cells[i].clone()).collect()
             })
             .collect();
         md.push_str(&markdown_table(

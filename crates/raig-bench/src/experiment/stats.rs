@@ -54,6 +54,50 @@ pub struct SummaryRow {
     pub baseline: String,
 }
 
+impl SummaryRow {
+    /// The columns of `summary.csv`, in the order of [`SummaryRow::cells`].
+    pub const COLUMNS: [&'static str; 9] = [
+        "filter",
+        "n",
+        "runs",
+        "mean_abs_error_deg",
+        "standard_error_deg",
+        "median_abs_error_deg",
+        "rms_error_deg",
+        "reduction_vs_baseline",
+        "baseline",
+    ];
+
+    /// The row's cells under [`SummaryRow::COLUMNS`]: at full precision for `summary.csv`
+    /// (`rounded = false`), or as the report shows them (`rounded`: 3 decimals, the reduction in
+    /// whole percent with its sign).
+    pub fn cells(&self, rounded: bool) -> [String; 9] {
+        let deg = |x: f64| {
+            if rounded {
+                format!("{x:.3}")
+            } else {
+                x.to_string()
+            }
+        };
+        let reduction = if rounded {
+            format!("{:+.0}%", 100.0 * self.reduction_vs_baseline)
+        } else {
+            self.reduction_vs_baseline.to_string()
+        };
+        [
+            self.filter.clone(),
+            self.n.to_string(),
+            self.runs.to_string(),
+            deg(self.mean_abs_error_deg),
+            deg(self.standard_error_deg),
+            deg(self.median_abs_error_deg),
+            deg(self.rms_error_deg),
+            reduction,
+            self.baseline.clone(),
+        ]
+    }
+}
+
 /// A checked claim.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ClaimResult {

@@ -54,19 +54,9 @@ pub fn fresh_dir(name: &str) -> PathBuf {
     dir
 }
 
-/// The shared data folder: `RAIG_SHARED_DATA`, or `../shared/data` beside the repository.
-pub fn shared_data() -> PathBuf {
-    let dir = std::env::var_os("RAIG_SHARED_DATA").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
-        PathBuf::from,
-    );
-    assert!(
-        dir.join("README.md").exists(),
-        "the real recordings are expected in {} (set RAIG_SHARED_DATA)",
-        dir.display()
-    );
-    dir
-}
+#[path = "../../../raig-io/tests/support/shared_data.rs"]
+mod shared_data_dir;
+pub use shared_data_dir::shared_data;
 
 /// The MIMU4444 array's experiment `exp`.
 pub fn mimu(exp: u32) -> PathBuf {
