@@ -294,7 +294,7 @@ pub fn kalman(update_golden: bool) -> anyhow::Result<()> {
 
 /// `cargo xtask reproduce`: build `raig` (release) and run `raig reproduce` with the paper's
 /// experiment files; the progress bars and the claim lines go straight to the terminal.
-pub fn reproduce(quick: bool, out: &Path) -> anyhow::Result<()> {
+pub fn reproduce(quick: bool, out: &Path, update_readme: bool) -> anyhow::Result<()> {
     let root = root();
     let raig = build_release_bin("raig")?;
     let out = if out.is_absolute() {
@@ -311,6 +311,9 @@ pub fn reproduce(quick: bool, out: &Path) -> anyhow::Result<()> {
         .arg(&out);
     if quick {
         cmd.arg("--quick");
+    }
+    if update_readme {
+        cmd.arg("--update-readme").arg(root.join("README.md"));
     }
     let status = cmd.status().context("cannot start target/release/raig")?;
     ensure!(status.success(), "raig reproduce failed ({status})");

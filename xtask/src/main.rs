@@ -36,6 +36,9 @@ enum Task {
         /// Folder for the report, figures and tables.
         #[arg(long, default_value = "out/reproduce")]
         out: std::path::PathBuf,
+        /// Afterwards, regenerate the README's claims table from the report (full runs only).
+        #[arg(long, conflicts_with = "quick")]
+        update_readme: bool,
     },
     /// Fuzz the CSV and TOML readers and the filters (`raig_bench::fuzz`) for a while; CI runs
     /// the same harness for 20 s.
@@ -84,7 +87,11 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
-        Task::Reproduce { quick, out } => match bench::reproduce(quick, &out) {
+        Task::Reproduce {
+            quick,
+            out,
+            update_readme,
+        } => match bench::reproduce(quick, &out, update_readme) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("error: {e:#}");

@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use crate::experiment::ClaimResult;
+use crate::experiment::{ClaimResult, Verdict};
 
 /// An analysis's named results (what claims and templates refer to).
 pub type Quantities = BTreeMap<&'static str, f64>;
@@ -198,11 +198,17 @@ impl QuantityClaim {
             claim: text(&self.claim),
             paper: self.paper.clone(),
             raig: text(&self.raig),
-            holds: self.checks.iter().all(|c| {
+            // A static analysis gives values, not runs: a claim holds or fails.
+            verdict: if self.checks.iter().all(|c| {
                 quantities
                     .get(c.quantity.as_str())
                     .is_some_and(|v| c.holds(*v))
-            }),
+            }) {
+                Verdict::Holds
+            } else {
+                Verdict::Fails
+            },
+            runs_to_decide: None,
         }
     }
 }
@@ -232,7 +238,7 @@ mod tests {
                 ..Check::default()
             }],
         };
-        assert!(claim.judge(&q).holds);
+        assert!(claim.judge(&q).holds());
         let strict = QuantityClaim {
             checks: vec![Check {
                 quantity: "a".into(),
@@ -241,7 +247,7 @@ mod tests {
             }],
             ..claim.clone()
         };
-        assert!(!strict.judge(&q).holds);
+        assert!(!strict.judge(&q).holds());
         let figures: &[(&str, &[&'static str])] = &[("Fig. 5", &["a", "n"])];
         assert!(claim.validate("claims[0]", figures).is_ok());
         let bad = QuantityClaim {

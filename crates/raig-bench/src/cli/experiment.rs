@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+use anyhow::Context;
 use clap::{Args, Subcommand};
 use raig_bench::experiment::{Experiment, ExperimentOutput, Shard};
 
@@ -57,11 +58,7 @@ fn print_claims(output: &ExperimentOutput, report: &std::path::Path) {
     for claim in &output.claims {
         eprintln!(
             "{}: {} -> {} ({})",
-            if claim.holds {
-                "holds"
-            } else {
-                "DOES NOT HOLD"
-            },
+            claim.verdict_text(),
             claim.claim,
             claim.raig,
             claim.paper
@@ -123,6 +120,10 @@ pub struct ReproduceArgs {
     /// Worker threads; 0 for all cores. Results are identical whatever the count.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// Afterwards, replace the claims table of this Markdown file (between the
+    /// `<!-- reproduce:claims -->` markers) with the report's: how the README's table is made.
+    #[arg(long, value_name = "FILE", conflicts_with = "quick")]
+    pub update_readme: Option<PathBuf>,
 }
 
 /// Refuse a worker count no machine has (each thread reserves a stack).
@@ -138,6 +139,17 @@ pub fn check_threads(threads: usize) -> anyhow::Result<()> {
 pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
     raig_filters::link_registered_configs();
     check_threads(args.threads)?;
+    // The file must take the table before the run, not after ten minutes of work.
+    let readme = match &args.update_readme {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("--update-readme: cannot read {}", path.display()))?;
+            raig_bench::reproduce::replace_claims_block(&text, "")
+                .map_err(|e| anyhow::anyhow!("--update-readme: {}: {e}", path.display()))?;
+            Some((path, text))
+        }
+        None => None,
+    };
     let experiments = raig_bench::reproduce::experiments_dir(args.experiments.as_deref())
         .map_err(anyhow::Error::msg)?;
     let pool = rayon::ThreadPoolBuilder::new()
@@ -151,17 +163,32 @@ pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
             eprintln!(
                 "{:<7} {:<13} {} -> {}",
                 s.figure,
-                if c.holds { "holds" } else { "DOES NOT HOLD" },
+                c.verdict_text(),
                 c.claim,
                 c.raig
             );
         }
     }
     eprintln!(
-        "{} of {} claims hold; report: {}",
-        claims.iter().filter(|c| c.holds).count(),
-        claims.len(),
+        "{}; report: {}",
+        raig_bench::reproduce::verdict_counts(claims.iter().copied()),
         args.out.join("REPORT.md").display()
     );
+    if let Some((path, text)) = readme {
+        let report_path = args.out.join("REPORT.md");
+        let report = std::fs::read_to_string(&report_path)
+            .with_context(|| format!("cannot read {}", report_path.display()))?;
+        let block = raig_bench::reproduce::claims_block(&report).ok_or_else(|| {
+            anyhow::anyhow!(
+                "{}: no claims table between its markers",
+                report_path.display()
+            )
+        })?;
+        let updated = raig_bench::reproduce::replace_claims_block(&text, block)
+            .map_err(|e| anyhow::anyhow!("--update-readme: {}: {e}", path.display()))?;
+        raig_io::write_atomic(path, updated.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        eprintln!("claims table of {} updated", path.display());
+    }
     Ok(())
 }

@@ -25,4 +25,7 @@ pub use schema::{
     Claim, DataSource, ExperimentFile, FilterEntry, LearnSpec, ProtocolSpec, QuickSpec,
 };
 pub use shard::{Shard, ShardManifest, merge};
-pub use stats::{ClaimResult, SummaryRow, mean_and_standard_error};
+pub use stats::{
+    ClaimResult, Interval, SummaryRow, Verdict, independent_ratio, mean_and_standard_error,
+    paired_ratio,
+};

@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use super::load::{Experiment, ExperimentError};
 use super::results::{ResultRow, results_table, sort_rows};
-use super::stats::{ClaimResult, SummaryRow, check_claims, summarise};
+use super::stats::{ClaimResult, SummaryRow, Verdict, check_claims, summarise};
 use crate::plot::{Figure, Series, Style};
 
 /// What a finished experiment produced.
@@ -51,15 +51,18 @@ pub fn markdown_table<S: AsRef<str>>(header: &[S], rows: &[Vec<String>]) -> Stri
     md
 }
 
-/// The claims table rows: claim, paper, raig, holds (`yes` or a bold `no`), after any
-/// leading cells of `lead`.
+/// The claims table rows: claim, paper, raig, verdict (`holds`, a bold `fails`, or
+/// `inconclusive` with the runs that would decide), after any leading cells of `lead`.
 pub fn claim_cells(lead: &[&str], claim: &ClaimResult) -> Vec<String> {
     let mut cells: Vec<String> = lead.iter().map(|c| c.to_string()).collect();
     cells.extend([
         claim.claim.clone(),
         claim.paper.clone(),
         claim.raig.clone(),
-        if claim.holds { "yes" } else { "**no**" }.to_string(),
+        match claim.verdict {
+            Verdict::Fails => format!("**{}**", claim.verdict_text()),
+            _ => claim.verdict_text(),
+        },
     ]);
     cells
 }
@@ -98,7 +101,7 @@ impl Experiment {
         let labels = self.labels();
         let ns = &self.file.protocol.n;
         let summary = summarise(&rows, &labels, ns, &self.baseline());
-        let claims = check_claims(&self.file.claims, ns, &summary);
+        let claims = check_claims(&self.file.claims, ns, &rows);
         figures.push(self.write_figure(&summary, &labels)?);
         let output = ExperimentOutput {
             name: self.file.name.clone(),
@@ -227,7 +230,10 @@ impl Experiment {
             let rows: Vec<Vec<String>> =
                 output.claims.iter().map(|c| claim_cells(&[], c)).collect();
             md.push('\n');
-            md.push_str(&markdown_table(&["claim", "paper", "raig", "holds"], &rows));
+            md.push_str(&markdown_table(
+                &["claim", "paper", "raig", "verdict"],
+                &rows,
+            ));
         }
         md.push('\n');
         md

@@ -1,9 +1,20 @@
 //! Statistics and claims: the mean absolute heading error with its standard error, median and
-//! RMS per (filter, n), the reduction against the baseline, and the claims judged on them.
+//! RMS per (filter, n), the reduction against the baseline, and the claims judged on the runs
+//! with 95% intervals (holds, fails or inconclusive, with the runs that would decide).
+//!
+//! A claim's quantity is a ratio of mean errors `R = mean(y) / mean(x)`. Between two filters
+//! the runs are paired (same segment, gyros and calibration), and the delta method gives
+//! `se(R) = sd(y_i - R x_i) / (sqrt(k) mean(x))`; between two gyro counts the runs are
+//! independent draws, and `se(R) = R sqrt(sd(y)^2 / (k_y mean(y)^2) + sd(x)^2 / (k_x mean(x)^2))`.
+//! The interval is `R -+ t(0.975, k - 1) se(R)` (k the smaller run count). A claim holds when
+//! its interval lies inside what the paper says, fails when it lies outside, and is
+//! inconclusive otherwise; the interval narrows like `1 / sqrt(k)`, so about
+//! `k (half-width / distance to the nearest bound)^2` runs would decide it.
 
 use std::collections::BTreeMap;
 
 use serde::Serialize;
+use statrs::distribution::{ContinuousCDF, StudentsT};
 
 use super::results::ResultRow;
 use super::schema::Claim;
@@ -98,6 +109,144 @@ impl SummaryRow {
     }
 }
 
+/// An estimate with its 95% interval, from `runs` runs (the smaller count of a pair).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Interval {
+    /// The point estimate.
+    pub estimate: f64,
+    /// Lower end of the 95% interval.
+    pub low: f64,
+    /// Upper end of the 95% interval.
+    pub high: f64,
+    /// Runs behind it.
+    pub runs: usize,
+}
+
+impl Interval {
+    /// The interval of `1 - x` for this interval of `x`.
+    pub fn one_minus(self) -> Self {
+        Self {
+            estimate: 1.0 - self.estimate,
+            low: 1.0 - self.high,
+            high: 1.0 - self.low,
+            runs: self.runs,
+        }
+    }
+
+    /// The interval of `x - 1` for this interval of `x`.
+    pub fn minus_one(self) -> Self {
+        Self {
+            estimate: self.estimate - 1.0,
+            low: self.low - 1.0,
+            high: self.high - 1.0,
+            runs: self.runs,
+        }
+    }
+
+    /// Judge the interval against the accepted range `[min, max]` (either end may be
+    /// infinite): the verdict and, when inconclusive, about how many runs would decide.
+    pub fn judge(&self, min: f64, max: f64) -> (Verdict, Option<usize>) {
+        let finite = self.low.is_finite() && self.high.is_finite();
+        if finite && self.low >= min && self.high <= max {
+            return (Verdict::Holds, None);
+        }
+        if finite && (self.high < min || self.low > max) {
+            return (Verdict::Fails, None);
+        }
+        // The interval narrows like 1/sqrt(k): it decides once its half-width is below the
+        // estimate's distance to the nearest bound.
+        let distance = [min, max]
+            .iter()
+            .filter(|b| b.is_finite())
+            .map(|b| (self.estimate - b).abs())
+            .fold(f64::INFINITY, f64::min);
+        let half = 0.5 * (self.high - self.low);
+        let needed = (self.runs as f64 * (half / distance).powi(2)).ceil();
+        let runs = (needed.is_finite() && distance > 0.0).then_some(needed as usize);
+        (Verdict::Inconclusive, runs)
+    }
+}
+
+/// The 97.5% point of Student's t with `k - 1` degrees of freedom (infinite below 2 runs).
+fn t_975(k: usize) -> f64 {
+    if k < 2 {
+        return f64::INFINITY;
+    }
+    StudentsT::new(0.0, 1.0, (k - 1) as f64).map_or(f64::INFINITY, |t| t.inverse_cdf(0.975))
+}
+
+/// `mean(y) / mean(x)` for paired runs (`y[i]` and `x[i]` from the same run), with its 95%
+/// interval by the delta method (see the module docs).
+pub fn paired_ratio(y: &[f64], x: &[f64]) -> Interval {
+    let k = y.len().min(x.len());
+    let (y, x) = (&y[..k], &x[..k]);
+    let (my, mx) = (mean_and_standard_error(y).0, mean_and_standard_error(x).0);
+    let ratio = my / mx;
+    let residuals: Vec<f64> = y.iter().zip(x).map(|(a, b)| a - ratio * b).collect();
+    let se = mean_and_standard_error(&residuals).1 / mx.abs();
+    let half = t_975(k) * se;
+    Interval {
+        estimate: ratio,
+        low: ratio - half,
+        high: ratio + half,
+        runs: k,
+    }
+}
+
+/// `mean(y) / mean(x)` for independent samples, with its 95% interval by the delta method
+/// (the t quantile of the smaller sample).
+pub fn independent_ratio(y: &[f64], x: &[f64]) -> Interval {
+    let (my, sy) = mean_and_standard_error(y);
+    let (mx, sx) = mean_and_standard_error(x);
+    let ratio = my / mx;
+    let se = ratio.abs() * ((sy / my).powi(2) + (sx / mx).powi(2)).sqrt();
+    let k = y.len().min(x.len());
+    let half = t_975(k) * se;
+    Interval {
+        estimate: ratio,
+        low: ratio - half,
+        high: ratio + half,
+        runs: k,
+    }
+}
+
+/// What a claim's interval says of it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Verdict {
+    /// The interval lies inside what the paper says.
+    Holds,
+    /// The interval lies outside it.
+    Fails,
+    /// The interval straddles a bound: more runs would decide.
+    Inconclusive,
+}
+
+impl Verdict {
+    /// The verdict of a claim made of several parts (one per n): fails if one fails, holds if
+    /// all hold, inconclusive otherwise.
+    pub fn all(parts: impl IntoIterator<Item = Verdict>) -> Verdict {
+        let mut verdict = Verdict::Holds;
+        for part in parts {
+            match part {
+                Verdict::Fails => return Verdict::Fails,
+                Verdict::Inconclusive => verdict = Verdict::Inconclusive,
+                Verdict::Holds => {}
+            }
+        }
+        verdict
+    }
+
+    /// The word shown in reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Verdict::Holds => "holds",
+            Verdict::Fails => "fails",
+            Verdict::Inconclusive => "inconclusive",
+        }
+    }
+}
+
 /// A checked claim.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ClaimResult {
@@ -105,10 +254,29 @@ pub struct ClaimResult {
     pub claim: String,
     /// The paper's value.
     pub paper: String,
-    /// raig's value.
+    /// raig's value (with its 95% interval where runs give one).
     pub raig: String,
-    /// Whether it holds.
-    pub holds: bool,
+    /// What the value says of the claim.
+    pub verdict: Verdict,
+    /// For an inconclusive claim: about how many runs per n would decide it (none when the
+    /// estimate sits on a bound).
+    pub runs_to_decide: Option<usize>,
+}
+
+impl ClaimResult {
+    /// Whether the claim holds.
+    pub fn holds(&self) -> bool {
+        self.verdict == Verdict::Holds
+    }
+
+    /// The verdict as reports show it: `holds`, `fails`, or `inconclusive (~N runs would
+    /// decide)`.
+    pub fn verdict_text(&self) -> String {
+        match (self.verdict, self.runs_to_decide) {
+            (Verdict::Inconclusive, Some(k)) => format!("inconclusive (~{k} runs would decide)"),
+            (v, _) => v.as_str().to_string(),
+        }
+    }
 }
 
 /// The summary rows of `rows` in filter order (`labels`), then n order (`ns`).
@@ -148,13 +316,77 @@ pub fn summarise(
         .collect()
 }
 
-/// Judge `claims` on `summary` over the gyro counts `ns`.
-pub fn check_claims(claims: &[Claim], ns: &[usize], summary: &[SummaryRow]) -> Vec<ClaimResult> {
-    let error = |filter: &str, n: usize| {
-        summary
+/// Judge `claims` on the result `rows` over the gyro counts `ns`: each compares paired runs
+/// (two filters at one n) or independent ones (one filter at two n) with a 95% interval.
+pub fn check_claims(claims: &[Claim], ns: &[usize], rows: &[ResultRow]) -> Vec<ClaimResult> {
+    // Errors by run, so that two filters pair on the same runs.
+    let mut by: BTreeMap<(&str, usize), BTreeMap<usize, f64>> = BTreeMap::new();
+    for r in rows {
+        by.entry((r.filter.as_str(), r.n))
+            .or_default()
+            .insert(r.run, r.heading_error_deg);
+    }
+    let errors = |filter: &str, n: usize| -> Vec<f64> {
+        by.get(&(filter, n))
+            .map(|m| m.values().copied().collect())
+            .unwrap_or_default()
+    };
+    let paired = |filter: &str, against: &str, n: usize| -> Interval {
+        let (y, x) = (by.get(&(filter, n)), by.get(&(against, n)));
+        let (mut ys, mut xs) = (Vec::new(), Vec::new());
+        if let (Some(y), Some(x)) = (y, x) {
+            for (run, e) in y {
+                if let Some(b) = x.get(run) {
+                    ys.push(*e);
+                    xs.push(*b);
+                }
+            }
+        }
+        paired_ratio(&ys, &xs)
+    };
+    let percent = |i: &Interval, sign: bool| {
+        if sign {
+            format!(
+                "{:+.1}% [{:+.1}, {:+.1}]",
+                100.0 * i.estimate,
+                100.0 * i.low,
+                100.0 * i.high
+            )
+        } else {
+            format!(
+                "{:.0}% [{:.0}, {:.0}]",
+                100.0 * i.estimate,
+                100.0 * i.low,
+                100.0 * i.high
+            )
+        }
+    };
+    // One part per n: its text, verdict and runs to decide.
+    let combine = |parts: Vec<(String, Verdict, Option<usize>)>| {
+        let verdict = if parts.is_empty() {
+            Verdict::Inconclusive
+        } else {
+            Verdict::all(parts.iter().map(|p| p.1))
+        };
+        let runs = parts
             .iter()
-            .find(|r| r.filter == filter && r.n == n)
-            .map_or(f64::NAN, |r| r.mean_abs_error_deg)
+            .filter(|p| p.1 == Verdict::Inconclusive)
+            .filter_map(|p| p.2)
+            .max();
+        let text = parts
+            .iter()
+            .map(|p| p.0.clone())
+            .collect::<Vec<_>>()
+            .join(", ");
+        (
+            text,
+            verdict,
+            if verdict == Verdict::Inconclusive {
+                runs
+            } else {
+                None
+            },
+        )
     };
     claims
         .iter()
@@ -166,23 +398,25 @@ pub fn check_claims(claims: &[Claim], ns: &[usize], summary: &[SummaryRow]) -> V
                 n_min,
                 at_least,
             } => {
-                let values: Vec<(usize, f64)> = ns
+                let parts = ns
                     .iter()
                     .filter(|n| **n >= *n_min)
-                    .map(|&n| (n, 1.0 - error(filter, n) / error(against, n)))
+                    .map(|&n| {
+                        let reduction = paired(filter, against, n).one_minus();
+                        let (v, k) = reduction.judge(*at_least, f64::INFINITY);
+                        (format!("n={n}: {}", percent(&reduction, false)), v, k)
+                    })
                     .collect();
+                let (raig, verdict, runs_to_decide) = combine(parts);
                 ClaimResult {
                     claim: format!(
                         "`{filter}` at least {:.0}% below `{against}` for n >= {n_min}",
                         100.0 * at_least
                     ),
                     paper: paper.clone(),
-                    raig: values
-                        .iter()
-                        .map(|(n, v)| format!("n={n}: {:.0}%", 100.0 * v))
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                    holds: !values.is_empty() && values.iter().all(|(_, v)| *v >= *at_least),
+                    raig,
+                    verdict,
+                    runs_to_decide,
                 }
             }
             Claim::Within {
@@ -192,23 +426,25 @@ pub fn check_claims(claims: &[Claim], ns: &[usize], summary: &[SummaryRow]) -> V
                 n_min,
                 tolerance,
             } => {
-                let values: Vec<(usize, f64)> = ns
+                let parts = ns
                     .iter()
                     .filter(|n| **n >= *n_min)
-                    .map(|&n| (n, error(filter, n) / error(against, n) - 1.0))
+                    .map(|&n| {
+                        let difference = paired(filter, against, n).minus_one();
+                        let (v, k) = difference.judge(-tolerance, *tolerance);
+                        (format!("n={n}: {}", percent(&difference, true)), v, k)
+                    })
                     .collect();
+                let (raig, verdict, runs_to_decide) = combine(parts);
                 ClaimResult {
                     claim: format!(
                         "`{filter}` within {:.0}% of `{against}` for n >= {n_min}",
                         100.0 * tolerance
                     ),
                     paper: paper.clone(),
-                    raig: values
-                        .iter()
-                        .map(|(n, v)| format!("n={n}: {:+.1}%", 100.0 * v))
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                    holds: !values.is_empty() && values.iter().all(|(_, v)| v.abs() <= *tolerance),
+                    raig,
+                    verdict,
+                    runs_to_decide,
                 }
             }
             Claim::Flattening {
@@ -218,9 +454,15 @@ pub fn check_claims(claims: &[Claim], ns: &[usize], summary: &[SummaryRow]) -> V
                 to_n,
                 max_improvement,
             } => {
-                let (a, b) = (error(filter, *from_n), error(filter, *to_n));
-                let improvement = 1.0 - b / a;
+                let (a, b) = (errors(filter, *from_n), errors(filter, *to_n));
+                let improvement = independent_ratio(&b, &a).one_minus();
+                let (verdict, runs_to_decide) =
+                    improvement.judge(f64::NEG_INFINITY, *max_improvement);
                 let ideal = 1.0 - (*from_n as f64 / *to_n as f64).sqrt();
+                let (ma, mb) = (
+                    mean_and_standard_error(&a).0,
+                    mean_and_standard_error(&b).0,
+                );
                 ClaimResult {
                     claim: format!(
                         "`{filter}` improves by at most {:.0}% from n = {from_n} to n = {to_n} (sqrt(n) would give {:.0}%)",
@@ -228,10 +470,123 @@ pub fn check_claims(claims: &[Claim], ns: &[usize], summary: &[SummaryRow]) -> V
                         100.0 * ideal
                     ),
                     paper: paper.clone(),
-                    raig: format!("{a:.3} -> {b:.3} deg ({:.0}%)", 100.0 * improvement),
-                    holds: improvement <= *max_improvement,
+                    raig: format!(
+                        "{ma:.3} -> {mb:.3} deg ({})",
+                        percent(&improvement, false)
+                    ),
+                    verdict,
+                    runs_to_decide,
                 }
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Exp};
+
+    use super::*;
+
+    /// `k` paired runs: a shared difficulty `a` (exponential, mean 1) plus each filter's own
+    /// error; `mean(y) / mean(x)` is 0.7 / 1.2 exactly.
+    fn paired_runs(rng: &mut rand::rngs::Xoshiro256PlusPlus, k: usize) -> (Vec<f64>, Vec<f64>) {
+        let (common, own) = (Exp::new(1.0).unwrap(), Exp::new(5.0).unwrap());
+        (0..k)
+            .map(|_| {
+                let a = common.sample(rng);
+                (0.5 * a + own.sample(rng), a + own.sample(rng))
+            })
+            .unzip()
+    }
+
+    #[test]
+    fn an_exact_multiple_has_a_zero_width_interval() {
+        let x = [1.0, 2.0, 3.0, 4.0];
+        let y: Vec<f64> = x.iter().map(|v| 0.25 * v).collect();
+        let r = paired_ratio(&y, &x);
+        assert_eq!((r.estimate, r.low, r.high, r.runs), (0.25, 0.25, 0.25, 4));
+    }
+
+    /// The 95% intervals cover the true ratio in 95% of 2000 simulated experiments of 100 runs
+    /// (binomial sd 0.5%; tolerance 2 points for the delta method's approximation).
+    #[test]
+    fn paired_and_independent_intervals_cover_95_percent() {
+        let truth = 0.7 / 1.2;
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(5);
+        let (mut paired, mut independent, mut paired_width, mut independent_width) =
+            (0, 0, 0.0, 0.0);
+        let trials = 2000;
+        for _ in 0..trials {
+            let (y, x) = paired_runs(&mut rng, 100);
+            let p = paired_ratio(&y, &x);
+            paired += usize::from(p.low <= truth && truth <= p.high);
+            paired_width += p.high - p.low;
+            let (y2, _) = paired_runs(&mut rng, 100);
+            let i = independent_ratio(&y2, &x);
+            independent += usize::from(i.low <= truth && truth <= i.high);
+            independent_width += i.high - i.low;
+        }
+        let (paired, independent) = (
+            paired as f64 / trials as f64,
+            independent as f64 / trials as f64,
+        );
+        eprintln!(
+            "coverage: paired {paired:.3} (mean width {:.4}), independent {independent:.3} (mean width {:.4})",
+            paired_width / trials as f64,
+            independent_width / trials as f64
+        );
+        assert!((paired - 0.95).abs() <= 0.02, "paired coverage {paired}");
+        assert!(
+            (independent - 0.95).abs() <= 0.02,
+            "independent coverage {independent}"
+        );
+        // Pairing removes the shared difficulty: the paired interval is the narrower one.
+        assert!(paired_width < 0.8 * independent_width);
+    }
+
+    #[test]
+    fn judging_an_interval_against_a_range() {
+        let at = |low: f64, high: f64| Interval {
+            estimate: 0.5 * (low + high),
+            low,
+            high,
+            runs: 20,
+        };
+        assert_eq!(
+            at(0.4, 0.6).judge(0.3, f64::INFINITY),
+            (Verdict::Holds, None)
+        );
+        assert_eq!(
+            at(0.1, 0.2).judge(0.3, f64::INFINITY),
+            (Verdict::Fails, None)
+        );
+        assert_eq!(at(-0.1, 0.1).judge(-0.15, 0.15), (Verdict::Holds, None));
+        assert_eq!(at(0.2, 0.4).judge(-0.15, 0.15), (Verdict::Fails, None));
+        // Estimate 0.35, half-width 0.1, 0.05 from the bound: (0.1 / 0.05)^2 = 4 times the runs.
+        let (verdict, runs) = at(0.25, 0.45).judge(0.3, f64::INFINITY);
+        assert_eq!(verdict, Verdict::Inconclusive);
+        assert!(matches!(runs, Some(80..=81)), "{runs:?}");
+        // On the bound: no run count decides it.
+        let on_bound = Interval {
+            estimate: 0.3,
+            ..at(0.2, 0.4)
+        };
+        assert_eq!(
+            on_bound.judge(0.3, f64::INFINITY),
+            (Verdict::Inconclusive, None)
+        );
+        // No runs at all (NaN or infinite interval) decide nothing.
+        let empty = paired_ratio(&[], &[]);
+        assert_eq!(empty.judge(0.3, f64::INFINITY).0, Verdict::Inconclusive);
+    }
+
+    #[test]
+    fn a_claim_over_several_n_fails_if_one_part_fails() {
+        use Verdict::*;
+        assert_eq!(Verdict::all([Holds, Holds]), Holds);
+        assert_eq!(Verdict::all([Holds, Inconclusive]), Inconclusive);
+        assert_eq!(Verdict::all([Inconclusive, Fails, Holds]), Fails);
+    }
 }

@@ -77,6 +77,49 @@ pub fn reproduce(
     Ok(sections)
 }
 
+/// The markers around the report's claims table (and the README's copy of it).
+pub const CLAIMS_BEGIN: &str = "<!-- reproduce:claims -->";
+/// See [`CLAIMS_BEGIN`].
+pub const CLAIMS_END: &str = "<!-- /reproduce:claims -->";
+
+/// The claims block of a report, markers included (`None` without both markers in order).
+pub fn claims_block(report: &str) -> Option<&str> {
+    let start = report.find(CLAIMS_BEGIN)?;
+    let end = report[start..].find(CLAIMS_END)? + start + CLAIMS_END.len();
+    Some(&report[start..end])
+}
+
+/// `document` with its claims block (markers included) replaced by `block`: how the README's
+/// table is regenerated from the report. An error names the missing marker.
+pub fn replace_claims_block(document: &str, block: &str) -> Result<String, String> {
+    let start = document
+        .find(CLAIMS_BEGIN)
+        .ok_or_else(|| format!("no `{CLAIMS_BEGIN}` line"))?;
+    let end = document[start..]
+        .find(CLAIMS_END)
+        .ok_or_else(|| format!("no `{CLAIMS_END}` after `{CLAIMS_BEGIN}`"))?
+        + start
+        + CLAIMS_END.len();
+    Ok(format!("{}{block}{}", &document[..start], &document[end..]))
+}
+
+/// "H of N claims hold, F fail, I inconclusive": the count line of the report and the CLI.
+pub fn verdict_counts<'a>(claims: impl Iterator<Item = &'a ClaimResult>) -> String {
+    let (mut n, mut held, mut failed) = (0, 0, 0);
+    for c in claims {
+        n += 1;
+        match c.verdict {
+            crate::experiment::Verdict::Holds => held += 1,
+            crate::experiment::Verdict::Fails => failed += 1,
+            crate::experiment::Verdict::Inconclusive => {}
+        }
+    }
+    format!(
+        "{held} of {n} claims hold, {failed} fail, {} inconclusive",
+        n - held - failed
+    )
+}
+
 fn write_report(
     out_dir: &Path,
     sections: &[FigureSection],
@@ -89,24 +132,29 @@ fn write_report(
     let mut sorted: Vec<&FigureSection> = sections.iter().collect();
     sorted.sort_by_key(|s| order.iter().position(|o| *o == s.figure).unwrap_or(99));
     let all: Vec<&ClaimResult> = sorted.iter().flat_map(|s| s.claims.iter()).collect();
-    let held = all.iter().filter(|c| c.holds).count();
     let mut md = format!(
-        "# raig reproduces the RAIG paper{}\n\nraig {} on the built-in simulator of the 72-gyro testbed; {} of {} claims hold; wall time {:.0} s on {} threads.\n\n## Claims\n\n",
+        "# raig reproduces the RAIG paper{}\n\nraig {} on the built-in simulator of the 72-gyro testbed. A claim on runs is judged on its 95% interval over paired runs (`raig_bench::experiment::stats`): it holds when the interval lies inside what the paper says, fails when it lies outside, and is inconclusive otherwise, with about how many runs would decide it.\n\n## Claims\n\n",
         if quick { " (--quick)" } else { "" },
         env!("CARGO_PKG_VERSION"),
-        held,
-        all.len(),
-        wall_s,
-        rayon::current_num_threads()
     );
     let rows: Vec<Vec<String>> = sorted
         .iter()
         .flat_map(|s| s.claims.iter().map(|c| claim_cells(&[&s.figure], c)))
         .collect();
+    // Between the markers: what `cargo xtask reproduce --update-readme` copies into the README.
+    md.push_str(&format!(
+        "{CLAIMS_BEGIN}\n{}{}; wall time {:.0} s on {} threads:\n\n",
+        if quick { "`--quick`: " } else { "" },
+        verdict_counts(all.iter().copied()),
+        wall_s,
+        rayon::current_num_threads()
+    ));
     md.push_str(&markdown_table(
-        &["figure", "claim", "paper", "raig", "holds"],
+        &["figure", "claim", "paper", "raig", "verdict"],
         &rows,
     ));
+    md.push_str(CLAIMS_END);
+    md.push('\n');
     for s in &sorted {
         md.push_str(&format!("\n## {}\n\n{}\n\n", s.figure, s.caption));
         for img in &s.images {
@@ -140,4 +188,34 @@ pub fn experiments_dir(given: Option<&Path>) -> Result<PathBuf, String> {
         "cannot find the paper's experiment files (experiments/paper/static.toml) here or in {}: run from the repository root or pass --experiments DIR",
         built.display()
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_claims_block_moves_from_the_report_to_the_readme() {
+        let report =
+            format!("# R\n\n{CLAIMS_BEGIN}\n| a |\n|---|\n| 1 |\n{CLAIMS_END}\n\n## Fig. 2\n");
+        let block = claims_block(&report).unwrap();
+        assert!(block.starts_with(CLAIMS_BEGIN) && block.ends_with(CLAIMS_END));
+        let readme = format!("intro\n{CLAIMS_BEGIN}\nold table\n{CLAIMS_END}\nafter\n");
+        let updated = replace_claims_block(&readme, block).unwrap();
+        assert_eq!(
+            updated,
+            format!("intro\n{CLAIMS_BEGIN}\n| a |\n|---|\n| 1 |\n{CLAIMS_END}\nafter\n")
+        );
+        // Idempotent, and a document without the markers is refused with their name.
+        assert_eq!(replace_claims_block(&updated, block).unwrap(), updated);
+        let err = replace_claims_block("no markers", block).unwrap_err();
+        assert!(err.contains(CLAIMS_BEGIN), "{err}");
+    }
+
+    /// The README carries the block `cargo xtask reproduce --update-readme` rewrites.
+    #[test]
+    fn the_readme_has_the_claims_block() {
+        let readme = include_str!("../../../../README.md");
+        assert!(claims_block(readme).is_some());
+    }
 }
