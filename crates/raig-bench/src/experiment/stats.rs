@@ -123,6 +123,17 @@ pub struct Interval {
 }
 
 impl Interval {
+    /// `estimate -+ t(0.975, runs - 1) standard_error`.
+    pub fn symmetric(estimate: f64, standard_error: f64, runs: usize) -> Self {
+        let half = t_975(runs) * standard_error;
+        Self {
+            estimate,
+            low: estimate - half,
+            high: estimate + half,
+            runs,
+        }
+    }
+
     /// The interval of `1 - x` for this interval of `x`.
     pub fn one_minus(self) -> Self {
         Self {
@@ -184,13 +195,7 @@ pub fn paired_ratio(y: &[f64], x: &[f64]) -> Interval {
     let ratio = my / mx;
     let residuals: Vec<f64> = y.iter().zip(x).map(|(a, b)| a - ratio * b).collect();
     let se = mean_and_standard_error(&residuals).1 / mx.abs();
-    let half = t_975(k) * se;
-    Interval {
-        estimate: ratio,
-        low: ratio - half,
-        high: ratio + half,
-        runs: k,
-    }
+    Interval::symmetric(ratio, se, k)
 }
 
 /// `mean(y) / mean(x)` for independent samples, with its 95% interval by the delta method
@@ -201,13 +206,7 @@ pub fn independent_ratio(y: &[f64], x: &[f64]) -> Interval {
     let ratio = my / mx;
     let se = ratio.abs() * ((sy / my).powi(2) + (sx / mx).powi(2)).sqrt();
     let k = y.len().min(x.len());
-    let half = t_975(k) * se;
-    Interval {
-        estimate: ratio,
-        low: ratio - half,
-        high: ratio + half,
-        runs: k,
-    }
+    Interval::symmetric(ratio, se, k)
 }
 
 /// What a claim's interval says of it.
