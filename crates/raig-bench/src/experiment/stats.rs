@@ -134,22 +134,15 @@ impl Interval {
         }
     }
 
-    /// The interval of `1 - x` for this interval of `x`.
-    pub fn one_minus(self) -> Self {
+    /// The interval of `offset + scale x` for this interval of `x` (the ends swap when
+    /// `scale` is negative): `(1, -1)` turns a ratio into a reduction, `(-1, 1)` into a
+    /// relative difference.
+    pub fn affine(self, offset: f64, scale: f64) -> Self {
+        let (a, b) = (offset + scale * self.low, offset + scale * self.high);
         Self {
-            estimate: 1.0 - self.estimate,
-            low: 1.0 - self.high,
-            high: 1.0 - self.low,
-            runs: self.runs,
-        }
-    }
-
-    /// The interval of `x - 1` for this interval of `x`.
-    pub fn minus_one(self) -> Self {
-        Self {
-            estimate: self.estimate - 1.0,
-            low: self.low - 1.0,
-            high: self.high - 1.0,
+            estimate: offset + scale * self.estimate,
+            low: a.min(b),
+            high: a.max(b),
             runs: self.runs,
         }
     }
@@ -343,22 +336,16 @@ pub fn check_claims(claims: &[Claim], ns: &[usize], rows: &[ResultRow]) -> Vec<C
         }
         paired_ratio(&ys, &xs)
     };
+    // "72% [67, 76]", or with a sign and a decimal for a difference: "-0.2% [-0.7, +0.3]".
     let percent = |i: &Interval, sign: bool| {
-        if sign {
-            format!(
-                "{:+.1}% [{:+.1}, {:+.1}]",
-                100.0 * i.estimate,
-                100.0 * i.low,
-                100.0 * i.high
-            )
-        } else {
-            format!(
-                "{:.0}% [{:.0}, {:.0}]",
-                100.0 * i.estimate,
-                100.0 * i.low,
-                100.0 * i.high
-            )
-        }
+        let cell = |v: f64| {
+            if sign {
+                format!("{:+.1}", 100.0 * v)
+            } else {
+                format!("{:.0}", 100.0 * v)
+            }
+        };
+        format!("{}% [{}, {}]", cell(i.estimate), cell(i.low), cell(i.high))
     };
     // One part per n: its text, verdict and runs to decide.
     let combine = |parts: Vec<(String, Verdict, Option<usize>)>| {
@@ -401,7 +388,7 @@ pub fn check_claims(claims: &[Claim], ns: &[usize], rows: &[ResultRow]) -> Vec<C
                     .iter()
                     .filter(|n| **n >= *n_min)
                     .map(|&n| {
-                        let reduction = paired(filter, against, n).one_minus();
+                        let reduction = paired(filter, against, n).affine(1.0, -1.0);
                         let (v, k) = reduction.judge(*at_least, f64::INFINITY);
                         (format!("n={n}: {}", percent(&reduction, false)), v, k)
                     })
@@ -429,7 +416,7 @@ pub fn check_claims(claims: &[Claim], ns: &[usize], rows: &[ResultRow]) -> Vec<C
                     .iter()
                     .filter(|n| **n >= *n_min)
                     .map(|&n| {
-                        let difference = paired(filter, against, n).minus_one();
+                        let difference = paired(filter, against, n).affine(-1.0, 1.0);
                         let (v, k) = difference.judge(-tolerance, *tolerance);
                         (format!("n={n}: {}", percent(&difference, true)), v, k)
                     })
@@ -454,7 +441,7 @@ pub fn check_claims(claims: &[Claim], ns: &[usize], rows: &[ResultRow]) -> Vec<C
                 max_improvement,
             } => {
                 let (a, b) = (errors(filter, *from_n), errors(filter, *to_n));
-                let improvement = independent_ratio(&b, &a).one_minus();
+                let improvement = independent_ratio(&b, &a).affine(1.0, -1.0);
                 let (verdict, runs_to_decide) =
                     improvement.judge(f64::NEG_INFINITY, *max_improvement);
                 let ideal = 1.0 - (*from_n as f64 / *to_n as f64).sqrt();
