@@ -4,7 +4,9 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use raig_core::{Frame, InitialConditions, RateFilter};
-use raig_filters::{CorrelationSpec, GainMode, KalmanFilter, KalmanParams};
+use raig_filters::{
+    CorrelationSpec, GainMode, KalmanAlgorithm, KalmanFilter, KalmanParams, NoiseLevel,
+};
 
 mod common;
 use common::frames;
@@ -18,8 +20,10 @@ fn params(gain: GainMode, rho: f64) -> KalmanParams {
         p_bias_dps2: Some(1e-4),
         noise_correlation: CorrelationSpec::Uniform { rho },
         drift_correlation: CorrelationSpec::Uniform { rho },
+        noise_level: NoiseLevel::PerGyro,
         gain,
         freeze_tolerance: 1e-9,
+        algorithm: KalmanAlgorithm::Auto,
     }
 }
 

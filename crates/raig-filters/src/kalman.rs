@@ -11,7 +11,14 @@
 //! - `z_k = H x_k + v_k`, `H = [1 | I_n]`, `R = S C_v S` with `S = diag(sigma_i)`;
 //! - `C_v`, `C_w`: uniform `(1 - rho) I + rho 1 1^T` or the empirical correlation of the
 //!   calibration segment's residuals; by default one choice for both;
-//! - `x_0 = [0, calibrated biases]`, `P_0 = diag(p_rate, p_bias_1, ..., p_bias_n)`.
+//! - `x_0 = [0, calibrated biases]`, `P_0 = blockdiag(p_rate, P_b)` with `P_b = R / frames`
+//!   (the covariance of the calibration's mean under the noise model) or `p_bias I` when set;
+//! - `S = sigma I` when the gyros are modelled as identical (`sigma_dps`, or `noise_level =
+//!   "pooled"`: the root mean square of the calibration's sigmas).
+//!
+//! The time-varying recursion runs dense (Joseph form, O(n^3) a step) or, when the model has
+//! identical gyros and one correlation for noise and drift, structured (`structured.rs`: the
+//! same estimates and covariances in O(n) a step); `algorithm = "auto"` picks it.
 //!
 //! `omega` and the common part of the biases are not separately observable (adding `d` to the
 //! rate and `-d` to every bias changes no reading), so the rate's variance grows without bound
@@ -37,6 +44,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::covariance::{CorrelationSpec, require_positive_definite};
 use crate::faults::{FaultConfig, FaultMonitor};
+use crate::structured::{DenseParts, Structured};
 
 pub use crate::riccati::steady_state_gain_t;
 
@@ -68,6 +76,44 @@ pub enum GainMode {
     Freeze,
 }
 
+/// Which algorithm runs the time-varying recursion.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum KalmanAlgorithm {
+    /// The structured O(n) recursion when the model has its structure (identical gyros: one
+    /// noise level, one correlation for noise and drift), the dense one otherwise.
+    #[default]
+    Auto,
+    /// The dense Joseph form, O(n^3) per step, for any model.
+    Dense,
+    /// The structured O(n) recursion (`structured.rs`); a model without its structure is
+    /// refused.
+    Structured,
+}
+
+impl KalmanAlgorithm {
+    /// The name used in configs and diagnostics.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Auto => "auto",
+            Self::Dense => "dense",
+            Self::Structured => "structured",
+        }
+    }
+}
+
+/// Where each gyro's noise level comes from when `sigma_dps` is not set.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NoiseLevel {
+    /// Each gyro's own calibration standard deviation.
+    #[default]
+    PerGyro,
+    /// One level for every gyro, the root mean square of the calibration's standard
+    /// deviations: Bayard and Ploen's identical gyros.
+    Pooled,
+}
+
 /// The resolved numbers of a Kalman filter (what a config becomes once the models have given
 /// their linear-Gaussian forms).
 #[derive(Clone, Debug, PartialEq)]
@@ -80,9 +126,12 @@ pub struct KalmanParams {
     pub q_bias_dps2_per_s: f64,
     /// Initial rate variance, (deg/s)^2.
     pub p_rate_dps2: f64,
-    /// Initial bias variance, (deg/s)^2; `None`: each gyro's `sigma_i^2 / frames` of the
-    /// calibration (the variance of a mean over the segment), or `sigma_i^2` without one.
+    /// Initial bias variance, (deg/s)^2, the same for every gyro and uncorrelated; `None`:
+    /// `R / frames` of the calibration (the covariance of a mean over the segment under the
+    /// noise model), or `R` without one.
     pub p_bias_dps2: Option<f64>,
+    /// Where the noise levels come from when `sigma_dps` is `None`.
+    pub noise_level: NoiseLevel,
     /// Correlation of the measurement noise, `C_v`.
     pub noise_correlation: CorrelationSpec,
     /// Correlation of the bias drift, `C_w`.
@@ -91,6 +140,8 @@ pub struct KalmanParams {
     pub gain: GainMode,
     /// Relative gain change below which `GainMode::Freeze` freezes.
     pub freeze_tolerance: f64,
+    /// The algorithm of the time-varying recursion.
+    pub algorithm: KalmanAlgorithm,
 }
 
 /// The matrices of one filter run, row-major, as filterpy's `KalmanFilter` takes them (with
@@ -135,6 +186,12 @@ pub struct KalmanFilter {
     frozen_at_step: Option<u64>,
     model: Option<KalmanModel>,
     faults: FaultMonitor,
+    /// The structured recursion, when the model allows it and the algorithm asks for it.
+    structured: Option<Structured>,
+    /// Why the dense recursion runs (`None` while structured, or when asked for).
+    dense_reason: Option<String>,
+    /// The step at which a structured run went dense (a gyro left out by the fault monitor).
+    dense_from_step: Option<u64>,
 }
 
 impl std::fmt::Debug for KalmanFilter {
@@ -178,6 +235,9 @@ impl KalmanFilter {
             frozen_at_step: None,
             model: None,
             faults: FaultMonitor::disabled(),
+            structured: None,
+            dense_reason: None,
+            dense_from_step: None,
         }
     }
 
@@ -222,13 +282,78 @@ impl KalmanFilter {
         self.failed_updates = 0;
         self.frozen_at_step = None;
         self.gain_fixed = false;
+        self.structured = None;
+        self.dense_reason = None;
+        self.dense_from_step = None;
         if self.params.gain == GainMode::SteadyState {
             let kt = steady_state_gain_t(&self.q_per_s, &self.r, self.nominal_dt_s)?;
             self.kt.copy_from(&kt);
             self.gain_fixed = true;
+        } else if self.params.algorithm != KalmanAlgorithm::Dense {
+            let parts = DenseParts {
+                n,
+                q_per_s: &model.q_per_s,
+                r: &model.r,
+                p0: &model.p0,
+            };
+            match Structured::from_model(parts) {
+                Ok(structured) => self.structured = Some(structured),
+                Err(why) if self.params.algorithm == KalmanAlgorithm::Structured => {
+                    return Err(ResetError::Invalid {
+                        what: "algorithm = \"structured\"".into(),
+                        detail: format!("the model has no structured form: {why}"),
+                    });
+                }
+                Err(why) => self.dense_reason = Some(why),
+            }
         }
         self.model = Some(model.clone());
         Ok(())
+    }
+
+    /// The algorithm that runs the recursion now (`structured` or `dense`), and why the
+    /// dense one runs when `auto` could not use the structured one.
+    pub fn algorithm(&self) -> (KalmanAlgorithm, Option<&str>) {
+        if self.structured.is_some() {
+            (KalmanAlgorithm::Structured, None)
+        } else {
+            (KalmanAlgorithm::Dense, self.dense_reason.as_deref())
+        }
+    }
+
+    /// The structured recursion's numbers, while it runs.
+    pub fn structured(&self) -> Option<&Structured> {
+        self.structured.as_ref()
+    }
+
+    /// Leave the structured recursion for the dense one (a gyro is left out: its inflated
+    /// noise breaks the structure); the covariance and gain carry over exactly, into the
+    /// dense buffers (no allocation but the reason's text, once).
+    fn go_dense(&mut self) {
+        if let Some(s) = self.structured.take() {
+            s.write_covariance(&self.r, &mut self.p);
+            s.write_gain_transposed(&mut self.kt);
+            self.dense_from_step = Some(self.steps);
+            self.dense_reason = Some("a gyro was left out by the fault monitor".into());
+        }
+    }
+
+    /// One structured step (no gyro left out).
+    fn structured_step(&mut self, z: &[f64], dt_s: f64) {
+        let s = self.structured.as_mut().expect("structured");
+        if !self.gain_fixed {
+            let previous = s.gains();
+            s.predict(dt_s);
+            s.update_covariance();
+            if self.params.gain == GainMode::Freeze && self.steps > 1 {
+                let (largest, change) = s.gain_change(previous);
+                if change <= self.params.freeze_tolerance * largest {
+                    self.gain_fixed = true;
+                    self.frozen_at_step = Some(self.steps);
+                }
+            }
+        }
+        s.update_state(z, &mut self.x, &mut self.innovation);
     }
 
     /// The rate to report when no gyro is usable (all saturated or faulty): the monitor's
@@ -242,8 +367,11 @@ impl KalmanFilter {
     }
 
     /// The current gain transposed, `n x (n+1)` (row `j` holds the gains of measurement `j`).
-    pub fn gain_transposed(&self) -> &Mat<f64> {
-        &self.kt
+    pub fn gain_transposed(&self) -> Mat<f64> {
+        match &self.structured {
+            Some(s) => s.gain_transposed(),
+            None => self.kt.clone(),
+        }
     }
 
     /// The state estimate `[omega, b_1, ..., b_n]`.
@@ -251,9 +379,20 @@ impl KalmanFilter {
         &self.x
     }
 
-    /// The state covariance.
-    pub fn covariance(&self) -> &Mat<f64> {
-        &self.p
+    /// The state covariance (formed from the structured recursion's numbers when it runs).
+    pub fn covariance(&self) -> Mat<f64> {
+        match &self.structured {
+            Some(s) => s.covariance(&self.r),
+            None => self.p.clone(),
+        }
+    }
+
+    /// The rate's variance, (deg/s)^2.
+    pub fn rate_variance(&self) -> f64 {
+        match &self.structured {
+            Some(s) => s.rate_variance(),
+            None => self.p[(0, 0)],
+        }
     }
 
     fn build_model(&self, init: &InitialConditions) -> Result<KalmanModel, ResetError> {
@@ -273,6 +412,15 @@ impl KalmanFilter {
             }
             None => init.noise_std_dps.clone(),
         };
+        let sigma = if self.params.sigma_dps.is_none()
+            && self.params.noise_level == NoiseLevel::Pooled
+            && sigma.iter().all(|s| s.is_finite() && *s > 0.0)
+        {
+            let pooled = (sigma.iter().map(|s| s * s).sum::<f64>() / n as f64).sqrt();
+            vec![pooled; n]
+        } else {
+            sigma
+        };
         if let Some(i) = sigma.iter().position(|s| !(s.is_finite() && *s > 0.0)) {
             return Err(ResetError::Invalid {
                 what: format!("noise sigma of gyro {i}"),
@@ -286,25 +434,29 @@ impl KalmanFilter {
             .params
             .noise_correlation
             .matrix(init, "the noise correlation C_v")?;
+        require_positive_definite(
+            &c_v,
+            "the noise correlation C_v (key `correlation` or `noise_correlation`)",
+        )?;
         let c_w = self
             .params
             .drift_correlation
             .matrix(init, "the drift correlation C_w")?;
         let frames = init.residual_frames().max(1) as f64;
-        let p_bias: Vec<f64> = match self.params.p_bias_dps2 {
-            Some(p) => vec![p; n],
-            None => sigma.iter().map(|s| s * s / frames).collect(),
-        };
         let mut q_per_s = vec![0.0; d * d];
         q_per_s[0] = self.params.q_rate_dps2_per_s;
         let mut p0 = vec![0.0; d * d];
         p0[0] = self.params.p_rate_dps2;
         let mut r = vec![0.0; n * n];
         for i in 0..n {
-            p0[(i + 1) * d + i + 1] = p_bias[i];
             for j in 0..n {
                 q_per_s[(i + 1) * d + j + 1] = self.params.q_bias_dps2_per_s * c_w[(i, j)];
                 r[i * n + j] = sigma[i] * sigma[j] * c_v[(i, j)];
+                p0[(i + 1) * d + j + 1] = match self.params.p_bias_dps2 {
+                    Some(p) if i == j => p,
+                    Some(_) => 0.0,
+                    None => r[i * n + j] / frames,
+                };
             }
         }
         let mut x0 = vec![0.0; d];
@@ -496,6 +648,16 @@ impl RateFilter for KalmanFilter {
             let check = self.faults.check(frame.rates_dps, &self.x[1..], dt_s);
             if check.active == 0 {
                 // Nothing to update with: predict only, report the consensus.
+                let rate = Self::unsupported_rate(check.fallback_dps, self.x[0]);
+                if let Some(s) = self.structured.as_mut() {
+                    if !self.gain_fixed {
+                        s.predict(dt_s);
+                    }
+                    return RateEstimate {
+                        rate_dps: rate,
+                        rate_std_dps: (!self.gain_fixed).then(|| s.rate_variance().max(0.0).sqrt()),
+                    };
+                }
                 if !self.gain_fixed {
                     for j in 0..self.n + 1 {
                         let q = self.q_per_s.col_as_slice(j);
@@ -504,7 +666,6 @@ impl RateFilter for KalmanFilter {
                         }
                     }
                 }
-                let rate = Self::unsupported_rate(check.fallback_dps, self.x[0]);
                 return RateEstimate {
                     rate_dps: rate,
                     rate_std_dps: (!self.gain_fixed).then(|| self.p[(0, 0)].max(0.0).sqrt()),
@@ -512,7 +673,12 @@ impl RateFilter for KalmanFilter {
             }
             masked = check.active < self.n;
         }
-        if self.gain_fixed {
+        if masked {
+            self.go_dense();
+        }
+        if self.structured.is_some() {
+            self.structured_step(frame.rates_dps, dt_s);
+        } else if self.gain_fixed {
             self.update_state(frame.rates_dps, masked);
         } else if self.time_varying_step(frame.rates_dps, dt_s, masked) {
             if self.params.gain == GainMode::Freeze && self.gain_converged() {
@@ -530,7 +696,7 @@ impl RateFilter for KalmanFilter {
         let std = if self.gain_fixed {
             None
         } else {
-            Some(self.p[(0, 0)].max(0.0).sqrt())
+            Some(self.rate_variance().max(0.0).sqrt())
         };
         RateEstimate {
             rate_dps: self.x[0],
@@ -546,6 +712,13 @@ impl RateFilter for KalmanFilter {
         if let Some(k) = self.frozen_at_step {
             d.insert("frozen_at_step".to_string(), k as f64);
         }
+        if self.params.gain != GainMode::SteadyState {
+            let structured = self.structured.is_some() || self.dense_from_step.is_some();
+            d.insert("structured".to_string(), f64::from(u8::from(structured)));
+        }
+        if let Some(k) = self.dense_from_step {
+            d.insert("dense_from_step".to_string(), k as f64);
+        }
         if self.faults.enabled() {
             self.faults.add_diagnostics(&mut d);
         }
@@ -555,7 +728,7 @@ impl RateFilter for KalmanFilter {
 
 /// A dot product with eight independent accumulators, so that it vectorises (a single running
 /// sum cannot be reordered by the compiler).
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     let mut acc = [0.0f64; 8];
     let (a8, a_rest) = a.split_at(a.len() - a.len() % 8);
     let (b8, b_rest) = b.split_at(a8.len());
@@ -608,9 +781,17 @@ pub struct KalmanFilterConfig {
     /// Initial bias variance, (deg/s)^2; absent: each gyro's sigma^2 / calibration frames.
     #[serde(default, skip_serializing_if = "Option::is_none", alias = "p_bias")]
     pub p_bias_dps2: Option<f64>,
+    /// Where the noise levels come from without `sigma_dps`: `per-gyro` (each gyro's
+    /// calibration sigma) or `pooled` (one level for all, the root mean square).
+    #[serde(default)]
+    pub noise_level: NoiseLevel,
     /// How the gain is obtained: `time-varying`, `steady-state` or `freeze`.
     #[serde(default)]
     pub gain: GainMode,
+    /// The time-varying recursion: `auto` (structured when the model allows it), `dense` or
+    /// `structured`.
+    #[serde(default)]
+    pub algorithm: KalmanAlgorithm,
     /// Relative gain change that freezes the gain in `freeze` mode.
     #[serde(default = "default_freeze_tolerance")]
     pub freeze_tolerance: f64,
@@ -649,7 +830,9 @@ impl Default for KalmanFilterConfig {
             q_bias_dps2_per_s: None,
             p_rate_dps2: DEFAULT_P_RATE_DPS2,
             p_bias_dps2: None,
+            noise_level: NoiseLevel::PerGyro,
             gain: GainMode::TimeVarying,
+            algorithm: KalmanAlgorithm::Auto,
             freeze_tolerance: default_freeze_tolerance(),
             faults: FaultConfig::default(),
         }
@@ -697,8 +880,43 @@ impl KalmanFilterConfig {
         };
         noise_correlation.validate_for(context.n_gyros, noise_key, true)?;
         drift_correlation.validate_for(context.n_gyros, drift_key, false)?;
+        let sigma_dps = self.sigma_dps.or(noise.sigma_dps);
+        if self.algorithm == KalmanAlgorithm::Structured {
+            let refuse = |key: &str, why: &str| {
+                Err(ConfigError::invalid(
+                    key,
+                    format!(
+                        "a model with the structured form ({why}), or algorithm = \"auto\" or \"dense\""
+                    ),
+                    "algorithm = \"structured\"",
+                ))
+            };
+            if self.gain == GainMode::SteadyState {
+                return refuse("gain", "a steady-state gain has no recursion to structure");
+            }
+            if noise_correlation != drift_correlation {
+                let key = if self.drift_correlation.is_some() {
+                    "drift_correlation"
+                } else {
+                    noise_key
+                };
+                return refuse(key, "noise and drift need one correlation: C_v = C_w");
+            }
+            if sigma_dps.is_none() && self.noise_level == NoiseLevel::PerGyro {
+                return refuse(
+                    "noise_level",
+                    "every gyro needs one noise level: set noise_level = \"pooled\" or sigma_dps",
+                );
+            }
+            if self.p_bias_dps2.is_some() && noise_correlation == CorrelationSpec::Empirical {
+                return refuse(
+                    "p_bias_dps2",
+                    "an empirical correlation needs the default bias prior R / frames: leave out p_bias_dps2",
+                );
+            }
+        }
         Ok(KalmanParams {
-            sigma_dps: self.sigma_dps.or(noise.sigma_dps),
+            sigma_dps,
             q_rate_dps2_per_s: self
                 .q_rate_dps2_per_s
                 .or(motion.q_rate_dps2_per_s)
@@ -706,10 +924,12 @@ impl KalmanFilterConfig {
             q_bias_dps2_per_s: self.q_bias_dps2_per_s.unwrap_or(bias.q_bias_dps2_per_s),
             p_rate_dps2: self.p_rate_dps2,
             p_bias_dps2: self.p_bias_dps2,
+            noise_level: self.noise_level,
             noise_correlation,
             drift_correlation,
             gain: self.gain,
             freeze_tolerance: self.freeze_tolerance,
+            algorithm: self.algorithm,
         })
     }
 }

@@ -12,6 +12,7 @@ pub mod mean;
 pub mod olc;
 pub mod riccati;
 pub mod run;
+pub mod structured;
 pub mod zupt;
 
 pub use calibration::{
@@ -20,7 +21,10 @@ pub use calibration::{
 pub use covariance::CorrelationSpec;
 pub use faults::{FaultConfig, FaultInterval, FaultKind, FaultMonitor};
 pub use hmm::{HmmFilterConfig, HmmGridConfig, StepOutput, WindowedForward};
-pub use kalman::{GainMode, KalmanFilter, KalmanFilterConfig, KalmanModel, KalmanParams};
+pub use kalman::{
+    GainMode, KalmanAlgorithm, KalmanFilter, KalmanFilterConfig, KalmanModel, KalmanParams,
+    NoiseLevel,
+};
 pub use mean::{MeanFilter, MeanFilterConfig};
 pub use olc::{OlcFilterConfig, OptimalLinearCombination};
 pub use run::{FilterOutput, FrameLoop, run_filter, run_filter_observed, run_filter_range};

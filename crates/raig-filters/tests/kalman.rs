@@ -5,8 +5,8 @@ use raig_core::config::{BuildContext, FilterConfig, from_toml_str};
 use raig_core::{Frame, InitialConditions, RateFilter, ResetError};
 use raig_filters::kalman::steady_state_gain_t;
 use raig_filters::{
-    CorrelationSpec, GainMode, KalmanFilter, KalmanFilterConfig, KalmanModel, KalmanParams,
-    MeanFilter,
+    CorrelationSpec, GainMode, KalmanAlgorithm, KalmanFilter, KalmanFilterConfig, KalmanModel,
+    KalmanParams, MeanFilter, NoiseLevel,
 };
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
@@ -30,8 +30,10 @@ fn params(q_rate: f64, q_bias: f64, rho: f64, gain: GainMode) -> KalmanParams {
         p_bias_dps2: Some(1e-6),
         noise_correlation: CorrelationSpec::Uniform { rho },
         drift_correlation: CorrelationSpec::Uniform { rho },
+        noise_level: NoiseLevel::PerGyro,
         gain,
         freeze_tolerance: 1e-9,
+        algorithm: KalmanAlgorithm::Auto,
     }
 }
 
@@ -76,17 +78,17 @@ fn steady_state_gain_equals_the_converged_time_varying_gain() {
             .reset(&InitialConditions::zero_bias(n, 0.05, dt))
             .unwrap();
         let zeros = vec![0.0; n];
-        let mut previous = filter.gain_transposed().clone();
+        let mut previous = filter.gain_transposed();
         let mut converged = false;
         for _ in 0..200_000 {
             filter.step(&frame(&zeros), dt);
             let k = filter.gain_transposed();
-            let change = (k - &previous).norm_max();
+            let change = (&k - &previous).norm_max();
             if change <= 1e-15 * k.norm_max() {
                 converged = true;
                 break;
             }
-            previous = k.clone();
+            previous = k;
         }
         assert!(converged, "n = {n}: the time-varying gain did not settle");
         let model = filter.model().unwrap();
@@ -94,7 +96,7 @@ fn steady_state_gain_equals_the_converged_time_varying_gain() {
         let q = faer::Mat::from_fn(d, d, |i, j| model.q_per_s[i * d + j]);
         let r = faer::Mat::from_fn(n, n, |i, j| model.r[i * n + j]);
         let steady = steady_state_gain_t(&q, &r, dt).unwrap();
-        let diff = (&steady - filter.gain_transposed()).norm_max();
+        let diff = (&steady - &filter.gain_transposed()).norm_max();
         assert!(
             diff <= 1e-9 * steady.norm_max(),
             "n = {n}, rho = {rho}: gains differ by {diff:e}"
@@ -106,7 +108,7 @@ fn steady_state_gain_equals_the_converged_time_varying_gain() {
             .reset(&InitialConditions::zero_bias(n, 0.05, dt))
             .unwrap();
         let k0 = steady_filter.gain_transposed();
-        assert!((k0 - &steady).norm_max() == 0.0);
+        assert!((&k0 - &steady).norm_max() == 0.0);
     }
 }
 
@@ -382,4 +384,316 @@ fn overrides_reach_nested_keys_and_refuse_ambiguity() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("correlation.rho"), "{err}");
+}
+
+#[path = "support/structured_vs_dense.rs"]
+mod structured_vs_dense;
+use structured_vs_dense::structured_vs_dense;
+
+/// Readings of a turning array: a sinusoidal rate, the biases of [`identical_gyros`] and
+/// white noise.
+fn turning_readings(n: usize, frames: usize, seed: u64) -> Vec<Vec<f64>> {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    (0..frames)
+        .map(|k| {
+            let rate = 30.0 * (k as f64 * 0.01).sin();
+            (0..n)
+                .map(|i| rate + 0.02 * (i as f64 - 1.5) + 0.05 * normal(&mut rng))
+                .collect()
+        })
+        .collect()
+}
+
+/// Initial conditions with distinct biases and one noise level.
+fn identical_gyros(n: usize) -> InitialConditions {
+    InitialConditions {
+        biases_dps: (0..n).map(|i| 0.02 * (i as f64 - 1.5)).collect(),
+        ..InitialConditions::zero_bias(n, 0.05, 0.01)
+    }
+}
+
+/// The structured recursion equals the dense Joseph form to 1e-9 (rate relative to 1 deg/s,
+/// rate variance relative, and the full covariance at the end) at every one of 3000 steps of
+/// uneven length, for n = 1, 2, 8, 72 and uniform correlations 0, -0.01 and 0.3, with the
+/// default bias prior (R / frames), one `p_bias`, and the freeze mode. `p_rate = 1`: with the
+/// default 1e4 the dense form itself is off by 2e-9 at n = 72 (next test).
+#[test]
+fn structured_equals_dense_for_uniform_correlations() {
+    for n in [1usize, 2, 8, 72] {
+        let readings = turning_readings(n, 3000, n as u64);
+        for rho in [0.0, -0.01, 0.3] {
+            if n > 1 && rho <= -1.0 / (n as f64 - 1.0) {
+                continue;
+            }
+            for extra in ["", "p_bias_dps2 = 1e-4", "gain = \"freeze\""] {
+                let config = format!(
+                    "{extra}\np_rate = 1.0\nnoise_level = \"pooled\"\ncorrelation = {{ type = \"uniform\", rho = {rho} }}\nq_bias = 1e-6\nq_rate = 100.0"
+                );
+                let a = structured_vs_dense(&config, &identical_gyros(n), &readings, 0.01);
+                assert_eq!(a.steps, 3000);
+                assert!(
+                    a.rate <= 1e-9 && a.variance <= 1e-9 && a.covariance <= 1e-9,
+                    "n = {n}, rho = {rho}, {extra:?}: {a:?}"
+                );
+            }
+        }
+    }
+}
+
+/// Noise and drift with one empirical correlation (correlated calibration residuals) and the
+/// default prior: structured equals dense as above.
+#[test]
+fn structured_equals_dense_for_an_empirical_correlation() {
+    let n = 8;
+    let frames = 400;
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
+    let mut residuals = Vec::with_capacity(frames * n);
+    for _ in 0..frames {
+        let common = normal(&mut rng);
+        for i in 0..n {
+            residuals.push(0.05 * (normal(&mut rng) + 0.1 * (i as f64) * common));
+        }
+    }
+    let init = InitialConditions {
+        residuals_dps: residuals,
+        ..identical_gyros(n)
+    };
+    let config = "noise_level = \"pooled\"\ncorrelation = { type = \"empirical\" }\nq_bias = 1e-6";
+    let a = structured_vs_dense(config, &init, &turning_readings(n, 3000, 5), 0.01);
+    assert!(
+        a.rate <= 1e-9 && a.variance <= 1e-9 && a.covariance <= 1e-9,
+        "{a:?}"
+    );
+}
+
+/// With the default uninformative rate prior (`p_rate = 1e4 (deg/s)^2`) at n = 72, the first
+/// update's rate has a closed form (uncorrelated gyros: inverse-variance weighting of
+/// `z_k - b_k` with variance `p_bias + sigma^2`, against the prior). The structured recursion
+/// gives it to 1e-14; the dense form's Cholesky factor of `S = p_rate 1 1^T + ...`
+/// (condition number about `n p_rate / sigma^2 = 3e8`) loses about eight digits, which is why
+/// the equivalence tests above use `p_rate = 1`.
+#[test]
+fn structured_is_exact_where_the_dense_form_loses_digits() {
+    let n = 72;
+    let readings = turning_readings(n, 1, n as u64);
+    let init = identical_gyros(n);
+    let dt = 0.01;
+    let (p_rate, p_bias, sigma2) = (1e4 + 100.0 * dt, 1e-4 + 1e-6 * dt, 0.05f64 * 0.05);
+    let weighted: f64 = (0..n)
+        .map(|k| (readings[0][k] - init.biases_dps[k]) / (p_bias + sigma2))
+        .sum();
+    let exact = weighted / (1.0 / p_rate + n as f64 / (p_bias + sigma2));
+    let mut errors = Vec::new();
+    for algorithm in [KalmanAlgorithm::Dense, KalmanAlgorithm::Structured] {
+        let config = "p_bias_dps2 = 1e-4\nnoise_level = \"pooled\"\nq_bias = 1e-6\nq_rate = 100.0";
+        let mut config: KalmanFilterConfig = toml::from_str(config).unwrap();
+        config.algorithm = algorithm;
+        let params = config.params(&BuildContext::new(n, dt)).unwrap();
+        let mut filter = KalmanFilter::new(params, n, dt);
+        filter.reset(&init).unwrap();
+        let rate = filter.step(&frame(&readings[0]), dt).rate_dps;
+        errors.push((rate - exact).abs() / exact.abs());
+    }
+    let (dense, structured) = (errors[0], errors[1]);
+    assert!(structured <= 1e-14, "structured: {structured:e}");
+    assert!(dense <= 1e-7, "dense: {dense:e}");
+    assert!(
+        structured < dense,
+        "dense {dense:e}, structured {structured:e}"
+    );
+}
+
+/// Whether a covariance is symmetric to `symmetry` of its largest eigenvalue and positive
+/// semi-definite to 1e-12 of it.
+fn symmetric_psd(p: &faer::Mat<f64>, symmetry: f64) -> bool {
+    let d = p.nrows();
+    let eigen = p
+        .as_ref()
+        .self_adjoint_eigenvalues(faer::Side::Lower)
+        .unwrap();
+    let largest = eigen.iter().fold(0.0f64, |a, e| a.max(e.abs()));
+    let asymmetry = (0..d)
+        .flat_map(|i| (0..d).map(move |j| (i, j)))
+        .map(|(i, j)| (p[(i, j)] - p[(j, i)]).abs())
+        .fold(0.0f64, f64::max);
+    let smallest = eigen.iter().fold(f64::INFINITY, |a, e| a.min(*e));
+    asymmetry <= symmetry * largest && smallest >= -1e-12 * largest
+}
+
+/// 10^7 steps of uneven length (the default uninformative rate prior and random walks, rho =
+/// -0.01): the structured covariance stays positive semi-definite at every step and its dense
+/// form exactly symmetric and positive semi-definite at every millionth, as the dense Joseph
+/// form stays positive semi-definite (n = 2, both run; its asymmetry, which it does not
+/// remove, grows to about 1e-11 of its largest eigenvalue per million steps, so it is held to
+/// 1e-9); the two rate variances still agree to 1e-9 at the end.
+#[test]
+fn covariances_stay_positive_semi_definite_over_ten_million_steps() {
+    for (n, with_dense) in [(2usize, true), (72, false)] {
+        let config = "noise_level = \"pooled\"\ncorrelation = { type = \"uniform\", rho = -0.01 }";
+        let make = |algorithm| {
+            let mut config: KalmanFilterConfig = toml::from_str(config).unwrap();
+            config.algorithm = algorithm;
+            let params = config.params(&BuildContext::new(n, 0.01)).unwrap();
+            let mut filter = KalmanFilter::new(params, n, 0.01);
+            filter.reset(&identical_gyros(n)).unwrap();
+            filter
+        };
+        let mut structured = make(KalmanAlgorithm::Structured);
+        let mut dense = with_dense.then(|| make(KalmanAlgorithm::Dense));
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+        let mut z = vec![0.0; n];
+        for k in 1..=10_000_000u64 {
+            for v in z.iter_mut() {
+                *v = 0.05 * normal(&mut rng);
+            }
+            let dt = if k % 7 == 0 { 0.02 } else { 0.01 };
+            let rate = structured.step(&frame(&z), dt).rate_dps;
+            assert!(rate.is_finite());
+            assert!(
+                structured.structured().unwrap().is_positive_semi_definite(),
+                "n = {n}, step {k}"
+            );
+            if let Some(dense) = dense.as_mut() {
+                dense.step(&frame(&z), dt);
+            }
+            if k % 1_000_000 == 0 {
+                assert!(
+                    symmetric_psd(&structured.covariance(), 0.0),
+                    "n = {n}, step {k}"
+                );
+                if let Some(dense) = &dense {
+                    assert!(symmetric_psd(&dense.covariance(), 1e-9), "dense, step {k}");
+                }
+            }
+        }
+        if let Some(dense) = &dense {
+            let (a, b) = (dense.rate_variance(), structured.rate_variance());
+            assert!((a - b).abs() <= 1e-9 * a, "rate variances {a} and {b}");
+        }
+    }
+}
+
+/// `algorithm = "structured"` on a model without the structure is refused, naming the key;
+/// `auto` runs such a model dense and says why.
+#[test]
+fn structured_refusals_name_the_key() {
+    let cases = [
+        ("gain = \"steady-state\"\nnoise_level = \"pooled\"", "gain"),
+        (
+            "noise_level = \"pooled\"\ndrift_correlation = { type = \"uniform\", rho = 0.2 }",
+            "drift_correlation",
+        ),
+        (
+            "noise_level = \"pooled\"\nnoise_correlation = { type = \"uniform\", rho = 0.2 }",
+            "noise_correlation",
+        ),
+        ("", "noise_level"),
+        (
+            "noise_level = \"pooled\"\ncorrelation = { type = \"empirical\" }\np_bias = 1e-4",
+            "p_bias_dps2",
+        ),
+    ];
+    for (keys, needle) in cases {
+        let text = format!("type = \"kalman\"\nalgorithm = \"structured\"\n{keys}\n");
+        let err = build(&text, 4)
+            .err()
+            .unwrap_or_else(|| panic!("{text} built"));
+        assert!(
+            err.contains(needle) && err.contains("structured"),
+            "{text}: {err}"
+        );
+        let auto = text.replace("structured", "auto");
+        assert!(build(&auto, 4).is_ok(), "{auto}");
+    }
+    // An empirical correlation that is singular (two gyros read the same noise).
+    let n = 3;
+    let mut init = identical_gyros(n);
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(8);
+    for _ in 0..200 {
+        let (a, b) = (normal(&mut rng), normal(&mut rng));
+        init.residuals_dps.extend([0.05 * a, 0.05 * a, 0.05 * b]);
+    }
+    let text = "type = \"kalman\"\nalgorithm = \"structured\"\nnoise_level = \"pooled\"\ncorrelation = { type = \"empirical\" }\n";
+    let err = build(text, n)
+        .unwrap()
+        .reset(&init)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("not positive definite") && err.contains("`correlation`"),
+        "{err}"
+    );
+    // A per-gyro noise level under `auto`: dense, with the reason.
+    let mut filter = KalmanFilter::new(
+        KalmanFilterConfig::default()
+            .params(&BuildContext::new(2, 0.01))
+            .unwrap(),
+        2,
+        0.01,
+    );
+    let mut per_gyro = identical_gyros(2);
+    per_gyro.noise_std_dps = vec![0.05, 0.07];
+    filter.reset(&per_gyro).unwrap();
+    let (algorithm, why) = filter.algorithm();
+    assert_eq!(algorithm, KalmanAlgorithm::Dense);
+    assert!(why.unwrap().contains("not proportional to R"), "{why:?}");
+    // An explicit structured request on such initial conditions is refused at reset.
+    let mut explicit = KalmanFilterConfig {
+        sigma_dps: None,
+        noise_level: NoiseLevel::Pooled,
+        algorithm: KalmanAlgorithm::Structured,
+        ..KalmanFilterConfig::default()
+    };
+    explicit.p_bias_dps2 = None;
+    let mut filter = KalmanFilter::new(
+        explicit.params(&BuildContext::new(2, 0.01)).unwrap(),
+        2,
+        0.01,
+    );
+    filter.reset(&per_gyro).unwrap();
+    assert_eq!(filter.algorithm().0, KalmanAlgorithm::Structured);
+    let model = KalmanModel {
+        r: vec![0.0025, 0.0, 0.0, 0.0049],
+        ..filter.model().unwrap().clone()
+    };
+    let err = filter.reset_from_model(&model).unwrap_err().to_string();
+    assert!(err.contains("algorithm = \"structured\""), "{err}");
+}
+
+/// A gyro that jumps by 3 deg/s half-way is left out by the fault monitor; the structured run
+/// then continues dense from that step (the covariance carried over), and its rates stay
+/// equal to a dense run's to 1e-9.
+#[test]
+fn a_left_out_gyro_switches_the_structured_run_to_dense() {
+    let n = 8;
+    let mut readings = turning_readings(n, 4000, 21);
+    for z in &mut readings[2000..] {
+        z[3] += 3.0;
+    }
+    let config =
+        "p_rate = 1.0\nnoise_level = \"pooled\"\ncorrelation = { type = \"uniform\", rho = -0.01 }";
+    let make = |algorithm| {
+        let mut config: KalmanFilterConfig = toml::from_str(config).unwrap();
+        config.algorithm = algorithm;
+        let params = config.params(&BuildContext::new(n, 0.01)).unwrap();
+        let mut filter = KalmanFilter::new(params, n, 0.01)
+            .with_faults(raig_filters::FaultMonitor::new(config.faults.clone(), None));
+        filter.reset(&identical_gyros(n)).unwrap();
+        filter
+    };
+    let (mut dense, mut auto) = (make(KalmanAlgorithm::Dense), make(KalmanAlgorithm::Auto));
+    let mut worst = 0.0f64;
+    for z in &readings {
+        let a = dense.step(&frame(z), 0.01).rate_dps;
+        let b = auto.step(&frame(z), 0.01).rate_dps;
+        worst = worst.max((a - b).abs() / a.abs().max(1.0));
+    }
+    let diagnostics = auto.diagnostics();
+    let from = diagnostics.get("dense_from_step").copied();
+    assert!(
+        from.is_some_and(|k| k > 2000.0 && k < 2200.0),
+        "{diagnostics:?}"
+    );
+    assert_eq!(auto.algorithm().0, KalmanAlgorithm::Dense);
+    assert!(worst <= 1e-9, "{worst:e}");
 }

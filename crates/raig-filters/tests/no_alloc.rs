@@ -15,6 +15,22 @@ fn no_filter_step_allocates() {
             Box::new(raig_filters::KalmanFilterConfig::uniform(-0.01)),
         ),
         (
+            "kalman-dense",
+            Box::new(raig_filters::KalmanFilterConfig {
+                algorithm: raig_filters::KalmanAlgorithm::Dense,
+                ..raig_filters::KalmanFilterConfig::uniform(-0.01)
+            }),
+        ),
+        (
+            "kalman-structured-empirical",
+            Box::new(raig_filters::KalmanFilterConfig {
+                algorithm: raig_filters::KalmanAlgorithm::Structured,
+                noise_level: raig_filters::NoiseLevel::Pooled,
+                correlation: raig_filters::CorrelationSpec::Empirical,
+                ..raig_filters::KalmanFilterConfig::default()
+            }),
+        ),
+        (
             "kalman-steady",
             Box::new(raig_filters::KalmanFilterConfig {
                 gain: raig_filters::GainMode::SteadyState,
