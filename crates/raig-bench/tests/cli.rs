@@ -601,3 +601,51 @@ fn conflicting_filter_flags_are_refused() {
         assert!(stderr.contains(needle), "{args:?}: {stderr}");
     }
 }
+
+#[path = "../../raig-filters/tests/support/structured_vs_dense.rs"]
+mod structured_vs_dense;
+
+/// The structured Kalman recursion equals the dense Joseph form to 1e-9 (rate, rate variance,
+/// final covariance) with an empirical correlation from a real calibration: the MIMU4444's
+/// first 20 s (its first 1, 2 and all 8 z gyros, pooled noise level), over the next 2000
+/// frames (holds and rotations), default priors; and from the simulated paper array at n = 72.
+#[test]
+fn structured_kalman_equals_dense_on_real_and_simulated_calibrations() {
+    let columns = ColumnSelection {
+        gyros: vec!["imu*_gz".into()],
+        scale: 0.06097561,
+        ..ColumnSelection::default()
+    };
+    let (mimu, _) = read_csv(&mimu(1), &columns).unwrap();
+    let mut simulated = raig_io::sim::SimConfig::preset("paper-servo").unwrap();
+    simulated.duration = raig_core::Seconds(40.0);
+    let simulated = raig_io::sim::simulate(simulated).unwrap();
+    assert_eq!(simulated.n_gyros(), 72);
+    let cases: Vec<(Recording, usize)> = vec![
+        (mimu.select_gyros(&[0]).unwrap(), 1250),
+        (mimu.select_gyros(&[0, 1]).unwrap(), 1250),
+        (mimu.clone(), 1250),
+        (simulated, 2000),
+    ];
+    let config = "noise_level = \"pooled\"\ncorrelation = { type = \"empirical\" }";
+    for (recording, calibration_frames) in cases {
+        let n = recording.n_gyros();
+        let calibration = Calibration::from_segment(
+            &recording,
+            0..calibration_frames,
+            raig_filters::CalibrationReference::Stationary,
+        )
+        .unwrap();
+        let readings: Vec<Vec<f64>> = (calibration_frames..calibration_frames + 2000)
+            .map(|k| recording.frame(k).rates_dps.to_vec())
+            .collect();
+        let dt = calibration.initial.sample_period_s;
+        let a =
+            structured_vs_dense::structured_vs_dense(config, &calibration.initial, &readings, dt);
+        assert_eq!(a.steps, 2000);
+        assert!(
+            a.rate <= 1e-9 && a.variance <= 1e-9 && a.covariance <= 1e-9,
+            "n = {n}: {a:?}"
+        );
+    }
+}
