@@ -200,90 +200,165 @@ pub fn allan() -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Where the Rust test finds the filterpy golden case.
+/// Where the Rust tests find the filterpy golden cases: per-gyro noise levels (the dense
+/// algorithm) and pooled ones (the structured algorithm).
 const KALMAN_GOLDEN: &str = "crates/raig-filters/tests/data/kalman-filterpy-golden.json";
+const KALMAN_GOLDEN_STRUCTURED: &str =
+    "crates/raig-filters/tests/data/kalman-filterpy-golden-structured.json";
+
+/// One Kalman case of `cargo xtask bench kalman`.
+struct KalmanCase {
+    n: usize,
+    frames: usize,
+    /// `raig-peer kalman` flags beyond `--n` and `--frames`.
+    flags: &'static [&'static str],
+    /// What the table calls the model.
+    model: &'static str,
+    /// The golden file this case writes with `--update-golden`.
+    golden: Option<&'static str>,
+}
+
+/// The comparison's cases: the golden ones at n = 8, then the paper's array.
+const KALMAN_CASES: [KalmanCase; 5] = [
+    KalmanCase {
+        n: 8,
+        frames: 600,
+        flags: &["--rho=-0.01"],
+        model: "per-gyro sigma, rho = -0.01",
+        golden: Some(KALMAN_GOLDEN),
+    },
+    KalmanCase {
+        n: 8,
+        frames: 600,
+        flags: &["--rho=-0.01", "--pooled"],
+        model: "pooled sigma, rho = -0.01",
+        golden: Some(KALMAN_GOLDEN_STRUCTURED),
+    },
+    KalmanCase {
+        n: 72,
+        frames: 2000,
+        flags: &["--rho=-0.01"],
+        model: "per-gyro sigma, rho = -0.01",
+        golden: None,
+    },
+    KalmanCase {
+        n: 72,
+        frames: 2000,
+        flags: &["--rho=-0.01", "--pooled"],
+        model: "pooled sigma, rho = -0.01",
+        golden: None,
+    },
+    KalmanCase {
+        n: 72,
+        frames: 2000,
+        flags: &["--empirical", "--pooled"],
+        model: "pooled sigma, empirical C",
+        golden: None,
+    },
+];
 
 /// One Kalman comparison: raig's time-varying filter and filterpy's `KalmanFilter` on the same
 /// case; returns (raig s/step, filterpy s/step, max relative difference, the case, filterpy's).
 fn kalman_case(
     python: &Path,
     raig_peer: &Path,
-    n: usize,
-    frames: usize,
-    rho: f64,
+    case: &KalmanCase,
+    tag: usize,
 ) -> anyhow::Result<(f64, f64, f64, Value, Value)> {
     let dir = root().join("target/xtask-bench");
     std::fs::create_dir_all(&dir)?;
-    let case_path = dir.join(format!("kalman-{n}.json"));
-    let peer_path = dir.join(format!("kalman-{n}.filterpy.json"));
+    let case_path = dir.join(format!("kalman-{}-{tag}.json", case.n));
+    let peer_path = dir.join(format!("kalman-{}-{tag}.filterpy.json", case.n));
     run(Command::new(raig_peer)
         .args([
             "kalman",
             "--n",
-            &n.to_string(),
+            &case.n.to_string(),
             "--frames",
-            &frames.to_string(),
+            &case.frames.to_string(),
         ])
-        .arg(format!("--rho={rho}"))
+        .args(case.flags)
         .arg("--out")
         .arg(&case_path))?;
-    eprintln!("xtask: filterpy KalmanFilter, n = {n}, {frames} steps ...");
+    eprintln!(
+        "xtask: filterpy KalmanFilter, n = {}, {}, {} steps ...",
+        case.n, case.model, case.frames
+    );
     run(Command::new(python)
         .arg(root().join("xtask/peers/kalman_bench.py"))
         .arg("--case")
         .arg(&case_path)
         .arg("--out")
         .arg(&peer_path))?;
-    let case: Value = serde_json::from_str(&std::fs::read_to_string(&case_path)?)?;
+    let ours_case: Value = serde_json::from_str(&std::fs::read_to_string(&case_path)?)?;
     let peer: Value = serde_json::from_str(&std::fs::read_to_string(&peer_path)?)?;
-    let ours = floats(&case, "raig_rates")?;
+    let ours = floats(&ours_case, "raig_rates")?;
     let theirs = floats(&peer, "rates")?;
-    ensure!(ours.len() == theirs.len(), "n = {n}: rate counts differ");
+    ensure!(
+        ours.len() == theirs.len(),
+        "n = {}: rate counts differ",
+        case.n
+    );
     let worst = ours
         .iter()
         .zip(&theirs)
         .map(|(a, b)| (a - b).abs() / b.abs().max(1.0))
         .fold(0.0f64, f64::max);
-    let raig_s = case["raig_seconds_per_step"].as_f64().unwrap_or(f64::NAN);
+    let raig_s = ours_case["raig_seconds_per_step"]
+        .as_f64()
+        .unwrap_or(f64::NAN);
     let peer_s = peer["seconds_per_step"].as_f64().unwrap_or(f64::NAN);
-    Ok((raig_s, peer_s, worst, case, peer))
+    Ok((raig_s, peer_s, worst, ours_case, peer))
 }
 
-/// `cargo xtask bench kalman [--update-golden]`: equivalence with filterpy to 1e-9 (8 gyros)
-/// and the time per step side by side (72 gyros, the paper's array).
+/// `cargo xtask bench kalman [--update-golden]`: equivalence with filterpy to 1e-9 and the time
+/// per step side by side, for the dense (per-gyro noise levels) and the structured (pooled
+/// levels, uniform or empirical correlation) algorithms, at 8 gyros and at the paper's 72.
 pub fn kalman(update_golden: bool) -> anyhow::Result<()> {
     let python = peer_python()?;
     let raig_peer = build_release()?;
     println!("\n## Kalman filter: raig vs filterpy (`cargo xtask bench kalman`)\n");
     println!(
-        "| gyros (states) | steps | filterpy us/step | raig us/step | ratio | max rel. diff of the rates |"
+        "| gyros (states) | model | raig algorithm | steps | filterpy us/step | raig us/step | ratio | max rel. diff of the rates |"
     );
-    println!("|---|---|---|---|---|---|");
-    for (n, frames) in [(8usize, 600usize), (72, 2000)] {
-        let (raig_s, peer_s, worst, case, peer) =
-            kalman_case(&python, &raig_peer, n, frames, -0.01)?;
+    println!("|---|---|---|---|---|---|---|---|");
+    for (tag, case) in KALMAN_CASES.iter().enumerate() {
+        let (raig_s, peer_s, worst, ours, peer) = kalman_case(&python, &raig_peer, case, tag)?;
+        let n = case.n;
         println!(
-            "| {n} ({}) | {frames} | {:.1} | {:.1} | {:.1}x | {worst:.1e} |",
+            "| {n} ({}) | {} | {} | {} | {:.1} | {:.2} | {:.0}x | {worst:.1e} |",
             n + 1,
+            case.model,
+            ours["algorithm"].as_str().unwrap_or("?"),
+            case.frames,
             peer_s * 1e6,
             raig_s * 1e6,
             peer_s / raig_s
         );
+        // filterpy's dense form (and raig's) at n = 72 with the uninformative rate prior
+        // (p_rate = 1e4 (deg/s)^2) loses about eight digits in the first update's factor of
+        // S (condition number ~ n p_rate / sigma^2 = 3e8; `cargo test -p raig-filters --test
+        // kalman structured_is_exact` measures raig's dense form at 1.7e-9 from the closed form
+        // and the structured one at 1e-15), so the n = 72 cases are held to 1e-8, the others
+        // to 1e-9.
+        let ill_conditioned = n > 8;
+        let limit = if ill_conditioned { 1e-8 } else { 1e-9 };
         ensure!(
-            worst <= 1e-9,
-            "n = {n}: raig and filterpy differ by {worst:e} relative (limit 1e-9)"
+            worst <= limit,
+            "n = {n}, {}: raig and filterpy differ by {worst:e} relative (limit {limit:e})",
+            case.model
         );
-        if update_golden && n == 8 {
+        if let (true, Some(golden_path)) = (update_golden, case.golden) {
             // A short prefix keeps the golden file small.
             let keep = 200;
             let golden = serde_json::json!({
-                "about": "raig's Kalman model (8 simulated gyros, paper-servo, rho = -0.01) and filterpy's KalmanFilter rates on it; written by `cargo xtask bench kalman --update-golden`",
+                "about": format!("raig's Kalman model (8 simulated gyros, paper-servo, {}) and filterpy's KalmanFilter rates on it; written by `cargo xtask bench kalman --update-golden`", case.model),
                 "peer": peer["peer"],
-                "model": case["model"],
-                "readings": case["readings"].as_array().map(|r| r[..keep].to_vec()),
+                "model": ours["model"],
+                "readings": ours["readings"].as_array().map(|r| r[..keep].to_vec()),
                 "filterpy_rates": peer["rates"].as_array().map(|r| r[..keep].to_vec()),
             });
-            let path = root().join(KALMAN_GOLDEN);
+            let path = root().join(golden_path);
             std::fs::create_dir_all(path.parent().expect("a folder"))?;
             std::fs::write(&path, serde_json::to_string_pretty(&golden)?)?;
             eprintln!("xtask: wrote {}", path.display());

@@ -242,18 +242,18 @@ fn hmm_zero_velocity_beats_the_mean_filter_on_the_servo() {
 
 /// Issue 6 on the simulated servo: the three Kalman variants (rho = 0, rho = -0.01, the
 /// empirical correlation) and the mean filter are within 15% of each other in 10-minute
-/// heading error (the paper's finding), over 100 runs. At n = 10 the time-varying filter runs
-/// (and the steady-state one beside it); at n = 72 the steady-state gain stands in for it
-/// (a time-varying step costs about 120 us there, see `cargo bench --bench kalman`).
+/// heading error (the paper's finding), over 100 runs. The variants are the paper's
+/// time-varying filter for identical gyros (pooled noise level), which runs structured, in
+/// O(n) a step, at n = 10 and 72; the per-gyro steady-state filter is shown beside them.
 #[test]
 fn kalman_variants_match_the_mean_filter_on_the_servo() {
-    use raig_filters::{CorrelationSpec, GainMode, KalmanFilterConfig};
+    use raig_filters::{CorrelationSpec, GainMode, KalmanFilterConfig, NoiseLevel};
     let rec = servo_3h();
     let protocol = ten_minute_runs(100, 13);
-    for (n, gain) in [(10, GainMode::TimeVarying), (72, GainMode::SteadyState)] {
+    for n in [10, 72] {
         let kalman = |correlation: CorrelationSpec| KalmanFilterConfig {
             correlation,
-            gain,
+            noise_level: NoiseLevel::Pooled,
             ..KalmanFilterConfig::default()
         };
         let (mean, _) = mean_and_standard_error(
@@ -265,9 +265,15 @@ fn kalman_variants_match_the_mean_filter_on_the_servo() {
             ("kalman rho=-0.01", CorrelationSpec::Uniform { rho: -0.01 }),
             ("kalman empirical", CorrelationSpec::Empirical),
         ] {
-            let (e, _) =
-                mean_and_standard_error(&run_cases(rec, &kalman(spec), &protocol, n).unwrap());
-            errors.push((format!("{label} ({gain:?})"), e));
+            let results = run_cases(rec, &kalman(spec), &protocol, n).unwrap();
+            assert!(
+                results
+                    .iter()
+                    .all(|r| r.diagnostics.get("structured") == Some(&1.0)),
+                "{label}: not structured"
+            );
+            let (e, _) = mean_and_standard_error(&results);
+            errors.push((label.to_string(), e));
         }
         let (olc, _) = mean_and_standard_error(
             &run_cases(rec, &raig_filters::OlcFilterConfig::default(), &protocol, n).unwrap(),
@@ -275,14 +281,12 @@ fn kalman_variants_match_the_mean_filter_on_the_servo() {
         let (zupt, _) = mean_and_standard_error(
             &run_cases(rec, &raig_filters::ZuptMeanConfig::default(), &protocol, n).unwrap(),
         );
-        if gain == GainMode::TimeVarying {
-            let steady = KalmanFilterConfig {
-                gain: GainMode::SteadyState,
-                ..KalmanFilterConfig::default()
-            };
-            let (s, _) = mean_and_standard_error(&run_cases(rec, &steady, &protocol, n).unwrap());
-            eprintln!("n = {n:2}: kalman rho=0 steady-state {s:.3} deg");
-        }
+        let steady = KalmanFilterConfig {
+            gain: GainMode::SteadyState,
+            ..KalmanFilterConfig::default()
+        };
+        let (s, _) = mean_and_standard_error(&run_cases(rec, &steady, &protocol, n).unwrap());
+        eprintln!("n = {n:2}: kalman rho=0 per-gyro steady-state {s:.3} deg");
         let shown: Vec<String> = errors.iter().map(|(l, e)| format!("{l} {e:.3}")).collect();
         eprintln!(
             "n = {n:2}: {}; olc {olc:.3}, zupt-mean {zupt:.3} deg",

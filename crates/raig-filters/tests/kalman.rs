@@ -37,34 +37,60 @@ fn params(q_rate: f64, q_bias: f64, rho: f64, gain: GainMode) -> KalmanParams {
     }
 }
 
-/// filterpy's `KalmanFilter` (same F = I, H, Q, R, x0, P0; file written by
-/// `cargo xtask bench kalman --update-golden`) and raig agree to 1e-9 in every rate.
+/// filterpy's `KalmanFilter` (same F = I, H, Q, R, x0, P0; files written by
+/// `cargo xtask bench kalman --update-golden`) and raig agree to 1e-9 in every rate: per-gyro
+/// noise levels (dense, the only algorithm that applies) and pooled ones (structured, chosen by
+/// `auto`, and dense).
 #[test]
-fn time_varying_filter_matches_filterpy_golden_file() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/kalman-filterpy-golden.json"
-    );
-    let golden: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-    let model: KalmanModel = serde_json::from_value(golden["model"].clone()).unwrap();
-    let readings: Vec<Vec<f64>> = serde_json::from_value(golden["readings"].clone()).unwrap();
-    let expected: Vec<f64> = serde_json::from_value(golden["filterpy_rates"].clone()).unwrap();
-    assert_eq!(model.n_gyros, 8);
-    assert_eq!(readings.len(), expected.len());
-    assert!(readings.len() >= 100);
-    let mut filter = KalmanFilter::new(
-        params(0.0, 0.0, 0.0, GainMode::TimeVarying),
-        model.n_gyros,
-        model.dt_s,
-    );
-    filter.reset_from_model(&model).unwrap();
-    let mut worst = 0.0f64;
-    for (z, want) in readings.iter().zip(&expected) {
-        let got = filter.step(&frame(z), model.dt_s).rate_dps;
-        worst = worst.max((got - want).abs() / want.abs().max(1.0));
+fn time_varying_filter_matches_filterpy_golden_files() {
+    use KalmanAlgorithm::{Dense, Structured};
+    for (file, auto, algorithms) in [
+        ("kalman-filterpy-golden.json", Dense, vec![Dense]),
+        (
+            "kalman-filterpy-golden-structured.json",
+            Structured,
+            vec![Structured, Dense],
+        ),
+    ] {
+        let path = format!("{}/tests/data/{file}", env!("CARGO_MANIFEST_DIR"));
+        let golden: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        let model: KalmanModel = serde_json::from_value(golden["model"].clone()).unwrap();
+        let readings: Vec<Vec<f64>> = serde_json::from_value(golden["readings"].clone()).unwrap();
+        let expected: Vec<f64> = serde_json::from_value(golden["filterpy_rates"].clone()).unwrap();
+        assert_eq!(model.n_gyros, 8);
+        assert_eq!(readings.len(), expected.len());
+        assert!(readings.len() >= 100);
+        for algorithm in algorithms {
+            let mut filter = KalmanFilter::new(
+                params(0.0, 0.0, 0.0, GainMode::TimeVarying),
+                model.n_gyros,
+                model.dt_s,
+            );
+            filter.reset_from_model(&model).unwrap();
+            // `auto` picks the algorithm the file is for.
+            assert_eq!(filter.algorithm().0, auto, "{file}");
+            let mut filter = KalmanFilter::new(
+                KalmanParams {
+                    algorithm,
+                    ..params(0.0, 0.0, 0.0, GainMode::TimeVarying)
+                },
+                model.n_gyros,
+                model.dt_s,
+            );
+            filter.reset_from_model(&model).unwrap();
+            let mut worst = 0.0f64;
+            for (z, want) in readings.iter().zip(&expected) {
+                let got = filter.step(&frame(z), model.dt_s).rate_dps;
+                worst = worst.max((got - want).abs() / want.abs().max(1.0));
+            }
+            assert_eq!(filter.algorithm().0, algorithm);
+            assert!(
+                worst <= 1e-9,
+                "{file}, {algorithm:?}: largest relative difference {worst:e}"
+            );
+        }
     }
-    assert!(worst <= 1e-9, "largest relative difference {worst:e}");
 }
 
 /// Run the time-varying filter on zero data until its gain stops changing; the result equals

@@ -61,6 +61,15 @@ enum Kernel {
         /// Uniform correlation of noise and drift.
         #[arg(long, default_value_t = -0.01, allow_hyphen_values = true)]
         rho: f64,
+        /// Use the calibration's empirical correlation instead of `rho`.
+        #[arg(long)]
+        empirical: bool,
+        /// One noise level for every gyro (the calibration's root mean square sigma).
+        #[arg(long)]
+        pooled: bool,
+        /// The time-varying algorithm: auto, dense or structured.
+        #[arg(long, default_value = "auto")]
+        algorithm: String,
         /// Simulator seed.
         #[arg(long, default_value_t = 7)]
         seed: u64,
@@ -160,9 +169,29 @@ fn main() -> anyhow::Result<()> {
             n,
             frames,
             rho,
+            empirical,
+            pooled,
+            algorithm,
             seed,
             out,
-        } => kalman_case(n, frames, rho, seed, &out)?,
+        } => {
+            // The published filter, as filterpy runs it: no fault monitor.
+            let mut config = raig_filters::KalmanFilterConfig::uniform(rho);
+            config.faults.enabled = false;
+            if empirical {
+                config.correlation = raig_filters::CorrelationSpec::Empirical;
+            }
+            if pooled {
+                config.noise_level = raig_filters::NoiseLevel::Pooled;
+            }
+            config.algorithm = match algorithm.as_str() {
+                "auto" => raig_filters::KalmanAlgorithm::Auto,
+                "dense" => raig_filters::KalmanAlgorithm::Dense,
+                "structured" => raig_filters::KalmanAlgorithm::Structured,
+                other => anyhow::bail!("--algorithm {other}: expected auto, dense or structured"),
+            };
+            kalman_case(n, frames, &config, seed, &out)?
+        }
         Kernel::HmmDense {
             states,
             frames,
@@ -172,10 +201,16 @@ fn main() -> anyhow::Result<()> {
     Ok(())
 }
 
-fn kalman_case(n: usize, frames: usize, rho: f64, seed: u64, out: &PathBuf) -> anyhow::Result<()> {
+fn kalman_case(
+    n: usize,
+    frames: usize,
+    config: &raig_filters::KalmanFilterConfig,
+    seed: u64,
+    out: &PathBuf,
+) -> anyhow::Result<()> {
     use raig_core::config::BuildContext;
     use raig_core::{RateFilter, Seconds};
-    use raig_filters::{Calibration, CalibrationReference, KalmanFilter, KalmanFilterConfig};
+    use raig_filters::{Calibration, CalibrationReference, KalmanFilter};
 
     let mut sim = raig_io::sim::SimConfig::preset("paper-servo")?;
     sim.n_gyros = n;
@@ -190,10 +225,12 @@ fn kalman_case(n: usize, frames: usize, rho: f64, seed: u64, out: &PathBuf) -> a
         CalibrationReference::Truth,
     )?;
     let context = BuildContext::new(n, dt);
-    let params = KalmanFilterConfig::uniform(rho).params(&context)?;
+    let params = config.params(&context)?;
     let mut filter = KalmanFilter::new(params, n, dt);
     filter.reset(&calibration.initial)?;
     let model = filter.model().context("a model after reset")?.clone();
+    let (algorithm, dense_reason) = filter.algorithm();
+    let dense_reason = dense_reason.map(str::to_string);
     let mut readings = Vec::with_capacity(frames);
     let mut rates = Vec::with_capacity(frames);
     let start = Instant::now();
@@ -207,7 +244,9 @@ fn kalman_case(n: usize, frames: usize, rho: f64, seed: u64, out: &PathBuf) -> a
     }
     let case = serde_json::json!({
         "model": model,
-        "rho": rho,
+        "config": config,
+        "algorithm": algorithm.as_str(),
+        "dense_reason": dense_reason,
         "readings": readings,
         "raig_rates": rates,
         "raig_seconds_per_step": seconds_per_step,

@@ -30,6 +30,46 @@ pub struct ExperimentOutput {
     pub wall_s: f64,
     /// Cases run.
     pub cases: usize,
+    /// Which algorithm ran each time-varying Kalman filter (one line per such filter).
+    pub algorithms: Vec<String>,
+}
+
+/// One line per filter whose runs report the Kalman diagnostic `structured`: in how many runs
+/// the structured O(n) recursion ran throughout, went dense after a fault exclusion
+/// (`dense_from_step`), or ran dense (a model without the structure).
+pub fn algorithm_notes(rows: &[ResultRow], labels: &[String]) -> Vec<String> {
+    let mut notes = Vec::new();
+    for label in labels {
+        let runs: Vec<&ResultRow> = rows.iter().filter(|r| &r.filter == label).collect();
+        let flags: Vec<(bool, bool)> = runs
+            .iter()
+            .filter_map(|r| {
+                let structured = *r.diagnostics.get("structured")? == 1.0;
+                Some((structured, r.diagnostics.contains_key("dense_from_step")))
+            })
+            .collect();
+        if flags.is_empty() {
+            continue;
+        }
+        let count = |want: (bool, bool)| flags.iter().filter(|f| **f == want).count();
+        let mut text = format!(
+            "`{label}`: time-varying Kalman filter, structured O(n) recursion in {} of {} runs",
+            count((true, false)),
+            runs.len()
+        );
+        let switched = count((true, true));
+        if switched > 0 {
+            text.push_str(&format!(", dense after a fault exclusion in {switched}"));
+        }
+        let dense = count((false, false)) + count((false, true));
+        if dense > 0 {
+            text.push_str(&format!(
+                ", dense Joseph form in {dense} (the model has no structured form)"
+            ));
+        }
+        notes.push(text);
+    }
+    notes
 }
 
 /// A Markdown table: the header row, its rule, then one row per record (the one writer of
@@ -103,6 +143,7 @@ impl Experiment {
         let summary = summarise(&rows, &labels, ns, &self.baseline());
         let claims = check_claims(&self.file.claims, ns, &rows);
         figures.push(self.write_figure(&summary, &labels)?);
+        let algorithms = algorithm_notes(&rows, &labels);
         let output = ExperimentOutput {
             name: self.file.name.clone(),
             title: self.file.title.clone(),
@@ -111,6 +152,7 @@ impl Experiment {
             figures,
             wall_s,
             cases: rows.len(),
+            algorithms,
         };
         self.write_summary(&output)?;
         self.write_report(&output)?;
@@ -226,6 +268,12 @@ impl Experiment {
             ],
             &rows,
         ));
+        if !output.algorithms.is_empty() {
+            md.push('\n');
+            for line in &output.algorithms {
+                md.push_str(&format!("- {line}.\n"));
+            }
+        }
         if !output.claims.is_empty() {
             let rows: Vec<Vec<String>> =
                 output.claims.iter().map(|c| claim_cells(&[], c)).collect();
