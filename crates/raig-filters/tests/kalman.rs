@@ -414,7 +414,7 @@ fn overrides_reach_nested_keys_and_refuse_ambiguity() {
 
 #[path = "support/structured_vs_dense.rs"]
 mod structured_vs_dense;
-use structured_vs_dense::structured_vs_dense;
+use structured_vs_dense::{kalman_from_toml, structured_vs_dense};
 
 /// Readings of a turning array: a sinusoidal rate, the biases of [`identical_gyros`] and
 /// white noise.
@@ -510,13 +510,9 @@ fn structured_is_exact_where_the_dense_form_loses_digits() {
         .sum();
     let exact = weighted / (1.0 / p_rate + n as f64 / (p_bias + sigma2));
     let mut errors = Vec::new();
+    let config = "p_bias_dps2 = 1e-4\nnoise_level = \"pooled\"\nq_bias = 1e-6\nq_rate = 100.0\nfaults = { enabled = false }";
     for algorithm in [KalmanAlgorithm::Dense, KalmanAlgorithm::Structured] {
-        let config = "p_bias_dps2 = 1e-4\nnoise_level = \"pooled\"\nq_bias = 1e-6\nq_rate = 100.0";
-        let mut config: KalmanFilterConfig = toml::from_str(config).unwrap();
-        config.algorithm = algorithm;
-        let params = config.params(&BuildContext::new(n, dt)).unwrap();
-        let mut filter = KalmanFilter::new(params, n, dt);
-        filter.reset(&init).unwrap();
+        let mut filter = kalman_from_toml(config, algorithm, &init);
         let rate = filter.step(&frame(&readings[0]), dt).rate_dps;
         errors.push((rate - exact).abs() / exact.abs());
     }
@@ -555,15 +551,8 @@ fn symmetric_psd(p: &faer::Mat<f64>, symmetry: f64) -> bool {
 #[test]
 fn covariances_stay_positive_semi_definite_over_ten_million_steps() {
     for (n, with_dense) in [(2usize, true), (72, false)] {
-        let config = "noise_level = \"pooled\"\ncorrelation = { type = \"uniform\", rho = -0.01 }";
-        let make = |algorithm| {
-            let mut config: KalmanFilterConfig = toml::from_str(config).unwrap();
-            config.algorithm = algorithm;
-            let params = config.params(&BuildContext::new(n, 0.01)).unwrap();
-            let mut filter = KalmanFilter::new(params, n, 0.01);
-            filter.reset(&identical_gyros(n)).unwrap();
-            filter
-        };
+        let config = "noise_level = \"pooled\"\ncorrelation = { type = \"uniform\", rho = -0.01 }\nfaults = { enabled = false }";
+        let make = |algorithm| kalman_from_toml(config, algorithm, &identical_gyros(n));
         let mut structured = make(KalmanAlgorithm::Structured);
         let mut dense = with_dense.then(|| make(KalmanAlgorithm::Dense));
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
@@ -698,16 +687,9 @@ fn a_left_out_gyro_switches_the_structured_run_to_dense() {
     }
     let config =
         "p_rate = 1.0\nnoise_level = \"pooled\"\ncorrelation = { type = \"uniform\", rho = -0.01 }";
-    let make = |algorithm| {
-        let mut config: KalmanFilterConfig = toml::from_str(config).unwrap();
-        config.algorithm = algorithm;
-        let params = config.params(&BuildContext::new(n, 0.01)).unwrap();
-        let mut filter = KalmanFilter::new(params, n, 0.01)
-            .with_faults(raig_filters::FaultMonitor::new(config.faults.clone(), None));
-        filter.reset(&identical_gyros(n)).unwrap();
-        filter
-    };
-    let (mut dense, mut auto) = (make(KalmanAlgorithm::Dense), make(KalmanAlgorithm::Auto));
+    let init = identical_gyros(n);
+    let mut dense = kalman_from_toml(config, KalmanAlgorithm::Dense, &init);
+    let mut auto = kalman_from_toml(config, KalmanAlgorithm::Auto, &init);
     let mut worst = 0.0f64;
     for z in &readings {
         let a = dense.step(&frame(z), 0.01).rate_dps;

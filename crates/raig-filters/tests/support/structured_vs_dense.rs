@@ -18,7 +18,28 @@ pub struct Agreement {
     pub steps: usize,
 }
 
-/// Run the Kalman filter of `config_toml` (the keys of a `type = "kalman"` table, without `type` and `algorithm`) with
+/// The Kalman filter of `config_toml` (the keys of a `type = "kalman"` table, without `type`)
+/// with `algorithm`, reset to `init` (its fault monitor as the config says).
+pub fn kalman_from_toml(
+    config_toml: &str,
+    algorithm: KalmanAlgorithm,
+    init: &InitialConditions,
+) -> KalmanFilter {
+    let n = init.n_gyros();
+    let mut config: KalmanFilterConfig =
+        toml::from_str(config_toml).expect("a kalman config table");
+    config.validate().expect("a valid config");
+    config.algorithm = algorithm;
+    let params = config
+        .params(&BuildContext::new(n, init.sample_period_s))
+        .expect("valid parameters");
+    let mut filter = KalmanFilter::new(params, n, init.sample_period_s)
+        .with_faults(raig_filters::FaultMonitor::new(config.faults.clone(), None));
+    filter.reset(init).expect("the filter starts");
+    filter
+}
+
+/// Run the Kalman filter of `config_toml` (the keys of a `type = "kalman"` table, without `type`, `algorithm` and `faults`) with
 /// `algorithm = "dense"` and `"structured"` side by side over `readings` (one `Vec` of rates
 /// per frame, steps of `dt_s`, every third one 1.5 times longer) and compare them at every
 /// step. Panics if the structured algorithm refuses the model.
@@ -28,20 +49,11 @@ pub fn structured_vs_dense(
     readings: &[Vec<f64>],
     dt_s: f64,
 ) -> Agreement {
-    let n = init.n_gyros();
-    let context = BuildContext::new(n, init.sample_period_s);
-    let make = |algorithm: KalmanAlgorithm| {
-        let mut config: KalmanFilterConfig =
-            toml::from_str(config_toml).expect("a kalman config table");
-        config.validate().expect("a valid config");
-        config.algorithm = algorithm;
-        let params = config.params(&context).expect("valid parameters");
-        let mut filter = KalmanFilter::new(params, n, init.sample_period_s);
-        filter.reset(init).expect("the filter starts");
-        filter
-    };
-    let mut dense = make(KalmanAlgorithm::Dense);
-    let mut structured = make(KalmanAlgorithm::Structured);
+    // The algorithms alone: no fault monitor (a left-out gyro sends a structured run dense,
+    // which `a_left_out_gyro_switches_the_structured_run_to_dense` checks).
+    let config_toml = format!("{config_toml}\nfaults = {{ enabled = false }}");
+    let mut dense = kalman_from_toml(&config_toml, KalmanAlgorithm::Dense, init);
+    let mut structured = kalman_from_toml(&config_toml, KalmanAlgorithm::Structured, init);
     assert_eq!(dense.algorithm().0, KalmanAlgorithm::Dense);
     assert_eq!(structured.algorithm().0, KalmanAlgorithm::Structured);
     let mut agreement = Agreement::default();
