@@ -284,6 +284,19 @@ pub fn output_columns(output: &FilterOutput) -> (Vec<&'static str>, Vec<&[f64]>)
     (names, columns)
 }
 
+/// Which algorithm a time-varying Kalman filter ran (from its diagnostics `structured` and
+/// `dense_from_step`), or `None` for other filters.
+pub fn kalman_algorithm_line(diagnostics: &raig_core::FilterDiagnostics) -> Option<String> {
+    let structured = *diagnostics.get("structured")? == 1.0;
+    Some(match (structured, diagnostics.get("dense_from_step")) {
+        (true, None) => "the structured O(n) algorithm ran throughout".to_string(),
+        (true, Some(k)) => format!(
+            "the structured O(n) algorithm ran until step {k}, then the dense Joseph form (the fault monitor left a gyro out)"
+        ),
+        (false, _) => "the dense Joseph form ran: the model has no structured form (for identical gyros set noise_level = \"pooled\" or sigma_dps, with one correlation for noise and drift)".to_string(),
+    })
+}
+
 /// One line per gyro the fault monitor left out at some point (from a filter's diagnostics,
 /// see [`raig_filters::FaultMonitor::add_diagnostics`]), naming it by `gyro_names`: the
 /// fraction of frames excluded and saturated and the first and last fault times.

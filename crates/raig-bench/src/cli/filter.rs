@@ -142,6 +142,9 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
     for line in fault_summary(&fused.output.diagnostics, recording.gyro_names()) {
         eprintln!("faults: {line}");
     }
+    if let Some(line) = raig_bench::fuse::kalman_algorithm_line(&fused.output.diagnostics) {
+        eprintln!("kalman: {line}");
+    }
     if let Some(e) = log_error {
         anyhow::bail!(e);
     }
