@@ -651,14 +651,14 @@ fn structured_kalman_equals_dense_on_real_and_simulated_calibrations() {
 }
 
 /// `raig filter` says which Kalman algorithm ran: dense for the MIMU4444's per-gyro noise
-/// levels, structured with `noise_level = "pooled"` (until the fault monitor leaves a gyro out
-/// in the violent motion at the end), and the two headings differ only by the model.
+/// levels, structured with `noise_level = "pooled"` (until the fault monitor leaves a gyro out),
+/// and `algorithm = "structured"` with per-gyro levels is refused, naming `noise_level`.
 #[test]
 fn raig_filter_says_which_kalman_algorithm_ran() {
     let dir = temp_dir("kalman_algorithm");
     let m = mimu(1);
-    let run = |extra: &[&str], name: &str| {
-        let out = dir.join(name);
+    let out = dir.join("kalman.csv");
+    let run = |set: Option<&str>| {
         let mut args = vec![
             "filter",
             m.to_str().unwrap(),
@@ -673,35 +673,20 @@ fn raig_filter_says_which_kalman_algorithm_ran() {
             "-o",
             out.to_str().unwrap(),
         ];
-        args.extend_from_slice(extra);
+        args.extend(set.map(|s| ["--set", s]).iter().flatten());
         let (ok, _, stderr) = raig(&args);
-        assert!(ok, "{stderr}");
-        stderr
+        (ok, stderr)
     };
-    let dense = run(&[], "dense.csv");
+    let (ok, dense) = run(None);
     assert!(
-        dense.contains("kalman: the dense Joseph form ran"),
+        ok && dense.contains("kalman: the dense Joseph form ran"),
         "{dense}"
     );
-    let pooled = run(&["--set", "noise_level=\"pooled\""], "pooled.csv");
+    let (ok, pooled) = run(Some("noise_level=\"pooled\""));
     assert!(
-        pooled.contains("kalman: the structured O(n) algorithm ran"),
+        ok && pooled.contains("kalman: the structured O(n) algorithm ran"),
         "{pooled}"
     );
-    let refused = raig(&[
-        "filter",
-        m.to_str().unwrap(),
-        "--gyros",
-        "imu*_gz",
-        "--scale",
-        "0.06097561",
-        "--filter",
-        "kalman",
-        "--set",
-        "algorithm=\"structured\"",
-        "-o",
-        dir.join("refused.csv").to_str().unwrap(),
-    ]);
-    assert!(!refused.0);
-    assert!(refused.2.contains("noise_level"), "{}", refused.2);
+    let (ok, refused) = run(Some("algorithm=\"structured\""));
+    assert!(!ok && refused.contains("noise_level"), "{refused}");
 }
