@@ -6,7 +6,7 @@ use raig_core::config::FilterConfig;
 use raig_core::{FilterDiagnostics, RateSampling, Recording};
 use raig_filters::{Calibration, CalibrationError, CalibrationReference, run_filter_range};
 
-use crate::fuse::build_calibrated;
+use crate::fuse::{build_in_range, sensor_range};
 use rand::RngExt;
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
@@ -261,9 +261,11 @@ pub fn run_case_group(
     let calibration = Calibration::from_segment(&part, 0..offset, CalibrationReference::Truth)?;
     // Heading 0 at the run's first frame, as `raig filter --after-calibration` on `part`.
     let truth_change = truth_heading[start + period - 1] - truth_heading[start];
+    // The sensor range is read off once for all the filters compared (a pass over the part).
+    let (full_scale, range) = sensor_range(&part, None);
     let mut results = Vec::with_capacity(configs.len());
     for config in configs {
-        let (mut filter, _) = build_calibrated(*config, &part, &calibration, None)?;
+        let mut filter = build_in_range(*config, part.n_gyros(), &calibration, full_scale, range)?;
         let output = run_filter_range(
             &mut filter,
             &part,

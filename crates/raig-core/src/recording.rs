@@ -346,25 +346,24 @@ impl Recording {
     /// three times in all (a free-running noisy sensor repeats its extreme value with vanishing
     /// probability; a saturated one sits on it). `None` otherwise.
     pub fn clipping_level_dps(&self) -> Option<f64> {
-        let top = self.max_abs_rate_dps()?;
-        if top == 0.0 {
-            return None;
-        }
+        // One pass: the running maximum, how often it was reached, and whether one gyro held
+        // it on consecutive frames (a new maximum restarts the count: the gyro's previous
+        // reading was below it).
         let n = self.n_gyros();
-        let at_top = |k: usize, g: usize| self.rates_dps[k * n + g].abs() == top;
-        let mut count = 0usize;
-        let mut plateau = false;
-        for k in 0..self.len() {
-            for g in 0..n {
-                if at_top(k, g) {
-                    count += 1;
-                    if k > 0 && at_top(k - 1, g) {
-                        plateau = true;
-                    }
-                }
+        let (mut top, mut count, mut plateau) = (0.0f64, 0usize, false);
+        for (index, r) in self.rates_dps.iter().enumerate() {
+            let a = r.abs();
+            if !a.is_finite() || a < top {
+                continue;
+            }
+            if a > top {
+                (top, count, plateau) = (a, 1, false);
+            } else {
+                count += 1;
+                plateau |= index >= n && self.rates_dps[index - n].abs() == top;
             }
         }
-        (plateau && count >= 3).then_some(top)
+        (top > 0.0 && plateau && count >= 3).then_some(top)
     }
 
     /// The nominal sample rate, Hz (the inverse of [`Recording::sample_period_s`]).
@@ -527,5 +526,35 @@ mod tests {
         assert!(rec.select_gyros(&[5]).is_err());
         assert!(rec.slice(0..9).is_err());
         assert_eq!(rec.len(), 1, "failed pushes leave the recording unchanged");
+    }
+
+    proptest::proptest! {
+        /// The one-pass clipping read-off agrees with its definition (the largest absolute
+        /// reading, held by one gyro on two consecutive frames and reached at least three
+        /// times), on readings drawn from a few levels so that ties and plateaus are common.
+        #[test]
+        fn clipping_level_follows_its_definition(
+            n in 1usize..4,
+            levels in proptest::collection::vec(-3i32..=3, 1..40),
+        ) {
+            let mut rec = Recording::new(names(n), Metadata::default()).unwrap();
+            for (k, frame) in levels.chunks_exact(n).enumerate() {
+                let rates: Vec<f64> = frame.iter().map(|l| *l as f64 * 0.5).collect();
+                rec.push_frame(k as f64 * 0.01, &rates, None, None).unwrap();
+            }
+            let abs = |k: usize, g: usize| rec.frame(k).rates_dps[g].abs();
+            let top = (0..rec.len())
+                .flat_map(|k| (0..n).map(move |g| (k, g)))
+                .map(|(k, g)| abs(k, g))
+                .fold(0.0f64, f64::max);
+            let count = (0..rec.len())
+                .flat_map(|k| (0..n).map(move |g| (k, g)))
+                .filter(|&(k, g)| abs(k, g) == top)
+                .count();
+            let plateau = (1..rec.len())
+                .any(|k| (0..n).any(|g| abs(k, g) == top && abs(k - 1, g) == top));
+            let expected = (top > 0.0 && plateau && count >= 3).then_some(top);
+            proptest::prop_assert_eq!(rec.clipping_level_dps(), expected);
+        }
     }
 }

@@ -197,6 +197,8 @@ pub struct FaultMonitor {
     spread_dps: f64,
     time_s: f64,
     started: bool,
+    constants_dt_s: f64,
+    constants: (f64, f64, f64),
     intervals: Vec<FaultInterval>,
     unlisted: u64,
     excluded_frames: Vec<u64>,
@@ -230,6 +232,8 @@ impl FaultMonitor {
             spread_dps: 0.0,
             time_s: 0.0,
             started: false,
+            constants_dt_s: f64::NAN,
+            constants: (0.0, 0.0, 0.0),
             intervals: Vec::new(),
             unlisted: 0,
             excluded_frames: Vec::new(),
@@ -374,7 +378,14 @@ impl FaultMonitor {
             // The filters as published: every gyro, every frame (saturation is only counted).
             self.active[..n].fill(true);
             self.usable[..n].fill(true);
-            let consensus = median(&mut self.scratch, rates_dps, biases_dps, |_| true);
+            let consensus = median(
+                &mut self.scratch,
+                rates_dps,
+                biases_dps,
+                |_| true,
+                self.previous_consensus_dps,
+            );
+            self.previous_consensus_dps = consensus;
             return self.finish(rates_dps, biases_dps, saturated, consensus);
         }
         // Frozen readings (bit-identical to the previous frame).
@@ -397,27 +408,22 @@ impl FaultMonitor {
                     frozen[i] >= stuck_time && open[i].is_some_and(|o| o.kind == FaultKind::Stuck);
                 !(saturated[i] || stuck)
             };
-            let c = median(&mut self.scratch, rates_dps, biases_dps, candidate);
+            let guess = self.previous_consensus_dps;
+            let c = median(&mut self.scratch, rates_dps, biases_dps, candidate, guess);
             if c.is_finite() {
                 c
             } else {
-                median(&mut self.scratch, rates_dps, biases_dps, |_| true)
+                median(&mut self.scratch, rates_dps, biases_dps, |_| true, guess)
             }
         };
         let m = self.usable.iter().filter(|u| **u).count().max(1) as f64;
-        let lambda = 1.0 - (-dt_s.max(0.0) / self.config.jump_time_s).exp();
-        let average_scale = (lambda / (2.0 - lambda)).sqrt();
+        let (lambda, average_scale, decay) = self.rates_for(dt_s);
         let acceleration = if self.previous_consensus_dps.is_finite() && dt_s > 0.0 {
             (consensus - self.previous_consensus_dps).abs() / dt_s
         } else {
             0.0
         };
         self.previous_consensus_dps = consensus;
-        let decay = if self.config.motion_memory_s > 0.0 {
-            (-dt_s.max(0.0) / self.config.motion_memory_s).exp()
-        } else {
-            0.0
-        };
         self.rate_envelope_dps = consensus.abs().max(self.rate_envelope_dps * decay);
         self.acceleration_envelope_dps2 = acceleration.max(self.acceleration_envelope_dps2 * decay);
         let spread = self.config.scale_factor_tolerance * self.rate_envelope_dps
@@ -487,6 +493,24 @@ impl FaultMonitor {
             }
         }
         self.finish(rates_dps, biases_dps, saturated, consensus)
+    }
+
+    /// The per-frame constants for a frame spacing of `dt_s` (kept for the last spacing seen:
+    /// a uniformly sampled array computes its exponentials once): the jump average's
+    /// smoothing factor, its noise scale `sqrt(lambda / (2 - lambda))`, and the motion
+    /// envelopes' decay.
+    fn rates_for(&mut self, dt_s: f64) -> (f64, f64, f64) {
+        if dt_s.to_bits() != self.constants_dt_s.to_bits() {
+            let lambda = 1.0 - (-dt_s.max(0.0) / self.config.jump_time_s).exp();
+            let decay = if self.config.motion_memory_s > 0.0 {
+                (-dt_s.max(0.0) / self.config.motion_memory_s).exp()
+            } else {
+                0.0
+            };
+            self.constants_dt_s = dt_s;
+            self.constants = (lambda, (lambda / (2.0 - lambda)).sqrt(), decay);
+        }
+        self.constants
     }
 
     fn finish(
@@ -623,8 +647,16 @@ impl FaultMonitor {
     }
 }
 
-/// Median of `z_i - b_i` over the gyros `keep` accepts (NaN when none).
-fn median(scratch: &mut [f64], rates: &[f64], biases: &[f64], keep: impl Fn(usize) -> bool) -> f64 {
+/// Median of `z_i - b_i` over the gyros `keep` accepts (NaN when none). `guess` is a value
+/// near it (the previous frame's consensus; NaN: none): when few readings lie between the two,
+/// [`median_near`] finds the median in one pass, else a selection does.
+fn median(
+    scratch: &mut [f64],
+    rates: &[f64],
+    biases: &[f64],
+    keep: impl Fn(usize) -> bool,
+    guess: f64,
+) -> f64 {
     let mut m = 0;
     for i in 0..rates.len() {
         let c = rates[i] - biases[i];
@@ -634,22 +666,98 @@ fn median(scratch: &mut [f64], rates: &[f64], biases: &[f64], keep: impl Fn(usiz
         }
     }
     let values = &mut scratch[..m];
-    match m {
-        0 => f64::NAN,
-        _ => {
-            let (_, upper, _) = values.select_nth_unstable_by(m / 2, f64::total_cmp);
-            let upper = *upper;
-            if m % 2 == 1 {
-                upper
-            } else {
-                let lower = values[..m / 2]
-                    .iter()
-                    .copied()
-                    .fold(f64::NEG_INFINITY, f64::max);
-                0.5 * (lower + upper)
+    if m == 0 {
+        return f64::NAN;
+    }
+    if let Some(median) = median_near(values, guess) {
+        return median;
+    }
+    let (_, upper, _) = values.select_nth_unstable_by(m / 2, f64::total_cmp);
+    let upper = *upper;
+    if m % 2 == 1 {
+        upper
+    } else {
+        let lower = values[..m / 2]
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
+        0.5 * (lower + upper)
+    }
+}
+
+/// How many ranks the median may lie from `guess` for [`median_near`] to find it.
+const NEAR_RANKS: usize = 16;
+
+/// The median of the finite, non-empty `values` (the upper middle one for an odd count, the
+/// mean of the two middle ones for an even count: what a selection gives), found from a value
+/// `guess` near it: count the values below `guess`; the middle ranks are then the few smallest
+/// values at or above it, or the few largest below it, which one pass keeps in a short sorted
+/// buffer. `None` when `guess` is not finite or more than [`NEAR_RANKS`] ranks from the median.
+fn median_near(values: &[f64], guess: f64) -> Option<f64> {
+    if !guess.is_finite() {
+        return None;
+    }
+    let m = values.len();
+    let below = values.iter().filter(|v| **v < guess).count();
+    let upper_rank = m / 2;
+    let lower_rank = if m.is_multiple_of(2) {
+        upper_rank - 1
+    } else {
+        upper_rank
+    };
+    let (lower, upper) = if below <= lower_rank {
+        // Both middle ranks among the values >= guess, ascending.
+        let last = upper_rank - below;
+        if last >= NEAR_RANKS {
+            return None;
+        }
+        let mut smallest = [f64::INFINITY; NEAR_RANKS];
+        for &v in values {
+            if v >= guess && v < smallest[last] {
+                let mut j = last;
+                while j > 0 && smallest[j - 1] > v {
+                    smallest[j] = smallest[j - 1];
+                    j -= 1;
+                }
+                smallest[j] = v;
             }
         }
-    }
+        (smallest[lower_rank - below], smallest[last])
+    } else if below > upper_rank {
+        // Both middle ranks among the values < guess, descending.
+        let last = below - 1 - lower_rank;
+        if last >= NEAR_RANKS {
+            return None;
+        }
+        let mut largest = [f64::NEG_INFINITY; NEAR_RANKS];
+        for &v in values {
+            if v < guess && v > largest[last] {
+                let mut j = last;
+                while j > 0 && largest[j - 1] < v {
+                    largest[j] = largest[j - 1];
+                    j -= 1;
+                }
+                largest[j] = v;
+            }
+        }
+        (largest[last], largest[below - 1 - upper_rank])
+    } else {
+        // An even count split at guess: the largest below it and the smallest above.
+        let (mut lower, mut upper) = (f64::NEG_INFINITY, f64::INFINITY);
+        for &v in values {
+            if v < guess {
+                lower = lower.max(v);
+            } else {
+                upper = upper.min(v);
+            }
+        }
+        (lower, upper)
+    };
+    Some(if m % 2 == 1 {
+        upper
+    } else {
+        0.5 * (lower + upper)
+    })
 }
 
 #[cfg(test)]
@@ -703,5 +811,53 @@ mod tests {
                 .to_string()
                 .contains("false_alarm")
         );
+    }
+
+    /// The median by sorting: the definition [`median`] must match bit for bit.
+    fn sorted_median(values: &[f64]) -> f64 {
+        let mut v = values.to_vec();
+        v.sort_by(f64::total_cmp);
+        let m = v.len();
+        if m % 2 == 1 {
+            v[m / 2]
+        } else {
+            0.5 * (v[m / 2 - 1] + v[m / 2])
+        }
+    }
+
+    proptest::proptest! {
+        /// The one-pass median from a guess equals the sorted median whenever it answers, and
+        /// `median` (guess or none) always does; readings come from a few levels (ties) plus
+        /// jitter, guesses from anywhere around them.
+        #[test]
+        fn median_from_a_guess_is_exact(
+            levels in proptest::collection::vec((-4i32..=4, 0u8..3), 1..90),
+            guess_level in -50i32..=50,
+        ) {
+            let values: Vec<f64> = levels
+                .iter()
+                .map(|(l, j)| *l as f64 * 0.25 + *j as f64 * 1e-3)
+                .collect();
+            let expected = sorted_median(&values);
+            let guess = guess_level as f64 * 0.1;
+            if let Some(near) = median_near(&values, guess) {
+                proptest::prop_assert_eq!(near.to_bits(), expected.to_bits());
+            }
+            let zeros = vec![0.0; values.len()];
+            let mut scratch = vec![0.0; values.len()];
+            for g in [guess, expected, f64::NAN] {
+                let got = median(&mut scratch, &values, &zeros, |_| true, g);
+                proptest::prop_assert_eq!(got.to_bits(), expected.to_bits());
+            }
+        }
+    }
+
+    #[test]
+    fn median_near_answers_close_to_the_median_and_declines_far_from_it() {
+        let values: Vec<f64> = (0..72).map(|i| i as f64).collect();
+        assert_eq!(median_near(&values, 36.5), Some(35.5));
+        assert_eq!(median_near(&values, 30.0), Some(35.5));
+        assert_eq!(median_near(&values, 0.0), None, "36 ranks away");
+        assert_eq!(median_near(&values, f64::NAN), None);
     }
 }
