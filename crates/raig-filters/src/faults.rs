@@ -378,14 +378,7 @@ impl FaultMonitor {
             // The filters as published: every gyro, every frame (saturation is only counted).
             self.active[..n].fill(true);
             self.usable[..n].fill(true);
-            let consensus = median(
-                &mut self.scratch,
-                rates_dps,
-                biases_dps,
-                |_| true,
-                self.previous_consensus_dps,
-            );
-            self.previous_consensus_dps = consensus;
+            let consensus = median(&mut self.scratch, rates_dps, biases_dps, |_| true);
             return self.finish(rates_dps, biases_dps, saturated, consensus);
         }
         // Frozen readings (bit-identical to the previous frame).
@@ -408,12 +401,11 @@ impl FaultMonitor {
                     frozen[i] >= stuck_time && open[i].is_some_and(|o| o.kind == FaultKind::Stuck);
                 !(saturated[i] || stuck)
             };
-            let guess = self.previous_consensus_dps;
-            let c = median(&mut self.scratch, rates_dps, biases_dps, candidate, guess);
+            let c = median(&mut self.scratch, rates_dps, biases_dps, candidate);
             if c.is_finite() {
                 c
             } else {
-                median(&mut self.scratch, rates_dps, biases_dps, |_| true, guess)
+                median(&mut self.scratch, rates_dps, biases_dps, |_| true)
             }
         };
         let m = self.usable.iter().filter(|u| **u).count().max(1) as f64;
@@ -647,16 +639,8 @@ impl FaultMonitor {
     }
 }
 
-/// Median of `z_i - b_i` over the gyros `keep` accepts (NaN when none). `guess` is a value
-/// near it (the previous frame's consensus; NaN: none): when few readings lie between the two,
-/// [`median_near`] finds the median in one pass, else a selection does.
-fn median(
-    scratch: &mut [f64],
-    rates: &[f64],
-    biases: &[f64],
-    keep: impl Fn(usize) -> bool,
-    guess: f64,
-) -> f64 {
+/// Median of `z_i - b_i` over the gyros `keep` accepts (NaN when none).
+fn median(scratch: &mut [f64], rates: &[f64], biases: &[f64], keep: impl Fn(usize) -> bool) -> f64 {
     let mut m = 0;
     for i in 0..rates.len() {
         let c = rates[i] - biases[i];
@@ -669,9 +653,6 @@ fn median(
     if m == 0 {
         return f64::NAN;
     }
-    if let Some(median) = median_near(values, guess) {
-        return median;
-    }
     let (_, upper, _) = values.select_nth_unstable_by(m / 2, f64::total_cmp);
     let upper = *upper;
     if m % 2 == 1 {
@@ -683,81 +664,6 @@ fn median(
             .fold(f64::NEG_INFINITY, f64::max);
         0.5 * (lower + upper)
     }
-}
-
-/// How many ranks the median may lie from `guess` for [`median_near`] to find it.
-const NEAR_RANKS: usize = 16;
-
-/// The median of the finite, non-empty `values` (the upper middle one for an odd count, the
-/// mean of the two middle ones for an even count: what a selection gives), found from a value
-/// `guess` near it: count the values below `guess`; the middle ranks are then the few smallest
-/// values at or above it, or the few largest below it, which one pass keeps in a short sorted
-/// buffer. `None` when `guess` is not finite or more than [`NEAR_RANKS`] ranks from the median.
-fn median_near(values: &[f64], guess: f64) -> Option<f64> {
-    if !guess.is_finite() {
-        return None;
-    }
-    let m = values.len();
-    let below = values.iter().filter(|v| **v < guess).count();
-    let upper_rank = m / 2;
-    let lower_rank = if m.is_multiple_of(2) {
-        upper_rank - 1
-    } else {
-        upper_rank
-    };
-    let (lower, upper) = if below <= lower_rank {
-        // Both middle ranks among the values >= guess, ascending.
-        let last = upper_rank - below;
-        if last >= NEAR_RANKS {
-            return None;
-        }
-        let mut smallest = [f64::INFINITY; NEAR_RANKS];
-        for &v in values {
-            if v >= guess && v < smallest[last] {
-                let mut j = last;
-                while j > 0 && smallest[j - 1] > v {
-                    smallest[j] = smallest[j - 1];
-                    j -= 1;
-                }
-                smallest[j] = v;
-            }
-        }
-        (smallest[lower_rank - below], smallest[last])
-    } else if below > upper_rank {
-        // Both middle ranks among the values < guess, descending.
-        let last = below - 1 - lower_rank;
-        if last >= NEAR_RANKS {
-            return None;
-        }
-        let mut largest = [f64::NEG_INFINITY; NEAR_RANKS];
-        for &v in values {
-            if v < guess && v > largest[last] {
-                let mut j = last;
-                while j > 0 && largest[j - 1] < v {
-                    largest[j] = largest[j - 1];
-                    j -= 1;
-                }
-                largest[j] = v;
-            }
-        }
-        (largest[last], largest[below - 1 - upper_rank])
-    } else {
-        // An even count split at guess: the largest below it and the smallest above.
-        let (mut lower, mut upper) = (f64::NEG_INFINITY, f64::INFINITY);
-        for &v in values {
-            if v < guess {
-                lower = lower.max(v);
-            } else {
-                upper = upper.min(v);
-            }
-        }
-        (lower, upper)
-    };
-    Some(if m % 2 == 1 {
-        upper
-    } else {
-        0.5 * (lower + upper)
-    })
 }
 
 #[cfg(test)]
@@ -826,38 +732,20 @@ mod tests {
     }
 
     proptest::proptest! {
-        /// The one-pass median from a guess equals the sorted median whenever it answers, and
-        /// `median` (guess or none) always does; readings come from a few levels (ties) plus
-        /// jitter, guesses from anywhere around them.
+        /// The selection median equals the sorted median bit for bit, for odd and even counts,
+        /// on readings from a few levels (ties) plus jitter.
         #[test]
-        fn median_from_a_guess_is_exact(
+        fn median_is_the_sorted_median(
             levels in proptest::collection::vec((-4i32..=4, 0u8..3), 1..90),
-            guess_level in -50i32..=50,
         ) {
             let values: Vec<f64> = levels
                 .iter()
                 .map(|(l, j)| *l as f64 * 0.25 + *j as f64 * 1e-3)
                 .collect();
-            let expected = sorted_median(&values);
-            let guess = guess_level as f64 * 0.1;
-            if let Some(near) = median_near(&values, guess) {
-                proptest::prop_assert_eq!(near.to_bits(), expected.to_bits());
-            }
             let zeros = vec![0.0; values.len()];
             let mut scratch = vec![0.0; values.len()];
-            for g in [guess, expected, f64::NAN] {
-                let got = median(&mut scratch, &values, &zeros, |_| true, g);
-                proptest::prop_assert_eq!(got.to_bits(), expected.to_bits());
-            }
+            let got = median(&mut scratch, &values, &zeros, |_| true);
+            proptest::prop_assert_eq!(got.to_bits(), sorted_median(&values).to_bits());
         }
-    }
-
-    #[test]
-    fn median_near_answers_close_to_the_median_and_declines_far_from_it() {
-        let values: Vec<f64> = (0..72).map(|i| i as f64).collect();
-        assert_eq!(median_near(&values, 36.5), Some(35.5));
-        assert_eq!(median_near(&values, 30.0), Some(35.5));
-        assert_eq!(median_near(&values, 0.0), None, "36 ranks away");
-        assert_eq!(median_near(&values, f64::NAN), None);
     }
 }

@@ -180,8 +180,7 @@ impl LearnedMotion {
     }
 
     fn bin(&self, x: f64) -> Option<usize> {
-        let b = ((x - self.min_dps) / self.bin_dps).floor();
-        (b >= 0.0 && (b as usize) < self.bins).then_some(b as usize)
+        self.bin_of_key(self.bin_key(x))
     }
 
     /// Log transition probability from rate `from_dps` to rate `to_dps` on the model's grid
@@ -320,8 +319,9 @@ impl MotionModel for LearnedMotion {
     }
 
     /// The prior's mass is first gathered per coarse bin of x_{t-1} (a window of 128 states
-    /// touches one to three bins), so a step costs O(window x bins touched), at most
-    /// O(window^2).
+    /// touches one to three bins), and the prediction is computed once per coarse bin of x_t
+    /// (every fine state of a bin has the same density), so a step costs O(window + bins of
+    /// x_{t-1} x bins of x_t touched), at most O(window^2).
     fn propagate(
         &self,
         grid: &RateGrid,
@@ -350,49 +350,97 @@ impl MotionModel for LearnedMotion {
         let mass = &mut scratch[..=r1 - r0];
         mass.fill(0.0);
         let mut still = 0.0;
-        for (k, p) in prior.iter().enumerate() {
-            if Some(from.start + k) == zero {
-                still += p;
-            } else if let Some(r) = self.bin(grid.rate_dps(from.start + k)) {
-                mass[r - r0] += p;
+        // The coarse bin is constant over runs of hundreds of fine states: gather run by run
+        // (in state order, so each bin's sum is the one a state-by-state loop makes).
+        let mut k = 0;
+        while k < prior.len() {
+            let (key, end) = self.bin_run(grid, from.start, k, prior.len());
+            let mut sum = 0.0;
+            for (i, p) in prior[k..end].iter().enumerate() {
+                if Some(from.start + k + i) == zero {
+                    still += p;
+                } else {
+                    sum += p;
+                }
             }
+            if let Some(r) = self.bin_of_key(key) {
+                mass[r - r0] += sum;
+            }
+            k = end;
         }
         let step = grid.step_dps();
         let zero_row = self.bin(0.0);
-        for (j, o) in out.iter_mut().enumerate() {
-            let index = to.start + j;
-            if Some(index) == zero {
-                *o = still * self.stay_zero
-                    + mass
-                        .iter()
-                        .enumerate()
-                        .map(|(i, m)| m * self.to_zero[r0 + i])
-                        .sum::<f64>();
-                continue;
-            }
-            match self.bin(grid.rate_dps(index)) {
+        // The mass that stops (enters the zero state) from the moving bins.
+        let to_zero_mass: f64 = mass
+            .iter()
+            .enumerate()
+            .map(|(i, m)| m * self.to_zero[r0 + i])
+            .sum();
+        // The mass leaving each coarse bin for a moving rate, and the still state's.
+        for (i, m) in mass.iter_mut().enumerate() {
+            *m *= 1.0 - self.to_zero[r0 + i];
+        }
+        let still_moving = still * (1.0 - self.stay_zero);
+        // Every fine state of one coarse bin has the same prediction: computed once per run.
+        let mut j = 0;
+        while j < out.len() {
+            let (key, end) = self.bin_run(grid, to.start, j, out.len());
+            let value = match self.bin_of_key(key) {
                 Some(c) => {
                     let mut v = 0.0;
                     for (i, m) in mass.iter().enumerate() {
-                        let r = r0 + i;
-                        v += m * (1.0 - self.to_zero[r]) * self.density[r * self.bins + c];
+                        v += m * self.density[(r0 + i) * self.bins + c];
                     }
                     if let Some(zr) = zero_row {
-                        v += still * (1.0 - self.stay_zero) * self.density[zr * self.bins + c];
+                        v += still_moving * self.density[zr * self.bins + c];
                     }
-                    *o = v * step;
+                    v * step
                 }
                 None => {
-                    let moving: f64 = mass
-                        .iter()
-                        .enumerate()
-                        .map(|(i, m)| m * (1.0 - self.to_zero[r0 + i]))
-                        .sum::<f64>()
-                        + still * (1.0 - self.stay_zero);
-                    *o = moving * 1e-12 / grid.len() as f64;
+                    let moving: f64 = mass.iter().sum::<f64>() + still_moving;
+                    moving * 1e-12 / grid.len() as f64
                 }
+            };
+            out[j..end].fill(value);
+            if let Some(z) = zero.filter(|z| (to.start + j..to.start + end).contains(z)) {
+                out[z - to.start] = still * self.stay_zero + to_zero_mass;
+            }
+            j = end;
+        }
+    }
+}
+
+impl LearnedMotion {
+    /// The unclamped coarse-bin coordinate of a rate, `floor((x - min) / bin)`: monotone in the
+    /// rate, a bin index when in `0..bins` ([`LearnedMotion::bin_of_key`]).
+    fn bin_key(&self, x_dps: f64) -> f64 {
+        ((x_dps - self.min_dps) / self.bin_dps).floor()
+    }
+
+    /// The bin of a coordinate from [`LearnedMotion::bin_key`] (`None`: outside the bins).
+    fn bin_of_key(&self, key: f64) -> Option<usize> {
+        (key >= 0.0 && (key as usize) < self.bins).then_some(key as usize)
+    }
+
+    /// The run of fine states `start + k .. start + end` (`end <= len`) that share state
+    /// `start + k`'s coarse bin, and that bin's coordinate. The coordinate is monotone in the
+    /// state, so the run ends where a bisection finds the first state with another one.
+    fn bin_run(&self, grid: &RateGrid, start: usize, k: usize, len: usize) -> (f64, usize) {
+        let key = self.bin_key(grid.rate_dps(start + k));
+        if self.bin_key(grid.rate_dps(start + len - 1)) == key {
+            return (key, len);
+        }
+        // bin_key(k) == key, bin_key(hi) != key.
+        let (mut lo, mut hi) = (k, len - 1);
+        while hi - lo > 1 {
+            let mid = lo + (hi - lo) / 2;
+            if self.bin_key(grid.rate_dps(start + mid)) == key {
+                lo = mid;
+            } else {
+                hi = mid;
             }
         }
+        (key, hi)
     }
 }
 
@@ -415,22 +463,32 @@ mod tests {
     fn fast_propagation_equals_the_direct_sum_and_rows_are_normalised() {
         let grid = RateGrid::default();
         let model = LearnedMotion::train(&servo_like_truth(), grid, 1.0, 2.0, "test").unwrap();
-        let from = grid.centred_span(grid.nearest_index(0.1).unwrap(), 128);
-        let to = grid.centred_span(grid.nearest_index(0.05).unwrap(), 128);
-        let prior: Vec<f64> = (0..128).map(|k| 1.0 + (k % 7) as f64).collect();
-        let mut fast = vec![0.0; 128];
-        let mut scratch = vec![0.0; model.scratch_len(128)];
-        model.propagate(&grid, from, &prior, to, &mut fast, &mut scratch);
-        for (j, f) in fast.iter().enumerate() {
-            let direct: f64 = prior
-                .iter()
-                .enumerate()
-                .map(|(k, p)| p * model.probability(&grid, from.start + k, to.start + j))
-                .sum();
-            assert!(
-                (f - direct).abs() <= 1e-12 * direct.abs().max(1e-300),
-                "state {j}: {f} vs {direct}"
-            );
+        // Windows holding the zero state, straddling coarse-bin edges (a wide one spans three
+        // bins), and reaching past the trained range.
+        for (from_dps, to_dps, len) in [
+            (0.1, 0.05, 128),
+            (-0.2, 0.3, 128),
+            (14.97, 15.02, 128),
+            (7.5, 8.0, 1024),
+            (29.9, 30.2, 256),
+        ] {
+            let from = grid.centred_span(grid.nearest_index(from_dps).unwrap(), len);
+            let to = grid.centred_span(grid.nearest_index(to_dps).unwrap(), len);
+            let prior: Vec<f64> = (0..len).map(|k| 1.0 + (k % 7) as f64).collect();
+            let mut fast = vec![0.0; len];
+            let mut scratch = vec![0.0; model.scratch_len(len)];
+            model.propagate(&grid, from, &prior, to, &mut fast, &mut scratch);
+            for (j, f) in fast.iter().enumerate() {
+                let direct: f64 = prior
+                    .iter()
+                    .enumerate()
+                    .map(|(k, p)| p * model.probability(&grid, from.start + k, to.start + j))
+                    .sum();
+                assert!(
+                    (f - direct).abs() <= 1e-12 * direct.abs().max(1e-300),
+                    "{from_dps} -> {to_dps}, state {j}: {f} vs {direct}"
+                );
+            }
         }
         // Rows sum to 1 over the grid (checked on the states of two rows).
         for from_dps in [0.0, 15.0] {
