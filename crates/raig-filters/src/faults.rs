@@ -165,7 +165,8 @@ pub struct FaultStep {
     /// Gyros at their full scale this frame.
     pub saturated: usize,
     /// The median of the bias-corrected readings of the gyros that are neither saturated nor
-    /// stuck (all gyros' when none is left), deg/s: what the residual test compares with.
+    /// stuck (all gyros' when none is left), deg/s: what the residual test compares with
+    /// (NaN when detection is off: there is no test, and the median is not computed).
     pub consensus_dps: f64,
     /// The mean of the bias-corrected readings of the gyros that are neither saturated nor
     /// stuck (all gyros' when none is left), deg/s: the rate to report when no gyro passes the
@@ -378,8 +379,7 @@ impl FaultMonitor {
             // The filters as published: every gyro, every frame (saturation is only counted).
             self.active[..n].fill(true);
             self.usable[..n].fill(true);
-            let consensus = median(&mut self.scratch, rates_dps, biases_dps, |_| true);
-            return self.finish(rates_dps, biases_dps, saturated, consensus);
+            return self.finish(rates_dps, biases_dps, saturated, f64::NAN);
         }
         // Frozen readings (bit-identical to the previous frame).
         for i in 0..n {
