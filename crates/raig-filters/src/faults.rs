@@ -334,22 +334,13 @@ impl FaultMonitor {
     }
 
     fn open_fault(&mut self, gyro: usize, kind: FaultKind) {
-        let interval = self.intervals.len();
-        if interval < MAX_LISTED_INTERVALS {
-            self.intervals.push(FaultInterval {
-                gyro,
-                kind,
-                start_s: self.time_s,
-                end_s: None,
-            });
-        } else {
-            self.unlisted += 1;
-        }
-        self.open[gyro] = Some(Open {
+        self.open[gyro] = Some(open_interval(
+            &mut self.intervals,
+            &mut self.unlisted,
+            gyro,
             kind,
-            interval,
-            clean_s: 0.0,
-        });
+            self.time_s,
+        ));
     }
 
     /// Decide which gyros this frame may use: `rates_dps` are the readings, `biases_dps` the
@@ -365,14 +356,17 @@ impl FaultMonitor {
             .full_scale_dps
             .map(|f| f * (1.0 - self.config.saturation_margin));
         let mut saturated = 0;
-        for i in 0..n {
-            let z = rates_dps[i];
+        for ((z, flag), frames) in rates_dps
+            .iter()
+            .zip(&mut self.saturated[..n])
+            .zip(&mut self.saturated_frames[..n])
+        {
             // NaN compares false: a non-finite reading counts as saturated.
             let sat = full_scale.is_some_and(|f| z.abs() >= f || z.is_nan());
-            self.saturated[i] = sat;
+            *flag = sat;
             if sat {
                 saturated += 1;
-                self.saturated_frames[i] += 1;
+                *frames += 1;
             }
         }
         if !self.config.enabled {
@@ -382,14 +376,17 @@ impl FaultMonitor {
             return self.finish(rates_dps, biases_dps, saturated, f64::NAN);
         }
         // Frozen readings (bit-identical to the previous frame).
-        for i in 0..n {
-            let z = rates_dps[i];
-            if z == self.last_reading[i] {
-                self.frozen_s[i] += dt_s;
+        for ((z, last), frozen) in rates_dps
+            .iter()
+            .zip(&mut self.last_reading[..n])
+            .zip(&mut self.frozen_s[..n])
+        {
+            if *z == *last {
+                *frozen += dt_s;
             } else {
-                self.frozen_s[i] = 0.0;
+                *frozen = 0.0;
             }
-            self.last_reading[i] = z;
+            *last = *z;
         }
         let stuck_time = self.config.stuck_time_s;
         let consensus = {
@@ -422,66 +419,89 @@ impl FaultMonitor {
             + self.config.time_skew_s * self.acceleration_envelope_dps2;
         self.spread_dps = spread;
         let residual_scale = (1.0 + std::f64::consts::FRAC_PI_2 / m).sqrt();
+        // Disjoint borrows of the per-gyro state, each sliced to n: no reloads, no index checks.
+        let (k, time_s) = (self.k, self.time_s);
+        let (jump_min, recover_time) = (self.config.jump_min_dps, self.config.recover_time_s);
+        let rates = &rates_dps[..n];
+        let biases = &biases_dps[..n];
+        let sigma = &self.sigma_dps[..n];
+        let saturated_now = &self.saturated[..n];
+        let frozen = &self.frozen_s[..n];
+        let average = &mut self.average_dps[..n];
+        let at_change = &mut self.consensus_at_change[..n];
+        let open = &mut self.open[..n];
+        let active = &mut self.active[..n];
+        let usable = &mut self.usable[..n];
+        let excluded_frames = &mut self.excluded_frames[..n];
+        let (intervals, unlisted) = (&mut self.intervals, &mut self.unlisted);
         for i in 0..n {
-            let c = rates_dps[i] - biases_dps[i];
-            let s = self.sigma_dps[i] * residual_scale;
-            let instant_limit = self.k * s + spread;
-            let average_limit = self.k * s * average_scale + spread + self.config.jump_min_dps;
+            let c = rates[i] - biases[i];
+            let s = sigma[i] * residual_scale;
+            let instant_limit = k * s + spread;
+            let average_limit = k * s * average_scale + spread + jump_min;
             let r = c - consensus;
             let mut residual_fault = false;
-            if !self.saturated[i] && r.is_finite() {
+            if !saturated_now[i] && r.is_finite() {
                 // The average follows only frames whose motion leaves the gyros agreeing to
                 // within their noise (a jump is judged while the platform is slow), and its
                 // input is Huber-limited: one wild reading cannot hold it up for long.
-                if spread <= self.k * s {
+                if spread <= k * s {
                     let limited = r.clamp(-instant_limit, instant_limit);
-                    self.average_dps[i] += lambda * (limited - self.average_dps[i]);
+                    average[i] += lambda * (limited - average[i]);
                 }
-                residual_fault =
-                    r.abs() > instant_limit || self.average_dps[i].abs() > average_limit;
+                residual_fault = r.abs() > instant_limit || average[i].abs() > average_limit;
             } else if !r.is_finite() {
                 residual_fault = true;
             }
             // Stuck: frozen while the consensus moved more than this gyro's noise allows.
-            if self.frozen_s[i] == 0.0 {
-                self.consensus_at_change[i] = consensus;
+            if frozen[i] == 0.0 {
+                at_change[i] = consensus;
             }
-            let stuck = self.frozen_s[i] >= stuck_time
-                && (consensus - self.consensus_at_change[i]).abs() > self.k * s;
-            let stuck = stuck
-                || (self.frozen_s[i] > 0.0
-                    && self.open[i].is_some_and(|o| o.kind == FaultKind::Stuck));
-            match self.open[i] {
+            let stuck = frozen[i] >= stuck_time && (consensus - at_change[i]).abs() > k * s;
+            let stuck =
+                stuck || (frozen[i] > 0.0 && open[i].is_some_and(|o| o.kind == FaultKind::Stuck));
+            match open[i] {
                 None => {
                     if stuck {
-                        self.open_fault(i, FaultKind::Stuck);
+                        open[i] = Some(open_interval(
+                            intervals,
+                            unlisted,
+                            i,
+                            FaultKind::Stuck,
+                            time_s,
+                        ));
                     } else if residual_fault {
-                        self.open_fault(i, FaultKind::Residual);
+                        open[i] = Some(open_interval(
+                            intervals,
+                            unlisted,
+                            i,
+                            FaultKind::Residual,
+                            time_s,
+                        ));
                     }
                 }
                 Some(mut o) => {
-                    if stuck || residual_fault || self.saturated[i] {
+                    if stuck || residual_fault || saturated_now[i] {
                         o.clean_s = 0.0;
-                        self.open[i] = Some(o);
+                        open[i] = Some(o);
                     } else {
                         o.clean_s += dt_s;
-                        if o.clean_s >= self.config.recover_time_s {
-                            if let Some(interval) = self.intervals.get_mut(o.interval) {
-                                interval.end_s = Some(self.time_s);
+                        if o.clean_s >= recover_time {
+                            if let Some(interval) = intervals.get_mut(o.interval) {
+                                interval.end_s = Some(time_s);
                             }
-                            self.open[i] = None;
+                            open[i] = None;
                         } else {
-                            self.open[i] = Some(o);
+                            open[i] = Some(o);
                         }
                     }
                 }
             }
-            let excluded = self.open[i].is_some();
-            self.active[i] = !excluded && !self.saturated[i];
-            self.usable[i] =
-                !self.saturated[i] && !self.open[i].is_some_and(|o| o.kind == FaultKind::Stuck);
+            let excluded = open[i].is_some();
+            active[i] = !excluded && !saturated_now[i];
+            usable[i] = !saturated_now[i] && !open[i].is_some_and(|o| o.kind == FaultKind::Stuck);
             if excluded {
-                self.excluded_frames[i] += 1;
+                excluded_frames[i] += 1;
             }
         }
         self.finish(rates_dps, biases_dps, saturated, consensus)
@@ -636,6 +656,33 @@ impl FaultMonitor {
                 d.entry(key).or_insert(end);
             }
         }
+    }
+}
+
+/// Record a new fault interval of `gyro` starting at `time_s` (listed while fewer than
+/// [`MAX_LISTED_INTERVALS`] are, else counted in `unlisted`), and its open state.
+fn open_interval(
+    intervals: &mut Vec<FaultInterval>,
+    unlisted: &mut u64,
+    gyro: usize,
+    kind: FaultKind,
+    time_s: f64,
+) -> Open {
+    let interval = intervals.len();
+    if interval < MAX_LISTED_INTERVALS {
+        intervals.push(FaultInterval {
+            gyro,
+            kind,
+            start_s: time_s,
+            end_s: None,
+        });
+    } else {
+        *unlisted += 1;
+    }
+    Open {
+        kind,
+        interval,
+        clean_s: 0.0,
     }
 }
 
