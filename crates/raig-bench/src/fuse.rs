@@ -314,7 +314,8 @@ pub fn kalman_algorithm_line(diagnostics: &raig_core::FilterDiagnostics) -> Opti
 
 /// One line per gyro the fault monitor left out at some point (from a filter's diagnostics,
 /// see [`raig_filters::FaultMonitor::add_diagnostics`]), naming it by `gyro_names`: the
-/// fraction of frames excluded and saturated and the first and last fault times.
+/// fraction of frames excluded and saturated and the first and last fault times; then the
+/// range of the gyros' estimated gains (when a gyro was out) and the frame counts.
 pub fn fault_summary(
     diagnostics: &raig_core::FilterDiagnostics,
     gyro_names: &[String],
@@ -340,6 +341,16 @@ pub fn fault_summary(
             }
         }
         lines.push(line);
+    }
+    if !lines.is_empty()
+        && let (Some(lo), Some(hi)) = (
+            diagnostics.get("faults.gain_min"),
+            diagnostics.get("faults.gain_max"),
+        )
+    {
+        lines.push(format!(
+            "gyro gains relative to the others' median, from the moving frames: {lo:.4} to {hi:.4}"
+        ));
     }
     if let Some(n) = diagnostics.get("faults.frames_all_rejected")
         && *n > 0.0

@@ -21,12 +21,17 @@ const DURATION_S: f64 = 150.0;
 /// The largest allowed rise of the mean error with fault handling on.
 const TOLERANCE: f64 = 0.20;
 
-/// Cases that do not meet [`TOLERANCE`] yet (measured: hmm +55%, zupt-mean +34% at n = 10; the
-/// filters that learn biases lose more than the others from a gyro that sticks for 40 s, see
-/// the faults issue's closing note). They are held to a weaker, stated claim: handling still
-/// cuts the error without it by more than 10x. A case that starts to meet the tolerance fails
-/// the test until it is taken off this list.
-const SHORTFALLS: &[(usize, &str)] = &[(10, "hmm"), (10, "zupt-mean")];
+/// Cases that do not meet [`TOLERANCE`] yet (measured: hmm +38.8% at n = 10). Most of it is
+/// the simulated gyros' scale-factor spread (0.8%): the clipped gyro is out on the fast legs
+/// only, so the array's gain differs between legs and back-and-forth turns stop cancelling.
+/// The other filters rescale the remaining gyros to the array's gain while one is out
+/// (`FaultConfig::gain_matching`); the RAIG filter cannot (its implicit bias model absorbs
+/// each gyro's gain disagreement at every frame and rescaled readings feed back into it).
+/// With the scale-factor spread set to 0 the same runs give hmm 0.089 -> 0.109 deg, and
+/// 0.102 with the two faulty gyros removed altogether. Held to a weaker, stated claim: handling
+/// still cuts the error without it by more than 10x. A case that starts to meet the tolerance
+/// fails the test until it is taken off this list.
+const SHORTFALLS: &[(usize, &str)] = &[(10, "hmm")];
 
 fn filters(n: usize, faults: bool) -> Vec<(&'static str, Box<dyn FilterConfig>)> {
     let f = FaultConfig {

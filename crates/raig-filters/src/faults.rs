@@ -61,6 +61,15 @@ pub struct FaultConfig {
     /// A reading within this fraction of the full scale counts as saturated (a 16-bit
     /// converter's last code lies just below its nominal range: 32767 / 16.4 = 1998 deg/s).
     pub saturation_margin: f64,
+    /// Whether frames with excluded gyros rescale the others to the array's mean gain (each
+    /// gyro's gain relative to the consensus is estimated from the frames it was used in):
+    /// without it a gyro excluded only on some legs of a motion changes the array's scale
+    /// factor on those legs, and back-and-forth turns no longer cancel. Used by the mean, OLC,
+    /// zero-rate-gated and Kalman filters; the RAIG filter reads the raw readings: its bias
+    /// model learns every gyro's disagreement with the estimate (scale factor included) at
+    /// every frame, and gain-matched readings fed back into it made faulted runs about 3x
+    /// worse (`tests/faults_sim.rs` at n = 10).
+    pub gain_matching: bool,
 }
 
 impl Default for FaultConfig {
@@ -76,6 +85,7 @@ impl Default for FaultConfig {
             stuck_time_s: 0.1,
             recover_time_s: 1.0,
             saturation_margin: 0.01,
+            gain_matching: true,
         }
     }
 }
@@ -192,6 +202,10 @@ pub struct FaultMonitor {
     usable: Vec<bool>,
     learn: Vec<bool>,
     scratch: Vec<f64>,
+    gain_sums: Vec<(f64, f64)>,
+    gains: Vec<f64>,
+    readings: Vec<f64>,
+    gain_matched: bool,
     previous_consensus_dps: f64,
     rate_envelope_dps: f64,
     acceleration_envelope_dps2: f64,
@@ -227,6 +241,10 @@ impl FaultMonitor {
             usable: Vec::new(),
             learn: Vec::new(),
             scratch: Vec::new(),
+            gain_sums: Vec::new(),
+            gains: Vec::new(),
+            readings: Vec::new(),
+            gain_matched: false,
             previous_consensus_dps: f64::NAN,
             rate_envelope_dps: 0.0,
             acceleration_envelope_dps2: 0.0,
@@ -292,11 +310,17 @@ impl FaultMonitor {
             &mut self.frozen_s,
             &mut self.consensus_at_change,
             &mut self.scratch,
+            &mut self.readings,
         ] {
             v.clear();
             v.resize(n, 0.0);
         }
         self.last_reading.fill(f64::NAN);
+        self.gain_sums.clear();
+        self.gain_sums.resize(n, (0.0, 0.0));
+        self.gains.clear();
+        self.gains.resize(n, 1.0);
+        self.gain_matched = false;
         self.open.clear();
         self.open.resize(n, None);
         for v in [
@@ -394,8 +418,7 @@ impl FaultMonitor {
             let saturated = &self.saturated;
             let open = &self.open;
             let candidate = |i: usize| {
-                let stuck =
-                    frozen[i] >= stuck_time && open[i].is_some_and(|o| o.kind == FaultKind::Stuck);
+                let stuck = frozen[i] > 0.0 && open[i].is_some_and(|o| o.kind == FaultKind::Stuck);
                 !(saturated[i] || stuck)
             };
             let c = median(&mut self.scratch, rates_dps, biases_dps, candidate);
@@ -453,13 +476,22 @@ impl FaultMonitor {
             } else if !r.is_finite() {
                 residual_fault = true;
             }
-            // Stuck: frozen while the consensus moved more than this gyro's noise allows.
+            // Stuck: the reading repeated exactly while the consensus moved more than a healthy
+            // gyro's change could miss it by (the difference of two residuals, standard
+            // deviation `sqrt(2) s`, beyond `k` of them): a frozen or clipped reading is out
+            // from its second frame.
             if frozen[i] == 0.0 {
                 at_change[i] = consensus;
             }
-            let stuck = frozen[i] >= stuck_time && (consensus - at_change[i]).abs() > k * s;
+            let stuck = frozen[i] > 0.0
+                && (consensus - at_change[i]).abs() > k * s * std::f64::consts::SQRT_2;
             let stuck =
                 stuck || (frozen[i] > 0.0 && open[i].is_some_and(|o| o.kind == FaultKind::Stuck));
+            // A reading unchanged for `stuck_time` carries nothing new: it teaches no bias, and
+            // a gyro out for any fault is not readmitted while its reading stays frozen (at
+            // rest the stuck test cannot tell a frozen reading from a still platform, and a
+            // bias learnt from it is the frozen value's error once the gyro moves again).
+            let frozen_long = frozen[i] >= stuck_time;
             match open[i] {
                 None => {
                     if stuck {
@@ -481,7 +513,7 @@ impl FaultMonitor {
                     }
                 }
                 Some(mut o) => {
-                    if stuck || residual_fault || saturated_now[i] {
+                    if stuck || residual_fault || saturated_now[i] || frozen_long {
                         o.clean_s = 0.0;
                         open[i] = Some(o);
                     } else {
@@ -499,12 +531,83 @@ impl FaultMonitor {
             }
             let excluded = open[i].is_some();
             active[i] = !excluded && !saturated_now[i];
-            usable[i] = !saturated_now[i] && !open[i].is_some_and(|o| o.kind == FaultKind::Stuck);
+            usable[i] = !saturated_now[i]
+                && !frozen_long
+                && !open[i].is_some_and(|o| o.kind == FaultKind::Stuck);
             if excluded {
                 excluded_frames[i] += 1;
             }
         }
-        self.finish(rates_dps, biases_dps, saturated, consensus)
+        let step = self.finish(rates_dps, biases_dps, saturated, consensus);
+        self.match_gains(rates_dps, biases_dps, consensus, residual_scale);
+        step
+    }
+
+    /// Learn each used gyro's gain relative to the consensus from this frame, and when some
+    /// gyro is left out, write the readings rescaled to the array's mean gain (see
+    /// [`FaultMonitor::readings`]).
+    ///
+    /// The gain of gyro `i` is the posterior mean of a Bayesian regression through the
+    /// origin of its bias-corrected reading `c_i` on the consensus `m`, with the prior
+    /// `g_i ~ N(1, scale_factor_tolerance^2)` and residual variance `s_i^2`:
+    /// `g_i = (S_cm / s_i^2 + 1 / tol^2) / (S_mm / s_i^2 + 1 / tol^2)` over the frames it was
+    /// used in while the consensus was beyond the noise (`|m| > k s_i`). A still platform
+    /// teaches nothing, so the gains stay at 1 until the array has moved.
+    fn match_gains(&mut self, rates_dps: &[f64], biases_dps: &[f64], consensus: f64, scale: f64) {
+        self.gain_matched = false;
+        let tolerance = self.config.scale_factor_tolerance;
+        if !self.config.gain_matching || tolerance <= 0.0 || !consensus.is_finite() {
+            return;
+        }
+        let n = rates_dps.len();
+        let prior = 1.0 / (tolerance * tolerance);
+        let (mut all, mut left_out) = (0.0, false);
+        for i in 0..n {
+            let c = rates_dps[i] - biases_dps[i];
+            let s = self.sigma_dps[i] * scale;
+            let sums = &mut self.gain_sums[i];
+            if self.active[i] && c.is_finite() {
+                // Only frames that clearly move teach a gain: on a still platform the
+                // consensus is noise that the reading shares, and the regression would
+                // learn that, not a gain.
+                if consensus.abs() > self.k * s {
+                    sums.0 += c * consensus;
+                    sums.1 += consensus * consensus;
+                }
+            } else {
+                left_out = true;
+            }
+            let precision = 1.0 / (s * s);
+            self.gains[i] = (sums.0 * precision + prior) / (sums.1 * precision + prior);
+            all += self.gains[i];
+        }
+        if !left_out || n == 0 {
+            return;
+        }
+        let mean_gain = all / n as f64;
+        for i in 0..n {
+            // A gain that is not positive (readings opposing the others', which the residual
+            // tests catch long before) is not divided by; `faults.gain_min` reports it.
+            let g = self.gains[i];
+            self.readings[i] = if self.active[i] && g > 0.0 {
+                biases_dps[i] + (rates_dps[i] - biases_dps[i]) * (mean_gain / g)
+            } else {
+                rates_dps[i]
+            };
+        }
+        self.gain_matched = true;
+    }
+
+    /// The readings the last check's estimate should use: when it left a gyro out and gain
+    /// matching is on, the used gyros' bias-corrected readings rescaled to the array's mean
+    /// gain (so the estimate keeps the scale factor of the whole array), else `rates_dps`
+    /// itself. Bias updates use the raw readings.
+    pub fn readings<'a>(&'a self, rates_dps: &'a [f64]) -> &'a [f64] {
+        if self.gain_matched {
+            &self.readings[..rates_dps.len()]
+        } else {
+            rates_dps
+        }
     }
 
     /// The per-frame constants for a frame spacing of `dt_s` (kept for the last spacing seen:
@@ -597,10 +700,19 @@ impl FaultMonitor {
             .spread_dps
             .max(self.config.scale_factor_tolerance * rate_dps.abs());
         for i in 0..self.usable.len() {
-            self.learn[i] =
-                self.usable[i] && (self.active[i] || spread <= self.k * self.sigma_dps[i]);
+            // An excluded gyro whose reading repeats exactly may have just frozen (it is
+            // flagged stuck only after `stuck_time_s`): a bias learnt from it would be wrong.
+            self.learn[i] = self.usable[i]
+                && (self.active[i]
+                    || (spread <= self.k * self.sigma_dps[i] && self.frozen_s[i] == 0.0));
         }
         &self.learn
+    }
+
+    /// Each gyro's gain relative to the consensus (1 until the array has moved; see
+    /// [`FaultConfig::gain_matching`]).
+    pub fn gains(&self) -> &[f64] {
+        &self.gains
     }
 
     /// Per-gyro noise levels the tests use (the calibration's, a zero one replaced by the
@@ -621,7 +733,8 @@ impl FaultMonitor {
 
     /// Add the monitor's counts to a filter's diagnostics: `faults.intervals`,
     /// `faults.unlisted_intervals`, `faults.frames_all_rejected` (frames whose residual test rejected every gyro, which then
-    /// all entered), and per faulty gyro
+    /// all entered), `faults.gain_min` and `faults.gain_max` (the gyros' estimated gains
+    /// relative to the consensus, with gain matching on), and per faulty gyro
     /// `faults.gyro<i>.excluded_fraction`, `.saturated_fraction`, `.first_start_s`,
     /// `.last_end_s` (absent while still excluded).
     pub fn add_diagnostics(&self, d: &mut FilterDiagnostics) {
@@ -632,6 +745,16 @@ impl FaultMonitor {
             "faults.frames_all_rejected".into(),
             self.frames_without_active as f64,
         );
+        if self.config.enabled && self.config.gain_matching && !self.gains.is_empty() {
+            let (lo, hi) = self
+                .gains
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), g| {
+                    (lo.min(*g), hi.max(*g))
+                });
+            d.insert("faults.gain_min".into(), lo);
+            d.insert("faults.gain_max".into(), hi);
+        }
         for i in 0..self.excluded_frames.len() {
             if self.excluded_frames[i] > 0 {
                 d.insert(
@@ -750,6 +873,94 @@ mod tests {
         m.check(&[1998.0, 1970.0], &[0.0; 2], 0.01);
         assert_eq!(m.saturated(), &[true, false]);
         assert_eq!(m.learnable(), &[false, true]);
+    }
+
+    #[test]
+    fn gain_matching_keeps_the_whole_arrays_gain_while_a_gyro_is_out() {
+        let gains = [1.0, 1.01, 0.99, 1.008];
+        let mean_gain = gains.iter().sum::<f64>() / 4.0;
+        let mut m = FaultMonitor::new(FaultConfig::default(), None);
+        m.reset(&init(&[0.01; 4]));
+        let biases = [0.0; 4];
+        // Noise-free readings of a ramp from 5 to 50 deg/s: every frame teaches the gains.
+        for k in 0..300 {
+            let rate = 5.0 + 0.15 * k as f64;
+            let z: Vec<f64> = gains.iter().map(|g| g * rate).collect();
+            m.check(&z, &biases, 0.01);
+            assert_eq!(m.readings(&z), &z[..], "all gyros in: the raw readings");
+        }
+        // Gyro 3 reads wild: it is out, and the others stand in for the whole array's gain.
+        let rate = 50.0;
+        let mut z: Vec<f64> = gains.iter().map(|g| g * rate).collect();
+        z[3] += 100.0;
+        m.check(&z, &biases, 0.01);
+        assert_eq!(m.active(), &[true, true, true, false]);
+        let readings = m.readings(&z);
+        let matched = (readings[0] + readings[1] + readings[2]) / 3.0;
+        let raw = (z[0] + z[1] + z[2]) / 3.0;
+        assert!(
+            (matched / rate - mean_gain).abs() < 1e-5,
+            "matched gain {} against the array's {mean_gain}",
+            matched / rate
+        );
+        assert!((raw / rate - mean_gain).abs() > 1e-3, "the raw mean differs");
+        // Switched off: the raw readings.
+        let mut off = FaultMonitor::new(
+            FaultConfig {
+                gain_matching: false,
+                ..FaultConfig::default()
+            },
+            None,
+        );
+        off.reset(&init(&[0.01; 4]));
+        off.check(&z, &biases, 0.01);
+        assert_eq!(off.readings(&z), &z[..]);
+    }
+
+    #[test]
+    fn a_repeated_reading_teaches_no_bias_and_a_frozen_one_is_stuck_at_once() {
+        let mut m = FaultMonitor::new(FaultConfig::default(), None);
+        m.reset(&init(&[0.05; 5]));
+        let biases = [0.0; 5];
+        let still = |k: usize| -> Vec<f64> {
+            (0..5)
+                .map(|i| 0.01 * (((k * 7 + i * 3) % 5) as f64 - 2.0))
+                .collect()
+        };
+        for k in 0..50 {
+            m.check(&still(k), &biases, 0.01);
+        }
+        // Gyro 0 jumps by 1 deg/s and then repeats that reading on a still platform: out for
+        // its residual, and while its reading repeats it teaches no bias.
+        let mut z = still(50);
+        z[0] = 1.0;
+        m.check(&z, &biases, 0.01);
+        assert!(!m.active()[0]);
+        for k in 51..60 {
+            let mut z = still(k);
+            z[0] = 1.0;
+            m.check(&z, &biases, 0.01);
+            assert!(!m.learnable_at(0.0)[0], "frame {k}: a repeated reading");
+        }
+        let z = still(60);
+        m.check(&z, &biases, 0.01);
+        assert!(m.learnable_at(0.0)[0], "a changing reading may teach again");
+        // A reading that stops changing while the platform starts to turn is stuck from the
+        // frame the others have moved beyond the noise, not after `stuck_time_s`.
+        let mut fresh = FaultMonitor::new(FaultConfig::default(), None);
+        fresh.reset(&init(&[0.05; 5]));
+        for k in 0..50 {
+            fresh.check(&still(k), &biases, 0.01);
+        }
+        let frozen = still(49)[1];
+        for k in 0..5 {
+            let mut z: Vec<f64> = still(50 + k).iter().map(|v| v + 0.5 * k as f64).collect();
+            z[1] = frozen;
+            fresh.check(&z, &biases, 0.01);
+        }
+        let interval = fresh.intervals()[0];
+        assert_eq!((interval.gyro, interval.kind), (1, FaultKind::Stuck));
+        assert!(interval.start_s < 0.5 + 0.04, "{}", interval.start_s);
     }
 
     #[test]

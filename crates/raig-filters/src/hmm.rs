@@ -120,6 +120,11 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         &self.faults
     }
 
+    /// The bias model (its current estimates).
+    pub fn bias(&self) -> &B {
+        &self.bias
+    }
+
     /// The last step's output.
     pub fn last_step(&self) -> &StepOutput {
         &self.last
@@ -139,6 +144,10 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
     /// One step, with every output.
     pub fn step_full(&mut self, rates_dps: &[f64], dt_s: f64) -> StepOutput {
         let check = self.faults.check(rates_dps, self.bias.biases_dps(), dt_s);
+        // The raw readings, not the monitor's gain-matched ones: this bias model learns each
+        // gyro's disagreement with the estimate at every frame (its scale-factor error
+        // included), and rescaled readings fed back into it made faulted runs worse (see
+        // `FaultConfig::gain_matching`).
         let biases = self.bias.biases_dps();
         let active = self.faults.active();
         let (mut sum, mut inverse_variance) = (0.0f64, 0.0f64);

@@ -180,6 +180,8 @@ pub struct KalmanFilter {
     s: Mat<f64>,
     v: Mat<f64>,
     innovation: Vec<f64>,
+    /// The frame's readings as the update uses them (gain-matched while a gyro is out).
+    readings: Vec<f64>,
     stack: MemBuffer,
     steps: u64,
     failed_updates: u64,
@@ -229,6 +231,7 @@ impl KalmanFilter {
             s: Mat::zeros(n, n),
             v: Mat::zeros(d, n),
             innovation: vec![0.0; n],
+            readings: vec![0.0; n],
             stack,
             steps: 0,
             failed_updates: 0,
@@ -676,11 +679,21 @@ impl RateFilter for KalmanFilter {
         if masked {
             self.go_dense();
         }
+        // While a gyro is out, the others' readings rescaled to the array's gain (see
+        // `FaultConfig::gain_matching`), in a buffer of the filter's own.
+        let mut readings = std::mem::take(&mut self.readings);
+        let z: &[f64] = if masked {
+            readings.clear();
+            readings.extend_from_slice(self.faults.readings(frame.rates_dps));
+            &readings
+        } else {
+            frame.rates_dps
+        };
         if self.structured.is_some() {
-            self.structured_step(frame.rates_dps, dt_s);
+            self.structured_step(z, dt_s);
         } else if self.gain_fixed {
-            self.update_state(frame.rates_dps, masked);
-        } else if self.time_varying_step(frame.rates_dps, dt_s, masked) {
+            self.update_state(z, masked);
+        } else if self.time_varying_step(z, dt_s, masked) {
             if self.params.gain == GainMode::Freeze && self.gain_converged() {
                 self.gain_fixed = true;
                 self.frozen_at_step = Some(self.steps);
@@ -688,6 +701,7 @@ impl RateFilter for KalmanFilter {
         } else {
             self.failed_updates += 1;
         }
+        self.readings = readings;
         if !self.x[0].is_finite() {
             // Cannot happen for finite input and a positive definite R; never emit NaN.
             self.x[0] = 0.0;

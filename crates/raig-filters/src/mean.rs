@@ -57,15 +57,17 @@ impl<B: BiasModel> MeanFilter<B> {
     }
 }
 
-/// The average of the bias-corrected readings of the gyros `active` marks, and its white-noise
-/// standard deviation; the fault monitor's fallback mean (and the largest sigma) when none is.
-/// Shared by the mean and zero-rate-gated filters.
+/// The average of the bias-corrected readings of the gyros `active` marks (gain-matched when
+/// the monitor left some out, see [`FaultMonitor::readings`]), and its white-noise standard
+/// deviation; the fault monitor's fallback mean (and the largest sigma) when none is. Shared
+/// by the mean, zero-rate-gated and optimal-linear-combination filters.
 pub(crate) fn active_mean(
     rates_dps: &[f64],
     biases_dps: &[f64],
     faults: &FaultMonitor,
     consensus_dps: f64,
 ) -> (f64, f64) {
+    let rates_dps = faults.readings(rates_dps);
     let (mut sum, mut var, mut m) = (0.0, 0.0, 0usize);
     for (i, on) in faults.active().iter().enumerate() {
         if *on {

@@ -116,9 +116,10 @@ impl<B: BiasModel> RateFilter for OptimalLinearCombination<B> {
                 .check(frame.rates_dps, self.bias.biases_dps(), dt_s);
             if check.active < frame.rates_dps.len() {
                 let (mut sum, mut total) = (0.0, 0.0);
+                let readings = self.faults.readings(frame.rates_dps);
                 for (i, on) in self.faults.active().iter().enumerate() {
                     if *on {
-                        sum += self.weights[i] * (frame.rates_dps[i] - self.bias.biases_dps()[i]);
+                        sum += self.weights[i] * (readings[i] - self.bias.biases_dps()[i]);
                         total += self.weights[i];
                     }
                 }
