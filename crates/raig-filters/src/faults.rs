@@ -570,15 +570,18 @@ impl FaultMonitor {
                 // Only frames that clearly move teach a gain: on a still platform the
                 // consensus is noise that the reading shares, and the regression would
                 // learn that, not a gain.
-                if consensus.abs() > self.k * s {
-                    sums.0 += c * consensus;
-                    sums.1 += consensus * consensus;
+                // (Readings so large that the products overflow teach nothing either.)
+                let (cm, mm) = (sums.0 + c * consensus, sums.1 + consensus * consensus);
+                if consensus.abs() > self.k * s && cm.is_finite() && mm.is_finite() {
+                    *sums = (cm, mm);
                 }
             } else {
                 left_out = true;
             }
             let precision = 1.0 / (s * s);
-            self.gains[i] = (sums.0 * precision + prior) / (sums.1 * precision + prior);
+            let gain = (sums.0 * precision + prior) / (sums.1 * precision + prior);
+            // A noise level so small that its precision overflows: no usable estimate.
+            self.gains[i] = if gain.is_finite() { gain } else { 1.0 };
             all += self.gains[i];
         }
         if !left_out || n == 0 {
@@ -587,10 +590,12 @@ impl FaultMonitor {
         let mean_gain = all / n as f64;
         for i in 0..n {
             // A gain that is not positive (readings opposing the others', which the residual
-            // tests catch long before) is not divided by; `faults.gain_min` reports it.
+            // tests catch long before) is not divided by, and a reading the rescaling would
+            // overflow stays as it is; `faults.gain_min` reports such gains.
             let g = self.gains[i];
-            self.readings[i] = if self.active[i] && g > 0.0 {
-                biases_dps[i] + (rates_dps[i] - biases_dps[i]) * (mean_gain / g)
+            let matched = biases_dps[i] + (rates_dps[i] - biases_dps[i]) * (mean_gain / g);
+            self.readings[i] = if self.active[i] && g > 0.0 && matched.is_finite() {
+                matched
             } else {
                 rates_dps[i]
             };
