@@ -488,3 +488,63 @@ pub fn python() -> anyhow::Result<()> {
     print!("{out}");
     Ok(())
 }
+
+/// `cargo xtask bench csv`: reading a 9-million-row, two-column CSV (183 MB, written once into
+/// `target/xtask-bench/`) with pandas' `read_csv` and with raig's reader (what `raig info` and
+/// `raig filter` use), on one thread and on all; the column sums must agree.
+pub fn csv() -> anyhow::Result<()> {
+    let python = peer_python()?;
+    let raig_peer = build_release()?;
+    let dir = root().join("target/xtask-bench");
+    std::fs::create_dir_all(&dir)?;
+    let file = dir.join("csv-9M.csv");
+    let peer_out = dir.join("csv-9M.pandas.json");
+    eprintln!("xtask: pandas read_csv (writing the file first if missing) ...");
+    run(Command::new(&python)
+        .arg(root().join("xtask/peers/csv_bench.py"))
+        .args(["--rows", "9000000", "--repeat", "3", "--file"])
+        .arg(&file)
+        .arg("--out")
+        .arg(&peer_out))?;
+    let peer: Value = serde_json::from_str(&std::fs::read_to_string(&peer_out)?)?;
+    let ours = |threads: &str| -> anyhow::Result<Value> {
+        let out = run(Command::new(&raig_peer)
+            .args(["csv", "--threads", threads, "--file"])
+            .arg(&file))?;
+        Ok(serde_json::from_str(out.trim())?)
+    };
+    let (one, all) = (ours("1")?, ours("0")?);
+    let number = |v: &Value, key: &str| v[key].as_f64().unwrap_or(f64::NAN);
+    for key in ["sum_time", "sum_rates"] {
+        let (a, b) = (number(&all, key), number(&peer, key));
+        let diff = (a - b).abs() / b.abs().max(1.0);
+        ensure!(
+            diff <= 1e-9 && number(&one, key) == a,
+            "{key}: raig {a} vs pandas {b} ({diff:e} relative)"
+        );
+    }
+    ensure!(
+        number(&all, "rows") == number(&peer, "rows"),
+        "row counts differ"
+    );
+    let (pandas_s, one_s, all_s) = (
+        number(&peer, "seconds"),
+        number(&one, "seconds"),
+        number(&all, "seconds"),
+    );
+    println!("\n## Reading a CSV: raig vs pandas (`cargo xtask bench csv`)\n");
+    println!(
+        "| rows | MB | {} s | raig s (1 thread) | raig s ({} threads) | ratio (1 thread) | ratio |",
+        peer["peer"].as_str().unwrap_or("pandas"),
+        all["threads"]
+    );
+    println!("|---|---|---|---|---|---|---|");
+    println!(
+        "| {} | {:.0} | {pandas_s:.3} | {one_s:.3} | {all_s:.3} | {:.2}x | {:.2}x |",
+        number(&peer, "rows"),
+        number(&peer, "bytes") / 1e6,
+        pandas_s / one_s,
+        pandas_s / all_s
+    );
+    Ok(())
+}

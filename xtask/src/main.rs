@@ -20,7 +20,7 @@ enum Task {
     /// Time raig beside its Python peers on the same data (installs them into a local venv)
     /// and check that the values agree.
     Bench {
-        /// Which comparison: allan, kalman, hmm, python, or all.
+        /// Which comparison: allan, kalman, hmm, python, csv, or all.
         #[arg(default_value = "all")]
         what: String,
         /// Rewrite the golden files the Rust tests compare against (kalman).
@@ -64,12 +64,14 @@ fn main() -> ExitCode {
                 "kalman" => bench::kalman(update_golden),
                 "hmm" => bench::hmm(),
                 "python" => bench::python(),
+                "csv" => bench::csv(),
                 "all" => bench::allan()
                     .and_then(|()| bench::kalman(update_golden))
                     .and_then(|()| bench::hmm())
-                    .and_then(|()| bench::python()),
+                    .and_then(|()| bench::python())
+                    .and_then(|()| bench::csv()),
                 other => Err(anyhow::anyhow!(
-                    "unknown comparison `{other}`; expected allan, kalman, hmm, python or all"
+                    "unknown comparison `{other}`; expected allan, kalman, hmm, python, csv or all"
                 )),
             };
             match result {

@@ -908,7 +908,10 @@ mod tests {
             "matched gain {} against the array's {mean_gain}",
             matched / rate
         );
-        assert!((raw / rate - mean_gain).abs() > 1e-3, "the raw mean differs");
+        assert!(
+            (raw / rate - mean_gain).abs() > 1e-3,
+            "the raw mean differs"
+        );
         // Switched off: the raw readings.
         let mut off = FaultMonitor::new(
             FaultConfig {

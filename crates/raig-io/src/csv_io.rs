@@ -4,10 +4,12 @@
 
 use std::collections::VecDeque;
 use std::fs::File;
-use std::io::{self, BufReader, Read};
+use std::io::{self, Read};
 use std::path::Path;
 
 use raig_core::{Metadata, Recording};
+
+use crate::csv_rows::{Assembly, BLOCK_BYTES, Block, BlockReader, RowParser, parse_blocks, plain};
 
 /// Name of the time column written by raig and looked for by default.
 pub const DEFAULT_TIME_COLUMN: &str = "t_s";
@@ -111,7 +113,8 @@ pub fn read_csv(
         path: origin.clone(),
         source,
     })?;
-    read_csv_from(BufReader::with_capacity(1 << 20, file), &origin, columns)
+    // Unbuffered: the reader asks for blocks of megabytes.
+    read_csv_from(file, &origin, columns)
 }
 
 /// Where each recording field comes from in a row.
@@ -219,59 +222,192 @@ pub(crate) fn plan_columns(
     })
 }
 
-/// Read a recording from any reader; `origin` names it in errors.
-pub fn read_csv_from<R: Read>(
+/// Read a recording from any reader; `origin` names it in errors. Data rows are parsed in
+/// parallel blocks (see `csv_rows`); the result is the same for any thread count.
+pub fn read_csv_from<R: Read + Send>(
     reader: R,
     origin: &str,
     columns: &ColumnSelection,
 ) -> Result<(Recording, ReadReport), CsvError> {
+    read_csv_with(reader, origin, columns, BLOCK_BYTES, true)
+}
+
+/// [`read_csv_from`] with blocks of `block_bytes`, and with `fast = false` every row through
+/// the csv crate (the reference the fast block parser is tested against).
+pub(crate) fn read_csv_with<R: Read + Send>(
+    reader: R,
+    origin: &str,
+    columns: &ColumnSelection,
+    block_bytes: usize,
+    fast: bool,
+) -> Result<(Recording, ReadReport), CsvError> {
     if !(columns.scale.is_finite() && columns.scale > 0.0) {
         return Err(CsvError::BadScale(columns.scale));
     }
-    let mut csv_reader = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .flexible(true)
-        .trim(csv::Trim::All)
-        .from_reader(LineTracker::new(reader));
-    let malformed = |e: csv::Error| {
-        let line = e.position().map_or(0, |p| p.line());
-        match e.into_kind() {
-            csv::ErrorKind::Io(source) => match source
-                .get_ref()
-                .and_then(|e| e.downcast_ref::<LineTooLongMarker>())
-            {
-                Some(marker) => CsvError::LineTooLong {
-                    path: origin.into(),
-                    line: marker.0,
-                    max: MAX_LINE_BYTES,
-                },
-                None => CsvError::Io {
-                    path: origin.into(),
-                    source,
-                },
-            },
-            other => CsvError::Malformed {
-                path: origin.into(),
-                line,
-                message: format!("{other:?}"),
-            },
-        }
-    };
-
-    let mut record = csv::ByteRecord::new();
-    if !csv_reader
-        .read_byte_record(&mut record)
-        .map_err(malformed)?
-    {
+    let mut blocks = BlockReader::new(reader, block_bytes);
+    let Some(first) = blocks.next_block(origin)? else {
         return Err(CsvError::Empty {
             path: origin.into(),
         });
+    };
+    let header_line = if fast && plain(&first.bytes) {
+        plain_header(&first.bytes)
+    } else {
+        None
+    };
+    let Some((header, data_start, data_line)) = header_line else {
+        // Quotes, lone `\r`, a header past the first block, or asked for: the csv crate
+        // reads the header and every row.
+        let rest = io::Cursor::new(first.bytes).chain(blocks.into_rest());
+        let mut records = CsvRecords::new(rest, origin, 1);
+        if records.next()?.is_none() {
+            return Err(CsvError::Empty {
+                path: origin.into(),
+            });
+        }
+        let header: Vec<String> = records
+            .record
+            .iter()
+            .map(|f| String::from_utf8_lossy(f).into_owned())
+            .collect();
+        let (plan, mut assembly) = start(&header, columns, origin)?;
+        let parser = RowParser {
+            plan: &plan,
+            header: &header,
+            origin,
+            scale: columns.scale,
+        };
+        assembly.append_records(&parser, &mut records)?;
+        return finish(assembly, origin, &header, &plan);
+    };
+    let (plan, mut assembly) = start(&header, columns, origin)?;
+    let parser = RowParser {
+        plan: &plan,
+        header: &header,
+        origin,
+        scale: columns.scale,
+    };
+    // A pipeline: while the workers parse one batch of blocks, this thread appends the rows
+    // of the previous batch and reads the next one.
+    let batch_len = 2 * rayon::current_num_threads().max(1);
+    let mut batch = vec![Block {
+        bytes: first.bytes[data_start..].to_vec(),
+        first_line: data_line,
+    }];
+    let mut reading = Batches::default();
+    read_batch(&mut blocks, origin, batch_len - 1, &mut batch, &mut reading)?;
+    let mut pending = Vec::new();
+    loop {
+        let can_read = !reading.ended;
+        let (parsed, (appended, next)) = rayon::join(
+            || parse_blocks(&parser, &batch),
+            || {
+                let appended = pending
+                    .drain(..)
+                    .try_for_each(|rows| assembly.append(rows, origin));
+                let mut next = Vec::new();
+                let read = if appended.is_ok() && can_read {
+                    read_batch(&mut blocks, origin, batch_len, &mut next, &mut reading)
+                } else {
+                    Ok(())
+                };
+                (appended, (next, read))
+            },
+        );
+        appended?;
+        let (next, read) = next;
+        if let Err(e) = read {
+            // The rows before the unreadable part come first, with their own errors.
+            for rows in parsed {
+                assembly.append(rows, origin)?;
+            }
+            return Err(e);
+        }
+        pending = parsed;
+        batch = next;
+        if batch.is_empty() {
+            for rows in pending.drain(..) {
+                assembly.append(rows, origin)?;
+            }
+            break;
+        }
     }
-    let header: Vec<String> = record
-        .iter()
-        .map(|f| String::from_utf8_lossy(f).into_owned())
-        .collect();
-    let plan = plan_columns(&header, columns, origin)?;
+    if let Some(block) = reading.tail.take() {
+        // From the first block the fast parser cannot read exactly, the csv crate reads the
+        // rest.
+        let line = block.first_line;
+        let rest = io::Cursor::new(block.bytes).chain(blocks.into_rest());
+        let mut records = CsvRecords::new(rest, origin, line);
+        assembly.append_records(&parser, &mut records)?;
+    }
+    finish(assembly, origin, &header, &plan)
+}
+
+/// Where reading blocks stopped: at the end, or at a block for the csv crate (`tail`).
+#[derive(Default)]
+struct Batches {
+    ended: bool,
+    tail: Option<Block>,
+}
+
+/// Read up to `count` more plain blocks into `batch`; the first block that is not plain
+/// ends the reading and is kept as the tail.
+fn read_batch<R: Read>(
+    blocks: &mut BlockReader<R>,
+    origin: &str,
+    count: usize,
+    batch: &mut Vec<Block>,
+    state: &mut Batches,
+) -> Result<(), CsvError> {
+    for _ in 0..count {
+        match blocks.next_block(origin)? {
+            Some(block) if plain(&block.bytes) => batch.push(block),
+            Some(block) => {
+                state.tail = Some(block);
+                state.ended = true;
+                return Ok(());
+            }
+            None => {
+                state.ended = true;
+                return Ok(());
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The header of a plain first block: its first non-blank line (a UTF-8 byte-order mark
+/// dropped), split and trimmed like the rows; with where the data start and their line.
+/// `None` when the block holds no non-blank line.
+fn plain_header(block: &[u8]) -> Option<(Vec<String>, usize, u64)> {
+    let bom = if block.starts_with(b"\xef\xbb\xbf") {
+        3
+    } else {
+        0
+    };
+    let mut offset = bom;
+    for (line, raw) in (1u64..).zip(block[bom..].split(|b| *b == b'\n')) {
+        let next = offset + raw.len() + 1;
+        let text = raw.strip_suffix(b"\r").unwrap_or(raw);
+        if !text.is_empty() {
+            let header = text
+                .split(|b| *b == b',')
+                .map(|f| String::from_utf8_lossy(f.trim_ascii()).into_owned())
+                .collect();
+            return Some((header, next.min(block.len()), line + 1));
+        }
+        offset = next;
+    }
+    None
+}
+
+/// The column plan and an empty recording for `header`.
+fn start(
+    header: &[String],
+    columns: &ColumnSelection,
+    origin: &str,
+) -> Result<(Plan, Assembly), CsvError> {
+    let plan = plan_columns(header, columns, origin)?;
     let gyro_names: Vec<String> = plan.gyros.iter().map(|&i| header[i].clone()).collect();
     let metadata = Metadata {
         source: origin.into(),
@@ -283,100 +419,26 @@ pub fn read_csv_from<R: Read>(
         .into_iter()
         .collect(),
     };
-    let mut recording =
-        Recording::new(gyro_names.clone(), metadata).map_err(|source| CsvError::Recording {
-            path: origin.into(),
-            source,
-        })?;
+    let recording = Recording::new(gyro_names, metadata).map_err(|source| CsvError::Recording {
+        path: origin.into(),
+        source,
+    })?;
+    Ok((plan, Assembly::new(recording)))
+}
 
-    let parse = |record: &csv::ByteRecord, column: usize, line: u64| -> Result<f64, CsvError> {
-        let bytes = &record[column];
-        let text = std::str::from_utf8(bytes).unwrap_or("");
-        match text.parse::<f64>() {
-            Ok(v) if v.is_finite() => Ok(v),
-            Ok(_) => Err(CsvError::NonFinite {
-                path: origin.into(),
-                line,
-                column: column + 1,
-                name: header[column].clone(),
-                field: text.into(),
-            }),
-            Err(_) => Err(CsvError::NotNumeric {
-                path: origin.into(),
-                line,
-                column: column + 1,
-                name: header[column].clone(),
-                field: String::from_utf8_lossy(bytes).into_owned(),
-            }),
-        }
-    };
-
-    // Lines of rows that do not sit on line `row + 2` (blank lines, quoted newlines): sparse.
-    let mut line_breaks: Vec<(usize, u64)> = Vec::new();
-    let mut rates = vec![0.0; plan.gyros.len()];
-    let mut previous_time: Option<f64> = None;
-    let mut row = 0usize;
-    let mut implausible = Vec::new();
-    let mut implausible_count = 0usize;
-    while csv_reader
-        .read_byte_record(&mut record)
-        .map_err(malformed)?
-    {
-        let byte = record.position().map_or(0, |p| p.byte());
-        let line = csv_reader.get_mut().line_at(byte);
-        if line != row as u64 + 2 {
-            line_breaks.push((row, line));
-        }
-        if record.len() != header.len() {
-            return Err(CsvError::Ragged {
-                path: origin.into(),
-                line,
-                expected: header.len(),
-                found: record.len(),
-            });
-        }
-        let time_s = parse(&record, plan.time, line)?;
-        if let Some(previous_s) = previous_time
-            && time_s <= previous_s
-        {
-            return Err(CsvError::NonIncreasingTime {
-                path: origin.into(),
-                line,
-                time_s,
-                previous_s,
-            });
-        }
-        previous_time = Some(time_s);
-        for (rate, &column) in rates.iter_mut().zip(&plan.gyros) {
-            *rate = parse(&record, column, line)? * columns.scale;
-            if rate.abs() > PLAUSIBLE_RATE_DPS {
-                implausible_count += 1;
-                if implausible.len() < LISTED_IMPLAUSIBLE {
-                    implausible.push((line, header[column].clone(), *rate));
-                }
-            }
-        }
-        let truth_rate = plan
-            .truth_rate
-            .map(|c| parse(&record, c, line).map(|v| v * columns.scale))
-            .transpose()?;
-        let truth_heading = plan
-            .truth_heading
-            .map(|c| parse(&record, c, line))
-            .transpose()?;
-        recording
-            .push_frame(time_s, &rates, truth_rate, truth_heading)
-            .map_err(|source| CsvError::Recording {
-                path: origin.into(),
-                source,
-            })?;
-        row += 1;
-    }
-    if row == 0 {
+/// The recording and its report (rows, gaps with their lines, implausible readings).
+fn finish(
+    assembly: Assembly,
+    origin: &str,
+    header: &[String],
+    plan: &Plan,
+) -> Result<(Recording, ReadReport), CsvError> {
+    if assembly.rows == 0 {
         return Err(CsvError::NoRows {
             path: origin.into(),
         });
     }
+    let line_breaks = &assembly.line_breaks;
     let line_of = |row: usize| -> u64 {
         match line_breaks.partition_point(|&(r, _)| r <= row) {
             0 => row as u64 + 2,
@@ -386,17 +448,81 @@ pub fn read_csv_from<R: Read>(
             }
         }
     };
+    let recording = assembly.recording;
     let gaps = find_gaps(recording.time_s(), recording.sample_period_s(), line_of);
     Ok((
         recording,
         ReadReport {
-            rows: row,
+            rows: assembly.rows,
             gaps,
-            gyro_columns: gyro_names,
-            implausible,
-            implausible_count,
+            gyro_columns: plan.gyros.iter().map(|&i| header[i].clone()).collect(),
+            implausible: assembly.implausible,
+            implausible_count: assembly.implausible_count,
         },
     ))
+}
+
+/// Records through the csv crate, each with the file line it starts on (counted by a
+/// [`LineTracker`], since the parser's own line numbers are off after blank lines and CRLF).
+pub(crate) struct CsvRecords<R> {
+    reader: csv::Reader<LineTracker<R>>,
+    /// The last record read.
+    pub(crate) record: csv::ByteRecord,
+    origin: String,
+}
+
+impl<R: Read> CsvRecords<R> {
+    /// Records of `inner`, whose first byte is on file line `first_line`.
+    pub(crate) fn new(inner: R, origin: &str, first_line: u64) -> Self {
+        let reader = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .trim(csv::Trim::All)
+            .from_reader(LineTracker::new(inner, first_line));
+        Self {
+            reader,
+            record: csv::ByteRecord::new(),
+            origin: origin.into(),
+        }
+    }
+
+    /// Read the next record into `record`; its line, or `None` at the end.
+    pub(crate) fn next(&mut self) -> Result<Option<u64>, CsvError> {
+        let origin = &self.origin;
+        let malformed = |e: csv::Error| {
+            let line = e.position().map_or(0, |p| p.line());
+            match e.into_kind() {
+                csv::ErrorKind::Io(source) => match source
+                    .get_ref()
+                    .and_then(|e| e.downcast_ref::<LineTooLongMarker>())
+                {
+                    Some(marker) => CsvError::LineTooLong {
+                        path: origin.clone(),
+                        line: marker.0,
+                        max: MAX_LINE_BYTES,
+                    },
+                    None => CsvError::Io {
+                        path: origin.clone(),
+                        source,
+                    },
+                },
+                other => CsvError::Malformed {
+                    path: origin.clone(),
+                    line,
+                    message: format!("{other:?}"),
+                },
+            }
+        };
+        if !self
+            .reader
+            .read_byte_record(&mut self.record)
+            .map_err(malformed)?
+        {
+            return Ok(None);
+        }
+        let byte = self.record.position().map_or(0, |p| p.byte());
+        Ok(Some(self.reader.get_mut().line_at(byte)))
+    }
 }
 
 /// Counts lines as the bytes pass to the CSV parser (whose own line numbers are off after
@@ -431,12 +557,12 @@ struct LineTracker<R> {
 }
 
 impl<R> LineTracker<R> {
-    fn new(inner: R) -> Self {
+    fn new(inner: R, first_line: u64) -> Self {
         Self {
             inner,
             offset: 0,
             line_start_offset: 0,
-            line: 1,
+            line: first_line,
             at_line_start: true,
             starts: VecDeque::new(),
         }

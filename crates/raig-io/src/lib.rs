@@ -6,6 +6,7 @@
 pub mod atomic;
 pub mod csv_error;
 pub mod csv_io;
+mod csv_rows;
 pub mod csv_write;
 pub mod sim;
 pub mod writer;

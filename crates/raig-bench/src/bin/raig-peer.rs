@@ -35,6 +35,19 @@ enum Kernel {
         #[arg(long, default_value_t = 3)]
         repeat: usize,
     },
+    /// Read a CSV recording (`t_s` and every other column a gyro) with `raig_io::read_csv`,
+    /// as `raig info` and `raig filter` do, for pandas' `read_csv` on the same file.
+    Csv {
+        /// The CSV file.
+        #[arg(long)]
+        file: PathBuf,
+        /// Worker threads (rayon); 0 for all cores.
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Runs; the best time is reported.
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
+    },
     /// The dense forward algorithm on a 128-state problem: writes the transition matrix and the
     /// frame likelihoods as raw float64 files and raig's log-likelihood and time per step as
     /// JSON, for hmmlearn's `forward_scaling` on the same arrays.
@@ -162,6 +175,34 @@ fn main() -> anyhow::Result<()> {
                 "m": values.iter().map(|v| v.0).collect::<Vec<_>>(),
                 "oadev": values.iter().map(|v| v.1).collect::<Vec<_>>(),
                 "n_terms": values.iter().map(|v| v.2).collect::<Vec<_>>(),
+            });
+            println!("{out}");
+        }
+        Kernel::Csv {
+            file,
+            threads,
+            repeat,
+        } => {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()?;
+            let columns = raig_io::ColumnSelection::default();
+            let mut best = f64::INFINITY;
+            let mut recording = None;
+            for _ in 0..repeat.max(1) {
+                let start = Instant::now();
+                let (r, _) = pool.install(|| raig_io::read_csv(&file, &columns))?;
+                best = best.min(start.elapsed().as_secs_f64());
+                recording = Some(r);
+            }
+            let r = recording.context("no run")?;
+            let out = serde_json::json!({
+                "peer": "raig",
+                "threads": pool.current_num_threads(),
+                "seconds": best,
+                "rows": r.len(),
+                "sum_time": r.time_s().iter().sum::<f64>(),
+                "sum_rates": r.rates_dps().iter().sum::<f64>(),
             });
             println!("{out}");
         }

@@ -1,0 +1,539 @@
+//! The data rows of a CSV recording, parsed in parallel blocks of whole lines: one row parser
+//! (field checks in a fixed order, so the first error is the same however the input is cut),
+//! a block parser for the common case (no quotes, `\n` or `\r\n` line ends) that runs on every
+//! core, the csv crate for everything else, and one assembly that appends parsed rows to the
+//! recording in file order. The result does not depend on the block size or thread count.
+
+use std::io::{self, Read};
+
+use raig_core::Recording;
+use rayon::prelude::*;
+
+use crate::csv_io::{CsvError, LISTED_IMPLAUSIBLE, MAX_LINE_BYTES, PLAUSIBLE_RATE_DPS, Plan};
+
+/// Bytes of whole lines per block (the last line of a block is completed past it).
+pub(crate) const BLOCK_BYTES: usize = 4 << 20;
+
+/// What every row of one file is checked against.
+pub(crate) struct RowParser<'a> {
+    pub(crate) plan: &'a Plan,
+    pub(crate) header: &'a [String],
+    pub(crate) origin: &'a str,
+    pub(crate) scale: f64,
+}
+
+/// The trimmed fields of one row, from the block parser or the csv crate.
+pub(crate) trait Fields {
+    fn len(&self) -> usize;
+    fn get(&self, i: usize) -> &[u8];
+}
+
+impl Fields for [&[u8]] {
+    fn len(&self) -> usize {
+        <[&[u8]]>::len(self)
+    }
+    fn get(&self, i: usize) -> &[u8] {
+        self[i]
+    }
+}
+
+impl Fields for csv::ByteRecord {
+    fn len(&self) -> usize {
+        csv::ByteRecord::len(self)
+    }
+    fn get(&self, i: usize) -> &[u8] {
+        &self[i]
+    }
+}
+
+/// Rows parsed from consecutive lines, up to the first bad one.
+#[derive(Debug, Default)]
+pub(crate) struct Rows {
+    time_s: Vec<f64>,
+    rates_dps: Vec<f64>,
+    truth_rate_dps: Vec<f64>,
+    truth_heading_deg: Vec<f64>,
+    /// The file line of each row, where it is not the line after the previous row's (blank
+    /// lines, quoted line breaks), with the first row's always: `(row in this block, line)`.
+    lines: Vec<(usize, u64)>,
+    implausible: Vec<(u64, String, f64)>,
+    implausible_count: usize,
+    /// The first row's time, when it parsed (also if a later field of that row did not): the
+    /// time order across blocks is checked before that row's other fields, as in one pass.
+    first_time_s: Option<(f64, u64)>,
+    /// The first bad row's error; no row after it was read.
+    error: Option<CsvError>,
+}
+
+impl RowParser<'_> {
+    /// Parse one row of `fields` (already trimmed) on file line `line` into `out`, after a
+    /// row at `previous_s` (`None`: the block's first row, checked when blocks are joined).
+    /// Checks, in order: the field count, the time, the time order, each gyro in column
+    /// order, the truth rate, the truth heading.
+    fn row<F: Fields + ?Sized>(
+        &self,
+        fields: &F,
+        line: u64,
+        previous_s: Option<f64>,
+        rates: &mut [f64],
+        out: &mut Rows,
+    ) -> Result<(), CsvError> {
+        if fields.len() != self.header.len() {
+            return Err(CsvError::Ragged {
+                path: self.origin.into(),
+                line,
+                expected: self.header.len(),
+                found: fields.len(),
+            });
+        }
+        let time_s = self.field(fields, self.plan.time, line)?;
+        match previous_s {
+            None => {
+                if out.time_s.is_empty() {
+                    out.first_time_s = Some((time_s, line));
+                }
+            }
+            Some(previous_s) if time_s <= previous_s => {
+                return Err(CsvError::NonIncreasingTime {
+                    path: self.origin.into(),
+                    line,
+                    time_s,
+                    previous_s,
+                });
+            }
+            Some(_) => {}
+        }
+        for (rate, &column) in rates.iter_mut().zip(&self.plan.gyros) {
+            *rate = self.field(fields, column, line)? * self.scale;
+            if rate.abs() > PLAUSIBLE_RATE_DPS {
+                out.implausible_count += 1;
+                if out.implausible.len() < LISTED_IMPLAUSIBLE {
+                    out.implausible
+                        .push((line, self.header[column].clone(), *rate));
+                }
+            }
+        }
+        let truth_rate = self
+            .plan
+            .truth_rate
+            .map(|c| self.field(fields, c, line).map(|v| v * self.scale))
+            .transpose()?;
+        let truth_heading = self
+            .plan
+            .truth_heading
+            .map(|c| self.field(fields, c, line))
+            .transpose()?;
+        let row = out.time_s.len();
+        let expected = match out.lines.last() {
+            Some(&(r, l)) => l + (row - r) as u64,
+            None => u64::MAX,
+        };
+        if line != expected {
+            out.lines.push((row, line));
+        }
+        out.time_s.push(time_s);
+        out.rates_dps.extend_from_slice(rates);
+        if let Some(v) = truth_rate {
+            out.truth_rate_dps.push(v);
+        }
+        if let Some(v) = truth_heading {
+            out.truth_heading_deg.push(v);
+        }
+        Ok(())
+    }
+
+    fn field<F: Fields + ?Sized>(
+        &self,
+        fields: &F,
+        column: usize,
+        line: u64,
+    ) -> Result<f64, CsvError> {
+        let bytes = fields.get(column);
+        match parse_f64(bytes) {
+            Some(v) if v.is_finite() => Ok(v),
+            Some(_) => Err(CsvError::NonFinite {
+                path: self.origin.into(),
+                line,
+                column: column + 1,
+                name: self.header[column].clone(),
+                field: String::from_utf8_lossy(bytes).into_owned(),
+            }),
+            None => Err(CsvError::NotNumeric {
+                path: self.origin.into(),
+                line,
+                column: column + 1,
+                name: self.header[column].clone(),
+                field: String::from_utf8_lossy(bytes).into_owned(),
+            }),
+        }
+    }
+
+    /// Parse a block of whole lines (no quotes, no lone `\r`) whose first line is file line
+    /// `first_line`: blank lines are skipped, fields split at commas and trimmed of ASCII
+    /// whitespace (what the csv crate does with these options).
+    pub(crate) fn block(&self, block: &[u8], first_line: u64) -> Rows {
+        let mut out = Rows::default();
+        let mut rates = vec![0.0; self.plan.gyros.len()];
+        let mut fields: Vec<&[u8]> = Vec::with_capacity(self.header.len());
+        let mut previous = None;
+        let mut start = 0;
+        let mut line = first_line;
+        while start < block.len() {
+            let end = memchr::memchr(b'\n', &block[start..]).map_or(block.len(), |i| start + i);
+            let raw = &block[start..end];
+            let this_line = line;
+            start = end + 1;
+            line += 1;
+            let text = raw.strip_suffix(b"\r").unwrap_or(raw);
+            if text.is_empty() {
+                continue;
+            }
+            fields.clear();
+            let mut from = 0;
+            for comma in memchr::memchr_iter(b',', text) {
+                fields.push(text[from..comma].trim_ascii());
+                from = comma + 1;
+            }
+            fields.push(text[from..].trim_ascii());
+            let line = this_line;
+            if let Err(e) = self.row(&fields[..], line, previous, &mut rates, &mut out) {
+                out.error = Some(e);
+                break;
+            }
+            previous = out.time_s.last().copied();
+        }
+        out
+    }
+}
+
+/// A decimal number as Rust's `str::parse::<f64>` reads it (the definition), by lexical's
+/// byte parser where it accepts the text (several times faster, and the same value: a
+/// property test checks it) and by the standard library where it does not.
+fn parse_f64(bytes: &[u8]) -> Option<f64> {
+    match lexical_core::parse::<f64>(bytes) {
+        Ok(v) => Some(v),
+        Err(_) => std::str::from_utf8(bytes).ok()?.parse().ok(),
+    }
+}
+
+/// A block the fast parser reads exactly like the csv crate: no quote, and every `\r` ends a
+/// line together with a `\n` (a block ends at a `\n`, or at the end of the input, where a
+/// last `\r` also just ends the line).
+pub(crate) fn plain(block: &[u8]) -> bool {
+    if memchr::memchr(b'"', block).is_some() {
+        return false;
+    }
+    memchr::memchr_iter(b'\r', block).all(|i| i + 1 == block.len() || block[i + 1] == b'\n')
+}
+
+/// Reads whole-line blocks of about [`BLOCK_BYTES`], counting lines.
+pub(crate) struct BlockReader<R> {
+    inner: R,
+    carry: Vec<u8>,
+    /// The file line the next block starts on.
+    pub(crate) line: u64,
+    block_bytes: usize,
+    done: bool,
+}
+
+/// A block and the line it starts on.
+pub(crate) struct Block {
+    pub(crate) bytes: Vec<u8>,
+    pub(crate) first_line: u64,
+}
+
+impl<R: Read> BlockReader<R> {
+    pub(crate) fn new(inner: R, block_bytes: usize) -> Self {
+        Self {
+            inner,
+            carry: Vec::new(),
+            line: 1,
+            block_bytes: block_bytes.max(1),
+            done: false,
+        }
+    }
+
+    /// The next block of whole lines (`None` at the end); a line longer than
+    /// [`MAX_LINE_BYTES`] is an error naming it.
+    pub(crate) fn next_block(&mut self, origin: &str) -> Result<Option<Block>, CsvError> {
+        let mut buf = std::mem::take(&mut self.carry);
+        let mut scanned = 0;
+        loop {
+            if buf.len() >= self.block_bytes || self.done {
+                if let Some(end) = memchr::memrchr(b'\n', &buf[scanned.min(buf.len())..]) {
+                    let end = scanned + end + 1;
+                    self.carry = buf.split_off(end);
+                    break;
+                }
+                if self.done {
+                    break;
+                }
+                scanned = buf.len();
+                let partial = buf.len() - memchr::memrchr(b'\n', &buf).map_or(0, |i| i + 1);
+                if partial as u64 > MAX_LINE_BYTES {
+                    return Err(CsvError::LineTooLong {
+                        path: origin.into(),
+                        line: self.line + memchr::memchr_iter(b'\n', &buf).count() as u64,
+                        max: MAX_LINE_BYTES,
+                    });
+                }
+            }
+            // Up to a block more, into the buffer's spare capacity (no zero-filling).
+            let want = self.block_bytes.max(1 << 16) as u64;
+            buf.reserve(want as usize);
+            let read = (&mut self.inner)
+                .take(want)
+                .read_to_end(&mut buf)
+                .map_err(|source| CsvError::Io {
+                    path: origin.into(),
+                    source,
+                })?;
+            if read == 0 {
+                self.done = true;
+            }
+        }
+        if buf.is_empty() {
+            return Ok(None);
+        }
+        let first_line = self.line;
+        self.line += memchr::memchr_iter(b'\n', &buf).count() as u64;
+        Ok(Some(Block {
+            bytes: buf,
+            first_line,
+        }))
+    }
+
+    /// What is left unread: the carried bytes, then the rest of the input.
+    pub(crate) fn into_rest(self) -> impl Read {
+        io::Cursor::new(self.carry).chain(self.inner)
+    }
+}
+
+/// Parse `blocks` on every core, in order.
+pub(crate) fn parse_blocks(parser: &RowParser<'_>, blocks: &[Block]) -> Vec<Rows> {
+    blocks
+        .par_iter()
+        .map(|b| parser.block(&b.bytes, b.first_line))
+        .collect()
+}
+
+/// The recording being built, row blocks appended in file order.
+pub(crate) struct Assembly {
+    pub(crate) recording: Recording,
+    pub(crate) rows: usize,
+    /// `(row, line)` wherever a row's line is not the one after the previous row's.
+    pub(crate) line_breaks: Vec<(usize, u64)>,
+    pub(crate) implausible: Vec<(u64, String, f64)>,
+    pub(crate) implausible_count: usize,
+    next_line: u64,
+}
+
+impl Assembly {
+    pub(crate) fn new(recording: Recording) -> Self {
+        Self {
+            recording,
+            rows: 0,
+            line_breaks: Vec::new(),
+            implausible: Vec::new(),
+            implausible_count: 0,
+            // The header is line 1: a first row on line 2 needs no entry.
+            next_line: 2,
+        }
+    }
+
+    /// Append a block's rows; its error (or a time order broken at its first row) ends the
+    /// read.
+    pub(crate) fn append(&mut self, rows: Rows, origin: &str) -> Result<(), CsvError> {
+        if let (Some((time_s, line)), Some(&previous_s)) =
+            (rows.first_time_s, self.recording.time_s().last())
+            && time_s <= previous_s
+        {
+            return Err(CsvError::NonIncreasingTime {
+                path: origin.into(),
+                line,
+                time_s,
+                previous_s,
+            });
+        }
+        let n = self.recording.n_gyros();
+        let truth_rate = !rows.truth_rate_dps.is_empty();
+        let truth_heading = !rows.truth_heading_deg.is_empty();
+        let mut breaks = rows.lines.iter().peekable();
+        for (k, (time_s, rates)) in rows
+            .time_s
+            .iter()
+            .zip(rows.rates_dps.chunks_exact(n.max(1)))
+            .enumerate()
+        {
+            if let Some(&&(row, line)) = breaks.peek()
+                && row == k
+            {
+                breaks.next();
+                if line != self.next_line {
+                    self.line_breaks.push((self.rows, line));
+                }
+                self.next_line = line;
+            }
+            self.recording
+                .push_frame(
+                    *time_s,
+                    rates,
+                    truth_rate.then(|| rows.truth_rate_dps[k]),
+                    truth_heading.then(|| rows.truth_heading_deg[k]),
+                )
+                .map_err(|source| CsvError::Recording {
+                    path: origin.into(),
+                    source,
+                })?;
+            self.rows += 1;
+            self.next_line += 1;
+        }
+        self.implausible_count += rows.implausible_count;
+        for item in rows.implausible {
+            if self.implausible.len() < LISTED_IMPLAUSIBLE {
+                self.implausible.push(item);
+            }
+        }
+        match rows.error {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// Every remaining record of `records` (quoted fields, lone `\r`: what the block parser
+    /// leaves to the csv crate), row by row.
+    pub(crate) fn append_records<R: Read>(
+        &mut self,
+        parser: &RowParser<'_>,
+        records: &mut crate::csv_io::CsvRecords<R>,
+    ) -> Result<(), CsvError> {
+        let mut rates = vec![0.0; parser.plan.gyros.len()];
+        let mut out = Rows::default();
+        while let Some(line) = records.next()? {
+            let previous = out
+                .time_s
+                .last()
+                .or(self.recording.time_s().last())
+                .copied();
+            if let Err(e) = parser.row(&records.record, line, previous, &mut rates, &mut out) {
+                out.error = Some(e);
+                break;
+            }
+            if out.time_s.len() >= ROWS_PER_APPEND {
+                self.append(std::mem::take(&mut out), parser.origin)?;
+            }
+        }
+        self.append(out, parser.origin)
+    }
+}
+
+/// Rows the csv-crate path gathers before appending them.
+const ROWS_PER_APPEND: usize = 1 << 14;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::csv_io::{ColumnSelection, read_csv_with};
+    use proptest::prelude::*;
+
+    /// Both readers' results as comparable text: the recording's columns and report, or the
+    /// error message.
+    fn outcome(text: &[u8], block_bytes: usize, fast: bool) -> String {
+        let columns = ColumnSelection {
+            truth_rate: Some("truth_rate_dps".into()),
+            ..ColumnSelection::default()
+        };
+        match read_csv_with(text, "test.csv", &columns, block_bytes, fast) {
+            Ok((r, report)) => format!(
+                "{:?} {:?} {:?} {:?} {:?}",
+                r.time_s(),
+                r.rates_dps(),
+                r.truth_rate_dps(),
+                r.gyro_names(),
+                report
+            ),
+            Err(e) => format!("error: {e}"),
+        }
+    }
+
+    /// One data line: mostly good rows, sometimes blank lines, CRLF, padding, a bad field, a
+    /// missing field, a time that goes back, or a quoted field.
+    fn line() -> impl Strategy<Value = (u8, i32, i32, i32)> {
+        (0u8..40, -5i32..5, -3000i32..3000, -300i32..300)
+    }
+
+    fn render(lines: &[(u8, i32, i32, i32)]) -> Vec<u8> {
+        let mut s = String::from("t_s, g0 ,g1,truth_rate_dps\n");
+        let mut t = 0i64;
+        for &(kind, dt, a, b) in lines {
+            t += 1 + i64::from(dt.max(0));
+            let row = format!(
+                "{}.{:02},{},{:.3},{}",
+                t / 100,
+                t % 100,
+                a,
+                f64::from(b) / 7.0,
+                b
+            );
+            match kind {
+                0 => s.push('\n'),
+                1 => s.push_str(&format!("{row}\r\n")),
+                2 => s.push_str(&format!("  {row} \n")),
+                3 => s.push_str(&format!("{},x,1,2\n", t)),
+                4 => s.push_str(&format!("{},1,2\n", t)),
+                5 => s.push_str(&format!("{},{a},{b},1\n", t - 50)),
+                6 => s.push_str(&format!("{},\"{a}\",{b},1\n", t)),
+                7 => s.push_str(&format!("{},inf,{b},1\n", t)),
+                8 => s.push_str("\r\n"),
+                _ => s.push_str(&format!("{row}\n")),
+            }
+        }
+        s.into_bytes()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(400))]
+        /// The block parser gives exactly what the csv crate gives (data, lines in the report,
+        /// the first error and its message), for any block size.
+        #[test]
+        fn blocks_read_what_the_csv_crate_reads(
+            lines in proptest::collection::vec(line(), 0..60),
+            block_bytes in 1usize..200,
+        ) {
+            let text = render(&lines);
+            let reference = outcome(&text, block_bytes, false);
+            prop_assert_eq!(outcome(&text, block_bytes, true), reference.clone());
+            prop_assert_eq!(outcome(&text, BLOCK_BYTES, true), reference);
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(4000))]
+        /// Where lexical accepts a field, the standard library reads the same value.
+        #[test]
+        fn lexical_agrees_with_the_standard_parser(
+            text in "[-+]?[0-9]{0,25}[.]?[0-9]{0,25}([eE][-+]?[0-9]{0,4})?|[-+0-9.eEinfatyINFATY_ x]{0,12}",
+        ) {
+            if let Ok(v) = lexical_core::parse::<f64>(text.as_bytes()) {
+                let reference = text.parse::<f64>();
+                prop_assert!(reference.is_ok(), "lexical read {text:?} as {v}, std refuses it");
+                let r = reference.unwrap();
+                prop_assert!(r.to_bits() == v.to_bits() || (r.is_nan() && v.is_nan()), "{text:?}: {v} vs {r}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_byte_order_mark_blank_lines_and_a_last_line_without_newline_read_alike() {
+        for text in [
+            &b"\xef\xbb\xbft_s,g\n0,1\n1,2"[..],
+            b"\n\n\r\nt_s,g\r\n0,1\r\n\r\n1,2\r",
+            b"t_s,g\n0,1\r2,3\n",
+            b"t_s,g\n",
+            b"",
+            b"\n\n",
+        ] {
+            assert_eq!(outcome(text, 3, true), outcome(text, 3, false), "{text:?}");
+        }
+    }
+}
