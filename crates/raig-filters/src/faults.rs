@@ -204,6 +204,7 @@ pub struct FaultMonitor {
     scratch: Vec<f64>,
     gain_sums: Vec<(f64, f64)>,
     gains: Vec<f64>,
+    gain_scale: f64,
     readings: Vec<f64>,
     gain_matched: bool,
     previous_consensus_dps: f64,
@@ -243,6 +244,7 @@ impl FaultMonitor {
             scratch: Vec::new(),
             gain_sums: Vec::new(),
             gains: Vec::new(),
+            gain_scale: 1.0,
             readings: Vec::new(),
             gain_matched: false,
             previous_consensus_dps: f64::NAN,
@@ -320,6 +322,7 @@ impl FaultMonitor {
         self.gain_sums.resize(n, (0.0, 0.0));
         self.gains.clear();
         self.gains.resize(n, 1.0);
+        self.gain_scale = 1.0;
         self.gain_matched = false;
         self.open.clear();
         self.open.resize(n, None);
@@ -560,8 +563,8 @@ impl FaultMonitor {
             return;
         }
         let n = rates_dps.len();
-        let prior = 1.0 / (tolerance * tolerance);
-        let (mut all, mut left_out) = (0.0, false);
+        self.gain_scale = scale;
+        let mut left_out = false;
         for i in 0..n {
             let c = rates_dps[i] - biases_dps[i];
             let s = self.sigma_dps[i] * scale;
@@ -578,14 +581,15 @@ impl FaultMonitor {
             } else {
                 left_out = true;
             }
-            let precision = 1.0 / (s * s);
-            let gain = (sums.0 * precision + prior) / (sums.1 * precision + prior);
-            // A noise level so small that its precision overflows: no usable estimate.
-            self.gains[i] = if gain.is_finite() { gain } else { 1.0 };
-            all += self.gains[i];
         }
         if !left_out || n == 0 {
             return;
+        }
+        // The gains themselves only on frames that need them (a division per gyro).
+        let mut all = 0.0;
+        for i in 0..n {
+            self.gains[i] = self.gain(i);
+            all += self.gains[i];
         }
         let mean_gain = all / n as f64;
         for i in 0..n {
@@ -714,10 +718,22 @@ impl FaultMonitor {
         &self.learn
     }
 
-    /// Each gyro's gain relative to the consensus (1 until the array has moved; see
-    /// [`FaultConfig::gain_matching`]).
-    pub fn gains(&self) -> &[f64] {
-        &self.gains
+    /// Gyro `i`'s gain relative to the consensus, as the gain matching uses it (1 until the
+    /// array has moved; see [`FaultMonitor::readings`] for the estimate).
+    pub fn gain(&self, i: usize) -> f64 {
+        let tolerance = self.config.scale_factor_tolerance;
+        let Some(&(cm, mm)) = self.gain_sums.get(i) else {
+            return 1.0;
+        };
+        if tolerance <= 0.0 {
+            return 1.0;
+        }
+        let prior = 1.0 / (tolerance * tolerance);
+        let s = self.sigma_dps[i] * self.gain_scale;
+        let precision = 1.0 / (s * s);
+        let gain = (cm * precision + prior) / (mm * precision + prior);
+        // A noise level so small that its precision overflows: no usable estimate.
+        if gain.is_finite() { gain } else { 1.0 }
     }
 
     /// Per-gyro noise levels the tests use (the calibration's, a zero one replaced by the
@@ -751,11 +767,10 @@ impl FaultMonitor {
             self.frames_without_active as f64,
         );
         if self.config.enabled && self.config.gain_matching && !self.gains.is_empty() {
-            let (lo, hi) = self
-                .gains
-                .iter()
+            let (lo, hi) = (0..self.gains.len())
+                .map(|i| self.gain(i))
                 .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), g| {
-                    (lo.min(*g), hi.max(*g))
+                    (lo.min(g), hi.max(g))
                 });
             d.insert("faults.gain_min".into(), lo);
             d.insert("faults.gain_max".into(), hi);
