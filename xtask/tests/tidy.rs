@@ -154,6 +154,8 @@ fn crates_depend_only_on_what_their_layer_allows() {
                 "raig-core",
                 "csv",
                 "glob",
+                "lexical-core",
+                "memchr",
                 "npyz",
                 "rand",
                 "rand_distr",
