@@ -271,22 +271,12 @@ pub(crate) fn read_csv_with<R: Read + Send>(
             .map(|f| String::from_utf8_lossy(f).into_owned())
             .collect();
         let (plan, mut assembly) = start(&header, columns, origin)?;
-        let parser = RowParser {
-            plan: &plan,
-            header: &header,
-            origin,
-            scale: columns.scale,
-        };
+        let parser = RowParser::new(&plan, &header, origin, columns.scale);
         assembly.append_records(&parser, &mut records)?;
         return finish(assembly, origin, &header, &plan);
     };
     let (plan, mut assembly) = start(&header, columns, origin)?;
-    let parser = RowParser {
-        plan: &plan,
-        header: &header,
-        origin,
-        scale: columns.scale,
-    };
+    let parser = RowParser::new(&plan, &header, origin, columns.scale);
     // A pipeline: while the workers parse one batch of blocks, this thread appends the rows
     // of the previous batch and reads the next one.
     let batch_len = 2 * rayon::current_num_threads().max(1);

@@ -65,7 +65,17 @@ pub(crate) struct Rows {
     error: Option<CsvError>,
 }
 
-impl RowParser<'_> {
+impl<'a> RowParser<'a> {
+    /// The parser of rows under `header`, with the column `plan` and the unit `scale`.
+    pub(crate) fn new(plan: &'a Plan, header: &'a [String], origin: &'a str, scale: f64) -> Self {
+        Self {
+            plan,
+            header,
+            origin,
+            scale,
+        }
+    }
+
     /// Parse one row of `fields` (already trimmed) on file line `line` into `out`, after a
     /// row at `previous_s` (`None`: the block's first row, checked when blocks are joined).
     /// Checks, in order: the field count, the time, the time order, each gyro in column
