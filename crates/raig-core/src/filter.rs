@@ -201,6 +201,88 @@ pub trait RateFilter: Send {
     fn posterior_view(&self) -> Option<PosteriorView<'_>> {
         None
     }
+
+    /// Keep, from the next `reset` on, what [`smoothed`](Self::smoothed) needs (an offline
+    /// pass over the whole run). Filters without a backward pass refuse (the default).
+    fn enable_smoothing(&mut self) -> Result<(), SmoothingError> {
+        Err(SmoothingError::Unsupported {
+            filter: self.name().to_string(),
+        })
+    }
+
+    /// The estimates of every frame stepped since `reset`, using the whole run: one per frame,
+    /// in order. Needs [`enable_smoothing`](Self::enable_smoothing) before the run.
+    fn smoothed(&self, smoothing: Smoothing) -> Result<Vec<RateEstimate>, SmoothingError> {
+        let _ = smoothing;
+        Err(SmoothingError::Unsupported {
+            filter: self.name().to_string(),
+        })
+    }
+}
+
+/// An offline pass that uses the future of the log too (`raig filter --smooth`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Smoothing {
+    /// Forward-backward: each frame's posterior given the whole log
+    /// (`fixed-interval`).
+    FixedInterval,
+    /// Each frame's posterior given the log up to `lag_s` seconds later (`lag:2s`): what an
+    /// online filter that may wait `lag_s` reports.
+    FixedLag {
+        /// How far ahead each estimate looks, s.
+        lag_s: f64,
+    },
+    /// The most probable rate path given the whole log (`viterbi`).
+    Viterbi,
+}
+
+impl std::str::FromStr for Smoothing {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        let expected = "`fixed-interval`, `lag:DURATION` (e.g. `lag:2s`) or `viterbi`";
+        match text.trim() {
+            "fixed-interval" => Ok(Self::FixedInterval),
+            "viterbi" => Ok(Self::Viterbi),
+            other => match other.strip_prefix("lag:") {
+                Some(lag) => {
+                    let lag_s = lag
+                        .parse::<crate::Seconds>()
+                        .map_err(|e| format!("in `{other}`: {e}"))?
+                        .as_secs();
+                    Ok(Self::FixedLag { lag_s })
+                }
+                None => Err(format!("expected {expected}, found `{other}`")),
+            },
+        }
+    }
+}
+
+impl std::fmt::Display for Smoothing {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::FixedInterval => write!(f, "fixed-interval"),
+            Self::FixedLag { lag_s } => write!(f, "lag:{lag_s}s"),
+            Self::Viterbi => write!(f, "viterbi"),
+        }
+    }
+}
+
+/// Why a smoothing pass cannot run.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum SmoothingError {
+    /// The filter has no backward pass.
+    #[error("the `{filter}` filter has no backward pass: smoothing needs the RAIG filter (`hmm`)")]
+    Unsupported {
+        /// The filter's name.
+        filter: String,
+    },
+    /// `smoothed` without `enable_smoothing` before the run.
+    #[error("smoothing was not enabled before the run")]
+    NotRecorded,
+    /// The filter could not start.
+    #[error(transparent)]
+    Reset(#[from] ResetError),
 }
 
 impl<T: RateFilter + ?Sized> RateFilter for Box<T> {
@@ -218,5 +300,11 @@ impl<T: RateFilter + ?Sized> RateFilter for Box<T> {
     }
     fn posterior_view(&self) -> Option<PosteriorView<'_>> {
         (**self).posterior_view()
+    }
+    fn enable_smoothing(&mut self) -> Result<(), SmoothingError> {
+        (**self).enable_smoothing()
+    }
+    fn smoothed(&self, smoothing: Smoothing) -> Result<Vec<RateEstimate>, SmoothingError> {
+        (**self).smoothed(smoothing)
     }
 }

@@ -23,7 +23,7 @@ pub use duration::Seconds;
 pub use error::{ConfigError, RecordingError};
 pub use filter::{
     ArrayShape, FilterDiagnostics, InitialConditions, PosteriorView, RateEstimate, RateFilter,
-    ResetError,
+    ResetError, Smoothing, SmoothingError,
 };
 pub use grid::{RateGrid, WindowSpan};
 pub use heading::{HeadingIntegrator, RateSampling, heading_error_deg, integrate_heading};

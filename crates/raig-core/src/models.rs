@@ -174,6 +174,77 @@ pub trait MotionModel: Send {
         out: &mut [f64],
         scratch: &mut [f64],
     );
+
+    /// Scratch (`f64`s) that [`propagate_back`](Self::propagate_back) and
+    /// [`propagate_max`](Self::propagate_max) need for windows of up to `max_window_len`
+    /// states. The default covers the default methods: a unit prior, one transition row and
+    /// `propagate`'s own scratch.
+    fn smoothing_scratch_len(&self, max_window_len: usize) -> usize {
+        2 * max_window_len + self.scratch_len(max_window_len)
+    }
+
+    /// The transpose of `propagate`, for backward passes (smoothing):
+    /// `out[k] = sum_j P(x_t = grid[to.start + j] | x_{t-1} = grid[from.start + k]) * weights[j]`.
+    /// `weights.len() == to.len`, `out.len() == from.len`; `out` is overwritten.
+    ///
+    /// The default reads the transition off `propagate`, one unit prior per state of `from`
+    /// (`from.len` propagations); models with a structure override it with an O(window) form.
+    fn propagate_back(
+        &self,
+        grid: &RateGrid,
+        from: WindowSpan,
+        to: WindowSpan,
+        weights: &[f64],
+        out: &mut [f64],
+        scratch: &mut [f64],
+    ) {
+        let (unit, rest) = scratch.split_at_mut(from.len);
+        let (row, inner) = rest.split_at_mut(to.len);
+        unit.fill(0.0);
+        for (k, o) in out.iter_mut().enumerate() {
+            unit[k] = 1.0;
+            self.propagate(grid, from, unit, to, row, inner);
+            unit[k] = 0.0;
+            *o = row.iter().zip(weights).map(|(p, w)| p * w).sum();
+        }
+    }
+
+    /// The max-product counterpart of `propagate`, for the most probable path (Viterbi):
+    /// `out[j] = max_k prior[k] * P(x_t = grid[to.start + j] | x_{t-1} = grid[from.start + k])`
+    /// and `argmax[j]` the first `k` that attains it. `prior.len() == from.len`,
+    /// `out.len() == argmax.len() == to.len`; both are overwritten.
+    ///
+    /// The default reads the transition off `propagate`, one unit prior per state of `from`;
+    /// models with a structure override it with an O(window) form.
+    #[allow(clippy::too_many_arguments)]
+    fn propagate_max(
+        &self,
+        grid: &RateGrid,
+        from: WindowSpan,
+        prior: &[f64],
+        to: WindowSpan,
+        out: &mut [f64],
+        argmax: &mut [u32],
+        scratch: &mut [f64],
+    ) {
+        let (unit, rest) = scratch.split_at_mut(from.len);
+        let (row, inner) = rest.split_at_mut(to.len);
+        unit.fill(0.0);
+        out.fill(f64::NEG_INFINITY);
+        argmax.fill(0);
+        for (k, p) in prior.iter().enumerate() {
+            unit[k] = 1.0;
+            self.propagate(grid, from, unit, to, row, inner);
+            unit[k] = 0.0;
+            for ((o, a), r) in out.iter_mut().zip(argmax.iter_mut()).zip(row.iter()) {
+                let v = p * r;
+                if v > *o {
+                    *o = v;
+                    *a = k as u32;
+                }
+            }
+        }
+    }
 }
 
 impl<T: StateWindow + ?Sized> StateWindow for Box<T> {
@@ -255,5 +326,32 @@ impl<T: MotionModel + ?Sized> MotionModel for Box<T> {
         scratch: &mut [f64],
     ) {
         (**self).propagate(grid, from, prior, to, out, scratch);
+    }
+    fn smoothing_scratch_len(&self, max_window_len: usize) -> usize {
+        (**self).smoothing_scratch_len(max_window_len)
+    }
+    fn propagate_back(
+        &self,
+        grid: &RateGrid,
+        from: WindowSpan,
+        to: WindowSpan,
+        weights: &[f64],
+        out: &mut [f64],
+        scratch: &mut [f64],
+    ) {
+        (**self).propagate_back(grid, from, to, weights, out, scratch);
+    }
+    #[allow(clippy::too_many_arguments)]
+    fn propagate_max(
+        &self,
+        grid: &RateGrid,
+        from: WindowSpan,
+        prior: &[f64],
+        to: WindowSpan,
+        out: &mut [f64],
+        argmax: &mut [u32],
+        scratch: &mut [f64],
+    ) {
+        (**self).propagate_max(grid, from, prior, to, out, argmax, scratch);
     }
 }

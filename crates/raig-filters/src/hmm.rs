@@ -10,8 +10,8 @@ use raig_core::config::{
 use raig_core::grid::{DEFAULT_FULL_SCALE_DPS, DEFAULT_STEP_DPS};
 use raig_core::{
     ArrayShape, BiasModel, ConfigError, FilterDiagnostics, Frame, InitialConditions, MotionModel,
-    NoiseModel, PosteriorView, RateEstimate, RateFilter, RateGrid, ResetError, StateWindow,
-    WindowSpan,
+    NoiseModel, PosteriorView, RateEstimate, RateFilter, RateGrid, ResetError, Smoothing,
+    SmoothingError, StateWindow, WindowSpan,
 };
 use raig_models::{
     GaussianNoiseConfig, PrefilterWindowConfig, RandomWalkBiasConfig, ZeroVelocityConfig,
@@ -19,6 +19,7 @@ use raig_models::{
 use serde::{Deserialize, Serialize};
 
 use crate::faults::{FaultConfig, FaultMonitor};
+use crate::smooth::{Observation, Passes, Tape, TapeStep};
 
 /// What one step produced, beyond the estimate.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -70,6 +71,8 @@ pub struct WindowedForward<N, B, M, W> {
     off_grid_episodes: u64,
     edge_steps: u64,
     shape: ArrayShape,
+    /// What the smoothing passes need, when enabled.
+    tape: Option<Tape>,
 }
 
 impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForward<N, B, M, W> {
@@ -99,6 +102,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             off_grid_episodes: 0,
             edge_steps: 0,
             shape: ArrayShape::default(),
+            tape: None,
         }
     }
 
@@ -134,6 +138,32 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
     pub fn posterior(&self) -> &[f64] {
         let len = self.span.map_or(0, |s| s.len);
         &self.posterior[..len]
+    }
+
+    /// Fixed-interval smoothing of the last run (after [`RateFilter::enable_smoothing`]),
+    /// calling `visit(t, window, posterior)` for every frame on the grid, from the last to the
+    /// first: frame `t`'s posterior over its window given the whole run (see
+    /// [`crate::smooth`] for the model it smooths).
+    pub fn smoothed_posteriors(
+        &self,
+        mut visit: impl FnMut(usize, WindowSpan, &[f64]),
+    ) -> Result<(), SmoothingError> {
+        let tape = self.tape.as_ref().ok_or(SmoothingError::NotRecorded)?;
+        self.passes(tape).fixed_interval_each(|t, gamma, _| {
+            if let Some(g) = gamma {
+                visit(t, tape.steps[t].span, g);
+            }
+        });
+        Ok(())
+    }
+
+    fn passes<'a>(&'a self, tape: &'a Tape) -> Passes<'a, M> {
+        Passes {
+            motion: &self.motion,
+            grid: &self.grid,
+            tape,
+            max_len: self.posterior.len(),
+        }
     }
 
     /// The rate grid.
@@ -182,7 +212,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         let inside = prefilter >= self.grid.rate_dps(span.start)
             && prefilter <= self.grid.rate_dps(span.start + span.len - 1);
         if check.active == 0 || !inside {
-            return self.off_grid_step(prefilter, prefilter_std, check.active);
+            return self.off_grid_step(prefilter, prefilter_std, check.active, dt_s);
         }
         let len = span.len;
 
@@ -213,49 +243,29 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         };
 
         let predicted = &mut self.predicted[..len];
-        let mut dropped_fraction = 0.0;
-        match self.span {
-            Some(previous) => {
-                self.motion.propagate(
-                    &self.grid,
-                    previous,
-                    &self.posterior[..previous.len],
-                    span,
-                    predicted,
-                    &mut self.scratch,
-                );
-                dropped_fraction = (1.0 - lane_sum(predicted)).clamp(0.0, 1.0);
-            }
-            None => predicted.fill(1.0 / len as f64),
-        }
-
-        // Scaled recursion: weights relative to the best observation term. One pass computes
-        // the weights, their total, the first two moments (about the window start, to keep the
-        // variance well conditioned) and the argmax; a second pass normalises.
+        let previous = self.span.map(|p| (p, &self.posterior[..p.len]));
+        let dropped_fraction = predict(
+            &self.motion,
+            &self.grid,
+            previous,
+            span,
+            predicted,
+            &mut self.scratch,
+        );
         let post = &mut self.posterior[..len];
-        let (mut total, mut s1, mut s2, mut best) =
-            moments(post, step, |k| predicted[k] * weights[k]);
-        let mut reinitialised = false;
-        if !(total > 0.0 && total.is_finite() && peak.is_finite()) {
-            // All mass vanished (a jump the window missed, a wild reading): restart from the
-            // observation alone.
-            reinitialised = true;
+        let Combined {
+            log_total,
+            s1,
+            s2,
+            best,
+            reinitialised,
+        } = combine(post, predicted, weights, peak, step);
+        if reinitialised {
             self.reinitialisations += 1;
-            (total, s1, s2, best) = moments(post, step, |k| {
-                if peak.is_finite() && weights[k].is_finite() {
-                    weights[k]
-                } else {
-                    1.0
-                }
-            });
         }
-        let inverse = 1.0 / total;
-        for p in post.iter_mut() {
-            *p *= inverse;
-        }
-        let mean_offset = s1 * inverse;
+        let mean_offset = s1;
         // E[d^2] - E[d]^2 can round a hair below zero for a point mass; it is a variance.
-        let var = (s2 * inverse - mean_offset * mean_offset).max(0.0);
+        let var = (s2 - mean_offset * mean_offset).max(0.0);
         let mut mean = self.grid.rate_dps(span.start) + mean_offset;
         let mut map_dps = self.grid.rate_dps(span.start + best);
         let mut std_dps = var.sqrt();
@@ -279,7 +289,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         let log_likelihood = if reinitialised {
             peak
         } else {
-            total.ln() + peak
+            log_total + peak
         };
         if log_likelihood.is_finite() {
             self.log_likelihood_sum += log_likelihood;
@@ -296,12 +306,38 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             off_grid: at_edge,
             active_gyros: check.active,
         };
+        if let Some(tape) = &mut self.tape {
+            tape.push(
+                TapeStep {
+                    span,
+                    observation: match quadratic {
+                        Some(q) => Observation::Quadratic(q),
+                        None => Observation::Dense { offset: 0, peak },
+                    },
+                    reinitialised,
+                    edge: at_edge,
+                    forward: RateEstimate {
+                        rate_dps: map_dps,
+                        rate_std_dps: Some(std_dps),
+                    },
+                    dt_s,
+                },
+                quadratic.is_none().then_some(&self.log_likelihood[..len]),
+                &self.posterior[..len],
+            );
+        }
         self.last
     }
 
     /// A frame the grid cannot hold: report the prefilter, learn no bias, and restart the
     /// posterior (from the observation alone) when the rate is back on the grid.
-    fn off_grid_step(&mut self, prefilter: f64, prefilter_std: f64, active: usize) -> StepOutput {
+    fn off_grid_step(
+        &mut self,
+        prefilter: f64,
+        prefilter_std: f64,
+        active: usize,
+        dt_s: f64,
+    ) -> StepOutput {
         if self.span.is_some() || self.steps == 0 {
             self.off_grid_episodes += 1;
         }
@@ -320,7 +356,97 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             off_grid: true,
             active_gyros: active,
         };
+        if let Some(tape) = &mut self.tape {
+            tape.push(
+                TapeStep {
+                    span: WindowSpan { start: 0, len: 0 },
+                    observation: Observation::None,
+                    reinitialised: false,
+                    edge: false,
+                    forward: RateEstimate {
+                        rate_dps: prefilter,
+                        rate_std_dps: Some(prefilter_std),
+                    },
+                    dt_s,
+                },
+                None,
+                &[],
+            );
+        }
         self.last
+    }
+}
+
+/// The prior of a step: the previous posterior propagated through the motion model into
+/// `span` (uniform on the first step after a start or an off-grid frame). Returns the mass
+/// that fell outside the window. The forward pass and the smoothing passes' recomputation
+/// share it, so they produce the same floats.
+pub(crate) fn predict<M: MotionModel>(
+    motion: &M,
+    grid: &RateGrid,
+    previous: Option<(WindowSpan, &[f64])>,
+    span: WindowSpan,
+    predicted: &mut [f64],
+    scratch: &mut [f64],
+) -> f64 {
+    match previous {
+        Some((from, prior)) => {
+            motion.propagate(grid, from, prior, span, predicted, scratch);
+            (1.0 - lane_sum(predicted)).clamp(0.0, 1.0)
+        }
+        None => {
+            predicted.fill(1.0 / span.len as f64);
+            0.0
+        }
+    }
+}
+
+/// A step's posterior, normalised: its log normaliser and moments.
+pub(crate) struct Combined {
+    /// `ln` of the unnormalised total (relative to the observation peak).
+    pub log_total: f64,
+    /// `E[k step]` and `E[(k step)^2]`, offsets from the window's start, deg/s and (deg/s)^2.
+    pub s1: f64,
+    pub s2: f64,
+    /// The MAP state (first of equal weights).
+    pub best: usize,
+    /// All mass vanished: the posterior restarted from the observation alone.
+    pub reinitialised: bool,
+}
+
+/// Scaled recursion: `post = predicted * weights`, normalised, with its moments in the same
+/// pass (about the window start, to keep the variance well conditioned). When all mass
+/// vanishes (a jump the window missed, a wild reading), the posterior restarts from the
+/// observation alone.
+pub(crate) fn combine(
+    post: &mut [f64],
+    predicted: &[f64],
+    weights: &[f64],
+    peak: f64,
+    step: f64,
+) -> Combined {
+    let (mut total, mut s1, mut s2, mut best) = moments(post, step, |k| predicted[k] * weights[k]);
+    let mut reinitialised = false;
+    if !(total > 0.0 && total.is_finite() && peak.is_finite()) {
+        reinitialised = true;
+        (total, s1, s2, best) = moments(post, step, |k| {
+            if peak.is_finite() && weights[k].is_finite() {
+                weights[k]
+            } else {
+                1.0
+            }
+        });
+    }
+    let inverse = 1.0 / total;
+    for p in post.iter_mut() {
+        *p *= inverse;
+    }
+    Combined {
+        log_total: total.ln(),
+        s1: s1 * inverse,
+        s2: s2 * inverse,
+        best,
+        reinitialised,
     }
 }
 
@@ -332,7 +458,7 @@ const WEIGHT_ANCHOR: usize = 16;
 /// largest log-likelihood in the window (returned, offset included). Outward from the best state the ratio
 /// of neighbours is itself geometric, so a run costs two exponentials and two products per
 /// state; the exact value is recomputed every `WEIGHT_ANCHOR` states.
-fn gaussian_weights(out: &mut [f64], x0: f64, h: f64, q: raig_core::Quadratic) -> f64 {
+pub(crate) fn gaussian_weights(out: &mut [f64], x0: f64, h: f64, q: raig_core::Quadratic) -> f64 {
     let len = out.len();
     let a = q.curvature;
     if len == 0 {
@@ -469,6 +595,9 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
         self.off_grid_episodes = 0;
         self.edge_steps = 0;
         self.last = StepOutput::default();
+        if let Some(tape) = &mut self.tape {
+            tape.clear();
+        }
         Ok(())
     }
 
@@ -500,8 +629,23 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
             ),
             ("window_edge_steps".to_string(), self.edge_steps as f64),
         ]);
+        if let Some(tape) = &self.tape {
+            d.insert("smoothing_tape_bytes".to_string(), tape.bytes() as f64);
+        }
         self.faults.add_diagnostics(&mut d);
         d
+    }
+
+    fn enable_smoothing(&mut self) -> Result<(), SmoothingError> {
+        let mut tape = Tape::default();
+        tape.clear();
+        self.tape = Some(tape);
+        Ok(())
+    }
+
+    fn smoothed(&self, smoothing: Smoothing) -> Result<Vec<RateEstimate>, SmoothingError> {
+        let tape = self.tape.as_ref().ok_or(SmoothingError::NotRecorded)?;
+        crate::smooth::smooth(&self.passes(tape), smoothing)
     }
 
     fn posterior_view(&self) -> Option<PosteriorView<'_>> {

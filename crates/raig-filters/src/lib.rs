@@ -1,6 +1,7 @@
 //! raig-filters: the rate filters (generic over the raig-core model traits), the stationary-start
 //! bias calibration and the fault monitor they all share, and `run_filter`, which drives any
-//! `RateFilter` over a recording and integrates its heading.
+//! `RateFilter` over a recording and integrates its heading, and the RAIG filter's offline
+//! passes (smoothing, Viterbi).
 
 pub mod calibration;
 pub mod covariance;
@@ -12,6 +13,7 @@ pub mod mean;
 pub mod olc;
 pub mod riccati;
 pub mod run;
+pub mod smooth;
 pub mod structured;
 pub mod zupt;
 
@@ -27,7 +29,9 @@ pub use kalman::{
 };
 pub use mean::{MeanFilter, MeanFilterConfig};
 pub use olc::{OlcFilterConfig, OptimalLinearCombination};
-pub use run::{FilterOutput, FrameLoop, run_filter, run_filter_observed, run_filter_range};
+pub use run::{
+    FilterOutput, FrameLoop, run_filter, run_filter_observed, run_filter_range, run_filter_smoothed,
+};
 pub use zupt::{ZeroRateGatedMean, ZuptMeanConfig};
 
 /// Does nothing but guarantees this crate (and the model crate it uses) is linked, so that its

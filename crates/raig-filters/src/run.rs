@@ -3,7 +3,7 @@
 
 use raig_core::{
     FilterDiagnostics, Frame, HeadingIntegrator, InitialConditions, RateEstimate, RateFilter,
-    RateSampling, Recording, ResetError,
+    RateSampling, Recording, ResetError, Smoothing, SmoothingError,
 };
 
 /// A filter's estimates over a recording, one entry per frame.
@@ -142,4 +142,33 @@ where
         heading_deg,
         diagnostics: filter.diagnostics(),
     })
+}
+
+/// [`run_filter_range`], then an offline pass over the run (`raig filter --smooth`): the
+/// estimates are the smoothed ones and the heading is integrated from them. Fails when the
+/// filter has no backward pass or cannot start from `init`.
+pub fn run_filter_smoothed<F: RateFilter + ?Sized>(
+    filter: &mut F,
+    recording: &Recording,
+    range: std::ops::Range<usize>,
+    init: &InitialConditions,
+    sampling: RateSampling,
+    smoothing: Smoothing,
+) -> Result<FilterOutput, SmoothingError> {
+    filter.enable_smoothing()?;
+    let mut output = run_filter_range(filter, recording, range, init, sampling, |_, _, _, _| {})?;
+    let smoothed = filter.smoothed(smoothing)?;
+    let mut heading = HeadingIntegrator::new(sampling);
+    let mut all_std = true;
+    let mut rate_std = Vec::with_capacity(smoothed.len());
+    for (k, estimate) in smoothed.iter().enumerate() {
+        output.rate_dps[k] = estimate.rate_dps;
+        output.heading_deg[k] = heading.push(output.time_s[k], estimate.rate_dps);
+        match estimate.rate_std_dps {
+            Some(s) => rate_std.push(s),
+            None => all_std = false,
+        }
+    }
+    output.rate_std_dps = (all_std && !smoothed.is_empty()).then_some(rate_std);
+    Ok(output)
 }

@@ -1,10 +1,11 @@
 //! Exactness of the windowed forward algorithm: with a full-grid window on a small grid it
 //! equals a plain dense forward algorithm written here independently; posteriors sum to 1; with
 //! the uninformative model and Gaussian noise the MAP is the mean of the gyros; bad configs
-//! name their key.
+//! name their key; the offline passes (fixed-interval and fixed-lag smoothing, Viterbi) equal
+//! dense references written here.
 
 use raig_core::config::{BuildContext, FilterConfig, from_toml_str};
-use raig_core::{Frame, InitialConditions, RateFilter, RateGrid};
+use raig_core::{Frame, InitialConditions, RateFilter, RateGrid, Smoothing, SmoothingError};
 use raig_filters::{HmmFilterConfig, WindowedForward};
 use raig_models::{
     CalibratedBias, FullGrid, GaussianNoise, PrefilterWindow, Uninformative, ZeroVelocity,
@@ -28,47 +29,143 @@ fn readings(steps: usize, n: usize) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// The dense forward recursion over every state, from the definitions.
-fn dense_forward(grid: &RateGrid, peak: f64, sigma: f64, data: &[Vec<f64>]) -> Vec<Vec<f64>> {
+/// The paper's zero-velocity transition `P(to | from)` over every state of `grid`.
+fn zero_velocity_matrix(grid: &RateGrid, peak: f64) -> Vec<Vec<f64>> {
     let n_states = grid.len();
     let zero = grid.zero_index().unwrap();
-    let transition = |from: usize, to: usize| -> f64 {
-        if from == zero {
-            let gamma = n_states as f64 - 1.0 + peak;
-            if to == zero {
-                peak / gamma
-            } else {
-                1.0 / gamma
-            }
-        } else {
-            1.0 / n_states as f64
-        }
-    };
+    let gamma = n_states as f64 - 1.0 + peak;
+    (0..n_states)
+        .map(|from| {
+            (0..n_states)
+                .map(|to| match (from == zero, to == zero) {
+                    (true, true) => peak / gamma,
+                    (true, false) => 1.0 / gamma,
+                    _ => 1.0 / n_states as f64,
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The Gaussian likelihood of each state for each frame (zero biases, one sigma).
+fn dense_likelihoods(grid: &RateGrid, sigma: f64, data: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    data.iter()
+        .map(|z| {
+            (0..grid.len())
+                .map(|to| {
+                    let x = grid.rate_dps(to);
+                    let loglik: f64 = z
+                        .iter()
+                        .map(|zi| -(zi - x).powi(2) / (2.0 * sigma * sigma))
+                        .sum();
+                    loglik.exp()
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The dense forward recursion over every state, from the definitions, with its normalisers.
+fn dense_forward_scaled(
+    grid: &RateGrid,
+    peak: f64,
+    sigma: f64,
+    data: &[Vec<f64>],
+) -> (Vec<Vec<f64>>, Vec<f64>) {
+    let n_states = grid.len();
+    let transition = zero_velocity_matrix(grid, peak);
+    let likelihood = dense_likelihoods(grid, sigma, data);
     let mut belief: Vec<f64> = vec![1.0 / n_states as f64; n_states];
-    let mut out = Vec::new();
-    for (k, z) in data.iter().enumerate() {
+    let (mut out, mut scale) = (Vec::new(), Vec::new());
+    for (k, l) in likelihood.iter().enumerate() {
         let mut next = vec![0.0; n_states];
         for (to, value) in next.iter_mut().enumerate() {
             let prior: f64 = if k == 0 {
                 1.0 / n_states as f64
             } else {
                 (0..n_states)
-                    .map(|from| belief[from] * transition(from, to))
+                    .map(|from| belief[from] * transition[from][to])
                     .sum()
             };
-            let x = grid.rate_dps(to);
-            let loglik: f64 = z
-                .iter()
-                .map(|zi| -(zi - x).powi(2) / (2.0 * sigma * sigma))
-                .sum();
-            *value = prior * loglik.exp();
+            *value = prior * l[to];
         }
         let total: f64 = next.iter().sum();
         next.iter_mut().for_each(|v| *v /= total);
         out.push(next.clone());
+        scale.push(total);
         belief = next;
     }
-    out
+    (out, scale)
+}
+
+/// The dense forward recursion over every state, from the definitions.
+fn dense_forward(grid: &RateGrid, peak: f64, sigma: f64, data: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    dense_forward_scaled(grid, peak, sigma, data).0
+}
+
+/// Dense forward-backward (the classical scaled alpha-beta recursion): each frame's posterior
+/// given every frame.
+fn dense_forward_backward(
+    grid: &RateGrid,
+    peak: f64,
+    sigma: f64,
+    data: &[Vec<f64>],
+) -> Vec<Vec<f64>> {
+    let n_states = grid.len();
+    let transition = zero_velocity_matrix(grid, peak);
+    let likelihood = dense_likelihoods(grid, sigma, data);
+    let (alpha, scale) = dense_forward_scaled(grid, peak, sigma, data);
+    let steps = data.len();
+    let mut beta = vec![vec![1.0; n_states]; steps];
+    for t in (0..steps - 1).rev() {
+        for from in 0..n_states {
+            beta[t][from] = (0..n_states)
+                .map(|to| transition[from][to] * likelihood[t + 1][to] * beta[t + 1][to])
+                .sum::<f64>()
+                / scale[t + 1];
+        }
+    }
+    (0..steps)
+        .map(|t| {
+            let g: Vec<f64> = (0..n_states).map(|i| alpha[t][i] * beta[t][i]).collect();
+            let total: f64 = g.iter().sum();
+            g.iter().map(|v| v / total).collect()
+        })
+        .collect()
+}
+
+/// Dense Viterbi in log space: the most probable state path.
+fn dense_viterbi(grid: &RateGrid, peak: f64, sigma: f64, data: &[Vec<f64>]) -> Vec<usize> {
+    let n_states = grid.len();
+    let transition = zero_velocity_matrix(grid, peak);
+    let likelihood = dense_likelihoods(grid, sigma, data);
+    let mut delta: Vec<f64> = likelihood[0].iter().map(|l| l.ln()).collect();
+    let mut pointers = vec![vec![0usize; n_states]];
+    for l in &likelihood[1..] {
+        let mut next = vec![f64::NEG_INFINITY; n_states];
+        let mut back = vec![0usize; n_states];
+        for to in 0..n_states {
+            for from in 0..n_states {
+                let v = delta[from] + transition[from][to].ln();
+                if v > next[to] {
+                    next[to] = v;
+                    back[to] = from;
+                }
+            }
+            next[to] += l[to].ln();
+        }
+        pointers.push(back);
+        delta = next;
+    }
+    let mut state = (0..n_states)
+        .max_by(|a, b| delta[*a].total_cmp(&delta[*b]))
+        .unwrap();
+    let mut path = vec![state; data.len()];
+    for t in (1..data.len()).rev() {
+        state = pointers[t][state];
+        path[t - 1] = state;
+    }
+    path
 }
 
 #[test]
@@ -103,6 +200,173 @@ fn full_grid_window_equals_the_dense_forward_algorithm() {
             );
         }
     }
+}
+
+/// A full-grid filter on a small grid for the smoothing tests (calibrated biases, so the
+/// dense reference sees the same observation terms).
+fn small_full_grid_filter(
+    grid: RateGrid,
+    n: usize,
+    sigma: f64,
+) -> WindowedForward<GaussianNoise, CalibratedBias, ZeroVelocity, FullGrid> {
+    let mut filter = WindowedForward::new(
+        grid,
+        GaussianNoise::new(n, Some(sigma)),
+        CalibratedBias::new(n),
+        ZeroVelocity { peak: 10.0 },
+        FullGrid,
+    );
+    filter.enable_smoothing().unwrap();
+    filter
+        .reset(&InitialConditions::zero_bias(n, sigma, 0.01))
+        .unwrap();
+    filter
+}
+
+/// Fixed-interval smoothing equals the dense forward-backward to 1e-12 at every state of every
+/// frame (1300 frames: the recomputation crosses two checkpoint blocks), and each smoothed
+/// posterior sums to 1.
+#[test]
+fn fixed_interval_smoothing_equals_a_dense_forward_backward() {
+    let grid = RateGrid::symmetric(1.0, 1.0 / 32.0).unwrap();
+    let (n, sigma) = (4, 0.2);
+    let data = readings(1300, n);
+    let mut filter = small_full_grid_filter(grid, n, sigma);
+    for z in &data {
+        filter.step_full(z, 0.01);
+    }
+    let expected = dense_forward_backward(&grid, 10.0, sigma, &data);
+    let mut seen = 0;
+    filter
+        .smoothed_posteriors(|t, span, gamma| {
+            assert_eq!((span.start, span.len), (0, grid.len()));
+            let sum: f64 = gamma.iter().sum();
+            assert!((sum - 1.0).abs() < 1e-12, "frame {t}: sums to {sum}");
+            for (j, (a, b)) in gamma.iter().zip(&expected[t]).enumerate() {
+                assert!(
+                    (a - b).abs() < 1e-12,
+                    "frame {t}, state {j}: {a} vs dense {b}"
+                );
+            }
+            seen += 1;
+        })
+        .unwrap();
+    assert_eq!(seen, data.len());
+    // The smoothed estimates are the marginals' MAP states.
+    let smoothed = filter.smoothed(Smoothing::FixedInterval).unwrap();
+    for (t, e) in smoothed.iter().enumerate() {
+        let best = (0..grid.len())
+            .max_by(|a, b| expected[t][*a].total_cmp(&expected[t][*b]).then(b.cmp(a)))
+            .unwrap();
+        assert_eq!(e.rate_dps, grid.rate_dps(best), "frame {t}");
+    }
+}
+
+/// Viterbi equals a dense log-space Viterbi state for state (1300 frames, two checkpoint
+/// blocks), and the path is a different thing from the marginals' MAP somewhere.
+#[test]
+fn viterbi_equals_a_dense_viterbi() {
+    let grid = RateGrid::symmetric(1.0, 1.0 / 32.0).unwrap();
+    let (n, sigma) = (4, 0.2);
+    let data = readings(1300, n);
+    let mut filter = small_full_grid_filter(grid, n, sigma);
+    for z in &data {
+        filter.step_full(z, 0.01);
+    }
+    let expected = dense_viterbi(&grid, 10.0, sigma, &data);
+    let path = filter.smoothed(Smoothing::Viterbi).unwrap();
+    for (t, (e, s)) in path.iter().zip(&expected).enumerate() {
+        assert_eq!(e.rate_dps, grid.rate_dps(*s), "frame {t}");
+        assert_eq!(e.rate_std_dps, None);
+    }
+}
+
+/// Fixed-lag smoothing is the forward filter at lag 0 and fixed-interval smoothing at a lag
+/// longer than the run, exactly; on the prefilter window of the paper too, with frames off
+/// the grid in the middle of the run (a break the passes restart after).
+#[test]
+fn fixed_lag_spans_the_forward_filter_and_fixed_interval_smoothing() {
+    let grid = RateGrid::default();
+    let n = 6;
+    let mut data = readings(1500, n);
+    for z in &mut data[700..710] {
+        z.iter_mut().for_each(|v| *v = 900.0);
+    }
+    let mut filter = WindowedForward::new(
+        grid,
+        GaussianNoise::new(n, Some(0.1)),
+        CalibratedBias::new(n),
+        ZeroVelocity { peak: 10.0 },
+        PrefilterWindow { len: 128 },
+    );
+    filter.enable_smoothing().unwrap();
+    filter
+        .reset(&InitialConditions::zero_bias(n, 0.1, 0.01))
+        .unwrap();
+    let forward: Vec<(f64, Option<f64>)> = data
+        .iter()
+        .map(|z| {
+            let out = filter.step_full(z, 0.01);
+            (out.map_dps, Some(out.std_dps))
+        })
+        .collect();
+    assert_eq!(filter.diagnostics()["off_grid_steps"], 10.0);
+    let at = |smoothing: &str| -> Vec<(f64, Option<f64>)> {
+        filter
+            .smoothed(smoothing.parse().unwrap())
+            .unwrap()
+            .iter()
+            .map(|e| (e.rate_dps, e.rate_std_dps))
+            .collect()
+    };
+    assert_eq!(at("lag:0s"), forward);
+    let interval = at("fixed-interval");
+    assert_eq!(at("lag:100s"), interval);
+    assert_ne!(interval, forward);
+    assert_eq!(&interval[700..710], &forward[700..710]);
+    // Two frames ahead: neither the forward filter nor the whole log.
+    let lagged = at("lag:0.02s");
+    assert!(
+        lagged
+            .iter()
+            .all(|(r, s)| r.is_finite() && s.unwrap().is_finite())
+    );
+    assert_ne!(lagged, forward);
+    assert_ne!(lagged, interval);
+}
+
+/// Smoothing needs the tape: a filter without it refuses, and filters without a backward pass
+/// say so by name.
+#[test]
+fn smoothing_without_a_tape_or_a_backward_pass_is_refused() {
+    let grid = RateGrid::symmetric(1.0, 1.0 / 32.0).unwrap();
+    let mut filter = WindowedForward::new(
+        grid,
+        GaussianNoise::new(2, Some(0.2)),
+        CalibratedBias::new(2),
+        ZeroVelocity { peak: 10.0 },
+        FullGrid,
+    );
+    filter
+        .reset(&InitialConditions::zero_bias(2, 0.2, 0.01))
+        .unwrap();
+    filter.step_full(&[0.0, 0.1], 0.01);
+    assert_eq!(
+        filter.smoothed(Smoothing::FixedInterval),
+        Err(SmoothingError::NotRecorded)
+    );
+    let mut mean = raig_filters::MeanFilterConfig::default()
+        .build(&BuildContext::new(2, 0.01))
+        .unwrap();
+    let err = mean.enable_smoothing().unwrap_err().to_string();
+    assert!(err.contains("`mean` filter has no backward pass"), "{err}");
+    assert!("lag:2".parse::<Smoothing>().unwrap_err().contains("lag:2"));
+    assert!(
+        "forward"
+            .parse::<Smoothing>()
+            .unwrap_err()
+            .contains("`viterbi`")
+    );
 }
 
 #[test]

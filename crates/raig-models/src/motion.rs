@@ -23,6 +23,49 @@ impl MotionModel for Uninformative {
         let each = prior.iter().sum::<f64>() / grid.len() as f64;
         out.fill(each);
     }
+
+    fn smoothing_scratch_len(&self, _max_window_len: usize) -> usize {
+        0
+    }
+
+    fn propagate_back(
+        &self,
+        grid: &RateGrid,
+        _from: WindowSpan,
+        _to: WindowSpan,
+        weights: &[f64],
+        out: &mut [f64],
+        _scratch: &mut [f64],
+    ) {
+        let each = weights.iter().sum::<f64>() / grid.len() as f64;
+        out.fill(each);
+    }
+
+    fn propagate_max(
+        &self,
+        grid: &RateGrid,
+        _from: WindowSpan,
+        prior: &[f64],
+        _to: WindowSpan,
+        out: &mut [f64],
+        argmax: &mut [u32],
+        _scratch: &mut [f64],
+    ) {
+        let (best, k) = first_max(prior.iter().copied().enumerate());
+        out.fill(best / grid.len() as f64);
+        argmax.fill(k as u32);
+    }
+}
+
+/// The largest value and the first index that attains it (`-inf`, 0 when empty).
+fn first_max(values: impl Iterator<Item = (usize, f64)>) -> (f64, usize) {
+    let mut best = (f64::NEG_INFINITY, 0);
+    for (k, v) in values {
+        if v > best.0 {
+            best = (v, k);
+        }
+    }
+    best
 }
 
 /// The paper's simple model: still is more likely than moving. From x_{t-1} = 0 the next state
@@ -62,6 +105,83 @@ impl MotionModel for ZeroVelocity {
             && to.contains(z)
         {
             out[z - to.start] = moving / n + still * self.peak / gamma;
+        }
+    }
+
+    fn smoothing_scratch_len(&self, _max_window_len: usize) -> usize {
+        0
+    }
+
+    /// From a moving state every next state has `1/N`; from zero, `1/gamma` and `peak/gamma`
+    /// back to zero.
+    fn propagate_back(
+        &self,
+        grid: &RateGrid,
+        from: WindowSpan,
+        to: WindowSpan,
+        weights: &[f64],
+        out: &mut [f64],
+        _scratch: &mut [f64],
+    ) {
+        let n = grid.len() as f64;
+        let gamma = n - 1.0 + self.peak;
+        let total: f64 = weights.iter().sum();
+        out.fill(total / n);
+        if let Some(z) = grid.zero_index()
+            && from.contains(z)
+        {
+            let w_zero = if to.contains(z) {
+                weights[z - to.start]
+            } else {
+                0.0
+            };
+            out[z - from.start] = (total - w_zero) / gamma + w_zero * self.peak / gamma;
+        }
+    }
+
+    fn propagate_max(
+        &self,
+        grid: &RateGrid,
+        from: WindowSpan,
+        prior: &[f64],
+        to: WindowSpan,
+        out: &mut [f64],
+        argmax: &mut [u32],
+        _scratch: &mut [f64],
+    ) {
+        let n = grid.len() as f64;
+        let gamma = n - 1.0 + self.peak;
+        let zero = grid.zero_index().filter(|z| from.contains(*z));
+        let zk = zero.map(|z| z - from.start);
+        // The best moving predecessor (every moving state leads anywhere with 1/N).
+        let (moving, mk) = first_max(
+            prior
+                .iter()
+                .copied()
+                .enumerate()
+                .filter(|(k, _)| Some(*k) != zk),
+        );
+        let moving = moving / n;
+        // Ties go to the smaller index, as in a scan over the predecessors.
+        let pick = |still: f64, k: usize| {
+            if still > moving || (still == moving && k < mk) {
+                (still, k as u32)
+            } else {
+                (moving, mk as u32)
+            }
+        };
+        let (v, a) = match zk {
+            Some(k) => pick(prior[k] / gamma, k),
+            None => (moving, mk as u32),
+        };
+        out.fill(v);
+        argmax.fill(a);
+        if let (Some(k), Some(z)) = (zk, grid.zero_index())
+            && to.contains(z)
+        {
+            let (v, a) = pick(prior[k] * self.peak / gamma, k);
+            out[z - to.start] = v;
+            argmax[z - to.start] = a;
         }
     }
 }
@@ -130,6 +250,77 @@ impl MotionModelConfig for ZeroVelocityConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A model with only `propagate`: the trait's default backward and max-product forms.
+    struct Plain<'a>(&'a (dyn MotionModel + Sync));
+    impl MotionModel for Plain<'_> {
+        fn propagate(
+            &self,
+            grid: &RateGrid,
+            from: WindowSpan,
+            prior: &[f64],
+            to: WindowSpan,
+            out: &mut [f64],
+            scratch: &mut [f64],
+        ) {
+            self.0.propagate(grid, from, prior, to, out, scratch);
+        }
+    }
+
+    /// The O(window) backward and max-product forms equal the defaults read off `propagate`
+    /// (backward to 1e-14 relative, max-product exactly, argmax included), for windows that
+    /// hold zero, miss it, or hold it on one side only; and `propagate_back` is the transpose:
+    /// `<propagate(p), w> = <p, propagate_back(w)>`.
+    #[test]
+    fn fast_backward_and_max_forms_equal_the_defaults() {
+        let grid = RateGrid::new(-2.0, 0.25, 17).unwrap();
+        let spans = [(0, 17), (3, 6), (8, 5), (0, 8), (9, 8), (10, 3)];
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let models: [Box<dyn MotionModel + Sync>; 3] = [
+            Box::new(ZeroVelocity { peak: 10.0 }),
+            Box::new(ZeroVelocity { peak: 0.5 }),
+            Box::new(Uninformative),
+        ];
+        for model in &models {
+            let plain = Plain(model.as_ref());
+            let mut scratch = vec![0.0; plain.smoothing_scratch_len(17)];
+            for &(fs, fl) in &spans {
+                for &(ts, tl) in &spans {
+                    let (from, to) = (
+                        WindowSpan { start: fs, len: fl },
+                        WindowSpan { start: ts, len: tl },
+                    );
+                    let prior: Vec<f64> = (0..fl).map(|_| next()).collect();
+                    let weights: Vec<f64> = (0..tl).map(|_| next()).collect();
+                    let (mut fast, mut slow) = (vec![0.0; fl], vec![0.0; fl]);
+                    model.propagate_back(&grid, from, to, &weights, &mut fast, &mut []);
+                    plain.propagate_back(&grid, from, to, &weights, &mut slow, &mut scratch);
+                    for (a, b) in fast.iter().zip(&slow) {
+                        approx::assert_relative_eq!(*a, *b, max_relative = 1e-14);
+                    }
+                    let mut forward = vec![0.0; tl];
+                    model.propagate(&grid, from, &prior, to, &mut forward, &mut []);
+                    let lhs: f64 = forward.iter().zip(&weights).map(|(a, b)| a * b).sum();
+                    let rhs: f64 = prior.iter().zip(&fast).map(|(a, b)| a * b).sum();
+                    approx::assert_relative_eq!(lhs, rhs, max_relative = 1e-13);
+                    let (mut fv, mut fa) = (vec![0.0; tl], vec![0u32; tl]);
+                    let (mut sv, mut sa) = (vec![0.0; tl], vec![0u32; tl]);
+                    model.propagate_max(&grid, from, &prior, to, &mut fv, &mut fa, &mut []);
+                    plain.propagate_max(&grid, from, &prior, to, &mut sv, &mut sa, &mut scratch);
+                    assert_eq!(fa, sa, "argmax, from {from:?} to {to:?}");
+                    for (a, b) in fv.iter().zip(&sv) {
+                        approx::assert_relative_eq!(*a, *b, max_relative = 1e-15);
+                    }
+                }
+            }
+        }
+    }
 
     /// Rows sum to 1 over the grid: propagating a unit mass into the whole grid keeps it.
     #[test]
