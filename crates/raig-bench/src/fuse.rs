@@ -5,9 +5,11 @@
 use raig_core::config::{BuildContext, FilterConfig, apply_overrides, from_toml_str};
 use raig_core::{
     ConfigError, Frame, RateEstimate, RateFilter, RateSampling, Recording, ResetError, Seconds,
+    Smoothing, SmoothingError,
 };
 use raig_filters::{
     Calibration, CalibrationConfig, CalibrationError, FilterOutput, run_filter_range,
+    smooth_output,
 };
 use thiserror::Error;
 
@@ -40,6 +42,9 @@ pub enum FuseError {
         #[source]
         source: ResetError,
     },
+    /// The offline pass (`--smooth`) cannot run.
+    #[error("--smooth")]
+    Smoothing(#[source] SmoothingError),
 }
 
 /// How the filter is chosen: the CLI's `--filter`, `--motion`, `--config` and `--set`.
@@ -194,6 +199,11 @@ pub fn prepare(
     sample_period_s: Option<f64>,
     full_scale_dps: Option<f64>,
 ) -> Result<Prepared, FuseError> {
+    if let Some(smoothing) = config.smoothing() {
+        return Err(FuseError::Smoothing(SmoothingError::Streaming {
+            smoothing,
+        }));
+    }
     let mut prepared = calibrate_and_build(
         config,
         recording,
@@ -225,7 +235,9 @@ pub struct Fused {
 
 /// Calibrate, build and run `config` over the `frames` of `recording` (sensors of
 /// `full_scale_dps`, or the detected clipping level when `None`), calling
-/// `observe(frame_index, frame, estimate, filter)` after every step.
+/// `observe(frame_index, frame, estimate, filter)` after every step of the forward pass; with
+/// `smoothing`, the output is then the offline pass's.
+#[allow(clippy::too_many_arguments)]
 pub fn fuse_observed<O>(
     config: &dyn FilterConfig,
     recording: &Recording,
@@ -233,6 +245,7 @@ pub fn fuse_observed<O>(
     sampling: RateSampling,
     full_scale_dps: Option<f64>,
     frames: FuseFrames,
+    smoothing: Option<Smoothing>,
     observe: O,
 ) -> Result<Fused, FuseError>
 where
@@ -244,6 +257,10 @@ where
         full_scale_dps,
     } = calibrate_and_build(config, recording, calibration, None, full_scale_dps)?;
     let filter_name = filter.name().to_string();
+    let smoothing = smoothing.or_else(|| config.smoothing());
+    if smoothing.is_some() {
+        filter.enable_smoothing().map_err(FuseError::Smoothing)?;
+    }
     let start = match frames {
         FuseFrames::All => 0,
         FuseFrames::AfterCalibration => calibration.frames,
@@ -260,6 +277,10 @@ where
         filter: filter_name.clone(),
         source,
     })?;
+    let mut output = output;
+    if let Some(smoothing) = smoothing {
+        smooth_output(&filter, &mut output, sampling, smoothing).map_err(FuseError::Smoothing)?;
+    }
     Ok(Fused {
         calibration,
         filter_name,
@@ -283,6 +304,7 @@ pub fn fuse(
         sampling,
         full_scale_dps,
         FuseFrames::All,
+        None,
         |_, _, _, _| {},
     )
 }

@@ -4,7 +4,9 @@
 
 use raig_core::config::FilterConfig;
 use raig_core::{FilterDiagnostics, RateSampling, Recording};
-use raig_filters::{Calibration, CalibrationError, CalibrationReference, run_filter_range};
+use raig_filters::{
+    Calibration, CalibrationError, CalibrationReference, run_filter_range, smooth_output,
+};
 
 use crate::fuse::{build_in_range, sensor_range};
 use rand::RngExt;
@@ -118,6 +120,9 @@ pub enum ProtocolError {
     /// A subset could not be taken.
     #[error(transparent)]
     Recording(#[from] raig_core::RecordingError),
+    /// The config's offline pass could not run.
+    #[error(transparent)]
+    Smoothing(#[from] raig_core::SmoothingError),
 }
 
 fn run_seed(seed: u64, n: usize, run: usize) -> u64 {
@@ -266,7 +271,7 @@ pub fn run_case_group(
     let mut results = Vec::with_capacity(configs.len());
     for config in configs {
         let mut filter = build_in_range(*config, part.n_gyros(), &calibration, full_scale, range)?;
-        let output = run_filter_range(
+        let mut output = run_filter_range(
             &mut filter,
             &part,
             offset..part.len(),
@@ -274,6 +279,9 @@ pub fn run_case_group(
             protocol.sampling,
             |_, _, _, _| {},
         )?;
+        if let Some(smoothing) = config.smoothing() {
+            smooth_output(&filter, &mut output, protocol.sampling, smoothing)?;
+        }
         let change = output.heading_deg.last().copied().unwrap_or(0.0);
         let signed = change - truth_change;
         results.push(RunResult {

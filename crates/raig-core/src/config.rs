@@ -65,6 +65,12 @@ pub trait FilterConfig: Debug + Send + Sync {
     fn validate(&self) -> Result<(), ConfigError>;
     /// Make the runtime filter.
     fn build(&self, context: &BuildContext) -> Result<Box<dyn RateFilter>, ConfigError>;
+    /// The offline pass this config asks for (`smooth = "fixed-interval"`); the filter it
+    /// builds then records what the pass needs, and whoever runs it over a whole log reports
+    /// the smoothed estimates. `None` (the default): the forward estimates.
+    fn smoothing(&self) -> Option<crate::filter::Smoothing> {
+        None
+    }
 }
 
 /// The linear-Gaussian form of a noise model: white Gaussian noise on each gyro.

@@ -258,6 +258,19 @@ impl std::str::FromStr for Smoothing {
     }
 }
 
+impl serde::Serialize for Smoothing {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_str(self)
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Smoothing {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(deserializer)?;
+        text.parse().map_err(serde::de::Error::custom)
+    }
+}
+
 impl std::fmt::Display for Smoothing {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -283,6 +296,14 @@ pub enum SmoothingError {
     /// The filter could not start.
     #[error(transparent)]
     Reset(#[from] ResetError),
+    /// A streaming filter (frames one at a time, no end) was asked to smooth.
+    #[error(
+        "a filter stepped frame by frame cannot smooth (its config says `smooth = \"{smoothing}\"`): run it over the whole log instead"
+    )]
+    Streaming {
+        /// The pass the config asked for.
+        smoothing: Smoothing,
+    },
 }
 
 impl<T: RateFilter + ?Sized> RateFilter for Box<T> {

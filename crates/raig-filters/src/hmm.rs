@@ -113,6 +113,14 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         self
     }
 
+    /// Record, from the next `reset` on, what the offline passes need
+    /// ([`RateFilter::enable_smoothing`]).
+    pub fn record_tape(&mut self) {
+        let mut tape = Tape::default();
+        tape.clear();
+        self.tape = Some(tape);
+    }
+
     /// The same filter with this fault monitor.
     pub fn with_faults(mut self, faults: FaultMonitor) -> Self {
         self.faults = faults;
@@ -637,9 +645,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
     }
 
     fn enable_smoothing(&mut self) -> Result<(), SmoothingError> {
-        let mut tape = Tape::default();
-        tape.clear();
-        self.tape = Some(tape);
+        self.record_tape();
         Ok(())
     }
 
@@ -682,6 +688,10 @@ pub struct HmmFilterConfig {
     /// Fault detection and exclusion (saturated, stuck and outlying gyros).
     #[serde(default)]
     pub faults: FaultConfig,
+    /// An offline pass over the whole log: `"fixed-interval"`, `"lag:2s"` or `"viterbi"`
+    /// (absent: the forward filter's estimates). See [`crate::smooth`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub smooth: Option<Smoothing>,
 }
 
 /// The HMM's rate grid (TOML: the `grid` table): a step and, optionally, a half-range; or an
@@ -806,6 +816,7 @@ impl Default for HmmFilterConfig {
             bias: default_bias(),
             motion: default_motion(),
             faults: FaultConfig::default(),
+            smooth: None,
         }
     }
 }
@@ -848,12 +859,19 @@ impl FilterConfig for HmmFilterConfig {
             .motion
             .build(&context)
             .map_err(|e| e.within("motion"))?;
-        let filter: DynWindowedForward = WindowedForward::new(grid, noise, bias, motion, window)
+        let mut filter: DynWindowedForward = WindowedForward::new(grid, noise, bias, motion, window)
             .with_faults(FaultMonitor::new(
                 self.faults.clone(),
                 context.full_scale_dps,
             ))
             .with_shape(ArrayShape::new(context.n_gyros, context.sample_period_s));
+        if self.smooth.is_some() {
+            filter.record_tape();
+        }
         Ok(Box::new(filter))
+    }
+
+    fn smoothing(&self) -> Option<Smoothing> {
+        self.smooth
     }
 }

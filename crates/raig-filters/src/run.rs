@@ -157,6 +157,18 @@ pub fn run_filter_smoothed<F: RateFilter + ?Sized>(
 ) -> Result<FilterOutput, SmoothingError> {
     filter.enable_smoothing()?;
     let mut output = run_filter_range(filter, recording, range, init, sampling, |_, _, _, _| {})?;
+    smooth_output(filter, &mut output, sampling, smoothing)?;
+    Ok(output)
+}
+
+/// Replace a run's estimates by `filter`'s smoothed ones (the filter ran that output with
+/// smoothing enabled) and integrate the heading again from them.
+pub fn smooth_output<F: RateFilter + ?Sized>(
+    filter: &F,
+    output: &mut FilterOutput,
+    sampling: RateSampling,
+    smoothing: Smoothing,
+) -> Result<(), SmoothingError> {
     let smoothed = filter.smoothed(smoothing)?;
     let mut heading = HeadingIntegrator::new(sampling);
     let mut all_std = true;
@@ -170,5 +182,5 @@ pub fn run_filter_smoothed<F: RateFilter + ?Sized>(
         }
     }
     output.rate_std_dps = (all_std && !smoothed.is_empty()).then_some(rate_std);
-    Ok(output)
+    Ok(())
 }

@@ -358,6 +358,11 @@ impl<M: MotionModel> Passes<'_, M> {
     /// `lag_s` would report it. O(lag) per step.
     pub fn fixed_lag(&self, lag_s: f64) -> Vec<RateEstimate> {
         let steps = self.tape.steps.len();
+        let duration_s: f64 = self.tape.steps.iter().skip(1).map(|s| s.dt_s).sum();
+        if lag_s >= duration_s {
+            // Every frame sees the end of the log: fixed-interval smoothing, in O(1) a step.
+            return self.fixed_interval();
+        }
         let stride = self.max_len;
         let mut time = Vec::with_capacity(steps);
         let mut now = 0.0;

@@ -408,6 +408,202 @@ impl MotionModel for LearnedMotion {
             j = end;
         }
     }
+
+    fn smoothing_scratch_len(&self, max_window_len: usize) -> usize {
+        // Three values per coarse-bin run of a window (at most one run per state).
+        3 * max_window_len + 3
+    }
+
+    /// The transpose of `propagate`, run by run of coarse bins: the weights are summed per bin
+    /// of x_t, and every fine state of one bin of x_{t-1} gets the same value.
+    fn propagate_back(
+        &self,
+        grid: &RateGrid,
+        from: WindowSpan,
+        to: WindowSpan,
+        weights: &[f64],
+        out: &mut [f64],
+        scratch: &mut [f64],
+    ) {
+        let zero = grid.zero_index();
+        let fast = matches!(
+            (
+                self.bin(grid.rate_dps(from.start)),
+                self.bin(grid.rate_dps(from.end() - 1))
+            ),
+            (Some(_), Some(_))
+        ) && scratch.len() >= 2 * to.len;
+        if !fast {
+            for (k, o) in out.iter_mut().enumerate() {
+                *o = weights
+                    .iter()
+                    .enumerate()
+                    .map(|(j, w)| w * self.probability(grid, from.start + k, to.start + j))
+                    .sum();
+            }
+            return;
+        }
+        // The weight of each coarse bin of x_t (moving states), of the states beyond the bins,
+        // and of the zero state.
+        let (mut runs, mut w_out, mut w_zero) = (0usize, 0.0, 0.0);
+        let mut j = 0;
+        while j < to.len {
+            let (key, end) = self.bin_run(grid, to.start, j, to.len);
+            let mut sum = 0.0;
+            for (i, w) in weights[j..end].iter().enumerate() {
+                if Some(to.start + j + i) == zero {
+                    w_zero = *w;
+                } else {
+                    sum += w;
+                }
+            }
+            match self.bin_of_key(key) {
+                Some(c) => {
+                    scratch[2 * runs] = c as f64;
+                    scratch[2 * runs + 1] = sum;
+                    runs += 1;
+                }
+                None => w_out += sum,
+            }
+            j = end;
+        }
+        let tiny = 1e-12 / grid.len() as f64;
+        let step = grid.step_dps();
+        let bins = &scratch[..2 * runs];
+        let moving_from = |r: usize| -> f64 {
+            let mut v = 0.0;
+            for pair in bins.chunks_exact(2) {
+                v += self.density[r * self.bins + pair[0] as usize] * pair[1];
+            }
+            v * step + w_out * tiny
+        };
+        let mut k = 0;
+        while k < from.len {
+            let (key, end) = self.bin_run(grid, from.start, k, from.len);
+            if let Some(r) = self.bin_of_key(key) {
+                let tz = self.to_zero[r];
+                out[k..end].fill((1.0 - tz) * moving_from(r) + tz * w_zero);
+            }
+            if let Some(z) = zero.filter(|z| (from.start + k..from.start + end).contains(z)) {
+                let moving = match self.bin(0.0) {
+                    Some(zr) => moving_from(zr),
+                    None => w_out * tiny,
+                };
+                out[z - from.start] = (1.0 - self.stay_zero) * moving + self.stay_zero * w_zero;
+            }
+            k = end;
+        }
+    }
+
+    /// Max-product, run by run: the largest prior of each coarse bin of x_{t-1} (its first
+    /// state) competes for every fine state of each bin of x_t.
+    fn propagate_max(
+        &self,
+        grid: &RateGrid,
+        from: WindowSpan,
+        prior: &[f64],
+        to: WindowSpan,
+        out: &mut [f64],
+        argmax: &mut [u32],
+        scratch: &mut [f64],
+    ) {
+        let zero = grid.zero_index();
+        let fast = matches!(
+            (
+                self.bin(grid.rate_dps(from.start)),
+                self.bin(grid.rate_dps(from.end() - 1))
+            ),
+            (Some(_), Some(_))
+        ) && scratch.len() >= 3 * from.len;
+        if !fast {
+            for (j, (o, a)) in out.iter_mut().zip(argmax.iter_mut()).enumerate() {
+                (*o, *a) = (f64::NEG_INFINITY, 0);
+                for (k, p) in prior.iter().enumerate() {
+                    let v = p * self.probability(grid, from.start + k, to.start + j);
+                    if v > *o {
+                        (*o, *a) = (v, k as u32);
+                    }
+                }
+            }
+            return;
+        }
+        // Per coarse bin of x_{t-1}: its row, its largest moving prior and that state.
+        let (mut runs, mut still) = (0usize, None::<(f64, usize)>);
+        let mut k = 0;
+        while k < from.len {
+            let (key, end) = self.bin_run(grid, from.start, k, from.len);
+            let (mut best, mut at) = (f64::NEG_INFINITY, k);
+            for (i, p) in prior[k..end].iter().enumerate() {
+                if Some(from.start + k + i) == zero {
+                    still = Some((*p, k + i));
+                } else if *p > best {
+                    (best, at) = (*p, k + i);
+                }
+            }
+            if let Some(r) = self.bin_of_key(key) {
+                scratch[3 * runs] = r as f64;
+                scratch[3 * runs + 1] = best;
+                scratch[3 * runs + 2] = at as f64;
+                runs += 1;
+            }
+            k = end;
+        }
+        let tiny = 1e-12 / grid.len() as f64;
+        let step = grid.step_dps();
+        let zero_row = self.bin(0.0);
+        let rows = &scratch[..3 * runs];
+        // The better of two candidates; equal values go to the smaller predecessor.
+        let better = |a: (f64, usize), b: (f64, usize)| {
+            if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
+                b
+            } else {
+                a
+            }
+        };
+        // The best predecessor of a moving state in coarse bin `c` (`None`: beyond the bins).
+        let best_moving = |c: Option<usize>| -> (f64, usize) {
+            let mut top = (f64::NEG_INFINITY, 0usize);
+            for row in rows.chunks_exact(3) {
+                let (r, m, at) = (row[0] as usize, row[1], row[2] as usize);
+                let moving = 1.0 - self.to_zero[r];
+                let p = match c {
+                    Some(c) => moving * self.density[r * self.bins + c] * step,
+                    None => moving * tiny,
+                };
+                top = better(top, (m * p, at));
+            }
+            if let Some((p0, at)) = still {
+                let moving = 1.0 - self.stay_zero;
+                let p = match (c, zero_row) {
+                    (Some(c), Some(zr)) => moving * self.density[zr * self.bins + c] * step,
+                    (Some(_), None) => 0.0,
+                    (None, _) => moving * tiny,
+                };
+                top = better(top, (p0 * p, at));
+            }
+            top
+        };
+        let mut j = 0;
+        while j < to.len {
+            let (key, end) = self.bin_run(grid, to.start, j, to.len);
+            let (v, at) = best_moving(self.bin_of_key(key));
+            out[j..end].fill(v);
+            argmax[j..end].fill(at as u32);
+            if let Some(z) = zero.filter(|z| (to.start + j..to.start + end).contains(z)) {
+                let mut top = (f64::NEG_INFINITY, 0usize);
+                for row in rows.chunks_exact(3) {
+                    let (r, m, at) = (row[0] as usize, row[1], row[2] as usize);
+                    top = better(top, (m * self.to_zero[r], at));
+                }
+                if let Some((p0, at)) = still {
+                    top = better(top, (p0 * self.stay_zero, at));
+                }
+                out[z - to.start] = top.0;
+                argmax[z - to.start] = top.1 as u32;
+            }
+            j = end;
+        }
+    }
 }
 
 impl LearnedMotion {
@@ -490,6 +686,62 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The run-by-run backward and max-product forms equal the direct sums and maxima over
+    /// `probability` (backward to 1e-12 relative, max-product to 1e-15 with the same argmax),
+    /// on the same windows as the forward test.
+    #[test]
+    fn fast_backward_and_max_forms_equal_the_direct_ones() {
+        let grid = RateGrid::default();
+        let model = LearnedMotion::train(&servo_like_truth(), grid, 1.0, 2.0, "test").unwrap();
+        for (from_dps, to_dps, len) in [
+            (0.1, 0.05, 128),
+            (-0.2, 0.3, 128),
+            (14.97, 15.02, 128),
+            (7.5, 8.0, 1024),
+            (29.9, 30.2, 256),
+            (40.0, 40.0, 128),
+        ] {
+            let from = grid.centred_span(grid.nearest_index(from_dps).unwrap(), len);
+            let to = grid.centred_span(grid.nearest_index(to_dps).unwrap(), len);
+            let prior: Vec<f64> = (0..len).map(|k| 1.0 + (k % 7) as f64 + 0.01 * k as f64).collect();
+            let weights: Vec<f64> = (0..len).map(|k| 1.0 + (k % 5) as f64).collect();
+            let mut scratch = vec![0.0; model.smoothing_scratch_len(len)];
+            let mut back = vec![0.0; len];
+            model.propagate_back(&grid, from, to, &weights, &mut back, &mut scratch);
+            let (mut best, mut at) = (vec![0.0; len], vec![0u32; len]);
+            model.propagate_max(&grid, from, &prior, to, &mut best, &mut at, &mut scratch);
+            for k in 0..len {
+                let direct: f64 = weights
+                    .iter()
+                    .enumerate()
+                    .map(|(j, w)| w * model.probability(&grid, from.start + k, to.start + j))
+                    .sum();
+                assert!(
+                    (back[k] - direct).abs() <= 1e-12 * direct.abs().max(1e-300),
+                    "back {from_dps} -> {to_dps}, state {k}: {} vs {direct}",
+                    back[k]
+                );
+            }
+            for j in 0..len {
+                let (mut top, mut arg) = (f64::NEG_INFINITY, 0);
+                for (k, p) in prior.iter().enumerate() {
+                    let v = p * model.probability(&grid, from.start + k, to.start + j);
+                    if v > top {
+                        (top, arg) = (v, k as u32);
+                    }
+                }
+                assert_eq!(at[j], arg, "max {from_dps} -> {to_dps}, state {j}");
+                assert!((best[j] - top).abs() <= 1e-15 * top, "{} vs {top}", best[j]);
+            }
+        }
+    }
+
+    #[test]
+    fn rows_sum_to_one_and_zero_is_resolved() {
+        let grid = RateGrid::default();
+        let model = LearnedMotion::train(&servo_like_truth(), grid, 1.0, 2.0, "test").unwrap();
         // Rows sum to 1 over the grid (checked on the states of two rows).
         for from_dps in [0.0, 15.0] {
             let f = grid.nearest_index(from_dps).unwrap();

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::{Args, ValueEnum};
 use raig_core::config::apply_overrides;
-use raig_core::{RateSampling, Seconds};
+use raig_core::{RateSampling, Seconds, Smoothing};
 
 use super::columns::{ColumnArgs, ensure_output, ensure_parent, parse_seconds};
 use raig_bench::fuse::{FilterChoice, FuseFrames, fault_summary, fuse_observed, output_columns};
@@ -58,6 +58,12 @@ pub struct FilterArgs {
     /// How to integrate the heading.
     #[arg(long, value_enum, default_value = "instantaneous")]
     sampling: SamplingArg,
+    /// An offline pass of the hmm filter over the whole log: `fixed-interval` (each frame's
+    /// posterior given every frame), `lag:DURATION` (given the frames up to DURATION later,
+    /// e.g. `lag:2s`) or `viterbi` (the most probable rate path; no rate_std_dps column).
+    /// The biases are the forward pass's.
+    #[arg(long, value_name = "MODE")]
+    smooth: Option<Smoothing>,
     /// Log every step (the RAIG filter's window posterior, the estimate, the prefilter, the
     /// truth) to a rerun .rrd file; needs a raig built with `--features rerun`.
     #[arg(long, value_name = "OUT.rrd")]
@@ -116,6 +122,7 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         } else {
             FuseFrames::All
         },
+        args.smooth,
         |k, frame, estimate, filter| {
             if let Some(log) = &rerun_log
                 && log_error.is_none()
