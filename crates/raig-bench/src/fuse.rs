@@ -8,8 +8,7 @@ use raig_core::{
     Smoothing, SmoothingError,
 };
 use raig_filters::{
-    Calibration, CalibrationConfig, CalibrationError, FilterOutput, run_filter_range,
-    smooth_output,
+    Calibration, CalibrationConfig, CalibrationError, FilterOutput, run_filter_range, smooth_output,
 };
 use thiserror::Error;
 

@@ -859,12 +859,13 @@ impl FilterConfig for HmmFilterConfig {
             .motion
             .build(&context)
             .map_err(|e| e.within("motion"))?;
-        let mut filter: DynWindowedForward = WindowedForward::new(grid, noise, bias, motion, window)
-            .with_faults(FaultMonitor::new(
-                self.faults.clone(),
-                context.full_scale_dps,
-            ))
-            .with_shape(ArrayShape::new(context.n_gyros, context.sample_period_s));
+        let mut filter: DynWindowedForward =
+            WindowedForward::new(grid, noise, bias, motion, window)
+                .with_faults(FaultMonitor::new(
+                    self.faults.clone(),
+                    context.full_scale_dps,
+                ))
+                .with_shape(ArrayShape::new(context.n_gyros, context.sample_period_s));
         if self.smooth.is_some() {
             filter.record_tape();
         }

@@ -30,8 +30,8 @@ pub use kalman::{
 pub use mean::{MeanFilter, MeanFilterConfig};
 pub use olc::{OlcFilterConfig, OptimalLinearCombination};
 pub use run::{
-    FilterOutput, FrameLoop, run_filter, run_filter_observed, run_filter_range, run_filter_smoothed,
-    smooth_output,
+    FilterOutput, FrameLoop, run_filter, run_filter_observed, run_filter_range,
+    run_filter_smoothed, smooth_output,
 };
 pub use zupt::{ZeroRateGatedMean, ZuptMeanConfig};
 

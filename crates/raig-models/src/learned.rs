@@ -705,26 +705,27 @@ mod tests {
         ] {
             let from = grid.centred_span(grid.nearest_index(from_dps).unwrap(), len);
             let to = grid.centred_span(grid.nearest_index(to_dps).unwrap(), len);
-            let prior: Vec<f64> = (0..len).map(|k| 1.0 + (k % 7) as f64 + 0.01 * k as f64).collect();
+            let prior: Vec<f64> = (0..len)
+                .map(|k| 1.0 + (k % 7) as f64 + 0.01 * k as f64)
+                .collect();
             let weights: Vec<f64> = (0..len).map(|k| 1.0 + (k % 5) as f64).collect();
             let mut scratch = vec![0.0; model.smoothing_scratch_len(len)];
             let mut back = vec![0.0; len];
             model.propagate_back(&grid, from, to, &weights, &mut back, &mut scratch);
             let (mut best, mut at) = (vec![0.0; len], vec![0u32; len]);
             model.propagate_max(&grid, from, &prior, to, &mut best, &mut at, &mut scratch);
-            for k in 0..len {
+            for (k, b) in back.iter().enumerate() {
                 let direct: f64 = weights
                     .iter()
                     .enumerate()
                     .map(|(j, w)| w * model.probability(&grid, from.start + k, to.start + j))
                     .sum();
                 assert!(
-                    (back[k] - direct).abs() <= 1e-12 * direct.abs().max(1e-300),
-                    "back {from_dps} -> {to_dps}, state {k}: {} vs {direct}",
-                    back[k]
+                    (b - direct).abs() <= 1e-12 * direct.abs().max(1e-300),
+                    "back {from_dps} -> {to_dps}, state {k}: {b} vs {direct}"
                 );
             }
-            for j in 0..len {
+            for (j, (value, arg_j)) in best.iter().zip(&at).enumerate() {
                 let (mut top, mut arg) = (f64::NEG_INFINITY, 0);
                 for (k, p) in prior.iter().enumerate() {
                     let v = p * model.probability(&grid, from.start + k, to.start + j);
@@ -732,8 +733,8 @@ mod tests {
                         (top, arg) = (v, k as u32);
                     }
                 }
-                assert_eq!(at[j], arg, "max {from_dps} -> {to_dps}, state {j}");
-                assert!((best[j] - top).abs() <= 1e-15 * top, "{} vs {top}", best[j]);
+                assert_eq!(*arg_j, arg, "max {from_dps} -> {to_dps}, state {j}");
+                assert!((value - top).abs() <= 1e-15 * top, "{value} vs {top}");
             }
         }
     }
