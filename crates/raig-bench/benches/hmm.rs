@@ -33,32 +33,11 @@ fn step_zero_velocity(c: &mut Criterion) {
     });
 }
 
-/// A servo-like truth: dwell, accelerate to a random rate, decelerate, repeat (100 Hz).
-fn servo_truth(seconds: f64) -> Vec<f64> {
-    let mut uniform = common::uniform(17);
-    let dt = 0.01;
-    let mut truth = Vec::new();
-    while (truth.len() as f64) * dt < seconds {
-        let dwell = (100.0 + 400.0 * uniform()) as usize;
-        truth.extend(std::iter::repeat_n(0.0, dwell));
-        let target = (20.0 + 80.0 * uniform()) * if uniform() < 0.5 { -1.0 } else { 1.0 };
-        let ramp = 150;
-        for k in 0..ramp {
-            truth.push(target * k as f64 / ramp as f64);
-        }
-        truth.extend(std::iter::repeat_n(target, 100));
-        for k in 0..10 {
-            truth.push(target * (10 - k) as f64 / 10.0);
-        }
-    }
-    truth
-}
-
 fn step_learned(c: &mut Criterion) {
     let n = 72;
     let data = frames(n, 4000);
     let model = LearnedMotion::train(
-        &servo_truth(3600.0),
+        &common::servo_truth(3600.0),
         RateGrid::default(),
         1.0,
         2.0,

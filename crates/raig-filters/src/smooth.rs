@@ -44,6 +44,13 @@ use crate::hmm::{combine, gaussian_weights, predict};
 /// Steps between stored forward posteriors (the block the backward pass recomputes).
 pub const CHECKPOINT_EVERY: usize = 512;
 
+/// Bytes the fixed-interval pass allocates beyond the tape, for windows of up to `max_len`
+/// states: one block of recomputed forward posteriors and six window-sized vectors (the
+/// motion model's scratch aside).
+pub fn fixed_interval_work_bytes(max_len: usize) -> usize {
+    (CHECKPOINT_EVERY + 6) * max_len * size_of::<f64>()
+}
+
 /// A step's observation term, as the forward pass had it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) enum Observation {
