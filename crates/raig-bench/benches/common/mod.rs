@@ -30,6 +30,7 @@ pub fn frames(n: usize, steps: usize) -> Vec<Vec<f64>> {
 }
 
 /// A servo-like truth: dwell, accelerate to a random rate, decelerate, repeat (100 Hz).
+#[allow(dead_code)] // used by the hmm and smooth benches, not by every bench that shares this module
 pub fn servo_truth(seconds: f64) -> Vec<f64> {
     let mut uniform = uniform(17);
     let dt = 0.01;
