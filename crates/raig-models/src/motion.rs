@@ -1,4 +1,5 @@
-//! Motion models `P(x_t | x_{t-1})`, each propagated through a window in O(window): the
+//! Motion models `P(x_t | x_{t-1})`, each propagated through a window in O(window) (forward,
+//! backward and max-product, for the offline passes): the
 //! uninformative model (every rate equally likely next) and the paper's zero-velocity model
 //! (10/gamma at x_t = x_{t-1} = 0, 1/gamma elsewhere).
 
