@@ -1,8 +1,8 @@
 //! The learned motion model (paper Section IV-D, Fig. 7): a transition histogram of the true
 //! rate, trained from ground truth of a separate recording, regularised with a Gaussian kernel
 //! around each sample, plus an exact-zero component at state resolution (the zero-velocity peak
-//! that coarse bins would smear). Saved to and loaded from JSON; a step (forward, backward or max-product) costs O(window +
-//! coarse bins touched squared).
+//! that coarse bins would smear). Saved to and loaded from JSON; a step (forward, backward or
+//! max-product) costs O(window + coarse bins touched squared).
 
 use std::path::{Path, PathBuf};
 

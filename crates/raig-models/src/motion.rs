@@ -1,7 +1,7 @@
 //! Motion models `P(x_t | x_{t-1})`, each propagated through a window in O(window) (forward,
-//! backward and max-product, for the offline passes): the
-//! uninformative model (every rate equally likely next) and the paper's zero-velocity model
-//! (10/gamma at x_t = x_{t-1} = 0, 1/gamma elsewhere).
+//! backward and max-product, for the offline passes): the uninformative model (every rate
+//! equally likely next) and the paper's zero-velocity model (10/gamma at x_t = x_{t-1} = 0,
+//! 1/gamma elsewhere).
 
 use raig_core::config::{BuildContext, MotionModelConfig, require_positive};
 use raig_core::{ConfigError, MotionModel, RateGrid, WindowSpan};
