@@ -73,6 +73,8 @@ pub struct WindowedForward<N, B, M, W> {
     shape: ArrayShape,
     /// What the smoothing passes need, when enabled.
     tape: Option<Tape>,
+    /// The predictive log-likelihood of the readings, when enabled.
+    evidence: Option<Evidence>,
 }
 
 impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForward<N, B, M, W> {
@@ -103,6 +105,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             edge_steps: 0,
             shape: ArrayShape::default(),
             tape: None,
+            evidence: None,
         }
     }
 
@@ -119,6 +122,19 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         let mut tape = Tape::default();
         tape.clear();
         self.tape = Some(tape);
+    }
+
+    /// Score every frame by its predictive log-likelihood `ln p(z_t | z_<t)`: the Gaussian
+    /// noise density of the readings (its normaliser included) averaged over the frame's
+    /// prediction, the prior before the observation (diagnostics `evidence`, nats summed over
+    /// the scored frames, and `evidence_frames`). The objective `raig tune` maximises without
+    /// truth; frames off the grid are not scored, and the mass the window leaves out counts as
+    /// 0. Costs one more weighting of the window a step; needs a Gaussian noise model.
+    pub fn score_evidence(&mut self) {
+        self.evidence = Some(Evidence {
+            weights: vec![0.0; self.posterior.len()],
+            ..Evidence::default()
+        });
     }
 
     /// The same filter with this fault monitor.
@@ -228,9 +244,11 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         // models are Gaussian in the rate (a few exponentials per window), else state by state.
         let step = self.grid.step_dps();
         let weights = &mut self.log_likelihood[..len];
+        let noise_quadratic = self
+            .noise
+            .quadratic_log_likelihood(rates_dps, biases, active);
         let quadratic = match (
-            self.noise
-                .quadratic_log_likelihood(rates_dps, biases, active),
+            noise_quadratic,
             self.bias.quadratic_log_likelihood(rates_dps, active, dt_s),
         ) {
             (Some(a), Some(b)) => Some(a.plus(b)),
@@ -260,6 +278,18 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             predicted,
             &mut self.scratch,
         );
+        if let (Some(evidence), Some(q)) = (&mut self.evidence, noise_quadratic) {
+            // ln p(z_t | z_<t): the noise density averaged over the prediction.
+            let w = &mut evidence.weights[..len];
+            let peak = gaussian_weights(w, self.grid.rate_dps(span.start), step, q);
+            let value = lane_dot(predicted, w).ln() + peak;
+            if value.is_finite() {
+                evidence.sum += value;
+                evidence.frames += 1;
+            } else {
+                evidence.unscored += 1;
+            }
+        }
         let post = &mut self.posterior[..len];
         let Combined {
             log_total,
@@ -569,6 +599,28 @@ fn moments(post: &mut [f64], step: f64, weight: impl Fn(usize) -> f64) -> (f64, 
     (sum(total), sum(s1), sum(s2), top)
 }
 
+/// A dot product in four lanes (vectorisable), combined in a fixed order.
+fn lane_dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let full = a.len() / 4 * 4;
+    for (x, y) in a[..full].chunks_exact(4).zip(b[..full].chunks_exact(4)) {
+        for l in 0..4 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    let tail: f64 = a[full..].iter().zip(&b[full..]).map(|(x, y)| x * y).sum();
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+/// The running predictive log-likelihood of the readings.
+#[derive(Clone, Debug, Default)]
+struct Evidence {
+    weights: Vec<f64>,
+    sum: f64,
+    frames: u64,
+    unscored: u64,
+}
+
 /// A sum in four lanes (vectorisable), combined in a fixed order.
 fn lane_sum(values: &[f64]) -> f64 {
     let mut acc = [0.0; 4];
@@ -606,6 +658,9 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
         if let Some(tape) = &mut self.tape {
             tape.clear();
         }
+        if let Some(evidence) = &mut self.evidence {
+            (evidence.sum, evidence.frames, evidence.unscored) = (0.0, 0, 0);
+        }
         Ok(())
     }
 
@@ -639,6 +694,11 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
         ]);
         if let Some(tape) = &self.tape {
             d.insert("smoothing_tape_bytes".to_string(), tape.bytes() as f64);
+        }
+        if let Some(e) = &self.evidence {
+            d.insert("evidence".to_string(), e.sum);
+            d.insert("evidence_frames".to_string(), e.frames as f64);
+            d.insert("evidence_unscored_frames".to_string(), e.unscored as f64);
         }
         self.faults.add_diagnostics(&mut d);
         d
@@ -692,6 +752,10 @@ pub struct HmmFilterConfig {
     /// (absent: the forward filter's estimates). See [`crate::smooth`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub smooth: Option<Smoothing>,
+    /// Score every frame by its predictive log-likelihood (diagnostic `evidence`; see
+    /// [`WindowedForward::score_evidence`]); needs `noise.type = "gaussian"`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub evidence: bool,
 }
 
 /// The HMM's rate grid (TOML: the `grid` table): a step and, optionally, a half-range; or an
@@ -817,6 +881,7 @@ impl Default for HmmFilterConfig {
             motion: default_motion(),
             faults: FaultConfig::default(),
             smooth: None,
+            evidence: false,
         }
     }
 }
@@ -868,6 +933,19 @@ impl FilterConfig for HmmFilterConfig {
                 .with_shape(ArrayShape::new(context.n_gyros, context.sample_period_s));
         if self.smooth.is_some() {
             filter.record_tape();
+        }
+        if self.evidence {
+            if filter
+                .noise
+                .quadratic_log_likelihood(&[0.0], &[0.0], &[false])
+                .is_none()
+            {
+                return Err(ConfigError::Incompatible {
+                    key: "evidence".into(),
+                    message: "the predictive log-likelihood needs a Gaussian noise model (noise.type = \"gaussian\")".into(),
+                });
+            }
+            filter.score_evidence();
         }
         Ok(Box::new(filter))
     }

@@ -262,6 +262,34 @@ fn fixed_interval_smoothing_equals_a_dense_forward_backward() {
     }
 }
 
+/// The predictive log-likelihood the filter scores (`evidence`) is the dense forward
+/// algorithm's log normaliser with the Gaussian density's constant, summed over the frames
+/// (to 1e-9 relative).
+#[test]
+fn evidence_is_the_dense_log_likelihood_of_the_readings() {
+    let grid = RateGrid::symmetric(1.0, 1.0 / 32.0).unwrap();
+    let (n, sigma) = (4, 0.2);
+    let data = readings(400, n);
+    let mut filter = small_full_grid_filter(grid, n, sigma);
+    filter.score_evidence();
+    filter
+        .reset(&InitialConditions::zero_bias(n, sigma, 0.01))
+        .unwrap();
+    for z in &data {
+        filter.step_full(z, 0.01);
+    }
+    let (_, scale) = dense_forward_scaled(&grid, 10.0, sigma, &data);
+    let constant = n as f64 * (-(sigma.ln()) - 0.5 * (2.0 * std::f64::consts::PI).ln());
+    let expected: f64 = scale.iter().map(|c| c.ln() + constant).sum();
+    let d = filter.diagnostics();
+    assert_eq!(d["evidence_frames"], data.len() as f64);
+    let got = d["evidence"];
+    assert!(
+        (got - expected).abs() <= 1e-9 * expected.abs(),
+        "{got} vs dense {expected}"
+    );
+}
+
 /// Viterbi equals a dense log-space Viterbi state for state (1300 frames, two checkpoint
 /// blocks), and the path is a different thing from the marginals' MAP somewhere.
 #[test]

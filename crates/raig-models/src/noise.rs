@@ -17,12 +17,21 @@ fn inverse_squares(out: &mut Vec<f64>, fixed_sigma_dps: Option<f64>, init: &Init
     }
 }
 
-/// White Gaussian noise per gyro: `log P(z | x) = -sum_i (z_i - b_i - x)^2 / (2 sigma_i^2)`.
+/// `ln(2 pi)`.
+const LN_2PI: f64 = 1.837_877_066_409_345_5;
+
+/// White Gaussian noise per gyro, a normalised density of the readings:
+/// `log P(z | x) = sum_i [-(z_i - b_i - x)^2 / (2 sigma_i^2) - ln(sigma_i sqrt(2 pi))]`, with
+/// `sigma_i` the fixed sigma or each gyro's calibration one, times `scale`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GaussianNoise {
     /// Fixed per-sample sigma for every gyro, deg/s; `None`: each gyro's from the calibration.
     fixed_sigma_dps: Option<f64>,
+    /// Multiplies every sigma.
+    scale: f64,
     inverse_variance: Vec<f64>,
+    /// `ln(1 / sigma_i^2)` per gyro.
+    log_inverse_variance: Vec<f64>,
 }
 
 impl GaussianNoise {
@@ -31,8 +40,25 @@ impl GaussianNoise {
         let s = fixed_sigma_dps.unwrap_or(1.0);
         Self {
             fixed_sigma_dps,
+            scale: 1.0,
             inverse_variance: vec![1.0 / (s * s); n_gyros],
+            log_inverse_variance: vec![-2.0 * s.ln(); n_gyros],
         }
+    }
+
+    /// The same model with every sigma multiplied by `scale` (> 0).
+    pub fn with_scale(mut self, scale: f64) -> Self {
+        self.scale = scale;
+        let k = 1.0 / (scale * scale);
+        self.inverse_variance.iter_mut().for_each(|w| *w *= k);
+        self.refresh_logs();
+        self
+    }
+
+    fn refresh_logs(&mut self) {
+        self.log_inverse_variance.clear();
+        self.log_inverse_variance
+            .extend(self.inverse_variance.iter().map(|w| w.ln()));
     }
 
     /// Per-gyro inverse variances in use, 1/(deg/s)^2.
@@ -44,6 +70,9 @@ impl GaussianNoise {
 impl NoiseModel for GaussianNoise {
     fn reset(&mut self, init: &InitialConditions) {
         inverse_squares(&mut self.inverse_variance, self.fixed_sigma_dps, init);
+        let k = 1.0 / (self.scale * self.scale);
+        self.inverse_variance.iter_mut().for_each(|w| *w *= k);
+        self.refresh_logs();
     }
 
     fn add_log_likelihood(
@@ -58,7 +87,7 @@ impl NoiseModel for GaussianNoise {
         let q = self.quadratic(rates_dps, biases_dps, active);
         for (k, o) in out.iter_mut().enumerate() {
             let d = grid.rate_dps(span.start + k) - q.centre_dps;
-            *o -= 0.5 * q.curvature * d * d;
+            *o += q.offset - 0.5 * q.curvature * d * d;
         }
     }
 
@@ -73,8 +102,9 @@ impl NoiseModel for GaussianNoise {
 }
 
 impl GaussianNoise {
-    /// `sum_i w_i (c_i - x)^2 = A (x - mu)^2 + const` over the active gyros, `A = sum w_i`,
-    /// `mu = sum w_i c_i / A` (flat when none is active).
+    /// `sum_i [-w_i (c_i - x)^2 / 2 + ln(w_i / 2 pi) / 2] = offset - A (x - mu)^2 / 2` over the
+    /// active gyros (`c_i = z_i - b_i`), `A = sum w_i`, `mu = sum w_i c_i / A`,
+    /// `offset = -sum w_i (c_i - mu)^2 / 2 + sum ln(w_i / 2 pi) / 2` (flat when none is active).
     fn quadratic(&self, rates_dps: &[f64], biases_dps: &[f64], active: &[bool]) -> Quadratic {
         let (mut a, mut b) = (0.0, 0.0);
         for (((z, bias), w), on) in rates_dps
@@ -91,27 +121,64 @@ impl GaussianNoise {
         if a == 0.0 {
             return Quadratic::FLAT;
         }
+        let mu = b / a;
+        // The spread about the centre in a second pass (no cancellation at high rates).
+        let mut offset = 0.0;
+        for ((((z, bias), w), lw), on) in rates_dps
+            .iter()
+            .zip(biases_dps)
+            .zip(&self.inverse_variance)
+            .zip(&self.log_inverse_variance)
+            .zip(active)
+        {
+            if *on {
+                let d = z - bias - mu;
+                offset += 0.5 * (lw - LN_2PI) - 0.5 * w * d * d;
+            }
+        }
         Quadratic {
             curvature: a,
-            centre_dps: b / a,
-            offset: 0.0,
+            centre_dps: mu,
+            offset,
         }
     }
 }
 
 /// Config of [`GaussianNoise`] (TOML: `type = "gaussian"`).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GaussianNoiseConfig {
     /// Per-sample sigma shared by all gyros, deg/s; absent: each gyro's standard deviation
     /// over the calibration segment.
     #[serde(default)]
     pub sigma_dps: Option<f64>,
+    /// Multiplies every sigma (the RAIG filter's; 1: as given or calibrated). `raig tune`
+    /// chooses it from the data.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub sigma_scale: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn is_one(x: &f64) -> bool {
+    *x == 1.0
+}
+
+impl Default for GaussianNoiseConfig {
+    fn default() -> Self {
+        Self {
+            sigma_dps: None,
+            sigma_scale: 1.0,
+        }
+    }
 }
 
 #[typetag::serde(name = "gaussian")]
 impl NoiseModelConfig for GaussianNoiseConfig {
     fn validate(&self) -> Result<(), ConfigError> {
+        require_positive("sigma_scale", self.sigma_scale, "(a factor)")?;
         match self.sigma_dps {
             Some(s) => require_positive("sigma_dps", s, "deg/s"),
             None => Ok(()),
@@ -120,14 +187,20 @@ impl NoiseModelConfig for GaussianNoiseConfig {
 
     fn build(&self, context: &BuildContext) -> Result<Box<dyn NoiseModel>, ConfigError> {
         self.validate()?;
-        Ok(Box::new(GaussianNoise::new(
-            context.n_gyros,
-            self.sigma_dps,
-        )))
+        Ok(Box::new(
+            GaussianNoise::new(context.n_gyros, self.sigma_dps).with_scale(self.sigma_scale),
+        ))
     }
 
     fn gaussian_form(&self) -> Result<raig_core::GaussianNoiseForm, ConfigError> {
         self.validate()?;
+        if self.sigma_scale != 1.0 {
+            return Err(ConfigError::invalid(
+                "sigma_scale",
+                "1 here: the Kalman filter takes its noise level from its own sigma_dps or the calibration",
+                self.sigma_scale,
+            ));
+        }
         Ok(raig_core::GaussianNoiseForm {
             sigma_dps: self.sigma_dps,
         })
