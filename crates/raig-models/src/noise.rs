@@ -154,16 +154,12 @@ pub struct GaussianNoiseConfig {
     pub sigma_dps: Option<f64>,
     /// Multiplies every sigma (the RAIG filter's; 1: as given or calibrated). `raig tune`
     /// chooses it from the data.
-    #[serde(default = "one", skip_serializing_if = "is_one")]
+    #[serde(default = "one")]
     pub sigma_scale: f64,
 }
 
 fn one() -> f64 {
     1.0
-}
-
-fn is_one(x: &f64) -> bool {
-    *x == 1.0
 }
 
 impl Default for GaussianNoiseConfig {

@@ -7,6 +7,7 @@ mod filter;
 mod info;
 mod simulate;
 mod train;
+mod tune;
 
 use std::process::ExitCode;
 
@@ -39,6 +40,8 @@ enum Command {
     Simulate(simulate::SimulateArgs),
     /// Learn a motion model (transition histogram, Fig. 7) from a recording's ground truth.
     TrainMotion(train::TrainArgs),
+    /// Choose a filter's parameters from a recording (likelihood, or heading error with truth).
+    Tune(tune::TuneArgs),
     /// Allan-family deviations (deg/s) per gyro and for the all-gyro mean.
     Allan(analysis::AllanArgs),
     /// IEEE Std 952 noise terms (ARW deg/sqrt(h), bias instability deg/h, RRW deg/h/sqrt(h)...).
@@ -59,6 +62,7 @@ pub fn main() -> ExitCode {
         Command::Reproduce(args) => experiment::run_reproduce(&args),
         Command::Simulate(args) => simulate::run(&args),
         Command::TrainMotion(args) => train::run(&args),
+        Command::Tune(args) => tune::run(&args),
         Command::Allan(args) => analysis::run_allan(&args),
         Command::Noise(args) => analysis::run_noise(&args),
         Command::Correlate(args) => analysis::run_correlate(&args),

@@ -1,0 +1,93 @@
+//! `raig tune`: choose a filter's free parameters from a recording (Nelder-Mead over the
+//! predictive log-likelihood, or over the heading error when the recording has truth), with
+//! a held-out split; writes a ready filter TOML and a report.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use super::columns::{ColumnArgs, ensure_output};
+use raig_bench::tune::{TuneSpec, Tuning, load_spec};
+
+/// Arguments of `raig tune`.
+#[derive(Debug, Args)]
+pub struct TuneArgs {
+    #[command(flatten)]
+    columns: ColumnArgs,
+    /// The tuning spec (TOML: `[filter]`, `objective`, `calibration`, `segment`, `warmup`,
+    /// `max_iterations`, `[parameters]` key = [low, high]); default: the RAIG filter's peak,
+    /// sigma_b, bias smoothing and noise scale against the likelihood.
+    #[arg(long, value_name = "TUNE.toml")]
+    spec: Option<PathBuf>,
+    /// The gyros' full scale, deg/s (as for `raig filter`).
+    #[arg(long, value_name = "DPS")]
+    full_scale: Option<f64>,
+    /// JSON report: each parameter's bounds, start and tuned value, the objective before and
+    /// after on the training and held-out segments.
+    #[arg(long, value_name = "REPORT.json")]
+    report: Option<PathBuf>,
+    /// The tuned filter config (TOML), ready for `raig filter --config`.
+    #[arg(short, long, value_name = "TUNED.toml")]
+    output: PathBuf,
+}
+
+pub fn run(args: &TuneArgs) -> anyhow::Result<()> {
+    let (spec, origin) = match &args.spec {
+        Some(path) => {
+            ensure_output(path, &args.output)?;
+            (load_spec(path)?, path.display().to_string())
+        }
+        None => {
+            let spec = TuneSpec::default();
+            spec.validate("the default spec")?;
+            (spec, "the default spec".to_string())
+        }
+    };
+    ensure_output(&args.columns.input, &args.output)?;
+    if let Some(report) = &args.report {
+        ensure_output(&args.columns.input, report)?;
+    }
+    let (recording, _) = args.columns.read()?;
+    let bar = ProgressBar::new(spec.max_iterations * 2 + spec.parameters.len() as u64 + 1);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "tune {bar:40} {pos} evaluations, {elapsed_precise} elapsed, {msg}",
+        )
+        .expect("a valid template"),
+    );
+    let tuning = Tuning::new(&recording, &spec, &origin, args.full_scale)
+        .with_context(|| args.columns.input.display().to_string())?
+        .with_progress(bar);
+    let (report, tuned) = tuning.run()?;
+    let text = toml::to_string(&tuned).context("the tuned config")?;
+    raig_io::write_atomic(&args.output, text.as_bytes())
+        .with_context(|| args.output.display().to_string())?;
+    if let Some(path) = &args.report {
+        let json = serde_json::to_string_pretty(&report)?;
+        raig_io::write_atomic(path, json.as_bytes()).with_context(|| path.display().to_string())?;
+    }
+    println!("parameter  low  high  given  tuned");
+    for p in &report.parameters {
+        println!(
+            "{}  {}  {}  {}  {:.6}",
+            p.key, p.low, p.high, p.start, p.tuned
+        );
+    }
+    println!(
+        "objective ({}): training {:.6} -> {:.6}, held out {:.6} -> {:.6} ({} + {} segments, {} evaluations, {} iterations, {})",
+        report.unit,
+        report.train_before,
+        report.train_after,
+        report.held_out_before,
+        report.held_out_after,
+        report.segments[0],
+        report.segments[1],
+        report.evaluations,
+        report.iterations,
+        report.termination
+    );
+    eprintln!("wrote {}", args.output.display());
+    Ok(())
+}
