@@ -904,7 +904,23 @@ impl FilterConfig for HmmFilterConfig {
         self.window.validate().map_err(|e| e.within("window"))?;
         self.noise.validate().map_err(|e| e.within("noise"))?;
         self.bias.validate().map_err(|e| e.within("bias"))?;
-        self.motion.validate().map_err(|e| e.within("motion"))
+        self.motion.validate().map_err(|e| e.within("motion"))?;
+        if self.evidence {
+            let noise = self
+                .noise
+                .build(&BuildContext::new(1, 0.01))
+                .map_err(|e| e.within("noise"))?;
+            if noise
+                .quadratic_log_likelihood(&[0.0], &[0.0], &[true])
+                .is_none()
+            {
+                return Err(ConfigError::Incompatible {
+                    key: "evidence".into(),
+                    message: "the predictive log-likelihood needs a Gaussian noise model (noise.type = \"gaussian\")".into(),
+                });
+            }
+        }
+        Ok(())
     }
 
     fn build(&self, context: &BuildContext) -> Result<Box<dyn RateFilter>, ConfigError> {
@@ -935,16 +951,6 @@ impl FilterConfig for HmmFilterConfig {
             filter.record_tape();
         }
         if self.evidence {
-            if filter
-                .noise
-                .quadratic_log_likelihood(&[0.0], &[0.0], &[false])
-                .is_none()
-            {
-                return Err(ConfigError::Incompatible {
-                    key: "evidence".into(),
-                    message: "the predictive log-likelihood needs a Gaussian noise model (noise.type = \"gaussian\")".into(),
-                });
-            }
             filter.score_evidence();
         }
         Ok(Box::new(filter))
