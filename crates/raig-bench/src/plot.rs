@@ -351,6 +351,104 @@ pub fn log_probability_map(
     Ok(())
 }
 
+/// A tuning objective over a grid of two parameters ([`crate::tune::Surface`]), one cell per
+/// grid point (axes by index, labelled with the values), dark (low objective, better) to
+/// yellow (high), the grid's best point circled.
+pub fn surface_map(
+    path: &Path,
+    title: &str,
+    surface: &crate::tune::Surface,
+) -> Result<(), PlotError> {
+    register_font();
+    let (nx, ny) = (surface.xs.len(), surface.ys.len());
+    let root = BitMapBackend::new(path, (820, 760)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..nx as f64, 0.0..ny as f64)?;
+    let label = |values: &[f64], v: f64| -> String {
+        let k = v.floor() as usize;
+        if (v - k as f64 - 0.5).abs() < 1e-9 && k < values.len() {
+            format_tick(values[k])
+        } else {
+            String::new()
+        }
+    };
+    let x_positions: Vec<f64> = (0..nx).map(|k| k as f64 + 0.5).collect();
+    let y_positions: Vec<f64> = (0..ny).map(|k| k as f64 + 0.5).collect();
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(surface.x_key.as_str())
+        .y_desc(surface.y_key.as_str())
+        .x_labels(nx * 2 + 1)
+        .y_labels(ny * 2 + 1)
+        .label_style(("sans-serif", 13))
+        .axis_desc_style(("sans-serif", 15))
+        .x_label_formatter(&|v| {
+            if x_positions.iter().any(|p| (p - v).abs() < 1e-9) {
+                label(&surface.xs, *v)
+            } else {
+                String::new()
+            }
+        })
+        .y_label_formatter(&|v| {
+            if y_positions.iter().any(|p| (p - v).abs() < 1e-9) {
+                label(&surface.ys, *v)
+            } else {
+                String::new()
+            }
+        })
+        .draw()?;
+    let finite: Vec<f64> = surface
+        .values
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .collect();
+    let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let span = (hi - lo).max(1e-300);
+    let shade = |v: f64| -> RGBColor {
+        // Log of the excess over the best point, so the valley shows as well as the walls.
+        let t = if v.is_finite() {
+            ((1.0 + (v - lo)).ln() / (1.0 + span).ln()).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        let r = (255.0 * t.powf(1.5)) as u8;
+        let g = (40.0 + 200.0 * t) as u8;
+        let b = (90.0 + 60.0 * (1.0 - t)) as u8;
+        RGBColor(r, g, b)
+    };
+    chart.draw_series((0..nx * ny).map(|k| {
+        let (j, i) = (k / nx, k % nx);
+        Rectangle::new(
+            [(i as f64, j as f64), (i as f64 + 1.0, j as f64 + 1.0)],
+            shade(surface.values[k]).filled(),
+        )
+    }))?;
+    if let Some((k, _)) = surface
+        .values
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.is_finite())
+        .min_by(|a, b| a.1.total_cmp(b.1))
+    {
+        let (j, i) = (k / nx, k % nx);
+        chart.draw_series(std::iter::once(Circle::new(
+            (i as f64 + 0.5, j as f64 + 0.5),
+            10,
+            WHITE.stroke_width(3),
+        )))?;
+    }
+    root.present()?;
+    Ok(())
+}
+
 /// The Fig. 6 style plot of a scaling table.
 pub fn scaling_figure(rows: &[raig_models::allan::ScalingRow]) -> Figure {
     let pick = |f: fn(&raig_models::allan::ScalingRow) -> f64| {

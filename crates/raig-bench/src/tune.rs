@@ -590,6 +590,82 @@ impl<'a> Tuning<'a> {
     }
 }
 
+/// The training objective over a grid of two parameters (the others at the given config's
+/// values): `values[j * xs.len() + i]` at `(xs[i], ys[j])`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Surface {
+    /// The first parameter's key and values (log-spaced when its bounds are positive).
+    pub x_key: String,
+    /// Its values.
+    pub xs: Vec<f64>,
+    /// The second parameter's key.
+    pub y_key: String,
+    /// Its values.
+    pub ys: Vec<f64>,
+    /// The objective, row-major by `ys`.
+    pub values: Vec<f64>,
+}
+
+impl Tuning<'_> {
+    /// The training objective on a `points x points` grid of parameters `x_key` and `y_key`
+    /// (both tuned keys of the spec) between their bounds.
+    pub fn surface(&self, x_key: &str, y_key: &str, points: usize) -> Result<Surface, TuneError> {
+        let index = |key: &str| {
+            self.keys
+                .iter()
+                .position(|k| k == key)
+                .ok_or_else(|| TuneError::Spec {
+                    origin: "--surface".into(),
+                    key: key.to_string(),
+                    message: format!("one of the tuned parameters {:?}", self.keys),
+                })
+        };
+        let (ix, iy) = (index(x_key)?, index(y_key)?);
+        if ix == iy || points < 2 {
+            return Err(TuneError::Spec {
+                origin: "--surface".into(),
+                key: y_key.to_string(),
+                message: "two different parameters and at least 2 points a side".into(),
+            });
+        }
+        let axis = |b: &Bound| -> Vec<f64> {
+            let (a, z) = b.ends();
+            (0..points)
+                .map(|k| match k {
+                    0 => b.low,
+                    k if k + 1 == points => b.high,
+                    _ => {
+                        let t = a + (z - a) * k as f64 / (points - 1) as f64;
+                        if b.log { t.exp() } else { t }.clamp(b.low, b.high)
+                    }
+                })
+                .collect()
+        };
+        let (xs, ys) = (axis(&self.bounds[ix]), axis(&self.bounds[iy]));
+        let start = self.start_values()?;
+        let mut values = Vec::with_capacity(points * points);
+        for y in &ys {
+            for x in &xs {
+                let mut v = start.clone();
+                v[ix] = *x;
+                v[iy] = *y;
+                let config = self.config(&v)?;
+                values.push(self.objective(config.as_ref(), false)?);
+                if let Some(bar) = &self.progress {
+                    bar.inc(1);
+                }
+            }
+        }
+        Ok(Surface {
+            x_key: x_key.to_string(),
+            xs,
+            y_key: y_key.to_string(),
+            ys,
+            values,
+        })
+    }
+}
+
 /// The tuned config as a user runs it: the evidence scoring switched back off.
 fn without_evidence(config: Box<dyn FilterConfig>) -> Result<Box<dyn FilterConfig>, TuneError> {
     let mut table = toml::Table::try_from(&config).map_err(|e| TuneError::Data(e.to_string()))?;

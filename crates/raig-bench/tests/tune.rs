@@ -1,6 +1,8 @@
 //! `raig tune`: bad specs are refused naming the key; tuning never ends worse than it started
 //! on the data it optimises, and gives the same result whatever the thread count.
 
+mod common;
+
 use raig_bench::tune::{Objective, TuneSpec, Tuning};
 use raig_core::Seconds;
 use raig_core::config::{FilterConfig, from_toml_str};
@@ -136,4 +138,70 @@ fn the_heading_objective_needs_truth_and_the_log_two_segments() {
         .unwrap()
         .to_string();
     assert!(heading.contains("--truth-heading"), "{heading}");
+}
+
+/// The command end to end: a simulated log, a small spec, the surface of two parameters (PNG
+/// and the report's grid), a tuned config that `raig filter` runs.
+#[test]
+fn raig_tune_writes_a_config_a_report_and_a_surface() {
+    let dir = common::fresh_dir("tune-cli");
+    let csv = dir.join("servo.csv");
+    let p = |name: &str| dir.join(name).display().to_string();
+    let (ok, _, err) = common::raig(&[
+        "simulate",
+        "--duration",
+        "330s",
+        "--gyros",
+        "3",
+        "--seed",
+        "4",
+        "-o",
+        &p("servo.csv"),
+    ]);
+    assert!(ok, "{err}");
+    std::fs::write(
+        dir.join("spec.toml"),
+        "segment = \"1min\"\nwarmup = \"10s\"\nmax_iterations = 3\n[parameters]\n\"motion.peak\" = [1.0, 1000.0]\n\"bias.smoothing_s\" = [0.5, 60.0]\n",
+    )
+    .unwrap();
+    let (ok, out, err) = common::raig(&[
+        "tune",
+        &csv.display().to_string(),
+        "--gyros",
+        "g*",
+        "--spec",
+        &p("spec.toml"),
+        "--surface",
+        "motion.peak,bias.smoothing_s",
+        "--surface-points",
+        "3",
+        "--surface-png",
+        &p("surface.png"),
+        "--report",
+        &p("report.json"),
+        "-o",
+        &p("tuned.toml"),
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.contains("held out"), "{out}");
+    let png = std::fs::read(dir.join("surface.png")).unwrap();
+    assert_eq!(&png[..4], b"\x89PNG");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    let values = report["surface"]["values"].as_array().unwrap();
+    assert_eq!(values.len(), 9);
+    assert!(values.iter().all(|v| v.as_f64().unwrap().is_finite()));
+    assert_eq!(report["surface"]["xs"][0].as_f64(), Some(1.0));
+    assert_eq!(report["surface"]["xs"][2].as_f64(), Some(1000.0));
+    let (ok, _, err) = common::raig(&[
+        "filter",
+        &csv.display().to_string(),
+        "--gyros",
+        "g*",
+        "--config",
+        &p("tuned.toml"),
+        "-o",
+        &p("out.csv"),
+    ]);
+    assert!(ok, "{err}");
 }

@@ -28,6 +28,16 @@ pub struct TuneArgs {
     /// after on the training and held-out segments.
     #[arg(long, value_name = "REPORT.json")]
     report: Option<PathBuf>,
+    /// Also map the training objective over a grid of two tuned parameters,
+    /// e.g. `--surface motion.peak,bias.smoothing_s` (the others at the given values).
+    #[arg(long, value_name = "KEY_X,KEY_Y", value_delimiter = ',')]
+    surface: Vec<String>,
+    /// Points a side of the --surface grid.
+    #[arg(long, default_value_t = 9, value_name = "N")]
+    surface_points: usize,
+    /// The --surface map as a PNG (its values go into the report).
+    #[arg(long, value_name = "SURFACE.png", requires = "surface")]
+    surface_png: Option<PathBuf>,
     /// The tuned filter config (TOML), ready for `raig filter --config`.
     #[arg(short, long, value_name = "TUNED.toml")]
     output: PathBuf,
@@ -61,11 +71,38 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<()> {
         .with_context(|| args.columns.input.display().to_string())?
         .with_progress(bar);
     let (report, tuned) = tuning.run()?;
+    let surface = match args.surface.as_slice() {
+        [x, y] => {
+            let surface = tuning.surface(x, y, args.surface_points)?;
+            if let Some(png) = &args.surface_png {
+                ensure_output(&args.columns.input, png)?;
+                raig_bench::plot::surface_map(
+                    png,
+                    &format!(
+                        "raig tune: {} on the training segments of {}",
+                        report.unit,
+                        args.columns.input.display()
+                    ),
+                    &surface,
+                )
+                .map_err(|e| anyhow::anyhow!("{}: {e}", png.display()))?;
+                eprintln!("wrote {}", png.display());
+            }
+            Some(surface)
+        }
+        [] => None,
+        other => {
+            anyhow::bail!("--surface: expected two parameter keys KEY_X,KEY_Y, found {other:?}")
+        }
+    };
     let text = toml::to_string(&tuned).context("the tuned config")?;
     raig_io::write_atomic(&args.output, text.as_bytes())
         .with_context(|| args.output.display().to_string())?;
     if let Some(path) = &args.report {
-        let json = serde_json::to_string_pretty(&report)?;
+        let json = serde_json::to_string_pretty(&serde_json::json!({
+            "report": report,
+            "surface": surface,
+        }))?;
         raig_io::write_atomic(path, json.as_bytes()).with_context(|| path.display().to_string())?;
     }
     println!("parameter  low  high  given  tuned");
