@@ -522,11 +522,11 @@ impl<'a> Tuning<'a> {
             .zip(&self.bounds)
             .map(|(v, b)| b.unbounded(*v))
             .collect();
-        let mut simplex = vec![u0.clone()];
+        let mut simplex = vec![Point(u0.clone())];
         for i in 0..u0.len() {
             let mut u = u0.clone();
             u[i] += if u[i] > 0.0 { -1.0 } else { 1.0 };
-            simplex.push(u);
+            simplex.push(Point(u));
         }
         let solver = NelderMead::new(simplex)
             .with_sd_tolerance(1e-4)
@@ -541,6 +541,7 @@ impl<'a> Tuning<'a> {
             .cloned()
             .ok_or_else(|| TuneError::Optimiser("no point was evaluated".into()))?;
         let tuned: Vec<f64> = best_u
+            .0
             .iter()
             .zip(&self.bounds)
             .map(|(u, b)| b.value(*u))
@@ -693,18 +694,45 @@ fn lookup(table: &toml::Table, key: &str) -> Option<f64> {
     None
 }
 
+/// A point of the optimiser's unbounded space (the vector arithmetic Nelder-Mead needs,
+/// without argmin-math's `vec` feature and the second `rand` it brings).
+#[derive(Clone, Debug, PartialEq)]
+struct Point(Vec<f64>);
+
+impl argmin_math::ArgminAdd<Point, Point> for Point {
+    fn add(&self, other: &Point) -> Point {
+        Point(self.0.iter().zip(&other.0).map(|(a, b)| a + b).collect())
+    }
+}
+
+impl argmin_math::ArgminSub<Point, Point> for Point {
+    fn sub(&self, other: &Point) -> Point {
+        Point(self.0.iter().zip(&other.0).map(|(a, b)| a - b).collect())
+    }
+}
+
+impl argmin_math::ArgminMul<f64, Point> for Point {
+    fn mul(&self, factor: &f64) -> Point {
+        Point(self.0.iter().map(|a| a * factor).collect())
+    }
+}
+
 /// argmin's view: the training objective of the parameters mapped from `u`.
 struct Problem<'t, 'a> {
     tuning: &'t Tuning<'a>,
 }
 
 impl CostFunction for Problem<'_, '_> {
-    type Param = Vec<f64>;
+    type Param = Point;
     type Output = f64;
 
     fn cost(&self, u: &Self::Param) -> Result<f64, argmin::core::Error> {
         let t = self.tuning;
-        let values: Vec<f64> = u.iter().zip(&t.bounds).map(|(u, b)| b.value(*u)).collect();
+        let values: Vec<f64> =
+            u.0.iter()
+                .zip(&t.bounds)
+                .map(|(u, b)| b.value(*u))
+                .collect();
         let config = t
             .config(&values)
             .map_err(|e| argmin::core::Error::msg(e.to_string()))?;

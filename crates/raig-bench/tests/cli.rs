@@ -306,6 +306,74 @@ fn noise_terms_of_the_adis16405_match_the_data_readme() {
     assert!((30.0..=300.0).contains(&tau), "floor at {tau} s");
 }
 
+/// `raig noise --kalman-config` turns the gyros' ARW and RRW (their medians, as `--json`
+/// reports them) into a Kalman config that `raig filter` runs: `sigma_dps = N / 60 / sqrt(dt)`
+/// and the rate random walk as the bias model's.
+#[test]
+fn noise_terms_become_a_kalman_config() {
+    let a = adis();
+    let dir = temp_dir("kalman-from-noise");
+    let config = dir.join("kalman.toml");
+    let (ok, stdout, stderr) = raig(&[
+        "noise",
+        a.to_str().unwrap(),
+        "--gyros",
+        "g*_dps",
+        "--json",
+        "--kalman-config",
+        config.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    let json: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let median = |key: &str, fit_key: &str| {
+        let mut v: Vec<f64> = json
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|g| g["gyro"] != "mean")
+            .filter_map(|g| {
+                g["terms"][key]["value"]
+                    .as_f64()
+                    .or(g["terms"]["fit"][fit_key].as_f64())
+            })
+            .filter(|x| *x > 0.0)
+            .collect();
+        v.sort_by(f64::total_cmp);
+        let m = v.len() / 2;
+        if v.len() % 2 == 1 {
+            v[m]
+        } else {
+            0.5 * (v[m - 1] + v[m])
+        }
+    };
+    let arw = median("arw_deg_per_sqrt_h", "arw_deg_per_sqrt_h");
+    let rrw = median("rrw_deg_per_h_per_sqrt_h", "rrw_deg_per_h_per_sqrt_h");
+    let text = std::fs::read_to_string(&config).unwrap();
+    let table: toml::Table = toml::from_str(&text).unwrap();
+    let sigma = table["sigma_dps"].as_float().unwrap();
+    assert!(
+        (sigma - arw / 60.0 / 0.1).abs() < 1e-12,
+        "{sigma} vs ARW {arw}\n{text}"
+    );
+    assert_eq!(
+        table["bias"]["rrw_deg_per_h_per_sqrt_h"].as_float(),
+        Some(rrw),
+        "{text}"
+    );
+    let out = dir.join("kalman.csv");
+    let (ok, _, stderr) = raig(&[
+        "filter",
+        a.to_str().unwrap(),
+        "--gyros",
+        "g*_dps",
+        "--config",
+        config.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+}
+
 #[test]
 fn allan_writes_csv_and_plot_and_refuses_uneven_time() {
     let dir = temp_dir("allan");

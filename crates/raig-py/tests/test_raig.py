@@ -152,6 +152,24 @@ def test_every_registered_filter_runs_and_overrides_apply() -> None:
     assert 'type = "kalman"' in raig.filter_config("kalman")
 
 
+def test_smoothing_runs_offline_and_is_refused_for_a_stream() -> None:
+    sim = raig.simulate(duration="3min", seed=3, gyros=4)
+    forward = raig.filter(sim["rates_dps"], sim["t_s"], filter="hmm", calibration_s=20.0)
+    smoothed = raig.filter(sim["rates_dps"], sim["t_s"], filter="hmm", calibration_s=20.0,
+                           smooth="fixed-interval")
+    path = raig.filter(sim["rates_dps"], sim["t_s"], filter="hmm", calibration_s=20.0,
+                       smooth="viterbi")
+    assert np.all(np.isfinite(smoothed.rate_dps)) and smoothed.rate_std_dps is not None
+    assert not np.array_equal(smoothed.rate_std_dps, forward.rate_std_dps)
+    assert path.rate_std_dps is None and np.all(np.isfinite(path.heading_deg))
+    with pytest.raises(ValueError, match="frame by frame cannot smooth"):
+        stream = raig.Filter(4, rate_hz=100.0, filter="hmm", calibration_s=20.0,
+                             smooth="viterbi")
+        stream.calibrate(sim["rates_dps"][:2000])
+    with pytest.raises(ValueError, match="lag"):
+        raig.filter(sim["rates_dps"], sim["t_s"], filter="hmm", smooth="lag:2")
+
+
 def test_simulate_is_seeded_and_has_truth() -> None:
     a = raig.simulate(duration="2min", seed=7, gyros=4)
     b = raig.simulate(duration=120.0, seed=7, gyros=4)

@@ -368,9 +368,80 @@ pub struct NoiseArgs {
     /// or for the only gyro.
     #[arg(long, value_name = "imu.yaml")]
     kalibr: Option<PathBuf>,
+    /// Write a Kalman filter config (TOML) from the individual gyros' terms (their medians):
+    /// `sigma_dps = N / 60 / sqrt(dt)` from the angle random walk N (deg/sqrt(h)) at the
+    /// recording's sample period dt, and a `rate-random-walk` bias with the rate random walk K
+    /// (deg/h/sqrt(h)), which the filter turns into `q_bias = (K / 216000)^2` (deg/s)^2/s.
+    #[arg(long, value_name = "KALMAN.toml")]
+    kalman_config: Option<PathBuf>,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
+}
+
+/// The median of `values` (`None` when empty).
+fn median_of(mut values: Vec<f64>) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    values.sort_by(f64::total_cmp);
+    let m = values.len() / 2;
+    Some(if values.len() % 2 == 1 {
+        values[m]
+    } else {
+        0.5 * (values[m - 1] + values[m])
+    })
+}
+
+/// The Kalman config `raig noise --kalman-config` writes: the IEEE-952 ARW and RRW of the
+/// individual gyros (medians; the five-term fit's where the read-off saw no slope) as the
+/// filter's white-noise sigma and bias random walk.
+fn kalman_from_noise(
+    reports: &[GyroNoise<'_>],
+    sample_period_s: f64,
+    source: &str,
+) -> anyhow::Result<String> {
+    let gyros: Vec<&GyroNoise<'_>> = reports.iter().filter(|r| r.gyro != "mean").collect();
+    let arw = median_of(
+        gyros
+            .iter()
+            .filter_map(|r| {
+                r.terms
+                    .arw_deg_per_sqrt_h
+                    .as_ref()
+                    .map(|t| t.value)
+                    .or(r.terms.fit.as_ref().map(|f| f.arw_deg_per_sqrt_h))
+            })
+            .collect(),
+    )
+    .context("--kalman-config: no gyro shows an angle random walk (slope -1/2); the record is too short or too coarse")?;
+    let rrw = median_of(
+        gyros
+            .iter()
+            .filter_map(|r| {
+                r.terms
+                    .rrw_deg_per_h_per_sqrt_h
+                    .as_ref()
+                    .map(|t| t.value)
+                    .or(r.terms.fit.as_ref().map(|f| f.rrw_deg_per_h_per_sqrt_h))
+            })
+            .filter(|k| *k > 0.0)
+            .collect(),
+    )
+    .context("--kalman-config: no gyro shows a rate random walk (slope +1/2); record longer (hours) to see it")?;
+    let sigma_dps = arw / 60.0 / sample_period_s.sqrt();
+    Ok(format!(
+        "# Kalman filter from the noise terms of {source} (raig noise --kalman-config):\n\
+         # median ARW N = {arw} deg/sqrt(h) -> sigma_dps = N / 60 / sqrt({sample_period_s} s);\n\
+         # median RRW K = {rrw} deg/h/sqrt(h) -> q_bias = (K / 216000)^2 = {q:e} (deg/s)^2/s.\n\
+         type = \"kalman\"\n\
+         sigma_dps = {sigma_dps:?}\n\
+         \n\
+         [bias]\n\
+         type = \"rate-random-walk\"\n\
+         rrw_deg_per_h_per_sqrt_h = {rrw:?}\n",
+        q = (rrw / 216000.0).powi(2),
+    ))
 }
 
 #[derive(Serialize)]
@@ -411,6 +482,14 @@ pub fn run_noise(args: &NoiseArgs) -> anyhow::Result<()> {
         ensure_parent(path)?;
         let source = format!("{} (gyro `{}`)", args.columns.input.display(), last.gyro);
         std::fs::write(path, last.terms.kalibr.to_yaml(&source))
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        eprintln!("wrote {}", path.display());
+    }
+    if let Some(path) = &args.kalman_config {
+        ensure_parent(path)?;
+        let dt = loaded.tau0_s;
+        let text = kalman_from_noise(&reports, dt, &args.columns.input.display().to_string())?;
+        raig_io::write_atomic(path, text.as_bytes())
             .with_context(|| format!("cannot write {}", path.display()))?;
         eprintln!("wrote {}", path.display());
     }
