@@ -295,6 +295,14 @@ pub fn heatmap(
     Ok(())
 }
 
+/// A dark-blue -> teal -> yellow ramp for `t` in [0, 1].
+fn dark_to_yellow(t: f64) -> RGBColor {
+    let r = (255.0 * t.powf(1.5)) as u8;
+    let g = (40.0 + 200.0 * t) as u8;
+    let b = (90.0 + 60.0 * (1.0 - t)) as u8;
+    RGBColor(r, g, b)
+}
+
 /// A heatmap of a row-major `bins x bins` matrix of log-probabilities over rate bins (rows:
 /// x_{t-1}, columns: x_t), as in the paper's Fig. 7. Colours run from dark (low) to yellow.
 pub fn log_probability_map(
@@ -332,11 +340,7 @@ pub fn log_probability_map(
         } else {
             0.0
         };
-        // A dark-blue -> teal -> yellow ramp.
-        let r = (255.0 * t.powf(1.5)) as u8;
-        let g = (40.0 + 200.0 * t) as u8;
-        let b = (90.0 + 60.0 * (1.0 - t)) as u8;
-        RGBColor(r, g, b)
+        dark_to_yellow(t)
     };
     chart.draw_series((0..bins * bins).map(|k| {
         let (row, col) = (k / bins, k % bins);
@@ -419,10 +423,7 @@ pub fn surface_map(
         } else {
             1.0
         };
-        let r = (255.0 * t.powf(1.5)) as u8;
-        let g = (40.0 + 200.0 * t) as u8;
-        let b = (90.0 + 60.0 * (1.0 - t)) as u8;
-        RGBColor(r, g, b)
+        dark_to_yellow(t)
     };
     chart.draw_series((0..nx * ny).map(|k| {
         let (j, i) = (k / nx, k % nx);

@@ -427,13 +427,7 @@ impl MotionModel for LearnedMotion {
         scratch: &mut [f64],
     ) {
         let zero = grid.zero_index();
-        let fast = matches!(
-            (
-                self.bin(grid.rate_dps(from.start)),
-                self.bin(grid.rate_dps(from.end() - 1))
-            ),
-            (Some(_), Some(_))
-        ) && scratch.len() >= 2 * to.len;
+        let fast = self.within_bins(grid, from) && scratch.len() >= 2 * to.len;
         if !fast {
             for (k, o) in out.iter_mut().enumerate() {
                 *o = weights
@@ -509,13 +503,7 @@ impl MotionModel for LearnedMotion {
         scratch: &mut [f64],
     ) {
         let zero = grid.zero_index();
-        let fast = matches!(
-            (
-                self.bin(grid.rate_dps(from.start)),
-                self.bin(grid.rate_dps(from.end() - 1))
-            ),
-            (Some(_), Some(_))
-        ) && scratch.len() >= 3 * from.len;
+        let fast = self.within_bins(grid, from) && scratch.len() >= 3 * from.len;
         if !fast {
             for (j, (o, a)) in out.iter_mut().zip(argmax.iter_mut()).enumerate() {
                 (*o, *a) = (f64::NEG_INFINITY, 0);
@@ -608,6 +596,13 @@ impl MotionModel for LearnedMotion {
 }
 
 impl LearnedMotion {
+    /// Whether every state of `span` lies in a trained coarse bin (the bins are monotone in
+    /// the rate, so its two ends decide): the run-by-run forms apply.
+    fn within_bins(&self, grid: &RateGrid, span: WindowSpan) -> bool {
+        self.bin(grid.rate_dps(span.start)).is_some()
+            && self.bin(grid.rate_dps(span.end() - 1)).is_some()
+    }
+
     /// The unclamped coarse-bin coordinate of a rate, `floor((x - min) / bin)`: monotone in the
     /// rate, a bin index when in `0..bins` ([`LearnedMotion::bin_of_key`]).
     fn bin_key(&self, x_dps: f64) -> f64 {

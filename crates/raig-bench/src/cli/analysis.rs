@@ -402,31 +402,25 @@ fn kalman_from_noise(
     source: &str,
 ) -> anyhow::Result<String> {
     let gyros: Vec<&GyroNoise<'_>> = reports.iter().filter(|r| r.gyro != "mean").collect();
-    let arw = median_of(
-        gyros
-            .iter()
-            .filter_map(|r| {
-                r.terms
-                    .arw_deg_per_sqrt_h
-                    .as_ref()
-                    .map(|t| t.value)
-                    .or(r.terms.fit.as_ref().map(|f| f.arw_deg_per_sqrt_h))
-            })
-            .collect(),
+    // A term's median over the gyros: the read-off, or the fit's value where it saw no slope.
+    let median_term = |read_off: fn(&NoiseReport) -> Option<f64>,
+                       fitted: fn(&raig_models::allan::FittedTerms) -> f64| {
+        median_of(
+            gyros
+                .iter()
+                .filter_map(|r| read_off(&r.terms).or(r.terms.fit.as_ref().map(fitted)))
+                .filter(|v| *v > 0.0)
+                .collect(),
+        )
+    };
+    let arw = median_term(
+        |t| t.arw_deg_per_sqrt_h.as_ref().map(|x| x.value),
+        |f| f.arw_deg_per_sqrt_h,
     )
     .context("--kalman-config: no gyro shows an angle random walk (slope -1/2); the record is too short or too coarse")?;
-    let rrw = median_of(
-        gyros
-            .iter()
-            .filter_map(|r| {
-                r.terms
-                    .rrw_deg_per_h_per_sqrt_h
-                    .as_ref()
-                    .map(|t| t.value)
-                    .or(r.terms.fit.as_ref().map(|f| f.rrw_deg_per_h_per_sqrt_h))
-            })
-            .filter(|k| *k > 0.0)
-            .collect(),
+    let rrw = median_term(
+        |t| t.rrw_deg_per_h_per_sqrt_h.as_ref().map(|x| x.value),
+        |f| f.rrw_deg_per_h_per_sqrt_h,
     )
     .context("--kalman-config: no gyro shows a rate random walk (slope +1/2); record longer (hours) to see it")?;
     let sigma_dps = arw / 60.0 / sample_period_s.sqrt();
