@@ -2,7 +2,8 @@
 //! generic over the four model traits. Each step places a window of states (centred by the
 //! prefilter, the mean of the bias-corrected readings), propagates the previous posterior
 //! through the motion model into it, multiplies by the observation terms and normalises. All
-//! buffers are sized when the filter is built: a step allocates nothing.
+//! buffers are sized when the filter is built: a step allocates nothing (with smoothing enabled,
+//! the tape of `crate::smooth` grows by one amortised push a frame).
 
 use raig_core::config::{
     BiasModelConfig, BuildContext, FilterConfig, MotionModelConfig, NoiseModelConfig, WindowConfig,
