@@ -591,6 +591,20 @@ impl<'a> Tuning<'a> {
     }
 }
 
+/// The progress bar of a tuning by `spec` (its length: about the evaluations Nelder-Mead makes
+/// in `max_iterations`), led by `label`.
+pub fn progress_bar(spec: &TuneSpec, label: &str) -> indicatif::ProgressBar {
+    let bar =
+        indicatif::ProgressBar::new(spec.max_iterations * 2 + spec.parameters.len() as u64 + 1);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(&format!(
+            "{label} {{bar:40}} {{pos}} evaluations, {{elapsed_precise}} elapsed, {{msg}}"
+        ))
+        .expect("a valid template"),
+    );
+    bar
+}
+
 /// The training objective over a grid of two parameters (the others at the given config's
 /// values): `values[j * xs.len() + i]` at `(xs[i], ys[j])`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

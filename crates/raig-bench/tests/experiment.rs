@@ -529,3 +529,109 @@ fn the_static_claims_are_data_and_are_validated_on_load() {
         assert!(err.to_string().contains(needle), "{needle}: {err}");
     }
 }
+
+/// SMALL with a `[[tune]]` of the RAIG filter on separate data and a filter that runs it.
+fn small_tuned() -> String {
+    SMALL.replace(
+        "[[filters]]\nlabel = \"mean\"",
+        r#"[[tune]]
+output = "raig-tuned.toml"
+spec = { segment = "1min", warmup = "10s", max_iterations = 4, parameters = { "motion.peak" = [1.0, 1000.0], "bias.smoothing_s" = [0.5, 60.0] } }
+[tune.data]
+type = "simulator"
+preset = "paper-servo"
+duration = "6min"
+seed = 11
+n_gyros = 4
+
+[[filters]]
+label = "raig tuned"
+tuned = "raig-tuned.toml"
+
+[[filters]]
+label = "mean""#,
+    )
+}
+
+#[test]
+fn a_tuned_filter_runs_what_raig_tune_chooses_on_its_own_data() {
+    let d = dir("exp-tune");
+    let file = write(&d, "tuned.toml", &small_tuned());
+    let out = run_with_threads(&file, &d.join("out"), 2);
+    // The tuning the experiment ran is `raig tune`'s, on the `[[tune]]` data.
+    let config = raig_io::sim::SimConfig::preset("paper-servo")
+        .unwrap()
+        .with_overrides(Some(raig_core::Seconds(360.0)), Some(11), Some(4));
+    let recording = raig_io::sim::Simulator::new(config)
+        .unwrap()
+        .into_recording()
+        .unwrap();
+    let spec = raig_bench::tune::TuneSpec::from_toml(
+        "segment = \"1min\"\nwarmup = \"10s\"\nmax_iterations = 4\n[parameters]\n\"motion.peak\" = [1.0, 1000.0]\n\"bias.smoothing_s\" = [0.5, 60.0]\n",
+        "spec",
+    )
+    .unwrap();
+    let (report, tuned) = raig_bench::tune::Tuning::new(&recording, &spec, "spec", None)
+        .unwrap()
+        .run()
+        .unwrap();
+    let written = std::fs::read_to_string(d.join("out/raig-tuned.toml")).unwrap();
+    assert_eq!(written, toml::to_string(&tuned).unwrap());
+    assert_eq!(out.tuned.len(), 1);
+    assert_eq!(out.tuned[0].label, "raig tuned");
+    assert_eq!(out.tuned[0].report, report);
+    assert!(report.train_after <= report.train_before, "{report:?}");
+    // It is compared like any filter: rows at every n, a line in the report.
+    let rows: Vec<_> = out
+        .summary
+        .iter()
+        .filter(|r| r.filter == "raig tuned")
+        .collect();
+    assert_eq!(rows.len(), 3);
+    assert!(
+        rows.iter()
+            .all(|r| r.runs == 6 && r.mean_abs_error_deg.is_finite())
+    );
+    let md = std::fs::read_to_string(d.join("out/REPORT.md")).unwrap();
+    assert!(
+        md.contains("`raig tuned` runs `raig-tuned.toml`") && md.contains("motion.peak 10 ->"),
+        "{md}"
+    );
+    // Refused on load, naming the key: both a config and `tuned`, an unknown output, a bad
+    // spec key, an output that is not a plain .toml name.
+    let cases = [
+        (
+            small_tuned().replace(
+                "tuned = \"raig-tuned.toml\"",
+                "tuned = \"raig-tuned.toml\"\nconfig = { type = \"mean\" }",
+            ),
+            "exactly one of `config`",
+        ),
+        (
+            small_tuned().replace("tuned = \"raig-tuned.toml\"", "tuned = \"other.toml\""),
+            "filters[0] (`raig tuned`).tuned",
+        ),
+        (
+            small_tuned().replace("max_iterations = 4", "max_iterations = 4, segmnt = 1"),
+            "tune[0].spec",
+        ),
+        (
+            small_tuned().replace(
+                "\"motion.peak\" = [1.0, 1000.0]",
+                "\"motion.peak\" = [5.0, 1.0]",
+            ),
+            "parameters.motion.peak",
+        ),
+        (
+            small_tuned().replace("output = \"raig-tuned.toml\"", "output = \"a/b.toml\""),
+            "tune[0].output",
+        ),
+    ];
+    for (i, (text, needle)) in cases.iter().enumerate() {
+        let file = write(&d, &format!("bad{i}.toml"), text);
+        let err = Experiment::load(&file, false, &d.join("bad"))
+            .err()
+            .unwrap_or_else(|| panic!("case {i} ({needle}) loaded"));
+        assert!(err.to_string().contains(needle), "case {i}: {err}");
+    }
+}

@@ -6,10 +6,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 
 use super::columns::{ColumnArgs, ensure_output};
-use raig_bench::tune::{TuneSpec, Tuning, load_spec};
+use raig_bench::tune::{TuneSpec, Tuning, load_spec, progress_bar};
 
 /// Arguments of `raig tune`.
 #[derive(Debug, Args)]
@@ -60,16 +59,9 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<()> {
         ensure_output(&args.columns.input, report)?;
     }
     let (recording, _) = args.columns.read()?;
-    let bar = ProgressBar::new(spec.max_iterations * 2 + spec.parameters.len() as u64 + 1);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "tune {bar:40} {pos} evaluations, {elapsed_precise} elapsed, {msg}",
-        )
-        .expect("a valid template"),
-    );
     let tuning = Tuning::new(&recording, &spec, &origin, args.full_scale)
         .with_context(|| args.columns.input.display().to_string())?
-        .with_progress(bar);
+        .with_progress(progress_bar(&spec, "tune"));
     let (report, tuned) = tuning.run()?;
     let surface = match args.surface.as_slice() {
         [x, y] => {

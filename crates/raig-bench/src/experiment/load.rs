@@ -10,6 +10,7 @@ use thiserror::Error;
 
 use super::schema::{Claim, DataSource, ExperimentFile};
 use crate::protocol::{Protocol, ProtocolError, SegmentChoice};
+use crate::tune::TuneSpec;
 
 /// Why an experiment cannot be loaded or run. Messages name the file and the key.
 #[derive(Debug, Error)]
@@ -53,8 +54,13 @@ pub enum ExperimentError {
 pub struct Experiment {
     /// The file as parsed (after `--quick`).
     pub file: ExperimentFile,
-    /// Labels and built-ready configs, in file order.
+    /// Labels and built-ready configs, in file order (for a `tuned` entry, the config its
+    /// `[[tune]]` starts from, until the tuned one replaces it in the run).
     pub filters: Vec<(String, Box<dyn FilterConfig>)>,
+    /// Per filter, the `[[tune]]` (index) whose output it runs.
+    pub tuned_by: Vec<Option<usize>>,
+    /// The `[[tune]]` specs, parsed and validated.
+    pub tune_specs: Vec<TuneSpec>,
     /// The experiment file.
     pub path: PathBuf,
     /// The file's text.
@@ -143,8 +149,9 @@ impl Experiment {
                 file.protocol.n = n;
             }
             if let Some(d) = q.learn_duration {
-                for l in &mut file.learn {
-                    if let DataSource::Simulator { duration, .. } = &mut l.data {
+                let sources = file.learn.iter_mut().map(|l| &mut l.data);
+                for data in sources.chain(file.tune.iter_mut().map(|t| &mut t.data)) {
+                    if let DataSource::Simulator { duration, .. } = data {
                         *duration = Some(d);
                     }
                 }
@@ -285,8 +292,13 @@ impl Experiment {
             estimate += sim.memory_estimate_bytes();
             what.push_str(&format!(" on {}", sim.size_description()));
         }
-        for l in &file.learn {
-            if let Ok(Some(sim)) = l.data.sim_config(&base_dir) {
+        for data in file
+            .learn
+            .iter()
+            .map(|l| &l.data)
+            .chain(file.tune.iter().map(|t| &t.data))
+        {
+            if let Ok(Some(sim)) = data.sim_config(&base_dir) {
                 estimate += sim.memory_estimate_bytes();
             }
         }
@@ -313,23 +325,92 @@ impl Experiment {
                 .sim_config(&base_dir)
                 .map_err(|m| invalid(path, format!("learn[{i}].{m}")))?;
         }
+        let mut tune_specs = Vec::new();
+        for (i, t) in file.tune.iter().enumerate() {
+            let key = format!("tune[{i}]");
+            if t.output.contains('/')
+                || !t.output.ends_with(".toml")
+                || t.output == ".toml"
+                || learned.contains(&t.output)
+                || file.tune[..i].iter().any(|o| o.output == t.output)
+            {
+                return Err(invalid(
+                    path,
+                    format!(
+                        "{key}.output: expected a unique plain file name ending in .toml, found `{}`",
+                        t.output
+                    ),
+                ));
+            }
+            t.data
+                .sim_config(&base_dir)
+                .map_err(|m| invalid(path, format!("{key}.{m}")))?;
+            let origin = format!("{} {key}.spec", path.display());
+            let spec: TuneSpec =
+                toml::Value::Table(t.spec.clone())
+                    .try_into()
+                    .map_err(|e: toml::de::Error| {
+                        invalid(path, format!("{key}.spec: {}", e.message()))
+                    })?;
+            spec.validate(&origin)
+                .map_err(|e| invalid(path, format!("{key}.spec: {e}")))?;
+            tune_specs.push(spec);
+        }
         let mut filters = Vec::new();
+        let mut tuned_by = Vec::new();
         for (i, entry) in file.filters.iter().enumerate() {
-            let key = format!("filters[{i}] (`{}`).config", entry.label);
-            let mut value = entry.config.clone();
-            resolve_learned_paths(&mut value, &key, &learned, &base_dir, out_dir)
-                .map_err(|m| invalid(path, m))?;
-            let config: Box<dyn FilterConfig> = value
-                .try_into()
-                .map_err(|e: toml::de::Error| invalid(path, format!("{key}: {}", e.message())))?;
-            config
-                .validate()
-                .map_err(|e| invalid(path, format!("{key}: {e}")))?;
+            let key = format!("filters[{i}] (`{}`)", entry.label);
+            let (config, tune) = match (&entry.config, &entry.tuned) {
+                (Some(value), None) => {
+                    let key = format!("{key}.config");
+                    let mut value = value.clone();
+                    resolve_learned_paths(&mut value, &key, &learned, &base_dir, out_dir)
+                        .map_err(|m| invalid(path, m))?;
+                    let config: Box<dyn FilterConfig> =
+                        value.try_into().map_err(|e: toml::de::Error| {
+                            invalid(path, format!("{key}: {}", e.message()))
+                        })?;
+                    config
+                        .validate()
+                        .map_err(|e| invalid(path, format!("{key}: {e}")))?;
+                    (config, None)
+                }
+                (None, Some(name)) => {
+                    let t = file.tune.iter().position(|t| &t.output == name).ok_or_else(|| {
+                        invalid(
+                            path,
+                            format!(
+                                "{key}.tuned: no [[tune]] has output `{name}`; the outputs are {}",
+                                file.tune
+                                    .iter()
+                                    .map(|t| format!("`{}`", t.output))
+                                    .collect::<Vec<_>>()
+                                    .join(", ")
+                            ),
+                        )
+                    })?;
+                    let config = tune_specs[t]
+                        .base_config(&format!("tune[{t}].spec"))
+                        .map_err(|e| invalid(path, format!("tune[{t}].spec: {e}")))?;
+                    (config, Some(t))
+                }
+                _ => {
+                    return Err(invalid(
+                        path,
+                        format!(
+                            "{key}: expected exactly one of `config` (a filter config) and `tuned` (a [[tune]] output)"
+                        ),
+                    ));
+                }
+            };
             filters.push((entry.label.clone(), config));
+            tuned_by.push(tune);
         }
         Ok(Self {
             file,
             filters,
+            tuned_by,
+            tune_specs,
             path: path.to_path_buf(),
             text,
             quick,

@@ -8,8 +8,10 @@ use serde::Serialize;
 
 use super::load::{Experiment, ExperimentError};
 use super::results::{ResultRow, results_table, sort_rows};
+use super::runner::tune_report_name;
 use super::stats::{ClaimResult, SummaryRow, Verdict, check_claims, summarise};
 use crate::plot::{Figure, Series, Style};
+use crate::tune::{Objective, TuneReport};
 
 /// What a finished experiment produced.
 #[derive(Clone, Debug, Serialize)]
@@ -32,6 +34,49 @@ pub struct ExperimentOutput {
     pub cases: usize,
     /// Which algorithm ran each time-varying Kalman filter (one line per such filter).
     pub algorithms: Vec<String>,
+    /// The filters tuned by a `[[tune]]`, with what the tuning chose.
+    pub tuned: Vec<TunedFilter>,
+}
+
+/// A compared filter tuned by a `[[tune]]` on separate data.
+#[derive(Clone, Debug, Serialize)]
+pub struct TunedFilter {
+    /// The filter's label.
+    pub label: String,
+    /// The tuned config's file in the output folder.
+    pub output: String,
+    /// What the tuning reported (its `<name>.report.json`).
+    pub report: TuneReport,
+}
+
+impl TunedFilter {
+    /// One line for the report: the values chosen and the objective before and after.
+    pub fn describe(&self) -> String {
+        let r = &self.report;
+        let values: Vec<String> = r
+            .parameters
+            .iter()
+            .map(|p| format!("{} {} -> {:.4}", p.key, p.start, p.tuned))
+            .collect();
+        format!(
+            "`{}` runs `{}`, tuned on its own data by the {} objective: {}; objective {:.4} -> {:.4} on the training segments, {:.4} -> {:.4} held out ({}; {} + {} segments, {} evaluations)",
+            self.label,
+            self.output,
+            match r.objective {
+                Objective::Likelihood => "likelihood",
+                Objective::Heading => "heading",
+            },
+            values.join(", "),
+            r.train_before,
+            r.train_after,
+            r.held_out_before,
+            r.held_out_after,
+            r.unit,
+            r.segments[0],
+            r.segments[1],
+            r.evaluations
+        )
+    }
 }
 
 /// One line per filter whose runs report the Kalman diagnostic `structured`: in how many runs
@@ -144,6 +189,7 @@ impl Experiment {
         let claims = check_claims(&self.file.claims, ns, &rows);
         figures.push(self.write_figure(&summary, &labels)?);
         let algorithms = algorithm_notes(&rows, &labels);
+        let tuned = self.tuned_filters()?;
         let output = ExperimentOutput {
             name: self.file.name.clone(),
             title: self.file.title.clone(),
@@ -153,10 +199,33 @@ impl Experiment {
             wall_s,
             cases: rows.len(),
             algorithms,
+            tuned,
         };
         self.write_summary(&output)?;
         self.write_report(&output)?;
         Ok(output)
+    }
+
+    /// The tuned filters, from the reports the `[[tune]]` steps wrote into the output folder.
+    fn tuned_filters(&self) -> Result<Vec<TunedFilter>, ExperimentError> {
+        let mut tuned = Vec::new();
+        for ((label, _), by) in self.filters.iter().zip(&self.tuned_by) {
+            let Some(t) = by else { continue };
+            let output = self.file.tune[*t].output.clone();
+            let path = self.out_dir.join(tune_report_name(&output));
+            let text = std::fs::read_to_string(&path).map_err(|source| ExperimentError::Read {
+                path: path.display().to_string(),
+                source,
+            })?;
+            let report: TuneReport = serde_json::from_str(&text)
+                .map_err(|e| super::load::invalid(&path, e.to_string()))?;
+            tuned.push(TunedFilter {
+                label: label.clone(),
+                output,
+                report,
+            });
+        }
+        Ok(tuned)
     }
 
     fn write_figure(
@@ -268,10 +337,13 @@ impl Experiment {
             ],
             &rows,
         ));
-        if !output.algorithms.is_empty() {
+        if !output.algorithms.is_empty() || !output.tuned.is_empty() {
             md.push('\n');
             for line in &output.algorithms {
                 md.push_str(&format!("- {line}.\n"));
+            }
+            for t in &output.tuned {
+                md.push_str(&format!("- {}.\n", t.describe()));
             }
         }
         if !output.claims.is_empty() {

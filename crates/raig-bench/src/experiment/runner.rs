@@ -1,7 +1,8 @@
-//! Running an experiment: learn the `[[learn]]` models, make the data, check that every
-//! filter builds and every run fits, then run the (n, run) cases (all filters of a case on
-//! the same segment, gyros and calibration) in parallel with a progress bar. A shard runs a
-//! deterministic slice of the cases and writes its rows for `raig experiment merge`.
+//! Running an experiment: learn the `[[learn]]` models, tune the `[[tune]]` filters on their
+//! own data, make the data, check that every filter builds and every run fits, then run the
+//! (n, run) cases (all filters of a case on the same segment, gyros and calibration) in
+//! parallel with a progress bar. A shard runs a deterministic slice of the cases and writes its
+//! rows for `raig experiment merge`.
 
 use std::io::Write;
 use std::sync::Mutex;
@@ -19,6 +20,24 @@ use super::results::{RESULT_COLUMNS, ResultRow};
 use super::shard::{Shard, ShardManifest};
 use crate::plot::learned_motion_map;
 use crate::protocol::{CaseFrames, ProtocolError, check_fits, run_case_group};
+use crate::tune::{Tuning, progress_bar};
+
+/// What the runs need, made before the first: the figures and files of the `[[learn]]` and
+/// `[[tune]]` steps, the data, and the tuned configs.
+struct Prepared {
+    figures: Vec<String>,
+    files: Vec<String>,
+    recording: Recording,
+    tuned: TunedConfigs,
+}
+
+/// The tuned filter configs, in `[[tune]]` order.
+type TunedConfigs = Vec<Box<dyn FilterConfig>>;
+
+/// The file name of a `[[tune]]` output's report: `raig-tuned.toml` -> `raig-tuned.report.json`.
+pub fn tune_report_name(output: &str) -> String {
+    format!("{}.report.json", output.trim_end_matches(".toml"))
+}
 
 impl Experiment {
     /// Learn the `[[learn]]` models into the output folder (with a PNG each, Fig. 7); returns
@@ -60,6 +79,54 @@ impl Experiment {
         Ok((figures, learned))
     }
 
+    /// Tune the `[[tune]]` filters on their data, writing each tuned config and its report
+    /// (`<name>.report.json`) into the output folder; returns the tuned configs (in `[[tune]]`
+    /// order) and the files written.
+    fn tune(&self) -> Result<(TunedConfigs, Vec<String>), ExperimentError> {
+        let mut configs = Vec::new();
+        let mut files = Vec::new();
+        for (i, (t, spec)) in self.file.tune.iter().zip(&self.tune_specs).enumerate() {
+            eprintln!("{}: tuning {} ...", self.file.name, t.output);
+            let key = format!("tune[{i}]");
+            let rec = t
+                .data
+                .load(&self.base_dir())
+                .map_err(|m| self.error(format!("{key}.{m}")))?;
+            let tuning = Tuning::new(&rec, spec, &format!("{key}.spec"), None)
+                .map_err(|e| self.error(format!("{key}: {e}")))?
+                .with_progress(progress_bar(spec, &format!("{} tune", self.file.name)));
+            let (report, tuned) = tuning
+                .run()
+                .map_err(|e| self.error(format!("{key}: {e}")))?;
+            let text = toml::to_string(&tuned)
+                .map_err(|e| self.error(format!("{key}: the tuned config: {e}")))?;
+            self.write_file(&t.output, text.as_bytes())?;
+            let report_name = tune_report_name(&t.output);
+            let json = serde_json::to_string_pretty(&report)
+                .map_err(|e| self.error(format!("{key}: the report: {e}")))?;
+            self.write_file(&report_name, json.as_bytes())?;
+            files.push(t.output.clone());
+            files.push(report_name);
+            configs.push(tuned);
+        }
+        Ok((configs, files))
+    }
+
+    /// The config each filter runs: its own, or the tuned one its `tuned` names.
+    pub(super) fn run_configs<'a>(
+        &'a self,
+        tuned: &'a [Box<dyn FilterConfig>],
+    ) -> Vec<&'a dyn FilterConfig> {
+        self.filters
+            .iter()
+            .zip(&self.tuned_by)
+            .map(|((_, config), by)| match by {
+                Some(t) => tuned[*t].as_ref(),
+                None => config.as_ref(),
+            })
+            .collect()
+    }
+
     fn protocol_error(&self, source: ProtocolError) -> ExperimentError {
         ExperimentError::Protocol {
             path: self.path.display().to_string(),
@@ -67,12 +134,13 @@ impl Experiment {
         }
     }
 
-    /// Learn, make the data and check that everything builds and fits; returns the figures
-    /// and files learned, and the recording.
-    fn prepare(&self) -> Result<(Vec<String>, Vec<String>, Recording), ExperimentError> {
+    /// Learn, tune, make the data and check that everything builds and fits.
+    fn prepare(&self) -> Result<Prepared, ExperimentError> {
         let out_dir = &self.out_dir;
         std::fs::create_dir_all(out_dir).map_err(|e| write_error(out_dir, e))?;
-        let (figures, learned) = self.learn()?;
+        let (figures, mut learned) = self.learn()?;
+        let (tuned, tune_files) = self.tune()?;
+        learned.extend(tune_files);
         eprintln!("{}: preparing the data ...", self.file.name);
         let recording = self
             .file
@@ -84,7 +152,7 @@ impl Experiment {
         // Everything builds and fits before the first case runs.
         for &n in &self.file.protocol.n {
             check_fits(&recording, &protocol, n).map_err(|e| self.protocol_error(e))?;
-            for (label, config) in &self.filters {
+            for (label, config) in self.labels().iter().zip(self.run_configs(&tuned)) {
                 config
                     .build(&BuildContext::new(n, dt))
                     .map_err(|e| self.error(format!("filters (`{label}`): at n = {n}: {e}")))?;
@@ -93,7 +161,12 @@ impl Experiment {
         if recording.truth_heading_deg().is_none() {
             return Err(self.error("data: the recording has no truth heading"));
         }
-        Ok((figures, learned, recording))
+        Ok(Prepared {
+            figures,
+            files: learned,
+            recording,
+            tuned,
+        })
     }
 
     /// Every (n, run) case, in the order shards slice them.
@@ -111,12 +184,12 @@ impl Experiment {
     /// they finish (removed at the end); rows in no particular order.
     fn run_cases(
         &self,
-        recording: &Recording,
+        prepared: &Prepared,
         cases: &[(usize, usize)],
     ) -> Result<Vec<ResultRow>, ExperimentError> {
+        let recording = &prepared.recording;
         let protocol = self.protocol();
-        let configs: Vec<&dyn FilterConfig> =
-            self.filters.iter().map(|(_, c)| c.as_ref()).collect();
+        let configs = self.run_configs(&prepared.tuned);
         let labels = self.labels();
         let total = cases.len() * configs.len();
         let bar = ProgressBar::new(total as u64);
@@ -165,15 +238,15 @@ impl Experiment {
     /// Run every case and write the outputs into the output folder.
     pub fn run(&self) -> Result<ExperimentOutput, ExperimentError> {
         let started = Instant::now();
-        let (figures, _, recording) = self.prepare()?;
-        let rows = self.run_cases(&recording, &self.cases())?;
-        self.finish(rows, figures, started.elapsed().as_secs_f64())
+        let prepared = self.prepare()?;
+        let rows = self.run_cases(&prepared, &self.cases())?;
+        self.finish(rows, prepared.figures, started.elapsed().as_secs_f64())
     }
 
     /// Run the cases of `shard` only and write its `results.csv` and `shard.json` (and the
     /// learned models) for [`super::merge`]; returns the cases run (filters times (n, run)).
     pub fn run_shard(&self, shard: Shard) -> Result<usize, ExperimentError> {
-        let (_, learned, recording) = self.prepare()?;
+        let prepared = self.prepare()?;
         let cases: Vec<(usize, usize)> = self
             .cases()
             .into_iter()
@@ -181,9 +254,9 @@ impl Experiment {
             .filter(|(i, _)| shard.takes(*i))
             .map(|(_, c)| c)
             .collect();
-        let mut rows = self.run_cases(&recording, &cases)?;
+        let mut rows = self.run_cases(&prepared, &cases)?;
         self.write_results(&mut rows)?;
-        let manifest = ShardManifest::new(self, shard, rows.len(), learned);
+        let manifest = ShardManifest::new(self, shard, rows.len(), prepared.files);
         self.write_file("shard.json", manifest.to_json().as_bytes())?;
         Ok(rows.len())
     }

@@ -1,5 +1,6 @@
-//! The experiment file's schema: the data source, the protocol, `[[learn]]` models, the
-//! compared filters, the claims and the `--quick` overrides, as serde types with typed enums.
+//! The experiment file's schema: the data source, the protocol, `[[learn]]` models, `[[tune]]`
+//! filters, the compared filters, the claims and the `--quick` overrides, as serde types with
+//! typed enums.
 
 use std::path::{Path, PathBuf};
 
@@ -210,14 +211,37 @@ fn default_kernel() -> f64 {
     2.0
 }
 
-/// One compared filter as written in the file.
+/// A filter to tune before the runs on a separate recording, as `raig tune` does
+/// ([`crate::tune`]): the tuned config is written to the output folder, and a filter entry whose
+/// `tuned` names it runs it.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TuneEntry {
+    /// File name of the tuned filter config (TOML) in the output folder; its report goes beside
+    /// it as `<name without .toml>.report.json`.
+    pub output: String,
+    /// The tuning data (truth is needed only for `objective = "heading"`); `n_gyros` of a
+    /// simulator source sets how many gyros it is tuned on.
+    pub data: DataSource,
+    /// The tuning spec, the table `raig tune --spec` reads (`filter`, `objective`,
+    /// `calibration`, `segment`, `warmup`, `max_iterations`, `parameters`); empty: the RAIG
+    /// filter's four parameters against the likelihood.
+    #[serde(default)]
+    pub spec: toml::Table,
+}
+
+/// One compared filter as written in the file: a full config, or the output of a `[[tune]]`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FilterEntry {
     /// Label in tables and figures.
     pub label: String,
     /// The full filter config (`type = "hmm"` and its models).
-    pub config: toml::Value,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub config: Option<toml::Value>,
+    /// The `output` of a `[[tune]]`: the filter it tunes, with the tuned values.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tuned: Option<String>,
 }
 
 /// A claim to check against the summary.
@@ -287,7 +311,7 @@ pub struct QuickSpec {
     /// Gyro counts.
     #[serde(default)]
     pub n: Option<Vec<usize>>,
-    /// Training-data length of every `[[learn]]`.
+    /// Training-data length of every `[[learn]]` and `[[tune]]`.
     #[serde(default)]
     pub learn_duration: Option<Seconds>,
 }
@@ -308,6 +332,9 @@ pub struct ExperimentFile {
     /// Motion models learned first.
     #[serde(default)]
     pub learn: Vec<LearnSpec>,
+    /// Filters tuned first, on separate data.
+    #[serde(default)]
+    pub tune: Vec<TuneEntry>,
     /// The filters.
     pub filters: Vec<FilterEntry>,
     /// Label of the filter reductions are reported against; default the first.
