@@ -7,7 +7,7 @@
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use raig_core::{InitialConditions, MotionModel, RateFilter, RateGrid, Smoothing};
 use raig_filters::WindowedForward;
-use raig_filters::smooth::fixed_interval_work_bytes;
+use raig_filters::smooth::{bias_reestimation_bytes, fixed_interval_work_bytes};
 use raig_models::{GaussianNoise, LearnedMotion, PrefilterWindow, RandomWalkBias, ZeroVelocity};
 
 mod common;
@@ -44,11 +44,13 @@ fn memory_of_an_hour() {
     }
     let smoothed = f.smoothed(Smoothing::FixedInterval).unwrap();
     let tape = f.diagnostics()["smoothing_tape_bytes"];
-    let work = fixed_interval_work_bytes(128) as f64;
+    // One round of bias re-estimation (the default) on top of the pass's own buffers.
+    let work =
+        (fixed_interval_work_bytes(128) + bias_reestimation_bytes(frames_per_hour, 128)) as f64;
     let output = (smoothed.capacity() * size_of::<raig_core::RateEstimate>()) as f64;
     println!(
         "fixed-interval smoothing, 1 h at 100 Hz ({frames_per_hour} frames, n = {n}, window 128): \
-         tape {:.1} MB + pass buffers {:.2} MB + estimates {:.1} MB = {:.1} MB \
+         tape {:.1} MB + pass and bias re-estimation buffers {:.2} MB + estimates {:.1} MB = {:.1} MB \
          (peak resident size grew by {:.1} MB)",
         tape / 1e6,
         work / 1e6,

@@ -148,6 +148,13 @@ pub trait BiasModel: Send {
         let _ = (rates_dps, active, dt_s);
         None
     }
+
+    /// The time over which this model's biases follow the readings, s: the offline passes
+    /// re-estimate the biases from the smoothed rates, non-causally, over this time. `None`
+    /// (the default): biases the passes keep as the forward pass had them (e.g. fixed ones).
+    fn time_constant_s(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// The motion model `P(x_t | x_{t-1})`, applied to a whole window at once.
@@ -309,6 +316,9 @@ impl<T: BiasModel + ?Sized> BiasModel for Box<T> {
         dt_s: f64,
     ) -> Option<Quadratic> {
         (**self).quadratic_log_likelihood(rates_dps, active, dt_s)
+    }
+    fn time_constant_s(&self) -> Option<f64> {
+        (**self).time_constant_s()
     }
 }
 

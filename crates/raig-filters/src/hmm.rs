@@ -76,6 +76,8 @@ pub struct WindowedForward<N, B, M, W> {
     tape: Option<Tape>,
     /// The predictive log-likelihood of the readings, when enabled.
     evidence: Option<Evidence>,
+    /// Rounds of bias re-estimation of the passes over the whole log (see [`crate::smooth`]).
+    bias_rounds: usize,
 }
 
 impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForward<N, B, M, W> {
@@ -107,6 +109,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             shape: ArrayShape::default(),
             tape: None,
             evidence: None,
+            bias_rounds: 1,
         }
     }
 
@@ -136,6 +139,14 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             weights: vec![0.0; self.posterior.len()],
             ..Evidence::default()
         });
+    }
+
+    /// The same filter with `rounds` rounds of bias re-estimation in the passes over the whole
+    /// log (default 1, when the bias model has a time constant; 0 keeps the forward pass's
+    /// biases). See [`crate::smooth`].
+    pub fn with_bias_rounds(mut self, rounds: usize) -> Self {
+        self.bias_rounds = rounds;
+        self
     }
 
     /// The same filter with this fault monitor.
@@ -188,6 +199,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             grid: &self.grid,
             tape,
             max_len: self.posterior.len(),
+            rebiased: None,
         }
     }
 
@@ -712,7 +724,11 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
 
     fn smoothed(&self, smoothing: Smoothing) -> Result<Vec<RateEstimate>, SmoothingError> {
         let tape = self.tape.as_ref().ok_or(SmoothingError::NotRecorded)?;
-        crate::smooth::smooth(&self.passes(tape), smoothing)
+        let bias = crate::smooth::BiasRounds {
+            time_constant_s: self.bias.time_constant_s(),
+            rounds: self.bias_rounds,
+        };
+        crate::smooth::smooth(&self.passes(tape), smoothing, bias)
     }
 
     fn posterior_view(&self) -> Option<PosteriorView<'_>> {
@@ -753,6 +769,12 @@ pub struct HmmFilterConfig {
     /// (absent: the forward filter's estimates). See [`crate::smooth`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub smooth: Option<Smoothing>,
+    /// With `smooth` over the whole log (fixed-interval, Viterbi): rounds of re-estimating the
+    /// biases from a smoothing, non-causally over the bias model's time constant, each followed
+    /// by smoothing again under them (default 1, at most [`MAX_BIAS_ROUNDS`]); 0 keeps the
+    /// forward pass's biases.
+    #[serde(default = "one_round", skip_serializing_if = "is_one_round")]
+    pub smooth_bias_rounds: usize,
     /// Score every frame by its predictive log-likelihood (diagnostic `evidence`; see
     /// [`WindowedForward::score_evidence`]); needs `noise.type = "gaussian"`.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
@@ -882,9 +904,21 @@ impl Default for HmmFilterConfig {
             motion: default_motion(),
             faults: FaultConfig::default(),
             smooth: None,
+            smooth_bias_rounds: 1,
             evidence: false,
         }
     }
+}
+
+/// The most rounds of bias re-estimation `smooth_bias_rounds` takes.
+pub const MAX_BIAS_ROUNDS: usize = 10;
+
+fn one_round() -> usize {
+    1
+}
+
+fn is_one_round(rounds: &usize) -> bool {
+    *rounds == 1
 }
 
 /// The filter `HmmFilterConfig` builds: every model boxed.
@@ -906,6 +940,13 @@ impl FilterConfig for HmmFilterConfig {
         self.noise.validate().map_err(|e| e.within("noise"))?;
         self.bias.validate().map_err(|e| e.within("bias"))?;
         self.motion.validate().map_err(|e| e.within("motion"))?;
+        if self.smooth_bias_rounds > MAX_BIAS_ROUNDS {
+            return Err(ConfigError::invalid(
+                "smooth_bias_rounds",
+                format!("at most {MAX_BIAS_ROUNDS} rounds"),
+                self.smooth_bias_rounds,
+            ));
+        }
         if self.evidence {
             let noise = self
                 .noise
@@ -947,7 +988,8 @@ impl FilterConfig for HmmFilterConfig {
                     self.faults.clone(),
                     context.full_scale_dps,
                 ))
-                .with_shape(ArrayShape::new(context.n_gyros, context.sample_period_s));
+                .with_shape(ArrayShape::new(context.n_gyros, context.sample_period_s))
+                .with_bias_rounds(self.smooth_bias_rounds);
         if self.smooth.is_some() {
             filter.record_tape();
         }

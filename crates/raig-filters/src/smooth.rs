@@ -9,10 +9,11 @@
 //! the window's weights), and the forward estimate; and the posterior at the end of every
 //! block of [`CHECKPOINT_EVERY`] steps. A backward pass recomputes the forward posteriors of
 //! one block at a time from the previous block's checkpoint, with the same code as the forward
-//! pass, so they are bit-identical to the ones the forward pass had. Memory: about 80 bytes a
+//! pass, so they are bit-identical to the ones the forward pass had. Memory: about 130 bytes a
 //! step plus one posterior a block and two blocks of posteriors (for a Gaussian model at a
-//! 128-state window, about 30 MB for an hour at 100 Hz); time: one more forward pass and one
-//! backward pass.
+//! 128-state window, about 47 MB for an hour at 100 Hz), and 40 bytes a step more while the
+//! biases are re-estimated ([`bias_reestimation_bytes`]); time: one more forward pass and one
+//! backward pass, and per round of bias re-estimation a forward sweep and one more of each.
 //!
 //! # The model the passes smooth
 //!
@@ -23,10 +24,23 @@
 //! so every vector is a normalised distribution and nothing underflows).
 //!
 //! **Biases.** The implicit bias model makes each step's observation term depend on the
-//! biases the forward pass had learnt by then. The passes keep that bias trajectory fixed:
-//! the observation terms are the forward pass's, recorded on the tape. The smoothed estimate
-//! is therefore the posterior given the whole log *under the forward pass's biases*; biases are
-//! not re-estimated from the smoothed rates.
+//! biases the forward pass had learnt by then, from the past only: a drifting bias is followed
+//! a time constant late, and during a move the mean bias is the one of the last rest. The
+//! passes over the whole log therefore work in rounds (`smooth_bias_rounds`, default 1):
+//!
+//! 1. fixed-interval smoothing under the forward pass's biases (the observation terms on the
+//!    tape);
+//! 2. the biases re-estimated non-causally from it ([`rebias`]): a correction common to all
+//!    gyros per step, from the frames before *and after* where the motion model pinned the rate
+//!    (at rest), weighted by a two-sided kernel of the bias model's time constant;
+//! 3. the pass asked for (fixed-interval or Viterbi) under the corrected observation terms,
+//!    after a forward sweep under them for new checkpoints; further rounds repeat 2 from it.
+//!
+//! Only the mean bias is corrected: the gyros' differences are seen in every frame, moving or
+//! not, and the forward pass has them. The correction needs Gaussian observation terms (a
+//! quadratic on the tape); with others, and with `smooth_bias_rounds = 0`, the passes keep the
+//! forward pass's biases, and so does fixed-lag smoothing (a bias from the whole log would see
+//! further ahead than the lag), except at a lag as long as the run.
 //!
 //! **Breaks.** A frame the grid could not hold (`off_grid`: no window) and a frame whose
 //! forward posterior had to restart from its observation alone (`reinitialised`: the
@@ -49,6 +63,15 @@ pub const CHECKPOINT_EVERY: usize = 512;
 /// motion model's scratch aside).
 pub fn fixed_interval_work_bytes(max_len: usize) -> usize {
     (CHECKPOINT_EVERY + 6) * max_len * size_of::<f64>()
+}
+
+/// Bytes the bias re-estimation of a pass over the whole log holds at most beyond
+/// [`fixed_interval_work_bytes`], for `steps` steps and windows of up to `max_len` states: the
+/// correction and the kernel's weights (8 + 8 bytes a step), the first smoothing's estimates
+/// (a [`RateEstimate`] a step) and the second pass's checkpoints (a posterior a block).
+pub fn bias_reestimation_bytes(steps: usize, max_len: usize) -> usize {
+    steps * (2 * size_of::<f64>() + size_of::<RateEstimate>())
+        + steps.div_ceil(CHECKPOINT_EVERY) * max_len * size_of::<f64>()
 }
 
 /// A step's observation term, as the forward pass had it.
@@ -140,6 +163,19 @@ pub(crate) struct Passes<'a, M> {
     pub tape: &'a Tape,
     /// The longest window.
     pub max_len: usize,
+    /// The biases re-estimated from a first smoothing (the second pass), or `None`: the
+    /// forward pass's biases.
+    pub rebiased: Option<&'a Rebiased>,
+}
+
+/// The second pass's biases: a correction common to every gyro, per step, to the biases the
+/// forward pass had (`shift_dps`, subtracted from each step's observation centre), and the
+/// forward posteriors at the end of every block under it (the second pass's checkpoints).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Rebiased {
+    shift_dps: Vec<f64>,
+    checkpoints: Vec<f64>,
+    checkpoint_offsets: Vec<usize>,
 }
 
 /// Scratch of the passes: the weights, a prediction, a ratio, the back-propagated vector and
@@ -180,7 +216,13 @@ impl<M: MotionModel> Passes<'_, M> {
                 &mut out[..len],
                 self.grid.rate_dps(step.span.start),
                 self.grid.step_dps(),
-                q,
+                match self.rebiased {
+                    Some(r) => Quadratic {
+                        centre_dps: q.centre_dps - r.shift_dps[t],
+                        ..q
+                    },
+                    None => q,
+                },
             ),
             Observation::Dense { offset, peak } => {
                 out[..len].copy_from_slice(&self.tape.dense[offset..offset + len]);
@@ -212,7 +254,7 @@ impl<M: MotionModel> Passes<'_, M> {
                 Some(p) if p.len > 0 => Some((
                     p,
                     if row == 0 {
-                        self.tape.checkpoint(block - 1)
+                        self.checkpoint(block - 1)
                     } else {
                         &done[(row - 1) * stride..(row - 1) * stride + p.len]
                     },
@@ -235,6 +277,33 @@ impl<M: MotionModel> Passes<'_, M> {
                 step_dps,
             );
         }
+    }
+
+    /// The checkpoint at the end of block `b`: the tape's, or the second pass's.
+    fn checkpoint(&self, b: usize) -> &[f64] {
+        match self.rebiased {
+            Some(r) => &r.checkpoints[r.checkpoint_offsets[b]..r.checkpoint_offsets[b + 1]],
+            None => self.tape.checkpoint(b),
+        }
+    }
+
+    /// The forward estimate of step `t` (moved by the second pass's correction when there is
+    /// one: the estimate of a frame off the grid or on the window's edge is the prefilter, the
+    /// mean of the bias-corrected readings).
+    fn forward(&self, t: usize) -> RateEstimate {
+        let f = self.tape.steps[t].forward;
+        match self.rebiased {
+            Some(r) => RateEstimate {
+                rate_dps: f.rate_dps - r.shift_dps[t],
+                ..f
+            },
+            None => f,
+        }
+    }
+
+    /// Total time of the run, s (the first frame's step not counted).
+    pub fn duration_s(&self) -> f64 {
+        self.tape.steps.iter().skip(1).map(|s| s.dt_s).sum()
     }
 
     /// The smoothed posterior of step `t` (on its window) into `gamma_t`, from step `t + 1`'s
@@ -299,7 +368,7 @@ impl<M: MotionModel> Passes<'_, M> {
     fn estimate(&self, t: usize, gamma: &[f64]) -> RateEstimate {
         let step = &self.tape.steps[t];
         if step.span.len == 0 || step.edge {
-            return step.forward;
+            return self.forward(t);
         }
         let (map, std) = map_and_std(self.grid, step.span, &gamma[..step.span.len]);
         RateEstimate {
@@ -320,7 +389,7 @@ impl<M: MotionModel> Passes<'_, M> {
         self.fixed_interval_each(|t, gamma, smoothed| {
             out[t] = match gamma {
                 Some(g) if smoothed => self.estimate(t, g),
-                _ => self.tape.steps[t].forward,
+                _ => self.forward(t),
             }
         });
         out
@@ -365,8 +434,7 @@ impl<M: MotionModel> Passes<'_, M> {
     /// `lag_s` would report it. O(lag) per step.
     pub fn fixed_lag(&self, lag_s: f64) -> Vec<RateEstimate> {
         let steps = self.tape.steps.len();
-        let duration_s: f64 = self.tape.steps.iter().skip(1).map(|s| s.dt_s).sum();
-        if lag_s >= duration_s {
+        if lag_s >= self.duration_s() {
             // Every frame sees the end of the log: fixed-interval smoothing, in O(1) a step.
             return self.fixed_interval();
         }
@@ -418,7 +486,7 @@ impl<M: MotionModel> Passes<'_, M> {
                     let t = next_t;
                     next_t += 1;
                     if self.tape.steps[t].span.len == 0 {
-                        out[t] = self.tape.steps[t].forward;
+                        out[t] = self.forward(t);
                         continue;
                     }
                     // Backward from s (where gamma = alpha) to t.
@@ -442,7 +510,7 @@ impl<M: MotionModel> Passes<'_, M> {
                     out[t] = if smoothed {
                         self.estimate(t, &gamma_next)
                     } else {
-                        self.tape.steps[t].forward
+                        self.forward(t)
                     };
                 }
             }
@@ -486,7 +554,7 @@ impl<M: MotionModel> Passes<'_, M> {
                 let step = &self.tape.steps[t];
                 let row = (t - range.start) * stride;
                 if step.span.len == 0 {
-                    out[t] = step.forward;
+                    out[t] = self.forward(t);
                     state = None;
                     continue;
                 }
@@ -496,7 +564,7 @@ impl<M: MotionModel> Passes<'_, M> {
                     _ => first_argmax(&deltas[row..row + step.span.len]),
                 };
                 out[t] = if step.edge {
-                    step.forward
+                    self.forward(t)
                 } else {
                     RateEstimate {
                         rate_dps: self.grid.rate_dps(step.span.start + k),
@@ -596,11 +664,157 @@ fn map_and_std(grid: &RateGrid, span: WindowSpan, posterior: &[f64]) -> (f64, f6
     )
 }
 
-/// Run `smoothing` on a tape.
+/// What a step's smoothed rate says of the biases: the observation's centre minus the
+/// smoothed rate (`y`, deg/s: the error of the forward pass's mean bias, as far as this frame
+/// tells), and its weight `w`, the share of the rate's information that came from the motion
+/// model rather than the readings, `1 - var(smoothed) / var(observation)` in [0, 1]: near 1
+/// where the motion model pinned the rate (the servo at rest), near 0 where the readings alone
+/// made it (then `y` is the forward biases seen again, no news). `None`: no such term (a frame
+/// off the grid, on the window's edge, or without a quadratic observation).
+fn bias_observation(
+    step: &TapeStep,
+    shift_dps: f64,
+    smoothed: &RateEstimate,
+) -> Option<(f64, f64)> {
+    let Observation::Quadratic(q) = step.observation else {
+        return None;
+    };
+    let std = smoothed.rate_std_dps?;
+    if step.span.len == 0 || step.edge || q.curvature <= 0.0 {
+        return None;
+    }
+    let w = (1.0 - std * std * q.curvature).clamp(0.0, 1.0);
+    let y = q.centre_dps - shift_dps - smoothed.rate_dps;
+    (y.is_finite() && w > 0.0).then_some((y, w))
+}
+
+/// Re-estimate the biases from a first smoothing (`first`, its estimates): the correction at
+/// step `t` is `sum_s K(t, s) w_s y_s / max(sum_s K(t, s) w_s, 1)` over every step `s` before
+/// and after (see [`bias_observation`]), with the two-sided kernel `K = exp(-|t_s - t| /
+/// time_constant_s)`: the frames where the rate was known (at rest) on both sides of a move
+/// say what the mean bias was during it, where the forward pass had only the past and lagged a
+/// drifting bias by about the time constant. Fewer than one frame's worth of weight in reach
+/// shrinks the correction towards 0 (the forward biases). Then the forward posteriors under
+/// the corrected observations, for the second pass's checkpoints. `None` when a step's
+/// observation is not a quadratic (a non-Gaussian noise model): the passes keep the forward
+/// biases.
+pub(crate) fn rebias<M: MotionModel>(
+    passes: &Passes<'_, M>,
+    first: &[RateEstimate],
+    time_constant_s: f64,
+) -> Option<Rebiased> {
+    let tape = passes.tape;
+    let steps = tape.steps.len();
+    if tape
+        .steps
+        .iter()
+        .any(|s| matches!(s.observation, Observation::Dense { .. }))
+        || !(time_constant_s > 0.0 && time_constant_s.is_finite())
+    {
+        return None;
+    }
+    let keep = |t: usize| (-tape.steps[t].dt_s / time_constant_s).exp();
+    let current = |t: usize| passes.rebiased.map_or(0.0, |r| r.shift_dps[t]);
+    // Forward sums (steps up to t), then backward ones (steps after t) added in place.
+    let mut numerator = vec![0.0; steps];
+    let mut weight = vec![0.0; steps];
+    let (mut n, mut d) = (0.0, 0.0);
+    for t in 0..steps {
+        let a = keep(t);
+        n *= a;
+        d *= a;
+        if let Some((y, w)) = bias_observation(&tape.steps[t], current(t), &first[t]) {
+            n += w * y;
+            d += w;
+        }
+        numerator[t] = n;
+        weight[t] = d;
+    }
+    let (mut n, mut d) = (0.0, 0.0);
+    let mut shift_dps = numerator;
+    for t in (0..steps).rev() {
+        let total = weight[t] + d;
+        shift_dps[t] = current(t) + (shift_dps[t] + n) / total.max(1.0);
+        let a = keep(t);
+        if let Some((y, w)) = bias_observation(&tape.steps[t], current(t), &first[t]) {
+            n += w * y;
+            d += w;
+        }
+        n *= a;
+        d *= a;
+    }
+    drop(weight);
+    let mut rebiased = Rebiased {
+        shift_dps,
+        checkpoints: Vec::new(),
+        checkpoint_offsets: vec![0],
+    };
+    let stride = passes.max_len;
+    let mut alphas = vec![0.0; CHECKPOINT_EVERY * stride];
+    let mut work = passes.work();
+    for b in 0..steps / CHECKPOINT_EVERY {
+        let range = b * CHECKPOINT_EVERY..(b + 1) * CHECKPOINT_EVERY;
+        let second = Passes {
+            rebiased: Some(&rebiased),
+            ..*passes
+        };
+        second.forward_block(range.clone(), &mut alphas, &mut work);
+        let last = range.end - 1;
+        let len = tape.steps[last].span.len;
+        let row = (last - range.start) * stride;
+        rebiased
+            .checkpoints
+            .extend_from_slice(&alphas[row..row + len]);
+        rebiased.checkpoint_offsets.push(rebiased.checkpoints.len());
+    }
+    Some(rebiased)
+}
+
+/// How the passes over the whole log treat the biases.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct BiasRounds {
+    /// The bias model's time constant, s (`None`: the biases are kept).
+    pub time_constant_s: Option<f64>,
+    /// Rounds of re-estimation (0: the forward pass's biases).
+    pub rounds: usize,
+}
+
+/// Run `smoothing` on a tape. A pass over the whole log (fixed-interval, Viterbi, or a lag at
+/// least the run's length), when the bias model has a time constant and `bias.rounds > 0`:
+/// fixed-interval smoothing under the forward pass's biases, the biases re-estimated from it
+/// ([`rebias`]), and again for each further round; then the pass asked for under the last
+/// biases. Fixed-lag smoothing keeps the forward biases: a bias re-estimated from the whole log
+/// would see further ahead than the lag.
 pub(crate) fn smooth<M: MotionModel>(
     passes: &Passes<'_, M>,
     smoothing: Smoothing,
+    bias: BiasRounds,
 ) -> Result<Vec<RateEstimate>, SmoothingError> {
+    let whole_log = match smoothing {
+        Smoothing::FixedInterval | Smoothing::Viterbi => true,
+        Smoothing::FixedLag { lag_s } => lag_s >= passes.duration_s(),
+    };
+    if let (true, Some(tau), 1..) = (whole_log, bias.time_constant_s, bias.rounds) {
+        let first = rebias(passes, &passes.fixed_interval(), tau);
+        if let Some(mut rebiased) = first {
+            for _ in 1..bias.rounds {
+                let current = Passes {
+                    rebiased: Some(&rebiased),
+                    ..*passes
+                };
+                let again = current.fixed_interval();
+                rebiased = rebias(&current, &again, tau).expect("quadratic observations");
+            }
+            let second = Passes {
+                rebiased: Some(&rebiased),
+                ..*passes
+            };
+            return Ok(match smoothing {
+                Smoothing::Viterbi => second.viterbi(),
+                _ => second.fixed_interval(),
+            });
+        }
+    }
     Ok(match smoothing {
         Smoothing::FixedInterval => passes.fixed_interval(),
         Smoothing::FixedLag { lag_s } => passes.fixed_lag(lag_s),

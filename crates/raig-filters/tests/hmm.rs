@@ -524,6 +524,10 @@ fn bad_configs_name_the_key() {
             "motion.peak",
         ),
         (
+            "type = \"hmm\"\nsmooth = \"viterbi\"\nsmooth_bias_rounds = 11\n",
+            "smooth_bias_rounds",
+        ),
+        (
             "type = \"hmm\"\n[grid]\nmin_dps = -1.0\nstep_dps = 0.0\nlen = 10\n",
             "step_dps",
         ),
@@ -608,4 +612,153 @@ fn quadratic_fast_path_equals_the_state_by_state_path() {
             b.log_likelihood
         );
     }
+}
+
+/// A servo-like log for the bias tests: `n` gyros, 10 min at 100 Hz of 3 s rests and 2 s moves
+/// at 30 deg/s (alternating direction), every gyro's bias the same ramp of `ramp_dps_per_s`
+/// from a per-gyro offset, Gaussian noise of 0.02 deg/s. Returns the readings and the true
+/// heading change, deg.
+fn drifting_servo(n: usize, ramp_dps_per_s: f64, seed: u64) -> (Vec<Vec<f64>>, f64) {
+    use rand::SeedableRng;
+    use rand_distr::Distribution;
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(seed);
+    let noise = rand_distr::Normal::new(0.0, 0.02).unwrap();
+    let dt = 0.01;
+    let (mut heading, mut readings) = (0.0, Vec::new());
+    for k in 0..60_000 {
+        let t = k as f64 * dt;
+        let phase = t % 5.0;
+        let rate = if phase < 3.0 {
+            0.0
+        } else if ((t / 5.0) as u64).is_multiple_of(2) {
+            30.0
+        } else {
+            -30.0
+        };
+        heading += rate * dt;
+        readings.push(
+            (0..n)
+                .map(|i| rate + 0.1 * i as f64 + ramp_dps_per_s * t + noise.sample(&mut rng))
+                .collect(),
+        );
+    }
+    (readings, heading)
+}
+
+/// The heading change of estimates at 100 Hz, deg.
+fn heading_of(rates_dps: impl Iterator<Item = f64>) -> f64 {
+    rates_dps.map(|r| r * 0.01).sum()
+}
+
+/// How the passes over the whole log treat the biases. The forward pass follows a drifting
+/// bias from the past only: it lags it, and the rests where the lagged reading left the zero
+/// state integrate the lag, so its heading drifts. Smoothing under the forward pass's biases
+/// (`smooth_bias_rounds = 0`) keeps most of that drift (the most probable path about half):
+/// the future says little of the rate.
+/// Re-estimating the biases from the rests on both sides (rounds >= 1) lowers it, and each
+/// round lowers it again: the frames that say most of the bias are those the model pinned to
+/// zero, which under a lagged bias are the ones whose readings lay closest to zero, so one
+/// round recovers a part of the lag (about a quarter here) and the next one a part of the
+/// rest. On 4 seeds: one round below no round and the forward filter, and the error falling
+/// with every round to under 15% of the forward filter's at 10 rounds, for fixed-interval
+/// smoothing and for Viterbi.
+#[test]
+fn re_estimated_biases_remove_the_forward_passs_lag_behind_a_drifting_bias() {
+    let n = 8;
+    let calibration = InitialConditions {
+        biases_dps: (0..n).map(|i| 0.1 * i as f64).collect(),
+        ..InitialConditions::zero_bias(n, 0.02, 0.01)
+    };
+    for seed in 0..4 {
+        let (data, truth) = drifting_servo(n, 1e-4, seed);
+        // (forward, fixed-interval, Viterbi) heading errors, deg.
+        let run = |rounds: usize| {
+            let mut filter = WindowedForward::new(
+                RateGrid::default(),
+                GaussianNoise::new(n, None),
+                raig_models::RandomWalkBias::new(n, 1.0, 5.0),
+                ZeroVelocity { peak: 10.0 },
+                PrefilterWindow { len: 128 },
+            )
+            .with_bias_rounds(rounds);
+            filter.enable_smoothing().unwrap();
+            filter.reset(&calibration).unwrap();
+            let forward = heading_of(data.iter().map(|z| filter.step_full(z, 0.01).map_dps));
+            let smoothed = filter.smoothed(Smoothing::FixedInterval).unwrap();
+            assert!(smoothed.iter().all(|e| e.rate_dps.is_finite()));
+            let viterbi = filter.smoothed(Smoothing::Viterbi).unwrap();
+            [
+                (forward - truth).abs(),
+                (heading_of(smoothed.iter().map(|e| e.rate_dps)) - truth).abs(),
+                (heading_of(viterbi.iter().map(|e| e.rate_dps)) - truth).abs(),
+            ]
+        };
+        let errors: Vec<[f64; 3]> = [0, 1, 2, 3, 10].into_iter().map(run).collect();
+        let forward = errors[0][0];
+        // The lag and the rests it unpins: about 1 deg in 10 min.
+        assert!(forward > 0.5, "seed {seed}: forward error {forward}");
+        for pass in [1, 2] {
+            let by_rounds: Vec<f64> = errors.iter().map(|e| e[pass]).collect();
+            assert!(
+                errors.iter().all(|e| e[0] == forward),
+                "the forward pass does not change"
+            );
+            // Fixed-interval smoothing under the forward biases keeps most of the drift (the
+            // most probable path already keeps more rests at zero, about half of it).
+            assert!(
+                pass == 2 || by_rounds[0] > 0.6 * forward,
+                "seed {seed}, pass {pass}: forward biases kept {by_rounds:?} vs forward {forward}"
+            );
+            assert!(by_rounds[0] < forward, "seed {seed}, pass {pass}");
+            assert!(
+                by_rounds.windows(2).all(|w| w[1] < w[0]),
+                "seed {seed}, pass {pass}: not falling with the rounds {by_rounds:?}"
+            );
+            assert!(
+                by_rounds[4] < 0.15 * forward,
+                "seed {seed}, pass {pass}: 10 rounds {by_rounds:?} vs forward {forward}"
+            );
+        }
+    }
+}
+
+/// The number of rounds is a config key (bounded: `bad_configs_name_the_key`); 0 keeps the
+/// forward biases, and a bias model without a time constant (calibrated biases) has nothing to
+/// re-estimate, whatever the rounds.
+#[test]
+fn bias_rounds_zero_keeps_the_forward_biases() {
+    let (data, _) = drifting_servo(4, 0.001, 7);
+    let data = &data[..3000];
+    let config = |rounds: usize| {
+        toml::from_str::<HmmFilterConfig>(&format!(
+            "smooth = \"fixed-interval\"\nsmooth_bias_rounds = {rounds}\n"
+        ))
+        .unwrap()
+    };
+    let smoothed = |config: HmmFilterConfig| {
+        let mut filter = config.build(&BuildContext::new(4, 0.01)).unwrap();
+        filter.enable_smoothing().unwrap();
+        filter
+            .reset(&InitialConditions::zero_bias(4, 0.05, 0.01))
+            .unwrap();
+        for (k, z) in data.iter().enumerate() {
+            filter.step(
+                &Frame {
+                    time_s: k as f64 * 0.01,
+                    rates_dps: z,
+                    truth_rate_dps: None,
+                    truth_heading_deg: None,
+                },
+                0.01,
+            );
+        }
+        filter.smoothed(Smoothing::FixedInterval).unwrap()
+    };
+    let zero = smoothed(config(0));
+    assert_ne!(zero, smoothed(config(1)));
+    let mut calibrated = config(0);
+    calibrated.bias = Box::new(raig_models::CalibratedBiasConfig::default());
+    let mut fixed = config(3);
+    fixed.bias = Box::new(raig_models::CalibratedBiasConfig::default());
+    assert_eq!(smoothed(calibrated), smoothed(fixed));
 }

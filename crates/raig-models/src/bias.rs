@@ -197,6 +197,11 @@ impl BiasModel for RandomWalkBias {
         Some(self.quadratic(rates_dps, active, dt_s))
     }
 
+    /// The low-pass time constant `smoothing_s`.
+    fn time_constant_s(&self) -> Option<f64> {
+        Some(self.smoothing_s)
+    }
+
     fn update(&mut self, rates_dps: &[f64], learn: &[bool], estimate_rate_dps: f64, dt_s: f64) {
         let keep = self.keep(dt_s);
         for ((b, z), l) in self.biases_dps.iter_mut().zip(rates_dps).zip(learn) {
