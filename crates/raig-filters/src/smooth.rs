@@ -11,7 +11,7 @@
 //! one block at a time from the previous block's checkpoint, with the same code as the forward
 //! pass, so they are bit-identical to the ones the forward pass had. Memory: about 130 bytes a
 //! step plus one posterior a block and two blocks of posteriors (for a Gaussian model at a
-//! 128-state window, about 47 MB for an hour at 100 Hz), and 40 bytes a step more while the
+//! 128-state window, about 47 MB for an hour at 100 Hz), and 48 bytes a step more while the
 //! biases are re-estimated ([`bias_reestimation_bytes`]); time: one more forward pass and one
 //! backward pass, and per round of bias re-estimation a forward sweep and one more of each.
 //!
@@ -67,10 +67,11 @@ pub fn fixed_interval_work_bytes(max_len: usize) -> usize {
 
 /// Bytes the bias re-estimation of a pass over the whole log holds at most beyond
 /// [`fixed_interval_work_bytes`], for `steps` steps and windows of up to `max_len` states: the
-/// correction and the kernel's weights (8 + 8 bytes a step), the first smoothing's estimates
-/// (a [`RateEstimate`] a step) and the second pass's checkpoints (a posterior a block).
+/// correction, the kernel's weights and the rests' observations (3 x 8 bytes a step; the
+/// rests' running sums, 2 x 8, before them), the first smoothing's estimates (a
+/// [`RateEstimate`] a step) and the second pass's checkpoints (a posterior a block).
 pub fn bias_reestimation_bytes(steps: usize, max_len: usize) -> usize {
-    steps * (2 * size_of::<f64>() + size_of::<RateEstimate>())
+    steps * (3 * size_of::<f64>() + size_of::<RateEstimate>())
         + steps.div_ceil(CHECKPOINT_EVERY) * max_len * size_of::<f64>()
 }
 
@@ -664,40 +665,40 @@ fn map_and_std(grid: &RateGrid, span: WindowSpan, posterior: &[f64]) -> (f64, f6
     )
 }
 
-/// What a step's smoothed rate says of the biases: the observation's centre minus the
-/// smoothed rate (`y`, deg/s: the error of the forward pass's mean bias, as far as this frame
-/// tells), and its weight `w`, the share of the rate's information that came from the motion
-/// model rather than the readings, `1 - var(smoothed) / var(observation)` in [0, 1]: near 1
-/// where the motion model pinned the rate (the servo at rest), near 0 where the readings alone
-/// made it (then `y` is the forward biases seen again, no news). `None`: no such term (a frame
-/// off the grid, on the window's edge, or without a quadratic observation).
-fn bias_observation(
-    step: &TapeStep,
-    shift_dps: f64,
-    smoothed: &RateEstimate,
-) -> Option<(f64, f64)> {
+/// A step's observation centre under the current biases and its standard deviation, deg/s
+/// (`None` for a frame off the grid, on the window's edge, or without a quadratic observation).
+fn observation(step: &TapeStep, shift_dps: f64) -> Option<(f64, f64)> {
     let Observation::Quadratic(q) = step.observation else {
         return None;
     };
-    let std = smoothed.rate_std_dps?;
-    if step.span.len == 0 || step.edge || q.curvature <= 0.0 {
-        return None;
-    }
-    let w = (1.0 - std * std * q.curvature).clamp(0.0, 1.0);
-    let y = q.centre_dps - shift_dps - smoothed.rate_dps;
-    (y.is_finite() && w > 0.0).then_some((y, w))
+    (step.span.len > 0 && !step.edge && q.curvature > 0.0)
+        .then(|| (q.centre_dps - shift_dps, q.curvature.sqrt().recip()))
 }
 
-/// Re-estimate the biases from a first smoothing (`first`, its estimates): the correction at
-/// step `t` is `sum_s K(t, s) w_s y_s / max(sum_s K(t, s) w_s, 1)` over every step `s` before
-/// and after (see [`bias_observation`]), with the two-sided kernel `K = exp(-|t_s - t| /
-/// time_constant_s)`: the frames where the rate was known (at rest) on both sides of a move
-/// say what the mean bias was during it, where the forward pass had only the past and lagged a
-/// drifting bias by about the time constant. Fewer than one frame's worth of weight in reach
-/// shrinks the correction towards 0 (the forward biases). Then the forward posteriors under
-/// the corrected observations, for the second pass's checkpoints. `None` when a step's
-/// observation is not a quadratic (a non-Gaussian noise model): the passes keep the forward
-/// biases.
+/// Half the span over which a step counts as at rest, in bias time constants.
+const REST_HALF_WIDTH: f64 = 0.05;
+
+/// Re-estimate the biases from a first smoothing (`first`, its estimates).
+///
+/// **Rests.** A step is *held* when its smoothed rate sits on the same state as a neighbour's:
+/// the motion model holding the rate while the readings wander around it (in a move, the
+/// estimate follows the readings from state to state). A step is at rest when at least half
+/// of the steps within `REST_HALF_WIDTH` time constants of it are held, and its observation
+/// lies within 4 standard deviations of the rate they are held at. Its bias observation is
+/// `y = centre - held rate`: the error of the forward pass's mean bias as this frame tells it.
+/// Every step of a rest counts, held itself or not: the held steps alone are those whose
+/// readings lay closest to the held rate, and would say a lagged bias was nearer than it was.
+///
+/// **Kernel.** The correction at step `t` is `sum_s K(t, s) y_s / max(sum_s K(t, s), 1)` over
+/// the rest steps before and after, with the two-sided kernel `K = exp(-|t_s - t| /
+/// time_constant_s)`: the rests on both sides of a move say what the mean bias was during it,
+/// where the forward pass had only the past and lagged a drifting bias by about the time
+/// constant. Fewer than one frame's worth of weight in reach shrinks the correction towards 0
+/// (the forward biases).
+///
+/// Then the forward posteriors under the corrected observations, for the second pass's
+/// checkpoints. `None` when a step's observation is not a quadratic (a non-Gaussian noise
+/// model): the passes keep the forward biases.
 pub(crate) fn rebias<M: MotionModel>(
     passes: &Passes<'_, M>,
     first: &[RateEstimate],
@@ -710,11 +711,51 @@ pub(crate) fn rebias<M: MotionModel>(
         .iter()
         .any(|s| matches!(s.observation, Observation::Dense { .. }))
         || !(time_constant_s > 0.0 && time_constant_s.is_finite())
+        || steps == 0
     {
         return None;
     }
-    let keep = |t: usize| (-tape.steps[t].dt_s / time_constant_s).exp();
     let current = |t: usize| passes.rebiased.map_or(0.0, |r| r.shift_dps[t]);
+    // Held steps: the smoothed rate on the same state as a neighbour's (while the readings
+    // wander around it), with running sums of them and of their rates.
+    let rate = |t: usize| first[t].rate_dps;
+    let valid = |t: usize| observation(&tape.steps[t], 0.0).is_some();
+    let held = |t: usize| {
+        valid(t)
+            && ((t > 0 && valid(t - 1) && rate(t - 1) == rate(t))
+                || (t + 1 < steps && valid(t + 1) && rate(t + 1) == rate(t)))
+    };
+    let mut held_sum = vec![0.0; steps + 1];
+    let mut rate_sum = vec![0.0; steps + 1];
+    for t in 0..steps {
+        let h = if held(t) { 1.0 } else { 0.0 };
+        held_sum[t + 1] = held_sum[t] + h;
+        rate_sum[t + 1] = rate_sum[t] + h * rate(t);
+    }
+    let mean_dt = passes.duration_s() / (steps.max(2) - 1) as f64;
+    let half = if mean_dt > 0.0 {
+        (REST_HALF_WIDTH * time_constant_s / mean_dt).round() as usize
+    } else {
+        0
+    };
+    // The rest steps' bias observations (NaN: not at rest).
+    let mut y = vec![f64::NAN; steps];
+    for (t, y) in y.iter_mut().enumerate() {
+        let Some((centre, std)) = observation(&tape.steps[t], current(t)) else {
+            continue;
+        };
+        let (lo, hi) = (t.saturating_sub(half), (t + half + 1).min(steps));
+        let count = held_sum[hi] - held_sum[lo];
+        if count < 0.5 * (hi - lo) as f64 {
+            continue;
+        }
+        let held_rate = (rate_sum[hi] - rate_sum[lo]) / count;
+        if (centre - held_rate).abs() < 4.0 * std {
+            *y = centre - held_rate;
+        }
+    }
+    drop((held_sum, rate_sum));
+    let keep = |t: usize| (-tape.steps[t].dt_s / time_constant_s).exp();
     // Forward sums (steps up to t), then backward ones (steps after t) added in place.
     let mut numerator = vec![0.0; steps];
     let mut weight = vec![0.0; steps];
@@ -723,9 +764,9 @@ pub(crate) fn rebias<M: MotionModel>(
         let a = keep(t);
         n *= a;
         d *= a;
-        if let Some((y, w)) = bias_observation(&tape.steps[t], current(t), &first[t]) {
-            n += w * y;
-            d += w;
+        if y[t].is_finite() {
+            n += y[t];
+            d += 1.0;
         }
         numerator[t] = n;
         weight[t] = d;
@@ -735,15 +776,15 @@ pub(crate) fn rebias<M: MotionModel>(
     for t in (0..steps).rev() {
         let total = weight[t] + d;
         shift_dps[t] = current(t) + (shift_dps[t] + n) / total.max(1.0);
-        let a = keep(t);
-        if let Some((y, w)) = bias_observation(&tape.steps[t], current(t), &first[t]) {
-            n += w * y;
-            d += w;
+        if y[t].is_finite() {
+            n += y[t];
+            d += 1.0;
         }
+        let a = keep(t);
         n *= a;
         d *= a;
     }
-    drop(weight);
+    drop((weight, y));
     let mut rebiased = Rebiased {
         shift_dps,
         checkpoints: Vec::new(),

@@ -654,14 +654,10 @@ fn heading_of(rates_dps: impl Iterator<Item = f64>) -> f64 {
 /// bias from the past only: it lags it, and the rests where the lagged reading left the zero
 /// state integrate the lag, so its heading drifts. Smoothing under the forward pass's biases
 /// (`smooth_bias_rounds = 0`) keeps most of that drift (the most probable path about half):
-/// the future says little of the rate.
-/// Re-estimating the biases from the rests on both sides (rounds >= 1) lowers it, and each
-/// round lowers it again: the frames that say most of the bias are those the model pinned to
-/// zero, which under a lagged bias are the ones whose readings lay closest to zero, so one
-/// round recovers a part of the lag (about a quarter here) and the next one a part of the
-/// rest. On 4 seeds: one round below no round and the forward filter, and the error falling
-/// with every round to under 15% of the forward filter's at 10 rounds, for fixed-interval
-/// smoothing and for Viterbi.
+/// the future says little of the rate. Re-estimating the biases from the rests on both sides
+/// (one round, the default) removes it: on 4 seeds the heading error falls under a tenth of
+/// the forward filter's, for fixed-interval smoothing and for Viterbi, and more rounds keep it
+/// there (one round has converged).
 #[test]
 fn re_estimated_biases_remove_the_forward_passs_lag_behind_a_drifting_bias() {
     let n = 8;
@@ -693,30 +689,24 @@ fn re_estimated_biases_remove_the_forward_passs_lag_behind_a_drifting_bias() {
                 (heading_of(viterbi.iter().map(|e| e.rate_dps)) - truth).abs(),
             ]
         };
-        let errors: Vec<[f64; 3]> = [0, 1, 2, 3, 10].into_iter().map(run).collect();
+        let errors: Vec<[f64; 3]> = [0, 1, 3].into_iter().map(run).collect();
         let forward = errors[0][0];
+        assert!(
+            errors.iter().all(|e| e[0] == forward),
+            "the forward pass does not change"
+        );
         // The lag and the rests it unpins: about 1 deg in 10 min.
         assert!(forward > 0.5, "seed {seed}: forward error {forward}");
         for pass in [1, 2] {
             let by_rounds: Vec<f64> = errors.iter().map(|e| e[pass]).collect();
             assert!(
-                errors.iter().all(|e| e[0] == forward),
-                "the forward pass does not change"
-            );
-            // Fixed-interval smoothing under the forward biases keeps most of the drift (the
-            // most probable path already keeps more rests at zero, about half of it).
-            assert!(
                 pass == 2 || by_rounds[0] > 0.6 * forward,
-                "seed {seed}, pass {pass}: forward biases kept {by_rounds:?} vs forward {forward}"
+                "seed {seed}: fixed-interval under the forward biases {by_rounds:?} vs forward {forward}"
             );
             assert!(by_rounds[0] < forward, "seed {seed}, pass {pass}");
             assert!(
-                by_rounds.windows(2).all(|w| w[1] < w[0]),
-                "seed {seed}, pass {pass}: not falling with the rounds {by_rounds:?}"
-            );
-            assert!(
-                by_rounds[4] < 0.15 * forward,
-                "seed {seed}, pass {pass}: 10 rounds {by_rounds:?} vs forward {forward}"
+                by_rounds[1..].iter().all(|e| *e < 0.1 * forward),
+                "seed {seed}, pass {pass}: re-estimated {by_rounds:?} vs forward {forward}"
             );
         }
     }
@@ -739,7 +729,10 @@ fn bias_rounds_zero_keeps_the_forward_biases() {
         let mut filter = config.build(&BuildContext::new(4, 0.01)).unwrap();
         filter.enable_smoothing().unwrap();
         filter
-            .reset(&InitialConditions::zero_bias(4, 0.05, 0.01))
+            .reset(&InitialConditions {
+                biases_dps: vec![0.0, 0.1, 0.2, 0.3],
+                ..InitialConditions::zero_bias(4, 0.02, 0.01)
+            })
             .unwrap();
         for (k, z) in data.iter().enumerate() {
             filter.step(
