@@ -250,6 +250,16 @@ impl TuneSpec {
         raig_filters::link_registered_configs();
         let mut table = self.filter.clone();
         if self.objective == Objective::Likelihood {
+            let kind = table.get("type").and_then(|t| t.as_str()).unwrap_or("");
+            if kind != "hmm" {
+                return Err(TuneError::Spec {
+                    origin: origin.to_string(),
+                    key: "objective".into(),
+                    message: format!(
+                        "`likelihood` is the RAIG filter's predictive log-likelihood (filter.type = \"hmm\"); to tune `{kind}` use objective = \"heading\" on a recording with a truth heading"
+                    ),
+                });
+            }
             table.insert("evidence".into(), toml::Value::Boolean(true));
         }
         let config: Box<dyn FilterConfig> =

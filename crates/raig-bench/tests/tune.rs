@@ -30,6 +30,13 @@ fn bad_specs_are_refused_naming_the_key() {
     assert!(key.contains("t.toml") && key.contains("line 2"), "{key}");
     let objective = spec_error("objective = \"best\"\n");
     assert!(objective.contains("likelihood"), "{objective}");
+    let kalman = spec_error(
+        "[filter]\ntype = \"kalman\"\n[parameters]\n\"q_rate_dps2_per_s\" = [0.01, 1e5]\n",
+    );
+    assert!(
+        kalman.contains("objective") && kalman.contains("heading"),
+        "{kalman}"
+    );
     let student = spec_error("[filter]\ntype = \"hmm\"\nnoise = { type = \"student-t\" }\n");
     assert!(
         student.contains("evidence") && student.contains("Gaussian"),
@@ -204,4 +211,37 @@ fn raig_tune_writes_a_config_a_report_and_a_surface() {
         &p("out.csv"),
     ]);
     assert!(ok, "{err}");
+}
+
+/// The Kalman filter's process noises are tuned by the heading error (the likelihood is the
+/// RAIG filter's): from the config `raig noise --kalman-config` writes, q_rate and the rate
+/// random walk move inside their bounds, the training error does not grow, and the tuned
+/// config runs.
+#[test]
+fn the_kalman_filter_is_tuned_by_the_heading_error() {
+    let recording = servo(4, 330.0, 5);
+    let spec = TuneSpec::from_toml(
+        "objective = \"heading\"\nsegment = \"1min\"\nwarmup = \"10s\"\nmax_iterations = 6\n[filter]\ntype = \"kalman\"\nq_rate_dps2_per_s = 1000.0\n[filter.bias]\ntype = \"rate-random-walk\"\nrrw_deg_per_h_per_sqrt_h = 24.0\n[parameters]\n\"q_rate_dps2_per_s\" = [0.01, 100000.0]\n\"bias.rrw_deg_per_h_per_sqrt_h\" = [1.0, 10000.0]\n",
+        "kalman.toml",
+    )
+    .unwrap();
+    let (report, config) = Tuning::new(&recording, &spec, "kalman.toml", None)
+        .unwrap()
+        .run()
+        .unwrap();
+    assert!(report.train_after <= report.train_before, "{report:?}");
+    for p in &report.parameters {
+        assert!(p.low <= p.tuned && p.tuned <= p.high, "{p:?}");
+    }
+    let text = toml::to_string(&config).unwrap();
+    assert!(text.starts_with("type = \"kalman\""), "{text}");
+    let q = report
+        .parameters
+        .iter()
+        .find(|p| p.key == "q_rate_dps2_per_s")
+        .unwrap();
+    assert!(
+        text.contains(&format!("q_rate_dps2_per_s = {:?}", q.tuned)),
+        "{text}"
+    );
 }
