@@ -635,3 +635,22 @@ fn a_tuned_filter_runs_what_raig_tune_chooses_on_its_own_data() {
         assert!(err.to_string().contains(needle), "case {i}: {err}");
     }
 }
+
+/// Every experiment file the repository ships loads and validates (its data, filters, claims
+/// and `[[tune]]` specs), so a README command that runs one does not fail on its first line.
+#[test]
+fn the_shipped_experiment_files_load() {
+    raig_filters::link_registered_configs();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments");
+    let d = dir("exp-shipped");
+    for name in [
+        "paper/fig8.toml",
+        "paper/fig9.toml",
+        "smoothing/smoothing.toml",
+        "smoothing/no-scale-factor.toml",
+    ] {
+        let experiment = Experiment::load(&root.join(name), false, &d.join("out"))
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(!experiment.filters.is_empty(), "{name}");
+    }
+}
