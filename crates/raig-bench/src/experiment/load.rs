@@ -345,15 +345,14 @@ impl Experiment {
             t.data
                 .sim_config(&base_dir)
                 .map_err(|m| invalid(path, format!("{key}.{m}")))?;
-            let origin = format!("{} {key}.spec", path.display());
             let spec: TuneSpec =
                 toml::Value::Table(t.spec.clone())
                     .try_into()
                     .map_err(|e: toml::de::Error| {
                         invalid(path, format!("{key}.spec: {}", e.message()))
                     })?;
-            spec.validate(&origin)
-                .map_err(|e| invalid(path, format!("{key}.spec: {e}")))?;
+            spec.validate(&format!("{key}.spec"))
+                .map_err(|e| invalid(path, e.to_string()))?;
             tune_specs.push(spec);
         }
         let mut filters = Vec::new();
