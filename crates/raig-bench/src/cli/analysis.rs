@@ -379,18 +379,9 @@ pub struct NoiseArgs {
     json: bool,
 }
 
-/// The median of `values` (`None` when empty).
-fn median_of(mut values: Vec<f64>) -> Option<f64> {
-    if values.is_empty() {
-        return None;
-    }
-    values.sort_by(f64::total_cmp);
-    let m = values.len() / 2;
-    Some(if values.len() % 2 == 1 {
-        values[m]
-    } else {
-        0.5 * (values[m - 1] + values[m])
-    })
+/// The median of `values` (`None` when empty): the experiments' median.
+fn median_of(values: Vec<f64>) -> Option<f64> {
+    (!values.is_empty()).then(|| raig_bench::experiment::stats::median(&values))
 }
 
 /// The Kalman config `raig noise --kalman-config` writes: the IEEE-952 ARW and RRW of the
