@@ -113,3 +113,66 @@ fn npy_round_trips_bit_for_bit_with_its_sidecar() {
         "{header}"
     );
 }
+
+fn servo_with(edit: impl Fn(&mut raig_io::sim::ServoConfig)) -> SimConfig {
+    let mut config = SimConfig::preset("paper-servo").unwrap().with_overrides(
+        Some(Seconds(120.0)),
+        Some(4),
+        Some(1),
+    );
+    if let raig_io::sim::MotionConfig::Servo(servo) = &mut config.motion {
+        edit(servo);
+    }
+    config
+}
+
+/// The logged truth is the servo's position feedback: read at `feedback_rate_hz` and held,
+/// at `heading_resolution_deg`; the gyros see the same motion whatever the feedback.
+#[test]
+fn the_truth_heading_is_the_servos_feedback_at_its_rate_and_resolution() {
+    let exact = simulate(servo_with(|_| {})).unwrap();
+    let fed = simulate(servo_with(|s| {
+        s.feedback_rate_hz = 10.0;
+        s.heading_resolution_deg = 0.088;
+    }))
+    .unwrap();
+    let (e, f) = (
+        exact.truth_heading_deg().unwrap(),
+        fed.truth_heading_deg().unwrap(),
+    );
+    assert_eq!(exact.rates_dps(), fed.rates_dps());
+    let mut moving = 0;
+    for k in 0..e.len() {
+        // Frame k is at k / 100 s; the latest reading is the one at floor(k / 10) / 10 s.
+        let read = e[k / 10 * 10];
+        let quantized = (read / 0.088).round() * 0.088;
+        assert!(
+            (f[k] - quantized).abs() < 1e-9,
+            "frame {k}: {} against {quantized}",
+            f[k]
+        );
+        moving += usize::from((e[k] - f[k]).abs() > 0.044);
+    }
+    assert!(
+        moving > 100,
+        "the held feedback lags the motion ({moving} frames)"
+    );
+}
+
+#[test]
+fn servo_settling_and_jitter_keys_are_validated() {
+    for (key, edit) in [
+        (
+            "settle_damping_ratio",
+            Box::new(|s: &mut raig_io::sim::ServoConfig| s.settle_damping_ratio = 1.0)
+                as Box<dyn Fn(&mut raig_io::sim::ServoConfig)>,
+        ),
+        ("settle_freq_hz", Box::new(|s| s.settle_freq_hz = 0.0)),
+        ("hold_jitter_deg", Box::new(|s| s.hold_jitter_deg = -0.1)),
+        ("hold_jitter_hz", Box::new(|s| s.hold_jitter_hz = f64::NAN)),
+        ("feedback_rate_hz", Box::new(|s| s.feedback_rate_hz = -1.0)),
+    ] {
+        let err = servo_with(edit).validate().unwrap_err().to_string();
+        assert!(err.contains(key), "{key}: {err}");
+    }
+}

@@ -147,6 +147,42 @@ pub struct ServoConfig {
     pub initial_dwell_s: f64,
     /// Resolution of the logged truth heading, deg (0: exact; 0.088 for a 12-bit Dynamixel).
     pub heading_resolution_deg: f64,
+    /// How often the servo's position feedback (the logged truth heading) is read, Hz: each
+    /// logged frame carries the latest reading, held. 0: at every logged frame. The paper
+    /// gives no feedback rate.
+    #[serde(default)]
+    pub feedback_rate_hz: f64,
+    /// Settling after the hard stop: the amplitude of a damped ring about the goal, deg, for an
+    /// arrival at `max_speed_dps` (proportional to the arrival speed; it starts in the
+    /// direction of travel). 0: the servo stops dead. The paper gives none.
+    #[serde(default)]
+    pub settle_amplitude_deg: f64,
+    /// The ring's natural frequency, Hz.
+    #[serde(default = "default_settle_freq_hz")]
+    pub settle_freq_hz: f64,
+    /// The ring's damping ratio (0 < zeta < 1).
+    #[serde(default = "default_settle_damping")]
+    pub settle_damping_ratio: f64,
+    /// Holding jitter: the RMS of the position dither while the servo holds its goal, deg (a
+    /// position-controlled servo hunts about its set point; it is not rate-exactly-zero). 0:
+    /// perfectly still. The paper gives none.
+    #[serde(default)]
+    pub hold_jitter_deg: f64,
+    /// The dither's knot rate, Hz: the position moves linearly between independent offsets
+    /// this often (its rate is piecewise constant, RMS about `sqrt(2) hold_jitter_deg
+    /// hold_jitter_hz`).
+    #[serde(default = "default_hold_jitter_hz")]
+    pub hold_jitter_hz: f64,
+}
+
+fn default_settle_freq_hz() -> f64 {
+    8.0
+}
+fn default_settle_damping() -> f64 {
+    0.3
+}
+fn default_hold_jitter_hz() -> f64 {
+    10.0
 }
 
 /// One segment of a scripted profile: the rate ramps linearly from `start_rate_dps` to
@@ -250,6 +286,12 @@ impl SimConfig {
                     dwell_max_s: 6.0,
                     initial_dwell_s: 60.0,
                     heading_resolution_deg: 0.0,
+                    feedback_rate_hz: 0.0,
+                    settle_amplitude_deg: 0.0,
+                    settle_freq_hz: default_settle_freq_hz(),
+                    settle_damping_ratio: default_settle_damping(),
+                    hold_jitter_deg: 0.0,
+                    hold_jitter_hz: default_hold_jitter_hz(),
                 }),
                 ..base
             }),
@@ -470,7 +512,19 @@ impl Validate for MotionConfig {
                     ));
                 }
                 require_non_negative("initial_dwell_s", s.initial_dwell_s, "s")?;
-                require_non_negative("heading_resolution_deg", s.heading_resolution_deg, "deg")
+                require_non_negative("heading_resolution_deg", s.heading_resolution_deg, "deg")?;
+                require_non_negative("feedback_rate_hz", s.feedback_rate_hz, "Hz")?;
+                require_non_negative("settle_amplitude_deg", s.settle_amplitude_deg, "deg")?;
+                require_positive("settle_freq_hz", s.settle_freq_hz, "Hz")?;
+                if !(s.settle_damping_ratio > 0.0 && s.settle_damping_ratio < 1.0) {
+                    return Err(ConfigError::invalid(
+                        "settle_damping_ratio",
+                        "a damping ratio strictly between 0 and 1 (an underdamped ring)",
+                        s.settle_damping_ratio,
+                    ));
+                }
+                require_non_negative("hold_jitter_deg", s.hold_jitter_deg, "deg")?;
+                require_positive("hold_jitter_hz", s.hold_jitter_hz, "Hz")
             }
             Self::Scripted { segments } => {
                 if segments.is_empty() {

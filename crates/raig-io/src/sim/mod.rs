@@ -270,6 +270,10 @@ pub struct Simulator {
     temperature_delta: Vec<f64>,
     board_values: Vec<Vec<f64>>,
     previous_heading_deg: f64,
+    /// The servo's position feedback: the index of its next reading (at
+    /// `index / feedback_rate_hz`) and the latest reading, deg (exact, before the resolution).
+    next_feedback: u64,
+    feedback_deg: f64,
 }
 
 impl Simulator {
@@ -317,6 +321,8 @@ impl Simulator {
             temperature_delta: Vec::new(),
             board_values: vec![Vec::new(); n_boards],
             previous_heading_deg: 0.0,
+            next_feedback: 0,
+            feedback_deg: 0.0,
             config,
         })
     }
@@ -353,6 +359,19 @@ impl Simulator {
         self.config.frames().saturating_sub(self.next_frame)
     }
 
+    /// Read the servo's position feedback at `feedback_hz` up to time `t` (nothing at 0 Hz);
+    /// the motion streams forward, so calls come in time order.
+    fn read_feedback(&mut self, feedback_hz: f64, t: f64) {
+        if feedback_hz > 0.0 {
+            while self.next_feedback as f64 / feedback_hz <= t {
+                self.feedback_deg = self
+                    .motion
+                    .heading_deg(self.next_feedback as f64 / feedback_hz);
+                self.next_feedback += 1;
+            }
+        }
+    }
+
     /// Generate up to `max_frames` further frames into `chunk` (replacing its contents);
     /// returns the number generated (0 at the end).
     pub fn next_chunk(&mut self, max_frames: usize, chunk: &mut Chunk) -> usize {
@@ -366,11 +385,12 @@ impl Simulator {
         chunk.truth_heading_deg.clear();
         self.raw_truth.clear();
         self.temperature_delta.clear();
-        let t = &self.config.temperature;
-        let resolution = match &self.config.motion {
-            MotionConfig::Servo(s) => s.heading_resolution_deg,
-            _ => 0.0,
+        let t = self.config.temperature.clone();
+        let (resolution, feedback_hz) = match &self.config.motion {
+            MotionConfig::Servo(s) => (s.heading_resolution_deg, s.feedback_rate_hz),
+            _ => (0.0, 0.0),
         };
+
         for k in 0..frames {
             let frame = self.next_frame + k;
             let t_end = frame as f64 * dt_log;
@@ -378,19 +398,26 @@ impl Simulator {
             // Raw samples at the middle of each raw interval: their mean is the exact interval
             // mean for piecewise-linear rates.
             for j in 0..r {
-                self.raw_truth
-                    .push(self.motion.rate_dps(t_start + (j as f64 + 0.5) * dt_raw));
+                let ts = t_start + (j as f64 + 0.5) * dt_raw;
+                self.read_feedback(feedback_hz, ts);
+                self.raw_truth.push(self.motion.rate_dps(ts));
             }
+            self.read_feedback(feedback_hz, t_end);
             let heading = self.motion.heading_deg(t_end);
             chunk.time_s.push(t_end);
             chunk
                 .truth_rate_dps
                 .push((heading - self.previous_heading_deg) / dt_log);
             self.previous_heading_deg = heading;
-            chunk.truth_heading_deg.push(if resolution > 0.0 {
-                (heading / resolution).round() * resolution
+            let logged = if feedback_hz > 0.0 {
+                self.feedback_deg
             } else {
                 heading
+            };
+            chunk.truth_heading_deg.push(if resolution > 0.0 {
+                (logged / resolution).round() * resolution
+            } else {
+                logged
             });
             let warm = t.warmup_c * (1.0 - (-t_end.max(0.0) / t.warmup_time_s).exp());
             let wander = self.wander.step(&mut self.temperature_rng);
