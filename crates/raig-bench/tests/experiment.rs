@@ -648,9 +648,155 @@ fn the_shipped_experiment_files_load() {
         "paper/fig9.toml",
         "smoothing/smoothing.toml",
         "smoothing/no-scale-factor.toml",
+        "paper/sensitivity.toml",
     ] {
         let experiment = Experiment::load(&root.join(name), false, &d.join("out"))
             .unwrap_or_else(|e| panic!("{name}: {e}"));
         assert!(!experiment.filters.is_empty(), "{name}");
     }
+}
+
+const SWEEP: &str = r#"
+name = "sweep"
+baseline = "mean"
+
+[data]
+type = "simulator"
+preset = "paper-servo"
+duration = "12min"
+seed = 3
+n_gyros = 4
+
+[protocol]
+period = "3min"
+runs = 4
+n = [4]
+calibration = "20s"
+seed = 5
+
+[[filters]]
+label = "mean"
+config = { type = "mean" }
+
+[[filters]]
+label = "zupt"
+config = { type = "zupt-mean" }
+
+[sweep.x]
+label = "stop (s)"
+keys = ["motion.dwell_min_s", "motion.dwell_max_s"]
+values = [0.0, 3.0]
+
+[sweep.series]
+label = "jitter (deg)"
+keys = ["motion.hold_jitter_deg"]
+values = [0.0, 0.01]
+
+[[sweep.marks]]
+label = "paper"
+reduction = 0.45
+"#;
+
+/// A sweep point is the experiment with the point's keys set by hand (`data.set`): the same
+/// errors, and the sweep's reduction and interval are the paired ones of those runs.
+#[test]
+fn a_sweep_point_is_the_experiment_with_its_keys_set() {
+    raig_filters::link_registered_configs();
+    let d = dir("exp-sweep");
+    let file = write(&d, "sweep.toml", SWEEP);
+    let experiment = Experiment::load(&file, false, &d.join("out")).unwrap();
+    assert_eq!(experiment.sweep_points().len(), 4);
+    let output = experiment.run_sweep().unwrap();
+    assert_eq!(
+        output.rows.len(),
+        4,
+        "one row per point for the one non-baseline filter"
+    );
+    for name in ["sweep.csv", "sweep.json", "REPORT.md", "sweep-n4.png"] {
+        assert!(d.join("out").join(name).is_file(), "{name} missing");
+    }
+    let csv = std::fs::read_to_string(d.join("out/sweep.csv")).unwrap();
+    assert!(
+        csv.starts_with("series_value,x_value,filter,n,runs,mean_abs_error_deg"),
+        "{csv}"
+    );
+    assert_eq!(csv.lines().count(), 5);
+    // The point (jitter 0.01, stop 3 s) by hand.
+    let by_hand = SWEEP
+        .split("[sweep.x]")
+        .next()
+        .unwrap()
+        .replace(
+            "n_gyros = 4\n",
+            "n_gyros = 4\nset = { \"motion.dwell_min_s\" = 3.0, \"motion.dwell_max_s\" = 3.0, \"motion.hold_jitter_deg\" = 0.01 }\n",
+        );
+    let hand_file = write(&d, "hand.toml", &by_hand);
+    let hand = run_with_threads(&hand_file, &d.join("hand"), 2);
+    let row = output
+        .rows
+        .iter()
+        .find(|r| r.x_value == 3.0 && r.series_value == 0.01)
+        .unwrap();
+    let zupt = hand.summary.iter().find(|r| r.filter == "zupt").unwrap();
+    let mean = hand.summary.iter().find(|r| r.filter == "mean").unwrap();
+    assert_eq!(row.mean_abs_error_deg, zupt.mean_abs_error_deg);
+    assert_eq!(row.baseline_mean_abs_error_deg, mean.mean_abs_error_deg);
+    assert!((row.reduction - zupt.reduction_vs_baseline).abs() < 1e-12);
+    assert!(row.reduction_low <= row.reduction && row.reduction <= row.reduction_high);
+    assert_eq!(row.runs, 4);
+    // The same point's results file is the hand-made run's, byte for byte.
+    assert_eq!(
+        std::fs::read(d.join("out/points/03/results.csv")).unwrap(),
+        std::fs::read(d.join("hand/results.csv")).unwrap()
+    );
+    let report = std::fs::read_to_string(d.join("out/REPORT.md")).unwrap();
+    assert!(report.contains("| jitter (deg) | stop (s) |"), "{report}");
+}
+
+#[test]
+fn bad_sweeps_fail_on_load_naming_the_key_and_point() {
+    raig_filters::link_registered_configs();
+    let d = dir("exp-sweep-errors");
+    let cases: Vec<(String, &[&str])> = vec![
+        (
+            SWEEP.replace("\"motion.hold_jitter_deg\"]", "\"motion.hold_jiter_deg\"]"),
+            &["sweep: at the point", "motion.hold_jiter_deg"],
+        ),
+        (
+            SWEEP.replace("values = [0.0, 0.01]", "values = [0.0, -0.01]"),
+            &["motion.hold_jitter_deg = -0.01", "hold_jitter_deg"],
+        ),
+        (SWEEP.replace("values = [0.0, 3.0]", "values = []"), &["sweep.x.values"]),
+        (
+            SWEEP.replace("keys = [\"motion.hold_jitter_deg\"]", "keys = []"),
+            &["sweep.series.keys"],
+        ),
+        (
+            SWEEP.replace("keys = [\"motion.hold_jitter_deg\"]", "keys = [\"motion.dwell_min_s\"]"),
+            &["sweep.series.keys", "swept by sweep.x"],
+        ),
+        (
+            SWEEP.replace("[[sweep.marks]]", "[[claims]]\nkind = \"reduction\"\npaper = \"p\"\nfilter = \"zupt\"\nagainst = \"mean\"\nat_least = 0.3\n\n[[sweep.marks]]"),
+            &["sweep:", "claims"],
+        ),
+        (
+            SWEEP.replace("n_gyros = 4\n", "n_gyros = 4\nset = { \"motion.nope\" = 1.0 }\n"),
+            &["data.set", "nope"],
+        ),
+        (SWEEP.replace("reduction = 0.45", "reduction = nan"), &["sweep.marks[0].reduction"]),
+    ];
+    for (i, (text, needles)) in cases.iter().enumerate() {
+        let file = write(&d, &format!("bad{i}.toml"), text);
+        let err = Experiment::load(&file, false, &d.join("out"))
+            .err()
+            .unwrap_or_else(|| panic!("case {i} ({needles:?}) loaded"));
+        let message = err.to_string();
+        for needle in *needles {
+            assert!(
+                message.contains(needle),
+                "case {i}: expected `{needle}` in: {message}"
+            );
+        }
+    }
+    assert!(!d.join("out").exists());
 }

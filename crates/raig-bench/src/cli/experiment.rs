@@ -99,6 +99,17 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
         );
         return Ok(());
     }
+    if experiment.file.sweep.is_some() {
+        let output = pool.install(|| experiment.run_sweep())?;
+        eprintln!(
+            "{}: {} sweep points in {:.1} s -> {}",
+            output.name,
+            experiment.sweep_points().len(),
+            output.wall_s,
+            out.join("REPORT.md").display()
+        );
+        return Ok(());
+    }
     let output = pool.install(|| experiment.run())?;
     print_claims(&output, &out.join("REPORT.md"));
     Ok(())

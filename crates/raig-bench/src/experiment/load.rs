@@ -133,7 +133,6 @@ impl Experiment {
         })?;
         let mut file: ExperimentFile = toml::from_str(&text)
             .map_err(|e| invalid(path, raig_core::config::toml_error_message(&text, &e)))?;
-        let base_dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
         if quick && let Some(q) = file.quick.clone() {
             if let (Some(d), DataSource::Simulator { duration, .. }) = (q.duration, &mut file.data)
             {
@@ -157,6 +156,21 @@ impl Experiment {
                 }
             }
         }
+        let experiment = Self::from_file(file, path, text, quick, out_dir, allow_large)?;
+        super::sweep::validate(&experiment, allow_large)?;
+        Ok(experiment)
+    }
+
+    /// Check a parsed file (after `--quick`) and make the experiment; `text` is the file's.
+    pub(super) fn from_file(
+        file: ExperimentFile,
+        path: &Path,
+        text: String,
+        quick: bool,
+        out_dir: &Path,
+        allow_large: bool,
+    ) -> Result<Self, ExperimentError> {
+        let base_dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
         let p = &file.protocol;
         if file.name.trim().is_empty() {
             return Err(invalid(path, "name: expected a non-empty name"));

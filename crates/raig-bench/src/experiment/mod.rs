@@ -7,8 +7,9 @@
 //! Everything that can be checked is checked before any work starts: unknown keys, missing
 //! files, filters that do not build for a gyro count, runs that do not fit in the data.
 //! Modules by job: [`schema`] (the file), [`load`] (validation), [`runner`] (the cases),
-//! [`results`] (the rows), [`stats`] (statistics and claims), [`report`] (the files) and
-//! [`shard`] (slices and their merge).
+//! [`results`] (the rows), [`stats`] (statistics and claims), [`report`] (the files),
+//! [`shard`] (slices and their merge) and [`sweep`] (a `[sweep]` of simulator keys: the
+//! experiment once per point, reductions with intervals per point).
 
 pub mod load;
 pub mod report;
@@ -17,6 +18,7 @@ pub mod runner;
 pub mod schema;
 pub mod shard;
 pub mod stats;
+pub mod sweep;
 
 pub use load::{Experiment, ExperimentError};
 pub use report::ExperimentOutput;
@@ -29,3 +31,4 @@ pub use stats::{
     ClaimResult, Interval, SummaryRow, Verdict, independent_ratio, mean_and_standard_error,
     paired_ratio,
 };
+pub use sweep::{SweepOutput, SweepRow};

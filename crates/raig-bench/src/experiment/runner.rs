@@ -56,11 +56,12 @@ impl Experiment {
                     "learn[{i}].data: the training data has no truth rate"
                 ))
             })?;
-            let model = LearnedMotion::train(
+            let model = LearnedMotion::train_with(
                 truth,
                 raig_core::RateGrid::default(),
                 l.bin_dps,
                 l.kernel_dps,
+                l.exact_zero,
                 &format!("{} learn[{i}]", self.file.name),
             )
             .map_err(|e| self.error(format!("learn[{i}]: {e}")))?;
@@ -237,15 +238,34 @@ impl Experiment {
 
     /// Run every case and write the outputs into the output folder.
     pub fn run(&self) -> Result<ExperimentOutput, ExperimentError> {
+        Ok(self.run_with_rows()?.0)
+    }
+
+    /// [`Self::run`], also returning the result rows (in the files' order).
+    pub fn run_with_rows(&self) -> Result<(ExperimentOutput, Vec<ResultRow>), ExperimentError> {
+        if self.file.sweep.is_some() {
+            return Err(self.error(
+                "sweep: a file with a [sweep] runs point by point (`raig experiment` does)",
+            ));
+        }
         let started = Instant::now();
         let prepared = self.prepare()?;
-        let rows = self.run_cases(&prepared, &self.cases())?;
-        self.finish(rows, prepared.figures, started.elapsed().as_secs_f64())
+        let mut rows = self.run_cases(&prepared, &self.cases())?;
+        super::results::sort_rows(&mut rows, &self.labels(), &self.file.protocol.n);
+        let output = self.finish(
+            rows.clone(),
+            prepared.figures,
+            started.elapsed().as_secs_f64(),
+        )?;
+        Ok((output, rows))
     }
 
     /// Run the cases of `shard` only and write its `results.csv` and `shard.json` (and the
     /// learned models) for [`super::merge`]; returns the cases run (filters times (n, run)).
     pub fn run_shard(&self, shard: Shard) -> Result<usize, ExperimentError> {
+        if self.file.sweep.is_some() {
+            return Err(self.error("sweep: a file with a [sweep] cannot be sharded"));
+        }
         let prepared = self.prepare()?;
         let cases: Vec<(usize, usize)> = self
             .cases()

@@ -1,7 +1,8 @@
 //! The experiment file's schema: the data source, the protocol, `[[learn]]` models, `[[tune]]`
-//! filters, the compared filters, the claims and the `--quick` overrides, as serde types with
-//! typed enums.
+//! filters, the compared filters, the claims, the `--quick` overrides and a `[sweep]` of
+//! simulator keys, as serde types with typed enums.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use raig_core::{RateSampling, Recording, Seconds};
@@ -36,6 +37,11 @@ pub enum DataSource {
         /// Logged sample rate, Hz.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         log_rate_hz: Option<f64>,
+        /// Further simulator keys to set, dotted paths into the config's TOML form
+        /// (`set = { "motion.hold_jitter_deg" = 0.05 }`), applied after the keys above and
+        /// validated as `raig simulate --print-config` would write them.
+        #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+        set: BTreeMap<String, toml::Value>,
     },
     /// A recording (CSV, or .npy with its sidecar) with ground truth.
     Recording {
@@ -79,6 +85,7 @@ impl DataSource {
                 seed,
                 n_gyros,
                 log_rate_hz,
+                set,
             } => {
                 let mut sim = match config {
                     Some(path) => {
@@ -107,6 +114,12 @@ impl DataSource {
                     sim.log_rate_hz = *r;
                 }
                 raig_core::Validate::validate(&sim).map_err(|e| format!("data: {e}"))?;
+                if !set.is_empty() {
+                    let overrides: Vec<String> =
+                        set.iter().map(|(k, v)| format!("{k}={v}")).collect();
+                    sim = raig_core::config::apply_overrides(&sim, &overrides)
+                        .map_err(|e| format!("data.set: {e}"))?;
+                }
                 Ok(Some(sim))
             }
             Self::Recording { path, .. } => {
@@ -202,8 +215,15 @@ pub struct LearnSpec {
     /// Regularising Gaussian kernel, deg/s.
     #[serde(default = "default_kernel")]
     pub kernel_dps: f64,
+    /// Give transitions to an exactly zero rate their own component (raig's model, default);
+    /// `false`: the kernel-regularised histogram alone, as the paper describes its model.
+    #[serde(default = "default_exact_zero")]
+    pub exact_zero: bool,
 }
 
+fn default_exact_zero() -> bool {
+    true
+}
 fn default_bin() -> f64 {
     1.0
 }
@@ -346,4 +366,47 @@ pub struct ExperimentFile {
     /// `--quick` overrides.
     #[serde(default)]
     pub quick: Option<QuickSpec>,
+    /// A sweep of simulator keys: the whole experiment runs once per point.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep: Option<SweepSpec>,
+}
+
+/// A sensitivity sweep: every point sets simulator keys in every simulator source of the file
+/// (`data`, `learn.data`, `tune.data`: the same testbed throughout) and runs the experiment;
+/// the report gives each filter's reduction against the baseline, with its 95% interval over
+/// paired runs, per point and n.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSpec {
+    /// The figure's x axis.
+    pub x: SweepAxis,
+    /// A second swept quantity, one line per value (optional).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub series: Option<SweepAxis>,
+    /// Reference reductions to draw (the paper's figure), as fractions.
+    #[serde(default)]
+    pub marks: Vec<SweepMark>,
+}
+
+/// One swept quantity: each value is set on every key listed (`keys = ["motion.dwell_min_s",
+/// "motion.dwell_max_s"]` makes a stop of exactly that length).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepAxis {
+    /// Axis or legend label, with unit.
+    pub label: String,
+    /// Simulator keys (dotted paths), all set to each value.
+    pub keys: Vec<String>,
+    /// The values, in order.
+    pub values: Vec<f64>,
+}
+
+/// A reference reduction drawn across the sweep figure.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepMark {
+    /// Legend text (`paper, Fig. 8: 45%`).
+    pub label: String,
+    /// The reduction, a fraction.
+    pub reduction: f64,
 }

@@ -308,23 +308,35 @@ pub fn summarise(
         .collect()
 }
 
-/// Judge `claims` on the result `rows` over the gyro counts `ns`: each compares paired runs
-/// (two filters at one n) or independent ones (one filter at two n) with a 95% interval.
-pub fn check_claims(claims: &[Claim], ns: &[usize], rows: &[ResultRow]) -> Vec<ClaimResult> {
-    // Errors by run, so that two filters pair on the same runs.
-    let mut by: BTreeMap<(&str, usize), BTreeMap<usize, f64>> = BTreeMap::new();
-    for r in rows {
-        by.entry((r.filter.as_str(), r.n))
-            .or_default()
-            .insert(r.run, r.heading_error_deg);
+/// The heading errors of result rows by filter, n and run, so that two filters pair on the
+/// same runs: the one pairing of claims and sweeps.
+pub struct RunErrors<'a> {
+    by: BTreeMap<(&'a str, usize), BTreeMap<usize, f64>>,
+}
+
+impl<'a> RunErrors<'a> {
+    /// Index `rows`.
+    pub fn new(rows: &'a [ResultRow]) -> Self {
+        let mut by: BTreeMap<(&str, usize), BTreeMap<usize, f64>> = BTreeMap::new();
+        for r in rows {
+            by.entry((r.filter.as_str(), r.n))
+                .or_default()
+                .insert(r.run, r.heading_error_deg);
+        }
+        Self { by }
     }
-    let errors = |filter: &str, n: usize| -> Vec<f64> {
-        by.get(&(filter, n))
+
+    /// The errors of `filter` at `n`, in run order.
+    pub fn errors(&self, filter: &str, n: usize) -> Vec<f64> {
+        self.by
+            .get(&(filter, n))
             .map(|m| m.values().copied().collect())
             .unwrap_or_default()
-    };
-    let paired = |filter: &str, against: &str, n: usize| -> Interval {
-        let (y, x) = (by.get(&(filter, n)), by.get(&(against, n)));
+    }
+
+    /// `mean(filter) / mean(against)` at `n` over the runs both have, with its interval.
+    pub fn paired_ratio(&self, filter: &str, against: &str, n: usize) -> Interval {
+        let (y, x) = (self.by.get(&(filter, n)), self.by.get(&(against, n)));
         let (mut ys, mut xs) = (Vec::new(), Vec::new());
         if let (Some(y), Some(x)) = (y, x) {
             for (run, e) in y {
@@ -335,7 +347,15 @@ pub fn check_claims(claims: &[Claim], ns: &[usize], rows: &[ResultRow]) -> Vec<C
             }
         }
         paired_ratio(&ys, &xs)
-    };
+    }
+}
+
+/// Judge `claims` on the result `rows` over the gyro counts `ns`: each compares paired runs
+/// (two filters at one n) or independent ones (one filter at two n) with a 95% interval.
+pub fn check_claims(claims: &[Claim], ns: &[usize], rows: &[ResultRow]) -> Vec<ClaimResult> {
+    let by = RunErrors::new(rows);
+    let errors = |filter: &str, n: usize| by.errors(filter, n);
+    let paired = |filter: &str, against: &str, n: usize| by.paired_ratio(filter, against, n);
     // "72% [67, 76]", or with a sign and a decimal for a difference: "-0.2% [-0.7, +0.3]".
     let percent = |i: &Interval, sign: bool| {
         let cell = |v: f64| {

@@ -1,6 +1,7 @@
 //! The paper's results, figure by figure, from the experiment files in `experiments/paper/`:
 //! the static analyses (Figs. 2, 4, 5, 6) from `static.toml`, the learned motion model (Fig. 7)
-//! and the heading-error comparisons (Figs. 8, 9) from `fig8.toml` and `fig9.toml`; one
+//! and the heading-error comparisons (Figs. 8, 9) from `fig8.toml` and `fig9.toml`, and the
+//! sensitivity sweep of `sensitivity.toml` (the servo's stop and holding jitter); one
 //! `REPORT.md` sets every claim of the paper beside raig's value and says whether it holds.
 
 mod static_analyses;
@@ -72,6 +73,21 @@ pub fn reproduce(
             body: experiment.report_section(output, "###", &format!("{}/", output.name)),
         });
     }
+    // The headline gain's sensitivity to the servo's stop and holding jitter (no claims).
+    let sensitivity = experiments.join("sensitivity.toml");
+    if sensitivity.is_file() {
+        let dir = out_dir.join("sensitivity");
+        let experiment = Experiment::load(&sensitivity, quick, &dir)?;
+        eprintln!("Sensitivity: {} ...", experiment.file.title);
+        let output = experiment.run_sweep()?;
+        sections.push(FigureSection {
+            figure: "Sensitivity".into(),
+            caption: "What the paper does not say about its servo, swept: the 10-minute reductions of Fig. 8 as the stop at each end and the holding jitter change (`experiments/paper/sensitivity.toml`; the preset's servo draws stops of 1 to 6 s and holds perfectly still).".into(),
+            images: Vec::new(),
+            claims: Vec::new(),
+            body: output.report_section("###", "sensitivity/"),
+        });
+    }
     let wall_s = started.elapsed().as_secs_f64();
     write_report(out_dir, &sections, quick, wall_s)?;
     Ok(sections)
@@ -127,7 +143,14 @@ fn write_report(
     wall_s: f64,
 ) -> Result<(), ExperimentError> {
     let order = [
-        "Fig. 2", "Fig. 4", "Fig. 5", "Fig. 6", "Fig. 7", "Fig. 8", "Fig. 9",
+        "Fig. 2",
+        "Fig. 4",
+        "Fig. 5",
+        "Fig. 6",
+        "Fig. 7",
+        "Fig. 8",
+        "Fig. 9",
+        "Sensitivity",
     ];
     let mut sorted: Vec<&FigureSection> = sections.iter().collect();
     sorted.sort_by_key(|s| order.iter().position(|o| *o == s.figure).unwrap_or(99));

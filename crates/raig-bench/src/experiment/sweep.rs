@@ -1,0 +1,554 @@
+//! Sensitivity sweeps (`[sweep]` in an experiment file): the experiment runs once per point of
+//! one or two swept simulator quantities, each point setting its keys in every simulator source
+//! of the file, and the sweep reports each filter's reduction against the baseline with its 95%
+//! interval over paired runs, per point and n: `sweep.csv`, `sweep.json`, one figure per n and
+//! `REPORT.md`. Every point is checked when the file loads, naming the key and the point.
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::load::{Experiment, ExperimentError, invalid};
+use super::report::{markdown_table, write_error};
+use super::results::ResultRow;
+use super::schema::{DataSource, ExperimentFile, SweepAxis, SweepSpec};
+use super::stats::{Interval, RunErrors, mean_and_standard_error};
+use crate::plot::{Figure, Series, Style};
+
+/// One point of a sweep: the values of the x quantity and of the series (if any), and the
+/// simulator keys they set.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SweepPoint {
+    /// Value of the series quantity.
+    pub series: Option<f64>,
+    /// Value of the x quantity.
+    pub x: f64,
+    /// Simulator keys set at this point.
+    pub set: BTreeMap<String, toml::Value>,
+}
+
+impl SweepPoint {
+    /// `motion.dwell_min_s = 2, motion.dwell_max_s = 2`.
+    pub fn describe(&self) -> String {
+        self.set
+            .iter()
+            .map(|(k, v)| format!("{k} = {v}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+/// The points of `spec`, series-major (all x for the first series value, then the next).
+pub fn points(spec: &SweepSpec) -> Vec<SweepPoint> {
+    let series: Vec<Option<f64>> = match &spec.series {
+        Some(axis) => axis.values.iter().map(|v| Some(*v)).collect(),
+        None => vec![None],
+    };
+    let mut out = Vec::new();
+    for s in series {
+        for &x in &spec.x.values {
+            let mut set = BTreeMap::new();
+            if let (Some(axis), Some(v)) = (&spec.series, s) {
+                for key in &axis.keys {
+                    set.insert(key.clone(), toml::Value::Float(v));
+                }
+            }
+            for key in &spec.x.keys {
+                set.insert(key.clone(), toml::Value::Float(x));
+            }
+            out.push(SweepPoint { series: s, x, set });
+        }
+    }
+    out
+}
+
+/// The file of one point: no sweep, and the point's keys set in every simulator source.
+fn point_file(file: &ExperimentFile, point: &SweepPoint) -> ExperimentFile {
+    let mut f = file.clone();
+    f.sweep = None;
+    let sources = std::iter::once(&mut f.data)
+        .chain(f.learn.iter_mut().map(|l| &mut l.data))
+        .chain(f.tune.iter_mut().map(|t| &mut t.data));
+    for data in sources {
+        if let DataSource::Simulator { set, .. } = data {
+            set.extend(point.set.clone());
+        }
+    }
+    f
+}
+
+fn check_axis(path: &std::path::Path, key: &str, axis: &SweepAxis) -> Result<(), ExperimentError> {
+    if axis.keys.is_empty() {
+        return Err(invalid(
+            path,
+            format!(
+                "{key}.keys: expected at least one simulator key (e.g. \"motion.hold_jitter_deg\")"
+            ),
+        ));
+    }
+    if axis.values.is_empty() {
+        return Err(invalid(
+            path,
+            format!("{key}.values: expected at least one value"),
+        ));
+    }
+    if let Some(v) = axis.values.iter().find(|v| !v.is_finite()) {
+        return Err(invalid(
+            path,
+            format!("{key}.values: expected finite numbers, found {v}"),
+        ));
+    }
+    Ok(())
+}
+
+/// Check the `[sweep]` of a loaded experiment: simulated data, no claims, and every point's
+/// experiment valid (its keys known to the simulator, its values accepted).
+pub(super) fn validate(experiment: &Experiment, allow_large: bool) -> Result<(), ExperimentError> {
+    let Some(spec) = &experiment.file.sweep else {
+        return Ok(());
+    };
+    let path = experiment.path.as_path();
+    if !matches!(experiment.file.data, DataSource::Simulator { .. }) {
+        return Err(invalid(
+            path,
+            "sweep: a sweep sets simulator keys; [data] must have type = \"simulator\"",
+        ));
+    }
+    if !experiment.file.claims.is_empty() {
+        return Err(invalid(
+            path,
+            "sweep: a sweep reports reductions with intervals, not claims; remove the [[claims]] or the [sweep]",
+        ));
+    }
+    check_axis(path, "sweep.x", &spec.x)?;
+    if let Some(series) = &spec.series {
+        check_axis(path, "sweep.series", series)?;
+        if let Some(k) = series.keys.iter().find(|k| spec.x.keys.contains(k)) {
+            return Err(invalid(
+                path,
+                format!("sweep.series.keys: `{k}` is swept by sweep.x too"),
+            ));
+        }
+    }
+    for (i, m) in spec.marks.iter().enumerate() {
+        if !m.reduction.is_finite() {
+            return Err(invalid(
+                path,
+                format!("sweep.marks[{i}].reduction: expected a finite fraction"),
+            ));
+        }
+    }
+    for point in points(spec) {
+        Experiment::from_file(
+            point_file(&experiment.file, &point),
+            path,
+            experiment.text.clone(),
+            experiment.quick,
+            &experiment.out_dir,
+            allow_large,
+        )
+        .map_err(|e| match e {
+            ExperimentError::Invalid { path, message } => ExperimentError::Invalid {
+                path,
+                message: format!("sweep: at the point {}: {message}", point.describe()),
+            },
+            other => other,
+        })?;
+    }
+    Ok(())
+}
+
+/// One filter's result at one sweep point and n.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SweepRow {
+    /// Value of the series quantity (NaN without a series).
+    pub series_value: f64,
+    /// Value of the x quantity.
+    pub x_value: f64,
+    /// Filter label.
+    pub filter: String,
+    /// Gyros.
+    pub n: usize,
+    /// Paired runs.
+    pub runs: usize,
+    /// The filter's mean absolute heading error, deg.
+    pub mean_abs_error_deg: f64,
+    /// The baseline's on the same runs, deg.
+    pub baseline_mean_abs_error_deg: f64,
+    /// Reduction against the baseline with its 95% interval (fractions).
+    pub reduction: f64,
+    /// Lower end of the interval.
+    pub reduction_low: f64,
+    /// Upper end of the interval.
+    pub reduction_high: f64,
+}
+
+impl SweepRow {
+    /// The columns of `sweep.csv`, in the order of [`SweepRow::cells`].
+    pub const COLUMNS: [&'static str; 10] = [
+        "series_value",
+        "x_value",
+        "filter",
+        "n",
+        "runs",
+        "mean_abs_error_deg",
+        "baseline_mean_abs_error_deg",
+        "reduction",
+        "reduction_low",
+        "reduction_high",
+    ];
+
+    fn cells(&self) -> Vec<String> {
+        let num = |v: f64| {
+            if v.is_nan() {
+                String::new()
+            } else {
+                v.to_string()
+            }
+        };
+        vec![
+            num(self.series_value),
+            num(self.x_value),
+            self.filter.clone(),
+            self.n.to_string(),
+            self.runs.to_string(),
+            num(self.mean_abs_error_deg),
+            num(self.baseline_mean_abs_error_deg),
+            num(self.reduction),
+            num(self.reduction_low),
+            num(self.reduction_high),
+        ]
+    }
+}
+
+/// The rows of one point: every filter but the baseline, at every n, against the baseline.
+pub fn sweep_rows(
+    rows: &[ResultRow],
+    labels: &[String],
+    baseline: &str,
+    ns: &[usize],
+    point: &SweepPoint,
+) -> Vec<SweepRow> {
+    let by = RunErrors::new(rows);
+    let mut out = Vec::new();
+    for label in labels.iter().filter(|l| l.as_str() != baseline) {
+        for &n in ns {
+            let reduction: Interval = by.paired_ratio(label, baseline, n).affine(1.0, -1.0);
+            out.push(SweepRow {
+                series_value: point.series.unwrap_or(f64::NAN),
+                x_value: point.x,
+                filter: label.clone(),
+                n,
+                runs: reduction.runs,
+                mean_abs_error_deg: mean_and_standard_error(&by.errors(label, n)).0,
+                baseline_mean_abs_error_deg: mean_and_standard_error(&by.errors(baseline, n)).0,
+                reduction: reduction.estimate,
+                reduction_low: reduction.low,
+                reduction_high: reduction.high,
+            });
+        }
+    }
+    out
+}
+
+/// What a sweep produced.
+#[derive(Clone, Debug, Serialize)]
+pub struct SweepOutput {
+    /// The experiment's name.
+    pub name: String,
+    /// Its title.
+    pub title: String,
+    /// The sweep as written in the file.
+    pub spec: SweepSpec,
+    /// The baseline's label.
+    pub baseline: String,
+    /// The rows, point by point.
+    pub rows: Vec<SweepRow>,
+    /// Figures written (file names in the output folder), one per n.
+    pub figures: Vec<String>,
+    /// Runs per point and n.
+    pub runs: usize,
+    /// Wall time, s (not written to the files).
+    #[serde(skip)]
+    pub wall_s: f64,
+}
+
+impl SweepOutput {
+    /// The report's section: what is swept, the table of reductions, the figures.
+    pub fn report_section(&self, heading: &str, image_prefix: &str) -> String {
+        let spec = &self.spec;
+        let mut md = format!(
+            "{heading} {}\n\n",
+            if self.title.is_empty() {
+                &self.name
+            } else {
+                &self.title
+            }
+        );
+        md.push_str(&format!(
+            "Reduction of the mean absolute heading error against `{}` (`1 - mean / baseline mean`) with its 95% interval over {} paired runs per point and n. x: {} (`{}`)",
+            self.baseline,
+            self.runs,
+            spec.x.label,
+            spec.x.keys.join("`, `")
+        ));
+        if let Some(s) = &spec.series {
+            md.push_str(&format!(
+                "; series: {} (`{}`)",
+                s.label,
+                s.keys.join("`, `")
+            ));
+        }
+        md.push_str(".\n\n");
+        let filters: Vec<&str> = {
+            let mut seen = Vec::new();
+            for r in &self.rows {
+                if !seen.contains(&r.filter.as_str()) {
+                    seen.push(r.filter.as_str());
+                }
+            }
+            seen
+        };
+        let ns: Vec<usize> = {
+            let mut seen = Vec::new();
+            for r in &self.rows {
+                if !seen.contains(&r.n) {
+                    seen.push(r.n);
+                }
+            }
+            seen
+        };
+        let mut header = Vec::new();
+        if let Some(s) = &spec.series {
+            header.push(s.label.clone());
+        }
+        header.push(spec.x.label.clone());
+        for &n in &ns {
+            header.push(format!("`{}` n={n} (deg)", self.baseline));
+            for f in &filters {
+                header.push(format!("`{f}` n={n}"));
+            }
+        }
+        let mut table = Vec::new();
+        for point in points(spec) {
+            let at = |f: &str, n: usize| {
+                self.rows.iter().find(|r| {
+                    r.filter == f
+                        && r.n == n
+                        && r.x_value == point.x
+                        && (point.series.is_none() || Some(r.series_value) == point.series)
+                })
+            };
+            let mut cells = Vec::new();
+            if let Some(s) = point.series {
+                cells.push(format!("{s}"));
+            }
+            cells.push(format!("{}", point.x));
+            for &n in &ns {
+                cells.push(
+                    filters
+                        .first()
+                        .and_then(|f| at(f, n))
+                        .map_or(String::new(), |r| {
+                            format!("{:.3}", r.baseline_mean_abs_error_deg)
+                        }),
+                );
+                for f in &filters {
+                    cells.push(at(f, n).map_or(String::new(), |r| {
+                        format!(
+                            "{:.0}% [{:.0}, {:.0}]",
+                            100.0 * r.reduction,
+                            100.0 * r.reduction_low,
+                            100.0 * r.reduction_high
+                        )
+                    }));
+                }
+            }
+            table.push(cells);
+        }
+        md.push_str(&markdown_table(&header, &table));
+        md.push('\n');
+        if !spec.marks.is_empty() {
+            let marks: Vec<String> = spec
+                .marks
+                .iter()
+                .map(|m| format!("{} ({:.0}%)", m.label, 100.0 * m.reduction))
+                .collect();
+            md.push_str(&format!("Marked in the figures: {}.\n\n", marks.join("; ")));
+        }
+        for f in &self.figures {
+            md.push_str(&format!("![{f}]({image_prefix}{f})\n\n"));
+        }
+        md
+    }
+}
+
+impl Experiment {
+    /// The points of this experiment's sweep (none without one).
+    pub fn sweep_points(&self) -> Vec<SweepPoint> {
+        self.file.sweep.as_ref().map(points).unwrap_or_default()
+    }
+
+    /// Run every point of the `[sweep]` (each into `points/NN/` of the output folder, as a
+    /// whole experiment) and write `sweep.csv`, `sweep.json`, a figure per n and `REPORT.md`.
+    pub fn run_sweep(&self) -> Result<SweepOutput, ExperimentError> {
+        let started = Instant::now();
+        let Some(spec) = &self.file.sweep else {
+            return Err(self.error("sweep: the file has no [sweep]"));
+        };
+        let labels = self.labels();
+        let baseline = self.baseline();
+        let ns = &self.file.protocol.n;
+        let points = points(spec);
+        let mut rows = Vec::new();
+        for (i, point) in points.iter().enumerate() {
+            eprintln!(
+                "{}: sweep point {}/{}: {}",
+                self.file.name,
+                i + 1,
+                points.len(),
+                point.describe()
+            );
+            let experiment = Experiment::from_file(
+                point_file(&self.file, point),
+                &self.path,
+                self.text.clone(),
+                self.quick,
+                &self.out_dir.join("points").join(format!("{i:02}")),
+                true, // checked against the caps when the file loaded
+            )?;
+            let (_, results) = experiment.run_with_rows()?;
+            rows.extend(sweep_rows(&results, &labels, &baseline, ns, point));
+        }
+        let records: Vec<Vec<String>> = rows.iter().map(SweepRow::cells).collect();
+        self.write_file(
+            "sweep.csv",
+            &raig_io::table_csv_bytes(&SweepRow::COLUMNS, &records),
+        )?;
+        let mut output = SweepOutput {
+            name: self.file.name.clone(),
+            title: self.file.title.clone(),
+            spec: spec.clone(),
+            baseline,
+            rows,
+            figures: Vec::new(),
+            runs: self.file.protocol.runs,
+            wall_s: 0.0,
+        };
+        for &n in ns {
+            output.figures.push(self.write_sweep_figure(&output, n)?);
+        }
+        let json = serde_json::to_string_pretty(&output).map_err(|e| self.error(e.to_string()))?;
+        self.write_file("sweep.json", json.as_bytes())?;
+        let mut md = output.report_section("#", "");
+        md.push_str(&format!(
+            "raig {}.\n\n## Config\n\n```toml\n{}\n```\n",
+            env!("CARGO_PKG_VERSION"),
+            self.text.trim_end()
+        ));
+        self.write_file("REPORT.md", md.as_bytes())?;
+        output.wall_s = started.elapsed().as_secs_f64();
+        Ok(output)
+    }
+
+    /// The reductions against x at one n: a line per (filter, series value) with its interval
+    /// as a vertical bar, and the marks as dashed lines.
+    fn write_sweep_figure(
+        &self,
+        output: &SweepOutput,
+        n: usize,
+    ) -> Result<String, ExperimentError> {
+        let spec = &output.spec;
+        let filters: Vec<String> = self
+            .labels()
+            .into_iter()
+            .filter(|l| *l != output.baseline)
+            .collect();
+        let series_values: Vec<Option<f64>> = match &spec.series {
+            Some(s) => s.values.iter().map(|v| Some(*v)).collect(),
+            None => vec![None],
+        };
+        let styles = [
+            Style::LineMarkers,
+            Style::Line,
+            Style::Dashed,
+            Style::Markers,
+        ];
+        let mut series = Vec::new();
+        for (fi, f) in filters.iter().enumerate() {
+            for (si, s) in series_values.iter().enumerate() {
+                let rows: Vec<&SweepRow> = output
+                    .rows
+                    .iter()
+                    .filter(|r| r.filter == *f && r.n == n && s.is_none_or(|v| r.series_value == v))
+                    .collect();
+                let label = match (s, &spec.series) {
+                    (Some(v), Some(axis)) => format!("{f}, {} = {v}", axis.label),
+                    _ => f.clone(),
+                };
+                series.push(Series {
+                    label,
+                    points: rows
+                        .iter()
+                        .map(|r| (r.x_value, 100.0 * r.reduction))
+                        .collect(),
+                    style: styles[si % styles.len()],
+                    color: Some(fi),
+                });
+                for r in rows {
+                    series.push(Series {
+                        label: String::new(),
+                        points: vec![
+                            (r.x_value, 100.0 * r.reduction_low),
+                            (r.x_value, 100.0 * r.reduction_high),
+                        ],
+                        style: Style::Line,
+                        color: Some(fi),
+                    });
+                }
+            }
+        }
+        let (x0, x1) = spec
+            .x
+            .values
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(*v), b.max(*v))
+            });
+        for m in &spec.marks {
+            series.push(Series {
+                label: m.label.clone(),
+                points: vec![(x0, 100.0 * m.reduction), (x1, 100.0 * m.reduction)],
+                style: Style::Dashed,
+                color: None,
+            });
+        }
+        let p = &self.file.protocol;
+        let figure = Figure {
+            title: format!(
+                "{} (n = {n})",
+                if self.file.title.is_empty() {
+                    &self.file.name
+                } else {
+                    &self.file.title
+                }
+            ),
+            x_label: spec.x.label.clone(),
+            y_label: format!(
+                "reduction vs {} after {}, % (95% interval, {} runs)",
+                output.baseline, p.period, p.runs
+            ),
+            log_x: false,
+            log_y: false,
+            series,
+            marks: Vec::new(),
+        };
+        let name = format!("{}-n{n}.png", self.file.name);
+        let path = self.out_dir.join(&name);
+        figure
+            .save_png(&path, 1000, 650)
+            .map_err(|e| write_error(&path, e))?;
+        Ok(name)
+    }
+}
