@@ -62,12 +62,36 @@ pub enum LearnedMotionError {
 
 impl LearnedMotion {
     /// Train from a truth-rate series (deg/s, one value per frame) on `grid`, with coarse bins
-    /// of `bin_dps` spanning the observed rates and a Gaussian kernel of `kernel_sigma_dps`.
+    /// of `bin_dps` spanning the observed rates and a Gaussian kernel of `kernel_sigma_dps`,
+    /// with the exact-zero component (see [`Self::train_with`]).
     pub fn train(
         truth_rate_dps: &[f64],
         grid: RateGrid,
         bin_dps: f64,
         kernel_sigma_dps: f64,
+        trained_from: &str,
+    ) -> Result<Self, LearnedMotionError> {
+        Self::train_with(
+            truth_rate_dps,
+            grid,
+            bin_dps,
+            kernel_sigma_dps,
+            true,
+            trained_from,
+        )
+    }
+
+    /// [`Self::train`], choosing whether transitions to an exactly zero rate get their own
+    /// component at state resolution (`exact_zero`, raig's model) or go into the histogram like
+    /// every other sample (`false`: only the kernel-regularised histogram, the model as the
+    /// paper describes it; `to_zero` and `stay_zero` then hold the histogram's own density at
+    /// the zero state, so that state is like its neighbours).
+    pub fn train_with(
+        truth_rate_dps: &[f64],
+        grid: RateGrid,
+        bin_dps: f64,
+        kernel_sigma_dps: f64,
+        exact_zero: bool,
         trained_from: &str,
     ) -> Result<Self, LearnedMotionError> {
         require_positive("bin_dps", bin_dps, "deg/s")?;
@@ -82,7 +106,11 @@ impl LearnedMotion {
             .fold(f64::NEG_INFINITY, f64::max);
         // A margin of three kernel widths and one bin on each side.
         let margin = 3.0 * kernel_sigma_dps + bin_dps;
-        let min_dps = ((lo - margin) / bin_dps).floor() * bin_dps;
+        // Bin edges on multiples of the bin (raig's model: zero has its own component), or,
+        // without it, offset by half a bin so that zero sits at the centre of its bin: on an
+        // edge, the still platform's samples would all fall on one side and skew the prior.
+        let offset = if exact_zero { 0.0 } else { 0.5 };
+        let min_dps = (((lo - margin) / bin_dps).floor() - offset) * bin_dps;
         let bins_f = (((hi + margin) - min_dps) / bin_dps).ceil();
         // Caps before work: two bins x bins tables of f64 (the counts and the probabilities).
         raig_core::budget::check(
@@ -105,12 +133,12 @@ impl LearnedMotion {
             let (a, b) = (w[0], w[1]);
             let row = bin_of(a);
             from_count[row] += 1.0;
-            if b == 0.0 {
+            if exact_zero && b == 0.0 {
                 to_zero_count[row] += 1.0;
             } else {
                 counts[row * bins + bin_of(b)] += 1.0;
             }
-            if a == 0.0 {
+            if exact_zero && a == 0.0 {
                 zero_from += 1.0;
                 if b == 0.0 {
                     zero_zero += 1.0;
@@ -161,11 +189,21 @@ impl LearnedMotion {
                 density[r * bins + c] = (row[c] + floor) / total / bin_dps;
             }
         }
-        let stay_zero = if zero_from > 0.0 {
+        let mut stay_zero = if zero_from > 0.0 {
             (zero_zero / zero_from).min(1.0 - 1e-9)
         } else {
             0.0
         };
+        // Without the exact-zero component the zero state is one fine state of its coarse bin:
+        // it gets the histogram's density there, like its neighbours (no peak).
+        if !exact_zero && (min_dps..min_dps + bins as f64 * bin_dps).contains(&0.0) {
+            let z = bin_of(0.0);
+            let step = grid.step_dps();
+            for (r, p) in to_zero.iter_mut().enumerate() {
+                *p = density[r * bins + z] * step;
+            }
+            stay_zero = density[z * bins + z] * step;
+        }
         Ok(Self {
             grid: grid.into(),
             min_dps,
@@ -654,7 +692,16 @@ mod tests {
     #[test]
     fn fast_propagation_equals_the_direct_sum_and_rows_are_normalised() {
         let grid = RateGrid::default();
-        let model = LearnedMotion::train(&servo_like_truth(), grid, 1.0, 2.0, "test").unwrap();
+        // raig's model and the paper's (no exact-zero component).
+        for exact_zero in [true, false] {
+            let model =
+                LearnedMotion::train_with(&servo_like_truth(), grid, 1.0, 2.0, exact_zero, "test")
+                    .unwrap();
+            check_forward(&model, grid);
+        }
+    }
+
+    fn check_forward(model: &LearnedMotion, grid: RateGrid) {
         // Windows holding the zero state, straddling coarse-bin edges (a wide one spans three
         // bins), and reaching past the trained range.
         for (from_dps, to_dps, len) in [
@@ -690,7 +737,16 @@ mod tests {
     #[test]
     fn fast_backward_and_max_forms_equal_the_direct_ones() {
         let grid = RateGrid::default();
-        let model = LearnedMotion::train(&servo_like_truth(), grid, 1.0, 2.0, "test").unwrap();
+        // raig's model and the paper's (no exact-zero component).
+        for exact_zero in [true, false] {
+            let model =
+                LearnedMotion::train_with(&servo_like_truth(), grid, 1.0, 2.0, exact_zero, "test")
+                    .unwrap();
+            check_backward_and_max(&model, grid);
+        }
+    }
+
+    fn check_backward_and_max(model: &LearnedMotion, grid: RateGrid) {
         for (from_dps, to_dps, len) in [
             (0.1, 0.05, 128),
             (-0.2, 0.3, 128),
@@ -751,6 +807,40 @@ mod tests {
         let zero = grid.zero_index().unwrap();
         assert!(model.probability(&grid, zero, zero) > 0.9);
         assert!(model.probability(&grid, zero, zero + 1) < 1e-3);
+    }
+
+    /// The paper's model (no exact-zero component): rows still sum to 1, and staying still
+    /// costs the spread of the zero bin, so a step to the next state is nearly as likely.
+    #[test]
+    fn without_the_exact_zero_component_zero_is_one_bin_among_others() {
+        let grid = RateGrid::default();
+        let model =
+            LearnedMotion::train_with(&servo_like_truth(), grid, 1.0, 2.0, false, "test").unwrap();
+        let zero = grid.zero_index().unwrap();
+        // A row falls short of 1 by p (1 - p), p its probability of the zero state: that state
+        // takes its share of the histogram, which the moving part (scaled by 1 - p) also
+        // leaves out. The filter normalises every step; the shortfall is below 1e-3.
+        for f in [zero, grid.nearest_index(15.0).unwrap()] {
+            let total: f64 = (0..grid.len())
+                .map(|t| model.probability(&grid, f, t))
+                .sum();
+            let p = model.probability(&grid, f, zero);
+            assert!(
+                (total - (1.0 - p * (1.0 - p))).abs() < 1e-6 && p < 1e-3,
+                "row {f}: {total}, p {p}"
+            );
+        }
+        // No peak: the zero state is as likely as its neighbour, to a part in a thousand.
+        let (stay, step) = (
+            model.probability(&grid, zero, zero),
+            model.probability(&grid, zero, zero + 1),
+        );
+        assert!(
+            stay < 1e-2 && (stay / step - 1.0).abs() < 1e-3,
+            "stay {stay}, step {step}"
+        );
+        let with = LearnedMotion::train(&servo_like_truth(), grid, 1.0, 2.0, "test").unwrap();
+        assert!(with.probability(&grid, zero, zero) > 100.0 * stay);
     }
 
     #[test]

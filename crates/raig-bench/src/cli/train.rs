@@ -22,6 +22,11 @@ pub struct TrainArgs {
     /// Standard deviation of the regularising Gaussian kernel, deg/s.
     #[arg(long, default_value_t = 2.0, value_name = "DPS")]
     kernel: f64,
+    /// No exact-zero component: transitions to an exactly zero rate go into the histogram like
+    /// every other sample (the model as the paper describes it: a histogram regularised with a
+    /// Gaussian kernel, nothing else).
+    #[arg(long)]
+    no_exact_zero: bool,
     /// The trained model (JSON).
     #[arg(short, long, value_name = "motion.json")]
     output: PathBuf,
@@ -40,11 +45,12 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     let truth = recording
         .truth_rate_dps()
         .context("the recording has no truth rate")?;
-    let model = LearnedMotion::train(
+    let model = LearnedMotion::train_with(
         truth,
         RateGrid::default(),
         args.bin,
         args.kernel,
+        !args.no_exact_zero,
         &args.columns.input.display().to_string(),
     )?;
     ensure_output(&args.columns.input, &args.output)?;
