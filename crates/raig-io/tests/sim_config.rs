@@ -130,7 +130,7 @@ fn servo_with(edit: impl Fn(&mut raig_io::sim::ServoConfig)) -> SimConfig {
 /// at `heading_resolution_deg`; the gyros see the same motion whatever the feedback.
 #[test]
 fn the_truth_heading_is_the_servos_feedback_at_its_rate_and_resolution() {
-    let exact = simulate(servo_with(|_| {})).unwrap();
+    let exact = simulate(servo_with(|s| s.heading_resolution_deg = 0.0)).unwrap();
     let fed = simulate(servo_with(|s| {
         s.feedback_rate_hz = 10.0;
         s.heading_resolution_deg = 0.088;
@@ -141,6 +141,20 @@ fn the_truth_heading_is_the_servos_feedback_at_its_rate_and_resolution() {
         fed.truth_heading_deg().unwrap(),
     );
     assert_eq!(exact.rates_dps(), fed.rates_dps());
+    // The exact truth replayed for diagnosis is the heading of the feedback-free run.
+    assert_eq!(
+        raig_io::sim::exact_heading_deg(&servo_with(|s| {
+            s.heading_resolution_deg = 0.0;
+            s.feedback_rate_hz = 10.0;
+        }))
+        .as_deref(),
+        Some(exact.truth_heading_deg().unwrap())
+    );
+    assert!(
+        raig_io::sim::exact_heading_deg(&servo_with(|s| s.heading_resolution_deg = 0.0)).is_none()
+    );
+    // The preset logs the 12-bit Dynamixel's position, so it has an exact truth beside.
+    assert!(raig_io::sim::exact_heading_deg(&servo_with(|_| {})).is_some());
     let mut moving = 0;
     for k in 0..e.len() {
         // Frame k is at k / 100 s; the latest reading is the one at floor(k / 10) / 10 s.

@@ -29,7 +29,14 @@ struct Prepared {
     files: Vec<String>,
     recording: Recording,
     tuned: TunedConfigs,
+    /// The exact heading per frame when the logged truth is a servo's feedback (simulated
+    /// data only): each row's `exact_truth_error_deg` diagnostic.
+    exact_heading_deg: Option<Vec<f64>>,
 }
+
+/// The diagnostic of a run measured against the servo's feedback: its error against the exact
+/// heading change instead, deg (`diag_exact_truth_error_deg` in `results.csv`).
+pub const EXACT_ERROR: &str = "exact_truth_error_deg";
 
 /// The tuned filter configs, in `[[tune]]` order.
 type TunedConfigs = Vec<Box<dyn FilterConfig>>;
@@ -162,11 +169,18 @@ impl Experiment {
         if recording.truth_heading_deg().is_none() {
             return Err(self.error("data: the recording has no truth heading"));
         }
+        let exact_heading_deg = self
+            .file
+            .data
+            .sim_config(&self.base_dir())
+            .map_err(|m| self.error(m))?
+            .and_then(|sim| raig_io::sim::exact_heading_deg(&sim));
         Ok(Prepared {
             figures,
             files: learned,
             recording,
             tuned,
+            exact_heading_deg,
         })
     }
 
@@ -219,7 +233,18 @@ impl Experiment {
                 let rows: Vec<ResultRow> = labels
                     .iter()
                     .zip(&group)
-                    .map(|(label, r)| ResultRow::new(label, r, time_s[r.start_frame]))
+                    .map(|(label, r)| {
+                        let mut row = ResultRow::new(label, r, time_s[r.start_frame]);
+                        if let Some(exact) = &prepared.exact_heading_deg {
+                            let change =
+                                exact[r.start_frame + frames.period - 1] - exact[r.start_frame];
+                            row.diagnostics.insert(
+                                EXACT_ERROR.to_string(),
+                                (r.heading_change_deg - change).abs(),
+                            );
+                        }
+                        row
+                    })
                     .collect();
                 let records: Vec<Vec<String>> = rows.iter().map(ResultRow::fixed_fields).collect();
                 let mut w = partial.lock().expect("not poisoned");

@@ -276,6 +276,14 @@ impl SimConfig {
             "paper-static" => Ok(base),
             "paper-servo" => Ok(Self {
                 duration: Seconds(2.0 * 3600.0),
+                // The paper's Section IV-D: back and forth over 180 deg, a target speed drawn
+                // uniformly, constant acceleration, the fastest deceleration at the goal. Its
+                // speed range, acceleration, stop and holding behaviour are not given: the
+                // 10..90 deg/s range, 30 deg/s^2, 1000 deg/s^2, the stop of 1..6 s and the
+                // perfectly still hold (no jitter, no settling) are raig's choices; the stop's
+                // and the hold's consequence `experiments/paper/sensitivity.toml` shows. The truth is
+                // the servo's feedback, as the paper logged it: a Dynamixel's 12-bit position
+                // (360/4096 deg); its read rate is not given (every logged frame here).
                 motion: MotionConfig::Servo(ServoConfig {
                     amplitude_deg: 180.0,
                     min_speed_dps: 10.0,
@@ -285,7 +293,7 @@ impl SimConfig {
                     dwell_min_s: 1.0,
                     dwell_max_s: 6.0,
                     initial_dwell_s: 60.0,
-                    heading_resolution_deg: 0.0,
+                    heading_resolution_deg: 360.0 / 4096.0,
                     feedback_rate_hz: 0.0,
                     settle_amplitude_deg: 0.0,
                     settle_freq_hz: default_settle_freq_hz(),

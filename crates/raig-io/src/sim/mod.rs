@@ -497,6 +497,26 @@ impl Simulator {
     }
 }
 
+/// The exact heading of `config`'s motion at every logged frame, deg, when the logged truth
+/// is not it (a servo whose position feedback has a resolution or a rate of its own); `None`
+/// when the logged truth heading is exact. The motion alone is replayed (same seed, same
+/// moves), not the gyros: for diagnosing errors measured against the feedback.
+pub fn exact_heading_deg(config: &SimConfig) -> Option<Vec<f64>> {
+    let MotionConfig::Servo(servo) = &config.motion else {
+        return None;
+    };
+    if servo.heading_resolution_deg == 0.0 && servo.feedback_rate_hz == 0.0 {
+        return None;
+    }
+    let mut motion = Motion::new(&config.motion, stream_seed(config.seed, STREAM_MOTION));
+    let dt_log = 1.0 / config.log_rate_hz;
+    Some(
+        (0..config.frames())
+            .map(|frame| motion.heading_deg(frame as f64 * dt_log))
+            .collect(),
+    )
+}
+
 /// Simulate `config` into a recording.
 pub fn simulate(config: SimConfig) -> Result<Recording, SimError> {
     Ok(Simulator::new(config)?.into_recording()?)
