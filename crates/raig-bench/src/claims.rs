@@ -1,7 +1,9 @@
 //! Declarative claims on an analysis's named quantities: the `[[claims]]` of
 //! `experiments/paper/static.toml` (Figs. 2, 4, 5, 6). Each names its figure, says what the
 //! paper says, and checks one or more quantities against bounds or a relative target; its
-//! texts are templates (`{name}`, `{name:.3}`, `{name:+.3}`) filled from the quantities.
+//! texts are templates (`{name}`, `{name:.3}`, `{name:+.3}`) filled from the quantities. A
+//! quantity with a 95% interval is judged on it: the claim holds when every interval lies
+//! inside what is accepted, fails when one lies outside, and is inconclusive otherwise.
 
 use std::collections::BTreeMap;
 
@@ -11,6 +13,11 @@ use crate::experiment::{ClaimResult, Verdict};
 
 /// An analysis's named results (what claims and templates refer to).
 pub type Quantities = BTreeMap<&'static str, f64>;
+
+/// The 95% intervals of some of those quantities, `(low, high)`: a check on a quantity with an
+/// interval is judged on it (holds inside the accepted range, fails outside, inconclusive
+/// across an end), on the point value otherwise.
+pub type Intervals = BTreeMap<&'static str, (f64, f64)>;
 
 /// One claim of a static analysis, as written in the file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -106,6 +113,53 @@ impl Check {
         Ok(())
     }
 
+    /// The accepted range `[low, high]` of the quantity (infinite where unbounded; `above` and
+    /// `below` as closed ends, their strictness kept by [`Check::holds`]).
+    fn accepted(&self) -> (f64, f64) {
+        let mut low = f64::NEG_INFINITY;
+        let mut high = f64::INFINITY;
+        for v in [self.min, self.above].into_iter().flatten() {
+            low = low.max(v);
+        }
+        for v in [self.max, self.below].into_iter().flatten() {
+            high = high.min(v);
+        }
+        if let (Some(t), Some(tol)) = (self.target, self.tolerance) {
+            let (a, b) = (t * (1.0 - tol), t * (1.0 + tol));
+            low = low.max(a.min(b));
+            high = high.min(a.max(b));
+        }
+        (low, high)
+    }
+
+    /// The verdict on `value`, or on its 95% interval when it has one.
+    fn verdict(&self, value: f64, interval: Option<(f64, f64)>) -> Verdict {
+        match interval {
+            None => {
+                if self.holds(value) {
+                    Verdict::Holds
+                } else {
+                    Verdict::Fails
+                }
+            }
+            Some((lo, hi)) if !(lo.is_finite() && hi.is_finite()) => Verdict::Inconclusive,
+            Some((lo, hi)) => {
+                let (a, b) = self.accepted();
+                if self.holds(lo) && self.holds(hi) {
+                    Verdict::Holds
+                } else if hi < a
+                    || lo > b
+                    || (self.above.is_some() && hi <= a)
+                    || (self.below.is_some() && lo >= b)
+                {
+                    Verdict::Fails
+                } else {
+                    Verdict::Inconclusive
+                }
+            }
+        }
+    }
+
     fn holds(&self, value: f64) -> bool {
         value.is_finite()
             && self.min.is_none_or(|m| value >= m)
@@ -191,26 +245,53 @@ impl QuantityClaim {
         Ok(())
     }
 
-    /// Judge the claim on its figure's quantities.
-    pub fn judge(&self, quantities: &Quantities) -> ClaimResult {
+    /// Judge the claim on its figure's quantities, each check on its quantity's 95% interval
+    /// where `intervals` has one (the raig text then names the intervals).
+    pub fn judge(&self, quantities: &Quantities, intervals: &Intervals) -> ClaimResult {
         let text = |t: &str| fill(t, quantities).unwrap_or_else(|e| e);
+        let verdict =
+            Verdict::all(
+                self.checks
+                    .iter()
+                    .map(|c| match quantities.get(c.quantity.as_str()) {
+                        Some(v) => c.verdict(*v, intervals.get(c.quantity.as_str()).copied()),
+                        None => Verdict::Fails,
+                    }),
+            );
+        let mut raig = text(&self.raig);
+        let mut named = Vec::new();
+        for c in &self.checks {
+            if let Some((lo, hi)) = intervals.get(c.quantity.as_str())
+                && !named.iter().any(|(q, _)| *q == c.quantity.as_str())
+            {
+                named.push((c.quantity.as_str(), format!("[{}, {}]", sig(*lo), sig(*hi))));
+            }
+        }
+        match named.as_slice() {
+            [] => {}
+            [(_, i)] => raig.push_str(&format!(" (95% {i})")),
+            many => {
+                let parts: Vec<String> = many.iter().map(|(q, i)| format!("{q} {i}")).collect();
+                raig.push_str(&format!(" (95%: {})", parts.join(", ")));
+            }
+        }
         ClaimResult {
             claim: text(&self.claim),
             paper: self.paper.clone(),
-            raig: text(&self.raig),
-            // A static analysis gives values, not runs: a claim holds or fails.
-            verdict: if self.checks.iter().all(|c| {
-                quantities
-                    .get(c.quantity.as_str())
-                    .is_some_and(|v| c.holds(*v))
-            }) {
-                Verdict::Holds
-            } else {
-                Verdict::Fails
-            },
+            raig,
+            verdict,
             runs_to_decide: None,
         }
     }
+}
+
+/// Three significant digits, signed like the value: interval ends in claim texts.
+fn sig(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let digits = (2 - v.abs().log10().floor() as i32).max(0) as usize;
+    format!("{v:.digits$}")
 }
 
 #[cfg(test)]
@@ -238,7 +319,7 @@ mod tests {
                 ..Check::default()
             }],
         };
-        assert!(claim.judge(&q).holds());
+        assert!(claim.judge(&q, &Intervals::new()).holds());
         let strict = QuantityClaim {
             checks: vec![Check {
                 quantity: "a".into(),
@@ -247,7 +328,31 @@ mod tests {
             }],
             ..claim.clone()
         };
-        assert!(!strict.judge(&q).holds());
+        assert!(!strict.judge(&q, &Intervals::new()).holds());
+        // On an interval: inside the range holds, across an end is inconclusive, outside fails.
+        let verdict =
+            |lo: f64, hi: f64| claim.judge(&q, &Intervals::from([("a", (lo, hi))])).verdict;
+        assert_eq!(verdict(0.24, 0.26), Verdict::Holds);
+        assert_eq!(verdict(0.25, 0.27), Verdict::Inconclusive);
+        assert_eq!(verdict(0.27, 0.28), Verdict::Fails);
+        assert_eq!(verdict(f64::NAN, 0.26), Verdict::Inconclusive);
+        let text = claim
+            .judge(&q, &Intervals::from([("a", (0.24, 0.26))]))
+            .raig;
+        assert_eq!(text, "0.256 (95% [0.240, 0.260])");
+        let above = QuantityClaim {
+            checks: vec![Check {
+                quantity: "a".into(),
+                above: Some(0.0),
+                ..Check::default()
+            }],
+            ..claim.clone()
+        };
+        let judge_above =
+            |lo: f64, hi: f64| above.judge(&q, &Intervals::from([("a", (lo, hi))])).verdict;
+        assert_eq!(judge_above(0.1, 0.3), Verdict::Holds);
+        assert_eq!(judge_above(0.0, 0.3), Verdict::Inconclusive);
+        assert_eq!(judge_above(-0.2, 0.0), Verdict::Fails);
         let figures: &[(&str, &[&'static str])] = &[("Fig. 5", &["a", "n"])];
         assert!(claim.validate("claims[0]", figures).is_ok());
         let bad = QuantityClaim {

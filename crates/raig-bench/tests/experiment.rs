@@ -206,6 +206,27 @@ fn quick_overrides_apply() {
     assert_eq!(e.file.protocol.period.as_secs(), 60.0);
     let e = Experiment::load(&file, false, &d.join("out")).unwrap();
     assert_eq!(e.file.protocol.runs, 6);
+    // A sweep's values too; a file without a sweep refuses them, naming the key.
+    let text = format!(
+        "{SWEEP}
+[quick]
+sweep_x = [1.0]
+sweep_series = [0.0]
+"
+    );
+    let file = write(&d, "sq.toml", &text);
+    let e = Experiment::load(&file, true, &d.join("out")).unwrap();
+    assert_eq!(e.sweep_points().len(), 1);
+    assert_eq!(e.sweep_points()[0].x, 1.0);
+    let text = format!(
+        "{SMALL}
+[quick]
+sweep_x = [1.0]
+"
+    );
+    let file = write(&d, "nq.toml", &text);
+    let err = Experiment::load(&file, true, &d.join("out")).unwrap_err();
+    assert!(err.to_string().contains("quick.sweep_x"), "{err}");
 }
 
 /// A 4-gyro recording at 128 Hz (exact binary time steps): `still_s` still (truth rate exactly
@@ -521,6 +542,13 @@ fn the_static_claims_are_data_and_are_validated_on_load() {
                 "raig = \"slope {slope}\"",
             ),
             "claims[0].raig",
+        ),
+        (
+            text.replace(
+                "scaling_draws = 8",
+                "scaling_draws = 8\nbootstrap_draws = 5",
+            ),
+            "bootstrap_draws: expected at least 20",
         ),
     ] {
         assert_ne!(bad, text, "{needle}: the replacement did not apply");

@@ -147,6 +147,21 @@ impl Experiment {
             if let Some(n) = q.n {
                 file.protocol.n = n;
             }
+            for (key, values) in [("sweep_x", &q.sweep_x), ("sweep_series", &q.sweep_series)] {
+                let Some(values) = values else { continue };
+                let axis = match (&mut file.sweep, key) {
+                    (Some(sweep), "sweep_x") => Some(&mut sweep.x),
+                    (Some(sweep), _) => sweep.series.as_mut(),
+                    (None, _) => None,
+                };
+                let Some(axis) = axis else {
+                    return Err(invalid(
+                        path,
+                        format!("quick.{key}: the file has no [sweep] with that axis"),
+                    ));
+                };
+                axis.values = values.clone();
+            }
             if let Some(d) = q.learn_duration {
                 let sources = file.learn.iter_mut().map(|l| &mut l.data);
                 for data in sources.chain(file.tune.iter_mut().map(|t| &mut t.data)) {

@@ -334,6 +334,12 @@ pub struct QuickSpec {
     /// Training-data length of every `[[learn]]` and `[[tune]]`.
     #[serde(default)]
     pub learn_duration: Option<Seconds>,
+    /// The `[sweep]`'s x values.
+    #[serde(default)]
+    pub sweep_x: Option<Vec<f64>>,
+    /// The `[sweep]`'s series values.
+    #[serde(default)]
+    pub sweep_series: Option<Vec<f64>>,
 }
 
 /// An experiment file.

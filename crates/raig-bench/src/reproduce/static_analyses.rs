@@ -1,6 +1,13 @@
 //! The static-testbed analyses of the paper (Figs. 2, 4, 5, 6) from `static.toml`: the file's
 //! schema, one typed read-off per figure (`fig5` is shared with the tests), the figures, and
-//! the `[[claims]]` judged on each figure's named quantities.
+//! the `[[claims]]` judged on each figure's named quantities with their 95% intervals.
+//!
+//! The intervals: Figs. 2, 4 and 5 resample the gyros with replacement (`bootstrap_draws`
+//! draws, seeded; percentile intervals), since their quantities are statistics over gyros.
+//! Fig. 6 averages gyros, which a resample with repeats would distort, so its ratios to the
+//! 1/sqrt(n) line take the spread over its random subsets (the line's n = 1 draws, and the
+//! subsets at each n) and, for a single subset, the chi-squared spread of the deviation
+//! (`1 / sqrt(2 edf)`), combined in logs, with Student's t over the line's draws.
 
 use std::path::Path;
 
@@ -14,7 +21,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::FigureSection;
-use crate::claims::{Quantities, QuantityClaim};
+use crate::claims::{Intervals, Quantities, QuantityClaim};
 use crate::experiment::report::{markdown_table, write_error};
 use crate::experiment::{ClaimResult, DataSource, ExperimentError};
 use crate::plot::{Figure, Series, Style, heatmap, scaling_figure};
@@ -46,6 +53,12 @@ pub struct StaticFile {
     /// `--quick`: the recording's length.
     #[serde(default)]
     pub quick_duration: Option<Seconds>,
+    /// Resamples of the gyros behind the intervals of Figs. 2, 4 and 5 (at least 20).
+    #[serde(default = "default_bootstrap_draws")]
+    pub bootstrap_draws: usize,
+    /// Seed of those resamples.
+    #[serde(default = "default_bootstrap_seed")]
+    pub bootstrap_seed: u64,
     /// The claims checked on the figures' quantities ([`STATIC_QUANTITIES`]).
     #[serde(default)]
     pub claims: Vec<QuantityClaim>,
@@ -77,13 +90,56 @@ pub const STATIC_QUANTITIES: &[(&str, &[&str])] = &[
     ),
 ];
 
-/// The claims of `spec` about `figure`, judged on its quantities.
-fn judge(spec: &StaticFile, figure: &str, quantities: &Quantities) -> Vec<ClaimResult> {
+/// The claims of `spec` about `figure`, judged on its quantities and their intervals.
+fn judge(
+    spec: &StaticFile,
+    figure: &str,
+    quantities: &Quantities,
+    intervals: &Intervals,
+) -> Vec<ClaimResult> {
     spec.claims
         .iter()
         .filter(|c| c.figure == figure)
-        .map(|c| c.judge(quantities))
+        .map(|c| c.judge(quantities, intervals))
         .collect()
+}
+
+/// The 2.5% and 97.5% percentiles of `stat` over `draws` resamples (with replacement) of the
+/// indices `0..n`; each draw has its own seeded stream, so the interval does not depend on the
+/// thread count. `(NaN, NaN)` when a draw gives no finite value.
+pub fn gyro_bootstrap(
+    n: usize,
+    draws: usize,
+    seed: u64,
+    stat: impl Fn(&[usize]) -> f64 + Sync,
+) -> (f64, f64) {
+    use rand::{RngExt, SeedableRng};
+    let mut values: Vec<f64> = (0..draws)
+        .into_par_iter()
+        .map(|d| {
+            let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(
+                seed ^ (d as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+            );
+            let picks: Vec<usize> = (0..n).map(|_| rng.random_range(0..n)).collect();
+            stat(&picks)
+        })
+        .collect();
+    if n == 0 || draws == 0 || values.iter().any(|v| !v.is_finite()) {
+        return (f64::NAN, f64::NAN);
+    }
+    values.sort_by(f64::total_cmp);
+    let at = |q: f64| values[((q * (draws - 1) as f64).round() as usize).min(draws - 1)];
+    (at(0.025), at(0.975))
+}
+
+/// A ratio `a / b` with the relative standard errors of `a` and `b` (independent), as a 95%
+/// interval in logs with Student's t over `dof` degrees of freedom.
+fn ratio_interval(ratio: f64, rel_se_a: f64, rel_se_b: f64, dof: usize) -> (f64, f64) {
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    let t =
+        StudentsT::new(0.0, 1.0, dof.max(1) as f64).map_or(f64::INFINITY, |t| t.inverse_cdf(0.975));
+    let half = t * (rel_se_a.powi(2) + rel_se_b.powi(2)).sqrt();
+    (ratio * (-half).exp(), ratio * half.exp())
 }
 
 fn default_block() -> Seconds {
@@ -104,6 +160,12 @@ fn default_scaling_n() -> Vec<usize> {
 fn default_draws() -> usize {
     8
 }
+fn default_bootstrap_draws() -> usize {
+    200
+}
+fn default_bootstrap_seed() -> u64 {
+    1
+}
 
 /// Fig. 5 of a static recording: every gyro's [`paper_curve`], the mean of their
 /// [`paper_figures`] (ARW and bias stability, each gyro read off its own curve), the average
@@ -121,6 +183,37 @@ pub struct Fig5 {
     pub tau_at_minimum_s: f64,
     /// The average curve: (tau s, deviation deg/s).
     pub average: Vec<(f64, f64)>,
+    /// Each gyro's ARW, deg/sqrt(h) (NaN where its curve has none).
+    pub arw_per_gyro: Vec<f64>,
+    /// Each gyro's bias stability, deg/h (NaN where its curve has no minimum).
+    pub stability_per_gyro: Vec<f64>,
+    /// The tau searched for the minimum, s (a twentieth of the duration).
+    pub max_tau_s: f64,
+}
+
+impl Fig5 {
+    /// The tau of the minimum of the average of the curves of `gyros` (repeats allowed).
+    pub fn tau_at_minimum_of(&self, gyros: &[usize]) -> f64 {
+        let points = self.average.len();
+        let count = gyros.len() as f64;
+        (0..points)
+            .map(|i| {
+                (
+                    self.average[i].0,
+                    gyros
+                        .iter()
+                        .map(|&g| self.curves[g].points[i].dev_dps)
+                        .sum::<f64>()
+                        / count,
+                )
+            })
+            .filter(|(tau, _)| *tau <= self.max_tau_s)
+            .fold(
+                (f64::NAN, f64::INFINITY),
+                |b, p| if p.1 < b.1 { p } else { b },
+            )
+            .0
+    }
 }
 
 /// [`Fig5`] of `series` (deg/s, one per gyro) sampled every `tau0_s`, `duration_s` long.
@@ -129,7 +222,20 @@ pub fn fig5(series: &[Vec<f64>], tau0_s: f64, duration_s: f64) -> Result<Fig5, A
         .par_iter()
         .map(|s| paper_curve(s, tau0_s))
         .collect::<Result<_, _>>()?;
-    let figures: Vec<PaperFigures> = curves.iter().filter_map(paper_figures).collect();
+    let figures: Vec<Option<PaperFigures>> = curves.iter().map(paper_figures).collect();
+    let arw_per_gyro: Vec<f64> = figures
+        .iter()
+        .map(|f| {
+            f.as_ref()
+                .and_then(|f| f.arw_deg_per_sqrt_h)
+                .unwrap_or(f64::NAN)
+        })
+        .collect();
+    let stability_per_gyro: Vec<f64> = figures
+        .iter()
+        .map(|f| f.as_ref().map_or(f64::NAN, |f| f.bias_stability_deg_per_h))
+        .collect();
+    let figures: Vec<PaperFigures> = figures.into_iter().flatten().collect();
     let count = curves.len() as f64;
     let arw = figures
         .iter()
@@ -164,6 +270,9 @@ pub fn fig5(series: &[Vec<f64>], tau0_s: f64, duration_s: f64) -> Result<Fig5, A
         bias_stability_deg_per_h: stability,
         tau_at_minimum_s: tau_min,
         average,
+        arw_per_gyro,
+        stability_per_gyro,
+        max_tau_s: duration_s / 20.0,
     })
 }
 
@@ -178,6 +287,15 @@ pub fn load_static(file: &Path, quick: bool) -> Result<StaticFile, ExperimentErr
         path: file.display().to_string(),
         message: raig_core::config::toml_error_message(&text, &e),
     })?;
+    if spec.bootstrap_draws < 20 {
+        return Err(ExperimentError::Invalid {
+            path: file.display().to_string(),
+            message: format!(
+                "bootstrap_draws: expected at least 20 resamples (a 95% interval), found {}",
+                spec.bootstrap_draws
+            ),
+        });
+    }
     for (i, claim) in spec.claims.iter().enumerate() {
         claim
             .validate(&format!("claims[{i}]"), STATIC_QUANTITIES)
@@ -248,18 +366,25 @@ pub fn static_figures(
         .collect();
     let blocks = means[0].len();
     let block_h = block as f64 * tau0 / 3600.0;
-    let spread_at = |k: usize| {
-        let d: Vec<f64> = means.iter().map(|m| m[k] - m[0]).collect();
-        let mu = d.iter().sum::<f64>() / d.len() as f64;
-        (d.iter().map(|x| (x - mu).powi(2)).sum::<f64>() / (d.len() as f64 - 1.0).max(1.0)).sqrt()
+    // Log-log slope of the spread over `gyros` from a twentieth of the record to its end.
+    let slope_of = |gyros: &[usize]| {
+        let spread_at = |k: usize| {
+            let d: Vec<f64> = gyros.iter().map(|&g| means[g][k] - means[g][0]).collect();
+            let mu = d.iter().sum::<f64>() / d.len() as f64;
+            (d.iter().map(|x| (x - mu).powi(2)).sum::<f64>() / (d.len() as f64 - 1.0).max(1.0))
+                .sqrt()
+        };
+        let points: Vec<(f64, f64)> = (1..blocks)
+            .filter(|k| *k as f64 * block_h >= hours / 20.0)
+            .map(|k| ((k as f64 * block_h).ln(), spread_at(k).ln()))
+            .filter(|(_, y)| y.is_finite())
+            .collect();
+        least_squares_slope(&points)
     };
-    // Log-log slope of the spread from a twentieth of the record to its end.
-    let points: Vec<(f64, f64)> = (1..blocks)
-        .filter(|k| *k as f64 * block_h >= hours / 20.0)
-        .map(|k| ((k as f64 * block_h).ln(), spread_at(k).ln()))
-        .filter(|(_, y)| y.is_finite())
-        .collect();
-    let slope = least_squares_slope(&points);
+    let all: Vec<usize> = (0..n).collect();
+    let slope = slope_of(&all);
+    let (draws, seed) = (spec.bootstrap_draws, spec.bootstrap_seed);
+    let slope_interval = gyro_bootstrap(n, draws, seed, slope_of);
     let fig2 = Figure {
         title: format!("Zero-rate bias change of {n} gyros over {hours:.1} h"),
         x_label: "time (h)".into(),
@@ -300,6 +425,7 @@ pub fn static_figures(
                 ("hours", hours),
                 ("gyros", n as f64),
             ]),
+            &Intervals::from([("bias_spread_slope", slope_interval)]),
         ),
         body: String::new(),
     });
@@ -330,6 +456,22 @@ pub fn static_figures(
         }
     }
     let (same, cross) = (same / n_same.max(1) as f64, cross / n_cross.max(1) as f64);
+    // The board's gyros resampled: the mean correlation over the pairs of distinct gyros.
+    let board_mean = |picks: &[usize], within: bool| {
+        let (mut sum, mut count) = (0.0, 0usize);
+        for &i in picks {
+            for &j in picks {
+                if i != j && (rotated(i) == rotated(j)) == within {
+                    sum += matrix.get(i, j);
+                    count += 1;
+                }
+            }
+        }
+        sum / count as f64
+    };
+    let board = spec.board_gyros;
+    let within_interval = gyro_bootstrap(board, draws, seed, |p| board_mean(p, true));
+    let across_interval = gyro_bootstrap(board, draws, seed, |p| board_mean(p, false));
     let values: Vec<f64> = (0..spec.board_gyros)
         .flat_map(|i| (0..spec.board_gyros).map(move |j| (i, j)))
         .map(|(i, j)| matrix.get(i, j))
@@ -362,18 +504,44 @@ pub fn static_figures(
                 ("within_board_correlation", same),
                 ("across_board_correlation", cross),
             ]),
+            &Intervals::from([
+                ("within_board_correlation", within_interval),
+                ("across_board_correlation", across_interval),
+            ]),
         ),
         body: String::new(),
     });
 
     // Fig. 5: Allan deviation of every gyro.
+    let fig5_result =
+        fig5(&series, tau0, hours * 3600.0).map_err(|e| invalid(format!("allan: {e}")))?;
+    let mean_of = |values: &[f64], picks: &[usize]| {
+        picks.iter().map(|&g| values[g]).sum::<f64>() / picks.len() as f64
+    };
+    let fig5_intervals = Intervals::from([
+        (
+            "arw_deg_per_sqrt_h",
+            gyro_bootstrap(n, draws, seed, |p| mean_of(&fig5_result.arw_per_gyro, p)),
+        ),
+        (
+            "bias_stability_deg_per_h",
+            gyro_bootstrap(n, draws, seed, |p| {
+                mean_of(&fig5_result.stability_per_gyro, p)
+            }),
+        ),
+        (
+            "tau_at_minimum_s",
+            gyro_bootstrap(n, draws, seed, |p| fig5_result.tau_at_minimum_of(p)),
+        ),
+    ]);
     let Fig5 {
         curves,
         arw_deg_per_sqrt_h: arw,
         bias_stability_deg_per_h: stability,
         tau_at_minimum_s: tau_min,
         average,
-    } = fig5(&series, tau0, hours * 3600.0).map_err(|e| invalid(format!("allan: {e}")))?;
+        ..
+    } = fig5_result;
     let mut fig5_series: Vec<Series> = curves
         .iter()
         .map(|c| Series {
@@ -421,6 +589,7 @@ pub fn static_figures(
                 ("bias_stability_deg_per_h", stability),
                 ("tau_at_minimum_s", tau_min),
             ]),
+            &fig5_intervals,
         ),
         body: String::new(),
     });
@@ -439,6 +608,65 @@ pub fn static_figures(
         .fold(0.0f64, f64::max);
     let last = rows.last().expect("at least n = 1");
     let stability_ratio = last.bias_stability_deg_per_h / last.bias_stability_ideal_deg_per_h;
+    // Each ratio to the line: the spread of its n's subsets and of the line's n = 1 draws
+    // (standard errors of their means), or for a single subset the chi-squared spread.
+    let first = rows.first().expect("at least n = 1");
+    let se_rel = |mean: f64, sd: f64, draws: usize, edf: f64| {
+        if draws > 1 {
+            sd / mean / (draws as f64).sqrt()
+        } else {
+            1.0 / (2.0 * edf).sqrt()
+        }
+    };
+    let line_dof = first.draws.saturating_sub(1);
+    let ratio_interval_of = |r: &raig_models::allan::ScalingRow, arw: bool| {
+        let (value, sd, line, line_sd, edf, line_edf) = if arw {
+            // The ARW at 1 s has a huge EDF: a single subset's own spread is negligible.
+            (
+                r.arw_deg_per_sqrt_h,
+                r.arw_sd_deg_per_sqrt_h,
+                first.arw_deg_per_sqrt_h,
+                first.arw_sd_deg_per_sqrt_h,
+                f64::INFINITY,
+                f64::INFINITY,
+            )
+        } else {
+            (
+                r.bias_stability_deg_per_h,
+                r.bias_stability_sd_deg_per_h,
+                first.bias_stability_deg_per_h,
+                first.bias_stability_sd_deg_per_h,
+                r.bias_stability_edf,
+                first.bias_stability_edf,
+            )
+        };
+        let ratio = value / (line / (r.n as f64).sqrt());
+        let a = if r.n == 1 {
+            0.0
+        } else {
+            se_rel(value, sd, r.draws, edf)
+        };
+        ratio_interval(
+            ratio,
+            a,
+            se_rel(line, line_sd, first.draws, line_edf),
+            line_dof,
+        )
+    };
+    // The worst deviation from the line over n: its interval runs from the largest distance of
+    // an interval from 1 to the largest distance of an interval's end from 1.
+    let (mut worst_low, mut worst_high) = (0.0f64, 0.0f64);
+    for r in rows.iter().filter(|r| r.n > 1) {
+        let (lo, hi) = ratio_interval_of(r, true);
+        let near = if lo <= 1.0 && hi >= 1.0 {
+            0.0
+        } else {
+            (lo - 1.0).abs().min((hi - 1.0).abs())
+        };
+        worst_low = worst_low.max(near);
+        worst_high = worst_high.max((lo - 1.0).abs().max((hi - 1.0).abs()));
+    }
+    let stability_interval = ratio_interval_of(last, false);
     let table: Vec<Vec<String>> = rows
         .iter()
         .map(|r| {
@@ -477,6 +705,10 @@ pub fn static_figures(
                 ("bias_stability_ratio", stability_ratio),
                 ("max_n", last.n as f64),
             ]),
+            &Intervals::from([
+                ("arw_worst_deviation", (worst_low, worst_high)),
+                ("bias_stability_ratio", stability_interval),
+            ]),
         ),
         body,
     });
@@ -493,4 +725,44 @@ fn least_squares_slope(points: &[(f64, f64)]) -> f64 {
     let sxy: f64 = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
     let sxx: f64 = points.iter().map(|p| (p.0 - mx).powi(2)).sum();
     sxy / sxx
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The bootstrap of a mean over 72 normal values: an interval of about 2 x 1.96 sd /
+    /// sqrt(72) (within 20% at 400 draws) around the sample mean, the same for the same seed
+    /// whatever the thread count, and NaN when a statistic is not finite.
+    #[test]
+    fn the_gyro_bootstrap_of_a_mean_has_the_standard_width() {
+        use rand::SeedableRng;
+        use rand_distr::Distribution;
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(4);
+        let values: Vec<f64> = (0..72)
+            .map(|_| rand_distr::StandardNormal.sample(&mut rng))
+            .collect();
+        let mean = |p: &[usize]| p.iter().map(|&g| values[g]).sum::<f64>() / p.len() as f64;
+        let all: Vec<usize> = (0..72).collect();
+        let (lo, hi) = gyro_bootstrap(72, 400, 9, mean);
+        let sd = {
+            let m = mean(&all);
+            (values.iter().map(|v| (v - m).powi(2)).sum::<f64>() / 71.0).sqrt()
+        };
+        let expected = 2.0 * 1.96 * sd / 72f64.sqrt();
+        assert!(lo < mean(&all) && mean(&all) < hi, "{lo} {hi}");
+        assert!(
+            ((hi - lo) / expected - 1.0).abs() < 0.2,
+            "{} vs {expected}",
+            hi - lo
+        );
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| gyro_bootstrap(72, 400, 9, mean));
+        assert_eq!(one, (lo, hi));
+        let (a, b) = gyro_bootstrap(72, 50, 9, |_| f64::NAN);
+        assert!(a.is_nan() && b.is_nan());
+    }
 }

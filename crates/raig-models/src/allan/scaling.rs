@@ -23,21 +23,31 @@ pub struct ScalingRow {
     pub arw_ideal_deg_per_sqrt_h: f64,
     /// The n = 1 value divided by sqrt(n), deg/h.
     pub bias_stability_ideal_deg_per_h: f64,
+    /// Sample standard deviation of the ARW over the draws (0 for one draw), deg/sqrt(h).
+    pub arw_sd_deg_per_sqrt_h: f64,
+    /// Sample standard deviation of the bias stability over the draws (0 for one), deg/h.
+    pub bias_stability_sd_deg_per_h: f64,
+    /// Mean over draws of the equivalent degrees of freedom of the minimum's deviation (its
+    /// chi-squared spread: relative standard error about `1 / sqrt(2 edf)`).
+    pub bias_stability_edf: f64,
 }
 
 impl ScalingRow {
     /// The table's columns, in the order of [`ScalingRow::values`] (`raig scaling`'s CSV).
-    pub const COLUMNS: [&'static str; 6] = [
+    pub const COLUMNS: [&'static str; 9] = [
         "n",
         "draws",
         "arw_deg_per_sqrt_h",
         "arw_ideal_deg_per_sqrt_h",
         "bias_stability_deg_per_h",
         "bias_stability_ideal_deg_per_h",
+        "arw_sd_deg_per_sqrt_h",
+        "bias_stability_sd_deg_per_h",
+        "bias_stability_edf",
     ];
 
     /// The row's values, in the order of [`ScalingRow::COLUMNS`].
-    pub fn values(&self) -> [f64; 6] {
+    pub fn values(&self) -> [f64; 9] {
         [
             self.n as f64,
             self.draws as f64,
@@ -45,6 +55,9 @@ impl ScalingRow {
             self.arw_ideal_deg_per_sqrt_h,
             self.bias_stability_deg_per_h,
             self.bias_stability_ideal_deg_per_h,
+            self.arw_sd_deg_per_sqrt_h,
+            self.bias_stability_sd_deg_per_h,
+            self.bias_stability_edf,
         ]
     }
 }
@@ -60,9 +73,9 @@ fn draw_seed(seed: u64, n: usize, draw: usize) -> u64 {
     z ^ (z >> 31)
 }
 
-/// ARW (OADEV at 1 s, deg/sqrt(h)) and bias stability (OADEV minimum, deg/h) of one series:
-/// [`super::paper_figures`] of [`super::paper_curve`].
-fn arw_and_stability(rates: &[f64], tau0_s: f64) -> Result<(f64, f64), AllanError> {
+/// ARW (OADEV at 1 s, deg/sqrt(h)), bias stability (OADEV minimum, deg/h) and the minimum's
+/// EDF of one series: [`super::paper_figures`] of [`super::paper_curve`].
+fn arw_and_stability(rates: &[f64], tau0_s: f64) -> Result<(f64, f64, f64), AllanError> {
     let curve = super::paper_curve(rates, tau0_s)?;
     let too_short = AllanError::TooShort {
         samples: rates.len(),
@@ -72,7 +85,8 @@ fn arw_and_stability(rates: &[f64], tau0_s: f64) -> Result<(f64, f64), AllanErro
     };
     let figures = super::paper_figures(&curve).ok_or(too_short.clone())?;
     let arw = figures.arw_deg_per_sqrt_h.ok_or(too_short)?;
-    Ok((arw, figures.bias_stability_deg_per_h))
+    let edf = curve.minimum().map_or(f64::NAN, |p| p.edf);
+    Ok((arw, figures.bias_stability_deg_per_h, edf))
 }
 
 /// Scaling of the mean of `n` gyros for every `n` in `ns` (each at most the number of series),
@@ -97,7 +111,7 @@ pub fn virtual_gyro_scaling(
             (0..d).map(move |draw| (n, draw))
         })
         .collect();
-    let values: Vec<(usize, f64, f64)> = cases
+    let values: Vec<(usize, f64, f64, f64)> = cases
         .par_iter()
         .map(|&(n, draw)| {
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(draw_seed(seed, n, draw));
@@ -109,17 +123,18 @@ pub fn virtual_gyro_scaling(
                 }
             }
             mean.iter_mut().for_each(|m| *m /= n as f64);
-            let (arw, bs) = arw_and_stability(&mean, tau0_s)?;
-            Ok((n, arw, bs))
+            let (arw, bs, edf) = arw_and_stability(&mean, tau0_s)?;
+            Ok((n, arw, bs, edf))
         })
         .collect::<Result<_, AllanError>>()?;
     let mut rows: Vec<ScalingRow> = Vec::new();
-    for &(n, arw, bs) in &values {
+    for &(n, arw, bs, edf) in &values {
         match rows.last_mut() {
             Some(row) if row.n == n => {
                 row.draws += 1;
                 row.arw_deg_per_sqrt_h += arw;
                 row.bias_stability_deg_per_h += bs;
+                row.bias_stability_edf += edf;
             }
             _ => rows.push(ScalingRow {
                 n,
@@ -128,12 +143,27 @@ pub fn virtual_gyro_scaling(
                 bias_stability_deg_per_h: bs,
                 arw_ideal_deg_per_sqrt_h: 0.0,
                 bias_stability_ideal_deg_per_h: 0.0,
+                arw_sd_deg_per_sqrt_h: 0.0,
+                bias_stability_sd_deg_per_h: 0.0,
+                bias_stability_edf: edf,
             }),
         }
     }
     for row in &mut rows {
-        row.arw_deg_per_sqrt_h /= row.draws as f64;
-        row.bias_stability_deg_per_h /= row.draws as f64;
+        let d = row.draws as f64;
+        row.arw_deg_per_sqrt_h /= d;
+        row.bias_stability_deg_per_h /= d;
+        row.bias_stability_edf /= d;
+        // The spreads over this n's draws (a second pass: the means are known now).
+        let (mut sa, mut sb) = (0.0, 0.0);
+        for &(_, arw, bs, _) in values.iter().filter(|v| v.0 == row.n) {
+            sa += (arw - row.arw_deg_per_sqrt_h).powi(2);
+            sb += (bs - row.bias_stability_deg_per_h).powi(2);
+        }
+        if row.draws > 1 {
+            row.arw_sd_deg_per_sqrt_h = (sa / (d - 1.0)).sqrt();
+            row.bias_stability_sd_deg_per_h = (sb / (d - 1.0)).sqrt();
+        }
     }
     let (arw1, bs1) = rows
         .iter()
