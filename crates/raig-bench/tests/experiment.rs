@@ -544,10 +544,7 @@ fn the_static_claims_are_data_and_are_validated_on_load() {
             "claims[0].raig",
         ),
         (
-            text.replace(
-                "scaling_draws = 8",
-                "scaling_draws = 8\nbootstrap_draws = 5",
-            ),
+            text.replace("bootstrap_draws = 200", "bootstrap_draws = 5"),
             "bootstrap_draws: expected at least 20",
         ),
     ] {
