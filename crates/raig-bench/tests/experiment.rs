@@ -737,7 +737,13 @@ fn a_sweep_point_is_the_experiment_with_its_keys_set() {
         4,
         "one row per point for the one non-baseline filter"
     );
-    for name in ["sweep.csv", "sweep.json", "REPORT.md", "sweep-n4.png"] {
+    for name in [
+        "sweep.csv",
+        "sweep.json",
+        "REPORT.md",
+        "sweep-n4-1.png",
+        "sweep-n4-2.png",
+    ] {
         assert!(d.join("out").join(name).is_file(), "{name} missing");
     }
     let csv = std::fs::read_to_string(d.join("out/sweep.csv")).unwrap();
@@ -824,4 +830,28 @@ fn bad_sweeps_fail_on_load_naming_the_key_and_point() {
         }
     }
     assert!(!d.join("out").exists());
+}
+
+/// The default parameters of every named filter (the RAIG filter's and the baselines', which
+/// the reproduction runs) as TOML, against `tests/golden/default-configs.toml`: a change to a
+/// default shows here. `RAIG_UPDATE_GOLDEN=1` rewrites the file.
+#[test]
+fn the_filters_default_parameters_are_the_golden_ones() {
+    raig_filters::link_registered_configs();
+    let mut text = String::new();
+    for f in raig_bench::registry::FILTERS {
+        let config = (f.config)();
+        text.push_str(&format!(
+            "# {}\n{}\n",
+            f.name,
+            raig_core::config::to_toml_string(&config).unwrap()
+        ));
+    }
+    let golden = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/default-configs.toml");
+    if std::env::var_os("RAIG_UPDATE_GOLDEN").is_some() {
+        std::fs::write(&golden, &text).unwrap();
+    }
+    let expected = std::fs::read_to_string(&golden).unwrap();
+    assert!(text.contains("# hmm\n") && text.contains("# mean\n"));
+    assert_eq!(text, expected, "a filter's defaults changed");
 }

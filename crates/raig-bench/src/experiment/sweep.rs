@@ -1,8 +1,8 @@
 //! Sensitivity sweeps (`[sweep]` in an experiment file): the experiment runs once per point of
 //! one or two swept simulator quantities, each point setting its keys in every simulator source
 //! of the file, and the sweep reports each filter's reduction against the baseline with its 95%
-//! interval over paired runs, per point and n: `sweep.csv`, `sweep.json`, one figure per n and
-//! `REPORT.md`. Every point is checked when the file loads, naming the key and the point.
+//! interval over paired runs, per point and n: `sweep.csv`, `sweep.json`, a figure per n and
+//! series value, and `REPORT.md`. Every point is checked when the file loads, naming the key and the point.
 
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -436,8 +436,15 @@ impl Experiment {
             runs: self.file.protocol.runs,
             wall_s: 0.0,
         };
+        let series_values: Vec<Option<f64>> = match &spec.series {
+            Some(s) => s.values.iter().map(|v| Some(*v)).collect(),
+            None => vec![None],
+        };
         for &n in ns {
-            output.figures.push(self.write_sweep_figure(&output, n)?);
+            for (i, s) in series_values.iter().enumerate() {
+                let figure = self.write_sweep_figure(&output, n, *s, i)?;
+                output.figures.push(figure);
+            }
         }
         let json = serde_json::to_string_pretty(&output).map_err(|e| self.error(e.to_string()))?;
         self.write_file("sweep.json", json.as_bytes())?;
@@ -452,12 +459,14 @@ impl Experiment {
         Ok(output)
     }
 
-    /// The reductions against x at one n: a line per (filter, series value) with its interval
-    /// as a vertical bar, and the marks as dashed lines.
+    /// The reductions against x at one n and one series value (`index` its place): a line per
+    /// filter with its interval as a vertical bar, and the marks as dashed lines.
     fn write_sweep_figure(
         &self,
         output: &SweepOutput,
         n: usize,
+        series_value: Option<f64>,
+        index: usize,
     ) -> Result<String, ExperimentError> {
         let spec = &output.spec;
         let filters: Vec<String> = self
@@ -465,48 +474,34 @@ impl Experiment {
             .into_iter()
             .filter(|l| *l != output.baseline)
             .collect();
-        let series_values: Vec<Option<f64>> = match &spec.series {
-            Some(s) => s.values.iter().map(|v| Some(*v)).collect(),
-            None => vec![None],
-        };
-        let styles = [
-            Style::LineMarkers,
-            Style::Line,
-            Style::Dashed,
-            Style::Markers,
-        ];
         let mut series = Vec::new();
         for (fi, f) in filters.iter().enumerate() {
-            for (si, s) in series_values.iter().enumerate() {
-                let rows: Vec<&SweepRow> = output
-                    .rows
+            let rows: Vec<&SweepRow> = output
+                .rows
+                .iter()
+                .filter(|r| {
+                    r.filter == *f && r.n == n && series_value.is_none_or(|v| r.series_value == v)
+                })
+                .collect();
+            series.push(Series {
+                label: f.clone(),
+                points: rows
                     .iter()
-                    .filter(|r| r.filter == *f && r.n == n && s.is_none_or(|v| r.series_value == v))
-                    .collect();
-                let label = match (s, &spec.series) {
-                    (Some(v), Some(axis)) => format!("{f}, {} = {v}", axis.label),
-                    _ => f.clone(),
-                };
+                    .map(|r| (r.x_value, 100.0 * r.reduction))
+                    .collect(),
+                style: Style::LineMarkers,
+                color: Some(fi),
+            });
+            for r in rows {
                 series.push(Series {
-                    label,
-                    points: rows
-                        .iter()
-                        .map(|r| (r.x_value, 100.0 * r.reduction))
-                        .collect(),
-                    style: styles[si % styles.len()],
+                    label: String::new(),
+                    points: vec![
+                        (r.x_value, 100.0 * r.reduction_low),
+                        (r.x_value, 100.0 * r.reduction_high),
+                    ],
+                    style: Style::Line,
                     color: Some(fi),
                 });
-                for r in rows {
-                    series.push(Series {
-                        label: String::new(),
-                        points: vec![
-                            (r.x_value, 100.0 * r.reduction_low),
-                            (r.x_value, 100.0 * r.reduction_high),
-                        ],
-                        style: Style::Line,
-                        color: Some(fi),
-                    });
-                }
             }
         }
         let (x0, x1) = spec
@@ -525,15 +520,12 @@ impl Experiment {
             });
         }
         let p = &self.file.protocol;
+        let at = match (&spec.series, series_value) {
+            (Some(axis), Some(v)) => format!(", {} = {v}", axis.label),
+            _ => String::new(),
+        };
         let figure = Figure {
-            title: format!(
-                "{} (n = {n})",
-                if self.file.title.is_empty() {
-                    &self.file.name
-                } else {
-                    &self.file.title
-                }
-            ),
+            title: format!("{}: n = {n}{at}", self.file.name),
             x_label: spec.x.label.clone(),
             y_label: format!(
                 "reduction vs {} after {}, % (95% interval, {} runs)",
@@ -544,7 +536,10 @@ impl Experiment {
             series,
             marks: Vec::new(),
         };
-        let name = format!("{}-n{n}.png", self.file.name);
+        let name = match series_value {
+            Some(_) => format!("{}-n{n}-{}.png", self.file.name, index + 1),
+            None => format!("{}-n{n}.png", self.file.name),
+        };
         let path = self.out_dir.join(&name);
         figure
             .save_png(&path, 1000, 650)

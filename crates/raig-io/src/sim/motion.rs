@@ -170,18 +170,21 @@ impl Motion {
             pieces: VecDeque::new(),
             rings: VecDeque::new(),
         };
-        let first_dwell = match config {
-            MotionConfig::Servo(s) => s.initial_dwell_s,
-            _ => 0.0,
-        };
-        if first_dwell > 0.0 {
-            motion.pieces.push_back(Piece {
-                start_s: 0.0,
-                duration_s: first_dwell,
-                rate_dps: 0.0,
-                accel_dps2: 0.0,
-                heading_deg: 0.0,
-            });
+        // The servo holds its start position first: a hold like every other (its jitter
+        // included), room for a stationary calibration.
+        if let (MotionConfig::Servo(s), Source::Servo { jitter_rng, .. }) =
+            (config, &mut motion.source)
+        {
+            let (mut start, mut heading) = (0.0, 0.0);
+            push_hold(
+                &mut motion.pieces,
+                &mut start,
+                &mut heading,
+                s.initial_dwell_s,
+                s.hold_jitter_deg,
+                s.hold_jitter_hz,
+                jitter_rng,
+            );
         }
         motion
     }
@@ -426,12 +429,15 @@ mod tests {
         let mut plain = Motion::new(&MotionConfig::Servo(servo()), 7);
         let dt = 1e-3;
         let (mut sum_sq, mut held, mut worst_move) = (0.0, 0usize, 0.0f64);
+        let mut initial_dither = 0usize;
         let mut was_still = true;
         for k in 0..1_200_000 {
             let t = (k as f64 + 0.5) * dt;
             let (rp, rj) = (plain.rate_dps(t), jittery.rate_dps(t));
             let (hp, hj) = (plain.heading_deg(t), jittery.heading_deg(t));
             let still = rp == 0.0;
+            // The initial hold dithers too (a learned model must not find exact zeros there).
+            initial_dither += usize::from(t < c.initial_dwell_s && rj != 0.0);
             if still && t > c.initial_dwell_s {
                 sum_sq += rj * rj;
                 held += 1;
@@ -448,6 +454,10 @@ mod tests {
             was_still = still;
         }
         assert_eq!(worst_move, 0.0, "the moves are the same");
+        assert!(
+            initial_dither > 50_000,
+            "{initial_dither} dithering samples in the first hold"
+        );
         let rms = (sum_sq / held as f64).sqrt();
         // Interior intervals carry sqrt(2) sigma hz; the first and last of each hold less.
         let nominal = 2f64.sqrt() * c.hold_jitter_deg * c.hold_jitter_hz;
