@@ -171,8 +171,9 @@ impl Interval {
     }
 }
 
-/// The 97.5% point of Student's t with `k - 1` degrees of freedom (infinite below 2 runs).
-fn t_975(k: usize) -> f64 {
+/// The 97.5% point of Student's t with `k - 1` degrees of freedom (infinite below 2 runs): the
+/// one t quantile of raig's intervals.
+pub fn t_975(k: usize) -> f64 {
     if k < 2 {
         return f64::INFINITY;
     }

@@ -133,12 +133,10 @@ pub fn gyro_bootstrap(
 }
 
 /// A ratio `a / b` with the relative standard errors of `a` and `b` (independent), as a 95%
-/// interval in logs with Student's t over `dof` degrees of freedom.
-fn ratio_interval(ratio: f64, rel_se_a: f64, rel_se_b: f64, dof: usize) -> (f64, f64) {
-    use statrs::distribution::{ContinuousCDF, StudentsT};
-    let t =
-        StudentsT::new(0.0, 1.0, dof.max(1) as f64).map_or(f64::INFINITY, |t| t.inverse_cdf(0.975));
-    let half = t * (rel_se_a.powi(2) + rel_se_b.powi(2)).sqrt();
+/// interval in logs with Student's t over the `draws` behind the larger error.
+fn ratio_interval(ratio: f64, rel_se_a: f64, rel_se_b: f64, draws: usize) -> (f64, f64) {
+    let half =
+        crate::experiment::stats::t_975(draws) * (rel_se_a.powi(2) + rel_se_b.powi(2)).sqrt();
     (ratio * (-half).exp(), ratio * half.exp())
 }
 
@@ -256,24 +254,19 @@ pub fn fig5(series: &[Vec<f64>], tau0_s: f64, duration_s: f64) -> Result<Fig5, A
             )
         })
         .collect();
-    let tau_min = average
-        .iter()
-        .filter(|(tau, _)| *tau <= duration_s / 20.0)
-        .fold(
-            (f64::NAN, f64::INFINITY),
-            |b, p| if p.1 < b.1 { *p } else { b },
-        )
-        .0;
-    Ok(Fig5 {
+    let mut fig5 = Fig5 {
         curves,
         arw_deg_per_sqrt_h: arw,
         bias_stability_deg_per_h: stability,
-        tau_at_minimum_s: tau_min,
+        tau_at_minimum_s: f64::NAN,
         average,
         arw_per_gyro,
         stability_per_gyro,
         max_tau_s: duration_s / 20.0,
-    })
+    };
+    let all: Vec<usize> = (0..fig5.curves.len()).collect();
+    fig5.tau_at_minimum_s = fig5.tau_at_minimum_of(&all);
+    Ok(fig5)
 }
 
 /// Read and validate `static.toml` (its claims against [`STATIC_QUANTITIES`]), `quick`
@@ -618,7 +611,6 @@ pub fn static_figures(
             1.0 / (2.0 * edf).sqrt()
         }
     };
-    let line_dof = first.draws.saturating_sub(1);
     let ratio_interval_of = |r: &raig_models::allan::ScalingRow, arw: bool| {
         let (value, sd, line, line_sd, edf, line_edf) = if arw {
             // The ARW at 1 s has a huge EDF: a single subset's own spread is negligible.
@@ -650,7 +642,7 @@ pub fn static_figures(
             ratio,
             a,
             se_rel(line, line_sd, first.draws, line_edf),
-            line_dof,
+            first.draws,
         )
     };
     // The worst deviation from the line over n: its interval runs from the largest distance of
