@@ -367,9 +367,15 @@ pub fn kalman(update_golden: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `cargo xtask reproduce`: build `raig` (release) and run `raig reproduce` with the paper's
-/// experiment files; the progress bars and the claim lines go straight to the terminal.
-pub fn reproduce(quick: bool, out: &Path, update_readme: bool) -> anyhow::Result<()> {
+/// Build `raig` (release) and run `raig <task> --experiments experiments/paper --out <out>`
+/// (`--quick` when asked, then `extra`) from the repository root; the progress bars and the
+/// result lines go straight to the terminal.
+fn paper_task(
+    task: &str,
+    quick: bool,
+    out: &Path,
+    extra: &[&std::ffi::OsStr],
+) -> anyhow::Result<()> {
     let root = root();
     let raig = build_release_bin("raig")?;
     let out = if out.is_absolute() {
@@ -379,7 +385,7 @@ pub fn reproduce(quick: bool, out: &Path, update_readme: bool) -> anyhow::Result
     };
     let mut cmd = Command::new(raig);
     cmd.current_dir(&root)
-        .arg("reproduce")
+        .arg(task)
         .arg("--experiments")
         .arg(root.join("experiments/paper"))
         .arg("--out")
@@ -387,12 +393,27 @@ pub fn reproduce(quick: bool, out: &Path, update_readme: bool) -> anyhow::Result
     if quick {
         cmd.arg("--quick");
     }
-    if update_readme {
-        cmd.arg("--update-readme").arg(root.join("README.md"));
-    }
+    cmd.args(extra);
     let status = cmd.status().context("cannot start target/release/raig")?;
-    ensure!(status.success(), "raig reproduce failed ({status})");
+    ensure!(status.success(), "raig {task} failed ({status})");
     Ok(())
+}
+
+/// `cargo xtask reproduce`: `raig reproduce` with the paper's experiment files.
+pub fn reproduce(quick: bool, out: &Path, update_readme: bool) -> anyhow::Result<()> {
+    let readme = root().join("README.md");
+    let extra: Vec<&std::ffi::OsStr> = if update_readme {
+        vec!["--update-readme".as_ref(), readme.as_os_str()]
+    } else {
+        Vec::new()
+    };
+    paper_task("reproduce", quick, out, &extra)
+}
+
+/// `cargo xtask identify`: `raig identify` with the paper's experiment files; it fails when a
+/// sensor target is out of tolerance.
+pub fn identify(quick: bool, out: &Path) -> anyhow::Result<()> {
+    paper_task("identify", quick, out, &[])
 }
 
 /// `cargo xtask fuzz --minutes N`: the fuzz harness in release mode for `minutes`.

@@ -1,5 +1,6 @@
 //! `cargo xtask`: project automation (rust-analyzer's pattern). `reproduce` re-creates the
-//! paper's results; `bench` compares raig with its Python peers side by side; `fuzz` runs the
+//! paper's results; `identify` checks the simulator's sensor preset against the paper's sensor
+//! figures; `bench` compares raig with its Python peers side by side; `fuzz` runs the
 //! stable-Rust fuzz harness for longer than CI does.
 
 mod bench;
@@ -39,6 +40,17 @@ enum Task {
         /// Afterwards, regenerate the README's claims table from the report (full runs only).
         #[arg(long, conflicts_with = "quick")]
         update_readme: bool,
+    },
+    /// Check the simulator's sensor preset against every sensor figure of the paper (Figs. 2,
+    /// 4, 5, 6 and the mean filter's flattening in Figs. 8 and 9): each target beside the
+    /// paper's value; fails when one is out of tolerance. CI runs it in full.
+    Identify {
+        /// The files' [quick] settings: only a failing target fails the task.
+        #[arg(long)]
+        quick: bool,
+        /// Folder for IDENTIFY.md, identify.json and the figures.
+        #[arg(long, default_value = "out/identify")]
+        out: std::path::PathBuf,
     },
     /// Fuzz the CSV and TOML readers and the filters (`raig_bench::fuzz`) for a while; CI runs
     /// the same harness for 20 s.
@@ -83,6 +95,13 @@ fn main() -> ExitCode {
             }
         }
         Task::Fuzz { minutes, seed } => match bench::fuzz(minutes, seed) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                ExitCode::FAILURE
+            }
+        },
+        Task::Identify { quick, out } => match bench::identify(quick, &out) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("error: {e:#}");

@@ -203,7 +203,8 @@ fn check_frames_fit(
     Ok(())
 }
 
-/// Which frames and gyros run `run` at gyro count `n` uses (deterministic in the seed);
+/// Which frames and gyros run `run` at gyro count `n` uses (deterministic in the seed; the
+/// frames are the same for every `n`);
 /// `frames` are the protocol's in `recording` ([`CaseFrames::new`]).
 pub fn draw_run(
     recording: &Recording,
@@ -214,9 +215,15 @@ pub fn draw_run(
 ) -> Result<(usize, Vec<usize>), ProtocolError> {
     check_frames_fit(recording, protocol, frames, n)?;
     let (cal, period) = (frames.calibration, frames.period);
+    // The segment depends on the run alone (stream n = 0, never a gyro count), so that run
+    // `run` at every n filters the same stretch of the recording and two gyro counts pair on
+    // their runs (the flattening claims); the gyros are drawn for (n, run).
+    let mut segment_rng = Xoshiro256PlusPlus::seed_from_u64(run_seed(protocol.seed, 0, run));
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(run_seed(protocol.seed, n, run));
     let start = match protocol.segments {
-        SegmentChoice::Random => cal + rng.random_range(0..=(recording.len() - period - cal)),
+        SegmentChoice::Random => {
+            cal + segment_rng.random_range(0..=(recording.len() - period - cal))
+        }
         SegmentChoice::Sequential => cal + run * (cal + period),
     };
     let gyros = match protocol.gyro_subsets {

@@ -1,5 +1,6 @@
-//! Declarative experiments: bad files fail before any work with the key named, and results are
-//! byte-identical for a seed with one thread and with two.
+//! Declarative experiments: bad files fail before any work with the key named, results are
+//! byte-identical for a seed with one thread and with two, and the sensor identification
+//! (`raig identify`) passes and fails as it should.
 
 use std::path::{Path, PathBuf};
 
@@ -854,4 +855,54 @@ fn the_filters_default_parameters_are_the_golden_ones() {
     let expected = std::fs::read_to_string(&golden).unwrap();
     assert!(text.contains("# hmm\n") && text.contains("# mean\n"));
     assert_eq!(text, expected, "a filter's defaults changed");
+}
+
+/// `raig identify --quick` prints every sensor target beside the paper's value and passes on
+/// the paper's files; a target moved out of reach (Fig. 5's ARW asked to be 0.5 deg/sqrt(h))
+/// makes it exit non-zero, naming that target.
+#[test]
+fn identify_prints_each_target_and_fails_when_one_is_out_of_tolerance() {
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let d = dir("identify");
+    let files = ["static.toml", "fig8.toml", "fig9.toml"];
+    let texts: Vec<String> = files
+        .iter()
+        .map(|f| std::fs::read_to_string(repo.join("experiments/paper").join(f)).unwrap())
+        .collect();
+    for (f, t) in files.iter().zip(&texts) {
+        write(&d, f, t);
+    }
+    let run = |out: &str| {
+        common::raig(&[
+            "identify",
+            "--quick",
+            "--experiments",
+            d.to_str().unwrap(),
+            "--out",
+            d.join(out).to_str().unwrap(),
+        ])
+    };
+    let (ok, stdout, stderr) = run("good");
+    assert!(ok, "{stdout}\n{stderr}");
+    // Nine targets, each with the paper's value on the line after it.
+    let targets = stdout.lines().filter(|l| l.starts_with("Fig. ")).count();
+    assert_eq!(targets, 9, "{stdout}");
+    assert_eq!(stdout.matches("\n        paper: ").count(), 9, "{stdout}");
+    assert!(stdout.contains("paper: 0.23 deg/sqrt(h)"), "{stdout}");
+    let report = std::fs::read_to_string(d.join("good/IDENTIFY.md")).unwrap();
+    assert!(report.contains("`temperature.thermal_time_s`"), "{report}");
+
+    let moved = texts[0].replace(
+        "quantity = \"arw_deg_per_sqrt_h\", target = 0.23,",
+        "quantity = \"arw_deg_per_sqrt_h\", target = 0.5,",
+    );
+    assert_ne!(moved, texts[0], "the replacement did not apply");
+    write(&d, "static.toml", &moved);
+    let (ok, stdout, stderr) = run("moved");
+    assert!(!ok, "{stdout}");
+    assert!(
+        stderr.contains("1 sensor target(s) out of tolerance")
+            && stderr.contains("Fig. 5 mean angle random walk"),
+        "{stderr}"
+    );
 }

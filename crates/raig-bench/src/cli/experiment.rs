@@ -137,6 +137,78 @@ pub struct ReproduceArgs {
     pub update_readme: Option<PathBuf>,
 }
 
+/// Arguments of `raig identify`.
+#[derive(Debug, Args)]
+pub struct IdentifyArgs {
+    /// Folder of the paper's experiment files (static.toml, fig8.toml, fig9.toml); default
+    /// `experiments/paper` here, else the repository's copy this raig was built from.
+    #[arg(long, value_name = "DIR")]
+    pub experiments: Option<PathBuf>,
+    /// Output folder for IDENTIFY.md, identify.json and the figures.
+    #[arg(long, default_value = "out/identify", value_name = "DIR")]
+    pub out: PathBuf,
+    /// The files' [quick] settings (fewer hours and runs): a target fails only when its
+    /// interval lies outside the paper's range; an inconclusive one passes.
+    #[arg(long)]
+    pub quick: bool,
+    /// Worker threads; 0 for all cores. Results are identical whatever the count.
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+}
+
+/// `raig identify`: print every sensor target beside the paper's value and fail (non-zero
+/// exit) when one does not hold (with `--quick`, when one fails).
+pub fn run_identify(args: &IdentifyArgs) -> anyhow::Result<()> {
+    raig_filters::link_registered_configs();
+    check_threads(args.threads)?;
+    let experiments = raig_bench::reproduce::experiments_dir(args.experiments.as_deref())
+        .map_err(anyhow::Error::msg)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads)
+        .build()?;
+    let sections =
+        pool.install(|| raig_bench::reproduce::identify(&experiments, &args.out, args.quick))?;
+    let mut off = Vec::new();
+    for s in &sections {
+        for c in &s.claims {
+            println!(
+                "{:<7} {:<13} {}\n        paper: {}\n        raig:  {}",
+                s.figure,
+                c.verdict_text(),
+                c.claim,
+                c.paper,
+                c.raig
+            );
+            let bad = match c.verdict {
+                raig_bench::experiment::Verdict::Holds => false,
+                raig_bench::experiment::Verdict::Fails => true,
+                raig_bench::experiment::Verdict::Inconclusive => !args.quick,
+            };
+            if bad {
+                off.push(format!("{} {}", s.figure, c.claim));
+            }
+        }
+    }
+    let claims: Vec<_> = sections.iter().flat_map(|s| s.claims.iter()).collect();
+    eprintln!(
+        "{}; report: {}",
+        raig_bench::reproduce::verdict_counts(claims.iter().copied()),
+        args.out.join("IDENTIFY.md").display()
+    );
+    anyhow::ensure!(
+        off.is_empty(),
+        "{} sensor target(s) out of tolerance{}: {}",
+        off.len(),
+        if args.quick {
+            " (failing)"
+        } else {
+            " (failing or undecided)"
+        },
+        off.join("; ")
+    );
+    Ok(())
+}
+
 /// Refuse a worker count no machine has (each thread reserves a stack).
 pub fn check_threads(threads: usize) -> anyhow::Result<()> {
     const MAX_THREADS: usize = 1024;

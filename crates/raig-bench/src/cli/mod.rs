@@ -36,6 +36,9 @@ enum Command {
     Experiment(experiment::ExperimentArgs),
     /// Reproduce the paper's figures and claims (what `cargo xtask reproduce` runs).
     Reproduce(experiment::ReproduceArgs),
+    /// Check the simulator's sensor preset against every sensor figure of the paper (what
+    /// `cargo xtask identify` runs); non-zero exit when a target is out of tolerance.
+    Identify(experiment::IdentifyArgs),
     /// Simulate the paper's 72-gyro testbed (static or servo) to CSV or .npy.
     Simulate(simulate::SimulateArgs),
     /// Learn a motion model (transition histogram, Fig. 7) from a recording's ground truth.
@@ -60,6 +63,7 @@ pub fn main() -> ExitCode {
         Command::Config(args) => filter::run_config(&args),
         Command::Experiment(args) => experiment::run(&args),
         Command::Reproduce(args) => experiment::run_reproduce(&args),
+        Command::Identify(args) => experiment::run_identify(&args),
         Command::Simulate(args) => simulate::run(&args),
         Command::TrainMotion(args) => train::run(&args),
         Command::Tune(args) => tune::run(&args),

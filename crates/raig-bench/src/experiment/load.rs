@@ -176,6 +176,42 @@ impl Experiment {
         Ok(experiment)
     }
 
+    /// The experiment cut to its sensor side, what `raig identify` runs of Figs. 8 and 9: the
+    /// baseline filter alone (the mean filter uses no motion model, so its errors are a
+    /// property of the sensors), the claims on it alone, and no `[[learn]]`, `[[tune]]` or
+    /// `[sweep]`. The seeds are the file's, so each case's error is the full run's.
+    pub fn sensor_side(&self) -> Result<Self, ExperimentError> {
+        let Some(baseline) = self.file.baseline.clone() else {
+            return Err(invalid(
+                &self.path,
+                "baseline: the sensor side is the baseline filter's (the mean filter), and the file names none",
+            ));
+        };
+        let mut file = self.file.clone();
+        file.filters.retain(|f| f.label == baseline);
+        if file.filters.iter().any(|f| f.tuned.is_some()) {
+            return Err(invalid(
+                &self.path,
+                format!(
+                    "baseline: `{baseline}` is a tuned filter; the sensor side runs a fixed one"
+                ),
+            ));
+        }
+        file.claims
+            .retain(|c| c.filters().iter().all(|f| *f == baseline.as_str()));
+        file.learn.clear();
+        file.tune.clear();
+        file.sweep = None;
+        Self::from_file(
+            file,
+            &self.path,
+            self.text.clone(),
+            self.quick,
+            &self.out_dir,
+            false,
+        )
+    }
+
     /// Check a parsed file (after `--quick`) and make the experiment; `text` is the file's.
     pub(super) fn from_file(
         file: ExperimentFile,

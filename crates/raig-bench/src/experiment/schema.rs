@@ -311,6 +311,21 @@ pub enum Claim {
     },
 }
 
+impl Claim {
+    /// The filter labels the claim compares (one for a flattening, two otherwise).
+    pub fn filters(&self) -> Vec<&str> {
+        match self {
+            Self::Reduction {
+                filter, against, ..
+            }
+            | Self::Within {
+                filter, against, ..
+            } => vec![filter, against],
+            Self::Flattening { filter, .. } => vec![filter],
+        }
+    }
+}
+
 fn one() -> usize {
     1
 }

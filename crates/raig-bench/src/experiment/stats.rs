@@ -3,9 +3,11 @@
 //! with 95% intervals (holds, fails or inconclusive, with the runs that would decide).
 //!
 //! A claim's quantity is a ratio of mean errors `R = mean(y) / mean(x)`. Between two filters
-//! the runs are paired (same segment, gyros and calibration), and the delta method gives
-//! `se(R) = sd(y_i - R x_i) / (sqrt(k) mean(x))`; between two gyro counts the runs are
-//! independent draws, and `se(R) = R sqrt(sd(y)^2 / (k_y mean(y)^2) + sd(x)^2 / (k_x mean(x)^2))`.
+//! the runs are paired (same segment, gyros and calibration); between two gyro counts of one
+//! filter they are paired on the segment (run `i` filters the same stretch at every n, with
+//! gyros drawn for each n). The delta method gives
+//! `se(R) = sd(y_i - R x_i) / (sqrt(k) mean(x))`. [`independent_ratio`] is the form for
+//! unpaired samples, `se(R) = R sqrt(sd(y)^2 / (k_y mean(y)^2) + sd(x)^2 / (k_x mean(x)^2))`.
 //! The interval is `R -+ t(0.975, k - 1) se(R)` (k the smaller run count). A claim holds when
 //! its interval lies inside what the paper says, fails when it lies outside, and is
 //! inconclusive otherwise; the interval narrows like `1 / sqrt(k)`, so about
@@ -337,7 +339,14 @@ impl<'a> RunErrors<'a> {
 
     /// `mean(filter) / mean(against)` at `n` over the runs both have, with its interval.
     pub fn paired_ratio(&self, filter: &str, against: &str, n: usize) -> Interval {
-        let (y, x) = (self.by.get(&(filter, n)), self.by.get(&(against, n)));
+        self.paired_ratio_of((filter, n), (against, n))
+    }
+
+    /// `mean(y) / mean(x)` of two (filter, n) cells over the runs both have, with its
+    /// interval: two filters at one n, or one filter at two n (run `i` filters the same
+    /// segment at every n, see [`crate::protocol::draw_run`]).
+    pub fn paired_ratio_of(&self, y: (&str, usize), x: (&str, usize)) -> Interval {
+        let (y, x) = (self.by.get(&y), self.by.get(&x));
         let (mut ys, mut xs) = (Vec::new(), Vec::new());
         if let (Some(y), Some(x)) = (y, x) {
             for (run, e) in y {
@@ -352,7 +361,7 @@ impl<'a> RunErrors<'a> {
 }
 
 /// Judge `claims` on the result `rows` over the gyro counts `ns`: each compares paired runs
-/// (two filters at one n) or independent ones (one filter at two n) with a 95% interval.
+/// (two filters at one n, or one filter at two n on the same segments) with a 95% interval.
 pub fn check_claims(claims: &[Claim], ns: &[usize], rows: &[ResultRow]) -> Vec<ClaimResult> {
     let by = RunErrors::new(rows);
     let errors = |filter: &str, n: usize| by.errors(filter, n);
@@ -462,7 +471,9 @@ pub fn check_claims(claims: &[Claim], ns: &[usize], rows: &[ResultRow]) -> Vec<C
                 max_improvement,
             } => {
                 let (a, b) = (errors(filter, *from_n), errors(filter, *to_n));
-                let improvement = independent_ratio(&b, &a).affine(1.0, -1.0);
+                let improvement = by
+                    .paired_ratio_of((filter, *to_n), (filter, *from_n))
+                    .affine(1.0, -1.0);
                 let (verdict, runs_to_decide) =
                     improvement.judge(f64::NEG_INFINITY, *max_improvement);
                 let ideal = 1.0 - (*from_n as f64 / *to_n as f64).sqrt();

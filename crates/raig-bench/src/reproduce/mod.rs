@@ -93,6 +93,79 @@ pub fn reproduce(
     Ok(sections)
 }
 
+/// The sensor identification, `raig identify` (`cargo xtask identify`): every target the
+/// simulator's sensor preset is identified against, from the figures that describe the
+/// sensors alone. Figs. 2, 4, 5 and 6 come from `static.toml`; the mean filter's flattening
+/// beyond n = 10 at 10 minutes and 1 hour from `fig8.toml` and `fig9.toml` cut to their sensor
+/// side ([`Experiment::sensor_side`]: the mean filter uses no motion model). The same
+/// analyses, seeds and claims as [`reproduce`], so each value is the report's. Writes
+/// `out_dir/IDENTIFY.md` and `out_dir/identify.json`; returns the sections.
+pub fn identify(
+    experiments: &Path,
+    out_dir: &Path,
+    quick: bool,
+) -> Result<Vec<FigureSection>, ExperimentError> {
+    let started = Instant::now();
+    let mut sections = static_figures(
+        &experiments.join("static.toml"),
+        quick,
+        &out_dir.join("static"),
+    )?;
+    for (name, figure) in [("fig8", "Fig. 8"), ("fig9", "Fig. 9")] {
+        let dir = out_dir.join(name);
+        let experiment = Experiment::load(&experiments.join(format!("{name}.toml")), quick, &dir)?
+            .sensor_side()?;
+        eprintln!(
+            "{figure}: {} (the mean filter alone) ...",
+            experiment.file.title
+        );
+        let output = experiment.run()?;
+        sections.push(FigureSection {
+            figure: figure.into(),
+            caption: output.title.clone(),
+            images: Vec::new(),
+            claims: output.claims.clone(),
+            body: experiment.report_section(&output, "###", &format!("{name}/")),
+        });
+    }
+    let wall_s = started.elapsed().as_secs_f64();
+    let rows: Vec<Vec<String>> = sections
+        .iter()
+        .flat_map(|s| s.claims.iter().map(|c| claim_cells(&[&s.figure], c)))
+        .collect();
+    let all: Vec<&ClaimResult> = sections.iter().flat_map(|s| s.claims.iter()).collect();
+    let mut md = format!(
+        "# raig's sensor identification{}\n\nThe simulator's sensor preset against every figure of the paper that describes the sensors alone (the mean filter uses no motion model). {}; wall time {wall_s:.0} s on {} threads.\n\n",
+        if quick { " (--quick)" } else { "" },
+        verdict_counts(all.iter().copied()),
+        rayon::current_num_threads()
+    );
+    md.push_str(&markdown_table(
+        &["figure", "target", "paper", "raig", "verdict"],
+        &rows,
+    ));
+    md.push_str("\n## The preset's sensor parameters and their sources\n\n");
+    let params: Vec<Vec<String>> = raig_io::sim::preset_sources()
+        .into_iter()
+        .map(|p| vec![format!("`{}`", p.key), p.value, p.source.to_string()])
+        .collect();
+    md.push_str(&markdown_table(&["key", "value", "source"], &params));
+    let path = out_dir.join("IDENTIFY.md");
+    std::fs::write(&path, md).map_err(|e| write_error(&path, e))?;
+    let targets: Vec<serde_json::Value> = sections
+        .iter()
+        .flat_map(|s| {
+            s.claims
+                .iter()
+                .map(|c| serde_json::json!({ "figure": s.figure, "target": c }))
+        })
+        .collect();
+    let path = out_dir.join("identify.json");
+    let json = serde_json::to_string_pretty(&targets).expect("claims serialise");
+    std::fs::write(&path, json).map_err(|e| write_error(&path, e))?;
+    Ok(sections)
+}
+
 /// The markers around the report's claims table (and the README's copy of it).
 pub const CLAIMS_BEGIN: &str = "<!-- reproduce:claims -->";
 /// See [`CLAIMS_BEGIN`].

@@ -5,8 +5,8 @@
 //! The intervals: Figs. 2, 4 and 5 resample the gyros with replacement (`bootstrap_draws`
 //! draws, seeded; percentile intervals), since their quantities are statistics over gyros.
 //! Fig. 6 averages gyros, which a resample with repeats would distort, so its ratios to the
-//! 1/sqrt(n) line take the spread over its random subsets (the line's n = 1 draws, and the
-//! subsets at each n) and, for a single subset, the chi-squared spread of the deviation
+//! 1/sqrt(n) line take the spread over its subsets (the line's n = 1 values, one per gyro,
+//! and the random subsets at each n) and, for a single subset, the chi-squared spread of the deviation
 //! (`1 / sqrt(2 edf)`), combined in logs, with Student's t over the line's draws.
 
 use std::path::Path;
@@ -684,7 +684,7 @@ pub fn static_figures(
     sections.push(FigureSection {
         figure: "Fig. 6".into(),
         caption: format!(
-            "ARW and bias stability of the mean of n random gyros ({} draws per n).",
+            "ARW and bias stability of the mean of n random gyros (every gyro for n = 1, {} random subsets for each other n).",
             spec.scaling_draws
         ),
         images: vec![format!("static/{png}")],

@@ -77,6 +77,12 @@ pub struct TemperatureConfig {
     pub wander_sd_c: f64,
     /// Correlation time of the wander, s.
     pub wander_time_s: f64,
+    /// The board's thermal lag: the wander (the room's) reaches the gyros through a first-order
+    /// lag of this time constant, s; 0: none. A lagged temperature changes smoothly, so its
+    /// share of the Allan deviation grows like tau at short averaging times (where Fig. 6's
+    /// bias stability of the mean is read off) rather than like sqrt(tau).
+    #[serde(default)]
+    pub thermal_time_s: f64,
     /// Mean bias sensitivity to temperature, deg/s per deg C.
     pub sensitivity_mean_dps_per_c: f64,
     /// Spread of the sensitivity between gyros, deg/s per deg C.
@@ -199,6 +205,149 @@ pub struct Segment {
     pub end_rate_dps: Option<f64>,
 }
 
+/// One sensor-side parameter of the paper presets: its dotted key, its value (TOML) and where
+/// the value comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PresetSource {
+    /// Dotted key, `sensor.arw_deg_per_sqrt_h`.
+    pub key: &'static str,
+    /// Its value in the `paper-static` preset (the servo preset's sensors are the same).
+    pub value: String,
+    /// The figure (or datasheet fact) it is identified from, or why it is raig's choice.
+    pub source: &'static str,
+}
+
+/// Where each sensor-side value of the presets comes from: the one list `raig identify`
+/// prints and a test holds to the preset's keys.
+const SOURCES: &[(&str, &str)] = &[
+    (
+        "sensor.sensitivity_lsb_per_dps",
+        "MPU-6000 datasheet, +-500 deg/s range (65.5 LSB per deg/s)",
+    ),
+    (
+        "sensor.adc_bits",
+        "MPU-6000 datasheet and Section IV-A: 16-bit ADCs",
+    ),
+    (
+        "sensor.arw_deg_per_sqrt_h",
+        "Fig. 5: the mean angle random walk, 0.23 deg/sqrt(h)",
+    ),
+    (
+        "sensor.arw_spread",
+        "Fig. 5: the spread of the 72 curves at tau = 1 s",
+    ),
+    (
+        "sensor.turn_on_bias_sd_dps",
+        "MPU-6000 datasheet zero-rate offset (a calibration removes it; no figure depends on it)",
+    ),
+    (
+        "sensor.bias_instability_deg_per_h",
+        "Fig. 5: the bias stability, 5.8 deg/h (the floor 0.664 B sits a little below the minimum, which the other terms raise)",
+    ),
+    (
+        "sensor.bias_instability_spread",
+        "Fig. 5: the spread of the 72 curves at their minima",
+    ),
+    (
+        "sensor.bias_correlation_times_s",
+        "Fig. 5: a flat floor from about 10 s to 100 s (the minimum between 10 and 100 s)",
+    ),
+    (
+        "sensor.rrw_deg_per_h_per_sqrt_h",
+        "Fig. 2: the biases' random-walk spread over 25 h; Fig. 5: the rise beyond 100 s",
+    ),
+    (
+        "sensor.rrw_spread",
+        "Fig. 5: the spread of the 72 curves at long tau",
+    ),
+    (
+        "sensor.scale_factor_error_sd",
+        "MPU-6000 datasheet sensitivity tolerance (+-3%, about 0.8% sd); static figures do not see it",
+    ),
+    (
+        "temperature.initial_c",
+        "room temperature (the bias depends on changes only)",
+    ),
+    (
+        "temperature.warmup_c",
+        "Figs. 8 and 9: the flattening at 10 min (Section IV-D names temperature as the common cause); 5 deg C of self-heating after switch-on, a powered board's usual few deg C",
+    ),
+    (
+        "temperature.warmup_time_s",
+        "self-heating of a powered board, about half an hour (raig's choice)",
+    ),
+    (
+        "temperature.wander_sd_c",
+        "Figs. 8 and 9: the mean filter's flattening beyond n = 10 at 10 min and 1 h (the common drift it needs)",
+    ),
+    (
+        "temperature.wander_time_s",
+        "Figs. 8 and 9: a room's temperature wander over hours (the flattening at both 10 min and 1 h)",
+    ),
+    (
+        "temperature.thermal_time_s",
+        "Fig. 6: the common drift must live beyond about 100 s, for the mean's bias stability tracks 1/sqrt(n) up to 72; the board's thermal lag (10 min) makes it smooth",
+    ),
+    (
+        "temperature.sensitivity_mean_dps_per_c",
+        "Figs. 8 and 9: the common share of the drift (the flattening)",
+    ),
+    (
+        "temperature.sensitivity_sd_dps_per_c",
+        "Fig. 2: the spread of the bias changes grows like sqrt(t) over 25 h, so the warm-up's spread must stay below the random walk's",
+    ),
+    (
+        "board.shared_sd_dps",
+        "Fig. 4: the block signs with small magnitudes; Fig. 6 bounds it, since a board's shared term does not average out",
+    ),
+    (
+        "board.shared_time_s",
+        "Fig. 4: correlation visible in 10 s means",
+    ),
+    (
+        "board.rotated_first",
+        "Fig. 4: gyros 9-16 of each board are rotated",
+    ),
+    (
+        "board.rotated_last",
+        "Fig. 4: gyros 9-16 of each board are rotated",
+    ),
+    (
+        "outliers.fraction",
+        "Fig. 2: a few outlier gyros (purple, blue) of 72",
+    ),
+    (
+        "outliers.jumps_per_hour",
+        "Fig. 2: a few large jumps over 25 h",
+    ),
+    (
+        "outliers.jump_sd_dps",
+        "Fig. 2: jumps large against the random-walk spread",
+    ),
+];
+
+/// Every sensor-side value of the paper presets (`sensor`, `temperature`, `board`,
+/// `outliers`) with its source, in [`SOURCES`] order.
+pub fn preset_sources() -> Vec<PresetSource> {
+    let preset = SimConfig::preset("paper-static").expect("a built-in preset");
+    let value = toml::Value::try_from(&preset).expect("a preset serialises");
+    SOURCES
+        .iter()
+        .map(|(key, source)| {
+            let found = key
+                .split('.')
+                .try_fold(&value, |v, part| v.get(part))
+                .map(|v| v.to_string())
+                .unwrap_or_else(|| "(missing)".into());
+            PresetSource {
+                key,
+                value: found,
+                source,
+            }
+        })
+        .collect()
+}
+
 /// The names of the built-in presets.
 pub const PRESETS: &[&str] = &["paper-static", "paper-servo"];
 
@@ -226,13 +375,16 @@ impl SimConfig {
     /// A built-in preset: `paper-static` (72 gyros, 25 h, still) or `paper-servo` (72 gyros,
     /// the servo profile, 2 h unless changed).
     pub fn preset(name: &str) -> Result<Self, ConfigError> {
+        // The sensors are identified jointly against every figure that describes them alone
+        // (Figs. 2, 4, 5, 6 and the mean filter's curves in Figs. 8 and 9): `cargo xtask
+        // identify` checks each target and prints each value with its source (`SOURCES`).
         let sensor = SensorConfig {
             sensitivity_lsb_per_dps: 65.5,
             adc_bits: 16,
             arw_deg_per_sqrt_h: 0.23,
             arw_spread: 0.08,
             turn_on_bias_sd_dps: 0.5,
-            bias_instability_deg_per_h: 6.6,
+            bias_instability_deg_per_h: 7.1,
             bias_instability_spread: 0.1,
             bias_correlation_times_s: vec![8.0, 40.0, 200.0],
             rrw_deg_per_h_per_sqrt_h: 24.0,
@@ -241,15 +393,16 @@ impl SimConfig {
         };
         let temperature = TemperatureConfig {
             initial_c: 25.0,
-            warmup_c: 4.0,
+            warmup_c: 5.0,
             warmup_time_s: 1800.0,
-            wander_sd_c: 0.4,
+            wander_sd_c: 0.6,
             wander_time_s: 3600.0,
+            thermal_time_s: 600.0,
             sensitivity_mean_dps_per_c: 0.009,
-            sensitivity_sd_dps_per_c: 0.004,
+            sensitivity_sd_dps_per_c: 0.0005,
         };
         let board = BoardConfig {
-            shared_sd_dps: 0.0012,
+            shared_sd_dps: 0.0005,
             shared_time_s: 20.0,
             rotated_first: 9,
             rotated_last: 16,
@@ -449,6 +602,7 @@ impl Validate for TemperatureConfig {
         require_positive("warmup_time_s", self.warmup_time_s, "s")?;
         require_non_negative("wander_sd_c", self.wander_sd_c, "deg C")?;
         require_positive("wander_time_s", self.wander_time_s, "s")?;
+        require_non_negative("thermal_time_s", self.thermal_time_s, "s")?;
         if !self.sensitivity_mean_dps_per_c.is_finite() {
             return Err(ConfigError::invalid(
                 "sensitivity_mean_dps_per_c",
@@ -562,6 +716,31 @@ impl Validate for MotionConfig {
                 }
                 Ok(())
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every sensor-side key of the preset has exactly one source, and every source a key.
+    #[test]
+    fn every_sensor_side_preset_value_names_its_source() {
+        let preset = toml::Value::try_from(SimConfig::preset("paper-static").unwrap()).unwrap();
+        let mut keys: Vec<String> = Vec::new();
+        for table in ["sensor", "temperature", "board", "outliers"] {
+            for key in preset[table].as_table().unwrap().keys() {
+                keys.push(format!("{table}.{key}"));
+            }
+        }
+        let mut listed: Vec<String> = SOURCES.iter().map(|(k, _)| k.to_string()).collect();
+        keys.sort();
+        listed.sort();
+        assert_eq!(keys, listed);
+        for p in preset_sources() {
+            assert_ne!(p.value, "(missing)", "{}", p.key);
+            assert!(!p.source.is_empty(), "{}", p.key);
         }
     }
 }

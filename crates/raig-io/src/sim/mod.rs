@@ -18,8 +18,8 @@ use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 
 pub use config::{
-    BoardConfig, MotionConfig, OutlierConfig, PRESETS, Segment, SensorConfig, ServoConfig,
-    SimConfig, TemperatureConfig,
+    BoardConfig, MotionConfig, OutlierConfig, PRESETS, PresetSource, Segment, SensorConfig,
+    ServoConfig, SimConfig, TemperatureConfig, preset_sources,
 };
 use motion::Motion;
 
@@ -263,6 +263,10 @@ pub struct Simulator {
     motion: Motion,
     temperature_rng: Xoshiro256PlusPlus,
     wander: Markov,
+    /// The wander after the board's thermal lag, deg C, and the lag's per-frame factor
+    /// `exp(-dt / thermal_time_s)` (0: no lag).
+    lagged_wander_c: f64,
+    thermal_phi: f64,
     boards: Vec<(Xoshiro256PlusPlus, Markov)>,
     next_frame: usize,
     columns: Vec<f64>,
@@ -313,6 +317,12 @@ impl Simulator {
             gyros,
             motion,
             temperature_rng,
+            lagged_wander_c: wander.state,
+            thermal_phi: if config.temperature.thermal_time_s > 0.0 {
+                (-dt_log / config.temperature.thermal_time_s).exp()
+            } else {
+                0.0
+            },
             wander,
             boards,
             next_frame: 0,
@@ -421,7 +431,9 @@ impl Simulator {
             });
             let warm = t.warmup_c * (1.0 - (-t_end.max(0.0) / t.warmup_time_s).exp());
             let wander = self.wander.step(&mut self.temperature_rng);
-            self.temperature_delta.push(warm + wander);
+            self.lagged_wander_c =
+                self.thermal_phi * self.lagged_wander_c + (1.0 - self.thermal_phi) * wander;
+            self.temperature_delta.push(warm + self.lagged_wander_c);
         }
         for ((rng, m), values) in self.boards.iter_mut().zip(&mut self.board_values) {
             values.clear();

@@ -13,7 +13,7 @@ use super::deviation::AllanError;
 pub struct ScalingRow {
     /// Gyros averaged.
     pub n: usize,
-    /// Random subsets drawn (1 when n is every gyro).
+    /// Subsets averaged: random ones, every gyro once for n = 1, one when n is every gyro.
     pub draws: usize,
     /// Mean over draws of the OADEV at tau = 1 s, deg/sqrt(h).
     pub arw_deg_per_sqrt_h: f64,
@@ -90,7 +90,8 @@ fn arw_and_stability(rates: &[f64], tau0_s: f64) -> Result<(f64, f64, f64), Alla
 }
 
 /// Scaling of the mean of `n` gyros for every `n` in `ns` (each at most the number of series),
-/// `draws` random subsets per n, seeded by `seed`. Deterministic whatever the thread count.
+/// `draws` random subsets per n, seeded by `seed`; n = 1 takes every gyro once and n = all
+/// gyros is one draw. Deterministic whatever the thread count.
 pub fn virtual_gyro_scaling(
     series_dps: &[Vec<f64>],
     tau0_s: f64,
@@ -107,15 +108,25 @@ pub fn virtual_gyro_scaling(
         .iter()
         .filter(|&&n| n >= 1 && n <= total)
         .flat_map(|&n| {
-            let d = if n == total { 1 } else { draws.max(1) };
+            // n = 1 takes every gyro once (the anchor of the 1/sqrt(n) lines is then the
+            // array's own single-gyro mean, not a sample of it); all of them once is one draw.
+            let d = match n {
+                _ if n == total => 1,
+                1 => total,
+                _ => draws.max(1),
+            };
             (0..d).map(move |draw| (n, draw))
         })
         .collect();
     let values: Vec<(usize, f64, f64, f64)> = cases
         .par_iter()
         .map(|&(n, draw)| {
-            let mut rng = Xoshiro256PlusPlus::seed_from_u64(draw_seed(seed, n, draw));
-            let chosen = rand::seq::index::sample(&mut rng, total, n).into_vec();
+            let chosen = if n == 1 {
+                vec![draw]
+            } else {
+                let mut rng = Xoshiro256PlusPlus::seed_from_u64(draw_seed(seed, n, draw));
+                rand::seq::index::sample(&mut rng, total, n).into_vec()
+            };
             let mut mean = vec![0.0; len];
             for &g in &chosen {
                 for (m, v) in mean.iter_mut().zip(&series_dps[g][..len]) {
