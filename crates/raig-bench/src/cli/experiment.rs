@@ -159,15 +159,9 @@ pub struct IdentifyArgs {
 /// `raig identify`: print every sensor target beside the paper's value and fail (non-zero
 /// exit) when one does not hold (with `--quick`, when one fails).
 pub fn run_identify(args: &IdentifyArgs) -> anyhow::Result<()> {
-    raig_filters::link_registered_configs();
-    check_threads(args.threads)?;
-    let experiments = raig_bench::reproduce::experiments_dir(args.experiments.as_deref())
-        .map_err(anyhow::Error::msg)?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.threads)
-        .build()?;
-    let sections =
-        pool.install(|| raig_bench::reproduce::identify(&experiments, &args.out, args.quick))?;
+    let sections = on_paper_files(args.experiments.as_deref(), args.threads, |dir| {
+        raig_bench::reproduce::identify(dir, &args.out, args.quick)
+    })?;
     let mut off = Vec::new();
     for s in &sections {
         for c in &s.claims {
@@ -209,6 +203,23 @@ pub fn run_identify(args: &IdentifyArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Run `work` on the paper's experiment folder (`given`, or the one
+/// [`raig_bench::reproduce::experiments_dir`] finds) in a pool of `threads` workers (0: all
+/// cores): `raig reproduce` and `raig identify`.
+fn on_paper_files<T: Send>(
+    given: Option<&std::path::Path>,
+    threads: usize,
+    work: impl FnOnce(&std::path::Path) -> Result<T, raig_bench::experiment::ExperimentError> + Send,
+) -> anyhow::Result<T> {
+    raig_filters::link_registered_configs();
+    check_threads(threads)?;
+    let experiments = raig_bench::reproduce::experiments_dir(given).map_err(anyhow::Error::msg)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    Ok(pool.install(|| work(&experiments))?)
+}
+
 /// Refuse a worker count no machine has (each thread reserves a stack).
 pub fn check_threads(threads: usize) -> anyhow::Result<()> {
     const MAX_THREADS: usize = 1024;
@@ -220,8 +231,6 @@ pub fn check_threads(threads: usize) -> anyhow::Result<()> {
 }
 
 pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
-    raig_filters::link_registered_configs();
-    check_threads(args.threads)?;
     // The file must take the table before the run, not after ten minutes of work.
     let readme = match &args.update_readme {
         Some(path) => {
@@ -233,13 +242,9 @@ pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
         }
         None => None,
     };
-    let experiments = raig_bench::reproduce::experiments_dir(args.experiments.as_deref())
-        .map_err(anyhow::Error::msg)?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.threads)
-        .build()?;
-    let sections =
-        pool.install(|| raig_bench::reproduce::reproduce(&experiments, &args.out, args.quick))?;
+    let sections = on_paper_files(args.experiments.as_deref(), args.threads, |dir| {
+        raig_bench::reproduce::reproduce(dir, &args.out, args.quick)
+    })?;
     let claims: Vec<_> = sections.iter().flat_map(|s| s.claims.iter()).collect();
     for s in &sections {
         for c in &s.claims {
