@@ -28,7 +28,6 @@ pub use schema::{
 };
 pub use shard::{Shard, ShardManifest, merge};
 pub use stats::{
-    ClaimResult, Interval, SummaryRow, Verdict, independent_ratio, mean_and_standard_error,
-    paired_ratio,
+    ClaimResult, Interval, SummaryRow, Verdict, mean_and_standard_error, paired_ratio,
 };
 pub use sweep::{SweepOutput, SweepRow};

@@ -6,8 +6,9 @@
 //! the runs are paired (same segment, gyros and calibration); between two gyro counts of one
 //! filter they are paired on the segment (run `i` filters the same stretch at every n, with
 //! gyros drawn for each n). The delta method gives
-//! `se(R) = sd(y_i - R x_i) / (sqrt(k) mean(x))`. [`independent_ratio`] is the form for
-//! unpaired samples, `se(R) = R sqrt(sd(y)^2 / (k_y mean(y)^2) + sd(x)^2 / (k_x mean(x)^2))`.
+//! `se(R) = sd(y_i - R x_i) / (sqrt(k) mean(x))` (narrower than the unpaired
+//! `R sqrt(sd(y)^2 / (k_y mean(y)^2) + sd(x)^2 / (k_x mean(x)^2))`, which the tests compare it
+//! with).
 //! The interval is `R -+ t(0.975, k - 1) se(R)` (k the smaller run count). A claim holds when
 //! its interval lies inside what the paper says, fails when it lies outside, and is
 //! inconclusive otherwise; the interval narrows like `1 / sqrt(k)`, so about
@@ -191,17 +192,6 @@ pub fn paired_ratio(y: &[f64], x: &[f64]) -> Interval {
     let ratio = my / mx;
     let residuals: Vec<f64> = y.iter().zip(x).map(|(a, b)| a - ratio * b).collect();
     let se = mean_and_standard_error(&residuals).1 / mx.abs();
-    Interval::symmetric(ratio, se, k)
-}
-
-/// `mean(y) / mean(x)` for independent samples, with its 95% interval by the delta method
-/// (the t quantile of the smaller sample).
-pub fn independent_ratio(y: &[f64], x: &[f64]) -> Interval {
-    let (my, sy) = mean_and_standard_error(y);
-    let (mx, sx) = mean_and_standard_error(x);
-    let ratio = my / mx;
-    let se = ratio.abs() * ((sy / my).powi(2) + (sx / mx).powi(2)).sqrt();
-    let k = y.len().min(x.len());
     Interval::symmetric(ratio, se, k)
 }
 
@@ -506,6 +496,17 @@ mod tests {
     use rand_distr::{Distribution, Exp};
 
     use super::*;
+
+    /// `mean(y) / mean(x)` for independent samples, with its 95% interval by the delta method
+    /// (the t quantile of the smaller sample).
+    fn independent_ratio(y: &[f64], x: &[f64]) -> Interval {
+        let (my, sy) = mean_and_standard_error(y);
+        let (mx, sx) = mean_and_standard_error(x);
+        let ratio = my / mx;
+        let se = ratio.abs() * ((sy / my).powi(2) + (sx / mx).powi(2)).sqrt();
+        let k = y.len().min(x.len());
+        Interval::symmetric(ratio, se, k)
+    }
 
     /// `k` paired runs: a shared difficulty `a` (exponential, mean 1) plus each filter's own
     /// error; `mean(y) / mean(x)` is 0.7 / 1.2 exactly.

@@ -40,16 +40,9 @@ pub fn reproduce(
     let started = Instant::now();
     let static_file = experiments.join("static.toml");
     let mut sections = static_figures(&static_file, quick, &out_dir.join("static"))?;
-    let mut outputs: Vec<(Experiment, ExperimentOutput, PathBuf)> = Vec::new();
-    for (name, figure) in [("fig8", "Fig. 8"), ("fig9", "Fig. 9")] {
-        let dir = out_dir.join(name);
-        let experiment = Experiment::load(&experiments.join(format!("{name}.toml")), quick, &dir)?;
-        eprintln!("{figure}: {} ...", experiment.file.title);
-        let output = experiment.run()?;
-        outputs.push((experiment, output, dir));
-    }
+    let outputs = servo_figures(experiments, out_dir, quick, false)?;
     // Fig. 7 is the learned model of the Fig. 8 experiment.
-    if let Some((_, out8, _)) = outputs.first() {
+    if let Some((_, out8)) = outputs.first() {
         let learned: Vec<String> = out8
             .figures
             .iter()
@@ -64,15 +57,7 @@ pub fn reproduce(
             body: String::new(),
         });
     }
-    for ((experiment, output, _), figure) in outputs.iter().zip(["Fig. 8", "Fig. 9"]) {
-        sections.push(FigureSection {
-            figure: figure.into(),
-            caption: output.title.clone(),
-            images: Vec::new(),
-            claims: output.claims.clone(),
-            body: experiment.report_section(output, "###", &format!("{}/", output.name)),
-        });
-    }
+    sections.extend(outputs.into_iter().map(|(section, _)| section));
     // The headline gain's sensitivity to the servo's stop and holding jitter (no claims).
     let sensitivity = experiments.join("sensitivity.toml");
     if sensitivity.is_file() {
@@ -111,28 +96,10 @@ pub fn identify(
         quick,
         &out_dir.join("static"),
     )?;
-    for (name, figure) in [("fig8", "Fig. 8"), ("fig9", "Fig. 9")] {
-        let dir = out_dir.join(name);
-        let experiment = Experiment::load(&experiments.join(format!("{name}.toml")), quick, &dir)?
-            .sensor_side()?;
-        eprintln!(
-            "{figure}: {} (the mean filter alone) ...",
-            experiment.file.title
-        );
-        let output = experiment.run()?;
-        sections.push(FigureSection {
-            figure: figure.into(),
-            caption: output.title.clone(),
-            images: Vec::new(),
-            claims: output.claims.clone(),
-            body: experiment.report_section(&output, "###", &format!("{name}/")),
-        });
-    }
+    let servo = servo_figures(experiments, out_dir, quick, true)?;
+    sections.extend(servo.into_iter().map(|(section, _)| section));
     let wall_s = started.elapsed().as_secs_f64();
-    let rows: Vec<Vec<String>> = sections
-        .iter()
-        .flat_map(|s| s.claims.iter().map(|c| claim_cells(&[&s.figure], c)))
-        .collect();
+    let rows = claim_rows(sections.iter());
     let all: Vec<&ClaimResult> = sections.iter().flat_map(|s| s.claims.iter()).collect();
     let mut md = format!(
         "# raig's sensor identification{}\n\nThe simulator's sensor preset against every figure of the paper that describes the sensors alone (the mean filter uses no motion model). {}; wall time {wall_s:.0} s on {} threads.\n\n",
@@ -161,9 +128,54 @@ pub fn identify(
         })
         .collect();
     let path = out_dir.join("identify.json");
-    let json = serde_json::to_string_pretty(&targets).expect("claims serialise");
+    let json = serde_json::to_string_pretty(&targets).map_err(|e| write_error(&path, e))?;
     std::fs::write(&path, json).map_err(|e| write_error(&path, e))?;
     Ok(sections)
+}
+
+/// Figs. 8 and 9: load `fig8.toml` and `fig9.toml` (cut to their sensor side when
+/// `sensor_side`), run each into `out_dir/fig8` and `out_dir/fig9`, and make its section.
+fn servo_figures(
+    experiments: &Path,
+    out_dir: &Path,
+    quick: bool,
+    sensor_side: bool,
+) -> Result<Vec<(FigureSection, ExperimentOutput)>, ExperimentError> {
+    let mut out = Vec::new();
+    for (name, figure) in [("fig8", "Fig. 8"), ("fig9", "Fig. 9")] {
+        let path = experiments.join(format!("{name}.toml"));
+        let mut experiment = Experiment::load(&path, quick, &out_dir.join(name))?;
+        if sensor_side {
+            experiment = experiment.sensor_side()?;
+        }
+        eprintln!(
+            "{figure}: {}{} ...",
+            experiment.file.title,
+            if sensor_side {
+                " (the mean filter alone)"
+            } else {
+                ""
+            }
+        );
+        let output = experiment.run()?;
+        let section = FigureSection {
+            figure: figure.into(),
+            caption: output.title.clone(),
+            images: Vec::new(),
+            claims: output.claims.clone(),
+            body: experiment.report_section(&output, "###", &format!("{name}/")),
+        };
+        out.push((section, output));
+    }
+    Ok(out)
+}
+
+/// The claims table's rows (figure, claim, paper, raig, verdict) of `sections`, in order: the
+/// report's and the identification's.
+fn claim_rows<'a>(sections: impl Iterator<Item = &'a FigureSection>) -> Vec<Vec<String>> {
+    sections
+        .flat_map(|s| s.claims.iter().map(|c| claim_cells(&[&s.figure], c)))
+        .collect()
 }
 
 /// The markers around the report's claims table (and the README's copy of it).
@@ -233,10 +245,7 @@ fn write_report(
         if quick { " (--quick)" } else { "" },
         env!("CARGO_PKG_VERSION"),
     );
-    let rows: Vec<Vec<String>> = sorted
-        .iter()
-        .flat_map(|s| s.claims.iter().map(|c| claim_cells(&[&s.figure], c)))
-        .collect();
+    let rows = claim_rows(sorted.iter().copied());
     // Between the markers: what `cargo xtask reproduce --update-readme` copies into the README.
     md.push_str(&format!(
         "{CLAIMS_BEGIN}\n{}{}; wall time {:.0} s on {} threads:\n\n",
