@@ -103,8 +103,8 @@ pub fn sensor_range(
     recording: &Recording,
     full_scale_dps: Option<f64>,
 ) -> (Option<f64>, Option<f64>) {
-    let full_scale = full_scale_dps.or_else(|| recording.clipping_level_dps());
-    (full_scale, recording.max_abs_rate_dps())
+    let (max_abs, clipping) = recording.rate_extremes_dps();
+    (full_scale_dps.or(clipping), max_abs)
 }
 
 /// A full scale that is not a positive finite rate.

@@ -334,11 +334,7 @@ impl Recording {
 
     /// The largest absolute reading of any gyro, deg/s (`None` for an empty recording).
     pub fn max_abs_rate_dps(&self) -> Option<f64> {
-        self.rates_dps
-            .iter()
-            .map(|r| r.abs())
-            .filter(|r| r.is_finite())
-            .reduce(f64::max)
+        self.rate_extremes_dps().0
     }
 
     /// The level the readings are clipped at, deg/s, when that is obvious: the largest absolute
@@ -346,16 +342,24 @@ impl Recording {
     /// three times in all (a free-running noisy sensor repeats its extreme value with vanishing
     /// probability; a saturated one sits on it). `None` otherwise.
     pub fn clipping_level_dps(&self) -> Option<f64> {
-        // One pass: the running maximum, how often it was reached, and whether one gyro held
-        // it on consecutive frames (a new maximum restarts the count: the gyro's previous
-        // reading was below it).
+        self.rate_extremes_dps().1
+    }
+
+    /// [`Recording::max_abs_rate_dps`] and [`Recording::clipping_level_dps`] in one pass over
+    /// the readings, deg/s.
+    pub fn rate_extremes_dps(&self) -> (Option<f64>, Option<f64>) {
+        // The running maximum, how often it was reached, and whether one gyro held it on
+        // consecutive frames (a new maximum restarts the count: the gyro's previous reading
+        // was below it).
         let n = self.n_gyros();
-        let (mut top, mut count, mut plateau) = (0.0f64, 0usize, false);
+        let (mut top, mut count, mut plateau, mut finite) = (0.0f64, 0usize, false, false);
         for (index, r) in self.rates_dps.iter().enumerate() {
             let a = r.abs();
             if !a.is_finite() || a < top {
+                finite |= a.is_finite();
                 continue;
             }
+            finite = true;
             if a > top {
                 (top, count, plateau) = (a, 1, false);
             } else {
@@ -363,7 +367,10 @@ impl Recording {
                 plateau |= index >= n && self.rates_dps[index - n].abs() == top;
             }
         }
-        (top > 0.0 && plateau && count >= 3).then_some(top)
+        (
+            finite.then_some(top),
+            (top > 0.0 && plateau && count >= 3).then_some(top),
+        )
     }
 
     /// The nominal sample rate, Hz (the inverse of [`Recording::sample_period_s`]).

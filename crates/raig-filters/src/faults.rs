@@ -200,8 +200,10 @@ pub struct FaultMonitor {
     active: Vec<bool>,
     saturated: Vec<bool>,
     usable: Vec<bool>,
+    /// How many gyros the last check found usable.
+    usable_count: usize,
     learn: Vec<bool>,
-    scratch: Vec<f64>,
+    scratch: Vec<i64>,
     gain_sums: Vec<(f64, f64)>,
     gains: Vec<f64>,
     gain_scale: f64,
@@ -240,6 +242,7 @@ impl FaultMonitor {
             active: Vec::new(),
             saturated: Vec::new(),
             usable: Vec::new(),
+            usable_count: 0,
             learn: Vec::new(),
             scratch: Vec::new(),
             gain_sums: Vec::new(),
@@ -311,12 +314,13 @@ impl FaultMonitor {
             &mut self.last_reading,
             &mut self.frozen_s,
             &mut self.consensus_at_change,
-            &mut self.scratch,
             &mut self.readings,
         ] {
             v.clear();
             v.resize(n, 0.0);
         }
+        self.scratch.clear();
+        self.scratch.resize(n, 0);
         self.last_reading.fill(f64::NAN);
         self.gain_sums.clear();
         self.gain_sums.resize(n, (0.0, 0.0));
@@ -336,6 +340,7 @@ impl FaultMonitor {
             v.resize(n, true);
         }
         self.saturated.fill(false);
+        self.usable_count = n;
         self.intervals.clear();
         self.intervals.reserve(MAX_LISTED_INTERVALS);
         self.unlisted = 0;
@@ -383,55 +388,77 @@ impl FaultMonitor {
             .full_scale_dps
             .map(|f| f * (1.0 - self.config.saturation_margin));
         let mut saturated = 0;
-        for ((z, flag), frames) in rates_dps
-            .iter()
-            .zip(&mut self.saturated[..n])
-            .zip(&mut self.saturated_frames[..n])
-        {
-            // NaN compares false: a non-finite reading counts as saturated.
-            let sat = full_scale.is_some_and(|f| z.abs() >= f || z.is_nan());
-            *flag = sat;
-            if sat {
-                saturated += 1;
-                *frames += 1;
-            }
-        }
         if !self.config.enabled {
+            for ((z, flag), frames) in rates_dps
+                .iter()
+                .zip(&mut self.saturated[..n])
+                .zip(&mut self.saturated_frames[..n])
+            {
+                let sat = is_saturated(*z, full_scale);
+                *flag = sat;
+                if sat {
+                    saturated += 1;
+                    *frames += 1;
+                }
+            }
             // The filters as published: every gyro, every frame (saturation is only counted).
             self.active[..n].fill(true);
             self.usable[..n].fill(true);
-            return self.finish(rates_dps, biases_dps, saturated, f64::NAN);
+            self.usable_count = n;
+            let all: f64 = rates_dps
+                .iter()
+                .zip(biases_dps)
+                .fold(0.0, |a, (z, b)| a + (z - b));
+            return step_of(n, saturated, f64::NAN, (all, n), all, n);
         }
-        // Frozen readings (bit-identical to the previous frame).
-        for ((z, last), frozen) in rates_dps
-            .iter()
-            .zip(&mut self.last_reading[..n])
-            .zip(&mut self.frozen_s[..n])
+        // One pass: saturation, frozen readings (bit-identical to the previous frame) and the
+        // consensus's candidates (neither saturated nor stuck), as ordering keys.
+        let (mut candidates, mut candidate_sum) = (0, 0.0);
         {
-            if *z == *last {
-                *frozen += dt_s;
-            } else {
-                *frozen = 0.0;
+            let rates = &rates_dps[..n];
+            let biases = &biases_dps[..n];
+            let flags = &mut self.saturated[..n];
+            let saturated_frames = &mut self.saturated_frames[..n];
+            let last = &mut self.last_reading[..n];
+            let frozen = &mut self.frozen_s[..n];
+            let open = &self.open[..n];
+            let keys = &mut self.scratch[..n];
+            for i in 0..n {
+                let z = rates[i];
+                let sat = is_saturated(z, full_scale);
+                flags[i] = sat;
+                if sat {
+                    saturated += 1;
+                    saturated_frames[i] += 1;
+                }
+                if z == last[i] {
+                    frozen[i] += dt_s;
+                } else {
+                    frozen[i] = 0.0;
+                }
+                last[i] = z;
+                let stuck = frozen[i] > 0.0 && open[i].is_some_and(|o| o.kind == FaultKind::Stuck);
+                let c = z - biases[i];
+                if !(sat || stuck) && c.is_finite() {
+                    keys[candidates] = order_key(c.to_bits() as i64);
+                    candidate_sum += c;
+                    candidates += 1;
+                }
             }
-            *last = *z;
         }
         let stuck_time = self.config.stuck_time_s;
         let consensus = {
-            let frozen = &self.frozen_s;
-            let saturated = &self.saturated;
-            let open = &self.open;
-            let candidate = |i: usize| {
-                let stuck = frozen[i] > 0.0 && open[i].is_some_and(|o| o.kind == FaultKind::Stuck);
-                !(saturated[i] || stuck)
-            };
-            let c = median(&mut self.scratch, rates_dps, biases_dps, candidate);
+            let c = select_median(
+                &mut self.scratch[..candidates],
+                candidate_sum / candidates as f64,
+            );
             if c.is_finite() {
                 c
             } else {
                 median(&mut self.scratch, rates_dps, biases_dps, |_| true)
             }
         };
-        let m = self.usable.iter().filter(|u| **u).count().max(1) as f64;
+        let m = self.usable_count.max(1) as f64;
         let (lambda, average_scale, decay) = self.rates_for(dt_s);
         let acceleration = if self.previous_consensus_dps.is_finite() && dt_s > 0.0 {
             (consensus - self.previous_consensus_dps).abs() / dt_s
@@ -460,6 +487,9 @@ impl FaultMonitor {
         let usable = &mut self.usable[..n];
         let excluded_frames = &mut self.excluded_frames[..n];
         let (intervals, unlisted) = (&mut self.intervals, &mut self.unlisted);
+        // What the step reports, summed in gyro order as the loop goes.
+        let (mut active_count, mut usable_count) = (0usize, 0usize);
+        let (mut usable_sum, mut all) = (0.0f64, 0.0f64);
         for i in 0..n {
             let c = rates[i] - biases[i];
             let s = sigma[i] * residual_scale;
@@ -540,8 +570,30 @@ impl FaultMonitor {
             if excluded {
                 excluded_frames[i] += 1;
             }
+            active_count += usize::from(active[i]);
+            all += c;
+            if usable[i] {
+                usable_sum += c;
+                usable_count += 1;
+            }
         }
-        let step = self.finish(rates_dps, biases_dps, saturated, consensus);
+        if active_count == 0 {
+            // The residual test rejected every gyro: the motion is beyond the tolerances (or
+            // most of the array failed at once); a test against the others means nothing then,
+            // so every gyro that is neither saturated nor stuck is used.
+            self.frames_without_active += 1;
+            self.active[..n].copy_from_slice(&self.usable[..n]);
+            active_count = usable_count;
+        }
+        self.usable_count = usable_count;
+        let step = step_of(
+            active_count,
+            saturated,
+            consensus,
+            (usable_sum, usable_count),
+            all,
+            n,
+        );
         self.match_gains(rates_dps, biases_dps, consensus, residual_scale);
         step
     }
@@ -564,18 +616,24 @@ impl FaultMonitor {
         }
         let n = rates_dps.len();
         self.gain_scale = scale;
+        let k = self.k;
         let mut left_out = false;
-        for i in 0..n {
-            let c = rates_dps[i] - biases_dps[i];
-            let s = self.sigma_dps[i] * scale;
-            let sums = &mut self.gain_sums[i];
-            if self.active[i] && c.is_finite() {
+        for ((((z, b), sigma), active), sums) in rates_dps
+            .iter()
+            .zip(&biases_dps[..n])
+            .zip(&self.sigma_dps[..n])
+            .zip(&self.active[..n])
+            .zip(&mut self.gain_sums[..n])
+        {
+            let c = z - b;
+            let s = sigma * scale;
+            if *active && c.is_finite() {
                 // Only frames that clearly move teach a gain: on a still platform the
                 // consensus is noise that the reading shares, and the regression would
                 // learn that, not a gain.
                 // (Readings so large that the products overflow teach nothing either.)
                 let (cm, mm) = (sums.0 + c * consensus, sums.1 + consensus * consensus);
-                if consensus.abs() > self.k * s && cm.is_finite() && mm.is_finite() {
+                if consensus.abs() > k * s && cm.is_finite() && mm.is_finite() {
                     *sums = (cm, mm);
                 }
             } else {
@@ -635,47 +693,6 @@ impl FaultMonitor {
             self.constants = (lambda, (lambda / (2.0 - lambda)).sqrt(), decay);
         }
         self.constants
-    }
-
-    fn finish(
-        &mut self,
-        rates_dps: &[f64],
-        biases_dps: &[f64],
-        saturated: usize,
-        consensus_dps: f64,
-    ) -> FaultStep {
-        let n = rates_dps.len();
-        let mut active = self.active[..n].iter().filter(|a| **a).count();
-        if active == 0 {
-            // The residual test rejected every gyro: the motion is beyond the tolerances (or
-            // most of the array failed at once); a test against the others means nothing then,
-            // so every gyro that is neither saturated nor stuck is used.
-            self.frames_without_active += 1;
-            for i in 0..n {
-                self.active[i] = self.usable[i];
-            }
-            active = self.active[..n].iter().filter(|a| **a).count();
-        }
-        let (mut sum, mut m, mut all) = (0.0, 0usize, 0.0);
-        for i in 0..n {
-            let c = rates_dps[i] - biases_dps[i];
-            all += c;
-            if self.usable[i] {
-                sum += c;
-                m += 1;
-            }
-        }
-        let fallback_dps = if m > 0 {
-            sum / m as f64
-        } else {
-            all / n.max(1) as f64
-        };
-        FaultStep {
-            active,
-            saturated,
-            consensus_dps,
-            fallback_dps,
-        }
     }
 
     /// Gyros used by the last check.
@@ -829,31 +846,130 @@ fn open_interval(
     }
 }
 
-/// Median of `z_i - b_i` over the gyros `keep` accepts (NaN when none).
-fn median(scratch: &mut [f64], rates: &[f64], biases: &[f64], keep: impl Fn(usize) -> bool) -> f64 {
-    let mut m = 0;
-    for i in 0..rates.len() {
-        let c = rates[i] - biases[i];
+/// Whether a reading is at the full scale (`None`: no saturation test); NaN compares false, so a
+/// non-finite reading counts as saturated.
+#[inline(always)]
+fn is_saturated(z: f64, full_scale: Option<f64>) -> bool {
+    full_scale.is_some_and(|f| z.abs() >= f || z.is_nan())
+}
+
+/// A check's result: `usable` is the sum of the usable gyros' bias-corrected readings and
+/// their count, `all` the sum over all `n` (the fallback rate is the first mean, or the second
+/// when no gyro is usable).
+fn step_of(
+    active: usize,
+    saturated: usize,
+    consensus_dps: f64,
+    usable: (f64, usize),
+    all: f64,
+    n: usize,
+) -> FaultStep {
+    let (sum, m) = usable;
+    let fallback_dps = if m > 0 {
+        sum / m as f64
+    } else {
+        all / n.max(1) as f64
+    };
+    FaultStep {
+        active,
+        saturated,
+        consensus_dps,
+        fallback_dps,
+    }
+}
+
+/// The integer whose order is `f64::total_cmp`'s (the map is its own inverse): a selection
+/// compares integers, not floats.
+#[inline(always)]
+fn order_key(bits: i64) -> i64 {
+    bits ^ ((((bits >> 63) as u64) >> 1) as i64)
+}
+
+/// Median of `z_i - b_i` over the gyros `keep` accepts (NaN when none); `scratch` holds at
+/// least `rates.len()` keys.
+fn median(scratch: &mut [i64], rates: &[f64], biases: &[f64], keep: impl Fn(usize) -> bool) -> f64 {
+    let (mut m, mut sum) = (0, 0.0);
+    for (i, (z, b)) in rates.iter().zip(biases).enumerate() {
+        let c = z - b;
         if keep(i) && c.is_finite() {
-            scratch[m] = c;
+            scratch[m] = order_key(c.to_bits() as i64);
+            sum += c;
             m += 1;
         }
     }
-    let values = &mut scratch[..m];
+    select_median(&mut scratch[..m], sum / m as f64)
+}
+
+/// How many order statistics next to a guess [`select_median`] gathers in one pass.
+const NEAR_GUESS: usize = 8;
+
+/// The median of the values whose [`order_key`]s `keys` holds (NaN for none); reorders `keys`.
+///
+/// `guess` (the values' mean, which lies within a few ranks of the median of noisy readings)
+/// speeds it up: one pass counts the keys below it, and when the median's ranks lie within
+/// [`NEAR_GUESS`] of that count, a second pass gathers them in a small sorted buffer; else (a
+/// guess far off, or few values) a selection runs. The value is the same either way.
+fn select_median(keys: &mut [i64], guess: f64) -> f64 {
+    let m = keys.len();
     if m == 0 {
         return f64::NAN;
     }
-    let (_, upper, _) = values.select_nth_unstable_by(m / 2, f64::total_cmp);
+    let value = |key: i64| f64::from_bits(order_key(key) as u64);
+    let middle = |low: i64, high: i64| {
+        if m % 2 == 1 {
+            value(high)
+        } else {
+            0.5 * (value(low) + value(high))
+        }
+    };
+    // The ranks wanted: `first..=last` (one rank for odd m, two for even).
+    let last = m / 2;
+    let first = if m % 2 == 1 { last } else { last - 1 };
+    if m >= 2 * NEAR_GUESS && guess.is_finite() {
+        let pivot = order_key(guess.to_bits() as i64);
+        let below = keys.iter().filter(|&&k| k < pivot).count();
+        if first >= below && last < below + NEAR_GUESS {
+            // The smallest `need` keys at or above the pivot hold ranks below..below + need.
+            let need = last - below + 1;
+            let mut buf = [i64::MAX; NEAR_GUESS];
+            for &k in keys.iter() {
+                if k >= pivot && k < buf[need - 1] {
+                    let mut j = need - 1;
+                    while j > 0 && buf[j - 1] > k {
+                        buf[j] = buf[j - 1];
+                        j -= 1;
+                    }
+                    buf[j] = k;
+                }
+            }
+            return middle(buf[first - below], buf[last - below]);
+        }
+        if last < below && first + NEAR_GUESS >= below {
+            // The largest `need` keys below the pivot, largest first, hold ranks
+            // below - 1 down to below - need.
+            let need = below - first;
+            let mut buf = [i64::MIN; NEAR_GUESS];
+            for &k in keys.iter() {
+                if k < pivot && k > buf[need - 1] {
+                    let mut j = need - 1;
+                    while j > 0 && buf[j - 1] < k {
+                        buf[j] = buf[j - 1];
+                        j -= 1;
+                    }
+                    buf[j] = k;
+                }
+            }
+            return middle(buf[below - 1 - first], buf[below - 1 - last]);
+        }
+    }
+    let (lower_half, upper, _) = keys.select_nth_unstable(last);
     let upper = *upper;
-    if m % 2 == 1 {
+    let lower = if m % 2 == 1 {
         upper
     } else {
-        let lower = values[..m / 2]
-            .iter()
-            .copied()
-            .fold(f64::NEG_INFINITY, f64::max);
-        0.5 * (lower + upper)
-    }
+        lower_half.iter().copied().max().unwrap_or(upper)
+    };
+    middle(lower, upper)
 }
 
 #[cfg(test)]
@@ -1024,9 +1140,30 @@ mod tests {
                 .map(|(l, j)| *l as f64 * 0.25 + *j as f64 * 1e-3)
                 .collect();
             let zeros = vec![0.0; values.len()];
-            let mut scratch = vec![0.0; values.len()];
+            let mut scratch = vec![0; values.len()];
             let got = median(&mut scratch, &values, &zeros, |_| true);
             proptest::prop_assert_eq!(got.to_bits(), sorted_median(&values).to_bits());
+        }
+
+        /// The guided selection equals the sorted median bit for bit whatever its guess: far
+        /// off (the selection runs) or within a level or so of the median, above or below it
+        /// (the buffer passes, from either side), on many ties.
+        #[test]
+        fn guided_median_is_the_sorted_median_for_any_guess(
+            levels in proptest::collection::vec((-40i32..=40, 0u8..3), 1..120),
+            far in -12.0f64..12.0,
+            near in -0.6f64..0.6,
+        ) {
+            let values: Vec<f64> = levels
+                .iter()
+                .map(|(l, j)| *l as f64 * 0.25 + *j as f64 * 1e-3)
+                .collect();
+            let expected = sorted_median(&values).to_bits();
+            for guess in [far, f64::from_bits(expected) + near, f64::NAN] {
+                let mut keys: Vec<i64> =
+                    values.iter().map(|v| order_key(v.to_bits() as i64)).collect();
+                proptest::prop_assert_eq!(select_median(&mut keys, guess).to_bits(), expected);
+            }
         }
     }
 }

@@ -217,12 +217,10 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         // `FaultConfig::gain_matching`).
         let biases = self.bias.biases_dps();
         let active = self.faults.active();
-        let (mut sum, mut inverse_variance) = (0.0f64, 0.0f64);
+        let mut sum = 0.0f64;
         for (i, on) in active.iter().enumerate() {
             if *on {
                 sum += rates_dps[i] - biases[i];
-                let s = self.faults.sigma_dps()[i];
-                inverse_variance += 1.0 / (s * s);
             }
         }
         let prefilter = if check.active > 0 {
@@ -232,15 +230,6 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         } else {
             0.0
         };
-        let prefilter_std = if check.active > 0 {
-            (1.0 / inverse_variance).sqrt()
-        } else {
-            // Every gyro saturated or faulty: the rate is at least the prefilter, by an
-            // unknown amount; the full scale (or the grid's range) stands for that.
-            self.faults
-                .full_scale_dps()
-                .unwrap_or(self.grid.rate_dps(self.grid.len() - 1).abs())
-        };
         let max_len = self.posterior.len();
         let mut span = self.window.place(&self.grid, prefilter);
         span.len = span.len.min(max_len);
@@ -249,6 +238,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         let inside = prefilter >= self.grid.rate_dps(span.start)
             && prefilter <= self.grid.rate_dps(span.start + span.len - 1);
         if check.active == 0 || !inside {
+            let prefilter_std = self.prefilter_std_dps(check.active);
             return self.off_grid_step(prefilter, prefilter_std, check.active, dt_s);
         }
         let len = span.len;
@@ -329,7 +319,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             self.edge_steps += 1;
             map_dps = prefilter;
             mean = prefilter;
-            std_dps = std_dps.max(prefilter_std);
+            std_dps = std_dps.max(self.prefilter_std_dps(check.active));
         } else {
             let learn = self.faults.learnable_at(map_dps);
             self.bias.update(rates_dps, learn, map_dps, dt_s);
@@ -378,6 +368,26 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             );
         }
         self.last
+    }
+
+    /// The prefilter's standard deviation, deg/s, for the `active` gyros of the last check
+    /// (only a frame the grid cannot hold reports it, so it is not computed every frame).
+    fn prefilter_std_dps(&self, active: usize) -> f64 {
+        if active > 0 {
+            let mut inverse_variance = 0.0f64;
+            for (on, s) in self.faults.active().iter().zip(self.faults.sigma_dps()) {
+                if *on {
+                    inverse_variance += 1.0 / (s * s);
+                }
+            }
+            (1.0 / inverse_variance).sqrt()
+        } else {
+            // Every gyro saturated or faulty: the rate is at least the prefilter, by an
+            // unknown amount; the full scale (or the grid's range) stands for that.
+            self.faults
+                .full_scale_dps()
+                .unwrap_or(self.grid.rate_dps(self.grid.len() - 1).abs())
+        }
     }
 
     /// A frame the grid cannot hold: report the prefilter, learn no bias, and restart the
@@ -476,13 +486,14 @@ pub(crate) fn combine(
     peak: f64,
     step: f64,
 ) -> Combined {
-    let (mut total, mut s1, mut s2, mut best) = moments(post, step, |k| predicted[k] * weights[k]);
+    let (mut total, mut s1, mut s2, mut best) =
+        moments(post, step, predicted, weights, |p, w| p * w);
     let mut reinitialised = false;
     if !(total > 0.0 && total.is_finite() && peak.is_finite()) {
         reinitialised = true;
-        (total, s1, s2, best) = moments(post, step, |k| {
-            if peak.is_finite() && weights[k].is_finite() {
-                weights[k]
+        (total, s1, s2, best) = moments(post, step, weights, weights, |w, _| {
+            if peak.is_finite() && w.is_finite() {
+                w
             } else {
                 1.0
             }
@@ -561,37 +572,50 @@ pub(crate) fn gaussian_weights(out: &mut [f64], x0: f64, h: f64, q: raig_core::Q
     q.offset + peak
 }
 
-/// Fill `post` with `weight(k)` and return its total, first and second moments of the offset
-/// `k * step` from the window start, and the argmax: one pass, inlined per weight function.
+/// Fill `post` with `weight(a[k], b[k])` and return its total, first and second moments of the
+/// offset `k * step` from the window start, and the argmax: one pass, inlined per weight
+/// function (`a` and `b` are at least as long as `post`).
 #[inline(always)]
-fn moments(post: &mut [f64], step: f64, weight: impl Fn(usize) -> f64) -> (f64, f64, f64, usize) {
+fn moments(
+    post: &mut [f64],
+    step: f64,
+    a: &[f64],
+    b: &[f64],
+    weight: impl Fn(f64, f64) -> f64,
+) -> (f64, f64, f64, usize) {
     // Four independent lanes (so the sums vectorise), combined in a fixed order; the argmax
     // keeps the first of equal weights, as a single pass would.
     const LANES: usize = 4;
+    let len = post.len();
+    let (a, b) = (&a[..len], &b[..len]);
     let mut total = [0.0; LANES];
     let mut s1 = [0.0; LANES];
     let mut s2 = [0.0; LANES];
     let mut best_w = [f64::NEG_INFINITY; LANES];
     let mut best = [usize::MAX; LANES];
-    let full = post.len() / LANES * LANES;
-    for (c, chunk) in post[..full].chunks_exact_mut(LANES).enumerate() {
-        for (l, p) in chunk.iter_mut().enumerate() {
+    let full = len / LANES * LANES;
+    for (c, ((chunk, ca), cb)) in post[..full]
+        .chunks_exact_mut(LANES)
+        .zip(a[..full].chunks_exact(LANES))
+        .zip(b[..full].chunks_exact(LANES))
+        .enumerate()
+    {
+        for l in 0..LANES {
             let k = c * LANES + l;
-            let w = weight(k);
-            *p = w;
+            let w = weight(ca[l], cb[l]);
+            chunk[l] = w;
             let d = k as f64 * step;
             total[l] += w;
             s1[l] += w * d;
             s2[l] += w * d * d;
-            if w > best_w[l] {
-                best_w[l] = w;
-                best[l] = k;
-            }
+            let better = w > best_w[l];
+            best_w[l] = if better { w } else { best_w[l] };
+            best[l] = if better { k } else { best[l] };
         }
     }
-    for (k, p) in post.iter_mut().enumerate().skip(full) {
-        let w = weight(k);
-        *p = w;
+    for k in full..len {
+        let w = weight(a[k], b[k]);
+        post[k] = w;
         let d = k as f64 * step;
         total[0] += w;
         s1[0] += w * d;

@@ -68,6 +68,36 @@ pub struct Experiment {
     /// Whether `--quick` applied.
     pub quick: bool,
     pub(super) out_dir: PathBuf,
+    /// The `[[tune]]` outputs this experiment may reuse (its own by default; shared with
+    /// [`Experiment::share_tuning`]).
+    pub(super) tune_cache: TuneCache,
+}
+
+/// The outputs of `[[tune]]` steps already run, by everything that determines them (the spec,
+/// the data and the folder the data's paths are relative to): an experiment sharing the cache
+/// ([`Experiment::share_tuning`]) writes an identical step's files from it instead of tuning
+/// again (Figs. 8 and 9 tune the same filter on the same recording). A tuning is a
+/// deterministic function of that key, so the files are the same either way.
+#[derive(Clone, Debug, Default)]
+pub struct TuneCache(
+    std::sync::Arc<std::sync::Mutex<std::collections::BTreeMap<String, TunedFiles>>>,
+);
+
+/// A `[[tune]]` step's two files: the tuned config (TOML) and its report (JSON).
+#[derive(Clone, Debug)]
+pub(super) struct TunedFiles {
+    pub config_toml: String,
+    pub report_json: String,
+}
+
+impl TuneCache {
+    pub(super) fn get(&self, key: &str) -> Option<TunedFiles> {
+        self.0.lock().expect("not poisoned").get(key).cloned()
+    }
+
+    pub(super) fn insert(&self, key: String, files: TunedFiles) {
+        self.0.lock().expect("not poisoned").insert(key, files);
+    }
 }
 
 pub(super) fn invalid(path: &Path, message: impl Into<String>) -> ExperimentError {
@@ -479,7 +509,14 @@ impl Experiment {
             text,
             quick,
             out_dir: out_dir.to_path_buf(),
+            tune_cache: TuneCache::default(),
         })
+    }
+
+    /// Reuse (and add to) `cache`'s `[[tune]]` outputs: `raig reproduce` shares one cache
+    /// between its experiments.
+    pub fn share_tuning(&mut self, cache: &TuneCache) {
+        self.tune_cache = cache.clone();
     }
 
     pub(super) fn base_dir(&self) -> PathBuf {

@@ -20,7 +20,7 @@ pub mod shard;
 pub mod stats;
 pub mod sweep;
 
-pub use load::{Experiment, ExperimentError};
+pub use load::{Experiment, ExperimentError, TuneCache};
 pub use report::ExperimentOutput;
 pub use results::{ResultRow, read_results};
 pub use schema::{

@@ -14,7 +14,7 @@ use raig_core::config::{BuildContext, FilterConfig};
 use raig_models::LearnedMotion;
 use rayon::prelude::*;
 
-use super::load::{Experiment, ExperimentError};
+use super::load::{Experiment, ExperimentError, TunedFiles};
 use super::report::{ExperimentOutput, write_error};
 use super::results::{RESULT_COLUMNS, ResultRow};
 use super::shard::{Shard, ShardManifest};
@@ -94,30 +94,63 @@ impl Experiment {
         let mut configs = Vec::new();
         let mut files = Vec::new();
         for (i, (t, spec)) in self.file.tune.iter().zip(&self.tune_specs).enumerate() {
-            eprintln!("{}: tuning {} ...", self.file.name, t.output);
             let key = format!("tune[{i}]");
-            let rec = t
-                .data
-                .load(&self.base_dir())
-                .map_err(|m| self.error(format!("{key}.{m}")))?;
-            let tuning = Tuning::new(&rec, spec, &format!("{key}.spec"), None)
-                .map_err(|e| self.error(format!("{key}: {e}")))?
-                .with_progress(progress_bar(spec, &format!("{} tune", self.file.name)));
-            let (report, tuned) = tuning
-                .run()
+            let cache_key = serde_json::to_string(&(spec, &t.data, self.base_dir()))
                 .map_err(|e| self.error(format!("{key}: {e}")))?;
-            let text = toml::to_string(&tuned)
-                .map_err(|e| self.error(format!("{key}: the tuned config: {e}")))?;
-            self.write_file(&t.output, text.as_bytes())?;
+            let tuned = match self.tune_cache.get(&cache_key) {
+                Some(cached) => {
+                    eprintln!(
+                        "{}: tuning {} ... the same step ran before: its files reused",
+                        self.file.name, t.output
+                    );
+                    cached
+                }
+                None => {
+                    eprintln!("{}: tuning {} ...", self.file.name, t.output);
+                    let fresh = self.run_tuning(&key, t, spec)?;
+                    self.tune_cache.insert(cache_key, fresh.clone());
+                    fresh
+                }
+            };
+            self.write_file(&t.output, tuned.config_toml.as_bytes())?;
             let report_name = tune_report_name(&t.output);
-            let json = serde_json::to_string_pretty(&report)
-                .map_err(|e| self.error(format!("{key}: the report: {e}")))?;
-            self.write_file(&report_name, json.as_bytes())?;
+            self.write_file(&report_name, tuned.report_json.as_bytes())?;
+            // The run uses the config as written (a TOML float reads back bit for bit).
+            let config: Box<dyn FilterConfig> =
+                raig_core::config::from_toml_str(&tuned.config_toml, &t.output)
+                    .map_err(|e| self.error(format!("{key}: the tuned config: {e}")))?;
             files.push(t.output.clone());
             files.push(report_name);
-            configs.push(tuned);
+            configs.push(config);
         }
         Ok((configs, files))
+    }
+
+    /// Run one `[[tune]]` step on its data: the tuned config's TOML and its report's JSON.
+    fn run_tuning(
+        &self,
+        key: &str,
+        t: &super::schema::TuneEntry,
+        spec: &crate::tune::TuneSpec,
+    ) -> Result<TunedFiles, ExperimentError> {
+        let rec = t
+            .data
+            .load(&self.base_dir())
+            .map_err(|m| self.error(format!("{key}.{m}")))?;
+        let tuning = Tuning::new(&rec, spec, &format!("{key}.spec"), None)
+            .map_err(|e| self.error(format!("{key}: {e}")))?
+            .with_progress(progress_bar(spec, &format!("{} tune", self.file.name)));
+        let (report, tuned) = tuning
+            .run()
+            .map_err(|e| self.error(format!("{key}: {e}")))?;
+        let config_toml = toml::to_string(&tuned)
+            .map_err(|e| self.error(format!("{key}: the tuned config: {e}")))?;
+        let report_json = serde_json::to_string_pretty(&report)
+            .map_err(|e| self.error(format!("{key}: the report: {e}")))?;
+        Ok(TunedFiles {
+            config_toml,
+            report_json,
+        })
     }
 
     /// The config each filter runs: its own, or the tuned one its `tuned` names.

@@ -12,7 +12,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::experiment::report::{claim_cells, markdown_table, write_error};
-use crate::experiment::{ClaimResult, Experiment, ExperimentError, ExperimentOutput};
+use crate::experiment::{ClaimResult, Experiment, ExperimentError, ExperimentOutput, TuneCache};
 
 pub use static_analyses::{Fig5, STATIC_QUANTITIES, StaticFile, fig5, load_static, static_figures};
 
@@ -142,9 +142,12 @@ fn servo_figures(
     sensor_side: bool,
 ) -> Result<Vec<(FigureSection, ExperimentOutput)>, ExperimentError> {
     let mut out = Vec::new();
+    // Both files tune the same filter on the same recording: it runs once.
+    let tuning = TuneCache::default();
     for (name, figure) in [("fig8", "Fig. 8"), ("fig9", "Fig. 9")] {
         let path = experiments.join(format!("{name}.toml"));
         let mut experiment = Experiment::load(&path, quick, &out_dir.join(name))?;
+        experiment.share_tuning(&tuning);
         if sensor_side {
             experiment = experiment.sensor_side()?;
         }
