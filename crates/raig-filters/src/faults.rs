@@ -632,9 +632,11 @@ impl FaultMonitor {
                 // consensus is noise that the reading shares, and the regression would
                 // learn that, not a gain.
                 // (Readings so large that the products overflow teach nothing either.)
-                let (cm, mm) = (sums.0 + c * consensus, sums.1 + consensus * consensus);
-                if consensus.abs() > k * s && cm.is_finite() && mm.is_finite() {
-                    *sums = (cm, mm);
+                if consensus.abs() > k * s {
+                    let (cm, mm) = (sums.0 + c * consensus, sums.1 + consensus * consensus);
+                    if cm.is_finite() && mm.is_finite() {
+                        *sums = (cm, mm);
+                    }
                 }
             } else {
                 left_out = true;
@@ -933,7 +935,9 @@ fn select_median(keys: &mut [i64], guess: f64) -> f64 {
             let need = last - below + 1;
             let mut buf = [i64::MAX; NEAR_GUESS];
             for &k in keys.iter() {
-                if k >= pivot && k < buf[need - 1] {
+                // One branch, rarely taken once the buffer holds `need` keys (`&`, not `&&`:
+                // which side of the pivot a key lies is a coin flip).
+                if (k >= pivot) & (k < buf[need - 1]) {
                     let mut j = need - 1;
                     while j > 0 && buf[j - 1] > k {
                         buf[j] = buf[j - 1];
@@ -950,7 +954,7 @@ fn select_median(keys: &mut [i64], guess: f64) -> f64 {
             let need = below - first;
             let mut buf = [i64::MIN; NEAR_GUESS];
             for &k in keys.iter() {
-                if k < pivot && k > buf[need - 1] {
+                if (k < pivot) & (k > buf[need - 1]) {
                     let mut j = need - 1;
                     while j > 0 && buf[j - 1] < k {
                         buf[j] = buf[j - 1];
