@@ -579,6 +579,44 @@ label = "mean""#,
     )
 }
 
+/// Two experiments sharing a `TuneCache` (as `raig reproduce` shares one between Figs. 8 and 9)
+/// tune an identical `[[tune]]` step once, and write what an experiment tuning on its own
+/// writes; a step that differs in its spec is tuned again.
+#[test]
+fn experiments_sharing_a_tune_cache_tune_an_identical_step_once() {
+    let d = dir("exp-tune-cache");
+    let file = write(&d, "tuned.toml", &small_tuned());
+    let cache = raig_bench::experiment::TuneCache::default();
+    for out in ["a", "b"] {
+        let mut experiment = Experiment::load(&file, false, &d.join(out)).unwrap();
+        experiment.share_tuning(&cache);
+        experiment.run().unwrap();
+        assert_eq!(cache.len(), 1, "after {out}");
+    }
+    Experiment::load(&file, false, &d.join("alone"))
+        .unwrap()
+        .run()
+        .unwrap();
+    let read = |out: &str, name: &str| std::fs::read_to_string(d.join(out).join(name)).unwrap();
+    for name in ["raig-tuned.toml", "raig-tuned.report.json", "results.csv"] {
+        assert_eq!(read("a", name), read("b", name), "{name}");
+        assert_eq!(read("a", name), read("alone", name), "{name}");
+    }
+    let other = write(
+        &d,
+        "other.toml",
+        &small_tuned().replace("max_iterations = 4", "max_iterations = 2"),
+    );
+    let mut experiment = Experiment::load(&other, false, &d.join("other")).unwrap();
+    experiment.share_tuning(&cache);
+    experiment.run().unwrap();
+    assert_eq!(cache.len(), 2);
+    assert_ne!(
+        read("other", "raig-tuned.report.json"),
+        read("a", "raig-tuned.report.json")
+    );
+}
+
 #[test]
 fn a_tuned_filter_runs_what_raig_tune_chooses_on_its_own_data() {
     let d = dir("exp-tune");

@@ -91,6 +91,16 @@ pub(super) struct TunedFiles {
 }
 
 impl TuneCache {
+    /// How many distinct `[[tune]]` steps it holds.
+    pub fn len(&self) -> usize {
+        self.0.lock().expect("not poisoned").len()
+    }
+
+    /// Whether no step has run yet.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
     pub(super) fn get(&self, key: &str) -> Option<TunedFiles> {
         self.0.lock().expect("not poisoned").get(key).cloned()
     }
