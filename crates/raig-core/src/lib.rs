@@ -1,10 +1,11 @@
 //! raig-core: the shared vocabulary of raig (grids, recordings, model and filter traits,
-//! serializable configs, heading metrics, size caps, errors). Light by design: no linear algebra, no I/O
+//! serializable configs, heading metrics, mountings and attitude, size caps, errors). Light by design: no linear algebra, no I/O
 //! formats, no plotting.
 //!
 //! The crates around it implement these traits (`raig-models`), run them (`raig-filters`),
 //! read and write data (`raig-io`) and drive experiments (`raig-bench`).
 
+pub mod attitude;
 pub mod budget;
 pub mod config;
 pub mod duration;
@@ -15,6 +16,7 @@ pub mod heading;
 pub mod models;
 pub mod recording;
 
+pub use attitude::{Attitude, Axis, Rotation};
 pub use config::{
     BiasModelConfig, BiasRandomWalkForm, BuildContext, FilterConfig, GaussianNoiseForm,
     MotionModelConfig, NoiseModelConfig, RateRandomWalkForm, Validate, WindowConfig,

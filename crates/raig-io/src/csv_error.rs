@@ -179,6 +179,16 @@ pub enum CsvError {
     /// A scale factor that is not a positive finite number.
     #[error("--scale: expected a positive finite factor into deg/s, found {0}")]
     BadScale(f64),
+    /// Per-column scales that do not match the selected gyro columns one for one.
+    #[error("{path}: {scales} gyro scales for {columns} selected gyro columns")]
+    ScaleCount {
+        /// The file.
+        path: String,
+        /// Scales given.
+        scales: usize,
+        /// Columns selected.
+        columns: usize,
+    },
     /// Malformed CSV (bad quoting, invalid UTF-8 in the header).
     #[error("{path}, line {line}: {message}")]
     Malformed {

@@ -121,6 +121,8 @@ pub fn read_csv(
 pub(crate) struct Plan {
     pub(crate) time: usize,
     pub(crate) gyros: Vec<usize>,
+    /// Each gyro column's factor into deg/s (the selection's `scale`, or per column).
+    pub(crate) gyro_scales: Vec<f64>,
     pub(crate) truth_rate: Option<usize>,
     pub(crate) truth_heading: Option<usize>,
 }
@@ -216,6 +218,7 @@ pub(crate) fn plan_columns(
     }
     Ok(Plan {
         time,
+        gyro_scales: vec![columns.scale; gyros.len()],
         gyros,
         truth_rate,
         truth_heading,
@@ -229,7 +232,23 @@ pub fn read_csv_from<R: Read + Send>(
     origin: &str,
     columns: &ColumnSelection,
 ) -> Result<(Recording, ReadReport), CsvError> {
-    read_csv_with(reader, origin, columns, BLOCK_BYTES, true)
+    read_csv_with(reader, origin, columns, None, BLOCK_BYTES, true)
+}
+
+/// [`read_csv`] with each gyro column's own factor into deg/s: `gyro_scales[i]` for the
+/// `i`-th selected column (in selection order); `columns.scale` then scales only the truth
+/// rate. For arrays of IMUs with different units (`array`).
+pub fn read_csv_scaled(
+    path: &Path,
+    columns: &ColumnSelection,
+    gyro_scales: &[f64],
+) -> Result<(Recording, ReadReport), CsvError> {
+    let origin = path.display().to_string();
+    let file = File::open(path).map_err(|source| CsvError::Io {
+        path: origin.clone(),
+        source,
+    })?;
+    read_csv_with(file, &origin, columns, Some(gyro_scales), BLOCK_BYTES, true)
 }
 
 /// [`read_csv_from`] with blocks of `block_bytes`, and with `fast = false` every row through
@@ -238,11 +257,14 @@ pub(crate) fn read_csv_with<R: Read + Send>(
     reader: R,
     origin: &str,
     columns: &ColumnSelection,
+    gyro_scales: Option<&[f64]>,
     block_bytes: usize,
     fast: bool,
 ) -> Result<(Recording, ReadReport), CsvError> {
-    if !(columns.scale.is_finite() && columns.scale > 0.0) {
-        return Err(CsvError::BadScale(columns.scale));
+    for &scale in std::iter::once(&columns.scale).chain(gyro_scales.into_iter().flatten()) {
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(CsvError::BadScale(scale));
+        }
     }
     let mut blocks = BlockReader::new(reader, block_bytes);
     let Some(first) = blocks.next_block(origin)? else {
@@ -270,12 +292,12 @@ pub(crate) fn read_csv_with<R: Read + Send>(
             .iter()
             .map(|f| String::from_utf8_lossy(f).into_owned())
             .collect();
-        let (plan, mut assembly) = start(&header, columns, origin)?;
+        let (plan, mut assembly) = start(&header, columns, gyro_scales, origin)?;
         let parser = RowParser::new(&plan, &header, origin, columns.scale);
         assembly.append_records(&parser, &mut records)?;
         return finish(assembly, origin, &header, &plan);
     };
-    let (plan, mut assembly) = start(&header, columns, origin)?;
+    let (plan, mut assembly) = start(&header, columns, gyro_scales, origin)?;
     let parser = RowParser::new(&plan, &header, origin, columns.scale);
     // A pipeline: while the workers parse one batch of blocks, this thread appends the rows
     // of the previous batch and reads the next one.
@@ -395,9 +417,20 @@ fn plain_header(block: &[u8]) -> Option<(Vec<String>, usize, u64)> {
 fn start(
     header: &[String],
     columns: &ColumnSelection,
+    gyro_scales: Option<&[f64]>,
     origin: &str,
 ) -> Result<(Plan, Assembly), CsvError> {
-    let plan = plan_columns(header, columns, origin)?;
+    let mut plan = plan_columns(header, columns, origin)?;
+    if let Some(scales) = gyro_scales {
+        if scales.len() != plan.gyros.len() {
+            return Err(CsvError::ScaleCount {
+                path: origin.into(),
+                scales: scales.len(),
+                columns: plan.gyros.len(),
+            });
+        }
+        plan.gyro_scales = scales.to_vec();
+    }
     let gyro_names: Vec<String> = plan.gyros.iter().map(|&i| header[i].clone()).collect();
     let metadata = Metadata {
         source: origin.into(),

@@ -66,7 +66,8 @@ pub(crate) struct Rows {
 }
 
 impl<'a> RowParser<'a> {
-    /// The parser of rows under `header`, with the column `plan` and the unit `scale`.
+    /// The parser of rows under `header`, with the column `plan` (which holds each gyro
+    /// column's scale) and the truth rate's unit `scale`.
     pub(crate) fn new(plan: &'a Plan, header: &'a [String], origin: &'a str, scale: f64) -> Self {
         Self {
             plan,
@@ -113,8 +114,12 @@ impl<'a> RowParser<'a> {
             }
             Some(_) => {}
         }
-        for (rate, &column) in rates.iter_mut().zip(&self.plan.gyros) {
-            *rate = self.field(fields, column, line)? * self.scale;
+        for ((rate, &column), &scale) in rates
+            .iter_mut()
+            .zip(&self.plan.gyros)
+            .zip(&self.plan.gyro_scales)
+        {
+            *rate = self.field(fields, column, line)? * scale;
             if rate.abs() > PLAUSIBLE_RATE_DPS {
                 out.implausible_count += 1;
                 if out.implausible.len() < LISTED_IMPLAUSIBLE {
@@ -453,7 +458,7 @@ mod tests {
             truth_rate: Some("truth_rate_dps".into()),
             ..ColumnSelection::default()
         };
-        match read_csv_with(text, "test.csv", &columns, block_bytes, fast) {
+        match read_csv_with(text, "test.csv", &columns, None, block_bytes, fast) {
             Ok((r, report)) => format!(
                 "{:?} {:?} {:?} {:?} {:?}",
                 r.time_s(),

@@ -3,6 +3,7 @@
 //! and column. Writers emit plain CSV that pandas and numpy read as is, atomically (`atomic`).
 //! The simulator of the paper's testbed (`sim`) makes recordings of the same shape.
 
+pub mod array;
 pub mod atomic;
 pub mod csv_error;
 pub mod csv_io;
@@ -11,8 +12,11 @@ pub mod csv_write;
 pub mod sim;
 pub mod writer;
 
+pub use array::{ArrayDescription, ArrayError, ArrayFile};
 pub use atomic::{AtomicFile, refuse_same_file, write_atomic};
-pub use csv_io::{ColumnSelection, CsvError, ReadReport, TimeGap, read_csv, read_csv_from};
+pub use csv_io::{
+    ColumnSelection, CsvError, ReadReport, TimeGap, read_csv, read_csv_from, read_csv_scaled,
+};
 pub use csv_write::{
     csv_records_bytes, read_table_csv, table_csv_bytes, write_columns_csv, write_csv, write_csv_to,
     write_table_csv,

@@ -1,0 +1,651 @@
+//! Array descriptions: one TOML file for a physical array of IMUs (per IMU its gyro columns,
+//! their scale into deg/s, its mounting in the body frame, an optional position and an enable
+//! flag), validated on load with errors naming the IMU and key, and the reading of any body
+//! axis from it: each IMU's readings rotated into the body frame, one column per IMU, so the
+//! single-axis filters run on a body axis unchanged.
+//!
+//! ```toml
+//! name = "MIMU4444"
+//! time = "t_s"           # the time column, s (default t_s)
+//! scale = 0.06097561     # file units -> deg/s for every IMU (16.4 counts per deg/s)
+//!
+//! [[imu]]
+//! name = "imu0"
+//! gyro = { x = "imu0_gx", y = "imu0_gy", z = "imu0_gz" }
+//! axes = "x,y,z"         # or rpy_deg = [r, p, y], quaternion = [w, x, y, z], matrix = [[..], ..]
+//!
+//! [[imu]]
+//! name = "imu1"
+//! gyro = { x = "imu1_gx", y = "imu1_gy", z = "imu1_gz" }
+//! axes = "-y,-x,-z"      # on the underside: body x = -y, body y = -x, body z = -z
+//! ```
+//!
+//! The mounting conventions are [`raig_core::attitude`]'s (`R_body_from_sensor`, rows = body
+//! axes). An IMU contributes to a body axis when it has every sensor column that axis's row
+//! of its mounting needs (a z-only gyro turned about z serves body z alone); the others are
+//! listed by [`BodyAxisPlan::absent`] and reported, never dropped silently.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fmt::Write as _;
+use std::path::Path;
+
+use raig_core::attitude::{Axis, Rotation};
+use raig_core::config::{Validate, from_toml_str, require_positive};
+use raig_core::{ConfigError, Metadata, Recording};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::csv_io::{ColumnSelection, CsvError, ReadReport, read_csv_scaled};
+
+/// Why an array file or its recording cannot be used.
+#[derive(Debug, Error)]
+pub enum ArrayError {
+    /// The array file cannot be read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The array file.
+        path: String,
+        /// What the system said.
+        source: std::io::Error,
+    },
+    /// The array file is not a valid description (names the IMU and key).
+    #[error("{path}: {source}")]
+    Config {
+        /// The array file.
+        path: String,
+        /// The key at fault.
+        source: ConfigError,
+    },
+    /// A column the array file names is not in the recording.
+    #[error(
+        "{array}: `{key}` names column `{column}`, which {input} does not have; its columns: {header}"
+    )]
+    UnknownColumn {
+        /// The array file.
+        array: String,
+        /// The key that names the column (`imu `imu3`.gyro.x`).
+        key: String,
+        /// The column.
+        column: String,
+        /// The recording.
+        input: String,
+        /// The recording's columns.
+        header: String,
+    },
+    /// No IMU can give this body axis.
+    #[error("{array}: no enabled IMU gives body axis {axis}: {why}")]
+    NoSource {
+        /// The array file.
+        array: String,
+        /// The axis.
+        axis: Axis,
+        /// Which IMU lacks what.
+        why: String,
+    },
+    /// The recording cannot be read.
+    #[error(transparent)]
+    Csv(#[from] CsvError),
+    /// The rotated readings do not form a recording (a non-finite value).
+    #[error("{path}: {source}")]
+    Recording {
+        /// The recording.
+        path: String,
+        /// What is wrong.
+        source: raig_core::RecordingError,
+    },
+}
+
+fn default_time() -> String {
+    crate::csv_io::DEFAULT_TIME_COLUMN.into()
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// Columns per axis (each optional).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxisColumns {
+    /// The x column.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub x: Option<String>,
+    /// The y column.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub y: Option<String>,
+    /// The z column.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub z: Option<String>,
+}
+
+impl AxisColumns {
+    /// The column of `axis`.
+    pub fn get(&self, axis: Axis) -> Option<&str> {
+        match axis {
+            Axis::X => self.x.as_deref(),
+            Axis::Y => self.y.as_deref(),
+            Axis::Z => self.z.as_deref(),
+        }
+    }
+}
+
+/// One IMU of an array file (`[[imu]]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImuFile {
+    /// Its name, unique in the array (names its gyro in every report).
+    pub name: String,
+    /// Its gyro columns in its own frame (any of x, y, z).
+    pub gyro: AxisColumns,
+    /// File units -> deg/s for this IMU (default: the array's `scale`, else 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scale: Option<f64>,
+    /// Mounting as a signed axis map, body x, y, z in turn: `"-y,-x,-z"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axes: Option<String>,
+    /// Mounting as Z-Y-X roll, pitch, yaw of the IMU in the body frame, deg.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rpy_deg: Option<[f64; 3]>,
+    /// Mounting as a unit quaternion `[w, x, y, z]` (sensor -> body).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quaternion: Option<[f64; 4]>,
+    /// Mounting as `R_body_from_sensor`, rows = body axes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub matrix: Option<[[f64; 3]; 3]>,
+    /// Position of the IMU in the body frame, m (kept for lever-arm work; unused by the
+    /// filters, which assume one rigid body's rate everywhere).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position_m: Option<[f64; 3]>,
+    /// Whether the IMU is used (default true).
+    #[serde(default = "yes")]
+    pub enabled: bool,
+}
+
+/// An array file: the TOML form of an [`ArrayDescription`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArrayFile {
+    /// A name for the array.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    /// The time column, s.
+    #[serde(default = "default_time")]
+    pub time: String,
+    /// File units -> deg/s for every IMU without its own `scale`, and for the truth rate
+    /// (default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scale: Option<f64>,
+    /// Ground-truth body rates per axis (file units, scaled by `scale`).
+    #[serde(default)]
+    pub truth_rate: AxisColumns,
+    /// Ground-truth heading (yaw), deg.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub truth_heading: Option<String>,
+    /// The IMUs.
+    pub imu: Vec<ImuFile>,
+}
+
+impl ImuFile {
+    fn key(&self, index: usize, field: &str) -> String {
+        if self.name.trim().is_empty() {
+            format!("imu[{index}].{field}")
+        } else {
+            format!("imu `{}`.{field}", self.name)
+        }
+    }
+
+    /// The mounting, from whichever form is given (identity when none is).
+    fn mounting(&self, index: usize) -> Result<Rotation, ConfigError> {
+        let given: Vec<&str> = [
+            ("axes", self.axes.is_some()),
+            ("rpy_deg", self.rpy_deg.is_some()),
+            ("quaternion", self.quaternion.is_some()),
+            ("matrix", self.matrix.is_some()),
+        ]
+        .into_iter()
+        .filter_map(|(k, present)| present.then_some(k))
+        .collect();
+        if given.len() > 1 {
+            return Err(ConfigError::invalid(
+                self.key(index, given[1]),
+                "one mounting form per IMU (axes, rpy_deg, quaternion or matrix)",
+                format!("both `{}` and `{}`", given[0], given[1]),
+            ));
+        }
+        if let Some(axes) = &self.axes {
+            Rotation::from_axis_map(axes, &self.key(index, "axes"))
+        } else if let Some(rpy) = self.rpy_deg {
+            Rotation::from_rpy_deg(rpy, &self.key(index, "rpy_deg"))
+        } else if let Some(q) = self.quaternion {
+            Rotation::from_quaternion(q, &self.key(index, "quaternion"))
+        } else if let Some(m) = self.matrix {
+            Rotation::from_matrix(m, &self.key(index, "matrix"))
+        } else {
+            Ok(Rotation::IDENTITY)
+        }
+    }
+}
+
+impl Validate for ArrayFile {
+    fn validate(&self) -> Result<(), ConfigError> {
+        self.build().map(|_| ())
+    }
+}
+
+impl ArrayFile {
+    /// The runtime description, every value checked (keys name the IMU).
+    pub fn build(&self) -> Result<ArrayDescription, ConfigError> {
+        if self.time.trim().is_empty() {
+            return Err(ConfigError::invalid("time", "a column name", "\"\""));
+        }
+        let default_scale = self.scale.unwrap_or(1.0);
+        require_positive("scale", default_scale, "deg/s per file unit")?;
+        if self.imu.is_empty() {
+            return Err(ConfigError::invalid(
+                "imu",
+                "at least one [[imu]] table",
+                "none",
+            ));
+        }
+        // Who claims each column: two claims of one column are a mistake in the file.
+        let mut owners: HashMap<String, String> = HashMap::new();
+        let mut claim = |column: &str, key: String| -> Result<(), ConfigError> {
+            if column.trim().is_empty() {
+                return Err(ConfigError::invalid(key, "a column name", "\"\""));
+            }
+            match owners.get(column) {
+                Some(first) => Err(ConfigError::invalid(
+                    key,
+                    "a column no other key claims",
+                    format!("`{column}`, which `{first}` already names"),
+                )),
+                None => {
+                    owners.insert(column.to_string(), key);
+                    Ok(())
+                }
+            }
+        };
+        claim(&self.time, "time".into())?;
+        for axis in Axis::ALL {
+            if let Some(c) = self.truth_rate.get(axis) {
+                claim(c, format!("truth_rate.{axis}"))?;
+            }
+        }
+        if let Some(c) = &self.truth_heading {
+            claim(c, "truth_heading".into())?;
+        }
+        let mut names: BTreeMap<&str, usize> = BTreeMap::new();
+        let mut imus = Vec::with_capacity(self.imu.len());
+        for (index, imu) in self.imu.iter().enumerate() {
+            if imu.name.trim().is_empty() {
+                return Err(ConfigError::invalid(
+                    format!("imu[{index}].name"),
+                    "a name",
+                    "\"\"",
+                ));
+            }
+            if let Some(first) = names.insert(&imu.name, index) {
+                return Err(ConfigError::invalid(
+                    format!("imu[{index}].name"),
+                    "a name no other IMU has",
+                    format!("`{}`, the name of imu[{first}] too", imu.name),
+                ));
+            }
+            let scale = imu.scale.unwrap_or(default_scale);
+            require_positive(&imu.key(index, "scale"), scale, "deg/s per file unit")?;
+            let mut columns: [Option<String>; 3] = Default::default();
+            for axis in Axis::ALL {
+                if let Some(c) = imu.gyro.get(axis) {
+                    claim(c, imu.key(index, &format!("gyro.{axis}")))?;
+                    columns[axis.index()] = Some(c.to_string());
+                }
+            }
+            if columns.iter().all(Option::is_none) {
+                return Err(ConfigError::invalid(
+                    imu.key(index, "gyro"),
+                    "at least one gyro column, e.g. gyro = { z = \"g0\" }",
+                    "none",
+                ));
+            }
+            let mounting = imu.mounting(index)?;
+            if let Some(p) = imu.position_m
+                && let Some(v) = p.iter().find(|v| !v.is_finite())
+            {
+                return Err(ConfigError::invalid(
+                    imu.key(index, "position_m"),
+                    "three finite coordinates in m",
+                    v,
+                ));
+            }
+            imus.push(Imu {
+                name: imu.name.clone(),
+                columns,
+                scale_to_dps: scale,
+                mounting,
+                position_m: imu.position_m,
+                enabled: imu.enabled,
+            });
+        }
+        if imus.iter().all(|i| !i.enabled) {
+            return Err(ConfigError::invalid(
+                "imu",
+                "at least one IMU with enabled = true",
+                "every IMU disabled",
+            ));
+        }
+        Ok(ArrayDescription {
+            name: self.name.clone(),
+            time: self.time.clone(),
+            truth_scale: default_scale,
+            truth_rate: Axis::ALL.map(|a| self.truth_rate.get(a).map(str::to_string)),
+            truth_heading: self.truth_heading.clone(),
+            imus,
+        })
+    }
+}
+
+/// One IMU of an [`ArrayDescription`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Imu {
+    /// Its name.
+    pub name: String,
+    /// Its gyro columns, x, y, z of its own frame.
+    pub columns: [Option<String>; 3],
+    /// File units -> deg/s.
+    pub scale_to_dps: f64,
+    /// `R_body_from_sensor`.
+    pub mounting: Rotation,
+    /// Position in the body frame, m.
+    pub position_m: Option<[f64; 3]>,
+    /// Whether it is used.
+    pub enabled: bool,
+}
+
+/// A checked array description.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ArrayDescription {
+    /// The array's name.
+    pub name: Option<String>,
+    /// The time column.
+    pub time: String,
+    /// File units -> deg/s of the truth rate.
+    pub truth_scale: f64,
+    /// Truth body-rate columns, x, y, z.
+    pub truth_rate: [Option<String>; 3],
+    /// Truth heading column, deg.
+    pub truth_heading: Option<String>,
+    /// The IMUs, in file order.
+    pub imus: Vec<Imu>,
+}
+
+/// One IMU's share of a body axis: the reading is `sum coef * column` over `terms`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AxisTerm {
+    /// Index of the IMU in the description.
+    pub imu: usize,
+    /// (sensor axis, coefficient) for each non-zero entry of the mounting's row.
+    pub terms: Vec<(Axis, f64)>,
+}
+
+/// How a body axis is made: the IMUs that give it and those that cannot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodyAxisPlan {
+    /// The body axis.
+    pub axis: Axis,
+    /// The contributing IMUs, in file order.
+    pub sources: Vec<AxisTerm>,
+    /// IMUs that do not contribute, with why.
+    pub absent: Vec<(usize, String)>,
+}
+
+impl ArrayDescription {
+    /// Load and check an array file.
+    pub fn load(path: &Path) -> Result<ArrayDescription, ArrayError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ArrayError::Io {
+            path: origin.clone(),
+            source,
+        })?;
+        Self::from_toml(&text, &origin)
+    }
+
+    /// Parse and check the text of an array file; `origin` names it in errors.
+    pub fn from_toml(text: &str, origin: &str) -> Result<ArrayDescription, ArrayError> {
+        let config = |source| ArrayError::Config {
+            path: origin.into(),
+            source,
+        };
+        let file: ArrayFile = from_toml_str(text, origin).map_err(config)?;
+        file.build().map_err(config)
+    }
+
+    /// How body axis `axis` is made.
+    pub fn plan(&self, axis: Axis) -> BodyAxisPlan {
+        let mut sources = Vec::new();
+        let mut absent = Vec::new();
+        for (index, imu) in self.imus.iter().enumerate() {
+            if !imu.enabled {
+                absent.push((index, "disabled (enabled = false)".to_string()));
+                continue;
+            }
+            let row = imu.mounting.row(axis);
+            let terms: Vec<(Axis, f64)> = Axis::ALL
+                .into_iter()
+                .filter(|a| row[a.index()] != 0.0)
+                .map(|a| (a, row[a.index()]))
+                .collect();
+            let missing: Vec<&str> = terms
+                .iter()
+                .filter(|(a, _)| imu.columns[a.index()].is_none())
+                .map(|(a, _)| a.name())
+                .collect();
+            if missing.is_empty() {
+                sources.push(AxisTerm { imu: index, terms });
+            } else {
+                absent.push((
+                    index,
+                    format!(
+                        "body {axis} needs its {} column{}, which `gyro` does not give",
+                        missing.join(", "),
+                        if missing.len() > 1 { "s" } else { "" }
+                    ),
+                ));
+            }
+        }
+        BodyAxisPlan {
+            axis,
+            sources,
+            absent,
+        }
+    }
+
+    /// A line per contributing IMU (`imu1: -1 * imu1_gy`) and per absent one, for `raig array
+    /// check`.
+    pub fn describe(&self, plan: &BodyAxisPlan) -> String {
+        let mut out = String::new();
+        let _ = writeln!(
+            out,
+            "body {}: {} IMU{}",
+            plan.axis,
+            plan.sources.len(),
+            if plan.sources.len() == 1 { "" } else { "s" }
+        );
+        for source in &plan.sources {
+            let imu = &self.imus[source.imu];
+            let parts: Vec<String> = source
+                .terms
+                .iter()
+                .map(|&(a, c)| {
+                    let column = imu.columns[a.index()].as_deref().unwrap_or("?");
+                    if c == 1.0 {
+                        column.to_string()
+                    } else if c == -1.0 {
+                        format!("-{column}")
+                    } else {
+                        format!("{c:+.6} * {column}")
+                    }
+                })
+                .collect();
+            let _ = writeln!(
+                out,
+                "  {}: ({}) * {} deg/s per unit",
+                imu.name,
+                parts.join(" + "),
+                imu.scale_to_dps
+            );
+        }
+        for (index, why) in &plan.absent {
+            let _ = writeln!(out, "  {}: not used, {why}", self.imus[*index].name);
+        }
+        out
+    }
+
+    /// Read body axes `axes` of the CSV recording at `path`: one recording per axis, whose
+    /// gyros are the contributing IMUs (named by IMU) and whose readings are their rotated,
+    /// scaled readings. The z recording carries the truth heading; each its own truth rate.
+    pub fn read_body_axes(
+        &self,
+        path: &Path,
+        axes: &[Axis],
+        origin_array: &str,
+    ) -> Result<(Vec<Recording>, ReadReport), ArrayError> {
+        let input = path.display().to_string();
+        let plans: Vec<BodyAxisPlan> = axes.iter().map(|&a| self.plan(a)).collect();
+        for plan in &plans {
+            if plan.sources.is_empty() {
+                let why = plan
+                    .absent
+                    .iter()
+                    .map(|(i, w)| format!("{} {w}", self.imus[*i].name))
+                    .collect::<Vec<_>>()
+                    .join("; ");
+                return Err(ArrayError::NoSource {
+                    array: origin_array.into(),
+                    axis: plan.axis,
+                    why,
+                });
+            }
+        }
+        // Every column needed, once, with its scale and the key that names it.
+        let mut needed: Vec<(String, f64, String)> = Vec::new();
+        let mut slot: HashMap<String, usize> = HashMap::new();
+        let mut want = |column: &str, scale: f64, key: String| -> usize {
+            *slot.entry(column.to_string()).or_insert_with(|| {
+                needed.push((column.to_string(), scale, key));
+                needed.len() - 1
+            })
+        };
+        let mut axis_slots: Vec<Vec<Vec<(usize, f64)>>> = Vec::new();
+        let mut truth_slots: Vec<Option<usize>> = Vec::new();
+        for plan in &plans {
+            let mut per_imu = Vec::new();
+            for source in &plan.sources {
+                let imu = &self.imus[source.imu];
+                per_imu.push(
+                    source
+                        .terms
+                        .iter()
+                        .map(|&(a, c)| {
+                            let column = imu.columns[a.index()].as_deref().unwrap_or_default();
+                            let key = format!("imu `{}`.gyro.{a}", imu.name);
+                            (want(column, imu.scale_to_dps, key), c)
+                        })
+                        .collect(),
+                );
+            }
+            axis_slots.push(per_imu);
+            truth_slots.push(
+                self.truth_rate[plan.axis.index()]
+                    .as_deref()
+                    .map(|c| want(c, self.truth_scale, format!("truth_rate.{}", plan.axis))),
+            );
+        }
+        let selection = ColumnSelection {
+            time: self.time.clone(),
+            gyros: needed
+                .iter()
+                .map(|(c, _, _)| glob::Pattern::escape(c))
+                .collect(),
+            scale: self.truth_scale,
+            truth_rate: None,
+            truth_heading: self.truth_heading.clone(),
+        };
+        let scales: Vec<f64> = needed.iter().map(|(_, s, _)| *s).collect();
+        let (raw, report) = read_csv_scaled(path, &selection, &scales).map_err(|e| match e {
+            CsvError::NoMatch {
+                pattern, header, ..
+            } => match needed
+                .iter()
+                .find(|(c, _, _)| glob::Pattern::escape(c) == pattern)
+            {
+                Some((column, _, key)) => ArrayError::UnknownColumn {
+                    array: origin_array.into(),
+                    key: key.clone(),
+                    column: column.clone(),
+                    input: input.clone(),
+                    header,
+                },
+                None => ArrayError::Csv(CsvError::NoMatch {
+                    path: input.clone(),
+                    pattern,
+                    header,
+                }),
+            },
+            other => ArrayError::Csv(other),
+        })?;
+        let mut out = Vec::with_capacity(plans.len());
+        let n_raw = raw.n_gyros();
+        for ((plan, per_imu), truth) in plans.iter().zip(&axis_slots).zip(&truth_slots) {
+            let names: Vec<String> = plan
+                .sources
+                .iter()
+                .map(|s| self.imus[s.imu].name.clone())
+                .collect();
+            let mut metadata: Metadata = raw.metadata().clone();
+            metadata
+                .extra
+                .insert("array".into(), origin_array.to_string());
+            metadata
+                .extra
+                .insert("body_axis".into(), plan.axis.name().to_string());
+            let mut recording =
+                Recording::with_capacity(names, metadata, raw.len()).map_err(|source| {
+                    ArrayError::Recording {
+                        path: input.clone(),
+                        source,
+                    }
+                })?;
+            let mut rates = vec![0.0; per_imu.len()];
+            let heading = (plan.axis == Axis::Z)
+                .then(|| raw.truth_heading_deg())
+                .flatten();
+            for (k, frame) in raw.rates_dps().chunks_exact(n_raw).enumerate() {
+                for (rate, terms) in rates.iter_mut().zip(per_imu) {
+                    *rate = combine(frame, terms);
+                }
+                recording
+                    .push_frame(
+                        raw.time_s()[k],
+                        &rates,
+                        truth.map(|s| frame[s]),
+                        heading.map(|h| h[k]),
+                    )
+                    .map_err(|source| ArrayError::Recording {
+                        path: input.clone(),
+                        source,
+                    })?;
+            }
+            out.push(recording);
+        }
+        Ok((out, report))
+    }
+}
+
+/// One IMU's body-axis reading: `coef * value` for one term (exact for +-1), the sum in
+/// sensor-axis order for more.
+fn combine(frame: &[f64], terms: &[(usize, f64)]) -> f64 {
+    match terms {
+        [(slot, coef)] => coef * frame[*slot],
+        _ => terms.iter().map(|&(slot, coef)| coef * frame[slot]).sum(),
+    }
+}
