@@ -1,7 +1,9 @@
 //! Fusing a recording: choose a filter config (by name, motion model, TOML text, overrides),
 //! calibrate on the stationary start, build and run the filter. The one pipeline behind
-//! `raig filter` and the Python package's `raig.filter` / `raig.Filter`.
+//! `raig filter` and the Python package's `raig.filter` / `raig.Filter`; and the table of a
+//! multi-axis run (body rates, per-axis angles, attitude).
 
+use raig_core::attitude::{Axis, integrate_attitude, rpy_deg};
 use raig_core::config::{BuildContext, FilterConfig, apply_overrides, from_toml_str};
 use raig_core::{
     ConfigError, Frame, RateEstimate, RateFilter, RateSampling, Recording, ResetError, Seconds,
@@ -44,6 +46,16 @@ pub enum FuseError {
     /// The offline pass (`--smooth`) cannot run.
     #[error("--smooth")]
     Smoothing(#[source] SmoothingError),
+    /// Body axes whose fused frames differ (they share one recording's times).
+    #[error(
+        "body axis {axis}: its fused frames differ from the first axis's (frames per axis: {frames:?})"
+    )]
+    AxisFrames {
+        /// The first axis that differs.
+        axis: Axis,
+        /// Frames per axis.
+        frames: Vec<usize>,
+    },
 }
 
 /// How the filter is chosen: the CLI's `--filter`, `--motion`, `--config` and `--set`.
@@ -318,6 +330,50 @@ pub fn output_columns(output: &FilterOutput) -> (Vec<&'static str>, Vec<&[f64]>)
         columns.push(std);
     }
     (names, columns)
+}
+
+/// The columns of a multi-axis `raig filter`: `t_s`, then per axis `rate_{a}_dps`,
+/// `rate_std_{a}_dps` (where the filter has one) and `angle_{a}_deg` (its rate integrated
+/// alone), and with all three axes the attitude `q_w, q_x, q_y, q_z` and `roll_deg,
+/// pitch_deg, yaw_deg` (exact quaternion exponential per step, identity at the first frame).
+pub fn axes_columns(
+    outputs: &[(Axis, FilterOutput)],
+    sampling: RateSampling,
+) -> Result<Vec<(String, Vec<f64>)>, FuseError> {
+    let Some((_, first)) = outputs.first() else {
+        return Ok(Vec::new());
+    };
+    if let Some((axis, _)) = outputs.iter().find(|(_, o)| o.time_s != first.time_s) {
+        return Err(FuseError::AxisFrames {
+            axis: *axis,
+            frames: outputs.iter().map(|(_, o)| o.time_s.len()).collect(),
+        });
+    }
+    let mut table = vec![("t_s".to_string(), first.time_s.clone())];
+    for (axis, output) in outputs {
+        table.push((format!("rate_{axis}_dps"), output.rate_dps.clone()));
+        if let Some(std) = &output.rate_std_dps {
+            table.push((format!("rate_std_{axis}_dps"), std.clone()));
+        }
+        table.push((format!("angle_{axis}_deg"), output.heading_deg.clone()));
+    }
+    let rate = |axis: Axis| {
+        outputs
+            .iter()
+            .find(|(a, _)| *a == axis)
+            .map(|(_, o)| o.rate_dps.as_slice())
+    };
+    if let (Some(x), Some(y), Some(z)) = (rate(Axis::X), rate(Axis::Y), rate(Axis::Z)) {
+        let attitude = integrate_attitude(&first.time_s, [x, y, z], sampling);
+        for (i, name) in ["q_w", "q_x", "q_y", "q_z"].into_iter().enumerate() {
+            table.push((name.into(), attitude.iter().map(|q| q[i]).collect()));
+        }
+        let angles: Vec<[f64; 3]> = attitude.iter().map(|q| rpy_deg(*q)).collect();
+        for (i, name) in ["roll_deg", "pitch_deg", "yaw_deg"].into_iter().enumerate() {
+            table.push((name.into(), angles.iter().map(|a| a[i]).collect()));
+        }
+    }
+    Ok(table)
 }
 
 /// Which algorithm a time-varying Kalman filter ran (from its diagnostics `structured` and

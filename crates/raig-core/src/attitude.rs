@@ -318,6 +318,25 @@ impl Attitude {
     }
 }
 
+/// Attitudes (identity at the first frame) of body rates `rates_dps` (x, y, z series, deg/s)
+/// at the given times (s): [`Attitude`] over the series.
+pub fn integrate_attitude(
+    time_s: &[f64],
+    rates_dps: [&[f64]; 3],
+    sampling: crate::RateSampling,
+) -> Vec<Quaternion> {
+    assert!(
+        rates_dps.iter().all(|r| r.len() == time_s.len()),
+        "one rate per axis per time stamp"
+    );
+    let mut attitude = Attitude::new(sampling);
+    time_s
+        .iter()
+        .enumerate()
+        .map(|(k, &t)| attitude.push(t, rates_dps.map(|r| r[k])))
+        .collect()
+}
+
 /// The quaternion of the rotation vector `phi` (rad): `exp(phi / 2)`.
 pub fn exp_rotation(phi: [f64; 3]) -> Quaternion {
     let angle = (phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2]).sqrt();

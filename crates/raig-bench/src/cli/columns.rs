@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use clap::Args;
 use raig_core::Recording;
-use raig_io::{ColumnSelection, ReadReport};
+use raig_core::attitude::Axis;
+use raig_io::{ArrayDescription, ColumnSelection, ReadReport};
 
 /// Which columns of the input CSV to use.
 #[derive(Debug, Args, Clone)]
@@ -29,6 +30,23 @@ pub struct ColumnArgs {
     /// Ground-truth heading column, deg.
     #[arg(long, value_name = "COL")]
     pub truth_heading: Option<String>,
+    /// An array file (TOML: per IMU its gyro columns, scale and mounting; see
+    /// `arrays/*.toml`) instead of --gyros/--scale/--truth-*: the gyros are the IMUs' readings
+    /// rotated into the body frame.
+    #[arg(long, value_name = "ARRAY.toml", conflicts_with_all = ["gyros", "scale", "truth_rate", "truth_heading", "time"])]
+    pub array: Option<PathBuf>,
+    /// The body axes to read through --array: `z` (default), or `xyz` for `raig filter`'s
+    /// three axes and attitude.
+    #[arg(long, value_name = "AXES", requires = "array", value_parser = parse_axes)]
+    pub axes: Option<AxisList>,
+}
+
+/// The body axes of `--axes`, in the order given.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AxisList(pub Vec<Axis>);
+
+fn parse_axes(text: &str) -> Result<AxisList, String> {
+    Axis::parse_list(text).map(AxisList)
 }
 
 impl ColumnArgs {
@@ -42,11 +60,69 @@ impl ColumnArgs {
         }
     }
 
-    /// Read the recording, printing any gaps in time to stderr (they stay in the data).
+    /// Read the recording, printing any gaps in time to stderr (they stay in the data). With
+    /// --array, the one body axis --axes names.
     pub fn read(&self) -> anyhow::Result<(Recording, ReadReport)> {
-        let (recording, report) = raig_io::read_recording(&self.input, &self.selection())?;
+        if self.array.is_none() {
+            let (recording, report) = raig_io::read_recording(&self.input, &self.selection())?;
+            report_gaps(&self.input, &report);
+            return Ok((recording, report));
+        }
+        let (mut axes, report) = self.read_axes()?;
+        if axes.len() != 1 {
+            anyhow::bail!(
+                "--axes: this command reads one body axis (e.g. --axes z); `raig filter` takes several"
+            );
+        }
+        Ok((axes.remove(0).1, report))
+    }
+
+    /// The columns of an array file's body `axes` in `input`, as --array and --axes give.
+    pub fn for_array(input: PathBuf, array: PathBuf, axes: Vec<Axis>) -> ColumnArgs {
+        ColumnArgs {
+            input,
+            time: raig_io::csv_io::DEFAULT_TIME_COLUMN.into(),
+            gyros: Vec::new(),
+            scale: 1.0,
+            truth_rate: None,
+            truth_heading: None,
+            array: Some(array),
+            axes: Some(AxisList(axes)),
+        }
+    }
+
+    /// The body axes --axes names (z by default), each its own recording; without --array,
+    /// the columns' recording as axis z.
+    pub fn read_axes(&self) -> anyhow::Result<(Vec<(Axis, Recording)>, ReadReport)> {
+        let Some(array_path) = &self.array else {
+            let (recording, report) = self.read()?;
+            return Ok((vec![(Axis::Z, recording)], report));
+        };
+        if self
+            .input
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("npy"))
+        {
+            anyhow::bail!(
+                "--array: reads CSV recordings; {} is .npy (write it as CSV, or use --gyros)",
+                self.input.display()
+            );
+        }
+        let axes = self.axes.clone().map_or_else(|| vec![Axis::Z], |a| a.0);
+        let description = ArrayDescription::load(array_path)?;
+        for &axis in &axes {
+            for (imu, why) in description.plan(axis).absent {
+                eprintln!(
+                    "note: {}: body {axis}: {} not used, {why}",
+                    array_path.display(),
+                    description.imus[imu].name
+                );
+            }
+        }
+        let (recordings, report) =
+            description.read_body_axes(&self.input, &axes, &array_path.display().to_string())?;
         report_gaps(&self.input, &report);
-        Ok((recording, report))
+        Ok((axes.into_iter().zip(recordings).collect(), report))
     }
 }
 

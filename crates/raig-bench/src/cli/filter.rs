@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::{Args, ValueEnum};
+use raig_core::attitude::Axis;
 use raig_core::config::apply_overrides;
 use raig_core::{RateSampling, Seconds, Smoothing};
 
@@ -68,7 +69,19 @@ pub struct FilterArgs {
     /// truth) to a rerun .rrd file; needs a raig built with `--features rerun`.
     #[arg(long, value_name = "OUT.rrd")]
     rerun: Option<PathBuf>,
+    /// With --array and several --axes: a filter config file for one body axis,
+    /// `AXIS=FILTER.toml` (repeatable); the other axes run --filter/--config.
+    #[arg(
+        long = "axis-config",
+        value_name = "AXIS=FILTER.toml",
+        requires = "array"
+    )]
+    axis_config: Vec<String>,
     /// Output CSV: t_s, rate_dps, heading_deg, and rate_std_dps where the filter has one.
+    /// With several --axes: t_s, then per axis rate_{a}_dps, rate_std_{a}_dps and angle_{a}_deg
+    /// (its rate integrated alone), and with xyz the attitude q_w, q_x, q_y, q_z (Hamilton,
+    /// body to world, identity at the first fused frame) and roll_deg, pitch_deg, yaw_deg
+    /// (Z-Y-X).
     #[arg(short, long, value_name = "OUT.csv")]
     output: PathBuf,
 }
@@ -98,11 +111,17 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         ensure_output(path, &args.output)?;
     }
 
-    let (recording, _) = args.columns.read()?;
     let sampling = match args.sampling {
         SamplingArg::Instantaneous => RateSampling::Instantaneous,
         SamplingArg::IntervalMean => RateSampling::IntervalMean,
     };
+    if args.columns.axes.as_ref().is_some_and(|a| a.0.len() > 1) {
+        return run_axes(args, config.as_ref(), sampling);
+    }
+    if !args.axis_config.is_empty() {
+        anyhow::bail!("--axis-config: needs several --axes (one axis runs --filter/--config)");
+    }
+    let (recording, _) = args.columns.read()?;
     let rerun_log = match &args.rerun {
         Some(path) => {
             ensure_parent(path)?;
@@ -171,6 +190,96 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         fused.calibration.period_s,
         fused.calibration.frames,
         fused.output.heading_deg.last().copied().unwrap_or(0.0),
+        args.output.display()
+    );
+    Ok(())
+}
+
+/// `raig filter --array A --axes xyz`: one filter per body axis, the attitude from the three.
+fn run_axes(
+    args: &FilterArgs,
+    config: &dyn raig_core::FilterConfig,
+    sampling: RateSampling,
+) -> anyhow::Result<()> {
+    if args.rerun.is_some() {
+        anyhow::bail!("--rerun: logs one filter; use one axis (--axes z) with it");
+    }
+    let mut per_axis: Vec<(Axis, Box<dyn raig_core::FilterConfig>)> = Vec::new();
+    for item in &args.axis_config {
+        let (axis, path) = item
+            .split_once('=')
+            .and_then(|(a, p)| Some((Axis::parse(a)?, PathBuf::from(p))))
+            .ok_or_else(|| {
+                anyhow::anyhow!(
+                    "--axis-config `{item}`: expected AXIS=FILTER.toml, e.g. z=hmm.toml"
+                )
+            })?;
+        if per_axis.iter().any(|(a, _)| *a == axis) {
+            anyhow::bail!("--axis-config: axis {axis} is given twice");
+        }
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        let origin = path.display().to_string();
+        let choice = FilterChoice {
+            name: &args.filter,
+            motion: None,
+            toml: Some((&text, &origin)),
+            overrides: &args.set,
+        };
+        ensure_output(&path, &args.output)?;
+        per_axis.push((axis, choice.config()?));
+    }
+    let (axes, _) = args.columns.read_axes()?;
+    if let Some((axis, _)) = per_axis
+        .iter()
+        .find(|(a, _)| !axes.iter().any(|(b, _)| a == b))
+    {
+        anyhow::bail!("--axis-config: axis {axis} is not among --axes");
+    }
+    let input = args.columns.input.display().to_string();
+    let mut outputs = Vec::with_capacity(axes.len());
+    for (axis, recording) in &axes {
+        let config = per_axis
+            .iter()
+            .find(|(a, _)| a == axis)
+            .map_or(config, |(_, c)| c.as_ref());
+        let fused = fuse_observed(
+            config,
+            recording,
+            args.calibration,
+            sampling,
+            args.full_scale,
+            if args.after_calibration {
+                FuseFrames::AfterCalibration
+            } else {
+                FuseFrames::All
+            },
+            args.smooth,
+            |_, _, _, _| {},
+        )
+        .with_context(|| format!("{input}, body axis {axis}"))?;
+        for warning in &fused.calibration.warnings {
+            eprintln!("warning: {input}: body {axis}: {warning}");
+        }
+        for line in fault_summary(&fused.output.diagnostics, recording.gyro_names()) {
+            eprintln!("faults: body {axis}: {line}");
+        }
+        eprintln!(
+            "body {axis}: {} gyros through `{}`, final angle {:.4} deg",
+            recording.n_gyros(),
+            fused.filter_name,
+            fused.output.heading_deg.last().copied().unwrap_or(0.0)
+        );
+        outputs.push((*axis, fused.output));
+    }
+    let table = raig_bench::fuse::axes_columns(&outputs, sampling)?;
+    let names: Vec<&str> = table.iter().map(|(n, _)| n.as_str()).collect();
+    let columns: Vec<&[f64]> = table.iter().map(|(_, c)| c.as_slice()).collect();
+    raig_io::write_columns_csv(&args.output, &names, &columns)?;
+    eprintln!(
+        "{input}: {} frames, body axes {} -> {}",
+        axes[0].1.len(),
+        axes.iter().map(|(a, _)| a.name()).collect::<String>(),
         args.output.display()
     );
     Ok(())

@@ -1,6 +1,7 @@
 //! Command-line parsing (clap) and dispatch for `raig`; errors are reported once, here.
 
 mod analysis;
+mod array;
 mod columns;
 mod experiment;
 mod filter;
@@ -30,6 +31,9 @@ enum Command {
     Info(info::InfoArgs),
     /// Fuse the gyros of a recording into one rate (deg/s) and heading (deg).
     Filter(filter::FilterArgs),
+    /// Array files (IMUs, columns, mountings): `raig array check ARRAY.toml INPUT.csv`.
+    #[command(subcommand)]
+    Array(array::ArrayCommand),
     /// Print a filter's config with all its defaults as TOML (the keys `--set` takes).
     Config(filter::ConfigArgs),
     /// Run a declarative experiment (TOML): filters x gyro counts x runs, with a report.
@@ -60,6 +64,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info(args) => info::run(&args),
         Command::Filter(args) => filter::run(&args),
+        Command::Array(command) => array::run(&command),
         Command::Config(args) => filter::run_config(&args),
         Command::Experiment(args) => experiment::run(&args),
         Command::Reproduce(args) => experiment::run_reproduce(&args),

@@ -1,0 +1,112 @@
+//! `raig array check`: what each body axis of an array file is made of, and whether each
+//! IMU's rotated readings agree with the others' (a flipped axis shows as a negative
+//! correlation, swapped axes as none).
+
+use std::path::PathBuf;
+
+use clap::{Args, Subcommand};
+use raig_core::attitude::Axis;
+use raig_io::ArrayDescription;
+
+use super::columns::ColumnArgs;
+
+/// `raig array ...`.
+#[derive(Debug, Subcommand)]
+pub enum ArrayCommand {
+    /// Print what each body axis is made of (IMU, signed columns, scale), read the recording
+    /// through it and compare each IMU's body rates with the mean of the others.
+    Check(CheckArgs),
+}
+
+/// Arguments of `raig array check`.
+#[derive(Debug, Args)]
+pub struct CheckArgs {
+    /// The array file (TOML).
+    array: PathBuf,
+    /// A recording to read through it (CSV).
+    input: PathBuf,
+}
+
+pub fn run(command: &ArrayCommand) -> anyhow::Result<()> {
+    match command {
+        ArrayCommand::Check(args) => check(args),
+    }
+}
+
+fn check(args: &CheckArgs) -> anyhow::Result<()> {
+    let description = ArrayDescription::load(&args.array)?;
+    println!(
+        "{}: {} IMUs ({} enabled){}",
+        args.array.display(),
+        description.imus.len(),
+        description.imus.iter().filter(|i| i.enabled).count(),
+        description
+            .name
+            .as_deref()
+            .map_or(String::new(), |n| format!(", `{n}`"))
+    );
+    let plans: Vec<_> = Axis::ALL.map(|a| description.plan(a)).into();
+    let axes: Vec<Axis> = plans
+        .iter()
+        .filter(|p| !p.sources.is_empty())
+        .map(|p| p.axis)
+        .collect();
+    for plan in &plans {
+        print!("{}", description.describe(plan));
+    }
+    let columns = ColumnArgs::for_array(args.input.clone(), args.array.clone(), axes.clone());
+    let (recordings, report) = columns.read_axes()?;
+    println!(
+        "{}: {} frames, {} columns read",
+        args.input.display(),
+        report.rows,
+        report.gyro_columns.len()
+    );
+    for (axis, recording) in &recordings {
+        let n = recording.n_gyros();
+        if n < 2 {
+            println!("body {axis}: one IMU, nothing to compare");
+            continue;
+        }
+        println!("body {axis}: correlation of each IMU with the mean of the others");
+        for (i, name) in recording.gyro_names().iter().enumerate() {
+            let r = correlation_with_others(recording.rates_dps(), n, i);
+            let flag = if r < FOLLOWS {
+                "  <- does not follow the others: check this IMU's mounting and columns"
+            } else {
+                ""
+            };
+            println!("  {name}: {r:+.4}{flag}");
+        }
+    }
+    Ok(())
+}
+
+/// Below this correlation with the others' mean, an IMU's body axis is flagged: a flipped
+/// axis gives about -1, swapped axes about 0 (on any recording that turns about the axes).
+const FOLLOWS: f64 = 0.5;
+
+/// Pearson correlation of gyro `i` with the mean of the other gyros, over every frame of a
+/// frame-major buffer of `n` gyros (0 when either does not vary).
+fn correlation_with_others(rates: &[f64], n: usize, i: usize) -> f64 {
+    let (mut sa, mut sb, mut saa, mut sbb, mut sab) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut frames = 0.0;
+    for frame in rates.chunks_exact(n) {
+        let a = frame[i];
+        let b = (frame.iter().sum::<f64>() - a) / (n - 1) as f64;
+        sa += a;
+        sb += b;
+        saa += a * a;
+        sbb += b * b;
+        sab += a * b;
+        frames += 1.0;
+    }
+    let cov = sab - sa * sb / frames;
+    let va = saa - sa * sa / frames;
+    let vb = sbb - sb * sb / frames;
+    if va > 0.0 && vb > 0.0 {
+        cov / (va * vb).sqrt()
+    } else {
+        0.0
+    }
+}
