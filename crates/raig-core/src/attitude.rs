@@ -21,9 +21,10 @@ use crate::error::ConfigError;
 pub const ROTATION_TOLERANCE: f64 = 1e-6;
 
 /// Matrix entries this close to 0 or to +-1 are taken as exactly that, so mountings at
-/// multiples of 90 degrees written as angles or quaternions read single signed columns,
-/// exactly as an axis map does (the trigonometry leaves ~1e-16 behind).
-pub const SNAP_TOLERANCE: f64 = 1e-12;
+/// multiples of 90 degrees written as angles, or as quaternions and matrices to 7 digits,
+/// read single signed columns exactly as an axis map does (1e-6 rad is 0.2 arcseconds, far
+/// below any mounting's accuracy).
+pub const SNAP_TOLERANCE: f64 = 1e-6;
 
 /// The three axes of a frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -395,6 +396,9 @@ mod tests {
         assert_eq!(map, quat);
         let rpy = Rotation::from_rpy_deg([180.0, 0.0, -90.0], "m").unwrap();
         assert_eq!(map, rpy);
+        // As the README writes it, to 7 digits.
+        let short = Rotation::from_quaternion([0.0, 0.7071068, -0.7071068, 0.0], "m").unwrap();
+        assert_eq!(map, short);
         assert_eq!(map.apply([1.0, 2.0, 3.0]), [-2.0, -1.0, -3.0]);
         assert!(map.is_axis_aligned());
         let yaw30 = Rotation::from_rpy_deg([0.0, 0.0, 30.0], "m").unwrap();
