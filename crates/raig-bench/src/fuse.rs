@@ -10,7 +10,8 @@ use raig_core::{
     Smoothing, SmoothingError,
 };
 use raig_filters::{
-    Calibration, CalibrationConfig, CalibrationError, FilterOutput, run_filter_range, smooth_output,
+    Calibration, CalibrationConfig, CalibrationError, FilterOutput, FrameLoop, run_filter_range,
+    smooth_output,
 };
 use thiserror::Error;
 
@@ -452,3 +453,195 @@ pub fn fault_summary(
     }
     lines
 }
+
+/// Frames one at a time, for [`fuse_stream`]: a CSV stream of columns or of an array's body
+/// axis.
+pub trait FrameSource {
+    /// The gyros' names.
+    fn gyro_names(&self) -> Vec<String>;
+    /// The next frame, `None` at the end of the input.
+    fn next_frame(&mut self) -> Result<Option<raig_io::StreamFrame<'_>>, raig_io::CsvError>;
+}
+
+impl<R: std::io::Read> FrameSource for raig_io::CsvFrames<R> {
+    fn gyro_names(&self) -> Vec<String> {
+        raig_io::CsvFrames::gyro_names(self)
+    }
+    fn next_frame(&mut self) -> Result<Option<raig_io::StreamFrame<'_>>, raig_io::CsvError> {
+        raig_io::CsvFrames::next_frame(self)
+    }
+}
+
+impl<R: std::io::Read> FrameSource for raig_io::array::BodyAxisFrames<R> {
+    fn gyro_names(&self) -> Vec<String> {
+        raig_io::array::BodyAxisFrames::gyro_names(self).to_vec()
+    }
+    fn next_frame(&mut self) -> Result<Option<raig_io::StreamFrame<'_>>, raig_io::CsvError> {
+        raig_io::array::BodyAxisFrames::next_frame(self)
+    }
+}
+
+/// What a streamed run ([`fuse_stream`]) ends with.
+pub struct Streamed {
+    /// The calibration, from the frames of its segment (the only frames held in memory).
+    pub calibration: Calibration,
+    /// The filter's name.
+    pub filter_name: String,
+    /// The gyros' names.
+    pub gyro_names: Vec<String>,
+    /// The full scale the filter was built with, deg/s (given; a stream is not searched for
+    /// clipping ahead of time).
+    pub full_scale_dps: Option<f64>,
+    /// Frames read.
+    pub frames_read: usize,
+    /// Frames fused (written).
+    pub frames_fused: usize,
+    /// The heading at the last frame, deg.
+    pub final_heading_deg: f64,
+    /// The filter's end-of-run diagnostics.
+    pub diagnostics: raig_core::FilterDiagnostics,
+    /// Jumps in time beyond 1.5 nominal periods (the calibration segment's median spacing):
+    /// (line of the row after the jump, from_s, to_s), the first few, and their count; kept
+    /// in the data as they are.
+    pub gaps: (Vec<(u64, f64, f64)>, usize),
+}
+
+/// Why a streamed run stopped.
+#[derive(Debug, Error)]
+pub enum StreamError {
+    /// Reading the input.
+    #[error(transparent)]
+    Read(#[from] raig_io::CsvError),
+    /// Calibrating or building the filter.
+    #[error(transparent)]
+    Fuse(#[from] FuseError),
+    /// The calibration frames do not form a recording.
+    #[error(transparent)]
+    Recording(#[from] raig_core::RecordingError),
+    /// Writing an estimate.
+    #[error("writing the output: {0}")]
+    Write(#[source] std::io::Error),
+    /// A filter that reported a standard deviation at the first frame and not at a later one.
+    #[error(
+        "frame at {time_s} s: the filter gave no rate_std_dps, which it gave at the first frame"
+    )]
+    StdGone {
+        /// The frame's time.
+        time_s: f64,
+    },
+}
+
+/// The streaming form of [`fuse`]: read frames from `source` one at a time, hold only the
+/// calibration segment (the frames of the first `calibration`, and the one after it), calibrate
+/// and build as [`prepare`] does, then step the filter through the one [`FrameLoop`] and hand
+/// each estimate to `write(time_s, estimate, heading_deg)` as soon as its frame is read. Memory
+/// stays bounded whatever the input's length. The output equals [`fuse`]'s bit for bit when
+/// the whole recording's median frame spacing and rate range are the calibration segment's
+/// (uniform time stamps, readings within the default grid, or `full_scale_dps` given): the
+/// streamed run takes both from the segment, since it has not seen the rest.
+pub fn fuse_stream<S: FrameSource>(
+    config: &dyn FilterConfig,
+    source: &mut S,
+    calibration: Seconds,
+    sampling: RateSampling,
+    full_scale_dps: Option<f64>,
+    frames: FuseFrames,
+    mut write: impl FnMut(f64, &RateEstimate, f64) -> Result<(), StreamError>,
+) -> Result<Streamed, StreamError> {
+    let gyro_names = source.gyro_names();
+    let mut segment = Recording::new(gyro_names.clone(), raig_core::Metadata::default())?;
+    let period_s = calibration.as_secs();
+    let mut frames_read = 0;
+    while let Some(frame) = source.next_frame()? {
+        frames_read += 1;
+        let beyond = segment
+            .time_s()
+            .first()
+            .is_some_and(|t0| frame.time_s - t0 >= period_s);
+        segment.push_frame(
+            frame.time_s,
+            frame.rates_dps,
+            frame.truth_rate_dps,
+            frame.truth_heading_deg,
+        )?;
+        if beyond {
+            break;
+        }
+    }
+    let Prepared {
+        calibration,
+        mut filter,
+        full_scale_dps,
+    } = prepare(config, &segment, calibration, None, full_scale_dps)?;
+    let filter_name = filter.name().to_string();
+    let mut frame_loop = FrameLoop::new(sampling, calibration.initial.sample_period_s);
+    let start = match frames {
+        FuseFrames::All => 0,
+        FuseFrames::AfterCalibration => calibration.frames,
+    };
+    let mut fused = 0usize;
+    let mut with_std = None;
+    let mut heading = 0.0;
+    let mut step = |frame: &Frame<'_>, filter: &mut Box<dyn RateFilter>| {
+        let (estimate, h) = frame_loop.step(filter, frame);
+        let has_std = estimate.rate_std_dps.is_some();
+        if *with_std.get_or_insert(has_std) && !has_std {
+            return Err(StreamError::StdGone {
+                time_s: frame.time_s,
+            });
+        }
+        heading = h;
+        fused += 1;
+        write(frame.time_s, &estimate, h)
+    };
+    for k in start..segment.len() {
+        step(&segment.frame(k), &mut filter)?;
+    }
+    let nominal = calibration.initial.sample_period_s;
+    let mut gaps = (Vec::new(), 0usize);
+    for (k, w) in segment.time_s().windows(2).enumerate() {
+        if w[1] - w[0] > GAP_FACTOR * nominal {
+            gaps.1 += 1;
+            if gaps.0.len() < 5 {
+                // The header is line 1 and the segment's rows follow it (blank lines aside).
+                gaps.0.push((k as u64 + 3, w[0], w[1]));
+            }
+        }
+    }
+    let mut previous = segment.time_s().last().copied();
+    drop(segment);
+    while let Some(frame) = source.next_frame()? {
+        frames_read += 1;
+        if let Some(p) = previous
+            && frame.time_s - p > GAP_FACTOR * nominal
+        {
+            gaps.1 += 1;
+            if gaps.0.len() < 5 {
+                gaps.0.push((frame.line, p, frame.time_s));
+            }
+        }
+        previous = Some(frame.time_s);
+        let view = Frame {
+            time_s: frame.time_s,
+            rates_dps: frame.rates_dps,
+            truth_rate_dps: frame.truth_rate_dps,
+            truth_heading_deg: frame.truth_heading_deg,
+        };
+        step(&view, &mut filter)?;
+    }
+    Ok(Streamed {
+        calibration,
+        filter_name,
+        gyro_names,
+        full_scale_dps,
+        frames_read,
+        frames_fused: fused,
+        final_heading_deg: heading,
+        diagnostics: filter.diagnostics(),
+        gaps,
+    })
+}
+
+/// A jump in time beyond this many nominal periods is reported as a gap (as the CSV reader
+/// reports them).
+pub const GAP_FACTOR: f64 = raig_io::csv_io::GAP_FACTOR;

@@ -396,7 +396,8 @@ mod tests {
         assert_eq!(map, quat);
         let rpy = Rotation::from_rpy_deg([180.0, 0.0, -90.0], "m").unwrap();
         assert_eq!(map, rpy);
-        // As the README writes it, to 7 digits.
+        // As the README writes it, to 7 digits (on purpose, not the constant).
+        #[allow(clippy::approx_constant)]
         let short = Rotation::from_quaternion([0.0, 0.7071068, -0.7071068, 0.0], "m").unwrap();
         assert_eq!(map, short);
         assert_eq!(map.apply([1.0, 2.0, 3.0]), [-2.0, -1.0, -3.0]);

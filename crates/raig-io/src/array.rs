@@ -36,6 +36,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::csv_io::{ColumnSelection, CsvError, ReadReport, read_csv_scaled};
+use crate::csv_stream::{CsvFrames, StreamFrame};
 
 /// Why an array file or its recording cannot be used.
 #[derive(Debug, Error)]
@@ -500,16 +501,9 @@ impl ArrayDescription {
         out
     }
 
-    /// Read body axes `axes` of the CSV recording at `path`: one recording per axis, whose
-    /// gyros are the contributing IMUs (named by IMU) and whose readings are their rotated,
-    /// scaled readings. The z recording carries the truth heading; each its own truth rate.
-    pub fn read_body_axes(
-        &self,
-        path: &Path,
-        axes: &[Axis],
-        origin_array: &str,
-    ) -> Result<(Vec<Recording>, ReadReport), ArrayError> {
-        let input = path.display().to_string();
+    /// What reading body axes `axes` takes: every column once (its scale and the key that
+    /// names it), and per axis the columns and coefficients of each contributing IMU.
+    fn read_plan(&self, axes: &[Axis], origin_array: &str) -> Result<ReadPlan, ArrayError> {
         let plans: Vec<BodyAxisPlan> = axes.iter().map(|&a| self.plan(a)).collect();
         for plan in &plans {
             if plan.sources.is_empty() {
@@ -526,7 +520,6 @@ impl ArrayDescription {
                 });
             }
         }
-        // Every column needed, once, with its scale and the key that names it.
         let mut needed: Vec<(String, f64, String)> = Vec::new();
         let mut slot: HashMap<String, usize> = HashMap::new();
         let mut want = |column: &str, scale: f64, key: String| -> usize {
@@ -570,37 +563,53 @@ impl ArrayDescription {
             truth_rate: None,
             truth_heading: self.truth_heading.clone(),
         };
-        let scales: Vec<f64> = needed.iter().map(|(_, s, _)| *s).collect();
-        let (raw, report) = read_csv_scaled(path, &selection, &scales).map_err(|e| match e {
-            CsvError::NoMatch {
-                pattern, header, ..
-            } => match needed
-                .iter()
-                .find(|(c, _, _)| glob::Pattern::escape(c) == pattern)
-            {
-                Some((column, _, key)) => ArrayError::UnknownColumn {
-                    array: origin_array.into(),
-                    key: key.clone(),
-                    column: column.clone(),
-                    input: input.clone(),
-                    header,
-                },
-                None => ArrayError::Csv(CsvError::NoMatch {
-                    path: input.clone(),
-                    pattern,
-                    header,
-                }),
-            },
-            other => ArrayError::Csv(other),
-        })?;
+        let scales = needed.iter().map(|(_, s, _)| *s).collect();
+        let names = plans
+            .iter()
+            .map(|p| {
+                p.sources
+                    .iter()
+                    .map(|s| self.imus[s.imu].name.clone())
+                    .collect()
+            })
+            .collect();
+        Ok(ReadPlan {
+            plans,
+            needed,
+            selection,
+            scales,
+            axis_slots,
+            truth_slots,
+            names,
+            origin_array: origin_array.into(),
+        })
+    }
+
+    /// Read body axes `axes` of the CSV recording at `path`: one recording per axis, whose
+    /// gyros are the contributing IMUs (named by IMU) and whose readings are their rotated,
+    /// scaled readings. The z recording carries the truth heading; each its own truth rate.
+    pub fn read_body_axes(
+        &self,
+        path: &Path,
+        axes: &[Axis],
+        origin_array: &str,
+    ) -> Result<(Vec<Recording>, ReadReport), ArrayError> {
+        let input = path.display().to_string();
+        let plan = self.read_plan(axes, origin_array)?;
+        let (raw, report) = read_csv_scaled(path, &plan.selection, &plan.scales)
+            .map_err(|e| plan.csv_error(e, &input))?;
+        let ReadPlan {
+            plans,
+            axis_slots,
+            truth_slots,
+            names,
+            ..
+        } = plan;
         let mut out = Vec::with_capacity(plans.len());
         let n_raw = raw.n_gyros();
-        for ((plan, per_imu), truth) in plans.iter().zip(&axis_slots).zip(&truth_slots) {
-            let names: Vec<String> = plan
-                .sources
-                .iter()
-                .map(|s| self.imus[s.imu].name.clone())
-                .collect();
+        for (((plan, per_imu), truth), names) in
+            plans.iter().zip(&axis_slots).zip(&truth_slots).zip(names)
+        {
             let mut metadata: Metadata = raw.metadata().clone();
             metadata
                 .extra
@@ -647,5 +656,119 @@ fn combine(frame: &[f64], terms: &[(usize, f64)]) -> f64 {
     match terms {
         [(slot, coef)] => coef * frame[*slot],
         _ => terms.iter().map(|&(slot, coef)| coef * frame[slot]).sum(),
+    }
+}
+
+/// The columns a read of body axes needs and how each axis is made of them.
+struct ReadPlan {
+    plans: Vec<BodyAxisPlan>,
+    /// (column, scale, the key that names it), in read order.
+    needed: Vec<(String, f64, String)>,
+    selection: ColumnSelection,
+    scales: Vec<f64>,
+    /// Per axis, per contributing IMU: (slot in `needed`, coefficient).
+    axis_slots: Vec<Vec<Vec<(usize, f64)>>>,
+    /// Per axis, the slot of its truth rate.
+    truth_slots: Vec<Option<usize>>,
+    /// Per axis, its gyros' (IMUs') names.
+    names: Vec<Vec<String>>,
+    origin_array: String,
+}
+
+impl ReadPlan {
+    /// A reader's error, with a missing column named by the array key that names it.
+    fn csv_error(&self, e: CsvError, input: &str) -> ArrayError {
+        match e {
+            CsvError::NoMatch {
+                pattern, header, ..
+            } => match self
+                .needed
+                .iter()
+                .find(|(c, _, _)| glob::Pattern::escape(c) == pattern)
+            {
+                Some((column, _, key)) => ArrayError::UnknownColumn {
+                    array: self.origin_array.clone(),
+                    key: key.clone(),
+                    column: column.clone(),
+                    input: input.into(),
+                    header,
+                },
+                None => ArrayError::Csv(CsvError::NoMatch {
+                    path: input.into(),
+                    pattern,
+                    header,
+                }),
+            },
+            other => ArrayError::Csv(other),
+        }
+    }
+}
+
+/// One body axis of an array, frame by frame from a CSV stream ([`CsvFrames`]): each frame's
+/// IMU readings rotated as [`ArrayDescription::read_body_axes`] rotates them, bit for bit.
+pub struct BodyAxisFrames<R: std::io::Read> {
+    frames: CsvFrames<R>,
+    slots: Vec<Vec<(usize, f64)>>,
+    truth: Option<usize>,
+    heading: bool,
+    names: Vec<String>,
+    rates: Vec<f64>,
+}
+
+impl ArrayDescription {
+    /// Stream body axis `axis` of the CSV text `reader` yields (named `input` in errors).
+    pub fn stream_body_axis<R: std::io::Read>(
+        &self,
+        reader: R,
+        input: &str,
+        axis: Axis,
+        origin_array: &str,
+    ) -> Result<BodyAxisFrames<R>, ArrayError> {
+        let mut plan = self.read_plan(&[axis], origin_array)?;
+        let frames = CsvFrames::new(reader, input, &plan.selection, Some(&plan.scales))
+            .map_err(|e| plan.csv_error(e, input))?;
+        let slots = plan.axis_slots.remove(0);
+        Ok(BodyAxisFrames {
+            rates: vec![0.0; slots.len()],
+            frames,
+            slots,
+            truth: plan.truth_slots[0],
+            heading: axis == Axis::Z,
+            names: plan.names.remove(0),
+        })
+    }
+}
+
+impl<R: std::io::Read> BodyAxisFrames<R> {
+    /// The axis's gyros (the contributing IMUs' names).
+    pub fn gyro_names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// The next frame of the axis, `None` at the end.
+    pub fn next_frame(&mut self) -> Result<Option<StreamFrame<'_>>, CsvError> {
+        let Some(frame) = self.frames.next_frame()? else {
+            return Ok(None);
+        };
+        for (rate, terms) in self.rates.iter_mut().zip(&self.slots) {
+            *rate = combine(frame.rates_dps, terms);
+        }
+        let truth_rate_dps = self.truth.map(|s| frame.rates_dps[s]);
+        Ok(Some(StreamFrame {
+            line: frame.line,
+            time_s: frame.time_s,
+            rates_dps: &self.rates,
+            truth_rate_dps,
+            truth_heading_deg: if self.heading {
+                frame.truth_heading_deg
+            } else {
+                None
+            },
+        }))
+    }
+
+    /// The underlying CSV stream (frames read, implausible readings).
+    pub fn csv(&self) -> &CsvFrames<R> {
+        &self.frames
     }
 }

@@ -49,15 +49,15 @@ impl Fields for csv::ByteRecord {
 /// Rows parsed from consecutive lines, up to the first bad one.
 #[derive(Debug, Default)]
 pub(crate) struct Rows {
-    time_s: Vec<f64>,
-    rates_dps: Vec<f64>,
-    truth_rate_dps: Vec<f64>,
-    truth_heading_deg: Vec<f64>,
+    pub(crate) time_s: Vec<f64>,
+    pub(crate) rates_dps: Vec<f64>,
+    pub(crate) truth_rate_dps: Vec<f64>,
+    pub(crate) truth_heading_deg: Vec<f64>,
     /// The file line of each row, where it is not the line after the previous row's (blank
     /// lines, quoted line breaks), with the first row's always: `(row in this block, line)`.
-    lines: Vec<(usize, u64)>,
-    implausible: Vec<(u64, String, f64)>,
-    implausible_count: usize,
+    pub(crate) lines: Vec<(usize, u64)>,
+    pub(crate) implausible: Vec<(u64, String, f64)>,
+    pub(crate) implausible_count: usize,
     /// The first row's time, when it parsed (also if a later field of that row did not): the
     /// time order across blocks is checked before that row's other fields, as in one pass.
     first_time_s: Option<(f64, u64)>,
@@ -81,7 +81,7 @@ impl<'a> RowParser<'a> {
     /// row at `previous_s` (`None`: the block's first row, checked when blocks are joined).
     /// Checks, in order: the field count, the time, the time order, each gyro in column
     /// order, the truth rate, the truth heading.
-    fn row<F: Fields + ?Sized>(
+    pub(crate) fn row<F: Fields + ?Sized>(
         &self,
         fields: &F,
         line: u64,

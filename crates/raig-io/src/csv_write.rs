@@ -1,6 +1,7 @@
 //! Writing CSV: recordings (`write_csv`, shortest round-trip float formatting, so a
 //! write-read cycle is bit-exact), named columns (`write_columns_csv`) and text tables
-//! (`write_table_csv`, quoted where needed, and its reader `read_table_csv`), all atomically.
+//! (`write_table_csv`, quoted where needed, and its reader `read_table_csv`), all atomically;
+//! `ColumnsWriter`, the row format of named columns, row by row (streaming output).
 
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
@@ -98,24 +99,91 @@ pub fn write_columns_csv(path: &Path, names: &[&str], columns: &[&[f64]]) -> Res
         source,
     };
     let file = crate::atomic::AtomicFile::create(path).map_err(io_error)?;
-    let mut writer = BufWriter::new(file);
-    let mut line = names.join(",").into_bytes();
-    line.push(b'\n');
-    writer.write_all(&line).map_err(io_error)?;
-    let mut buffer = ryu::Buffer::new();
+    let mut writer = ColumnsWriter::new(BufWriter::new(file), names).map_err(io_error)?;
+    let mut values = vec![0.0; columns.len()];
     for row in 0..rows {
-        line.clear();
-        for (i, column) in columns.iter().enumerate() {
-            if i > 0 {
-                line.push(b',');
-            }
-            push_f64(&mut line, column[row], &mut buffer);
+        for (v, column) in values.iter_mut().zip(columns) {
+            *v = column[row];
         }
-        line.push(b'\n');
-        writer.write_all(&line).map_err(io_error)?;
+        writer.write_row(&values).map_err(io_error)?;
     }
-    let file = writer.into_inner().map_err(|e| io_error(e.into_error()))?;
+    let file = writer
+        .into_inner()
+        .into_inner()
+        .map_err(|e| io_error(e.into_error()))?;
     file.commit().map_err(io_error)
+}
+
+/// Rows of named float columns written one at a time, in shortest round-trip form (the one
+/// row format of [`write_columns_csv`] and of `raig filter --stream`); with
+/// [`ColumnsWriter::flush_each_row`], every row is flushed as it is written (a pipe's reader
+/// sees each estimate at once).
+pub struct ColumnsWriter<W: Write> {
+    writer: W,
+    line: Vec<u8>,
+    buffer: ryu::Buffer,
+    columns: usize,
+    flush: bool,
+}
+
+impl<W: Write> ColumnsWriter<W> {
+    /// Write the header `names` to `writer`.
+    pub fn new(mut writer: W, names: &[&str]) -> io::Result<Self> {
+        let mut line = names.join(",").into_bytes();
+        line.push(b'\n');
+        writer.write_all(&line)?;
+        Ok(Self {
+            writer,
+            line,
+            buffer: ryu::Buffer::new(),
+            columns: names.len(),
+            flush: false,
+        })
+    }
+
+    /// Flush after every row.
+    pub fn flush_each_row(mut self, flush: bool) -> Self {
+        self.flush = flush;
+        self
+    }
+
+    /// Write one row (finite values, one per column; callers check finiteness first where
+    /// they can name the column, and a non-finite value here is an `InvalidData` error).
+    pub fn write_row(&mut self, values: &[f64]) -> io::Result<()> {
+        if values.len() != self.columns || values.iter().any(|v| !v.is_finite()) {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidData,
+                format!(
+                    "a row of {} finite values for {} columns: {values:?}",
+                    values.len(),
+                    self.columns
+                ),
+            ));
+        }
+        self.line.clear();
+        for (i, &value) in values.iter().enumerate() {
+            if i > 0 {
+                self.line.push(b',');
+            }
+            push_f64(&mut self.line, value, &mut self.buffer);
+        }
+        self.line.push(b'\n');
+        self.writer.write_all(&self.line)?;
+        if self.flush {
+            self.writer.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Flush what is buffered.
+    pub fn flush(&mut self) -> io::Result<()> {
+        self.writer.flush()
+    }
+
+    /// The writer back.
+    pub fn into_inner(self) -> W {
+        self.writer
+    }
 }
 
 /// Write a table of text fields as CSV, atomically (header, then one record per row; fields

@@ -8,6 +8,7 @@ pub mod atomic;
 pub mod csv_error;
 pub mod csv_io;
 mod csv_rows;
+pub mod csv_stream;
 pub mod csv_write;
 pub mod sim;
 pub mod writer;
@@ -17,9 +18,10 @@ pub use atomic::{AtomicFile, refuse_same_file, write_atomic};
 pub use csv_io::{
     ColumnSelection, CsvError, ReadReport, TimeGap, read_csv, read_csv_from, read_csv_scaled,
 };
+pub use csv_stream::{CsvFrames, StreamFrame};
 pub use csv_write::{
-    csv_records_bytes, read_table_csv, table_csv_bytes, write_columns_csv, write_csv, write_csv_to,
-    write_table_csv,
+    ColumnsWriter, csv_records_bytes, read_table_csv, table_csv_bytes, write_columns_csv,
+    write_csv, write_csv_to, write_table_csv,
 };
 pub use writer::{NpySidecar, RecordingWriter, read_npy, write_recording};
 

@@ -50,7 +50,7 @@ fn parse_axes(text: &str) -> Result<AxisList, String> {
 }
 
 impl ColumnArgs {
-    fn selection(&self) -> ColumnSelection {
+    pub fn selection(&self) -> ColumnSelection {
         ColumnSelection {
             time: self.time.clone(),
             gyros: self.gyros.clone(),

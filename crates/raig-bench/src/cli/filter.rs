@@ -69,6 +69,14 @@ pub struct FilterArgs {
     /// truth) to a rerun .rrd file; needs a raig built with `--features rerun`.
     #[arg(long, value_name = "OUT.rrd")]
     rerun: Option<PathBuf>,
+    /// Stream: read frames one at a time in bounded memory (only the calibration segment is
+    /// held) and write each estimate as soon as its frame is read. INPUT `-` reads stdin
+    /// (and implies --stream); `-o -` writes stdout, flushed after every estimate. The full
+    /// scale is --full-scale (a stream is not searched for clipping ahead of time) and the
+    /// nominal period the calibration segment's median spacing; --smooth and --rerun need the
+    /// whole log.
+    #[arg(long)]
+    stream: bool,
     /// With --array and several --axes: a filter config file for one body axis,
     /// `AXIS=FILTER.toml` (repeatable); the other axes run --filter/--config.
     #[arg(
@@ -106,15 +114,26 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         overrides: &args.set,
     };
     let config = choice.config()?;
+    let sampling = match args.sampling {
+        SamplingArg::Instantaneous => RateSampling::Instantaneous,
+        SamplingArg::IntervalMean => RateSampling::IntervalMean,
+    };
+    if args.stream || is_dash(&args.columns.input) {
+        if let Some(path) = &args.config
+            && !is_dash(&args.output)
+        {
+            ensure_output(path, &args.output)?;
+        }
+        return run_stream(args, config.as_ref(), sampling);
+    }
+    if is_dash(&args.output) {
+        anyhow::bail!("-o -: stdout is written by --stream (add it)");
+    }
     ensure_output(&args.columns.input, &args.output)?;
     if let Some(path) = &args.config {
         ensure_output(path, &args.output)?;
     }
 
-    let sampling = match args.sampling {
-        SamplingArg::Instantaneous => RateSampling::Instantaneous,
-        SamplingArg::IntervalMean => RateSampling::IntervalMean,
-    };
     if args.columns.axes.as_ref().is_some_and(|a| a.0.len() > 1) {
         return run_axes(args, config.as_ref(), sampling);
     }
@@ -193,6 +212,203 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         args.output.display()
     );
     Ok(())
+}
+
+fn is_dash(path: &std::path::Path) -> bool {
+    path.as_os_str() == "-"
+}
+
+/// `raig filter --stream`: frames one at a time, each estimate written as it is made.
+fn run_stream(
+    args: &FilterArgs,
+    config: &dyn raig_core::FilterConfig,
+    sampling: RateSampling,
+) -> anyhow::Result<()> {
+    if args.smooth.is_some() || config.smoothing().is_some() {
+        anyhow::bail!(
+            "--stream: an offline pass (--smooth) needs the whole log; run without --stream"
+        );
+    }
+    if args.rerun.is_some() {
+        anyhow::bail!("--stream: --rerun logs the in-memory run; run without --stream");
+    }
+    if args.columns.axes.as_ref().is_some_and(|a| a.0.len() > 1) {
+        anyhow::bail!("--stream: one body axis at a time (--axes z)");
+    }
+    let input = &args.columns.input;
+    let origin = if is_dash(input) {
+        "<stdin>".to_string()
+    } else {
+        input.display().to_string()
+    };
+    if !is_dash(input) && !is_dash(&args.output) {
+        ensure_output(input, &args.output)?;
+    } else if !is_dash(&args.output) {
+        ensure_parent(&args.output)?;
+    }
+    let reader: Box<dyn std::io::Read> = if is_dash(input) {
+        Box::new(std::io::stdin().lock())
+    } else {
+        Box::new(std::fs::File::open(input).with_context(|| format!("cannot read {origin}"))?)
+    };
+    let frames = if args.after_calibration {
+        FuseFrames::AfterCalibration
+    } else {
+        FuseFrames::All
+    };
+    let mut out = StreamOutput::open(&args.output)?;
+    let streamed = match &args.columns.array {
+        Some(array_path) => {
+            let description = raig_io::ArrayDescription::load(array_path)?;
+            let axis = args.columns.axes.as_ref().map_or(Axis::Z, |a| a.0[0]);
+            let mut source = description.stream_body_axis(
+                std::io::BufReader::with_capacity(1 << 16, reader),
+                &origin,
+                axis,
+                &array_path.display().to_string(),
+            )?;
+            raig_bench::fuse::fuse_stream(
+                config,
+                &mut source,
+                args.calibration,
+                sampling,
+                args.full_scale,
+                frames,
+                |t, e, h| out.write(t, e, h),
+            )
+        }
+        None => {
+            let mut source = raig_io::CsvFrames::new(
+                std::io::BufReader::with_capacity(1 << 16, reader),
+                &origin,
+                &args.columns.selection(),
+                None,
+            )?;
+            raig_bench::fuse::fuse_stream(
+                config,
+                &mut source,
+                args.calibration,
+                sampling,
+                args.full_scale,
+                frames,
+                |t, e, h| out.write(t, e, h),
+            )
+        }
+    }
+    .with_context(|| origin.clone())?;
+    out.finish()?;
+    for warning in &streamed.calibration.warnings {
+        eprintln!("warning: {origin}: {warning}");
+    }
+    for (line, from, to) in &streamed.gaps.0 {
+        eprintln!("warning: {origin}, line {line}: time jumps from {from} s to {to} s");
+    }
+    if streamed.gaps.1 > streamed.gaps.0.len() {
+        eprintln!(
+            "warning: {origin}: {} more gaps in time",
+            streamed.gaps.1 - streamed.gaps.0.len()
+        );
+    }
+    match streamed.full_scale_dps {
+        Some(f) => eprintln!(
+            "full scale {f} deg/s (--full-scale): readings within 1% of it are treated as saturated"
+        ),
+        None => eprintln!(
+            "note: --stream does not search the data for clipping; give --full-scale DPS if the gyros saturate"
+        ),
+    }
+    for line in fault_summary(&streamed.diagnostics, &streamed.gyro_names) {
+        eprintln!("faults: {line}");
+    }
+    eprintln!(
+        "{origin}: {} frames read, {} fused through `{}` (calibration {} s, {} frames); final heading {:.4} deg -> {}",
+        streamed.frames_read,
+        streamed.frames_fused,
+        streamed.filter_name,
+        streamed.calibration.period_s,
+        streamed.calibration.frames,
+        streamed.final_heading_deg,
+        if is_dash(&args.output) {
+            "stdout".to_string()
+        } else {
+            args.output.display().to_string()
+        }
+    );
+    Ok(())
+}
+
+/// The output of a streamed run: stdout, flushed every row, or a file written beside its
+/// target and renamed into place at the end. The header waits for the first estimate, which
+/// says whether the filter gives `rate_std_dps`.
+enum StreamOutput {
+    Pending(PathBuf),
+    Stdout(raig_io::ColumnsWriter<std::io::StdoutLock<'static>>),
+    File(raig_io::ColumnsWriter<std::io::BufWriter<raig_io::AtomicFile>>),
+}
+
+impl StreamOutput {
+    fn open(path: &std::path::Path) -> anyhow::Result<Self> {
+        Ok(StreamOutput::Pending(path.to_path_buf()))
+    }
+
+    fn write(
+        &mut self,
+        time_s: f64,
+        estimate: &raig_core::RateEstimate,
+        heading_deg: f64,
+    ) -> Result<(), raig_bench::fuse::StreamError> {
+        use raig_bench::fuse::StreamError;
+        if let StreamOutput::Pending(path) = self {
+            let mut names = vec!["t_s", "rate_dps", "heading_deg"];
+            if estimate.rate_std_dps.is_some() {
+                names.push("rate_std_dps");
+            }
+            *self = if is_dash(path) {
+                StreamOutput::Stdout(
+                    raig_io::ColumnsWriter::new(std::io::stdout().lock(), &names)
+                        .map_err(StreamError::Write)?
+                        .flush_each_row(true),
+                )
+            } else {
+                let file = raig_io::AtomicFile::create(path).map_err(StreamError::Write)?;
+                StreamOutput::File(
+                    raig_io::ColumnsWriter::new(
+                        std::io::BufWriter::with_capacity(1 << 20, file),
+                        &names,
+                    )
+                    .map_err(StreamError::Write)?,
+                )
+            };
+        }
+        let row = [
+            time_s,
+            estimate.rate_dps,
+            heading_deg,
+            estimate.rate_std_dps.unwrap_or(0.0),
+        ];
+        let columns = if estimate.rate_std_dps.is_some() {
+            4
+        } else {
+            3
+        };
+        match self {
+            StreamOutput::Stdout(w) => w.write_row(&row[..columns]),
+            StreamOutput::File(w) => w.write_row(&row[..columns]),
+            StreamOutput::Pending(_) => Ok(()),
+        }
+        .map_err(StreamError::Write)
+    }
+
+    fn finish(self) -> anyhow::Result<()> {
+        match self {
+            StreamOutput::Pending(_) => anyhow::bail!("no frame was fused: nothing to write"),
+            StreamOutput::Stdout(mut w) => Ok(w.flush()?),
+            StreamOutput::File(w) => {
+                let file = w.into_inner().into_inner().map_err(|e| e.into_error())?;
+                Ok(file.commit()?)
+            }
+        }
+    }
 }
 
 /// `raig filter --array A --axes xyz`: one filter per body axis, the attitude from the three.
