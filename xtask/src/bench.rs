@@ -569,3 +569,154 @@ pub fn csv() -> anyhow::Result<()> {
     );
     Ok(())
 }
+
+/// Run `cmd` to completion, polling its peak resident set (`VmHWM` in `/proc/PID/status`,
+/// a high-water mark, so the last reading is the peak up to the last few milliseconds):
+/// (wall seconds, peak RSS in MB, stderr).
+fn run_measured(cmd: &mut Command) -> anyhow::Result<(f64, f64, String)> {
+    let start = std::time::Instant::now();
+    let mut child = cmd
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()?;
+    let mut stderr_pipe = child.stderr.take().expect("piped");
+    let collect = std::thread::spawn(move || {
+        let mut text = String::new();
+        let _ = std::io::Read::read_to_string(&mut stderr_pipe, &mut text);
+        text
+    });
+    let status_path = format!("/proc/{}/status", child.id());
+    let mut peak_kb = 0.0f64;
+    let status = loop {
+        if let Ok(text) = std::fs::read_to_string(&status_path)
+            && let Some(line) = text.lines().find(|l| l.starts_with("VmHWM:"))
+            && let Some(kb) = line.split_whitespace().nth(1).and_then(|v| v.parse().ok())
+        {
+            peak_kb = peak_kb.max(kb);
+        }
+        if let Some(status) = child.try_wait()? {
+            break status;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    };
+    let stderr = collect.join().unwrap_or_default();
+    ensure!(status.success(), "{cmd:?} failed: {stderr}");
+    Ok((start.elapsed().as_secs_f64(), peak_kb / 1024.0, stderr))
+}
+
+/// The largest difference per column of two CSV files of equal shape, and how many rows
+/// differ at all.
+fn compare_csv(a: &Path, b: &Path) -> anyhow::Result<(usize, usize, Vec<(String, f64)>)> {
+    use std::io::BufRead;
+    let (fa, fb) = (
+        std::io::BufReader::new(std::fs::File::open(a)?),
+        std::io::BufReader::new(std::fs::File::open(b)?),
+    );
+    let (mut la, mut lb) = (fa.lines(), fb.lines());
+    let header = la.next().transpose()?.unwrap_or_default();
+    ensure!(
+        lb.next().transpose()?.as_deref() == Some(header.as_str()),
+        "headers differ"
+    );
+    let names: Vec<String> = header.split(',').map(str::to_string).collect();
+    let mut worst = vec![0.0f64; names.len()];
+    let (mut rows, mut differing) = (0, 0);
+    for (x, y) in la.zip(lb) {
+        let (x, y) = (x?, y?);
+        rows += 1;
+        if x == y {
+            continue;
+        }
+        differing += 1;
+        for ((w, p), q) in worst.iter_mut().zip(x.split(',')).zip(y.split(',')) {
+            let d = (p.parse::<f64>()? - q.parse::<f64>()?).abs();
+            *w = w.max(d);
+        }
+    }
+    Ok((rows, differing, names.into_iter().zip(worst).collect()))
+}
+
+/// `cargo xtask bench stream`: `raig filter --filter hmm` on a 6-hour, 72-gyro, 100 Hz
+/// simulated servo CSV (written once into `target/xtask-bench/`), streamed and in memory
+/// side by side: wall time, peak resident memory, and how the two outputs compare.
+pub fn stream() -> anyhow::Result<()> {
+    let raig = build_release_bin("raig")?;
+    let dir = root().join("target/xtask-bench");
+    std::fs::create_dir_all(&dir)?;
+    let file = dir.join("servo-6h-72.csv");
+    if !file.exists() {
+        eprintln!(
+            "xtask: simulating 6 h of 72 gyros at 100 Hz into {} ...",
+            file.display()
+        );
+        run(Command::new(&raig)
+            .args([
+                "simulate",
+                "--preset",
+                "paper-servo",
+                "--duration",
+                "6h",
+                "--gyros",
+                "72",
+                "--seed",
+                "1",
+                "-o",
+            ])
+            .arg(&file))?;
+    }
+    let bytes = std::fs::metadata(&file)?.len();
+    let mut rows = Vec::new();
+    for (label, extra) in [("--stream", true), ("in memory", false)] {
+        let out = dir.join(format!(
+            "servo-6h-72-hmm{}.csv",
+            if extra { "-stream" } else { "" }
+        ));
+        let mut cmd = Command::new(&raig);
+        cmd.arg("filter")
+            .arg(&file)
+            .args([
+                "--gyros",
+                "g*",
+                "--filter",
+                "hmm",
+                "--sampling",
+                "interval-mean",
+                "--full-scale",
+                "2000",
+                "-o",
+            ])
+            .arg(&out);
+        if extra {
+            cmd.arg("--stream");
+        }
+        eprintln!("xtask: raig filter {label} ...");
+        let (seconds, peak_mb, _) = run_measured(&mut cmd)?;
+        rows.push((label, seconds, peak_mb, out));
+    }
+    let (frames, differing, worst) = compare_csv(&rows[0].3, &rows[1].3)?;
+    println!("\n## raig filter on a 6-hour, 72-gyro, 100 Hz CSV (`cargo xtask bench stream`)\n");
+    println!(
+        "{} ({:.2} GB, {frames} frames), `--filter hmm --sampling interval-mean --full-scale 2000`\n",
+        file.display(),
+        bytes as f64 / 1e9
+    );
+    println!("| path | wall s | peak RSS MB |");
+    println!("|---|---:|---:|");
+    for (label, seconds, peak_mb, _) in &rows {
+        println!("| {label} | {seconds:.1} | {peak_mb:.1} |");
+    }
+    println!(
+        "\nOutputs: {differing} of {frames} rows differ; largest differences: {}",
+        worst
+            .iter()
+            .map(|(n, w)| format!("{n} {w:.3e}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    if differing > 0 {
+        println!(
+            "(the streamed run's nominal sample period is the calibration segment's median spacing, the in-memory run's the whole file's)"
+        );
+    }
+    Ok(())
+}

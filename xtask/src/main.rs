@@ -21,7 +21,8 @@ enum Task {
     /// Time raig beside its Python peers on the same data (installs them into a local venv)
     /// and check that the values agree.
     Bench {
-        /// Which comparison: allan, kalman, hmm, python, csv, or all.
+        /// Which comparison: allan, kalman, hmm, python, csv, stream (raig filter streamed and
+        /// in memory on a 6-hour, 72-gyro CSV: time, peak memory), or all.
         #[arg(default_value = "all")]
         what: String,
         /// Rewrite the golden files the Rust tests compare against (kalman).
@@ -77,13 +78,15 @@ fn main() -> ExitCode {
                 "hmm" => bench::hmm(),
                 "python" => bench::python(),
                 "csv" => bench::csv(),
+                "stream" => bench::stream(),
                 "all" => bench::allan()
                     .and_then(|()| bench::kalman(update_golden))
                     .and_then(|()| bench::hmm())
                     .and_then(|()| bench::python())
-                    .and_then(|()| bench::csv()),
+                    .and_then(|()| bench::csv())
+                    .and_then(|()| bench::stream()),
                 other => Err(anyhow::anyhow!(
-                    "unknown comparison `{other}`; expected allan, kalman, hmm, python, csv or all"
+                    "unknown comparison `{other}`; expected allan, kalman, hmm, python, csv, stream or all"
                 )),
             };
             match result {
