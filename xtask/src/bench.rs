@@ -604,9 +604,17 @@ fn run_measured(cmd: &mut Command) -> anyhow::Result<(f64, f64, String)> {
     Ok((start.elapsed().as_secs_f64(), peak_kb / 1024.0, stderr))
 }
 
+/// How two CSV files of equal shape differ.
+struct CsvComparison {
+    rows: usize,
+    differing: usize,
+    /// Per column, the largest absolute difference.
+    worst: Vec<(String, f64)>,
+}
+
 /// The largest difference per column of two CSV files of equal shape, and how many rows
 /// differ at all.
-fn compare_csv(a: &Path, b: &Path) -> anyhow::Result<(usize, usize, Vec<(String, f64)>)> {
+fn compare_csv(a: &Path, b: &Path) -> anyhow::Result<CsvComparison> {
     use std::io::BufRead;
     let (fa, fb) = (
         std::io::BufReader::new(std::fs::File::open(a)?),
@@ -633,7 +641,11 @@ fn compare_csv(a: &Path, b: &Path) -> anyhow::Result<(usize, usize, Vec<(String,
             *w = w.max(d);
         }
     }
-    Ok((rows, differing, names.into_iter().zip(worst).collect()))
+    Ok(CsvComparison {
+        rows,
+        differing,
+        worst: names.into_iter().zip(worst).collect(),
+    })
 }
 
 /// `cargo xtask bench stream`: `raig filter --filter hmm` on a 6-hour, 72-gyro, 100 Hz
@@ -693,7 +705,11 @@ pub fn stream() -> anyhow::Result<()> {
         let (seconds, peak_mb, _) = run_measured(&mut cmd)?;
         rows.push((label, seconds, peak_mb, out));
     }
-    let (frames, differing, worst) = compare_csv(&rows[0].3, &rows[1].3)?;
+    let CsvComparison {
+        rows: frames,
+        differing,
+        worst,
+    } = compare_csv(&rows[0].3, &rows[1].3)?;
     println!("\n## raig filter on a 6-hour, 72-gyro, 100 Hz CSV (`cargo xtask bench stream`)\n");
     println!(
         "{} ({:.2} GB, {frames} frames), `--filter hmm --sampling interval-mean --full-scale 2000`\n",
