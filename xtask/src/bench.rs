@@ -736,3 +736,28 @@ pub fn stream() -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+/// `cargo xtask bench online`: the robot loop of `crates/raig-bench/examples/online.rs` at
+/// n = 72, one axis and three, printing each run's per-frame latency (arrival to estimate).
+pub fn online() -> anyhow::Result<()> {
+    let root = root();
+    eprintln!("xtask: building the online example (release) ...");
+    run(Command::new(env!("CARGO")).current_dir(&root).args([
+        "build",
+        "--release",
+        "--quiet",
+        "-p",
+        "raig-bench",
+        "--example",
+        "online",
+    ]))?;
+    let example = root.join("target/release/examples/online");
+    println!("\n## The online loop (`cargo xtask bench online`)\n");
+    for axes in ["z", "xyz"] {
+        let out = run(Command::new(&example).args(["72", axes]))?;
+        for line in out.lines() {
+            println!("    {line}");
+        }
+    }
+    Ok(())
+}

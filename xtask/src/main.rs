@@ -22,7 +22,8 @@ enum Task {
     /// and check that the values agree.
     Bench {
         /// Which comparison: allan, kalman, hmm, python, csv, stream (raig filter streamed and
-        /// in memory on a 6-hour, 72-gyro CSV: time, peak memory), or all.
+        /// in memory on a 6-hour, 72-gyro CSV: time, peak memory), online (the robot loop's
+        /// per-frame latency at n = 72, one axis and three), or all.
         #[arg(default_value = "all")]
         what: String,
         /// Rewrite the golden files the Rust tests compare against (kalman).
@@ -79,14 +80,16 @@ fn main() -> ExitCode {
                 "python" => bench::python(),
                 "csv" => bench::csv(),
                 "stream" => bench::stream(),
+                "online" => bench::online(),
                 "all" => bench::allan()
                     .and_then(|()| bench::kalman(update_golden))
                     .and_then(|()| bench::hmm())
                     .and_then(|()| bench::python())
                     .and_then(|()| bench::csv())
-                    .and_then(|()| bench::stream()),
+                    .and_then(|()| bench::stream())
+                    .and_then(|()| bench::online()),
                 other => Err(anyhow::anyhow!(
-                    "unknown comparison `{other}`; expected allan, kalman, hmm, python, csv, stream or all"
+                    "unknown comparison `{other}`; expected allan, kalman, hmm, python, csv, stream, online or all"
                 )),
             };
             match result {
