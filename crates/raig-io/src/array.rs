@@ -585,6 +585,41 @@ impl ArrayDescription {
         })
     }
 
+    /// Body axes `axes` of a recording already in memory whose gyros include every column the
+    /// array names (by name, in any order; the truth-rate columns too), e.g. a simulated one:
+    /// what [`ArrayDescription::read_body_axes`] makes of the same columns read from a file.
+    pub fn body_axes_of(
+        &self,
+        raw: &Recording,
+        axes: &[Axis],
+        origin_array: &str,
+    ) -> Result<Vec<Recording>, ArrayError> {
+        let input = raw.metadata().source.clone();
+        let plan = self.read_plan(axes, origin_array)?;
+        let mut indices = Vec::with_capacity(plan.needed.len());
+        for (column, _, key) in &plan.needed {
+            let index = raw
+                .gyro_names()
+                .iter()
+                .position(|g| g == column)
+                .ok_or_else(|| ArrayError::UnknownColumn {
+                    array: origin_array.into(),
+                    key: key.clone(),
+                    column: column.clone(),
+                    input: input.clone(),
+                    header: raw.gyro_names().join(", "),
+                })?;
+            indices.push(index);
+        }
+        let ordered = raw
+            .select_gyros(&indices)
+            .map_err(|source| ArrayError::Recording {
+                path: input.clone(),
+                source,
+            })?;
+        combine_axes(plan, &ordered, &input)
+    }
+
     /// Read body axes `axes` of the CSV recording at `path`: one recording per axis, whose
     /// gyros are the contributing IMUs (named by IMU) and whose readings are their rotated,
     /// scaled readings. The z recording carries the truth heading; each its own truth rate.
@@ -598,56 +633,66 @@ impl ArrayDescription {
         let plan = self.read_plan(axes, origin_array)?;
         let (raw, report) = read_csv_scaled(path, &plan.selection, &plan.scales)
             .map_err(|e| plan.csv_error(e, &input))?;
-        let ReadPlan {
-            plans,
-            axis_slots,
-            truth_slots,
-            names,
-            ..
-        } = plan;
-        let mut out = Vec::with_capacity(plans.len());
-        let n_raw = raw.n_gyros();
-        for (((plan, per_imu), truth), names) in
-            plans.iter().zip(&axis_slots).zip(&truth_slots).zip(names)
-        {
-            let mut metadata: Metadata = raw.metadata().clone();
-            metadata
-                .extra
-                .insert("array".into(), origin_array.to_string());
-            metadata
-                .extra
-                .insert("body_axis".into(), plan.axis.name().to_string());
-            let mut recording =
-                Recording::with_capacity(names, metadata, raw.len()).map_err(|source| {
-                    ArrayError::Recording {
-                        path: input.clone(),
-                        source,
-                    }
-                })?;
-            let mut rates = vec![0.0; per_imu.len()];
-            let heading = (plan.axis == Axis::Z)
-                .then(|| raw.truth_heading_deg())
-                .flatten();
-            for (k, frame) in raw.rates_dps().chunks_exact(n_raw).enumerate() {
-                for (rate, terms) in rates.iter_mut().zip(per_imu) {
-                    *rate = combine(frame, terms);
-                }
-                recording
-                    .push_frame(
-                        raw.time_s()[k],
-                        &rates,
-                        truth.map(|s| frame[s]),
-                        heading.map(|h| h[k]),
-                    )
-                    .map_err(|source| ArrayError::Recording {
-                        path: input.clone(),
-                        source,
-                    })?;
-            }
-            out.push(recording);
-        }
+        let out = combine_axes(plan, &raw, &input)?;
         Ok((out, report))
     }
+}
+
+/// The body-axis recordings of `raw`, whose gyros are `plan`'s columns in its order.
+fn combine_axes(
+    plan: ReadPlan,
+    raw: &Recording,
+    input: &str,
+) -> Result<Vec<Recording>, ArrayError> {
+    let origin_array = plan.origin_array.clone();
+    let input = input.to_string();
+    let ReadPlan {
+        plans,
+        axis_slots,
+        truth_slots,
+        names,
+        ..
+    } = plan;
+    let mut out = Vec::with_capacity(plans.len());
+    let n_raw = raw.n_gyros();
+    for (((plan, per_imu), truth), names) in
+        plans.iter().zip(&axis_slots).zip(&truth_slots).zip(names)
+    {
+        let mut metadata: Metadata = raw.metadata().clone();
+        metadata.extra.insert("array".into(), origin_array.clone());
+        metadata
+            .extra
+            .insert("body_axis".into(), plan.axis.name().to_string());
+        let mut recording =
+            Recording::with_capacity(names, metadata, raw.len()).map_err(|source| {
+                ArrayError::Recording {
+                    path: input.clone(),
+                    source,
+                }
+            })?;
+        let mut rates = vec![0.0; per_imu.len()];
+        let heading = (plan.axis == Axis::Z)
+            .then(|| raw.truth_heading_deg())
+            .flatten();
+        for (k, frame) in raw.rates_dps().chunks_exact(n_raw).enumerate() {
+            for (rate, terms) in rates.iter_mut().zip(per_imu) {
+                *rate = combine(frame, terms);
+            }
+            recording
+                .push_frame(
+                    raw.time_s()[k],
+                    &rates,
+                    truth.map(|s| frame[s]),
+                    heading.map(|h| h[k]),
+                )
+                .map_err(|source| ArrayError::Recording {
+                    path: input.clone(),
+                    source,
+                })?;
+        }
+        out.push(recording);
+    }
+    Ok(out)
 }
 
 /// One IMU's body-axis reading: `coef * value` for one term (exact for +-1), the sum in

@@ -42,6 +42,20 @@ pub struct SimulateArgs {
     /// run, as in the paper's Fig. 2.
     #[arg(long, value_name = "biases.png")]
     bias_plot: Option<PathBuf>,
+    /// A 3-axis array instead of z gyros: IMUs of three gyros each (the sensor of --preset or
+    /// --config) on a body that moves as `ground-robot` (drives, turns, stops, roll and pitch
+    /// vibration) or `servo` (the config's servo, about z). Writes OUT.csv (t_s,
+    /// imu{i}_g{x,y,z}, truth_rate_{x,y,z}_dps, truth_q_{w,x,y,z}) and the array file beside
+    /// it (OUT.array.toml) for `raig filter --array`.
+    #[arg(long, value_name = "PROFILE", value_parser = ["ground-robot", "servo"])]
+    body: Option<String>,
+    /// With --body: the number of IMUs (default 8).
+    #[arg(long, value_name = "N", requires = "body")]
+    imus: Option<usize>,
+    /// With --body: identity, paper-block (gyros 9-16 of every 24 turned 90 deg about z) or
+    /// mixed (upright, underside, turned about z, random rotations in turn).
+    #[arg(long, value_name = "SET", requires = "body", value_parser = ["identity", "paper-block", "mixed"])]
+    mountings: Option<String>,
     /// Output: .csv (t_s, g00.., truth_rate_dps, truth_heading_deg) or .npy (+ .npy.json sidecar).
     #[arg(
         short,
@@ -68,6 +82,9 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     let output = args.output.as_ref().context("-o OUT is required")?;
+    if let Some(profile) = &args.body {
+        return run_body(args, config, profile, output);
+    }
     let npy = output
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("npy"));
@@ -159,4 +176,72 @@ fn bias_figure(block_means: &[Vec<f64>]) -> Figure {
         series,
         marks: Vec::new(),
     }
+}
+
+/// `raig simulate --body`: a 3-axis array, its CSV and its array file.
+fn run_body(
+    args: &SimulateArgs,
+    config: SimConfig,
+    profile: &str,
+    output: &std::path::Path,
+) -> anyhow::Result<()> {
+    use raig_io::sim::body::{BodyProfile, BodySimConfig, MountingSet, simulate_body};
+    if output
+        .extension()
+        .is_none_or(|e| !e.eq_ignore_ascii_case("csv"))
+    {
+        anyhow::bail!("-o: --body writes CSV (OUT.csv), not {}", output.display());
+    }
+    let imus = args.imus.unwrap_or(8);
+    let body = BodySimConfig {
+        // The servo preset's 2 h unless --duration; for the ground robot 10 min by default.
+        base: if profile == "ground-robot" && args.duration.is_none() && args.config.is_none() {
+            SimConfig {
+                duration: Seconds(600.0),
+                ..config
+            }
+        } else {
+            config
+        },
+        imus,
+        profile: if profile == "servo" {
+            BodyProfile::Servo
+        } else {
+            BodyProfile::GroundRobot
+        },
+        mountings: match args.mountings.as_deref() {
+            Some("paper-block") => MountingSet::PaperBlock,
+            Some("mixed") => MountingSet::Mixed,
+            _ => MountingSet::Identity,
+        },
+        still_start_s: 30.0,
+    };
+    let mut sized = body.base.clone();
+    sized.n_gyros = 3 * imus;
+    raig_core::budget::check(
+        format!("raig simulate --body: {}", sized.size_description()),
+        sized.disk_estimate_bytes(false),
+        raig_core::budget::Resource::Disk,
+        args.allow_large,
+        "shorten --duration, reduce --imus, or pass --allow-large",
+    )?;
+    ensure_parent(output)?;
+    let sim = simulate_body(&body)?;
+    sim.write_csv(output)?;
+    let array_path = output.with_extension("array.toml");
+    let text = format!(
+        "# The simulated array of {}: {imus} IMUs, {} mountings ({profile} profile).\n{}",
+        output.display(),
+        args.mountings.as_deref().unwrap_or("identity"),
+        toml::to_string(&sim.array_file())?
+    );
+    raig_io::write_atomic(&array_path, text.as_bytes())
+        .with_context(|| format!("cannot write {}", array_path.display()))?;
+    eprintln!(
+        "wrote {} ({} frames of {imus} IMUs, 3 axes each) and {}",
+        output.display(),
+        sim.time_s.len(),
+        array_path.display()
+    );
+    Ok(())
 }

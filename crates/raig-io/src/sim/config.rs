@@ -32,6 +32,10 @@ pub struct SimConfig {
     pub outliers: OutlierConfig,
     /// How the platform moves.
     pub motion: MotionConfig,
+    /// Seed of the motion alone (default: drawn from `seed`): simulations of other sensors
+    /// that share one motion (the 3-axis simulator's channels) give it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion_seed: Option<u64>,
 }
 
 /// Per-gyro noise, bias and digitisation.
@@ -424,6 +428,7 @@ impl SimConfig {
             board,
             outliers,
             motion: MotionConfig::Static,
+            motion_seed: None,
         };
         match name {
             "paper-static" => Ok(base),

@@ -2,12 +2,14 @@
 //! (white noise, turn-on bias, a Gauss-Markov-sum bias instability, rate random walk, a shared
 //! board temperature with per-gyro sensitivity, the Fig. 4 block correlation, outlier jumps,
 //! scale-factor error, 16-bit quantization and saturation), integrated by the microcontroller
-//! and logged at 100 Hz, on a static or servo-driven platform.
+//! and logged at 100 Hz, on a static or servo-driven platform; `body` makes 3-axis arrays of
+//! such gyros on a body turning about three axes.
 //!
 //! Generation streams in chunks; every gyro has its own random stream, so gyro i is the same
 //! whether 10 or 72 gyros are simulated, and results are identical for a seed whatever the
 //! thread count.
 
+pub mod body;
 pub mod config;
 pub mod motion;
 
@@ -61,6 +63,13 @@ fn stream_seed(seed: u64, stream: u64) -> u64 {
 }
 
 const STREAM_MOTION: u64 = 1;
+
+/// The seed of `config`'s motion stream.
+fn motion_seed(config: &SimConfig) -> u64 {
+    config
+        .motion_seed
+        .unwrap_or_else(|| stream_seed(config.seed, STREAM_MOTION))
+}
 const STREAM_TEMPERATURE: u64 = 2;
 const STREAM_BOARD: u64 = 1 << 16;
 const STREAM_GYRO: u64 = 1 << 32;
@@ -312,7 +321,7 @@ impl Simulator {
                 (rng, m)
             })
             .collect();
-        let motion = Motion::new(&config.motion, stream_seed(config.seed, STREAM_MOTION));
+        let motion = Motion::new(&config.motion, motion_seed(&config));
         Ok(Self {
             gyros,
             motion,
@@ -520,7 +529,7 @@ pub fn exact_heading_deg(config: &SimConfig) -> Option<Vec<f64>> {
     if servo.heading_resolution_deg == 0.0 && servo.feedback_rate_hz == 0.0 {
         return None;
     }
-    let mut motion = Motion::new(&config.motion, stream_seed(config.seed, STREAM_MOTION));
+    let mut motion = Motion::new(&config.motion, motion_seed(config));
     let dt_log = 1.0 / config.log_rate_hz;
     Some(
         (0..config.frames())
