@@ -18,8 +18,8 @@ use crate::registry;
 /// What a fuzz run found.
 #[derive(Clone, Debug, Default)]
 pub struct FuzzReport {
-    /// Inputs tried, per target (csv, filter-toml, sim-toml, frames).
-    pub cases: [u64; 4],
+    /// Inputs tried, per target (csv, filter-toml, sim-toml, frames, array-toml).
+    pub cases: [u64; 5],
     /// Descriptions of the failures (the target, the seed of the case and what went wrong).
     pub failures: Vec<String>,
 }
@@ -269,7 +269,38 @@ fn fuzz_frames(rng: &mut Xoshiro256PlusPlus) -> Option<String> {
 /// stopped from outside.
 pub const CASE_LIMIT: Duration = Duration::from_secs(10);
 
-const TARGETS: [&str; 4] = ["csv", "filter-toml", "sim-toml", "frames"];
+const TARGETS: [&str; 5] = ["csv", "filter-toml", "sim-toml", "frames", "array-toml"];
+
+/// An array file over the CSV seed's columns (a general mounting, a z-only IMU), beside the
+/// MIMU4444's shipped file, as seeds of the array target.
+const ARRAY_SEED: &str = "time = \"t_s\"\nscale = 1.0\ntruth_rate = { z = \"truth_rate_dps\" }\n[[imu]]\nname = \"a\"\ngyro = { x = \"g0\", z = \"g1\" }\nrpy_deg = [0, 30, 0]\n[[imu]]\nname = \"b\"\ngyro = { z = \"g0\" }\naxes = \"y,-x,z\"\nposition_m = [0.1, 0, 0]\n";
+
+/// Mutated array files: parsed and validated, and where they hold, every body axis planned,
+/// described and streamed over the CSV seed; errors, never panics.
+fn fuzz_array_toml(rng: &mut Xoshiro256PlusPlus) -> Option<String> {
+    let seed = if rng.random::<bool>() {
+        ARRAY_SEED
+    } else {
+        include_str!("../../../arrays/mimu4444-raw.toml")
+    };
+    let data = mutate(rng, seed.as_bytes());
+    let text = String::from_utf8_lossy(&data);
+    let description = raig_io::ArrayDescription::from_toml(&text, "<fuzz>").ok()?;
+    for axis in raig_core::attitude::Axis::ALL {
+        let plan = description.plan(axis);
+        let _ = description.describe(&plan);
+        if let Ok(mut frames) =
+            description.stream_body_axis(CSV_SEED.as_bytes(), "<fuzz>", axis, "<fuzz>")
+        {
+            while let Ok(Some(frame)) = frames.next_frame() {
+                if let Some(v) = frame.rates_dps.iter().find(|v| !v.is_finite()) {
+                    return Some(format!("body {axis}: a non-finite reading {v}"));
+                }
+            }
+        }
+    }
+    None
+}
 
 /// The inputs every case draws from.
 struct Seeds {
@@ -291,7 +322,7 @@ fn seeds() -> Seeds {
 fn one_case(report: &mut FuzzReport, seeds: &Seeds, seed: u64, case: u64) {
     let mut rng =
         Xoshiro256PlusPlus::seed_from_u64(seed ^ case.wrapping_mul(0x9e37_79b9_7f4a_7c15));
-    let target = (case % 4) as usize;
+    let target = (case % 5) as usize;
     report.cases[target] += 1;
     let what = TARGETS[target];
     match target {
@@ -300,7 +331,8 @@ fn one_case(report: &mut FuzzReport, seeds: &Seeds, seed: u64, case: u64) {
             fuzz_filter_toml(&mut rng, &seeds.filters)
         }),
         2 => guarded(report, what, case, || fuzz_sim_toml(&mut rng, &seeds.sim)),
-        _ => guarded(report, what, case, || fuzz_frames(&mut rng)),
+        3 => guarded(report, what, case, || fuzz_frames(&mut rng)),
+        _ => guarded(report, what, case, || fuzz_array_toml(&mut rng)),
     }
 }
 

@@ -55,12 +55,13 @@ fn main() -> anyhow::Result<()> {
         }
     };
     println!(
-        "{} inputs (csv {}, filter-toml {}, sim-toml {}, frames {}); {} failures",
+        "{} inputs (csv {}, filter-toml {}, sim-toml {}, frames {}, array-toml {}); {} failures",
         report.total(),
         report.cases[0],
         report.cases[1],
         report.cases[2],
         report.cases[3],
+        report.cases[4],
         report.failures.len()
     );
     for f in &report.failures {
