@@ -56,18 +56,29 @@ fn peer_python() -> anyhow::Result<PathBuf> {
 
 /// Build one raig-bench binary in release mode and return its path.
 fn build_release_bin(bin: &str) -> anyhow::Result<PathBuf> {
+    build_release_target("--bin", bin)
+}
+
+/// Build raig-bench's binary or example (`kind` `--bin` or `--example`) `name` in release;
+/// its path.
+fn build_release_target(kind: &str, name: &str) -> anyhow::Result<PathBuf> {
     let root = root();
-    eprintln!("xtask: building {bin} (release) ...");
+    eprintln!("xtask: building {name} (release) ...");
     run(Command::new(env!("CARGO")).current_dir(&root).args([
         "build",
         "--release",
         "--quiet",
         "-p",
         "raig-bench",
-        "--bin",
-        bin,
+        kind,
+        name,
     ]))?;
-    Ok(root.join("target/release").join(bin))
+    let folder = if kind == "--example" {
+        "target/release/examples"
+    } else {
+        "target/release"
+    };
+    Ok(root.join(folder).join(name))
 }
 
 fn build_release() -> anyhow::Result<PathBuf> {
@@ -740,18 +751,7 @@ pub fn stream() -> anyhow::Result<()> {
 /// `cargo xtask bench online`: the robot loop of `crates/raig-bench/examples/online.rs` at
 /// n = 72, one axis and three, printing each run's per-frame latency (arrival to estimate).
 pub fn online() -> anyhow::Result<()> {
-    let root = root();
-    eprintln!("xtask: building the online example (release) ...");
-    run(Command::new(env!("CARGO")).current_dir(&root).args([
-        "build",
-        "--release",
-        "--quiet",
-        "-p",
-        "raig-bench",
-        "--example",
-        "online",
-    ]))?;
-    let example = root.join("target/release/examples/online");
+    let example = build_release_target("--example", "online")?;
     println!("\n## The online loop (`cargo xtask bench online`)\n");
     for axes in ["z", "xyz"] {
         let out = run(Command::new(&example).args(["72", axes]))?;

@@ -539,7 +539,7 @@ pub enum StreamError {
 /// the whole recording's median frame spacing and rate range are the calibration segment's
 /// (uniform time stamps, readings within the default grid, or `full_scale_dps` given): the
 /// streamed run takes both from the segment, since it has not seen the rest.
-pub fn fuse_stream<S: FrameSource>(
+pub fn fuse_stream<S: FrameSource + ?Sized>(
     config: &dyn FilterConfig,
     source: &mut S,
     calibration: Seconds,

@@ -108,13 +108,19 @@ pub fn read_csv(
     path: &Path,
     columns: &ColumnSelection,
 ) -> Result<(Recording, ReadReport), CsvError> {
+    let (file, origin) = open(path)?;
+    // Unbuffered: the reader asks for blocks of megabytes.
+    read_csv_from(file, &origin, columns)
+}
+
+/// The file at `path` and its name for errors.
+fn open(path: &Path) -> Result<(File, String), CsvError> {
     let origin = path.display().to_string();
     let file = File::open(path).map_err(|source| CsvError::Io {
         path: origin.clone(),
         source,
     })?;
-    // Unbuffered: the reader asks for blocks of megabytes.
-    read_csv_from(file, &origin, columns)
+    Ok((file, origin))
 }
 
 /// Where each recording field comes from in a row.
@@ -125,6 +131,41 @@ pub(crate) struct Plan {
     pub(crate) gyro_scales: Vec<f64>,
     pub(crate) truth_rate: Option<usize>,
     pub(crate) truth_heading: Option<usize>,
+}
+
+impl Plan {
+    /// Give each gyro column its own scale (one per selected column, in order); `None` keeps
+    /// the selection's.
+    pub(crate) fn set_gyro_scales(
+        &mut self,
+        gyro_scales: Option<&[f64]>,
+        origin: &str,
+    ) -> Result<(), CsvError> {
+        if let Some(scales) = gyro_scales {
+            if scales.len() != self.gyros.len() {
+                return Err(CsvError::ScaleCount {
+                    path: origin.into(),
+                    scales: scales.len(),
+                    columns: self.gyros.len(),
+                });
+            }
+            self.gyro_scales = scales.to_vec();
+        }
+        Ok(())
+    }
+}
+
+/// Every scale of a read (the selection's and any per-column ones) is positive and finite.
+pub(crate) fn check_scales(
+    columns: &ColumnSelection,
+    gyro_scales: Option<&[f64]>,
+) -> Result<(), CsvError> {
+    for &scale in std::iter::once(&columns.scale).chain(gyro_scales.into_iter().flatten()) {
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(CsvError::BadScale(scale));
+        }
+    }
+    Ok(())
 }
 
 pub(crate) fn plan_columns(
@@ -243,11 +284,7 @@ pub fn read_csv_scaled(
     columns: &ColumnSelection,
     gyro_scales: &[f64],
 ) -> Result<(Recording, ReadReport), CsvError> {
-    let origin = path.display().to_string();
-    let file = File::open(path).map_err(|source| CsvError::Io {
-        path: origin.clone(),
-        source,
-    })?;
+    let (file, origin) = open(path)?;
     read_csv_with(file, &origin, columns, Some(gyro_scales), BLOCK_BYTES, true)
 }
 
@@ -261,11 +298,7 @@ pub(crate) fn read_csv_with<R: Read + Send>(
     block_bytes: usize,
     fast: bool,
 ) -> Result<(Recording, ReadReport), CsvError> {
-    for &scale in std::iter::once(&columns.scale).chain(gyro_scales.into_iter().flatten()) {
-        if !(scale.is_finite() && scale > 0.0) {
-            return Err(CsvError::BadScale(scale));
-        }
-    }
+    check_scales(columns, gyro_scales)?;
     let mut blocks = BlockReader::new(reader, block_bytes);
     let Some(first) = blocks.next_block(origin)? else {
         return Err(CsvError::Empty {
@@ -421,16 +454,7 @@ fn start(
     origin: &str,
 ) -> Result<(Plan, Assembly), CsvError> {
     let mut plan = plan_columns(header, columns, origin)?;
-    if let Some(scales) = gyro_scales {
-        if scales.len() != plan.gyros.len() {
-            return Err(CsvError::ScaleCount {
-                path: origin.into(),
-                scales: scales.len(),
-                columns: plan.gyros.len(),
-            });
-        }
-        plan.gyro_scales = scales.to_vec();
-    }
+    plan.set_gyro_scales(gyro_scales, origin)?;
     let gyro_names: Vec<String> = plan.gyros.iter().map(|&i| header[i].clone()).collect();
     let metadata = Metadata {
         source: origin.into(),

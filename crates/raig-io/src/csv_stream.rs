@@ -6,7 +6,7 @@
 use std::io::Read;
 
 use crate::csv_io::{
-    ColumnSelection, CsvError, CsvRecords, LISTED_IMPLAUSIBLE, Plan, plan_columns,
+    ColumnSelection, CsvError, CsvRecords, LISTED_IMPLAUSIBLE, Plan, check_scales, plan_columns,
 };
 use crate::csv_rows::{RowParser, Rows};
 
@@ -50,11 +50,7 @@ impl<R: Read> CsvFrames<R> {
         columns: &ColumnSelection,
         gyro_scales: Option<&[f64]>,
     ) -> Result<Self, CsvError> {
-        for &scale in std::iter::once(&columns.scale).chain(gyro_scales.into_iter().flatten()) {
-            if !(scale.is_finite() && scale > 0.0) {
-                return Err(CsvError::BadScale(scale));
-            }
-        }
+        check_scales(columns, gyro_scales)?;
         let mut records = CsvRecords::new(reader, origin, 1);
         if records.next()?.is_none() {
             return Err(CsvError::Empty {
@@ -72,16 +68,7 @@ impl<R: Read> CsvFrames<R> {
             *first = rest.to_string();
         }
         let mut plan = plan_columns(&header, columns, origin)?;
-        if let Some(scales) = gyro_scales {
-            if scales.len() != plan.gyros.len() {
-                return Err(CsvError::ScaleCount {
-                    path: origin.into(),
-                    scales: scales.len(),
-                    columns: plan.gyros.len(),
-                });
-            }
-            plan.gyro_scales = scales.to_vec();
-        }
+        plan.set_gyro_scales(gyro_scales, origin)?;
         let n = plan.gyros.len();
         Ok(Self {
             records,

@@ -94,6 +94,17 @@ pub struct FilterArgs {
     output: PathBuf,
 }
 
+impl FilterArgs {
+    /// The frames to fuse (--after-calibration).
+    fn frames(&self) -> FuseFrames {
+        if self.after_calibration {
+            FuseFrames::AfterCalibration
+        } else {
+            FuseFrames::All
+        }
+    }
+}
+
 fn filter_help() -> String {
     registry::help_text()
 }
@@ -155,11 +166,7 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         args.calibration,
         sampling,
         args.full_scale,
-        if args.after_calibration {
-            FuseFrames::AfterCalibration
-        } else {
-            FuseFrames::All
-        },
+        args.frames(),
         args.smooth,
         |k, frame, estimate, filter| {
             if let Some(log) = &rerun_log
@@ -251,48 +258,36 @@ fn run_stream(
     } else {
         Box::new(std::fs::File::open(input).with_context(|| format!("cannot read {origin}"))?)
     };
-    let frames = if args.after_calibration {
-        FuseFrames::AfterCalibration
-    } else {
-        FuseFrames::All
-    };
+    let frames = args.frames();
     let mut out = StreamOutput::open(&args.output)?;
+    let run = |source: &mut dyn raig_bench::fuse::FrameSource, out: &mut StreamOutput| {
+        raig_bench::fuse::fuse_stream(
+            config,
+            source,
+            args.calibration,
+            sampling,
+            args.full_scale,
+            frames,
+            |t, e, h| out.write(t, e, h),
+        )
+    };
+    let reader = std::io::BufReader::with_capacity(1 << 16, reader);
     let streamed = match &args.columns.array {
         Some(array_path) => {
             let description = raig_io::ArrayDescription::load(array_path)?;
             let axis = args.columns.axes.as_ref().map_or(Axis::Z, |a| a.0[0]);
             let mut source = description.stream_body_axis(
-                std::io::BufReader::with_capacity(1 << 16, reader),
+                reader,
                 &origin,
                 axis,
                 &array_path.display().to_string(),
             )?;
-            raig_bench::fuse::fuse_stream(
-                config,
-                &mut source,
-                args.calibration,
-                sampling,
-                args.full_scale,
-                frames,
-                |t, e, h| out.write(t, e, h),
-            )
+            run(&mut source, &mut out)
         }
         None => {
-            let mut source = raig_io::CsvFrames::new(
-                std::io::BufReader::with_capacity(1 << 16, reader),
-                &origin,
-                &args.columns.selection(),
-                None,
-            )?;
-            raig_bench::fuse::fuse_stream(
-                config,
-                &mut source,
-                args.calibration,
-                sampling,
-                args.full_scale,
-                frames,
-                |t, e, h| out.write(t, e, h),
-            )
+            let mut source =
+                raig_io::CsvFrames::new(reader, &origin, &args.columns.selection(), None)?;
+            run(&mut source, &mut out)
         }
     }
     .with_context(|| origin.clone())?;
@@ -465,11 +460,7 @@ fn run_axes(
             args.calibration,
             sampling,
             args.full_scale,
-            if args.after_calibration {
-                FuseFrames::AfterCalibration
-            } else {
-                FuseFrames::All
-            },
+            args.frames(),
             args.smooth,
             |_, _, _, _| {},
         )
