@@ -3,7 +3,7 @@
 //! `raig filter` and the Python package's `raig.filter` / `raig.Filter`; and the table of a
 //! multi-axis run (body rates, per-axis angles, attitude).
 
-use raig_core::attitude::{Axis, integrate_attitude, rpy_deg};
+use raig_core::attitude::{Attitude, Axis, Quaternion, integrate_attitude, rpy_deg};
 use raig_core::config::{BuildContext, FilterConfig, apply_overrides, from_toml_str};
 use raig_core::{
     ConfigError, Frame, RateEstimate, RateFilter, RateSampling, Recording, ResetError, Seconds,
@@ -324,19 +324,80 @@ pub fn fuse(
 /// The output columns `raig filter` writes, in order: `t_s`, `rate_dps`, `heading_deg` and,
 /// when the filter reports one at every step, `rate_std_dps`.
 pub fn output_columns(output: &FilterOutput) -> (Vec<&'static str>, Vec<&[f64]>) {
-    let mut names = vec!["t_s", "rate_dps", "heading_deg"];
+    let names = output_column_names(output.rate_std_dps.is_some());
     let mut columns: Vec<&[f64]> = vec![&output.time_s, &output.rate_dps, &output.heading_deg];
     if let Some(std) = &output.rate_std_dps {
-        names.push("rate_std_dps");
         columns.push(std);
     }
     (names, columns)
 }
 
-/// The columns of a multi-axis `raig filter`: `t_s`, then per axis `rate_{a}_dps`,
-/// `rate_std_{a}_dps` (where the filter has one) and `angle_{a}_deg` (its rate integrated
-/// alone), and with all three axes the attitude `q_w, q_x, q_y, q_z` and `roll_deg,
-/// pitch_deg, yaw_deg` (exact quaternion exponential per step, identity at the first frame).
+/// The names of [`output_columns`] (and of a streamed one-axis run's rows), in order.
+pub fn output_column_names(with_std: bool) -> Vec<&'static str> {
+    let mut names = vec!["t_s", "rate_dps", "heading_deg"];
+    if with_std {
+        names.push("rate_std_dps");
+    }
+    names
+}
+
+/// The columns of a multi-axis `raig filter`, in order (the one home of the layout): `t_s`,
+/// then per axis `rate_{a}_dps`, `rate_std_{a}_dps` (where its filter has one) and
+/// `angle_{a}_deg` (its rate integrated alone), and with all three axes the attitude `q_w,
+/// q_x, q_y, q_z` and `roll_deg, pitch_deg, yaw_deg`.
+pub fn axes_column_names(axes: &[Axis], with_std: &[bool]) -> Vec<String> {
+    let mut names = vec!["t_s".to_string()];
+    for (axis, &std) in axes.iter().zip(with_std) {
+        names.push(format!("rate_{axis}_dps"));
+        if std {
+            names.push(format!("rate_std_{axis}_dps"));
+        }
+        names.push(format!("angle_{axis}_deg"));
+    }
+    if has_all_axes(axes) {
+        names.extend(
+            [
+                "q_w",
+                "q_x",
+                "q_y",
+                "q_z",
+                "roll_deg",
+                "pitch_deg",
+                "yaw_deg",
+            ]
+            .map(String::from),
+        );
+    }
+    names
+}
+
+fn has_all_axes(axes: &[Axis]) -> bool {
+    Axis::ALL.iter().all(|a| axes.contains(a))
+}
+
+/// One multi-axis row in [`axes_column_names`]' order into `row` (cleared first): the time,
+/// per axis (rate, std where it has one, angle), and the attitude where given.
+fn axes_row(
+    row: &mut Vec<f64>,
+    time_s: f64,
+    per_axis: &[(f64, Option<f64>, f64)],
+    attitude: Option<Quaternion>,
+) {
+    row.clear();
+    row.push(time_s);
+    for &(rate, std, angle) in per_axis {
+        row.push(rate);
+        row.extend(std);
+        row.push(angle);
+    }
+    if let Some(q) = attitude {
+        row.extend(q);
+        row.extend(rpy_deg(q));
+    }
+}
+
+/// The columns of a multi-axis `raig filter` ([`axes_column_names`]) from each axis's output:
+/// the attitude is the exact quaternion exponential per step, identity at the first frame.
 pub fn axes_columns(
     outputs: &[(Axis, FilterOutput)],
     sampling: RateSampling,
@@ -350,31 +411,40 @@ pub fn axes_columns(
             frames: outputs.iter().map(|(_, o)| o.time_s.len()).collect(),
         });
     }
-    let mut table = vec![("t_s".to_string(), first.time_s.clone())];
-    for (axis, output) in outputs {
-        table.push((format!("rate_{axis}_dps"), output.rate_dps.clone()));
-        if let Some(std) = &output.rate_std_dps {
-            table.push((format!("rate_std_{axis}_dps"), std.clone()));
-        }
-        table.push((format!("angle_{axis}_deg"), output.heading_deg.clone()));
-    }
+    let axes: Vec<Axis> = outputs.iter().map(|(a, _)| *a).collect();
+    let with_std: Vec<bool> = outputs
+        .iter()
+        .map(|(_, o)| o.rate_std_dps.is_some())
+        .collect();
+    let names = axes_column_names(&axes, &with_std);
     let rate = |axis: Axis| {
         outputs
             .iter()
             .find(|(a, _)| *a == axis)
             .map(|(_, o)| o.rate_dps.as_slice())
     };
-    if let (Some(x), Some(y), Some(z)) = (rate(Axis::X), rate(Axis::Y), rate(Axis::Z)) {
-        let attitude = integrate_attitude(&first.time_s, [x, y, z], sampling);
-        for (i, name) in ["q_w", "q_x", "q_y", "q_z"].into_iter().enumerate() {
-            table.push((name.into(), attitude.iter().map(|q| q[i]).collect()));
-        }
-        let angles: Vec<[f64; 3]> = attitude.iter().map(|q| rpy_deg(*q)).collect();
-        for (i, name) in ["roll_deg", "pitch_deg", "yaw_deg"].into_iter().enumerate() {
-            table.push((name.into(), angles.iter().map(|a| a[i]).collect()));
+    let attitude = match (rate(Axis::X), rate(Axis::Y), rate(Axis::Z)) {
+        (Some(x), Some(y), Some(z)) => Some(integrate_attitude(&first.time_s, [x, y, z], sampling)),
+        _ => None,
+    };
+    let mut columns = vec![Vec::with_capacity(first.time_s.len()); names.len()];
+    let mut row = Vec::with_capacity(names.len());
+    let mut per_axis = Vec::with_capacity(outputs.len());
+    for (k, &t) in first.time_s.iter().enumerate() {
+        per_axis.clear();
+        per_axis.extend(outputs.iter().map(|(_, o)| {
+            (
+                o.rate_dps[k],
+                o.rate_std_dps.as_ref().map(|s| s[k]),
+                o.heading_deg[k],
+            )
+        }));
+        axes_row(&mut row, t, &per_axis, attitude.as_ref().map(|q| q[k]));
+        for (column, &v) in columns.iter_mut().zip(&row) {
+            column.push(v);
         }
     }
-    Ok(table)
+    Ok(names.into_iter().zip(columns).collect())
 }
 
 /// Which algorithm a time-varying Kalman filter ran (from its diagnostics `structured` and
@@ -597,30 +667,11 @@ pub fn fuse_stream<S: FrameSource + ?Sized>(
     for k in start..segment.len() {
         step(&segment.frame(k), &mut filter)?;
     }
-    let nominal = calibration.initial.sample_period_s;
-    let mut gaps = (Vec::new(), 0usize);
-    for (k, w) in segment.time_s().windows(2).enumerate() {
-        if w[1] - w[0] > GAP_FACTOR * nominal {
-            gaps.1 += 1;
-            if gaps.0.len() < 5 {
-                // The header is line 1 and the segment's rows follow it (blank lines aside).
-                gaps.0.push((k as u64 + 3, w[0], w[1]));
-            }
-        }
-    }
-    let mut previous = segment.time_s().last().copied();
+    let mut gaps = Gaps::new(calibration.initial.sample_period_s, segment.time_s());
     drop(segment);
     while let Some(frame) = source.next_frame()? {
         frames_read += 1;
-        if let Some(p) = previous
-            && frame.time_s - p > GAP_FACTOR * nominal
-        {
-            gaps.1 += 1;
-            if gaps.0.len() < 5 {
-                gaps.0.push((frame.line, p, frame.time_s));
-            }
-        }
-        previous = Some(frame.time_s);
+        gaps.check(frame.line, frame.time_s);
         let view = Frame {
             time_s: frame.time_s,
             rates_dps: frame.rates_dps,
@@ -638,8 +689,196 @@ pub fn fuse_stream<S: FrameSource + ?Sized>(
         frames_fused: fused,
         final_heading_deg: heading,
         diagnostics: filter.diagnostics(),
-        gaps,
+        gaps: gaps.found(),
     })
+}
+
+/// Jumps in time beyond [`GAP_FACTOR`] nominal periods, as a stream finds them: the first few
+/// (line of the row after the jump, from_s, to_s) and the count.
+struct Gaps {
+    nominal_s: f64,
+    previous_s: Option<f64>,
+    listed: Vec<(u64, f64, f64)>,
+    count: usize,
+}
+
+impl Gaps {
+    /// Gaps at `nominal_s`, checked over the calibration segment's `times` first (its rows
+    /// follow the header, so row k is on line k + 2, blank lines aside).
+    fn new(nominal_s: f64, times: &[f64]) -> Self {
+        let mut gaps = Gaps {
+            nominal_s,
+            previous_s: None,
+            listed: Vec::new(),
+            count: 0,
+        };
+        for (k, &t) in times.iter().enumerate() {
+            gaps.check(k as u64 + 2, t);
+        }
+        gaps
+    }
+
+    fn check(&mut self, line: u64, time_s: f64) {
+        if let Some(p) = self.previous_s
+            && time_s - p > GAP_FACTOR * self.nominal_s
+        {
+            self.count += 1;
+            if self.listed.len() < 5 {
+                self.listed.push((line, p, time_s));
+            }
+        }
+        self.previous_s = Some(time_s);
+    }
+
+    fn found(self) -> (Vec<(u64, f64, f64)>, usize) {
+        (self.listed, self.count)
+    }
+}
+
+/// The streaming form of a multi-axis run: every body axis of `source` read from one stream,
+/// each with its own filter (`configs`, one per axis in the source's order) calibrated on its
+/// segment as [`fuse_stream`] does, the attitude integrated as frames come (with all three
+/// axes), and each row ([`axes_column_names`]) handed to `write(names, row)` as soon as its
+/// frame is read; the same rows as [`axes_columns`] of the in-memory runs under
+/// [`fuse_stream`]'s conditions. Returns each axis's summary.
+#[allow(clippy::too_many_arguments)]
+pub fn fuse_stream_axes<R: std::io::Read>(
+    configs: &[&dyn FilterConfig],
+    source: &mut raig_io::array::BodyAxisFrames<R>,
+    calibration: Seconds,
+    sampling: RateSampling,
+    full_scale_dps: Option<f64>,
+    frames: FuseFrames,
+    mut write: impl FnMut(&[String], &[f64]) -> Result<(), StreamError>,
+) -> Result<Vec<Streamed>, StreamError> {
+    let axes = source.axes();
+    let mut segments = (0..axes.len())
+        .map(|i| {
+            Recording::new(
+                source.axis_gyro_names(i).to_vec(),
+                raig_core::Metadata::default(),
+            )
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let period_s = calibration.as_secs();
+    let mut frames_read = 0;
+    while source.advance()? {
+        frames_read += 1;
+        let mut beyond = false;
+        for (i, segment) in segments.iter_mut().enumerate() {
+            let frame = source.axis_frame(i);
+            beyond |= segment
+                .time_s()
+                .first()
+                .is_some_and(|t0| frame.time_s - t0 >= period_s);
+            segment.push_frame(
+                frame.time_s,
+                frame.rates_dps,
+                frame.truth_rate_dps,
+                frame.truth_heading_deg,
+            )?;
+        }
+        if beyond {
+            break;
+        }
+    }
+    let mut prepared = Vec::with_capacity(axes.len());
+    for (segment, config) in segments.iter().zip(configs) {
+        prepared.push(prepare(
+            *config,
+            segment,
+            calibration,
+            None,
+            full_scale_dps,
+        )?);
+    }
+    let mut loops: Vec<FrameLoop> = prepared
+        .iter()
+        .map(|p| FrameLoop::new(sampling, p.calibration.initial.sample_period_s))
+        .collect();
+    let mut attitude = has_all_axes(&axes).then(|| Attitude::new(sampling));
+    let start = match frames {
+        FuseFrames::All => 0,
+        FuseFrames::AfterCalibration => prepared[0].calibration.frames,
+    };
+    let mut names: Option<Vec<String>> = None;
+    let mut row = Vec::new();
+    let mut per_axis = vec![(0.0, None, 0.0); axes.len()];
+    let mut fused = 0usize;
+    let mut step = |views: &[Frame<'_>], prepared: &mut [Prepared]| {
+        let mut body = [0.0; 3];
+        for (i, (view, p)) in views.iter().zip(prepared.iter_mut()).enumerate() {
+            let (estimate, angle) = loops[i].step(p.filter.as_mut(), view);
+            per_axis[i] = (estimate.rate_dps, estimate.rate_std_dps, angle);
+            body[axes[i].index()] = estimate.rate_dps;
+        }
+        let time_s = views[0].time_s;
+        let q = attitude.as_mut().map(|a| a.push(time_s, body));
+        let names = match &names {
+            Some(n) => n,
+            None => {
+                let with_std: Vec<bool> = per_axis.iter().map(|a| a.1.is_some()).collect();
+                names.insert(axes_column_names(&axes, &with_std))
+            }
+        };
+        axes_row(&mut row, time_s, &per_axis, q);
+        if row.len() != names.len() {
+            return Err(StreamError::StdGone { time_s });
+        }
+        fused += 1;
+        write(names, &row)
+    };
+    // Up to three axes: the frame's views in a fixed array (no allocation per frame).
+    let empty = Frame {
+        time_s: 0.0,
+        rates_dps: &[],
+        truth_rate_dps: None,
+        truth_heading_deg: None,
+    };
+    for k in start..segments[0].len() {
+        let mut views = [empty; 3];
+        for (view, segment) in views.iter_mut().zip(&segments) {
+            *view = segment.frame(k);
+        }
+        step(&views[..axes.len()], &mut prepared)?;
+    }
+    let mut gaps = Gaps::new(
+        prepared[0].calibration.initial.sample_period_s,
+        segments[0].time_s(),
+    );
+    drop(segments);
+    while source.advance()? {
+        frames_read += 1;
+        let mut views = [empty; 3];
+        for (i, view) in views.iter_mut().enumerate().take(axes.len()) {
+            let frame = source.axis_frame(i);
+            *view = Frame {
+                time_s: frame.time_s,
+                rates_dps: frame.rates_dps,
+                truth_rate_dps: frame.truth_rate_dps,
+                truth_heading_deg: frame.truth_heading_deg,
+            };
+        }
+        gaps.check(source.axis_frame(0).line, views[0].time_s);
+        step(&views[..axes.len()], &mut prepared)?;
+    }
+    let gaps = gaps.found();
+    Ok(prepared
+        .into_iter()
+        .zip(&per_axis)
+        .enumerate()
+        .map(|(i, (p, last))| Streamed {
+            filter_name: p.filter.name().to_string(),
+            gyro_names: source.axis_gyro_names(i).to_vec(),
+            full_scale_dps: p.full_scale_dps,
+            frames_read,
+            frames_fused: fused,
+            final_heading_deg: last.2,
+            diagnostics: p.filter.diagnostics(),
+            gaps: gaps.clone(),
+            calibration: p.calibration,
+        })
+        .collect())
 }
 
 /// A jump in time beyond this many nominal periods is reported as a gap (as the CSV reader

@@ -1,5 +1,6 @@
 //! `raig filter --stream`: the bounded-memory path gives the in-memory output bit for bit
-//! (columns and arrays, every frame or after the calibration), reads stdin and writes stdout
+//! (columns and arrays, one body axis or three and the attitude, every frame or after the
+//! calibration), reads stdin and writes stdout
 //! a row at a time (the first estimate arrives before the last frame is written), and reports
 //! what it cannot know ahead (clipping) instead of guessing.
 
@@ -25,6 +26,7 @@ fn streamed_output_is_the_in_memory_output_bit_for_bit() {
     let exp1 = exp1.to_str().unwrap();
     let raw = shared_data().join("real/mimu4444-array/exp1-raw.csv");
     let raw_array = arrays("mimu4444-raw.toml");
+    let board = arrays("mimu4444-board.toml");
     let columns = ["--gyros", "imu*_gz", "--scale", "0.060975609756097560"];
     let cases: Vec<(&str, Vec<&str>)> = vec![
         ("mean", vec![exp1]),
@@ -32,6 +34,9 @@ fn streamed_output_is_the_in_memory_output_bit_for_bit() {
         ("kalman", vec![exp1, "--after-calibration"]),
         ("zupt-mean", vec![exp1]),
         ("hmm", vec![raw.to_str().unwrap(), "--array", &raw_array]),
+        // Three body axes and the attitude, one stream.
+        ("hmm", vec![exp1, "--array", &board, "--axes", "xyz"]),
+        ("zupt-mean", vec![raw.to_str().unwrap(), "--array", &raw_array, "--axes", "zx"]),
     ];
     for (k, (filter, input)) in cases.iter().enumerate() {
         let mut base: Vec<&str> = vec!["filter"];

@@ -749,15 +749,23 @@ impl ReadPlan {
     }
 }
 
-/// One body axis of an array, frame by frame from a CSV stream ([`CsvFrames`]): each frame's
-/// IMU readings rotated as [`ArrayDescription::read_body_axes`] rotates them, bit for bit.
+/// Body axes of an array, frame by frame from a CSV stream ([`CsvFrames`]): each frame's IMU
+/// readings rotated as [`ArrayDescription::read_body_axes`] rotates them, bit for bit.
 pub struct BodyAxisFrames<R: std::io::Read> {
     frames: CsvFrames<R>,
+    axes: Vec<AxisStream>,
+    /// The last frame's line, time and truth heading.
+    current: (u64, f64, Option<f64>),
+}
+
+/// One axis of a [`BodyAxisFrames`].
+struct AxisStream {
+    axis: Axis,
     slots: Vec<Vec<(usize, f64)>>,
     truth: Option<usize>,
-    heading: bool,
     names: Vec<String>,
     rates: Vec<f64>,
+    truth_rate: Option<f64>,
 }
 
 impl ArrayDescription {
@@ -769,47 +777,101 @@ impl ArrayDescription {
         axis: Axis,
         origin_array: &str,
     ) -> Result<BodyAxisFrames<R>, ArrayError> {
-        let mut plan = self.read_plan(&[axis], origin_array)?;
+        self.stream_body_axes(reader, input, &[axis], origin_array)
+    }
+
+    /// Stream body axes `axes` of the CSV text `reader` yields, every axis from one read.
+    pub fn stream_body_axes<R: std::io::Read>(
+        &self,
+        reader: R,
+        input: &str,
+        axes: &[Axis],
+        origin_array: &str,
+    ) -> Result<BodyAxisFrames<R>, ArrayError> {
+        let plan = self.read_plan(axes, origin_array)?;
         let frames = CsvFrames::new(reader, input, &plan.selection, Some(&plan.scales))
             .map_err(|e| plan.csv_error(e, input))?;
-        let slots = plan.axis_slots.remove(0);
+        let ReadPlan {
+            plans,
+            axis_slots,
+            truth_slots,
+            names,
+            ..
+        } = plan;
+        let axes = plans
+            .iter()
+            .zip(axis_slots)
+            .zip(truth_slots)
+            .zip(names)
+            .map(|(((p, slots), truth), names)| AxisStream {
+                axis: p.axis,
+                rates: vec![0.0; slots.len()],
+                slots,
+                truth,
+                names,
+                truth_rate: None,
+            })
+            .collect();
         Ok(BodyAxisFrames {
-            rates: vec![0.0; slots.len()],
             frames,
-            slots,
-            truth: plan.truth_slots[0],
-            heading: axis == Axis::Z,
-            names: plan.names.remove(0),
+            axes,
+            current: (0, 0.0, None),
         })
     }
 }
 
 impl<R: std::io::Read> BodyAxisFrames<R> {
-    /// The axis's gyros (the contributing IMUs' names).
+    /// The first axis's gyros (the contributing IMUs' names).
     pub fn gyro_names(&self) -> &[String] {
-        &self.names
+        &self.axes[0].names
     }
 
-    /// The next frame of the axis, `None` at the end.
-    pub fn next_frame(&mut self) -> Result<Option<StreamFrame<'_>>, CsvError> {
+    /// The streamed axes, in order.
+    pub fn axes(&self) -> Vec<Axis> {
+        self.axes.iter().map(|a| a.axis).collect()
+    }
+
+    /// Axis `index`'s gyros.
+    pub fn axis_gyro_names(&self, index: usize) -> &[String] {
+        &self.axes[index].names
+    }
+
+    /// Read the next frame into every axis; `false` at the end.
+    pub fn advance(&mut self) -> Result<bool, CsvError> {
         let Some(frame) = self.frames.next_frame()? else {
-            return Ok(None);
+            return Ok(false);
         };
-        for (rate, terms) in self.rates.iter_mut().zip(&self.slots) {
-            *rate = combine(frame.rates_dps, terms);
+        for axis in &mut self.axes {
+            for (rate, terms) in axis.rates.iter_mut().zip(&axis.slots) {
+                *rate = combine(frame.rates_dps, terms);
+            }
+            axis.truth_rate = axis.truth.map(|s| frame.rates_dps[s]);
         }
-        let truth_rate_dps = self.truth.map(|s| frame.rates_dps[s]);
-        Ok(Some(StreamFrame {
-            line: frame.line,
-            time_s: frame.time_s,
-            rates_dps: &self.rates,
-            truth_rate_dps,
-            truth_heading_deg: if self.heading {
-                frame.truth_heading_deg
-            } else {
-                None
-            },
-        }))
+        self.current = (frame.line, frame.time_s, frame.truth_heading_deg);
+        Ok(true)
+    }
+
+    /// Axis `index` of the frame [`BodyAxisFrames::advance`] read last (the truth heading
+    /// goes with body z alone).
+    pub fn axis_frame(&self, index: usize) -> StreamFrame<'_> {
+        let axis = &self.axes[index];
+        let (line, time_s, heading) = self.current;
+        StreamFrame {
+            line,
+            time_s,
+            rates_dps: &axis.rates,
+            truth_rate_dps: axis.truth_rate,
+            truth_heading_deg: if axis.axis == Axis::Z { heading } else { None },
+        }
+    }
+
+    /// The next frame of the first axis, `None` at the end.
+    pub fn next_frame(&mut self) -> Result<Option<StreamFrame<'_>>, CsvError> {
+        Ok(if self.advance()? {
+            Some(self.axis_frame(0))
+        } else {
+            None
+        })
     }
 
     /// The underlying CSV stream (frames read, implausible readings).

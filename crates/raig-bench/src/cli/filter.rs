@@ -239,9 +239,6 @@ fn run_stream(
     if args.rerun.is_some() {
         anyhow::bail!("--stream: --rerun logs the in-memory run; run without --stream");
     }
-    if args.columns.axes.as_ref().is_some_and(|a| a.0.len() > 1) {
-        anyhow::bail!("--stream: one body axis at a time (--axes z)");
-    }
     let input = &args.columns.input;
     let origin = if is_dash(input) {
         "<stdin>".to_string()
@@ -260,6 +257,53 @@ fn run_stream(
     };
     let frames = args.frames();
     let mut out = StreamOutput::open(&args.output)?;
+    if let (Some(array_path), Some(axes)) = (&args.columns.array, &args.columns.axes)
+        && axes.0.len() > 1
+    {
+        let description = raig_io::ArrayDescription::load(array_path)?;
+        let per_axis = axis_configs(args)?;
+        let configs: Vec<&dyn raig_core::FilterConfig> = axes
+            .0
+            .iter()
+            .map(|axis| {
+                per_axis
+                    .iter()
+                    .find(|(a, _)| a == axis)
+                    .map_or(config, |(_, c)| c.as_ref())
+            })
+            .collect();
+        let mut source = description.stream_body_axes(
+            std::io::BufReader::with_capacity(1 << 16, reader),
+            &origin,
+            &axes.0,
+            &array_path.display().to_string(),
+        )?;
+        let streamed = raig_bench::fuse::fuse_stream_axes(
+            &configs,
+            &mut source,
+            args.calibration,
+            sampling,
+            args.full_scale,
+            frames,
+            |names, row| {
+                let names: Vec<&str> = names.iter().map(String::as_str).collect();
+                out.write_row(&names, row)
+            },
+        )
+        .with_context(|| origin.clone())?;
+        out.finish()?;
+        for (axis, s) in axes.0.iter().zip(&streamed) {
+            report_streamed(&origin, &format!("body {axis}: "), s);
+        }
+        eprintln!(
+            "{origin}: {} frames read, {} fused, body axes {} -> {}",
+            streamed[0].frames_read,
+            streamed[0].frames_fused,
+            axes.0.iter().map(|a| a.name()).collect::<String>(),
+            output_name(&args.output)
+        );
+        return Ok(());
+    }
     let run = |source: &mut dyn raig_bench::fuse::FrameSource, out: &mut StreamOutput| {
         raig_bench::fuse::fuse_stream(
             config,
@@ -292,29 +336,7 @@ fn run_stream(
     }
     .with_context(|| origin.clone())?;
     out.finish()?;
-    for warning in &streamed.calibration.warnings {
-        eprintln!("warning: {origin}: {warning}");
-    }
-    for (line, from, to) in &streamed.gaps.0 {
-        eprintln!("warning: {origin}, line {line}: time jumps from {from} s to {to} s");
-    }
-    if streamed.gaps.1 > streamed.gaps.0.len() {
-        eprintln!(
-            "warning: {origin}: {} more gaps in time",
-            streamed.gaps.1 - streamed.gaps.0.len()
-        );
-    }
-    match streamed.full_scale_dps {
-        Some(f) => eprintln!(
-            "full scale {f} deg/s (--full-scale): readings within 1% of it are treated as saturated"
-        ),
-        None => eprintln!(
-            "note: --stream does not search the data for clipping; give --full-scale DPS if the gyros saturate"
-        ),
-    }
-    for line in fault_summary(&streamed.diagnostics, &streamed.gyro_names) {
-        eprintln!("faults: {line}");
-    }
+    report_streamed(&origin, "", &streamed);
     eprintln!(
         "{origin}: {} frames read, {} fused through `{}` (calibration {} s, {} frames); final heading {:.4} deg -> {}",
         streamed.frames_read,
@@ -323,13 +345,47 @@ fn run_stream(
         streamed.calibration.period_s,
         streamed.calibration.frames,
         streamed.final_heading_deg,
-        if is_dash(&args.output) {
-            "stdout".to_string()
-        } else {
-            args.output.display().to_string()
-        }
+        output_name(&args.output)
     );
     Ok(())
+}
+
+fn output_name(path: &std::path::Path) -> String {
+    if is_dash(path) {
+        "stdout".to_string()
+    } else {
+        path.display().to_string()
+    }
+}
+
+/// What a streamed run (one axis's, named by `axis`) says on stderr: calibration warnings,
+/// gaps, the full scale, faults.
+fn report_streamed(origin: &str, axis: &str, streamed: &raig_bench::fuse::Streamed) {
+    for warning in &streamed.calibration.warnings {
+        eprintln!("warning: {origin}: {axis}{warning}");
+    }
+    if axis.is_empty() || axis.starts_with("body x") || !axis.starts_with("body") {
+        for (line, from, to) in &streamed.gaps.0 {
+            eprintln!("warning: {origin}, line {line}: time jumps from {from} s to {to} s");
+        }
+        if streamed.gaps.1 > streamed.gaps.0.len() {
+            eprintln!(
+                "warning: {origin}: {} more gaps in time",
+                streamed.gaps.1 - streamed.gaps.0.len()
+            );
+        }
+    }
+    match streamed.full_scale_dps {
+        Some(f) => eprintln!(
+            "{axis}full scale {f} deg/s (--full-scale): readings within 1% of it are treated as saturated"
+        ),
+        None => eprintln!(
+            "note: {axis}--stream does not search the data for clipping; give --full-scale DPS if the gyros saturate"
+        ),
+    }
+    for line in fault_summary(&streamed.diagnostics, &streamed.gyro_names) {
+        eprintln!("faults: {axis}{line}");
+    }
 }
 
 /// The output of a streamed run: stdout, flushed every row, or a file written beside its
@@ -346,21 +402,17 @@ impl StreamOutput {
         Ok(StreamOutput::Pending(path.to_path_buf()))
     }
 
-    fn write(
+    /// Write one row; the first row's `names` make the header.
+    fn write_row(
         &mut self,
-        time_s: f64,
-        estimate: &raig_core::RateEstimate,
-        heading_deg: f64,
+        names: &[&str],
+        row: &[f64],
     ) -> Result<(), raig_bench::fuse::StreamError> {
         use raig_bench::fuse::StreamError;
         if let StreamOutput::Pending(path) = self {
-            let mut names = vec!["t_s", "rate_dps", "heading_deg"];
-            if estimate.rate_std_dps.is_some() {
-                names.push("rate_std_dps");
-            }
             *self = if is_dash(path) {
                 StreamOutput::Stdout(
-                    raig_io::ColumnsWriter::new(std::io::stdout().lock(), &names)
+                    raig_io::ColumnsWriter::new(std::io::stdout().lock(), names)
                         .map_err(StreamError::Write)?
                         .flush_each_row(true),
                 )
@@ -369,29 +421,35 @@ impl StreamOutput {
                 StreamOutput::File(
                     raig_io::ColumnsWriter::new(
                         std::io::BufWriter::with_capacity(1 << 20, file),
-                        &names,
+                        names,
                     )
                     .map_err(StreamError::Write)?,
                 )
             };
         }
+        match self {
+            StreamOutput::Stdout(w) => w.write_row(row),
+            StreamOutput::File(w) => w.write_row(row),
+            StreamOutput::Pending(_) => Ok(()),
+        }
+        .map_err(StreamError::Write)
+    }
+
+    /// Write one estimate of a one-axis run (`raig filter`'s columns).
+    fn write(
+        &mut self,
+        time_s: f64,
+        estimate: &raig_core::RateEstimate,
+        heading_deg: f64,
+    ) -> Result<(), raig_bench::fuse::StreamError> {
+        let names = raig_bench::fuse::output_column_names(estimate.rate_std_dps.is_some());
         let row = [
             time_s,
             estimate.rate_dps,
             heading_deg,
             estimate.rate_std_dps.unwrap_or(0.0),
         ];
-        let columns = if estimate.rate_std_dps.is_some() {
-            4
-        } else {
-            3
-        };
-        match self {
-            StreamOutput::Stdout(w) => w.write_row(&row[..columns]),
-            StreamOutput::File(w) => w.write_row(&row[..columns]),
-            StreamOutput::Pending(_) => Ok(()),
-        }
-        .map_err(StreamError::Write)
+        self.write_row(&names, &row[..names.len()])
     }
 
     fn finish(self) -> anyhow::Result<()> {
@@ -406,15 +464,10 @@ impl StreamOutput {
     }
 }
 
-/// `raig filter --array A --axes xyz`: one filter per body axis, the attitude from the three.
-fn run_axes(
+/// The `--axis-config AXIS=FILTER.toml` configs, each checked and parsed.
+fn axis_configs(
     args: &FilterArgs,
-    config: &dyn raig_core::FilterConfig,
-    sampling: RateSampling,
-) -> anyhow::Result<()> {
-    if args.rerun.is_some() {
-        anyhow::bail!("--rerun: logs one filter; use one axis (--axes z) with it");
-    }
+) -> anyhow::Result<Vec<(Axis, Box<dyn raig_core::FilterConfig>)>> {
     let mut per_axis: Vec<(Axis, Box<dyn raig_core::FilterConfig>)> = Vec::new();
     for item in &args.axis_config {
         let (axis, path) = item
@@ -437,9 +490,24 @@ fn run_axes(
             toml: Some((&text, &origin)),
             overrides: &args.set,
         };
-        ensure_output(&path, &args.output)?;
+        if !is_dash(&args.output) {
+            ensure_output(&path, &args.output)?;
+        }
         per_axis.push((axis, choice.config()?));
     }
+    Ok(per_axis)
+}
+
+/// `raig filter --array A --axes xyz`: one filter per body axis, the attitude from the three.
+fn run_axes(
+    args: &FilterArgs,
+    config: &dyn raig_core::FilterConfig,
+    sampling: RateSampling,
+) -> anyhow::Result<()> {
+    if args.rerun.is_some() {
+        anyhow::bail!("--rerun: logs one filter; use one axis (--axes z) with it");
+    }
+    let per_axis = axis_configs(args)?;
     let (axes, _) = args.columns.read_axes()?;
     if let Some((axis, _)) = per_axis
         .iter()
