@@ -1,8 +1,9 @@
 //! The robot loop: build a filter from TOML, calibrate on the stationary start, then `step`
 //! one frame at a time as frames arrive, timing each step (the latency a robot sees from a
 //! frame's arrival to its estimate). One axis, or three (one filter per body axis and the
-//! attitude). Frames come from the built-in simulator of the paper's servo testbed, fed one
-//! at a time as a serial reader would hand them over.
+//! attitude). Frames come from the built-in 3-axis simulator (a ground robot with mixed
+//! mountings, read through its array file), fed one at a time as a serial reader would hand
+//! them over.
 //!
 //! ```sh
 //! cargo run --release -p raig-bench --example online -- 72      # n = 72 gyros, one axis
@@ -12,7 +13,7 @@
 use std::time::{Duration, Instant};
 
 use raig_bench::fuse::prepare;
-use raig_core::attitude::{Attitude, rpy_deg};
+use raig_core::attitude::{Attitude, Axis, rpy_deg};
 use raig_core::config::from_toml_str;
 use raig_core::{FilterConfig, RateSampling, Recording, Seconds};
 use raig_filters::FrameLoop;
@@ -27,12 +28,20 @@ type = "zero-velocity"
 /// Seconds of stationary start used to calibrate.
 const CALIBRATION_S: f64 = 30.0;
 
-fn frames_of(n: usize, seed: u64) -> anyhow::Result<Recording> {
-    let mut sim = raig_io::sim::SimConfig::preset("paper-servo")?;
-    sim.n_gyros = n;
-    sim.seed = seed;
-    sim.duration = Seconds(150.0);
-    Ok(raig_io::sim::simulate(sim)?)
+/// Body axes `axes` of a simulated ground robot with `n` IMUs, through its array file.
+fn body_axes(n: usize, axes: &[Axis]) -> anyhow::Result<Vec<Recording>> {
+    use raig_io::sim::body::{BodyProfile, BodySimConfig, MountingSet, simulate_body};
+    let config = BodySimConfig::new(
+        n,
+        BodyProfile::GroundRobot,
+        MountingSet::Mixed,
+        Seconds(150.0),
+        7,
+    )?;
+    let sim = simulate_body(&config)?;
+    let text = toml::to_string(&sim.array_file())?;
+    let description = raig_io::ArrayDescription::from_toml(&text, "robot.array.toml")?;
+    Ok(description.body_axes_of(&sim.recording()?, axes, "robot.array.toml")?)
 }
 
 fn main() -> anyhow::Result<()> {
@@ -45,11 +54,8 @@ fn main() -> anyhow::Result<()> {
         other => anyhow::bail!("axes: `z` or `xyz`, not `{other}`"),
     };
     let config: Box<dyn FilterConfig> = from_toml_str(FILTER_TOML, "online.toml")?;
-    // One recording per body axis stands in for the array's stream (the servo turns about z;
-    // the other two axes see the same kind of motion from other seeds).
-    let streams: Vec<Recording> = (0..if three { 3 } else { 1 })
-        .map(|a| frames_of(n, 7 + a))
-        .collect::<anyhow::Result<_>>()?;
+    // The array's body axes: each frame of a stream is one instant of the robot.
+    let streams = body_axes(n, if three { &Axis::ALL } else { &[Axis::Z] })?;
     let sampling = RateSampling::IntervalMean;
     // Calibrate each axis on the frames of its stationary start (what a robot buffers at
     // power-up), then start the loop.

@@ -36,7 +36,10 @@ fn streamed_output_is_the_in_memory_output_bit_for_bit() {
         ("hmm", vec![raw.to_str().unwrap(), "--array", &raw_array]),
         // Three body axes and the attitude, one stream.
         ("hmm", vec![exp1, "--array", &board, "--axes", "xyz"]),
-        ("zupt-mean", vec![raw.to_str().unwrap(), "--array", &raw_array, "--axes", "zx"]),
+        (
+            "zupt-mean",
+            vec![raw.to_str().unwrap(), "--array", &raw_array, "--axes", "zx"],
+        ),
     ];
     for (k, (filter, input)) in cases.iter().enumerate() {
         let mut base: Vec<&str> = vec!["filter"];
