@@ -624,17 +624,7 @@ pub fn fuse_stream<S: FrameSource + ?Sized>(
     let mut frames_read = 0;
     while let Some(frame) = source.next_frame()? {
         frames_read += 1;
-        let beyond = segment
-            .time_s()
-            .first()
-            .is_some_and(|t0| frame.time_s - t0 >= period_s);
-        segment.push_frame(
-            frame.time_s,
-            frame.rates_dps,
-            frame.truth_rate_dps,
-            frame.truth_heading_deg,
-        )?;
-        if beyond {
+        if hold(&mut segment, &frame, period_s)? {
             break;
         }
     }
@@ -691,6 +681,27 @@ pub fn fuse_stream<S: FrameSource + ?Sized>(
         diagnostics: filter.diagnostics(),
         gaps: gaps.found(),
     })
+}
+
+/// Hold `frame` in the calibration `segment`; whether it is the first frame at or past
+/// `period_s` after the segment's start (the one after the calibration frames, which ends
+/// the holding: `Calibration` uses the frames before it).
+fn hold(
+    segment: &mut Recording,
+    frame: &raig_io::StreamFrame<'_>,
+    period_s: f64,
+) -> Result<bool, raig_core::RecordingError> {
+    let beyond = segment
+        .time_s()
+        .first()
+        .is_some_and(|t0| frame.time_s - t0 >= period_s);
+    segment.push_frame(
+        frame.time_s,
+        frame.rates_dps,
+        frame.truth_rate_dps,
+        frame.truth_heading_deg,
+    )?;
+    Ok(beyond)
 }
 
 /// Jumps in time beyond [`GAP_FACTOR`] nominal periods, as a stream finds them: the first few
@@ -766,17 +777,7 @@ pub fn fuse_stream_axes<R: std::io::Read>(
         frames_read += 1;
         let mut beyond = false;
         for (i, segment) in segments.iter_mut().enumerate() {
-            let frame = source.axis_frame(i);
-            beyond |= segment
-                .time_s()
-                .first()
-                .is_some_and(|t0| frame.time_s - t0 >= period_s);
-            segment.push_frame(
-                frame.time_s,
-                frame.rates_dps,
-                frame.truth_rate_dps,
-                frame.truth_heading_deg,
-            )?;
+            beyond |= hold(segment, &source.axis_frame(i), period_s)?;
         }
         if beyond {
             break;
