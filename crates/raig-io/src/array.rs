@@ -586,8 +586,9 @@ impl ArrayDescription {
     }
 
     /// Body axes `axes` of a recording already in memory whose gyros include every column the
-    /// array names (by name, in any order; the truth-rate columns too), e.g. a simulated one:
-    /// what [`ArrayDescription::read_body_axes`] makes of the same columns read from a file.
+    /// array names (by name, in any order; the truth-rate columns too), in file units (the
+    /// array's scales apply), e.g. a simulated one or a numpy block: what
+    /// [`ArrayDescription::read_body_axes`] makes of the same columns read from a file.
     pub fn body_axes_of(
         &self,
         raw: &Recording,
@@ -611,12 +612,28 @@ impl ArrayDescription {
                 })?;
             indices.push(index);
         }
-        let ordered = raw
-            .select_gyros(&indices)
-            .map_err(|source| ArrayError::Recording {
-                path: input.clone(),
-                source,
-            })?;
+        // The columns in the plan's order, each scaled as the CSV reader scales it.
+        let names = plan.needed.iter().map(|(c, _, _)| c.clone()).collect();
+        let recording_error = |source| ArrayError::Recording {
+            path: input.clone(),
+            source,
+        };
+        let mut ordered = Recording::with_capacity(names, raw.metadata().clone(), raw.len())
+            .map_err(recording_error)?;
+        let mut row = vec![0.0; indices.len()];
+        for frame in raw.frames() {
+            for (v, (&i, &scale)) in row.iter_mut().zip(indices.iter().zip(&plan.scales)) {
+                *v = frame.rates_dps[i] * scale;
+            }
+            ordered
+                .push_frame(
+                    frame.time_s,
+                    &row,
+                    frame.truth_rate_dps,
+                    frame.truth_heading_deg,
+                )
+                .map_err(recording_error)?;
+        }
         combine_axes(plan, &ordered, &input)
     }
 

@@ -129,7 +129,22 @@ fn optional_slice<'a>(
 }
 
 fn recording_from(rates: &[f64], n: usize, time_s: &[f64], source: &str) -> PyResult<Recording> {
-    let names = (0..n).map(|g| g.to_string()).collect();
+    recording_named(
+        rates,
+        (0..n).map(|g| g.to_string()).collect(),
+        time_s,
+        source,
+    )
+}
+
+/// A recording of `rates` (frame-major, one column per name) at `time_s`.
+fn recording_named(
+    rates: &[f64],
+    names: Vec<String>,
+    time_s: &[f64],
+    source: &str,
+) -> PyResult<Recording> {
+    let n = names.len();
     let metadata = Metadata {
         source: source.to_string(),
         scale_to_dps: 1.0,
@@ -705,6 +720,52 @@ fn simulate_native<'py>(
     Ok(out)
 }
 
+/// Body axes of an array (the native half of `raig.body_axes`): `block` (frames, columns)
+/// holds the columns named `columns`; `array_toml` is an array file's text.
+#[pyfunction]
+#[pyo3(signature = (block, columns, array_toml, axes))]
+fn body_axes_native<'py>(
+    py: Python<'py>,
+    block: PyReadonlyArray2<'py, f64>,
+    columns: Vec<String>,
+    array_toml: &str,
+    axes: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (slice, n) = rates_slice(&block, "block")?;
+    if columns.len() != n {
+        return Err(PyValueError::new_err(format!(
+            "columns: expected {n} names (one per column of block), found {}",
+            columns.len()
+        )));
+    }
+    let axes = raig_core::attitude::Axis::parse_list(axes)
+        .map_err(|e| PyValueError::new_err(format!("axes: {e}")))?;
+    let description = raig_io::ArrayDescription::from_toml(array_toml, "array")
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let frames = block.shape()[0];
+    let out_axes = py.detach(|| -> PyResult<Vec<Recording>> {
+        // Frame indices stand in for times: the rotation does not look at them.
+        let time_s: Vec<f64> = (0..frames).map(|k| k as f64).collect();
+        let recording = recording_named(slice, columns, &time_s, "block")?;
+        description
+            .body_axes_of(&recording, &axes, "array")
+            .map_err(|e| PyValueError::new_err(e.to_string()))
+    })?;
+    let out = PyDict::new(py);
+    for (axis, recording) in axes.iter().zip(out_axes) {
+        let k = recording.n_gyros();
+        let names = recording.gyro_names().to_vec();
+        let RecordingColumns { rates_dps, .. } = recording.into_columns();
+        let rates = Array2::from_shape_vec((frames, k), rates_dps)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let entry = PyDict::new(py);
+        entry.set_item("rates_dps", rates.into_pyarray(py))?;
+        entry.set_item("gyro_names", names)?;
+        out.set_item(axis.name(), entry)?;
+    }
+    Ok(out)
+}
+
 /// Run an experiment file; returns its output (summary, claims, figures) as JSON.
 #[pyfunction]
 #[pyo3(signature = (path, out, quick, threads))]
@@ -764,6 +825,7 @@ fn _raig(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(allan_native, m)?)?;
     m.add_function(wrap_pyfunction!(noise_terms_json, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_native, m)?)?;
+    m.add_function(wrap_pyfunction!(body_axes_native, m)?)?;
     m.add_function(wrap_pyfunction!(run_experiment_json, m)?)?;
     m.add_function(wrap_pyfunction!(filter_names, m)?)?;
     m.add_function(wrap_pyfunction!(toml_from_json, m)?)?;

@@ -346,3 +346,25 @@ def test_readme_python_example_runs(tmp_path: Path) -> None:
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert "final heading" in done.stdout
+
+
+def test_body_axes_read_the_raw_capture_as_the_board_frame() -> None:
+    # exp1-raw.csv has each IMU in its own frame; through the shipped array file its body
+    # axes are exp1.csv's board-frame columns, scaled, exactly.
+    raw_path = EXP1.with_name("exp1-raw.csv")
+    names = [f"imu{k}_g{a}" for k in range(8) for a in "xyz"]
+    raw = read_columns(raw_path, names)
+    board = read_columns(EXP1, names)
+    block = np.column_stack([raw[n] for n in names])
+    axes = raig.body_axes(block, ROOT / "arrays" / "mimu4444-raw.toml", columns=names)
+    assert set(axes) == {"x", "y", "z"}
+    scale = 0.060975609756097560
+    for a in "xyz":
+        assert axes[a]["gyro_names"] == [f"imu{k}" for k in range(8)]
+        expected = np.column_stack([board[f"imu{k}_g{a}"] * scale for k in range(8)])
+        assert np.array_equal(axes[a]["rates_dps"], expected)
+    # Errors name the key.
+    with pytest.raises(ValueError, match=r"imu `a`\.axes"):
+        raig.body_axes(block[:, :3], '[[imu]]\nname = "a"\ngyro = { z = "imu0_gz" }\naxes = "x,x,z"\n', columns=names[:3])
+    with pytest.raises(ValueError, match="columns"):
+        raig.body_axes(block, ROOT / "arrays" / "mimu4444-raw.toml")

@@ -8,6 +8,7 @@ second implementation), with the GIL released while it works. Units are in the n
 - :class:`Filter` does the same frame by frame for online use;
 - :func:`allan` and :func:`noise_terms` characterise gyro noise (Allan deviation, IEEE-952);
 - :func:`simulate` runs the simulated 72-gyro testbed of the paper;
+- :func:`body_axes` reads body axes of an array of mounted IMUs through an array file;
 - :func:`run_experiment` runs a declarative experiment file.
 
 Errors in arrays, parameters or configs raise ``ValueError`` with the message the CLI prints.
@@ -32,6 +33,7 @@ __all__ = [
     "FilterResult",
     "__version__",
     "allan",
+    "body_axes",
     "filter",
     "filter_config",
     "filter_names",
@@ -362,6 +364,37 @@ def simulate(
     if config is not None:
         text, _ = _config_args(config)
     return _raig.simulate_native(preset, text, duration, seed, gyros)
+
+
+def body_axes(
+    block: Any,
+    array: str | os.PathLike[str],
+    columns: Sequence[str] | None = None,
+    axes: str = "xyz",
+) -> dict[str, dict[str, Any]]:
+    """Body axes of an array of mounted IMUs (``raig filter --array``'s reading).
+
+    ``block`` is (frames, columns) of raw readings, or a pandas DataFrame (its column names
+    are used); ``columns`` names block's columns otherwise. ``array`` is an array file's path,
+    or its TOML text. Returns, per axis in ``axes`` (``"z"``, ``"xyz"``...), ``rates_dps``
+    (frames, IMUs: each IMU's readings scaled and rotated into the body frame) and
+    ``gyro_names`` (the IMUs that give the axis), ready for :func:`filter` or
+    :class:`Filter`.
+    """
+    if columns is None and hasattr(block, "columns") and hasattr(block, "to_numpy"):
+        columns = [str(c) for c in block.columns]
+        block = block.to_numpy(dtype=np.float64)
+    if columns is None:
+        raise ValueError("columns: name block's columns (or pass a pandas DataFrame)")
+    rates = _float_array(block, "block", 2)
+    text = str(array)
+    if "\n" not in text:
+        try:
+            with open(array, encoding="utf-8") as f:
+                text = f.read()
+        except OSError as e:
+            raise ValueError(f"array: cannot read {array}: {e.strerror}") from None
+    return _raig.body_axes_native(rates, list(columns), text, axes)
 
 
 def run_experiment(
