@@ -663,23 +663,21 @@ fn combine_axes(
 ) -> Result<Vec<Recording>, ArrayError> {
     let origin_array = plan.origin_array.clone();
     let input = input.to_string();
-    let ReadPlan {
-        plans,
-        axis_slots,
-        truth_slots,
-        names,
-        ..
-    } = plan;
-    let mut out = Vec::with_capacity(plans.len());
+    let axes = plan.into_axes();
+    let mut out = Vec::with_capacity(axes.len());
     let n_raw = raw.n_gyros();
-    for (((plan, per_imu), truth), names) in
-        plans.iter().zip(&axis_slots).zip(&truth_slots).zip(names)
+    for AxisRead {
+        axis,
+        slots: per_imu,
+        truth,
+        names,
+    } in axes
     {
         let mut metadata: Metadata = raw.metadata().clone();
         metadata.extra.insert("array".into(), origin_array.clone());
         metadata
             .extra
-            .insert("body_axis".into(), plan.axis.name().to_string());
+            .insert("body_axis".into(), axis.name().to_string());
         let mut recording =
             Recording::with_capacity(names, metadata, raw.len()).map_err(|source| {
                 ArrayError::Recording {
@@ -688,11 +686,9 @@ fn combine_axes(
                 }
             })?;
         let mut rates = vec![0.0; per_imu.len()];
-        let heading = (plan.axis == Axis::Z)
-            .then(|| raw.truth_heading_deg())
-            .flatten();
+        let heading = (axis == Axis::Z).then(|| raw.truth_heading_deg()).flatten();
         for (k, frame) in raw.rates_dps().chunks_exact(n_raw).enumerate() {
-            for (rate, terms) in rates.iter_mut().zip(per_imu) {
+            for (rate, terms) in rates.iter_mut().zip(&per_imu) {
                 *rate = combine(frame, terms);
             }
             recording
@@ -737,7 +733,34 @@ struct ReadPlan {
     origin_array: String,
 }
 
+/// One body axis of a [`ReadPlan`]: what its readings are made of.
+struct AxisRead {
+    axis: Axis,
+    /// Per contributing IMU: (slot in the read columns, coefficient).
+    slots: Vec<Vec<(usize, f64)>>,
+    /// The slot of its truth rate.
+    truth: Option<usize>,
+    /// Its gyros' (IMUs') names.
+    names: Vec<String>,
+}
+
 impl ReadPlan {
+    /// The plan's axes, each with its slots, truth and names.
+    fn into_axes(self) -> Vec<AxisRead> {
+        self.plans
+            .iter()
+            .zip(self.axis_slots)
+            .zip(self.truth_slots)
+            .zip(self.names)
+            .map(|(((p, slots), truth), names)| AxisRead {
+                axis: p.axis,
+                slots,
+                truth,
+                names,
+            })
+            .collect()
+    }
+
     /// A reader's error, with a missing column named by the array key that names it.
     fn csv_error(&self, e: CsvError, input: &str) -> ArrayError {
         match e {
@@ -808,24 +831,15 @@ impl ArrayDescription {
         let plan = self.read_plan(axes, origin_array)?;
         let frames = CsvFrames::new(reader, input, &plan.selection, Some(&plan.scales))
             .map_err(|e| plan.csv_error(e, input))?;
-        let ReadPlan {
-            plans,
-            axis_slots,
-            truth_slots,
-            names,
-            ..
-        } = plan;
-        let axes = plans
-            .iter()
-            .zip(axis_slots)
-            .zip(truth_slots)
-            .zip(names)
-            .map(|(((p, slots), truth), names)| AxisStream {
-                axis: p.axis,
-                rates: vec![0.0; slots.len()],
-                slots,
-                truth,
-                names,
+        let axes = plan
+            .into_axes()
+            .into_iter()
+            .map(|a| AxisStream {
+                axis: a.axis,
+                rates: vec![0.0; a.slots.len()],
+                slots: a.slots,
+                truth: a.truth,
+                names: a.names,
                 truth_rate: None,
             })
             .collect();

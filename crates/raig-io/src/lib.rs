@@ -1,7 +1,8 @@
 //! raig-io: recordings in and out of files. CSV with a header row, columns chosen by name or
 //! glob, a unit scale into deg/s, optional truth columns, and errors that name the file, line
 //! and column. Writers emit plain CSV that pandas and numpy read as is, atomically (`atomic`).
-//! The simulator of the paper's testbed (`sim`) makes recordings of the same shape.
+//! The simulator of the paper's testbed (`sim`) makes recordings of the same shape; `array`
+//! reads arrays of mounted IMUs into body axes and `csv_stream` reads frame by frame.
 
 pub mod array;
 pub mod atomic;
