@@ -285,10 +285,7 @@ fn run_stream(
             sampling,
             args.full_scale,
             frames,
-            |names, row| {
-                let names: Vec<&str> = names.iter().map(String::as_str).collect();
-                out.write_row(&names, row)
-            },
+            |names, row| out.write_row(names, row),
         )
         .with_context(|| origin.clone())?;
         out.finish()?;
@@ -402,14 +399,16 @@ impl StreamOutput {
         Ok(StreamOutput::Pending(path.to_path_buf()))
     }
 
-    /// Write one row; the first row's `names` make the header.
-    fn write_row(
+    /// Write one row; the first row's `names` make the header (later rows' are not read).
+    fn write_row<S: AsRef<str>>(
         &mut self,
-        names: &[&str],
+        names: &[S],
         row: &[f64],
     ) -> Result<(), raig_bench::fuse::StreamError> {
         use raig_bench::fuse::StreamError;
         if let StreamOutput::Pending(path) = self {
+            let names: Vec<&str> = names.iter().map(AsRef::as_ref).collect();
+            let names = names.as_slice();
             *self = if is_dash(path) {
                 StreamOutput::Stdout(
                     raig_io::ColumnsWriter::new(std::io::stdout().lock(), names)
@@ -442,14 +441,19 @@ impl StreamOutput {
         estimate: &raig_core::RateEstimate,
         heading_deg: f64,
     ) -> Result<(), raig_bench::fuse::StreamError> {
-        let names = raig_bench::fuse::output_column_names(estimate.rate_std_dps.is_some());
         let row = [
             time_s,
             estimate.rate_dps,
             heading_deg,
             estimate.rate_std_dps.unwrap_or(0.0),
         ];
-        self.write_row(&names, &row[..names.len()])
+        let columns = 3 + usize::from(estimate.rate_std_dps.is_some());
+        if let StreamOutput::Pending(_) = self {
+            let names = raig_bench::fuse::output_column_names(estimate.rate_std_dps.is_some());
+            return self.write_row(&names, &row[..columns]);
+        }
+        // The header is written: no names needed (no allocation per frame).
+        self.write_row::<&str>(&[], &row[..columns])
     }
 
     fn finish(self) -> anyhow::Result<()> {
