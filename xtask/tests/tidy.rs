@@ -153,8 +153,8 @@ fn crates_depend_only_on_what_their_layer_allows() {
             &[
                 "raig-core",
                 "csv",
+                "fast-float2",
                 "glob",
-                "lexical-core",
                 "memchr",
                 "npyz",
                 "rand",

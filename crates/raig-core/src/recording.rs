@@ -185,6 +185,86 @@ impl Recording {
         Ok(())
     }
 
+    /// Append consecutive frames at once: `time_s[k]` with the rates
+    /// `rates_dps[k * n_gyros..(k + 1) * n_gyros]` and, when given, the truth columns' `k`-th
+    /// values. The same checks and errors as [`Recording::push_frame`] frame by frame (a
+    /// column too short is a frame without it, values left over are a frame with them); on an
+    /// error the frames before the bad one are appended.
+    pub fn extend_frames(
+        &mut self,
+        time_s: &[f64],
+        rates_dps: &[f64],
+        truth_rate_dps: Option<&[f64]>,
+        truth_heading_deg: Option<&[f64]>,
+    ) -> Result<(), RecordingError> {
+        let n = self.n_gyros();
+        let frames = time_s.len();
+        let fits = |v: Option<&[f64]>, have: bool| match v {
+            Some(v) => {
+                v.len() == frames && (have || self.is_empty()) && v.iter().all(|x| x.is_finite())
+            }
+            None => !have || frames == 0,
+        };
+        let mut previous = self.time_s.last().copied();
+        let in_order = time_s.iter().all(|&t| {
+            let ok = t.is_finite() && previous.is_none_or(|p| t > p);
+            previous = Some(t);
+            ok
+        });
+        if rates_dps.len() == frames * n
+            && in_order
+            && rates_dps.iter().all(|r| r.is_finite())
+            && fits(truth_rate_dps, self.truth_rate_dps.is_some())
+            && fits(truth_heading_deg, self.truth_heading_deg.is_some())
+        {
+            // The common case, checked in a few passes: the columns extended at once.
+            self.time_s.extend_from_slice(time_s);
+            self.rates_dps.extend_from_slice(rates_dps);
+            for (column, values) in [
+                (&mut self.truth_rate_dps, truth_rate_dps),
+                (&mut self.truth_heading_deg, truth_heading_deg),
+            ] {
+                if let Some(values) = values.filter(|v| !v.is_empty()) {
+                    column
+                        .get_or_insert_with(Vec::new)
+                        .extend_from_slice(values);
+                }
+            }
+            return Ok(());
+        }
+        // Something is wrong: frame by frame, for the first error as pushes give it.
+        for (k, &t) in time_s.iter().enumerate() {
+            let from = (k * n).min(rates_dps.len());
+            let rates = &rates_dps[from..((k + 1) * n).min(rates_dps.len())];
+            self.push_frame(
+                t,
+                rates,
+                truth_rate_dps.and_then(|v| v.get(k).copied()),
+                truth_heading_deg.and_then(|v| v.get(k).copied()),
+            )?;
+        }
+        if rates_dps.len() > frames * n {
+            return Err(RecordingError::GyroCount {
+                frame: self.len(),
+                expected: n,
+                found: rates_dps.len() - frames * n,
+            });
+        }
+        for (values, what) in [
+            (truth_rate_dps, "truth rate"),
+            (truth_heading_deg, "truth heading"),
+        ] {
+            if values.is_some_and(|v| v.len() > frames) {
+                return Err(RecordingError::TruthPresence {
+                    frame: self.len(),
+                    what,
+                    presence: "present",
+                });
+            }
+        }
+        Ok(())
+    }
+
     fn push_truth(
         column: &mut Option<Vec<f64>>,
         value: Option<f64>,
@@ -469,9 +549,79 @@ impl Recording {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
 
     fn names(n: usize) -> Vec<String> {
         (0..n).map(|i| format!("g{i:02}")).collect()
+    }
+
+    proptest! {
+        /// Appending a run of frames at once is pushing them one by one: the same recording
+        /// and the same first error (bad times, non-finite values, truth columns present or
+        /// not, too short or too long columns).
+        #[test]
+        fn extending_is_pushing_frame_by_frame(
+            before in 0usize..3,
+            times in proptest::collection::vec(prop_oneof![8 => 0.0f64..1.0, 1 => Just(f64::NAN)], 0..12),
+            rate_extra in -1i32..2,
+            bad_rate in proptest::option::of(0usize..24),
+            truth in 0u8..4,
+            truth_extra in -1i32..2,
+            had_truth in any::<bool>(),
+        ) {
+            let n = 2;
+            let mut time_s: Vec<f64> = Vec::new();
+            let mut t = 10.0;
+            for dt in &times {
+                t += dt;
+                time_s.push(if dt.is_nan() { f64::NAN } else { t });
+            }
+            let frames = time_s.len();
+            let mut rates: Vec<f64> = (0..(frames * n) as i32 + rate_extra).map(|i| i as f64).collect();
+            if let Some(i) = bad_rate && i < rates.len() {
+                rates[i] = f64::INFINITY;
+            }
+            let column: Option<Vec<f64>> = (truth & 1 == 1).then(|| {
+                (0..(frames as i32 + truth_extra).max(0)).map(|i| i as f64).collect()
+            });
+            let heading: Option<Vec<f64>> = (truth & 2 == 2).then(|| vec![1.0; frames]);
+            let mut start = Recording::new(names(n), Metadata::default()).unwrap();
+            for k in 0..before {
+                start
+                    .push_frame(k as f64, &[0.0, 0.0], had_truth.then_some(0.0), None)
+                    .unwrap();
+            }
+            let mut pushed = start.clone();
+            let expected = (|| {
+                for k in 0..frames {
+                    let from = (k * n).min(rates.len());
+                    pushed.push_frame(
+                        time_s[k],
+                        &rates[from..((k + 1) * n).min(rates.len())],
+                        column.as_ref().and_then(|v| v.get(k).copied()),
+                        heading.as_ref().and_then(|v| v.get(k).copied()),
+                    )?;
+                }
+                Ok::<(), RecordingError>(())
+            })();
+            let mut extended = start.clone();
+            let got = extended.extend_frames(&time_s, &rates, column.as_deref(), heading.as_deref());
+            match expected {
+                Err(e) => prop_assert_eq!(got.unwrap_err().to_string(), e.to_string()),
+                // Pushing frame by frame ignores what is left over; extending reports it.
+                Ok(()) if rates.len() > frames * n
+                    || column.as_ref().is_some_and(|v| v.len() > frames) => prop_assert!(got.is_err()),
+                Ok(()) => prop_assert!(got.is_ok(), "{got:?}"),
+            }
+            prop_assert_eq!(
+                format!("{:?}", extended.time_s()),
+                format!("{:?}", pushed.time_s())
+            );
+            prop_assert_eq!(
+                format!("{:?}", (extended.rates_dps(), extended.truth_rate_dps(), extended.truth_heading_deg())),
+                format!("{:?}", (pushed.rates_dps(), pushed.truth_rate_dps(), pushed.truth_heading_deg()))
+            );
+        }
     }
 
     #[test]

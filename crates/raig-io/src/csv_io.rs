@@ -9,7 +9,9 @@ use std::path::Path;
 
 use raig_core::{Metadata, Recording};
 
-use crate::csv_rows::{Assembly, BLOCK_BYTES, Block, BlockReader, RowParser, parse_blocks, plain};
+use crate::csv_rows::{
+    Assembly, BLOCK_BYTES, Block, BlockReader, RowParser, Rows, parse_blocks, plain,
+};
 
 /// Name of the time column written by raig and looked for by default.
 pub const DEFAULT_TIME_COLUMN: &str = "t_s";
@@ -131,6 +133,22 @@ pub(crate) struct Plan {
     pub(crate) gyro_scales: Vec<f64>,
     pub(crate) truth_rate: Option<usize>,
     pub(crate) truth_heading: Option<usize>,
+    /// What each column of the header holds, for the block parser's one-pass line scan;
+    /// `None` when one column has two roles (say the truth rate and heading from one column),
+    /// which the field-by-field parser reads.
+    pub(crate) roles: Option<Vec<Role>>,
+}
+
+/// What one column of a row holds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Role {
+    /// Not read (only counted).
+    Skip,
+    Time,
+    /// The `k`-th selected gyro.
+    Gyro(usize),
+    TruthRate,
+    TruthHeading,
 }
 
 impl Plan {
@@ -257,12 +275,24 @@ pub(crate) fn plan_columns(
             header: header_list(),
         });
     }
+    let mut roles = Some(vec![Role::Skip; header.len()]);
+    let assigned = std::iter::once((time, Role::Time))
+        .chain(gyros.iter().enumerate().map(|(k, &g)| (g, Role::Gyro(k))))
+        .chain(truth_rate.map(|c| (c, Role::TruthRate)))
+        .chain(truth_heading.map(|c| (c, Role::TruthHeading)));
+    for (column, role) in assigned {
+        match roles.as_mut().map(|r| &mut r[column]) {
+            Some(slot @ Role::Skip) => *slot = role,
+            _ => roles = None,
+        }
+    }
     Ok(Plan {
         time,
         gyro_scales: vec![columns.scale; gyros.len()],
         gyros,
         truth_rate,
         truth_heading,
+        roles,
     })
 }
 
@@ -335,43 +365,50 @@ pub(crate) fn read_csv_with<R: Read + Send>(
     // A pipeline: while the workers parse one batch of blocks, this thread appends the rows
     // of the previous batch and reads the next one.
     let batch_len = 2 * rayon::current_num_threads().max(1);
-    let mut batch = vec![Block {
-        bytes: first.bytes[data_start..].to_vec(),
-        first_line: data_line,
-    }];
+    let mut batch = Vec::new();
     let mut reading = Batches::default();
     read_batch(&mut blocks, origin, batch_len - 1, &mut batch, &mut reading)?;
-    let mut pending = Vec::new();
+    batch.insert(
+        0,
+        Block {
+            bytes: first.bytes[data_start..].to_vec(),
+            first_line: data_line,
+        },
+    );
+    // Two sets of row buffers and of block buffers take turns, so that after the first
+    // batches no block or row touches fresh memory.
+    let (mut parsed, mut pending): (Vec<Rows>, Vec<Rows>) = (Vec::new(), Vec::new());
+    let mut next: Vec<Block> = Vec::new();
     loop {
         let can_read = !reading.ended;
-        let (parsed, (appended, next)) = rayon::join(
-            || parse_blocks(&parser, &batch),
+        let (appended, read) = rayon::join(
+            || parse_blocks(&parser, &batch, &mut parsed),
             || {
                 let appended = pending
-                    .drain(..)
+                    .iter_mut()
                     .try_for_each(|rows| assembly.append(rows, origin));
-                let mut next = Vec::new();
                 let read = if appended.is_ok() && can_read {
                     read_batch(&mut blocks, origin, batch_len, &mut next, &mut reading)
                 } else {
+                    next.clear();
                     Ok(())
                 };
-                (appended, (next, read))
+                (appended, read)
             },
-        );
+        )
+        .1;
         appended?;
-        let (next, read) = next;
         if let Err(e) = read {
             // The rows before the unreadable part come first, with their own errors.
-            for rows in parsed {
+            for rows in &mut parsed {
                 assembly.append(rows, origin)?;
             }
             return Err(e);
         }
-        pending = parsed;
-        batch = next;
+        std::mem::swap(&mut parsed, &mut pending);
+        std::mem::swap(&mut batch, &mut next);
         if batch.is_empty() {
-            for rows in pending.drain(..) {
+            for rows in &mut pending {
                 assembly.append(rows, origin)?;
             }
             break;
@@ -395,8 +432,9 @@ struct Batches {
     tail: Option<Block>,
 }
 
-/// Read up to `count` more plain blocks into `batch`; the first block that is not plain
-/// ends the reading and is kept as the tail.
+/// Read up to `count` plain blocks into `batch`, in place of (and into the buffers of) the
+/// blocks it held; the first block that is not plain ends the reading and is kept as the
+/// tail.
 fn read_batch<R: Read>(
     blocks: &mut BlockReader<R>,
     origin: &str,
@@ -404,8 +442,10 @@ fn read_batch<R: Read>(
     batch: &mut Vec<Block>,
     state: &mut Batches,
 ) -> Result<(), CsvError> {
+    // The buffers of the blocks `batch` held before, for the new ones.
+    let mut spare: Vec<Vec<u8>> = batch.drain(..).map(|b| b.bytes).collect();
     for _ in 0..count {
-        match blocks.next_block(origin)? {
+        match blocks.next_block_in(origin, spare.pop().unwrap_or_default())? {
             Some(block) if plain(&block.bytes) => batch.push(block),
             Some(block) => {
                 state.tail = Some(block);

@@ -9,7 +9,7 @@ use std::io::{self, Read};
 use raig_core::Recording;
 use rayon::prelude::*;
 
-use crate::csv_io::{CsvError, LISTED_IMPLAUSIBLE, MAX_LINE_BYTES, PLAUSIBLE_RATE_DPS, Plan};
+use crate::csv_io::{CsvError, LISTED_IMPLAUSIBLE, MAX_LINE_BYTES, PLAUSIBLE_RATE_DPS, Plan, Role};
 
 /// Bytes of whole lines per block (the last line of a block is completed past it).
 pub(crate) const BLOCK_BYTES: usize = 4 << 20;
@@ -65,6 +65,21 @@ pub(crate) struct Rows {
     error: Option<CsvError>,
 }
 
+impl Rows {
+    /// Empty, keeping the buffers' capacity (for the next block).
+    pub(crate) fn clear(&mut self) {
+        self.time_s.clear();
+        self.rates_dps.clear();
+        self.truth_rate_dps.clear();
+        self.truth_heading_deg.clear();
+        self.lines.clear();
+        self.implausible.clear();
+        self.implausible_count = 0;
+        self.first_time_s = None;
+        self.error = None;
+    }
+}
+
 impl<'a> RowParser<'a> {
     /// The parser of rows under `header`, with the column `plan` (which holds each gyro
     /// column's scale) and the truth rate's unit `scale`.
@@ -98,35 +113,13 @@ impl<'a> RowParser<'a> {
             });
         }
         let time_s = self.field(fields, self.plan.time, line)?;
-        match previous_s {
-            None => {
-                if out.time_s.is_empty() {
-                    out.first_time_s = Some((time_s, line));
-                }
-            }
-            Some(previous_s) if time_s <= previous_s => {
-                return Err(CsvError::NonIncreasingTime {
-                    path: self.origin.into(),
-                    line,
-                    time_s,
-                    previous_s,
-                });
-            }
-            Some(_) => {}
-        }
+        self.order(time_s, line, previous_s, out)?;
         for ((rate, &column), &scale) in rates
             .iter_mut()
             .zip(&self.plan.gyros)
             .zip(&self.plan.gyro_scales)
         {
             *rate = self.field(fields, column, line)? * scale;
-            if rate.abs() > PLAUSIBLE_RATE_DPS {
-                out.implausible_count += 1;
-                if out.implausible.len() < LISTED_IMPLAUSIBLE {
-                    out.implausible
-                        .push((line, self.header[column].clone(), *rate));
-                }
-            }
         }
         let truth_rate = self
             .plan
@@ -138,6 +131,56 @@ impl<'a> RowParser<'a> {
             .truth_heading
             .map(|c| self.field(fields, c, line))
             .transpose()?;
+        self.push(line, time_s, rates, truth_rate, truth_heading, out);
+        Ok(())
+    }
+
+    /// The time order check of a row at `time_s` after one at `previous_s` (`None`: the
+    /// block's first row, whose time is kept for the check when blocks are joined).
+    fn order(
+        &self,
+        time_s: f64,
+        line: u64,
+        previous_s: Option<f64>,
+        out: &mut Rows,
+    ) -> Result<(), CsvError> {
+        match previous_s {
+            None => {
+                if out.time_s.is_empty() {
+                    out.first_time_s = Some((time_s, line));
+                }
+                Ok(())
+            }
+            Some(previous_s) if time_s <= previous_s => Err(CsvError::NonIncreasingTime {
+                path: self.origin.into(),
+                line,
+                time_s,
+                previous_s,
+            }),
+            Some(_) => Ok(()),
+        }
+    }
+
+    /// Append a parsed row (rates scaled) to `out`, noting implausible readings.
+    #[inline]
+    fn push(
+        &self,
+        line: u64,
+        time_s: f64,
+        rates: &[f64],
+        truth_rate: Option<f64>,
+        truth_heading: Option<f64>,
+        out: &mut Rows,
+    ) {
+        for (&rate, &column) in rates.iter().zip(&self.plan.gyros) {
+            if rate.abs() > PLAUSIBLE_RATE_DPS {
+                out.implausible_count += 1;
+                if out.implausible.len() < LISTED_IMPLAUSIBLE {
+                    out.implausible
+                        .push((line, self.header[column].clone(), rate));
+                }
+            }
+        }
         let row = out.time_s.len();
         let expected = match out.lines.last() {
             Some(&(r, l)) => l + (row - r) as u64,
@@ -154,7 +197,67 @@ impl<'a> RowParser<'a> {
         if let Some(v) = truth_heading {
             out.truth_heading_deg.push(v);
         }
-        Ok(())
+    }
+
+    /// One pass over the line at `block[start..]` for the common row: every column's field in
+    /// order, a read one a number fast-float2 takes whole (finite) between optional blanks, commas
+    /// between, the line ending in `\n`, `\r\n` or the block's end. Returns the time, the
+    /// truth rate and heading (scaled), the rates in `rates` (scaled), and where the next line
+    /// starts; `None` for anything else (a blank line, a ragged row, a bad or non-finite field,
+    /// other whitespace), which [`RowParser::row`] then reads field by field. What this
+    /// accepts, `row` reads to the same values (the block property tests check it).
+    #[inline]
+    fn scan(
+        &self,
+        roles: &[Role],
+        block: &[u8],
+        start: usize,
+        rates: &mut [f64],
+    ) -> Option<(f64, Option<f64>, Option<f64>, usize)> {
+        let blank = |b: u8| b == b' ' || b == b'\t';
+        let mut p = start;
+        let (mut time_s, mut truth_rate, mut truth_heading) = (0.0, None, None);
+        let last = roles.len() - 1;
+        for (c, role) in roles.iter().enumerate() {
+            if *role == Role::Skip {
+                while p < block.len() && block[p] != b',' && block[p] != b'\n' {
+                    p += 1;
+                }
+            } else {
+                while p < block.len() && blank(block[p]) {
+                    p += 1;
+                }
+                let (value, used) = fast_float2::parse_partial::<f64, _>(&block[p..]).ok()?;
+                if used == 0 || !value.is_finite() {
+                    return None;
+                }
+                p += used;
+                while p < block.len() && blank(block[p]) {
+                    p += 1;
+                }
+                match *role {
+                    Role::Time => time_s = value,
+                    Role::Gyro(k) => rates[k] = value * self.plan.gyro_scales[k],
+                    Role::TruthRate => truth_rate = Some(value * self.scale),
+                    Role::TruthHeading => truth_heading = Some(value),
+                    Role::Skip => {}
+                }
+            }
+            if c < last {
+                if block.get(p) != Some(&b',') {
+                    return None;
+                }
+                p += 1;
+            }
+        }
+        let next = match block.get(p..p + 2) {
+            _ if p == block.len() => p,
+            Some(b"\r\n") => p + 2,
+            _ if block[p] == b'\n' => p + 1,
+            _ if block[p] == b'\r' && p + 1 == block.len() => p + 1,
+            _ => return None,
+        };
+        Some((time_s, truth_rate, truth_heading, next))
     }
 
     fn field<F: Fields + ?Sized>(
@@ -186,19 +289,43 @@ impl<'a> RowParser<'a> {
     /// Parse a block of whole lines (no quotes, no lone `\r`) whose first line is file line
     /// `first_line`: blank lines are skipped, fields split at commas and trimmed of ASCII
     /// whitespace (what the csv crate does with these options).
-    pub(crate) fn block(&self, block: &[u8], first_line: u64) -> Rows {
-        let mut out = Rows::default();
+    pub(crate) fn block(&self, block: &[u8], first_line: u64, out: &mut Rows) {
+        out.clear();
+        // About as many rows as the first line's length divides into the block.
+        let first_len = memchr::memchr(b'\n', block).map_or(block.len(), |i| i + 1);
+        let rows = block.len() / first_len.max(1) + 1;
+        out.time_s.reserve(rows);
+        out.rates_dps.reserve(rows * self.plan.gyros.len());
+        if self.plan.truth_rate.is_some() {
+            out.truth_rate_dps.reserve(rows);
+        }
+        if self.plan.truth_heading.is_some() {
+            out.truth_heading_deg.reserve(rows);
+        }
         let mut rates = vec![0.0; self.plan.gyros.len()];
         let mut fields: Vec<&[u8]> = Vec::with_capacity(self.header.len());
         let mut previous = None;
         let mut start = 0;
         let mut line = first_line;
         while start < block.len() {
+            let this_line = line;
+            line += 1;
+            if let Some(roles) = self.plan.roles.as_deref()
+                && let Some((time_s, truth_rate, truth_heading, next)) =
+                    self.scan(roles, block, start, &mut rates)
+            {
+                start = next;
+                if let Err(e) = self.order(time_s, this_line, previous, out) {
+                    out.error = Some(e);
+                    break;
+                }
+                self.push(this_line, time_s, &rates, truth_rate, truth_heading, out);
+                previous = Some(time_s);
+                continue;
+            }
             let end = memchr::memchr(b'\n', &block[start..]).map_or(block.len(), |i| start + i);
             let raw = &block[start..end];
-            let this_line = line;
             start = end + 1;
-            line += 1;
             let text = raw.strip_suffix(b"\r").unwrap_or(raw);
             if text.is_empty() {
                 continue;
@@ -210,22 +337,20 @@ impl<'a> RowParser<'a> {
                 from = comma + 1;
             }
             fields.push(text[from..].trim_ascii());
-            let line = this_line;
-            if let Err(e) = self.row(&fields[..], line, previous, &mut rates, &mut out) {
+            if let Err(e) = self.row(&fields[..], this_line, previous, &mut rates, out) {
                 out.error = Some(e);
                 break;
             }
             previous = out.time_s.last().copied();
         }
-        out
     }
 }
 
-/// A decimal number as Rust's `str::parse::<f64>` reads it (the definition), by lexical's
-/// byte parser where it accepts the text (several times faster, and the same value: a
-/// property test checks it) and by the standard library where it does not.
+/// A decimal number as Rust's `str::parse::<f64>` reads it (the definition), by fast-float2
+/// where it accepts the text (several times faster, and the same value: a property test
+/// checks it) and by the standard library where it does not.
 fn parse_f64(bytes: &[u8]) -> Option<f64> {
-    match lexical_core::parse::<f64>(bytes) {
+    match fast_float2::parse::<f64, _>(bytes) {
         Ok(v) => Some(v),
         Err(_) => std::str::from_utf8(bytes).ok()?.parse().ok(),
     }
@@ -271,13 +396,26 @@ impl<R: Read> BlockReader<R> {
     /// The next block of whole lines (`None` at the end); a line longer than
     /// [`MAX_LINE_BYTES`] is an error naming it.
     pub(crate) fn next_block(&mut self, origin: &str) -> Result<Option<Block>, CsvError> {
-        let mut buf = std::mem::take(&mut self.carry);
+        self.next_block_in(origin, Vec::new())
+    }
+
+    /// [`BlockReader::next_block`] into the buffer `buf` (its contents dropped, its capacity
+    /// reused: a block already parsed, so that reading touches no fresh memory).
+    pub(crate) fn next_block_in(
+        &mut self,
+        origin: &str,
+        mut buf: Vec<u8>,
+    ) -> Result<Option<Block>, CsvError> {
+        buf.clear();
+        buf.extend_from_slice(&self.carry);
+        self.carry.clear();
         let mut scanned = 0;
         loop {
             if buf.len() >= self.block_bytes || self.done {
                 if let Some(end) = memchr::memrchr(b'\n', &buf[scanned.min(buf.len())..]) {
                     let end = scanned + end + 1;
-                    self.carry = buf.split_off(end);
+                    self.carry.extend_from_slice(&buf[end..]);
+                    buf.truncate(end);
                     break;
                 }
                 if self.done {
@@ -324,12 +462,13 @@ impl<R: Read> BlockReader<R> {
     }
 }
 
-/// Parse `blocks` on every core, in order.
-pub(crate) fn parse_blocks(parser: &RowParser<'_>, blocks: &[Block]) -> Vec<Rows> {
+/// Parse `blocks` on every core into `rows` (one per block, in order; their buffers reused).
+pub(crate) fn parse_blocks(parser: &RowParser<'_>, blocks: &[Block], rows: &mut Vec<Rows>) {
+    rows.resize_with(blocks.len(), Rows::default);
     blocks
         .par_iter()
-        .map(|b| parser.block(&b.bytes, b.first_line))
-        .collect()
+        .zip(rows.par_iter_mut())
+        .for_each(|(b, out)| parser.block(&b.bytes, b.first_line, out));
 }
 
 /// The recording being built, row blocks appended in file order.
@@ -358,7 +497,7 @@ impl Assembly {
 
     /// Append a block's rows; its error (or a time order broken at its first row) ends the
     /// read.
-    pub(crate) fn append(&mut self, rows: Rows, origin: &str) -> Result<(), CsvError> {
+    pub(crate) fn append(&mut self, rows: &mut Rows, origin: &str) -> Result<(), CsvError> {
         if let (Some((time_s, line)), Some(&previous_s)) =
             (rows.first_time_s, self.recording.time_s().last())
             && time_s <= previous_s
@@ -370,46 +509,41 @@ impl Assembly {
                 previous_s,
             });
         }
-        let n = self.recording.n_gyros();
-        let truth_rate = !rows.truth_rate_dps.is_empty();
-        let truth_heading = !rows.truth_heading_deg.is_empty();
-        let mut breaks = rows.lines.iter().peekable();
-        for (k, (time_s, rates)) in rows
-            .time_s
-            .iter()
-            .zip(rows.rates_dps.chunks_exact(n.max(1)))
-            .enumerate()
-        {
-            if let Some(&&(row, line)) = breaks.peek()
-                && row == k
-            {
-                breaks.next();
-                if line != self.next_line {
-                    self.line_breaks.push((self.rows, line));
-                }
-                self.next_line = line;
+        // Where a row's line is not the one after the previous row's: the block's later
+        // entries are such rows already; its first row's entry is one when the previous
+        // block's lines do not lead to it.
+        for &(row, line) in &rows.lines {
+            if row > 0 || line != self.next_line {
+                self.line_breaks.push((self.rows + row, line));
             }
-            self.recording
-                .push_frame(
-                    *time_s,
-                    rates,
-                    truth_rate.then(|| rows.truth_rate_dps[k]),
-                    truth_heading.then(|| rows.truth_heading_deg[k]),
-                )
-                .map_err(|source| CsvError::Recording {
-                    path: origin.into(),
-                    source,
-                })?;
-            self.rows += 1;
-            self.next_line += 1;
         }
+        fn truth(v: &[f64]) -> Option<&[f64]> {
+            (!v.is_empty()).then_some(v)
+        }
+        self.recording
+            .extend_frames(
+                &rows.time_s,
+                &rows.rates_dps,
+                truth(&rows.truth_rate_dps),
+                truth(&rows.truth_heading_deg),
+            )
+            .map_err(|source| CsvError::Recording {
+                path: origin.into(),
+                source,
+            })?;
+        let appended = rows.time_s.len();
+        if appended > 0 {
+            let (r, l) = rows.lines.last().copied().unwrap_or((0, self.next_line));
+            self.next_line = l + (appended - r) as u64;
+        }
+        self.rows += appended;
         self.implausible_count += rows.implausible_count;
-        for item in rows.implausible {
+        for item in rows.implausible.drain(..) {
             if self.implausible.len() < LISTED_IMPLAUSIBLE {
                 self.implausible.push(item);
             }
         }
-        match rows.error {
+        match rows.error.take() {
             Some(e) => Err(e),
             None => Ok(()),
         }
@@ -435,10 +569,11 @@ impl Assembly {
                 break;
             }
             if out.time_s.len() >= ROWS_PER_APPEND {
-                self.append(std::mem::take(&mut out), parser.origin)?;
+                self.append(&mut out, parser.origin)?;
+                out.clear();
             }
         }
-        self.append(out, parser.origin)
+        self.append(&mut out, parser.origin)
     }
 }
 
@@ -524,14 +659,21 @@ mod tests {
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(4000))]
-        /// Where lexical accepts a field, the standard library reads the same value.
+        /// Where fast-float2 reads a number from the start of a text (whole, or a prefix
+        /// as the line scan does), the standard library reads the same value from those bytes.
         #[test]
-        fn lexical_agrees_with_the_standard_parser(
-            text in "[-+]?[0-9]{0,25}[.]?[0-9]{0,25}([eE][-+]?[0-9]{0,4})?|[-+0-9.eEinfatyINFATY_ x]{0,12}",
+        fn fast_float_agrees_with_the_standard_parser(
+            text in "[-+]?[0-9]{0,25}[.]?[0-9]{0,25}([eE][-+]?[0-9]{0,4})?[, x]?|[-+0-9.eEinfatyINFATY_ x,]{0,12}",
         ) {
-            if let Ok(v) = lexical_core::parse::<f64>(text.as_bytes()) {
+            if let Ok((v, used)) = fast_float2::parse_partial::<f64, _>(text.as_bytes()) {
+                let reference = text[..used].parse::<f64>();
+                prop_assert!(reference.is_ok(), "fast-float2 read {:?} as {v}, std refuses it", &text[..used]);
+                let r = reference.unwrap();
+                prop_assert!(r.to_bits() == v.to_bits() || (r.is_nan() && v.is_nan()), "{text:?}: {v} vs {r}");
+            }
+            if let Ok(v) = fast_float2::parse::<f64, _>(text.as_bytes()) {
                 let reference = text.parse::<f64>();
-                prop_assert!(reference.is_ok(), "lexical read {text:?} as {v}, std refuses it");
+                prop_assert!(reference.is_ok(), "fast-float2 read {text:?} as {v}, std refuses it");
                 let r = reference.unwrap();
                 prop_assert!(r.to_bits() == v.to_bits() || (r.is_nan() && v.is_nan()), "{text:?}: {v} vs {r}");
             }
