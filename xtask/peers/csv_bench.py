@@ -1,11 +1,14 @@
 """pandas side of `cargo xtask bench csv`: writes the shared two-column CSV once (seeded: a
 time column at 100 Hz and one gyro of white noise, 183 MB at 9 million rows), times
-`pandas.read_csv` on it and writes its column sums for the comparison."""
+`pandas.read_csv` on it and writes its column sums for the comparison; with `--allan`, also
+the whole job of an Allan analysis (`read_csv`, then `allantools.oadev` at octave taus),
+whose deviations it writes too."""
 import argparse
 import json
 import os
 import time
 
+import allantools
 import numpy as np
 import pandas as pd
 
@@ -16,6 +19,8 @@ def main():
     p.add_argument("--file", required=True, help="the CSV (written when missing)")
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--out", required=True, help="where to write the JSON result")
+    p.add_argument("--allan", action="store_true", help="also time read_csv + allantools.oadev")
+    p.add_argument("--rate-hz", type=float, default=100.0)
     a = p.parse_args()
 
     if not os.path.exists(a.file):
@@ -33,18 +38,29 @@ def main():
         t0 = time.perf_counter()
         frame = pd.read_csv(a.file)
         best = min(best, time.perf_counter() - t0)
+    out = {
+        "peer": "pandas " + pd.__version__,
+        "seconds": best,
+        "rows": int(len(frame)),
+        "bytes": os.path.getsize(a.file),
+        "sum_time": float(frame["t_s"].sum()),
+        "sum_rates": float(frame["gz_dps"].sum()),
+    }
+    if a.allan:
+        best_allan = float("inf")
+        for _ in range(a.repeat):
+            t0 = time.perf_counter()
+            frame = pd.read_csv(a.file)
+            taus, dev, _err, ns = allantools.oadev(
+                frame["gz_dps"].to_numpy(), rate=a.rate_hz, data_type="freq", taus="octave"
+            )
+            best_allan = min(best_allan, time.perf_counter() - t0)
+        out["allan_peer"] = "pandas " + pd.__version__ + " + allantools " + allantools.__version__
+        out["allan_seconds"] = best_allan
+        out["allan_m"] = np.round(np.asarray(taus) * a.rate_hz).astype(int).tolist()
+        out["allan_oadev"] = np.asarray(dev).tolist()
     with open(a.out, "w") as f:
-        json.dump(
-            {
-                "peer": "pandas " + pd.__version__,
-                "seconds": best,
-                "rows": int(len(frame)),
-                "bytes": os.path.getsize(a.file),
-                "sum_time": float(frame["t_s"].sum()),
-                "sum_rates": float(frame["gz_dps"].sum()),
-            },
-            f,
-        )
+        json.dump(out, f)
 
 
 if __name__ == "__main__":

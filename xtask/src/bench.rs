@@ -523,10 +523,14 @@ pub fn python() -> anyhow::Result<()> {
 
 /// `cargo xtask bench csv`: reading a 9-million-row, two-column CSV (183 MB, written once into
 /// `target/xtask-bench/`) with pandas' `read_csv` and with raig's reader (what `raig info` and
-/// `raig filter` use), on one thread and on all; the column sums must agree.
+/// `raig filter` use), on one thread and on all; the column sums must agree. Then the whole
+/// job of an Allan analysis of that file: `pandas.read_csv` + `allantools.oadev` (octave taus,
+/// timed inside Python, imports excluded) against the `raig allan --deviations oadev` process
+/// (start to exit, confidence intervals included); the deviations must agree.
 pub fn csv() -> anyhow::Result<()> {
     let python = peer_python()?;
     let raig_peer = build_release()?;
+    let raig = build_release_bin("raig")?;
     let dir = root().join("target/xtask-bench");
     std::fs::create_dir_all(&dir)?;
     let file = dir.join("csv-9M.csv");
@@ -534,7 +538,7 @@ pub fn csv() -> anyhow::Result<()> {
     eprintln!("xtask: pandas read_csv (writing the file first if missing) ...");
     run(Command::new(&python)
         .arg(root().join("xtask/peers/csv_bench.py"))
-        .args(["--rows", "9000000", "--repeat", "3", "--file"])
+        .args(["--rows", "9000000", "--repeat", "3", "--allan", "--file"])
         .arg(&file)
         .arg("--out")
         .arg(&peer_out))?;
@@ -578,7 +582,59 @@ pub fn csv() -> anyhow::Result<()> {
         pandas_s / one_s,
         pandas_s / all_s
     );
+    let (allan_s, worst, compared) = allan_job(&raig, &file, &peer)?;
+    let peer_allan_s = number(&peer, "allan_seconds");
+    println!(
+        "\n| whole Allan job (octave taus) | {} s | raig allan s | ratio | taus compared | max rel. diff |",
+        peer["allan_peer"].as_str().unwrap_or("pandas + allantools")
+    );
+    println!("|---|---|---|---|---|---|");
+    println!(
+        "| {} rows | {peer_allan_s:.3} | {allan_s:.3} | {:.2}x | {compared} | {worst:.1e} |",
+        number(&peer, "rows"),
+        peer_allan_s / allan_s
+    );
     Ok(())
+}
+
+/// `raig allan FILE --deviations oadev --json`, best of three wall times, and its agreement with
+/// the peer's octave curve: (seconds, largest relative difference, taus compared).
+fn allan_job(raig: &Path, file: &Path, peer: &Value) -> anyhow::Result<(f64, f64, usize)> {
+    let mut best = f64::INFINITY;
+    let mut out = String::new();
+    for _ in 0..3 {
+        let start = std::time::Instant::now();
+        out = run(Command::new(raig).arg("allan").arg(file).args([
+            "--deviations",
+            "oadev",
+            "--taus",
+            "octave",
+            "--json",
+        ]))?;
+        best = best.min(start.elapsed().as_secs_f64());
+    }
+    let ours: Value = serde_json::from_str(&out)?;
+    let points = ours[0]["curves"][0]["points"]
+        .as_array()
+        .context("raig allan --json: no points")?;
+    let ours: std::collections::HashMap<u64, f64> = points
+        .iter()
+        .filter_map(|p| Some((p["m"].as_u64()?, p["dev_dps"].as_f64()?)))
+        .collect();
+    let (theirs_m, theirs) = (floats(peer, "allan_m")?, floats(peer, "allan_oadev")?);
+    let mut worst = 0.0f64;
+    let mut compared = 0;
+    for (m, theirs) in theirs_m.iter().zip(&theirs) {
+        if let Some(ours) = ours.get(&(*m as u64)) {
+            worst = worst.max((ours - theirs).abs() / theirs.abs());
+            compared += 1;
+        }
+    }
+    ensure!(
+        compared >= 10 && worst <= 1e-6,
+        "raig allan and allantools differ: {compared} taus compared, {worst:e} relative"
+    );
+    Ok((best, worst, compared))
 }
 
 /// Run `cmd` to completion, polling its peak resident set (`VmHWM` in `/proc/PID/status`,
