@@ -464,7 +464,7 @@ fn read_batch<R: Read>(
 /// The header of a plain first block: its first non-blank line (a UTF-8 byte-order mark
 /// dropped), split and trimmed like the rows; with where the data start and their line.
 /// `None` when the block holds no non-blank line.
-fn plain_header(block: &[u8]) -> Option<(Vec<String>, usize, u64)> {
+pub(crate) fn plain_header(block: &[u8]) -> Option<(Vec<String>, usize, u64)> {
     let bom = if block.starts_with(b"\xef\xbb\xbf") {
         3
     } else {

@@ -303,46 +303,58 @@ impl<'a> RowParser<'a> {
             out.truth_heading_deg.reserve(rows);
         }
         let mut rates = vec![0.0; self.plan.gyros.len()];
-        let mut fields: Vec<&[u8]> = Vec::with_capacity(self.header.len());
         let mut previous = None;
         let mut start = 0;
         let mut line = first_line;
         while start < block.len() {
-            let this_line = line;
-            line += 1;
-            if let Some(roles) = self.plan.roles.as_deref()
-                && let Some((time_s, truth_rate, truth_heading, next)) =
-                    self.scan(roles, block, start, &mut rates)
-            {
-                start = next;
-                if let Err(e) = self.order(time_s, this_line, previous, out) {
+            match self.line(block, start, line, previous, &mut rates, out) {
+                Ok(next) => start = next,
+                Err(e) => {
                     out.error = Some(e);
                     break;
                 }
-                self.push(this_line, time_s, &rates, truth_rate, truth_heading, out);
-                previous = Some(time_s);
-                continue;
             }
-            let end = memchr::memchr(b'\n', &block[start..]).map_or(block.len(), |i| start + i);
-            let raw = &block[start..end];
-            start = end + 1;
-            let text = raw.strip_suffix(b"\r").unwrap_or(raw);
-            if text.is_empty() {
-                continue;
-            }
-            fields.clear();
+            line += 1;
+            previous = out.time_s.last().copied();
+        }
+    }
+
+    /// Parse the line at `block[start..]` (plain: no quote, no lone `\r`), file line `line`,
+    /// into `out` after a row at `previous_s`; where the next line starts. A blank line adds
+    /// no row. The common row in one pass ([`RowParser::scan`]), any other field by field:
+    /// split at commas, trimmed of ASCII whitespace (what the csv crate does with these
+    /// options).
+    pub(crate) fn line(
+        &self,
+        block: &[u8],
+        start: usize,
+        line: u64,
+        previous_s: Option<f64>,
+        rates: &mut [f64],
+        out: &mut Rows,
+    ) -> Result<usize, CsvError> {
+        if let Some(roles) = self.plan.roles.as_deref()
+            && let Some((time_s, truth_rate, truth_heading, next)) =
+                self.scan(roles, block, start, rates)
+        {
+            self.order(time_s, line, previous_s, out)?;
+            self.push(line, time_s, rates, truth_rate, truth_heading, out);
+            return Ok(next);
+        }
+        let end = memchr::memchr(b'\n', &block[start..]).map_or(block.len(), |i| start + i);
+        let raw = &block[start..end];
+        let text = raw.strip_suffix(b"\r").unwrap_or(raw);
+        if !text.is_empty() {
+            let mut fields: Vec<&[u8]> = Vec::with_capacity(self.header.len());
             let mut from = 0;
             for comma in memchr::memchr_iter(b',', text) {
                 fields.push(text[from..comma].trim_ascii());
                 from = comma + 1;
             }
             fields.push(text[from..].trim_ascii());
-            if let Err(e) = self.row(&fields[..], this_line, previous, &mut rates, out) {
-                out.error = Some(e);
-                break;
-            }
-            previous = out.time_s.last().copied();
+            self.row(&fields[..], line, previous_s, rates, out)?;
         }
+        Ok(end + 1)
     }
 }
 
@@ -641,6 +653,51 @@ mod tests {
         s.into_bytes()
     }
 
+    /// What [`crate::CsvFrames`] reads from `text`, in `outcome`'s terms: the columns and names
+    /// (no report), or the first error.
+    fn streamed(text: &[u8]) -> String {
+        let columns = ColumnSelection {
+            truth_rate: Some("truth_rate_dps".into()),
+            ..ColumnSelection::default()
+        };
+        let run = || -> Result<String, CsvError> {
+            let mut frames = crate::CsvFrames::new(text, "test.csv", &columns, None)?;
+            let names = frames.gyro_names();
+            let (mut time_s, mut rates, mut truth) = (Vec::new(), Vec::new(), Vec::new());
+            while let Some(f) = frames.next_frame()? {
+                time_s.push(f.time_s);
+                rates.extend_from_slice(f.rates_dps);
+                truth.extend(f.truth_rate_dps);
+            }
+            Ok(format!(
+                "{time_s:?} {rates:?} {:?} {names:?}",
+                Some(&truth[..])
+            ))
+        };
+        run().unwrap_or_else(|e| format!("error: {e}"))
+    }
+
+    /// `outcome` without the report (which the stream does not make).
+    fn without_report(outcome: &str) -> String {
+        match outcome.find(" ReadReport") {
+            Some(i) => outcome[..i].to_string(),
+            None => outcome.to_string(),
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(400))]
+        /// The stream reads line by line what the whole-file reader reads (the same data, the
+        /// same first error and message), quoted fields and lone `\r` included.
+        #[test]
+        fn the_stream_reads_what_the_whole_file_reader_reads(
+            lines in proptest::collection::vec(line(), 0..60),
+        ) {
+            let text = render(&lines);
+            prop_assert_eq!(streamed(&text), without_report(&outcome(&text, BLOCK_BYTES, true)));
+        }
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(400))]
         /// The block parser gives exactly what the csv crate gives (data, lines in the report,
@@ -691,6 +748,23 @@ mod tests {
             b"\n\n",
         ] {
             assert_eq!(outcome(text, 3, true), outcome(text, 3, false), "{text:?}");
+            let columns = ColumnSelection::default();
+            let whole = read_csv_with(text, "test.csv", &columns, None, 3, true)
+                .map(|(r, _)| format!("{:?} {:?}", r.time_s(), r.rates_dps()));
+            let stream = (|| -> Result<String, CsvError> {
+                let mut frames = crate::CsvFrames::new(text, "test.csv", &columns, None)?;
+                let (mut t, mut g) = (Vec::new(), Vec::new());
+                while let Some(f) = frames.next_frame()? {
+                    t.push(f.time_s);
+                    g.extend_from_slice(f.rates_dps);
+                }
+                Ok(format!("{t:?} {g:?}"))
+            })();
+            assert_eq!(
+                stream.map_err(|e| e.to_string()),
+                whole.map_err(|e| e.to_string()),
+                "{text:?}"
+            );
         }
     }
 }

@@ -1,14 +1,58 @@
 //! Reading a CSV recording frame by frame in bounded memory (`CsvFrames`): the header and
-//! column plan of `read_csv`, then one row at a time through the csv crate and the same row
-//! parser (the same values and the same errors, with their lines), from a file or a pipe. A
+//! column plan of `read_csv`, then one line at a time through the block reader's line parser
+//! (the same values and the same errors, with their lines), and from the first quoted field or
+//! lone carriage return on through the csv crate, as `read_csv` does; from a file or a pipe. A
 //! row is returned as soon as its line is complete, so a robot can pipe a serial reader in.
 
-use std::io::Read;
+use std::io::{self, BufRead, BufReader, Read};
 
 use crate::csv_io::{
-    ColumnSelection, CsvError, CsvRecords, LISTED_IMPLAUSIBLE, Plan, check_scales, plan_columns,
+    ColumnSelection, CsvError, CsvRecords, LISTED_IMPLAUSIBLE, MAX_LINE_BYTES, Plan, check_scales,
+    plain_header, plan_columns,
 };
-use crate::csv_rows::{RowParser, Rows};
+use crate::csv_rows::{RowParser, Rows, plain};
+
+/// The bytes left once the csv crate takes over: those already read, then the reader.
+type Rest<R> = io::Chain<io::Cursor<Vec<u8>>, BufReader<R>>;
+
+/// Where the rows come from: plain lines, or the csv crate from the first line that is not.
+enum Source<R: Read> {
+    Lines {
+        reader: BufReader<R>,
+        /// The file line the next line is.
+        line: u64,
+        buf: Vec<u8>,
+    },
+    Records(Box<CsvRecords<Rest<R>>>),
+    /// Only while switching from lines to records.
+    Switching,
+}
+
+/// Append the next line of `reader` (up to and with its `\n`) to `buf`; the bytes read (0 at
+/// the end). A line longer than [`MAX_LINE_BYTES`] is an error naming it (file line `line`).
+fn read_line<R: Read>(
+    reader: &mut BufReader<R>,
+    buf: &mut Vec<u8>,
+    origin: &str,
+    line: u64,
+) -> Result<usize, CsvError> {
+    let read = reader
+        .by_ref()
+        .take(MAX_LINE_BYTES + 1)
+        .read_until(b'\n', buf)
+        .map_err(|source| CsvError::Io {
+            path: origin.into(),
+            source,
+        })?;
+    if read as u64 > MAX_LINE_BYTES && buf.last() != Some(&b'\n') {
+        return Err(CsvError::LineTooLong {
+            path: origin.into(),
+            line,
+            max: MAX_LINE_BYTES,
+        });
+    }
+    Ok(read)
+}
 
 /// One frame read from the stream (borrowed until the next read).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -27,7 +71,7 @@ pub struct StreamFrame<'a> {
 
 /// Frames of a CSV recording, one row at a time.
 pub struct CsvFrames<R: Read> {
-    records: CsvRecords<R>,
+    source: Source<R>,
     header: Vec<String>,
     plan: Plan,
     origin: String,
@@ -51,27 +95,55 @@ impl<R: Read> CsvFrames<R> {
         gyro_scales: Option<&[f64]>,
     ) -> Result<Self, CsvError> {
         check_scales(columns, gyro_scales)?;
-        let mut records = CsvRecords::new(reader, origin, 1);
-        if records.next()?.is_none() {
-            return Err(CsvError::Empty {
-                path: origin.into(),
-            });
-        }
-        let mut header: Vec<String> = records
-            .record
-            .iter()
-            .map(|f| String::from_utf8_lossy(f).into_owned())
-            .collect();
-        if let Some(first) = header.first_mut()
-            && let Some(rest) = first.strip_prefix('\u{feff}')
-        {
-            *first = rest.to_string();
-        }
+        let mut reader = BufReader::new(reader);
+        // The lines up to the first non-blank one: the header, as the block reader reads it
+        // when they are plain, else through the csv crate.
+        let mut head = Vec::new();
+        let mut line = 1;
+        let header = loop {
+            let read = read_line(&mut reader, &mut head, origin, line)?;
+            let found = plain_header(&head);
+            if read == 0 || found.is_some() {
+                break found;
+            }
+            line += 1;
+        };
+        let (header, source) = match header {
+            // The header is the buffer's last line: the data start after it.
+            Some((header, _, data_line)) if plain(&head) => {
+                let source = Source::Lines {
+                    reader,
+                    line: data_line,
+                    buf: Vec::new(),
+                };
+                (header, source)
+            }
+            _ => {
+                let rest = io::Cursor::new(head).chain(reader);
+                let mut records = CsvRecords::new(rest, origin, 1);
+                if records.next()?.is_none() {
+                    return Err(CsvError::Empty {
+                        path: origin.into(),
+                    });
+                }
+                let mut header: Vec<String> = records
+                    .record
+                    .iter()
+                    .map(|f| String::from_utf8_lossy(f).into_owned())
+                    .collect();
+                if let Some(first) = header.first_mut()
+                    && let Some(rest) = first.strip_prefix('\u{feff}')
+                {
+                    *first = rest.to_string();
+                }
+                (header, Source::Records(Box::new(records)))
+            }
+        };
         let mut plan = plan_columns(&header, columns, origin)?;
         plan.set_gyro_scales(gyro_scales, origin)?;
         let n = plan.gyros.len();
         Ok(Self {
-            records,
+            source,
             header,
             plan,
             origin: origin.into(),
@@ -105,7 +177,49 @@ impl<R: Read> CsvFrames<R> {
     /// The next frame, `None` at the end of the input; a bad row is an error naming its line
     /// and column, as [`crate::read_csv`] gives it.
     pub fn next_frame(&mut self) -> Result<Option<StreamFrame<'_>>, CsvError> {
-        let Some(line) = self.records.next()? else {
+        let parser = RowParser::new(&self.plan, &self.header, &self.origin, self.truth_scale);
+        let out = &mut self.row;
+        let line = loop {
+            out.clear();
+            match &mut self.source {
+                Source::Lines { reader, line, buf } => {
+                    buf.clear();
+                    if read_line(reader, buf, &self.origin, *line)? == 0 {
+                        break None;
+                    }
+                    let this_line = *line;
+                    if !plain(buf) {
+                        // A quote or a lone `\r`: the csv crate reads from this line on.
+                        let Source::Lines { reader, buf, .. } =
+                            std::mem::replace(&mut self.source, Source::Switching)
+                        else {
+                            unreachable!("matched above")
+                        };
+                        let rest = io::Cursor::new(buf).chain(reader);
+                        self.source = Source::Records(Box::new(CsvRecords::new(
+                            rest,
+                            &self.origin,
+                            this_line,
+                        )));
+                        continue;
+                    }
+                    *line += 1;
+                    parser.line(buf, 0, this_line, self.previous_s, &mut self.rates, out)?;
+                    if !out.time_s.is_empty() {
+                        break Some(this_line);
+                    }
+                }
+                Source::Records(records) => {
+                    let Some(line) = records.next()? else {
+                        break None;
+                    };
+                    parser.row(&records.record, line, self.previous_s, &mut self.rates, out)?;
+                    break Some(line);
+                }
+                Source::Switching => unreachable!("the source is set again before use"),
+            }
+        };
+        let Some(line) = line else {
             if self.frames == 0 {
                 return Err(CsvError::NoRows {
                     path: self.origin.clone(),
@@ -113,22 +227,6 @@ impl<R: Read> CsvFrames<R> {
             }
             return Ok(None);
         };
-        let parser = RowParser::new(&self.plan, &self.header, &self.origin, self.truth_scale);
-        let out = &mut self.row;
-        out.time_s.clear();
-        out.rates_dps.clear();
-        out.truth_rate_dps.clear();
-        out.truth_heading_deg.clear();
-        out.lines.clear();
-        out.implausible.clear();
-        out.implausible_count = 0;
-        parser.row(
-            &self.records.record,
-            line,
-            self.previous_s,
-            &mut self.rates,
-            out,
-        )?;
         self.implausible_count += out.implausible_count;
         for item in out.implausible.drain(..) {
             if self.implausible.len() < LISTED_IMPLAUSIBLE {
