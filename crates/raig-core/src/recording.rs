@@ -93,6 +93,60 @@ pub fn check_frame(
     Ok(())
 }
 
+/// Distinct steps [`median_step_s`] counts before it falls back to selecting among all.
+const FEW_STEPS: usize = 64;
+
+/// The median of the steps `time_s[k + 1] - time_s[k]` (of an even count, the upper one),
+/// ordered by `f64::total_cmp`; `None` for fewer than two times. One pass and no copy when the
+/// steps take at most 64 distinct values (as a logger's decimal time stamps do: the rounding
+/// leaves a handful), else a selection among a copy of them; the same value either way (a
+/// property test checks it against the selection).
+pub fn median_step_s(time_s: &[f64]) -> Option<f64> {
+    if time_s.len() < 2 {
+        return None;
+    }
+    let steps = || time_s.windows(2).map(|w| w[1] - w[0]);
+    let rank = (time_s.len() - 1) / 2;
+    let mut distinct: Vec<(f64, usize)> = Vec::with_capacity(FEW_STEPS);
+    let mut last = 0;
+    let mut few = true;
+    for step in steps() {
+        let bits = step.to_bits();
+        if let Some((v, count)) = distinct.get_mut(last)
+            && v.to_bits() == bits
+        {
+            *count += 1;
+            continue;
+        }
+        match distinct.iter().position(|(v, _)| v.to_bits() == bits) {
+            Some(i) => {
+                distinct[i].1 += 1;
+                last = i;
+            }
+            None if distinct.len() < FEW_STEPS => {
+                distinct.push((step, 1));
+                last = distinct.len() - 1;
+            }
+            None => {
+                few = false;
+                break;
+            }
+        }
+    }
+    if few {
+        distinct.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut seen = 0;
+        for (value, count) in distinct {
+            seen += count;
+            if seen > rank {
+                return Some(value);
+            }
+        }
+    }
+    let mut all: Vec<f64> = steps().collect();
+    Some(*all.select_nth_unstable_by(rank, f64::total_cmp).1)
+}
+
 /// A recording taken apart (see [`Recording::into_columns`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RecordingColumns {
@@ -403,13 +457,7 @@ impl Recording {
     /// The nominal sample period: the median spacing of the times, s. `None` for fewer than
     /// two frames. The median is robust to the odd gap; gaps are reported by the readers.
     pub fn sample_period_s(&self) -> Option<f64> {
-        if self.len() < 2 {
-            return None;
-        }
-        let mut dts: Vec<f64> = self.time_s.windows(2).map(|w| w[1] - w[0]).collect();
-        let mid = dts.len() / 2;
-        let (_, median, _) = dts.select_nth_unstable_by(mid, f64::total_cmp);
-        Some(*median)
+        median_step_s(&self.time_s)
     }
 
     /// The largest absolute reading of any gyro, deg/s (`None` for an empty recording).
@@ -556,6 +604,37 @@ mod tests {
     }
 
     proptest! {
+        /// The median step is the selection's, with few distinct steps (counted) or many
+        /// (selected), NaN and negative steps included.
+        #[test]
+        fn the_median_step_is_the_selected_one(
+            steps in proptest::collection::vec(
+                prop_oneof![
+                    6 => prop_oneof![Just(0.01), Just(0.010000000000000009), Just(0.009999999999999787)],
+                    1 => -1.0f64..1.0,
+                    1 => Just(f64::NAN),
+                    1 => Just(-0.0),
+                ],
+                0..300,
+            ),
+            spread in any::<bool>(),
+        ) {
+            let mut time_s = vec![0.0];
+            for (k, step) in steps.iter().enumerate() {
+                let step = if spread { step + k as f64 * 1e-9 } else { *step };
+                time_s.push(time_s[k] + step);
+            }
+            let reference = (time_s.len() >= 2).then(|| {
+                let mut d: Vec<f64> = time_s.windows(2).map(|w| w[1] - w[0]).collect();
+                let mid = d.len() / 2;
+                *d.select_nth_unstable_by(mid, f64::total_cmp).1
+            });
+            prop_assert_eq!(
+                median_step_s(&time_s).map(f64::to_bits),
+                reference.map(f64::to_bits)
+            );
+        }
+
         /// Appending a run of frames at once is pushing them one by one: the same recording
         /// and the same first error (bad times, non-finite values, truth columns present or
         /// not, too short or too long columns).

@@ -28,19 +28,25 @@ fn load(columns: &ColumnArgs, jitter: f64, with_mean: bool) -> anyhow::Result<Lo
     let tau0_s = uniform_sample_period(recording.time_s(), jitter)
         .with_context(|| format!("{}", columns.input.display()))?;
     let mut names: Vec<String> = recording.gyro_names().to_vec();
-    let mut series: Vec<Vec<f64>> = (0..recording.n_gyros())
-        .map(|g| recording.gyro_rates_dps(g).collect())
-        .collect();
-    if with_mean && series.len() > 1 {
-        let n = series.len() as f64;
-        let mean = recording
-            .rates_dps()
-            .chunks_exact(recording.n_gyros())
-            .map(|f| f.iter().sum::<f64>() / n)
+    let n = recording.n_gyros();
+    let series: Vec<Vec<f64>> = if n == 1 {
+        // One gyro: its rates are the recording's buffer, taken over without a copy.
+        vec![recording.into_columns().rates_dps]
+    } else {
+        let mut series: Vec<Vec<f64>> = (0..n)
+            .map(|g| recording.gyro_rates_dps(g).collect())
             .collect();
-        names.push("mean".into());
-        series.push(mean);
-    }
+        if with_mean {
+            let mean = recording
+                .rates_dps()
+                .chunks_exact(n)
+                .map(|f| f.iter().sum::<f64>() / n as f64)
+                .collect();
+            names.push("mean".into());
+            series.push(mean);
+        }
+        series
+    };
     Ok(Loaded {
         names,
         series,
@@ -113,18 +119,20 @@ struct GyroCurves<'a> {
     curves: Vec<AllanCurve>,
 }
 
+/// Each series' curves of `deviations`; the series are taken (each becomes its phase's
+/// buffer, so a long record costs no second copy) and `loaded.series` is left empty.
 fn curves_for(
-    loaded: &Loaded,
+    loaded: &mut Loaded,
     deviations: &[Deviation],
     taus: &TauSet,
 ) -> anyhow::Result<Vec<Vec<AllanCurve>>> {
-    loaded
-        .series
-        .par_iter()
+    let tau0_s = loaded.tau0_s;
+    std::mem::take(&mut loaded.series)
+        .into_par_iter()
         .zip(&loaded.names)
         .map(|(rates, name)| {
-            let phase = Phase::from_rates(rates, loaded.tau0_s)
-                .with_context(|| format!("gyro `{name}`"))?;
+            let phase =
+                Phase::from_rates_vec(rates, tau0_s).with_context(|| format!("gyro `{name}`"))?;
             deviations
                 .iter()
                 .map(|&d| {
@@ -140,8 +148,8 @@ pub fn run_allan(args: &AllanArgs) -> anyhow::Result<()> {
     if args.deviations.is_empty() {
         bail!("--deviations: name at least one of adev, oadev, mdev, hdev, ohdev");
     }
-    let loaded = load(&args.columns, args.options.jitter_tolerance, true)?;
-    let curves = curves_for(&loaded, &args.deviations, &args.options.taus)?;
+    let mut loaded = load(&args.columns, args.options.jitter_tolerance, true)?;
+    let curves = curves_for(&mut loaded, &args.deviations, &args.options.taus)?;
     for (name, gyro_curves) in loaded.names.iter().zip(&curves) {
         for c in gyro_curves {
             if !c.skipped.is_empty() {
@@ -445,9 +453,9 @@ fn fmt_opt(t: &Option<raig_models::allan::ReadOffTerm>) -> String {
 }
 
 pub fn run_noise(args: &NoiseArgs) -> anyhow::Result<()> {
-    let loaded = load(&args.columns, args.options.jitter_tolerance, true)?;
+    let mut loaded = load(&args.columns, args.options.jitter_tolerance, true)?;
     let taus = raig_models::allan::noise_taus(&args.options.taus);
-    let curves = curves_for(&loaded, &[Deviation::Oadev], &taus)?;
+    let curves = curves_for(&mut loaded, &[Deviation::Oadev], &taus)?;
     let mut reports = Vec::new();
     for (name, cs) in loaded.names.iter().zip(&curves) {
         let report =

@@ -244,9 +244,7 @@ pub fn uniform_sample_period(time_s: &[f64], tolerance: f64) -> Result<f64, Alla
             min_terms: MIN_TERMS,
         });
     }
-    let mut steps: Vec<f64> = time_s.windows(2).map(|w| w[1] - w[0]).collect();
-    let mid = steps.len() / 2;
-    let nominal = *steps.select_nth_unstable_by(mid, f64::total_cmp).1;
+    let nominal = raig_core::median_step_s(time_s).unwrap_or(f64::NAN);
     if !(nominal.is_finite() && nominal > 0.0) {
         return Err(AllanError::BadPeriod(nominal));
     }
