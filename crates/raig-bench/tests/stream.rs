@@ -195,3 +195,69 @@ fn a_stream_says_what_it_cannot_know_and_refuses_what_needs_the_whole_log() {
     let (ok, _, stderr) = raig(&args);
     assert!(!ok && stderr.contains("line 1501"), "{stderr}");
 }
+
+/// Everything a frame source gives, as text: each frame, then how it ended.
+fn drain(source: &mut dyn raig_bench::fuse::FrameSource) -> Vec<String> {
+    let mut seen = vec![format!("{:?}", source.gyro_names())];
+    loop {
+        match source.next_frame() {
+            Ok(Some(f)) => seen.push(format!("{f:?}")),
+            Ok(None) => {
+                seen.push("end".into());
+                break;
+            }
+            Err(e) => {
+                seen.push(format!("error: {e}"));
+                break;
+            }
+        }
+    }
+    seen
+}
+
+#[test]
+fn a_prefetched_stream_gives_the_frames_and_the_error_of_the_direct_one() {
+    use raig_bench::fuse::{FrameSource, Prefetched};
+    let columns = raig_io::ColumnSelection {
+        truth_rate: Some("truth_rate_dps".into()),
+        ..raig_io::ColumnSelection::default()
+    };
+    // Past two batches of frames, with and without a bad row in the third batch.
+    for bad_row in [None, Some(9000)] {
+        let mut text = String::from("t_s,g1,g2,truth_rate_dps\n");
+        for k in 0..10_000 {
+            if Some(k) == bad_row {
+                text.push_str(&format!("{},x,2,0\n", k as f64 * 0.01));
+            } else {
+                text.push_str(&format!(
+                    "{},{},{},0.5\n",
+                    k as f64 * 0.01,
+                    k % 7,
+                    -(k as f64)
+                ));
+            }
+        }
+        let open = || {
+            raig_io::CsvFrames::new(std::io::Cursor::new(text.clone()), "x.csv", &columns, None)
+                .unwrap()
+        };
+        let direct = drain(&mut open());
+        let mut prefetched = Prefetched::new(open(), "x.csv");
+        let ahead = drain(&mut prefetched);
+        // Past its end or its error, a prefetched source gives nothing more.
+        assert!(matches!(prefetched.next_frame(), Ok(None)));
+        let differ = direct.iter().zip(&ahead).position(|(a, b)| a != b);
+        assert_eq!(
+            (direct.len(), differ.map(|k| (&direct[k], &ahead[k]))),
+            (ahead.len(), None)
+        );
+        match bad_row {
+            Some(_) => assert!(
+                direct[direct.len() - 1].contains("line 9002"),
+                "{:?}",
+                direct.last()
+            ),
+            None => assert_eq!(direct.len(), 10_000 + 2),
+        }
+    }
+}

@@ -95,7 +95,7 @@ impl<R: Read> CsvFrames<R> {
         gyro_scales: Option<&[f64]>,
     ) -> Result<Self, CsvError> {
         check_scales(columns, gyro_scales)?;
-        let mut reader = BufReader::new(reader);
+        let mut reader = BufReader::with_capacity(1 << 16, reader);
         // The lines up to the first non-blank one: the header, as the block reader reads it
         // when they are plain, else through the csv crate.
         let mut head = Vec::new();

@@ -9,7 +9,9 @@ use raig_core::config::apply_overrides;
 use raig_core::{RateSampling, Seconds, Smoothing};
 
 use super::columns::{ColumnArgs, ensure_output, ensure_parent, parse_seconds};
-use raig_bench::fuse::{FilterChoice, FuseFrames, fault_summary, fuse_observed, output_columns};
+use raig_bench::fuse::{
+    FilterChoice, FuseFrames, Prefetched, fault_summary, fuse_observed, output_columns,
+};
 use raig_bench::registry;
 
 /// How logged values relate to the motion (sets the heading integration rule).
@@ -250,8 +252,11 @@ fn run_stream(
     } else if !is_dash(&args.output) {
         ensure_parent(&args.output)?;
     }
-    let reader: Box<dyn std::io::Read> = if is_dash(input) {
-        Box::new(std::io::stdin().lock())
+    // CsvFrames buffers its input; a file is read ahead on its own thread (`Prefetched`),
+    // stdin frame by frame, so that each estimate follows its frame at once.
+    let prefetch = !is_dash(input);
+    let reader: Box<dyn std::io::Read + Send> = if is_dash(input) {
+        Box::new(std::io::stdin())
     } else {
         Box::new(std::fs::File::open(input).with_context(|| format!("cannot read {origin}"))?)
     };
@@ -273,7 +278,7 @@ fn run_stream(
             })
             .collect();
         let mut source = description.stream_body_axes(
-            std::io::BufReader::with_capacity(1 << 16, reader),
+            reader,
             &origin,
             &axes.0,
             &array_path.display().to_string(),
@@ -312,23 +317,31 @@ fn run_stream(
             |t, e, h| out.write(t, e, h),
         )
     };
-    let reader = std::io::BufReader::with_capacity(1 << 16, reader);
     let streamed = match &args.columns.array {
         Some(array_path) => {
             let description = raig_io::ArrayDescription::load(array_path)?;
             let axis = args.columns.axes.as_ref().map_or(Axis::Z, |a| a.0[0]);
-            let mut source = description.stream_body_axis(
+            let source = description.stream_body_axis(
                 reader,
                 &origin,
                 axis,
                 &array_path.display().to_string(),
             )?;
-            run(&mut source, &mut out)
+            if prefetch {
+                run(&mut Prefetched::new(source, &origin), &mut out)
+            } else {
+                let mut source = source;
+                run(&mut source, &mut out)
+            }
         }
         None => {
-            let mut source =
-                raig_io::CsvFrames::new(reader, &origin, &args.columns.selection(), None)?;
-            run(&mut source, &mut out)
+            let source = raig_io::CsvFrames::new(reader, &origin, &args.columns.selection(), None)?;
+            if prefetch {
+                run(&mut Prefetched::new(source, &origin), &mut out)
+            } else {
+                let mut source = source;
+                run(&mut source, &mut out)
+            }
         }
     }
     .with_context(|| origin.clone())?;
