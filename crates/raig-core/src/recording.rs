@@ -118,7 +118,9 @@ pub fn median_step_s(time_s: &[f64]) -> Option<f64> {
             *count += 1;
             continue;
         }
-        match distinct.iter().position(|(v, _)| v.to_bits() == bits) {
+        // From the newest: a log's steps change with the time stamps' magnitude, so the
+        // values in use are the ones seen last.
+        match distinct.iter().rposition(|(v, _)| v.to_bits() == bits) {
             Some(i) => {
                 distinct[i].1 += 1;
                 last = i;
