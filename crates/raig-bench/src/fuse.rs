@@ -551,115 +551,12 @@ impl<R: std::io::Read> FrameSource for raig_io::array::BodyAxisFrames<R> {
     }
 }
 
-/// Frames per batch of a [`Prefetched`] source.
-const PREFETCH_FRAMES: usize = 4096;
-
-/// Batches a [`Prefetched`] source reads ahead (the rest of the memory it holds).
-const PREFETCH_BATCHES: usize = 2;
-
-/// Frames read ahead by [`Prefetched`], column by column.
-#[derive(Default)]
-struct FrameBatch {
-    lines: Vec<u64>,
-    time_s: Vec<f64>,
-    rates_dps: Vec<f64>,
-    truth_rate_dps: Vec<Option<f64>>,
-    truth_heading_deg: Vec<Option<f64>>,
-    /// How the source ended after these frames, if it did: `Ok` at its end, or its error.
-    end: Option<Result<(), raig_io::CsvError>>,
-}
-
-/// A [`FrameSource`] read on its own thread, a batch of frames ahead of the caller, so that
-/// parsing and filtering overlap: the same frames and the same error at the same place as
-/// the source gives them, in memory bounded by a few batches. For files, where the next frame
-/// is already there; a pipe from a live sensor should be read directly, since a batch waits
-/// for its last frame.
-pub struct Prefetched {
-    batches: std::sync::mpsc::Receiver<FrameBatch>,
-    spent: std::sync::mpsc::Sender<FrameBatch>,
-    current: FrameBatch,
-    next: usize,
-    gyro_names: Vec<String>,
-    origin: String,
-}
-
-impl Prefetched {
-    /// Read `source` (named `origin` in errors) ahead on a new thread.
-    pub fn new<S: FrameSource + Send + 'static>(mut source: S, origin: &str) -> Self {
-        let gyro_names = source.gyro_names();
-        let (send, batches) = std::sync::mpsc::sync_channel(PREFETCH_BATCHES);
-        let (spent, recycled) = std::sync::mpsc::channel::<FrameBatch>();
-        std::thread::spawn(move || {
-            loop {
-                let mut batch = recycled.try_recv().unwrap_or_default();
-                batch.lines.clear();
-                batch.time_s.clear();
-                batch.rates_dps.clear();
-                batch.truth_rate_dps.clear();
-                batch.truth_heading_deg.clear();
-                while batch.end.is_none() && batch.time_s.len() < PREFETCH_FRAMES {
-                    match source.next_frame() {
-                        Ok(Some(frame)) => {
-                            batch.lines.push(frame.line);
-                            batch.time_s.push(frame.time_s);
-                            batch.rates_dps.extend_from_slice(frame.rates_dps);
-                            batch.truth_rate_dps.push(frame.truth_rate_dps);
-                            batch.truth_heading_deg.push(frame.truth_heading_deg);
-                        }
-                        Ok(None) => batch.end = Some(Ok(())),
-                        Err(e) => batch.end = Some(Err(e)),
-                    }
-                }
-                let ended = batch.end.is_some();
-                // A caller that stopped reading ends the thread too.
-                if send.send(batch).is_err() || ended {
-                    return;
-                }
-            }
-        });
-        Self {
-            batches,
-            spent,
-            current: FrameBatch::default(),
-            next: 0,
-            gyro_names,
-            origin: origin.into(),
-        }
-    }
-}
-
-impl FrameSource for Prefetched {
+impl FrameSource for raig_io::Prefetched {
     fn gyro_names(&self) -> Vec<String> {
-        self.gyro_names.clone()
+        raig_io::Prefetched::gyro_names(self).to_vec()
     }
-
     fn next_frame(&mut self) -> Result<Option<raig_io::StreamFrame<'_>>, raig_io::CsvError> {
-        if self.next == self.current.time_s.len() {
-            if let Some(end) = self.current.end.take() {
-                // The end stays the end (an error is given once, then nothing more).
-                self.current.end = Some(Ok(()));
-                return end.map(|()| None);
-            }
-            let batch = self.batches.recv().map_err(|_| raig_io::CsvError::Io {
-                path: self.origin.clone(),
-                source: std::io::Error::other("the reading thread stopped"),
-            })?;
-            let spent = std::mem::replace(&mut self.current, batch);
-            // The reading thread may have ended: then the batch is simply dropped.
-            let _ = self.spent.send(spent);
-            self.next = 0;
-            return self.next_frame();
-        }
-        let k = self.next;
-        self.next += 1;
-        let n = self.gyro_names.len();
-        Ok(Some(raig_io::StreamFrame {
-            line: self.current.lines[k],
-            time_s: self.current.time_s[k],
-            rates_dps: &self.current.rates_dps[k * n..(k + 1) * n],
-            truth_rate_dps: self.current.truth_rate_dps[k],
-            truth_heading_deg: self.current.truth_heading_deg[k],
-        }))
+        raig_io::Prefetched::next_frame(self)
     }
 }
 

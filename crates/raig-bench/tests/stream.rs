@@ -217,7 +217,7 @@ fn drain(source: &mut dyn raig_bench::fuse::FrameSource) -> Vec<String> {
 
 #[test]
 fn a_prefetched_stream_gives_the_frames_and_the_error_of_the_direct_one() {
-    use raig_bench::fuse::{FrameSource, Prefetched};
+    use raig_io::Prefetched;
     let columns = raig_io::ColumnSelection {
         truth_rate: Some("truth_rate_dps".into()),
         ..raig_io::ColumnSelection::default()
@@ -242,7 +242,7 @@ fn a_prefetched_stream_gives_the_frames_and_the_error_of_the_direct_one() {
                 .unwrap()
         };
         let direct = drain(&mut open());
-        let mut prefetched = Prefetched::new(open(), "x.csv");
+        let mut prefetched = Prefetched::new(open());
         let ahead = drain(&mut prefetched);
         // Past its end or its error, a prefetched source gives nothing more.
         assert!(matches!(prefetched.next_frame(), Ok(None)));

@@ -36,7 +36,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::csv_io::{ColumnSelection, CsvError, ReadReport, read_csv_scaled};
-use crate::csv_stream::{CsvFrames, StreamFrame};
+use crate::csv_stream::{CsvFrames, Prefetched, StreamFrame};
 
 /// Why an array file or its recording cannot be used.
 #[derive(Debug, Error)]
@@ -792,10 +792,16 @@ impl ReadPlan {
 /// Body axes of an array, frame by frame from a CSV stream ([`CsvFrames`]): each frame's IMU
 /// readings rotated as [`ArrayDescription::read_body_axes`] rotates them, bit for bit.
 pub struct BodyAxisFrames<R: std::io::Read> {
-    frames: CsvFrames<R>,
+    frames: Frames<R>,
     axes: Vec<AxisStream>,
     /// The last frame's line, time and truth heading.
     current: (u64, f64, Option<f64>),
+}
+
+/// The CSV frames of a [`BodyAxisFrames`]: read on demand, or ahead on their own thread.
+enum Frames<R: std::io::Read> {
+    Direct(Box<CsvFrames<R>>),
+    Ahead(Box<Prefetched>),
 }
 
 /// One axis of a [`BodyAxisFrames`].
@@ -844,7 +850,7 @@ impl ArrayDescription {
             })
             .collect();
         Ok(BodyAxisFrames {
-            frames,
+            frames: Frames::Direct(Box::new(frames)),
             axes,
             current: (0, 0.0, None),
         })
@@ -869,7 +875,11 @@ impl<R: std::io::Read> BodyAxisFrames<R> {
 
     /// Read the next frame into every axis; `false` at the end.
     pub fn advance(&mut self) -> Result<bool, CsvError> {
-        let Some(frame) = self.frames.next_frame()? else {
+        let frame = match &mut self.frames {
+            Frames::Direct(frames) => frames.next_frame()?,
+            Frames::Ahead(frames) => frames.next_frame()?,
+        };
+        let Some(frame) = frame else {
             return Ok(false);
         };
         for axis in &mut self.axes {
@@ -905,8 +915,16 @@ impl<R: std::io::Read> BodyAxisFrames<R> {
         })
     }
 
-    /// The underlying CSV stream (frames read, implausible readings).
-    pub fn csv(&self) -> &CsvFrames<R> {
-        &self.frames
+    /// The same frames, the CSV read a batch ahead on its own thread (see [`Prefetched`]): for
+    /// files, not for a live pipe.
+    pub fn read_ahead(self) -> Self
+    where
+        R: Send + 'static,
+    {
+        let frames = match self.frames {
+            Frames::Direct(frames) => Frames::Ahead(Box::new(Prefetched::new(*frames))),
+            ahead => ahead,
+        };
+        Self { frames, ..self }
     }
 }

@@ -3,6 +3,7 @@
 //! (the same values and the same errors, with their lines), and from the first quoted field or
 //! lone carriage return on through the csv crate, as `read_csv` does; from a file or a pipe. A
 //! row is returned as soon as its line is complete, so a robot can pipe a serial reader in.
+//! `Prefetched` reads a file's frames a batch ahead on a thread of its own.
 
 use std::io::{self, BufRead, BufReader, Read};
 
@@ -254,5 +255,118 @@ impl<R: Read> CsvFrames<R> {
     /// count (as [`crate::ReadReport`]).
     pub fn implausible(&self) -> (&[(u64, String, f64)], usize) {
         (&self.implausible, self.implausible_count)
+    }
+}
+
+/// Frames per batch of a [`Prefetched`] source.
+const PREFETCH_FRAMES: usize = 4096;
+
+/// Batches a [`Prefetched`] source reads ahead (the rest of the memory it holds).
+const PREFETCH_BATCHES: usize = 2;
+
+/// Frames read ahead by [`Prefetched`], column by column.
+#[derive(Default)]
+struct FrameBatch {
+    lines: Vec<u64>,
+    time_s: Vec<f64>,
+    rates_dps: Vec<f64>,
+    truth_rate_dps: Vec<Option<f64>>,
+    truth_heading_deg: Vec<Option<f64>>,
+    /// How the source ended after these frames, if it did: `Ok` at its end, or its error.
+    end: Option<Result<(), CsvError>>,
+}
+
+/// A [`CsvFrames`] read on its own thread, a batch of frames ahead of the caller, so that
+/// parsing and filtering overlap: the same frames and the same error at the same place as
+/// the stream gives them (and after its end or error, nothing more), in memory bounded by a
+/// few batches. For files, where the next frame is already there; a pipe from a live sensor
+/// should be read directly, since a batch waits for its last frame.
+pub struct Prefetched {
+    batches: std::sync::mpsc::Receiver<FrameBatch>,
+    spent: std::sync::mpsc::Sender<FrameBatch>,
+    current: FrameBatch,
+    next: usize,
+    gyro_names: Vec<String>,
+    origin: String,
+}
+
+impl Prefetched {
+    /// Read `source` ahead on a new thread.
+    pub fn new<R: Read + Send + 'static>(mut source: CsvFrames<R>) -> Self {
+        let gyro_names = source.gyro_names();
+        let origin = source.origin.clone();
+        let (send, batches) = std::sync::mpsc::sync_channel(PREFETCH_BATCHES);
+        let (spent, recycled) = std::sync::mpsc::channel::<FrameBatch>();
+        std::thread::spawn(move || {
+            loop {
+                let mut batch = recycled.try_recv().unwrap_or_default();
+                batch.lines.clear();
+                batch.time_s.clear();
+                batch.rates_dps.clear();
+                batch.truth_rate_dps.clear();
+                batch.truth_heading_deg.clear();
+                while batch.end.is_none() && batch.time_s.len() < PREFETCH_FRAMES {
+                    match source.next_frame() {
+                        Ok(Some(frame)) => {
+                            batch.lines.push(frame.line);
+                            batch.time_s.push(frame.time_s);
+                            batch.rates_dps.extend_from_slice(frame.rates_dps);
+                            batch.truth_rate_dps.push(frame.truth_rate_dps);
+                            batch.truth_heading_deg.push(frame.truth_heading_deg);
+                        }
+                        Ok(None) => batch.end = Some(Ok(())),
+                        Err(e) => batch.end = Some(Err(e)),
+                    }
+                }
+                let ended = batch.end.is_some();
+                // A caller that stopped reading ends the thread too.
+                if send.send(batch).is_err() || ended {
+                    return;
+                }
+            }
+        });
+        Self {
+            batches,
+            spent,
+            current: FrameBatch::default(),
+            next: 0,
+            gyro_names,
+            origin,
+        }
+    }
+
+    /// The selected gyro columns' names, in order.
+    pub fn gyro_names(&self) -> &[String] {
+        &self.gyro_names
+    }
+
+    /// The next frame, `None` at the end of the input (see [`CsvFrames::next_frame`]).
+    pub fn next_frame(&mut self) -> Result<Option<StreamFrame<'_>>, CsvError> {
+        if self.next == self.current.time_s.len() {
+            if let Some(end) = self.current.end.take() {
+                // The end stays the end (an error is given once, then nothing more).
+                self.current.end = Some(Ok(()));
+                return end.map(|()| None);
+            }
+            let batch = self.batches.recv().map_err(|_| CsvError::Io {
+                path: self.origin.clone(),
+                source: io::Error::other("the reading thread stopped"),
+            })?;
+            let spent = std::mem::replace(&mut self.current, batch);
+            // The reading thread may have ended: then the batch is simply dropped.
+            let _ = self.spent.send(spent);
+            self.next = 0;
+            return self.next_frame();
+        }
+        let k = self.next;
+        self.next += 1;
+        let n = self.gyro_names.len();
+        Ok(Some(StreamFrame {
+            line: self.current.lines[k],
+            time_s: self.current.time_s[k],
+            rates_dps: &self.current.rates_dps[k * n..(k + 1) * n],
+            truth_rate_dps: self.current.truth_rate_dps[k],
+            truth_heading_deg: self.current.truth_heading_deg[k],
+        }))
     }
 }

@@ -19,7 +19,7 @@ pub use atomic::{AtomicFile, refuse_same_file, write_atomic};
 pub use csv_io::{
     ColumnSelection, CsvError, ReadReport, TimeGap, read_csv, read_csv_from, read_csv_scaled,
 };
-pub use csv_stream::{CsvFrames, StreamFrame};
+pub use csv_stream::{CsvFrames, Prefetched, StreamFrame};
 pub use csv_write::{
     ColumnsWriter, csv_records_bytes, read_table_csv, table_csv_bytes, write_columns_csv,
     write_csv, write_csv_to, write_table_csv,

@@ -9,10 +9,9 @@ use raig_core::config::apply_overrides;
 use raig_core::{RateSampling, Seconds, Smoothing};
 
 use super::columns::{ColumnArgs, ensure_output, ensure_parent, parse_seconds};
-use raig_bench::fuse::{
-    FilterChoice, FuseFrames, Prefetched, fault_summary, fuse_observed, output_columns,
-};
+use raig_bench::fuse::{FilterChoice, FuseFrames, fault_summary, fuse_observed, output_columns};
 use raig_bench::registry;
+use raig_io::Prefetched;
 
 /// How logged values relate to the motion (sets the heading integration rule).
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -252,7 +251,8 @@ fn run_stream(
     } else if !is_dash(&args.output) {
         ensure_parent(&args.output)?;
     }
-    // CsvFrames buffers its input; a file is read ahead on its own thread (`Prefetched`),
+    // CsvFrames buffers its input; a file is read ahead on its own thread (`Prefetched`,
+    // `BodyAxisFrames::read_ahead`),
     // stdin frame by frame, so that each estimate follows its frame at once.
     let prefetch = !is_dash(input);
     let reader: Box<dyn std::io::Read + Send> = if is_dash(input) {
@@ -277,12 +277,17 @@ fn run_stream(
                     .map_or(config, |(_, c)| c.as_ref())
             })
             .collect();
-        let mut source = description.stream_body_axes(
+        let source = description.stream_body_axes(
             reader,
             &origin,
             &axes.0,
             &array_path.display().to_string(),
         )?;
+        let mut source = if prefetch {
+            source.read_ahead()
+        } else {
+            source
+        };
         let streamed = raig_bench::fuse::fuse_stream_axes(
             &configs,
             &mut source,
@@ -327,17 +332,17 @@ fn run_stream(
                 axis,
                 &array_path.display().to_string(),
             )?;
-            if prefetch {
-                run(&mut Prefetched::new(source, &origin), &mut out)
+            let mut source = if prefetch {
+                source.read_ahead()
             } else {
-                let mut source = source;
-                run(&mut source, &mut out)
-            }
+                source
+            };
+            run(&mut source, &mut out)
         }
         None => {
             let source = raig_io::CsvFrames::new(reader, &origin, &args.columns.selection(), None)?;
             if prefetch {
-                run(&mut Prefetched::new(source, &origin), &mut out)
+                run(&mut Prefetched::new(source), &mut out)
             } else {
                 let mut source = source;
                 run(&mut source, &mut out)
