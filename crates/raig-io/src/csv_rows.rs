@@ -28,12 +28,19 @@ pub(crate) trait Fields {
     fn get(&self, i: usize) -> &[u8];
 }
 
-impl Fields for [&[u8]] {
+/// A line's fields as trimmed byte ranges of its text (a caller's reused scratch).
+struct Split<'a> {
+    text: &'a [u8],
+    ranges: &'a [(usize, usize)],
+}
+
+impl Fields for Split<'_> {
     fn len(&self) -> usize {
-        <[&[u8]]>::len(self)
+        self.ranges.len()
     }
     fn get(&self, i: usize) -> &[u8] {
-        self[i]
+        let (from, to) = self.ranges[i];
+        &self.text[from..to]
     }
 }
 
@@ -303,11 +310,12 @@ impl<'a> RowParser<'a> {
             out.truth_heading_deg.reserve(rows);
         }
         let mut rates = vec![0.0; self.plan.gyros.len()];
+        let mut ranges = Vec::with_capacity(self.header.len());
         let mut previous = None;
         let mut start = 0;
         let mut line = first_line;
         while start < block.len() {
-            match self.line(block, start, line, previous, &mut rates, out) {
+            match self.line(block, start, line, previous, &mut rates, &mut ranges, out) {
                 Ok(next) => start = next,
                 Err(e) => {
                     out.error = Some(e);
@@ -323,7 +331,8 @@ impl<'a> RowParser<'a> {
     /// into `out` after a row at `previous_s`; where the next line starts. A blank line adds
     /// no row. The common row in one pass ([`RowParser::scan`]), any other field by field:
     /// split at commas, trimmed of ASCII whitespace (what the csv crate does with these
-    /// options).
+    /// options) into `ranges`, the caller's scratch.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn line(
         &self,
         block: &[u8],
@@ -331,6 +340,7 @@ impl<'a> RowParser<'a> {
         line: u64,
         previous_s: Option<f64>,
         rates: &mut [f64],
+        ranges: &mut Vec<(usize, usize)>,
         out: &mut Rows,
     ) -> Result<usize, CsvError> {
         if let Some(roles) = self.plan.roles.as_deref()
@@ -345,14 +355,22 @@ impl<'a> RowParser<'a> {
         let raw = &block[start..end];
         let text = raw.strip_suffix(b"\r").unwrap_or(raw);
         if !text.is_empty() {
-            let mut fields: Vec<&[u8]> = Vec::with_capacity(self.header.len());
+            // A field's range, trimmed of ASCII whitespace.
+            let trimmed = |from: usize, to: usize| {
+                let field = &text[from..to];
+                let lead = field.len() - field.trim_ascii_start().len();
+                let trail = field.len() - field.trim_ascii_end().len();
+                (from + lead, (to - trail).max(from + lead))
+            };
+            ranges.clear();
             let mut from = 0;
             for comma in memchr::memchr_iter(b',', text) {
-                fields.push(text[from..comma].trim_ascii());
+                ranges.push(trimmed(from, comma));
                 from = comma + 1;
             }
-            fields.push(text[from..].trim_ascii());
-            self.row(&fields[..], line, previous_s, rates, out)?;
+            ranges.push(trimmed(from, text.len()));
+            let fields = Split { text, ranges };
+            self.row(&fields, line, previous_s, rates, out)?;
         }
         Ok(end + 1)
     }

@@ -79,6 +79,8 @@ pub struct CsvFrames<R: Read> {
     truth_scale: f64,
     row: Rows,
     rates: Vec<f64>,
+    /// The line parser's scratch for a line's field ranges.
+    ranges: Vec<(usize, usize)>,
     previous_s: Option<f64>,
     frames: usize,
     implausible: Vec<(u64, String, f64)>,
@@ -151,6 +153,7 @@ impl<R: Read> CsvFrames<R> {
             truth_scale: columns.scale,
             row: Rows::default(),
             rates: vec![0.0; n],
+            ranges: Vec::new(),
             previous_s: None,
             frames: 0,
             implausible: Vec::new(),
@@ -205,7 +208,15 @@ impl<R: Read> CsvFrames<R> {
                         continue;
                     }
                     *line += 1;
-                    parser.line(buf, 0, this_line, self.previous_s, &mut self.rates, out)?;
+                    parser.line(
+                        buf,
+                        0,
+                        this_line,
+                        self.previous_s,
+                        &mut self.rates,
+                        &mut self.ranges,
+                        out,
+                    )?;
                     if !out.time_s.is_empty() {
                         break Some(this_line);
                     }

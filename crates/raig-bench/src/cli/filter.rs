@@ -252,10 +252,25 @@ fn run_stream(
         ensure_parent(&args.output)?;
     }
     // CsvFrames buffers its input; a file is read ahead on its own thread (`Prefetched`,
-    // `BodyAxisFrames::read_ahead`),
-    // stdin frame by frame, so that each estimate follows its frame at once.
+    // `BodyAxisFrames::read_ahead`), stdin frame by frame, so that each estimate follows its
+    // frame at once.
     let prefetch = !is_dash(input);
-    let reader: Box<dyn std::io::Read + Send> = if is_dash(input) {
+    // The body axes `axes` of an array, streamed from the input (read ahead for a file).
+    let body_axes = |reader: StreamInput, array_path: &PathBuf, axes: &[Axis]| {
+        let description = raig_io::ArrayDescription::load(array_path)?;
+        let source = description.stream_body_axes(
+            reader,
+            &origin,
+            axes,
+            &array_path.display().to_string(),
+        )?;
+        anyhow::Ok(if prefetch {
+            source.read_ahead()
+        } else {
+            source
+        })
+    };
+    let reader: StreamInput = if is_dash(input) {
         Box::new(std::io::stdin())
     } else {
         Box::new(std::fs::File::open(input).with_context(|| format!("cannot read {origin}"))?)
@@ -265,7 +280,6 @@ fn run_stream(
     if let (Some(array_path), Some(axes)) = (&args.columns.array, &args.columns.axes)
         && axes.0.len() > 1
     {
-        let description = raig_io::ArrayDescription::load(array_path)?;
         let per_axis = axis_configs(args)?;
         let configs: Vec<&dyn raig_core::FilterConfig> = axes
             .0
@@ -277,17 +291,7 @@ fn run_stream(
                     .map_or(config, |(_, c)| c.as_ref())
             })
             .collect();
-        let source = description.stream_body_axes(
-            reader,
-            &origin,
-            &axes.0,
-            &array_path.display().to_string(),
-        )?;
-        let mut source = if prefetch {
-            source.read_ahead()
-        } else {
-            source
-        };
+        let mut source = body_axes(reader, array_path, &axes.0)?;
         let streamed = raig_bench::fuse::fuse_stream_axes(
             &configs,
             &mut source,
@@ -324,20 +328,8 @@ fn run_stream(
     };
     let streamed = match &args.columns.array {
         Some(array_path) => {
-            let description = raig_io::ArrayDescription::load(array_path)?;
             let axis = args.columns.axes.as_ref().map_or(Axis::Z, |a| a.0[0]);
-            let source = description.stream_body_axis(
-                reader,
-                &origin,
-                axis,
-                &array_path.display().to_string(),
-            )?;
-            let mut source = if prefetch {
-                source.read_ahead()
-            } else {
-                source
-            };
-            run(&mut source, &mut out)
+            run(&mut body_axes(reader, array_path, &[axis])?, &mut out)
         }
         None => {
             let source = raig_io::CsvFrames::new(reader, &origin, &args.columns.selection(), None)?;
@@ -364,6 +356,9 @@ fn run_stream(
     );
     Ok(())
 }
+
+/// What `raig filter --stream` reads: stdin or a file.
+type StreamInput = Box<dyn std::io::Read + Send>;
 
 fn output_name(path: &std::path::Path) -> String {
     if is_dash(path) {
