@@ -502,7 +502,8 @@ impl FaultMonitor {
                 // within their noise (a jump is judged while the platform is slow), and its
                 // input is Huber-limited: one wild reading cannot hold it up for long.
                 if spread <= k * s {
-                    let limited = r.clamp(-instant_limit, instant_limit);
+                    // The clamp of a finite `r` (`f64::clamp` checks its bounds every call).
+                    let limited = r.max(-instant_limit).min(instant_limit);
                     average[i] += lambda * (limited - average[i]);
                 }
                 residual_fault = r.abs() > instant_limit || average[i].abs() > average_limit;
@@ -908,9 +909,11 @@ const NEAR_GUESS: usize = 8;
 /// The median of the values whose [`order_key`]s `keys` holds (NaN for none); reorders `keys`.
 ///
 /// `guess` (the values' mean, which lies within a few ranks of the median of noisy readings)
-/// speeds it up: one pass counts the keys below it, and when the median's ranks lie within
-/// [`NEAR_GUESS`] of that count, a second pass gathers them in a small sorted buffer; else (a
-/// guess far off, or few values) a selection runs. The value is the same either way.
+/// speeds it up: one pass counts the keys below it; when the guess lies between the two middle
+/// values (an even count), a second pass takes the largest key below it and the smallest above;
+/// when the median's ranks lie within [`NEAR_GUESS`] on one side of it, a second pass gathers
+/// them in a small sorted buffer; else (a guess far off, or few values) a selection runs. The
+/// value is the same either way.
 fn select_median(keys: &mut [i64], guess: f64) -> f64 {
     let m = keys.len();
     if m == 0 {
@@ -930,6 +933,18 @@ fn select_median(keys: &mut [i64], guess: f64) -> f64 {
     if m >= 2 * NEAR_GUESS && guess.is_finite() {
         let pivot = order_key(guess.to_bits() as i64);
         let below = keys.iter().filter(|&&k| k < pivot).count();
+        if first < below && below <= last {
+            // The guess lies between the two middle values (m even; the usual case): they are
+            // the largest key below it and the smallest at or above it (selects, not
+            // branches: which side a key lies is a coin flip).
+            let (mut low, mut high) = (i64::MIN, i64::MAX);
+            for &k in keys.iter() {
+                let is_below = k < pivot;
+                low = low.max(if is_below { k } else { i64::MIN });
+                high = high.min(if is_below { i64::MAX } else { k });
+            }
+            return middle(low, high);
+        }
         if first >= below && last < below + NEAR_GUESS {
             // The smallest `need` keys at or above the pivot hold ranks below..below + need.
             let need = last - below + 1;

@@ -259,35 +259,33 @@ impl Experiment {
         }
         let time_s = recording.time_s();
         let frames = CaseFrames::new(recording, &protocol);
-        let results: Result<Vec<Vec<ResultRow>>, ProtocolError> = cases
-            .par_iter()
-            .map(|&(n, run)| {
-                let group = run_case_group(recording, &configs, &protocol, &frames, n, run)?;
-                let rows: Vec<ResultRow> = labels
-                    .iter()
-                    .zip(&group)
-                    .map(|(label, r)| {
-                        let mut row = ResultRow::new(label, r, time_s[r.start_frame]);
-                        if let Some(exact) = &prepared.exact_heading_deg {
-                            let change =
-                                exact[r.start_frame + frames.period - 1] - exact[r.start_frame];
-                            row.diagnostics.insert(
-                                EXACT_ERROR.to_string(),
-                                (r.heading_change_deg - change).abs(),
-                            );
-                        }
-                        row
-                    })
-                    .collect();
-                let records: Vec<Vec<String>> = rows.iter().map(ResultRow::fixed_fields).collect();
-                let mut w = partial.lock().expect("not poisoned");
-                let _ = w.write_all(&raig_io::csv_records_bytes(&records));
-                let _ = w.flush();
-                drop(w);
-                bar.inc(group.len() as u64);
-                Ok(rows)
-            })
-            .collect();
+        let run_one = |(n, run): (usize, usize)| -> Result<Vec<ResultRow>, ProtocolError> {
+            let group = run_case_group(recording, &configs, &protocol, &frames, n, run)?;
+            let rows: Vec<ResultRow> = labels
+                .iter()
+                .zip(&group)
+                .map(|(label, r)| {
+                    let mut row = ResultRow::new(label, r, time_s[r.start_frame]);
+                    if let Some(exact) = &prepared.exact_heading_deg {
+                        let change =
+                            exact[r.start_frame + frames.period - 1] - exact[r.start_frame];
+                        row.diagnostics.insert(
+                            EXACT_ERROR.to_string(),
+                            (r.heading_change_deg - change).abs(),
+                        );
+                    }
+                    row
+                })
+                .collect();
+            let records: Vec<Vec<String>> = rows.iter().map(ResultRow::fixed_fields).collect();
+            let mut w = partial.lock().expect("not poisoned");
+            let _ = w.write_all(&raig_io::csv_records_bytes(&records));
+            let _ = w.flush();
+            drop(w);
+            bar.inc(group.len() as u64);
+            Ok(rows)
+        };
+        let results = largest_first(cases, |&(n, _)| n, |&case| run_one(case));
         bar.finish_and_clear();
         let rows = results.map_err(|e| self.protocol_error(e))?;
         let _ = std::fs::remove_file(&partial_path);
@@ -337,5 +335,92 @@ impl Experiment {
         let manifest = ShardManifest::new(self, shard, rows.len(), prepared.files);
         self.write_file("shard.json", manifest.to_json().as_bytes())?;
         Ok(rows.len())
+    }
+}
+
+/// `work` on every item, in parallel, largest `size` first: the threads take the next item from
+/// one queue, so the run ends on the smallest items instead of one thread finishing a large one
+/// alone (an experiment's cases at n = 72 cost many times those at n = 1). The results come
+/// back in `items`' order, each item's computed as it would be alone (the same for any thread
+/// count). An error stops the queue; of the errors met, the first in `items`' order is
+/// returned.
+fn largest_first<T: Sync, R: Send, E: Send>(
+    items: &[T],
+    size: impl Fn(&T) -> usize + Sync,
+    work: impl Fn(&T) -> Result<R, E> + Sync,
+) -> Result<Vec<R>, E> {
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    let mut order: Vec<usize> = (0..items.len()).collect();
+    order.sort_by_key(|&i| std::cmp::Reverse(size(&items[i])));
+    let next = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let threads = rayon::current_num_threads().clamp(1, items.len().max(1));
+    let done: Vec<Vec<(usize, Result<R, E>)>> = (0..threads)
+        .into_par_iter()
+        .map(|_| {
+            let mut mine = Vec::new();
+            while !failed.load(Ordering::Relaxed) {
+                let Some(&i) = order.get(next.fetch_add(1, Ordering::Relaxed)) else {
+                    break;
+                };
+                let result = work(&items[i]);
+                if result.is_err() {
+                    failed.store(true, Ordering::Relaxed);
+                }
+                mine.push((i, result));
+            }
+            mine
+        })
+        .collect();
+    let mut slots: Vec<Option<Result<R, E>>> = (0..items.len()).map(|_| None).collect();
+    for (i, result) in done.into_iter().flatten() {
+        slots[i] = Some(result);
+    }
+    // In item order: an error, or a gap left by the queue stopping, ends the results (a gap
+    // only follows some error).
+    let mut out = Vec::with_capacity(items.len());
+    let mut first_error = None;
+    for slot in slots {
+        match slot {
+            Some(Ok(r)) if first_error.is_none() => out.push(r),
+            Some(Err(e)) if first_error.is_none() => first_error = Some(e),
+            _ => {}
+        }
+    }
+    match first_error {
+        Some(e) => Err(e),
+        None => Ok(out),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::largest_first;
+
+    #[test]
+    fn largest_first_returns_results_in_item_order_and_the_first_error() {
+        // (index, size) pairs; sizes repeat and are out of order.
+        let items: Vec<(usize, usize)> = (0..50).map(|i| (i, (i * 37) % 11)).collect();
+        for threads in [1, 2, 4] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let out: Result<Vec<usize>, usize> =
+                pool.install(|| largest_first(&items, |&(_, s)| s, |&(i, s)| Ok(i * 100 + s)));
+            let expected: Vec<usize> = items.iter().map(|(i, s)| i * 100 + s).collect();
+            assert_eq!(out.unwrap(), expected, "{threads} threads");
+            // Every item of size 0 fails, with its index; they run last, in item order, so the
+            // error returned is the first of them.
+            let first_zero = items.iter().find(|(_, s)| *s == 0).unwrap().0;
+            let out: Result<Vec<usize>, usize> = pool.install(|| {
+                largest_first(
+                    &items,
+                    |&(_, s)| s,
+                    |&(i, s)| if s == 0 { Err(i) } else { Ok(s) },
+                )
+            });
+            assert_eq!(out, Err(first_zero), "{threads} threads");
+        }
     }
 }
