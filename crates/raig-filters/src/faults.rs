@@ -906,13 +906,43 @@ fn median(scratch: &mut [i64], rates: &[f64], biases: &[f64], keep: impl Fn(usiz
 /// How many order statistics next to a guess [`select_median`] gathers in one pass.
 const NEAR_GUESS: usize = 8;
 
+/// The `N` keys nearest `pivot` on one side, nearest first: with `ABOVE`, the smallest at or
+/// above it (`i64::MAX` where fewer), else the largest below it (`i64::MIN` where fewer). A
+/// compare-exchange chain per key, without branches: for the few ranks [`select_median`] needs
+/// next to its guess, cheaper than a sorted insertion whose branches a random order defeats.
+#[inline(always)]
+fn nearest<const N: usize, const ABOVE: bool>(keys: &[i64], pivot: i64) -> [i64; N] {
+    let empty = if ABOVE { i64::MAX } else { i64::MIN };
+    let mut buf = [empty; N];
+    for &k in keys {
+        let mut x = if (k >= pivot) == ABOVE { k } else { empty };
+        for slot in buf.iter_mut() {
+            let (near, far) = if ABOVE {
+                ((*slot).min(x), (*slot).max(x))
+            } else {
+                ((*slot).max(x), (*slot).min(x))
+            };
+            *slot = near;
+            x = far;
+        }
+    }
+    buf
+}
+
+/// `a` in a [`NEAR_GUESS`]-long buffer, the rest `fill`.
+fn widen<const N: usize>(a: [i64; N], fill: i64) -> [i64; NEAR_GUESS] {
+    let mut out = [fill; NEAR_GUESS];
+    out[..N].copy_from_slice(&a);
+    out
+}
+
 /// The median of the values whose [`order_key`]s `keys` holds (NaN for none); reorders `keys`.
 ///
 /// `guess` (the values' mean, which lies within a few ranks of the median of noisy readings)
 /// speeds it up: one pass counts the keys below it; when the guess lies between the two middle
 /// values (an even count), a second pass takes the largest key below it and the smallest above;
 /// when the median's ranks lie within [`NEAR_GUESS`] on one side of it, a second pass gathers
-/// them in a small sorted buffer; else (a guess far off, or few values) a selection runs. The
+/// them in a small sorted buffer (a branch-free chain, [`nearest`], for up to 4); else (a guess far off, or few values) a selection runs. The
 /// value is the same either way.
 fn select_median(keys: &mut [i64], guess: f64) -> f64 {
     let m = keys.len();
@@ -948,36 +978,54 @@ fn select_median(keys: &mut [i64], guess: f64) -> f64 {
         if first >= below && last < below + NEAR_GUESS {
             // The smallest `need` keys at or above the pivot hold ranks below..below + need.
             let need = last - below + 1;
-            let mut buf = [i64::MAX; NEAR_GUESS];
-            for &k in keys.iter() {
-                // One branch, rarely taken once the buffer holds `need` keys (`&`, not `&&`:
-                // which side of the pivot a key lies is a coin flip).
-                if (k >= pivot) & (k < buf[need - 1]) {
-                    let mut j = need - 1;
-                    while j > 0 && buf[j - 1] > k {
-                        buf[j] = buf[j - 1];
-                        j -= 1;
+            let buf = match need {
+                1 => widen(nearest::<1, true>(keys, pivot), i64::MAX),
+                2 => widen(nearest::<2, true>(keys, pivot), i64::MAX),
+                3 => widen(nearest::<3, true>(keys, pivot), i64::MAX),
+                4 => widen(nearest::<4, true>(keys, pivot), i64::MAX),
+                _ => {
+                    let mut buf = [i64::MAX; NEAR_GUESS];
+                    for &k in keys.iter() {
+                        // One branch, rarely taken once the buffer holds `need` keys (`&`, not
+                        // `&&`: which side of the pivot a key lies is a coin flip).
+                        if (k >= pivot) & (k < buf[need - 1]) {
+                            let mut j = need - 1;
+                            while j > 0 && buf[j - 1] > k {
+                                buf[j] = buf[j - 1];
+                                j -= 1;
+                            }
+                            buf[j] = k;
+                        }
                     }
-                    buf[j] = k;
+                    buf
                 }
-            }
+            };
             return middle(buf[first - below], buf[last - below]);
         }
         if last < below && first + NEAR_GUESS >= below {
             // The largest `need` keys below the pivot, largest first, hold ranks
             // below - 1 down to below - need.
             let need = below - first;
-            let mut buf = [i64::MIN; NEAR_GUESS];
-            for &k in keys.iter() {
-                if (k < pivot) & (k > buf[need - 1]) {
-                    let mut j = need - 1;
-                    while j > 0 && buf[j - 1] < k {
-                        buf[j] = buf[j - 1];
-                        j -= 1;
+            let buf = match need {
+                1 => widen(nearest::<1, false>(keys, pivot), i64::MIN),
+                2 => widen(nearest::<2, false>(keys, pivot), i64::MIN),
+                3 => widen(nearest::<3, false>(keys, pivot), i64::MIN),
+                4 => widen(nearest::<4, false>(keys, pivot), i64::MIN),
+                _ => {
+                    let mut buf = [i64::MIN; NEAR_GUESS];
+                    for &k in keys.iter() {
+                        if (k < pivot) & (k > buf[need - 1]) {
+                            let mut j = need - 1;
+                            while j > 0 && buf[j - 1] < k {
+                                buf[j] = buf[j - 1];
+                                j -= 1;
+                            }
+                            buf[j] = k;
+                        }
                     }
-                    buf[j] = k;
+                    buf
                 }
-            }
+            };
             return middle(buf[below - 1 - first], buf[below - 1 - last]);
         }
     }
