@@ -942,8 +942,9 @@ fn widen<const N: usize>(a: [i64; N], fill: i64) -> [i64; NEAR_GUESS] {
 /// speeds it up: one pass counts the keys below it; when the guess lies between the two middle
 /// values (an even count), a second pass takes the largest key below it and the smallest above;
 /// when the median's ranks lie within [`NEAR_GUESS`] on one side of it, a second pass gathers
-/// them in a small sorted buffer (a branch-free chain, [`nearest`], for up to 4); else (a guess far off, or few values) a selection runs. The
-/// value is the same either way.
+/// them in a small sorted buffer (a branch-free chain, [`nearest`], for up to 4). Fewer than
+/// `2 NEAR_GUESS` values have each key's rank counted; else (a guess far off) a selection
+/// runs. The value is the same either way.
 fn select_median(keys: &mut [i64], guess: f64) -> f64 {
     let m = keys.len();
     if m == 0 {
@@ -1028,6 +1029,21 @@ fn select_median(keys: &mut [i64], guess: f64) -> f64 {
             };
             return middle(buf[below - 1 - first], buf[below - 1 - last]);
         }
+    }
+    if m < 2 * NEAR_GUESS {
+        // Few values (a 10-gyro array): each key's rank counted against all the others (ties
+        // ranked by position, so the ranks are a permutation), without branches: cheaper than
+        // a selection's mispredicted partitions at this size.
+        let (mut low, mut high) = (0i64, 0i64);
+        for (i, &key) in keys.iter().enumerate() {
+            let mut rank = 0usize;
+            for (j, &other) in keys.iter().enumerate() {
+                rank += usize::from((other < key) | ((other == key) & (j < i)));
+            }
+            low = if rank == first { key } else { low };
+            high = if rank == last { key } else { high };
+        }
+        return middle(low, high);
     }
     let (lower_half, upper, _) = keys.select_nth_unstable(last);
     let upper = *upper;
