@@ -942,9 +942,9 @@ fn widen<const N: usize>(a: [i64; N], fill: i64) -> [i64; NEAR_GUESS] {
 /// speeds it up: one pass counts the keys below it; when the guess lies between the two middle
 /// values (an even count), a second pass takes the largest key below it and the smallest above;
 /// when the median's ranks lie within [`NEAR_GUESS`] on one side of it, a second pass gathers
-/// them in a small sorted buffer (a branch-free chain, [`nearest`], for up to 4). Fewer than
-/// `2 NEAR_GUESS` values have each key's rank counted; else (a guess far off) a selection
-/// runs. The value is the same either way.
+/// them in a small sorted buffer (a branch-free chain, [`nearest`], for up to 4). When the guess
+/// is far off (or NaN, or there are fewer than 3 values), fewer than `2 NEAR_GUESS` values have
+/// each key's rank counted, and more run a selection. The value is the same either way.
 fn select_median(keys: &mut [i64], guess: f64) -> f64 {
     let m = keys.len();
     if m == 0 {
@@ -961,7 +961,7 @@ fn select_median(keys: &mut [i64], guess: f64) -> f64 {
     // The ranks wanted: `first..=last` (one rank for odd m, two for even).
     let last = m / 2;
     let first = if m % 2 == 1 { last } else { last - 1 };
-    if m >= 2 * NEAR_GUESS && guess.is_finite() {
+    if m >= 3 && guess.is_finite() {
         let pivot = order_key(guess.to_bits() as i64);
         let below = keys.iter().filter(|&&k| k < pivot).count();
         if first < below && below <= last {
