@@ -728,12 +728,18 @@ impl FaultMonitor {
         let spread = self
             .spread_dps
             .max(self.config.scale_factor_tolerance * rate_dps.abs());
-        for i in 0..self.usable.len() {
+        let k = self.k;
+        for ((((learn, usable), active), sigma), frozen) in self
+            .learn
+            .iter_mut()
+            .zip(&self.usable)
+            .zip(&self.active)
+            .zip(&self.sigma_dps)
+            .zip(&self.frozen_s)
+        {
             // An excluded gyro whose reading repeats exactly may have just frozen (it is
             // flagged stuck only after `stuck_time_s`): a bias learnt from it would be wrong.
-            self.learn[i] = self.usable[i]
-                && (self.active[i]
-                    || (spread <= self.k * self.sigma_dps[i] && self.frozen_s[i] == 0.0));
+            *learn = *usable && (*active || (spread <= k * sigma && *frozen == 0.0));
         }
         &self.learn
     }
