@@ -935,10 +935,34 @@ fn nearest<const N: usize, const ABOVE: bool>(keys: &[i64], pivot: i64) -> [i64;
     buf
 }
 
-/// `a` in a [`NEAR_GUESS`]-long buffer, the rest `fill`.
-fn widen<const N: usize>(a: [i64; N], fill: i64) -> [i64; NEAR_GUESS] {
-    let mut out = [fill; NEAR_GUESS];
-    out[..N].copy_from_slice(&a);
+/// The `need` (1 to [`NEAR_GUESS`]) keys nearest `pivot` on one side, nearest first, as
+/// [`nearest`] gives them, in a [`NEAR_GUESS`]-long buffer: up to 4 by its chain, more by a
+/// sorted insertion (one branch per key, rarely taken once the buffer is full).
+fn near_ranks<const ABOVE: bool>(keys: &[i64], pivot: i64, need: usize) -> [i64; NEAR_GUESS] {
+    let empty = if ABOVE { i64::MAX } else { i64::MIN };
+    let mut out = [empty; NEAR_GUESS];
+    let mut put = |a: &[i64]| out[..a.len()].copy_from_slice(a);
+    match need {
+        1 => put(&nearest::<1, ABOVE>(keys, pivot)),
+        2 => put(&nearest::<2, ABOVE>(keys, pivot)),
+        3 => put(&nearest::<3, ABOVE>(keys, pivot)),
+        4 => put(&nearest::<4, ABOVE>(keys, pivot)),
+        _ => {
+            // `nearer(a, b)`: `a` lies nearer the pivot than `b` on this side.
+            let nearer = |a: i64, b: i64| if ABOVE { a < b } else { a > b };
+            for &k in keys {
+                // `&`, not `&&`: which side of the pivot a key lies is a coin flip.
+                if ((k >= pivot) == ABOVE) & nearer(k, out[need - 1]) {
+                    let mut j = need - 1;
+                    while j > 0 && nearer(k, out[j - 1]) {
+                        out[j] = out[j - 1];
+                        j -= 1;
+                    }
+                    out[j] = k;
+                }
+            }
+        }
+    }
     out
 }
 
@@ -984,55 +1008,13 @@ fn select_median(keys: &mut [i64], guess: f64) -> f64 {
         }
         if first >= below && last < below + NEAR_GUESS {
             // The smallest `need` keys at or above the pivot hold ranks below..below + need.
-            let need = last - below + 1;
-            let buf = match need {
-                1 => widen(nearest::<1, true>(keys, pivot), i64::MAX),
-                2 => widen(nearest::<2, true>(keys, pivot), i64::MAX),
-                3 => widen(nearest::<3, true>(keys, pivot), i64::MAX),
-                4 => widen(nearest::<4, true>(keys, pivot), i64::MAX),
-                _ => {
-                    let mut buf = [i64::MAX; NEAR_GUESS];
-                    for &k in keys.iter() {
-                        // One branch, rarely taken once the buffer holds `need` keys (`&`, not
-                        // `&&`: which side of the pivot a key lies is a coin flip).
-                        if (k >= pivot) & (k < buf[need - 1]) {
-                            let mut j = need - 1;
-                            while j > 0 && buf[j - 1] > k {
-                                buf[j] = buf[j - 1];
-                                j -= 1;
-                            }
-                            buf[j] = k;
-                        }
-                    }
-                    buf
-                }
-            };
+            let buf = near_ranks::<true>(keys, pivot, last - below + 1);
             return middle(buf[first - below], buf[last - below]);
         }
         if last < below && first + NEAR_GUESS >= below {
             // The largest `need` keys below the pivot, largest first, hold ranks
             // below - 1 down to below - need.
-            let need = below - first;
-            let buf = match need {
-                1 => widen(nearest::<1, false>(keys, pivot), i64::MIN),
-                2 => widen(nearest::<2, false>(keys, pivot), i64::MIN),
-                3 => widen(nearest::<3, false>(keys, pivot), i64::MIN),
-                4 => widen(nearest::<4, false>(keys, pivot), i64::MIN),
-                _ => {
-                    let mut buf = [i64::MIN; NEAR_GUESS];
-                    for &k in keys.iter() {
-                        if (k < pivot) & (k > buf[need - 1]) {
-                            let mut j = need - 1;
-                            while j > 0 && buf[j - 1] < k {
-                                buf[j] = buf[j - 1];
-                                j -= 1;
-                            }
-                            buf[j] = k;
-                        }
-                    }
-                    buf
-                }
-            };
+            let buf = near_ranks::<false>(keys, pivot, below - first);
             return middle(buf[below - 1 - first], buf[below - 1 - last]);
         }
     }
