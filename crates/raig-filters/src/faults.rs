@@ -157,6 +157,12 @@ pub struct FaultInterval {
     pub end_s: Option<f64>,
 }
 
+/// A gyro's residual test failed this frame (a bit of `FaultMonitor::events`).
+const RESIDUAL_FAULT: u8 = 1;
+/// A gyro's reading is saturated or repeats the previous frame's (a bit of
+/// `FaultMonitor::events`): the state machine decides.
+const HELD: u8 = 2;
+
 /// At most this many intervals are listed; later ones are counted in the diagnostics.
 pub const MAX_LISTED_INTERVALS: usize = 4096;
 
@@ -180,7 +186,8 @@ pub struct FaultStep {
     pub consensus_dps: f64,
     /// The mean of the bias-corrected readings of the gyros that are neither saturated nor
     /// stuck (all gyros' when none is left), deg/s: the rate to report when no gyro passes the
-    /// residual test (motion beyond the tolerances) or all are saturated.
+    /// residual test (motion beyond the tolerances) or all are saturated. With detection on it
+    /// is computed only for such a frame (`active == 0`), and NaN on any other.
     pub fallback_dps: f64,
 }
 
@@ -203,6 +210,8 @@ pub struct FaultMonitor {
     /// How many gyros the last check found usable.
     usable_count: usize,
     learn: Vec<bool>,
+    /// Per gyro, what the last check's branch-free pass found (`RESIDUAL_FAULT`, `HELD`).
+    events: Vec<u8>,
     scratch: Vec<i64>,
     gain_sums: Vec<(f64, f64)>,
     gains: Vec<f64>,
@@ -244,6 +253,7 @@ impl FaultMonitor {
             usable: Vec::new(),
             usable_count: 0,
             learn: Vec::new(),
+            events: Vec::new(),
             scratch: Vec::new(),
             gain_sums: Vec::new(),
             gains: Vec::new(),
@@ -321,6 +331,8 @@ impl FaultMonitor {
         }
         self.scratch.clear();
         self.scratch.resize(n, 0);
+        self.events.clear();
+        self.events.resize(n, 0);
         self.last_reading.fill(f64::NAN);
         self.gain_sums.clear();
         self.gain_sums.resize(n, (0.0, 0.0));
@@ -409,11 +421,19 @@ impl FaultMonitor {
                 .iter()
                 .zip(biases_dps)
                 .fold(0.0, |a, (z, b)| a + (z - b));
-            return step_of(n, saturated, f64::NAN, (all, n), all, n);
+            return FaultStep {
+                active: n,
+                saturated,
+                consensus_dps: f64::NAN,
+                fallback_dps: all / n.max(1) as f64,
+            };
         }
         // One pass: saturation, frozen readings (bit-identical to the previous frame) and the
-        // consensus's candidates (neither saturated nor stuck), as ordering keys.
-        let (mut candidates, mut candidate_sum) = (0, 0.0);
+        // consensus's candidates (neither saturated nor stuck), as ordering keys. Their sum is
+        // only the median's first guess (the median is exact whatever the guess), so it is
+        // summed in four lanes, without one long chain of dependent additions.
+        let mut candidates = 0;
+        let mut guess_sums = [0.0f64; 4];
         {
             let rates = &rates_dps[..n];
             let biases = &biases_dps[..n];
@@ -439,13 +459,14 @@ impl FaultMonitor {
                 last[i] = z;
                 let stuck = frozen[i] > 0.0 && open[i].is_some_and(|o| o.kind == FaultKind::Stuck);
                 let c = z - biases[i];
-                if !(sat || stuck) && c.is_finite() {
-                    keys[candidates] = order_key(c.to_bits() as i64);
-                    candidate_sum += c;
-                    candidates += 1;
-                }
+                let candidate = !(sat || stuck) && c.is_finite();
+                // Written every time, kept (counted) only for a candidate: no branch.
+                keys[candidates] = order_key(c.to_bits() as i64);
+                candidates += usize::from(candidate);
+                guess_sums[i % 4] += if candidate { c } else { 0.0 };
             }
         }
+        let candidate_sum = (guess_sums[0] + guess_sums[1]) + (guess_sums[2] + guess_sums[3]);
         let stuck_time = self.config.stuck_time_s;
         let consensus = {
             let c = select_median(
@@ -482,6 +503,40 @@ impl FaultMonitor {
         let frozen = &self.frozen_s[..n];
         let average = &mut self.average_dps[..n];
         let at_change = &mut self.consensus_at_change[..n];
+        let events = &mut self.events[..n];
+        // The arithmetic of the tests, without branches (it vectorises): each gyro's jump
+        // average and residual test, and what about it needs the state machine below
+        // (`RESIDUAL_FAULT`; `HELD`: a saturated or repeated reading).
+        for i in 0..n {
+            let c = rates[i] - biases[i];
+            let s = sigma[i] * residual_scale;
+            let instant_limit = k * s + spread;
+            let average_limit = k * s * average_scale + spread + jump_min;
+            let r = c - consensus;
+            let tested = !saturated_now[i] && r.is_finite();
+            // The average follows only frames whose motion leaves the gyros agreeing to within
+            // their noise (a jump is judged while the platform is slow), and its input is
+            // Huber-limited: one wild reading cannot hold it up for long. (The clamp of a
+            // finite `r`; `f64::clamp` checks its bounds every call.)
+            let limited = r.max(-instant_limit).min(instant_limit);
+            let updated = average[i] + lambda * (limited - average[i]);
+            average[i] = if tested && spread <= k * s {
+                updated
+            } else {
+                average[i]
+            };
+            let residual_fault = if tested {
+                r.abs() > instant_limit || average[i].abs() > average_limit
+            } else {
+                !r.is_finite()
+            };
+            let moving = frozen[i] == 0.0;
+            at_change[i] = if moving { consensus } else { at_change[i] };
+            events[i] = (u8::from(residual_fault) * RESIDUAL_FAULT)
+                | (u8::from(!moving || saturated_now[i]) * HELD);
+        }
+        let events = &self.events[..n];
+        let at_change = &self.consensus_at_change[..n];
         let open = &mut self.open[..n];
         let active = &mut self.active[..n];
         let usable = &mut self.usable[..n];
@@ -489,34 +544,21 @@ impl FaultMonitor {
         let (intervals, unlisted) = (&mut self.intervals, &mut self.unlisted);
         // What the step reports, summed in gyro order as the loop goes.
         let (mut active_count, mut usable_count) = (0usize, 0usize);
-        let (mut usable_sum, mut all) = (0.0f64, 0.0f64);
         for i in 0..n {
-            let c = rates[i] - biases[i];
-            let s = sigma[i] * residual_scale;
-            let instant_limit = k * s + spread;
-            let average_limit = k * s * average_scale + spread + jump_min;
-            let r = c - consensus;
-            let mut residual_fault = false;
-            if !saturated_now[i] && r.is_finite() {
-                // The average follows only frames whose motion leaves the gyros agreeing to
-                // within their noise (a jump is judged while the platform is slow), and its
-                // input is Huber-limited: one wild reading cannot hold it up for long.
-                if spread <= k * s {
-                    // The clamp of a finite `r` (`f64::clamp` checks its bounds every call).
-                    let limited = r.max(-instant_limit).min(instant_limit);
-                    average[i] += lambda * (limited - average[i]);
-                }
-                residual_fault = r.abs() > instant_limit || average[i].abs() > average_limit;
-            } else if !r.is_finite() {
-                residual_fault = true;
+            if events[i] == 0 && open[i].is_none() {
+                // A healthy gyro, as nearly all are: used, usable, nothing to open.
+                active[i] = true;
+                usable[i] = true;
+                active_count += 1;
+                usable_count += 1;
+                continue;
             }
+            let s = sigma[i] * residual_scale;
+            let residual_fault = events[i] & RESIDUAL_FAULT != 0;
             // Stuck: the reading repeated exactly while the consensus moved more than a healthy
             // gyro's change could miss it by (the difference of two residuals, standard
             // deviation `sqrt(2) s`, beyond `k` of them): a frozen or clipped reading is out
             // from its second frame.
-            if frozen[i] == 0.0 {
-                at_change[i] = consensus;
-            }
             let stuck = frozen[i] > 0.0
                 && (consensus - at_change[i]).abs() > k * s * std::f64::consts::SQRT_2;
             let stuck =
@@ -572,12 +614,11 @@ impl FaultMonitor {
                 excluded_frames[i] += 1;
             }
             active_count += usize::from(active[i]);
-            all += c;
-            if usable[i] {
-                usable_sum += c;
-                usable_count += 1;
-            }
+            usable_count += usize::from(usable[i]);
         }
+        // The fallback rate only for a frame that needs it (no gyro active): its sums run in
+        // gyro order, one chain of additions each, which would cost every frame.
+        let mut fallback_dps = f64::NAN;
         if active_count == 0 {
             // The residual test rejected every gyro: the motion is beyond the tolerances (or
             // most of the array failed at once); a test against the others means nothing then,
@@ -585,16 +626,15 @@ impl FaultMonitor {
             self.frames_without_active += 1;
             self.active[..n].copy_from_slice(&self.usable[..n]);
             active_count = usable_count;
+            fallback_dps = fallback_rate(rates_dps, biases_dps, &self.usable[..n]);
         }
         self.usable_count = usable_count;
-        let step = step_of(
-            active_count,
+        let step = FaultStep {
+            active: active_count,
             saturated,
-            consensus,
-            (usable_sum, usable_count),
-            all,
-            n,
-        );
+            consensus_dps: consensus,
+            fallback_dps,
+        };
         self.match_gains(rates_dps, biases_dps, consensus, residual_scale);
         step
     }
@@ -862,28 +902,22 @@ fn is_saturated(z: f64, full_scale: Option<f64>) -> bool {
     full_scale.is_some_and(|f| z.abs() >= f || z.is_nan())
 }
 
-/// A check's result: `usable` is the sum of the usable gyros' bias-corrected readings and
-/// their count, `all` the sum over all `n` (the fallback rate is the first mean, or the second
-/// when no gyro is usable).
-fn step_of(
-    active: usize,
-    saturated: usize,
-    consensus_dps: f64,
-    usable: (f64, usize),
-    all: f64,
-    n: usize,
-) -> FaultStep {
-    let (sum, m) = usable;
-    let fallback_dps = if m > 0 {
-        sum / m as f64
+/// The rate to report when no gyro is active: the mean of the bias-corrected readings of the
+/// gyros `usable` marks, or of all gyros when none is (summed in gyro order).
+fn fallback_rate(rates_dps: &[f64], biases_dps: &[f64], usable: &[bool]) -> f64 {
+    let (mut usable_sum, mut usable_count, mut all) = (0.0f64, 0usize, 0.0f64);
+    for ((z, b), on) in rates_dps.iter().zip(biases_dps).zip(usable) {
+        let c = z - b;
+        all += c;
+        if *on {
+            usable_sum += c;
+            usable_count += 1;
+        }
+    }
+    if usable_count > 0 {
+        usable_sum / usable_count as f64
     } else {
-        all / n.max(1) as f64
-    };
-    FaultStep {
-        active,
-        saturated,
-        consensus_dps,
-        fallback_dps,
+        all / rates_dps.len().max(1) as f64
     }
 }
 
