@@ -584,7 +584,9 @@ fn moments(
     weight: impl Fn(f64, f64) -> f64,
 ) -> (f64, f64, f64, usize) {
     // Four independent lanes (so the sums vectorise), combined in a fixed order; the argmax
-    // keeps the first of equal weights, as a single pass would.
+    // keeps the first of equal weights, as a single pass would. Each lane's state index is
+    // carried as a float (exact below 2^53), so the offset `k * step` is the same product as
+    // from the integer, without a conversion per state, and the argmax is a blend.
     const LANES: usize = 4;
     let len = post.len();
     let (a, b) = (&a[..len], &b[..len]);
@@ -592,27 +594,34 @@ fn moments(
     let mut s1 = [0.0; LANES];
     let mut s2 = [0.0; LANES];
     let mut best_w = [f64::NEG_INFINITY; LANES];
-    let mut best = [usize::MAX; LANES];
+    let mut best_k = [f64::INFINITY; LANES];
+    let mut index = [0.0, 1.0, 2.0, 3.0];
     let full = len / LANES * LANES;
-    for (c, ((chunk, ca), cb)) in post[..full]
+    for ((chunk, ca), cb) in post[..full]
         .chunks_exact_mut(LANES)
         .zip(a[..full].chunks_exact(LANES))
         .zip(b[..full].chunks_exact(LANES))
-        .enumerate()
     {
         for l in 0..LANES {
-            let k = c * LANES + l;
             let w = weight(ca[l], cb[l]);
             chunk[l] = w;
-            let d = k as f64 * step;
+            let d = index[l] * step;
             total[l] += w;
             s1[l] += w * d;
             s2[l] += w * d * d;
             let better = w > best_w[l];
             best_w[l] = if better { w } else { best_w[l] };
-            best[l] = if better { k } else { best[l] };
+            best_k[l] = if better { index[l] } else { best_k[l] };
+            index[l] += LANES as f64;
         }
     }
+    let mut best = best_k.map(|k| {
+        if k.is_finite() {
+            k as usize
+        } else {
+            usize::MAX
+        }
+    });
     for k in full..len {
         let w = weight(a[k], b[k]);
         post[k] = w;
