@@ -204,6 +204,9 @@ pub struct FaultMonitor {
     frozen_s: Vec<f64>,
     consensus_at_change: Vec<f64>,
     open: Vec<Option<Open>>,
+    /// How many gyros have an open interval (after the last check or reset): when none has,
+    /// the check skips the per-gyro state machine on a frame without events.
+    open_count: usize,
     active: Vec<bool>,
     saturated: Vec<bool>,
     usable: Vec<bool>,
@@ -248,6 +251,7 @@ impl FaultMonitor {
             frozen_s: Vec::new(),
             consensus_at_change: Vec::new(),
             open: Vec::new(),
+            open_count: 0,
             active: Vec::new(),
             saturated: Vec::new(),
             usable: Vec::new(),
@@ -375,6 +379,7 @@ impl FaultMonitor {
                 }
             }
         }
+        self.open_count = self.open.iter().filter(|o| o.is_some()).count();
     }
 
     fn open_fault(&mut self, gyro: usize, kind: FaultKind) {
@@ -442,6 +447,7 @@ impl FaultMonitor {
             let last = &mut self.last_reading[..n];
             let frozen = &mut self.frozen_s[..n];
             let open = &self.open[..n];
+            let any_open = self.open_count > 0;
             let keys = &mut self.scratch[..n];
             for i in 0..n {
                 let z = rates[i];
@@ -457,7 +463,9 @@ impl FaultMonitor {
                     frozen[i] = 0.0;
                 }
                 last[i] = z;
-                let stuck = frozen[i] > 0.0 && open[i].is_some_and(|o| o.kind == FaultKind::Stuck);
+                let stuck = any_open
+                    && frozen[i] > 0.0
+                    && open[i].is_some_and(|o| o.kind == FaultKind::Stuck);
                 let c = z - biases[i];
                 let candidate = !(sat || stuck) && c.is_finite();
                 // Written every time, kept (counted) only for a candidate: no branch.
@@ -504,6 +512,7 @@ impl FaultMonitor {
         let average = &mut self.average_dps[..n];
         let at_change = &mut self.consensus_at_change[..n];
         let events = &mut self.events[..n];
+        let mut any_event = 0u8;
         // The arithmetic of the tests, without branches (it vectorises): each gyro's jump
         // average and residual test, and what about it needs the state machine below
         // (`RESIDUAL_FAULT`; `HELD`: a saturated or repeated reading).
@@ -534,6 +543,7 @@ impl FaultMonitor {
             at_change[i] = if moving { consensus } else { at_change[i] };
             events[i] = (u8::from(residual_fault) * RESIDUAL_FAULT)
                 | (u8::from(!moving || saturated_now[i]) * HELD);
+            any_event |= events[i];
         }
         let events = &self.events[..n];
         let at_change = &self.consensus_at_change[..n];
@@ -543,79 +553,88 @@ impl FaultMonitor {
         let excluded_frames = &mut self.excluded_frames[..n];
         let (intervals, unlisted) = (&mut self.intervals, &mut self.unlisted);
         // What the step reports, summed in gyro order as the loop goes.
-        let (mut active_count, mut usable_count) = (0usize, 0usize);
-        for i in 0..n {
-            if events[i] == 0 && open[i].is_none() {
-                // A healthy gyro, as nearly all are: used, usable, nothing to open.
-                active[i] = true;
-                usable[i] = true;
-                active_count += 1;
-                usable_count += 1;
-                continue;
-            }
-            let s = sigma[i] * residual_scale;
-            let residual_fault = events[i] & RESIDUAL_FAULT != 0;
-            // Stuck: the reading repeated exactly while the consensus moved more than a healthy
-            // gyro's change could miss it by (the difference of two residuals, standard
-            // deviation `sqrt(2) s`, beyond `k` of them): a frozen or clipped reading is out
-            // from its second frame.
-            let stuck = frozen[i] > 0.0
-                && (consensus - at_change[i]).abs() > k * s * std::f64::consts::SQRT_2;
-            let stuck =
-                stuck || (frozen[i] > 0.0 && open[i].is_some_and(|o| o.kind == FaultKind::Stuck));
-            // A reading unchanged for `stuck_time` carries nothing new: it teaches no bias, and
-            // a gyro out for any fault is not readmitted while its reading stays frozen (at
-            // rest the stuck test cannot tell a frozen reading from a still platform, and a
-            // bias learnt from it is the frozen value's error once the gyro moves again).
-            let frozen_long = frozen[i] >= stuck_time;
-            match open[i] {
-                None => {
-                    if stuck {
-                        open[i] = Some(open_interval(
-                            intervals,
-                            unlisted,
-                            i,
-                            FaultKind::Stuck,
-                            time_s,
-                        ));
-                    } else if residual_fault {
-                        open[i] = Some(open_interval(
-                            intervals,
-                            unlisted,
-                            i,
-                            FaultKind::Residual,
-                            time_s,
-                        ));
-                    }
+        let (mut active_count, mut usable_count, mut open_count) = (0usize, 0usize, 0usize);
+        if any_event == 0 && self.open_count == 0 {
+            // Every gyro healthy, as on nearly every frame: all used, all usable.
+            active.fill(true);
+            usable.fill(true);
+            (active_count, usable_count) = (n, n);
+        } else {
+            for i in 0..n {
+                if events[i] == 0 && open[i].is_none() {
+                    // A healthy gyro, as nearly all are: used, usable, nothing to open.
+                    active[i] = true;
+                    usable[i] = true;
+                    active_count += 1;
+                    usable_count += 1;
+                    continue;
                 }
-                Some(mut o) => {
-                    if stuck || residual_fault || saturated_now[i] || frozen_long {
-                        o.clean_s = 0.0;
-                        open[i] = Some(o);
-                    } else {
-                        o.clean_s += dt_s;
-                        if o.clean_s >= recover_time {
-                            if let Some(interval) = intervals.get_mut(o.interval) {
-                                interval.end_s = Some(time_s);
-                            }
-                            open[i] = None;
-                        } else {
+                let s = sigma[i] * residual_scale;
+                let residual_fault = events[i] & RESIDUAL_FAULT != 0;
+                // Stuck: the reading repeated exactly while the consensus moved more than a healthy
+                // gyro's change could miss it by (the difference of two residuals, standard
+                // deviation `sqrt(2) s`, beyond `k` of them): a frozen or clipped reading is out
+                // from its second frame.
+                let stuck = frozen[i] > 0.0
+                    && (consensus - at_change[i]).abs() > k * s * std::f64::consts::SQRT_2;
+                let stuck = stuck
+                    || (frozen[i] > 0.0 && open[i].is_some_and(|o| o.kind == FaultKind::Stuck));
+                // A reading unchanged for `stuck_time` carries nothing new: it teaches no bias, and
+                // a gyro out for any fault is not readmitted while its reading stays frozen (at
+                // rest the stuck test cannot tell a frozen reading from a still platform, and a
+                // bias learnt from it is the frozen value's error once the gyro moves again).
+                let frozen_long = frozen[i] >= stuck_time;
+                match open[i] {
+                    None => {
+                        if stuck {
+                            open[i] = Some(open_interval(
+                                intervals,
+                                unlisted,
+                                i,
+                                FaultKind::Stuck,
+                                time_s,
+                            ));
+                        } else if residual_fault {
+                            open[i] = Some(open_interval(
+                                intervals,
+                                unlisted,
+                                i,
+                                FaultKind::Residual,
+                                time_s,
+                            ));
+                        }
+                    }
+                    Some(mut o) => {
+                        if stuck || residual_fault || saturated_now[i] || frozen_long {
+                            o.clean_s = 0.0;
                             open[i] = Some(o);
+                        } else {
+                            o.clean_s += dt_s;
+                            if o.clean_s >= recover_time {
+                                if let Some(interval) = intervals.get_mut(o.interval) {
+                                    interval.end_s = Some(time_s);
+                                }
+                                open[i] = None;
+                            } else {
+                                open[i] = Some(o);
+                            }
                         }
                     }
                 }
+                let excluded = open[i].is_some();
+                active[i] = !excluded && !saturated_now[i];
+                usable[i] = !saturated_now[i]
+                    && !frozen_long
+                    && !open[i].is_some_and(|o| o.kind == FaultKind::Stuck);
+                if excluded {
+                    excluded_frames[i] += 1;
+                }
+                active_count += usize::from(active[i]);
+                usable_count += usize::from(usable[i]);
+                open_count += usize::from(excluded);
             }
-            let excluded = open[i].is_some();
-            active[i] = !excluded && !saturated_now[i];
-            usable[i] = !saturated_now[i]
-                && !frozen_long
-                && !open[i].is_some_and(|o| o.kind == FaultKind::Stuck);
-            if excluded {
-                excluded_frames[i] += 1;
-            }
-            active_count += usize::from(active[i]);
-            usable_count += usize::from(usable[i]);
         }
+        self.open_count = open_count;
         // The fallback rate only for a frame that needs it (no gyro active): its sums run in
         // gyro order, one chain of additions each, which would cost every frame.
         let mut fallback_dps = f64::NAN;
