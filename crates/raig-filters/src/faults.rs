@@ -552,7 +552,7 @@ impl FaultMonitor {
         let usable = &mut self.usable[..n];
         let excluded_frames = &mut self.excluded_frames[..n];
         let (intervals, unlisted) = (&mut self.intervals, &mut self.unlisted);
-        // What the step reports, summed in gyro order as the loop goes.
+        // What the step reports: the gyros used, usable, and out after this frame.
         let (mut active_count, mut usable_count, mut open_count) = (0usize, 0usize, 0usize);
         if any_event == 0 && self.open_count == 0 {
             // Every gyro healthy, as on nearly every frame: all used, all usable.
@@ -571,18 +571,18 @@ impl FaultMonitor {
                 }
                 let s = sigma[i] * residual_scale;
                 let residual_fault = events[i] & RESIDUAL_FAULT != 0;
-                // Stuck: the reading repeated exactly while the consensus moved more than a healthy
-                // gyro's change could miss it by (the difference of two residuals, standard
-                // deviation `sqrt(2) s`, beyond `k` of them): a frozen or clipped reading is out
-                // from its second frame.
+                // Stuck: the reading repeated exactly while the consensus moved more than a
+                // healthy gyro's change could miss it by (the difference of two residuals,
+                // standard deviation `sqrt(2) s`, beyond `k` of them): a frozen or clipped
+                // reading is out from its second frame.
                 let stuck = frozen[i] > 0.0
                     && (consensus - at_change[i]).abs() > k * s * std::f64::consts::SQRT_2;
                 let stuck = stuck
                     || (frozen[i] > 0.0 && open[i].is_some_and(|o| o.kind == FaultKind::Stuck));
-                // A reading unchanged for `stuck_time` carries nothing new: it teaches no bias, and
-                // a gyro out for any fault is not readmitted while its reading stays frozen (at
-                // rest the stuck test cannot tell a frozen reading from a still platform, and a
-                // bias learnt from it is the frozen value's error once the gyro moves again).
+                // A reading unchanged for `stuck_time` carries nothing new: it teaches no bias,
+                // and a gyro out for any fault is not readmitted while its reading stays frozen
+                // (at rest the stuck test cannot tell a frozen reading from a still platform,
+                // and a bias learnt from it is the frozen value's error once the gyro moves).
                 let frozen_long = frozen[i] >= stuck_time;
                 match open[i] {
                     None => {
@@ -1124,6 +1124,25 @@ mod tests {
         assert_eq!(m.active(), &[true, false, true]);
         assert_eq!(m.intervals()[0].gyro, 1);
         assert_eq!(m.intervals()[0].kind, FaultKind::Stuck);
+    }
+
+    #[test]
+    fn the_fallback_rate_is_computed_only_for_a_frame_without_an_active_gyro() {
+        let mut m = FaultMonitor::new(FaultConfig::default(), Some(2000.0));
+        m.reset(&init(&[0.1; 3]));
+        let biases = [1.0, -2.0, 0.5];
+        // Gyros in use: no fallback (NaN), the consensus is their median.
+        let step = m.check(&[11.0, 8.0, 10.5], &biases, 0.01);
+        assert_eq!(step.active, 3);
+        assert!(step.fallback_dps.is_nan());
+        assert_eq!(step.consensus_dps, 10.0);
+        // Every gyro saturated: none usable, the fallback is the mean of all the bias-corrected
+        // readings, summed in gyro order.
+        let z = [2001.0, -2000.0, 1999.5];
+        let step = m.check(&z, &biases, 0.01);
+        assert_eq!((step.active, step.saturated), (0, 3));
+        let all = ((z[0] - biases[0]) + (z[1] - biases[1])) + (z[2] - biases[2]);
+        assert_eq!(step.fallback_dps, all / 3.0);
     }
 
     #[test]
