@@ -194,6 +194,23 @@ impl Recording {
         Ok(recording)
     }
 
+    /// Make room for `frames` more frames where the memory allows (the truth columns too,
+    /// where the recording has them), as a reader that knows about how many will come does:
+    /// the columns then grow without reallocating. Only a hint: a room that cannot be had is
+    /// not taken, and the columns grow as frames come.
+    pub fn reserve(&mut self, frames: usize) {
+        let n = self.n_gyros();
+        // Best effort by design: a failed reservation changes nothing.
+        let _ = self.time_s.try_reserve(frames);
+        let _ = self.rates_dps.try_reserve(frames.saturating_mul(n));
+        for column in [&mut self.truth_rate_dps, &mut self.truth_heading_deg]
+            .into_iter()
+            .flatten()
+        {
+            let _ = column.try_reserve(frames);
+        }
+    }
+
     /// Append one frame. Checks every invariant of the type.
     pub fn push_frame(
         &mut self,

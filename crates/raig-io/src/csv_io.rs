@@ -111,8 +111,9 @@ pub fn read_csv(
     columns: &ColumnSelection,
 ) -> Result<(Recording, ReadReport), CsvError> {
     let (file, origin) = open(path)?;
+    let bytes = file.metadata().ok().map(|m| m.len());
     // Unbuffered: the reader asks for blocks of megabytes.
-    read_csv_from(file, &origin, columns)
+    read_csv_with(file, &origin, columns, None, bytes, BLOCK_BYTES, true)
 }
 
 /// The file at `path` and its name for errors.
@@ -303,7 +304,7 @@ pub fn read_csv_from<R: Read + Send>(
     origin: &str,
     columns: &ColumnSelection,
 ) -> Result<(Recording, ReadReport), CsvError> {
-    read_csv_with(reader, origin, columns, None, BLOCK_BYTES, true)
+    read_csv_with(reader, origin, columns, None, None, BLOCK_BYTES, true)
 }
 
 /// [`read_csv`] with each gyro column's own factor into deg/s: `gyro_scales[i]` for the
@@ -315,16 +316,28 @@ pub fn read_csv_scaled(
     gyro_scales: &[f64],
 ) -> Result<(Recording, ReadReport), CsvError> {
     let (file, origin) = open(path)?;
-    read_csv_with(file, &origin, columns, Some(gyro_scales), BLOCK_BYTES, true)
+    let bytes = file.metadata().ok().map(|m| m.len());
+    read_csv_with(
+        file,
+        &origin,
+        columns,
+        Some(gyro_scales),
+        bytes,
+        BLOCK_BYTES,
+        true,
+    )
 }
 
 /// [`read_csv_from`] with blocks of `block_bytes`, and with `fast = false` every row through
-/// the csv crate (the reference the fast block parser is tested against).
+/// the csv crate (the reference the fast block parser is tested against). `input_bytes`, the
+/// input's length when known (a file's), sizes the recording up front from the first block's
+/// bytes per line.
 pub(crate) fn read_csv_with<R: Read + Send>(
     reader: R,
     origin: &str,
     columns: &ColumnSelection,
     gyro_scales: Option<&[f64]>,
+    input_bytes: Option<u64>,
     block_bytes: usize,
     fast: bool,
 ) -> Result<(Recording, ReadReport), CsvError> {
@@ -361,6 +374,15 @@ pub(crate) fn read_csv_with<R: Read + Send>(
         return finish(assembly, origin, &header, &plan);
     };
     let (plan, mut assembly) = start(&header, columns, gyro_scales, origin)?;
+    if let Some(total) = input_bytes {
+        // About as many rows as the first block's lines per byte give the input (a little
+        // more, for rows shorter than the first block's; the columns still grow if needed).
+        let lines = blocks.line.saturating_sub(first.first_line).max(1) as f64;
+        let per_byte = lines / first.bytes.len().max(1) as f64;
+        assembly
+            .recording
+            .reserve((total as f64 * per_byte * 1.05) as usize);
+    }
     let parser = RowParser::new(&plan, &header, origin, columns.scale);
     // A pipeline: while the workers parse one batch of blocks, this thread appends the rows
     // of the previous batch and reads the next one.

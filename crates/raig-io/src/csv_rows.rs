@@ -234,10 +234,17 @@ impl<'a> RowParser<'a> {
                 while p < block.len() && blank(block[p]) {
                     p += 1;
                 }
-                let (value, used) = fast_float2::parse_partial::<f64, _>(&block[p..]).ok()?;
-                if used == 0 || !value.is_finite() {
-                    return None;
-                }
+                // A plain decimal is finite and takes at least one byte.
+                let (value, used) = match plain_decimal(&block[p..]) {
+                    Some(found) => found,
+                    None => {
+                        let (v, used) = fast_float2::parse_partial::<f64, _>(&block[p..]).ok()?;
+                        if used == 0 || !v.is_finite() {
+                            return None;
+                        }
+                        (v, used)
+                    }
+                };
                 p += used;
                 while p < block.len() && blank(block[p]) {
                     p += 1;
@@ -376,14 +383,111 @@ impl<'a> RowParser<'a> {
     }
 }
 
-/// A decimal number as Rust's `str::parse::<f64>` reads it (the definition), by fast-float2
-/// where it accepts the text (several times faster, and the same value: a property test
-/// checks it) and by the standard library where it does not.
+/// A decimal number as Rust's `str::parse::<f64>` reads it (the definition): a plain decimal
+/// by [`plain_decimal`], else by fast-float2 where it accepts the text (several times faster
+/// than the standard library, and the same value: property tests check both) and by the
+/// standard library where it does not.
 fn parse_f64(bytes: &[u8]) -> Option<f64> {
+    if let Some((v, used)) = plain_decimal(bytes)
+        && used == bytes.len()
+    {
+        return Some(v);
+    }
     match fast_float2::parse::<f64, _>(bytes) {
         Ok(v) => Some(v),
         Err(_) => std::str::from_utf8(bytes).ok()?.parse().ok(),
     }
+}
+
+/// Append the decimal digits at `bytes[*p..]` to `m` (`m = 10 m + digit`, wrapping), moving
+/// `p` past them; how many there were. Eight bytes at a time where eight remain (the digit
+/// test and the conversion of up to eight digits in a few word operations), byte by byte
+/// near the end.
+#[inline(always)]
+fn digit_run(bytes: &[u8], p: &mut usize, m: &mut u64) -> usize {
+    const LOW_NIBBLES: u64 = 0x0F0F_0F0F_0F0F_0F0F;
+    let start = *p;
+    while let Some(word) = bytes.get(*p..*p + 8) {
+        let word = u64::from_le_bytes(word.try_into().expect("eight bytes"));
+        // Each byte XOR '0': a digit becomes 0-9; a byte is not a digit when that is above 9
+        // (its low seven bits plus 0x76 reach 0x80, without a carry into the next byte, or its
+        // top bit is set).
+        let t = word ^ 0x3030_3030_3030_3030;
+        let not_digit =
+            (((t & 0x7F7F_7F7F_7F7F_7F7F) + 0x7676_7676_7676_7676) | t) & 0x8080_8080_8080_8080;
+        let count = (not_digit.trailing_zeros() / 8) as usize;
+        if count == 0 {
+            break;
+        }
+        // The `count` digits (the file's first byte is the word's lowest) moved to the top
+        // bytes, so the bytes below act as leading zeros; then pairs, quads and the octet
+        // combined (the classic SWAR conversion).
+        let mut v = (t & LOW_NIBBLES) << (8 * (8 - count as u32));
+        v = (v.wrapping_mul(10 * 256 + 1) >> 8) & 0x00FF_00FF_00FF_00FF;
+        v = (v.wrapping_mul(100 * 65536 + 1) >> 16) & 0x0000_FFFF_0000_FFFF;
+        v = v.wrapping_mul(10000 * (1 << 32) + 1) >> 32;
+        *m = m
+            .wrapping_mul(EXACT_POWERS_OF_TEN_U64[count])
+            .wrapping_add(v);
+        *p += count;
+        if count < 8 {
+            return *p - start;
+        }
+    }
+    while let Some(d) = bytes.get(*p).map(|b| b.wrapping_sub(b'0'))
+        && d < 10
+    {
+        *m = m.wrapping_mul(10).wrapping_add(u64::from(d));
+        *p += 1;
+    }
+    *p - start
+}
+
+/// 10^0 to 10^8 as integers (a digit run's scale).
+const EXACT_POWERS_OF_TEN_U64: [u64; 9] = [
+    1,
+    10,
+    100,
+    1_000,
+    10_000,
+    100_000,
+    1_000_000,
+    10_000_000,
+    100_000_000,
+];
+
+/// The powers of ten a double holds exactly: 10^0 to 10^22.
+const EXACT_POWERS_OF_TEN: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+    1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+];
+
+/// The plain decimal at the start of `bytes` (`[-]digits[.digits]`, what loggers write: at
+/// most 19 digits, whose integer `m` is at most 2^53, not followed by an exponent), with the
+/// bytes it takes; `None` for anything else (the caller asks fast-float2).
+///
+/// With `f` digits after the point the value is `m / 10^f`, and both operands are exact
+/// doubles (`m <= 2^53`, `f <= 19 < 23`), so the one division rounds correctly: the value is
+/// the correctly rounded decimal, which `str::parse` and fast-float2 also give (Clinger's
+/// fast path). A few instructions per digit, against fast-float2's general algorithm.
+#[inline(always)]
+fn plain_decimal(bytes: &[u8]) -> Option<(f64, usize)> {
+    let negative = bytes.first() == Some(&b'-');
+    let mut p = usize::from(negative);
+    // Wrapping arithmetic: more than 19 digits are refused below, whatever `m` became.
+    let mut m = 0u64;
+    let int_digits = digit_run(bytes, &mut p, &mut m);
+    let mut frac_digits = 0;
+    if bytes.get(p) == Some(&b'.') {
+        p += 1;
+        frac_digits = digit_run(bytes, &mut p, &mut m);
+    }
+    let digits = int_digits + frac_digits;
+    if digits == 0 || digits > 19 || m > 1 << 53 || matches!(bytes.get(p), Some(b'e' | b'E')) {
+        return None;
+    }
+    let v = m as f64 / EXACT_POWERS_OF_TEN[frac_digits];
+    Some((if negative { -v } else { v }, p))
 }
 
 /// A block the fast parser reads exactly like the csv crate: no quote, and every `\r` ends a
@@ -623,7 +727,7 @@ mod tests {
             truth_rate: Some("truth_rate_dps".into()),
             ..ColumnSelection::default()
         };
-        match read_csv_with(text, "test.csv", &columns, None, block_bytes, fast) {
+        match read_csv_with(text, "test.csv", &columns, None, None, block_bytes, fast) {
             Ok((r, report)) => format!(
                 "{:?} {:?} {:?} {:?} {:?}",
                 r.time_s(),
@@ -755,6 +859,56 @@ mod tests {
         }
     }
 
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(4000))]
+        /// Where the plain-decimal path reads a number from the start of a text, it takes the
+        /// bytes fast-float2 takes and gives the standard library's value of them, bit for bit.
+        #[test]
+        fn plain_decimals_read_what_fast_float_and_the_standard_parser_read(
+            text in "-?[0-9]{0,22}[.]?[0-9]{0,22}([eE][-+]?[0-9]{0,3})?[,. x\r\n]?|[-+0-9.eE, x]{0,12}",
+        ) {
+            if let Some((v, used)) = plain_decimal(text.as_bytes()) {
+                let (f, f_used) = fast_float2::parse_partial::<f64, _>(text.as_bytes())
+                    .map_err(|e| TestCaseError::fail(format!("{text:?}: fast-float2 refuses: {e:?}")))?;
+                prop_assert_eq!(used, f_used, "{:?}", text);
+                prop_assert_eq!(v.to_bits(), f.to_bits(), "{:?}", text);
+                let r: f64 = text[..used].parse().map_err(|e| TestCaseError::fail(format!("{text:?}: {e}")))?;
+                prop_assert_eq!(v.to_bits(), r.to_bits(), "{:?}", text);
+                prop_assert_eq!(parse_f64(&text.as_bytes()[..used]).map(f64::to_bits), Some(r.to_bits()));
+            }
+        }
+    }
+
+    #[test]
+    fn plain_decimals_at_the_limits_of_the_exact_path() {
+        // 2^53 itself and one more, 19 digits and 20, 16 digits below 2^53 and 19 above, signed zero, a point alone or at the end.
+        for (text, expected) in [
+            ("9007199254740992", Some(16)),
+            ("9007199254740993", None),
+            ("0.000000000000000001", Some(20)),
+            ("0.0000000000000000001", None),
+            ("123456789.0123456", Some(17)),
+            ("1234567890.123456789", None),
+            ("-0.000", Some(6)),
+            ("1.", Some(2)),
+            (".5", Some(2)),
+            ("-.5,", Some(3)),
+            (".", None),
+            ("-", None),
+            ("1e5", None),
+            ("1.5E-3", None),
+            ("+1", None),
+        ] {
+            let got = plain_decimal(text.as_bytes());
+            assert_eq!(got.map(|(_, used)| used), expected, "{text:?}");
+            if let Some((v, used)) = got {
+                let r: f64 = text[..used].parse().unwrap();
+                assert_eq!(v.to_bits(), r.to_bits(), "{text:?}");
+            }
+        }
+        assert!(plain_decimal(b"-0.000").unwrap().0.is_sign_negative());
+    }
+
     #[test]
     fn a_byte_order_mark_blank_lines_and_a_last_line_without_newline_read_alike() {
         for text in [
@@ -767,7 +921,7 @@ mod tests {
         ] {
             assert_eq!(outcome(text, 3, true), outcome(text, 3, false), "{text:?}");
             let columns = ColumnSelection::default();
-            let whole = read_csv_with(text, "test.csv", &columns, None, 3, true)
+            let whole = read_csv_with(text, "test.csv", &columns, None, None, 3, true)
                 .map(|(r, _)| format!("{:?} {:?}", r.time_s(), r.rates_dps()));
             let stream = (|| -> Result<String, CsvError> {
                 let mut frames = crate::CsvFrames::new(text, "test.csv", &columns, None)?;
