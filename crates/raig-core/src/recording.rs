@@ -96,49 +96,62 @@ pub fn check_frame(
 /// Distinct steps [`median_step_s`] counts before it falls back to selecting among all.
 const FEW_STEPS: usize = 64;
 
+/// Slots of [`median_step_s`]'s table of distinct steps: a power of two, twice
+/// [`FEW_STEPS`] (open addressing stays short at half load).
+const STEP_SLOTS: usize = 2 * FEW_STEPS;
+
 /// The median of the steps `time_s[k + 1] - time_s[k]` (of an even count, the upper one),
 /// ordered by `f64::total_cmp`; `None` for fewer than two times. One pass and no copy when the
 /// steps take at most 64 distinct values (as a logger's decimal time stamps do: the rounding
-/// leaves a handful), else a selection among a copy of them; the same value either way (a
-/// property test checks it against the selection).
+/// leaves a few dozen), counted in a small hash table keyed by their bits, else a selection
+/// among a copy of them; the same value either way (a property test checks it against the
+/// selection).
 pub fn median_step_s(time_s: &[f64]) -> Option<f64> {
     if time_s.len() < 2 {
         return None;
     }
     let steps = || time_s.windows(2).map(|w| w[1] - w[0]);
     let rank = (time_s.len() - 1) / 2;
-    let mut distinct: Vec<(f64, usize)> = Vec::with_capacity(FEW_STEPS);
-    let mut last = 0;
+    // Open addressing with linear probing: (bits, count), a count of 0 marking a free slot.
+    let mut table = [(0u64, 0usize); STEP_SLOTS];
+    let mut distinct = 0;
     let mut few = true;
+    let (mut last_bits, mut last_slot) = (None, 0);
     for step in steps() {
         let bits = step.to_bits();
-        if let Some((v, count)) = distinct.get_mut(last)
-            && v.to_bits() == bits
-        {
-            *count += 1;
+        if last_bits == Some(bits) {
+            table[last_slot].1 += 1;
             continue;
         }
-        // From the newest: a log's steps change with the time stamps' magnitude, so the
-        // values in use are the ones seen last.
-        match distinct.iter().rposition(|(v, _)| v.to_bits() == bits) {
-            Some(i) => {
-                distinct[i].1 += 1;
-                last = i;
+        // Fibonacci hashing: the top bits of the product spread nearby doubles.
+        let mut slot = (bits.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 57) as usize % STEP_SLOTS;
+        loop {
+            let (key, count) = table[slot];
+            if count == 0 || key == bits {
+                break;
             }
-            None if distinct.len() < FEW_STEPS => {
-                distinct.push((step, 1));
-                last = distinct.len() - 1;
-            }
-            None => {
+            slot = (slot + 1) % STEP_SLOTS;
+        }
+        if table[slot].1 == 0 {
+            if distinct == FEW_STEPS {
                 few = false;
                 break;
             }
+            distinct += 1;
+            table[slot].0 = bits;
         }
+        table[slot].1 += 1;
+        (last_bits, last_slot) = (Some(bits), slot);
     }
     if few {
-        distinct.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut counted: Vec<(f64, usize)> = table
+            .iter()
+            .filter(|(_, count)| *count > 0)
+            .map(|&(bits, count)| (f64::from_bits(bits), count))
+            .collect();
+        counted.sort_by(|a, b| a.0.total_cmp(&b.0));
         let mut seen = 0;
-        for (value, count) in distinct {
+        for (value, count) in counted {
             seen += count;
             if seen > rank {
                 return Some(value);

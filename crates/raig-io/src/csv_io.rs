@@ -733,15 +733,33 @@ fn find_gaps(
     let Some(nominal_period_s) = nominal_period_s else {
         return Vec::new();
     };
-    time_s
-        .windows(2)
-        .enumerate()
-        .filter(|(_, w)| w[1] - w[0] > GAP_FACTOR * nominal_period_s)
-        .map(|(k, w)| TimeGap {
-            line: line_of(k + 1),
-            from_s: w[0],
-            to_s: w[1],
-            nominal_period_s,
-        })
-        .collect()
+    let limit = GAP_FACTOR * nominal_period_s;
+    let mut gaps = Vec::new();
+    // Chunks of steps tested at once without a branch (it vectorises; a gap is rare), each
+    // chunk with a gap then step by step.
+    const CHUNK: usize = 64;
+    let steps = time_s.len().saturating_sub(1);
+    for from in (0..steps).step_by(CHUNK) {
+        let to = (from + CHUNK).min(steps);
+        let (before, after) = (&time_s[from..to], &time_s[from + 1..to + 1]);
+        let any = before
+            .iter()
+            .zip(after)
+            .fold(false, |any, (a, b)| any | (b - a > limit));
+        if !any {
+            continue;
+        }
+        for k in from..to {
+            let (a, b) = (time_s[k], time_s[k + 1]);
+            if b - a > limit {
+                gaps.push(TimeGap {
+                    line: line_of(k + 1),
+                    from_s: a,
+                    to_s: b,
+                    nominal_period_s,
+                });
+            }
+        }
+    }
+    gaps
 }
