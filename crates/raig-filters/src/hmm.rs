@@ -516,10 +516,18 @@ pub(crate) fn combine(
 /// products of ratios (rounding grows with the square of the run, about 3e-14 here).
 const WEIGHT_ANCHOR: usize = 16;
 
+/// Runs of [`WEIGHT_ANCHOR`] states each direction of [`gaussian_weights`] steps together
+/// (a default window of 128 states has at most nine); a longer window takes them in turns.
+const LOCKSTEP_RUNS: usize = 12;
+
 /// `out[k] = exp(log L(x0 + k h) - peak)` for a quadratic log-likelihood `L`, with `peak` the
-/// largest log-likelihood in the window (returned, offset included). Outward from the best state the ratio
-/// of neighbours is itself geometric, so a run costs two exponentials and two products per
-/// state; the exact value is recomputed every `WEIGHT_ANCHOR` states.
+/// largest log-likelihood in the window (returned, offset included). Outward from the best
+/// state the ratio of neighbours is itself geometric, so a run costs two exponentials and two
+/// products per state; the exact value is recomputed every `WEIGHT_ANCHOR` states.
+///
+/// The runs are independent, so the full ones of each direction advance together, one state
+/// of every run per step (their chains of products overlap instead of waiting on each other);
+/// each value is the same product as in a run-by-run pass (a test checks it bit for bit).
 pub(crate) fn gaussian_weights(out: &mut [f64], x0: f64, h: f64, q: raig_core::Quadratic) -> f64 {
     let len = out.len();
     let a = q.curvature;
@@ -540,36 +548,119 @@ pub(crate) fn gaussian_weights(out: &mut [f64], x0: f64, h: f64, q: raig_core::Q
         return f64::NAN;
     }
     let ratio_step = (-a * h * h).exp();
+    // Upward runs start at `best`, `best + 16`, ...; the last may be short.
     let mut k = best;
     while k < len {
-        let d = x0 + k as f64 * h - q.centre_dps;
-        let mut w = (log_l(d) - peak).exp();
-        let mut ratio = (-a * h * d - 0.5 * a * h * h).exp();
-        let end = (k + WEIGHT_ANCHOR).min(len);
-        out[k] = w;
-        for o in &mut out[k + 1..end] {
-            w *= ratio;
-            ratio *= ratio_step;
-            *o = w;
+        let full = (len - k) / WEIGHT_ANCHOR;
+        let runs = full.min(LOCKSTEP_RUNS);
+        if runs == 0 {
+            // The short last run.
+            weight_run_up(out, k, len, x0, h, q.centre_dps, a, peak, ratio_step);
+            break;
         }
-        k = end;
+        let mut w = [0.0; LOCKSTEP_RUNS];
+        let mut ratio = [0.0; LOCKSTEP_RUNS];
+        for r in 0..runs {
+            let start = k + r * WEIGHT_ANCHOR;
+            let d = x0 + start as f64 * h - q.centre_dps;
+            w[r] = (log_l(d) - peak).exp();
+            ratio[r] = (-a * h * d - 0.5 * a * h * h).exp();
+            out[start] = w[r];
+        }
+        let block = &mut out[k..k + runs * WEIGHT_ANCHOR];
+        for step in 1..WEIGHT_ANCHOR {
+            for r in 0..runs {
+                w[r] *= ratio[r];
+                ratio[r] *= ratio_step;
+                block[r * WEIGHT_ANCHOR + step] = w[r];
+            }
+        }
+        k += runs * WEIGHT_ANCHOR;
     }
+    // Downward runs end at `best - 1`, `best - 17`, ... and go down; the last may be short.
     let mut k = best;
     while k > 0 {
-        let top = k - 1;
-        let d = x0 + top as f64 * h - q.centre_dps;
-        let mut w = (log_l(d) - peak).exp();
-        let mut ratio = (a * h * d - 0.5 * a * h * h).exp();
-        let bottom = top.saturating_sub(WEIGHT_ANCHOR - 1);
-        out[top] = w;
-        for o in out[bottom..top].iter_mut().rev() {
-            w *= ratio;
-            ratio *= ratio_step;
-            *o = w;
+        let full = k / WEIGHT_ANCHOR;
+        let runs = full.min(LOCKSTEP_RUNS);
+        if runs == 0 {
+            weight_run_down(out, k, x0, h, q.centre_dps, a, peak, ratio_step);
+            break;
+        }
+        let mut w = [0.0; LOCKSTEP_RUNS];
+        let mut ratio = [0.0; LOCKSTEP_RUNS];
+        for r in 0..runs {
+            let top = k - 1 - r * WEIGHT_ANCHOR;
+            let d = x0 + top as f64 * h - q.centre_dps;
+            w[r] = (log_l(d) - peak).exp();
+            ratio[r] = (a * h * d - 0.5 * a * h * h).exp();
+            out[top] = w[r];
+        }
+        let bottom = k - runs * WEIGHT_ANCHOR;
+        let block = &mut out[bottom..k];
+        let last = block.len() - 1;
+        for step in 1..WEIGHT_ANCHOR {
+            for r in 0..runs {
+                w[r] *= ratio[r];
+                ratio[r] *= ratio_step;
+                block[last - r * WEIGHT_ANCHOR - step] = w[r];
+            }
         }
         k = bottom;
     }
     q.offset + peak
+}
+
+/// One upward run of [`gaussian_weights`] from state `k` to `end` (at most
+/// [`WEIGHT_ANCHOR`] states).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn weight_run_up(
+    out: &mut [f64],
+    k: usize,
+    end: usize,
+    x0: f64,
+    h: f64,
+    centre: f64,
+    a: f64,
+    peak: f64,
+    ratio_step: f64,
+) {
+    let d = x0 + k as f64 * h - centre;
+    let mut w = (-0.5 * a * d * d - peak).exp();
+    let mut ratio = (-a * h * d - 0.5 * a * h * h).exp();
+    out[k] = w;
+    for o in &mut out[k + 1..end] {
+        w *= ratio;
+        ratio *= ratio_step;
+        *o = w;
+    }
+}
+
+/// One downward run of [`gaussian_weights`] from state `k - 1` down (at most
+/// [`WEIGHT_ANCHOR`] states, not below 0).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn weight_run_down(
+    out: &mut [f64],
+    k: usize,
+    x0: f64,
+    h: f64,
+    centre: f64,
+    a: f64,
+    peak: f64,
+    ratio_step: f64,
+) {
+    let top = k - 1;
+    let d = x0 + top as f64 * h - centre;
+    let mut w = (-0.5 * a * d * d - peak).exp();
+    let mut ratio = (a * h * d - 0.5 * a * h * h).exp();
+    let bottom = top.saturating_sub(WEIGHT_ANCHOR - 1);
+    out[top] = w;
+    for o in out[bottom..top].iter_mut().rev() {
+        w *= ratio;
+        ratio *= ratio_step;
+        *o = w;
+    }
 }
 
 /// Fill `post` with `weight(a[k], b[k])` and return its total, first and second moments of the
@@ -1034,5 +1125,79 @@ impl FilterConfig for HmmFilterConfig {
 
     fn smoothing(&self) -> Option<Smoothing> {
         self.smooth
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// [`gaussian_weights`] as one run after another (the definition the lockstep pass keeps).
+    fn gaussian_weights_run_by_run(
+        out: &mut [f64],
+        x0: f64,
+        h: f64,
+        q: raig_core::Quadratic,
+    ) -> f64 {
+        let len = out.len();
+        let a = q.curvature;
+        if len == 0 {
+            return f64::NEG_INFINITY;
+        }
+        if a == 0.0 {
+            out.fill(1.0);
+            return q.offset;
+        }
+        let log_l = |d: f64| -0.5 * a * d * d;
+        let best = ((q.centre_dps - x0) / h)
+            .round()
+            .clamp(0.0, (len - 1) as f64) as usize;
+        let peak = log_l(x0 + best as f64 * h - q.centre_dps);
+        if !(peak.is_finite() && q.offset.is_finite()) {
+            out.fill(f64::NAN);
+            return f64::NAN;
+        }
+        let ratio_step = (-a * h * h).exp();
+        let mut k = best;
+        while k < len {
+            let end = (k + WEIGHT_ANCHOR).min(len);
+            weight_run_up(out, k, end, x0, h, q.centre_dps, a, peak, ratio_step);
+            k = end;
+        }
+        let mut k = best;
+        while k > 0 {
+            weight_run_down(out, k, x0, h, q.centre_dps, a, peak, ratio_step);
+            k = (k - 1).saturating_sub(WEIGHT_ANCHOR - 1);
+        }
+        q.offset + peak
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2000))]
+        /// The lockstep pass gives every weight and the peak bit for bit as the run-by-run
+        /// pass, for any window length (beyond the lockstep's runs too), centre (inside the
+        /// window, at its edges, far outside) and curvature.
+        #[test]
+        fn lockstep_weights_equal_the_run_by_run_ones(
+            len in 0usize..500,
+            centre_states in -50.0f64..550.0,
+            log_curvature in -8.0f64..4.0,
+            offset in -50.0f64..50.0,
+        ) {
+            let (x0, h) = (-3.0, 1.0 / 64.0);
+            let q = raig_core::Quadratic {
+                curvature: 10f64.powf(log_curvature),
+                centre_dps: x0 + centre_states * h,
+                offset,
+            };
+            let (mut fast, mut reference) = (vec![0.0; len], vec![0.0; len]);
+            let peak = gaussian_weights(&mut fast, x0, h, q);
+            let reference_peak = gaussian_weights_run_by_run(&mut reference, x0, h, q);
+            prop_assert_eq!(peak.to_bits(), reference_peak.to_bits());
+            for (k, (f, r)) in fast.iter().zip(&reference).enumerate() {
+                prop_assert_eq!(f.to_bits(), r.to_bits(), "state {} of {}", k, len);
+            }
+        }
     }
 }

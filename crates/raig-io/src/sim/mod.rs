@@ -225,6 +225,10 @@ fn round_to_count(x: f64) -> f64 {
     }
 }
 
+/// Raw samples of a logged frame drawn and counted together in [`generate_gyro`] (the
+/// paper's 1 kHz into 100 Hz is ten).
+const RAW_GROUP: usize = 16;
+
 fn generate_gyro(gyro: &mut GyroState, shared: &Shared<'_>, out: &mut [f64]) {
     let r = shared.raw_per_log;
     let gain = 1.0 + gyro.params.scale_factor_error;
@@ -243,10 +247,24 @@ fn generate_gyro(gyro: &mut GyroState, shared: &Shared<'_>, out: &mut [f64]) {
         bias += gyro.params.board_sign * board[f];
         let truth = &shared.raw_truth_dps[f * r..(f + 1) * r];
         let mut counts = 0.0;
-        for &rate in truth {
-            let reading = rate * gain + bias + gyro.white_sd_raw_dps * normal(&mut gyro.rng);
-            counts += round_to_count(reading * shared.sensitivity)
-                .clamp(shared.count_min, shared.count_max);
+        // The raw samples in groups: first the group's noise draws (in order, the same
+        // stream), then its counts without a dependency between samples (it vectorises),
+        // then their sum in order.
+        for group in truth.chunks(RAW_GROUP) {
+            let mut noise = [0.0; RAW_GROUP];
+            for n in &mut noise[..group.len()] {
+                *n = normal(&mut gyro.rng);
+            }
+            let mut sample_counts = [0.0; RAW_GROUP];
+            for ((c, &rate), &n) in sample_counts.iter_mut().zip(group).zip(&noise) {
+                let reading = rate * gain + bias + gyro.white_sd_raw_dps * n;
+                *c = round_to_count(reading * shared.sensitivity)
+                    .max(shared.count_min)
+                    .min(shared.count_max);
+            }
+            for c in &sample_counts[..group.len()] {
+                counts += c;
+            }
         }
         *value = counts / (r as f64 * shared.sensitivity);
     }
