@@ -516,18 +516,19 @@ pub(crate) fn combine(
 /// products of ratios (rounding grows with the square of the run, about 3e-14 here).
 const WEIGHT_ANCHOR: usize = 16;
 
-/// Runs of [`WEIGHT_ANCHOR`] states each direction of [`gaussian_weights`] steps together
-/// (a default window of 128 states has at most nine); a longer window takes them in turns.
-const LOCKSTEP_RUNS: usize = 12;
+/// Full runs of [`WEIGHT_ANCHOR`] states that [`gaussian_weights`] advances together (a
+/// default window of 128 states centred on the estimate has four each side).
+const LOCKSTEP_RUNS: usize = 4;
 
 /// `out[k] = exp(log L(x0 + k h) - peak)` for a quadratic log-likelihood `L`, with `peak` the
 /// largest log-likelihood in the window (returned, offset included). Outward from the best
 /// state the ratio of neighbours is itself geometric, so a run costs two exponentials and two
 /// products per state; the exact value is recomputed every `WEIGHT_ANCHOR` states.
 ///
-/// The runs are independent, so the full ones of each direction advance together, one state
-/// of every run per step (their chains of products overlap instead of waiting on each other);
-/// each value is the same product as in a run-by-run pass (a test checks it bit for bit).
+/// The runs are independent, so four full ones of a direction advance together, one state of
+/// each per step (their chains of products overlap instead of waiting on each other, four
+/// wide); each value is the same product as in a run-by-run pass (a test checks it bit for
+/// bit).
 pub(crate) fn gaussian_weights(out: &mut [f64], x0: f64, h: f64, q: raig_core::Quadratic) -> f64 {
     let len = out.len();
     let a = q.curvature;
@@ -548,64 +549,69 @@ pub(crate) fn gaussian_weights(out: &mut [f64], x0: f64, h: f64, q: raig_core::Q
         return f64::NAN;
     }
     let ratio_step = (-a * h * h).exp();
-    // Upward runs start at `best`, `best + 16`, ...; the last may be short.
+    // Upward runs start at `best`, `best + 16`, ...; four full ones at a time, then one by one
+    // (the last may be short).
     let mut k = best;
-    while k < len {
-        let full = (len - k) / WEIGHT_ANCHOR;
-        let runs = full.min(LOCKSTEP_RUNS);
-        if runs == 0 {
-            // The short last run.
-            weight_run_up(out, k, len, x0, h, q.centre_dps, a, peak, ratio_step);
-            break;
-        }
+    while len - k >= LOCKSTEP_RUNS * WEIGHT_ANCHOR {
         let mut w = [0.0; LOCKSTEP_RUNS];
         let mut ratio = [0.0; LOCKSTEP_RUNS];
-        for r in 0..runs {
-            let start = k + r * WEIGHT_ANCHOR;
-            let d = x0 + start as f64 * h - q.centre_dps;
+        for r in 0..LOCKSTEP_RUNS {
+            let d = x0 + (k + r * WEIGHT_ANCHOR) as f64 * h - q.centre_dps;
             w[r] = (log_l(d) - peak).exp();
             ratio[r] = (-a * h * d - 0.5 * a * h * h).exp();
-            out[start] = w[r];
         }
-        let block = &mut out[k..k + runs * WEIGHT_ANCHOR];
+        let block: &mut [f64; LOCKSTEP_RUNS * WEIGHT_ANCHOR] = (&mut out
+            [k..k + LOCKSTEP_RUNS * WEIGHT_ANCHOR])
+            .try_into()
+            .expect("a block of four runs");
+        for r in 0..LOCKSTEP_RUNS {
+            block[r * WEIGHT_ANCHOR] = w[r];
+        }
         for step in 1..WEIGHT_ANCHOR {
-            for r in 0..runs {
+            for r in 0..LOCKSTEP_RUNS {
                 w[r] *= ratio[r];
                 ratio[r] *= ratio_step;
                 block[r * WEIGHT_ANCHOR + step] = w[r];
             }
         }
-        k += runs * WEIGHT_ANCHOR;
+        k += LOCKSTEP_RUNS * WEIGHT_ANCHOR;
     }
-    // Downward runs end at `best - 1`, `best - 17`, ... and go down; the last may be short.
+    while k < len {
+        let end = (k + WEIGHT_ANCHOR).min(len);
+        weight_run_up(out, k, end, x0, h, q.centre_dps, a, peak, ratio_step);
+        k = end;
+    }
+    // Downward runs end at `best - 1`, `best - 17`, ... and go down; four full ones at a
+    // time, then one by one (the last may be short).
     let mut k = best;
-    while k > 0 {
-        let full = k / WEIGHT_ANCHOR;
-        let runs = full.min(LOCKSTEP_RUNS);
-        if runs == 0 {
-            weight_run_down(out, k, x0, h, q.centre_dps, a, peak, ratio_step);
-            break;
-        }
+    while k >= LOCKSTEP_RUNS * WEIGHT_ANCHOR {
         let mut w = [0.0; LOCKSTEP_RUNS];
         let mut ratio = [0.0; LOCKSTEP_RUNS];
-        for r in 0..runs {
-            let top = k - 1 - r * WEIGHT_ANCHOR;
-            let d = x0 + top as f64 * h - q.centre_dps;
+        for r in 0..LOCKSTEP_RUNS {
+            let d = x0 + (k - 1 - r * WEIGHT_ANCHOR) as f64 * h - q.centre_dps;
             w[r] = (log_l(d) - peak).exp();
             ratio[r] = (a * h * d - 0.5 * a * h * h).exp();
-            out[top] = w[r];
         }
-        let bottom = k - runs * WEIGHT_ANCHOR;
-        let block = &mut out[bottom..k];
-        let last = block.len() - 1;
+        let bottom = k - LOCKSTEP_RUNS * WEIGHT_ANCHOR;
+        let block: &mut [f64; LOCKSTEP_RUNS * WEIGHT_ANCHOR] = (&mut out[bottom..k])
+            .try_into()
+            .expect("a block of four runs");
+        const LAST: usize = LOCKSTEP_RUNS * WEIGHT_ANCHOR - 1;
+        for r in 0..LOCKSTEP_RUNS {
+            block[LAST - r * WEIGHT_ANCHOR] = w[r];
+        }
         for step in 1..WEIGHT_ANCHOR {
-            for r in 0..runs {
+            for r in 0..LOCKSTEP_RUNS {
                 w[r] *= ratio[r];
                 ratio[r] *= ratio_step;
-                block[last - r * WEIGHT_ANCHOR - step] = w[r];
+                block[LAST - r * WEIGHT_ANCHOR - step] = w[r];
             }
         }
         k = bottom;
+    }
+    while k > 0 {
+        weight_run_down(out, k, x0, h, q.centre_dps, a, peak, ratio_step);
+        k = (k - 1).saturating_sub(WEIGHT_ANCHOR - 1);
     }
     q.offset + peak
 }
