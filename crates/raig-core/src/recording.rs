@@ -508,29 +508,53 @@ impl Recording {
     /// [`Recording::max_abs_rate_dps`] and [`Recording::clipping_level_dps`] in one pass over
     /// the readings, deg/s.
     pub fn rate_extremes_dps(&self) -> (Option<f64>, Option<f64>) {
-        // The running maximum, how often it was reached, and whether one gyro held it on
-        // consecutive frames (a new maximum restarts the count: the gyro's previous reading
-        // was below it).
+        // Two passes without a branch per reading (they vectorise): the largest finite
+        // |reading|, then how often it occurs and whether one gyro held it on consecutive
+        // frames (the few readings at it are looked at one by one).
         let n = self.n_gyros();
-        let (mut top, mut count, mut plateau, mut finite) = (0.0f64, 0usize, false, false);
-        for (index, r) in self.rates_dps.iter().enumerate() {
-            let a = r.abs();
-            if !a.is_finite() || a < top {
-                finite |= a.is_finite();
-                continue;
-            }
-            finite = true;
-            if a > top {
-                (top, count, plateau) = (a, 1, false);
-            } else {
-                count += 1;
-                plateau |= index >= n && self.rates_dps[index - n].abs() == top;
+        const LANES: usize = 4;
+        let mut top_lanes = [f64::NEG_INFINITY; LANES];
+        let chunks = self.rates_dps.chunks_exact(LANES);
+        let tail = chunks.remainder();
+        for chunk in chunks {
+            for l in 0..LANES {
+                let a = chunk[l].abs();
+                top_lanes[l] = if a > top_lanes[l] && a.is_finite() {
+                    a
+                } else {
+                    top_lanes[l]
+                };
             }
         }
-        (
-            finite.then_some(top),
-            (top > 0.0 && plateau && count >= 3).then_some(top),
-        )
+        for r in tail {
+            let a = r.abs();
+            if a > top_lanes[0] && a.is_finite() {
+                top_lanes[0] = a;
+            }
+        }
+        let top = top_lanes.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if top == f64::NEG_INFINITY {
+            return (None, None);
+        }
+        let mut count = 0usize;
+        let mut plateau = false;
+        if top > 0.0 {
+            for (block, chunk) in self.rates_dps.chunks(64).enumerate() {
+                let at_top = chunk
+                    .iter()
+                    .fold(0usize, |c, r| c + usize::from(r.abs() == top));
+                if at_top == 0 {
+                    continue;
+                }
+                count += at_top;
+                for (k, r) in chunk.iter().enumerate() {
+                    let index = block * 64 + k;
+                    plateau |=
+                        r.abs() == top && index >= n && self.rates_dps[index - n].abs() == top;
+                }
+            }
+        }
+        (Some(top), (plateau && count >= 3).then_some(top))
     }
 
     /// The nominal sample rate, Hz (the inverse of [`Recording::sample_period_s`]).
@@ -797,13 +821,15 @@ mod tests {
     }
 
     proptest::proptest! {
-        /// The one-pass clipping read-off agrees with its definition (the largest absolute
-        /// reading, held by one gyro on two consecutive frames and reached at least three
-        /// times), on readings drawn from a few levels so that ties and plateaus are common.
+        /// The clipping read-off agrees with its definition (the largest absolute reading,
+        /// held by one gyro on two consecutive frames and reached at least three times), and
+        /// the largest absolute reading with its own, on readings drawn from a few levels so
+        /// that ties and plateaus are common (and over several of the scan's 64-reading
+        /// blocks).
         #[test]
         fn clipping_level_follows_its_definition(
             n in 1usize..4,
-            levels in proptest::collection::vec(-3i32..=3, 1..40),
+            levels in proptest::collection::vec(-3i32..=3, 1..400),
         ) {
             let mut rec = Recording::new(names(n), Metadata::default()).unwrap();
             for (k, frame) in levels.chunks_exact(n).enumerate() {
@@ -823,6 +849,7 @@ mod tests {
                 .any(|k| (0..n).any(|g| abs(k, g) == top && abs(k - 1, g) == top));
             let expected = (top > 0.0 && plateau && count >= 3).then_some(top);
             proptest::prop_assert_eq!(rec.clipping_level_dps(), expected);
+            proptest::prop_assert_eq!(rec.max_abs_rate_dps(), (!rec.is_empty()).then_some(top));
         }
     }
 }
