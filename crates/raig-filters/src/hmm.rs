@@ -530,25 +530,30 @@ const LOCKSTEP_RUNS: usize = 4;
 /// wide); each value is the same product as in a run-by-run pass (a test checks it bit for
 /// bit).
 pub(crate) fn gaussian_weights(out: &mut [f64], x0: f64, h: f64, q: raig_core::Quadratic) -> f64 {
-    let len = out.len();
-    let a = q.curvature;
-    if len == 0 {
-        return f64::NEG_INFINITY;
+    match weight_runs(out, x0, h, q) {
+        Ok(runs) => {
+            weights_in_lockstep(out, x0, h, q, &runs);
+            q.offset + runs.peak
+        }
+        Err(value) => value,
     }
-    if a == 0.0 {
-        out.fill(1.0);
-        return q.offset;
-    }
+}
+
+/// The weights of [`gaussian_weights`] from its `runs`, four full runs at a time.
+fn weights_in_lockstep(
+    out: &mut [f64],
+    x0: f64,
+    h: f64,
+    q: raig_core::Quadratic,
+    runs: &WeightRuns,
+) {
+    let &WeightRuns {
+        best,
+        peak,
+        ratio_step,
+    } = runs;
+    let (len, a) = (out.len(), q.curvature);
     let log_l = |d: f64| -0.5 * a * d * d;
-    let best = ((q.centre_dps - x0) / h)
-        .round()
-        .clamp(0.0, (len - 1) as f64) as usize;
-    let peak = log_l(x0 + best as f64 * h - q.centre_dps);
-    if !(peak.is_finite() && q.offset.is_finite()) {
-        out.fill(f64::NAN);
-        return f64::NAN;
-    }
-    let ratio_step = (-a * h * h).exp();
     // Upward runs start at `best`, `best + 16`, ...; four full ones at a time, then one by one
     // (the last may be short).
     let mut k = best;
@@ -613,7 +618,47 @@ pub(crate) fn gaussian_weights(out: &mut [f64], x0: f64, h: f64, q: raig_core::Q
         weight_run_down(out, k, x0, h, q.centre_dps, a, peak, ratio_step);
         k = (k - 1).saturating_sub(WEIGHT_ANCHOR - 1);
     }
-    q.offset + peak
+}
+
+/// Where [`gaussian_weights`]' runs start: the best state, its log-likelihood and the ratio
+/// of neighbouring ratios.
+struct WeightRuns {
+    best: usize,
+    peak: f64,
+    ratio_step: f64,
+}
+
+/// The runs of [`gaussian_weights`] for `out`, or its value where no run is needed (every
+/// weight then written: an empty window, a flat quadratic, a peak that is not finite).
+fn weight_runs(
+    out: &mut [f64],
+    x0: f64,
+    h: f64,
+    q: raig_core::Quadratic,
+) -> Result<WeightRuns, f64> {
+    let len = out.len();
+    let a = q.curvature;
+    if len == 0 {
+        return Err(f64::NEG_INFINITY);
+    }
+    if a == 0.0 {
+        out.fill(1.0);
+        return Err(q.offset);
+    }
+    let best = ((q.centre_dps - x0) / h)
+        .round()
+        .clamp(0.0, (len - 1) as f64) as usize;
+    let d = x0 + best as f64 * h - q.centre_dps;
+    let peak = -0.5 * a * d * d;
+    if !(peak.is_finite() && q.offset.is_finite()) {
+        out.fill(f64::NAN);
+        return Err(f64::NAN);
+    }
+    Ok(WeightRuns {
+        best,
+        peak,
+        ratio_step: (-a * h * h).exp(),
+    })
 }
 
 /// One upward run of [`gaussian_weights`] from state `k` to `end` (at most
@@ -1146,25 +1191,15 @@ mod tests {
         h: f64,
         q: raig_core::Quadratic,
     ) -> f64 {
-        let len = out.len();
-        let a = q.curvature;
-        if len == 0 {
-            return f64::NEG_INFINITY;
-        }
-        if a == 0.0 {
-            out.fill(1.0);
-            return q.offset;
-        }
-        let log_l = |d: f64| -0.5 * a * d * d;
-        let best = ((q.centre_dps - x0) / h)
-            .round()
-            .clamp(0.0, (len - 1) as f64) as usize;
-        let peak = log_l(x0 + best as f64 * h - q.centre_dps);
-        if !(peak.is_finite() && q.offset.is_finite()) {
-            out.fill(f64::NAN);
-            return f64::NAN;
-        }
-        let ratio_step = (-a * h * h).exp();
+        let Ok(WeightRuns {
+            best,
+            peak,
+            ratio_step,
+        }) = weight_runs(out, x0, h, q)
+        else {
+            return gaussian_weights(out, x0, h, q);
+        };
+        let (len, a) = (out.len(), q.curvature);
         let mut k = best;
         while k < len {
             let end = (k + WEIGHT_ANCHOR).min(len);
