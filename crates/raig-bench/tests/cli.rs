@@ -461,6 +461,53 @@ fn on_exp1_static_holds_the_bias_estimating_filters_drift_least() {
     }
 }
 
+/// The full-scale line on stderr states the saturation margin the filter uses (not a fixed
+/// 1%), and says when fault handling is off and saturated readings are used as they are.
+#[test]
+fn the_full_scale_message_states_the_margin_in_use() {
+    let dir = temp_dir("full-scale-message");
+    let input = mimu(1);
+    let out = dir.join("fused.csv");
+    for (setting, expected) in [
+        (None, "readings within 1% of it are treated as saturated"),
+        (
+            Some("faults.saturation_margin=0.002"),
+            "readings within 0.2% of it are treated as saturated",
+        ),
+        (
+            Some("faults.enabled=false"),
+            "fault handling is off, saturated readings are used as they are",
+        ),
+    ] {
+        let mut args = vec![
+            "filter",
+            input.to_str().unwrap(),
+            "--gyros",
+            "imu*_gz",
+            "--scale",
+            "0.06097561",
+            "--filter",
+            "mean",
+            "--calibration",
+            "20s",
+            "--full-scale",
+            "2000",
+            "-o",
+            out.to_str().unwrap(),
+        ];
+        if let Some(s) = setting {
+            args.extend(["--set", s]);
+        }
+        let (ok, _, stderr) = raig(&args);
+        assert!(ok, "{stderr}");
+        let line = stderr
+            .lines()
+            .find(|l| l.starts_with("full scale 2000 deg/s (--full-scale)"))
+            .unwrap_or_else(|| panic!("no full-scale line: {stderr}"));
+        assert!(line.ends_with(expected), "{setting:?}: {line}");
+    }
+}
+
 /// `raig noise`, `raig scaling` and the reproduction's Fig. 5 read the same ARW (OADEV at 1 s)
 /// and bias stability (OADEV minimum) off the same recording: one definition of each.
 #[test]

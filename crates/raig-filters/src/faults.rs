@@ -851,6 +851,15 @@ impl FaultMonitor {
             "faults.frames_all_rejected".into(),
             self.frames_without_active as f64,
         );
+        if let Some(f) = self.full_scale_dps {
+            d.insert("faults.full_scale_dps".into(), f);
+        }
+        if self.config.enabled && self.full_scale_dps.is_some() {
+            d.insert(
+                "faults.saturation_margin".into(),
+                self.config.saturation_margin,
+            );
+        }
         if self.config.enabled && self.config.gain_matching && !self.gains.is_empty() {
             let (lo, hi) = (0..self.gains.len())
                 .map(|i| self.gain(i))

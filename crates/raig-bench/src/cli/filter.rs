@@ -183,14 +183,12 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         eprintln!("warning: {}: {warning}", args.columns.input.display());
     }
     if let Some(f) = fused.full_scale_dps {
-        eprintln!(
-            "full scale {f} deg/s ({}): readings within 1% of it are treated as saturated",
-            if args.full_scale.is_some() {
-                "--full-scale"
-            } else {
-                "detected: the readings are held at their extreme"
-            }
-        );
+        let how = if args.full_scale.is_some() {
+            "--full-scale"
+        } else {
+            "detected: the readings are held at their extreme"
+        };
+        eprintln!("{}", full_scale_line("", f, how, &fused.output.diagnostics));
     }
     for line in fault_summary(&fused.output.diagnostics, recording.gyro_names()) {
         eprintln!("faults: {line}");
@@ -368,6 +366,26 @@ fn output_name(path: &std::path::Path) -> String {
     }
 }
 
+/// The stderr line on the full scale `f` (found `how`), with the saturation margin the filter
+/// used (its `faults.saturation_margin` diagnostic; absent when fault handling is off: the
+/// readings are then used as they are, saturated ones only counted).
+fn full_scale_line(
+    axis: &str,
+    f: f64,
+    how: &str,
+    diagnostics: &raig_core::FilterDiagnostics,
+) -> String {
+    match diagnostics.get("faults.saturation_margin") {
+        Some(m) => format!(
+            "{axis}full scale {f} deg/s ({how}): readings within {}% of it are treated as saturated",
+            100.0 * m
+        ),
+        None => format!(
+            "{axis}full scale {f} deg/s ({how}): fault handling is off, saturated readings are used as they are"
+        ),
+    }
+}
+
 /// What a streamed run (one axis's, named by `axis`) says on stderr: calibration warnings,
 /// gaps, the full scale, faults.
 fn report_streamed(origin: &str, axis: &str, streamed: &raig_bench::fuse::Streamed) {
@@ -387,7 +405,8 @@ fn report_streamed(origin: &str, axis: &str, streamed: &raig_bench::fuse::Stream
     }
     match streamed.full_scale_dps {
         Some(f) => eprintln!(
-            "{axis}full scale {f} deg/s (--full-scale): readings within 1% of it are treated as saturated"
+            "{}",
+            full_scale_line(axis, f, "--full-scale", &streamed.diagnostics)
         ),
         None => eprintln!(
             "note: {axis}--stream does not search the data for clipping; give --full-scale DPS if the gyros saturate"
