@@ -144,6 +144,7 @@ impl<'a> RowParser<'a> {
 
     /// The time order check of a row at `time_s` after one at `previous_s` (`None`: the
     /// block's first row, whose time is kept for the check when blocks are joined).
+    #[inline(always)]
     fn order(
         &self,
         time_s: f64,
@@ -169,7 +170,7 @@ impl<'a> RowParser<'a> {
     }
 
     /// Append a parsed row (rates scaled) to `out`, noting implausible readings.
-    #[inline]
+    #[inline(always)]
     fn push(
         &self,
         line: u64,
@@ -197,7 +198,12 @@ impl<'a> RowParser<'a> {
             out.lines.push((row, line));
         }
         out.time_s.push(time_s);
-        out.rates_dps.extend_from_slice(rates);
+        if let [rate] = rates {
+            // One gyro (the common two-column file): no copy call for one value.
+            out.rates_dps.push(*rate);
+        } else {
+            out.rates_dps.extend_from_slice(rates);
+        }
         if let Some(v) = truth_rate {
             out.truth_rate_dps.push(v);
         }
@@ -487,7 +493,10 @@ fn plain_decimal(bytes: &[u8]) -> Option<(f64, usize)> {
         return None;
     }
     let v = m as f64 / EXACT_POWERS_OF_TEN[frac_digits];
-    Some((if negative { -v } else { v }, p))
+    // The sign set without a branch (signs of logged rates are as random as the noise: a
+    // branch on them mispredicts about every other reading).
+    let v = f64::from_bits(v.to_bits() | (u64::from(negative) << 63));
+    Some((v, p))
 }
 
 /// A block the fast parser reads exactly like the csv crate: no quote, and every `\r` ends a
