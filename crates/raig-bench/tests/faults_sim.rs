@@ -2,7 +2,7 @@
 //! bias jumps included) plus, in each run, one gyro that sticks for 40 s and one that saturates
 //! at half the run's peak rate. With fault handling on, each filter's mean final heading error
 //! over the runs may rise by less than 20% over the same runs without the injected faults;
-//! with it off, the test prints how much worse it gets.
+//! with it off, the test prints how much worse it gets (and checks that it is worse).
 
 use raig_core::config::{BuildContext, FilterConfig};
 use raig_core::{Metadata, RateSampling, Recording, Seconds};
@@ -20,18 +20,6 @@ const CALIBRATION_S: f64 = 30.0;
 const DURATION_S: f64 = 150.0;
 /// The largest allowed rise of the mean error with fault handling on.
 const TOLERANCE: f64 = 0.20;
-
-/// Cases that do not meet [`TOLERANCE`] yet (measured: hmm +38.8% at n = 10). Most of it is
-/// the simulated gyros' scale-factor spread (0.8%): the clipped gyro is out on the fast legs
-/// only, so the array's gain differs between legs and back-and-forth turns stop cancelling.
-/// The other filters rescale the remaining gyros to the array's gain while one is out
-/// (`FaultConfig::gain_matching`); the RAIG filter cannot (its implicit bias model absorbs
-/// each gyro's gain disagreement at every frame and rescaled readings feed back into it).
-/// With the scale-factor spread set to 0 the same runs give hmm 0.089 -> 0.109 deg, and
-/// 0.102 with the two faulty gyros removed altogether. Held to a weaker, stated claim: handling
-/// still cuts the error without it by more than 10x. A case that starts to meet the tolerance
-/// fails the test until it is taken off this list.
-const SHORTFALLS: &[(usize, &str)] = &[(10, "hmm")];
 
 fn filters(n: usize, faults: bool) -> Vec<(&'static str, Box<dyn FilterConfig>)> {
     let f = FaultConfig {
@@ -171,21 +159,13 @@ fn fault_handling_keeps_every_filter_within_20_percent_of_its_fault_free_error()
                 off[k],
                 off[k] / free[k]
             );
-            let known = SHORTFALLS.contains(&(n, *label));
-            if known {
-                if rise < TOLERANCE {
-                    failures.push(format!(
-                        "n = {n} {label} now meets the tolerance (+{:.1}%): take it off SHORTFALLS",
-                        100.0 * rise
-                    ));
-                }
-                if off[k] < 10.0 * on[k] {
-                    failures.push(format!(
-                        "n = {n} {label}: handling on is not 10x better than off"
-                    ));
-                }
-            } else if rise >= TOLERANCE {
+            if rise >= TOLERANCE {
                 failures.push(format!("n = {n} {label}: +{:.1}%", 100.0 * rise));
+            }
+            if off[k] <= on[k] {
+                failures.push(format!(
+                    "n = {n} {label}: handling off is not worse than on"
+                ));
             }
         }
     }

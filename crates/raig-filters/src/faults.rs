@@ -64,11 +64,13 @@ pub struct FaultConfig {
     /// Whether frames with excluded gyros rescale the others to the array's mean gain (each
     /// gyro's gain relative to the consensus is estimated from the frames it was used in):
     /// without it a gyro excluded only on some legs of a motion changes the array's scale
-    /// factor on those legs, and back-and-forth turns no longer cancel. Used by the mean, OLC,
-    /// zero-rate-gated and Kalman filters; the RAIG filter reads the raw readings: its bias
-    /// model learns every gyro's disagreement with the estimate (scale factor included) at
-    /// every frame, and gain-matched readings fed back into it made faulted runs about 3x
-    /// worse (`tests/faults_sim.rs` at n = 10).
+    /// factor on those legs, and back-and-forth turns no longer cancel. The mean, OLC,
+    /// zero-rate-gated and Kalman filters rescale the frames that leave a gyro out
+    /// ([`FaultMonitor::readings`]). The RAIG filter, whose implicit biases follow its own
+    /// estimate, reads every frame rescaled and learns its biases from those readings
+    /// ([`FaultMonitor::whole_array_readings`]): its biases then hold offsets, not gain
+    /// disagreements (rescaling only the frames with a gyro out, with biases learnt from the
+    /// raw readings, made faulted runs about 3x worse: `tests/faults_sim.rs` at n = 10).
     pub gain_matching: bool,
 }
 
@@ -221,6 +223,10 @@ pub struct FaultMonitor {
     gain_scale: f64,
     readings: Vec<f64>,
     gain_matched: bool,
+    /// Per gyro, the array's mean gain over its own (the whole-array matching's factors), and
+    /// whether the gain sums moved since they were computed.
+    match_factors: Vec<f64>,
+    factors_stale: bool,
     previous_consensus_dps: f64,
     rate_envelope_dps: f64,
     acceleration_envelope_dps2: f64,
@@ -264,6 +270,8 @@ impl FaultMonitor {
             gain_scale: 1.0,
             readings: Vec::new(),
             gain_matched: false,
+            match_factors: Vec::new(),
+            factors_stale: false,
             previous_consensus_dps: f64::NAN,
             rate_envelope_dps: 0.0,
             acceleration_envelope_dps2: 0.0,
@@ -344,6 +352,9 @@ impl FaultMonitor {
         self.gains.resize(n, 1.0);
         self.gain_scale = 1.0;
         self.gain_matched = false;
+        self.match_factors.clear();
+        self.match_factors.resize(n, 1.0);
+        self.factors_stale = false;
         self.open.clear();
         self.open.resize(n, None);
         for v in [
@@ -696,6 +707,7 @@ impl FaultMonitor {
                     let (cm, mm) = (sums.0 + c * consensus, sums.1 + consensus * consensus);
                     if cm.is_finite() && mm.is_finite() {
                         *sums = (cm, mm);
+                        self.factors_stale = true;
                     }
                 }
             } else {
@@ -725,6 +737,60 @@ impl FaultMonitor {
             };
         }
         self.gain_matched = true;
+    }
+
+    /// Every gyro's reading of the last check rescaled to the array's mean gain,
+    /// `z_i * mean(g) / g_i` with each gain `g_i` from the regression on the consensus
+    /// ([`FaultMonitor::gain`]), into `out` (the caller's scratch); the readings as they are
+    /// while no gain is known (before the array has moved) and when detection or gain matching
+    /// is off. For a filter whose biases follow its own estimate (the RAIG filter's implicit
+    /// bias model): fed these on every frame, its biases hold each gyro's offset only, not its
+    /// scale-factor disagreement with the estimate, so a gyro that leaves or rejoins the
+    /// estimate does not change the array's gain. (The other filters, whose biases are fixed
+    /// or learnt at rest, rescale only the frames that leave a gyro out:
+    /// [`FaultMonitor::readings`].) A gain that is not positive, or a rescaled reading that
+    /// would overflow, leaves the reading as it is.
+    pub fn whole_array_readings(&mut self, rates_dps: &[f64], out: &mut Vec<f64>) {
+        out.clear();
+        let n = rates_dps.len();
+        let tolerance = self.config.scale_factor_tolerance;
+        if !self.config.enabled || !self.config.gain_matching || tolerance <= 0.0 {
+            out.extend_from_slice(rates_dps);
+            return;
+        }
+        if self.factors_stale && self.match_factors.len() >= n {
+            // Recomputed only after a frame that taught a gain (a still platform teaches
+            // none).
+            // A gain beyond a factor of two from 1 is a fault, not a scale factor (the residual
+            // tests exclude such a gyro): it neither enters the mean nor is divided by.
+            let plausible = |g: f64| (MATCHED_GAIN_MIN..=MATCHED_GAIN_MAX).contains(&g);
+            let (mut all, mut counted) = (0.0, 0usize);
+            for i in 0..n {
+                self.gains[i] = self.gain(i);
+                if plausible(self.gains[i]) {
+                    all += self.gains[i];
+                    counted += 1;
+                }
+            }
+            let mean_gain = if counted > 0 {
+                all / counted as f64
+            } else {
+                1.0
+            };
+            for (f, g) in self.match_factors[..n].iter_mut().zip(&self.gains[..n]) {
+                *f = if plausible(*g) { mean_gain / g } else { 1.0 };
+            }
+            self.factors_stale = false;
+        }
+        out.extend(
+            rates_dps
+                .iter()
+                .zip(&self.match_factors[..n])
+                .map(|(z, f)| {
+                    let matched = z * f;
+                    if matched.is_finite() { matched } else { *z }
+                }),
+        );
     }
 
     /// The readings the last check's estimate should use: when it left a gyro out and gain
@@ -922,6 +988,11 @@ fn open_interval(
         clean_s: 0.0,
     }
 }
+
+/// The gains the whole-array matching divides by: within a factor of two of 1 (a MEMS gyro's
+/// scale factor is within a few percent; beyond that the reading is a fault).
+const MATCHED_GAIN_MIN: f64 = 0.5;
+const MATCHED_GAIN_MAX: f64 = 2.0;
 
 /// Whether a reading is at the full scale (`None`: no saturation test); NaN compares false, so a
 /// non-finite reading counts as saturated.
@@ -1206,6 +1277,79 @@ mod tests {
         off.reset(&init(&[0.01; 4]));
         off.check(&z, &biases, 0.01);
         assert_eq!(off.readings(&z), &z[..]);
+    }
+
+    #[test]
+    fn whole_array_readings_give_every_gyro_the_arrays_mean_gain_on_every_frame() {
+        let gains = [1.0, 1.01, 0.99, 1.008];
+        let mean_gain = gains.iter().sum::<f64>() / 4.0;
+        let mut m = FaultMonitor::new(FaultConfig::default(), None);
+        m.reset(&init(&[0.01; 4]));
+        let mut out = Vec::new();
+        // Before the array moves no gain is known: the readings as they are.
+        m.check(&[0.001, -0.002, 0.0, 0.003], &[0.0; 4], 0.01);
+        m.whole_array_readings(&[0.001, -0.002, 0.0, 0.003], &mut out);
+        assert_eq!(out, [0.001, -0.002, 0.0, 0.003]);
+        for k in 0..300 {
+            let rate = 5.0 + 0.15 * k as f64;
+            let z: Vec<f64> = gains.iter().map(|g| g * rate).collect();
+            m.check(&z, &[0.0; 4], 0.01);
+        }
+        // Every gyro in use, none left out: each reading still rescaled, to within the gain
+        // estimates' error (the prior pulls them a little towards 1).
+        let rate = 50.0;
+        let z: Vec<f64> = gains.iter().map(|g| g * rate).collect();
+        m.check(&z, &[0.0; 4], 0.01);
+        assert_eq!(m.active(), &[true; 4]);
+        assert_eq!(
+            m.readings(&z),
+            &z[..],
+            "the other filters read the raw readings"
+        );
+        m.whole_array_readings(&z, &mut out);
+        for (i, r) in out.iter().enumerate() {
+            assert!(
+                (r / rate - mean_gain).abs() < 2e-4,
+                "gyro {i}: matched gain {} against the array's {mean_gain}",
+                r / rate
+            );
+        }
+        // Off: the raw readings.
+        let mut off = FaultMonitor::new(
+            FaultConfig {
+                gain_matching: false,
+                ..FaultConfig::default()
+            },
+            None,
+        );
+        off.reset(&init(&[0.01; 4]));
+        off.check(&z, &[0.0; 4], 0.01);
+        off.whole_array_readings(&z, &mut out);
+        assert_eq!(out, z);
+    }
+
+    #[test]
+    fn a_gain_beyond_a_factor_of_two_is_not_divided_by() {
+        let mut m = FaultMonitor::new(
+            FaultConfig {
+                // A weak prior, so that the regression can follow a wild gyro.
+                scale_factor_tolerance: 10.0,
+                ..FaultConfig::default()
+            },
+            None,
+        );
+        m.reset(&init(&[0.01; 3]));
+        for k in 0..300 {
+            let rate = 5.0 + 0.15 * k as f64;
+            m.check(&[rate, rate, 1e-3 * rate], &[0.0; 3], 0.01);
+        }
+        assert!(m.gain(2) < MATCHED_GAIN_MIN, "gain {}", m.gain(2));
+        let z = [50.0, 50.0, 0.05];
+        m.check(&z, &[0.0; 3], 0.01);
+        let mut out = Vec::new();
+        m.whole_array_readings(&z, &mut out);
+        assert_eq!(out[2], z[2], "the wild gyro's reading is left as it is");
+        assert!((out[0] - 50.0).abs() < 1e-6 && (out[1] - 50.0).abs() < 1e-6);
     }
 
     #[test]

@@ -78,6 +78,8 @@ pub struct WindowedForward<N, B, M, W> {
     evidence: Option<Evidence>,
     /// Rounds of bias re-estimation of the passes over the whole log (see [`crate::smooth`]).
     bias_rounds: usize,
+    /// The frame's readings rescaled to the array's mean gain (scratch).
+    matched_dps: Vec<f64>,
 }
 
 impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForward<N, B, M, W> {
@@ -110,6 +112,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             tape: None,
             evidence: None,
             bias_rounds: 1,
+            matched_dps: Vec::new(),
         }
     }
 
@@ -211,10 +214,14 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
     /// One step, with every output.
     pub fn step_full(&mut self, rates_dps: &[f64], dt_s: f64) -> StepOutput {
         let check = self.faults.check(rates_dps, self.bias.biases_dps(), dt_s);
-        // The raw readings, not the monitor's gain-matched ones: this bias model learns each
-        // gyro's disagreement with the estimate at every frame (its scale-factor error
-        // included), and rescaled readings fed back into it made faulted runs worse (see
-        // `FaultConfig::gain_matching`).
+        // Every frame's readings rescaled to the array's mean gain (with gain matching on),
+        // for the likelihood and the bias model alike: the implicit biases then hold each
+        // gyro's offset, not its scale-factor disagreement with the estimate, and a gyro that
+        // leaves the estimate on fast legs only (a clipped one) does not change the array's
+        // gain there (see `FaultConfig::gain_matching`).
+        self.faults
+            .whole_array_readings(rates_dps, &mut self.matched_dps);
+        let rates_dps = &self.matched_dps[..];
         let biases = self.bias.biases_dps();
         let active = self.faults.active();
         let mut sum = 0.0f64;
