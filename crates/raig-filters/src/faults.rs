@@ -224,9 +224,12 @@ pub struct FaultMonitor {
     readings: Vec<f64>,
     gain_matched: bool,
     /// Per gyro, the array's mean gain over its own (the whole-array matching's factors), and
-    /// whether the gain sums moved since they were computed.
+    /// whether a frame taught the gains since they were computed.
     match_factors: Vec<f64>,
     factors_stale: bool,
+    /// `precision_of(sigma_i * gain_scale)` per gyro, for the `gain_scale` it was computed at.
+    precisions: Vec<f64>,
+    precisions_scale: f64,
     previous_consensus_dps: f64,
     rate_envelope_dps: f64,
     acceleration_envelope_dps2: f64,
@@ -272,6 +275,8 @@ impl FaultMonitor {
             gain_matched: false,
             match_factors: Vec::new(),
             factors_stale: false,
+            precisions: Vec::new(),
+            precisions_scale: f64::NAN,
             previous_consensus_dps: f64::NAN,
             rate_envelope_dps: 0.0,
             acceleration_envelope_dps2: 0.0,
@@ -355,6 +360,8 @@ impl FaultMonitor {
         self.match_factors.clear();
         self.match_factors.resize(n, 1.0);
         self.factors_stale = false;
+        self.precisions.clear();
+        self.precisions_scale = f64::NAN;
         self.open.clear();
         self.open.resize(n, None);
         for v in [
@@ -689,6 +696,7 @@ impl FaultMonitor {
         self.gain_scale = scale;
         let k = self.k;
         let mut left_out = false;
+        let mut taught = false;
         for ((((z, b), sigma), active), sums) in rates_dps
             .iter()
             .zip(&biases_dps[..n])
@@ -707,13 +715,14 @@ impl FaultMonitor {
                     let (cm, mm) = (sums.0 + c * consensus, sums.1 + consensus * consensus);
                     if cm.is_finite() && mm.is_finite() {
                         *sums = (cm, mm);
-                        self.factors_stale = true;
+                        taught = true;
                     }
                 }
             } else {
                 left_out = true;
             }
         }
+        self.factors_stale |= taught;
         if !left_out || n == 0 {
             return;
         }
@@ -759,18 +768,31 @@ impl FaultMonitor {
             return;
         }
         if self.factors_stale && self.match_factors.len() >= n {
-            // Recomputed only after a frame that taught a gain (a still platform teaches
-            // none).
-            // A gain beyond a factor of two from 1 is a fault, not a scale factor (the residual
-            // tests exclude such a gyro): it neither enters the mean nor is divided by.
+            // Recomputed after every frame that taught the gains (a still platform teaches
+            // none), in passes over whole arrays without branches, which vectorise: three
+            // divisions per gyro. A gain beyond a factor of two from 1 is a fault, not a scale
+            // factor (the residual tests exclude such a gyro): it neither enters the mean nor
+            // is divided by.
             let plausible = |g: f64| (MATCHED_GAIN_MIN..=MATCHED_GAIN_MAX).contains(&g);
+            let prior = 1.0 / (tolerance * tolerance);
+            let scale = self.gain_scale;
+            if scale.to_bits() != self.precisions_scale.to_bits() || self.precisions.len() != n {
+                // The residuals' precisions change only with the number of usable gyros.
+                self.precisions.clear();
+                self.precisions
+                    .extend(self.sigma_dps[..n].iter().map(|s| precision_of(s * scale)));
+                self.precisions_scale = scale;
+            }
             let (mut all, mut counted) = (0.0, 0usize);
-            for i in 0..n {
-                self.gains[i] = self.gain(i);
-                if plausible(self.gains[i]) {
-                    all += self.gains[i];
-                    counted += 1;
-                }
+            for ((g, &(cm, mm)), precision) in self.gains[..n]
+                .iter_mut()
+                .zip(&self.gain_sums[..n])
+                .zip(&self.precisions[..n])
+            {
+                *g = gain_from_sums(cm, mm, *precision, prior);
+                let ok = plausible(*g);
+                all += if ok { *g } else { 0.0 };
+                counted += usize::from(ok);
             }
             let mean_gain = if counted > 0 {
                 all / counted as f64
@@ -778,7 +800,8 @@ impl FaultMonitor {
                 1.0
             };
             for (f, g) in self.match_factors[..n].iter_mut().zip(&self.gains[..n]) {
-                *f = if plausible(*g) { mean_gain / g } else { 1.0 };
+                let ratio = mean_gain / g;
+                *f = if plausible(*g) { ratio } else { 1.0 };
             }
             self.factors_stale = false;
         }
@@ -788,7 +811,11 @@ impl FaultMonitor {
                 .zip(&self.match_factors[..n])
                 .map(|(z, f)| {
                     let matched = z * f;
-                    if matched.is_finite() { matched } else { *z }
+                    if matched.abs() < f64::INFINITY {
+                        matched
+                    } else {
+                        *z
+                    }
                 }),
         );
     }
@@ -880,11 +907,12 @@ impl FaultMonitor {
             return 1.0;
         }
         let prior = 1.0 / (tolerance * tolerance);
-        let s = self.sigma_dps[i] * self.gain_scale;
-        let precision = 1.0 / (s * s);
-        let gain = (cm * precision + prior) / (mm * precision + prior);
-        // A noise level so small that its precision overflows: no usable estimate.
-        if gain.is_finite() { gain } else { 1.0 }
+        gain_from_sums(
+            cm,
+            mm,
+            precision_of(self.sigma_dps[i] * self.gain_scale),
+            prior,
+        )
     }
 
     /// Per-gyro noise levels the tests use (the calibration's, a zero one replaced by the
@@ -987,6 +1015,26 @@ fn open_interval(
         interval,
         clean_s: 0.0,
     }
+}
+
+/// A gain's posterior mean from its regression sums `(cm, mm)`, the residuals' precision
+/// ([`precision_of`]) and the prior's (see [`FaultMonitor::gain`]); 1 where a noise level
+/// so small that its precision overflows leaves no usable estimate.
+#[inline(always)]
+fn gain_from_sums(cm: f64, mm: f64, precision: f64, prior: f64) -> f64 {
+    let gain = (cm * precision + prior) / (mm * precision + prior);
+    // `is_finite` as a comparison (NaN compares false), which vectorises.
+    if gain.abs() < f64::INFINITY {
+        gain
+    } else {
+        1.0
+    }
+}
+
+/// The precision `1 / s^2` of a residual standard deviation `s`.
+#[inline(always)]
+fn precision_of(s: f64) -> f64 {
+    1.0 / (s * s)
 }
 
 /// The gains the whole-array matching divides by: within a factor of two of 1 (a MEMS gyro's
