@@ -406,13 +406,15 @@ fn hmm_is_quieter_than_the_mean_filter_on_mimu4444_static_holds() {
     assert!(kalman.is_finite() && olc.is_finite());
 }
 
-/// The faults issue asked that on `exp1.csv` the RAIG filter end within 3 deg of the Kalman
-/// filter. The data say the Kalman filter is not the reference there: during the static holds
-/// the true heading does not change, and the filters that calibrate once (mean, Kalman, OLC)
-/// drift through them by about 10 deg while the ones that re-estimate biases when still (hmm,
-/// zupt-mean) drift less (the data README: "a filter that re-estimates biases while still gains
-/// here"). This test measures that truth-free error for every filter with the README's flags,
-/// prints every final heading (the README's table) and checks the ordering.
+/// The faults issue asks that on `exp1.csv` the RAIG filter end within 3 deg of the Kalman
+/// filter (checked; 2.7 deg when written, so the margin is thin: refreshing the RAIG filter's
+/// gain matching every 16 moving frames instead of every one moved it by 1.2 deg). The
+/// Kalman filter is not a truth there: during the static holds the true heading does not
+/// change, and the filters that calibrate once (mean, Kalman, OLC) drift through them by about
+/// 13 deg while the ones that re-estimate biases when still (hmm, zupt-mean) drift less (the
+/// data README: "a filter that re-estimates biases while still gains here"). This test
+/// measures that truth-free error for every filter with the README's flags, prints every final
+/// heading (the README's table) and checks the ordering.
 #[test]
 fn on_exp1_static_holds_the_bias_estimating_filters_drift_least() {
     let path = mimu(1);
@@ -424,6 +426,7 @@ fn on_exp1_static_holds_the_bias_estimating_filters_drift_least() {
     };
     let (recording, _) = read_csv(&path, &selection).unwrap();
     let mut drift = std::collections::BTreeMap::new();
+    let mut finals = std::collections::BTreeMap::new();
     for name in ["mean", "hmm", "kalman", "olc", "zupt-mean"] {
         let config = raig_bench::fuse::FilterChoice {
             name,
@@ -448,7 +451,14 @@ fn on_exp1_static_holds_the_bias_estimating_filters_drift_least() {
             holds.len()
         );
         drift.insert(name, held.abs());
+        finals.insert(name, *h.last().unwrap());
     }
+    assert!(
+        (finals["hmm"] - finals["kalman"]).abs() < 3.0,
+        "hmm {} against kalman {}",
+        finals["hmm"],
+        finals["kalman"]
+    );
     for calibrate_once in ["mean", "kalman", "olc"] {
         for re_estimating in ["hmm", "zupt-mean"] {
             assert!(
