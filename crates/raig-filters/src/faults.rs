@@ -1315,6 +1315,13 @@ mod tests {
             "the raw mean differs"
         );
         // Switched off: the raw readings.
+        let mut off = matching_off(&[0.01; 4]);
+        off.check(&z, &biases, 0.01);
+        assert_eq!(off.readings(&z), &z[..]);
+    }
+
+    /// A monitor with gain matching off, reset for gyros of these noise levels.
+    fn matching_off(sigmas: &[f64]) -> FaultMonitor {
         let mut off = FaultMonitor::new(
             FaultConfig {
                 gain_matching: false,
@@ -1322,9 +1329,8 @@ mod tests {
             },
             None,
         );
-        off.reset(&init(&[0.01; 4]));
-        off.check(&z, &biases, 0.01);
-        assert_eq!(off.readings(&z), &z[..]);
+        off.reset(&init(sigmas));
+        off
     }
 
     #[test]
@@ -1363,14 +1369,7 @@ mod tests {
             );
         }
         // Off: the raw readings.
-        let mut off = FaultMonitor::new(
-            FaultConfig {
-                gain_matching: false,
-                ..FaultConfig::default()
-            },
-            None,
-        );
-        off.reset(&init(&[0.01; 4]));
+        let mut off = matching_off(&[0.01; 4]);
         off.check(&z, &[0.0; 4], 0.01);
         off.whole_array_readings(&z, &mut out);
         assert_eq!(out, z);
