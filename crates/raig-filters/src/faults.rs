@@ -361,6 +361,8 @@ impl FaultMonitor {
         self.match_factors.resize(n, 1.0);
         self.factors_stale = false;
         self.precisions.clear();
+        // Sized here: the first frame that teaches a gain fills it without allocating.
+        self.precisions.reserve(n);
         self.precisions_scale = f64::NAN;
         self.open.clear();
         self.open.resize(n, None);

@@ -846,6 +846,8 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
         self.dropped_sum = 0.0;
         self.log_likelihood_sum = 0.0;
         self.faults.reset(init);
+        self.matched_dps.clear();
+        self.matched_dps.reserve(init.n_gyros());
         self.off_grid_steps = 0;
         self.off_grid_episodes = 0;
         self.edge_steps = 0;
