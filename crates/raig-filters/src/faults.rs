@@ -728,20 +728,30 @@ impl FaultMonitor {
         if !left_out || n == 0 {
             return;
         }
-        // The gains themselves only on frames that need them (a division per gyro).
-        let mut all = 0.0;
+        // The gains themselves only on frames that need them (a division per gyro). A gain
+        // beyond a factor of two from 1 is a fault, not a scale factor: it neither enters the
+        // mean nor is divided by (a tiny positive one made readings of 1e300; the fuzz
+        // harness found infinite estimates from them).
+        let plausible = |g: f64| (MATCHED_GAIN_MIN..=MATCHED_GAIN_MAX).contains(&g);
+        let (mut all, mut counted) = (0.0, 0usize);
         for i in 0..n {
             self.gains[i] = self.gain(i);
-            all += self.gains[i];
+            if plausible(self.gains[i]) {
+                all += self.gains[i];
+                counted += 1;
+            }
         }
-        let mean_gain = all / n as f64;
+        let mean_gain = if counted > 0 {
+            all / counted as f64
+        } else {
+            1.0
+        };
         for i in 0..n {
-            // A gain that is not positive (readings opposing the others', which the residual
-            // tests catch long before) is not divided by, and a reading the rescaling would
-            // overflow stays as it is; `faults.gain_min` reports such gains.
+            // A reading the rescaling would overflow stays as it is; `faults.gain_min` and
+            // `gain_max` report implausible gains.
             let g = self.gains[i];
             let matched = biases_dps[i] + (rates_dps[i] - biases_dps[i]) * (mean_gain / g);
-            self.readings[i] = if self.active[i] && g > 0.0 && matched.is_finite() {
+            self.readings[i] = if self.active[i] && plausible(g) && matched.is_finite() {
                 matched
             } else {
                 rates_dps[i]
