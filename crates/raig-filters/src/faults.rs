@@ -732,26 +732,16 @@ impl FaultMonitor {
         // beyond a factor of two from 1 is a fault, not a scale factor: it neither enters the
         // mean nor is divided by (a tiny positive one made readings of 1e300; the fuzz
         // harness found infinite estimates from them).
-        let plausible = |g: f64| (MATCHED_GAIN_MIN..=MATCHED_GAIN_MAX).contains(&g);
-        let (mut all, mut counted) = (0.0, 0usize);
         for i in 0..n {
             self.gains[i] = self.gain(i);
-            if plausible(self.gains[i]) {
-                all += self.gains[i];
-                counted += 1;
-            }
         }
-        let mean_gain = if counted > 0 {
-            all / counted as f64
-        } else {
-            1.0
-        };
+        let mean_gain = plausible_mean_gain(&self.gains[..n]);
         for i in 0..n {
             // A reading the rescaling would overflow stays as it is; `faults.gain_min` and
             // `gain_max` report implausible gains.
             let g = self.gains[i];
             let matched = biases_dps[i] + (rates_dps[i] - biases_dps[i]) * (mean_gain / g);
-            self.readings[i] = if self.active[i] && plausible(g) && matched.is_finite() {
+            self.readings[i] = if self.active[i] && plausible_gain(g) && matched.is_finite() {
                 matched
             } else {
                 rates_dps[i]
@@ -785,7 +775,6 @@ impl FaultMonitor {
             // divisions per gyro. A gain beyond a factor of two from 1 is a fault, not a scale
             // factor (the residual tests exclude such a gyro): it neither enters the mean nor
             // is divided by.
-            let plausible = |g: f64| (MATCHED_GAIN_MIN..=MATCHED_GAIN_MAX).contains(&g);
             let prior = 1.0 / (tolerance * tolerance);
             let scale = self.gain_scale;
             if scale.to_bits() != self.precisions_scale.to_bits() || self.precisions.len() != n {
@@ -795,25 +784,17 @@ impl FaultMonitor {
                     .extend(self.sigma_dps[..n].iter().map(|s| precision_of(s * scale)));
                 self.precisions_scale = scale;
             }
-            let (mut all, mut counted) = (0.0, 0usize);
             for ((g, &(cm, mm)), precision) in self.gains[..n]
                 .iter_mut()
                 .zip(&self.gain_sums[..n])
                 .zip(&self.precisions[..n])
             {
                 *g = gain_from_sums(cm, mm, *precision, prior);
-                let ok = plausible(*g);
-                all += if ok { *g } else { 0.0 };
-                counted += usize::from(ok);
             }
-            let mean_gain = if counted > 0 {
-                all / counted as f64
-            } else {
-                1.0
-            };
+            let mean_gain = plausible_mean_gain(&self.gains[..n]);
             for (f, g) in self.match_factors[..n].iter_mut().zip(&self.gains[..n]) {
                 let ratio = mean_gain / g;
-                *f = if plausible(*g) { ratio } else { 1.0 };
+                *f = if plausible_gain(*g) { ratio } else { 1.0 };
             }
             self.factors_stale = false;
         }
@@ -1053,6 +1034,30 @@ fn precision_of(s: f64) -> f64 {
 /// scale factor is within a few percent; beyond that the reading is a fault).
 const MATCHED_GAIN_MIN: f64 = 0.5;
 const MATCHED_GAIN_MAX: f64 = 2.0;
+
+/// Whether a gain is a scale factor the matching may divide by ([`MATCHED_GAIN_MIN`] to
+/// [`MATCHED_GAIN_MAX`]; NaN is not).
+#[inline(always)]
+fn plausible_gain(g: f64) -> bool {
+    (MATCHED_GAIN_MIN..=MATCHED_GAIN_MAX).contains(&g)
+}
+
+/// The mean of the plausible gains ([`plausible_gain`]), the gain every matched reading is
+/// rescaled to; 1 when none is. (One pass without branches, which vectorises.)
+#[inline(always)]
+fn plausible_mean_gain(gains: &[f64]) -> f64 {
+    let (mut all, mut counted) = (0.0, 0usize);
+    for &g in gains {
+        let ok = plausible_gain(g);
+        all += if ok { g } else { 0.0 };
+        counted += usize::from(ok);
+    }
+    if counted > 0 {
+        all / counted as f64
+    } else {
+        1.0
+    }
+}
 
 /// Whether a reading is at the full scale (`None`: no saturation test); NaN compares false, so a
 /// non-finite reading counts as saturated.
