@@ -19,6 +19,9 @@ pub const DEFAULT_TIME_COLUMN: &str = "t_s";
 pub const TRUTH_RATE_COLUMN: &str = "truth_rate_dps";
 /// Name of the truth-heading column raig writes.
 pub const TRUTH_HEADING_COLUMN: &str = "truth_heading_deg";
+/// Columns whose name starts with this hold a truth, never a gyro: the default gyro set
+/// leaves them out.
+pub const TRUTH_PREFIX: &str = "truth_";
 
 /// A time step larger than this many nominal periods is reported as a gap.
 pub const GAP_FACTOR: f64 = 1.5;
@@ -30,14 +33,16 @@ pub struct ColumnSelection {
     pub time: String,
     /// Gyro columns: exact names or glob patterns (`imu*_gz`), matched in file order; each
     /// pattern must match at least one column. Empty: every column that is not the time or a
-    /// truth column.
+    /// truth (the truth columns and any column named `truth_*`).
     pub gyros: Vec<String>,
     /// Factor from the file's units to deg/s (`0.06097561` for 16.4 counts per deg/s,
     /// `57.29578` for rad/s). Applied to the gyros and the truth rate, not to time or heading.
     pub scale: f64,
-    /// Optional ground-truth rate column (scaled like the gyros).
+    /// Optional ground-truth rate column (scaled like the gyros); `None`: [`TRUTH_RATE_COLUMN`]
+    /// when the header has it.
     pub truth_rate: Option<String>,
-    /// Optional ground-truth heading column, deg.
+    /// Optional ground-truth heading column, deg; `None`: [`TRUTH_HEADING_COLUMN`] when the
+    /// header has it.
     pub truth_heading: Option<String>,
 }
 
@@ -219,21 +224,26 @@ pub(crate) fn plan_columns(
             })
     };
     let time = find(&columns.time, "time")?;
-    let truth_rate = columns
-        .truth_rate
-        .as_deref()
-        .map(|n| find(n, "truth rate"))
-        .transpose()?;
-    let truth_heading = columns
-        .truth_heading
-        .as_deref()
-        .map(|n| find(n, "truth heading"))
-        .transpose()?;
+    // A truth not named is raig's own column when the header has it (`raig simulate` writes
+    // them), so a simulated recording never feeds its truth to a filter as a gyro.
+    let truth_column = |named: Option<&str>, own: &str, role| match named {
+        Some(n) => find(n, role).map(Some),
+        None => Ok(index.get(own).copied()),
+    };
+    let truth_rate = truth_column(columns.truth_rate.as_deref(), TRUTH_RATE_COLUMN, "truth rate")?;
+    let truth_heading = truth_column(
+        columns.truth_heading.as_deref(),
+        TRUTH_HEADING_COLUMN,
+        "truth heading",
+    )?;
     let reserved = |i: usize| i == time || Some(i) == truth_rate || Some(i) == truth_heading;
 
     let mut gyros = Vec::new();
     if columns.gyros.is_empty() {
-        gyros.extend((0..header.len()).filter(|&i| !reserved(i)));
+        // Every other column but those named as truth (`truth_q_w`, `truth_rate_x_dps`, ...).
+        gyros.extend(
+            (0..header.len()).filter(|&i| !reserved(i) && !header[i].starts_with(TRUTH_PREFIX)),
+        );
     } else {
         let mut taken = vec![false; header.len()];
         for pattern in &columns.gyros {

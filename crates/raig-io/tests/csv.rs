@@ -54,6 +54,32 @@ fn selects_columns_by_name_and_glob_and_scales() {
 }
 
 #[test]
+fn raigs_own_truth_columns_are_truth_without_naming_them() {
+    // `raig simulate`'s columns, plus a three-axis truth quaternion: none of them is a gyro.
+    let text = "t_s,g00,g01,truth_rate_dps,truth_heading_deg,truth_q_w\n\
+                0,1,2,3,4,1\n0.5,10,20,30,40,1\n";
+    let rec = read(text, &ColumnSelection::default()).unwrap();
+    assert_eq!(rec.gyro_names(), &["g00".to_string(), "g01".to_string()]);
+    assert_eq!(rec.truth_rate_dps().unwrap(), &[3.0, 30.0]);
+    assert_eq!(rec.truth_heading_deg().unwrap(), &[4.0, 40.0]);
+    // A truth named on the command line wins; the other one still defaults.
+    let rec = read(
+        text,
+        &ColumnSelection {
+            gyros: vec!["g00".into()],
+            truth_rate: Some("g01".into()),
+            ..ColumnSelection::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(rec.truth_rate_dps().unwrap(), &[2.0, 20.0]);
+    assert_eq!(rec.truth_heading_deg().unwrap(), &[4.0, 40.0]);
+    // Asked for by name, a truth_* column that is not a truth column is a gyro.
+    let rec = read(text, &gyros(&["truth_q_w"])).unwrap();
+    assert_eq!(rec.frame(1).rates_dps, &[1.0]);
+}
+
+#[test]
 fn empty_file() {
     let text = err("", &ColumnSelection::default());
     assert!(text.contains("in.csv") && text.contains("empty"), "{text}");

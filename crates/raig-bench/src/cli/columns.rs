@@ -17,17 +17,18 @@ pub struct ColumnArgs {
     #[arg(long, default_value = "t_s", value_name = "COL")]
     pub time: String,
     /// Gyro columns by name or glob, e.g. 'imu*_gz' (repeat or separate with commas).
-    /// Default: every column except time and truth.
+    /// Default: every column except time and truth (any column named `truth_*`).
     #[arg(long, value_name = "PATTERN", value_delimiter = ',')]
     pub gyros: Vec<String>,
     /// Factor that turns the file's gyro readings into deg/s: 0.06097561 for 16.4 counts per
     /// deg/s, 57.29578 for rad/s. Also applied to --truth-rate.
     #[arg(long, default_value_t = 1.0, value_name = "K")]
     pub scale: f64,
-    /// Ground-truth rate column (file units, scaled by --scale into deg/s).
+    /// Ground-truth rate column (file units, scaled by --scale into deg/s). Default:
+    /// `truth_rate_dps` when the file has it (as `raig simulate` writes).
     #[arg(long, value_name = "COL")]
     pub truth_rate: Option<String>,
-    /// Ground-truth heading column, deg.
+    /// Ground-truth heading column, deg. Default: `truth_heading_deg` when the file has it.
     #[arg(long, value_name = "COL")]
     pub truth_heading: Option<String>,
     /// An array file (TOML: per IMU its gyro columns, scale and mounting; see
