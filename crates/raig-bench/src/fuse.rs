@@ -245,6 +245,18 @@ pub struct Fused {
     pub full_scale_dps: Option<f64>,
 }
 
+/// The truth's heading change over the frames `output` covers (the recording's last
+/// `output.heading_deg.len()`: all of them, or those after the calibration) and the
+/// estimate's final heading minus it, deg (the estimate starts at 0 on the output's first
+/// frame); `None` when the recording has no truth heading or the output is empty.
+pub fn final_heading_error(recording: &Recording, output: &FilterOutput) -> Option<(f64, f64)> {
+    let truth = recording.truth_heading_deg()?;
+    let estimate = *output.heading_deg.last()?;
+    let first = truth.len().checked_sub(output.heading_deg.len())?;
+    let change = truth.last()? - truth[first];
+    Some((change, estimate - change))
+}
+
 /// Calibrate, build and run `config` over the `frames` of `recording` (sensors of
 /// `full_scale_dps`, or the detected clipping level when `None`), calling
 /// `observe(frame_index, frame, estimate, filter)` after every step of the forward pass; with

@@ -758,3 +758,58 @@ fn raig_filter_says_which_kalman_algorithm_ran() {
     let (ok, refused) = run(Some("algorithm=\"structured\""));
     assert!(!ok && refused.contains("noise_level"), "{refused}");
 }
+
+/// A recording from `raig simulate` carries its truth: `raig filter` finds the truth columns
+/// without flags (none of them is read as a gyro) and states its final heading error, which
+/// is the output's last heading minus the truth's change over the same frames.
+#[test]
+fn filter_states_the_heading_error_against_a_simulated_truth() {
+    let dir = temp_dir("filter-truth");
+    let input = dir.join("servo.csv");
+    let out = dir.join("fused.csv");
+    let (ok, _, stderr) = raig(&[
+        "simulate",
+        "--duration",
+        "2min",
+        "--seed",
+        "4",
+        "--gyros",
+        "5",
+        "-o",
+        input.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    for after_calibration in [false, true] {
+        let mut args = vec!["filter", input.to_str().unwrap(), "--filter", "mean"];
+        if after_calibration {
+            args.push("--after-calibration");
+        }
+        args.extend(["-o", out.to_str().unwrap()]);
+        let (ok, _, stderr) = raig(&args);
+        assert!(ok, "{stderr}");
+        let summary = stderr
+            .lines()
+            .find(|l| l.contains("final heading"))
+            .unwrap_or_else(|| panic!("no summary: {stderr}"));
+        assert!(summary.contains("5 gyros"), "{summary}");
+        let number_after = |key: &str| -> f64 {
+            let rest =
+                &summary[summary.find(key).unwrap_or_else(|| panic!("{summary}")) + key.len()..];
+            rest.split_whitespace().next().unwrap().parse().unwrap()
+        };
+        let (heading, truth, error) = (
+            number_after("final heading "),
+            number_after("(truth "),
+            number_after("error "),
+        );
+        let truth_file = read_columns(&input, &["truth_heading_deg"]).remove(0);
+        let fused = read_columns(&out, &["heading_deg"]).remove(0);
+        let first = truth_file.len() - fused.len();
+        assert_eq!(first == 0, !after_calibration);
+        let change = truth_file.last().unwrap() - truth_file[first];
+        assert!((truth - change).abs() < 1e-4, "{truth} against {change}");
+        assert!((heading - fused.last().unwrap()).abs() < 1e-4, "{summary}");
+        assert!((error - (heading - truth)).abs() < 2e-4, "{summary}");
+        assert!(error.abs() < 5.0, "a 2-minute mean of 5 gyros: {summary}");
+    }
+}

@@ -225,12 +225,18 @@ pub(crate) fn plan_columns(
     };
     let time = find(&columns.time, "time")?;
     // A truth not named is raig's own column when the header has it (`raig simulate` writes
-    // them), so a simulated recording never feeds its truth to a filter as a gyro.
+    // them), so a simulated recording never feeds its truth to a filter as a gyro; unless a
+    // gyro pattern is that very name.
     let truth_column = |named: Option<&str>, own: &str, role| match named {
         Some(n) => find(n, role).map(Some),
+        None if columns.gyros.iter().any(|p| p == own) => Ok(None),
         None => Ok(index.get(own).copied()),
     };
-    let truth_rate = truth_column(columns.truth_rate.as_deref(), TRUTH_RATE_COLUMN, "truth rate")?;
+    let truth_rate = truth_column(
+        columns.truth_rate.as_deref(),
+        TRUTH_RATE_COLUMN,
+        "truth rate",
+    )?;
     let truth_heading = truth_column(
         columns.truth_heading.as_deref(),
         TRUTH_HEADING_COLUMN,

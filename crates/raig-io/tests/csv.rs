@@ -74,9 +74,16 @@ fn raigs_own_truth_columns_are_truth_without_naming_them() {
     .unwrap();
     assert_eq!(rec.truth_rate_dps().unwrap(), &[2.0, 20.0]);
     assert_eq!(rec.truth_heading_deg().unwrap(), &[4.0, 40.0]);
-    // Asked for by name, a truth_* column that is not a truth column is a gyro.
+    // Asked for by name, a truth_* column is a gyro, the truth columns too; a glob leaves
+    // the truth columns to the truth.
     let rec = read(text, &gyros(&["truth_q_w"])).unwrap();
     assert_eq!(rec.frame(1).rates_dps, &[1.0]);
+    let rec = read(text, &gyros(&["truth_heading_deg"])).unwrap();
+    assert_eq!(rec.frame(1).rates_dps, &[40.0]);
+    assert!(rec.truth_heading_deg().is_none());
+    assert_eq!(rec.truth_rate_dps().unwrap(), &[3.0, 30.0]);
+    let rec = read(text, &gyros(&["*"])).unwrap();
+    assert_eq!(rec.n_gyros(), 3, "g00, g01, truth_q_w");
 }
 
 #[test]

@@ -206,8 +206,11 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
 
     let (names, columns) = output_columns(&fused.output);
     raig_io::write_columns_csv(&args.output, &names, &columns)?;
+    let against_truth = raig_bench::fuse::final_heading_error(&recording, &fused.output)
+        .map(|(truth, error)| format!(" (truth {truth:.4} deg, error {error:+.4} deg)"))
+        .unwrap_or_default();
     eprintln!(
-        "{}: {} frames of {} gyros through `{}` (calibration {} s, {} frames); final heading {:.4} deg -> {}",
+        "{}: {} frames of {} gyros through `{}` (calibration {} s, {} frames); final heading {:.4} deg{against_truth} -> {}",
         args.columns.input.display(),
         recording.len(),
         recording.n_gyros(),
