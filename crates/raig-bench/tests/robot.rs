@@ -8,8 +8,9 @@
 //! with the 95% interval of the paired difference over the mean filter's error).
 //!
 //! What is asserted is what the runs establish at 95%: the RAIG filter's yaw error is below
-//! the mean filter's. The 25% margin holds on the point estimates (27% at n = 8, 36% at
-//! n = 24 when written) but the intervals reach past 0.75, so it is printed, not asserted;
+//! the mean filter's. The 25% margin holds on these 50 runs' point estimates (27% at n = 8,
+//! 36% at n = 24 when written) but the intervals reach past 0.75, and 200 runs gave 20% and
+//! 28% (README), so it is printed, not asserted;
 //! and in roll and pitch, where the robot vibrates and never holds a steady non-zero rate,
 //! the RAIG filter is worse than the mean filter (printed too).
 
