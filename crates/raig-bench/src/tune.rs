@@ -152,6 +152,30 @@ pub struct TunedParameter {
     pub start: f64,
     /// The value chosen.
     pub tuned: f64,
+    /// `"low"` or `"high"` when the value chosen lies within [`NEAR_BOUND`] of that bound
+    /// (as a fraction of the range the optimiser searches: of the logarithms for positive
+    /// bounds): the optimum may lie beyond it, and the bounds should be widened.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub near_bound: Option<String>,
+}
+
+/// How close to a bound, as a fraction of the searched range, a tuned value is reported
+/// as at that bound ([`TunedParameter::near_bound`]).
+pub const NEAR_BOUND: f64 = 0.01;
+
+impl TunedParameter {
+    /// The warning to print when the value ended at a bound, naming the key.
+    pub fn bound_warning(&self) -> Option<String> {
+        let side = self.near_bound.as_deref()?;
+        let bound = if side == "low" { self.low } else { self.high };
+        Some(format!(
+            "{} ended at {:.6}, within {}% of its {side} bound {bound}: the best value may lie beyond; widen `{}` in the spec's [parameters]",
+            self.key,
+            self.tuned,
+            NEAR_BOUND * 100.0,
+            self.key
+        ))
+    }
 }
 
 /// What `raig tune` reports (`--report`, JSON).
@@ -307,6 +331,23 @@ impl Bound {
         let t = a + (b - a) / (1.0 + (-u).exp());
         let v = if self.log { t.exp() } else { t };
         v.clamp(self.low, self.high)
+    }
+    /// Where `value` lies in the searched range, 0 at `low` and 1 at `high`.
+    fn fraction(&self, value: f64) -> f64 {
+        let (a, b) = self.ends();
+        let t = if self.log { value.ln() } else { value };
+        (t - a) / (b - a)
+    }
+    /// `"low"` or `"high"` when `value` is within [`NEAR_BOUND`] of that bound.
+    fn near_bound(&self, value: f64) -> Option<String> {
+        let f = self.fraction(value);
+        if f <= NEAR_BOUND {
+            Some("low".into())
+        } else if f >= 1.0 - NEAR_BOUND {
+            Some("high".into())
+        } else {
+            None
+        }
     }
     fn unbounded(&self, value: f64) -> f64 {
         let (a, b) = self.ends();
@@ -583,6 +624,7 @@ impl<'a> Tuning<'a> {
                     high: b.high,
                     start: *s,
                     tuned: *t,
+                    near_bound: b.near_bound(*t),
                 })
                 .collect(),
             train_before: self.objective(given.as_ref(), false)?,
@@ -784,4 +826,46 @@ pub fn load_spec(path: &Path) -> Result<TuneSpec, TuneError> {
         message: e.to_string(),
     })?;
     TuneSpec::from_toml(&text, &path.display().to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_value_within_one_percent_of_a_bound_is_reported_at_it() {
+        // Positive bounds are searched on a log scale: 1 to 1000 spans ln 1000 = 6.91, so
+        // within 1% of the top is above 1000 / 1000^0.01 = 933.3.
+        let b = Bound::new(1.0, 1000.0);
+        assert_eq!(b.near_bound(987.96).as_deref(), Some("high"));
+        assert_eq!(b.near_bound(930.0), None);
+        assert_eq!(b.near_bound(1.06).as_deref(), Some("low"));
+        assert_eq!(b.near_bound(58.0), None);
+        // A bound at or below zero: a linear scale.
+        let b = Bound::new(0.0, 2.0);
+        assert_eq!(b.near_bound(0.019).as_deref(), Some("low"));
+        assert_eq!(b.near_bound(0.021), None);
+        assert_eq!(b.near_bound(1.99).as_deref(), Some("high"));
+        let p = TunedParameter {
+            key: "motion.peak".into(),
+            low: 1.0,
+            high: 1000.0,
+            start: 10.0,
+            tuned: 987.96,
+            near_bound: Bound::new(1.0, 1000.0).near_bound(987.96),
+        };
+        let warning = p.bound_warning().unwrap();
+        assert!(
+            warning
+                .starts_with("motion.peak ended at 987.960000, within 1% of its high bound 1000")
+                && warning.contains("widen `motion.peak`"),
+            "{warning}"
+        );
+        let inside = TunedParameter {
+            tuned: 58.0,
+            near_bound: None,
+            ..p
+        };
+        assert_eq!(inside.bound_warning(), None);
+    }
 }

@@ -117,6 +117,9 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<()> {
         report.iterations,
         report.termination
     );
+    for warning in report.parameters.iter().filter_map(|p| p.bound_warning()) {
+        eprintln!("warning: {warning}");
+    }
     eprintln!("wrote {}", args.output.display());
     Ok(())
 }

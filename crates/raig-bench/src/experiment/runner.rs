@@ -143,6 +143,9 @@ impl Experiment {
         let (report, tuned) = tuning
             .run()
             .map_err(|e| self.error(format!("{key}: {e}")))?;
+        for warning in report.parameters.iter().filter_map(|p| p.bound_warning()) {
+            eprintln!("{}: warning: {key}: {warning}", self.file.name);
+        }
         let config_toml = toml::to_string(&tuned)
             .map_err(|e| self.error(format!("{key}: the tuned config: {e}")))?;
         let report_json = serde_json::to_string_pretty(&report)
