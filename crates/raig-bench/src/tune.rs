@@ -391,7 +391,7 @@ impl<'a> Tuning<'a> {
         let base = spec.base_config(origin)?;
         if spec.objective == Objective::Heading && recording.truth_heading_deg().is_none() {
             return Err(TuneError::Data(
-                "objective = \"heading\" needs a truth heading column (--truth-heading COL); without truth use objective = \"likelihood\"".into(),
+                "objective = \"heading\" needs a truth heading column (--truth-heading COL, or one named truth_heading_deg); without truth use objective = \"likelihood\"".into(),
             ));
         }
         let calibration = Calibration::from_recording(

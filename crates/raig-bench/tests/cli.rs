@@ -812,4 +812,30 @@ fn filter_states_the_heading_error_against_a_simulated_truth() {
         assert!((error - (heading - truth)).abs() < 2e-4, "{summary}");
         assert!(error.abs() < 5.0, "a 2-minute mean of 5 gyros: {summary}");
     }
+    // The truth rate without a flag too: a motion model learns from it.
+    let model = dir.join("motion.json");
+    let (ok, _, stderr) = raig(&[
+        "train-motion",
+        input.to_str().unwrap(),
+        "-o",
+        model.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    assert!(model.exists());
+    // A file without one: the message names the file and the flag.
+    let (ok, _, stderr) = raig(&[
+        "train-motion",
+        out.to_str().unwrap(),
+        "--gyros",
+        "rate_dps",
+        "-o",
+        model.to_str().unwrap(),
+    ]);
+    assert!(!ok);
+    assert!(
+        stderr.contains(out.to_str().unwrap())
+            && stderr.contains("no truth rate")
+            && stderr.contains("--truth-rate COL"),
+        "{stderr}"
+    );
 }

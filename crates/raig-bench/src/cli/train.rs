@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 use clap::Args;
 use raig_core::RateGrid;
 use raig_models::LearnedMotion;
@@ -36,15 +36,13 @@ pub struct TrainArgs {
 }
 
 pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
-    if args.columns.truth_rate.is_none() {
-        bail!(
-            "--truth-rate COL is required: the model is learned from ground truth (e.g. --truth-rate truth_rate_dps)"
-        );
-    }
     let (recording, _) = args.columns.read()?;
-    let truth = recording
-        .truth_rate_dps()
-        .context("the recording has no truth rate")?;
+    let Some(truth) = recording.truth_rate_dps() else {
+        bail!(
+            "{}: no truth rate: the model is learned from ground truth; name its column with --truth-rate COL (a column named truth_rate_dps is taken without it)",
+            args.columns.input.display()
+        );
+    };
     let model = LearnedMotion::train_with(
         truth,
         RateGrid::default(),
