@@ -152,11 +152,21 @@ pub struct TunedParameter {
     pub start: f64,
     /// The value chosen.
     pub tuned: f64,
-    /// `"low"` or `"high"` when the value chosen lies within [`NEAR_BOUND`] of that bound
-    /// (as a fraction of the range the optimiser searches: of the logarithms for positive
-    /// bounds): the optimum may lie beyond it, and the bounds should be widened.
+    /// The bound the value chosen lies within [`NEAR_BOUND`] of (as a fraction of the range
+    /// the optimiser searches: of the logarithms for positive bounds), `"low"` or `"high"`
+    /// in the JSON: the optimum may lie beyond it, and the bounds should be widened.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub near_bound: Option<String>,
+    pub near_bound: Option<BoundSide>,
+}
+
+/// Which bound of a tuned parameter.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BoundSide {
+    /// The parameter's `low` bound.
+    Low,
+    /// The parameter's `high` bound.
+    High,
 }
 
 /// How close to a bound, as a fraction of the searched range, a tuned value is reported
@@ -166,8 +176,10 @@ pub const NEAR_BOUND: f64 = 0.01;
 impl TunedParameter {
     /// The warning to print when the value ended at a bound, naming the key.
     pub fn bound_warning(&self) -> Option<String> {
-        let side = self.near_bound.as_deref()?;
-        let bound = if side == "low" { self.low } else { self.high };
+        let (side, bound) = match self.near_bound? {
+            BoundSide::Low => ("low", self.low),
+            BoundSide::High => ("high", self.high),
+        };
         Some(format!(
             "{} ended at {:.6}, within {}% of its {side} bound {bound}: the best value may lie beyond; widen `{}` in the spec's [parameters]",
             self.key,
@@ -338,13 +350,13 @@ impl Bound {
         let t = if self.log { value.ln() } else { value };
         (t - a) / (b - a)
     }
-    /// `"low"` or `"high"` when `value` is within [`NEAR_BOUND`] of that bound.
-    fn near_bound(&self, value: f64) -> Option<String> {
+    /// The bound `value` is within [`NEAR_BOUND`] of, if any.
+    fn near_bound(&self, value: f64) -> Option<BoundSide> {
         let f = self.fraction(value);
         if f <= NEAR_BOUND {
-            Some("low".into())
+            Some(BoundSide::Low)
         } else if f >= 1.0 - NEAR_BOUND {
-            Some("high".into())
+            Some(BoundSide::High)
         } else {
             None
         }
@@ -837,15 +849,15 @@ mod tests {
         // Positive bounds are searched on a log scale: 1 to 1000 spans ln 1000 = 6.91, so
         // within 1% of the top is above 1000 / 1000^0.01 = 933.3.
         let b = Bound::new(1.0, 1000.0);
-        assert_eq!(b.near_bound(987.96).as_deref(), Some("high"));
+        assert_eq!(b.near_bound(987.96), Some(BoundSide::High));
         assert_eq!(b.near_bound(930.0), None);
-        assert_eq!(b.near_bound(1.06).as_deref(), Some("low"));
+        assert_eq!(b.near_bound(1.06), Some(BoundSide::Low));
         assert_eq!(b.near_bound(58.0), None);
         // A bound at or below zero: a linear scale.
         let b = Bound::new(0.0, 2.0);
-        assert_eq!(b.near_bound(0.019).as_deref(), Some("low"));
+        assert_eq!(b.near_bound(0.019), Some(BoundSide::Low));
         assert_eq!(b.near_bound(0.021), None);
-        assert_eq!(b.near_bound(1.99).as_deref(), Some("high"));
+        assert_eq!(b.near_bound(1.99), Some(BoundSide::High));
         let p = TunedParameter {
             key: "motion.peak".into(),
             low: 1.0,
@@ -864,8 +876,17 @@ mod tests {
         let inside = TunedParameter {
             tuned: 58.0,
             near_bound: None,
-            ..p
+            ..p.clone()
         };
         assert_eq!(inside.bound_warning(), None);
+        // The report's JSON names the side in lower case.
+        let json = serde_json::to_value(&p).unwrap();
+        assert_eq!(json["near_bound"], "high");
+        assert!(
+            serde_json::to_value(&inside)
+                .unwrap()
+                .get("near_bound")
+                .is_none()
+        );
     }
 }
