@@ -117,7 +117,7 @@ pub fn read_csv(
 ) -> Result<(Recording, ReadReport), CsvError> {
     let (file, origin) = open(path)?;
     let bytes = file.metadata().ok().map(|m| m.len());
-    // Unbuffered: the reader asks for blocks of megabytes.
+    // Unbuffered: the reader asks for whole blocks (`BLOCK_BYTES`).
     read_csv_with(file, &origin, columns, None, bytes, BLOCK_BYTES, true)
 }
 
@@ -401,8 +401,9 @@ pub(crate) fn read_csv_with<R: Read + Send>(
     }
     let parser = RowParser::new(&plan, &header, origin, columns.scale);
     // A pipeline: while the workers parse one batch of blocks, this thread appends the rows
-    // of the previous batch and reads the next one.
-    let batch_len = 2 * rayon::current_num_threads().max(1);
+    // of the previous batch and reads the next one. Four blocks per thread, so that the
+    // thread that reads still finds blocks to parse when it is done.
+    let batch_len = 4 * rayon::current_num_threads().max(1);
     let mut batch = Vec::new();
     let mut reading = Batches::default();
     read_batch(&mut blocks, origin, batch_len - 1, &mut batch, &mut reading)?;

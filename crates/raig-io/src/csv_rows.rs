@@ -11,8 +11,11 @@ use rayon::prelude::*;
 
 use crate::csv_io::{CsvError, LISTED_IMPLAUSIBLE, MAX_LINE_BYTES, PLAUSIBLE_RATE_DPS, Plan, Role};
 
-/// Bytes of whole lines per block (the last line of a block is completed past it).
-pub(crate) const BLOCK_BYTES: usize = 4 << 20;
+/// Bytes of whole lines per block (the last line of a block is completed past it). Small
+/// enough that a batch of blocks is still in the cache when the workers parse it (the read
+/// copies them in just before): 256 KiB read a 9-million-row file 9% faster on 2 threads
+/// than 4 MiB (`cargo xtask bench csv`, best of 10, 0.28 s against 0.31 s).
+pub(crate) const BLOCK_BYTES: usize = 256 << 10;
 
 /// What every row of one file is checked against.
 pub(crate) struct RowParser<'a> {
