@@ -30,4 +30,6 @@ pub use filter::{
 pub use grid::{RateGrid, WindowSpan};
 pub use heading::{HeadingIntegrator, RateSampling, heading_error_deg, integrate_heading};
 pub use models::{BiasModel, MotionModel, NoiseModel, Quadratic, StateWindow};
-pub use recording::{Frame, Metadata, Recording, RecordingColumns, check_frame, median_step_s};
+pub use recording::{
+    Frame, Metadata, Recording, RecordingColumns, StepCounts, check_frame, median_step_s,
+};

@@ -93,58 +93,108 @@ pub fn check_frame(
     Ok(())
 }
 
-/// Distinct steps [`median_step_s`] counts before it falls back to selecting among all.
+/// Distinct steps [`StepCounts`] counts (and [`median_step_s`] before it falls back to
+/// selecting among all).
 const FEW_STEPS: usize = 64;
 
-/// Slots of [`median_step_s`]'s table of distinct steps: a power of two, twice
+/// Slots of [`StepCounts`]'s table of distinct steps: a power of two, twice
 /// [`FEW_STEPS`] (open addressing stays short at half load).
 const STEP_SLOTS: usize = 2 * FEW_STEPS;
 
 /// The median of the steps `time_s[k + 1] - time_s[k]` (of an even count, the upper one),
 /// ordered by `f64::total_cmp`; `None` for fewer than two times. One pass and no copy when the
 /// steps take at most 64 distinct values (as a logger's decimal time stamps do: the rounding
-/// leaves a few dozen), counted in a small hash table keyed by their bits, else a selection
-/// among a copy of them; the same value either way (a property test checks it against the
-/// selection).
+/// leaves a few dozen), counted by [`StepCounts`], else a selection among a copy of them; the
+/// same value either way (a property test checks it against the selection).
 pub fn median_step_s(time_s: &[f64]) -> Option<f64> {
     if time_s.len() < 2 {
         return None;
     }
-    let steps = || time_s.windows(2).map(|w| w[1] - w[0]);
+    if let Some(median) = StepCounts::of(time_s).and_then(|c| c.median_s()) {
+        return Some(median);
+    }
     let rank = (time_s.len() - 1) / 2;
-    // Open addressing with linear probing: (bits, count), a count of 0 marking a free slot.
-    let mut table = [(0u64, 0usize); STEP_SLOTS];
-    let mut distinct = 0;
-    let mut few = true;
-    let (mut last_bits, mut last_slot) = (None, 0);
-    for step in steps() {
-        let bits = step.to_bits();
-        if last_bits == Some(bits) {
-            table[last_slot].1 += 1;
-            continue;
+    let mut all: Vec<f64> = time_s.windows(2).map(|w| w[1] - w[0]).collect();
+    Some(*all.select_nth_unstable_by(rank, f64::total_cmp).1)
+}
+
+/// The steps `time_s[k + 1] - time_s[k]` of a stretch of times, counted per distinct value
+/// (by its bits), while there are at most 64 distinct ones: the part of [`median_step_s`]
+/// that stretches can do apart. Two stretches that share their boundary time
+/// (`time_s[..=k]` and `time_s[k..]`) merge into the counts of the whole.
+#[derive(Clone, Debug)]
+pub struct StepCounts {
+    /// Open addressing with linear probing: (bits, count), a count of 0 marking a free slot.
+    table: [(u64, usize); STEP_SLOTS],
+    distinct: usize,
+    steps: usize,
+}
+
+impl StepCounts {
+    /// The counts of `time_s`'s steps; `None` when they take more than 64 distinct values.
+    pub fn of(time_s: &[f64]) -> Option<Self> {
+        let mut counts = Self {
+            table: [(0, 0); STEP_SLOTS],
+            distinct: 0,
+            steps: 0,
+        };
+        let (mut last_bits, mut last_slot) = (None, 0);
+        for w in time_s.windows(2) {
+            let bits = (w[1] - w[0]).to_bits();
+            if last_bits == Some(bits) {
+                counts.table[last_slot].1 += 1;
+                counts.steps += 1;
+                continue;
+            }
+            last_slot = counts.add(bits, 1)?;
+            last_bits = Some(bits);
         }
+        Some(counts)
+    }
+
+    /// Count `count` more steps of `bits`; the slot, or `None` past 64 distinct values.
+    fn add(&mut self, bits: u64, count: usize) -> Option<usize> {
         // Fibonacci hashing: the top bits of the product spread nearby doubles.
         let mut slot = (bits.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 57) as usize % STEP_SLOTS;
         loop {
-            let (key, count) = table[slot];
-            if count == 0 || key == bits {
+            let (key, n) = self.table[slot];
+            if n == 0 || key == bits {
                 break;
             }
             slot = (slot + 1) % STEP_SLOTS;
         }
-        if table[slot].1 == 0 {
-            if distinct == FEW_STEPS {
-                few = false;
-                break;
+        if self.table[slot].1 == 0 {
+            if self.distinct == FEW_STEPS {
+                return None;
             }
-            distinct += 1;
-            table[slot].0 = bits;
+            self.distinct += 1;
+            self.table[slot].0 = bits;
         }
-        table[slot].1 += 1;
-        (last_bits, last_slot) = (Some(bits), slot);
+        self.table[slot].1 += count;
+        self.steps += count;
+        Some(slot)
     }
-    if few {
-        let mut counted: Vec<(f64, usize)> = table
+
+    /// The counts of both stretches together; `None` past 64 distinct values.
+    pub fn merge(mut self, other: &StepCounts) -> Option<Self> {
+        for &(bits, count) in &other.table {
+            if count > 0 {
+                self.add(bits, count)?;
+            }
+        }
+        Some(self)
+    }
+
+    /// How many steps were counted.
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    /// The median step (of an even count, the upper one), s; `None` when none was counted.
+    pub fn median_s(&self) -> Option<f64> {
+        let rank = self.steps / 2;
+        let mut counted: Vec<(f64, usize)> = self
+            .table
             .iter()
             .filter(|(_, count)| *count > 0)
             .map(|&(bits, count)| (f64::from_bits(bits), count))
@@ -157,9 +207,8 @@ pub fn median_step_s(time_s: &[f64]) -> Option<f64> {
                 return Some(value);
             }
         }
+        None
     }
-    let mut all: Vec<f64> = steps().collect();
-    Some(*all.select_nth_unstable_by(rank, f64::total_cmp).1)
 }
 
 /// A recording taken apart (see [`Recording::into_columns`]).
@@ -689,6 +738,39 @@ mod tests {
                 median_step_s(&time_s).map(f64::to_bits),
                 reference.map(f64::to_bits)
             );
+        }
+
+        /// Counting two stretches that share their boundary time and merging them counts
+        /// the whole: the same median as [`median_step_s`] wherever the times are cut.
+        #[test]
+        fn merged_step_counts_give_the_median_of_the_whole(
+            steps in proptest::collection::vec(
+                prop_oneof![
+                    6 => prop_oneof![Just(0.01), Just(0.010000000000000009), Just(0.009999999999999787)],
+                    1 => -1.0f64..1.0,
+                    1 => Just(f64::NAN),
+                ],
+                1..200,
+            ),
+            cut in 0.0f64..1.0,
+        ) {
+            let mut time_s = vec![0.0];
+            for (k, step) in steps.iter().enumerate() {
+                time_s.push(time_s[k] + step);
+            }
+            let k = ((time_s.len() - 1) as f64 * cut) as usize;
+            let merged = StepCounts::of(&time_s[..=k])
+                .zip(StepCounts::of(&time_s[k..]))
+                .and_then(|(a, b)| a.merge(&b));
+            let whole = StepCounts::of(&time_s);
+            prop_assert_eq!(merged.is_some(), whole.is_some());
+            if let Some(merged) = merged {
+                prop_assert_eq!(merged.steps(), time_s.len() - 1);
+                prop_assert_eq!(
+                    merged.median_s().map(f64::to_bits),
+                    median_step_s(&time_s).map(f64::to_bits)
+                );
+            }
         }
 
         /// Appending a run of frames at once is pushing them one by one: the same recording

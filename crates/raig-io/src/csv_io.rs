@@ -575,7 +575,24 @@ fn finish(
         }
     };
     let recording = assembly.recording;
-    let gaps = find_gaps(recording.time_s(), recording.sample_period_s(), line_of);
+    let time_s = recording.time_s();
+    // The two passes over the times, each on two halves at once (the other workers are idle
+    // by now): the steps' counts, merged, and the gaps, joined in order.
+    let mid = time_s.len() / 2;
+    let counts = rayon::join(
+        || raig_core::StepCounts::of(&time_s[..=mid.min(time_s.len() - 1)]),
+        || raig_core::StepCounts::of(&time_s[mid..]),
+    );
+    let period_s = match counts {
+        (Some(a), Some(b)) => a.merge(&b),
+        _ => None,
+    }
+    .map_or_else(|| recording.sample_period_s(), |c| c.median_s());
+    let (mut gaps, later) = rayon::join(
+        || find_gaps(&time_s[..=mid.min(time_s.len() - 1)], period_s, line_of),
+        || find_gaps(&time_s[mid..], period_s, |row| line_of(mid + row)),
+    );
+    gaps.extend(later);
     Ok((
         recording,
         ReadReport {

@@ -224,6 +224,57 @@ fn gaps_are_reported_not_filled() {
     assert!(report.gaps[0].to_string().contains("line 5"));
 }
 
+/// Gaps anywhere in a file (the reader looks for them in two halves at once: either side of
+/// the middle step, and on it) are reported in file order with their lines, blank lines
+/// counted.
+#[test]
+fn gaps_in_both_halves_are_reported_in_order_with_their_lines() {
+    let rows = 101;
+    // A gap of 0.1 s before these rows: the middle step (row 50 to 51) and both sides of it.
+    let gap_before = [11, 50, 51, 52, 90];
+    let mut text = String::from("t_s,g0\n");
+    let (mut line, mut t) = (1u64, 0.0f64);
+    let mut expected = Vec::new();
+    for row in 0..rows {
+        if row == 70 {
+            text.push('\n');
+            line += 1;
+        }
+        let previous = t;
+        if row > 0 {
+            t += if gap_before.contains(&row) { 0.1 } else { 0.01 };
+        }
+        line += 1;
+        if gap_before.contains(&row) {
+            expected.push((line, previous, t));
+        }
+        text.push_str(&format!("{t:.2},1\n"));
+    }
+    let (rec, report) = read_csv_from(
+        Cursor::new(text.as_bytes()),
+        "in.csv",
+        &ColumnSelection::default(),
+    )
+    .unwrap();
+    assert_eq!(rec.len(), rows);
+    let found: Vec<(u64, f64, f64)> = report
+        .gaps
+        .iter()
+        .map(|g| (g.line, g.from_s, g.to_s))
+        .collect();
+    assert_eq!(found.len(), expected.len(), "{found:?}");
+    for ((line, from, to), (want_line, want_from, want_to)) in found.iter().zip(&expected) {
+        assert_eq!(line, want_line);
+        assert!((from - want_from).abs() < 1e-9 && (to - want_to).abs() < 1e-9);
+    }
+    assert!(
+        report
+            .gaps
+            .iter()
+            .all(|g| g.nominal_period_s.to_bits() == rec.sample_period_s().unwrap().to_bits())
+    );
+}
+
 #[test]
 fn lines_stay_right_after_blank_lines() {
     let text = "t_s,g0\n0,1\n\n0.01,x\n";
