@@ -1,8 +1,9 @@
 """pandas side of `cargo xtask bench csv`: writes the shared two-column CSV once (seeded: a
-time column at 100 Hz and one gyro of white noise, 183 MB at 9 million rows), times
-`pandas.read_csv` on it and writes its column sums for the comparison; with `--allan`, also
-the whole job of an Allan analysis (`read_csv`, then `allantools.oadev` at octave taus),
-whose deviations it writes too."""
+time column at 100 Hz and one gyro of white noise, 201 MB at 9 million rows), times
+`pandas.read_csv` on it (with `--one-core` pinned to one core, since pandas 3 parses on
+several) and writes its column sums for the comparison; with `--allan`, also the whole job
+of an Allan analysis (`read_csv`, then `allantools.oadev` at octave taus), whose deviations
+it writes too."""
 import argparse
 import json
 import os
@@ -21,7 +22,14 @@ def main():
     p.add_argument("--out", required=True, help="where to write the JSON result")
     p.add_argument("--allan", action="store_true", help="also time read_csv + allantools.oadev")
     p.add_argument("--rate-hz", type=float, default=100.0)
+    p.add_argument(
+        "--one-core",
+        action="store_true",
+        help="pin this process to one core first (pandas 3 reads on several threads)",
+    )
     a = p.parse_args()
+    if a.one_core:
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
 
     if not os.path.exists(a.file):
         rng = np.random.default_rng(1)
@@ -40,6 +48,7 @@ def main():
         best = min(best, time.perf_counter() - t0)
     out = {
         "peer": "pandas " + pd.__version__,
+        "cores": len(os.sched_getaffinity(0)),
         "seconds": best,
         "rows": int(len(frame)),
         "bytes": os.path.getsize(a.file),

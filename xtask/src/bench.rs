@@ -521,9 +521,10 @@ pub fn python() -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `cargo xtask bench csv`: reading a 9-million-row, two-column CSV (183 MB, written once into
+/// `cargo xtask bench csv`: reading a 9-million-row, two-column CSV (201 MB, written once into
 /// `target/xtask-bench/`) with pandas' `read_csv` and with raig's reader (what `raig info` and
-/// `raig filter` use), on one thread and on all; the column sums must agree. Then the whole
+/// `raig filter` use), on one core and on all (pandas 3 parses on several threads, so its
+/// 1-core run is pinned to one); the column sums must agree. Then the whole
 /// job of an Allan analysis of that file: `pandas.read_csv` + `allantools.oadev` (octave taus,
 /// timed inside Python, imports excluded) against the `raig allan --deviations oadev` process
 /// (start to exit, confidence intervals included); the deviations must agree.
@@ -543,6 +544,16 @@ pub fn csv() -> anyhow::Result<()> {
         .arg("--out")
         .arg(&peer_out))?;
     let peer: Value = serde_json::from_str(&std::fs::read_to_string(&peer_out)?)?;
+    // pandas 3 parses on several threads: the 1-thread comparison pins it to one core.
+    let peer_one_out = dir.join("csv-9M.pandas-one-core.json");
+    eprintln!("xtask: pandas read_csv on one core ...");
+    run(Command::new(&python)
+        .arg(root().join("xtask/peers/csv_bench.py"))
+        .args(["--rows", "9000000", "--repeat", "3", "--one-core", "--file"])
+        .arg(&file)
+        .arg("--out")
+        .arg(&peer_one_out))?;
+    let peer_one: Value = serde_json::from_str(&std::fs::read_to_string(&peer_one_out)?)?;
     let ours = |threads: &str| -> anyhow::Result<Value> {
         let out = run(Command::new(&raig_peer)
             .args(["csv", "--threads", threads, "--file"])
@@ -563,23 +574,28 @@ pub fn csv() -> anyhow::Result<()> {
         number(&all, "rows") == number(&peer, "rows"),
         "row counts differ"
     );
-    let (pandas_s, one_s, all_s) = (
+    ensure!(
+        number(&peer_one, "sum_rates") == number(&peer, "sum_rates"),
+        "pandas on one core read other values"
+    );
+    let (pandas_one_s, pandas_s, one_s, all_s) = (
+        number(&peer_one, "seconds"),
         number(&peer, "seconds"),
         number(&one, "seconds"),
         number(&all, "seconds"),
     );
+    let pandas = peer["peer"].as_str().unwrap_or("pandas");
     println!("\n## Reading a CSV: raig vs pandas (`cargo xtask bench csv`)\n");
     println!(
-        "| rows | MB | {} s | raig s (1 thread) | raig s ({} threads) | ratio (1 thread) | ratio |",
-        peer["peer"].as_str().unwrap_or("pandas"),
-        all["threads"]
+        "| rows | MB | {pandas} s (1 core) | raig s (1 thread) | ratio (1 core) | {pandas} s ({} cores) | raig s ({} threads) | ratio |",
+        peer["cores"], all["threads"]
     );
-    println!("|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|");
     println!(
-        "| {} | {:.0} | {pandas_s:.3} | {one_s:.3} | {all_s:.3} | {:.2}x | {:.2}x |",
+        "| {} | {:.0} | {pandas_one_s:.3} | {one_s:.3} | {:.2}x | {pandas_s:.3} | {all_s:.3} | {:.2}x |",
         number(&peer, "rows"),
         number(&peer, "bytes") / 1e6,
-        pandas_s / one_s,
+        pandas_one_s / one_s,
         pandas_s / all_s
     );
     let (allan_s, worst, compared) = allan_job(&raig, &file, &peer)?;
