@@ -535,25 +535,24 @@ pub fn csv() -> anyhow::Result<()> {
     let dir = root().join("target/xtask-bench");
     std::fs::create_dir_all(&dir)?;
     let file = dir.join("csv-9M.csv");
-    let peer_out = dir.join("csv-9M.pandas.json");
+    // The peer script with `flags`, its JSON result written to `out` in `dir`.
+    let pandas = |flags: &[&str], out: &str| -> anyhow::Result<Value> {
+        let out = dir.join(out);
+        run(Command::new(&python)
+            .arg(root().join("xtask/peers/csv_bench.py"))
+            .args(["--rows", "9000000", "--repeat", "3"])
+            .args(flags)
+            .arg("--file")
+            .arg(&file)
+            .arg("--out")
+            .arg(&out))?;
+        Ok(serde_json::from_str(&std::fs::read_to_string(&out)?)?)
+    };
     eprintln!("xtask: pandas read_csv (writing the file first if missing) ...");
-    run(Command::new(&python)
-        .arg(root().join("xtask/peers/csv_bench.py"))
-        .args(["--rows", "9000000", "--repeat", "3", "--allan", "--file"])
-        .arg(&file)
-        .arg("--out")
-        .arg(&peer_out))?;
-    let peer: Value = serde_json::from_str(&std::fs::read_to_string(&peer_out)?)?;
+    let peer = pandas(&["--allan"], "csv-9M.pandas.json")?;
     // pandas 3 parses on several threads: the 1-thread comparison pins it to one core.
-    let peer_one_out = dir.join("csv-9M.pandas-one-core.json");
     eprintln!("xtask: pandas read_csv on one core ...");
-    run(Command::new(&python)
-        .arg(root().join("xtask/peers/csv_bench.py"))
-        .args(["--rows", "9000000", "--repeat", "3", "--one-core", "--file"])
-        .arg(&file)
-        .arg("--out")
-        .arg(&peer_one_out))?;
-    let peer_one: Value = serde_json::from_str(&std::fs::read_to_string(&peer_one_out)?)?;
+    let peer_one = pandas(&["--one-core"], "csv-9M.pandas-one-core.json")?;
     let ours = |threads: &str| -> anyhow::Result<Value> {
         let out = run(Command::new(&raig_peer)
             .args(["csv", "--threads", threads, "--file"])
