@@ -89,6 +89,8 @@ fn one_axis_through_an_identity_array_is_the_column_flags_output_bit_for_bit() {
 /// always: the printed table (the README's) has the mean filter ahead on exp1's x and exp2's
 /// z, where the holds' g-sensitive bias shifts happen to cancel in the mean and the RAIG
 /// filter's implicit bias model learns the common bias only on frames its MAP puts at zero.
+/// With a stronger stillness weight (`motion.peak` 100 or 1000, printed) more frames are
+/// still and the holds turn far less.
 #[test]
 fn on_the_mimu4444_holds_three_axis_hmm_turns_less_than_three_axis_mean() {
     let dir = temp_dir("array_holds");
@@ -97,9 +99,20 @@ fn on_the_mimu4444_holds_three_axis_hmm_turns_less_than_three_axis_mean() {
         let path = mimu(exp);
         let holds = static_holds(&path);
         let mut per_filter = Vec::new();
-        for filter in ["mean", "hmm"] {
-            let out = dir.join(format!("exp{exp}-{filter}.csv"));
-            let (ok, _, stderr) = raig(&[
+        // The RAIG filter also with stronger stillness weights than the paper's 10 (printed
+        // only: fig8's tuner, on the simulated servo, takes `motion.peak` to its bound 1000).
+        for (filter, set) in [
+            ("mean", None),
+            ("hmm", None),
+            ("hmm", Some("motion.peak=100")),
+            ("hmm", Some("motion.peak=1000")),
+        ] {
+            let label = match set {
+                Some(set) => format!("{filter} --set {set}"),
+                None => filter.to_string(),
+            };
+            let out = dir.join(format!("exp{exp}-{}.csv", per_filter.len()));
+            let mut args = vec![
                 "filter",
                 path.to_str().unwrap(),
                 "--array",
@@ -112,7 +125,11 @@ fn on_the_mimu4444_holds_three_axis_hmm_turns_less_than_three_axis_mean() {
                 "20s",
                 "-o",
                 out.to_str().unwrap(),
-            ]);
+            ];
+            if let Some(set) = set {
+                args.extend(["--set", set]);
+            }
+            let (ok, _, stderr) = raig(&args);
             assert!(ok, "{stderr}");
             let table = read_table(&out);
             for name in ["q_w", "roll_deg", "pitch_deg", "yaw_deg", "rate_x_dps"] {
@@ -135,7 +152,7 @@ fn on_the_mimu4444_holds_three_axis_hmm_turns_less_than_three_axis_mean() {
                 .sum::<f64>()
                 / holds.len() as f64;
             println!(
-                "exp{exp} {filter:5} mean change per hold over {} holds: x {:.4} deg, y {:.4} deg, z {:.4} deg; attitude {turn:.4} deg",
+                "exp{exp} {label:28} mean change per hold over {} holds: x {:.4} deg, y {:.4} deg, z {:.4} deg; attitude {turn:.4} deg",
                 holds.len(),
                 axes[0],
                 axes[1],
@@ -143,6 +160,7 @@ fn on_the_mimu4444_holds_three_axis_hmm_turns_less_than_three_axis_mean() {
             );
             per_filter.push((axes, turn));
         }
+        // The assertions are on the two filters as registered (`hmm`: the paper's model).
         let ((mean, mean_turn), (hmm, hmm_turn)) = (per_filter[0], per_filter[1]);
         assert!(hmm_turn < mean_turn, "exp{exp}: {hmm_turn} vs {mean_turn}");
         // Summed over the axes the RAIG filter is ahead too.
