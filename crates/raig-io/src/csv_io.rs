@@ -578,10 +578,13 @@ fn finish(
     let time_s = recording.time_s();
     // The two passes over the times, each on two halves at once (the other workers are idle
     // by now): the steps' counts, merged, and the gaps, joined in order.
+    // Halves that share the middle time, so that every step is in exactly one (there is a
+    // row: `mid` is a valid index).
     let mid = time_s.len() / 2;
+    let (first, second) = (&time_s[..=mid], &time_s[mid..]);
     let counts = rayon::join(
-        || raig_core::StepCounts::of(&time_s[..=mid.min(time_s.len() - 1)]),
-        || raig_core::StepCounts::of(&time_s[mid..]),
+        || raig_core::StepCounts::of(first),
+        || raig_core::StepCounts::of(second),
     );
     let period_s = match counts {
         (Some(a), Some(b)) => a.merge(&b),
@@ -589,8 +592,8 @@ fn finish(
     }
     .map_or_else(|| recording.sample_period_s(), |c| c.median_s());
     let (mut gaps, later) = rayon::join(
-        || find_gaps(&time_s[..=mid.min(time_s.len() - 1)], period_s, line_of),
-        || find_gaps(&time_s[mid..], period_s, |row| line_of(mid + row)),
+        || find_gaps(first, period_s, line_of),
+        || find_gaps(second, period_s, |row| line_of(mid + row)),
     );
     gaps.extend(later);
     Ok((
