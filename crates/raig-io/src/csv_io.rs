@@ -575,27 +575,7 @@ fn finish(
         }
     };
     let recording = assembly.recording;
-    let time_s = recording.time_s();
-    // The two passes over the times, each on two halves at once (the other workers are idle
-    // by now): the steps' counts, merged, and the gaps, joined in order.
-    // Halves that share the middle time, so that every step is in exactly one (there is a
-    // row: `mid` is a valid index).
-    let mid = time_s.len() / 2;
-    let (first, second) = (&time_s[..=mid], &time_s[mid..]);
-    let counts = rayon::join(
-        || raig_core::StepCounts::of(first),
-        || raig_core::StepCounts::of(second),
-    );
-    let period_s = match counts {
-        (Some(a), Some(b)) => a.merge(&b),
-        _ => None,
-    }
-    .map_or_else(|| recording.sample_period_s(), |c| c.median_s());
-    let (mut gaps, later) = rayon::join(
-        || find_gaps(first, period_s, line_of),
-        || find_gaps(second, period_s, |row| line_of(mid + row)),
-    );
-    gaps.extend(later);
+    let gaps = gaps_in_halves(recording.time_s(), line_of);
     Ok((
         recording,
         ReadReport {
@@ -606,6 +586,31 @@ fn finish(
             implausible_count: assembly.implausible_count,
         },
     ))
+}
+
+/// The gaps of `time_s` (at least one time) against its median step, as [`find_gaps`] gives
+/// them for the whole, each of the two passes (the steps' counts, the gap search) on two
+/// halves at once: the other workers are idle once the last block is in. The halves share
+/// the middle time, so that every step is in exactly one.
+fn gaps_in_halves(time_s: &[f64], line_of: impl Fn(usize) -> u64 + Sync) -> Vec<TimeGap> {
+    let mid = time_s.len() / 2;
+    let (first, second) = (&time_s[..=mid], &time_s[mid..]);
+    let counts = rayon::join(
+        || raig_core::StepCounts::of(first),
+        || raig_core::StepCounts::of(second),
+    );
+    let period_s = match counts {
+        (Some(a), Some(b)) => a.merge(&b),
+        _ => None,
+    }
+    // More than 64 distinct steps: the selection among all.
+    .map_or_else(|| raig_core::median_step_s(time_s), |c| c.median_s());
+    let (mut gaps, later) = rayon::join(
+        || find_gaps(first, period_s, &line_of),
+        || find_gaps(second, period_s, |row| line_of(mid + row)),
+    );
+    gaps.extend(later);
+    gaps
 }
 
 /// Records through the csv crate, each with the file line it starts on (counted by a
