@@ -105,7 +105,11 @@ impl Figure {
         let all = || self.series.iter().flat_map(|s| s.points.iter().copied());
         let (x0, x1) = bounds(all().map(|p| p.0), self.log_x);
         let (y0, y1) = bounds(all().map(|p| p.1), self.log_y);
-        let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
+        // Drawn into a temporary file beside `path`, renamed into place when complete (a
+        // symlink at `path` is replaced, never written through).
+        let output = raig_io::AtomicFile::create(path)?;
+        let target = output.temp_path().unwrap_or(path).to_path_buf();
+        let root = BitMapBackend::new(&target, (width, height)).into_drawing_area();
         root.fill(&WHITE)?;
         let mut builder = ChartBuilder::on(&root);
         builder
@@ -196,6 +200,8 @@ impl Figure {
             (false, false) => draw!(builder.build_cartesian_2d(x0..x1, y0..y1)?),
         }
         root.present()?;
+        drop(root);
+        output.commit()?;
         Ok(())
     }
 }
@@ -225,7 +231,11 @@ pub fn heatmap(
 ) -> Result<(), PlotError> {
     register_font();
     let n = names.len();
-    let root = BitMapBackend::new(path, (760, 700)).into_drawing_area();
+    // Drawn into a temporary file beside `path`, renamed into place when complete (a
+    // symlink at `path` is replaced, never written through).
+    let output = raig_io::AtomicFile::create(path)?;
+    let target = output.temp_path().unwrap_or(path).to_path_buf();
+    let root = BitMapBackend::new(&target, (760, 700)).into_drawing_area();
     root.fill(&WHITE)?;
     let (main, bar) = root.split_horizontally(640);
     let mut chart = ChartBuilder::on(&main)
@@ -292,6 +302,8 @@ pub fn heatmap(
         Rectangle::new([(0.0, a), (1.0, b)], shade((a + b) / 2.0).filled())
     }))?;
     root.present()?;
+    drop(root);
+    output.commit()?;
     Ok(())
 }
 
@@ -314,7 +326,11 @@ pub fn log_probability_map(
     log_p: &[f64],
 ) -> Result<(), PlotError> {
     register_font();
-    let root = BitMapBackend::new(path, (820, 760)).into_drawing_area();
+    // Drawn into a temporary file beside `path`, renamed into place when complete (a
+    // symlink at `path` is replaced, never written through).
+    let output = raig_io::AtomicFile::create(path)?;
+    let target = output.temp_path().unwrap_or(path).to_path_buf();
+    let root = BitMapBackend::new(&target, (820, 760)).into_drawing_area();
     root.fill(&WHITE)?;
     let max_dps = min_dps + bin_dps * bins as f64;
     let mut chart = ChartBuilder::on(&root)
@@ -352,6 +368,8 @@ pub fn log_probability_map(
         )
     }))?;
     root.present()?;
+    drop(root);
+    output.commit()?;
     Ok(())
 }
 
@@ -365,7 +383,11 @@ pub fn surface_map(
 ) -> Result<(), PlotError> {
     register_font();
     let (nx, ny) = (surface.xs.len(), surface.ys.len());
-    let root = BitMapBackend::new(path, (820, 760)).into_drawing_area();
+    // Drawn into a temporary file beside `path`, renamed into place when complete (a
+    // symlink at `path` is replaced, never written through).
+    let output = raig_io::AtomicFile::create(path)?;
+    let target = output.temp_path().unwrap_or(path).to_path_buf();
+    let root = BitMapBackend::new(&target, (820, 760)).into_drawing_area();
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 18))
@@ -447,6 +469,8 @@ pub fn surface_map(
         )))?;
     }
     root.present()?;
+    drop(root);
+    output.commit()?;
     Ok(())
 }
 

@@ -392,6 +392,12 @@ pub struct Tuning<'a> {
     progress: Option<indicatif::ProgressBar>,
 }
 
+/// The fewest frames a tuning segment may hold: a shorter one scores nothing a filter does.
+pub const MIN_SEGMENT_FRAMES: usize = 8;
+/// The most segments a tuning cuts a recording into (every evaluation runs the filter once per
+/// segment, so more only makes each evaluation slower).
+pub const MAX_SEGMENTS: usize = 1000;
+
 impl<'a> Tuning<'a> {
     /// Calibrate and cut `recording` for `spec` (`origin` names the spec in messages).
     pub fn new(
@@ -417,10 +423,33 @@ impl<'a> Tuning<'a> {
         let dt = calibration.initial.sample_period_s;
         let frames = |s: Seconds| (s.as_secs() / dt).round() as usize;
         let (len, warm, first) = (
-            frames(spec.segment).max(1),
+            frames(spec.segment),
             frames(spec.warmup),
             calibration.frames,
         );
+        let spec_error = |message: String| TuneError::Spec {
+            origin: origin.to_string(),
+            key: "segment".into(),
+            message,
+        };
+        if len < MIN_SEGMENT_FRAMES {
+            return Err(spec_error(format!(
+                "a segment of at least {MIN_SEGMENT_FRAMES} frames ({} s at this recording's {} s sample period); found {} s, {len} frames",
+                MIN_SEGMENT_FRAMES as f64 * dt,
+                dt,
+                spec.segment.as_secs()
+            )));
+        }
+        let available = recording.len().saturating_sub(first + warm);
+        if available / len > MAX_SEGMENTS {
+            return Err(spec_error(format!(
+                "at most {MAX_SEGMENTS} segments (each is a filter run per evaluation); {} s cuts this recording's {:.1} s after calibration and warm-up into {}: a segment of at least {:.3} s",
+                spec.segment.as_secs(),
+                available as f64 * dt,
+                available / len,
+                (available as f64 / MAX_SEGMENTS as f64).ceil() * dt
+            )));
+        }
         let mut segments = Vec::new();
         let mut start = first + warm;
         while start + len <= recording.len() {

@@ -206,7 +206,7 @@ fn hmm_zero_velocity_beats_the_mean_filter_on_the_servo() {
     )
     .unwrap();
     let path = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("servo-motion.json");
-    model.save(&path).unwrap();
+    std::fs::write(&path, model.to_json().unwrap()).unwrap();
     let learned = raig_filters::HmmFilterConfig {
         motion: Box::new(raig_models::LearnedMotionConfig { path }),
         ..raig_filters::HmmFilterConfig::default()

@@ -211,6 +211,19 @@ pub enum CsvError {
         /// Values given.
         found: usize,
     },
+    /// A `.npy` file and its `.npy.json` sidecar that do not describe the same data (a run
+    /// stopped between writing the two, or one of them replaced by hand).
+    #[error(
+        "{data} and its sidecar {sidecar} do not belong together: {what}; write the pair again (raig puts the data in place first and the sidecar last, so a run stopped between the two leaves them mismatched)"
+    )]
+    PairMismatch {
+        /// The data file.
+        data: String,
+        /// The sidecar.
+        sidecar: String,
+        /// What differs.
+        what: String,
+    },
     /// The rows do not form a valid recording.
     #[error("{path}: {source}")]
     Recording {

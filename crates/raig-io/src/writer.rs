@@ -1,8 +1,10 @@
 //! Streaming recording writers: CSV (`.csv`) or NumPy (`.npy` plus a `.npy.json` sidecar naming
-//! the columns and units), chosen by extension, fed frame by frame so long simulations never sit
-//! in memory. Reading `.npy` back goes through the sidecar and the same column selection as CSV.
+//! the columns and units, with the data's shape and CRC-32), chosen by extension, fed frame by
+//! frame so long simulations never sit in memory. The pair appears together: both are written to
+//! temporary files, the old sidecar is removed, the data renamed into place and the sidecar
+//! last. Reading `.npy` back goes through the sidecar (refused, naming both files, when its shape
+//! or checksum does not match the data) and the same column selection as CSV.
 
-use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
@@ -10,6 +12,7 @@ use npyz::WriterBuilder;
 use raig_core::{Metadata, Recording};
 use serde::{Deserialize, Serialize};
 
+use crate::atomic::AtomicFile;
 use crate::csv_io::{
     ColumnSelection, CsvError, DEFAULT_TIME_COLUMN, ReadReport, TRUTH_HEADING_COLUMN,
     TRUTH_RATE_COLUMN, plan_columns,
@@ -27,6 +30,10 @@ pub struct NpySidecar {
     pub shape: [u64; 2],
     /// Where the data came from.
     pub source: String,
+    /// CRC-32 (IEEE) of the whole `.npy` file, header included; absent in sidecars written
+    /// before raig recorded it (then only the shape is checked).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub data_crc32: Option<u32>,
 }
 
 /// The sidecar path of `path` (`out.npy` -> `out.npy.json`).
@@ -36,15 +43,45 @@ pub fn sidecar_path(path: &Path) -> PathBuf {
     PathBuf::from(name)
 }
 
+/// The `.npy` data file and the CRC-32 of what has been written to it, shared between the npy
+/// writer (through a buffer, so the lock is taken once per MiB) and [`RecordingWriter::finish`],
+/// which takes them back once the npy writer is done.
+#[derive(Clone)]
+struct Checksummed(std::sync::Arc<std::sync::Mutex<(AtomicFile, crc32fast::Hasher)>>);
+
+impl Write for Checksummed {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let mut guard = self
+            .0
+            .lock()
+            .map_err(|_| std::io::Error::other("poisoned"))?;
+        let n = guard.0.write(buf)?;
+        guard.1.update(&buf[..n]);
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        let mut guard = self
+            .0
+            .lock()
+            .map_err(|_| std::io::Error::other("poisoned"))?;
+        guard.0.flush()
+    }
+}
+
+type Out = BufWriter<AtomicFile>;
+
 enum Sink {
-    Csv(BufWriter<File>),
-    Npy(npyz::NpyWriter<f64, BufWriter<File>>),
+    Csv(Out),
+    Npy {
+        writer: npyz::NpyWriter<f64, BufWriter<Checksummed>>,
+        data: Checksummed,
+        sidecar: NpySidecar,
+    },
 }
 
 /// Writes frames of a recording to `.csv` or `.npy`.
 pub struct RecordingWriter {
     path: PathBuf,
-    temp: tempfile::TempPath,
     sink: Sink,
     columns: usize,
     row: Vec<f64>,
@@ -79,10 +116,7 @@ impl RecordingWriter {
             units.push("deg/s".into());
             units.push("deg".into());
         }
-        let (file, temp, _) = crate::atomic::AtomicFile::create(path)
-            .map_err(io(path))?
-            .into_parts();
-        let out = BufWriter::with_capacity(1 << 20, file);
+        let file = AtomicFile::create(path).map_err(io(path))?;
         let is_npy = path
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("npy"));
@@ -92,28 +126,30 @@ impl RecordingWriter {
                 units,
                 shape: [rows, columns.len() as u64],
                 source: metadata.source.clone(),
+                data_crc32: None,
             };
-            let text = serde_json::to_string_pretty(&sidecar).map_err(|e| CsvError::Io {
-                path: sidecar_path(path).display().to_string(),
-                source: std::io::Error::other(e),
-            })?;
-            crate::atomic::write_atomic(&sidecar_path(path), text.as_bytes())
-                .map_err(io(&sidecar_path(path)))?;
+            let data = Checksummed(std::sync::Arc::new(std::sync::Mutex::new((
+                file,
+                crc32fast::Hasher::new(),
+            ))));
             let writer = npyz::WriteOptions::new()
                 .default_dtype()
                 .shape(&[rows, columns.len() as u64])
-                .writer(out)
+                .writer(BufWriter::with_capacity(1 << 20, data.clone()))
                 .begin_nd()
                 .map_err(io(path))?;
-            Sink::Npy(writer)
+            Sink::Npy {
+                writer,
+                data,
+                sidecar,
+            }
         } else {
-            let mut out = out;
+            let mut out = BufWriter::with_capacity(1 << 20, file);
             writeln!(out, "{}", columns.join(",")).map_err(io(path))?;
             Sink::Csv(out)
         };
         Ok(Self {
             path: path.to_path_buf(),
-            temp,
             sink,
             columns: columns.len(),
             row: Vec::with_capacity(columns.len()),
@@ -158,7 +194,7 @@ impl RecordingWriter {
                 self.line.push(b'\n');
                 out.write_all(&self.line).map_err(io(&self.path))?;
             }
-            Sink::Npy(w) => {
+            Sink::Npy { writer: w, .. } => {
                 match self.rows_left.as_mut() {
                     Some(0) | None => {
                         return Err(CsvError::Io {
@@ -178,13 +214,23 @@ impl RecordingWriter {
 
     /// Flush and close, then rename into place (until then the target is untouched; a writer
     /// dropped unfinished leaves no file); checks that a `.npy` got every row its header
-    /// declared.
+    /// declared, and puts the pair in place data first, sidecar last (the old sidecar removed
+    /// before, so that no moment pairs old and new).
     pub fn finish(self) -> Result<(), CsvError> {
-        let path = self.path.clone();
-        let temp = self.temp;
+        let path = self.path;
+        let commit = |out: Out| {
+            out.into_inner()
+                .map_err(|e| e.into_error())
+                .and_then(AtomicFile::commit)
+                .map_err(io(&path))
+        };
         match self.sink {
-            Sink::Csv(mut out) => out.flush().map_err(io(&path))?,
-            Sink::Npy(w) => {
+            Sink::Csv(out) => commit(out),
+            Sink::Npy {
+                writer,
+                data,
+                mut sidecar,
+            } => {
                 if let Some(left) = self.rows_left
                     && left > 0
                 {
@@ -193,10 +239,31 @@ impl RecordingWriter {
                         source: std::io::Error::other(format!("{left} rows missing from the .npy")),
                     });
                 }
-                w.finish().map_err(io(&path))?
+                writer.finish().map_err(io(&path))?;
+                let (file, crc) = std::sync::Arc::try_unwrap(data.0)
+                    .ok()
+                    .and_then(|m| m.into_inner().ok())
+                    .ok_or_else(|| {
+                        io(&path)(std::io::Error::other("the .npy writer is still open"))
+                    })?;
+                sidecar.data_crc32 = Some(crc.finalize());
+                let side_path = sidecar_path(&path);
+                let text = serde_json::to_string_pretty(&sidecar).map_err(|e| CsvError::Io {
+                    path: side_path.display().to_string(),
+                    source: std::io::Error::other(e),
+                })?;
+                let mut side = AtomicFile::create(&side_path).map_err(io(&side_path))?;
+                side.write_all(text.as_bytes()).map_err(io(&side_path))?;
+                match std::fs::remove_file(&side_path) {
+                    Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                        return Err(io(&side_path)(e));
+                    }
+                    _ => {}
+                }
+                file.commit().map_err(io(&path))?;
+                side.commit().map_err(io(&side_path))
             }
         }
-        crate::atomic::commit_path(temp, &path).map_err(io(&path))
     }
 }
 
@@ -239,16 +306,27 @@ pub fn read_npy(
             message: e.to_string(),
         })?;
     let bytes = std::fs::read(path).map_err(io(path))?;
+    let mismatch = |what: String| CsvError::PairMismatch {
+        data: origin.clone(),
+        sidecar: side_path.display().to_string(),
+        what,
+    };
+    if let Some(crc) = sidecar.data_crc32 {
+        let found = crc32fast::hash(&bytes);
+        if found != crc {
+            return Err(mismatch(format!(
+                "the data's CRC-32 is {found:08x}, the sidecar's {crc:08x}"
+            )));
+        }
+    }
     let npy = npyz::NpyFile::new(&bytes[..]).map_err(io(path))?;
     let shape = npy.shape().to_vec();
     let cols = sidecar.columns.len();
-    if shape.len() != 2 || shape[1] as usize != cols {
-        return Err(CsvError::Ragged {
-            path: origin,
-            line: 1,
-            expected: cols,
-            found: shape.get(1).copied().unwrap_or(0) as usize,
-        });
+    if shape.len() != 2 || shape[..] != sidecar.shape[..] || shape[1] as usize != cols {
+        return Err(mismatch(format!(
+            "the data's shape is {shape:?}, the sidecar's {:?} with {cols} column names",
+            sidecar.shape
+        )));
     }
     let fortran = npy.order() == npyz::Order::Fortran;
     let data: Vec<f64> = npy.into_vec().map_err(io(path))?;

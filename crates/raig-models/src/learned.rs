@@ -338,14 +338,12 @@ impl LearnedMotion {
         Ok(())
     }
 
-    /// Save as JSON.
-    pub fn save(&self, path: &Path) -> Result<(), LearnedMotionError> {
-        let text = serde_json::to_string(self).map_err(|e| LearnedMotionError::File {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
-        std::fs::write(path, text).map_err(|e| LearnedMotionError::File {
-            path: path.display().to_string(),
+    /// The model as JSON (what [`LearnedMotion::load`] reads). raig writes it with
+    /// `raig_io::write_atomic`, so that a symlink or device at the target is never written
+    /// through (this crate does no output of its own).
+    pub fn to_json(&self) -> Result<String, LearnedMotionError> {
+        serde_json::to_string(self).map_err(|e| LearnedMotionError::File {
+            path: "<json>".into(),
             message: e.to_string(),
         })
     }
@@ -848,7 +846,7 @@ mod tests {
         let grid = RateGrid::default();
         let model = LearnedMotion::train(&servo_like_truth(), grid, 1.0, 2.0, "test").unwrap();
         let path = std::env::temp_dir().join(format!("raig-learned-{}.json", std::process::id()));
-        model.save(&path).unwrap();
+        std::fs::write(&path, model.to_json().unwrap()).unwrap();
         let back = LearnedMotion::load(&path).unwrap();
         assert!(
             back == model,

@@ -474,7 +474,7 @@ pub fn run_noise(args: &NoiseArgs) -> anyhow::Result<()> {
         let last = reports.last().context("no gyros")?;
         ensure_parent(path)?;
         let source = format!("{} (gyro `{}`)", args.columns.input.display(), last.gyro);
-        std::fs::write(path, last.terms.kalibr.to_yaml(&source))
+        raig_io::write_atomic(path, last.terms.kalibr.to_yaml(&source).as_bytes())
             .with_context(|| format!("cannot write {}", path.display()))?;
         eprintln!("wrote {}", path.display());
     }

@@ -277,7 +277,10 @@ fn run_stream(
         Box::new(std::fs::File::open(input).with_context(|| format!("cannot read {origin}"))?)
     };
     let frames = args.frames();
-    let mut out = StreamOutput::open(&args.output)?;
+    let mut out = StreamOutput::open(&args.output, input)?;
+    // From here a SIGINT or SIGTERM stops the run after the row being written, and what was
+    // written is put in place (a second signal stops at once).
+    super::interrupt::finish_gracefully();
     if let (Some(array_path), Some(axes)) = (&args.columns.array, &args.columns.axes)
         && axes.0.len() > 1
     {
@@ -301,8 +304,11 @@ fn run_stream(
             args.full_scale,
             frames,
             |names, row| out.write_row(names, row),
-        )
-        .with_context(|| origin.clone())?;
+        );
+        let streamed = match streamed {
+            Err(e) if is_interrupted(&e) => return out.finish_interrupted(&args.output),
+            other => other.with_context(|| origin.clone())?,
+        };
         out.finish()?;
         for (axis, s) in axes.0.iter().zip(&streamed) {
             report_streamed(&origin, &format!("body {axis}: "), s);
@@ -341,8 +347,11 @@ fn run_stream(
                 run(&mut source, &mut out)
             }
         }
-    }
-    .with_context(|| origin.clone())?;
+    };
+    let streamed = match streamed {
+        Err(e) if is_interrupted(&e) => return out.finish_interrupted(&args.output),
+        other => other.with_context(|| origin.clone())?,
+    };
     out.finish()?;
     report_streamed(&origin, "", &streamed);
     eprintln!(
@@ -420,28 +429,63 @@ fn report_streamed(origin: &str, axis: &str, streamed: &raig_bench::fuse::Stream
     }
 }
 
-/// The output of a streamed run: stdout, flushed every row, or a file written beside its
-/// target and renamed into place at the end. The header waits for the first estimate, which
-/// says whether the filter gives `rate_std_dps`.
+/// The output of a streamed run: stdout, flushed every row, or a file (a regular one written
+/// beside its target and renamed into place at the end or on SIGINT/SIGTERM; a device or FIFO
+/// written directly), flushed every row when the input is live (stdin, a FIFO) and at least
+/// every [`FLUSH_EVERY`] otherwise. The header waits for the first estimate, which says
+/// whether the filter gives `rate_std_dps`.
 enum StreamOutput {
-    Pending(PathBuf),
+    Pending {
+        path: PathBuf,
+        live: bool,
+    },
     Stdout(raig_io::ColumnsWriter<std::io::StdoutLock<'static>>),
-    File(raig_io::ColumnsWriter<std::io::BufWriter<raig_io::AtomicFile>>),
+    File {
+        writer: raig_io::ColumnsWriter<std::io::BufWriter<raig_io::AtomicFile>>,
+        last_flush: std::time::Instant,
+        rows: u64,
+    },
+}
+
+/// How long a streamed file output may hold estimates unwritten when its input is not live.
+const FLUSH_EVERY: std::time::Duration = std::time::Duration::from_millis(5);
+
+/// Whether `input` is read live (stdin, a FIFO, a device): its frames come as they are made,
+/// so each estimate is flushed as it is made.
+fn is_live(input: &std::path::Path) -> bool {
+    is_dash(input) || std::fs::metadata(input).is_ok_and(|m| !m.is_file())
+}
+
+/// The error a streamed run's writer returns once a SIGINT or SIGTERM asked it to stop.
+fn interrupted() -> raig_bench::fuse::StreamError {
+    raig_bench::fuse::StreamError::Write(std::io::Error::new(
+        std::io::ErrorKind::Interrupted,
+        "interrupted by a signal",
+    ))
+}
+
+fn is_interrupted(error: &raig_bench::fuse::StreamError) -> bool {
+    matches!(error, raig_bench::fuse::StreamError::Write(e) if e.kind() == std::io::ErrorKind::Interrupted)
 }
 
 impl StreamOutput {
-    fn open(path: &std::path::Path) -> anyhow::Result<Self> {
-        Ok(StreamOutput::Pending(path.to_path_buf()))
+    fn open(path: &std::path::Path, input: &std::path::Path) -> anyhow::Result<Self> {
+        Ok(StreamOutput::Pending {
+            path: path.to_path_buf(),
+            live: is_live(input),
+        })
     }
 
     /// Write one row; the first row's `names` make the header (later rows' are not read).
+    /// After a SIGINT or SIGTERM ([`super::interrupt`]) the row is written and the run told
+    /// to stop.
     fn write_row<S: AsRef<str>>(
         &mut self,
         names: &[S],
         row: &[f64],
     ) -> Result<(), raig_bench::fuse::StreamError> {
         use raig_bench::fuse::StreamError;
-        if let StreamOutput::Pending(path) = self {
+        if let StreamOutput::Pending { path, live } = self {
             let names: Vec<&str> = names.iter().map(AsRef::as_ref).collect();
             let names = names.as_slice();
             *self = if is_dash(path) {
@@ -452,21 +496,42 @@ impl StreamOutput {
                 )
             } else {
                 let file = raig_io::AtomicFile::create(path).map_err(StreamError::Write)?;
-                StreamOutput::File(
-                    raig_io::ColumnsWriter::new(
+                StreamOutput::File {
+                    writer: raig_io::ColumnsWriter::new(
                         std::io::BufWriter::with_capacity(1 << 20, file),
                         names,
                     )
-                    .map_err(StreamError::Write)?,
-                )
+                    .map_err(StreamError::Write)?
+                    .flush_each_row(*live),
+                    last_flush: std::time::Instant::now(),
+                    rows: 0,
+                }
             };
         }
         match self {
             StreamOutput::Stdout(w) => w.write_row(row),
-            StreamOutput::File(w) => w.write_row(row),
-            StreamOutput::Pending(_) => Ok(()),
+            StreamOutput::File {
+                writer,
+                last_flush,
+                rows,
+            } => {
+                *rows += 1;
+                writer.write_row(row).and_then(|()| {
+                    if last_flush.elapsed() >= FLUSH_EVERY {
+                        *last_flush = std::time::Instant::now();
+                        writer.flush()
+                    } else {
+                        Ok(())
+                    }
+                })
+            }
+            StreamOutput::Pending { .. } => Ok(()),
         }
-        .map_err(StreamError::Write)
+        .map_err(StreamError::Write)?;
+        if super::interrupt::requested() {
+            return Err(interrupted());
+        }
+        Ok(())
     }
 
     /// Write one estimate of a one-axis run (`raig filter`'s columns).
@@ -483,7 +548,7 @@ impl StreamOutput {
             estimate.rate_std_dps.unwrap_or(0.0),
         ];
         let columns = 3 + usize::from(estimate.rate_std_dps.is_some());
-        if let StreamOutput::Pending(_) = self {
+        if let StreamOutput::Pending { .. } = self {
             let names = raig_bench::fuse::output_column_names(estimate.rate_std_dps.is_some());
             return self.write_row(&names, &row[..columns]);
         }
@@ -493,13 +558,38 @@ impl StreamOutput {
 
     fn finish(self) -> anyhow::Result<()> {
         match self {
-            StreamOutput::Pending(_) => anyhow::bail!("no frame was fused: nothing to write"),
+            StreamOutput::Pending { .. } => anyhow::bail!("no frame was fused: nothing to write"),
             StreamOutput::Stdout(mut w) => Ok(w.flush()?),
-            StreamOutput::File(w) => {
-                let file = w.into_inner().into_inner().map_err(|e| e.into_error())?;
+            StreamOutput::File { writer, .. } => {
+                let file = writer
+                    .into_inner()
+                    .into_inner()
+                    .map_err(|e| e.into_error())?;
                 Ok(file.commit()?)
             }
         }
+    }
+
+    /// Finish the output of a run stopped by a signal: what was written (whole lines) is put in
+    /// place, said on stderr, and the run exits with 128 + the signal's number.
+    fn finish_interrupted(self, output: &std::path::Path) -> anyhow::Result<()> {
+        let rows = match &self {
+            StreamOutput::File { rows, .. } => Some(*rows),
+            _ => None,
+        };
+        let name = output_name(output);
+        if matches!(self, StreamOutput::Pending { .. }) {
+            eprintln!("raig: interrupted before the first estimate; {name} was not written");
+        } else {
+            self.finish()?;
+            match rows {
+                Some(rows) => eprintln!(
+                    "raig: interrupted; the {rows} estimates made so far are in {name} (whole lines)"
+                ),
+                None => eprintln!("raig: interrupted; the estimates made so far are on {name}"),
+            }
+        }
+        std::process::exit(super::interrupt::exit_code());
     }
 }
 

@@ -6,6 +6,7 @@ mod columns;
 mod experiment;
 mod filter;
 mod info;
+pub mod interrupt;
 mod simulate;
 mod train;
 mod tune;
@@ -61,6 +62,7 @@ enum Command {
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    interrupt::install();
     let result = match cli.command {
         Command::Info(args) => info::run(&args),
         Command::Filter(args) => filter::run(&args),

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::bail;
+use anyhow::{Context, bail};
 use clap::Args;
 use raig_core::RateGrid;
 use raig_models::LearnedMotion;
@@ -52,7 +52,8 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
         &args.columns.input.display().to_string(),
     )?;
     ensure_output(&args.columns.input, &args.output)?;
-    model.save(&args.output)?;
+    raig_io::write_atomic(&args.output, model.to_json()?.as_bytes())
+        .with_context(|| args.output.display().to_string())?;
     eprintln!(
         "trained on {} transitions of {}: {} bins of {} deg/s, P(stay at 0) = {:.4}; wrote {}",
         model.samples,

@@ -73,7 +73,8 @@ impl Experiment {
             )
             .map_err(|e| self.error(format!("learn[{i}]: {e}")))?;
             let out = self.out_dir.join(&l.output);
-            model.save(&out).map_err(|e| write_error(&out, e))?;
+            let json = model.to_json().map_err(|e| write_error(&out, e))?;
+            raig_io::write_atomic(&out, json.as_bytes()).map_err(|e| write_error(&out, e))?;
             learned.push(l.output.clone());
             let png = format!(
                 "{}.png",
@@ -252,8 +253,19 @@ impl Experiment {
             .expect("a valid template"),
         );
         let partial_path = self.out_dir.join("results.partial.csv");
-        let partial =
-            std::fs::File::create(&partial_path).map_err(|e| write_error(&partial_path, e))?;
+        // The progress file is written as the cases finish: a link or file already there is
+        // removed, and the new file is made exclusively (never through a symlink).
+        match std::fs::remove_file(&partial_path) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(write_error(&partial_path, e));
+            }
+            _ => {}
+        }
+        let partial = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&partial_path)
+            .map_err(|e| write_error(&partial_path, e))?;
         let partial = Mutex::new(std::io::BufWriter::new(partial));
         {
             let header: Vec<String> = RESULT_COLUMNS.iter().map(|c| c.to_string()).collect();

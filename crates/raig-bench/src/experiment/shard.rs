@@ -109,6 +109,14 @@ impl ShardManifest {
     }
 }
 
+/// Whether `a` and `b` name one folder (through symlinks or another spelling).
+fn same_folder(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
 /// Merge the shard folders `dirs` into `out_dir`: every shard of one experiment (same file
 /// text and `--quick`), each once. Writes what an unsharded run writes.
 pub fn merge(dirs: &[PathBuf], out_dir: &Path) -> Result<ExperimentOutput, ExperimentError> {
@@ -119,6 +127,18 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path) -> Result<ExperimentOutput, Exper
     let first_dir = dirs
         .first()
         .ok_or_else(|| refuse(out_dir, "merge: expected at least one shard folder".into()))?;
+    // The output must be none of the shards: writing it would overwrite a shard's results.
+    for dir in dirs {
+        if same_folder(dir, out_dir) {
+            return Err(refuse(
+                out_dir,
+                format!(
+                    "merge: the output folder is the shard folder {}; give a new folder with -o (merging writes results.csv there, which would overwrite the shard's)",
+                    dir.display()
+                ),
+            ));
+        }
+    }
     let manifests = dirs
         .iter()
         .map(|d| ShardManifest::read(d))
@@ -128,17 +148,36 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path) -> Result<ExperimentOutput, Exper
     let mut seen = vec![None; count];
     for (dir, m) in dirs.iter().zip(&manifests) {
         if m.text != first.text || m.quick != first.quick || m.experiment != first.experiment {
+            let mut differs = Vec::new();
+            if m.experiment != first.experiment {
+                differs.push(format!(
+                    "the name (`{}` against `{}`)",
+                    m.experiment, first.experiment
+                ));
+            }
+            if m.quick != first.quick {
+                differs.push("--quick (given for one, not for the other)".to_string());
+            }
+            if m.text != first.text {
+                let line = m
+                    .text
+                    .lines()
+                    .zip(first.text.lines())
+                    .position(|(a, b)| a != b)
+                    .unwrap_or_else(|| m.text.lines().count().min(first.text.lines().count()));
+                differs.push(format!(
+                    "the experiment file's text (first difference on line {})",
+                    line + 1
+                ));
+            }
             return Err(refuse(
                 dir,
                 format!(
-                    "shard of a different experiment: `{}`{} from {}, but {} holds `{}`{} from {}",
+                    "shard of a different run of `{}` ({}): it and {} differ in {}",
                     m.experiment,
-                    if m.quick { " (--quick)" } else { "" },
                     m.path.display(),
                     first_dir.display(),
-                    first.experiment,
-                    if first.quick { " (--quick)" } else { "" },
-                    first.path.display()
+                    differs.join(", ")
                 ),
             ));
         }

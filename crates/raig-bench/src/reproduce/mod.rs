@@ -118,7 +118,7 @@ pub fn identify(
         .collect();
     md.push_str(&markdown_table(&["key", "value", "source"], &params));
     let path = out_dir.join("IDENTIFY.md");
-    std::fs::write(&path, md).map_err(|e| write_error(&path, e))?;
+    raig_io::write_atomic(&path, md.as_bytes()).map_err(|e| write_error(&path, e))?;
     let targets: Vec<serde_json::Value> = sections
         .iter()
         .flat_map(|s| {
@@ -129,7 +129,7 @@ pub fn identify(
         .collect();
     let path = out_dir.join("identify.json");
     let json = serde_json::to_string_pretty(&targets).map_err(|e| write_error(&path, e))?;
-    std::fs::write(&path, json).map_err(|e| write_error(&path, e))?;
+    raig_io::write_atomic(&path, json.as_bytes()).map_err(|e| write_error(&path, e))?;
     Ok(sections)
 }
 
@@ -275,7 +275,7 @@ fn write_report(
     }
     md.push_str("\nEach experiment's folder holds its `results.csv` (one row per case), `summary.csv`, `summary.json` and `REPORT.md` with the config used.\n");
     let path = out_dir.join("REPORT.md");
-    std::fs::write(&path, md).map_err(|e| write_error(&path, e))
+    raig_io::write_atomic(&path, md.as_bytes()).map_err(|e| write_error(&path, e))
 }
 
 /// The paper's experiment folder: the one given, `experiments/paper` in the working directory,
