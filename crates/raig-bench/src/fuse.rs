@@ -110,8 +110,10 @@ pub struct Prepared {
 
 /// The sensors' range a filter is built for: the full scale given (`--full-scale`) or, when
 /// none is, the recording's clipping level when it is obviously clipped
-/// ([`Recording::clipping_level_dps`]); and the rate range to cover (the full scale or the
-/// largest reading, whichever is larger).
+/// ([`Recording::clipping_level_dps`]); and the rate range to cover (the full scale when there
+/// is one, else the largest plausible reading: readings beyond
+/// [`raig_core::PLAUSIBLE_RATE_DPS`] are faults of their gyro at their frame, excluded by the
+/// filters, and size nothing).
 pub fn sensor_range(
     recording: &Recording,
     full_scale_dps: Option<f64>,

@@ -42,12 +42,13 @@ impl BuildContext {
     }
 
     /// The same context for a sensor of `full_scale_dps` whose data reach `rate_range_dps`.
+    /// With a full scale, the rates to cover are the full scale's: a reading beyond it is
+    /// saturated or a fault of that gyro at that frame (the fault monitor excludes it), never a
+    /// reason to widen the grid. Without one, the data's range (which the caller keeps within
+    /// [`crate::PLAUSIBLE_RATE_DPS`]).
     pub fn with_range(mut self, full_scale_dps: Option<f64>, rate_range_dps: Option<f64>) -> Self {
         self.full_scale_dps = full_scale_dps;
-        self.rate_range_dps = match (full_scale_dps, rate_range_dps) {
-            (Some(f), Some(r)) => Some(f.max(r)),
-            (f, r) => f.or(r),
-        };
+        self.rate_range_dps = full_scale_dps.or(rate_range_dps);
         self
     }
 }

@@ -31,5 +31,6 @@ pub use grid::{RateGrid, WindowSpan};
 pub use heading::{HeadingIntegrator, RateSampling, heading_error_deg, integrate_heading};
 pub use models::{BiasModel, MotionModel, NoiseModel, Quadratic, StateWindow};
 pub use recording::{
-    Frame, Metadata, Recording, RecordingColumns, StepCounts, check_frame, median_step_s,
+    Frame, Metadata, PLAUSIBLE_RATE_DPS, Recording, RecordingColumns, StepCounts, check_frame,
+    median_step_s,
 };

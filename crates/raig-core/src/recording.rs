@@ -32,6 +32,12 @@ pub struct Frame<'a> {
     pub truth_heading_deg: Option<f64>,
 }
 
+/// No gyro measures beyond this rate, deg/s (about 280 revolutions per second): a reading past
+/// it is a unit or scale mistake or a fault of that gyro at that frame. The readers warn with
+/// its line; the filters exclude it as they exclude a saturated reading, and no grid is sized
+/// to cover it.
+pub const PLAUSIBLE_RATE_DPS: f64 = 1e5;
+
 /// A recording of `n` gyros over time.
 ///
 /// Storage is one frame-major `Vec<f64>` (frame `k`'s rates at `k*n .. (k+1)*n`) plus one
@@ -541,7 +547,9 @@ impl Recording {
         median_step_s(&self.time_s)
     }
 
-    /// The largest absolute reading of any gyro, deg/s (`None` for an empty recording).
+    /// The largest absolute plausible reading of any gyro, deg/s (`None` for an empty
+    /// recording, or one with only readings beyond [`PLAUSIBLE_RATE_DPS`]): readings beyond
+    /// the bound are faults, and neither size a grid nor hide the clipping level.
     pub fn max_abs_rate_dps(&self) -> Option<f64> {
         self.rate_extremes_dps().0
     }
@@ -568,7 +576,7 @@ impl Recording {
         for chunk in chunks {
             for l in 0..LANES {
                 let a = chunk[l].abs();
-                top_lanes[l] = if a > top_lanes[l] && a.is_finite() {
+                top_lanes[l] = if a > top_lanes[l] && a <= PLAUSIBLE_RATE_DPS {
                     a
                 } else {
                     top_lanes[l]
@@ -577,7 +585,7 @@ impl Recording {
         }
         for r in tail {
             let a = r.abs();
-            if a > top_lanes[0] && a.is_finite() {
+            if a > top_lanes[0] && a <= PLAUSIBLE_RATE_DPS {
                 top_lanes[0] = a;
             }
         }

@@ -247,7 +247,8 @@ pub struct FaultMonitor {
 }
 
 impl FaultMonitor {
-    /// A monitor with `config` for a sensor of `full_scale_dps` (none: no saturation test).
+    /// A monitor with `config` for a sensor of `full_scale_dps` (none: only readings beyond
+    /// [`raig_core::PLAUSIBLE_RATE_DPS`] count as saturated).
     pub fn new(config: FaultConfig, full_scale_dps: Option<f64>) -> Self {
         let k = config.threshold_sigmas();
         Self {
@@ -320,22 +321,13 @@ impl FaultMonitor {
     /// gyro without calibration variance starts out stuck.
     pub fn reset(&mut self, init: &InitialConditions) {
         let n = init.n_gyros();
-        let mut positive: Vec<f64> = init
-            .noise_std_dps
-            .iter()
-            .copied()
-            .filter(|s| s.is_finite() && *s > 0.0)
-            .collect();
-        positive.sort_by(f64::total_cmp);
-        let typical = positive.get(positive.len() / 2).copied().unwrap_or(1.0);
+        let typical = typical_noise_dps(&init.noise_std_dps);
         self.sigma_dps.clear();
-        self.sigma_dps.extend(init.noise_std_dps.iter().map(|s| {
-            if s.is_finite() && *s > 1e-3 * typical {
-                *s
-            } else {
-                typical
-            }
-        }));
+        self.sigma_dps.extend(
+            init.noise_std_dps
+                .iter()
+                .map(|s| if is_silent(*s, typical) { typical } else { *s }),
+        );
         for v in [
             &mut self.average_dps,
             &mut self.last_reading,
@@ -394,7 +386,7 @@ impl FaultMonitor {
         self.spread_dps = 0.0;
         if self.config.enabled {
             for (i, s) in init.noise_std_dps.iter().enumerate() {
-                if !(s.is_finite() && *s > 1e-3 * typical) {
+                if is_silent(*s, typical) {
                     self.open_fault(i, FaultKind::Stuck);
                 }
             }
@@ -421,9 +413,14 @@ impl FaultMonitor {
         }
         self.started = true;
         self.frames += 1;
-        let full_scale = self
-            .full_scale_dps
-            .map(|f| f * (1.0 - self.config.saturation_margin));
+        // Without a full scale, a reading beyond any gyro's range is what saturation is with
+        // one: that gyro's fault at this frame.
+        let full_scale = Some(
+            self.full_scale_dps
+                .map_or(raig_core::PLAUSIBLE_RATE_DPS, |f| {
+                    f * (1.0 - self.config.saturation_margin)
+                }),
+        );
         let mut saturated = 0;
         if !self.config.enabled {
             for ((z, flag), frames) in rates_dps
@@ -665,7 +662,12 @@ impl FaultMonitor {
             self.frames_without_active += 1;
             self.active[..n].copy_from_slice(&self.usable[..n]);
             active_count = usable_count;
-            fallback_dps = fallback_rate(rates_dps, biases_dps, &self.usable[..n]);
+            fallback_dps = fallback_rate(
+                rates_dps,
+                biases_dps,
+                &self.usable[..n],
+                &self.saturated[..n],
+            );
         }
         self.usable_count = usable_count;
         let step = FaultStep {
@@ -1062,24 +1064,65 @@ fn plausible_mean_gain(gains: &[f64]) -> f64 {
 /// Whether a reading is at the full scale (`None`: no saturation test); NaN compares false, so a
 /// non-finite reading counts as saturated.
 #[inline(always)]
+/// The median of the gyros' positive calibration noise, deg/s (1 when none is positive).
+fn typical_noise_dps(noise_std_dps: &[f64]) -> f64 {
+    let mut positive: Vec<f64> = noise_std_dps
+        .iter()
+        .copied()
+        .filter(|s| s.is_finite() && *s > 0.0)
+        .collect();
+    positive.sort_by(f64::total_cmp);
+    positive.get(positive.len() / 2).copied().unwrap_or(1.0)
+}
+
+/// Whether a gyro of calibration noise `s` is silent (constant, or a thousand times quieter
+/// than the `typical` gyro): stuck from the start.
+fn is_silent(s: f64, typical: f64) -> bool {
+    !(s.is_finite() && s > 1e-3 * typical)
+}
+
+/// The gyros that are silent over the calibration (a constant reading): what every filter
+/// excludes from the start, whether fault handling is on or off for the rest of the run.
+pub fn silent_gyros(noise_std_dps: &[f64]) -> Vec<bool> {
+    let typical = typical_noise_dps(noise_std_dps);
+    noise_std_dps
+        .iter()
+        .map(|s| is_silent(*s, typical))
+        .collect()
+}
+
 fn is_saturated(z: f64, full_scale: Option<f64>) -> bool {
     full_scale.is_some_and(|f| z.abs() >= f || z.is_nan())
 }
 
 /// The rate to report when no gyro is active: the mean of the bias-corrected readings of the
-/// gyros `usable` marks, or of all gyros when none is (summed in gyro order).
-fn fallback_rate(rates_dps: &[f64], biases_dps: &[f64], usable: &[bool]) -> f64 {
-    let (mut usable_sum, mut usable_count, mut all) = (0.0f64, 0usize, 0.0f64);
-    for ((z, b), on) in rates_dps.iter().zip(biases_dps).zip(usable) {
+/// gyros `usable` marks; when none is, of the gyros `saturated` marks (a saturated reading
+/// still says the rate is at least the full scale; a stuck one, such as a dead gyro's
+/// constant, says nothing); of all gyros only when neither marks any (summed in gyro order).
+fn fallback_rate(
+    rates_dps: &[f64],
+    biases_dps: &[f64],
+    usable: &[bool],
+    saturated: &[bool],
+) -> f64 {
+    let (mut usable_sum, mut usable_count) = (0.0f64, 0usize);
+    let (mut saturated_sum, mut saturated_count, mut all) = (0.0f64, 0usize, 0.0f64);
+    for (((z, b), on), sat) in rates_dps.iter().zip(biases_dps).zip(usable).zip(saturated) {
         let c = z - b;
         all += c;
         if *on {
             usable_sum += c;
             usable_count += 1;
         }
+        if *sat {
+            saturated_sum += c;
+            saturated_count += 1;
+        }
     }
     if usable_count > 0 {
         usable_sum / usable_count as f64
+    } else if saturated_count > 0 {
+        saturated_sum / saturated_count as f64
     } else {
         all / rates_dps.len().max(1) as f64
     }

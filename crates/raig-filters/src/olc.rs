@@ -87,7 +87,22 @@ impl<B: BiasModel> RateFilter for OptimalLinearCombination<B> {
         self.shape.check(init)?;
         let what = "the optimal linear combination's covariance";
         let s = residual_covariance(init, self.averaging_samples, what)?;
-        self.weights = optimal_weights(&s)?;
+        // A silent gyro (constant over the calibration) has no variance to weigh: it gets
+        // weight 0 and the others share the combination, as the other filters exclude it.
+        let silent = crate::faults::silent_gyros(&init.noise_std_dps);
+        let kept: Vec<usize> = (0..silent.len()).filter(|&i| !silent[i]).collect();
+        if kept.is_empty() {
+            return Err(ResetError::NotPositiveDefinite {
+                what: "the gyro covariance of the optimal linear combination".into(),
+                detail: "every gyro is constant over the calibration".into(),
+            });
+        }
+        let sub = |m: &Mat<f64>| Mat::from_fn(kept.len(), kept.len(), |i, j| m[(kept[i], kept[j])]);
+        let kept_weights = optimal_weights(&sub(&s))?;
+        self.weights = vec![0.0; silent.len()];
+        for (&i, w) in kept.iter().zip(kept_weights) {
+            self.weights[i] = w;
+        }
         // Per-sample spread of the combination, from the per-sample covariance.
         let s1 = if self.averaging_samples == 1 {
             s

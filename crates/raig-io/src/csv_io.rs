@@ -101,9 +101,9 @@ pub struct ReadReport {
     pub implausible_count: usize,
 }
 
-/// No gyro measures beyond this rate, deg/s (about 280 revolutions per second): a reading past
-/// it is a unit or scale mistake, and the reader warns with its line.
-pub const PLAUSIBLE_RATE_DPS: f64 = 1e5;
+/// No gyro measures beyond this rate, deg/s: a reading past it is a unit or scale mistake, and
+/// the reader warns with its line (raig-core's constant, also the filters' bound).
+pub use raig_core::PLAUSIBLE_RATE_DPS;
 
 /// Implausible readings listed in a [`ReadReport`].
 pub const LISTED_IMPLAUSIBLE: usize = 5;
