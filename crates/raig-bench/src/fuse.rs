@@ -490,11 +490,16 @@ pub fn fault_summary(
         if excluded.is_none() && saturated.is_none() {
             continue;
         }
-        let mut line = format!(
-            "gyro {i} ({name}): excluded {:.2}% of frames, saturated {:.2}%",
-            100.0 * excluded.unwrap_or(0.0),
-            100.0 * saturated.unwrap_or(0.0)
-        );
+        // Each gyro by its name (a column's, or an IMU's in an array's body axis); what was
+        // not counted (no exclusion with fault handling off) is not printed.
+        let mut parts = Vec::new();
+        if let Some(e) = excluded {
+            parts.push(format!("excluded {:.2}% of frames", 100.0 * e));
+        }
+        if let Some(s) = saturated {
+            parts.push(format!("saturated {:.2}% of frames", 100.0 * s));
+        }
+        let mut line = format!("{name}: {}", parts.join(", "));
         if let Some(start) = get("first_start_s") {
             line.push_str(&format!(", first fault at {start:.2} s"));
             match get("last_end_s") {

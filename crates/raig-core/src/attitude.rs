@@ -20,6 +20,9 @@ use crate::error::ConfigError;
 /// `det R - 1`), and a mounting quaternion's norm from 1.
 pub const ROTATION_TOLERANCE: f64 = 1e-6;
 
+/// The largest mounting angle accepted, deg (two turns): a larger one is a unit mistake.
+pub const MAX_MOUNTING_ANGLE_DEG: f64 = 720.0;
+
 /// Matrix entries this close to 0 or to +-1 are taken as exactly that, so mountings at
 /// multiples of 90 degrees written as angles, or as quaternions and matrices to 7 digits,
 /// read single signed columns exactly as an axis map does (1e-6 rad is 0.2 arcseconds, far
@@ -183,10 +186,20 @@ impl Rotation {
         Rotation::from_matrix(matrix, key)
     }
 
-    /// Z-Y-X roll, pitch, yaw in degrees: `Rz(yaw) Ry(pitch) Rx(roll)`.
+    /// Z-Y-X roll, pitch, yaw in degrees: `Rz(yaw) Ry(pitch) Rx(roll)`, each within
+    /// +-[`MAX_MOUNTING_ANGLE_DEG`].
     pub fn from_rpy_deg(rpy_deg: [f64; 3], key: &str) -> Result<Rotation, ConfigError> {
         if let Some(v) = rpy_deg.iter().find(|v| !v.is_finite()) {
             return Err(ConfigError::invalid(key, "finite angles in degrees", v));
+        }
+        if let Some(v) = rpy_deg.iter().find(|v| v.abs() > MAX_MOUNTING_ANGLE_DEG) {
+            return Err(ConfigError::invalid(
+                key,
+                format!(
+                    "angles within +-{MAX_MOUNTING_ANGLE_DEG} deg (beyond two turns is a unit mistake)"
+                ),
+                v,
+            ));
         }
         let [r, p, y] = rpy_deg.map(f64::to_radians);
         let (sr, cr) = r.sin_cos();

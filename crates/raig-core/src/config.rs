@@ -363,6 +363,41 @@ pub fn apply_overrides<T: Serialize + DeserializeOwned + Validate>(
     config: &T,
     overrides: &[String],
 ) -> Result<T, ConfigError> {
+    match overrides_applied(config, overrides) {
+        // A value the parser refused names no key, or only its last part: name the override
+        // at fault by its full key (the first that fails on its own).
+        Err(ConfigError::Parse { origin, message }) if origin == "--set" => {
+            let root = toml::Table::try_from(config).ok();
+            let culprit = overrides.iter().find_map(|o| {
+                overrides_applied(config, std::slice::from_ref(o)).err()?;
+                let key = o.split_once('=').map_or(o.as_str(), |(k, _)| k.trim());
+                Some(
+                    root.as_ref()
+                        .and_then(|r| resolve_key(r, key).ok())
+                        .map_or_else(|| key.to_string(), |p| p.join(".")),
+                )
+            });
+            let message = match &culprit {
+                Some(key) => {
+                    let rest = message
+                        .strip_prefix("key `")
+                        .and_then(|r| r.split_once("`: "))
+                        .map_or(message.as_str(), |(_, rest)| rest);
+                    format!("`{key}`: {rest}")
+                }
+                None => message,
+            };
+            Err(ConfigError::Parse { origin, message })
+        }
+        other => other,
+    }
+}
+
+/// [`apply_overrides`] without naming the key at fault in a parse error.
+fn overrides_applied<T: Serialize + DeserializeOwned + Validate>(
+    config: &T,
+    overrides: &[String],
+) -> Result<T, ConfigError> {
     let mut root = toml::Table::try_from(config).map_err(|e| ConfigError::Parse {
         origin: "<serialize>".into(),
         message: e.to_string(),

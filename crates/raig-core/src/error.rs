@@ -2,11 +2,35 @@
 
 use thiserror::Error;
 
+/// The most characters of a user's input an error message quotes.
+pub const EXCERPT_CHARS: usize = 80;
+
+/// `text` as an error message quotes it: control characters escaped (`\u{1b}`, `\n`), and at
+/// most [`EXCERPT_CHARS`] characters, cut with an ellipsis and the full length: a 10-MB field
+/// or a binary header makes a short, printable message.
+pub fn excerpt(text: &str) -> String {
+    let mut out = String::new();
+    let mut shown = 0usize;
+    for c in text.chars() {
+        if shown == EXCERPT_CHARS {
+            out.push_str(&format!("... ({} characters in all)", text.chars().count()));
+            return out;
+        }
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+        shown += 1;
+    }
+    out
+}
+
 /// A config or parameter that cannot be used. Every variant names the key at fault.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum ConfigError {
     /// A value outside what the key accepts.
-    #[error("`{key}`: expected {expected}, found {found}")]
+    #[error("`{key}`: expected {expected}, found {}", excerpt(.found))]
     Invalid {
         /// Dotted path of the offending key, e.g. `filter.noise.sigma_dps`.
         key: String,

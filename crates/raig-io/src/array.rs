@@ -233,14 +233,40 @@ impl Validate for ArrayFile {
     }
 }
 
+/// The largest scale an array file accepts, deg/s per file unit: a larger one is a unit
+/// mistake (a reading of one count would exceed any gyro's range).
+pub const MAX_ARRAY_SCALE: f64 = 1e6;
+
+/// A scale: positive, finite and at most [`MAX_ARRAY_SCALE`].
+fn require_scale(key: &str, scale: f64) -> Result<(), ConfigError> {
+    require_positive(key, scale, "deg/s per file unit")?;
+    if scale > MAX_ARRAY_SCALE {
+        return Err(ConfigError::invalid(
+            key,
+            format!("a scale of at most {MAX_ARRAY_SCALE:e} deg/s per file unit (check the units)"),
+            scale,
+        ));
+    }
+    Ok(())
+}
+
 impl ArrayFile {
     /// The runtime description, every value checked (keys name the IMU).
     pub fn build(&self) -> Result<ArrayDescription, ConfigError> {
         if self.time.trim().is_empty() {
             return Err(ConfigError::invalid("time", "a column name", "\"\""));
         }
+        if let Some(name) = &self.name
+            && name.trim().is_empty()
+        {
+            return Err(ConfigError::invalid(
+                "name",
+                "a name, or no `name` key",
+                "\"\"",
+            ));
+        }
         let default_scale = self.scale.unwrap_or(1.0);
-        require_positive("scale", default_scale, "deg/s per file unit")?;
+        require_scale("scale", default_scale)?;
         if self.imu.is_empty() {
             return Err(ConfigError::invalid(
                 "imu",
@@ -293,7 +319,7 @@ impl ArrayFile {
                 ));
             }
             let scale = imu.scale.unwrap_or(default_scale);
-            require_positive(&imu.key(index, "scale"), scale, "deg/s per file unit")?;
+            require_scale(&imu.key(index, "scale"), scale)?;
             let mut columns: [Option<String>; 3] = Default::default();
             for axis in Axis::ALL {
                 if let Some(c) = imu.gyro.get(axis) {

@@ -41,7 +41,7 @@ pub enum CsvError {
         path: String,
     },
     /// Two header columns with one name.
-    #[error("{path}, line 1: column `{name}` appears twice (columns {first} and {second})")]
+    #[error("{path}, line 1: column `{}` appears twice (columns {first} and {second})", raig_core::excerpt(.name))]
     DuplicateColumn {
         /// The file.
         path: String,
@@ -54,8 +54,8 @@ pub enum CsvError {
     },
     /// A named column that is not in the header.
     #[error(
-        "{path}, line 1: no column named `{name}` (the {role} column); the header has: {header}"
-    )]
+        "{path}, line 1: no column named `{}` (the {role} column); the header has: {}"
+    , raig_core::excerpt(.name), raig_core::excerpt(.header))]
     MissingColumn {
         /// The file.
         path: String,
@@ -68,8 +68,8 @@ pub enum CsvError {
     },
     /// A gyro pattern that matches no column.
     #[error(
-        "{path}, line 1: the gyro pattern `{pattern}` matches no column; the header has: {header}"
-    )]
+        "{path}, line 1: the gyro pattern `{}` matches no column; the header has: {}"
+    , raig_core::excerpt(.pattern), raig_core::excerpt(.header))]
     NoMatch {
         /// The file.
         path: String,
@@ -80,8 +80,8 @@ pub enum CsvError {
     },
     /// A gyro pattern that matches only the time or truth columns.
     #[error(
-        "{path}, line 1: the gyro pattern `{pattern}` matches only `{name}`, which is the time or a truth column and cannot also be a gyro"
-    )]
+        "{path}, line 1: the gyro pattern `{}` matches only `{}`, which is the time or a truth column and cannot also be a gyro"
+    , raig_core::excerpt(.pattern), raig_core::excerpt(.name))]
     ReservedMatch {
         /// The file.
         path: String,
@@ -103,7 +103,7 @@ pub enum CsvError {
         max: u64,
     },
     /// A pattern that is not a valid glob.
-    #[error("gyro pattern `{pattern}` is not a valid glob: {message}")]
+    #[error("gyro pattern `{}` is not a valid glob: {message}", raig_core::excerpt(.pattern))]
     BadPattern {
         /// The pattern.
         pattern: String,
@@ -112,8 +112,8 @@ pub enum CsvError {
     },
     /// No gyro columns at all.
     #[error(
-        "{path}, line 1: no gyro columns (the header has only: {header}); name them with --gyros"
-    )]
+        "{path}, line 1: no gyro columns (the header has only: {}); name them with --gyros"
+    , raig_core::excerpt(.header))]
     NoGyros {
         /// The file.
         path: String,
@@ -133,7 +133,7 @@ pub enum CsvError {
         found: usize,
     },
     /// A field that is not a number.
-    #[error("{path}, line {line}, column {column} (`{name}`): `{field}` is not a number")]
+    #[error("{path}, line {line}, column {column} (`{}`): `{}` is not a number", raig_core::excerpt(.name), raig_core::excerpt(.field))]
     NotNumeric {
         /// The file.
         path: String,
@@ -148,8 +148,8 @@ pub enum CsvError {
     },
     /// NaN or infinity.
     #[error(
-        "{path}, line {line}, column {column} (`{name}`): `{field}` is not finite; expected a finite number"
-    )]
+        "{path}, line {line}, column {column} (`{}`): `{}` is not finite; expected a finite number"
+    , raig_core::excerpt(.name), raig_core::excerpt(.field))]
     NonFinite {
         /// The file.
         path: String,
@@ -200,7 +200,7 @@ pub enum CsvError {
         message: String,
     },
     /// Columns of different lengths handed to the writer.
-    #[error("{path}: column `{name}` has {found} values, expected {expected}")]
+    #[error("{path}: column `{}` has {found} values, expected {expected}", raig_core::excerpt(.name))]
     ColumnLength {
         /// The file.
         path: String,
@@ -210,6 +210,21 @@ pub enum CsvError {
         expected: usize,
         /// Values given.
         found: usize,
+    },
+    /// A value raig computed is not finite: an internal error, not the input's (nothing was
+    /// written).
+    #[error(
+        "internal error: raig computed {value} for `{name}` at row {row} of the output {path}; nothing was written (the inputs passed their checks: please report this with the command that gave it)"
+    )]
+    OutputNotFinite {
+        /// The output file.
+        path: String,
+        /// The data row (1 = the first below the header).
+        row: u64,
+        /// The column.
+        name: String,
+        /// The value.
+        value: f64,
     },
     /// A `.npy` file and its `.npy.json` sidecar that do not describe the same data (a run
     /// stopped between writing the two, or one of them replaced by hand).

@@ -71,7 +71,8 @@ pub fn write_csv_to<W: Write>(writer: &mut W, recording: &Recording) -> io::Resu
 }
 
 /// Write named columns of equal length as CSV (for filter outputs and analysis tables).
-/// Values must be finite; they are written in shortest round-trip form.
+/// Values must be finite (a non-finite one is raig's own fault, [`CsvError::OutputNotFinite`],
+/// and nothing is written); they are written in shortest round-trip form.
 pub fn write_columns_csv(path: &Path, names: &[&str], columns: &[&[f64]]) -> Result<(), CsvError> {
     let origin = path.display().to_string();
     let rows = columns.first().map_or(0, |c| c.len());
@@ -85,12 +86,11 @@ pub fn write_columns_csv(path: &Path, names: &[&str], columns: &[&[f64]]) -> Res
             });
         }
         if let Some(k) = column.iter().position(|v| !v.is_finite()) {
-            return Err(CsvError::NonFinite {
+            return Err(CsvError::OutputNotFinite {
                 path: origin,
-                line: k as u64 + 2,
-                column: names.iter().position(|n| n == name).unwrap_or(0) + 1,
+                row: k as u64 + 1,
                 name: (*name).into(),
-                field: column[k].to_string(),
+                value: column[k],
             });
         }
     }

@@ -90,15 +90,76 @@ pub fn main() -> ExitCode {
 
 /// An error and its causes, `outer: cause: ...`, leaving out a cause whose text the message
 /// before it already ends with (errors that print their source as part of their own message,
-/// as `{path}: {source}` does, would otherwise repeat it).
+/// as `{path}: {source}` does, would otherwise repeat it), and naming a file once when the
+/// cause starts with the name the context ends with (`x.toml: x.toml, line 3: ...` is
+/// `x.toml, line 3: ...`). Control characters are escaped and each line is cut to
+/// [`MAX_ERROR_LINE`] characters: an error never floods the terminal with its input.
 pub fn error_text(error: &anyhow::Error) -> String {
     let mut text = error.to_string();
     for cause in error.chain().skip(1) {
         let cause = cause.to_string();
-        if !text.ends_with(&cause) {
+        if text.ends_with(&cause) {
+            continue;
+        }
+        let last = text.rsplit(": ").next().unwrap_or(&text).to_string();
+        if !last.is_empty() && cause.starts_with(&last) {
+            text.truncate(text.len() - last.len());
+            text.push_str(&cause);
+        } else {
             text.push_str(": ");
             text.push_str(&cause);
         }
     }
-    text
+    printable(&text)
+}
+
+/// The longest line of an error message, in characters.
+pub const MAX_ERROR_LINE: usize = 400;
+
+/// `text` with control characters (but line breaks) escaped and each line cut to
+/// [`MAX_ERROR_LINE`] characters.
+fn printable(text: &str) -> String {
+    let mut out = String::with_capacity(text.len().min(4 * MAX_ERROR_LINE));
+    for (i, line) in text.split('\n').enumerate() {
+        if i > 0 {
+            out.push('\n');
+        }
+        let count = line.chars().count();
+        for (k, c) in line.chars().enumerate() {
+            if k == MAX_ERROR_LINE {
+                out.push_str(&format!("... ({count} characters in all)"));
+                break;
+            }
+            if c.is_control() {
+                out.extend(c.escape_default());
+            } else {
+                out.push(c);
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_error_names_its_file_once_and_quotes_no_flood() {
+        let inner = anyhow::anyhow!("malformed.toml, line 3: TOML parse error");
+        let e = inner.context("malformed.toml");
+        assert_eq!(error_text(&e), "malformed.toml, line 3: TOML parse error");
+        let e = anyhow::anyhow!("<stdin>, line 9: 3 fields, but the header has 4 columns")
+            .context("<stdin>");
+        assert_eq!(
+            error_text(&e),
+            "<stdin>, line 9: 3 fields, but the header has 4 columns"
+        );
+        let huge = format!("x.csv: `{}` and \u{1b}[31m", "9".repeat(1_000_000));
+        let text = error_text(&anyhow::anyhow!(huge));
+        assert!(text.len() < MAX_ERROR_LINE + 100, "{} bytes", text.len());
+        assert!(text.contains("characters in all"), "{text}");
+        let text = error_text(&anyhow::anyhow!("bad \u{1b}[31m header"));
+        assert_eq!(text, "bad \\u{1b}[31m header");
+    }
 }

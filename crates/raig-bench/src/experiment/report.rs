@@ -160,6 +160,18 @@ pub fn write_error(path: &Path, e: impl std::fmt::Display) -> ExperimentError {
     }
 }
 
+/// Create the output folder `out_dir` of a run (with its parents): an error that says so when
+/// the path is a file.
+pub fn create_output_dir(out_dir: &Path) -> Result<(), ExperimentError> {
+    if std::fs::metadata(out_dir).is_ok_and(|m| !m.is_dir()) {
+        return Err(write_error(
+            out_dir,
+            "it is a file, and -o names the folder the run writes its report, tables and figures to: give a folder (new or existing)",
+        ));
+    }
+    std::fs::create_dir_all(out_dir).map_err(|e| write_error(out_dir, e))
+}
+
 impl Experiment {
     /// Write `bytes` to `name` in the output folder, atomically.
     pub(super) fn write_file(&self, name: &str, bytes: &[u8]) -> Result<(), ExperimentError> {

@@ -182,7 +182,7 @@ impl Experiment {
     /// Learn, tune, make the data and check that everything builds and fits.
     fn prepare(&self) -> Result<Prepared, ExperimentError> {
         let out_dir = &self.out_dir;
-        std::fs::create_dir_all(out_dir).map_err(|e| write_error(out_dir, e))?;
+        crate::experiment::report::create_output_dir(out_dir)?;
         let (figures, mut learned) = self.learn()?;
         let (tuned, tune_files) = self.tune()?;
         learned.extend(tune_files);

@@ -215,7 +215,7 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path) -> Result<ExperimentOutput, Exper
         ));
     }
     let experiment = Experiment::load(&first.path, first.quick, out_dir)?;
-    std::fs::create_dir_all(out_dir).map_err(|e| write_error(out_dir, e))?;
+    crate::experiment::report::create_output_dir(out_dir)?;
     let mut rows = Vec::new();
     for (dir, m) in dirs.iter().zip(&manifests) {
         let path = dir.join("results.csv");

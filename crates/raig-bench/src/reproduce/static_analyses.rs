@@ -343,7 +343,7 @@ pub fn static_figures(
         })
         .collect();
     drop(rec);
-    std::fs::create_dir_all(out_dir).map_err(|e| write_error(out_dir, e))?;
+    crate::experiment::report::create_output_dir(out_dir)?;
     let mut sections = Vec::new();
     let hours = series[0].len() as f64 * tau0 / 3600.0;
 
