@@ -254,6 +254,14 @@ pub fn toml_error_message(text: &str, error: &toml::de::Error) -> String {
     if keys.is_empty() || !span_is_start {
         // The parser's own position is right: keep its message (the caret snippet included),
         // naming the key the position lies in.
+        if let Some((line, column, key)) = error
+            .span()
+            .and_then(|s| key_of_found_value(text, s.start, what))
+        {
+            // A tagged table (`[data] type = ...`) is parsed from a buffer, so the position is
+            // its header: the key is the one of that table holding the value refused.
+            return format!("line {line}, column {column}, key `{key}`: {what}");
+        }
         return match error.span().and_then(|s| key_at(text, s.start)) {
             Some(key) => format!("key `{key}`: {}", full.trim_end()),
             None => full.trim_end().to_string(),
@@ -264,6 +272,40 @@ pub fn toml_error_message(text: &str, error: &toml::de::Error) -> String {
         Some((line, column)) => format!("line {line}, column {column}, key `{path}`: {what}"),
         None => format!("key `{path}`: {what}"),
     }
+}
+
+/// For an error positioned at a `[table]` header (byte `offset` of `text`) whose message `what`
+/// ends in ``found `VALUE` ``: the line, column and dotted key of that table's `key = VALUE`
+/// (quoted or not), when exactly one key there holds it.
+fn key_of_found_value(text: &str, offset: usize, what: &str) -> Option<(usize, usize, String)> {
+    let value = what.rsplit_once("found `")?.1.strip_suffix('`')?;
+    let mut start = 0;
+    let mut table: Option<String> = None;
+    let mut hits = Vec::new();
+    for (i, raw) in text.split_inclusive('\n').enumerate() {
+        let line = raw.trim();
+        let here = (start..start + raw.len()).contains(&offset);
+        start += raw.len();
+        if line.starts_with('[') {
+            // Only the table whose header the error points at.
+            table = here.then(|| {
+                line.trim_matches(|c| c == '[' || c == ']')
+                    .trim()
+                    .to_string()
+            });
+            continue;
+        }
+        if let Some(t) = &table
+            && let Some((key, v)) = line.split_once('=')
+        {
+            let v = v.split('#').next().unwrap_or("").trim();
+            if v.trim_matches('"') == value {
+                let column = raw.len() - raw.trim_start().len() + 1;
+                hits.push((i + 1, column, format!("{t}.{}", key.trim())));
+            }
+        }
+    }
+    if hits.len() == 1 { hits.pop() } else { None }
 }
 
 /// Where `keys` (a table path, then a key) is written in `text`, 1-based line and column: the

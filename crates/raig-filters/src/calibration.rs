@@ -45,6 +45,25 @@ impl Default for CalibrationConfig {
     }
 }
 
+/// A calibration period to suggest for a recording of `duration_s`: 10 s when it is at least
+/// twice that, else a third of it (rounded to two significant digits), as a duration.
+fn suggested_period(duration_s: f64) -> String {
+    if duration_s >= 20.0 {
+        return "10s".into();
+    }
+    let third = duration_s / 3.0;
+    if !(third.is_finite() && third > 0.0) {
+        return "1s".into();
+    }
+    let digits = 1 - third.log10().floor() as i32;
+    let rounded = (third * 10f64.powi(digits)).round() / 10f64.powi(digits);
+    if rounded >= 1.0 {
+        format!("{rounded}s")
+    } else {
+        format!("{}ms", (rounded * 1e3 * 1e6).round() / 1e6)
+    }
+}
+
 /// Why a calibration could not be made.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum CalibrationError {
@@ -53,7 +72,8 @@ pub enum CalibrationError {
     BadPeriod(f64),
     /// The recording is shorter than the period.
     #[error(
-        "calibration period {period_s} s is longer than the recording ({duration_s} s); choose a shorter period (e.g. --calibration 10s)"
+        "calibration period {period_s} s is longer than the recording ({duration_s} s); choose a period of the recording's stationary start, shorter than {duration_s} s (e.g. --calibration {})",
+        suggested_period(*.duration_s)
     )]
     TooLong {
         /// Requested period, s.

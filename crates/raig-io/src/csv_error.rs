@@ -55,7 +55,7 @@ pub enum CsvError {
     /// A named column that is not in the header.
     #[error(
         "{path}, line 1: no column named `{}` (the {role} column); the header has: {}"
-    , raig_core::excerpt(.name), raig_core::excerpt(.header))]
+    , raig_core::excerpt(.name), .header)]
     MissingColumn {
         /// The file.
         path: String,
@@ -69,7 +69,7 @@ pub enum CsvError {
     /// A gyro pattern that matches no column.
     #[error(
         "{path}, line 1: the gyro pattern `{}` matches no column; the header has: {}"
-    , raig_core::excerpt(.pattern), raig_core::excerpt(.header))]
+    , raig_core::excerpt(.pattern), .header)]
     NoMatch {
         /// The file.
         path: String,
@@ -113,7 +113,7 @@ pub enum CsvError {
     /// No gyro columns at all.
     #[error(
         "{path}, line 1: no gyro columns (the header has only: {}); name them with --gyros"
-    , raig_core::excerpt(.header))]
+    , .header)]
     NoGyros {
         /// The file.
         path: String,

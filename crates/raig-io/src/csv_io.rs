@@ -686,13 +686,20 @@ pub const MAX_LINE_BYTES: u64 = 64_000_000;
 const LISTED_NAMES: usize = 40;
 
 /// The header's names for a message: all of them, or the first [`LISTED_NAMES`] and a count.
+/// Each name is quoted as [`raig_core::excerpt`] quotes input (80 characters at most, control
+/// characters escaped).
 fn list_names(header: &[String]) -> String {
+    let shown: Vec<String> = header
+        .iter()
+        .take(LISTED_NAMES)
+        .map(|n| raig_core::excerpt(n))
+        .collect();
     if header.len() <= LISTED_NAMES {
-        header.join(", ")
+        shown.join(", ")
     } else {
         format!(
             "{}, ... ({} columns in all)",
-            header[..LISTED_NAMES].join(", "),
+            shown.join(", "),
             header.len()
         )
     }
