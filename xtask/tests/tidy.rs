@@ -152,6 +152,7 @@ fn crates_depend_only_on_what_their_layer_allows() {
             "raig-io",
             &[
                 "raig-core",
+                "crc32fast",
                 "csv",
                 "fast-float2",
                 "glob",

@@ -1,6 +1,10 @@
 //! A stable-Rust fuzz harness (cargo-fuzz needs nightly): seeded mutations of valid CSV and
 //! TOML inputs fed to the readers, and filters fed arbitrary finite frames. A target passes when
 //! it returns (`Ok` or an error) without panicking, and a filter never emits a non-finite rate.
+//! Every 16th case also writes an output to a random kind of target (missing, regular, a
+//! symlink to a file outside, a FIFO, a device node when root, a directory, a `.npy` pair whose
+//! sidecar is then swapped or edited): the target stays what it was or holds exactly what was
+//! written, nothing outside changes, no partial is left, and a mismatched pair is refused.
 //! Run for a bounded time by a test in CI and for longer by `cargo xtask fuzz --minutes N`.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -18,8 +22,8 @@ use crate::registry;
 /// What a fuzz run found.
 #[derive(Clone, Debug, Default)]
 pub struct FuzzReport {
-    /// Inputs tried, per target (csv, filter-toml, sim-toml, frames, array-toml).
-    pub cases: [u64; 5],
+    /// Inputs tried, per target (csv, filter-toml, sim-toml, frames, array-toml, outputs).
+    pub cases: [u64; 6],
     /// Descriptions of the failures (the target, the seed of the case and what went wrong).
     pub failures: Vec<String>,
 }
@@ -269,7 +273,206 @@ fn fuzz_frames(rng: &mut Xoshiro256PlusPlus) -> Option<String> {
 /// stopped from outside.
 pub const CASE_LIMIT: Duration = Duration::from_secs(10);
 
-const TARGETS: [&str; 5] = ["csv", "filter-toml", "sim-toml", "frames", "array-toml"];
+const TARGETS: [&str; 6] = [
+    "csv",
+    "filter-toml",
+    "sim-toml",
+    "frames",
+    "array-toml",
+    "outputs",
+];
+
+/// One output case in this many (its own index space: the other targets' case numbers, and
+/// so the replays of earlier runs, are unchanged).
+pub const OUTPUT_EVERY: u64 = 16;
+
+/// The scratch folder of the output target: a FIFO and (as root) a device node made once, a
+/// file outside the folder that links point to.
+struct OutputScratch {
+    dir: tempfile::TempDir,
+    fifo: Option<std::path::PathBuf>,
+    device: Option<std::path::PathBuf>,
+}
+
+fn is_special(path: &std::path::Path) -> bool {
+    use std::os::unix::fs::FileTypeExt;
+    std::fs::symlink_metadata(path)
+        .is_ok_and(|m| m.file_type().is_fifo() || m.file_type().is_char_device())
+}
+
+impl OutputScratch {
+    fn new() -> Option<Self> {
+        let dir = tempfile::tempdir().ok()?;
+        std::fs::create_dir(dir.path().join("out")).ok()?;
+        std::fs::write(dir.path().join("outside.txt"), "precious\n").ok()?;
+        let fifo = dir.path().join("out/fifo");
+        let fifo = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .is_ok_and(|s| s.success())
+            .then_some(fifo);
+        let device = dir.path().join("out/null");
+        let device = std::process::Command::new("mknod")
+            .args(["-m", "666"])
+            .arg(&device)
+            .args(["c", "1", "3"])
+            .stderr(std::process::Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+            .then_some(device);
+        Some(Self { dir, fifo, device })
+    }
+}
+
+/// Write `bytes` to a random kind of target in the scratch folder and check what it left.
+fn fuzz_outputs(rng: &mut Xoshiro256PlusPlus, scratch: &OutputScratch) -> Option<String> {
+    let out = scratch.dir.path().join("out");
+    let outside = scratch.dir.path().join("outside.txt");
+    let len = rng.random_range(0..4096);
+    let bytes: Vec<u8> = (0..len).map(|_| rng.random()).collect();
+    let kind = rng.random_range(0..8);
+    let name = format!("t{}.bin", rng.random_range(0..4));
+    let target = out.join(&name);
+    let _ = std::fs::remove_file(&target);
+    let problem = match kind {
+        // Missing, regular, a symlink to the outside file, a dangling symlink.
+        0..=3 => {
+            match kind {
+                1 => std::fs::write(&target, b"old").ok()?,
+                2 => std::os::unix::fs::symlink(&outside, &target).ok()?,
+                3 => std::os::unix::fs::symlink(out.join("nowhere"), &target).ok()?,
+                _ => {}
+            }
+            match raig_io::write_atomic(&target, &bytes) {
+                Err(e) => Some(format!("writing a kind-{kind} target failed: {e}")),
+                Ok(()) => {
+                    let meta = std::fs::symlink_metadata(&target).ok()?;
+                    (!meta.is_file() || std::fs::read(&target).ok()? != bytes)
+                        .then(|| format!("a kind-{kind} target does not hold what was written"))
+                }
+            }
+        }
+        // The FIFO, read by a thread.
+        4 => {
+            let fifo = scratch.fifo.as_ref()?;
+            let reader = {
+                let fifo = fifo.clone();
+                std::thread::spawn(move || std::fs::read(fifo).unwrap_or_default())
+            };
+            let written = raig_io::write_atomic(fifo, &bytes);
+            if written.is_err() {
+                // Release the reader.
+                let _ = std::fs::OpenOptions::new().write(true).open(fifo);
+            }
+            let read = reader.join().unwrap_or_default();
+            if !is_special(fifo) {
+                Some("the FIFO was replaced".into())
+            } else if written.is_err() || read != bytes {
+                Some(format!(
+                    "the FIFO's reader got {} of {} bytes",
+                    read.len(),
+                    bytes.len()
+                ))
+            } else {
+                None
+            }
+        }
+        // The device node (as root).
+        5 => {
+            let device = scratch.device.as_ref()?;
+            let written = raig_io::write_atomic(device, &bytes);
+            (written.is_err() || !is_special(device)).then(|| {
+                format!(
+                    "the device node: {written:?}, still a device: {}",
+                    is_special(device)
+                )
+            })
+        }
+        // A directory: refused, left as it is.
+        6 => {
+            std::fs::create_dir_all(&target).ok()?;
+            let refused = raig_io::write_atomic(&target, &bytes).is_err();
+            let still = std::fs::symlink_metadata(&target).is_ok_and(|m| m.is_dir());
+            let _ = std::fs::remove_dir(&target);
+            (!refused || !still).then(|| "a directory target was not refused and kept".into())
+        }
+        // A .npy pair, its sidecar then swapped with another pair's or edited.
+        _ => fuzz_npy_pair(rng, &out),
+    };
+    if problem.is_some() {
+        return problem;
+    }
+    if std::fs::read(&outside).ok()? != b"precious\n" {
+        return Some("the file outside the output folder changed".into());
+    }
+    let partials: Vec<String> = std::fs::read_dir(&out)
+        .ok()?
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".partial"))
+        .collect();
+    (!partials.is_empty()).then(|| format!("partials left: {partials:?}"))
+}
+
+/// Two `.npy` pairs of the same shape; one's sidecar replaced by the other's, or its shape or
+/// checksum edited, or left alone: the reader gives exactly the data written or refuses.
+fn fuzz_npy_pair(rng: &mut Xoshiro256PlusPlus, out: &std::path::Path) -> Option<String> {
+    let rows = rng.random_range(1..50u64);
+    let n = rng.random_range(1..4usize);
+    let names: Vec<String> = (0..n).map(|i| format!("g{i}")).collect();
+    let write = |path: &std::path::Path, offset: f64| -> Option<Vec<f64>> {
+        let mut w = raig_io::RecordingWriter::create(
+            path,
+            &names,
+            false,
+            rows,
+            &raig_core::Metadata::default(),
+        )
+        .ok()?;
+        let mut all = Vec::new();
+        for k in 0..rows {
+            let rates: Vec<f64> = (0..n)
+                .map(|i| offset + (k * 7 + i as u64) as f64 * 0.25)
+                .collect();
+            w.push(k as f64 * 0.01, &rates, None).ok()?;
+            all.extend(rates);
+        }
+        w.finish().ok()?;
+        Some(all)
+    };
+    let (a, b) = (out.join("a.npy"), out.join("b.npy"));
+    let data_a = write(&a, 0.0)?;
+    write(&b, 1.0)?;
+    let side = raig_io::writer::sidecar_path(&a);
+    let edit = rng.random_range(0..4);
+    match edit {
+        0 => {}
+        1 => {
+            std::fs::copy(raig_io::writer::sidecar_path(&b), &side).ok()?;
+        }
+        2 => {
+            let text = std::fs::read_to_string(&side).ok()?;
+            let edited = text.replacen(&format!("{rows},"), &format!("{},", rows + 1), 1);
+            std::fs::write(&side, edited).ok()?;
+        }
+        _ => {
+            let text = std::fs::read_to_string(&side).ok()?;
+            let edited = text.replace("\"data_crc32\": ", "\"data_crc32\": 1");
+            std::fs::write(&side, edited).ok()?;
+        }
+    }
+    let read = raig_io::read_npy(&a, &ColumnSelection::default());
+    match (edit, read) {
+        (0, Ok((rec, _))) => {
+            (rec.rates_dps() != data_a.as_slice()).then(|| "the pair read back other data".into())
+        }
+        (0, Err(e)) => Some(format!("a whole pair was refused: {e}")),
+        (_, Ok((rec, _))) if rec.rates_dps() != data_a.as_slice() => Some(format!(
+            "edit {edit}: a mismatched pair gave other data, silently"
+        )),
+        _ => None,
+    }
+}
 
 /// An array file over the CSV seed's columns (a general mounting, a z-only IMU), beside the
 /// MIMU4444's shipped file, as seeds of the array target.
@@ -336,6 +539,22 @@ fn one_case(report: &mut FuzzReport, seeds: &Seeds, seed: u64, case: u64) {
     }
 }
 
+fn output_case(report: &mut FuzzReport, scratch: &OutputScratch, seed: u64, case: u64) {
+    let mut rng =
+        Xoshiro256PlusPlus::seed_from_u64(!seed ^ case.wrapping_mul(0x9e37_79b9_7f4a_7c15));
+    report.cases[5] += 1;
+    guarded(report, TARGETS[5], case, || fuzz_outputs(&mut rng, scratch));
+}
+
+/// Replay output case `case` of the stream from `seed`.
+pub fn replay_output(seed: u64, case: u64) -> FuzzReport {
+    let mut report = FuzzReport::default();
+    if let Some(scratch) = OutputScratch::new() {
+        output_case(&mut report, &scratch, seed, case);
+    }
+    report
+}
+
 /// Replay case `case` of the stream from `seed` (to debug a failure a run names).
 pub fn replay(seed: u64, case: u64) -> FuzzReport {
     let mut report = FuzzReport::default();
@@ -370,7 +589,7 @@ pub fn run(budget: Duration, seed: u64) -> FuzzReport {
                     let case = current.load(Ordering::Relaxed);
                     eprintln!(
                         "fuzz: {} case {case} (seed {seed}) still running after {} s: a hang or an unbounded input (replay: raig-fuzz --seed {seed} --replay {case})",
-                        TARGETS[(case % 4) as usize],
+                        TARGETS[(case % 5) as usize],
                         CASE_LIMIT.as_secs()
                     );
                     std::process::exit(3);
@@ -378,11 +597,17 @@ pub fn run(budget: Duration, seed: u64) -> FuzzReport {
             }
         })
     };
+    let scratch = OutputScratch::new();
     let mut case = 0u64;
     while start.elapsed() < budget && report.failures.len() < 20 {
         current.store(case, Ordering::Relaxed);
         started_ms.store(start.elapsed().as_millis() as u64, Ordering::Relaxed);
         one_case(&mut report, &seeds, seed, case);
+        if case % OUTPUT_EVERY == 0
+            && let Some(scratch) = &scratch
+        {
+            output_case(&mut report, scratch, seed, case / OUTPUT_EVERY);
+        }
         case += 1;
     }
     done.store(true, Ordering::Relaxed);

@@ -6,7 +6,7 @@ mod columns;
 mod experiment;
 mod filter;
 mod info;
-pub mod interrupt;
+mod interrupt;
 mod simulate;
 mod train;
 mod tune;
