@@ -522,7 +522,7 @@ fn case_6_tune_refuses_a_segment_too_short_or_too_many() {
     );
     let experiment = TINY.replace(
         "[[filters]]\nlabel = \"mean\"",
-        "[[tune]]\noutput = \"t.toml\"\nspec = { segment = \"0.01s\", max_iterations = 1 }\n\n[[filters]]\nlabel = \"tuned\"\ntuned = \"t.toml\"\n\n[[filters]]\nlabel = \"mean\"",
+        "[[tune]]\noutput = \"t.toml\"\nspec = { segment = \"0.01s\", max_iterations = 1 }\n[tune.data]\ntype = \"simulator\"\npreset = \"paper-servo\"\nduration = \"6min\"\nseed = 11\nn_gyros = 4\n\n[[filters]]\nlabel = \"tuned\"\ntuned = \"t.toml\"\n\n[[filters]]\nlabel = \"mean\"",
     );
     let file = d.join("e.toml");
     std::fs::write(&file, experiment).unwrap();
@@ -729,6 +729,33 @@ fn case_11_messages_name_things_once_and_fully() {
     let (ok, _, stderr) = raig(&["experiment", s(&file), "-o", s(&d.join("o"))]);
     assert!(!ok);
     assert!(stderr.contains("data.duration"), "{stderr}");
+    // At 1 MHz the calibration error suggests a period the recording holds, not the one it
+    // refused, and the suggestion runs.
+    let fast = d.join("mhz.csv");
+    let mut text = String::from("t_s,g0,g1\n");
+    for k in 0..200_000u32 {
+        let noise = f64::from(k.wrapping_mul(2_654_435_761) % 1000) / 1e4;
+        text.push_str(&format!("{},{noise},{}\n", f64::from(k) * 1e-6, -noise));
+    }
+    std::fs::write(&fast, text).unwrap();
+    let out = d.join("m.csv");
+    let (ok, _, stderr) = raig(&["filter", s(&fast), "--calibration", "10s", "-o", s(&out)]);
+    assert!(!ok);
+    let suggested = stderr
+        .rsplit_once("--calibration ")
+        .and_then(|(_, rest)| rest.split(')').next())
+        .unwrap_or_else(|| panic!("{stderr}"))
+        .to_string();
+    assert_ne!(suggested, "10s", "{stderr}");
+    let (ok, _, stderr) = raig(&[
+        "filter",
+        s(&fast),
+        "--calibration",
+        &suggested,
+        "-o",
+        s(&out),
+    ]);
+    assert!(ok, "{suggested}: {stderr}");
     // With fault handling off, no exclusion is claimed.
     let (ok, _, stderr) = raig(&filter_args(
         s(&input),

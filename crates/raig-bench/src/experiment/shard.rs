@@ -173,7 +173,7 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path) -> Result<ExperimentOutput, Exper
             return Err(refuse(
                 dir,
                 format!(
-                    "shard of a different run of `{}` ({}): it and {} differ in {}",
+                    "shard of a different experiment: `{}` ({}) and {} differ in {}",
                     m.experiment,
                     m.path.display(),
                     first_dir.display(),
