@@ -603,7 +603,7 @@ pub fn run(budget: Duration, seed: u64) -> FuzzReport {
         current.store(case, Ordering::Relaxed);
         started_ms.store(start.elapsed().as_millis() as u64, Ordering::Relaxed);
         one_case(&mut report, &seeds, seed, case);
-        if case % OUTPUT_EVERY == 0
+        if case.is_multiple_of(OUTPUT_EVERY)
             && let Some(scratch) = &scratch
         {
             output_case(&mut report, scratch, seed, case / OUTPUT_EVERY);

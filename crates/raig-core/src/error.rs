@@ -10,8 +10,7 @@ pub const EXCERPT_CHARS: usize = 80;
 /// or a binary header makes a short, printable message.
 pub fn excerpt(text: &str) -> String {
     let mut out = String::new();
-    let mut shown = 0usize;
-    for c in text.chars() {
+    for (shown, c) in text.chars().enumerate() {
         if shown == EXCERPT_CHARS {
             out.push_str(&format!("... ({} characters in all)", text.chars().count()));
             return out;
@@ -21,7 +20,6 @@ pub fn excerpt(text: &str) -> String {
         } else {
             out.push(c);
         }
-        shown += 1;
     }
     out
 }
