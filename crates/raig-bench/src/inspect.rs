@@ -6,20 +6,28 @@ use std::path::Path;
 
 use raig_core::{Frame, PosteriorView, RateEstimate};
 
-/// A `.rrd` file being written.
+/// A `.rrd` file being written (into a `raig_io::AtomicFile`'s temporary file, renamed into
+/// place by [`RerunLog::finish`], like every other output).
 pub struct RerunLog {
     #[cfg(feature = "rerun")]
     stream: rerun::RecordingStream,
+    #[cfg(feature = "rerun")]
+    output: raig_io::AtomicFile,
 }
 
 impl RerunLog {
     /// Start a recording saved to `path`.
     #[cfg(feature = "rerun")]
     pub fn create(path: &Path) -> Result<Self, String> {
+        let failed = |e: &dyn std::fmt::Display| {
+            format!("{}: cannot start a rerun recording: {e}", path.display())
+        };
+        let output = raig_io::AtomicFile::create(path).map_err(|e| failed(&e))?;
+        let target = output.temp_path().unwrap_or(path).to_path_buf();
         let stream = rerun::RecordingStreamBuilder::new("raig")
-            .save(path)
-            .map_err(|e| format!("{}: cannot start a rerun recording: {e}", path.display()))?;
-        Ok(Self { stream })
+            .save(&target)
+            .map_err(|e| failed(&e))?;
+        Ok(Self { stream, output })
     }
 
     /// Without the `rerun` feature: an error saying how to build with it.
@@ -76,12 +84,18 @@ impl RerunLog {
         Ok(())
     }
 
-    /// Flush everything to the file.
+    /// Flush everything to the file and put it in place.
     pub fn finish(self) -> Result<(), String> {
         #[cfg(feature = "rerun")]
-        self.stream
-            .flush_blocking()
-            .map_err(|e| format!("rerun: {e}"))?;
+        {
+            self.stream
+                .flush_blocking()
+                .map_err(|e| format!("rerun: {e}"))?;
+            drop(self.stream);
+            self.output
+                .commit()
+                .map_err(|e| format!("rerun: putting the recording in place: {e}"))?;
+        }
         Ok(())
     }
 }

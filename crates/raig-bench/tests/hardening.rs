@@ -473,49 +473,33 @@ fn case_5_merge_refuses_a_shard_as_its_output() {
 fn case_6_tune_refuses_a_segment_too_short_or_too_many() {
     let d = fresh_dir("hardening-tune");
     let spec = d.join("spec.toml");
-    std::fs::write(
-        &spec,
-        "calibration = \"20s\"\nsegment = \"0.01s\"\nmax_iterations = 1\n",
-    )
-    .unwrap();
     let input = mimu(1);
     let started = std::time::Instant::now();
-    let (ok, _, stderr) = raig(&[
-        "tune",
-        s(&input),
-        "--gyros",
-        "imu*_gz",
-        "--scale",
-        "0.06097561",
-        "--spec",
-        s(&spec),
-        "-o",
-        s(&d.join("t.toml")),
-    ]);
-    assert!(!ok);
+    let tune = |text: &str| {
+        std::fs::write(&spec, text).unwrap();
+        let (ok, _, stderr) = raig(&[
+            "tune",
+            s(&input),
+            "--gyros",
+            "imu*_gz",
+            "--scale",
+            "0.06097561",
+            "--spec",
+            s(&spec),
+            "-o",
+            s(&d.join("t.toml")),
+        ]);
+        assert!(!ok, "{text}");
+        stderr
+    };
+    let stderr = tune("calibration = \"20s\"\nsegment = \"0.01s\"\nmax_iterations = 1\n");
     assert!(
         stderr.contains("segment") && stderr.contains("at least 8 frames"),
         "{stderr}"
     );
     // 0.5 s is 31 frames, but cuts the file into more than 1000 segments.
-    std::fs::write(
-        &spec,
-        "calibration = \"20s\"\nsegment = \"0.5s\"\nwarmup = \"0s\"\nmax_iterations = 1\n",
-    )
-    .unwrap();
-    let (ok, _, stderr) = raig(&[
-        "tune",
-        s(&input),
-        "--gyros",
-        "imu*_gz",
-        "--scale",
-        "0.06097561",
-        "--spec",
-        s(&spec),
-        "-o",
-        s(&d.join("t.toml")),
-    ]);
-    assert!(!ok);
+    let stderr =
+        tune("calibration = \"20s\"\nsegment = \"0.5s\"\nwarmup = \"0s\"\nmax_iterations = 1\n");
     assert!(
         stderr.contains("segment") && stderr.contains("at most 1000 segments"),
         "{stderr}"
