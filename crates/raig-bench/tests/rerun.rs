@@ -1,7 +1,7 @@
 //! Inspection with rerun: with the `rerun` feature, `raig filter --rerun` writes a non-empty
-//! `.rrd` of the RAIG filter's window posteriors (`RAIG_CI_RERUN=1 bash .ci/run`, or `cargo test
-//! -p raig-bench --features rerun --test rerun --profile rerun-ci`); without it (plain CI), the
-//! flag is refused with the way to get it.
+//! `.rrd` of the RAIG filter's window posteriors (`.ci/run` runs it: `cargo test -p raig-bench
+//! --features rerun --test rerun --profile rerun-ci`); without it (`cargo test --workspace`),
+//! the flag is refused with the way to get it.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
