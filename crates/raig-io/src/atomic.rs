@@ -2,7 +2,8 @@
 //! a temporary file in the target's directory and renamed into place only when complete (an
 //! interrupted or failed write leaves the old file or none, never a truncated one); a device,
 //! FIFO or socket is written directly, as `cat > x` would; a symlink is replaced, never written
-//! through (unless it names a device, FIFO or socket, which is then written directly); new
+//! through (unless it names a device, FIFO or socket, or one of this process's open files
+//! through `/proc` as `/dev/stdout` does, which is then written directly); new
 //! files follow the umask. Partials left by a killed run are removed by the next run that writes
 //! the same target, and [`remove_live_partials`] removes the partials of this process (a signal
 //! handler's job). An output that is one of the run's inputs is refused before anything is
@@ -96,10 +97,34 @@ pub fn target_kind(path: &Path) -> io::Result<TargetKind> {
         return Ok(match std::fs::metadata(path) {
             Ok(m) if m.is_dir() => return Err(is_dir_error()),
             Ok(m) if !m.is_file() => TargetKind::Special,
+            // `/dev/stdout`, `/dev/fd/N` and kin: a link to one of this process's open files
+            // (through /proc), which the shell opened for it: written there, never replaced
+            // (replacing it would put a regular file into /dev).
+            Ok(_) if links_into_proc(path) => TargetKind::Special,
             _ => TargetKind::Symlink,
         });
     }
     Ok(TargetKind::Special)
+}
+
+/// Whether the chain of symlinks at `path` passes through `/proc` (at most 16 links followed).
+fn links_into_proc(path: &Path) -> bool {
+    let mut current = path.to_path_buf();
+    for _ in 0..16 {
+        let Ok(next) = std::fs::read_link(&current) else {
+            return false;
+        };
+        let next = if next.is_absolute() {
+            next
+        } else {
+            parent_of(&current).join(next)
+        };
+        if next.starts_with("/proc") {
+            return true;
+        }
+        current = next;
+    }
+    false
 }
 
 enum Sink {
@@ -185,7 +210,10 @@ impl AtomicFile {
     pub fn create(path: &Path) -> io::Result<Self> {
         let kind = target_kind(path)?;
         if kind == TargetKind::Special {
-            let file = OpenOptions::new().write(true).open(path)?;
+            // Appending: a device or FIFO ignores it, and a file the shell opened for this
+            // process (`>> log` as well as `> log`, reached through /dev/stdout) is written
+            // after what it holds, as the shell's own descriptor would.
+            let file = OpenOptions::new().append(true).open(path)?;
             return Ok(Self {
                 sink: Some(Sink::Direct(file)),
                 path: path.to_path_buf(),
@@ -410,6 +438,32 @@ mod tests {
         write_through_path::<io::Error>(&link, |p| std::fs::write(p, "plot\n")).unwrap();
         assert_eq!(std::fs::read_to_string(&outside).unwrap(), "precious\n");
         assert_eq!(std::fs::read_to_string(&link).unwrap(), "plot\n");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_link_to_this_processes_open_file_is_written_through_not_replaced() {
+        // /dev/stdout is a link to /proc/self/fd/1: replacing it would put a file in /dev. A
+        // private link to /proc/self/fd/N of a file this test holds stands for it.
+        use std::os::unix::io::AsRawFd;
+        let dir = tempfile::tempdir().unwrap();
+        let file_path = dir.path().join("opened-by-the-shell.csv");
+        let file = File::create(&file_path).unwrap();
+        let link = dir.path().join("stdout");
+        std::os::unix::fs::symlink(format!("/proc/self/fd/{}", file.as_raw_fd()), &link).unwrap();
+        assert_eq!(target_kind(&link).unwrap(), TargetKind::Special);
+        write_atomic(&link, b"through\n").unwrap();
+        assert!(
+            std::fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        assert_eq!(std::fs::read_to_string(&file_path).unwrap(), "through\n");
+        assert_eq!(
+            target_kind(Path::new("/dev/stdout")).unwrap(),
+            TargetKind::Special
+        );
     }
 
     #[cfg(unix)]
