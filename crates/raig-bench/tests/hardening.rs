@@ -417,6 +417,64 @@ fn case_4_npy_pairs_are_written_together_and_checked() {
     assert!(stderr.contains("CRC-32"), "{stderr}");
 }
 
+/// Case 4, the other pair: `simulate --body` writes OUT.csv and the array file that reads it;
+/// a run stopped while it writes leaves the old CSV without its old array file (the reader
+/// then names the missing file), never a new CSV described by the old array.
+#[test]
+fn case_4_a_simulated_array_and_its_array_file_are_never_mismatched() {
+    let d = fresh_dir("hardening-body");
+    let csv = d.join("b.csv");
+    let array = d.join("b.array.toml");
+    let body = |duration: &str, mountings: &str| {
+        Command::new(env!("CARGO_BIN_EXE_raig"))
+            .args([
+                "simulate",
+                "--body",
+                "ground-robot",
+                "--imus",
+                "4",
+                "--duration",
+            ])
+            .args([
+                duration,
+                "--mountings",
+                mountings,
+                "--seed",
+                "2",
+                "-o",
+                s(&csv),
+            ])
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    assert!(body("2min", "identity").wait().unwrap().success());
+    let old_csv = std::fs::read(&csv).unwrap();
+    assert!(array.exists());
+    let mut child = body("3h", "mixed");
+    let start = std::time::Instant::now();
+    while partials_in(&d).is_empty() && start.elapsed().as_secs() < 120 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    send(child.id(), "-TERM");
+    assert!(!child.wait().unwrap().success());
+    assert_eq!(std::fs::read(&csv).unwrap(), old_csv, "the old CSV");
+    assert!(
+        !array.exists(),
+        "the old array file is gone with the data it no longer describes"
+    );
+    let (ok, _, stderr) = raig(&[
+        "filter",
+        s(&csv),
+        "--array",
+        s(&array),
+        "-o",
+        s(&d.join("o.csv")),
+    ]);
+    assert!(!ok);
+    assert!(stderr.contains("b.array.toml"), "{stderr}");
+}
+
 /// Case 5: merge refuses an output folder that is one of its shards.
 #[test]
 fn case_5_merge_refuses_a_shard_as_its_output() {

@@ -322,6 +322,20 @@ impl Write for AtomicFile {
     }
 }
 
+/// Remove the file that describes another (a `.npy`'s sidecar, a simulated array's
+/// `.array.toml`) before the data it describes is replaced, so that no moment pairs an old
+/// description with new data: a run stopped between the two leaves data without a
+/// description (which readers refuse), never a wrong pair. Absent is fine; a directory is
+/// left alone.
+pub fn remove_companion(path: &Path) -> io::Result<()> {
+    match std::fs::symlink_metadata(path) {
+        Ok(m) if m.is_dir() => Ok(()),
+        Ok(_) => std::fs::remove_file(path),
+        Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(e),
+    }
+}
+
 /// Write `bytes` to `path` atomically.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
     let mut file = AtomicFile::create(path)?;

@@ -254,12 +254,7 @@ impl RecordingWriter {
                 })?;
                 let mut side = AtomicFile::create(&side_path).map_err(io(&side_path))?;
                 side.write_all(text.as_bytes()).map_err(io(&side_path))?;
-                match std::fs::remove_file(&side_path) {
-                    Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                        return Err(io(&side_path)(e));
-                    }
-                    _ => {}
-                }
+                crate::atomic::remove_companion(&side_path).map_err(io(&side_path))?;
                 file.commit().map_err(io(&path))?;
                 side.commit().map_err(io(&side_path))
             }

@@ -227,8 +227,11 @@ fn run_body(
     )?;
     ensure_parent(output)?;
     let sim = simulate_body(&body)?;
-    sim.write_csv(output)?;
     let array_path = output.with_extension("array.toml");
+    // The pair appears together: the old array file goes first, the new one last.
+    raig_io::atomic::remove_companion(&array_path)
+        .with_context(|| format!("cannot replace {}", array_path.display()))?;
+    sim.write_csv(output)?;
     let text = format!(
         "# The simulated array of {}: {imus} IMUs, {} mountings ({profile} profile).\n{}",
         output.display(),
