@@ -9,9 +9,14 @@ pub const EXCERPT_CHARS: usize = 80;
 /// most [`EXCERPT_CHARS`] characters, cut with an ellipsis and the full length: a 10-MB field
 /// or a binary header makes a short, printable message.
 pub fn excerpt(text: &str) -> String {
+    excerpt_within(text, EXCERPT_CHARS)
+}
+
+/// [`excerpt`] with a limit of `max_chars` characters.
+pub fn excerpt_within(text: &str, max_chars: usize) -> String {
     let mut out = String::new();
     for (shown, c) in text.chars().enumerate() {
-        if shown == EXCERPT_CHARS {
+        if shown == max_chars {
             out.push_str(&format!("... ({} characters in all)", text.chars().count()));
             return out;
         }
@@ -154,4 +159,24 @@ pub enum RecordingError {
         /// Details.
         detail: String,
     },
+}
+
+#[cfg(test)]
+mod excerpt_tests {
+    use super::*;
+
+    #[test]
+    fn an_excerpt_is_short_and_printable() {
+        assert_eq!(excerpt("g0"), "g0");
+        assert_eq!(excerpt("a\u{1b}[31m\u{7}b"), "a\\u{1b}[31m\\u{7}b");
+        let long = "9".repeat(10_000_000);
+        let text = excerpt(&long);
+        assert!(text.starts_with(&"9".repeat(EXCERPT_CHARS)), "{text}");
+        assert!(text.ends_with("... (10000000 characters in all)"), "{text}");
+        assert_eq!(
+            text.chars().count(),
+            EXCERPT_CHARS + "... (10000000 characters in all)".len()
+        );
+        assert_eq!(excerpt_within("abcdef", 3), "abc... (6 characters in all)");
+    }
 }

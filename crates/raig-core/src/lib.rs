@@ -22,7 +22,7 @@ pub use config::{
     MotionModelConfig, NoiseModelConfig, RateRandomWalkForm, Validate, WindowConfig,
 };
 pub use duration::Seconds;
-pub use error::{ConfigError, RecordingError, excerpt};
+pub use error::{ConfigError, RecordingError, excerpt, excerpt_within};
 pub use filter::{
     ArrayShape, FilterDiagnostics, InitialConditions, PosteriorView, RateEstimate, RateFilter,
     ResetError, Smoothing, SmoothingError,

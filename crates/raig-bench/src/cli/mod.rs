@@ -117,27 +117,12 @@ pub fn error_text(error: &anyhow::Error) -> String {
 pub const MAX_ERROR_LINE: usize = 400;
 
 /// `text` with control characters (but line breaks) escaped and each line cut to
-/// [`MAX_ERROR_LINE`] characters.
+/// [`MAX_ERROR_LINE`] characters ([`raig_core::excerpt_within`] line by line).
 fn printable(text: &str) -> String {
-    let mut out = String::with_capacity(text.len().min(4 * MAX_ERROR_LINE));
-    for (i, line) in text.split('\n').enumerate() {
-        if i > 0 {
-            out.push('\n');
-        }
-        let count = line.chars().count();
-        for (k, c) in line.chars().enumerate() {
-            if k == MAX_ERROR_LINE {
-                out.push_str(&format!("... ({count} characters in all)"));
-                break;
-            }
-            if c.is_control() {
-                out.extend(c.escape_default());
-            } else {
-                out.push(c);
-            }
-        }
-    }
-    out
+    text.split('\n')
+        .map(|line| raig_core::excerpt_within(line, MAX_ERROR_LINE))
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 #[cfg(test)]
