@@ -54,14 +54,19 @@ fn peer_python() -> anyhow::Result<PathBuf> {
     Ok(python)
 }
 
-/// Build one raig-bench binary in release mode and return its path.
+/// Build the binary `bin` of the workspace (raig-cli's `raig`, `raig-peer`, `raig-fuzz`) in
+/// release mode and return its path.
 fn build_release_bin(bin: &str) -> anyhow::Result<PathBuf> {
-    build_release_target("--bin", bin)
+    let package = match bin {
+        "raig" => "raig-cli",
+        other => other,
+    };
+    build_release_target(package, "--bin", bin)
 }
 
-/// Build raig-bench's binary or example (`kind` `--bin` or `--example`) `name` in release;
+/// Build `package`'s binary or example (`kind` `--bin` or `--example`) `name` in release;
 /// its path.
-fn build_release_target(kind: &str, name: &str) -> anyhow::Result<PathBuf> {
+fn build_release_target(package: &str, kind: &str, name: &str) -> anyhow::Result<PathBuf> {
     let root = root();
     eprintln!("xtask: building {name} (release) ...");
     run(Command::new(env!("CARGO")).current_dir(&root).args([
@@ -69,7 +74,7 @@ fn build_release_target(kind: &str, name: &str) -> anyhow::Result<PathBuf> {
         "--release",
         "--quiet",
         "-p",
-        "raig-bench",
+        package,
         kind,
         name,
     ]))?;
@@ -213,9 +218,9 @@ pub fn allan() -> anyhow::Result<()> {
 
 /// Where the Rust tests find the filterpy golden cases: per-gyro noise levels (the dense
 /// algorithm) and pooled ones (the structured algorithm).
-const KALMAN_GOLDEN: &str = "crates/raig-filters/tests/data/kalman-filterpy-golden.json";
+const KALMAN_GOLDEN: &str = "raig-filters/tests/data/kalman-filterpy-golden.json";
 const KALMAN_GOLDEN_STRUCTURED: &str =
-    "crates/raig-filters/tests/data/kalman-filterpy-golden-structured.json";
+    "raig-filters/tests/data/kalman-filterpy-golden-structured.json";
 
 /// One Kalman case of `cargo xtask bench kalman`.
 struct KalmanCase {
@@ -492,18 +497,18 @@ pub fn hmm() -> anyhow::Result<()> {
 }
 
 /// `cargo xtask bench python`: the Python package (installed into the peer venv from
-/// `crates/raig-py`) beside allantools in one process, and the streaming filter's cost per step
+/// `raig-py`) beside allantools in one process, and the streaming filter's cost per step
 /// from Python (`xtask/peers/python_bench.py`).
 pub fn python() -> anyhow::Result<()> {
     let python = peer_python()?;
     let root = root();
-    eprintln!("xtask: pip install ./crates/raig-py into the peer venv (release build) ...");
+    eprintln!("xtask: pip install ./raig-py into the peer venv (release build) ...");
     run(Command::new(&python).current_dir(&root).args([
         "-m",
         "pip",
         "install",
         "--quiet",
-        "./crates/raig-py",
+        "./raig-py",
     ]))?;
     let data = std::env::var_os("RAIG_SHARED_DATA")
         .map_or_else(|| root.join("../shared/data"), PathBuf::from)
@@ -819,10 +824,10 @@ pub fn stream() -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `cargo xtask bench online`: the robot loop of `crates/raig-bench/examples/online.rs` at
+/// `cargo xtask bench online`: the robot loop of `raig-fuse/examples/online.rs` at
 /// n = 72, one axis and three, printing each run's per-frame latency (arrival to estimate).
 pub fn online() -> anyhow::Result<()> {
-    let example = build_release_target("--example", "online")?;
+    let example = build_release_target("raig-fuse", "--example", "online")?;
     println!("\n## The online loop (`cargo xtask bench online`)\n");
     for axes in ["z", "xyz"] {
         let out = run(Command::new(&example).args(["72", axes]))?;

@@ -4,6 +4,7 @@
 //! stable-Rust fuzz harness for longer than CI does.
 
 mod bench;
+mod snapshot;
 
 use std::process::ExitCode;
 
@@ -54,7 +55,19 @@ enum Task {
         #[arg(long, default_value = "out/identify")]
         out: std::path::PathBuf,
     },
-    /// Fuzz the CSV and TOML readers and the filters (`raig_bench::fuzz`) for a while; CI runs
+    /// Run a fixed set of raig commands (every filter, the tools, every experiment, the quick
+    /// reproduction) into a folder; with --compare, check two such folders are byte-identical.
+    Snapshot {
+        /// The folder to write (or, with --compare, the first to compare).
+        out: std::path::PathBuf,
+        /// Compare OUT with this folder instead of taking a snapshot.
+        #[arg(long)]
+        compare: Option<std::path::PathBuf>,
+        /// Only the steps whose label starts with this.
+        #[arg(long)]
+        only: Option<String>,
+    },
+    /// Fuzz the CSV and TOML readers and the filters (`raig_fuzz`) for a while; CI runs
     /// the same harness for 20 s.
     Fuzz {
         /// How long, in minutes.
@@ -91,6 +104,19 @@ fn main() -> ExitCode {
                 other => Err(anyhow::anyhow!(
                     "unknown comparison `{other}`; expected allan, kalman, hmm, python, csv, stream, online or all"
                 )),
+            };
+            match result {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+        Task::Snapshot { out, compare, only } => {
+            let result = match compare {
+                Some(other) => snapshot::compare(&out, &other),
+                None => snapshot::take(&out, only.as_deref()),
             };
             match result {
                 Ok(()) => ExitCode::SUCCESS,

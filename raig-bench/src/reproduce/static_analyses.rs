@@ -1,0 +1,763 @@
+//! The static-testbed analyses of the paper (Figs. 2, 4, 5, 6) from `static.toml`: the file's
+//! schema, one typed read-off per figure (`fig5` is shared with the tests), the figures, and
+//! the `[[claims]]` judged on each figure's named quantities with their 95% intervals.
+//!
+//! The intervals: Figs. 2, 4 and 5 resample the gyros with replacement (`bootstrap_draws`
+//! draws, seeded; percentile intervals), since their quantities are statistics over gyros.
+//! Fig. 6 averages gyros, which a resample with repeats would distort, so its ratios to the
+//! 1/sqrt(n) line take the spread over its subsets (the line's n = 1 values, one per gyro,
+//! and the random subsets at each n) and, for a single subset, the chi-squared spread of the deviation
+//! (`1 / sqrt(2 edf)`), combined in logs, with Student's t over the line's draws.
+
+use std::path::Path;
+
+use raig_core::{Seconds, units};
+use raig_models::allan::deviation::{DEFAULT_JITTER_TOLERANCE, uniform_sample_period};
+use raig_models::allan::{
+    AllanCurve, AllanError, PaperFigures, correlation_matrix, paper_curve, paper_figures,
+    virtual_gyro_scaling,
+};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::FigureSection;
+use crate::claims::{Intervals, Quantities, QuantityClaim};
+use crate::experiment::report::{markdown_table, write_error};
+use crate::experiment::{ClaimResult, DataSource, ExperimentError};
+use crate::plot::{Figure, Series, Style, heatmap, scaling_figure};
+
+/// The static-testbed analyses (`static.toml`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StaticFile {
+    /// The static recording (a simulator preset, or a recording).
+    pub data: DataSource,
+    /// Block length of the bias curves of Fig. 2.
+    #[serde(default = "default_block")]
+    pub bias_block: Seconds,
+    /// Gyros of the board whose correlation Fig. 4 shows (the first this many).
+    #[serde(default = "default_board")]
+    pub board_gyros: usize,
+    /// Indices (0-based) of the board's gyros mounted at 90 degrees (Fig. 4's middle block).
+    #[serde(default = "default_rotated")]
+    pub rotated: Vec<usize>,
+    /// Averaging time of the correlation (low-pass), s.
+    #[serde(default = "default_correlation_s")]
+    pub correlation_averaging_s: f64,
+    /// Gyro counts of Fig. 6.
+    #[serde(default = "default_scaling_n")]
+    pub scaling_n: Vec<usize>,
+    /// Random draws per n in Fig. 6.
+    #[serde(default = "default_draws")]
+    pub scaling_draws: usize,
+    /// `--quick`: the recording's length.
+    #[serde(default)]
+    pub quick_duration: Option<Seconds>,
+    /// Resamples of the gyros behind the intervals of Figs. 2, 4 and 5 (at least 20).
+    #[serde(default = "default_bootstrap_draws")]
+    pub bootstrap_draws: usize,
+    /// Seed of those resamples.
+    #[serde(default = "default_bootstrap_seed")]
+    pub bootstrap_seed: u64,
+    /// The claims checked on the figures' quantities ([`STATIC_QUANTITIES`]).
+    #[serde(default)]
+    pub claims: Vec<QuantityClaim>,
+}
+
+/// The quantities each static figure offers its `[[claims]]`.
+pub const STATIC_QUANTITIES: &[(&str, &[&str])] = &[
+    ("Fig. 2", &["bias_spread_slope", "hours", "gyros"]),
+    (
+        "Fig. 4",
+        &["within_board_correlation", "across_board_correlation"],
+    ),
+    (
+        "Fig. 5",
+        &[
+            "arw_deg_per_sqrt_h",
+            "bias_stability_deg_per_h",
+            "tau_at_minimum_s",
+        ],
+    ),
+    (
+        "Fig. 6",
+        &[
+            "arw_worst_deviation",
+            "arw_worst_deviation_pct",
+            "bias_stability_ratio",
+            "max_n",
+        ],
+    ),
+];
+
+/// The claims of `spec` about `figure`, judged on its quantities and their intervals.
+fn judge(
+    spec: &StaticFile,
+    figure: &str,
+    quantities: &Quantities,
+    intervals: &Intervals,
+) -> Vec<ClaimResult> {
+    spec.claims
+        .iter()
+        .filter(|c| c.figure == figure)
+        .map(|c| c.judge(quantities, intervals))
+        .collect()
+}
+
+/// The 2.5% and 97.5% percentiles of `stat` over `draws` resamples (with replacement) of the
+/// indices `0..n`; each draw has its own seeded stream, so the interval does not depend on the
+/// thread count. `(NaN, NaN)` when a draw gives no finite value.
+pub fn gyro_bootstrap(
+    n: usize,
+    draws: usize,
+    seed: u64,
+    stat: impl Fn(&[usize]) -> f64 + Sync,
+) -> (f64, f64) {
+    use rand::{RngExt, SeedableRng};
+    let mut values: Vec<f64> = (0..draws)
+        .into_par_iter()
+        .map(|d| {
+            let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(
+                seed ^ (d as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+            );
+            let picks: Vec<usize> = (0..n).map(|_| rng.random_range(0..n)).collect();
+            stat(&picks)
+        })
+        .collect();
+    if n == 0 || draws == 0 || values.iter().any(|v| !v.is_finite()) {
+        return (f64::NAN, f64::NAN);
+    }
+    values.sort_by(f64::total_cmp);
+    let at = |q: f64| values[((q * (draws - 1) as f64).round() as usize).min(draws - 1)];
+    (at(0.025), at(0.975))
+}
+
+/// A ratio `a / b` with the relative standard errors of `a` and `b` (independent), as a 95%
+/// interval in logs with Student's t over the `draws` behind the larger error.
+fn ratio_interval(ratio: f64, rel_se_a: f64, rel_se_b: f64, draws: usize) -> (f64, f64) {
+    let half =
+        crate::experiment::stats::t_975(draws) * (rel_se_a.powi(2) + rel_se_b.powi(2)).sqrt();
+    (ratio * (-half).exp(), ratio * half.exp())
+}
+
+fn default_block() -> Seconds {
+    Seconds(60.0)
+}
+fn default_board() -> usize {
+    24
+}
+fn default_rotated() -> Vec<usize> {
+    (8..16).collect()
+}
+fn default_correlation_s() -> f64 {
+    10.0
+}
+fn default_scaling_n() -> Vec<usize> {
+    vec![1, 2, 4, 8, 16, 32, 72]
+}
+fn default_draws() -> usize {
+    8
+}
+fn default_bootstrap_draws() -> usize {
+    200
+}
+fn default_bootstrap_seed() -> u64 {
+    1
+}
+
+/// Fig. 5 of a static recording: every gyro's [`paper_curve`], the mean of their
+/// [`paper_figures`] (ARW and bias stability, each gyro read off its own curve), the average
+/// curve and the tau of its minimum (searched up to a twentieth of `duration_s`, where the
+/// curve still has enough clusters).
+#[derive(Clone, Debug)]
+pub struct Fig5 {
+    /// Every gyro's curve.
+    pub curves: Vec<AllanCurve>,
+    /// Mean ARW over the gyros, deg/sqrt(h).
+    pub arw_deg_per_sqrt_h: f64,
+    /// Mean bias stability over the gyros, deg/h.
+    pub bias_stability_deg_per_h: f64,
+    /// Tau of the average curve's minimum, s.
+    pub tau_at_minimum_s: f64,
+    /// The average curve: (tau s, deviation deg/s).
+    pub average: Vec<(f64, f64)>,
+    /// Each gyro's ARW, deg/sqrt(h) (NaN where its curve has none).
+    pub arw_per_gyro: Vec<f64>,
+    /// Each gyro's bias stability, deg/h (NaN where its curve has no minimum).
+    pub stability_per_gyro: Vec<f64>,
+    /// The tau searched for the minimum, s (a twentieth of the duration).
+    pub max_tau_s: f64,
+}
+
+impl Fig5 {
+    /// The tau of the minimum of the average of the curves of `gyros` (repeats allowed).
+    pub fn tau_at_minimum_of(&self, gyros: &[usize]) -> f64 {
+        let points = self.average.len();
+        let count = gyros.len() as f64;
+        (0..points)
+            .map(|i| {
+                (
+                    self.average[i].0,
+                    gyros
+                        .iter()
+                        .map(|&g| self.curves[g].points[i].dev_dps)
+                        .sum::<f64>()
+                        / count,
+                )
+            })
+            .filter(|(tau, _)| *tau <= self.max_tau_s)
+            .fold(
+                (f64::NAN, f64::INFINITY),
+                |b, p| if p.1 < b.1 { p } else { b },
+            )
+            .0
+    }
+}
+
+/// [`Fig5`] of `series` (deg/s, one per gyro) sampled every `tau0_s`, `duration_s` long.
+pub fn fig5(series: &[Vec<f64>], tau0_s: f64, duration_s: f64) -> Result<Fig5, AllanError> {
+    let curves: Vec<AllanCurve> = series
+        .par_iter()
+        .map(|s| paper_curve(s, tau0_s))
+        .collect::<Result<_, _>>()?;
+    let figures: Vec<Option<PaperFigures>> = curves.iter().map(paper_figures).collect();
+    let arw_per_gyro: Vec<f64> = figures
+        .iter()
+        .map(|f| {
+            f.as_ref()
+                .and_then(|f| f.arw_deg_per_sqrt_h)
+                .unwrap_or(f64::NAN)
+        })
+        .collect();
+    let stability_per_gyro: Vec<f64> = figures
+        .iter()
+        .map(|f| f.as_ref().map_or(f64::NAN, |f| f.bias_stability_deg_per_h))
+        .collect();
+    let figures: Vec<PaperFigures> = figures.into_iter().flatten().collect();
+    let count = curves.len() as f64;
+    let arw = figures
+        .iter()
+        .filter_map(|f| f.arw_deg_per_sqrt_h)
+        .sum::<f64>()
+        / count;
+    let stability = figures
+        .iter()
+        .map(|f| f.bias_stability_deg_per_h)
+        .sum::<f64>()
+        / count;
+    let points = curves.first().map_or(0, |c| c.points.len());
+    let average: Vec<(f64, f64)> = (0..points)
+        .map(|i| {
+            (
+                curves[0].points[i].tau_s,
+                curves.iter().map(|c| c.points[i].dev_dps).sum::<f64>() / count,
+            )
+        })
+        .collect();
+    let mut fig5 = Fig5 {
+        curves,
+        arw_deg_per_sqrt_h: arw,
+        bias_stability_deg_per_h: stability,
+        tau_at_minimum_s: f64::NAN,
+        average,
+        arw_per_gyro,
+        stability_per_gyro,
+        max_tau_s: duration_s / 20.0,
+    };
+    let all: Vec<usize> = (0..fig5.curves.len()).collect();
+    fig5.tau_at_minimum_s = fig5.tau_at_minimum_of(&all);
+    Ok(fig5)
+}
+
+/// Read and validate `static.toml` (its claims against [`STATIC_QUANTITIES`]), `quick`
+/// applying its `quick_duration`.
+pub fn load_static(file: &Path, quick: bool) -> Result<StaticFile, ExperimentError> {
+    let text = std::fs::read_to_string(file).map_err(|source| ExperimentError::Read {
+        path: file.display().to_string(),
+        source,
+    })?;
+    let mut spec: StaticFile = toml::from_str(&text).map_err(|e| ExperimentError::Invalid {
+        path: file.display().to_string(),
+        message: raig_core::config::toml_error_message(&text, &e),
+    })?;
+    if spec.bootstrap_draws < 20 {
+        return Err(ExperimentError::Invalid {
+            path: file.display().to_string(),
+            message: format!(
+                "bootstrap_draws: expected at least 20 resamples (a 95% interval), found {}",
+                spec.bootstrap_draws
+            ),
+        });
+    }
+    for (i, claim) in spec.claims.iter().enumerate() {
+        claim
+            .validate(&format!("claims[{i}]"), STATIC_QUANTITIES)
+            .map_err(|message| ExperimentError::Invalid {
+                path: file.display().to_string(),
+                message,
+            })?;
+    }
+    if quick
+        && let (Some(d), DataSource::Simulator { duration, .. }) =
+            (spec.quick_duration, &mut spec.data)
+    {
+        *duration = Some(d);
+    }
+    Ok(spec)
+}
+
+/// Figs. 2, 4, 5 and 6 from the static recording described by `file`.
+pub fn static_figures(
+    file: &Path,
+    quick: bool,
+    out_dir: &Path,
+) -> Result<Vec<FigureSection>, ExperimentError> {
+    let spec = load_static(file, quick)?;
+    let base = file.parent().unwrap_or(Path::new("."));
+    let invalid = |m: String| ExperimentError::Invalid {
+        path: file.display().to_string(),
+        message: m,
+    };
+    // Validate before the (long) simulation.
+    spec.data.sim_config(base).map_err(invalid)?;
+    eprintln!("static: preparing the data ...");
+    let rec = spec.data.load(base).map_err(invalid)?;
+    // The sample period every Allan analysis uses (`raig noise`, `raig scaling` too).
+    let tau0 = uniform_sample_period(rec.time_s(), DEFAULT_JITTER_TOLERANCE)
+        .map_err(|e| invalid(format!("data: {e}")))?;
+    let n = rec.n_gyros();
+    if spec.board_gyros > n || spec.rotated.iter().any(|i| *i >= spec.board_gyros) {
+        return Err(invalid(format!(
+            "board_gyros/rotated: the recording has {n} gyros, the board needs {} and rotated indices below it",
+            spec.board_gyros
+        )));
+    }
+    let truth = rec.truth_rate_dps().map(<[f64]>::to_vec);
+    let series: Vec<Vec<f64>> = (0..n)
+        .into_par_iter()
+        .map(|g| {
+            rec.gyro_rates_dps(g)
+                .enumerate()
+                .map(|(k, r)| r - truth.as_ref().map_or(0.0, |t| t[k]))
+                .collect()
+        })
+        .collect();
+    drop(rec);
+    crate::experiment::report::create_output_dir(out_dir)?;
+    let mut sections = Vec::new();
+    let hours = series[0].len() as f64 * tau0 / 3600.0;
+
+    // Fig. 2: bias change of each gyro, block means.
+    let block = ((spec.bias_block.as_secs() / tau0).round() as usize).max(1);
+    let means: Vec<Vec<f64>> = series
+        .par_iter()
+        .map(|s| {
+            s.chunks_exact(block)
+                .map(|c| c.iter().sum::<f64>() / block as f64)
+                .collect()
+        })
+        .collect();
+    let blocks = means[0].len();
+    let block_h = block as f64 * tau0 / 3600.0;
+    // Log-log slope of the spread over `gyros` from a twentieth of the record to its end.
+    let slope_of = |gyros: &[usize]| {
+        let spread_at = |k: usize| {
+            let d: Vec<f64> = gyros.iter().map(|&g| means[g][k] - means[g][0]).collect();
+            let mu = d.iter().sum::<f64>() / d.len() as f64;
+            (d.iter().map(|x| (x - mu).powi(2)).sum::<f64>() / (d.len() as f64 - 1.0).max(1.0))
+                .sqrt()
+        };
+        let points: Vec<(f64, f64)> = (1..blocks)
+            .filter(|k| *k as f64 * block_h >= hours / 20.0)
+            .map(|k| ((k as f64 * block_h).ln(), spread_at(k).ln()))
+            .filter(|(_, y)| y.is_finite())
+            .collect();
+        least_squares_slope(&points)
+    };
+    let all: Vec<usize> = (0..n).collect();
+    let slope = slope_of(&all);
+    let (draws, seed) = (spec.bootstrap_draws, spec.bootstrap_seed);
+    let slope_interval = gyro_bootstrap(n, draws, seed, slope_of);
+    let fig2 = Figure {
+        title: format!("Zero-rate bias change of {n} gyros over {hours:.1} h"),
+        x_label: "time (h)".into(),
+        y_label: format!(
+            "bias change since the first block ({}-s means, deg/s)",
+            spec.bias_block.as_secs()
+        ),
+        log_x: false,
+        log_y: false,
+        series: means
+            .iter()
+            .enumerate()
+            .map(|(g, m)| Series {
+                label: String::new(),
+                points: m
+                    .iter()
+                    .enumerate()
+                    .map(|(k, v)| ((k as f64 + 0.5) * block_h, v - m[0]))
+                    .collect(),
+                style: Style::Line,
+                color: Some(g),
+            })
+            .collect(),
+        marks: Vec::new(),
+    };
+    let png = "fig2-biases.png";
+    fig2.save_png(&out_dir.join(png), 1000, 650)
+        .map_err(|e| write_error(&out_dir.join(png), e))?;
+    sections.push(FigureSection {
+        figure: "Fig. 2".into(),
+        caption: format!("Zero-rate bias of {n} gyros over {hours:.1} hours (static preset)."),
+        images: vec![format!("static/{png}")],
+        claims: judge(
+            &spec,
+            "Fig. 2",
+            &Quantities::from([
+                ("bias_spread_slope", slope),
+                ("hours", hours),
+                ("gyros", n as f64),
+            ]),
+            &Intervals::from([("bias_spread_slope", slope_interval)]),
+        ),
+        body: String::new(),
+    });
+
+    // Fig. 4: correlation on one board.
+    let names: Vec<String> = (1..=spec.board_gyros).map(|i| format!("{i}")).collect();
+    let matrix = correlation_matrix(
+        &names,
+        &series[..spec.board_gyros],
+        tau0,
+        spec.correlation_averaging_s,
+    )
+    .map_err(|e| invalid(format!("correlation: {e}")))?;
+    let rotated = |i: usize| spec.rotated.contains(&i);
+    let (mut same, mut cross, mut n_same, mut n_cross) = (0.0, 0.0, 0usize, 0usize);
+    for i in 0..spec.board_gyros {
+        for j in 0..spec.board_gyros {
+            if i == j {
+                continue;
+            }
+            if rotated(i) == rotated(j) {
+                same += matrix.get(i, j);
+                n_same += 1;
+            } else {
+                cross += matrix.get(i, j);
+                n_cross += 1;
+            }
+        }
+    }
+    let (same, cross) = (same / n_same.max(1) as f64, cross / n_cross.max(1) as f64);
+    // The board's gyros resampled: the mean correlation over the pairs of distinct gyros.
+    let board_mean = |picks: &[usize], within: bool| {
+        let (mut sum, mut count) = (0.0, 0usize);
+        for &i in picks {
+            for &j in picks {
+                if i != j && (rotated(i) == rotated(j)) == within {
+                    sum += matrix.get(i, j);
+                    count += 1;
+                }
+            }
+        }
+        sum / count as f64
+    };
+    let board = spec.board_gyros;
+    let within_interval = gyro_bootstrap(board, draws, seed, |p| board_mean(p, true));
+    let across_interval = gyro_bootstrap(board, draws, seed, |p| board_mean(p, false));
+    let values: Vec<f64> = (0..spec.board_gyros)
+        .flat_map(|i| (0..spec.board_gyros).map(move |j| (i, j)))
+        .map(|(i, j)| matrix.get(i, j))
+        .collect();
+    let png = "fig4-correlation.png";
+    let limit = values
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| k / spec.board_gyros != k % spec.board_gyros)
+        .fold(0.0f64, |m, (_, v)| m.max(v.abs()));
+    heatmap(
+        &out_dir.join(png),
+        "Correlation of the low-passed zero-rate signal, board 1",
+        &names,
+        &values,
+        limit.max(1e-6),
+    )
+    .map_err(|e| write_error(&out_dir.join(png), e))?;
+    sections.push(FigureSection {
+        figure: "Fig. 4".into(),
+        caption: format!(
+            "Correlation between the {} gyros of board 1 ({} s means, differenced).",
+            spec.board_gyros, spec.correlation_averaging_s
+        ),
+        images: vec![format!("static/{png}")],
+        claims: judge(
+            &spec,
+            "Fig. 4",
+            &Quantities::from([
+                ("within_board_correlation", same),
+                ("across_board_correlation", cross),
+            ]),
+            &Intervals::from([
+                ("within_board_correlation", within_interval),
+                ("across_board_correlation", across_interval),
+            ]),
+        ),
+        body: String::new(),
+    });
+
+    // Fig. 5: Allan deviation of every gyro.
+    let fig5_result =
+        fig5(&series, tau0, hours * 3600.0).map_err(|e| invalid(format!("allan: {e}")))?;
+    let mean_of = |values: &[f64], picks: &[usize]| {
+        picks.iter().map(|&g| values[g]).sum::<f64>() / picks.len() as f64
+    };
+    let fig5_intervals = Intervals::from([
+        (
+            "arw_deg_per_sqrt_h",
+            gyro_bootstrap(n, draws, seed, |p| mean_of(&fig5_result.arw_per_gyro, p)),
+        ),
+        (
+            "bias_stability_deg_per_h",
+            gyro_bootstrap(n, draws, seed, |p| {
+                mean_of(&fig5_result.stability_per_gyro, p)
+            }),
+        ),
+        (
+            "tau_at_minimum_s",
+            gyro_bootstrap(n, draws, seed, |p| fig5_result.tau_at_minimum_of(p)),
+        ),
+    ]);
+    let Fig5 {
+        curves,
+        arw_deg_per_sqrt_h: arw,
+        bias_stability_deg_per_h: stability,
+        tau_at_minimum_s: tau_min,
+        average,
+        ..
+    } = fig5_result;
+    let mut fig5_series: Vec<Series> = curves
+        .iter()
+        .map(|c| Series {
+            label: String::new(),
+            points: c
+                .points
+                .iter()
+                .map(|p| (p.tau_s, units::deg_per_h(p.dev_dps)))
+                .collect(),
+            style: Style::Line,
+            color: None,
+        })
+        .collect();
+    fig5_series.push(Series {
+        label: "mean of the gyros".into(),
+        points: average
+            .iter()
+            .map(|(t, d)| (*t, units::deg_per_h(*d)))
+            .collect(),
+        style: Style::LineMarkers,
+        color: Some(0),
+    });
+    let fig5 = Figure {
+        title: format!("Overlapping Allan deviation of {n} gyros"),
+        x_label: "averaging time tau (s)".into(),
+        y_label: "Allan deviation (deg/h)".into(),
+        log_x: true,
+        log_y: true,
+        series: fig5_series,
+        marks: vec![(
+            1.0,
+            units::deg_per_h(units::arw_density_dps_per_sqrt_hz(arw)),
+            format!("ARW {arw:.3} deg/sqrt(h)"),
+        )],
+    };
+    let png = "fig5-allan.png";
+    fig5.save_png(&out_dir.join(png), 1000, 700)
+        .map_err(|e| write_error(&out_dir.join(png), e))?;
+    sections.push(FigureSection {
+        figure: "Fig. 5".into(),
+        caption: format!("Allan deviation of {n} gyros ({hours:.1} h static)."),
+        images: vec![format!("static/{png}")],
+        claims: judge(
+            &spec,
+            "Fig. 5",
+            &Quantities::from([
+                ("arw_deg_per_sqrt_h", arw),
+                ("bias_stability_deg_per_h", stability),
+                ("tau_at_minimum_s", tau_min),
+            ]),
+            &fig5_intervals,
+        ),
+        body: String::new(),
+    });
+
+    // Fig. 6: the mean of n random gyros.
+    let ns: Vec<usize> = spec.scaling_n.iter().copied().filter(|k| *k <= n).collect();
+    let rows = virtual_gyro_scaling(&series, tau0, &ns, spec.scaling_draws, 6)
+        .map_err(|e| invalid(format!("scaling: {e}")))?;
+    let png = "fig6-scaling.png";
+    scaling_figure(&rows)
+        .save_png(&out_dir.join(png), 900, 650)
+        .map_err(|e| write_error(&out_dir.join(png), e))?;
+    let worst_arw = rows
+        .iter()
+        .map(|r| (r.arw_deg_per_sqrt_h / r.arw_ideal_deg_per_sqrt_h - 1.0).abs())
+        .fold(0.0f64, f64::max);
+    let last = rows.last().expect("at least n = 1");
+    let stability_ratio = last.bias_stability_deg_per_h / last.bias_stability_ideal_deg_per_h;
+    // Each ratio to the line: the spread of its n's subsets and of the line's n = 1 draws
+    // (standard errors of their means), or for a single subset the chi-squared spread.
+    let first = rows.first().expect("at least n = 1");
+    let se_rel = |mean: f64, sd: f64, draws: usize, edf: f64| {
+        if draws > 1 {
+            sd / mean / (draws as f64).sqrt()
+        } else {
+            1.0 / (2.0 * edf).sqrt()
+        }
+    };
+    let ratio_interval_of = |r: &raig_models::allan::ScalingRow, arw: bool| {
+        let (value, sd, line, line_sd, edf, line_edf) = if arw {
+            // The ARW at 1 s has a huge EDF: a single subset's own spread is negligible.
+            (
+                r.arw_deg_per_sqrt_h,
+                r.arw_sd_deg_per_sqrt_h,
+                first.arw_deg_per_sqrt_h,
+                first.arw_sd_deg_per_sqrt_h,
+                f64::INFINITY,
+                f64::INFINITY,
+            )
+        } else {
+            (
+                r.bias_stability_deg_per_h,
+                r.bias_stability_sd_deg_per_h,
+                first.bias_stability_deg_per_h,
+                first.bias_stability_sd_deg_per_h,
+                r.bias_stability_edf,
+                first.bias_stability_edf,
+            )
+        };
+        let ratio = value / (line / (r.n as f64).sqrt());
+        let a = if r.n == 1 {
+            0.0
+        } else {
+            se_rel(value, sd, r.draws, edf)
+        };
+        ratio_interval(
+            ratio,
+            a,
+            se_rel(line, line_sd, first.draws, line_edf),
+            first.draws,
+        )
+    };
+    // The worst deviation from the line over n: its interval runs from the largest distance of
+    // an interval from 1 to the largest distance of an interval's end from 1.
+    let (mut worst_low, mut worst_high) = (0.0f64, 0.0f64);
+    for r in rows.iter().filter(|r| r.n > 1) {
+        let (lo, hi) = ratio_interval_of(r, true);
+        let near = if lo <= 1.0 && hi >= 1.0 {
+            0.0
+        } else {
+            (lo - 1.0).abs().min((hi - 1.0).abs())
+        };
+        worst_low = worst_low.max(near);
+        worst_high = worst_high.max((lo - 1.0).abs().max((hi - 1.0).abs()));
+    }
+    let stability_interval = ratio_interval_of(last, false);
+    let table: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| {
+            vec![
+                r.n.to_string(),
+                format!("{:.4}", r.arw_deg_per_sqrt_h),
+                format!("{:.4}", r.arw_ideal_deg_per_sqrt_h),
+                format!("{:.3}", r.bias_stability_deg_per_h),
+                format!("{:.3}", r.bias_stability_ideal_deg_per_h),
+            ]
+        })
+        .collect();
+    let body = markdown_table(
+        &[
+            "n",
+            "ARW (deg/sqrt(h))",
+            "1/sqrt(n) line",
+            "bias stability (deg/h)",
+            "1/sqrt(n) line",
+        ],
+        &table,
+    );
+    sections.push(FigureSection {
+        figure: "Fig. 6".into(),
+        caption: format!(
+            "ARW and bias stability of the mean of n random gyros (every gyro for n = 1, {} random subsets for each other n).",
+            spec.scaling_draws
+        ),
+        images: vec![format!("static/{png}")],
+        claims: judge(
+            &spec,
+            "Fig. 6",
+            &Quantities::from([
+                ("arw_worst_deviation", worst_arw),
+                ("arw_worst_deviation_pct", 100.0 * worst_arw),
+                ("bias_stability_ratio", stability_ratio),
+                ("max_n", last.n as f64),
+            ]),
+            &Intervals::from([
+                ("arw_worst_deviation", (worst_low, worst_high)),
+                ("bias_stability_ratio", stability_interval),
+            ]),
+        ),
+        body,
+    });
+    Ok(sections)
+}
+
+fn least_squares_slope(points: &[(f64, f64)]) -> f64 {
+    let k = points.len() as f64;
+    if k < 2.0 {
+        return f64::NAN;
+    }
+    let mx = points.iter().map(|p| p.0).sum::<f64>() / k;
+    let my = points.iter().map(|p| p.1).sum::<f64>() / k;
+    let sxy: f64 = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = points.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    sxy / sxx
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The bootstrap of a mean over 72 normal values: an interval of about 2 x 1.96 sd /
+    /// sqrt(72) (within 20% at 400 draws) around the sample mean, the same for the same seed
+    /// whatever the thread count, and NaN when a statistic is not finite.
+    #[test]
+    fn the_gyro_bootstrap_of_a_mean_has_the_standard_width() {
+        use rand::SeedableRng;
+        use rand_distr::Distribution;
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(4);
+        let values: Vec<f64> = (0..72)
+            .map(|_| rand_distr::StandardNormal.sample(&mut rng))
+            .collect();
+        let mean = |p: &[usize]| p.iter().map(|&g| values[g]).sum::<f64>() / p.len() as f64;
+        let all: Vec<usize> = (0..72).collect();
+        let (lo, hi) = gyro_bootstrap(72, 400, 9, mean);
+        let sd = {
+            let m = mean(&all);
+            (values.iter().map(|v| (v - m).powi(2)).sum::<f64>() / 71.0).sqrt()
+        };
+        let expected = 2.0 * 1.96 * sd / 72f64.sqrt();
+        assert!(lo < mean(&all) && mean(&all) < hi, "{lo} {hi}");
+        assert!(
+            ((hi - lo) / expected - 1.0).abs() < 0.2,
+            "{} vs {expected}",
+            hi - lo
+        );
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| gyro_bootstrap(72, 400, 9, mean));
+        assert_eq!(one, (lo, hi));
+        let (a, b) = gyro_bootstrap(72, 50, 9, |_| f64::NAN);
+        assert!(a.is_nan() && b.is_nan());
+    }
+}

@@ -1,0 +1,922 @@
+//! `raig tune`: a filter's free parameters chosen from a recording.
+//!
+//! The recording after its stationary-start calibration is cut into consecutive segments;
+//! every other one is held out (blocked cross-validation, the usual split for a time series),
+//! so the reported error is not the one optimised. Each segment runs on its own (in parallel,
+//! summed in segment order, so the result does not depend on the thread count) from the
+//! calibration, after a warm-up whose frames are not scored, so the filter has re-learnt the
+//! biases when scoring starts. The objective is, per segment:
+//!
+//! - `likelihood` (no truth needed): minus the filter's predictive log-likelihood of the
+//!   readings per frame, `-ln p(z_t | z_<t)` (the hmm filter's `evidence`), so a user with only
+//!   a log gets parameters that make the readings most probable under the model;
+//! - `heading` (needs a truth heading): the absolute heading error over the segment, deg.
+//!
+//! The optimiser is argmin's Nelder-Mead: the objective comes from running the filter, has no
+//! gradient (the bias smoothing and the window act through thresholds and argmaxes) and is
+//! noisy in the heading case, the parameters are few, and each evaluation is a full pass over
+//! the data, which Nelder-Mead spends one or two of per iteration. It searches an unbounded
+//! space mapped onto each parameter's bounds (logistic in the logarithm for positive bounds),
+//! so every point it tries is inside them.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use argmin::core::{CostFunction, Executor, State};
+use argmin::solver::neldermead::NelderMead;
+use raig_core::config::{FilterConfig, apply_overrides};
+use raig_core::heading::{heading_change_deg, signed_heading_error_deg};
+use raig_core::{Recording, Seconds};
+use raig_filters::{Calibration, CalibrationConfig, run_filter_range};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use raig_fuse::{FuseError, build_calibrated};
+
+/// What `raig tune` minimises.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Objective {
+    /// Minus the predictive log-likelihood of the readings per frame, nats.
+    #[default]
+    Likelihood,
+    /// The absolute heading error over a segment, deg (needs a truth heading).
+    Heading,
+}
+
+/// A tuning spec (TOML): the filter, the objective, the split and the parameters with bounds.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TuneSpec {
+    /// The filter config to tune (a table with its `type`; default the RAIG filter).
+    #[serde(default = "default_filter")]
+    pub filter: toml::Table,
+    /// `likelihood` (default) or `heading`.
+    #[serde(default)]
+    pub objective: Objective,
+    /// The stationary start every segment's filter is calibrated on.
+    #[serde(default = "default_calibration")]
+    pub calibration: Seconds,
+    /// Length of a scored segment.
+    #[serde(default = "default_segment")]
+    pub segment: Seconds,
+    /// Frames run before each segment and not scored (the biases re-learnt).
+    #[serde(default = "default_warmup")]
+    pub warmup: Seconds,
+    /// Nelder-Mead iterations at most.
+    #[serde(default = "default_iterations")]
+    pub max_iterations: u64,
+    /// Parameter key (as `--set` takes it) = `[low, high]`; default: the zero-velocity peak,
+    /// sigma_b, the bias smoothing and a scale on the noise sigma.
+    #[serde(default = "default_parameters")]
+    pub parameters: BTreeMap<String, [f64; 2]>,
+}
+
+fn default_filter() -> toml::Table {
+    let mut t = toml::Table::new();
+    t.insert("type".into(), toml::Value::String("hmm".into()));
+    t
+}
+fn default_calibration() -> Seconds {
+    Seconds(30.0)
+}
+fn default_segment() -> Seconds {
+    Seconds(120.0)
+}
+fn default_warmup() -> Seconds {
+    Seconds(30.0)
+}
+fn default_iterations() -> u64 {
+    60
+}
+
+/// The default tunable set of the RAIG filter, with bounds.
+pub fn default_parameters() -> BTreeMap<String, [f64; 2]> {
+    BTreeMap::from([
+        ("motion.peak".to_string(), [1.0, 1000.0]),
+        ("bias.sigma_b_dps_per_s".to_string(), [0.01, 100.0]),
+        ("bias.smoothing_s".to_string(), [0.2, 120.0]),
+        ("noise.sigma_scale".to_string(), [0.3, 3.0]),
+    ])
+}
+
+impl Default for TuneSpec {
+    fn default() -> Self {
+        Self {
+            filter: default_filter(),
+            objective: Objective::default(),
+            calibration: default_calibration(),
+            segment: default_segment(),
+            warmup: default_warmup(),
+            max_iterations: default_iterations(),
+            parameters: default_parameters(),
+        }
+    }
+}
+
+/// Why a tuning could not run.
+#[derive(Debug, Error)]
+pub enum TuneError {
+    /// A bad spec; the message names the key.
+    #[error("{origin}: {key}: {message}")]
+    Spec {
+        /// The spec file.
+        origin: String,
+        /// The key at fault.
+        key: String,
+        /// What was expected.
+        message: String,
+    },
+    /// The recording cannot be tuned on as asked.
+    #[error("{0}")]
+    Data(String),
+    /// The filter could not be built or calibrated.
+    #[error(transparent)]
+    Fuse(#[from] FuseError),
+    /// The optimiser failed.
+    #[error("the optimiser: {0}")]
+    Optimiser(String),
+}
+
+/// One tuned parameter.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TunedParameter {
+    /// Its key.
+    pub key: String,
+    /// Its bounds.
+    pub low: f64,
+    /// Its bounds.
+    pub high: f64,
+    /// The value in the filter config given.
+    pub start: f64,
+    /// The value chosen.
+    pub tuned: f64,
+    /// The bound the value chosen lies within [`NEAR_BOUND`] of (as a fraction of the range
+    /// the optimiser searches: of the logarithms for positive bounds), `"low"` or `"high"`
+    /// in the JSON: the optimum may lie beyond it, and the bounds should be widened.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub near_bound: Option<BoundSide>,
+}
+
+/// Which bound of a tuned parameter.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BoundSide {
+    /// The parameter's `low` bound.
+    Low,
+    /// The parameter's `high` bound.
+    High,
+}
+
+/// How close to a bound, as a fraction of the searched range, a tuned value is reported
+/// as at that bound ([`TunedParameter::near_bound`]).
+pub const NEAR_BOUND: f64 = 0.01;
+
+impl TunedParameter {
+    /// The warning to print when the value ended at a bound, naming the key.
+    pub fn bound_warning(&self) -> Option<String> {
+        let (side, bound) = match self.near_bound? {
+            BoundSide::Low => ("low", self.low),
+            BoundSide::High => ("high", self.high),
+        };
+        Some(format!(
+            "{} ended at {:.6}, within {}% of its {side} bound {bound}: the best value may lie beyond; widen `{}` in the spec's [parameters]",
+            self.key,
+            self.tuned,
+            NEAR_BOUND * 100.0,
+            self.key
+        ))
+    }
+}
+
+/// What `raig tune` reports (`--report`, JSON).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TuneReport {
+    /// The objective.
+    pub objective: Objective,
+    /// The unit of the objective values.
+    pub unit: String,
+    /// Each parameter: bounds, start, tuned.
+    pub parameters: Vec<TunedParameter>,
+    /// Objective on the training segments with the given config.
+    pub train_before: f64,
+    /// ... and with the tuned one.
+    pub train_after: f64,
+    /// Objective on the held-out segments with the given config.
+    pub held_out_before: f64,
+    /// ... and with the tuned one.
+    pub held_out_after: f64,
+    /// Training and held-out segments.
+    pub segments: [usize; 2],
+    /// Filter runs over the training segments (objective evaluations).
+    pub evaluations: usize,
+    /// Nelder-Mead iterations.
+    pub iterations: u64,
+    /// Why the optimiser stopped.
+    pub termination: String,
+}
+
+impl TuneSpec {
+    /// Parse and check a spec (TOML text); errors name the key.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self, TuneError> {
+        let spec: Self = toml::from_str(text).map_err(|e| TuneError::Spec {
+            origin: origin.to_string(),
+            key: e
+                .span()
+                .map(|s| {
+                    let line = text[..s.start].matches('\n').count() + 1;
+                    format!("line {line}")
+                })
+                .unwrap_or_else(|| "spec".into()),
+            message: e.message().to_string(),
+        })?;
+        spec.validate(origin)?;
+        Ok(spec)
+    }
+
+    /// Check every value, naming the key.
+    pub fn validate(&self, origin: &str) -> Result<(), TuneError> {
+        let bad = |key: &str, message: String| TuneError::Spec {
+            origin: origin.to_string(),
+            key: key.to_string(),
+            message,
+        };
+        for (key, value) in [
+            ("segment", self.segment.as_secs()),
+            ("calibration", self.calibration.as_secs()),
+        ] {
+            if value <= 0.0 {
+                return Err(bad(key, "a positive duration".into()));
+            }
+        }
+        if self.max_iterations == 0 {
+            return Err(bad("max_iterations", "at least 1".into()));
+        }
+        if self.parameters.is_empty() {
+            return Err(bad("parameters", "at least one parameter to tune".into()));
+        }
+        let base = self.base_config(origin)?;
+        for (key, [low, high]) in &self.parameters {
+            let name = format!("parameters.{key}");
+            if !(low.is_finite() && high.is_finite() && low < high) {
+                return Err(bad(
+                    &name,
+                    format!(
+                        "bounds [low, high] with low < high, both finite; found [{low}, {high}]"
+                    ),
+                ));
+            }
+            for end in [*low, *high] {
+                let config = apply_overrides(&base, &[format!("{key}={end}")])
+                    .map_err(|e| bad(&name, format!("{e}")))?;
+                config.validate().map_err(|e| {
+                    bad(
+                        &name,
+                        format!("the bound {end} is refused by the filter: {e}"),
+                    )
+                })?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The filter config the spec starts from, validated.
+    pub fn base_config(&self, origin: &str) -> Result<Box<dyn FilterConfig>, TuneError> {
+        raig_filters::link_registered_configs();
+        let mut table = self.filter.clone();
+        if self.objective == Objective::Likelihood {
+            let kind = table.get("type").and_then(|t| t.as_str()).unwrap_or("");
+            if kind != "hmm" {
+                return Err(TuneError::Spec {
+                    origin: origin.to_string(),
+                    key: "objective".into(),
+                    message: format!(
+                        "`likelihood` is the RAIG filter's predictive log-likelihood (filter.type = \"hmm\"); to tune `{kind}` use objective = \"heading\" on a recording with a truth heading"
+                    ),
+                });
+            }
+            table.insert("evidence".into(), toml::Value::Boolean(true));
+        }
+        let config: Box<dyn FilterConfig> =
+            toml::Value::Table(table)
+                .try_into()
+                .map_err(|e: toml::de::Error| TuneError::Spec {
+                    origin: origin.to_string(),
+                    key: "filter".into(),
+                    message: e.message().to_string(),
+                })?;
+        config.validate().map_err(|e| TuneError::Spec {
+            origin: origin.to_string(),
+            key: "filter".into(),
+            message: e.to_string(),
+        })?;
+        Ok(config)
+    }
+}
+
+/// A bounded parameter as the optimiser sees it: `value = map(u)` for an unbounded `u`.
+#[derive(Clone, Copy, Debug)]
+struct Bound {
+    low: f64,
+    high: f64,
+    log: bool,
+}
+
+impl Bound {
+    fn new(low: f64, high: f64) -> Self {
+        Self {
+            low,
+            high,
+            log: low > 0.0,
+        }
+    }
+    fn ends(&self) -> (f64, f64) {
+        if self.log {
+            (self.low.ln(), self.high.ln())
+        } else {
+            (self.low, self.high)
+        }
+    }
+    fn value(&self, u: f64) -> f64 {
+        let (a, b) = self.ends();
+        let t = a + (b - a) / (1.0 + (-u).exp());
+        let v = if self.log { t.exp() } else { t };
+        v.clamp(self.low, self.high)
+    }
+    /// Where `value` lies in the searched range, 0 at `low` and 1 at `high`.
+    fn fraction(&self, value: f64) -> f64 {
+        let (a, b) = self.ends();
+        let t = if self.log { value.ln() } else { value };
+        (t - a) / (b - a)
+    }
+    /// The bound `value` is within [`NEAR_BOUND`] of, if any.
+    fn near_bound(&self, value: f64) -> Option<BoundSide> {
+        let f = self.fraction(value);
+        if f <= NEAR_BOUND {
+            Some(BoundSide::Low)
+        } else if f >= 1.0 - NEAR_BOUND {
+            Some(BoundSide::High)
+        } else {
+            None
+        }
+    }
+    fn unbounded(&self, value: f64) -> f64 {
+        let (a, b) = self.ends();
+        let t = if self.log { value.ln() } else { value };
+        let f = ((t - a) / (b - a)).clamp(1e-6, 1.0 - 1e-6);
+        (f / (1.0 - f)).ln()
+    }
+}
+
+/// A segment: warm-up from `warm`, scored over `start..end` (frame indices).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Segment {
+    warm: usize,
+    start: usize,
+    end: usize,
+    held_out: bool,
+}
+
+/// The tuning problem: the recording, its calibration and segments, and the spec.
+pub struct Tuning<'a> {
+    recording: &'a Recording,
+    calibration: Calibration,
+    segments: Vec<Segment>,
+    spec: &'a TuneSpec,
+    base: Box<dyn FilterConfig>,
+    keys: Vec<String>,
+    bounds: Vec<Bound>,
+    full_scale_dps: Option<f64>,
+    evaluations: AtomicUsize,
+    progress: Option<indicatif::ProgressBar>,
+}
+
+/// The fewest frames a tuning segment may hold: a shorter one scores nothing a filter does.
+pub const MIN_SEGMENT_FRAMES: usize = 8;
+/// The most segments a tuning cuts a recording into (every evaluation runs the filter once per
+/// segment, so more only makes each evaluation slower).
+pub const MAX_SEGMENTS: usize = 1000;
+
+impl<'a> Tuning<'a> {
+    /// Calibrate and cut `recording` for `spec` (`origin` names the spec in messages).
+    pub fn new(
+        recording: &'a Recording,
+        spec: &'a TuneSpec,
+        origin: &str,
+        full_scale_dps: Option<f64>,
+    ) -> Result<Self, TuneError> {
+        let base = spec.base_config(origin)?;
+        if spec.objective == Objective::Heading && recording.truth_heading_deg().is_none() {
+            return Err(TuneError::Data(
+                "objective = \"heading\" needs a truth heading column (--truth-heading COL, or one named truth_heading_deg); without truth use objective = \"likelihood\"".into(),
+            ));
+        }
+        let calibration = Calibration::from_recording(
+            recording,
+            &CalibrationConfig {
+                period: spec.calibration,
+                ..CalibrationConfig::default()
+            },
+        )
+        .map_err(FuseError::from)?;
+        let dt = calibration.initial.sample_period_s;
+        let frames = |s: Seconds| (s.as_secs() / dt).round() as usize;
+        let (len, warm, first) = (
+            frames(spec.segment),
+            frames(spec.warmup),
+            calibration.frames,
+        );
+        let spec_error = |message: String| TuneError::Spec {
+            origin: origin.to_string(),
+            key: "segment".into(),
+            message,
+        };
+        if len < MIN_SEGMENT_FRAMES {
+            return Err(spec_error(format!(
+                "a segment of at least {MIN_SEGMENT_FRAMES} frames ({} s at this recording's {} s sample period); found {} s, {len} frames",
+                MIN_SEGMENT_FRAMES as f64 * dt,
+                dt,
+                spec.segment.as_secs()
+            )));
+        }
+        let available = recording.len().saturating_sub(first + warm);
+        if available / len > MAX_SEGMENTS {
+            return Err(spec_error(format!(
+                "at most {MAX_SEGMENTS} segments (each is a filter run per evaluation); {} s cuts this recording's {:.1} s after calibration and warm-up into {}: a segment of at least {:.3} s",
+                spec.segment.as_secs(),
+                available as f64 * dt,
+                available / len,
+                (available as f64 / MAX_SEGMENTS as f64).ceil() * dt
+            )));
+        }
+        let mut segments = Vec::new();
+        let mut start = first + warm;
+        while start + len <= recording.len() {
+            segments.push(Segment {
+                warm: start - warm,
+                start,
+                end: start + len,
+                held_out: segments.len() % 2 == 1,
+            });
+            start += len;
+        }
+        if segments.len() < 2 {
+            return Err(TuneError::Data(format!(
+                "the recording holds {} segment(s) of {} s after the {} s calibration and a {} s warm-up; tuning needs at least 2 (one to train on, one held out): shorten `segment` or `warmup`",
+                segments.len(),
+                spec.segment.as_secs(),
+                spec.calibration.as_secs(),
+                spec.warmup.as_secs()
+            )));
+        }
+        let (keys, bounds) = spec
+            .parameters
+            .iter()
+            .map(|(k, [lo, hi])| (k.clone(), Bound::new(*lo, *hi)))
+            .unzip();
+        Ok(Self {
+            recording,
+            calibration,
+            segments,
+            spec,
+            base,
+            keys,
+            bounds,
+            full_scale_dps,
+            evaluations: AtomicUsize::new(0),
+            progress: None,
+        })
+    }
+
+    /// Show a progress bar while optimising.
+    pub fn with_progress(mut self, bar: indicatif::ProgressBar) -> Self {
+        self.progress = Some(bar);
+        self
+    }
+
+    /// The config with these parameter values.
+    pub fn config(&self, values: &[f64]) -> Result<Box<dyn FilterConfig>, TuneError> {
+        let overrides: Vec<String> = self
+            .keys
+            .iter()
+            .zip(values)
+            .map(|(k, v)| format!("{k}={v:?}"))
+            .collect();
+        Ok(apply_overrides(&self.base, &overrides).map_err(FuseError::from)?)
+    }
+
+    /// The given config's values of the tuned keys.
+    fn start_values(&self) -> Result<Vec<f64>, TuneError> {
+        let table =
+            toml::Table::try_from(&self.base).map_err(|e| TuneError::Data(e.to_string()))?;
+        self.keys
+            .iter()
+            .map(|key| {
+                let found = lookup(&table, key);
+                let value = found.ok_or_else(|| TuneError::Spec {
+                    origin: "spec".into(),
+                    key: format!("parameters.{key}"),
+                    message: "a numeric key of the filter config (see `raig config NAME`)".into(),
+                })?;
+                let [low, high] = self.spec.parameters[key];
+                if !(low..=high).contains(&value) {
+                    return Err(TuneError::Spec {
+                        origin: "spec".into(),
+                        key: format!("parameters.{key}"),
+                        message: format!(
+                            "bounds that hold the filter's value {value} (found [{low}, {high}])"
+                        ),
+                    });
+                }
+                Ok(value)
+            })
+            .collect()
+    }
+
+    /// The objective of `config` on the training (`held_out = false`) or held-out segments:
+    /// the mean over segments of the per-segment objective.
+    pub fn objective(&self, config: &dyn FilterConfig, held_out: bool) -> Result<f64, TuneError> {
+        let values: Vec<Result<f64, TuneError>> = self
+            .segments
+            .par_iter()
+            .filter(|s| s.held_out == held_out)
+            .map(|s| self.segment_objective(config, *s))
+            .collect();
+        let mut sum = 0.0;
+        let mut count = 0usize;
+        for v in values {
+            sum += v?;
+            count += 1;
+        }
+        Ok(sum / count as f64)
+    }
+
+    fn segment_objective(&self, config: &dyn FilterConfig, s: Segment) -> Result<f64, TuneError> {
+        let (mut filter, _) = build_calibrated(
+            config,
+            self.recording,
+            &self.calibration,
+            self.full_scale_dps,
+        )?;
+        let mut before = (0.0, 0.0);
+        let output = run_filter_range(
+            &mut filter,
+            self.recording,
+            s.warm..s.end,
+            &self.calibration.initial,
+            raig_core::RateSampling::Instantaneous,
+            |k, _, _, f| {
+                if k + 1 == s.start {
+                    let d = f.diagnostics();
+                    before = (
+                        d.get("evidence").copied().unwrap_or(0.0),
+                        d.get("evidence_frames").copied().unwrap_or(0.0),
+                    );
+                }
+            },
+        )
+        .map_err(|source| FuseError::Reset {
+            filter: filter.name().to_string(),
+            source,
+        })?;
+        match self.spec.objective {
+            Objective::Likelihood => {
+                let d = &output.diagnostics;
+                let evidence = d.get("evidence").copied().ok_or_else(|| {
+                    TuneError::Data("the filter does not score its evidence (objective = \"likelihood\" needs the hmm filter)".into())
+                })? - before.0;
+                let frames = d["evidence_frames"] - before.1;
+                Ok(if frames > 0.0 {
+                    -evidence / frames
+                } else {
+                    f64::INFINITY
+                })
+            }
+            Objective::Heading => {
+                let truth = self
+                    .recording
+                    .truth_heading_deg()
+                    .expect("checked in Tuning::new");
+                let heading = &output.heading_deg;
+                let estimated = heading_change_deg(heading, s.start - s.warm, s.end - 1 - s.warm);
+                let true_change = heading_change_deg(truth, s.start, s.end - 1);
+                Ok(signed_heading_error_deg(estimated, true_change).abs())
+            }
+        }
+    }
+
+    /// Run Nelder-Mead from the given config's values; the report and the tuned config.
+    pub fn run(&self) -> Result<(TuneReport, Box<dyn FilterConfig>), TuneError> {
+        let start = self.start_values()?;
+        let u0: Vec<f64> = start
+            .iter()
+            .zip(&self.bounds)
+            .map(|(v, b)| b.unbounded(*v))
+            .collect();
+        let mut simplex = vec![Point(u0.clone())];
+        for i in 0..u0.len() {
+            let mut u = u0.clone();
+            u[i] += if u[i] > 0.0 { -1.0 } else { 1.0 };
+            simplex.push(Point(u));
+        }
+        let solver = NelderMead::new(simplex)
+            .with_sd_tolerance(1e-4)
+            .map_err(|e| TuneError::Optimiser(e.to_string()))?;
+        let result = Executor::new(Problem { tuning: self }, solver)
+            .configure(|state| state.max_iters(self.spec.max_iterations))
+            .run()
+            .map_err(|e| TuneError::Optimiser(e.to_string()))?;
+        let state = result.state();
+        let best_u = state
+            .get_best_param()
+            .cloned()
+            .ok_or_else(|| TuneError::Optimiser("no point was evaluated".into()))?;
+        let tuned: Vec<f64> = best_u
+            .0
+            .iter()
+            .zip(&self.bounds)
+            .map(|(u, b)| b.value(*u))
+            .collect();
+        let iterations = state.get_iter();
+        let termination = state
+            .get_termination_reason()
+            .map_or_else(|| "unknown".to_string(), |r| r.to_string());
+        let evaluations = self.evaluations.load(Ordering::Relaxed);
+        if let Some(bar) = &self.progress {
+            bar.finish_and_clear();
+        }
+        let given = self.config(&start)?;
+        let best = self.config(&tuned)?;
+        let report = TuneReport {
+            objective: self.spec.objective,
+            unit: match self.spec.objective {
+                Objective::Likelihood => "nats per frame (-ln p(z_t | z_<t))".into(),
+                Objective::Heading => "deg (absolute heading error per segment)".into(),
+            },
+            parameters: self
+                .keys
+                .iter()
+                .zip(&self.bounds)
+                .zip(start.iter().zip(&tuned))
+                .map(|((key, b), (s, t))| TunedParameter {
+                    key: key.clone(),
+                    low: b.low,
+                    high: b.high,
+                    start: *s,
+                    tuned: *t,
+                    near_bound: b.near_bound(*t),
+                })
+                .collect(),
+            train_before: self.objective(given.as_ref(), false)?,
+            train_after: self.objective(best.as_ref(), false)?,
+            held_out_before: self.objective(given.as_ref(), true)?,
+            held_out_after: self.objective(best.as_ref(), true)?,
+            segments: [
+                self.segments.iter().filter(|s| !s.held_out).count(),
+                self.segments.iter().filter(|s| s.held_out).count(),
+            ],
+            evaluations,
+            iterations,
+            termination,
+        };
+        Ok((report, without_evidence(best)?))
+    }
+}
+
+/// The progress bar of a tuning by `spec` (its length: about the evaluations Nelder-Mead makes
+/// in `max_iterations`), led by `label`.
+pub fn progress_bar(spec: &TuneSpec, label: &str) -> indicatif::ProgressBar {
+    let bar =
+        indicatif::ProgressBar::new(spec.max_iterations * 2 + spec.parameters.len() as u64 + 1);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(&format!(
+            "{label} {{bar:40}} {{pos}} evaluations, {{elapsed_precise}} elapsed, {{msg}}"
+        ))
+        .expect("a valid template"),
+    );
+    bar
+}
+
+/// The training objective over a grid of two parameters (the others at the given config's
+/// values): `values[j * xs.len() + i]` at `(xs[i], ys[j])`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Surface {
+    /// The first parameter's key and values (log-spaced when its bounds are positive).
+    pub x_key: String,
+    /// Its values.
+    pub xs: Vec<f64>,
+    /// The second parameter's key.
+    pub y_key: String,
+    /// Its values.
+    pub ys: Vec<f64>,
+    /// The objective, row-major by `ys`.
+    pub values: Vec<f64>,
+}
+
+impl Tuning<'_> {
+    /// The training objective on a `points x points` grid of parameters `x_key` and `y_key`
+    /// (both tuned keys of the spec) between their bounds.
+    pub fn surface(&self, x_key: &str, y_key: &str, points: usize) -> Result<Surface, TuneError> {
+        let index = |key: &str| {
+            self.keys
+                .iter()
+                .position(|k| k == key)
+                .ok_or_else(|| TuneError::Spec {
+                    origin: "--surface".into(),
+                    key: key.to_string(),
+                    message: format!("one of the tuned parameters {:?}", self.keys),
+                })
+        };
+        let (ix, iy) = (index(x_key)?, index(y_key)?);
+        if ix == iy || points < 2 {
+            return Err(TuneError::Spec {
+                origin: "--surface".into(),
+                key: y_key.to_string(),
+                message: "two different parameters and at least 2 points a side".into(),
+            });
+        }
+        let axis = |b: &Bound| -> Vec<f64> {
+            let (a, z) = b.ends();
+            (0..points)
+                .map(|k| match k {
+                    0 => b.low,
+                    k if k + 1 == points => b.high,
+                    _ => {
+                        let t = a + (z - a) * k as f64 / (points - 1) as f64;
+                        if b.log { t.exp() } else { t }.clamp(b.low, b.high)
+                    }
+                })
+                .collect()
+        };
+        let (xs, ys) = (axis(&self.bounds[ix]), axis(&self.bounds[iy]));
+        let start = self.start_values()?;
+        let mut values = Vec::with_capacity(points * points);
+        for y in &ys {
+            for x in &xs {
+                let mut v = start.clone();
+                v[ix] = *x;
+                v[iy] = *y;
+                let config = self.config(&v)?;
+                values.push(self.objective(config.as_ref(), false)?);
+                if let Some(bar) = &self.progress {
+                    bar.inc(1);
+                }
+            }
+        }
+        Ok(Surface {
+            x_key: x_key.to_string(),
+            xs,
+            y_key: y_key.to_string(),
+            ys,
+            values,
+        })
+    }
+}
+
+/// The tuned config as a user runs it: the evidence scoring switched back off.
+fn without_evidence(config: Box<dyn FilterConfig>) -> Result<Box<dyn FilterConfig>, TuneError> {
+    let mut table = toml::Table::try_from(&config).map_err(|e| TuneError::Data(e.to_string()))?;
+    table.remove("evidence");
+    toml::Value::Table(table)
+        .try_into()
+        .map_err(|e: toml::de::Error| TuneError::Data(e.message().to_string()))
+}
+
+/// A dotted key's numeric value in a config table.
+fn lookup(table: &toml::Table, key: &str) -> Option<f64> {
+    let mut parts = key.split('.').peekable();
+    let mut current = table;
+    while let Some(part) = parts.next() {
+        let value = current.get(part)?;
+        if parts.peek().is_none() {
+            return match value {
+                toml::Value::Float(f) => Some(*f),
+                toml::Value::Integer(i) => Some(*i as f64),
+                _ => None,
+            };
+        }
+        current = value.as_table()?;
+    }
+    None
+}
+
+/// A point of the optimiser's unbounded space (the vector arithmetic Nelder-Mead needs,
+/// without argmin-math's `vec` feature and the second `rand` it brings).
+#[derive(Clone, Debug, PartialEq)]
+struct Point(Vec<f64>);
+
+impl argmin_math::ArgminAdd<Point, Point> for Point {
+    fn add(&self, other: &Point) -> Point {
+        Point(self.0.iter().zip(&other.0).map(|(a, b)| a + b).collect())
+    }
+}
+
+impl argmin_math::ArgminSub<Point, Point> for Point {
+    fn sub(&self, other: &Point) -> Point {
+        Point(self.0.iter().zip(&other.0).map(|(a, b)| a - b).collect())
+    }
+}
+
+impl argmin_math::ArgminMul<f64, Point> for Point {
+    fn mul(&self, factor: &f64) -> Point {
+        Point(self.0.iter().map(|a| a * factor).collect())
+    }
+}
+
+/// argmin's view: the training objective of the parameters mapped from `u`.
+struct Problem<'t, 'a> {
+    tuning: &'t Tuning<'a>,
+}
+
+impl CostFunction for Problem<'_, '_> {
+    type Param = Point;
+    type Output = f64;
+
+    fn cost(&self, u: &Self::Param) -> Result<f64, argmin::core::Error> {
+        let t = self.tuning;
+        let values: Vec<f64> =
+            u.0.iter()
+                .zip(&t.bounds)
+                .map(|(u, b)| b.value(*u))
+                .collect();
+        let config = t
+            .config(&values)
+            .map_err(|e| argmin::core::Error::msg(e.to_string()))?;
+        let cost = t
+            .objective(config.as_ref(), false)
+            .map_err(|e| argmin::core::Error::msg(e.to_string()))?;
+        let k = t.evaluations.fetch_add(1, Ordering::Relaxed) + 1;
+        if let Some(bar) = &t.progress {
+            bar.set_position(k as u64);
+            bar.set_message(format!("objective {cost:.6}"));
+        }
+        Ok(if cost.is_finite() {
+            cost
+        } else {
+            f64::INFINITY
+        })
+    }
+}
+
+/// Load a spec file.
+pub fn load_spec(path: &Path) -> Result<TuneSpec, TuneError> {
+    let text = std::fs::read_to_string(path).map_err(|e| TuneError::Spec {
+        origin: path.display().to_string(),
+        key: "file".into(),
+        message: e.to_string(),
+    })?;
+    TuneSpec::from_toml(&text, &path.display().to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_value_within_one_percent_of_a_bound_is_reported_at_it() {
+        // Positive bounds are searched on a log scale: 1 to 1000 spans ln 1000 = 6.91, so
+        // within 1% of the top is above 1000 / 1000^0.01 = 933.3.
+        let b = Bound::new(1.0, 1000.0);
+        assert_eq!(b.near_bound(987.96), Some(BoundSide::High));
+        assert_eq!(b.near_bound(930.0), None);
+        assert_eq!(b.near_bound(1.06), Some(BoundSide::Low));
+        assert_eq!(b.near_bound(58.0), None);
+        // A bound at or below zero: a linear scale.
+        let b = Bound::new(0.0, 2.0);
+        assert_eq!(b.near_bound(0.019), Some(BoundSide::Low));
+        assert_eq!(b.near_bound(0.021), None);
+        assert_eq!(b.near_bound(1.99), Some(BoundSide::High));
+        let p = TunedParameter {
+            key: "motion.peak".into(),
+            low: 1.0,
+            high: 1000.0,
+            start: 10.0,
+            tuned: 987.96,
+            near_bound: Bound::new(1.0, 1000.0).near_bound(987.96),
+        };
+        let warning = p.bound_warning().unwrap();
+        assert!(
+            warning
+                .starts_with("motion.peak ended at 987.960000, within 1% of its high bound 1000")
+                && warning.contains("widen `motion.peak`"),
+            "{warning}"
+        );
+        let inside = TunedParameter {
+            tuned: 58.0,
+            near_bound: None,
+            ..p.clone()
+        };
+        assert_eq!(inside.bound_warning(), None);
+        // The report's JSON names the side in lower case.
+        let json = serde_json::to_value(&p).unwrap();
+        assert_eq!(json["near_bound"], "high");
+        assert!(
+            serde_json::to_value(&inside)
+                .unwrap()
+                .get("near_bound")
+                .is_none()
+        );
+    }
+}

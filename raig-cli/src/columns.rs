@@ -1,0 +1,178 @@
+//! The column flags shared by every subcommand that reads a recording.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clap::Args;
+use raig_core::Recording;
+use raig_core::attitude::Axis;
+use raig_io::{ArrayDescription, ColumnSelection, ReadReport};
+
+/// Which columns of the input CSV to use.
+#[derive(Debug, Args, Clone)]
+pub struct ColumnArgs {
+    /// Input recording: CSV with a header row, or .npy with its .npy.json sidecar.
+    pub input: PathBuf,
+    /// Name of the time column (seconds).
+    #[arg(long, default_value = "t_s", value_name = "COL")]
+    pub time: String,
+    /// Gyro columns by name or glob, e.g. 'imu*_gz' (repeat or separate with commas).
+    /// Default: every column except time and truth (any column named `truth_*`).
+    #[arg(long, value_name = "PATTERN", value_delimiter = ',')]
+    pub gyros: Vec<String>,
+    /// Factor that turns the file's gyro readings into deg/s: 0.06097561 for 16.4 counts per
+    /// deg/s, 57.29578 for rad/s. Also applied to --truth-rate.
+    #[arg(long, default_value_t = 1.0, value_name = "K")]
+    pub scale: f64,
+    /// Ground-truth rate column (file units, scaled by --scale into deg/s). Default:
+    /// `truth_rate_dps` when the file has it (as `raig simulate` writes).
+    #[arg(long, value_name = "COL")]
+    pub truth_rate: Option<String>,
+    /// Ground-truth heading column, deg. Default: `truth_heading_deg` when the file has it.
+    #[arg(long, value_name = "COL")]
+    pub truth_heading: Option<String>,
+    /// An array file (TOML: per IMU its gyro columns, scale and mounting; see
+    /// `arrays/*.toml`) instead of --gyros/--scale/--truth-*: the gyros are the IMUs' readings
+    /// rotated into the body frame.
+    #[arg(long, value_name = "ARRAY.toml", conflicts_with_all = ["gyros", "scale", "truth_rate", "truth_heading", "time"])]
+    pub array: Option<PathBuf>,
+    /// The body axes to read through --array: `z` (default), or `xyz` for `raig filter`'s
+    /// three axes and attitude.
+    #[arg(long, value_name = "AXES", requires = "array", value_parser = parse_axes)]
+    pub axes: Option<AxisList>,
+}
+
+/// The body axes of `--axes`, in the order given.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AxisList(pub Vec<Axis>);
+
+fn parse_axes(text: &str) -> Result<AxisList, String> {
+    Axis::parse_list(text).map(AxisList)
+}
+
+impl ColumnArgs {
+    pub fn selection(&self) -> ColumnSelection {
+        ColumnSelection {
+            time: self.time.clone(),
+            gyros: self.gyros.clone(),
+            scale: self.scale,
+            truth_rate: self.truth_rate.clone(),
+            truth_heading: self.truth_heading.clone(),
+        }
+    }
+
+    /// Read the recording, printing any gaps in time to stderr (they stay in the data). With
+    /// --array, the one body axis --axes names.
+    pub fn read(&self) -> anyhow::Result<(Recording, ReadReport)> {
+        if self.array.is_none() {
+            let (recording, report) = raig_io::read_recording(&self.input, &self.selection())?;
+            report_gaps(&self.input, &report);
+            return Ok((recording, report));
+        }
+        let (mut axes, report) = self.read_axes()?;
+        if axes.len() != 1 {
+            anyhow::bail!(
+                "--axes: this command reads one body axis (e.g. --axes z); `raig filter` takes several"
+            );
+        }
+        Ok((axes.remove(0).1, report))
+    }
+
+    /// The columns of an array file's body `axes` in `input`, as --array and --axes give.
+    pub fn for_array(input: PathBuf, array: PathBuf, axes: Vec<Axis>) -> ColumnArgs {
+        ColumnArgs {
+            input,
+            time: raig_io::csv_io::DEFAULT_TIME_COLUMN.into(),
+            gyros: Vec::new(),
+            scale: 1.0,
+            truth_rate: None,
+            truth_heading: None,
+            array: Some(array),
+            axes: Some(AxisList(axes)),
+        }
+    }
+
+    /// The body axes --axes names (z by default), each its own recording; without --array,
+    /// the columns' recording as axis z.
+    pub fn read_axes(&self) -> anyhow::Result<(Vec<(Axis, Recording)>, ReadReport)> {
+        let Some(array_path) = &self.array else {
+            let (recording, report) = self.read()?;
+            return Ok((vec![(Axis::Z, recording)], report));
+        };
+        if self
+            .input
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("npy"))
+        {
+            anyhow::bail!(
+                "--array: reads CSV recordings; {} is .npy (write it as CSV, or use --gyros)",
+                self.input.display()
+            );
+        }
+        let axes = self.axes.clone().map_or_else(|| vec![Axis::Z], |a| a.0);
+        let description = ArrayDescription::load(array_path)?;
+        for &axis in &axes {
+            for (imu, why) in description.plan(axis).absent {
+                eprintln!(
+                    "note: {}: body {axis}: {} not used, {why}",
+                    array_path.display(),
+                    description.imus[imu].name
+                );
+            }
+        }
+        let (recordings, report) =
+            description.read_body_axes(&self.input, &axes, &array_path.display().to_string())?;
+        report_gaps(&self.input, &report);
+        Ok((axes.into_iter().zip(recordings).collect(), report))
+    }
+}
+
+fn report_gaps(path: &Path, report: &ReadReport) {
+    const SHOWN: usize = 5;
+    for gap in report.gaps.iter().take(SHOWN) {
+        eprintln!("warning: {}, {gap}", path.display());
+    }
+    if report.gaps.len() > SHOWN {
+        eprintln!(
+            "warning: {}: {} more gaps in time",
+            path.display(),
+            report.gaps.len() - SHOWN
+        );
+    }
+    for (line, name, value) in &report.implausible.listed {
+        eprintln!(
+            "warning: {}, line {line}, column `{name}`: {value:e} deg/s is beyond any gyro's range ({} deg/s); check --scale and the units",
+            path.display(),
+            raig_io::checks::PLAUSIBLE_RATE_DPS
+        );
+    }
+    if report.implausible.count > report.implausible.listed.len() {
+        eprintln!(
+            "warning: {}: {} more readings beyond any gyro's range",
+            path.display(),
+            report.implausible.count - report.implausible.listed.len()
+        );
+    }
+}
+
+/// Parse a duration flag (`30s`, `10min`, `1h`).
+pub fn parse_seconds(text: &str) -> Result<raig_core::Seconds, String> {
+    text.parse()
+}
+
+/// Make sure an output path's folder exists.
+/// Refuse an output that is the run's input (through symlinks too), then make its folder.
+pub fn ensure_output(input: &Path, output: &Path) -> anyhow::Result<()> {
+    raig_io::refuse_same_file(input, output)?;
+    ensure_parent(output)
+}
+
+pub fn ensure_parent(path: &Path) -> anyhow::Result<()> {
+    if let Some(parent) = path.parent()
+        && !parent.as_os_str().is_empty()
+    {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("cannot create folder {}", parent.display()))?;
+    }
+    Ok(())
+}

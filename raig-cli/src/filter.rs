@@ -1,0 +1,713 @@
+//! `raig filter`: calibrate, run a filter over a recording, write rate and heading as CSV.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+use raig_core::attitude::Axis;
+use raig_core::config::apply_overrides;
+use raig_core::{RateSampling, Seconds, Smoothing};
+
+use super::columns::{ColumnArgs, ensure_output, ensure_parent, parse_seconds};
+use raig_fuse::registry;
+use raig_fuse::{FilterChoice, FuseFrames, fault_summary, fuse_observed, output_columns};
+use raig_io::Prefetched;
+
+/// How logged values relate to the motion (sets the heading integration rule).
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum SamplingArg {
+    /// Values are instantaneous rates: trapezoid rule.
+    Instantaneous,
+    /// Values are mean rates over the interval ending at their time stamp (integrating
+    /// loggers such as the paper's): rectangle sums.
+    IntervalMean,
+}
+
+/// Arguments of `raig filter`.
+#[derive(Debug, Args)]
+pub struct FilterArgs {
+    #[command(flatten)]
+    columns: ColumnArgs,
+    /// The filter, by name (see --help for the list).
+    #[arg(long, default_value = "mean", value_name = "NAME", long_help = filter_help(), conflicts_with = "config")]
+    filter: String,
+    /// Motion model of the hmm filter: zero-velocity, uninformative, or learned:PATH (a file
+    /// from `raig train-motion`).
+    #[arg(long, value_name = "MODEL", conflicts_with = "config")]
+    motion: Option<String>,
+    /// A filter config file (TOML, `type = "mean"` and its keys), instead of --filter and
+    /// --motion.
+    #[arg(long, value_name = "FILTER.toml")]
+    config: Option<PathBuf>,
+    /// Override one config key, e.g. `--set rho=-0.01`, `--set q_bias=1e-8`,
+    /// `--set noise.sigma_dps=0.05`, `--set gain=steady-state` (repeatable; see
+    /// `raig config NAME` for the keys).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Length of the stationary segment at the start used to calibrate biases and noise
+    /// (e.g. 30s, 1min). It must end before the platform first moves.
+    #[arg(long, default_value = "30s", value_parser = parse_seconds, value_name = "DURATION")]
+    calibration: Seconds,
+    /// Fuse only the frames after the calibration segment (heading 0 where it ends), as an
+    /// experiment's run does; default: every frame, the calibration segment included.
+    #[arg(long)]
+    after_calibration: bool,
+    /// The gyros' full scale, deg/s: a reading within 1% of it is saturated and carries no
+    /// information beyond "at least this fast". Default: the data's clipping level when the
+    /// readings are obviously clipped (held at their extreme), else none.
+    #[arg(long, value_name = "DPS")]
+    full_scale: Option<f64>,
+    /// How to integrate the heading.
+    #[arg(long, value_enum, default_value = "instantaneous")]
+    sampling: SamplingArg,
+    /// An offline pass of the hmm filter over the whole log: `fixed-interval` (each frame's
+    /// posterior given every frame), `lag:DURATION` (given the frames up to DURATION later,
+    /// e.g. `lag:2s`) or `viterbi` (the most probable rate path; no rate_std_dps column).
+    /// The biases are the forward pass's.
+    #[arg(long, value_name = "MODE")]
+    smooth: Option<Smoothing>,
+    /// Log every step (the RAIG filter's window posterior, the estimate, the prefilter, the
+    /// truth) to a rerun .rrd file; needs a raig built with `--features rerun`.
+    #[arg(long, value_name = "OUT.rrd")]
+    rerun: Option<PathBuf>,
+    /// Stream: read frames one at a time in bounded memory (only the calibration segment is
+    /// held) and write each estimate as soon as its frame is read. INPUT `-` reads stdin
+    /// (and implies --stream); `-o -` writes stdout, flushed after every estimate. The full
+    /// scale is --full-scale (a stream is not searched for clipping ahead of time) and the
+    /// nominal period the calibration segment's median spacing; --smooth and --rerun need the
+    /// whole log.
+    #[arg(long)]
+    stream: bool,
+    /// With --array and several --axes: a filter config file for one body axis,
+    /// `AXIS=FILTER.toml` (repeatable); the other axes run --filter/--config.
+    #[arg(
+        long = "axis-config",
+        value_name = "AXIS=FILTER.toml",
+        requires = "array"
+    )]
+    axis_config: Vec<String>,
+    /// Output CSV: t_s, rate_dps, heading_deg, and rate_std_dps where the filter has one.
+    /// With several --axes: t_s, then per axis rate_{a}_dps, rate_std_{a}_dps and angle_{a}_deg
+    /// (its rate integrated alone), and with xyz the attitude q_w, q_x, q_y, q_z (Hamilton,
+    /// body to world, identity at the first fused frame) and roll_deg, pitch_deg, yaw_deg
+    /// (Z-Y-X).
+    #[arg(short, long, value_name = "OUT.csv")]
+    output: PathBuf,
+}
+
+impl FilterArgs {
+    /// The frames to fuse (--after-calibration).
+    fn frames(&self) -> FuseFrames {
+        if self.after_calibration {
+            FuseFrames::AfterCalibration
+        } else {
+            FuseFrames::All
+        }
+    }
+}
+
+fn filter_help() -> String {
+    registry::help_text()
+}
+
+pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
+    let text = match &args.config {
+        Some(path) => Some((
+            std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?,
+            path.display().to_string(),
+        )),
+        None => None,
+    };
+    let choice = FilterChoice {
+        name: &args.filter,
+        motion: args.motion.as_deref(),
+        toml: text.as_ref().map(|(t, o)| (t.as_str(), o.as_str())),
+        overrides: &args.set,
+    };
+    let config = choice.config()?;
+    let sampling = match args.sampling {
+        SamplingArg::Instantaneous => RateSampling::Instantaneous,
+        SamplingArg::IntervalMean => RateSampling::IntervalMean,
+    };
+    if args.stream || is_dash(&args.columns.input) {
+        if let Some(path) = &args.config
+            && !is_dash(&args.output)
+        {
+            ensure_output(path, &args.output)?;
+        }
+        return run_stream(args, config.as_ref(), sampling);
+    }
+    if is_dash(&args.output) {
+        anyhow::bail!("-o -: stdout is written by --stream (add it)");
+    }
+    ensure_output(&args.columns.input, &args.output)?;
+    if let Some(path) = &args.config {
+        ensure_output(path, &args.output)?;
+    }
+
+    if args.columns.axes.as_ref().is_some_and(|a| a.0.len() > 1) {
+        return run_axes(args, config.as_ref(), sampling);
+    }
+    if !args.axis_config.is_empty() {
+        anyhow::bail!("--axis-config: needs several --axes (one axis runs --filter/--config)");
+    }
+    let (recording, _) = args.columns.read()?;
+    let rerun_log = match &args.rerun {
+        Some(path) => {
+            ensure_parent(path)?;
+            Some(crate::inspect::RerunLog::create(path).map_err(anyhow::Error::msg)?)
+        }
+        None => None,
+    };
+    let mut log_error = None;
+    let fused = fuse_observed(
+        config.as_ref(),
+        &recording,
+        args.calibration,
+        sampling,
+        args.full_scale,
+        args.frames(),
+        args.smooth,
+        |k, frame, estimate, filter| {
+            if let Some(log) = &rerun_log
+                && log_error.is_none()
+                && let Err(e) = log.log_step(k, frame, estimate, filter.posterior_view())
+            {
+                log_error = Some(e);
+            }
+        },
+    )
+    .with_context(|| args.columns.input.display().to_string())?;
+    for warning in &fused.calibration.warnings {
+        eprintln!("warning: {}: {warning}", args.columns.input.display());
+    }
+    if let Some(f) = fused.full_scale_dps {
+        let how = if args.full_scale.is_some() {
+            "--full-scale"
+        } else {
+            "detected: the readings are held at their extreme"
+        };
+        eprintln!("{}", full_scale_line("", f, how, &fused.output.diagnostics));
+    }
+    for line in fault_summary(&fused.output.diagnostics, recording.gyro_names()) {
+        eprintln!("faults: {line}");
+    }
+    if let Some(line) = raig_fuse::kalman_algorithm_line(&fused.output.diagnostics) {
+        eprintln!("kalman: {line}");
+    }
+    if let Some(e) = log_error {
+        anyhow::bail!(e);
+    }
+    if let (Some(log), Some(path)) = (rerun_log, &args.rerun) {
+        log.finish().map_err(anyhow::Error::msg)?;
+        eprintln!("wrote {}", path.display());
+    }
+
+    let (names, columns) = output_columns(&fused.output);
+    raig_io::write_columns_csv(&args.output, &names, &columns)?;
+    let against_truth = raig_fuse::final_heading_error(&recording, &fused.output)
+        .map(|(truth, error)| format!(" (truth {truth:.4} deg, error {error:+.4} deg)"))
+        .unwrap_or_default();
+    eprintln!(
+        "{}: {} frames of {} gyros through `{}` (calibration {} s, {} frames); final heading {:.4} deg{against_truth} -> {}",
+        args.columns.input.display(),
+        recording.len(),
+        recording.n_gyros(),
+        fused.filter_name,
+        fused.calibration.period_s,
+        fused.calibration.frames,
+        fused.output.heading_deg.last().copied().unwrap_or(0.0),
+        args.output.display()
+    );
+    Ok(())
+}
+
+fn is_dash(path: &std::path::Path) -> bool {
+    path.as_os_str() == "-"
+}
+
+/// `raig filter --stream`: frames one at a time, each estimate written as it is made.
+fn run_stream(
+    args: &FilterArgs,
+    config: &dyn raig_core::FilterConfig,
+    sampling: RateSampling,
+) -> anyhow::Result<()> {
+    if args.smooth.is_some() || config.smoothing().is_some() {
+        anyhow::bail!(
+            "--stream: an offline pass (--smooth) needs the whole log; run without --stream"
+        );
+    }
+    if args.rerun.is_some() {
+        anyhow::bail!("--stream: --rerun logs the in-memory run; run without --stream");
+    }
+    let input = &args.columns.input;
+    let origin = if is_dash(input) {
+        "<stdin>".to_string()
+    } else {
+        input.display().to_string()
+    };
+    if !is_dash(input) && !is_dash(&args.output) {
+        ensure_output(input, &args.output)?;
+    } else if !is_dash(&args.output) {
+        ensure_parent(&args.output)?;
+    }
+    // CsvFrames buffers its input; a file is read ahead on its own thread (`Prefetched`,
+    // `BodyAxisFrames::read_ahead`), stdin frame by frame, so that each estimate follows its
+    // frame at once.
+    let prefetch = !is_dash(input);
+    // The body axes `axes` of an array, streamed from the input (read ahead for a file).
+    let body_axes = |reader: StreamInput, array_path: &PathBuf, axes: &[Axis]| {
+        let description = raig_io::ArrayDescription::load(array_path)?;
+        let source = description.stream_body_axes(
+            reader,
+            &origin,
+            axes,
+            &array_path.display().to_string(),
+        )?;
+        anyhow::Ok(if prefetch {
+            source.read_ahead()
+        } else {
+            source
+        })
+    };
+    let reader: StreamInput = if is_dash(input) {
+        Box::new(std::io::stdin())
+    } else {
+        Box::new(std::fs::File::open(input).with_context(|| format!("cannot read {origin}"))?)
+    };
+    let frames = args.frames();
+    let mut out = StreamOutput::open(&args.output, input)?;
+    // From here a SIGINT or SIGTERM stops the run after the row being written, and what was
+    // written is put in place (a second signal stops at once).
+    super::interrupt::finish_gracefully();
+    if let (Some(array_path), Some(axes)) = (&args.columns.array, &args.columns.axes)
+        && axes.0.len() > 1
+    {
+        let per_axis = axis_configs(args)?;
+        let configs: Vec<&dyn raig_core::FilterConfig> = axes
+            .0
+            .iter()
+            .map(|axis| {
+                per_axis
+                    .iter()
+                    .find(|(a, _)| a == axis)
+                    .map_or(config, |(_, c)| c.as_ref())
+            })
+            .collect();
+        let mut source = body_axes(reader, array_path, &axes.0)?;
+        let streamed = raig_fuse::fuse_stream_axes(
+            &configs,
+            &mut source,
+            args.calibration,
+            sampling,
+            args.full_scale,
+            frames,
+            |names, row| out.write_row(names, row),
+        );
+        let streamed = match streamed {
+            Err(e) if is_interrupted(&e) => return out.finish_interrupted(&args.output),
+            other => other.with_context(|| origin.clone())?,
+        };
+        out.finish()?;
+        for (axis, s) in axes.0.iter().zip(&streamed) {
+            report_streamed(&origin, &format!("body {axis}: "), s);
+        }
+        eprintln!(
+            "{origin}: {} frames read, {} fused, body axes {} -> {}",
+            streamed[0].frames_read,
+            streamed[0].frames_fused,
+            axes.0.iter().map(|a| a.name()).collect::<String>(),
+            output_name(&args.output)
+        );
+        return Ok(());
+    }
+    let run = |source: &mut dyn raig_fuse::FrameSource, out: &mut StreamOutput| {
+        raig_fuse::fuse_stream(
+            config,
+            source,
+            args.calibration,
+            sampling,
+            args.full_scale,
+            frames,
+            |t, e, h| out.write(t, e, h),
+        )
+    };
+    let streamed = match &args.columns.array {
+        Some(array_path) => {
+            let axis = args.columns.axes.as_ref().map_or(Axis::Z, |a| a.0[0]);
+            run(&mut body_axes(reader, array_path, &[axis])?, &mut out)
+        }
+        None => {
+            let source = raig_io::CsvFrames::new(reader, &origin, &args.columns.selection(), None)?;
+            if prefetch {
+                run(&mut Prefetched::new(source), &mut out)
+            } else {
+                let mut source = source;
+                run(&mut source, &mut out)
+            }
+        }
+    };
+    let streamed = match streamed {
+        Err(e) if is_interrupted(&e) => return out.finish_interrupted(&args.output),
+        other => other.with_context(|| origin.clone())?,
+    };
+    out.finish()?;
+    report_streamed(&origin, "", &streamed);
+    eprintln!(
+        "{origin}: {} frames read, {} fused through `{}` (calibration {} s, {} frames); final heading {:.4} deg -> {}",
+        streamed.frames_read,
+        streamed.frames_fused,
+        streamed.filter_name,
+        streamed.calibration.period_s,
+        streamed.calibration.frames,
+        streamed.final_heading_deg,
+        output_name(&args.output)
+    );
+    Ok(())
+}
+
+/// What `raig filter --stream` reads: stdin or a file.
+type StreamInput = Box<dyn std::io::Read + Send>;
+
+fn output_name(path: &std::path::Path) -> String {
+    if is_dash(path) {
+        "stdout".to_string()
+    } else {
+        path.display().to_string()
+    }
+}
+
+/// The stderr line on the full scale `f` (found `how`), with the saturation margin the filter
+/// used (its `faults.saturation_margin` diagnostic; absent when fault handling is off: the
+/// readings are then used as they are, saturated ones only counted).
+fn full_scale_line(
+    axis: &str,
+    f: f64,
+    how: &str,
+    diagnostics: &raig_core::FilterDiagnostics,
+) -> String {
+    match diagnostics.get("faults.saturation_margin") {
+        Some(m) => format!(
+            "{axis}full scale {f} deg/s ({how}): readings within {}% of it are treated as saturated",
+            100.0 * m
+        ),
+        None => format!(
+            "{axis}full scale {f} deg/s ({how}): fault handling is off, saturated readings are used as they are"
+        ),
+    }
+}
+
+/// What a streamed run (one axis's, named by `axis`) says on stderr: calibration warnings,
+/// gaps, the full scale, faults.
+fn report_streamed(origin: &str, axis: &str, streamed: &raig_fuse::Streamed) {
+    for warning in &streamed.calibration.warnings {
+        eprintln!("warning: {origin}: {axis}{warning}");
+    }
+    if axis.is_empty() || axis.starts_with("body x") || !axis.starts_with("body") {
+        for gap in &streamed.gaps.0 {
+            eprintln!(
+                "warning: {origin}, line {}: time jumps from {} s to {} s",
+                gap.line, gap.from_s, gap.to_s
+            );
+        }
+        if streamed.gaps.1 > streamed.gaps.0.len() {
+            eprintln!(
+                "warning: {origin}: {} more gaps in time",
+                streamed.gaps.1 - streamed.gaps.0.len()
+            );
+        }
+    }
+    match streamed.full_scale_dps {
+        Some(f) => eprintln!(
+            "{}",
+            full_scale_line(axis, f, "--full-scale", &streamed.diagnostics)
+        ),
+        None => eprintln!(
+            "note: {axis}--stream does not search the data for clipping; give --full-scale DPS if the gyros saturate"
+        ),
+    }
+    for line in fault_summary(&streamed.diagnostics, &streamed.gyro_names) {
+        eprintln!("faults: {axis}{line}");
+    }
+}
+
+/// The output of a streamed run: stdout, flushed every row, or a file (a regular one written
+/// beside its target and renamed into place at the end or on SIGINT/SIGTERM; a device or FIFO
+/// written directly), flushed every row when the input is live (stdin, a FIFO) and at least
+/// every [`FLUSH_EVERY`] otherwise. The header waits for the first estimate, which says
+/// whether the filter gives `rate_std_dps`.
+enum StreamOutput {
+    Pending {
+        path: PathBuf,
+        live: bool,
+    },
+    Stdout(raig_io::ColumnsWriter<std::io::StdoutLock<'static>>),
+    File {
+        writer: raig_io::ColumnsWriter<std::io::BufWriter<raig_io::AtomicFile>>,
+        last_flush: std::time::Instant,
+        rows: u64,
+    },
+}
+
+/// How long a streamed file output may hold estimates unwritten when its input is not live.
+const FLUSH_EVERY: std::time::Duration = std::time::Duration::from_millis(5);
+
+/// Whether `input` is read live (stdin, a FIFO, a device): its frames come as they are made,
+/// so each estimate is flushed as it is made.
+fn is_live(input: &std::path::Path) -> bool {
+    is_dash(input) || std::fs::metadata(input).is_ok_and(|m| !m.is_file())
+}
+
+/// The error a streamed run's writer returns once a SIGINT or SIGTERM asked it to stop.
+fn interrupted() -> raig_fuse::StreamError {
+    raig_fuse::StreamError::Write(std::io::Error::new(
+        std::io::ErrorKind::Interrupted,
+        "interrupted by a signal",
+    ))
+}
+
+fn is_interrupted(error: &raig_fuse::StreamError) -> bool {
+    matches!(error, raig_fuse::StreamError::Write(e) if e.kind() == std::io::ErrorKind::Interrupted)
+}
+
+impl StreamOutput {
+    fn open(path: &std::path::Path, input: &std::path::Path) -> anyhow::Result<Self> {
+        Ok(StreamOutput::Pending {
+            path: path.to_path_buf(),
+            live: is_live(input),
+        })
+    }
+
+    /// Write one row; the first row's `names` make the header (later rows' are not read).
+    /// After a SIGINT or SIGTERM ([`super::interrupt`]) the row is written and the run told
+    /// to stop.
+    fn write_row<S: AsRef<str>>(
+        &mut self,
+        names: &[S],
+        row: &[f64],
+    ) -> Result<(), raig_fuse::StreamError> {
+        use raig_fuse::StreamError;
+        if let StreamOutput::Pending { path, live } = self {
+            let names: Vec<&str> = names.iter().map(AsRef::as_ref).collect();
+            let names = names.as_slice();
+            *self = if is_dash(path) {
+                StreamOutput::Stdout(
+                    raig_io::ColumnsWriter::new(std::io::stdout().lock(), names)
+                        .map_err(StreamError::Write)?
+                        .flush_each_row(true),
+                )
+            } else {
+                let file = raig_io::AtomicFile::create(path).map_err(StreamError::Write)?;
+                StreamOutput::File {
+                    writer: raig_io::ColumnsWriter::new(
+                        std::io::BufWriter::with_capacity(1 << 20, file),
+                        names,
+                    )
+                    .map_err(StreamError::Write)?
+                    .flush_each_row(*live),
+                    last_flush: std::time::Instant::now(),
+                    rows: 0,
+                }
+            };
+        }
+        match self {
+            StreamOutput::Stdout(w) => w.write_row(row),
+            StreamOutput::File {
+                writer,
+                last_flush,
+                rows,
+            } => {
+                *rows += 1;
+                writer.write_row(row).and_then(|()| {
+                    if last_flush.elapsed() >= FLUSH_EVERY {
+                        *last_flush = std::time::Instant::now();
+                        writer.flush()
+                    } else {
+                        Ok(())
+                    }
+                })
+            }
+            StreamOutput::Pending { .. } => Ok(()),
+        }
+        .map_err(StreamError::Write)?;
+        if super::interrupt::requested() {
+            return Err(interrupted());
+        }
+        Ok(())
+    }
+
+    /// Write one estimate of a one-axis run (`raig filter`'s columns).
+    fn write(
+        &mut self,
+        time_s: f64,
+        estimate: &raig_core::RateEstimate,
+        heading_deg: f64,
+    ) -> Result<(), raig_fuse::StreamError> {
+        let row = [
+            time_s,
+            estimate.rate_dps,
+            heading_deg,
+            estimate.rate_std_dps.unwrap_or(0.0),
+        ];
+        let columns = 3 + usize::from(estimate.rate_std_dps.is_some());
+        if let StreamOutput::Pending { .. } = self {
+            let names = raig_fuse::output_column_names(estimate.rate_std_dps.is_some());
+            return self.write_row(&names, &row[..columns]);
+        }
+        // The header is written: no names needed (no allocation per frame).
+        self.write_row::<&str>(&[], &row[..columns])
+    }
+
+    fn finish(self) -> anyhow::Result<()> {
+        match self {
+            StreamOutput::Pending { .. } => anyhow::bail!("no frame was fused: nothing to write"),
+            StreamOutput::Stdout(mut w) => Ok(w.flush()?),
+            StreamOutput::File { writer, .. } => {
+                let file = writer
+                    .into_inner()
+                    .into_inner()
+                    .map_err(|e| e.into_error())?;
+                Ok(file.commit()?)
+            }
+        }
+    }
+
+    /// Finish the output of a run stopped by a signal: what was written (whole lines) is put in
+    /// place, said on stderr, and the run exits with 128 + the signal's number.
+    fn finish_interrupted(self, output: &std::path::Path) -> anyhow::Result<()> {
+        let rows = match &self {
+            StreamOutput::File { rows, .. } => Some(*rows),
+            _ => None,
+        };
+        let name = output_name(output);
+        if matches!(self, StreamOutput::Pending { .. }) {
+            eprintln!("raig: interrupted before the first estimate; {name} was not written");
+        } else {
+            self.finish()?;
+            match rows {
+                Some(rows) => eprintln!(
+                    "raig: interrupted; the {rows} estimates made so far are in {name} (whole lines)"
+                ),
+                None => eprintln!("raig: interrupted; the estimates made so far are on {name}"),
+            }
+        }
+        std::process::exit(super::interrupt::exit_code());
+    }
+}
+
+/// The `--axis-config AXIS=FILTER.toml` configs, each checked and parsed.
+fn axis_configs(
+    args: &FilterArgs,
+) -> anyhow::Result<Vec<(Axis, Box<dyn raig_core::FilterConfig>)>> {
+    let mut per_axis: Vec<(Axis, Box<dyn raig_core::FilterConfig>)> = Vec::new();
+    for item in &args.axis_config {
+        let (axis, path) = item
+            .split_once('=')
+            .and_then(|(a, p)| Some((Axis::parse(a)?, PathBuf::from(p))))
+            .ok_or_else(|| {
+                anyhow::anyhow!(
+                    "--axis-config `{item}`: expected AXIS=FILTER.toml, e.g. z=hmm.toml"
+                )
+            })?;
+        if per_axis.iter().any(|(a, _)| *a == axis) {
+            anyhow::bail!("--axis-config: axis {axis} is given twice");
+        }
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        let origin = path.display().to_string();
+        let choice = FilterChoice {
+            name: &args.filter,
+            motion: None,
+            toml: Some((&text, &origin)),
+            overrides: &args.set,
+        };
+        if !is_dash(&args.output) {
+            ensure_output(&path, &args.output)?;
+        }
+        per_axis.push((axis, choice.config()?));
+    }
+    Ok(per_axis)
+}
+
+/// `raig filter --array A --axes xyz`: one filter per body axis, the attitude from the three.
+fn run_axes(
+    args: &FilterArgs,
+    config: &dyn raig_core::FilterConfig,
+    sampling: RateSampling,
+) -> anyhow::Result<()> {
+    if args.rerun.is_some() {
+        anyhow::bail!("--rerun: logs one filter; use one axis (--axes z) with it");
+    }
+    let per_axis = axis_configs(args)?;
+    let (axes, _) = args.columns.read_axes()?;
+    if let Some((axis, _)) = per_axis
+        .iter()
+        .find(|(a, _)| !axes.iter().any(|(b, _)| a == b))
+    {
+        anyhow::bail!("--axis-config: axis {axis} is not among --axes");
+    }
+    let input = args.columns.input.display().to_string();
+    let mut outputs = Vec::with_capacity(axes.len());
+    for (axis, recording) in &axes {
+        let config = per_axis
+            .iter()
+            .find(|(a, _)| a == axis)
+            .map_or(config, |(_, c)| c.as_ref());
+        let fused = fuse_observed(
+            config,
+            recording,
+            args.calibration,
+            sampling,
+            args.full_scale,
+            args.frames(),
+            args.smooth,
+            |_, _, _, _| {},
+        )
+        .with_context(|| format!("{input}, body axis {axis}"))?;
+        for warning in &fused.calibration.warnings {
+            eprintln!("warning: {input}: body {axis}: {warning}");
+        }
+        for line in fault_summary(&fused.output.diagnostics, recording.gyro_names()) {
+            eprintln!("faults: body {axis}: {line}");
+        }
+        eprintln!(
+            "body {axis}: {} gyros through `{}`, final angle {:.4} deg",
+            recording.n_gyros(),
+            fused.filter_name,
+            fused.output.heading_deg.last().copied().unwrap_or(0.0)
+        );
+        outputs.push((*axis, fused.output));
+    }
+    let table = raig_fuse::axes_columns(&outputs, sampling)?;
+    let names: Vec<&str> = table.iter().map(|(n, _)| n.as_str()).collect();
+    let columns: Vec<&[f64]> = table.iter().map(|(_, c)| c.as_slice()).collect();
+    raig_io::write_columns_csv(&args.output, &names, &columns)?;
+    eprintln!(
+        "{input}: {} frames, body axes {} -> {}",
+        axes[0].1.len(),
+        axes.iter().map(|(a, _)| a.name()).collect::<String>(),
+        args.output.display()
+    );
+    Ok(())
+}
+
+/// Arguments of `raig config`.
+#[derive(Debug, Args)]
+pub struct ConfigArgs {
+    /// The filter, by name (as for `raig filter --filter`).
+    #[arg(default_value = "mean", value_name = "NAME", long_help = filter_help())]
+    filter: String,
+    /// Override keys as for `raig filter --set`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+}
+
+/// Print a filter's full config, with every default, as TOML (a starting point for
+/// `--config` files and experiment files).
+pub fn run_config(args: &ConfigArgs) -> anyhow::Result<()> {
+    let config = registry::filter_config(&args.filter).map_err(anyhow::Error::msg)?;
+    let config = apply_overrides(&config, &args.set)?;
+    print!("{}", raig_core::config::to_toml_string(&config)?);
+    Ok(())
+}

@@ -1,0 +1,129 @@
+//! Helpers the raig-cli integration tests share: running the `raig` binary, scratch folders
+//! and the real recordings in `shared/data`.
+
+#![allow(dead_code)]
+
+use std::ffi::OsStr;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use raig_core::Recording;
+use raig_io::{ColumnSelection, read_csv};
+
+/// Run `raig` with `args`: (success, stdout, stderr).
+pub fn raig<S: AsRef<OsStr>>(args: &[S]) -> (bool, String, String) {
+    raig_in(None, args)
+}
+
+/// [`raig`] in the working directory `dir` (the current one when `None`); prints how long it
+/// took (shown with `--nocapture`).
+pub fn raig_in<S: AsRef<OsStr>>(dir: Option<&Path>, args: &[S]) -> (bool, String, String) {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_raig"));
+    cmd.args(args);
+    if let Some(d) = dir {
+        cmd.current_dir(d);
+    }
+    let start = Instant::now();
+    let out = cmd.output().expect("the raig binary runs");
+    let words: Vec<String> = args
+        .iter()
+        .map(|a| a.as_ref().to_string_lossy().into_owned())
+        .collect();
+    println!(
+        "raig {} took {:.3} s",
+        words.join(" "),
+        start.elapsed().as_secs_f64()
+    );
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// A scratch folder under the target directory (kept between runs).
+pub fn temp_dir(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A scratch folder emptied first.
+pub fn fresh_dir(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[path = "../../../raig-io/tests/support/shared_data.rs"]
+mod shared_data_dir;
+pub use shared_data_dir::shared_data;
+
+/// The MIMU4444 array's experiment `exp`.
+pub fn mimu(exp: u32) -> PathBuf {
+    shared_data().join(format!("real/mimu4444-array/exp{exp}.csv"))
+}
+
+/// The ADIS16405 static session.
+pub fn adis() -> PathBuf {
+    shared_data().join("real/adis16405-static/session1.csv")
+}
+
+/// Static holds of the MIMU4444 file, found as the data README says: 1-s blocks where every
+/// axis of the 8-IMU mean gyro spreads (standard deviation) less than 0.3 deg/s and the mean
+/// accelerometer less than 0.01 g. Returns frame ranges of runs of at least 5 such blocks.
+pub fn static_holds(path: &Path) -> Vec<std::ops::Range<usize>> {
+    let load = |pattern: &str, scale: f64| {
+        let selection = ColumnSelection {
+            gyros: vec![pattern.into()],
+            scale,
+            ..ColumnSelection::default()
+        };
+        read_csv(path, &selection).unwrap().0
+    };
+    let axis_means = |rec: &Recording, axis: usize| -> Vec<f64> {
+        // Columns come in file order imu0_x, imu0_y, imu0_z, imu1_x...: axis = i % 3.
+        rec.frames()
+            .map(|f| {
+                f.rates_dps.iter().skip(axis).step_by(3).sum::<f64>()
+                    / (f.rates_dps.len() / 3) as f64
+            })
+            .collect()
+    };
+    let gyro = load("imu*_g?", 1.0 / 16.4);
+    let accel = load("imu*_a?", 1.0 / 2048.0);
+    let series: Vec<(Vec<f64>, f64)> = (0..3)
+        .map(|a| (axis_means(&gyro, a), 0.3))
+        .chain((0..3).map(|a| (axis_means(&accel, a), 0.01)))
+        .collect();
+    let block = 62; // frames per second at 62.5 Hz, rounded down
+    let blocks = gyro.len() / block;
+    let still: Vec<bool> = (0..blocks)
+        .map(|b| {
+            series.iter().all(|(s, limit)| {
+                let part = &s[b * block..(b + 1) * block];
+                let mean = part.iter().sum::<f64>() / block as f64;
+                let var = part.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>();
+                (var / (block - 1) as f64).sqrt() < *limit
+            })
+        })
+        .collect();
+    let mut holds = Vec::new();
+    let mut b = 0;
+    while b < blocks {
+        if still[b] {
+            let start = b;
+            while b < blocks && still[b] {
+                b += 1;
+            }
+            if b - start >= 5 {
+                holds.push(start * block..b * block);
+            }
+        } else {
+            b += 1;
+        }
+    }
+    holds
+}

@@ -1,0 +1,16 @@
+//! raig-fuse: the product path, what a robot or the Python package embeds. Filters by name
+//! (`registry`), preparing and running one on a recording (`prepare`) or on a stream frame by
+//! frame (`stream`), the output tables (`columns`) and the run's summary lines (`summary`). It
+//! depends only on raig-core, raig-models, raig-filters and raig-io: no CLI, plotting, tuning or
+//! experiment code comes with it.
+
+pub mod columns;
+pub mod prepare;
+pub mod registry;
+pub mod stream;
+pub mod summary;
+
+pub use columns::*;
+pub use prepare::*;
+pub use stream::*;
+pub use summary::*;

@@ -1,0 +1,240 @@
+//! Array files: the MIMU4444's raw capture read through its mounting equals the board-frame
+//! file; identity mountings equal the column flags bit for bit; general mountings rotate
+//! readings; bad arrays are refused naming the IMU and key.
+
+use std::path::{Path, PathBuf};
+
+use raig_core::attitude::Axis;
+use raig_io::{ArrayDescription, ColumnSelection, read_csv};
+
+#[path = "support/shared_data.rs"]
+mod support;
+use support::shared_data;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn array(text: &str) -> Result<ArrayDescription, String> {
+    ArrayDescription::from_toml(text, "test.toml").map_err(|e| e.to_string())
+}
+
+#[test]
+fn the_mimu4444_raw_capture_through_its_underside_mounting_is_the_board_frame_file() {
+    let dir = shared_data().join("real/mimu4444-array");
+    let raw = ArrayDescription::load(&repo().join("arrays/mimu4444-raw.toml")).unwrap();
+    let board = ArrayDescription::load(&repo().join("arrays/mimu4444-board.toml")).unwrap();
+    let (from_raw, _) = raw
+        .read_body_axes(&dir.join("exp1-raw.csv"), &Axis::ALL, "raw")
+        .unwrap();
+    let (from_board, _) = board
+        .read_body_axes(&dir.join("exp1.csv"), &Axis::ALL, "board")
+        .unwrap();
+    for (axis, (a, b)) in Axis::ALL.iter().zip(from_raw.iter().zip(&from_board)) {
+        assert_eq!(a.n_gyros(), 8);
+        assert_eq!(a.len(), 37_439, "body {axis}");
+        assert_eq!(a.time_s(), b.time_s());
+        // A signed column scaled once: the same numbers exactly.
+        assert_eq!(a.rates_dps(), b.rates_dps(), "body {axis}");
+    }
+    // The underside really is turned: imu1's raw z is minus its board z.
+    let (raw_z, _) = read_csv(
+        &dir.join("exp1-raw.csv"),
+        &ColumnSelection {
+            gyros: vec!["imu1_gz".into()],
+            scale: raw.imus[1].scale_to_dps,
+            ..ColumnSelection::default()
+        },
+    )
+    .unwrap();
+    let board_z = &from_board[2];
+    let moving = (0..board_z.len())
+        .find(|&k| board_z.frame(k).rates_dps[1].abs() > 5.0)
+        .unwrap();
+    assert_eq!(
+        raw_z.frame(moving).rates_dps[0],
+        -board_z.frame(moving).rates_dps[1]
+    );
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn identity_mountings_read_what_the_column_flags_read_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut csv = String::from("t_s,a_x,a_z,b_z,truth\n");
+    for k in 0..200 {
+        let t = k as f64 * 0.01;
+        csv.push_str(&format!(
+            "{t},{},{},{},{}\n",
+            (t * 7.3).sin() * 3.1,
+            (t * 1.7).cos() * 101.3 + 0.1,
+            -17.0 + t * t,
+            t * 0.37
+        ));
+    }
+    let input = write(dir.path(), "in.csv", &csv);
+    let description = array(
+        r#"
+scale = 0.0174533
+truth_rate = { z = "truth" }
+[[imu]]
+name = "a"
+gyro = { x = "a_x", z = "a_z" }
+[[imu]]
+name = "b"
+gyro = { z = "b_z" }
+rpy_deg = [0, 0, 0]
+"#,
+    )
+    .unwrap();
+    let (axes, _) = description
+        .read_body_axes(&input, &[Axis::Z], "test.toml")
+        .unwrap();
+    let (flags, _) = read_csv(
+        &input,
+        &ColumnSelection {
+            gyros: vec!["a_z".into(), "b_z".into()],
+            scale: 0.0174533,
+            truth_rate: Some("truth".into()),
+            ..ColumnSelection::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(axes[0].time_s(), flags.time_s());
+    assert_eq!(axes[0].rates_dps(), flags.rates_dps());
+    assert_eq!(axes[0].truth_rate_dps(), flags.truth_rate_dps());
+    // Body x: only `a` has an x column.
+    let plan = description.plan(Axis::X);
+    assert_eq!(plan.sources.len(), 1);
+    assert!(plan.absent[0].1.contains("x column"), "{:?}", plan.absent);
+}
+
+#[test]
+fn a_general_mounting_rotates_the_readings() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = write(dir.path(), "in.csv", "t_s,x,y,z\n0,1,2,3\n0.01,-4,0.5,10\n");
+    // Turned 30 degrees about z: body x = cos30 x - sin30 y, body y = sin30 x + cos30 y.
+    let description = array(
+        r#"
+[[imu]]
+name = "tilted"
+gyro = { x = "x", y = "y", z = "z" }
+rpy_deg = [0, 0, 30]
+position_m = [0.01, 0, 0]
+"#,
+    )
+    .unwrap();
+    let (axes, _) = description
+        .read_body_axes(&input, &Axis::ALL, "test.toml")
+        .unwrap();
+    let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+    for (k, [x, y, z]) in [[1.0, 2.0, 3.0], [-4.0, 0.5, 10.0]].into_iter().enumerate() {
+        approx::assert_relative_eq!(
+            axes[0].frame(k).rates_dps[0],
+            c * x - s * y,
+            epsilon = 1e-12
+        );
+        approx::assert_relative_eq!(
+            axes[1].frame(k).rates_dps[0],
+            s * x + c * y,
+            epsilon = 1e-12
+        );
+        assert_eq!(axes[2].frame(k).rates_dps[0], z);
+    }
+    let text = description.describe(&description.plan(Axis::X));
+    assert!(text.contains("+0.866025 * x + -0.500000 * y"), "{text}");
+}
+
+#[test]
+fn bad_arrays_are_refused_naming_the_imu_and_key() {
+    let imu = |extra: &str| {
+        format!("[[imu]]\nname = \"a\"\ngyro = {{ x = \"ax\", y = \"ay\", z = \"az\" }}\n{extra}\n")
+    };
+    let cases = [
+        (
+            imu("matrix = [[1, 0, 0], [0, 1, 0], [0, 0, -1]]"),
+            "imu `a`.matrix",
+            "determinant",
+        ),
+        (
+            imu("matrix = [[1, 0.2, 0], [0, 1, 0], [0, 0, 1]]"),
+            "imu `a`.matrix",
+            "rotation matrix",
+        ),
+        (imu("axes = \"x,x,z\""), "imu `a`.axes", "twice"),
+        (imu("axes = \"x,y\""), "imu `a`.axes", "three signed axes"),
+        (imu("scale = 0"), "imu `a`.scale", "positive"),
+        (
+            imu("quaternion = [1, 0, 0, 0.5]"),
+            "imu `a`.quaternion",
+            "unit quaternion",
+        ),
+        (
+            imu("axes = \"x,y,z\"\nrpy_deg = [0, 0, 0]"),
+            "imu `a`.rpy_deg",
+            "one mounting form",
+        ),
+        (
+            format!(
+                "{}[[imu]]\nname = \"b\"\ngyro = {{ z = \"az\" }}\n",
+                imu("")
+            ),
+            "imu `b`.gyro.z",
+            "`imu `a`.gyro.z` already names",
+        ),
+        (
+            format!(
+                "{}[[imu]]\nname = \"a\"\ngyro = {{ z = \"bz\" }}\n",
+                imu("")
+            ),
+            "imu[1].name",
+            "no other IMU has",
+        ),
+        (imu("wobble = 3"), "wobble", "unknown field"),
+        (imu("enabled = false"), "imu", "enabled = true"),
+        (
+            "[[imu]]\nname = \"c\"\ngyro = {}\n".to_string(),
+            "imu `c`.gyro",
+            "at least one gyro column",
+        ),
+        (format!("scale = -2\n{}", imu("")), "scale", "positive"),
+    ];
+    for (text, key, what) in cases {
+        let message = array(&text).unwrap_err();
+        assert!(
+            message.contains(key) && message.contains(what),
+            "expected `{key}` and `{what}` in: {message}\n{text}"
+        );
+    }
+    // Unknown columns are named with the key that names them, on reading.
+    let dir = tempfile::tempdir().unwrap();
+    let input = write(dir.path(), "in.csv", "t_s,ax,ay,az\n0,1,2,3\n");
+    let description = array(&format!(
+        "{}[[imu]]\nname = \"b\"\ngyro = {{ z = \"bz\" }}\n",
+        imu("")
+    ))
+    .unwrap();
+    let e = description
+        .read_body_axes(&input, &[Axis::Z], "test.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("imu `b`.gyro.z") && e.contains("`bz`") && e.contains("ax"),
+        "{e}"
+    );
+    // A body axis no IMU can give.
+    let z_only = array("[[imu]]\nname = \"g\"\ngyro = { z = \"az\" }\n").unwrap();
+    let e = z_only
+        .read_body_axes(&input, &[Axis::X], "test.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("body axis x") && e.contains("g body x needs its x column"),
+        "{e}"
+    );
+}

@@ -1,0 +1,385 @@
+"""pytest suite of the Python package: the same numbers as the `raig` command, streaming equal to
+batch, allantools' values, bad input as ValueError naming the argument, the README example.
+
+Needs the real recordings in ../shared/data beside the repository and the `raig` binary
+(RAIG_BIN, else target/release/raig or target/debug/raig, as `cargo test` leaves it).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import raig
+
+ROOT = Path(__file__).resolve().parents[2]
+DATA = Path(os.environ.get("RAIG_SHARED_DATA", ROOT.parent / "shared" / "data")) / "real"
+EXP1 = DATA / "mimu4444-array" / "exp1.csv"
+ADIS = DATA / "adis16405-static" / "session1.csv"
+SCALE = 0.06097561  # 16.4 counts per deg/s, as the README's example passes it
+
+
+def raig_bin() -> Path:
+    if os.environ.get("RAIG_BIN"):
+        return Path(os.environ["RAIG_BIN"])
+    for profile in ("release", "debug"):
+        p = ROOT / "target" / profile / "raig"
+        if p.exists():
+            return p
+    pytest.fail("no raig binary: build it (cargo build -p raig-cli) or set RAIG_BIN")
+
+
+def read_columns(path: Path, names: list[str]) -> dict[str, np.ndarray]:
+    """Columns of a CSV parsed with Python's float() (correctly rounded, like raig's reader)."""
+    with open(path, newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        index = [header.index(n) for n in names]
+        rows = [[float(row[i]) for i in index] for row in reader]
+    table = np.array(rows)
+    return {n: table[:, k] for k, n in enumerate(names)}
+
+
+@pytest.fixture(scope="module")
+def exp1() -> tuple[np.ndarray, np.ndarray]:
+    assert EXP1.exists(), f"{EXP1} is missing (shared/data beside the repository)"
+    with open(EXP1) as f:
+        header = f.readline().strip().split(",")
+    gyros = [c for c in header if re.fullmatch(r"imu\d_gz", c)]
+    cols = read_columns(EXP1, ["t_s", *gyros])
+    rates = np.column_stack([cols[g] for g in gyros]) * SCALE
+    return cols["t_s"], rates
+
+
+def test_version() -> None:
+    assert re.fullmatch(r"\d+\.\d+\.\d+", raig.__version__)
+
+
+@pytest.mark.parametrize("name", ["mean", "hmm", "kalman"])
+def test_filter_is_bit_identical_to_the_cli(name: str, exp1, tmp_path: Path) -> None:
+    t, rates = exp1
+    out = tmp_path / f"{name}.csv"
+    done = subprocess.run(
+        [
+            str(raig_bin()), "filter", str(EXP1), "--gyros", "imu*_gz", "--scale", str(SCALE),
+            "--filter", name, "--calibration", "20s", "-o", str(out),
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    cli = read_columns(out, ["t_s", "rate_dps", "heading_deg"])
+    result = raig.filter(rates, t, filter=name, calibration_s=20.0)
+    assert result.filter == name
+    assert np.array_equal(result.t_s, cli["t_s"])
+    assert np.array_equal(result.rate_dps, cli["rate_dps"]), np.abs(result.rate_dps - cli["rate_dps"]).max()
+    assert np.array_equal(result.heading_deg, cli["heading_deg"])
+    frames = re.search(r"calibration 20 s, (\d+) frames", done.stderr)
+    assert frames and result.calibration["frames"] == int(frames.group(1))
+    assert result.diagnostics["steps"] == len(t)
+
+
+def test_stream_equals_batch(exp1) -> None:
+    t, rates = exp1
+    batch = raig.filter(rates, t, filter="hmm", calibration_s=20.0)
+    # With the batch call's nominal period and full scale (detected from the clipping of the
+    # whole log): bit for bit, block by block or frame by frame.
+    assert batch.calibration["full_scale_dps"] == 32768 * 0.06097561
+    same = dict(sample_period_s=batch.calibration["sample_period_s"],
+                full_scale_dps=batch.calibration["full_scale_dps"])
+    f = raig.Filter(8, filter="hmm", calibration_s=20.0, **same)
+    cal = f.calibrate(rates[:1300], t[:1300])
+    assert np.array_equal(cal["biases_dps"], batch.calibration["biases_dps"])
+    parts = [f.step_many(rates[a:a + 1000], t[a:a + 1000]) for a in range(0, len(t), 1000)]
+    assert np.array_equal(np.concatenate([p["rate_dps"] for p in parts]), batch.rate_dps)
+    assert np.array_equal(np.concatenate([p["rate_std_dps"] for p in parts]), batch.rate_std_dps)
+    assert np.array_equal(np.concatenate([p["heading_deg"] for p in parts]), batch.heading_deg)
+    assert f.frames_stepped == len(t)
+    g = raig.Filter(8, filter="hmm", calibration_s=20.0, **same)
+    g.calibrate(rates[:1300], t[:1300])
+    steps = [g.step(rates[k], t[k]) for k in range(3000)]
+    assert np.array_equal([s[0] for s in steps], batch.rate_dps[:3000])
+    assert np.array_equal([s[2] for s in steps], batch.heading_deg[:3000])
+    # Without it the period is the calibration block's median; the estimates stay equal to
+    # rounding.
+    h = raig.Filter(8, filter="hmm", calibration_s=20.0,
+                    full_scale_dps=batch.calibration["full_scale_dps"])
+    h.calibrate(rates[:1300], t[:1300])
+    free = h.step_many(rates, t)
+    np.testing.assert_allclose(free["rate_dps"], batch.rate_dps, rtol=0, atol=1e-9)
+
+
+def test_rate_hz_times_match_explicit_times() -> None:
+    rng = np.random.default_rng(4)
+    rates = 0.1 * rng.standard_normal((3000, 5)) + np.array([0.3, -0.2, 0.1, 0.0, 0.5])
+    by_rate = raig.filter(rates, rate_hz=100.0, filter="mean", calibration_s=10.0)
+    by_t = raig.filter(rates, np.arange(3000) / 100.0, filter="mean", calibration_s=10.0)
+    assert np.array_equal(by_rate.rate_dps, by_t.rate_dps)
+    assert np.array_equal(by_rate.t_s, np.arange(3000) / 100.0)
+    stream = raig.Filter(5, rate_hz=100.0, filter="mean", calibration_s=10.0,
+                         sample_period_s=by_rate.calibration["sample_period_s"])
+    stream.calibrate(rates[:1000])
+    assert np.array_equal(stream.step_many(rates)["rate_dps"], by_rate.rate_dps)
+
+
+def test_every_registered_filter_runs_and_overrides_apply() -> None:
+    sim = raig.simulate(duration="3min", seed=2, gyros=6)
+    names = raig.filter_names()
+    assert {"mean", "hmm", "kalman", "olc", "zupt-mean"} <= set(names)
+    for name in names:
+        r = raig.filter(sim["rates_dps"], sim["t_s"], filter=name, calibration_s=20.0)
+        assert np.all(np.isfinite(r.rate_dps)), name
+    # Overrides as --set takes them, also nested (__ for .), and a TOML or dict config.
+    a = raig.filter(sim["rates_dps"], sim["t_s"], filter="kalman", calibration_s=20.0, rho=-0.01)
+    b = raig.filter(sim["rates_dps"], sim["t_s"], calibration_s=20.0,
+                    config={"type": "kalman", "correlation": {"type": "uniform", "rho": -0.01}})
+    c = raig.filter(sim["rates_dps"], sim["t_s"], calibration_s=20.0,
+                    config='type = "kalman"\ncorrelation = { type = "uniform", rho = -0.01 }\n')
+    d = raig.filter(sim["rates_dps"], sim["t_s"], filter="kalman", calibration_s=20.0)
+    assert np.array_equal(a.rate_dps, b.rate_dps) and np.array_equal(a.rate_dps, c.rate_dps)
+    assert not np.array_equal(a.rate_dps, d.rate_dps)
+    e = raig.filter(sim["rates_dps"], sim["t_s"], filter="hmm", calibration_s=20.0,
+                    noise__sigma_dps=0.05)
+    assert not np.array_equal(e.rate_dps, raig.filter(sim["rates_dps"], sim["t_s"],
+                                                      calibration_s=20.0).rate_dps)
+    assert 'type = "kalman"' in raig.filter_config("kalman")
+
+
+def test_smoothing_runs_offline_and_is_refused_for_a_stream() -> None:
+    sim = raig.simulate(duration="3min", seed=3, gyros=4)
+    forward = raig.filter(sim["rates_dps"], sim["t_s"], filter="hmm", calibration_s=20.0)
+    smoothed = raig.filter(sim["rates_dps"], sim["t_s"], filter="hmm", calibration_s=20.0,
+                           smooth="fixed-interval")
+    path = raig.filter(sim["rates_dps"], sim["t_s"], filter="hmm", calibration_s=20.0,
+                       smooth="viterbi")
+    assert np.all(np.isfinite(smoothed.rate_dps)) and smoothed.rate_std_dps is not None
+    assert not np.array_equal(smoothed.rate_std_dps, forward.rate_std_dps)
+    assert path.rate_std_dps is None and np.all(np.isfinite(path.heading_deg))
+    with pytest.raises(ValueError, match="frame by frame cannot smooth"):
+        stream = raig.Filter(4, rate_hz=100.0, filter="hmm", calibration_s=20.0,
+                             smooth="viterbi")
+        stream.calibrate(sim["rates_dps"][:2000])
+    with pytest.raises(ValueError, match="lag"):
+        raig.filter(sim["rates_dps"], sim["t_s"], filter="hmm", smooth="lag:2")
+
+
+def test_simulate_is_seeded_and_has_truth() -> None:
+    a = raig.simulate(duration="2min", seed=7, gyros=4)
+    b = raig.simulate(duration=120.0, seed=7, gyros=4)
+    c = raig.simulate(duration="2min", seed=8, gyros=4)
+    assert a["rates_dps"].shape == (len(a["t_s"]), 4)
+    assert a["rates_dps"].flags["C_CONTIGUOUS"]
+    assert np.array_equal(a["rates_dps"], b["rates_dps"])
+    assert not np.array_equal(a["rates_dps"], c["rates_dps"])
+    assert a["truth_rate_dps"] is not None and len(a["truth_heading_deg"]) == len(a["t_s"])
+    # The simulated gyros read the truth plus a bias of at most a few deg/s.
+    err = a["rates_dps"] - a["truth_rate_dps"][:, None]
+    assert np.abs(np.median(err, axis=0)).max() < 3.0
+
+
+def test_allan_equals_allantools_on_the_adis16405() -> None:
+    import allantools  # a test requirement (requirements-test.txt): missing is a failure
+    y = read_columns(ADIS, ["gx_dps"])["gx_dps"]
+    taus, devs, errs, ns = raig.allan(y, 100.0)
+    t2, d2, e2, n2 = allantools.oadev(y, rate=100.0, data_type="freq", taus=taus)
+    assert np.array_equal(np.round(taus * 100), np.round(np.asarray(t2) * 100))
+    assert np.max(np.abs(devs - d2) / d2) < 1e-9
+    assert np.array_equal(ns, np.asarray(n2).astype(np.uint64))
+    np.testing.assert_allclose(errs, e2, rtol=1e-9)
+    # allantools' own octave set: every tau it returns that raig also computes agrees.
+    t3, d3, _, _ = allantools.oadev(y, rate=100.0, data_type="freq", taus="octave")
+    common = np.isin(np.round(np.asarray(t3) * 100), np.round(taus * 100))
+    assert common.sum() >= len(taus) - 1
+    lookup = dict(zip(np.round(taus * 100), devs))
+    for tau, d in zip(np.asarray(t3)[common], np.asarray(d3)[common]):
+        assert abs(lookup[round(tau * 100)] - d) / d < 1e-9
+    # Phase input and other kinds go through the same kernels.
+    phase = np.concatenate([[0.0], np.cumsum(y) / 100.0])
+    tp, dp, _, _ = raig.allan(phase, 100.0, data_type="phase")
+    np.testing.assert_allclose(dp, devs, rtol=1e-9)
+    for kind in ("adev", "mdev", "hdev", "ohdev"):
+        tk, dk, _, _ = raig.allan(y[:200_000], 100.0, kind=kind, taus="decade")
+        tq, dq, _, _ = getattr(allantools, kind)(y[:200_000], rate=100.0, data_type="freq", taus=tk)
+        np.testing.assert_allclose(dk, dq, rtol=1e-9, err_msg=kind)
+
+
+def test_noise_terms_of_the_adis16405() -> None:
+    y = read_columns(ADIS, ["gx_dps"])["gx_dps"]
+    terms = raig.noise_terms(y, 100.0)
+    # The data README: ARW about 2.4 deg/sqrt(h), floor about 26 deg/h near 100 s.
+    assert abs(terms["arw_deg_per_sqrt_h"]["value"] - 2.4) < 0.1
+    assert 20 < terms["bias_stability_deg_per_h"] < 32
+    assert 30 < terms["tau_at_minimum_s"] < 300
+
+
+def test_the_lab_part_is_there_as_built() -> None:
+    # CI installs the package twice: with the lab part (RAIG_EXPECT_LAB=1) and without (0).
+    expected = os.environ.get("RAIG_EXPECT_LAB")
+    if expected is None:
+        pytest.skip("RAIG_EXPECT_LAB not set")
+    assert raig.HAS_LAB == (expected == "1")
+
+
+@pytest.mark.skipif(raig.HAS_LAB, reason="built with the lab part")
+def test_without_the_lab_run_experiment_says_how_to_get_it(tmp_path: Path) -> None:
+    with pytest.raises(RuntimeError, match="lab"):
+        raig.run_experiment(tmp_path / "any.toml", tmp_path / "out")
+
+
+@pytest.mark.skipif(not raig.HAS_LAB, reason="built without the lab part")
+def test_run_experiment_returns_the_summary(tmp_path: Path) -> None:
+    spec = tmp_path / "small.toml"
+    spec.write_text(
+        """
+name = "small"
+title = "a small comparison"
+baseline = "mean"
+[data]
+type = "simulator"
+preset = "paper-servo"
+duration = "12min"
+seed = 3
+n_gyros = 4
+[protocol]
+period = "2min"
+runs = 4
+n = [1, 4]
+calibration = "20s"
+seed = 5
+[[filters]]
+label = "mean"
+config = { type = "mean" }
+[[filters]]
+label = "raig"
+config = { type = "hmm" }
+"""
+    )
+    summary = raig.run_experiment(spec, tmp_path / "out")
+    rows = summary.to_dict("records") if hasattr(summary, "to_dict") else summary["summary"]
+    assert {(r["filter"], r["n"]) for r in rows} == {("mean", 1), ("mean", 4), ("raig", 1), ("raig", 4)}
+    assert all(r["runs"] == 4 and r["mean_abs_error_deg"] > 0 for r in rows)
+    assert (tmp_path / "out" / "results.csv").exists()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(spec.read_text().replace("runs = 4", "runs = 0"))
+    with pytest.raises(ValueError, match="runs"):
+        raig.run_experiment(bad, tmp_path / "bad-out")
+
+
+def _small():
+    rng = np.random.default_rng(1)
+    return 0.1 * rng.standard_normal((2000, 3))
+
+
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda r: raig.filter(r.astype(complex), rate_hz=100.0), r"^rates: .*dtype complex128"),
+        (lambda r: raig.filter(np.array([["a", "b"]] * 3), rate_hz=100.0), r"^rates: .*dtype"),
+        (lambda r: raig.filter(r[:, 0], rate_hz=100.0), r"^rates: expected a 2-D array"),
+        (lambda r: raig.filter(np.where(np.arange(6000).reshape(2000, 3) == 4000, np.nan, r),
+                               rate_hz=100.0), r"^rates: frame 1333: the rate of gyro `1` is NaN"),
+        (lambda r: raig.filter(r, np.arange(1999) / 100.0), r"^t: expected 2000 times"),
+        (lambda r: raig.filter(r, np.zeros(2000)), r"^rates: frame 1: time 0 s is not after"),
+        (lambda r: raig.filter(r), r"^t: give the frame times"),
+        (lambda r: raig.filter(r, rate_hz=-1.0), r"^rate_hz: expected a positive"),
+        (lambda r: raig.filter(r, rate_hz=100.0, filter="magic"), r"unknown filter `magic`"),
+        (lambda r: raig.filter(r, rate_hz=100.0, filter="kalman", q_bias=-1.0), r"q_bias"),
+        (lambda r: raig.filter(r, rate_hz=100.0, no_such_key=1.0), r"no_such_key"),
+        (lambda r: raig.filter(r, rate_hz=100.0, calibration_s=60.0), r"calibration period 60 s"),
+        (lambda r: raig.filter(r, rate_hz=100.0, sampling="sometimes"), r"^sampling: "),
+        (lambda r: raig.filter(r, rate_hz=100.0, config="/no/such/file.toml"), r"^config: cannot read"),
+        (lambda r: raig.filter(r, rate_hz=100.0, config='type = "hmm"\nwindow = 3\n'), r"<string>"),
+        (lambda r: raig.filter(r, rate_hz=100.0, config={"type": "hmm", "window": None}), r"^config: "),
+        (lambda r: raig.filter(r, rate_hz=100.0, config={"type": "hmm", "windw": {"len": 64}}), r"windw"),
+        (lambda r: raig.allan(r, 100.0), r"^y: expected a 1-D array"),
+        (lambda r: raig.allan(r[:, 0], 100.0, kind="xdev"), r"^kind: unknown deviation"),
+        (lambda r: raig.allan(r[:, 0], 100.0, taus="weekly"), r"^taus: unknown tau set"),
+        (lambda r: raig.allan(r[:, 0], 100.0, taus=[1e6]), r"^taus: .* beyond the longest tau"),
+        (lambda r: raig.allan(r[:, 0], 0.0), r"^rate: expected a positive"),
+        (lambda r: raig.allan(np.full(100, np.nan), 100.0), r"^y: "),
+        (lambda r: raig.simulate(preset="moon"), r"^preset: "),
+        (lambda r: raig.simulate(duration="soon"), r"^duration: "),
+        (lambda r: raig.Filter(0), r"^n_gyros: "),
+    ],
+)
+def test_bad_input_raises_a_value_error_naming_it(call, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        call(_small())
+
+
+def test_a_refused_reset_is_reported_once() -> None:
+    r = _small()
+    r[:, 2] = 0.25  # a stuck gyro: zero calibration variance
+    # The published Kalman filter (fault handling off) refuses it, once.
+    with pytest.raises(ValueError) as caught:
+        raig.filter(r, rate_hz=100.0, filter="kalman", calibration_s=10.0,
+                    faults__enabled=False)
+    text = str(caught.value)
+    assert text.startswith("filter `kalman`: ")
+    assert text.count("noise sigma of gyro 2") == 1, text
+    # With fault handling (the default) it runs without that gyro and names it.
+    fused = raig.filter(r, rate_hz=100.0, filter="kalman", calibration_s=10.0)
+    assert np.all(np.isfinite(fused.rate_dps))
+    assert fused.diagnostics["faults.gyro2.first_start_s"] == 0.0
+    assert fused.diagnostics["faults.gyro2.excluded_fraction"] > 0.99
+
+
+def test_streaming_bad_input() -> None:
+    r = _small()
+    f = raig.Filter(3, rate_hz=100.0, filter="hmm", calibration_s=10.0)
+    with pytest.raises(ValueError, match="not calibrated"):
+        f.step(r[0])
+    with pytest.raises(ValueError, match=r"^block: expected 3 gyros"):
+        f.calibrate(r[:, :2])
+    f.calibrate(r[:1000])
+    with pytest.raises(ValueError, match=r"^frame: .*gyro `2` is NaN"):
+        f.step(np.array([0.0, 0.0, np.nan]))
+    with pytest.raises(ValueError, match=r"^frame: frame 0: 4 gyro rates"):
+        f.step(np.zeros(4))
+    with pytest.raises(ValueError, match=r"^frame: frame 3: .*gyro `0` is inf"):
+        f.step_many(np.vstack([r[:3], [np.inf, 0.0, 0.0]]))
+    assert f.frames_stepped == 0  # a bad block is refused whole
+    rate, std, heading = f.step(r[0])
+    assert np.isfinite(rate) and std is not None and std > 0
+    with pytest.raises(ValueError, match=r"^frame: frame 1: time 0 s is not after"):
+        f.step(r[1], t=0.0)
+
+
+def test_readme_python_example_runs(tmp_path: Path) -> None:
+    text = (ROOT / "README.md").read_text()
+    block = re.search(r"<!-- python-example -->\s*```python\n(.*?)```", text, re.S)
+    assert block, "README.md has no <!-- python-example --> block"
+    code = block.group(1)
+    env = dict(os.environ, MPLBACKEND="Agg")
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "final heading" in done.stdout
+
+
+def test_body_axes_read_the_raw_capture_as_the_board_frame() -> None:
+    # exp1-raw.csv has each IMU in its own frame; through the shipped array file its body
+    # axes are exp1.csv's board-frame columns, scaled, exactly.
+    raw_path = EXP1.with_name("exp1-raw.csv")
+    names = [f"imu{k}_g{a}" for k in range(8) for a in "xyz"]
+    raw = read_columns(raw_path, names)
+    board = read_columns(EXP1, names)
+    block = np.column_stack([raw[n] for n in names])
+    axes = raig.body_axes(block, ROOT / "arrays" / "mimu4444-raw.toml", columns=names)
+    assert set(axes) == {"x", "y", "z"}
+    scale = 0.060975609756097560
+    for a in "xyz":
+        assert axes[a]["gyro_names"] == [f"imu{k}" for k in range(8)]
+        expected = np.column_stack([board[f"imu{k}_g{a}"] * scale for k in range(8)])
+        assert np.array_equal(axes[a]["rates_dps"], expected)
+    # Errors name the key.
+    with pytest.raises(ValueError, match=r"imu `a`\.axes"):
+        raig.body_axes(block[:, :3], '[[imu]]\nname = "a"\ngyro = { z = "imu0_gz" }\naxes = "x,x,z"\n', columns=names[:3])
+    with pytest.raises(ValueError, match="columns"):
+        raig.body_axes(block, ROOT / "arrays" / "mimu4444-raw.toml")

@@ -1,0 +1,529 @@
+//! The simulated 3-axis array: IMUs of three gyros each, mounted in the body frame in any
+//! orientation (identity, the paper's block turned 90 degrees about z, or mixed: upright, the
+//! MIMU4444's underside, turned about z, and general rotations), on a body that turns about
+//! three axes: the paper's servo (yaw only) or a ground robot (drives, turns and stops, with
+//! roll and pitch vibration while it moves). Each gyro channel is the single-axis simulator's
+//! gyro (noise, bias, temperature, scale factor, digitisation) driven by the body rate
+//! projected on its sensor axis; the truth is the body rates and the attitude.
+//!
+//! The channels are independent gyros: the within-board shared term of the single-axis
+//! simulator (Fig. 4) is drawn per channel here, not shared across an IMU's three axes.
+
+use rand::rngs::Xoshiro256PlusPlus;
+use rand::{RngExt, SeedableRng};
+use rayon::prelude::*;
+
+use raig_core::attitude::{Axis, Quaternion, Rotation, multiply};
+use raig_core::{ConfigError, Seconds, Validate};
+
+use crate::config::{MotionConfig, Segment, SimConfig};
+use crate::{SimError, simulate, stream_seed};
+use raig_io::array::{ArrayFile, AxisColumns, ImuFile};
+
+/// How the body moves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BodyProfile {
+    /// The paper's servo, about body z alone (the base config's servo motion).
+    Servo,
+    /// A ground robot: after a still start, drives (3-10 s), turns (20-90 deg/s, ramps of
+    /// 0.5 s) and stops (2-8 s, every rate exactly zero); roll and pitch vibrate while it
+    /// moves (triangle cycles of 0.2-0.6 s, up to 2 and 4 deg/s, each returning the angle).
+    GroundRobot,
+}
+
+/// How the IMUs are mounted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MountingSet {
+    /// Every IMU upright.
+    Identity,
+    /// The paper's board: gyros 9 to 16 of every 24 turned 90 degrees about z.
+    PaperBlock,
+    /// In turn: upright, the MIMU4444's underside (`-y,-x,-z`), turned 90 degrees about z,
+    /// and a random rotation (uniform over all rotations, from the seed).
+    Mixed,
+}
+
+/// A 3-axis array simulation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodySimConfig {
+    /// The sensor, temperature, board and outlier models, the rates, duration and seed; its
+    /// motion is used by the servo profile.
+    pub base: SimConfig,
+    /// IMUs (three gyro channels each).
+    pub imus: usize,
+    /// The body's motion.
+    pub profile: BodyProfile,
+    /// The mountings.
+    pub mountings: MountingSet,
+    /// Still time at the start of the ground robot's run (for a calibration), s.
+    pub still_start_s: f64,
+}
+
+impl BodySimConfig {
+    /// `imus` IMUs of the paper's sensors (the `paper-servo` preset) for `duration`.
+    pub fn new(
+        imus: usize,
+        profile: BodyProfile,
+        mountings: MountingSet,
+        duration: Seconds,
+        seed: u64,
+    ) -> Result<Self, ConfigError> {
+        let mut base = SimConfig::preset("paper-servo")?;
+        base.duration = duration;
+        base.seed = seed;
+        Ok(Self {
+            base,
+            imus,
+            profile,
+            mountings,
+            still_start_s: 30.0,
+        })
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        if self.imus == 0 {
+            return Err(ConfigError::invalid("imus", "at least one IMU", 0));
+        }
+        raig_core::config::require_positive("still_start_s", self.still_start_s, "s")?;
+        if self.still_start_s >= self.base.duration.as_secs() {
+            return Err(ConfigError::invalid(
+                "still_start_s",
+                format!(
+                    "a still start shorter than the duration ({} s)",
+                    self.base.duration.as_secs()
+                ),
+                self.still_start_s,
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A piecewise-linear rate, deg/s: breakpoints `(t_s, rate_dps)` in time order.
+#[derive(Clone, Debug, Default, PartialEq)]
+struct Pwl {
+    t: Vec<f64>,
+    r: Vec<f64>,
+}
+
+impl Pwl {
+    fn push(&mut self, t: f64, r: f64) {
+        self.t.push(t);
+        self.r.push(r);
+    }
+
+    /// The rate at `t` (linear between breakpoints), moving `cursor` forward.
+    fn at(&self, t: f64, cursor: &mut usize) -> f64 {
+        while *cursor + 2 < self.t.len() && self.t[*cursor + 1] <= t {
+            *cursor += 1;
+        }
+        let (t0, t1) = (self.t[*cursor], self.t[*cursor + 1]);
+        let (r0, r1) = (self.r[*cursor], self.r[*cursor + 1]);
+        if t1 > t0 {
+            r0 + (r1 - r0) * ((t - t0) / (t1 - t0)).clamp(0.0, 1.0)
+        } else {
+            r1
+        }
+    }
+}
+
+/// The body's three rates on common breakpoints.
+struct BodyMotion {
+    t: Vec<f64>,
+    rates: [Vec<f64>; 3],
+}
+
+impl BodyMotion {
+    /// Merge per-axis breakpoints into one list on which every axis is linear.
+    fn merge(axes: [Pwl; 3]) -> BodyMotion {
+        let mut t: Vec<f64> = axes.iter().flat_map(|a| a.t.iter().copied()).collect();
+        t.sort_by(f64::total_cmp);
+        t.dedup();
+        let rates = axes.map(|a| {
+            let mut cursor = 0;
+            t.iter().map(|&x| a.at(x, &mut cursor)).collect()
+        });
+        BodyMotion { t, rates }
+    }
+
+    /// The segments of the rate `p . omega` (a sensor axis's truth).
+    fn projected(&self, p: [f64; 3]) -> Vec<Segment> {
+        let rate = |k: usize| (0..3).map(|a| p[a] * self.rates[a][k]).sum::<f64>();
+        (0..self.t.len() - 1)
+            .map(|k| Segment {
+                duration: Seconds(self.t[k + 1] - self.t[k]),
+                start_rate_dps: rate(k),
+                end_rate_dps: Some(rate(k + 1)),
+            })
+            .collect()
+    }
+
+    /// Each axis's angle at the times `times` (ascending), deg: exact integrals.
+    fn angles(&self, times: &[f64]) -> [Vec<f64>; 3] {
+        std::array::from_fn(|a| {
+            let r = &self.rates[a];
+            let mut out = Vec::with_capacity(times.len());
+            let (mut k, mut done) = (0usize, 0.0);
+            for &t in times {
+                while k + 1 < self.t.len() && self.t[k + 1] <= t {
+                    done += 0.5 * (r[k] + r[k + 1]) * (self.t[k + 1] - self.t[k]);
+                    k += 1;
+                }
+                let part = if k + 1 < self.t.len() {
+                    let (t0, t1) = (self.t[k], self.t[k + 1]);
+                    let f = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
+                    let rt = r[k] + (r[k + 1] - r[k]) * f;
+                    0.5 * (r[k] + rt) * (t - t0)
+                } else {
+                    0.0
+                };
+                out.push(done + part);
+            }
+            out
+        })
+    }
+}
+
+/// The ground robot's motion from `seed` over `duration_s`.
+fn ground_robot(seed: u64, duration_s: f64, still_s: f64) -> BodyMotion {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let mut yaw = Pwl::default();
+    let mut roll = Pwl::default();
+    let mut pitch = Pwl::default();
+    for axis in [&mut yaw, &mut roll, &mut pitch] {
+        axis.push(0.0, 0.0);
+        axis.push(still_s, 0.0);
+    }
+    let mut t = still_s;
+    let mut previous_moved = false;
+    while t < duration_s {
+        // After a drive: a turn or a stop; after either: a drive.
+        let phase = if !previous_moved {
+            0
+        } else if rng.random::<f64>() < 0.6 {
+            1
+        } else {
+            2
+        };
+        let start = t;
+        match phase {
+            0 => {
+                t += rng.random_range(3.0..10.0);
+                yaw.push(t, 0.0);
+                previous_moved = true;
+            }
+            1 => {
+                let peak =
+                    rng.random_range(20.0..90.0) * if rng.random::<bool>() { 1.0 } else { -1.0 };
+                let hold = rng.random_range(0.5..3.0);
+                yaw.push(t + 0.5, peak);
+                yaw.push(t + 0.5 + hold, peak);
+                t += 1.0 + hold;
+                yaw.push(t, 0.0);
+                previous_moved = true;
+            }
+            _ => {
+                t += rng.random_range(2.0..8.0);
+                yaw.push(t, 0.0);
+                previous_moved = false;
+            }
+        }
+        if phase != 2 {
+            // Vibration cycles filling the moving phase, each 0 -> A -> 0 -> -A -> 0.
+            for (axis, max) in [(&mut roll, 2.0), (&mut pitch, 4.0)] {
+                let mut s = start;
+                while s < t - 1e-9 {
+                    let mut d = rng.random_range(0.2..0.6);
+                    if t - (s + d) < 0.2 {
+                        d = t - s;
+                    }
+                    let a = rng.random_range(0.2..max);
+                    for (q, rate) in [(0.25, a), (0.5, 0.0), (0.75, -a), (1.0, 0.0)] {
+                        axis.push(s + q * d, rate);
+                    }
+                    s += d;
+                }
+            }
+        } else {
+            roll.push(t, 0.0);
+            pitch.push(t, 0.0);
+        }
+    }
+    BodyMotion::merge([roll, pitch, yaw])
+}
+
+/// A 3-axis array simulation's output.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodySim {
+    /// Frame times, s.
+    pub time_s: Vec<f64>,
+    /// Each IMU's name and mounting (`R_body_from_sensor`).
+    pub imus: Vec<(String, Rotation)>,
+    /// Frame-major readings, deg/s: per IMU its x, y, z gyro in its own frame.
+    pub readings_dps: Vec<f64>,
+    /// The true body rates, x, y, z, deg/s: each frame's mean over its interval.
+    pub truth_rate_dps: [Vec<f64>; 3],
+    /// The true attitude at each frame (body to world, identity at time 0).
+    pub truth_attitude: Vec<Quaternion>,
+}
+
+impl BodySim {
+    /// Column names: `t_s`, `imu{i}_g{x,y,z}`, `truth_rate_{x,y,z}_dps`, `truth_q_{w,x,y,z}`.
+    pub fn column_names(&self) -> Vec<String> {
+        let mut names = vec!["t_s".to_string()];
+        for (name, _) in &self.imus {
+            for axis in Axis::ALL {
+                names.push(format!("{name}_g{axis}"));
+            }
+        }
+        for axis in Axis::ALL {
+            names.push(format!("truth_rate_{axis}_dps"));
+        }
+        for c in ["w", "x", "y", "z"] {
+            names.push(format!("truth_q_{c}"));
+        }
+        names
+    }
+
+    /// Write the simulation as CSV (shortest round-trip floats).
+    pub fn write_csv(&self, path: &std::path::Path) -> Result<(), raig_io::CsvError> {
+        let names = self.column_names();
+        let n = self.imus.len() * 3;
+        let frames = self.time_s.len();
+        let mut columns: Vec<Vec<f64>> = vec![self.time_s.clone()];
+        for c in 0..n {
+            columns.push((0..frames).map(|k| self.readings_dps[k * n + c]).collect());
+        }
+        for axis in &self.truth_rate_dps {
+            columns.push(axis.clone());
+        }
+        for c in 0..4 {
+            columns.push(self.truth_attitude.iter().map(|q| q[c]).collect());
+        }
+        let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+        let slices: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
+        raig_io::write_columns_csv(path, &refs, &slices)
+    }
+
+    /// The simulation as one recording whose gyros are every reading column and the three
+    /// truth-rate columns (by [`BodySim::column_names`]), for
+    /// [`raig_io::ArrayDescription::body_axes_of`] with [`BodySim::array_file`].
+    pub fn recording(&self) -> Result<raig_core::Recording, SimError> {
+        let names = self.column_names();
+        let n = self.imus.len() * 3;
+        let gyros: Vec<String> = names[1..=n + 3].to_vec();
+        let metadata = raig_core::Metadata {
+            source: format!("simulated 3-axis array of {} IMUs", self.imus.len()),
+            scale_to_dps: 1.0,
+            extra: Default::default(),
+        };
+        let mut recording =
+            raig_core::Recording::with_capacity(gyros, metadata, self.time_s.len())?;
+        let mut row = vec![0.0; n + 3];
+        for (k, &t) in self.time_s.iter().enumerate() {
+            row[..n].copy_from_slice(&self.readings_dps[k * n..(k + 1) * n]);
+            for a in 0..3 {
+                row[n + a] = self.truth_rate_dps[a][k];
+            }
+            recording.push_frame(t, &row, None, None)?;
+        }
+        Ok(recording)
+    }
+
+    /// The array file that reads [`BodySim::write_csv`]'s output: each IMU's columns and its
+    /// mounting as a matrix, the truth body rates.
+    pub fn array_file(&self) -> ArrayFile {
+        ArrayFile {
+            name: Some("simulated 3-axis array".into()),
+            time: "t_s".into(),
+            scale: None,
+            truth_rate: AxisColumns {
+                x: Some("truth_rate_x_dps".into()),
+                y: Some("truth_rate_y_dps".into()),
+                z: Some("truth_rate_z_dps".into()),
+            },
+            truth_heading: None,
+            imu: self
+                .imus
+                .iter()
+                .map(|(name, rotation)| ImuFile {
+                    name: name.clone(),
+                    gyro: AxisColumns {
+                        x: Some(format!("{name}_gx")),
+                        y: Some(format!("{name}_gy")),
+                        z: Some(format!("{name}_gz")),
+                    },
+                    scale: None,
+                    axes: None,
+                    rpy_deg: None,
+                    quaternion: None,
+                    matrix: Some(*rotation.matrix()),
+                    position_m: None,
+                    enabled: true,
+                })
+                .collect(),
+        }
+    }
+}
+
+/// A uniformly distributed rotation (Shoemake's method).
+fn random_rotation(rng: &mut Xoshiro256PlusPlus) -> Rotation {
+    let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
+    let tau = std::f64::consts::TAU;
+    let q = [
+        (1.0 - u1).sqrt() * (tau * u2).sin(),
+        (1.0 - u1).sqrt() * (tau * u2).cos(),
+        u1.sqrt() * (tau * u3).sin(),
+        u1.sqrt() * (tau * u3).cos(),
+    ];
+    Rotation::from_quaternion(q, "mounting").unwrap_or(Rotation::IDENTITY)
+}
+
+fn mountings(set: MountingSet, imus: usize, seed: u64) -> Vec<Rotation> {
+    let map = |m: &str| Rotation::from_axis_map(m, "mounting").unwrap_or(Rotation::IDENTITY);
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    (0..imus)
+        .map(|i| match set {
+            MountingSet::Identity => Rotation::IDENTITY,
+            MountingSet::PaperBlock => {
+                if (8..16).contains(&(i % 24)) {
+                    map("y,-x,z")
+                } else {
+                    Rotation::IDENTITY
+                }
+            }
+            MountingSet::Mixed => match i % 4 {
+                0 => Rotation::IDENTITY,
+                1 => map("-y,-x,-z"),
+                2 => map("y,-x,z"),
+                _ => random_rotation(&mut rng),
+            },
+        })
+        .collect()
+}
+
+/// Streams of the 3-axis simulator, beside the single-axis simulator's.
+const STREAM_BODY_MOTION: u64 = 1 << 40;
+const STREAM_MOUNTINGS: u64 = (1 << 40) + 1;
+const STREAM_CHANNEL: u64 = (1 << 40) + 1024;
+
+/// Simulate a 3-axis array.
+pub fn simulate_body(config: &BodySimConfig) -> Result<BodySim, SimError> {
+    config.validate()?;
+    config.base.validate()?;
+    let base = &config.base;
+    let duration_s = base.duration.as_secs();
+    let rotations = mountings(
+        config.mountings,
+        config.imus,
+        stream_seed(base.seed, STREAM_MOUNTINGS),
+    );
+    let motion = match config.profile {
+        BodyProfile::GroundRobot => Some(ground_robot(
+            stream_seed(base.seed, STREAM_BODY_MOTION),
+            duration_s,
+            config.still_start_s,
+        )),
+        BodyProfile::Servo => {
+            if let Some(i) = rotations
+                .iter()
+                .position(|r| r.row(Axis::Z) != [0.0, 0.0, 1.0])
+            {
+                return Err(SimError::Config(ConfigError::invalid(
+                    "mountings",
+                    "mountings that keep body z the sensor's z (rotations about z) for the servo profile, which turns about z alone",
+                    format!("imu{i}'s mounting {:?}", rotations[i].matrix()),
+                )));
+            }
+            None
+        }
+    };
+    // Channel c = 3 * imu + sensor axis; its truth is the body rate along that sensor axis,
+    // column `axis` of the mounting (v_sensor = R^T v_body).
+    let channels: Vec<Result<Vec<f64>, SimError>> = (0..config.imus * 3)
+        .into_par_iter()
+        .map(|c| {
+            let (imu, axis) = (c / 3, c % 3);
+            let m = rotations[imu].matrix();
+            let p = [m[0][axis], m[1][axis], m[2][axis]];
+            let mut channel = base.clone();
+            channel.n_gyros = 1;
+            channel.gyros_per_board = 1;
+            channel.seed = stream_seed(base.seed, STREAM_CHANNEL + c as u64);
+            channel.motion_seed = Some(crate::motion_seed(base));
+            channel.motion = match (&motion, &base.motion) {
+                (Some(body), _) => MotionConfig::Scripted {
+                    segments: body.projected(p),
+                },
+                (None, servo) if p[2] == 1.0 => servo.clone(),
+                (None, _) => MotionConfig::Static,
+            };
+            let recording = simulate(channel)?;
+            Ok(recording.rates_dps().to_vec())
+        })
+        .collect();
+    let channels: Vec<Vec<f64>> = channels.into_iter().collect::<Result<_, _>>()?;
+    let frames = base.frames();
+    let dt_log = 1.0 / base.log_rate_hz;
+    let time_s: Vec<f64> = (0..frames).map(|k| k as f64 * dt_log).collect();
+    let n = channels.len();
+    let mut readings_dps = vec![0.0; frames * n];
+    for (c, column) in channels.iter().enumerate() {
+        for (k, &v) in column.iter().enumerate() {
+            readings_dps[k * n + c] = v;
+        }
+    }
+    // The truth: each axis's exact angle at the raw sample times, their differences the
+    // rates (per frame) and the attitude increments (per raw step).
+    let r = base.raw_per_log();
+    let dt_raw = dt_log / r as f64;
+    let raw_times: Vec<f64> = (0..=frames.saturating_sub(1) * r)
+        .map(|j| j as f64 * dt_raw)
+        .collect();
+    let angles: [Vec<f64>; 3] = match &motion {
+        Some(body) => body.angles(&raw_times),
+        None => {
+            let mut servo = crate::motion::Motion::new(&base.motion, crate::motion_seed(base));
+            [
+                vec![0.0; raw_times.len()],
+                vec![0.0; raw_times.len()],
+                raw_times.iter().map(|&t| servo.heading_deg(t)).collect(),
+            ]
+        }
+    };
+    let mut truth_rate_dps: [Vec<f64>; 3] = Default::default();
+    for (a, angle) in angles.iter().enumerate() {
+        truth_rate_dps[a] = (0..frames)
+            .map(|k| {
+                if k == 0 {
+                    0.0
+                } else {
+                    (angle[k * r] - angle[(k - 1) * r]) / dt_log
+                }
+            })
+            .collect();
+    }
+    let mut q: Quaternion = [1.0, 0.0, 0.0, 0.0];
+    let mut truth_attitude = Vec::with_capacity(frames);
+    truth_attitude.push(q);
+    for j in 1..raw_times.len() {
+        let phi = [0, 1, 2].map(|a| (angles[a][j] - angles[a][j - 1]).to_radians());
+        q = multiply(q, raig_core::attitude::exp_rotation(phi));
+        if j % r == 0 {
+            let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+            q = q.map(|v| v / norm);
+            truth_attitude.push(q);
+        }
+    }
+    Ok(BodySim {
+        time_s,
+        imus: rotations
+            .into_iter()
+            .enumerate()
+            .map(|(i, r)| (format!("imu{i}"), r))
+            .collect(),
+        readings_dps,
+        truth_rate_dps,
+        truth_attitude,
+    })
+}

@@ -1,0 +1,99 @@
+//! The 3-axis simulator: noise-free gyros read back through their mountings give the true
+//! body rates, the true attitude is the integral of the true rates, the servo profile turns
+//! about z alone, and a run is the same for a seed.
+
+use raig_core::Seconds;
+use raig_core::attitude::{Attitude, Axis, angle_between_deg};
+use raig_sim::body::{BodyProfile, BodySimConfig, MountingSet, simulate_body};
+
+fn quiet(mut config: BodySimConfig) -> BodySimConfig {
+    let s = &mut config.base.sensor;
+    s.arw_deg_per_sqrt_h = 1e-9;
+    s.turn_on_bias_sd_dps = 0.0;
+    s.bias_instability_deg_per_h = 1e-9;
+    s.rrw_deg_per_h_per_sqrt_h = 0.0;
+    s.scale_factor_error_sd = 0.0;
+    config.base.temperature.sensitivity_mean_dps_per_c = 0.0;
+    config.base.temperature.sensitivity_sd_dps_per_c = 0.0;
+    config.base.board.shared_sd_dps = 0.0;
+    config.base.outliers.fraction = 0.0;
+    config
+}
+
+#[test]
+fn noise_free_gyros_through_their_mountings_read_the_true_body_rates() {
+    let config = quiet(
+        BodySimConfig::new(
+            8,
+            BodyProfile::GroundRobot,
+            MountingSet::Mixed,
+            Seconds(120.0),
+            3,
+        )
+        .unwrap(),
+    );
+    let sim = simulate_body(&config).unwrap();
+    let n = sim.imus.len() * 3;
+    let mut worst: f64 = 0.0;
+    let mut moving = 0;
+    for k in 1..sim.time_s.len() {
+        let truth = Axis::ALL.map(|a| sim.truth_rate_dps[a.index()][k]);
+        if truth.iter().any(|r| r.abs() > 1.0) {
+            moving += 1;
+        }
+        for (i, (_, rotation)) in sim.imus.iter().enumerate() {
+            let sensor = [0, 1, 2].map(|j| sim.readings_dps[k * n + 3 * i + j]);
+            let body = rotation.apply(sensor);
+            for a in 0..3 {
+                worst = worst.max((body[a] - truth[a]).abs());
+            }
+        }
+    }
+    // 65.5 counts per deg/s averaged over 10 raw samples: within a count's worth.
+    assert!(worst < 0.02, "worst {worst} deg/s");
+    assert!(moving > 2000, "{moving} moving frames");
+    // The attitude is the integral of the rates (interval means, exact per frame to the
+    // second order of the frame's rotation).
+    let mut attitude = Attitude::new(raig_core::RateSampling::IntervalMean);
+    let mut q = [1.0, 0.0, 0.0, 0.0];
+    for k in 0..sim.time_s.len() {
+        q = attitude.push(
+            sim.time_s[k],
+            Axis::ALL.map(|a| sim.truth_rate_dps[a.index()][k]),
+        );
+    }
+    let end = *sim.truth_attitude.last().unwrap();
+    assert!(
+        angle_between_deg(q, end) < 0.05,
+        "{}",
+        angle_between_deg(q, end)
+    );
+    assert!(angle_between_deg([1.0, 0.0, 0.0, 0.0], end) > 1.0);
+}
+
+#[test]
+fn the_servo_profile_turns_about_z_and_runs_are_reproducible() {
+    let config = BodySimConfig::new(
+        24,
+        BodyProfile::Servo,
+        MountingSet::PaperBlock,
+        Seconds(120.0),
+        5,
+    )
+    .unwrap();
+    let a = simulate_body(&config).unwrap();
+    let b = simulate_body(&config).unwrap();
+    assert_eq!(a, b);
+    assert!(a.truth_rate_dps[0].iter().all(|r| *r == 0.0));
+    assert!(a.truth_rate_dps[2].iter().any(|r| r.abs() > 5.0));
+    // Turned 90 deg about z, gyros 9-16 read body z on their own z.
+    assert_eq!(a.imus[10].1.row(Axis::Z), [0.0, 0.0, 1.0]);
+    assert_eq!(a.imus[10].1.row(Axis::X), [0.0, 1.0, 0.0]);
+    // A mounting that does not keep z is refused for the servo.
+    let mixed = BodySimConfig {
+        mountings: MountingSet::Mixed,
+        ..config
+    };
+    let e = simulate_body(&mixed).unwrap_err().to_string();
+    assert!(e.contains("mountings") && e.contains("about z"), "{e}");
+}
