@@ -67,9 +67,42 @@ enum Command {
 /// Run the `raig` command on this process's arguments: parse, dispatch, report an error on
 /// stderr; the exit code to return from `main`.
 pub fn run() -> ExitCode {
-    let cli = Cli::parse();
+    run_from(std::env::args_os())
+}
+
+/// [`run`] on the given arguments (the first is the program's name). `--help`, `--version`
+/// and malformed arguments print and exit as the command does; SIGINT and SIGTERM are
+/// handled (see the README's "Outputs and interruption").
+pub fn run_from<I, T>(args: I) -> ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let cli = Cli::parse_from(args);
     interrupt::install();
-    let result = match cli.command {
+    match dispatch(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("error: {}", error_text(&error));
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// The command on the given arguments, its error returned instead of printed (malformed
+/// arguments too): for a program that embeds `raig` and for tests. Installs no signal
+/// handler.
+pub fn try_run_from<I, T>(args: I) -> anyhow::Result<()>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let cli = Cli::try_parse_from(args)?;
+    dispatch(cli.command)
+}
+
+fn dispatch(command: Command) -> anyhow::Result<()> {
+    match command {
         Command::Info(args) => info::run(&args),
         Command::Filter(args) => filter::run(&args),
         Command::Array(command) => array::run(&command),
@@ -84,13 +117,6 @@ pub fn run() -> ExitCode {
         Command::Noise(args) => analysis::run_noise(&args),
         Command::Correlate(args) => analysis::run_correlate(&args),
         Command::Scaling(args) => analysis::run_scaling(&args),
-    };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(error) => {
-            eprintln!("error: {}", error_text(&error));
-            ExitCode::FAILURE
-        }
     }
 }
 

@@ -410,3 +410,43 @@ fn lines_stay_right_with_crlf_endings() {
     let text = err(text, &ColumnSelection::default());
     assert!(text.contains("line 5"), "{text}");
 }
+
+/// One home for the reading checks: the same recording with a gap in time and an implausible
+/// reading, written as CSV and as `.npy`, reports the same gap (at the row after it: CSV file
+/// line 5, `.npy` row 4) and the same reading.
+#[test]
+fn csv_and_npy_report_the_same_gaps_and_implausible_readings() {
+    let mut recording = Recording::new(
+        vec!["g0".into(), "g1".into()],
+        Metadata {
+            source: "test".into(),
+            scale_to_dps: 1.0,
+            extra: Default::default(),
+        },
+    )
+    .unwrap();
+    for (k, t) in [0.0, 0.01, 0.02, 0.05, 0.06, 0.07].into_iter().enumerate() {
+        let g1 = if k == 4 { 5.0e4 } else { 0.5 };
+        recording.push_frame(t, &[0.1, g1], None, None).unwrap();
+    }
+    let dir = std::env::temp_dir().join(format!("raig-io-checks-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut reports = Vec::new();
+    for name in ["gap.csv", "gap.npy"] {
+        let path = dir.join(name);
+        raig_io::write_recording(&path, &recording).unwrap();
+        let (_, report) = raig_io::read_recording(&path, &ColumnSelection::default()).unwrap();
+        reports.push(report);
+    }
+    let (csv, npy) = (&reports[0], &reports[1]);
+    assert_eq!(csv.gaps.len(), 1, "{:?}", csv.gaps);
+    assert_eq!(npy.gaps.len(), 1, "{:?}", npy.gaps);
+    assert_eq!((csv.gaps[0].line, npy.gaps[0].line), (5, 4));
+    for report in [csv, npy] {
+        assert_eq!((report.gaps[0].from_s, report.gaps[0].to_s), (0.02, 0.05));
+        assert_eq!(report.implausible.count, 1);
+        assert_eq!(report.implausible.listed[0].1, "g1");
+        assert_eq!(report.implausible.listed[0].2, 5.0e4);
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
