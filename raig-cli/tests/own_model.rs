@@ -112,14 +112,22 @@ fn a_linked_model_is_available_to_every_command_by_name() {
         "type = \"hmm\"\n[motion]\ntype = \"sticky-test\"\nstay = 1.5\n",
     )
     .unwrap();
-    let refused =
-        raig_cli::try_run_from(["raig", "filter", &s(&log), "--config", &s(&config)]).unwrap_err();
-    let text = format!("{refused:#}");
+    let refuse = || {
+        let args = [
+            "raig",
+            "filter",
+            &s(&log),
+            "--config",
+            &s(&config),
+            "-o",
+            &s(&out),
+        ];
+        format!("{:#}", raig_cli::try_run_from(args).unwrap_err())
+    };
+    let text = refuse();
     assert!(text.contains("motion.stay"), "{text}");
     // A name nothing registered is refused with the name.
     std::fs::write(&config, "type = \"hmm\"\n[motion]\ntype = \"not-linked\"\n").unwrap();
-    let refused =
-        raig_cli::try_run_from(["raig", "filter", &s(&log), "--config", &s(&config)]).unwrap_err();
-    let text = format!("{refused:#}");
+    let text = refuse();
     assert!(text.contains("not-linked"), "{text}");
 }

@@ -426,7 +426,7 @@ fn csv_and_npy_report_the_same_gaps_and_implausible_readings() {
     )
     .unwrap();
     for (k, t) in [0.0, 0.01, 0.02, 0.05, 0.06, 0.07].into_iter().enumerate() {
-        let g1 = if k == 4 { 5.0e4 } else { 0.5 };
+        let g1 = if k == 4 { 5.0e5 } else { 0.5 };
         recording.push_frame(t, &[0.1, g1], None, None).unwrap();
     }
     let dir = std::env::temp_dir().join(format!("raig-io-checks-{}", std::process::id()));
@@ -446,7 +446,7 @@ fn csv_and_npy_report_the_same_gaps_and_implausible_readings() {
         assert_eq!((report.gaps[0].from_s, report.gaps[0].to_s), (0.02, 0.05));
         assert_eq!(report.implausible.count, 1);
         assert_eq!(report.implausible.listed[0].1, "g1");
-        assert_eq!(report.implausible.listed[0].2, 5.0e4);
+        assert_eq!(report.implausible.listed[0].2, 5.0e5);
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
