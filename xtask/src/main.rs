@@ -1,7 +1,8 @@
 //! `cargo xtask`: project automation (rust-analyzer's pattern). `reproduce` re-creates the
 //! paper's results; `identify` checks the simulator's sensor preset against the paper's sensor
 //! figures; `bench` compares raig with its Python peers side by side; `fuzz` runs the
-//! stable-Rust fuzz harness for longer than CI does.
+//! stable-Rust fuzz harness for longer than CI does; `snapshot` runs a fixed set of `raig`
+//! commands into a folder and compares two such folders byte for byte.
 
 mod bench;
 mod snapshot;
