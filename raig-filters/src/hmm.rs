@@ -19,7 +19,7 @@ use raig_models::{
 };
 use serde::{Deserialize, Serialize};
 
-use crate::faults::{FaultConfig, FaultMonitor};
+use crate::faults::{FaultConfig, FaultMonitor, Matching, Screened};
 use crate::kernel::{Combined, combine, gaussian_weights, lane_dot, predict};
 use crate::smooth::{Observation, Passes, Tape, TapeStep};
 
@@ -79,8 +79,6 @@ pub struct WindowedForward<N, B, M, W> {
     evidence: Option<Evidence>,
     /// Rounds of bias re-estimation of the passes over the whole log (see [`crate::smooth`]).
     bias_rounds: usize,
-    /// The frame's readings rescaled to the array's mean gain (scratch).
-    matched_dps: Vec<f64>,
 }
 
 impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForward<N, B, M, W> {
@@ -105,7 +103,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             reinitialisations: 0,
             dropped_sum: 0.0,
             log_likelihood_sum: 0.0,
-            faults: FaultMonitor::disabled(),
+            faults: FaultMonitor::disabled().with_matching(Matching::EveryFrame),
             off_grid_steps: 0,
             off_grid_episodes: 0,
             edge_steps: 0,
@@ -113,7 +111,6 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             tape: None,
             evidence: None,
             bias_rounds: 1,
-            matched_dps: Vec::new(),
         }
     }
 
@@ -155,7 +152,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
 
     /// The same filter with this fault monitor.
     pub fn with_faults(mut self, faults: FaultMonitor) -> Self {
-        self.faults = faults;
+        self.faults = faults.with_matching(Matching::EveryFrame);
         self
     }
 
@@ -214,30 +211,19 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
 
     /// One step, with every output.
     pub fn step_full(&mut self, rates_dps: &[f64], dt_s: f64) -> StepOutput {
-        let check = self.faults.check(rates_dps, self.bias.biases_dps(), dt_s);
         // Every frame's readings rescaled to the array's mean gain (with gain matching on),
         // for the likelihood and the bias model alike: the implicit biases then hold each
         // gyro's offset, not its scale-factor disagreement with the estimate, and a gyro that
         // leaves the estimate on fast legs only (a clipped one) does not change the array's
-        // gain there (see `FaultConfig::gain_matching`).
-        self.faults
-            .whole_array_readings(rates_dps, &mut self.matched_dps);
-        let rates_dps = &self.matched_dps[..];
+        // gain there (see `FaultConfig::gain_matching`; the monitor is set to
+        // `Matching::EveryFrame`).
+        let full_scale_dps = self.faults.full_scale_dps();
+        let mut screened = self.faults.screen(rates_dps, self.bias.biases_dps(), dt_s);
+        let rates_dps = screened.readings_dps;
+        let active = screened.active;
         let biases = self.bias.biases_dps();
-        let active = self.faults.active();
-        let mut sum = 0.0f64;
-        for (i, on) in active.iter().enumerate() {
-            if *on {
-                sum += rates_dps[i] - biases[i];
-            }
-        }
-        let prefilter = if check.active > 0 {
-            sum / check.active as f64
-        } else if check.fallback_dps.is_finite() {
-            check.fallback_dps
-        } else {
-            0.0
-        };
+        let prefilter = screened.mean_dps(biases);
+        let active_count = screened.active_count();
         let max_len = self.posterior.len();
         let mut span = self.window.place(&self.grid, prefilter);
         span.len = span.len.min(max_len);
@@ -245,9 +231,9 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         // (a window pinned at the grid's edge: the rate is off the grid).
         let inside = prefilter >= self.grid.rate_dps(span.start)
             && prefilter <= self.grid.rate_dps(span.start + span.len - 1);
-        if check.active == 0 || !inside {
-            let prefilter_std = self.prefilter_std_dps(check.active);
-            return self.off_grid_step(prefilter, prefilter_std, check.active, dt_s);
+        if active_count == 0 || !inside {
+            let prefilter_std = Self::prefilter_std_dps(&screened, full_scale_dps, &self.grid);
+            return self.off_grid_step(prefilter, prefilter_std, active_count, dt_s);
         }
         let len = span.len;
 
@@ -327,9 +313,13 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             self.edge_steps += 1;
             map_dps = prefilter;
             mean = prefilter;
-            std_dps = std_dps.max(self.prefilter_std_dps(check.active));
+            std_dps = std_dps.max(Self::prefilter_std_dps(
+                &screened,
+                full_scale_dps,
+                &self.grid,
+            ));
         } else {
-            let learn = self.faults.learnable_at(map_dps);
+            let learn = screened.learnable_at(map_dps);
             self.bias.update(rates_dps, learn, map_dps, dt_s);
         }
         self.span = Some(span);
@@ -353,7 +343,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             reinitialised,
             prefilter_dps: prefilter,
             off_grid: at_edge,
-            active_gyros: check.active,
+            active_gyros: active_count,
         };
         if let Some(tape) = &mut self.tape {
             tape.push(
@@ -378,24 +368,18 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         self.last
     }
 
-    /// The prefilter's standard deviation, deg/s, for the `active` gyros of the last check
-    /// (only a frame the grid cannot hold reports it, so it is not computed every frame).
-    fn prefilter_std_dps(&self, active: usize) -> f64 {
-        if active > 0 {
-            let mut inverse_variance = 0.0f64;
-            for (on, s) in self.faults.active().iter().zip(self.faults.sigma_dps()) {
-                if *on {
-                    inverse_variance += 1.0 / (s * s);
-                }
-            }
-            (1.0 / inverse_variance).sqrt()
-        } else {
-            // Every gyro saturated or faulty: the rate is at least the prefilter, by an
-            // unknown amount; the full scale (or the grid's range) stands for that.
-            self.faults
-                .full_scale_dps()
-                .unwrap_or(self.grid.rate_dps(self.grid.len() - 1).abs())
-        }
+    /// The prefilter's standard deviation, deg/s: the used gyros' combined noise
+    /// ([`Screened::combined_std_dps`]); with none used, the full scale (or the grid's range)
+    /// stands for the unknown amount by which the rate exceeds the prefilter. Only a frame the
+    /// grid cannot hold reports it, so it is not computed every frame.
+    fn prefilter_std_dps(
+        screened: &Screened<'_>,
+        full_scale_dps: Option<f64>,
+        grid: &RateGrid,
+    ) -> f64 {
+        screened
+            .combined_std_dps()
+            .unwrap_or_else(|| full_scale_dps.unwrap_or(grid.rate_dps(grid.len() - 1).abs()))
     }
 
     /// A frame the grid cannot hold: report the prefilter, learn no bias, and restart the
@@ -472,8 +456,6 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
         self.dropped_sum = 0.0;
         self.log_likelihood_sum = 0.0;
         self.faults.reset(init);
-        self.matched_dps.clear();
-        self.matched_dps.reserve(init.n_gyros());
         self.off_grid_steps = 0;
         self.off_grid_episodes = 0;
         self.edge_steps = 0;

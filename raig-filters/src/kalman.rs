@@ -260,7 +260,22 @@ impl KalmanFilter {
     }
 
     /// Start from explicit matrices instead of initial conditions (the filterpy comparison).
+    /// The fault monitor takes its noise levels from `R`'s diagonal and its biases from `x0`.
     pub fn reset_from_model(&mut self, model: &KalmanModel) -> Result<(), ResetError> {
+        let n = self.n;
+        if model.n_gyros == n && model.r.len() == n * n && model.x0.len() == n + 1 {
+            self.faults.reset(&InitialConditions {
+                biases_dps: model.x0[1..].to_vec(),
+                noise_std_dps: (0..n).map(|j| model.r[j * n + j].sqrt()).collect(),
+                sample_period_s: model.dt_s,
+                residuals_dps: Vec::new(),
+            });
+        }
+        self.start_from_model(model)
+    }
+
+    /// [`KalmanFilter::reset_from_model`] once the monitor is reset.
+    fn start_from_model(&mut self, model: &KalmanModel) -> Result<(), ResetError> {
         let n = self.n;
         let d = n + 1;
         if model.n_gyros != n
@@ -359,6 +374,31 @@ impl KalmanFilter {
         s.update_state(z, &mut self.x, &mut self.innovation);
     }
 
+    /// A frame without a usable gyro: the state only predicts, and reports `rate_dps`.
+    fn predict_only(&mut self, rate_dps: f64, dt_s: f64) -> RateEstimate {
+        if let Some(s) = self.structured.as_mut() {
+            if !self.gain_fixed {
+                s.predict(dt_s);
+            }
+            return RateEstimate {
+                rate_dps,
+                rate_std_dps: (!self.gain_fixed).then(|| s.rate_variance().max(0.0).sqrt()),
+            };
+        }
+        if !self.gain_fixed {
+            for j in 0..self.n + 1 {
+                let q = self.q_per_s.col_as_slice(j);
+                for (p, q) in self.p.col_as_slice_mut(j).iter_mut().zip(q) {
+                    *p += dt_s * q;
+                }
+            }
+        }
+        RateEstimate {
+            rate_dps,
+            rate_std_dps: (!self.gain_fixed).then(|| self.p[(0, 0)].max(0.0).sqrt()),
+        }
+    }
+
     /// The rate to report when no gyro is usable (all saturated or faulty): the monitor's
     /// consensus; the state only predicts meanwhile.
     fn unsupported_rate(consensus_dps: f64, state_dps: f64) -> f64 {
@@ -406,14 +446,7 @@ impl KalmanFilter {
             Some(s) => vec![s; n],
             // A gyro without calibration variance starts excluded, with the others' median
             // noise level; when no gyro has any, there is nothing to stand in.
-            None if self.faults.enabled()
-                && init.noise_std_dps.iter().any(|s| s.is_finite() && *s > 0.0) =>
-            {
-                let mut monitor = self.faults.clone();
-                monitor.reset(init);
-                monitor.sigma_dps().to_vec()
-            }
-            None => init.noise_std_dps.clone(),
+            None => self.faults.modelled_noise_dps(&init.noise_std_dps),
         };
         let sigma = if self.params.sigma_dps.is_none()
             && self.params.noise_level == NoiseLevel::Pooled
@@ -641,54 +674,27 @@ impl RateFilter for KalmanFilter {
     fn reset(&mut self, init: &InitialConditions) -> Result<(), ResetError> {
         let model = self.build_model(init)?;
         self.faults.reset(init);
-        self.reset_from_model(&model)
+        self.start_from_model(&model)
     }
 
     fn step(&mut self, frame: &Frame<'_>, dt_s: f64) -> RateEstimate {
         self.steps += 1;
-        let mut masked = false;
-        if self.faults.enabled() {
-            let check = self.faults.check(frame.rates_dps, &self.x[1..], dt_s);
-            if check.active == 0 {
-                // Nothing to update with: predict only, report the consensus.
-                let rate = Self::unsupported_rate(check.fallback_dps, self.x[0]);
-                if let Some(s) = self.structured.as_mut() {
-                    if !self.gain_fixed {
-                        s.predict(dt_s);
-                    }
-                    return RateEstimate {
-                        rate_dps: rate,
-                        rate_std_dps: (!self.gain_fixed).then(|| s.rate_variance().max(0.0).sqrt()),
-                    };
-                }
-                if !self.gain_fixed {
-                    for j in 0..self.n + 1 {
-                        let q = self.q_per_s.col_as_slice(j);
-                        for (p, q) in self.p.col_as_slice_mut(j).iter_mut().zip(q) {
-                            *p += dt_s * q;
-                        }
-                    }
-                }
-                return RateEstimate {
-                    rate_dps: rate,
-                    rate_std_dps: (!self.gain_fixed).then(|| self.p[(0, 0)].max(0.0).sqrt()),
-                };
-            }
-            masked = check.active < self.n;
+        let screened = self.faults.screen(frame.rates_dps, &self.x[1..], dt_s);
+        if screened.active_count() == 0 {
+            // Nothing to update with: predict only, report the consensus.
+            let rate = Self::unsupported_rate(screened.step.fallback_dps, self.x[0]);
+            return self.predict_only(rate, dt_s);
         }
-        if masked {
-            self.go_dense();
-        }
+        let masked = screened.active_count() < self.n;
         // While a gyro is out, the others' readings rescaled to the array's gain (see
         // `FaultConfig::gain_matching`), in a buffer of the filter's own.
         let mut readings = std::mem::take(&mut self.readings);
-        let z: &[f64] = if masked {
-            readings.clear();
-            readings.extend_from_slice(self.faults.readings(frame.rates_dps));
-            &readings
-        } else {
-            frame.rates_dps
-        };
+        readings.clear();
+        if masked {
+            readings.extend_from_slice(screened.readings_dps);
+            self.go_dense();
+        }
+        let z: &[f64] = if masked { &readings } else { frame.rates_dps };
         if self.structured.is_some() {
             self.structured_step(z, dt_s);
         } else if self.gain_fixed {
@@ -733,9 +739,7 @@ impl RateFilter for KalmanFilter {
         if let Some(k) = self.dense_from_step {
             d.insert("dense_from_step".to_string(), k as f64);
         }
-        if self.faults.enabled() {
-            self.faults.add_diagnostics(&mut d);
-        }
+        self.faults.add_diagnostics_when_detecting(&mut d);
         d
     }
 }

@@ -57,37 +57,6 @@ impl<B: BiasModel> MeanFilter<B> {
     }
 }
 
-/// The average of the bias-corrected readings of the gyros `active` marks (gain-matched when
-/// the monitor left some out, see [`FaultMonitor::readings`]), and its white-noise standard
-/// deviation; the fault monitor's fallback mean (and the largest sigma) when none is. Shared
-/// by the mean, zero-rate-gated and optimal-linear-combination filters.
-pub(crate) fn active_mean(
-    rates_dps: &[f64],
-    biases_dps: &[f64],
-    faults: &FaultMonitor,
-    consensus_dps: f64,
-) -> (f64, f64) {
-    let rates_dps = faults.readings(rates_dps);
-    let (mut sum, mut var, mut m) = (0.0, 0.0, 0usize);
-    for (i, on) in faults.active().iter().enumerate() {
-        if *on {
-            sum += rates_dps[i] - biases_dps[i];
-            var += faults.sigma_dps()[i].powi(2);
-            m += 1;
-        }
-    }
-    if m == 0 {
-        let largest = faults.sigma_dps().iter().copied().fold(0.0, f64::max);
-        let rate = if consensus_dps.is_finite() {
-            consensus_dps
-        } else {
-            0.0
-        };
-        return (rate, largest);
-    }
-    (sum / m as f64, var.sqrt() / m as f64)
-}
-
 impl<B: BiasModel> RateFilter for MeanFilter<B> {
     fn name(&self) -> &str {
         "mean"
@@ -106,34 +75,13 @@ impl<B: BiasModel> RateFilter for MeanFilter<B> {
 
     fn step(&mut self, frame: &Frame<'_>, dt_s: f64) -> RateEstimate {
         self.steps += 1;
-        if !self.faults.enabled() {
-            let biases = self.bias.biases_dps();
-            let n = frame.rates_dps.len() as f64;
-            let rate_dps = frame
-                .rates_dps
-                .iter()
-                .zip(biases)
-                .map(|(z, b)| z - b)
-                .sum::<f64>()
-                / n;
-            self.bias
-                .update(frame.rates_dps, self.faults.active(), rate_dps, dt_s);
-            return RateEstimate {
-                rate_dps,
-                rate_std_dps: self.rate_std_dps.is_finite().then_some(self.rate_std_dps),
-            };
-        }
-        let check = self
+        let mut screened = self
             .faults
-            .check(frame.rates_dps, self.bias.biases_dps(), dt_s);
-        let (rate_dps, rate_std_dps) = active_mean(
-            frame.rates_dps,
-            self.bias.biases_dps(),
-            &self.faults,
-            check.fallback_dps,
-        );
-        if check.active > 0 {
-            let learn = self.faults.learnable_at(rate_dps);
+            .screen(frame.rates_dps, self.bias.biases_dps(), dt_s);
+        let (rate_dps, rate_std_dps) =
+            screened.mean_and_std(self.bias.biases_dps(), self.rate_std_dps);
+        if screened.active_count() > 0 {
+            let learn = screened.learnable_at(rate_dps);
             self.bias.update(frame.rates_dps, learn, rate_dps, dt_s);
         }
         RateEstimate {
@@ -144,9 +92,7 @@ impl<B: BiasModel> RateFilter for MeanFilter<B> {
 
     fn diagnostics(&self) -> FilterDiagnostics {
         let mut d = FilterDiagnostics::from([("steps".to_string(), self.steps as f64)]);
-        if self.faults.enabled() {
-            self.faults.add_diagnostics(&mut d);
-        }
+        self.faults.add_diagnostics_when_detecting(&mut d);
         d
     }
 }

@@ -14,7 +14,6 @@ use serde::{Deserialize, Serialize};
 
 use crate::covariance::residual_covariance;
 use crate::faults::{FaultConfig, FaultMonitor};
-use crate::mean::active_mean;
 
 /// The minimum-variance weights for covariance `s`: `S^-1 1 / (1^T S^-1 1)`.
 pub fn optimal_weights(s: &Mat<f64>) -> Result<Vec<f64>, ResetError> {
@@ -125,48 +124,49 @@ impl<B: BiasModel> RateFilter for OptimalLinearCombination<B> {
 
     fn step(&mut self, frame: &Frame<'_>, dt_s: f64) -> RateEstimate {
         self.steps += 1;
-        if self.faults.enabled() {
-            let check = self
-                .faults
-                .check(frame.rates_dps, self.bias.biases_dps(), dt_s);
-            if check.active < frame.rates_dps.len() {
-                let (mut sum, mut total) = (0.0, 0.0);
-                let readings = self.faults.readings(frame.rates_dps);
-                for (i, on) in self.faults.active().iter().enumerate() {
-                    if *on {
-                        sum += self.weights[i] * (readings[i] - self.bias.biases_dps()[i]);
-                        total += self.weights[i];
-                    }
+        let mut screened = self
+            .faults
+            .screen(frame.rates_dps, self.bias.biases_dps(), dt_s);
+        let biases = self.bias.biases_dps();
+        if screened.active_count() < frame.rates_dps.len() {
+            // A gyro left out: the others' weights, renormalised (the plain mean of the used
+            // gyros when too little weight is left to renormalise).
+            let (mut sum, mut total) = (0.0, 0.0);
+            for (((w, z), b), on) in self
+                .weights
+                .iter()
+                .zip(screened.readings_dps)
+                .zip(biases)
+                .zip(screened.active)
+            {
+                if *on {
+                    sum += w * (z - b);
+                    total += w;
                 }
-                let (rate_dps, std) = if total > 0.1 {
-                    (sum / total, self.rate_std_dps / total)
-                } else {
-                    active_mean(
-                        frame.rates_dps,
-                        self.bias.biases_dps(),
-                        &self.faults,
-                        check.fallback_dps,
-                    )
-                };
-                if check.active > 0 {
-                    let learn = self.faults.learnable_at(rate_dps);
-                    self.bias.update(frame.rates_dps, learn, rate_dps, dt_s);
-                }
-                return RateEstimate {
-                    rate_dps,
-                    rate_std_dps: std.is_finite().then_some(std),
-                };
             }
+            let (rate_dps, std) = if total > 0.1 {
+                (sum / total, self.rate_std_dps / total)
+            } else {
+                screened.mean_and_std(biases, self.rate_std_dps)
+            };
+            if screened.active_count() > 0 {
+                let learn = screened.learnable_at(rate_dps);
+                self.bias.update(frame.rates_dps, learn, rate_dps, dt_s);
+            }
+            return RateEstimate {
+                rate_dps,
+                rate_std_dps: std.is_finite().then_some(std),
+            };
         }
         let rate_dps = frame
             .rates_dps
             .iter()
-            .zip(self.bias.biases_dps())
+            .zip(biases)
             .zip(&self.weights)
             .map(|((z, b), w)| w * (z - b))
             .sum::<f64>();
         self.bias
-            .update(frame.rates_dps, self.faults.active(), rate_dps, dt_s);
+            .update(frame.rates_dps, screened.active, rate_dps, dt_s);
         RateEstimate {
             rate_dps,
             rate_std_dps: self.rate_std_dps.is_finite().then_some(self.rate_std_dps),
@@ -179,9 +179,7 @@ impl<B: BiasModel> RateFilter for OptimalLinearCombination<B> {
             ("steps".to_string(), self.steps as f64),
             ("largest_weight".to_string(), largest),
         ]);
-        if self.faults.enabled() {
-            self.faults.add_diagnostics(&mut d);
-        }
+        self.faults.add_diagnostics_when_detecting(&mut d);
         d
     }
 }

@@ -12,7 +12,6 @@ use serde::{Deserialize, Serialize};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
 use crate::faults::{FaultConfig, FaultMonitor};
-use crate::mean::active_mean;
 
 /// The mean filter with zero-rate-gated bias updates.
 ///
@@ -111,25 +110,8 @@ impl RateFilter for ZeroRateGatedMean {
     }
 
     fn step(&mut self, frame: &Frame<'_>, dt_s: f64) -> RateEstimate {
-        let (rate_dps, mean_std_dps) = if self.faults.enabled() {
-            let check = self.faults.check(frame.rates_dps, &self.biases_dps, dt_s);
-            active_mean(
-                frame.rates_dps,
-                &self.biases_dps,
-                &self.faults,
-                check.fallback_dps,
-            )
-        } else {
-            let n = frame.rates_dps.len() as f64;
-            let rate = frame
-                .rates_dps
-                .iter()
-                .zip(&self.biases_dps)
-                .map(|(z, b)| z - b)
-                .sum::<f64>()
-                / n;
-            (rate, self.mean_std_dps)
-        };
+        let mut screened = self.faults.screen(frame.rates_dps, &self.biases_dps, dt_s);
+        let (rate_dps, mean_std_dps) = screened.mean_and_std(&self.biases_dps, self.mean_std_dps);
         let e = (rate_dps / mean_std_dps).powi(2);
         self.energy_sum += e - self.energy[self.next];
         self.energy[self.next] = e;
@@ -144,7 +126,7 @@ impl RateFilter for ZeroRateGatedMean {
         if still {
             self.still_steps += 1;
             let gain = (dt_s / self.bias_time_s).min(1.0);
-            let learn = self.faults.learnable_at(rate_dps);
+            let learn = screened.learnable_at(rate_dps);
             for ((b, z), l) in self.biases_dps.iter_mut().zip(frame.rates_dps).zip(learn) {
                 if *l {
                     *b += gain * (z - *b);
@@ -170,9 +152,7 @@ impl RateFilter for ZeroRateGatedMean {
                 },
             ),
         ]);
-        if self.faults.enabled() {
-            self.faults.add_diagnostics(&mut d);
-        }
+        self.faults.add_diagnostics_when_detecting(&mut d);
         d
     }
 }

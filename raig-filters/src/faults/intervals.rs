@@ -75,6 +75,15 @@ impl FaultMonitor {
         &self.intervals
     }
 
+    /// [`FaultMonitor::add_diagnostics`] when detection is on; nothing when it is off (what
+    /// the mean, OLC, zero-rate-gated and Kalman filters report; the RAIG filter has always
+    /// listed its saturation counts with detection off too, and calls `add_diagnostics`).
+    pub fn add_diagnostics_when_detecting(&self, d: &mut FilterDiagnostics) {
+        if self.config.enabled {
+            self.add_diagnostics(d);
+        }
+    }
+
     /// Add the monitor's counts to a filter's diagnostics: `faults.intervals`,
     /// `faults.unlisted_intervals`, `faults.frames_all_rejected` (frames whose residual test rejected every gyro, which then
     /// all entered), `faults.gain_min` and `faults.gain_max` (the gyros' estimated gains
