@@ -15,6 +15,7 @@ pub mod error;
 pub mod filter;
 pub mod grid;
 pub mod heading;
+pub mod lanes;
 pub mod models;
 pub mod recording;
 pub mod units;

@@ -1,12 +1,13 @@
 //! The forward kernel of the RAIG filter, shared by the forward pass (`hmm`) and the offline
 //! passes (`smooth`) so that both compute the same floats: the prior (`predict`), the scaled
 //! recursion with its moments and argmax (`combine`), the Gaussian observation weights
-//! (`gaussian_weights`), and the four-lane sums (`lane_dot`, `lane_sum`) whose fixed
-//! combination order makes results independent of the CPU's vector width. The offline passes'
+//! (`gaussian_weights`), with `raig_core::lanes`' four-lane sums, whose fixed combination
+//! order makes results independent of the CPU's vector width. The offline passes'
 //! posterior summary (`map_and_std`, `first_argmax`) lives here too.
 
 use raig_core::MotionModel;
 use raig_core::grid::{RateGrid, WindowSpan};
+use raig_core::lanes::sum4;
 
 /// The prior of a step: the previous posterior propagated through the motion model into
 /// `span` (uniform on the first step after a start or an off-grid frame). Returns the mass
@@ -23,7 +24,7 @@ pub(crate) fn predict<M: MotionModel>(
     match previous {
         Some((from, prior)) => {
             motion.propagate(grid, from, prior, span, predicted, scratch);
-            (1.0 - lane_sum(predicted)).clamp(0.0, 1.0)
+            (1.0 - sum4(predicted)).clamp(0.0, 1.0)
         }
         None => {
             predicted.fill(1.0 / span.len as f64);
@@ -355,32 +356,6 @@ fn moments(
     }
     let sum = |v: [f64; LANES]| (v[0] + v[1]) + (v[2] + v[3]);
     (sum(total), sum(s1), sum(s2), top)
-}
-
-/// A dot product in four lanes (vectorisable), combined in a fixed order.
-pub(crate) fn lane_dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let full = a.len() / 4 * 4;
-    for (x, y) in a[..full].chunks_exact(4).zip(b[..full].chunks_exact(4)) {
-        for l in 0..4 {
-            acc[l] += x[l] * y[l];
-        }
-    }
-    let tail: f64 = a[full..].iter().zip(&b[full..]).map(|(x, y)| x * y).sum();
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
-}
-
-/// A sum in four lanes (vectorisable), combined in a fixed order.
-fn lane_sum(values: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let full = values.len() / 4 * 4;
-    for chunk in values[..full].chunks_exact(4) {
-        for l in 0..4 {
-            acc[l] += chunk[l];
-        }
-    }
-    let tail: f64 = values[full..].iter().sum();
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// The first index of the largest value.

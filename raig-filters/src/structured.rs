@@ -54,6 +54,7 @@
 
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
+use raig_core::lanes::dot8;
 
 /// Relative tolerance of the structure checks.
 const STRUCTURE_TOLERANCE: f64 = 1e-12;
@@ -237,7 +238,7 @@ impl Structured {
         for ((y, z), b) in innovation.iter_mut().zip(z).zip(b.iter()) {
             *y = z - *omega - b;
         }
-        let eps = dot(&self.w, innovation) / self.norm_u;
+        let eps = dot8(&self.w, innovation) / self.norm_u;
         *omega += self.k_w * eps;
         let common = eps * self.norm_u * self.alpha();
         let g = self.g;
@@ -348,19 +349,4 @@ impl Structured {
             && self.v >= 0.0
             && self.s >= 0.0
     }
-}
-
-/// A dot product with eight independent accumulators, so that it vectorises (a single running
-/// sum cannot be reordered by the compiler).
-pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 8];
-    let (a8, a_rest) = a.split_at(a.len() - a.len() % 8);
-    let (b8, b_rest) = b.split_at(a8.len());
-    for (x, y) in a8.chunks_exact(8).zip(b8.chunks_exact(8)) {
-        for l in 0..8 {
-            acc[l] += x[l] * y[l];
-        }
-    }
-    let tail: f64 = a_rest.iter().zip(b_rest).map(|(x, y)| x * y).sum();
-    acc.iter().sum::<f64>() + tail
 }

@@ -209,22 +209,15 @@ fn gap_tally(nominal_s: f64, times: &[f64]) -> GapTally {
     gaps
 }
 
-/// The streaming form of a multi-axis run: every body axis of `source` read from one stream,
-/// each with its own filter (`configs`, one per axis in the source's order) calibrated on its
-/// segment as [`fuse_stream`] does, the attitude integrated as frames come (with all three
-/// axes), and each row ([`axes_column_names`]) handed to `write(names, row)` as soon as its
-/// frame is read; the same rows as [`axes_columns`] of the in-memory runs under
-/// [`fuse_stream`]'s conditions. Returns each axis's summary.
-#[allow(clippy::too_many_arguments)]
-pub fn fuse_stream_axes<R: std::io::Read>(
+/// The calibration of a multi-axis stream: frames read until every axis holds
+/// `calibration` (and the frame after), and each axis's filter prepared on its segment.
+/// Returns the segments, the prepared filters and the frames read.
+fn calibrate_axes<R: std::io::Read>(
     configs: &[&dyn FilterConfig],
     source: &mut raig_io::array::BodyAxisFrames<R>,
     calibration: Seconds,
-    sampling: RateSampling,
     full_scale_dps: Option<f64>,
-    frames: FuseFrames,
-    mut write: impl FnMut(&[String], &[f64]) -> Result<(), StreamError>,
-) -> Result<Vec<Streamed>, StreamError> {
+) -> Result<(Vec<Recording>, Vec<Prepared>, usize), StreamError> {
     let axes = source.axes();
     let mut segments = (0..axes.len())
         .map(|i| {
@@ -256,6 +249,28 @@ pub fn fuse_stream_axes<R: std::io::Read>(
             full_scale_dps,
         )?);
     }
+    Ok((segments, prepared, frames_read))
+}
+
+/// The streaming form of a multi-axis run: every body axis of `source` read from one stream,
+/// each with its own filter (`configs`, one per axis in the source's order) calibrated on its
+/// segment as [`fuse_stream`] does, the attitude integrated as frames come (with all three
+/// axes), and each row ([`axes_column_names`]) handed to `write(names, row)` as soon as its
+/// frame is read; the same rows as [`axes_columns`] of the in-memory runs under
+/// [`fuse_stream`]'s conditions. Returns each axis's summary.
+#[allow(clippy::too_many_arguments)]
+pub fn fuse_stream_axes<R: std::io::Read>(
+    configs: &[&dyn FilterConfig],
+    source: &mut raig_io::array::BodyAxisFrames<R>,
+    calibration: Seconds,
+    sampling: RateSampling,
+    full_scale_dps: Option<f64>,
+    frames: FuseFrames,
+    mut write: impl FnMut(&[String], &[f64]) -> Result<(), StreamError>,
+) -> Result<Vec<Streamed>, StreamError> {
+    let axes = source.axes();
+    let (segments, mut prepared, mut frames_read) =
+        calibrate_axes(configs, source, calibration, full_scale_dps)?;
     let mut loops: Vec<FrameLoop> = prepared
         .iter()
         .map(|p| FrameLoop::new(sampling, p.calibration.initial.sample_period_s))

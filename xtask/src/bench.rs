@@ -4,103 +4,13 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use anyhow::{Context, bail, ensure};
+use anyhow::{Context, ensure};
 use serde_json::Value;
 
-/// The project root (xtask lives one level below it).
-pub fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("xtask sits in the workspace root")
-        .to_path_buf()
-}
-
-fn run(cmd: &mut Command) -> anyhow::Result<String> {
-    let mut shown = format!("{cmd:?}");
-    if shown.len() > 400 {
-        shown.truncate(400);
-        shown.push_str(" ...");
-    }
-    let out = cmd
-        .output()
-        .with_context(|| format!("cannot start {shown}"))?;
-    if !out.status.success() {
-        bail!(
-            "{shown} failed ({}):\n{}{}",
-            out.status,
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
-}
-
-/// Create the peer venv if needed and return its python.
-fn peer_python() -> anyhow::Result<PathBuf> {
-    let root = root();
-    let venv = root.join("target/peer-venv");
-    let python = venv.join("bin/python");
-    let requirements = root.join("xtask/peers/requirements.txt");
-    let stamp = venv.join(".raig-requirements");
-    let wanted = std::fs::read_to_string(&requirements)?;
-    if std::fs::read_to_string(&stamp).ok().as_deref() != Some(wanted.as_str()) {
-        eprintln!("xtask: installing peers into {} ...", venv.display());
-        run(Command::new("python3").args(["-m", "venv"]).arg(&venv))?;
-        run(Command::new(&python)
-            .args(["-m", "pip", "install", "--quiet", "-r"])
-            .arg(&requirements))?;
-        std::fs::write(&stamp, wanted)?;
-    }
-    Ok(python)
-}
-
-/// Build the binary `bin` of the workspace (raig-cli's `raig`, `raig-peer`, `raig-fuzz`) in
-/// release mode and return its path.
-fn build_release_bin(bin: &str) -> anyhow::Result<PathBuf> {
-    let package = match bin {
-        "raig" => "raig-cli",
-        other => other,
-    };
-    build_release_target(package, "--bin", bin)
-}
-
-/// Build `package`'s binary or example (`kind` `--bin` or `--example`) `name` in release;
-/// its path.
-fn build_release_target(package: &str, kind: &str, name: &str) -> anyhow::Result<PathBuf> {
-    let root = root();
-    eprintln!("xtask: building {name} (release) ...");
-    run(Command::new(env!("CARGO")).current_dir(&root).args([
-        "build",
-        "--release",
-        "--quiet",
-        "-p",
-        package,
-        kind,
-        name,
-    ]))?;
-    let folder = if kind == "--example" {
-        "target/release/examples"
-    } else {
-        "target/release"
-    };
-    Ok(root.join(folder).join(name))
-}
-
-fn build_release() -> anyhow::Result<PathBuf> {
-    build_release_bin("raig-peer")
-}
-
-fn floats(v: &Value, key: &str) -> anyhow::Result<Vec<f64>> {
-    v[key]
-        .as_array()
-        .with_context(|| format!("missing `{key}`"))?
-        .iter()
-        .map(|x| {
-            x.as_f64()
-                .with_context(|| format!("`{key}` holds a non-number"))
-        })
-        .collect()
-}
+use crate::util::{
+    build_release, build_release_bin, build_release_target, floats, peer_python, root, run,
+    run_measured,
+};
 
 /// One OADEV comparison: returns (raig seconds all threads, raig 1 thread, allantools, max
 /// relative difference).
@@ -383,73 +293,6 @@ pub fn kalman(update_golden: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Build `raig` (release) and run `raig <task> --experiments experiments/paper --out <out>`
-/// (`--quick` when asked, then `extra`) from the repository root; the progress bars and the
-/// result lines go straight to the terminal.
-fn paper_task(
-    task: &str,
-    quick: bool,
-    out: &Path,
-    extra: &[&std::ffi::OsStr],
-) -> anyhow::Result<()> {
-    let root = root();
-    let raig = build_release_bin("raig")?;
-    let out = if out.is_absolute() {
-        out.to_path_buf()
-    } else {
-        root.join(out)
-    };
-    let mut cmd = Command::new(raig);
-    cmd.current_dir(&root)
-        .arg(task)
-        .arg("--experiments")
-        .arg(root.join("experiments/paper"))
-        .arg("--out")
-        .arg(&out);
-    if quick {
-        cmd.arg("--quick");
-    }
-    cmd.args(extra);
-    let status = cmd.status().context("cannot start target/release/raig")?;
-    ensure!(status.success(), "raig {task} failed ({status})");
-    Ok(())
-}
-
-/// `cargo xtask reproduce`: `raig reproduce` with the paper's experiment files.
-pub fn reproduce(quick: bool, out: &Path, update_readme: bool) -> anyhow::Result<()> {
-    let readme = root().join("README.md");
-    let extra: Vec<&std::ffi::OsStr> = if update_readme {
-        vec!["--update-readme".as_ref(), readme.as_os_str()]
-    } else {
-        Vec::new()
-    };
-    paper_task("reproduce", quick, out, &extra)
-}
-
-/// `cargo xtask identify`: `raig identify` with the paper's experiment files; it fails when a
-/// sensor target is out of tolerance.
-pub fn identify(quick: bool, out: &Path) -> anyhow::Result<()> {
-    paper_task("identify", quick, out, &[])
-}
-
-/// `cargo xtask fuzz --minutes N`: the fuzz harness in release mode for `minutes`.
-pub fn fuzz(minutes: f64, seed: u64) -> anyhow::Result<()> {
-    ensure!(
-        minutes.is_finite() && minutes > 0.0,
-        "--minutes: expected a positive number, found {minutes}"
-    );
-    let fuzzer = build_release_bin("raig-fuzz")?;
-    let status = Command::new(fuzzer)
-        .arg("--seconds")
-        .arg((minutes * 60.0).to_string())
-        .arg("--seed")
-        .arg(seed.to_string())
-        .status()
-        .context("cannot start target/release/raig-fuzz")?;
-    ensure!(status.success(), "the fuzz harness failed ({status})");
-    Ok(())
-}
-
 /// `cargo xtask bench hmm`: raig's dense forward path beside hmmlearn's `forward_scaling` on
 /// the same 128-state problem (same transition matrix, same frame likelihoods).
 pub fn hmm() -> anyhow::Result<()> {
@@ -655,40 +498,6 @@ fn allan_job(raig: &Path, file: &Path, peer: &Value) -> anyhow::Result<(f64, f64
         "raig allan and allantools differ: {compared} taus compared, {worst:e} relative"
     );
     Ok((best, worst, compared))
-}
-
-/// Run `cmd` to completion, polling its peak resident set (`VmHWM` in `/proc/PID/status`,
-/// a high-water mark, so the last reading is the peak up to the last few milliseconds):
-/// (wall seconds, peak RSS in MB, stderr).
-fn run_measured(cmd: &mut Command) -> anyhow::Result<(f64, f64, String)> {
-    let start = std::time::Instant::now();
-    let mut child = cmd
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()?;
-    let mut stderr_pipe = child.stderr.take().expect("piped");
-    let collect = std::thread::spawn(move || {
-        let mut text = String::new();
-        let _ = std::io::Read::read_to_string(&mut stderr_pipe, &mut text);
-        text
-    });
-    let status_path = format!("/proc/{}/status", child.id());
-    let mut peak_kb = 0.0f64;
-    let status = loop {
-        if let Ok(text) = std::fs::read_to_string(&status_path)
-            && let Some(line) = text.lines().find(|l| l.starts_with("VmHWM:"))
-            && let Some(kb) = line.split_whitespace().nth(1).and_then(|v| v.parse().ok())
-        {
-            peak_kb = peak_kb.max(kb);
-        }
-        if let Some(status) = child.try_wait()? {
-            break status;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(10));
-    };
-    let stderr = collect.join().unwrap_or_default();
-    ensure!(status.success(), "{cmd:?} failed: {stderr}");
-    Ok((start.elapsed().as_secs_f64(), peak_kb / 1024.0, stderr))
 }
 
 /// How two CSV files of equal shape differ.

@@ -5,7 +5,9 @@
 //! commands into a folder and compares two such folders byte for byte.
 
 mod bench;
+mod paper;
 mod snapshot;
+mod util;
 
 use std::process::ExitCode;
 
@@ -127,14 +129,14 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Task::Fuzz { minutes, seed } => match bench::fuzz(minutes, seed) {
+        Task::Fuzz { minutes, seed } => match paper::fuzz(minutes, seed) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("error: {e:#}");
                 ExitCode::FAILURE
             }
         },
-        Task::Identify { quick, out } => match bench::identify(quick, &out) {
+        Task::Identify { quick, out } => match paper::identify(quick, &out) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("error: {e:#}");
@@ -145,7 +147,7 @@ fn main() -> ExitCode {
             quick,
             out,
             update_readme,
-        } => match bench::reproduce(quick, &out, update_readme) {
+        } => match paper::reproduce(quick, &out, update_readme) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("error: {e:#}");

@@ -9,7 +9,7 @@ use std::process::Command;
 
 use anyhow::{Context, bail};
 
-use crate::bench::root;
+use crate::util::root;
 
 /// One command of the snapshot: a label (the stdout file's name) and raig's arguments, where
 /// `{out}` is the snapshot folder and `{data}` the shared recordings.

@@ -2,14 +2,18 @@
 //! checked before any work starts (keys, labels, claims, data, sizes, filter configs), naming
 //! the key in every message.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use raig_core::config::FilterConfig;
 
+use super::checks::{
+    check_budget, check_data, check_learn, check_protocol, check_references, resolve_filters,
+    tune_specs,
+};
 pub use super::error::{ExperimentError, invalid};
-use super::schema::{Claim, DataSource, ExperimentFile, SweepAxis, SweepSpec};
-use crate::protocol::{Protocol, SegmentChoice};
+use super::schema::{DataSource, ExperimentFile, SweepAxis, SweepSpec};
+use crate::protocol::Protocol;
 use crate::tune::TuneSpec;
 
 /// A loaded, validated experiment.
@@ -69,43 +73,6 @@ impl TuneCache {
     pub(super) fn insert(&self, key: String, files: TunedFiles) {
         self.0.lock().expect("not poisoned").insert(key, files);
     }
-}
-
-/// Rewrite `path` of every `type = "learned"` table: names of `[[learn]]` outputs go to the
-/// output folder, other paths are relative to the experiment file and must exist.
-fn resolve_learned_paths(
-    value: &mut toml::Value,
-    key: &str,
-    learned: &BTreeSet<String>,
-    base_dir: &Path,
-    out_dir: &Path,
-) -> Result<(), String> {
-    if let toml::Value::Table(table) = value {
-        if table.get("type").and_then(|t| t.as_str()) == Some("learned")
-            && let Some(toml::Value::String(p)) = table.get("path").cloned()
-        {
-            let resolved = if learned.contains(&p) {
-                out_dir.join(&p)
-            } else {
-                let candidate = base_dir.join(&p);
-                if !candidate.is_file() {
-                    return Err(format!(
-                        "{key}.path: no such file {} (nor a [[learn]] output of that name)",
-                        candidate.display()
-                    ));
-                }
-                candidate
-            };
-            table.insert(
-                "path".into(),
-                toml::Value::String(resolved.display().to_string()),
-            );
-        }
-        for (name, inner) in table.iter_mut() {
-            resolve_learned_paths(inner, &format!("{key}.{name}"), learned, base_dir, out_dir)?;
-        }
-    }
-    Ok(())
 }
 
 impl Experiment {
@@ -216,254 +183,14 @@ impl Experiment {
         allow_large: bool,
     ) -> Result<Self, ExperimentError> {
         let base_dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
-        let p = &file.protocol;
-        if file.name.trim().is_empty() {
-            return Err(invalid(path, "name: expected a non-empty name"));
-        }
-        if p.runs == 0 {
-            return Err(invalid(path, "protocol.runs: expected at least 1 run"));
-        }
-        if p.n.is_empty() || p.n.contains(&0) {
-            return Err(invalid(
-                path,
-                format!("protocol.n: expected gyro counts >= 1, found {:?}", p.n),
-            ));
-        }
-        if p.period.as_secs().is_nan() || p.period.as_secs() <= 0.0 {
-            return Err(invalid(
-                path,
-                "protocol.period: expected a positive duration",
-            ));
-        }
-        if p.calibration.as_secs().is_nan() || p.calibration.as_secs() <= 0.0 {
-            return Err(invalid(
-                path,
-                "protocol.calibration: expected a positive duration",
-            ));
-        }
-        if file.filters.is_empty() {
-            return Err(invalid(
-                path,
-                "filters: expected at least one [[filters]] entry",
-            ));
-        }
-        let mut labels = BTreeSet::new();
-        for f in &file.filters {
-            if !labels.insert(f.label.clone()) {
-                return Err(invalid(
-                    path,
-                    format!("filters: the label `{}` is used twice", f.label),
-                ));
-            }
-        }
-        let known = |label: &str, key: &str| -> Result<(), ExperimentError> {
-            if labels.contains(label) {
-                Ok(())
-            } else {
-                Err(invalid(
-                    path,
-                    format!(
-                        "{key}: no filter labelled `{label}`; the labels are {}",
-                        labels.iter().cloned().collect::<Vec<_>>().join(", ")
-                    ),
-                ))
-            }
-        };
-        if let Some(b) = &file.baseline {
-            known(b, "baseline")?;
-        }
-        for (i, claim) in file.claims.iter().enumerate() {
-            let key = format!("claims[{i}]");
-            match claim {
-                Claim::Reduction {
-                    filter, against, ..
-                }
-                | Claim::Within {
-                    filter, against, ..
-                } => {
-                    known(filter, &format!("{key}.filter"))?;
-                    known(against, &format!("{key}.against"))?;
-                }
-                Claim::Flattening {
-                    filter,
-                    from_n,
-                    to_n,
-                    ..
-                } => {
-                    known(filter, &format!("{key}.filter"))?;
-                    for (k, n) in [("from_n", from_n), ("to_n", to_n)] {
-                        if !file.protocol.n.contains(n) {
-                            return Err(invalid(
-                                path,
-                                format!("{key}.{k}: n = {n} is not in protocol.n"),
-                            ));
-                        }
-                    }
-                }
-            }
-        }
-        // Data: presets, config files, recording paths; the protocol must fit.
-        let sim = file
-            .data
-            .sim_config(&base_dir)
-            .map_err(|m| invalid(path, m))?;
-        if let Some(sim) = &sim {
-            let needed = match p.segments {
-                SegmentChoice::Random => p.calibration.as_secs() + p.period.as_secs(),
-                SegmentChoice::Sequential => {
-                    (p.calibration.as_secs() + p.period.as_secs()) * p.runs as f64
-                }
-            };
-            if needed > sim.duration.as_secs() {
-                return Err(invalid(
-                    path,
-                    format!(
-                        "protocol: runs need {needed} s of data (calibration + period{}), data.duration is {} s",
-                        if p.segments == SegmentChoice::Sequential {
-                            ", times runs for sequential segments"
-                        } else {
-                            ""
-                        },
-                        sim.duration.as_secs()
-                    ),
-                ));
-            }
-            if let Some(n) = p.n.iter().find(|n| **n > sim.n_gyros) {
-                return Err(invalid(
-                    path,
-                    format!(
-                        "protocol.n: n = {n} gyros asked for, the data has {}",
-                        sim.n_gyros
-                    ),
-                ));
-            }
-        }
-        // Caps before work: the data held in memory, the learning data, and the cases.
-        let cases = p.n.len() as f64 * p.runs as f64 * file.filters.len() as f64;
-        let mut estimate = cases * 512.0;
-        let mut what = format!(
-            "{} runs x {} gyro counts x {} filters",
-            p.runs,
-            p.n.len(),
-            file.filters.len()
-        );
-        if let Some(sim) = &sim {
-            estimate += sim.memory_estimate_bytes();
-            what.push_str(&format!(" on {}", sim.size_description()));
-        }
-        for data in file
-            .learn
-            .iter()
-            .map(|l| &l.data)
-            .chain(file.tune.iter().map(|t| &t.data))
-        {
-            if let Ok(Some(sim)) = data.sim_config(&base_dir) {
-                estimate += sim.memory_estimate_bytes();
-            }
-        }
-        raig_core::budget::check(
-            what,
-            estimate,
-            raig_core::budget::Resource::Memory,
-            allow_large || p.allow_large,
-            "reduce protocol.runs or data.duration, or set protocol.allow_large = true (raig experiment --allow-large)",
-        )
-        .map_err(|e| invalid(path, format!("protocol: {e}")))?;
-        let mut learned = BTreeSet::new();
-        for (i, l) in file.learn.iter().enumerate() {
-            if l.output.contains('/') || l.output.is_empty() || !learned.insert(l.output.clone()) {
-                return Err(invalid(
-                    path,
-                    format!(
-                        "learn[{i}].output: expected a unique plain file name, found `{}`",
-                        l.output
-                    ),
-                ));
-            }
-            l.data
-                .sim_config(&base_dir)
-                .map_err(|m| invalid(path, format!("learn[{i}].{m}")))?;
-        }
-        let mut tune_specs = Vec::new();
-        for (i, t) in file.tune.iter().enumerate() {
-            let key = format!("tune[{i}]");
-            if t.output.contains('/')
-                || !t.output.ends_with(".toml")
-                || t.output == ".toml"
-                || learned.contains(&t.output)
-                || file.tune[..i].iter().any(|o| o.output == t.output)
-            {
-                return Err(invalid(
-                    path,
-                    format!(
-                        "{key}.output: expected a unique plain file name ending in .toml, found `{}`",
-                        t.output
-                    ),
-                ));
-            }
-            t.data
-                .sim_config(&base_dir)
-                .map_err(|m| invalid(path, format!("{key}.{m}")))?;
-            let spec: TuneSpec =
-                toml::Value::Table(t.spec.clone())
-                    .try_into()
-                    .map_err(|e: toml::de::Error| {
-                        invalid(path, format!("{key}.spec: {}", e.message()))
-                    })?;
-            spec.validate(&format!("{key}.spec"))
-                .map_err(|e| invalid(path, e.to_string()))?;
-            tune_specs.push(spec);
-        }
-        let mut filters = Vec::new();
-        let mut tuned_by = Vec::new();
-        for (i, entry) in file.filters.iter().enumerate() {
-            let key = format!("filters[{i}] (`{}`)", entry.label);
-            let (config, tune) = match (&entry.config, &entry.tuned) {
-                (Some(value), None) => {
-                    let key = format!("{key}.config");
-                    let mut value = value.clone();
-                    resolve_learned_paths(&mut value, &key, &learned, &base_dir, out_dir)
-                        .map_err(|m| invalid(path, m))?;
-                    let config: Box<dyn FilterConfig> =
-                        value.try_into().map_err(|e: toml::de::Error| {
-                            invalid(path, format!("{key}: {}", e.message()))
-                        })?;
-                    config
-                        .validate()
-                        .map_err(|e| invalid(path, format!("{key}: {e}")))?;
-                    (config, None)
-                }
-                (None, Some(name)) => {
-                    let t = file.tune.iter().position(|t| &t.output == name).ok_or_else(|| {
-                        invalid(
-                            path,
-                            format!(
-                                "{key}.tuned: no [[tune]] has output `{name}`; the outputs are {}",
-                                file.tune
-                                    .iter()
-                                    .map(|t| format!("`{}`", t.output))
-                                    .collect::<Vec<_>>()
-                                    .join(", ")
-                            ),
-                        )
-                    })?;
-                    let config = tune_specs[t]
-                        .base_config(&format!("tune[{t}].spec"))
-                        .map_err(|e| invalid(path, format!("tune[{t}].spec: {e}")))?;
-                    (config, Some(t))
-                }
-                _ => {
-                    return Err(invalid(
-                        path,
-                        format!(
-                            "{key}: expected exactly one of `config` (a filter config) and `tuned` (a [[tune]] output)"
-                        ),
-                    ));
-                }
-            };
-            filters.push((entry.label.clone(), config));
-            tuned_by.push(tune);
-        }
+        let labels = check_protocol(&file, path)?;
+        check_references(&file, &labels, path)?;
+        let sim = check_data(&file, &base_dir, path)?;
+        check_budget(&file, sim.as_ref(), &base_dir, allow_large, path)?;
+        let learned = check_learn(&file, &base_dir, path)?;
+        let tune_specs = tune_specs(&file, &learned, &base_dir, path)?;
+        let (filters, tuned_by) =
+            resolve_filters(&file, (&learned, &tune_specs), &base_dir, out_dir, path)?;
         Ok(Self {
             file,
             filters,

@@ -12,6 +12,7 @@
 //! their merge) and [`sweep`] (a `[sweep]` of simulator keys: the experiment once per point,
 //! reductions with intervals per point); [`error`] and [`output`] are leaves every stage uses.
 
+mod checks;
 pub mod error;
 pub mod load;
 pub mod output;

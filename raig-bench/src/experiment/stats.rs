@@ -350,50 +350,56 @@ impl<'a> RunErrors<'a> {
     }
 }
 
+/// An interval as a percentage, "72% [67, 76]", or with a sign and a decimal for a difference
+/// (`sign`): "-0.2% [-0.7, +0.3]".
+fn percent_interval(i: &Interval, sign: bool) -> String {
+    let cell = |v: f64| {
+        if sign {
+            format!("{:+.1}", 100.0 * v)
+        } else {
+            format!("{:.0}", 100.0 * v)
+        }
+    };
+    format!("{}% [{}, {}]", cell(i.estimate), cell(i.low), cell(i.high))
+}
+
+/// A claim's parts, one per n (its text, verdict and runs to decide), as one: the texts
+/// joined, every verdict together, and while inconclusive the most runs any part needs.
+fn combine_parts(parts: Vec<(String, Verdict, Option<usize>)>) -> (String, Verdict, Option<usize>) {
+    let verdict = if parts.is_empty() {
+        Verdict::Inconclusive
+    } else {
+        Verdict::all(parts.iter().map(|p| p.1))
+    };
+    let runs = parts
+        .iter()
+        .filter(|p| p.1 == Verdict::Inconclusive)
+        .filter_map(|p| p.2)
+        .max();
+    let text = parts
+        .iter()
+        .map(|p| p.0.clone())
+        .collect::<Vec<_>>()
+        .join(", ");
+    (
+        text,
+        verdict,
+        if verdict == Verdict::Inconclusive {
+            runs
+        } else {
+            None
+        },
+    )
+}
+
 /// Judge `claims` on the result `rows` over the gyro counts `ns`: each compares paired runs
 /// (two filters at one n, or one filter at two n on the same segments) with a 95% interval.
 pub fn check_claims(claims: &[Claim], ns: &[usize], rows: &[ResultRow]) -> Vec<ClaimResult> {
     let by = RunErrors::new(rows);
     let errors = |filter: &str, n: usize| by.errors(filter, n);
     let paired = |filter: &str, against: &str, n: usize| by.paired_ratio(filter, against, n);
-    // "72% [67, 76]", or with a sign and a decimal for a difference: "-0.2% [-0.7, +0.3]".
-    let percent = |i: &Interval, sign: bool| {
-        let cell = |v: f64| {
-            if sign {
-                format!("{:+.1}", 100.0 * v)
-            } else {
-                format!("{:.0}", 100.0 * v)
-            }
-        };
-        format!("{}% [{}, {}]", cell(i.estimate), cell(i.low), cell(i.high))
-    };
-    // One part per n: its text, verdict and runs to decide.
-    let combine = |parts: Vec<(String, Verdict, Option<usize>)>| {
-        let verdict = if parts.is_empty() {
-            Verdict::Inconclusive
-        } else {
-            Verdict::all(parts.iter().map(|p| p.1))
-        };
-        let runs = parts
-            .iter()
-            .filter(|p| p.1 == Verdict::Inconclusive)
-            .filter_map(|p| p.2)
-            .max();
-        let text = parts
-            .iter()
-            .map(|p| p.0.clone())
-            .collect::<Vec<_>>()
-            .join(", ");
-        (
-            text,
-            verdict,
-            if verdict == Verdict::Inconclusive {
-                runs
-            } else {
-                None
-            },
-        )
-    };
+    let percent = percent_interval;
+    let combine = combine_parts;
     claims
         .iter()
         .map(|claim| match claim {

@@ -1,7 +1,7 @@
 //! raig's side of the `cargo xtask bench` peer comparisons: runs one raig kernel on the data the
 //! peer script wrote and prints the values and the best wall time as JSON on stdout.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, bail};
@@ -92,7 +92,7 @@ enum Kernel {
     },
 }
 
-fn read_f64(path: &PathBuf) -> anyhow::Result<Vec<f64>> {
+fn read_f64(path: &Path) -> anyhow::Result<Vec<f64>> {
     let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
     if bytes.len() % 8 != 0 {
         bail!(
@@ -115,97 +115,12 @@ fn main() -> anyhow::Result<()> {
             factors_file,
             threads,
             repeat,
-        } => {
-            let y = read_f64(&data)?;
-            let text = std::fs::read_to_string(&factors_file)
-                .with_context(|| format!("cannot read {}", factors_file.display()))?;
-            let factors = text
-                .trim()
-                .split(',')
-                .map(|f| {
-                    f.parse::<usize>().with_context(|| {
-                        format!("{}: `{f}` is not a factor", factors_file.display())
-                    })
-                })
-                .collect::<anyhow::Result<Vec<usize>>>()?;
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()?;
-            // Timed from rates to deviations, the data load excluded (as on the allantools
-            // side): raig forms the angles in the record's own buffer, as a caller with a
-            // loaded record does; each repeat gets a fresh copy made outside the timing.
-            let tau0 = 1.0 / rate_hz;
-            let copy = || {
-                let mut v = Vec::with_capacity(y.len() + 1);
-                v.extend_from_slice(&y);
-                v
-            };
-            let mut best = f64::INFINITY;
-            let mut values = Vec::new();
-            for _ in 0..repeat.max(1) {
-                let buffer = copy();
-                let start = Instant::now();
-                values = pool.install(|| -> anyhow::Result<_> {
-                    let phase = Phase::from_rates_vec(buffer, tau0)?;
-                    Ok(phase.deviations(Deviation::Oadev, &factors))
-                })?;
-                best = best.min(start.elapsed().as_secs_f64());
-            }
-            // The full curve as `raig allan` makes it: from a borrowed record (a new angle
-            // buffer) and with chi-squared intervals, which allantools does not compute.
-            let mut best_curve = f64::INFINITY;
-            for _ in 0..repeat.max(1) {
-                let start = Instant::now();
-                pool.install(|| -> anyhow::Result<AllanCurve> {
-                    let phase = Phase::from_rates(&y, tau0)?;
-                    Ok(AllanCurve::compute(
-                        &phase,
-                        Deviation::Oadev,
-                        &TauSet::Factors(factors.clone()),
-                        ONE_SIGMA,
-                    )?)
-                })?;
-                best_curve = best_curve.min(start.elapsed().as_secs_f64());
-            }
-            let out = serde_json::json!({
-                "peer": "raig",
-                "threads": pool.current_num_threads(),
-                "seconds": best,
-                "seconds_curve": best_curve,
-                "m": values.iter().map(|v| v.0).collect::<Vec<_>>(),
-                "oadev": values.iter().map(|v| v.1).collect::<Vec<_>>(),
-                "n_terms": values.iter().map(|v| v.2).collect::<Vec<_>>(),
-            });
-            println!("{out}");
-        }
+        } => oadev_case(&data, rate_hz, &factors_file, threads, repeat)?,
         Kernel::Csv {
             file,
             threads,
             repeat,
-        } => {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()?;
-            let columns = raig_io::ColumnSelection::default();
-            let mut best = f64::INFINITY;
-            let mut recording = None;
-            for _ in 0..repeat.max(1) {
-                let start = Instant::now();
-                let (r, _) = pool.install(|| raig_io::read_csv(&file, &columns))?;
-                best = best.min(start.elapsed().as_secs_f64());
-                recording = Some(r);
-            }
-            let r = recording.context("no run")?;
-            let out = serde_json::json!({
-                "peer": "raig",
-                "threads": pool.current_num_threads(),
-                "seconds": best,
-                "rows": r.len(),
-                "sum_time": r.time_s().iter().sum::<f64>(),
-                "sum_rates": r.rates_dps().iter().sum::<f64>(),
-            });
-            println!("{out}");
-        }
+        } => csv_case(&file, threads, repeat)?,
         Kernel::Kalman {
             n,
             frames,
@@ -239,6 +154,105 @@ fn main() -> anyhow::Result<()> {
             out,
         } => hmm_dense_case(states, frames, &out)?,
     }
+    Ok(())
+}
+
+/// Overlapping Allan deviation of the rates in `data` at the factors in `factors_file`, timed
+/// as the deviations alone and as the full curve `raig allan` makes; JSON on stdout.
+fn oadev_case(
+    data: &Path,
+    rate_hz: f64,
+    factors_file: &Path,
+    threads: usize,
+    repeat: usize,
+) -> anyhow::Result<()> {
+    let y = read_f64(data)?;
+    let text = std::fs::read_to_string(factors_file)
+        .with_context(|| format!("cannot read {}", factors_file.display()))?;
+    let factors = text
+        .trim()
+        .split(',')
+        .map(|f| {
+            f.parse::<usize>()
+                .with_context(|| format!("{}: `{f}` is not a factor", factors_file.display()))
+        })
+        .collect::<anyhow::Result<Vec<usize>>>()?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    // Timed from rates to deviations, the data load excluded (as on the allantools
+    // side): raig forms the angles in the record's own buffer, as a caller with a
+    // loaded record does; each repeat gets a fresh copy made outside the timing.
+    let tau0 = 1.0 / rate_hz;
+    let copy = || {
+        let mut v = Vec::with_capacity(y.len() + 1);
+        v.extend_from_slice(&y);
+        v
+    };
+    let mut best = f64::INFINITY;
+    let mut values = Vec::new();
+    for _ in 0..repeat.max(1) {
+        let buffer = copy();
+        let start = Instant::now();
+        values = pool.install(|| -> anyhow::Result<_> {
+            let phase = Phase::from_rates_vec(buffer, tau0)?;
+            Ok(phase.deviations(Deviation::Oadev, &factors))
+        })?;
+        best = best.min(start.elapsed().as_secs_f64());
+    }
+    // The full curve as `raig allan` makes it: from a borrowed record (a new angle
+    // buffer) and with chi-squared intervals, which allantools does not compute.
+    let mut best_curve = f64::INFINITY;
+    for _ in 0..repeat.max(1) {
+        let start = Instant::now();
+        pool.install(|| -> anyhow::Result<AllanCurve> {
+            let phase = Phase::from_rates(&y, tau0)?;
+            Ok(AllanCurve::compute(
+                &phase,
+                Deviation::Oadev,
+                &TauSet::Factors(factors.clone()),
+                ONE_SIGMA,
+            )?)
+        })?;
+        best_curve = best_curve.min(start.elapsed().as_secs_f64());
+    }
+    let out = serde_json::json!({
+        "peer": "raig",
+        "threads": pool.current_num_threads(),
+        "seconds": best,
+        "seconds_curve": best_curve,
+        "m": values.iter().map(|v| v.0).collect::<Vec<_>>(),
+        "oadev": values.iter().map(|v| v.1).collect::<Vec<_>>(),
+        "n_terms": values.iter().map(|v| v.2).collect::<Vec<_>>(),
+    });
+    println!("{out}");
+    Ok(())
+}
+
+/// Reading the CSV `file` (best of `repeat`); JSON on stdout.
+fn csv_case(file: &Path, threads: usize, repeat: usize) -> anyhow::Result<()> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    let columns = raig_io::ColumnSelection::default();
+    let mut best = f64::INFINITY;
+    let mut recording = None;
+    for _ in 0..repeat.max(1) {
+        let start = Instant::now();
+        let (r, _) = pool.install(|| raig_io::read_csv(file, &columns))?;
+        best = best.min(start.elapsed().as_secs_f64());
+        recording = Some(r);
+    }
+    let r = recording.context("no run")?;
+    let out = serde_json::json!({
+        "peer": "raig",
+        "threads": pool.current_num_threads(),
+        "seconds": best,
+        "rows": r.len(),
+        "sum_time": r.time_s().iter().sum::<f64>(),
+        "sum_rates": r.rates_dps().iter().sum::<f64>(),
+    });
+    println!("{out}");
     Ok(())
 }
 
@@ -297,14 +311,14 @@ fn kalman_case(
     Ok(())
 }
 
-fn write_f64(path: &std::path::Path, values: &[f64]) -> anyhow::Result<()> {
+fn write_f64(path: &Path, values: &[f64]) -> anyhow::Result<()> {
     let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
     std::fs::write(path, bytes).with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// A motion-like banded transition matrix and Gaussian frame likelihoods of a wandering
 /// signal, deterministic (no seed needed).
-fn hmm_dense_case(k: usize, frames: usize, out: &std::path::Path) -> anyhow::Result<()> {
+fn hmm_dense_case(k: usize, frames: usize, out: &Path) -> anyhow::Result<()> {
     std::fs::create_dir_all(out)?;
     let mut transition = vec![0.0; k * k];
     for i in 0..k {

@@ -5,22 +5,22 @@
 //! buffers are sized when the filter is built: a step allocates nothing (with smoothing enabled,
 //! the tape of `crate::smooth` grows by one amortised push a frame).
 
-use raig_core::config::{
-    BiasModelConfig, BuildContext, FilterConfig, MotionModelConfig, NoiseModelConfig, WindowConfig,
-};
-use raig_core::grid::{DEFAULT_FULL_SCALE_DPS, DEFAULT_STEP_DPS};
 use raig_core::{
-    ArrayShape, BiasModel, ConfigError, FilterDiagnostics, Frame, InitialConditions, MotionModel,
-    NoiseModel, PosteriorView, RateEstimate, RateFilter, RateGrid, ResetError, Smoothing,
+    ArrayShape, BiasModel, FilterDiagnostics, Frame, InitialConditions, MotionModel, NoiseModel,
+    PosteriorView, Quadratic, RateEstimate, RateFilter, RateGrid, ResetError, Smoothing,
     SmoothingError, StateWindow, WindowSpan,
 };
-use raig_models::{
-    GaussianNoiseConfig, PrefilterWindowConfig, RandomWalkBiasConfig, ZeroVelocityConfig,
-};
-use serde::{Deserialize, Serialize};
 
-use crate::faults::{FaultConfig, FaultMonitor, Matching, Screened};
-use crate::kernel::{Combined, combine, gaussian_weights, lane_dot, predict};
+mod config;
+
+pub use config::{
+    DynWindowedForward, HmmFilterConfig, HmmGridConfig, MAX_BIAS_ROUNDS, MAX_GRID_STATES,
+};
+
+use crate::faults::{FaultMonitor, Matching, Screened};
+use raig_core::lanes::dot4;
+
+use crate::kernel::{Combined, combine, gaussian_weights, predict};
 use crate::smooth::{Observation, Passes, Tape, TapeStep};
 
 /// What one step produced, beyond the estimate.
@@ -237,33 +237,19 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         }
         let len = span.len;
 
-        // Observation weights exp(log-likelihood - peak): from the combined quadratic when both
-        // models are Gaussian in the rate (a few exponentials per window), else state by state.
         let step = self.grid.step_dps();
         let weights = &mut self.log_likelihood[..len];
-        let noise_quadratic = self
-            .noise
-            .quadratic_log_likelihood(rates_dps, biases, active);
-        let quadratic = match (
+        let Observed {
             noise_quadratic,
-            self.bias.quadratic_log_likelihood(rates_dps, active, dt_s),
-        ) {
-            (Some(a), Some(b)) => Some(a.plus(b)),
-            _ => None,
-        };
-        let peak = match quadratic {
-            Some(q) => gaussian_weights(weights, self.grid.rate_dps(span.start), step, q),
-            None => {
-                weights.fill(0.0);
-                self.noise
-                    .add_log_likelihood(&self.grid, span, rates_dps, biases, active, weights);
-                self.bias
-                    .add_log_likelihood(&self.grid, span, rates_dps, active, dt_s, weights);
-                let peak = weights.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-                weights.iter_mut().for_each(|l| *l = (*l - peak).exp());
-                peak
-            }
-        };
+            quadratic,
+            peak,
+        } = observe(
+            (&self.noise, &self.bias, &self.grid),
+            span,
+            (rates_dps, biases, active),
+            dt_s,
+            weights,
+        );
 
         let predicted = &mut self.predicted[..len];
         let previous = self.span.map(|p| (p, &self.posterior[..p.len]));
@@ -276,16 +262,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             &mut self.scratch,
         );
         if let (Some(evidence), Some(q)) = (&mut self.evidence, noise_quadratic) {
-            // ln p(z_t | z_<t): the noise density averaged over the prediction.
-            let w = &mut evidence.weights[..len];
-            let peak = gaussian_weights(w, self.grid.rate_dps(span.start), step, q);
-            let value = lane_dot(predicted, w).ln() + peak;
-            if value.is_finite() {
-                evidence.sum += value;
-                evidence.frames += 1;
-            } else {
-                evidence.unscored += 1;
-            }
+            evidence.score(predicted, self.grid.rate_dps(span.start), step, q);
         }
         let post = &mut self.posterior[..len];
         let Combined {
@@ -322,18 +299,12 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             let learn = screened.learnable_at(map_dps);
             self.bias.update(rates_dps, learn, map_dps, dt_s);
         }
-        self.span = Some(span);
-        self.steps += 1;
-        self.dropped_sum += dropped_fraction;
         let log_likelihood = if reinitialised {
             peak
         } else {
             log_total + peak
         };
-        if log_likelihood.is_finite() {
-            self.log_likelihood_sum += log_likelihood;
-        }
-        self.last = StepOutput {
+        let output = StepOutput {
             map_dps,
             mean_dps: mean,
             std_dps,
@@ -345,25 +316,45 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             off_grid: at_edge,
             active_gyros: active_count,
         };
+        self.finish_step(output, quadratic, peak, dt_s)
+    }
+
+    /// Count a step on the grid, keep it as the last, and record it on the tape (with
+    /// smoothing on): `quadratic` and `peak` are its observation's.
+    fn finish_step(
+        &mut self,
+        out: StepOutput,
+        quadratic: Option<Quadratic>,
+        peak: f64,
+        dt_s: f64,
+    ) -> StepOutput {
+        let len = out.span.len;
+        self.span = Some(out.span);
+        self.steps += 1;
+        self.dropped_sum += out.dropped_fraction;
+        if out.log_likelihood.is_finite() {
+            self.log_likelihood_sum += out.log_likelihood;
+        }
+        self.last = out;
         if let Some(tape) = &mut self.tape {
-            tape.push(
-                TapeStep {
-                    span,
-                    observation: match quadratic {
-                        Some(q) => Observation::Quadratic(q),
-                        None => Observation::Dense { offset: 0, peak },
-                    },
-                    reinitialised,
-                    edge: at_edge,
-                    forward: RateEstimate {
-                        rate_dps: map_dps,
-                        rate_std_dps: Some(std_dps),
-                    },
-                    dt_s,
-                },
-                quadratic.is_none().then_some(&self.log_likelihood[..len]),
-                &self.posterior[..len],
-            );
+            let forward = RateEstimate {
+                rate_dps: out.map_dps,
+                rate_std_dps: Some(out.std_dps),
+            };
+            let observation = match quadratic {
+                Some(q) => Observation::Quadratic(q),
+                None => Observation::Dense { offset: 0, peak },
+            };
+            let step = TapeStep {
+                span: out.span,
+                observation,
+                reinitialised: out.reinitialised,
+                edge: out.off_grid,
+                forward,
+                dt_s,
+            };
+            let dense = quadratic.is_none().then_some(&self.log_likelihood[..len]);
+            tape.push(step, dense, &self.posterior[..len]);
         }
         self.last
     }
@@ -437,6 +428,68 @@ struct Evidence {
     sum: f64,
     frames: u64,
     unscored: u64,
+}
+
+impl Evidence {
+    /// Score one frame: `ln p(z_t | z_<t)`, the noise density (the quadratic `q` over the
+    /// window starting at `start_dps`) averaged over the prediction.
+    fn score(&mut self, predicted: &[f64], start_dps: f64, step_dps: f64, q: Quadratic) {
+        let w = &mut self.weights[..predicted.len()];
+        let peak = gaussian_weights(w, start_dps, step_dps, q);
+        let value = dot4(predicted, w).ln() + peak;
+        if value.is_finite() {
+            self.sum += value;
+            self.frames += 1;
+        } else {
+            self.unscored += 1;
+        }
+    }
+}
+
+/// A frame's observation terms ([`observe`]).
+struct Observed {
+    /// The noise model's quadratic log-likelihood in the rate, when it has one.
+    noise_quadratic: Option<Quadratic>,
+    /// The noise and bias models' combined quadratic, when both have one.
+    quadratic: Option<Quadratic>,
+    /// The log-likelihood's peak, which the weights are relative to.
+    peak: f64,
+}
+
+/// Observation weights `exp(log-likelihood - peak)` over the window `span` into `weights`:
+/// from the combined quadratic when the noise and bias models are both Gaussian in the rate
+/// (a few exponentials per window), else state by state.
+fn observe<N: NoiseModel, B: BiasModel>(
+    (noise, bias, grid): (&N, &B, &RateGrid),
+    span: WindowSpan,
+    (rates_dps, biases, active): (&[f64], &[f64], &[bool]),
+    dt_s: f64,
+    weights: &mut [f64],
+) -> Observed {
+    let noise_quadratic = noise.quadratic_log_likelihood(rates_dps, biases, active);
+    let quadratic = match (
+        noise_quadratic,
+        bias.quadratic_log_likelihood(rates_dps, active, dt_s),
+    ) {
+        (Some(a), Some(b)) => Some(a.plus(b)),
+        _ => None,
+    };
+    let peak = match quadratic {
+        Some(q) => gaussian_weights(weights, grid.rate_dps(span.start), grid.step_dps(), q),
+        None => {
+            weights.fill(0.0);
+            noise.add_log_likelihood(grid, span, rates_dps, biases, active, weights);
+            bias.add_log_likelihood(grid, span, rates_dps, active, dt_s, weights);
+            let peak = weights.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            weights.iter_mut().for_each(|l| *l = (*l - peak).exp());
+            peak
+        }
+    };
+    Observed {
+        noise_quadratic,
+        quadratic,
+        peak,
+    }
 }
 
 impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
@@ -531,267 +584,5 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
             probabilities: &self.posterior[..span.len],
             prefilter_dps: self.last.prefilter_dps,
         })
-    }
-}
-
-/// Config of the RAIG filter (TOML: `type = "hmm"`), every model a table with its own `type`.
-#[derive(Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct HmmFilterConfig {
-    /// The rate grid (default: 1/512 deg/s over +-500 deg/s, or over the sensor's full scale
-    /// or the data's largest reading when that is wider).
-    #[serde(default)]
-    pub grid: HmmGridConfig,
-    /// The window of active states (default `prefilter`, 128 states).
-    #[serde(default = "default_window")]
-    pub window: Box<dyn WindowConfig>,
-    /// The angle-random-walk model (default `gaussian`, sigma from the calibration).
-    #[serde(default = "default_noise")]
-    pub noise: Box<dyn NoiseModelConfig>,
-    /// The bias model (default `random-walk`).
-    #[serde(default = "default_bias")]
-    pub bias: Box<dyn BiasModelConfig>,
-    /// The motion model (default `zero-velocity`, peak 10).
-    #[serde(default = "default_motion")]
-    pub motion: Box<dyn MotionModelConfig>,
-    /// Fault detection and exclusion (saturated, stuck and outlying gyros).
-    #[serde(default)]
-    pub faults: FaultConfig,
-    /// An offline pass over the whole log: `"fixed-interval"`, `"lag:2s"` or `"viterbi"`
-    /// (absent: the forward filter's estimates). See [`crate::smooth`].
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub smooth: Option<Smoothing>,
-    /// With `smooth` over the whole log (fixed-interval, Viterbi): rounds of re-estimating the
-    /// biases from a smoothing, non-causally over the bias model's time constant, each followed
-    /// by smoothing again under them (default 1, at most [`MAX_BIAS_ROUNDS`]); 0 keeps the
-    /// forward pass's biases.
-    #[serde(default = "one_round", skip_serializing_if = "is_one_round")]
-    pub smooth_bias_rounds: usize,
-    /// Score every frame by its predictive log-likelihood (diagnostic `evidence`; see
-    /// [`WindowedForward::score_evidence`]); needs `noise.type = "gaussian"`.
-    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-    pub evidence: bool,
-}
-
-/// The HMM's rate grid (TOML: the `grid` table): a step and, optionally, a half-range; or an
-/// explicit grid (`min_dps` and `len` with the step).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct HmmGridConfig {
-    /// Spacing of the states, deg/s (the paper's 1/512).
-    pub step_dps: f64,
-    /// The grid covers +-range_dps; absent: +-500 deg/s, or the sensor's full scale (or the
-    /// data's largest reading) plus 5% when that is wider.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub range_dps: Option<f64>,
-    /// Rate of state 0, deg/s, for an explicit grid (with `len`).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub min_dps: Option<f64>,
-    /// Number of states of an explicit grid (with `min_dps`).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub len: Option<usize>,
-}
-
-impl Default for HmmGridConfig {
-    fn default() -> Self {
-        Self {
-            step_dps: DEFAULT_STEP_DPS,
-            range_dps: None,
-            min_dps: None,
-            len: None,
-        }
-    }
-}
-
-/// Grids beyond this many states are refused (a window moves over them, but a learned model or
-/// a full-grid window would allocate per state): 100 million states.
-pub const MAX_GRID_STATES: f64 = 1e8;
-
-impl HmmGridConfig {
-    /// The grid for `context`; errors name the key (relative to `grid`).
-    pub fn grid(&self, context: &BuildContext) -> Result<RateGrid, ConfigError> {
-        raig_core::config::require_positive("step_dps", self.step_dps, "deg/s")?;
-        let grid = match (self.min_dps, self.len) {
-            (Some(min), Some(len)) => RateGrid::new(min, self.step_dps, len)?,
-            (None, None) => {
-                let range = match (self.range_dps, context.rate_range_dps) {
-                    (Some(r), _) => {
-                        raig_core::config::require_positive("range_dps", r, "deg/s")?;
-                        r
-                    }
-                    (None, Some(r)) if r * 1.05 > DEFAULT_FULL_SCALE_DPS => r * 1.05,
-                    _ => DEFAULT_FULL_SCALE_DPS,
-                };
-                let states = 2.0 * (range / self.step_dps).ceil() + 1.0;
-                if states > MAX_GRID_STATES {
-                    return Err(ConfigError::invalid(
-                        "step_dps",
-                        format!(
-                            "a step that keeps +-{range} deg/s within {MAX_GRID_STATES:e} states (at least {} deg/s)",
-                            2.0 * range / MAX_GRID_STATES
-                        ),
-                        self.step_dps,
-                    ));
-                }
-                RateGrid::symmetric(range, self.step_dps)?
-            }
-            _ => {
-                return Err(ConfigError::invalid(
-                    if self.min_dps.is_some() {
-                        "len"
-                    } else {
-                        "min_dps"
-                    },
-                    "min_dps and len together (an explicit grid), or neither",
-                    "only one of them",
-                ));
-            }
-        };
-        // A grid much coarser than the noise cannot resolve the rate: at least 16 states across
-        // the range the window covers.
-        if grid.len() < 16 {
-            return Err(ConfigError::invalid(
-                "step_dps",
-                format!(
-                    "a step that gives the grid at least 16 states (this one gives {})",
-                    grid.len()
-                ),
-                self.step_dps,
-            ));
-        }
-        Ok(grid)
-    }
-}
-
-impl From<RateGrid> for HmmGridConfig {
-    fn from(grid: RateGrid) -> Self {
-        Self {
-            step_dps: grid.step_dps(),
-            range_dps: None,
-            min_dps: Some(grid.rate_dps(0)),
-            len: Some(grid.len()),
-        }
-    }
-}
-fn default_window() -> Box<dyn WindowConfig> {
-    Box::new(PrefilterWindowConfig::default())
-}
-fn default_noise() -> Box<dyn NoiseModelConfig> {
-    Box::new(GaussianNoiseConfig::default())
-}
-fn default_bias() -> Box<dyn BiasModelConfig> {
-    Box::new(RandomWalkBiasConfig::default())
-}
-fn default_motion() -> Box<dyn MotionModelConfig> {
-    Box::new(ZeroVelocityConfig::default())
-}
-
-impl Default for HmmFilterConfig {
-    fn default() -> Self {
-        Self {
-            grid: HmmGridConfig::default(),
-            window: default_window(),
-            noise: default_noise(),
-            bias: default_bias(),
-            motion: default_motion(),
-            faults: FaultConfig::default(),
-            smooth: None,
-            smooth_bias_rounds: 1,
-            evidence: false,
-        }
-    }
-}
-
-/// The most rounds of bias re-estimation `smooth_bias_rounds` takes.
-pub const MAX_BIAS_ROUNDS: usize = 10;
-
-fn one_round() -> usize {
-    1
-}
-
-fn is_one_round(rounds: &usize) -> bool {
-    *rounds == 1
-}
-
-/// The filter `HmmFilterConfig` builds: every model boxed.
-pub type DynWindowedForward = WindowedForward<
-    Box<dyn NoiseModel>,
-    Box<dyn BiasModel>,
-    Box<dyn MotionModel>,
-    Box<dyn StateWindow>,
->;
-
-#[typetag::serde(name = "hmm")]
-impl FilterConfig for HmmFilterConfig {
-    fn validate(&self) -> Result<(), ConfigError> {
-        self.grid
-            .grid(&BuildContext::new(1, 0.01))
-            .map_err(|e| e.within("grid"))?;
-        self.faults.validate().map_err(|e| e.within("faults"))?;
-        self.window.validate().map_err(|e| e.within("window"))?;
-        self.noise.validate().map_err(|e| e.within("noise"))?;
-        self.bias.validate().map_err(|e| e.within("bias"))?;
-        self.motion.validate().map_err(|e| e.within("motion"))?;
-        if self.smooth_bias_rounds > MAX_BIAS_ROUNDS {
-            return Err(ConfigError::invalid(
-                "smooth_bias_rounds",
-                format!("at most {MAX_BIAS_ROUNDS} rounds"),
-                self.smooth_bias_rounds,
-            ));
-        }
-        if self.evidence {
-            let noise = self
-                .noise
-                .build(&BuildContext::new(1, 0.01))
-                .map_err(|e| e.within("noise"))?;
-            if noise
-                .quadratic_log_likelihood(&[0.0], &[0.0], &[true])
-                .is_none()
-            {
-                return Err(ConfigError::Incompatible {
-                    key: "evidence".into(),
-                    message: "the predictive log-likelihood needs a Gaussian noise model (noise.type = \"gaussian\")".into(),
-                });
-            }
-        }
-        Ok(())
-    }
-
-    fn build(&self, context: &BuildContext) -> Result<Box<dyn RateFilter>, ConfigError> {
-        self.validate()?;
-        let grid = self.grid.grid(context).map_err(|e| e.within("grid"))?;
-        let context = BuildContext {
-            grid,
-            ..context.clone()
-        };
-        let window = self
-            .window
-            .build(&context)
-            .map_err(|e| e.within("window"))?;
-        let noise = self.noise.build(&context).map_err(|e| e.within("noise"))?;
-        let bias = self.bias.build(&context).map_err(|e| e.within("bias"))?;
-        let motion = self
-            .motion
-            .build(&context)
-            .map_err(|e| e.within("motion"))?;
-        let mut filter: DynWindowedForward =
-            WindowedForward::new(grid, noise, bias, motion, window)
-                .with_faults(FaultMonitor::new(
-                    self.faults.clone(),
-                    context.full_scale_dps,
-                ))
-                .with_shape(ArrayShape::new(context.n_gyros, context.sample_period_s))
-                .with_bias_rounds(self.smooth_bias_rounds);
-        if self.smooth.is_some() {
-            filter.record_tape();
-        }
-        if self.evidence {
-            filter.score_evidence();
-        }
-        Ok(Box::new(filter))
-    }
-
-    fn smoothing(&self) -> Option<Smoothing> {
-        self.smooth
     }
 }

@@ -1,0 +1,287 @@
+//! The array file as TOML holds it: per IMU its gyro columns, scale, mounting, position and
+//! enable flag, validated on load (errors name the IMU and key), and what it becomes, an
+//! [`ArrayDescription`].
+
+use std::collections::{BTreeMap, HashMap};
+
+use raig_core::ConfigError;
+use raig_core::attitude::{Axis, Rotation};
+use raig_core::config::{Validate, require_positive};
+use serde::{Deserialize, Serialize};
+
+use super::{ArrayDescription, Imu};
+
+fn default_time() -> String {
+    crate::csv_io::DEFAULT_TIME_COLUMN.into()
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// Columns per axis (each optional).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxisColumns {
+    /// The x column.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub x: Option<String>,
+    /// The y column.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub y: Option<String>,
+    /// The z column.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub z: Option<String>,
+}
+
+impl AxisColumns {
+    /// The column of `axis`.
+    pub fn get(&self, axis: Axis) -> Option<&str> {
+        match axis {
+            Axis::X => self.x.as_deref(),
+            Axis::Y => self.y.as_deref(),
+            Axis::Z => self.z.as_deref(),
+        }
+    }
+}
+
+/// One IMU of an array file (`[[imu]]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImuFile {
+    /// Its name, unique in the array (names its gyro in every report).
+    pub name: String,
+    /// Its gyro columns in its own frame (any of x, y, z).
+    pub gyro: AxisColumns,
+    /// File units -> deg/s for this IMU (default: the array's `scale`, else 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scale: Option<f64>,
+    /// Mounting as a signed axis map, body x, y, z in turn: `"-y,-x,-z"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axes: Option<String>,
+    /// Mounting as Z-Y-X roll, pitch, yaw of the IMU in the body frame, deg.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rpy_deg: Option<[f64; 3]>,
+    /// Mounting as a unit quaternion `[w, x, y, z]` (sensor -> body).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quaternion: Option<[f64; 4]>,
+    /// Mounting as `R_body_from_sensor`, rows = body axes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub matrix: Option<[[f64; 3]; 3]>,
+    /// Position of the IMU in the body frame, m (kept for lever-arm work; unused by the
+    /// filters, which assume one rigid body's rate everywhere).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position_m: Option<[f64; 3]>,
+    /// Whether the IMU is used (default true).
+    #[serde(default = "yes")]
+    pub enabled: bool,
+}
+
+/// An array file: the TOML form of an [`ArrayDescription`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArrayFile {
+    /// A name for the array.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    /// The time column, s.
+    #[serde(default = "default_time")]
+    pub time: String,
+    /// File units -> deg/s for every IMU without its own `scale`, and for the truth rate
+    /// (default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scale: Option<f64>,
+    /// Ground-truth body rates per axis (file units, scaled by `scale`).
+    #[serde(default)]
+    pub truth_rate: AxisColumns,
+    /// Ground-truth heading (yaw), deg.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub truth_heading: Option<String>,
+    /// The IMUs.
+    pub imu: Vec<ImuFile>,
+}
+
+impl ImuFile {
+    fn key(&self, index: usize, field: &str) -> String {
+        if self.name.trim().is_empty() {
+            format!("imu[{index}].{field}")
+        } else {
+            format!("imu `{}`.{field}", self.name)
+        }
+    }
+
+    /// The mounting, from whichever form is given (identity when none is).
+    fn mounting(&self, index: usize) -> Result<Rotation, ConfigError> {
+        let given: Vec<&str> = [
+            ("axes", self.axes.is_some()),
+            ("rpy_deg", self.rpy_deg.is_some()),
+            ("quaternion", self.quaternion.is_some()),
+            ("matrix", self.matrix.is_some()),
+        ]
+        .into_iter()
+        .filter_map(|(k, present)| present.then_some(k))
+        .collect();
+        if given.len() > 1 {
+            return Err(ConfigError::invalid(
+                self.key(index, given[1]),
+                "one mounting form per IMU (axes, rpy_deg, quaternion or matrix)",
+                format!("both `{}` and `{}`", given[0], given[1]),
+            ));
+        }
+        if let Some(axes) = &self.axes {
+            Rotation::from_axis_map(axes, &self.key(index, "axes"))
+        } else if let Some(rpy) = self.rpy_deg {
+            Rotation::from_rpy_deg(rpy, &self.key(index, "rpy_deg"))
+        } else if let Some(q) = self.quaternion {
+            Rotation::from_quaternion(q, &self.key(index, "quaternion"))
+        } else if let Some(m) = self.matrix {
+            Rotation::from_matrix(m, &self.key(index, "matrix"))
+        } else {
+            Ok(Rotation::IDENTITY)
+        }
+    }
+}
+
+impl Validate for ArrayFile {
+    fn validate(&self) -> Result<(), ConfigError> {
+        self.build().map(|_| ())
+    }
+}
+
+/// The largest scale an array file accepts, deg/s per file unit: a larger one is a unit
+/// mistake (a reading of one count would exceed any gyro's range).
+pub const MAX_ARRAY_SCALE: f64 = 1e6;
+
+/// A scale: positive, finite and at most [`MAX_ARRAY_SCALE`].
+fn require_scale(key: &str, scale: f64) -> Result<(), ConfigError> {
+    require_positive(key, scale, "deg/s per file unit")?;
+    if scale > MAX_ARRAY_SCALE {
+        return Err(ConfigError::invalid(
+            key,
+            format!("a scale of at most {MAX_ARRAY_SCALE:e} deg/s per file unit (check the units)"),
+            scale,
+        ));
+    }
+    Ok(())
+}
+
+impl ArrayFile {
+    /// The runtime description, every value checked (keys name the IMU).
+    pub fn build(&self) -> Result<ArrayDescription, ConfigError> {
+        if self.time.trim().is_empty() {
+            return Err(ConfigError::invalid("time", "a column name", "\"\""));
+        }
+        if let Some(name) = &self.name
+            && name.trim().is_empty()
+        {
+            return Err(ConfigError::invalid(
+                "name",
+                "a name, or no `name` key",
+                "\"\"",
+            ));
+        }
+        let default_scale = self.scale.unwrap_or(1.0);
+        require_scale("scale", default_scale)?;
+        if self.imu.is_empty() {
+            return Err(ConfigError::invalid(
+                "imu",
+                "at least one [[imu]] table",
+                "none",
+            ));
+        }
+        // Who claims each column: two claims of one column are a mistake in the file.
+        let mut owners: HashMap<String, String> = HashMap::new();
+        let mut claim = |column: &str, key: String| -> Result<(), ConfigError> {
+            if column.trim().is_empty() {
+                return Err(ConfigError::invalid(key, "a column name", "\"\""));
+            }
+            match owners.get(column) {
+                Some(first) => Err(ConfigError::invalid(
+                    key,
+                    "a column no other key claims",
+                    format!("`{column}`, which `{first}` already names"),
+                )),
+                None => {
+                    owners.insert(column.to_string(), key);
+                    Ok(())
+                }
+            }
+        };
+        claim(&self.time, "time".into())?;
+        for axis in Axis::ALL {
+            if let Some(c) = self.truth_rate.get(axis) {
+                claim(c, format!("truth_rate.{axis}"))?;
+            }
+        }
+        if let Some(c) = &self.truth_heading {
+            claim(c, "truth_heading".into())?;
+        }
+        let mut names: BTreeMap<&str, usize> = BTreeMap::new();
+        let mut imus = Vec::with_capacity(self.imu.len());
+        for (index, imu) in self.imu.iter().enumerate() {
+            if imu.name.trim().is_empty() {
+                return Err(ConfigError::invalid(
+                    format!("imu[{index}].name"),
+                    "a name",
+                    "\"\"",
+                ));
+            }
+            if let Some(first) = names.insert(&imu.name, index) {
+                return Err(ConfigError::invalid(
+                    format!("imu[{index}].name"),
+                    "a name no other IMU has",
+                    format!("`{}`, the name of imu[{first}] too", imu.name),
+                ));
+            }
+            let scale = imu.scale.unwrap_or(default_scale);
+            require_scale(&imu.key(index, "scale"), scale)?;
+            let mut columns: [Option<String>; 3] = Default::default();
+            for axis in Axis::ALL {
+                if let Some(c) = imu.gyro.get(axis) {
+                    claim(c, imu.key(index, &format!("gyro.{axis}")))?;
+                    columns[axis.index()] = Some(c.to_string());
+                }
+            }
+            if columns.iter().all(Option::is_none) {
+                return Err(ConfigError::invalid(
+                    imu.key(index, "gyro"),
+                    "at least one gyro column, e.g. gyro = { z = \"g0\" }",
+                    "none",
+                ));
+            }
+            let mounting = imu.mounting(index)?;
+            if let Some(p) = imu.position_m
+                && let Some(v) = p.iter().find(|v| !v.is_finite())
+            {
+                return Err(ConfigError::invalid(
+                    imu.key(index, "position_m"),
+                    "three finite coordinates in m",
+                    v,
+                ));
+            }
+            imus.push(Imu {
+                name: imu.name.clone(),
+                columns,
+                scale_to_dps: scale,
+                mounting,
+                position_m: imu.position_m,
+                enabled: imu.enabled,
+            });
+        }
+        if imus.iter().all(|i| !i.enabled) {
+            return Err(ConfigError::invalid(
+                "imu",
+                "at least one IMU with enabled = true",
+                "every IMU disabled",
+            ));
+        }
+        Ok(ArrayDescription {
+            name: self.name.clone(),
+            time: self.time.clone(),
+            truth_scale: default_scale,
+            truth_rate: Axis::ALL.map(|a| self.truth_rate.get(a).map(str::to_string)),
+            truth_heading: self.truth_heading.clone(),
+            imus,
+        })
+    }
+}

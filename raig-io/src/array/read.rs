@@ -1,0 +1,283 @@
+//! Reading a body axis from an array's recording: the read plan (which columns, rotated how),
+//! the whole file at once or streamed frame by frame.
+
+use raig_core::attitude::Axis;
+use raig_core::{Metadata, Recording};
+
+use super::{ArrayDescription, ArrayError, BodyAxisPlan};
+use crate::csv_io::{ColumnSelection, CsvError};
+use crate::csv_stream::{CsvFrames, Prefetched, StreamFrame};
+
+/// The body-axis recordings of `raw`, whose gyros are `plan`'s columns in its order.
+pub(super) fn combine_axes(
+    plan: ReadPlan,
+    raw: &Recording,
+    input: &str,
+) -> Result<Vec<Recording>, ArrayError> {
+    let origin_array = plan.origin_array.clone();
+    let input = input.to_string();
+    let axes = plan.into_axes();
+    let mut out = Vec::with_capacity(axes.len());
+    let n_raw = raw.n_gyros();
+    for AxisRead {
+        axis,
+        slots: per_imu,
+        truth,
+        names,
+    } in axes
+    {
+        let mut metadata: Metadata = raw.metadata().clone();
+        metadata.extra.insert("array".into(), origin_array.clone());
+        metadata
+            .extra
+            .insert("body_axis".into(), axis.name().to_string());
+        let mut recording =
+            Recording::with_capacity(names, metadata, raw.len()).map_err(|source| {
+                ArrayError::Recording {
+                    path: input.clone(),
+                    source,
+                }
+            })?;
+        let mut rates = vec![0.0; per_imu.len()];
+        let heading = (axis == Axis::Z).then(|| raw.truth_heading_deg()).flatten();
+        for (k, frame) in raw.rates_dps().chunks_exact(n_raw).enumerate() {
+            for (rate, terms) in rates.iter_mut().zip(&per_imu) {
+                *rate = combine(frame, terms);
+            }
+            recording
+                .push_frame(
+                    raw.time_s()[k],
+                    &rates,
+                    truth.map(|s| frame[s]),
+                    heading.map(|h| h[k]),
+                )
+                .map_err(|source| ArrayError::Recording {
+                    path: input.clone(),
+                    source,
+                })?;
+        }
+        out.push(recording);
+    }
+    Ok(out)
+}
+
+/// One IMU's body-axis reading: `coef * value` for one term (exact for +-1), the sum in
+/// sensor-axis order for more.
+fn combine(frame: &[f64], terms: &[(usize, f64)]) -> f64 {
+    match terms {
+        [(slot, coef)] => coef * frame[*slot],
+        _ => terms.iter().map(|&(slot, coef)| coef * frame[slot]).sum(),
+    }
+}
+
+/// The columns a read of body axes needs and how each axis is made of them.
+pub(super) struct ReadPlan {
+    pub(super) plans: Vec<BodyAxisPlan>,
+    /// (column, scale, the key that names it), in read order.
+    pub(super) needed: Vec<(String, f64, String)>,
+    pub(super) selection: ColumnSelection,
+    pub(super) scales: Vec<f64>,
+    /// Per axis, per contributing IMU: (slot in `needed`, coefficient).
+    pub(super) axis_slots: Vec<Vec<Vec<(usize, f64)>>>,
+    /// Per axis, the slot of its truth rate.
+    pub(super) truth_slots: Vec<Option<usize>>,
+    /// Per axis, its gyros' (IMUs') names.
+    pub(super) names: Vec<Vec<String>>,
+    pub(super) origin_array: String,
+}
+
+/// One body axis of a [`ReadPlan`]: what its readings are made of.
+struct AxisRead {
+    axis: Axis,
+    /// Per contributing IMU: (slot in the read columns, coefficient).
+    slots: Vec<Vec<(usize, f64)>>,
+    /// The slot of its truth rate.
+    truth: Option<usize>,
+    /// Its gyros' (IMUs') names.
+    names: Vec<String>,
+}
+
+impl ReadPlan {
+    /// The plan's axes, each with its slots, truth and names.
+    fn into_axes(self) -> Vec<AxisRead> {
+        self.plans
+            .iter()
+            .zip(self.axis_slots)
+            .zip(self.truth_slots)
+            .zip(self.names)
+            .map(|(((p, slots), truth), names)| AxisRead {
+                axis: p.axis,
+                slots,
+                truth,
+                names,
+            })
+            .collect()
+    }
+
+    /// A reader's error, with a missing column named by the array key that names it.
+    pub(super) fn csv_error(&self, e: CsvError, input: &str) -> ArrayError {
+        match e {
+            CsvError::NoMatch {
+                pattern, header, ..
+            } => match self
+                .needed
+                .iter()
+                .find(|(c, _, _)| glob::Pattern::escape(c) == pattern)
+            {
+                Some((column, _, key)) => ArrayError::UnknownColumn {
+                    array: self.origin_array.clone(),
+                    key: key.clone(),
+                    column: column.clone(),
+                    input: input.into(),
+                    header,
+                },
+                None => ArrayError::Csv(CsvError::NoMatch {
+                    path: input.into(),
+                    pattern,
+                    header,
+                }),
+            },
+            other => ArrayError::Csv(other),
+        }
+    }
+}
+
+/// Body axes of an array, frame by frame from a CSV stream ([`CsvFrames`]): each frame's IMU
+/// readings rotated as [`ArrayDescription::read_body_axes`] rotates them, bit for bit.
+pub struct BodyAxisFrames<R: std::io::Read> {
+    frames: Frames<R>,
+    axes: Vec<AxisStream>,
+    /// The last frame's line, time and truth heading.
+    current: (u64, f64, Option<f64>),
+}
+
+/// The CSV frames of a [`BodyAxisFrames`]: read on demand, or ahead on their own thread.
+enum Frames<R: std::io::Read> {
+    Direct(Box<CsvFrames<R>>),
+    Ahead(Box<Prefetched>),
+}
+
+/// One axis of a [`BodyAxisFrames`].
+struct AxisStream {
+    axis: Axis,
+    slots: Vec<Vec<(usize, f64)>>,
+    truth: Option<usize>,
+    names: Vec<String>,
+    rates: Vec<f64>,
+    truth_rate: Option<f64>,
+}
+
+impl ArrayDescription {
+    /// Stream body axis `axis` of the CSV text `reader` yields (named `input` in errors).
+    pub fn stream_body_axis<R: std::io::Read>(
+        &self,
+        reader: R,
+        input: &str,
+        axis: Axis,
+        origin_array: &str,
+    ) -> Result<BodyAxisFrames<R>, ArrayError> {
+        self.stream_body_axes(reader, input, &[axis], origin_array)
+    }
+
+    /// Stream body axes `axes` of the CSV text `reader` yields, every axis from one read.
+    pub fn stream_body_axes<R: std::io::Read>(
+        &self,
+        reader: R,
+        input: &str,
+        axes: &[Axis],
+        origin_array: &str,
+    ) -> Result<BodyAxisFrames<R>, ArrayError> {
+        let plan = self.read_plan(axes, origin_array)?;
+        let frames = CsvFrames::new(reader, input, &plan.selection, Some(&plan.scales))
+            .map_err(|e| plan.csv_error(e, input))?;
+        let axes = plan
+            .into_axes()
+            .into_iter()
+            .map(|a| AxisStream {
+                axis: a.axis,
+                rates: vec![0.0; a.slots.len()],
+                slots: a.slots,
+                truth: a.truth,
+                names: a.names,
+                truth_rate: None,
+            })
+            .collect();
+        Ok(BodyAxisFrames {
+            frames: Frames::Direct(Box::new(frames)),
+            axes,
+            current: (0, 0.0, None),
+        })
+    }
+}
+
+impl<R: std::io::Read> BodyAxisFrames<R> {
+    /// The first axis's gyros (the contributing IMUs' names).
+    pub fn gyro_names(&self) -> &[String] {
+        &self.axes[0].names
+    }
+
+    /// The streamed axes, in order.
+    pub fn axes(&self) -> Vec<Axis> {
+        self.axes.iter().map(|a| a.axis).collect()
+    }
+
+    /// Axis `index`'s gyros.
+    pub fn axis_gyro_names(&self, index: usize) -> &[String] {
+        &self.axes[index].names
+    }
+
+    /// Read the next frame into every axis; `false` at the end.
+    pub fn advance(&mut self) -> Result<bool, CsvError> {
+        let frame = match &mut self.frames {
+            Frames::Direct(frames) => frames.next_frame()?,
+            Frames::Ahead(frames) => frames.next_frame()?,
+        };
+        let Some(frame) = frame else {
+            return Ok(false);
+        };
+        for axis in &mut self.axes {
+            for (rate, terms) in axis.rates.iter_mut().zip(&axis.slots) {
+                *rate = combine(frame.rates_dps, terms);
+            }
+            axis.truth_rate = axis.truth.map(|s| frame.rates_dps[s]);
+        }
+        self.current = (frame.line, frame.time_s, frame.truth_heading_deg);
+        Ok(true)
+    }
+
+    /// Axis `index` of the frame [`BodyAxisFrames::advance`] read last (the truth heading
+    /// goes with body z alone).
+    pub fn axis_frame(&self, index: usize) -> StreamFrame<'_> {
+        let axis = &self.axes[index];
+        let (line, time_s, heading) = self.current;
+        StreamFrame {
+            line,
+            time_s,
+            rates_dps: &axis.rates,
+            truth_rate_dps: axis.truth_rate,
+            truth_heading_deg: if axis.axis == Axis::Z { heading } else { None },
+        }
+    }
+
+    /// The next frame of the first axis, `None` at the end.
+    pub fn next_frame(&mut self) -> Result<Option<StreamFrame<'_>>, CsvError> {
+        Ok(if self.advance()? {
+            Some(self.axis_frame(0))
+        } else {
+            None
+        })
+    }
+
+    /// The same frames, the CSV read a batch ahead on its own thread (see [`Prefetched`]): for
+    /// files, not for a live pipe.
+    pub fn read_ahead(self) -> Self
+    where
+        R: Send + 'static,
+    {
+        let frames = match self.frames {
+            Frames::Direct(frames) => Frames::Ahead(Box::new(Prefetched::new(*frames))),
+            ahead => ahead,
+        };
+        Self { frames, ..self }
+    }
+}
