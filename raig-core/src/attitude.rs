@@ -439,6 +439,39 @@ impl AttitudeError {
     }
 }
 
+/// BROAD's error of an orientation estimate (Laidig, Caruso, Cereatti, Seel, Data 6(7):72,
+/// 2021, its `broad_utils.py`): the error quaternion `q_e = q_est * q_truth^-1` in the earth
+/// frame (z up), its total angle `2 acos|w|`, its heading part `2 atan(|z / w|)` (about the
+/// vertical) and its inclination part `2 acos sqrt(w^2 + z^2)`, deg. The two parts are the
+/// swing-twist split of `q_e` about the vertical.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EarthError {
+    /// The error rotation's angle, deg (0 to 180).
+    pub total_deg: f64,
+    /// Its rotation about the earth's vertical, deg (0 to 180).
+    pub heading_deg: f64,
+    /// Its tilt of the vertical, deg (0 to 180).
+    pub inclination_deg: f64,
+}
+
+impl EarthError {
+    /// The error of `estimated` against `truth`, both body-to-earth rotations (unit
+    /// quaternions, scalar first).
+    pub fn of(truth: Quaternion, estimated: Quaternion) -> EarthError {
+        let [w, x, y, z] = multiply(estimated, conjugate(truth));
+        let (w, z) = (w.abs(), z.abs());
+        let tilt = x.hypot(y);
+        // The same angles as BROAD's `2 acos|w|`, `2 atan(|z / w|)`, `2 acos sqrt(w^2 + z^2)`
+        // for a unit quaternion, in atan2 forms that stay exact for small errors (acos near 1
+        // loses half the digits) and defined at w = 0.
+        EarthError {
+            total_deg: (2.0 * tilt.hypot(z).atan2(w)).to_degrees(),
+            heading_deg: (2.0 * z.atan2(w)).to_degrees(),
+            inclination_deg: (2.0 * tilt.atan2(w.hypot(z))).to_degrees(),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -531,5 +564,41 @@ mod tests {
                 assert_relative_eq!(a, b, epsilon = 1e-12);
             }
         }
+    }
+
+    #[test]
+    fn earth_error_splits_into_heading_and_inclination() {
+        let about = |axis: [f64; 3], deg: f64| {
+            let h = deg.to_radians() / 2.0;
+            [
+                h.cos(),
+                axis[0] * h.sin(),
+                axis[1] * h.sin(),
+                axis[2] * h.sin(),
+            ]
+        };
+        let truth = multiply(about([0.6, 0.0, 0.8], 70.0), about([1.0, 0.0, 0.0], -20.0));
+        // An error about the vertical only is heading; about a horizontal axis, inclination.
+        let e = EarthError::of(truth, multiply(about([0.0, 0.0, 1.0], 7.0), truth));
+        assert_relative_eq!(e.heading_deg, 7.0, epsilon = 1e-9);
+        assert_relative_eq!(e.inclination_deg, 0.0, epsilon = 1e-9);
+        assert_relative_eq!(e.total_deg, 7.0, epsilon = 1e-9);
+        let e = EarthError::of(truth, multiply(about([0.0, 1.0, 0.0], 3.0), truth));
+        assert_relative_eq!(e.heading_deg, 0.0, epsilon = 1e-9);
+        assert_relative_eq!(e.inclination_deg, 3.0, epsilon = 1e-9);
+        // A twist after a swing: the parts are the swing-twist split, the total their product.
+        let both = multiply(about([0.0, 0.0, 1.0], 40.0), about([1.0, 0.0, 0.0], 30.0));
+        let e = EarthError::of(truth, multiply(both, truth));
+        assert_relative_eq!(e.heading_deg, 40.0, epsilon = 1e-9);
+        assert_relative_eq!(e.inclination_deg, 30.0, epsilon = 1e-9);
+        assert_relative_eq!(
+            e.total_deg,
+            angle_between_deg(truth, multiply(both, truth)),
+            epsilon = 1e-9
+        );
+        // The sign of the quaternion does not matter; identical rotations have no error.
+        let flipped = truth.map(|v| -v);
+        assert!(EarthError::of(truth, flipped).total_deg < 1e-12);
+        assert!(EarthError::of(truth, truth).heading_deg.abs() < 1e-12);
     }
 }

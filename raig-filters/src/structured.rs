@@ -3,7 +3,7 @@
 //!
 //! # When it applies
 //!
-//! The dense filter (`kalman.rs`) has `x = [omega, b]`, `F = I`, `H = [1 | I]`, noise `R`,
+//! The dense filter (`kalman/`) has `x = [omega, b]`, `F = I`, `H = [1 | I]`, noise `R`,
 //! drift `Q_b` and prior `P_0 = diag(p_rate, P_b)` with `omega` and `b` uncorrelated in `Q` and
 //! `P_0`. The structured form needs, with `w = R^-1 1` and `m = 1^T R^-1 1`:
 //!

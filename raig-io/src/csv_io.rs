@@ -2,7 +2,6 @@
 //! validate every field, report gaps and implausible values) and the `CsvError` every CSV
 //! reader and writer returns; writing is in `csv_write`.
 
-use std::fs::File;
 use std::io::{self, Read};
 use std::path::Path;
 
@@ -35,26 +34,25 @@ pub use crate::csv_plan::{
 use crate::csv_plan::{Plan, check_scales, plan_columns};
 use crate::csv_records::CsvRecords;
 pub use crate::csv_records::MAX_LINE_BYTES;
+use crate::input::open_input;
 
-/// Read the recording in the CSV file at `path`.
+/// Read the recording in the CSV file at `path` (plain or gzip-compressed, see
+/// [`open_input`]).
 pub fn read_csv(
     path: &Path,
     columns: &ColumnSelection,
 ) -> Result<(Recording, ReadReport), CsvError> {
-    let (file, origin) = open(path)?;
-    let bytes = file.metadata().ok().map(|m| m.len());
+    let input = open_input(path)?;
     // Unbuffered: the reader asks for whole blocks (`BLOCK_BYTES`).
-    read_csv_with(file, &origin, columns, None, bytes, BLOCK_BYTES, true)
-}
-
-/// The file at `path` and its name for errors.
-fn open(path: &Path) -> Result<(File, String), CsvError> {
-    let origin = path.display().to_string();
-    let file = File::open(path).map_err(|source| CsvError::Io {
-        path: origin.clone(),
-        source,
-    })?;
-    Ok((file, origin))
+    read_csv_with(
+        input.reader,
+        &input.origin,
+        columns,
+        None,
+        input.bytes,
+        BLOCK_BYTES,
+        true,
+    )
 }
 
 /// Read a recording from any reader; `origin` names it in errors. Data rows are parsed in
@@ -75,14 +73,13 @@ pub fn read_csv_scaled(
     columns: &ColumnSelection,
     gyro_scales: &[f64],
 ) -> Result<(Recording, ReadReport), CsvError> {
-    let (file, origin) = open(path)?;
-    let bytes = file.metadata().ok().map(|m| m.len());
+    let input = open_input(path)?;
     read_csv_with(
-        file,
-        &origin,
+        input.reader,
+        &input.origin,
         columns,
         Some(gyro_scales),
-        bytes,
+        input.bytes,
         BLOCK_BYTES,
         true,
     )

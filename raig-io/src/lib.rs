@@ -1,6 +1,6 @@
 //! raig-io: recordings in and out of files. CSV with a header row, columns chosen by name or
-//! glob, a unit scale into deg/s, optional truth columns, and errors that name the file, line
-//! and column. Writers emit plain CSV that pandas and numpy read as is, atomically (`atomic`).
+//! glob, a unit scale into deg/s, optional truth columns, plain or gzip-compressed (`input`),
+//! and errors that name the file, line and column. Writers emit plain CSV that pandas and numpy read as is, atomically (`atomic`).
 //! `array` reads arrays of mounted IMUs into body axes and `csv_stream` reads frame by frame.
 //! The simulator, which writes recordings of the same shape, is the `raig-sim` crate.
 
@@ -14,6 +14,7 @@ mod csv_records;
 mod csv_rows;
 pub mod csv_stream;
 pub mod csv_write;
+pub mod input;
 pub mod writer;
 
 pub use array::{ArrayDescription, ArrayError, ArrayFile};
@@ -25,6 +26,7 @@ pub use csv_write::{
     ColumnsWriter, csv_records_bytes, read_table_csv, table_csv_bytes, write_columns_csv,
     write_csv, write_csv_to, write_table_csv,
 };
+pub use input::{Input, open_input};
 pub use writer::{NpySidecar, RecordingWriter, read_npy, write_recording};
 
 /// Read a recording from `.csv` or `.npy` (by extension).

@@ -450,3 +450,66 @@ fn csv_and_npy_report_the_same_gaps_and_implausible_readings() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A gzip-compressed recording (BROAD's trials are shipped so) reads exactly as its plain
+/// text: the same frames bit for bit and the same report, whole or streamed, and a file of
+/// several gzip members as `zcat` reads it; a truncated one is an error naming the file.
+#[test]
+fn a_gzip_compressed_csv_reads_as_its_plain_text() {
+    use flate2::Compression;
+    use flate2::write::GzEncoder;
+    use std::io::Write;
+    let gz = |bytes: &[u8]| {
+        let mut e = GzEncoder::new(Vec::new(), Compression::default());
+        e.write_all(bytes).unwrap();
+        e.finish().unwrap()
+    };
+    let mut text = String::from("t_s,g0,g1\n");
+    for k in 0..5000 {
+        let t = k as f64 * 0.01 + if k >= 3000 { 0.5 } else { 0.0 };
+        text.push_str(&format!("{t},{},{}\n", (k as f64).sin(), -0.25 * k as f64));
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let plain = dir.path().join("r.csv");
+    // The magic bytes decide, not the name: this one has no `.gz`.
+    let packed = dir.path().join("r.csv.packed");
+    let bytes = text.as_bytes();
+    std::fs::write(&plain, bytes).unwrap();
+    std::fs::write(&packed, gz(bytes)).unwrap();
+    let columns = ColumnSelection::default();
+    let (expected, expected_report) = read_csv(&plain, &columns).unwrap();
+    // The same frames, bit for bit (the metadata names each file).
+    let same = |got: &Recording| {
+        got.gyro_names() == expected.gyro_names()
+            && got.time_s() == expected.time_s()
+            && got.rates_dps() == expected.rates_dps()
+    };
+    let (got, report) = read_csv(&packed, &columns).unwrap();
+    assert!(same(&got));
+    assert_eq!(report, expected_report);
+    assert_eq!(report.gaps.len(), 1);
+    // Two members, split inside a line.
+    let members = dir.path().join("r2.csv.gz");
+    let cut = bytes.len() / 2 + 3;
+    let mut two = gz(&bytes[..cut]);
+    two.extend(gz(&bytes[cut..]));
+    std::fs::write(&members, two).unwrap();
+    assert!(same(&read_csv(&members, &columns).unwrap().0));
+    // Streamed frame by frame from the opened input.
+    let input = raig_io::open_input(&packed).unwrap();
+    assert!(input.compressed && input.bytes.is_none());
+    let mut frames = raig_io::CsvFrames::new(input.reader, &input.origin, &columns, None).unwrap();
+    let mut k = 0;
+    while let Some(frame) = frames.next_frame().unwrap() {
+        assert_eq!(frame.time_s.to_bits(), expected.time_s()[k].to_bits());
+        assert_eq!(frame.rates_dps, expected.frame(k).rates_dps);
+        k += 1;
+    }
+    assert_eq!(k, expected.len());
+    // Truncated: an error that names the file, never a shorter recording.
+    let truncated = dir.path().join("cut.csv.gz");
+    let whole = gz(bytes);
+    std::fs::write(&truncated, &whole[..whole.len() / 2]).unwrap();
+    let message = read_csv(&truncated, &columns).unwrap_err().to_string();
+    assert!(message.contains("cut.csv.gz"), "{message}");
+}

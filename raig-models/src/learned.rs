@@ -4,12 +4,16 @@
 //! that coarse bins would smear). Saved to and loaded from JSON; a step (forward, backward or
 //! max-product) costs O(window + coarse bins touched squared).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use raig_core::config::{BuildContext, MotionModelConfig, require_positive};
+use raig_core::config::require_positive;
 use raig_core::grid::RateGridConfig;
 use raig_core::{ConfigError, MotionModel, RateGrid, WindowSpan};
 use serde::{Deserialize, Serialize};
+
+mod config;
+
+pub use config::LearnedMotionConfig;
 
 /// A trained transition model.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -683,49 +687,3 @@ fn kernel_smooth(src: &[f64], bins: usize, kernel: &[f64], along_rows: bool) -> 
 
 #[cfg(test)]
 mod tests;
-
-/// Config of the learned model (TOML: `type = "learned"`, `path = "motion.json"`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LearnedMotionConfig {
-    /// The trained model file (from `raig train-motion`).
-    pub path: PathBuf,
-}
-
-#[typetag::serde(name = "learned")]
-impl MotionModelConfig for LearnedMotionConfig {
-    fn validate(&self) -> Result<(), ConfigError> {
-        if self.path.as_os_str().is_empty() {
-            return Err(ConfigError::invalid(
-                "path",
-                "the path of a trained motion file",
-                "an empty path",
-            ));
-        }
-        Ok(())
-    }
-
-    fn build(&self, context: &BuildContext) -> Result<Box<dyn MotionModel>, ConfigError> {
-        let model = LearnedMotion::load(&self.path).map_err(|e| ConfigError::Incompatible {
-            key: "path".into(),
-            message: e.to_string(),
-        })?;
-        let trained = RateGrid::try_from(model.grid).map_err(|e| e.within("path"))?;
-        if trained != context.grid {
-            return Err(ConfigError::Incompatible {
-                key: "path".into(),
-                message: format!(
-                    "{} was trained for another grid ({} states from {} deg/s in steps of {} deg/s); the filter's grid has {} states from {} deg/s in steps of {} deg/s",
-                    self.path.display(),
-                    trained.len(),
-                    trained.min_dps(),
-                    trained.step_dps(),
-                    context.grid.len(),
-                    context.grid.min_dps(),
-                    context.grid.step_dps()
-                ),
-            });
-        }
-        Ok(Box::new(model))
-    }
-}

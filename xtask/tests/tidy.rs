@@ -195,6 +195,7 @@ fn crates_depend_only_on_what_their_layer_allows() {
                 "crc32fast",
                 "csv",
                 "fast-float2",
+                "flate2",
                 "glob",
                 "memchr",
                 "npyz",

@@ -49,7 +49,9 @@ pub(super) fn run_stream(
     let reader: StreamInput = if is_dash(input) {
         Box::new(std::io::stdin())
     } else {
-        Box::new(std::fs::File::open(input).with_context(|| format!("cannot read {origin}"))?)
+        raig_io::open_input(input)
+            .with_context(|| format!("cannot read {origin}"))?
+            .reader
     };
     let frames = args.frames();
     let mut out = StreamOutput::open(&args.output, input)?;

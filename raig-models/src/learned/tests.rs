@@ -2,6 +2,7 @@
 //! equal the direct sums, rows are normalised, zero is resolved, saving and loading.
 
 use super::*;
+use raig_core::config::{BuildContext, MotionModelConfig};
 
 fn servo_like_truth() -> Vec<f64> {
     // Still, ramp up to 30 deg/s, hold, stop dead, repeat.

@@ -17,19 +17,15 @@ use crate::reproduce::FigureSection;
 /// their spread.
 pub(super) fn fig2_section(run: &StaticRun<'_>) -> Result<FigureSection, ExperimentError> {
     let StaticRun {
-        file,
         spec,
         series,
         tau0,
         n,
         hours,
         out_dir,
+        ..
     } = *run;
-    let _invalid = |m: String| ExperimentError::Invalid {
-        path: file.display().to_string(),
-        message: m,
-    };
-    let (draws, seed) = (spec.bootstrap_draws, spec.bootstrap_seed);
+    let (draws, seed) = run.bootstrap();
     // Fig. 2: bias change of each gyro, block means.
     let block = ((spec.bias_block.as_secs() / tau0).round() as usize).max(1);
     let means: Vec<Vec<f64>> = series
@@ -109,19 +105,14 @@ pub(super) fn fig2_section(run: &StaticRun<'_>) -> Result<FigureSection, Experim
 /// Fig. 4: the correlation of the gyros on one board, within and across orientations.
 pub(super) fn fig4_section(run: &StaticRun<'_>) -> Result<FigureSection, ExperimentError> {
     let StaticRun {
-        file,
         spec,
         series,
         tau0,
-        n: _,
-        hours: _,
         out_dir,
+        ..
     } = *run;
-    let invalid = |m: String| ExperimentError::Invalid {
-        path: file.display().to_string(),
-        message: m,
-    };
-    let (draws, seed) = (spec.bootstrap_draws, spec.bootstrap_seed);
+    let invalid = |m| run.invalid(m);
+    let (draws, seed) = run.bootstrap();
     // Fig. 4: correlation on one board.
     let names: Vec<String> = (1..=spec.board_gyros).map(|i| format!("{i}")).collect();
     let matrix = correlation_matrix(
@@ -208,19 +199,16 @@ pub(super) fn fig4_section(run: &StaticRun<'_>) -> Result<FigureSection, Experim
 /// Fig. 5: the Allan deviation of every gyro.
 pub(super) fn fig5_section(run: &StaticRun<'_>) -> Result<FigureSection, ExperimentError> {
     let StaticRun {
-        file,
         spec,
         series,
         tau0,
         n,
         hours,
         out_dir,
+        ..
     } = *run;
-    let invalid = |m: String| ExperimentError::Invalid {
-        path: file.display().to_string(),
-        message: m,
-    };
-    let (draws, seed) = (spec.bootstrap_draws, spec.bootstrap_seed);
+    let invalid = |m| run.invalid(m);
+    let (draws, seed) = run.bootstrap();
     // Fig. 5: Allan deviation of every gyro.
     let fig5_result =
         fig5(series, tau0, hours * 3600.0).map_err(|e| invalid(format!("allan: {e}")))?;
@@ -310,19 +298,14 @@ pub(super) fn fig5_section(run: &StaticRun<'_>) -> Result<FigureSection, Experim
 /// Fig. 6: ARW and bias stability of the mean of n random gyros.
 pub(super) fn fig6_section(run: &StaticRun<'_>) -> Result<FigureSection, ExperimentError> {
     let StaticRun {
-        file,
         spec,
         series,
         tau0,
         n,
-        hours: _,
         out_dir,
+        ..
     } = *run;
-    let invalid = |m: String| ExperimentError::Invalid {
-        path: file.display().to_string(),
-        message: m,
-    };
-    let (_draws, _seed) = (spec.bootstrap_draws, spec.bootstrap_seed);
+    let invalid = |m| run.invalid(m);
     // Fig. 6: the mean of n random gyros.
     let ns: Vec<usize> = spec.scaling_n.iter().copied().filter(|k| *k <= n).collect();
     let rows = virtual_gyro_scaling(series, tau0, &ns, spec.scaling_draws, 6)

@@ -361,6 +361,21 @@ pub fn static_figures(
     ])
 }
 
+impl StaticRun<'_> {
+    /// An error about the static file, naming it.
+    fn invalid(&self, message: String) -> ExperimentError {
+        ExperimentError::Invalid {
+            path: self.file.display().to_string(),
+            message,
+        }
+    }
+
+    /// The gyro bootstrap's draws and seed.
+    fn bootstrap(&self) -> (usize, u64) {
+        (self.spec.bootstrap_draws, self.spec.bootstrap_seed)
+    }
+}
+
 /// What every static figure reads: the loaded spec, each gyro's error series (reading less
 /// truth), the sample period, s, and the record's length, h.
 #[derive(Clone, Copy)]
