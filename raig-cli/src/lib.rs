@@ -11,6 +11,7 @@ mod filter;
 mod info;
 mod inspect;
 mod interrupt;
+mod score;
 mod simulate;
 mod train;
 mod tune;
@@ -62,6 +63,9 @@ enum Command {
     Correlate(analysis::CorrelateArgs),
     /// ARW and bias stability of the mean of n random gyros against 1/sqrt(n) (Fig. 6).
     Scaling(analysis::ScalingArgs),
+    /// Score an output against the truth of its recording: orientation (BROAD's measure),
+    /// gravity consistency across rests (accelerometers), or heading.
+    Score(score::ScoreArgs),
 }
 
 /// Run the `raig` command on this process's arguments: parse, dispatch, report an error on
@@ -117,6 +121,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::Noise(args) => analysis::run_noise(&args),
         Command::Correlate(args) => analysis::run_correlate(&args),
         Command::Scaling(args) => analysis::run_scaling(&args),
+        Command::Score(args) => score::run(&args),
     }
 }
 

@@ -839,3 +839,154 @@ fn filter_states_the_heading_error_against_a_simulated_truth() {
         "{stderr}"
     );
 }
+
+/// `raig score` on the real recordings. BROAD trial 04's own truth, written as an estimate,
+/// scores zero over every sample in motion with a tracked truth; the same in a frame turned
+/// by 30 deg scores zero once aligned and 30 deg unaligned. The MIMU4444's exp1 through the
+/// mean filter has a gravity error for every move between the rests it finds, and a time
+/// the recording lacks is refused by row.
+#[test]
+fn score_measures_real_recordings() {
+    let broad =
+        common::shared_data().join("real/broad/04_undisturbed_slow_rotation_with_breaks_A.csv.gz");
+    let dir = temp_dir("score");
+    let table = raig_io::read_numeric_columns(&broad, |n| {
+        n == "t_s" || n == "moving" || n.starts_with("truth_q")
+    })
+    .unwrap();
+    let column = |n: &str| table.get(n).unwrap();
+    let (t, moving) = (column("t_s"), column("moving"));
+    let q: Vec<[f64; 4]> = (0..t.len())
+        .map(|k| ["truth_qw", "truth_qx", "truth_qy", "truth_qz"].map(|n| column(n)[k]))
+        .collect();
+    let first = (0..t.len())
+        .find(|&k| moving[k] == 1.0 && q[k].iter().all(|v| v.is_finite()))
+        .unwrap();
+    let expected = (first..t.len())
+        .filter(|&k| moving[k] == 1.0 && q[k].iter().all(|v| v.is_finite()))
+        .count();
+    let half = 15f64.to_radians();
+    let turned = [half.cos(), 0.0, half.sin(), 0.0]; // 30 deg about y, the estimate's frame
+    let write = |name: &str, offset: [f64; 4]| {
+        let path = dir.join(name);
+        let mut text = String::from("t_s,q_w,q_x,q_y,q_z\n");
+        for k in 0..t.len() {
+            let e = raig_core::attitude::multiply(offset, q[k]);
+            text.push_str(&format!("{},{},{},{},{}\n", t[k], e[0], e[1], e[2], e[3]));
+        }
+        std::fs::write(&path, text).unwrap();
+        path
+    };
+    let score = |estimate: &Path, extra: &[&str]| {
+        let json = dir.join("score.json");
+        let mut args = vec![
+            "score",
+            estimate.to_str().unwrap(),
+            "--recording",
+            broad.to_str().unwrap(),
+            "--measure",
+            "orientation",
+            "--json",
+            json.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let (ok, stdout, stderr) = raig(&args);
+        assert!(ok, "{stderr}");
+        assert!(stdout.contains("orientation over"), "{stdout}");
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        v["result"]["score"].clone()
+    };
+    let own = score(&write("own.csv", [1.0, 0.0, 0.0, 0.0]), &[]);
+    assert_eq!(own["samples"], expected);
+    assert_eq!(own["aligned_at_s"], t[first]);
+    assert!(own["rmse_total_deg"].as_f64().unwrap() < 1e-6, "{own}");
+    let offset = write("turned.csv", raig_core::attitude::conjugate(turned));
+    let aligned = score(&offset, &[]);
+    assert!(
+        aligned["rmse_total_deg"].as_f64().unwrap() < 1e-6,
+        "{aligned}"
+    );
+    let unaligned = score(&offset, &["--align", "none"]);
+    assert!(
+        (unaligned["rmse_total_deg"].as_f64().unwrap() - 30.0).abs() < 1e-6,
+        "{unaligned}"
+    );
+
+    // Gravity consistency on exp1: the rests and moves of the board.
+    let m = mimu(1);
+    let out = dir.join("exp1-mean.csv");
+    let board = Path::new(env!("CARGO_MANIFEST_DIR")).join("../arrays/mimu4444-board.toml");
+    let (ok, _, stderr) = raig(&[
+        "filter",
+        m.to_str().unwrap(),
+        "--array",
+        board.to_str().unwrap(),
+        "--axes",
+        "xyz",
+        "--calibration",
+        "20s",
+        "--filter",
+        "mean",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    let json = dir.join("gravity.json");
+    let (ok, stdout, stderr) = raig(&[
+        "score",
+        out.to_str().unwrap(),
+        "--recording",
+        m.to_str().unwrap(),
+        "--measure",
+        "gravity",
+        "--accel",
+        "imu*_a{axis}",
+        "--accel-scale",
+        "0.00048828125",
+        "--gyro",
+        "imu*_g{axis}",
+        "--gyro-scale",
+        "0.06097560975609756",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let s = &v["result"]["score"];
+    let moves = s["moves"].as_array().unwrap();
+    assert_eq!(
+        moves.len() + 1,
+        s["holds"].as_u64().unwrap() as usize,
+        "{stdout}"
+    );
+    // The README's 20 orientations: 19 moves between them (and the hold after the hand
+    // motion, when found, one more).
+    assert!(moves.len() >= 19, "{stdout}");
+    let errors: Vec<f64> = moves
+        .iter()
+        .map(|m| m["error_deg"].as_f64().unwrap())
+        .collect();
+    assert!(
+        errors.iter().all(|e| e.is_finite() && *e >= 0.0),
+        "{errors:?}"
+    );
+    let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+    assert!((s["mean_error_deg"].as_f64().unwrap() - mean).abs() < 1e-12);
+
+    // An estimate of another recording: the first row whose time is not the recording's.
+    let (ok, _, stderr) = raig(&[
+        "score",
+        out.to_str().unwrap(),
+        "--recording",
+        broad.to_str().unwrap(),
+        "--measure",
+        "orientation",
+    ]);
+    assert!(!ok);
+    assert!(
+        stderr.contains("has no row of the same time in the recording"),
+        "{stderr}"
+    );
+}

@@ -1,12 +1,14 @@
 //! raig-fuse: the product path, what a robot or the Python package embeds. Filters by name
 //! (`registry`), preparing and running one on a recording (`prepare`) or on a stream frame by
-//! frame (`stream`), the output tables (`columns`) and the run's summary lines (`summary`). It
+//! frame (`stream`), the output tables (`columns`), the run's summary lines (`summary`) and
+//! scoring an output against a recording's truth (`score`). It
 //! depends only on raig-core, raig-models, raig-filters and raig-io: no CLI, plotting, tuning or
 //! experiment code comes with it.
 
 pub mod columns;
 pub mod prepare;
 pub mod registry;
+pub mod score;
 pub mod stream;
 pub mod summary;
 

@@ -15,6 +15,7 @@ mod csv_rows;
 pub mod csv_stream;
 pub mod csv_write;
 pub mod input;
+pub mod table;
 pub mod writer;
 
 pub use array::{ArrayDescription, ArrayError, ArrayFile};
@@ -27,6 +28,7 @@ pub use csv_write::{
     write_csv, write_csv_to, write_table_csv,
 };
 pub use input::{Input, open_input};
+pub use table::{NumericTable, read_numeric_columns};
 pub use writer::{NpySidecar, RecordingWriter, read_npy, write_recording};
 
 /// Read a recording from `.csv` or `.npy` (by extension).

@@ -228,6 +228,7 @@ fn crates_depend_only_on_what_their_layer_allows() {
                 "raig-models",
                 "raig-filters",
                 "raig-io",
+                "serde",
                 "thiserror",
             ],
         ),

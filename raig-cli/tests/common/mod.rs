@@ -71,9 +71,11 @@ pub fn adis() -> PathBuf {
     shared_data().join("real/adis16405-static/session1.csv")
 }
 
-/// Static holds of the MIMU4444 file, found as the data README says: 1-s blocks where every
-/// axis of the 8-IMU mean gyro spreads (standard deviation) less than 0.3 deg/s and the mean
-/// accelerometer less than 0.01 g. Returns frame ranges of runs of at least 5 such blocks.
+/// Static holds of the MIMU4444 file, found as the data README says (by
+/// `raig_fuse::score::find_holds`, the measure `raig score --measure gravity` uses): 1-s blocks
+/// where every axis of the 8-IMU mean gyro spreads (standard deviation) less than 0.3 deg/s
+/// and the mean accelerometer less than 0.01 g. Returns frame ranges of runs of at least 5
+/// such blocks.
 pub fn static_holds(path: &Path) -> Vec<std::ops::Range<usize>> {
     let load = |pattern: &str, scale: f64| {
         let selection = ColumnSelection {
@@ -83,47 +85,28 @@ pub fn static_holds(path: &Path) -> Vec<std::ops::Range<usize>> {
         };
         read_csv(path, &selection).unwrap().0
     };
-    let axis_means = |rec: &Recording, axis: usize| -> Vec<f64> {
-        // Columns come in file order imu0_x, imu0_y, imu0_z, imu1_x...: axis = i % 3.
+    // Columns come in file order imu0_x, imu0_y, imu0_z, imu1_x...: axis = i % 3.
+    let axis_means = |rec: &Recording| -> Vec<[f64; 3]> {
         rec.frames()
             .map(|f| {
-                f.rates_dps.iter().skip(axis).step_by(3).sum::<f64>()
-                    / (f.rates_dps.len() / 3) as f64
+                let imus = (f.rates_dps.len() / 3) as f64;
+                [0, 1, 2].map(|axis| f.rates_dps.iter().skip(axis).step_by(3).sum::<f64>() / imus)
             })
             .collect()
     };
     let gyro = load("imu*_g?", 1.0 / 16.4);
     let accel = load("imu*_a?", 1.0 / 2048.0);
-    let series: Vec<(Vec<f64>, f64)> = (0..3)
-        .map(|a| (axis_means(&gyro, a), 0.3))
-        .chain((0..3).map(|a| (axis_means(&accel, a), 0.01)))
-        .collect();
-    let block = 62; // frames per second at 62.5 Hz, rounded down
-    let blocks = gyro.len() / block;
-    let still: Vec<bool> = (0..blocks)
-        .map(|b| {
-            series.iter().all(|(s, limit)| {
-                let part = &s[b * block..(b + 1) * block];
-                let mean = part.iter().sum::<f64>() / block as f64;
-                let var = part.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>();
-                (var / (block - 1) as f64).sqrt() < *limit
-            })
-        })
-        .collect();
-    let mut holds = Vec::new();
-    let mut b = 0;
-    while b < blocks {
-        if still[b] {
-            let start = b;
-            while b < blocks && still[b] {
-                b += 1;
-            }
-            if b - start >= 5 {
-                holds.push(start * block..b * block);
-            }
-        } else {
-            b += 1;
-        }
-    }
-    holds
+    let thresholds = raig_fuse::score::HoldThresholds {
+        min_blocks: 5,
+        ..Default::default()
+    };
+    raig_fuse::score::find_holds(
+        gyro.time_s(),
+        &axis_means(&gyro),
+        &axis_means(&accel),
+        &thresholds,
+    )
+    .into_iter()
+    .map(|h| h.first..h.last + 1)
+    .collect()
 }

@@ -1,0 +1,242 @@
+//! `raig score`: an output of `raig filter` (or any estimate with the same columns) against
+//! the truth in the recording it was made from: orientation (BROAD's measure), gravity
+//! consistency across rests (accelerometers, no truth needed) or heading. Prints the numbers
+//! and, with `--json`, writes them.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use clap::{Args, ValueEnum};
+use raig_core::attitude::Quaternion;
+use raig_fuse::score::{
+    Align, HoldThresholds, find_holds, join_times, score_gravity, score_heading, score_orientation,
+};
+use raig_io::{NumericTable, read_numeric_columns};
+use serde_json::json;
+
+use super::columns::{ensure_output, ensure_parent};
+
+/// The measure `raig score` computes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Measure {
+    /// The estimate's `q_w..q_z` against the recording's `truth_qw..truth_qz` (BROAD's
+    /// measure, over the samples whose `moving` is 1 when the recording has that column).
+    Orientation,
+    /// The estimate's `q_w..q_z` across the recording's rests, from its accelerometers.
+    Gravity,
+    /// The estimate's heading column against the recording's `truth_heading_deg`.
+    Heading,
+}
+
+/// `raig score ESTIMATE.csv --recording REC.csv --measure ...`.
+#[derive(Debug, Args)]
+pub struct ScoreArgs {
+    /// The estimate: a `raig filter` output (`t_s` and its columns; `.csv` or `.csv.gz`).
+    pub estimate: PathBuf,
+    /// The recording the estimate was made from (its truth, motion flag or accelerometers).
+    #[arg(long)]
+    pub recording: PathBuf,
+    /// What to score.
+    #[arg(long, value_enum)]
+    pub measure: Measure,
+    /// How the estimated orientation is aligned to the truth at the first sample in motion
+    /// (orientation): `full` for raig's gyro-only attitude, `heading` for an estimate that
+    /// knows gravity, `none` for one in the truth's earth frame.
+    #[arg(long, value_enum, default_value = "full")]
+    pub align: AlignArg,
+    /// The recording's accelerometer columns (gravity), `{axis}` standing for x, y and z; a
+    /// glob averages several IMUs (`imu*_a{axis}` for the MIMU4444 board).
+    #[arg(long, default_value = "a{axis}_mps2")]
+    pub accel: String,
+    /// Factor from the accelerometer's units to g (gravity; 1/9.80665 for m/s^2, 1/2048 for
+    /// the MIMU4444's counts).
+    #[arg(long, default_value_t = 1.0 / 9.80665)]
+    pub accel_scale: f64,
+    /// The recording's gyro columns (gravity, to find the rests), `{axis}` as for `--accel`.
+    #[arg(long, default_value = "g{axis}_dps")]
+    pub gyro: String,
+    /// Factor from the gyro's units to deg/s (gravity; 1/16.4 for the MIMU4444's counts).
+    #[arg(long, default_value_t = 1.0)]
+    pub gyro_scale: f64,
+    /// Largest spread of the mean gyro in a 1-s block of a rest, deg/s (gravity).
+    #[arg(long, default_value_t = HoldThresholds::default().gyro_spread_dps)]
+    pub rest_gyro_dps: f64,
+    /// Largest spread of the mean accelerometer in a 1-s block of a rest, g (gravity).
+    #[arg(long, default_value_t = HoldThresholds::default().accel_spread_g)]
+    pub rest_accel_g: f64,
+    /// The estimate's heading column (heading).
+    #[arg(long, default_value = "heading_deg")]
+    pub heading_column: String,
+    /// Write the score as JSON here as well.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+/// [`Align`] as a flag.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum AlignArg {
+    /// Wholly.
+    Full,
+    /// About the vertical.
+    Heading,
+    /// Not at all.
+    None,
+}
+
+const QUATERNION: [&str; 4] = ["q_w", "q_x", "q_y", "q_z"];
+const TRUTH_QUATERNION: [&str; 4] = ["truth_qw", "truth_qx", "truth_qy", "truth_qz"];
+
+pub fn run(args: &ScoreArgs) -> anyhow::Result<()> {
+    if let Some(json) = &args.json {
+        ensure_output(&args.estimate, json)?;
+        ensure_output(&args.recording, json)?;
+    }
+    for (flag, value) in [
+        ("--accel-scale", args.accel_scale),
+        ("--gyro-scale", args.gyro_scale),
+        ("--rest-gyro-dps", args.rest_gyro_dps),
+        ("--rest-accel-g", args.rest_accel_g),
+    ] {
+        if !(value.is_finite() && value > 0.0) {
+            bail!("{flag}: expected a positive finite number, found {value}");
+        }
+    }
+    let heading = args.heading_column.as_str();
+    let estimate = read_numeric_columns(&args.estimate, |name| {
+        name == "t_s" || QUATERNION.contains(&name) || name == heading
+    })?;
+    let est_t = estimate.require("t_s", "time")?;
+    let recording_path = args.recording.display().to_string();
+    let axis_patterns = |pattern: &str| ["x", "y", "z"].map(|a| pattern.replace("{axis}", a));
+    let accel = axis_patterns(&args.accel);
+    let gyro = axis_patterns(&args.gyro);
+    let matches = |patterns: &[String; 3], name: &str| {
+        patterns
+            .iter()
+            .any(|p| glob::Pattern::new(p).is_ok_and(|g| g.matches(name)))
+    };
+    let recording = read_numeric_columns(&args.recording, |name| {
+        name == "t_s"
+            || name == "moving"
+            || name == "truth_heading_deg"
+            || TRUTH_QUATERNION.contains(&name)
+            || (args.measure == Measure::Gravity && (matches(&accel, name) || matches(&gyro, name)))
+    })?;
+    let rec_t = recording.require("t_s", "time")?;
+    let rows = join_times(est_t, rec_t)
+        .with_context(|| format!("{} against {recording_path}", args.estimate.display()))?;
+    let pick = |column: &[f64]| rows.iter().map(|&r| column[r]).collect::<Vec<f64>>();
+    let value = match args.measure {
+        Measure::Orientation => {
+            let est_q = quaternions(&estimate, &QUATERNION, "estimate quaternion")?;
+            let truth_all = quaternions(&recording, &TRUTH_QUATERNION, "truth quaternion")?;
+            let truth: Vec<Quaternion> = rows.iter().map(|&r| truth_all[r]).collect();
+            let moving = recording
+                .get("moving")
+                .map(|m| rows.iter().map(|&r| m[r] != 0.0).collect::<Vec<bool>>());
+            let align = match args.align {
+                AlignArg::Full => Align::Full,
+                AlignArg::Heading => Align::Heading,
+                AlignArg::None => Align::None,
+            };
+            let s = score_orientation(&est_q, &truth, moving.as_deref(), align, est_t)?;
+            println!(
+                "{}: orientation over {} samples{} (aligned at {} s): RMSE total {:.3} deg, heading {:.3} deg, inclination {:.3} deg; mean |heading error| {:.3} deg",
+                args.estimate.display(),
+                s.samples,
+                if moving.is_some() { " in motion" } else { "" },
+                s.aligned_at_s,
+                s.rmse_total_deg,
+                s.rmse_heading_deg,
+                s.rmse_inclination_deg,
+                s.mean_abs_heading_deg
+            );
+            json!({"measure": "orientation", "score": s})
+        }
+        Measure::Gravity => {
+            let est_q = quaternions(&estimate, &QUATERNION, "estimate quaternion")?;
+            let mean = |patterns: &[String; 3], role: &str, scale: f64| {
+                let axes = patterns
+                    .iter()
+                    .map(|p| recording.matching(p, role))
+                    .collect::<Result<Vec<_>, _>>()?;
+                let n = recording.rows();
+                let mut out = vec![[0.0; 3]; n];
+                for (axis, columns) in axes.iter().enumerate() {
+                    for (k, row) in out.iter_mut().enumerate() {
+                        let sum: f64 = columns.iter().map(|c| c[k]).sum();
+                        row[axis] = scale * sum / columns.len() as f64;
+                    }
+                }
+                Ok::<_, raig_io::CsvError>(out)
+            };
+            let gyro_dps = mean(&gyro, "gyro", args.gyro_scale)?;
+            let accel_g = mean(&accel, "accelerometer", args.accel_scale)?;
+            let thresholds = HoldThresholds {
+                gyro_spread_dps: args.rest_gyro_dps,
+                accel_spread_g: args.rest_accel_g,
+                ..HoldThresholds::default()
+            };
+            let holds = find_holds(rec_t, &gyro_dps, &accel_g, &thresholds);
+            let s = score_gravity(&holds, &rows, &est_q, thresholds)
+                .with_context(|| format!("{recording_path}: rests"))?;
+            println!(
+                "{}: gravity consistency over {} moves between {} rests: mean error {:.3} deg per move",
+                args.estimate.display(),
+                s.moves.len(),
+                s.holds,
+                s.mean_error_deg
+            );
+            json!({"measure": "gravity", "score": s})
+        }
+        Measure::Heading => {
+            let est = estimate.require(heading, "estimate heading")?;
+            let truth = pick(recording.require("truth_heading_deg", "truth heading")?);
+            let s = score_heading(est, &truth)?;
+            println!(
+                "{}: heading over {} samples: mean |error| {:.4} deg, RMSE {:.4} deg, final {:+.4} deg",
+                args.estimate.display(),
+                s.samples,
+                s.mean_abs_deg,
+                s.rmse_deg,
+                s.final_deg
+            );
+            json!({"measure": "heading", "score": s})
+        }
+    };
+    if let Some(path) = &args.json {
+        write_json(
+            path,
+            &json!({
+                "estimate": args.estimate.display().to_string(),
+                "recording": recording_path,
+                "result": value,
+            }),
+        )?;
+    }
+    Ok(())
+}
+
+/// The four columns `names` of `table` as unit quaternions (scalar first).
+fn quaternions(
+    table: &NumericTable,
+    names: &[&str; 4],
+    role: &'static str,
+) -> anyhow::Result<Vec<Quaternion>> {
+    let columns = names
+        .iter()
+        .map(|n| table.require(n, role))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((0..table.rows())
+        .map(|k| [columns[0][k], columns[1][k], columns[2][k], columns[3][k]])
+        .collect())
+}
+
+fn write_json(path: &Path, value: &serde_json::Value) -> anyhow::Result<()> {
+    ensure_parent(path)?;
+    let text = serde_json::to_string_pretty(value)? + "\n";
+    raig_io::write_atomic(path, text.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}
