@@ -20,6 +20,7 @@ use raig_fuse::FilterChoice;
 mod allan;
 mod convert;
 mod filter;
+mod score;
 
 use allan::{allan_native, noise_terms_json};
 use convert::*;
@@ -196,6 +197,9 @@ fn _raig(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(filter_names, m)?)?;
     m.add_function(wrap_pyfunction!(toml_from_json, m)?)?;
     m.add_function(wrap_pyfunction!(filter_config_toml, m)?)?;
+    m.add_function(wrap_pyfunction!(score::score_orientation_json, m)?)?;
+    m.add_function(wrap_pyfunction!(score::score_gravity_json, m)?)?;
+    m.add_function(wrap_pyfunction!(score::score_heading_json, m)?)?;
     m.add_class::<NativeFilter>()?;
     Ok(())
 }

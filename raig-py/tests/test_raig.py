@@ -383,3 +383,82 @@ def test_body_axes_read_the_raw_capture_as_the_board_frame() -> None:
         raig.body_axes(block[:, :3], '[[imu]]\nname = "a"\ngyro = { z = "imu0_gz" }\naxes = "x,x,z"\n', columns=names[:3])
     with pytest.raises(ValueError, match="columns"):
         raig.body_axes(block, ROOT / "arrays" / "mimu4444-raw.toml")
+
+
+BROAD04 = DATA / "broad" / "04_undisturbed_slow_rotation_with_breaks_A.csv.gz"
+
+
+def test_score_equals_the_cli_on_broad_and_exp1(tmp_path: Path) -> None:
+    """raig.score_orientation and raig.score_gravity give what `raig score --json` writes, to
+    the bit: on a BROAD trial, the mean filter's attitude against the optical truth; on the
+    MIMU4444's exp1, its attitude's gravity consistency across the board's rests."""
+    import json
+
+    out = tmp_path / "b04.csv"
+    subprocess.run(
+        [
+            str(raig_bin()), "filter", str(BROAD04), "--array", str(ROOT / "arrays" / "broad.toml"),
+            "--axes", "xyz", "--calibration", "20s", "--filter", "mean", "-o", str(out),
+        ],
+        check=True, capture_output=True, text=True,
+    )
+    score_json = tmp_path / "score.json"
+    subprocess.run(
+        [
+            str(raig_bin()), "score", str(out), "--recording", str(BROAD04),
+            "--measure", "orientation", "--json", str(score_json),
+        ],
+        check=True, capture_output=True, text=True,
+    )
+    cli = json.loads(score_json.read_text())["result"]["score"]
+    est = read_columns(out, ["t_s", "q_w", "q_x", "q_y", "q_z"])
+    truth = np.loadtxt(BROAD04, delimiter=",", skiprows=1, usecols=(0, 10, 11, 12, 13, 14))
+    rows = np.searchsorted(truth[:, 0], est["t_s"])
+    assert np.array_equal(truth[rows, 0], est["t_s"])
+    q = np.column_stack([est[c] for c in ["q_w", "q_x", "q_y", "q_z"]])
+    py = raig.score_orientation(est["t_s"], q, truth[rows, 1:5], moving=truth[rows, 5])
+    assert py == cli
+    assert py["samples"] > 10000 and 0 < py["rmse_total_deg"] < 90
+
+    with pytest.raises(ValueError, match="estimate: expected 4 columns"):
+        raig.score_orientation(est["t_s"], q[:, :3], truth[rows, 1:5])
+    with pytest.raises(ValueError, match="align"):
+        raig.score_orientation(est["t_s"], q, truth[rows, 1:5], align="sideways")
+
+    board = tmp_path / "exp1.csv"
+    subprocess.run(
+        [
+            str(raig_bin()), "filter", str(EXP1), "--array", str(ROOT / "arrays" / "mimu4444-board.toml"),
+            "--axes", "xyz", "--calibration", "20s", "--filter", "mean", "-o", str(board),
+        ],
+        check=True, capture_output=True, text=True,
+    )
+    gravity_json = tmp_path / "gravity.json"
+    subprocess.run(
+        [
+            str(raig_bin()), "score", str(board), "--recording", str(EXP1), "--measure", "gravity",
+            "--accel", "imu*_a{axis}", "--accel-scale", "0.00048828125",
+            "--gyro", "imu*_g{axis}", "--gyro-scale", "0.06097560975609756",
+            "--json", str(gravity_json),
+        ],
+        check=True, capture_output=True, text=True,
+    )
+    cli = json.loads(gravity_json.read_text())["result"]["score"]
+    est = read_columns(board, ["t_s", "q_w", "q_x", "q_y", "q_z"])
+    names = [f"imu{k}_{kind}{axis}" for kind in "ga" for k in range(8) for axis in "xyz"]
+    raw = read_columns(EXP1, ["t_s"] + names)
+    rows = np.searchsorted(raw["t_s"], est["t_s"])
+
+    def mean(kind: str, scale: float) -> np.ndarray:
+        # The CLI's order: the sum over the IMUs, times the scale, over their count.
+        return np.column_stack(
+            [scale * sum(raw[f"imu{k}_{kind}{axis}"] for k in range(8)) / 8 for axis in "xyz"]
+        )
+
+    gyro, accel = mean("g", 0.06097560975609756), mean("a", 0.00048828125)
+    q = np.column_stack([est[c] for c in ["q_w", "q_x", "q_y", "q_z"]])
+    full_q = np.full((len(raw["t_s"]), 4), np.nan)
+    full_q[rows] = q
+    py = raig.score_gravity(raw["t_s"], gyro, accel, full_q)
+    assert py == cli
+    assert len(py["moves"]) >= 19

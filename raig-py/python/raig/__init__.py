@@ -44,6 +44,9 @@ __all__ = [
     "filter_names",
     "noise_terms",
     "run_experiment",
+    "score_gravity",
+    "score_heading",
+    "score_orientation",
     "simulate",
 ]
 
@@ -347,6 +350,74 @@ def noise_terms(
     parameters. ``octave`` taus become 10 per decade, as for ``raig noise``."""
     y = _float_array(y, "y", 1)
     return json.loads(_raig.noise_terms_json(y, float(rate), taus, data_type))
+
+
+def _rows(value: Any, name: str, width: int) -> np.ndarray:
+    """``value`` as a (samples, width) float64 array, or a ValueError naming ``name``."""
+    array = _float_array(value, name, 2)
+    if array.shape[1] != width:
+        raise ValueError(f"{name}: expected {width} columns, found shape {tuple(array.shape)}")
+    return array
+
+
+def score_orientation(
+    t: Any, estimate: Any, truth: Any, moving: Any = None, align: str = "full"
+) -> dict[str, Any]:
+    """BROAD's orientation measure, as ``raig score --measure orientation`` computes it.
+
+    ``estimate`` and ``truth`` are (samples, 4) quaternions, scalar first (``truth`` body to
+    earth, z up; NaN where tracking was lost); ``moving`` (samples,) selects the samples
+    scored (nonzero: in motion), all when None. The estimate is aligned to the truth at the
+    first sample scored: ``"full"`` (a gyro-only attitude such as raig's), ``"heading"`` (an
+    estimate that knows gravity) or ``"none"``. Returns ``samples``, ``aligned_at_s`` and the
+    RMSEs ``rmse_total_deg``, ``rmse_heading_deg``, ``rmse_inclination_deg``, and
+    ``mean_abs_heading_deg``."""
+    t = _float_array(t, "t", 1)
+    m = None if moving is None else _float_array(moving, "moving", 1)
+    return json.loads(
+        _raig.score_orientation_json(
+            t, _rows(estimate, "estimate", 4), _rows(truth, "truth", 4), m, align
+        )
+    )
+
+
+def score_gravity(
+    t: Any,
+    gyro_dps: Any,
+    accel_g: Any,
+    estimate: Any,
+    rest_gyro_dps: float = 0.3,
+    rest_accel_g: float = 0.01,
+) -> dict[str, Any]:
+    """Gravity consistency across rests, as ``raig score --measure gravity`` computes it.
+
+    ``gyro_dps`` and ``accel_g`` are (samples, 3) (the mean over an array's IMUs, deg/s and
+    g), ``estimate`` (samples, 4) the estimated orientations at the same samples (a row of NaN
+    where there is none: a rest whose middle sample has none is not scored). Rests are
+    1-s blocks whose gyro and accelerometer standard deviations per axis are below
+    ``rest_gyro_dps`` and ``rest_accel_g``, at least two in a row. Returns ``holds``,
+    ``moves`` (each ``from_s``, ``to_s``, ``error_deg``) and ``mean_error_deg``."""
+    return json.loads(
+        _raig.score_gravity_json(
+            _float_array(t, "t", 1),
+            _rows(gyro_dps, "gyro_dps", 3),
+            _rows(accel_g, "accel_g", 3),
+            _rows(estimate, "estimate", 4),
+            float(rest_gyro_dps),
+            float(rest_accel_g),
+        )
+    )
+
+
+def score_heading(estimate_deg: Any, truth_deg: Any) -> dict[str, Any]:
+    """An unwrapped heading against a truth heading (both deg, each relative to the first
+    sample finite in both), as ``raig score --measure heading``: ``samples``,
+    ``mean_abs_deg``, ``rmse_deg``, ``final_deg``."""
+    return json.loads(
+        _raig.score_heading_json(
+            _float_array(estimate_deg, "estimate_deg", 1), _float_array(truth_deg, "truth_deg", 1)
+        )
+    )
 
 
 def simulate(

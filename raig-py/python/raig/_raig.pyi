@@ -80,3 +80,22 @@ def run_experiment_json(path: str, out: str, quick: bool, threads: int) -> str: 
 def filter_names() -> list[tuple[str, str]]: ...
 def toml_from_json(json: str) -> str: ...
 def filter_config_toml(name: str) -> str: ...
+
+def score_orientation_json(
+    t: npt.NDArray[np.float64],
+    estimate: npt.NDArray[np.float64],
+    truth: npt.NDArray[np.float64],
+    moving: npt.NDArray[np.float64] | None,
+    align: str,
+) -> str: ...
+def score_gravity_json(
+    t: npt.NDArray[np.float64],
+    gyro_dps: npt.NDArray[np.float64],
+    accel_g: npt.NDArray[np.float64],
+    estimate: npt.NDArray[np.float64],
+    rest_gyro_dps: float,
+    rest_accel_g: float,
+) -> str: ...
+def score_heading_json(
+    estimate_deg: npt.NDArray[np.float64], truth_deg: npt.NDArray[np.float64]
+) -> str: ...
