@@ -125,84 +125,17 @@ pub fn run(args: &ScoreArgs) -> anyhow::Result<()> {
     let rec_t = recording.require("t_s", "time")?;
     let rows = join_times(est_t, rec_t)
         .with_context(|| format!("{} against {recording_path}", args.estimate.display()))?;
-    let pick = |column: &[f64]| rows.iter().map(|&r| column[r]).collect::<Vec<f64>>();
+    let inputs = Inputs {
+        args,
+        estimate: &estimate,
+        recording: &recording,
+        rows: &rows,
+        recording_path: &recording_path,
+    };
     let value = match args.measure {
-        Measure::Orientation => {
-            let est_q = quaternions(&estimate, &QUATERNION, "estimate quaternion")?;
-            let truth_all = quaternions(&recording, &TRUTH_QUATERNION, "truth quaternion")?;
-            let truth: Vec<Quaternion> = rows.iter().map(|&r| truth_all[r]).collect();
-            let moving = recording
-                .get("moving")
-                .map(|m| rows.iter().map(|&r| m[r] != 0.0).collect::<Vec<bool>>());
-            let align = match args.align {
-                AlignArg::Full => Align::Full,
-                AlignArg::Heading => Align::Heading,
-                AlignArg::None => Align::None,
-            };
-            let s = score_orientation(&est_q, &truth, moving.as_deref(), align, est_t)?;
-            println!(
-                "{}: orientation over {} samples{} (aligned at {} s): RMSE total {:.3} deg, heading {:.3} deg, inclination {:.3} deg; mean |heading error| {:.3} deg",
-                args.estimate.display(),
-                s.samples,
-                if moving.is_some() { " in motion" } else { "" },
-                s.aligned_at_s,
-                s.rmse_total_deg,
-                s.rmse_heading_deg,
-                s.rmse_inclination_deg,
-                s.mean_abs_heading_deg
-            );
-            json!({"measure": "orientation", "score": s})
-        }
-        Measure::Gravity => {
-            let est_q = quaternions(&estimate, &QUATERNION, "estimate quaternion")?;
-            let mean = |patterns: &[String; 3], role: &str, scale: f64| {
-                let axes = patterns
-                    .iter()
-                    .map(|p| recording.matching(p, role))
-                    .collect::<Result<Vec<_>, _>>()?;
-                let n = recording.rows();
-                let mut out = vec![[0.0; 3]; n];
-                for (axis, columns) in axes.iter().enumerate() {
-                    for (k, row) in out.iter_mut().enumerate() {
-                        let sum: f64 = columns.iter().map(|c| c[k]).sum();
-                        row[axis] = scale * sum / columns.len() as f64;
-                    }
-                }
-                Ok::<_, raig_io::CsvError>(out)
-            };
-            let gyro_dps = mean(&gyro, "gyro", args.gyro_scale)?;
-            let accel_g = mean(&accel, "accelerometer", args.accel_scale)?;
-            let thresholds = HoldThresholds {
-                gyro_spread_dps: args.rest_gyro_dps,
-                accel_spread_g: args.rest_accel_g,
-                ..HoldThresholds::default()
-            };
-            let holds = find_holds(rec_t, &gyro_dps, &accel_g, &thresholds);
-            let s = score_gravity(&holds, &rows, &est_q, thresholds)
-                .with_context(|| format!("{recording_path}: rests"))?;
-            println!(
-                "{}: gravity consistency over {} moves between {} rests: mean error {:.3} deg per move",
-                args.estimate.display(),
-                s.moves.len(),
-                s.holds,
-                s.mean_error_deg
-            );
-            json!({"measure": "gravity", "score": s})
-        }
-        Measure::Heading => {
-            let est = estimate.require(heading, "estimate heading")?;
-            let truth = pick(recording.require("truth_heading_deg", "truth heading")?);
-            let s = score_heading(est, &truth)?;
-            println!(
-                "{}: heading over {} samples: mean |error| {:.4} deg, RMSE {:.4} deg, final {:+.4} deg",
-                args.estimate.display(),
-                s.samples,
-                s.mean_abs_deg,
-                s.rmse_deg,
-                s.final_deg
-            );
-            json!({"measure": "heading", "score": s})
-        }
+        Measure::Orientation => orientation(&inputs)?,
+        Measure::Gravity => gravity(&inputs, &gyro, &accel)?,
+        Measure::Heading => heading_measure(&inputs)?,
     };
     if let Some(path) = &args.json {
         write_json(
@@ -215,6 +148,127 @@ pub fn run(args: &ScoreArgs) -> anyhow::Result<()> {
         )?;
     }
     Ok(())
+}
+
+/// What every measure reads: the flags, both tables, and for each estimate row its row of
+/// the recording.
+struct Inputs<'a> {
+    args: &'a ScoreArgs,
+    estimate: &'a NumericTable,
+    recording: &'a NumericTable,
+    rows: &'a [usize],
+    recording_path: &'a str,
+}
+
+/// `--measure orientation`.
+fn orientation(inputs: &Inputs<'_>) -> anyhow::Result<serde_json::Value> {
+    let Inputs {
+        args,
+        estimate,
+        recording,
+        rows,
+        ..
+    } = *inputs;
+    let est_t = estimate.require("t_s", "time")?;
+    let est_q = quaternions(estimate, &QUATERNION, "estimate quaternion")?;
+    let truth_all = quaternions(recording, &TRUTH_QUATERNION, "truth quaternion")?;
+    let truth: Vec<Quaternion> = rows.iter().map(|&r| truth_all[r]).collect();
+    let moving = recording
+        .get("moving")
+        .map(|m| rows.iter().map(|&r| m[r] != 0.0).collect::<Vec<bool>>());
+    let align = match args.align {
+        AlignArg::Full => Align::Full,
+        AlignArg::Heading => Align::Heading,
+        AlignArg::None => Align::None,
+    };
+    let s = score_orientation(&est_q, &truth, moving.as_deref(), align, est_t)?;
+    println!(
+        "{}: orientation over {} samples{} (aligned at {} s): RMSE total {:.3} deg, heading {:.3} deg, inclination {:.3} deg; mean |heading error| {:.3} deg",
+        args.estimate.display(),
+        s.samples,
+        if moving.is_some() { " in motion" } else { "" },
+        s.aligned_at_s,
+        s.rmse_total_deg,
+        s.rmse_heading_deg,
+        s.rmse_inclination_deg,
+        s.mean_abs_heading_deg
+    );
+    Ok(json!({"measure": "orientation", "score": s}))
+}
+
+/// `--measure gravity`, with the gyro and accelerometer column patterns per axis.
+fn gravity(
+    inputs: &Inputs<'_>,
+    gyro: &[String; 3],
+    accel: &[String; 3],
+) -> anyhow::Result<serde_json::Value> {
+    let Inputs {
+        args,
+        estimate,
+        recording,
+        rows,
+        recording_path,
+    } = *inputs;
+    let rec_t = recording.require("t_s", "time")?;
+    let est_q = quaternions(estimate, &QUATERNION, "estimate quaternion")?;
+    let mean = |patterns: &[String; 3], role: &str, scale: f64| {
+        let axes = patterns
+            .iter()
+            .map(|p| recording.matching(p, role))
+            .collect::<Result<Vec<_>, _>>()?;
+        let n = recording.rows();
+        let mut out = vec![[0.0; 3]; n];
+        for (axis, columns) in axes.iter().enumerate() {
+            for (k, row) in out.iter_mut().enumerate() {
+                let sum: f64 = columns.iter().map(|c| c[k]).sum();
+                row[axis] = scale * sum / columns.len() as f64;
+            }
+        }
+        Ok::<_, raig_io::CsvError>(out)
+    };
+    let gyro_dps = mean(gyro, "gyro", args.gyro_scale)?;
+    let accel_g = mean(accel, "accelerometer", args.accel_scale)?;
+    let thresholds = HoldThresholds {
+        gyro_spread_dps: args.rest_gyro_dps,
+        accel_spread_g: args.rest_accel_g,
+        ..HoldThresholds::default()
+    };
+    let holds = find_holds(rec_t, &gyro_dps, &accel_g, &thresholds);
+    let s = score_gravity(&holds, rows, &est_q, thresholds)
+        .with_context(|| format!("{recording_path}: rests"))?;
+    println!(
+        "{}: gravity consistency over {} moves between {} rests: mean error {:.3} deg per move",
+        args.estimate.display(),
+        s.moves.len(),
+        s.holds,
+        s.mean_error_deg
+    );
+    Ok(json!({"measure": "gravity", "score": s}))
+}
+
+/// `--measure heading`.
+fn heading_measure(inputs: &Inputs<'_>) -> anyhow::Result<serde_json::Value> {
+    let Inputs {
+        args,
+        estimate,
+        recording,
+        rows,
+        ..
+    } = *inputs;
+    let pick = |column: &[f64]| rows.iter().map(|&r| column[r]).collect::<Vec<f64>>();
+    let heading = args.heading_column.as_str();
+    let est = estimate.require(heading, "estimate heading")?;
+    let truth = pick(recording.require("truth_heading_deg", "truth heading")?);
+    let s = score_heading(est, &truth)?;
+    println!(
+        "{}: heading over {} samples: mean |error| {:.4} deg, RMSE {:.4} deg, final {:+.4} deg",
+        args.estimate.display(),
+        s.samples,
+        s.mean_abs_deg,
+        s.rmse_deg,
+        s.final_deg
+    );
+    Ok(json!({"measure": "heading", "score": s}))
 }
 
 /// The four columns `names` of `table` as unit quaternions (scalar first).

@@ -840,13 +840,11 @@ fn filter_states_the_heading_error_against_a_simulated_truth() {
     );
 }
 
-/// `raig score` on the real recordings. BROAD trial 04's own truth, written as an estimate,
-/// scores zero over every sample in motion with a tracked truth; the same in a frame turned
-/// by 30 deg scores zero once aligned and 30 deg unaligned. The MIMU4444's exp1 through the
-/// mean filter has a gravity error for every move between the rests it finds, and a time
-/// the recording lacks is refused by row.
+/// `raig score --measure orientation` on BROAD trial 04: its own truth, written as an
+/// estimate, scores zero over every sample in motion with a tracked truth; the same in a
+/// frame turned by 30 deg scores zero once aligned and 30 deg unaligned.
 #[test]
-fn score_measures_real_recordings() {
+fn score_orientation_on_broad() {
     let broad =
         common::shared_data().join("real/broad/04_undisturbed_slow_rotation_with_breaks_A.csv.gz");
     let dir = temp_dir("score");
@@ -912,8 +910,16 @@ fn score_measures_real_recordings() {
         (unaligned["rmse_total_deg"].as_f64().unwrap() - 30.0).abs() < 1e-6,
         "{unaligned}"
     );
+}
 
-    // Gravity consistency on exp1: the rests and moves of the board.
+/// `raig score --measure gravity` on the MIMU4444's exp1 through the mean filter: a gravity
+/// error for every move between the rests it finds; and an estimate scored against another
+/// recording is refused by its first foreign row.
+#[test]
+fn score_gravity_on_exp1_and_a_foreign_recording() {
+    let broad =
+        common::shared_data().join("real/broad/04_undisturbed_slow_rotation_with_breaks_A.csv.gz");
+    let dir = temp_dir("score-gravity");
     let m = mimu(1);
     let out = dir.join("exp1-mean.csv");
     let board = Path::new(env!("CARGO_MANIFEST_DIR")).join("../arrays/mimu4444-board.toml");
