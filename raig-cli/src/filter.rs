@@ -34,8 +34,8 @@ pub struct FilterArgs {
     /// The filter, by name (see --help for the list).
     #[arg(long, default_value = "mean", value_name = "NAME", long_help = filter_help(), conflicts_with = "config")]
     filter: String,
-    /// Motion model of the hmm filter: zero-velocity, uninformative, or learned:PATH (a file
-    /// from `raig train-motion`).
+    /// Motion model of the hmm filter: zero-velocity, still-or-moving, uninformative, or
+    /// learned:PATH (a file from `raig train-motion`).
     #[arg(long, value_name = "MODEL", conflicts_with = "config")]
     motion: Option<String>,
     /// A filter config file (TOML, `type = "mean"` and its keys), instead of --filter and

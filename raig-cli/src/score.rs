@@ -9,7 +9,8 @@ use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use raig_core::attitude::Quaternion;
 use raig_fuse::score::{
-    Align, HoldThresholds, find_holds, join_times, score_gravity, score_heading, score_orientation,
+    Align, HoldThresholds, find_holds, join_times, saturated_samples, score_gravity, score_heading,
+    score_orientation,
 };
 use raig_io::{NumericTable, read_numeric_columns};
 use serde_json::json;
@@ -64,6 +65,11 @@ pub struct ScoreArgs {
     /// Largest spread of the mean accelerometer in a 1-s block of a rest, g (gravity).
     #[arg(long, default_value_t = HoldThresholds::default().accel_spread_g)]
     pub rest_accel_g: f64,
+    /// The gyros' full scale, deg/s (gravity): a move during which any gyro reads within 1% of
+    /// it is reported as saturated and left out of the mean (the MIMU4444's 2000); absent,
+    /// every move counts.
+    #[arg(long, value_name = "DPS")]
+    pub full_scale: Option<f64>,
     /// The estimate's heading column (heading).
     #[arg(long, default_value = "heading_deg")]
     pub heading_column: String,
@@ -96,6 +102,7 @@ pub fn run(args: &ScoreArgs) -> anyhow::Result<()> {
         ("--gyro-scale", args.gyro_scale),
         ("--rest-gyro-dps", args.rest_gyro_dps),
         ("--rest-accel-g", args.rest_accel_g),
+        ("--full-scale", args.full_scale.unwrap_or(1.0)),
     ] {
         if !(value.is_finite() && value > 0.0) {
             bail!("{flag}: expected a positive finite number, found {value}");
@@ -227,6 +234,20 @@ fn gravity(
         Ok::<_, raig_io::CsvError>(out)
     };
     let gyro_dps = mean(gyro, "gyro", args.gyro_scale)?;
+    let saturated = match args.full_scale {
+        None => Vec::new(),
+        Some(full_scale_dps) => {
+            let mut largest = vec![0.0f64; recording.rows()];
+            for pattern in gyro {
+                for column in recording.matching(pattern, "gyro")? {
+                    for (l, v) in largest.iter_mut().zip(column) {
+                        *l = l.max((v * args.gyro_scale).abs());
+                    }
+                }
+            }
+            saturated_samples(&largest, full_scale_dps)
+        }
+    };
     let accel_g = mean(accel, "accelerometer", args.accel_scale)?;
     let thresholds = HoldThresholds {
         gyro_spread_dps: args.rest_gyro_dps,
@@ -234,14 +255,22 @@ fn gravity(
         ..HoldThresholds::default()
     };
     let holds = find_holds(rec_t, &gyro_dps, &accel_g, &thresholds);
-    let s = score_gravity(&holds, rows, &est_q, thresholds)
+    let s = score_gravity(&holds, rows, &est_q, thresholds, &saturated)
         .with_context(|| format!("{recording_path}: rests"))?;
     println!(
-        "{}: gravity consistency over {} moves between {} rests: mean error {:.3} deg per move",
+        "{}: gravity consistency over {} moves between {} rests: mean error {:.3} deg per move{}",
         args.estimate.display(),
-        s.moves.len(),
+        s.moves.len() - s.saturated_moves,
         s.holds,
-        s.mean_error_deg
+        s.mean_error_deg,
+        if s.saturated_moves > 0 {
+            format!(
+                " ({} more with a gyro at full scale, left out)",
+                s.saturated_moves
+            )
+        } else {
+            String::new()
+        }
     );
     Ok(json!({"measure": "gravity", "score": s}))
 }

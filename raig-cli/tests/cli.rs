@@ -954,6 +954,8 @@ fn score_gravity_on_exp1_and_a_foreign_recording() {
         "imu*_g{axis}",
         "--gyro-scale",
         "0.06097560975609756",
+        "--full-scale",
+        "2000",
         "--json",
         json.to_str().unwrap(),
     ]);
@@ -970,8 +972,20 @@ fn score_gravity_on_exp1_and_a_foreign_recording() {
     // The README's 20 orientations: 19 moves between them (and the hold after the hand
     // motion, when found, one more).
     assert!(moves.len() >= 19, "{stdout}");
+    // The moves with a gyro at full scale are the one through the final hand motion (the
+    // only move of more than 20 s): reported, not averaged.
+    for m in moves {
+        let long = m["to_s"].as_f64().unwrap() - m["from_s"].as_f64().unwrap() > 20.0;
+        assert_eq!(m["saturated"].as_bool().unwrap(), long, "{m}");
+    }
+    assert_eq!(s["saturated_moves"].as_u64().unwrap(), 1, "{stdout}");
+    assert!(
+        stdout.contains("(1 more with a gyro at full scale, left out)"),
+        "{stdout}"
+    );
     let errors: Vec<f64> = moves
         .iter()
+        .filter(|m| !m["saturated"].as_bool().unwrap())
         .map(|m| m["error_deg"].as_f64().unwrap())
         .collect();
     assert!(

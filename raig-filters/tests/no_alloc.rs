@@ -11,6 +11,13 @@ fn no_filter_step_allocates() {
         ("mean", Box::new(raig_filters::MeanFilterConfig::default())),
         ("hmm", Box::new(raig_filters::HmmFilterConfig::default())),
         (
+            "hmm-still",
+            Box::new(raig_filters::HmmFilterConfig {
+                motion: Box::new(raig_models::StillOrMovingConfig::default()),
+                ..raig_filters::HmmFilterConfig::default()
+            }),
+        ),
+        (
             "kalman",
             Box::new(raig_filters::KalmanFilterConfig::uniform(-0.01)),
         ),

@@ -31,6 +31,26 @@ pub const FILTERS: &[NamedFilter] = &[
         config: || Box::new(HmmFilterConfig::default()),
     },
     NamedFilter {
+        name: "hmm-paper",
+        about: "the paper's RAIG filter, named: zero-velocity motion with peak 10 (what `hmm` is today)",
+        config: || {
+            Box::new(HmmFilterConfig {
+                motion: Box::new(raig_models::ZeroVelocityConfig { peak: 10.0 }),
+                ..HmmFilterConfig::default()
+            })
+        },
+    },
+    NamedFilter {
+        name: "hmm-still",
+        about: "the RAIG filter with the still-or-moving prior (rests and motions of 10 s on average)",
+        config: || {
+            Box::new(HmmFilterConfig {
+                motion: Box::new(raig_models::StillOrMovingConfig::default()),
+                ..HmmFilterConfig::default()
+            })
+        },
+    },
+    NamedFilter {
         name: "hmm-uninformative",
         about: "the RAIG filter with the uninformative motion model",
         config: || {
@@ -106,7 +126,7 @@ pub fn filter_config(name: &str) -> Result<Box<dyn FilterConfig>, String> {
 }
 
 /// The hmm filter with the motion model named on the command line: `zero-velocity`,
-/// `uninformative` or `learned:PATH`. Only `hmm` takes `--motion`: the other names fix their
+/// `still-or-moving`, `uninformative` or `learned:PATH`. Only `hmm` takes `--motion`: the other names fix their
 /// model already, and combining them would silently drop one.
 pub fn hmm_with_motion(filter: &str, motion: &str) -> Result<Box<dyn FilterConfig>, String> {
     if filter != "hmm" {
@@ -120,6 +140,7 @@ pub fn hmm_with_motion(filter: &str, motion: &str) -> Result<Box<dyn FilterConfi
     }
     let motion: Box<dyn raig_core::MotionModelConfig> = match motion {
         "zero-velocity" => Box::new(raig_models::ZeroVelocityConfig::default()),
+        "still-or-moving" => Box::new(raig_models::StillOrMovingConfig::default()),
         "uninformative" => Box::new(raig_models::UninformativeConfig {}),
         other => match other.strip_prefix("learned:") {
             Some(path) if !path.is_empty() => {
@@ -127,7 +148,7 @@ pub fn hmm_with_motion(filter: &str, motion: &str) -> Result<Box<dyn FilterConfi
             }
             _ => {
                 return Err(format!(
-                    "--motion `{other}`: expected zero-velocity, uninformative or learned:PATH"
+                    "--motion `{other}`: expected zero-velocity, still-or-moving, uninformative or learned:PATH"
                 ));
             }
         },

@@ -311,6 +311,18 @@ pub struct MoveScore {
     pub to_s: f64,
     /// The angle between the predicted and the measured gravity direction after it, deg.
     pub error_deg: f64,
+    /// A gyro reached its full scale during the move: the gyros did not measure the rotation,
+    /// so the move is reported but not in the mean.
+    pub saturated: bool,
+}
+
+/// Which samples have a gyro at its full scale: `largest_abs_dps[k]` is the largest absolute
+/// reading of any gyro at sample `k`; a reading within the fault monitor's default
+/// `saturation_margin` (1%) of `full_scale_dps` counts, as it does for the filters.
+pub fn saturated_samples(largest_abs_dps: &[f64], full_scale_dps: f64) -> Vec<bool> {
+    let margin = raig_filters::FaultConfig::default().saturation_margin;
+    let limit = full_scale_dps * (1.0 - margin);
+    largest_abs_dps.iter().map(|&r| r >= limit).collect()
 }
 
 /// The gravity-consistency measure over a run.
@@ -322,7 +334,9 @@ pub struct GravityScore {
     pub holds: usize,
     /// Each move between consecutive holds.
     pub moves: Vec<MoveScore>,
-    /// The mean error per move, deg.
+    /// Moves with a saturated gyro (in `moves`, not in the mean).
+    pub saturated_moves: usize,
+    /// The mean error per move without a saturated gyro, deg.
     pub mean_error_deg: f64,
 }
 
@@ -330,12 +344,14 @@ pub struct GravityScore {
 /// across the `holds`: each hold's orientation is the estimate at its middle sample, and
 /// each move's error compares the measured gravity after it with the one the estimate
 /// predicts from the gravity before it. Only holds whose middle sample the estimate covers
-/// count.
+/// count. `saturated` marks the recording's samples with a gyro at full scale (see
+/// [`saturated_samples`]; empty: none known): a move that has one is reported, not averaged.
 pub fn score_gravity(
     holds: &[Hold],
     rows: &[usize],
     estimate: &[Quaternion],
     thresholds: HoldThresholds,
+    saturated: &[bool],
 ) -> Result<GravityScore, ScoreError> {
     // (hold, orientation at its middle sample)
     let mut covered: Vec<(&Hold, Quaternion)> = Vec::new();
@@ -358,17 +374,31 @@ pub fn score_gravity(
             let ((before, q0), (after, q1)) = (w[0], w[1]);
             let earth = rotate(q0, before.gravity);
             let predicted = rotate(conjugate(q1), earth);
+            let between = (before.last + 1).min(saturated.len())..after.first.min(saturated.len());
             MoveScore {
                 from_s: before.end_s,
                 to_s: after.start_s,
                 error_deg: angle_deg(predicted, after.gravity),
+                saturated: saturated[between].iter().any(|&s| s),
             }
         })
         .collect();
-    let mean_error_deg = moves.iter().map(|m| m.error_deg).sum::<f64>() / moves.len() as f64;
+    let scored: Vec<f64> = moves
+        .iter()
+        .filter(|m| !m.saturated)
+        .map(|m| m.error_deg)
+        .collect();
+    if scored.is_empty() {
+        return Err(ScoreError::Nothing(format!(
+            "every one of the {} moves has a gyro at full scale",
+            moves.len()
+        )));
+    }
+    let mean_error_deg = scored.iter().sum::<f64>() / scored.len() as f64;
     Ok(GravityScore {
         thresholds,
         holds: covered.len(),
+        saturated_moves: moves.len() - scored.len(),
         moves,
         mean_error_deg,
     })

@@ -16,7 +16,10 @@ pub use bias::{
     RateRandomWalkBiasConfig,
 };
 pub use learned::{LearnedMotion, LearnedMotionConfig, LearnedMotionError};
-pub use motion::{Uninformative, UninformativeConfig, ZeroVelocity, ZeroVelocityConfig};
+pub use motion::{
+    StillOrMoving, StillOrMovingConfig, Uninformative, UninformativeConfig, ZeroVelocity,
+    ZeroVelocityConfig,
+};
 pub use noise::{GaussianNoise, GaussianNoiseConfig, StudentTNoise, StudentTNoiseConfig};
 pub use window::{FullGrid, FullGridConfig, PrefilterWindow, PrefilterWindowConfig};
 

@@ -6,7 +6,8 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use raig_core::attitude::Quaternion;
 use raig_fuse::score::{
-    Align, HoldThresholds, find_holds, score_gravity, score_heading, score_orientation,
+    Align, HoldThresholds, find_holds, saturated_samples, score_gravity, score_heading,
+    score_orientation,
 };
 
 use crate::convert::value_error_in;
@@ -82,7 +83,8 @@ pub(crate) fn score_orientation_json(
 
 /// Gravity consistency across the rests (the native half of `raig.score_gravity`).
 #[pyfunction]
-#[pyo3(signature = (t, gyro_dps, accel_g, estimate, rest_gyro_dps, rest_accel_g))]
+#[pyo3(signature = (t, gyro_dps, accel_g, estimate, rest_gyro_dps, rest_accel_g, largest_abs_dps=None, full_scale_dps=None))]
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn score_gravity_json(
     py: Python<'_>,
     t: PyReadonlyArray1<'_, f64>,
@@ -91,6 +93,8 @@ pub(crate) fn score_gravity_json(
     estimate: PyReadonlyArray2<'_, f64>,
     rest_gyro_dps: f64,
     rest_accel_g: f64,
+    largest_abs_dps: Option<PyReadonlyArray1<'_, f64>>,
+    full_scale_dps: Option<f64>,
 ) -> PyResult<String> {
     for (name, value) in [
         ("rest_gyro_dps", rest_gyro_dps),
@@ -118,6 +122,30 @@ pub(crate) fn score_gravity_json(
             )));
         }
     }
+    let saturated = match (&largest_abs_dps, full_scale_dps) {
+        (None, None) => Vec::new(),
+        (Some(largest), Some(full_scale)) => {
+            if !(full_scale.is_finite() && full_scale > 0.0) {
+                return Err(PyValueError::new_err(format!(
+                    "full_scale_dps: expected a positive finite number, found {full_scale}"
+                )));
+            }
+            let largest = slice(largest, "largest_abs_dps")?;
+            if largest.len() != t.len() {
+                return Err(PyValueError::new_err(format!(
+                    "largest_abs_dps: {} values for {} samples",
+                    largest.len(),
+                    t.len()
+                )));
+            }
+            saturated_samples(largest, full_scale)
+        }
+        _ => {
+            return Err(PyValueError::new_err(
+                "largest_abs_dps and full_scale_dps: expected both or neither",
+            ));
+        }
+    };
     let thresholds = HoldThresholds {
         gyro_spread_dps: rest_gyro_dps,
         accel_spread_g: rest_accel_g,
@@ -131,7 +159,7 @@ pub(crate) fn score_gravity_json(
                 .filter(|&k| estimate[k].iter().all(|v| v.is_finite()))
                 .collect();
             let estimated: Vec<Quaternion> = rows.iter().map(|&k| estimate[k]).collect();
-            score_gravity(&holds, &rows, &estimated, thresholds)
+            score_gravity(&holds, &rows, &estimated, thresholds, &saturated)
         })
         .map_err(|e| value_error_in("estimate", &e))?;
     json(&score)

@@ -439,7 +439,7 @@ def test_score_equals_the_cli_on_broad_and_exp1(tmp_path: Path) -> None:
             str(raig_bin()), "score", str(board), "--recording", str(EXP1), "--measure", "gravity",
             "--accel", "imu*_a{axis}", "--accel-scale", "0.00048828125",
             "--gyro", "imu*_g{axis}", "--gyro-scale", "0.06097560975609756",
-            "--json", str(gravity_json),
+            "--full-scale", "2000", "--json", str(gravity_json),
         ],
         check=True, capture_output=True, text=True,
     )
@@ -459,6 +459,14 @@ def test_score_equals_the_cli_on_broad_and_exp1(tmp_path: Path) -> None:
     q = np.column_stack([est[c] for c in ["q_w", "q_x", "q_y", "q_z"]])
     full_q = np.full((len(raw["t_s"]), 4), np.nan)
     full_q[rows] = q
-    py = raig.score_gravity(raw["t_s"], gyro, accel, full_q)
+    largest = np.max(
+        np.abs(np.column_stack([raw[f"imu{k}_g{axis}"] for k in range(8) for axis in "xyz"])),
+        axis=1,
+    ) * 0.06097560975609756
+    py = raig.score_gravity(
+        raw["t_s"], gyro, accel, full_q, largest_abs_dps=largest, full_scale_dps=2000.0
+    )
     assert py == cli
     assert len(py["moves"]) >= 19
+    # The final hand motion saturates the gyros: reported, not averaged.
+    assert py["saturated_moves"] >= 1 and py["moves"][-1]["saturated"]

@@ -132,7 +132,7 @@ fn gravity_consistency_finds_the_holds_and_the_error_of_the_move() {
     assert_eq!((holds[0].start_s, holds[0].end_s), (0.0, 2.99));
     assert_eq!((holds[1].start_s, holds[1].end_s), (5.0, 8.99));
     let rows: Vec<usize> = (0..n).collect();
-    let perfect = score_gravity(&holds, &rows, &orientation, thresholds).unwrap();
+    let perfect = score_gravity(&holds, &rows, &orientation, thresholds, &[]).unwrap();
     assert_eq!(perfect.moves.len(), 1);
     assert!(perfect.mean_error_deg < 1e-9, "{perfect:?}");
     let off: Vec<Quaternion> = orientation
@@ -146,10 +146,23 @@ fn gravity_consistency_finds_the_holds_and_the_error_of_the_move() {
             }
         })
         .collect();
-    let s = score_gravity(&holds, &rows, &off, thresholds).unwrap();
+    let s = score_gravity(&holds, &rows, &off, thresholds, &[]).unwrap();
     assert!((s.mean_error_deg - 5.0).abs() < 1e-9, "{s:?}");
+    assert_eq!(s.saturated_moves, 0);
+    // A gyro at full scale during the move (45 deg/s against a 45.2 deg/s full scale, within
+    // its 1% margin): the move is reported, saturated, and there is nothing left to average;
+    // a saturated sample inside a hold does not count against the move.
+    let largest: Vec<f64> = gyro.iter().map(|g| g[0].abs()).collect();
+    let saturated = saturated_samples(&largest, 45.2);
+    assert!(saturated[350] && !saturated[100]);
+    let e = score_gravity(&holds, &rows, &off, thresholds, &saturated).unwrap_err();
+    assert!(e.to_string().contains("every one of the 1 moves"), "{e}");
+    let mut in_hold = vec![false; n];
+    in_hold[100] = true;
+    let s = score_gravity(&holds, &rows, &off, thresholds, &in_hold).unwrap();
+    assert!(!s.moves[0].saturated && s.saturated_moves == 0, "{s:?}");
     // An estimate that covers one hold only cannot be scored.
-    let e = score_gravity(&holds, &rows[..400], &off[..400], thresholds).unwrap_err();
+    let e = score_gravity(&holds, &rows[..400], &off[..400], thresholds, &[]).unwrap_err();
     assert!(
         e.to_string()
             .contains("1 hold(s) within the estimate (2 in the recording)"),

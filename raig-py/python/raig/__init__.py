@@ -388,6 +388,8 @@ def score_gravity(
     estimate: Any,
     rest_gyro_dps: float = 0.3,
     rest_accel_g: float = 0.01,
+    largest_abs_dps: Any = None,
+    full_scale_dps: float | None = None,
 ) -> dict[str, Any]:
     """Gravity consistency across rests, as ``raig score --measure gravity`` computes it.
 
@@ -395,8 +397,11 @@ def score_gravity(
     g), ``estimate`` (samples, 4) the estimated orientations at the same samples (a row of NaN
     where there is none: a rest whose middle sample has none is not scored). Rests are
     1-s blocks whose gyro and accelerometer standard deviations per axis are below
-    ``rest_gyro_dps`` and ``rest_accel_g``, at least two in a row. Returns ``holds``,
-    ``moves`` (each ``from_s``, ``to_s``, ``error_deg``) and ``mean_error_deg``."""
+    ``rest_gyro_dps`` and ``rest_accel_g``, at least two in a row. With ``largest_abs_dps``
+    (per sample, the largest absolute reading of any gyro, deg/s) and ``full_scale_dps``
+    (``--full-scale``), a move with a gyro within 1% of full scale is reported as saturated
+    and left out of the mean. Returns ``holds``, ``moves`` (each ``from_s``, ``to_s``,
+    ``error_deg``, ``saturated``), ``saturated_moves`` and ``mean_error_deg``."""
     return json.loads(
         _raig.score_gravity_json(
             _float_array(t, "t", 1),
@@ -405,6 +410,8 @@ def score_gravity(
             _rows(estimate, "estimate", 4),
             float(rest_gyro_dps),
             float(rest_accel_g),
+            None if largest_abs_dps is None else _float_array(largest_abs_dps, "largest_abs_dps", 1),
+            None if full_scale_dps is None else float(full_scale_dps),
         )
     )
 
