@@ -37,6 +37,10 @@ pub struct TuneArgs {
     /// The --surface map as a PNG (its values go into the report).
     #[arg(long, value_name = "SURFACE.png", requires = "surface")]
     surface_png: Option<PathBuf>,
+    /// Write the tuned config even when it scores worse than the given one on the held-out
+    /// segments (without it, that is an error and nothing is written but the report).
+    #[arg(long)]
+    force: bool,
     /// The tuned filter config (TOML), ready for `raig filter --config`.
     #[arg(short, long, value_name = "TUNED.toml")]
     output: PathBuf,
@@ -87,9 +91,12 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<()> {
             anyhow::bail!("--surface: expected two parameter keys KEY_X,KEY_Y, found {other:?}")
         }
     };
-    let text = toml::to_string(&tuned).context("the tuned config")?;
-    raig_io::write_atomic(&args.output, text.as_bytes())
-        .with_context(|| args.output.display().to_string())?;
+    let worse = report.held_out_worse();
+    if worse.is_none() || args.force {
+        let text = toml::to_string(&tuned).context("the tuned config")?;
+        raig_io::write_atomic(&args.output, text.as_bytes())
+            .with_context(|| args.output.display().to_string())?;
+    }
     if let Some(path) = &args.report {
         let json = serde_json::to_string_pretty(&serde_json::json!({
             "report": report,
@@ -119,6 +126,14 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<()> {
     );
     for warning in report.parameters.iter().filter_map(|p| p.bound_warning()) {
         eprintln!("warning: {warning}");
+    }
+    match worse {
+        Some(worse) if !args.force => anyhow::bail!(
+            "{worse}; {} not written (--force writes it anyway)",
+            args.output.display()
+        ),
+        Some(worse) => eprintln!("WARNING: {worse}; written anyway (--force)"),
+        None => {}
     }
     eprintln!("wrote {}", args.output.display());
     Ok(())

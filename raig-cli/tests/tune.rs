@@ -245,3 +245,111 @@ fn the_kalman_filter_is_tuned_by_the_heading_error() {
         "{text}"
     );
 }
+
+/// Still gyros whose noise is 0.1 deg/s over the 10-s calibration, 0.05 on the training
+/// segments and 0.2 on the held-out ones (20-s segments after a 2-s warm-up, alternating):
+/// the noise scale that fits training (about 0.5) is worse held out than the given 1. `raig
+/// tune` says so, exits non-zero and writes no config, but the report; with `--force` it
+/// writes the config and warns.
+#[test]
+fn a_config_worse_held_out_is_not_written_unless_forced() {
+    let dir = common::fresh_dir("tune-worse");
+    let mut state = 7u64;
+    let mut uniform = move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    };
+    let mut csv = String::from("t_s,g0,g1,g2\n");
+    for k in 0..4750 {
+        let t = k as f64 * 0.02;
+        let sigma = if t < 10.0 {
+            0.1
+        } else if t < 12.0 || ((t - 12.0) / 20.0).floor() as i64 % 2 == 0 {
+            0.05
+        } else {
+            0.2
+        };
+        csv.push_str(&format!("{t:.2}"));
+        for _ in 0..3 {
+            // Box-Muller.
+            let (u, v) = (uniform(), uniform());
+            let z = (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos();
+            csv.push_str(&format!(",{:.6}", sigma * z));
+        }
+        csv.push('\n');
+    }
+    std::fs::write(dir.join("still.csv"), csv).unwrap();
+    std::fs::write(
+        dir.join("spec.toml"),
+        "calibration = \"10s\"\nsegment = \"20s\"\nwarmup = \"2s\"\nmax_iterations = 20\n[parameters]\n\"noise.sigma_scale\" = [0.25, 4.0]\n",
+    )
+    .unwrap();
+    let p = |name: &str| dir.join(name).display().to_string();
+    let tune = |force: bool| {
+        let mut args = vec![
+            "tune".to_string(),
+            p("still.csv"),
+            "--gyros".into(),
+            "g*".into(),
+            "--spec".into(),
+            p("spec.toml"),
+            "--report".into(),
+            p("report.json"),
+            "-o".into(),
+            p("tuned.toml"),
+        ];
+        if force {
+            args.push("--force".into());
+        }
+        common::raig(&args)
+    };
+    let (ok, _, err) = tune(false);
+    assert!(!ok, "{err}");
+    assert!(
+        err.contains("worse than the given one on the held-out segments")
+            && err.contains("not written (--force writes it anyway)"),
+        "{err}"
+    );
+    assert!(!dir.join("tuned.toml").exists());
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    let r = &report["report"];
+    assert!(
+        r["held_out_after"].as_f64() > r["held_out_before"].as_f64(),
+        "{r}"
+    );
+    assert!(
+        r["train_after"].as_f64() < r["train_before"].as_f64(),
+        "{r}"
+    );
+    let (ok, _, err) = tune(true);
+    assert!(ok, "{err}");
+    assert!(err.contains("WARNING: the tuned config is worse"), "{err}");
+    assert!(dir.join("tuned.toml").exists());
+}
+
+/// exp1's first move starts at about 24 s: the default spec's 30-s calibration is not
+/// stationary, which is an error for `raig tune` (as it is a warning for `raig filter`).
+#[test]
+fn a_calibration_that_moves_is_an_error_for_tune() {
+    let dir = common::fresh_dir("tune-moving-calibration");
+    let out = dir.join("tuned.toml");
+    let (ok, _, err) = common::raig(&[
+        "tune",
+        common::mimu(1).to_str().unwrap(),
+        "--gyros",
+        "imu*_gz",
+        "--scale",
+        "0.06097561",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!ok);
+    assert!(
+        err.contains("does not look stationary") && err.contains("(30 s now)"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}

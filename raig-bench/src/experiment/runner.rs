@@ -143,6 +143,11 @@ impl Experiment {
         for warning in report.parameters.iter().filter_map(|p| p.bound_warning()) {
             eprintln!("{}: warning: {key}: {warning}", self.file.name);
         }
+        // An experiment runs its tuned line whatever it scores (a line, never a claim), but
+        // says loudly when tuning made it worse held out.
+        if let Some(worse) = report.held_out_worse() {
+            eprintln!("{}: WARNING: {key}: {worse}", self.file.name);
+        }
         let config_toml = toml::to_string(&tuned)
             .map_err(|e| self.error(format!("{key}: the tuned config: {e}")))?;
         let report_json = serde_json::to_string_pretty(&report)

@@ -142,6 +142,19 @@ pub struct TuneReport {
     pub termination: String,
 }
 
+impl TuneReport {
+    /// The tuned config scores worse than the given one on the held-out segments (the
+    /// objectives are minimised): tuning fitted the training segments, not the recording.
+    pub fn held_out_worse(&self) -> Option<String> {
+        (self.held_out_after > self.held_out_before).then(|| {
+            format!(
+                "the tuned config is worse than the given one on the held-out segments ({}: {:.6} -> {:.6})",
+                self.unit, self.held_out_before, self.held_out_after
+            )
+        })
+    }
+}
+
 /// A segment: warm-up from `warm`, scored over `start..end` (frame indices).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct Segment {
@@ -193,6 +206,14 @@ impl<'a> Tuning<'a> {
             },
         )
         .map_err(FuseError::from)?;
+        // A moving calibration puts motion into every bias the objective then scores: an
+        // error here (`raig filter` warns and goes on; a tuned config would be fitted to it).
+        if let Some(warning) = calibration.warnings.first() {
+            return Err(TuneError::Data(format!(
+                "{warning}; `calibration` in the spec sets the segment ({} s now)",
+                spec.calibration.as_secs()
+            )));
+        }
         let dt = calibration.initial.sample_period_s;
         let frames = |s: Seconds| (s.as_secs() / dt).round() as usize;
         let (len, warm, first) = (
