@@ -755,3 +755,66 @@ fn bias_rounds_zero_keeps_the_forward_biases() {
     fixed.bias = Box::new(raig_models::CalibratedBiasConfig::default());
     assert_eq!(smoothed(calibrated), smoothed(fixed));
 }
+
+/// One gyro whose true bias is 0 dps, on a platform that never rests: its rate dips to
+/// 0.2 deg/s every 4 s and rises again (for well under 0.5 s within 0.5 deg/s of zero). The
+/// still-or-moving prior puts some of those frames at exactly 0, and a filter that learns from
+/// every such frame takes the dips' rate into its bias; with `learn_at_rest_after_s = 0.5`
+/// no rest lasts long enough to teach anything, so the bias stays within 0.005 deg/s of 0,
+/// and the ungated filter's moves at least twice as far. With 0, the gate is the paper's filter
+/// exactly (the same MAP on every frame as a filter built without it).
+#[test]
+fn a_rate_passing_near_zero_teaches_no_bias_when_rests_must_last() {
+    use raig_core::BiasModel;
+    use raig_models::{RandomWalkBias, StillOrMovingConfig};
+    let dt = 0.01;
+    let mut state = 5u64;
+    let mut noise = move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.2
+    };
+    let data: Vec<f64> = (0..6000)
+        .map(|k| {
+            let t = k as f64 * dt;
+            0.2 + 10.0 * (1.0 - (2.0 * std::f64::consts::PI * t / 4.0).cos()) + noise()
+        })
+        .collect();
+    let run = |gate: Option<f64>| {
+        let grid = RateGrid::default();
+        let motion = StillOrMovingConfig::default().at_period(dt);
+        let mut filter = WindowedForward::new(
+            grid,
+            GaussianNoise::new(1, Some(0.06)),
+            RandomWalkBias::new(1, 1.0, 5.0),
+            motion,
+            PrefilterWindow { len: 1025 },
+        );
+        if let Some(after_s) = gate {
+            filter = filter.with_rest_learning(after_s);
+        }
+        filter
+            .reset(&InitialConditions::zero_bias(1, 0.06, dt))
+            .unwrap();
+        let maps: Vec<f64> = data
+            .iter()
+            .map(|z| filter.step_full(&[*z], dt).map_dps)
+            .collect();
+        (maps, filter.bias().biases_dps()[0])
+    };
+    let (plain_maps, plain_bias) = run(None);
+    let (zero_maps, zero_bias) = run(Some(0.0));
+    assert_eq!(plain_maps, zero_maps);
+    assert_eq!(plain_bias, zero_bias);
+    assert!(plain_maps.contains(&0.0), "no frame at exactly 0");
+    let (_, gated_bias) = run(Some(0.5));
+    println!(
+        "bias after 60 s: learning at once {plain_bias:.5} deg/s, after 0.5 s at rest {gated_bias:.5}"
+    );
+    assert!(gated_bias.abs() < 0.005, "gated bias {gated_bias}");
+    assert!(
+        plain_bias.abs() > 2.0 * gated_bias.abs().max(0.005),
+        "ungated {plain_bias}, gated {gated_bias}"
+    );
+}

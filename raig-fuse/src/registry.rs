@@ -42,10 +42,15 @@ pub const FILTERS: &[NamedFilter] = &[
     },
     NamedFilter {
         name: "hmm-still",
-        about: "the RAIG filter with the still-or-moving prior (rests and motions of 10 s on average)",
+        about: "the RAIG filter with the still-or-moving prior (rests and motions of 10 s), a +-1 deg/s window, biases learnt at rests of 0.5 s",
         config: || {
             Box::new(HmmFilterConfig {
                 motion: Box::new(raig_models::StillOrMovingConfig::default()),
+                // +-1 deg/s at the default 1/512-deg/s step: the window covers the likelihood
+                // (5 sigma of a frame's noise up to 0.2 deg/s), so the result no longer
+                // depends on its length (1025, 2049 and 4097 states give the same figures).
+                window: Box::new(raig_models::PrefilterWindowConfig { len: 1025 }),
+                learn_at_rest_after_s: 0.5,
                 ..HmmFilterConfig::default()
             })
         },

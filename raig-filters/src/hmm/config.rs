@@ -50,6 +50,11 @@ pub struct HmmFilterConfig {
     /// forward pass's biases.
     #[serde(default = "one_round", skip_serializing_if = "is_one_round")]
     pub smooth_bias_rounds: usize,
+    /// A frame whose MAP is exactly 0 teaches the biases only once the MAP has stayed at 0
+    /// this long, s (default 0: at once, as in the paper; see
+    /// [`WindowedForward::with_rest_learning`]).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub learn_at_rest_after_s: f64,
     /// Score every frame by its predictive log-likelihood (diagnostic `evidence`; see
     /// [`WindowedForward::score_evidence`]); needs `noise.type = "gaussian"`.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
@@ -180,6 +185,7 @@ impl Default for HmmFilterConfig {
             faults: FaultConfig::default(),
             smooth: None,
             smooth_bias_rounds: 1,
+            learn_at_rest_after_s: 0.0,
             evidence: false,
         }
     }
@@ -194,6 +200,10 @@ fn one_round() -> usize {
 
 fn is_one_round(rounds: &usize) -> bool {
     *rounds == 1
+}
+
+fn is_zero(seconds: &f64) -> bool {
+    *seconds == 0.0
 }
 
 /// The filter `HmmFilterConfig` builds: every model boxed.
@@ -215,6 +225,13 @@ impl FilterConfig for HmmFilterConfig {
         self.noise.validate().map_err(|e| e.within("noise"))?;
         self.bias.validate().map_err(|e| e.within("bias"))?;
         self.motion.validate().map_err(|e| e.within("motion"))?;
+        if !(self.learn_at_rest_after_s.is_finite() && self.learn_at_rest_after_s >= 0.0) {
+            return Err(ConfigError::invalid(
+                "learn_at_rest_after_s",
+                "a finite number of seconds, at least 0",
+                self.learn_at_rest_after_s,
+            ));
+        }
         if self.smooth_bias_rounds > MAX_BIAS_ROUNDS {
             return Err(ConfigError::invalid(
                 "smooth_bias_rounds",
@@ -264,7 +281,8 @@ impl FilterConfig for HmmFilterConfig {
                     context.full_scale_dps,
                 ))
                 .with_shape(ArrayShape::new(context.n_gyros, context.sample_period_s))
-                .with_bias_rounds(self.smooth_bias_rounds);
+                .with_bias_rounds(self.smooth_bias_rounds)
+                .with_rest_learning(self.learn_at_rest_after_s);
         if self.smooth.is_some() {
             filter.record_tape();
         }

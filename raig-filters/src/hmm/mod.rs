@@ -79,6 +79,11 @@ pub struct WindowedForward<N, B, M, W> {
     evidence: Option<Evidence>,
     /// Rounds of bias re-estimation of the passes over the whole log (see [`crate::smooth`]).
     bias_rounds: usize,
+    /// A frame whose MAP is exactly 0 teaches the biases only once the MAP has been 0 this
+    /// long, s (0: at once, the paper's filter).
+    learn_at_rest_after_s: f64,
+    /// How long the MAP has been exactly 0, s.
+    still_s: f64,
 }
 
 impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForward<N, B, M, W> {
@@ -111,6 +116,8 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             tape: None,
             evidence: None,
             bias_rounds: 1,
+            learn_at_rest_after_s: 0.0,
+            still_s: 0.0,
         }
     }
 
@@ -147,6 +154,15 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
     /// biases). See [`crate::smooth`].
     pub fn with_bias_rounds(mut self, rounds: usize) -> Self {
         self.bias_rounds = rounds;
+        self
+    }
+
+    /// The same filter learning the biases from a frame at exactly 0 deg/s only once the MAP
+    /// has stayed at 0 for `after_s` seconds: a rest is known only after it has lasted, and a
+    /// moving platform's rate that passes through zero for a few frames teaches nothing (with
+    /// one gyro, such a frame would put the rate itself into the bias).
+    pub fn with_rest_learning(mut self, after_s: f64) -> Self {
+        self.learn_at_rest_after_s = after_s;
         self
     }
 
@@ -295,9 +311,17 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
                 full_scale_dps,
                 &self.grid,
             ));
+            self.still_s = 0.0;
         } else {
-            let learn = screened.learnable_at(map_dps);
-            self.bias.update(rates_dps, learn, map_dps, dt_s);
+            self.still_s = if map_dps == 0.0 {
+                self.still_s + dt_s
+            } else {
+                0.0
+            };
+            if map_dps != 0.0 || self.still_s >= self.learn_at_rest_after_s {
+                let learn = screened.learnable_at(map_dps);
+                self.bias.update(rates_dps, learn, map_dps, dt_s);
+            }
         }
         let log_likelihood = if reinitialised {
             peak
@@ -512,6 +536,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
         self.off_grid_steps = 0;
         self.off_grid_episodes = 0;
         self.edge_steps = 0;
+        self.still_s = 0.0;
         self.last = StepOutput::default();
         if let Some(tape) = &mut self.tape {
             tape.clear();
