@@ -4,8 +4,12 @@
 
 use std::path::Path;
 
+use raig_core::{RateSampling, Recording};
+use raig_filters::{Calibration, CalibrationConfig, FaultConfig, FaultMonitor, run_filter};
+use raig_io::{ColumnSelection, read_csv};
+
 mod common;
-use common::{mimu, raig, temp_dir};
+use common::{MIMU_GRAVITY_FLAGS, mimu, raig, static_holds, temp_dir};
 
 /// `raig filter` on MIMU4444 file `exp` (3 axes, the board's array file, 20 s calibration)
 /// with `filter`, then its mean gravity-consistency error per move, deg (moves with a gyro at
@@ -30,26 +34,16 @@ fn gravity_error_deg(exp: u32, filter: &str, dir: &Path) -> f64 {
     ]);
     assert!(ok, "{stderr}");
     let json = dir.join(format!("exp{exp}-{filter}.json"));
-    let (ok, _, stderr) = raig(&[
+    let mut args = vec![
         "score",
         out.to_str().unwrap(),
         "--recording",
         m.to_str().unwrap(),
         "--measure",
-        "gravity",
-        "--accel",
-        "imu*_a{axis}",
-        "--accel-scale",
-        "0.00048828125",
-        "--gyro",
-        "imu*_g{axis}",
-        "--gyro-scale",
-        "0.06097560975609756",
-        "--full-scale",
-        "2000",
-        "--json",
-        json.to_str().unwrap(),
-    ]);
+    ];
+    args.extend(MIMU_GRAVITY_FLAGS);
+    args.extend(["--json", json.to_str().unwrap()]);
+    let (ok, _, stderr) = raig(&args);
     assert!(ok, "{stderr}");
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
@@ -60,7 +54,7 @@ fn gravity_error_deg(exp: u32, filter: &str, dir: &Path) -> f64 {
 /// fitted to these files) on both MIMU4444 files: a gravity error at most half the mean
 /// filter's and below the paper's RAIG filter's, on each file. The zero-rate-gated mean is
 /// printed beside them (`--nocapture`); issue 42 also asks for at most its error, which
-/// `hmm-still` misses on exp1 by 0.003 deg (0.417 against 0.414), so it is not asserted.
+/// `hmm-still` misses on exp1 by 0.008 deg (0.419 against 0.411), so it is not asserted.
 #[test]
 fn the_still_or_moving_prior_halves_the_mean_filters_gravity_error_on_mimu4444() {
     let dir = temp_dir("realdata-gravity");
@@ -77,6 +71,153 @@ fn the_still_or_moving_prior_halves_the_mean_filters_gravity_error_on_mimu4444()
         assert!(
             still < paper,
             "exp{exp}: hmm-still {still} >= hmm-paper {paper}"
+        );
+    }
+}
+
+/// The MIMU4444 gyros of one board axis (`x`, `y`, `z`; the file is in the board frame) in
+/// deg/s, calibrated on the first 20 s.
+fn mimu_axis_calibrated(exp: u32, axis: &str) -> (Recording, Calibration) {
+    let selection = ColumnSelection {
+        gyros: vec![format!("imu*_g{axis}")],
+        scale: 1.0 / 16.4,
+        ..ColumnSelection::default()
+    };
+    let (rec, _) = read_csv(&mimu(exp), &selection).unwrap();
+    let cal = Calibration::from_recording(
+        &rec,
+        &CalibrationConfig {
+            period: raig_core::Seconds(20.0),
+            ..CalibrationConfig::default()
+        },
+    )
+    .unwrap();
+    (rec, cal)
+}
+
+/// Each gyro's residual against the others on each hold: the hold's mean of its
+/// bias-corrected reading less the mean of the others', deg/s.
+fn hold_residuals(rec: &Recording, biases: &[f64], hold: &std::ops::Range<usize>) -> Vec<f64> {
+    let n = rec.n_gyros();
+    let mut sums = vec![0.0; n];
+    for k in hold.clone() {
+        let z = rec.frame(k).rates_dps;
+        let total: f64 = z.iter().zip(biases).map(|(z, b)| z - b).sum();
+        for i in 0..n {
+            let own = z[i] - biases[i];
+            sums[i] += own - (total - own) / (n - 1) as f64;
+        }
+    }
+    sums.iter().map(|s| s / hold.len() as f64).collect()
+}
+
+/// The fault monitor on real data: on every axis of exp1 and exp2, with the default fault
+/// settings and the calibration's biases (what every filter starts from), no gyro is excluded
+/// on any frame of a static hold in which its residual against the others is within 3 noise
+/// sigmas of its residual on the previous hold (sigma: the calibration noise of that
+/// difference per frame, `sigma_i * sqrt(1 + 1 / (n - 1))`; a healthy gyro's bias moves that
+/// little with the board's orientation). What used to break it: one repeated reading in a fast
+/// move opened a stuck fault that every later repeat held open, and at rest a quantised gyro
+/// repeats a reading every few frames (gyro 6 of exp1's z axis was out from 96.5 s to
+/// 139.5 s); and one wild frame (the jolt that starts exp1's first move, up to 15 deg/s
+/// between the gyros) opened a fault whose 1-s probation ran into the next hold.
+#[test]
+fn no_healthy_gyro_is_excluded_at_rest_on_mimu4444() {
+    for exp in [1, 2] {
+        let holds = static_holds(&mimu(exp));
+        assert!(holds.len() >= 15, "exp{exp}: {} holds", holds.len());
+        for axis in ["x", "y", "z"] {
+            let (rec, cal) = mimu_axis_calibrated(exp, axis);
+            let n = rec.n_gyros();
+            let biases = cal.initial.biases_dps.clone();
+            let mut monitor = FaultMonitor::new(FaultConfig::default(), Some(2000.0));
+            monitor.reset(&cal.initial);
+            let mut active = vec![vec![true; n]; rec.len()];
+            let times = rec.time_s();
+            for k in cal.frames..rec.len() {
+                let dt = if k > 0 { times[k] - times[k - 1] } else { 0.0 };
+                monitor.check(rec.frame(k).rates_dps, &biases, dt);
+                active[k].copy_from_slice(&monitor.active()[..n]);
+            }
+            if std::env::var_os("RAIG_DEBUG_FAULTS").is_some() {
+                for iv in monitor.intervals() {
+                    println!("exp{exp} {axis}: {iv:?}");
+                }
+            }
+            let (mut checked, mut excluded_frames) = (0, 0);
+            for pair in holds.windows(2) {
+                let (before, hold) = (&pair[0], &pair[1]);
+                let (r0, r1) = (
+                    hold_residuals(&rec, &biases, before),
+                    hold_residuals(&rec, &biases, hold),
+                );
+                for i in 0..n {
+                    let sigma = cal.initial.noise_std_dps[i] * (1.0 + 1.0 / (n - 1) as f64).sqrt();
+                    if (r1[i] - r0[i]).abs() > 3.0 * sigma {
+                        continue;
+                    }
+                    checked += 1;
+                    let out = hold.clone().filter(|&k| !active[k][i]).count();
+                    excluded_frames += out;
+                    assert_eq!(
+                        out,
+                        0,
+                        "exp{exp} {axis}: gyro {i} excluded on {out} of the {} frames of the hold at {:.2}-{:.2} s (its residual {:+.4} deg/s, {:+.4} on the hold before)",
+                        hold.len(),
+                        times[hold.start],
+                        times[hold.end - 1],
+                        r1[i],
+                        r0[i]
+                    );
+                }
+            }
+            println!(
+                "exp{exp} {axis}: {checked} gyro-holds checked, {excluded_frames} frames excluded"
+            );
+            assert!(
+                checked >= 8 * (holds.len() - 1) / 2,
+                "exp{exp} {axis}: {checked} checked"
+            );
+        }
+    }
+}
+
+/// On exp1's holds, the Kalman filter with faults on reads the same rate as with faults off
+/// to within 0.05 deg/s on every frame, on every axis (a false exclusion at rest moved it by
+/// up to 1.55 deg/s).
+#[test]
+fn faults_do_not_move_the_kalman_filter_at_rest_on_exp1() {
+    let holds = static_holds(&mimu(1));
+    for axis in ["x", "y", "z"] {
+        let (rec, cal) = mimu_axis_calibrated(1, axis);
+        let context = raig_core::BuildContext::new(rec.n_gyros(), cal.initial.sample_period_s)
+            .with_range(Some(2000.0), None);
+        let run = |enabled: bool| {
+            let config = raig_filters::KalmanFilterConfig {
+                faults: FaultConfig {
+                    enabled,
+                    ..FaultConfig::default()
+                },
+                ..raig_filters::KalmanFilterConfig::default()
+            };
+            let mut filter = raig_core::config::FilterConfig::build(&config, &context).unwrap();
+            run_filter(&mut filter, &rec, &cal.initial, RateSampling::Instantaneous)
+                .unwrap()
+                .rate_dps
+        };
+        let (on, off) = (run(true), run(false));
+        let (worst, at) = holds
+            .iter()
+            .flat_map(|h| h.clone())
+            .map(|k| ((on[k] - off[k]).abs(), k))
+            .fold((0.0f64, 0), |a, b| if b.0 > a.0 { b } else { a });
+        println!(
+            "exp1 {axis}: largest difference at rest {worst:.5} deg/s (at {:.2} s)",
+            rec.time_s()[at]
+        );
+        assert!(
+            worst <= 0.05,
+            "exp1 {axis}: faults on moved the rate by {worst} deg/s at rest"
         );
     }
 }

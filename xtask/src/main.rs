@@ -2,10 +2,12 @@
 //! paper's results; `identify` checks the simulator's sensor preset against the paper's sensor
 //! figures; `bench` compares raig with its Python peers side by side; `fuzz` runs the
 //! stable-Rust fuzz harness for longer than CI does; `snapshot` runs a fixed set of `raig`
-//! commands into a folder and compares two such folders byte for byte.
+//! commands into a folder and compares two such folders byte for byte; `realdata` scores the
+//! filters and the orientation peers on the shared real recordings.
 
 mod bench;
 mod paper;
+mod realdata;
 mod snapshot;
 mod util;
 
@@ -70,6 +72,26 @@ enum Task {
         #[arg(long)]
         only: Option<String>,
     },
+    /// Score the filters (and VQF 6D and Fusion on BROAD, from a local venv) on the real
+    /// recordings in ../shared/data/real: REALDATA.md, realdata.json and a CSV per measure,
+    /// with 95% intervals.
+    Realdata {
+        /// BROAD's three trials with breaks (04, 08, 14) instead of all twelve.
+        #[arg(long)]
+        quick: bool,
+        /// Folder for the report and the runs.
+        #[arg(long, default_value = "out/realdata")]
+        out: std::path::PathBuf,
+        /// Use this raig binary instead of building one in release (CI: target/debug/raig).
+        #[arg(long, value_name = "PATH")]
+        raig: Option<std::path::PathBuf>,
+        /// Fail when a figure that holds today regresses (hmm-still on the MIMU4444 board).
+        #[arg(long)]
+        check: bool,
+        /// Rewrite the tables of docs/realdata.md from this report.
+        #[arg(long)]
+        update_docs: bool,
+    },
     /// Fuzz the CSV and TOML readers and the filters (`raig_fuzz`) for a while; CI runs
     /// the same harness for 20 s.
     Fuzz {
@@ -129,6 +151,25 @@ fn main() -> ExitCode {
                 }
             }
         }
+        Task::Realdata {
+            quick,
+            out,
+            raig,
+            check,
+            update_docs,
+        } => match realdata::realdata(&realdata::Options {
+            raig,
+            quick,
+            out,
+            check,
+            update_docs,
+        }) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                ExitCode::FAILURE
+            }
+        },
         Task::Fuzz { minutes, seed } => match paper::fuzz(minutes, seed) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {

@@ -37,17 +37,35 @@ pub fn run(cmd: &mut Command) -> anyhow::Result<String> {
 
 /// Create the peer venv if needed and return its python.
 pub fn peer_python() -> anyhow::Result<PathBuf> {
+    venv_python("target/peer-venv", "xtask/peers/requirements.txt")
+}
+
+/// Create the venv `venv` (relative to the root) from `requirements` if it is missing or was
+/// made from other requirements, and return its python.
+pub fn venv_python(venv: &str, requirements: &str) -> anyhow::Result<PathBuf> {
     let root = root();
-    let venv = root.join("target/peer-venv");
+    let venv = root.join(venv);
     let python = venv.join("bin/python");
-    let requirements = root.join("xtask/peers/requirements.txt");
+    let requirements = root.join(requirements);
     let stamp = venv.join(".raig-requirements");
-    let wanted = std::fs::read_to_string(&requirements)?;
+    let wanted = std::fs::read_to_string(&requirements)
+        .with_context(|| requirements.display().to_string())?;
     if std::fs::read_to_string(&stamp).ok().as_deref() != Some(wanted.as_str()) {
-        eprintln!("xtask: installing peers into {} ...", venv.display());
+        eprintln!(
+            "xtask: installing {} into {} ...",
+            requirements.display(),
+            venv.display()
+        );
         run(Command::new("python3").args(["-m", "venv"]).arg(&venv))?;
         run(Command::new(&python)
-            .args(["-m", "pip", "install", "--quiet", "-r"])
+            .args([
+                "-m",
+                "pip",
+                "install",
+                "--quiet",
+                "--disable-pip-version-check",
+                "-r",
+            ])
             .arg(&requirements))?;
         std::fs::write(&stamp, wanted)?;
     }

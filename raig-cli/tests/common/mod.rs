@@ -110,3 +110,19 @@ pub fn static_holds(path: &Path) -> Vec<std::ops::Range<usize>> {
     .map(|h| h.first..h.last + 1)
     .collect()
 }
+
+/// `raig score`'s flags for the MIMU4444 board's gravity measure: its accelerometers and gyros
+/// by glob, their count scales (2048 per g, 16.4 per deg/s) and the gyros' full scale.
+pub const MIMU_GRAVITY_FLAGS: [&str; 11] = [
+    "gravity",
+    "--accel",
+    "imu*_a{axis}",
+    "--accel-scale",
+    "0.00048828125",
+    "--gyro",
+    "imu*_g{axis}",
+    "--gyro-scale",
+    "0.06097560975609756",
+    "--full-scale",
+    "2000",
+];

@@ -275,6 +275,7 @@ impl FaultMonitor {
         let events = &self.events[..n];
         let at_change = &self.consensus_at_change[..n];
         let open = &mut self.open[..n];
+        let last_strike = &mut self.last_strike_s[..n];
         let active = &mut self.active[..n];
         let usable = &mut self.usable[..n];
         let excluded_frames = &mut self.excluded_frames[..n];
@@ -288,6 +289,13 @@ impl FaultMonitor {
             self.open_count = 0;
             return (n, n);
         }
+        // More than half the array failing the residual test at once is the platform, not the
+        // gyros (a jolt the motion allowance, which follows the consensus, has not caught up
+        // with; faults of separate gyros are separate events): against a median of mostly
+        // "faulty" gyros the test means nothing, so it neither opens nor holds a fault this
+        // frame. The stuck, frozen and saturation tests still apply.
+        let failing = events.iter().filter(|e| **e & RESIDUAL_FAULT != 0).count();
+        let jolt = 2 * failing > n;
         for i in 0..n {
             if events[i] == 0 && open[i].is_none() {
                 // A healthy gyro, as nearly all are: used, usable, nothing to open.
@@ -298,23 +306,30 @@ impl FaultMonitor {
                 continue;
             }
             let s = sigma[i] * residual_scale;
-            let residual_fault = events[i] & RESIDUAL_FAULT != 0;
+            let residual_fault = !jolt && events[i] & RESIDUAL_FAULT != 0;
             // Stuck: the reading repeated exactly while the consensus moved more than a
             // healthy gyro's change could miss it by (the difference of two residuals,
             // standard deviation `sqrt(2) s`, beyond `k` of them): a frozen or clipped
             // reading is out from its second frame.
             let stuck = frozen[i] > 0.0
                 && (consensus - at_change[i]).abs() > k * s * std::f64::consts::SQRT_2;
-            let stuck =
-                stuck || (frozen[i] > 0.0 && open[i].is_some_and(|o| o.kind == FaultKind::Stuck));
             // A reading unchanged for `stuck_time` carries nothing new: it teaches no bias,
             // and a gyro out for any fault is not readmitted while its reading stays frozen
             // (at rest the stuck test cannot tell a frozen reading from a still platform,
             // and a bias learnt from it is the frozen value's error once the gyro moves).
+            // A shorter repeat while the consensus holds still is what a quantised gyro at
+            // rest reads (the same code on two frames in a row, every few frames for a noise
+            // of a few counts): it neither opens a fault nor holds one open, or a gyro once out
+            // as stuck could not be readmitted at rest.
             let frozen_long = frozen[i] >= stuck_time;
+            let mut transient = false;
             match open[i] {
                 None => {
-                    if stuck {
+                    // A reading repeated while the others moved is stale this frame; it is a
+                    // stuck gyro (an interval, readmitted only after `recover_time`) once it
+                    // has stayed frozen for `stuck_time` (a single repeated sample in a fast
+                    // move is a late sample, not a broken gyro).
+                    if stuck && frozen_long {
                         open[i] = Some(open_interval(
                             intervals,
                             unlisted,
@@ -322,7 +337,14 @@ impl FaultMonitor {
                             FaultKind::Stuck,
                             time_s,
                         ));
-                    } else if residual_fault {
+                    } else if residual_fault && !stuck && time_s - last_strike[i] >= recover_time {
+                        // A first failure after `recover_time` of passing is a transient
+                        // (one wild frame, a jolt): that frame is left out, nothing opens. A
+                        // second within `recover_time` is a fault, with its probation.
+                        last_strike[i] = time_s;
+                        transient = true;
+                    } else if residual_fault && !stuck {
+                        // (A stale reading's residual is its lateness, not a fault.)
                         open[i] = Some(open_interval(
                             intervals,
                             unlisted,
@@ -350,11 +372,13 @@ impl FaultMonitor {
                 }
             }
             let excluded = open[i].is_some();
-            active[i] = !excluded && !saturated_now[i];
+            let stale = (stuck || transient) && !excluded;
+            active[i] = !excluded && !saturated_now[i] && !stale;
             usable[i] = !saturated_now[i]
+                && !stale
                 && !frozen_long
                 && !open[i].is_some_and(|o| o.kind == FaultKind::Stuck);
-            if excluded {
+            if excluded || stale {
                 excluded_frames[i] += 1;
             }
             active_count += usize::from(active[i]);

@@ -82,6 +82,9 @@ pub struct FaultMonitor {
     average_dps: Vec<f64>,
     last_reading: Vec<f64>,
     frozen_s: Vec<f64>,
+    /// When each gyro last failed a residual test alone (a transient: that frame left out,
+    /// no interval), s; `-inf` before any.
+    last_strike_s: Vec<f64>,
     consensus_at_change: Vec<f64>,
     open: Vec<Option<Open>>,
     /// How many gyros have an open interval (after the last check or reset): when none has,
@@ -141,6 +144,7 @@ impl FaultMonitor {
             average_dps: Vec::new(),
             last_reading: Vec::new(),
             frozen_s: Vec::new(),
+            last_strike_s: Vec::new(),
             consensus_at_change: Vec::new(),
             open: Vec::new(),
             open_count: 0,
@@ -213,12 +217,14 @@ impl FaultMonitor {
             &mut self.average_dps,
             &mut self.last_reading,
             &mut self.frozen_s,
+            &mut self.last_strike_s,
             &mut self.consensus_at_change,
             &mut self.readings,
         ] {
             v.clear();
             v.resize(n, 0.0);
         }
+        self.last_strike_s.fill(f64::NEG_INFINITY);
         self.scratch.clear();
         self.scratch.resize(n, 0);
         self.events.clear();

@@ -13,6 +13,14 @@ fn init(sigmas: &[f64]) -> InitialConditions {
     }
 }
 
+/// Five gyros on a still platform at frame `k`: readings of a few hundredths of a deg/s, each
+/// changing from frame to frame.
+fn still(k: usize) -> Vec<f64> {
+    (0..5)
+        .map(|i| 0.01 * (((k * 7 + i * 3) % 5) as f64 - 2.0))
+        .collect()
+}
+
 #[test]
 fn threshold_matches_the_false_alarm_rate() {
     let c = FaultConfig::default();
@@ -180,11 +188,6 @@ fn a_repeated_reading_teaches_no_bias_and_a_frozen_one_is_stuck_at_once() {
     let mut m = FaultMonitor::new(FaultConfig::default(), None);
     m.reset(&init(&[0.05; 5]));
     let biases = [0.0; 5];
-    let still = |k: usize| -> Vec<f64> {
-        (0..5)
-            .map(|i| 0.01 * (((k * 7 + i * 3) % 5) as f64 - 2.0))
-            .collect()
-    };
     for k in 0..50 {
         m.check(&still(k), &biases, 0.01);
     }
@@ -203,22 +206,51 @@ fn a_repeated_reading_teaches_no_bias_and_a_frozen_one_is_stuck_at_once() {
     let z = still(60);
     m.check(&z, &biases, 0.01);
     assert!(m.learnable_at(0.0)[0], "a changing reading may teach again");
-    // A reading that stops changing while the platform starts to turn is stuck from the
-    // frame the others have moved beyond the noise, not after `stuck_time_s`.
+    // A reading that stops changing while the platform starts to turn is left out from the
+    // frame the others have moved beyond the noise (stale), and is a stuck gyro, an interval
+    // with its probation, once it has stayed frozen for `stuck_time_s` (0.1 s).
     let mut fresh = FaultMonitor::new(FaultConfig::default(), None);
     fresh.reset(&init(&[0.05; 5]));
     for k in 0..50 {
         fresh.check(&still(k), &biases, 0.01);
     }
     let frozen = still(49)[1];
-    for k in 0..5 {
+    let mut left_out_from = None;
+    for k in 0..15 {
         let mut z: Vec<f64> = still(50 + k).iter().map(|v| v + 0.5 * k as f64).collect();
         z[1] = frozen;
         fresh.check(&z, &biases, 0.01);
+        if !fresh.active()[1] && left_out_from.is_none() {
+            left_out_from = Some(k);
+        }
+        if k < 9 {
+            assert!(
+                fresh.intervals().is_empty(),
+                "frame {k}: {:?}",
+                fresh.intervals()
+            );
+        }
     }
+    assert!(left_out_from.is_some_and(|k| k <= 2), "{left_out_from:?}");
     let interval = fresh.intervals()[0];
     assert_eq!((interval.gyro, interval.kind), (1, FaultKind::Stuck));
-    assert!(interval.start_s < 0.5 + 0.04, "{}", interval.start_s);
+    assert!(interval.start_s < 0.5 + 0.15, "{}", interval.start_s);
+    // One repeated sample in a fast turn is left out on its frame only: no interval, and the
+    // next changing reading is used again.
+    let mut late = FaultMonitor::new(FaultConfig::default(), None);
+    late.reset(&init(&[0.05; 5]));
+    for k in 0..50 {
+        late.check(&still(k), &biases, 0.01);
+    }
+    let turn = |k: usize| -> Vec<f64> { still(k).iter().map(|v| v + 2.0 * k as f64).collect() };
+    late.check(&turn(50), &biases, 0.01);
+    let mut repeat = turn(51);
+    repeat[3] = turn(50)[3];
+    late.check(&repeat, &biases, 0.01);
+    assert!(!late.active()[3] && !late.learnable_at(0.0)[3]);
+    late.check(&turn(52), &biases, 0.01);
+    assert!(late.active()[3]);
+    assert!(late.intervals().is_empty(), "{:?}", late.intervals());
 }
 
 #[test]
@@ -322,4 +354,38 @@ fn the_screen_leaves_a_faulty_gyro_out_of_the_mean_and_its_std() {
     assert_eq!(std, var.sqrt() / 3.0);
     let combined = s.combined_std_dps().unwrap();
     assert!((combined - 0.1 / 3.0f64.sqrt()).abs() < 1e-15);
+}
+
+/// One wild frame is a transient: that frame is left out (counted, not learnt from), no
+/// interval opens and the next frame uses the gyro. A second failure within
+/// `recover_time_s` is a fault: an interval opens, with its probation.
+#[test]
+fn one_wild_frame_is_left_out_alone_and_a_second_opens_a_fault() {
+    let mut m = FaultMonitor::new(FaultConfig::default(), None);
+    m.reset(&init(&[0.05; 5]));
+    let biases = [0.0; 5];
+    for k in 0..200 {
+        m.check(&still(k), &biases, 0.01);
+    }
+    let mut wild = still(200);
+    wild[2] = 3.0;
+    m.check(&wild, &biases, 0.01);
+    assert!(!m.active()[2] && !m.learnable_at(0.0)[2]);
+    assert!(m.intervals().is_empty(), "{:?}", m.intervals());
+    m.check(&still(201), &biases, 0.01);
+    assert!(m.active()[2], "the frame after a transient uses the gyro");
+    // 0.5 s later, within the 1-s recover time: a fault.
+    for k in 202..250 {
+        m.check(&still(k), &biases, 0.01);
+    }
+    let mut wild = still(250);
+    wild[2] = 3.0;
+    m.check(&wild, &biases, 0.01);
+    assert_eq!(m.intervals().len(), 1);
+    assert_eq!(
+        (m.intervals()[0].gyro, m.intervals()[0].kind),
+        (2, FaultKind::Residual)
+    );
+    m.check(&still(251), &biases, 0.01);
+    assert!(!m.active()[2], "in probation");
 }

@@ -1,0 +1,440 @@
+//! `cargo xtask realdata`: every registered filter that fuses a real array, and the orientation
+//! peers, on the real recordings in `../shared/data/real/`, scored by `raig score`: the MIMU4444
+//! board by gravity consistency across its rests, BROAD's trials against their optical truth.
+//! One table per measure with 95% intervals (Student's t over moves or trials), written as
+//! REALDATA.md, realdata.json and one CSV per measure; `--check` fails when a figure that holds
+//! today regresses; `--update-docs` rewrites the tables in `docs/realdata.md` from the report.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use anyhow::{Context, bail, ensure};
+use serde_json::{Value, json};
+use statrs::distribution::{ContinuousCDF, StudentsT};
+
+use crate::util::{build_release_bin, root, run, venv_python};
+
+/// The filters on the MIMU4444 board (3 axes, the board's array file).
+const MIMU_FILTERS: &[&str] = &["mean", "zupt-mean", "kalman", "hmm-paper", "hmm-still"];
+/// The filters on BROAD (3 axes, the one-IMU array file).
+const BROAD_FILTERS: &[&str] = &["mean", "zupt-mean", "hmm-paper", "hmm-still"];
+/// The peers on BROAD (`xtask/peers/orientation.py`), which know gravity: aligned in heading only.
+const BROAD_PEERS: &[&str] = &["vqf", "fusion"];
+/// BROAD's trials with breaks (rests between motions), the quick form's.
+const QUICK_TRIALS: &[&str] = &["04", "08", "14"];
+
+/// Where `raig` comes from, what to run and where to write.
+pub struct Options {
+    /// A `raig` binary to use instead of building one in release.
+    pub raig: Option<PathBuf>,
+    /// BROAD's three trials with breaks instead of all twelve.
+    pub quick: bool,
+    /// The report folder.
+    pub out: PathBuf,
+    /// Fail when a figure that holds today regresses.
+    pub check: bool,
+    /// Rewrite the tables of `docs/realdata.md` from this report.
+    pub update_docs: bool,
+}
+
+/// A mean with its 95% interval (Student's t over `n` values).
+#[derive(Clone, Copy, Debug)]
+struct Interval {
+    n: usize,
+    mean: f64,
+    low: f64,
+    high: f64,
+}
+
+fn interval(values: &[f64]) -> Interval {
+    let n = values.len();
+    let mean = values.iter().sum::<f64>() / n as f64;
+    if n < 2 {
+        return Interval {
+            n,
+            mean,
+            low: f64::NAN,
+            high: f64::NAN,
+        };
+    }
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    let t = StudentsT::new(0.0, 1.0, (n - 1) as f64)
+        .expect("n > 1")
+        .inverse_cdf(0.975);
+    let half = t * (var / n as f64).sqrt();
+    Interval {
+        n,
+        mean,
+        low: mean - half,
+        high: mean + half,
+    }
+}
+
+fn shown(i: &Interval) -> String {
+    format!("{:.3} [{:.3}, {:.3}]", i.mean, i.low, i.high)
+}
+
+/// The real recordings' folder beside the repository.
+fn data() -> PathBuf {
+    root().join("../shared/data/real")
+}
+
+/// `raig score ... --json` and its `result.score`.
+fn score(raig: &Path, args: &[&str], json_path: &Path) -> anyhow::Result<Value> {
+    run(Command::new(raig)
+        .arg("score")
+        .args(args)
+        .arg("--json")
+        .arg(json_path))?;
+    let text =
+        std::fs::read_to_string(json_path).with_context(|| format!("{}", json_path.display()))?;
+    let v: Value = serde_json::from_str(&text)?;
+    Ok(v["result"]["score"].clone())
+}
+
+/// One MIMU4444 file through one filter: the gravity errors of its unsaturated moves, deg.
+fn mimu_moves(raig: &Path, exp: &str, filter: &str, work: &Path) -> anyhow::Result<Vec<f64>> {
+    let input = data().join(format!("mimu4444-array/{exp}.csv"));
+    let out = work.join(format!("{exp}-{filter}.csv"));
+    run(Command::new(raig)
+        .arg("filter")
+        .arg(&input)
+        .arg("--array")
+        .arg(root().join("arrays/mimu4444-board.toml"))
+        .args([
+            "--axes",
+            "xyz",
+            "--calibration",
+            "20s",
+            "--filter",
+            filter,
+            "-o",
+        ])
+        .arg(&out))?;
+    let s = score(
+        raig,
+        &[
+            out.to_str().context("path")?,
+            "--recording",
+            input.to_str().context("path")?,
+            "--measure",
+            "gravity",
+            "--accel",
+            "imu*_a{axis}",
+            "--accel-scale",
+            "0.00048828125",
+            "--gyro",
+            "imu*_g{axis}",
+            "--gyro-scale",
+            "0.06097560975609756",
+            "--full-scale",
+            "2000",
+        ],
+        &work.join(format!("{exp}-{filter}.json")),
+    )?;
+    let moves = s["moves"].as_array().context("score without moves")?;
+    Ok(moves
+        .iter()
+        .filter(|m| m["saturated"].as_bool() == Some(false))
+        .filter_map(|m| m["error_deg"].as_f64())
+        .collect())
+}
+
+/// The BROAD trial file whose name starts with `trial`.
+fn broad_trial(trial: &str) -> anyhow::Result<PathBuf> {
+    let folder = data().join("broad");
+    let mut found = std::fs::read_dir(&folder)
+        .with_context(|| folder.display().to_string())?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with(&format!("{trial}_")) && n.ends_with(".csv.gz"))
+        })
+        .collect::<Vec<_>>();
+    found.sort();
+    found
+        .pop()
+        .with_context(|| format!("no BROAD trial {trial} in {}", folder.display()))
+}
+
+/// Every BROAD trial in shared, by number.
+fn broad_trials() -> anyhow::Result<Vec<String>> {
+    let folder = data().join("broad");
+    let mut trials: Vec<String> = std::fs::read_dir(&folder)
+        .with_context(|| folder.display().to_string())?
+        .filter_map(|e| e.ok()?.file_name().to_str().map(str::to_owned))
+        .filter(|n| n.ends_with(".csv.gz"))
+        .filter_map(|n| n.split('_').next().map(str::to_owned))
+        .collect();
+    trials.sort();
+    ensure!(
+        !trials.is_empty(),
+        "no BROAD trials in {}",
+        folder.display()
+    );
+    Ok(trials)
+}
+
+/// One BROAD score: (mean |heading error|, RMSE total), deg.
+fn broad_score(raig: &Path, est: &Path, trial: &Path, align: &str) -> anyhow::Result<[f64; 2]> {
+    let s = score(
+        raig,
+        &[
+            est.to_str().context("path")?,
+            "--recording",
+            trial.to_str().context("path")?,
+            "--measure",
+            "orientation",
+            "--align",
+            align,
+        ],
+        &est.with_extension("json"),
+    )?;
+    Ok([
+        s["mean_abs_heading_deg"]
+            .as_f64()
+            .context("mean_abs_heading_deg")?,
+        s["rmse_total_deg"].as_f64().context("rmse_total_deg")?,
+    ])
+}
+
+/// `cargo xtask realdata`.
+pub fn realdata(options: &Options) -> anyhow::Result<()> {
+    let raig = match &options.raig {
+        Some(path) => path.clone(),
+        None => build_release_bin("raig")?,
+    };
+    let python = venv_python(
+        "target/realdata-venv",
+        "xtask/peers/realdata-requirements.txt",
+    )?;
+    let out = if options.out.is_absolute() {
+        options.out.clone()
+    } else {
+        root().join(&options.out)
+    };
+    let work = out.join("runs");
+    std::fs::create_dir_all(&work).with_context(|| work.display().to_string())?;
+
+    // The MIMU4444 board.
+    let mut mimu = Vec::new();
+    for exp in ["exp1", "exp2"] {
+        for filter in MIMU_FILTERS {
+            eprintln!("xtask realdata: {exp} {filter}");
+            let moves = mimu_moves(&raig, exp, filter, &work)?;
+            mimu.push((exp, *filter, interval(&moves), moves));
+        }
+    }
+
+    // BROAD.
+    let trials: Vec<String> = if options.quick {
+        QUICK_TRIALS.iter().map(|t| t.to_string()).collect()
+    } else {
+        broad_trials()?
+    };
+    let methods: Vec<&str> = BROAD_FILTERS.iter().chain(BROAD_PEERS).copied().collect();
+    // broad[trial][method] = [mean |heading|, RMSE total]
+    let mut broad: Vec<Vec<[f64; 2]>> = Vec::new();
+    for trial in &trials {
+        let path = broad_trial(trial)?;
+        eprintln!("xtask realdata: BROAD {trial}");
+        let mut row = Vec::new();
+        for filter in BROAD_FILTERS {
+            let est = work.join(format!("broad{trial}-{filter}.csv"));
+            run(Command::new(&raig)
+                .arg("filter")
+                .arg(&path)
+                .arg("--array")
+                .arg(root().join("arrays/broad.toml"))
+                .args([
+                    "--axes",
+                    "xyz",
+                    "--calibration",
+                    "20s",
+                    "--filter",
+                    filter,
+                    "-o",
+                ])
+                .arg(&est))?;
+            row.push(broad_score(&raig, &est, &path, "full")?);
+        }
+        let prefix = work.join(format!("broad{trial}"));
+        run(Command::new(&python)
+            .arg(root().join("xtask/peers/orientation.py"))
+            .arg(&path)
+            .arg(&prefix))?;
+        for peer in BROAD_PEERS {
+            let est = work.join(format!("broad{trial}-{peer}.csv"));
+            row.push(broad_score(&raig, &est, &path, "heading")?);
+        }
+        broad.push(row);
+    }
+
+    let report = write_report(&out, &mimu, &trials, &methods, &broad, options.quick)?;
+    eprintln!("wrote {}", out.join("REALDATA.md").display());
+    if options.update_docs {
+        update_docs(&report)?;
+    }
+    if options.check {
+        check(&mimu)?;
+    }
+    Ok(())
+}
+
+type MimuRow<'a> = (&'a str, &'a str, Interval, Vec<f64>);
+
+/// The tables (markdown), realdata.json and the CSVs; returns the markdown tables.
+fn write_report(
+    out: &Path,
+    mimu: &[MimuRow<'_>],
+    trials: &[String],
+    methods: &[&str],
+    broad: &[Vec<[f64; 2]>],
+    quick: bool,
+) -> anyhow::Result<String> {
+    let mut tables = String::new();
+    writeln!(
+        tables,
+        "MIMU4444 (8 IMUs, 3 axes), gravity consistency: mean error per move between rests, deg, \
+         with its 95% interval over the moves (moves with a gyro at full scale left out).\n"
+    )?;
+    writeln!(tables, "| file | moves | {} |", MIMU_FILTERS.join(" | "))?;
+    writeln!(
+        tables,
+        "| --- | ---: |{}",
+        " ---: |".repeat(MIMU_FILTERS.len())
+    )?;
+    let mut csv = String::from("file,filter,moves,mean_error_deg,ci95_low_deg,ci95_high_deg\n");
+    for exp in ["exp1", "exp2"] {
+        let rows: Vec<&MimuRow<'_>> = mimu.iter().filter(|r| r.0 == exp).collect();
+        let cells: Vec<String> = rows.iter().map(|r| shown(&r.2)).collect();
+        writeln!(
+            tables,
+            "| {exp} | {} | {} |",
+            rows[0].2.n,
+            cells.join(" | ")
+        )?;
+        for r in rows {
+            writeln!(
+                csv,
+                "{exp},{},{},{},{},{}",
+                r.1, r.2.n, r.2.mean, r.2.low, r.2.high
+            )?;
+        }
+    }
+    std::fs::write(out.join("realdata-mimu4444.csv"), csv)?;
+
+    writeln!(
+        tables,
+        "\nBROAD ({} trials, one IMU, 3 axes), mean absolute heading error over the motion, deg \
+         (raig's gyro-only attitude aligned at the start of motion; the peers, which know \
+         gravity, aligned in heading only):\n",
+        trials.len()
+    )?;
+    writeln!(tables, "| trial | {} |", methods.join(" | "))?;
+    writeln!(tables, "| --- |{}", " ---: |".repeat(methods.len()))?;
+    let mut csv = String::from("trial,method,mean_abs_heading_deg,rmse_total_deg\n");
+    for (trial, row) in trials.iter().zip(broad) {
+        let cells: Vec<String> = row.iter().map(|s| format!("{:.3}", s[0])).collect();
+        writeln!(tables, "| {trial} | {} |", cells.join(" | "))?;
+        for (method, s) in methods.iter().zip(row) {
+            writeln!(csv, "{trial},{method},{},{}", s[0], s[1])?;
+        }
+    }
+    std::fs::write(out.join("realdata-broad.csv"), csv)?;
+    let summary = |m: usize, k: usize| interval(&broad.iter().map(|r| r[m][k]).collect::<Vec<_>>());
+    let cells: Vec<String> = (0..methods.len()).map(|m| shown(&summary(m, 0))).collect();
+    writeln!(tables, "| mean [95%] | {} |", cells.join(" | "))?;
+    let cells: Vec<String> = (0..methods.len()).map(|m| shown(&summary(m, 1))).collect();
+    writeln!(tables, "| RMSE total, mean [95%] | {} |", cells.join(" | "))?;
+    let wins: Vec<String> = (0..methods.len())
+        .map(|m| {
+            let below = broad.iter().filter(|r| r[m][0] <= r[0][0] * 1.02).count();
+            format!("{below}/{}", broad.len())
+        })
+        .collect();
+    writeln!(
+        tables,
+        "| trials within 2% of `mean` or below | {} |",
+        wins.join(" | ")
+    )?;
+
+    let json = json!({
+        "quick": quick,
+        "mimu4444": mimu.iter().map(|r| json!({
+            "file": r.0, "filter": r.1, "moves": r.2.n, "mean_error_deg": r.2.mean,
+            "ci95_deg": [r.2.low, r.2.high], "errors_deg": r.3,
+        })).collect::<Vec<_>>(),
+        "broad": trials.iter().zip(broad).map(|(t, row)| json!({
+            "trial": t,
+            "methods": methods.iter().zip(row).map(|(m, s)| json!({
+                "method": m, "mean_abs_heading_deg": s[0], "rmse_total_deg": s[1],
+            })).collect::<Vec<_>>(),
+        })).collect::<Vec<_>>(),
+    });
+    std::fs::write(
+        out.join("realdata.json"),
+        serde_json::to_string_pretty(&json)?,
+    )?;
+    let md = format!(
+        "# raig on real recordings\n\nWritten by `cargo xtask realdata{}`; every figure is a \
+         `raig score` of a `raig filter` run (or of a peer's output) on the shared recordings, \
+         nothing fitted to them.\n\n{tables}",
+        if quick { " --quick" } else { "" }
+    );
+    std::fs::write(out.join("REALDATA.md"), md)?;
+    print!("{tables}");
+    Ok(tables)
+}
+
+/// The markers in `docs/realdata.md` between which `--update-docs` writes the tables.
+const BEGIN: &str = "<!-- realdata tables: written by `cargo xtask realdata --update-docs` -->";
+const END: &str = "<!-- end of realdata tables -->";
+
+fn update_docs(tables: &str) -> anyhow::Result<()> {
+    let path = root().join("docs/realdata.md");
+    let text = std::fs::read_to_string(&path).with_context(|| path.display().to_string())?;
+    let (Some(a), Some(b)) = (text.find(BEGIN), text.find(END)) else {
+        bail!("{}: no `{BEGIN}` ... `{END}` markers", path.display());
+    };
+    let updated = format!("{}{BEGIN}\n\n{tables}\n{}", &text[..a], &text[b..]);
+    std::fs::write(&path, updated)?;
+    eprintln!("updated {}", path.display());
+    Ok(())
+}
+
+/// The figures that hold today and must not regress: on each MIMU4444 file `hmm-still` has at
+/// most half the mean filter's gravity error and less than the paper's filter's.
+fn check(mimu: &[MimuRow<'_>]) -> anyhow::Result<()> {
+    let find = |exp: &str, filter: &str| {
+        mimu.iter()
+            .find(|r| r.0 == exp && r.1 == filter)
+            .map(|r| r.2.mean)
+            .context("missing row")
+    };
+    let mut failures = Vec::new();
+    for exp in ["exp1", "exp2"] {
+        let (mean, paper, still) = (
+            find(exp, "mean")?,
+            find(exp, "hmm-paper")?,
+            find(exp, "hmm-still")?,
+        );
+        if still > 0.5 * mean {
+            failures.push(format!(
+                "{exp}: hmm-still {still:.3} deg > half of mean's {mean:.3}"
+            ));
+        }
+        if still >= paper {
+            failures.push(format!(
+                "{exp}: hmm-still {still:.3} deg >= hmm-paper's {paper:.3}"
+            ));
+        }
+    }
+    if !failures.is_empty() {
+        bail!("realdata check failed:\n  {}", failures.join("\n  "));
+    }
+    eprintln!("realdata check: every figure holds");
+    Ok(())
+}
