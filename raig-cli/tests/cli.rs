@@ -8,7 +8,7 @@ use raig_filters::{Calibration, CalibrationConfig, MeanFilter, run_filter};
 use raig_io::{ColumnSelection, read_csv};
 
 mod common;
-use common::{MIMU_GRAVITY_FLAGS, adis, mimu, raig, static_holds, temp_dir};
+use common::{adis, mimu, raig, static_holds, temp_dir};
 
 fn read_columns(path: &Path, columns: &[&str]) -> Vec<Vec<f64>> {
     let selection = ColumnSelection {
@@ -918,39 +918,8 @@ fn score_gravity_on_exp1_and_a_foreign_recording() {
     let broad =
         common::shared_data().join("real/broad/04_undisturbed_slow_rotation_with_breaks_A.csv.gz");
     let dir = temp_dir("score-gravity");
-    let m = mimu(1);
-    let out = dir.join("exp1-mean.csv");
-    let board = Path::new(env!("CARGO_MANIFEST_DIR")).join("../arrays/mimu4444-board.toml");
-    let (ok, _, stderr) = raig(&[
-        "filter",
-        m.to_str().unwrap(),
-        "--array",
-        board.to_str().unwrap(),
-        "--axes",
-        "xyz",
-        "--calibration",
-        "20s",
-        "--filter",
-        "mean",
-        "-o",
-        out.to_str().unwrap(),
-    ]);
-    assert!(ok, "{stderr}");
-    let json = dir.join("gravity.json");
-    let mut args = vec![
-        "score",
-        out.to_str().unwrap(),
-        "--recording",
-        m.to_str().unwrap(),
-        "--measure",
-    ];
-    args.extend(MIMU_GRAVITY_FLAGS);
-    args.extend(["--json", json.to_str().unwrap()]);
-    let (ok, stdout, stderr) = raig(&args);
-    assert!(ok, "{stderr}");
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    let s = &v["result"]["score"];
+    let (out, stdout, score) = common::mimu_gravity_score(1, "mean", &dir);
+    let s = &score;
     let moves = s["moves"].as_array().unwrap();
     assert_eq!(
         moves.len() + 1,

@@ -9,45 +9,13 @@ use raig_filters::{Calibration, CalibrationConfig, FaultConfig, FaultMonitor, ru
 use raig_io::{ColumnSelection, read_csv};
 
 mod common;
-use common::{MIMU_GRAVITY_FLAGS, mimu, raig, static_holds, temp_dir};
+use common::{mimu, mimu_gravity_score, static_holds, temp_dir};
 
-/// `raig filter` on MIMU4444 file `exp` (3 axes, the board's array file, 20 s calibration)
-/// with `filter`, then its mean gravity-consistency error per move, deg (moves with a gyro at
-/// full scale left out).
+/// MIMU4444 file `exp` through `filter`: its mean gravity-consistency error per move, deg
+/// (moves with a gyro at full scale left out).
 fn gravity_error_deg(exp: u32, filter: &str, dir: &Path) -> f64 {
-    let m = mimu(exp);
-    let board = Path::new(env!("CARGO_MANIFEST_DIR")).join("../arrays/mimu4444-board.toml");
-    let out = dir.join(format!("exp{exp}-{filter}.csv"));
-    let (ok, _, stderr) = raig(&[
-        "filter",
-        m.to_str().unwrap(),
-        "--array",
-        board.to_str().unwrap(),
-        "--axes",
-        "xyz",
-        "--calibration",
-        "20s",
-        "--filter",
-        filter,
-        "-o",
-        out.to_str().unwrap(),
-    ]);
-    assert!(ok, "{stderr}");
-    let json = dir.join(format!("exp{exp}-{filter}.json"));
-    let mut args = vec![
-        "score",
-        out.to_str().unwrap(),
-        "--recording",
-        m.to_str().unwrap(),
-        "--measure",
-    ];
-    args.extend(MIMU_GRAVITY_FLAGS);
-    args.extend(["--json", json.to_str().unwrap()]);
-    let (ok, _, stderr) = raig(&args);
-    assert!(ok, "{stderr}");
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    v["result"]["score"]["mean_error_deg"].as_f64().unwrap()
+    let (_, _, score) = mimu_gravity_score(exp, filter, dir);
+    score["mean_error_deg"].as_f64().unwrap()
 }
 
 /// The still-or-moving prior (`hmm-still`, rests and motions of 10 s on average, nothing

@@ -93,15 +93,14 @@ fn score(raig: &Path, args: &[&str], json_path: &Path) -> anyhow::Result<Value> 
     Ok(v["result"]["score"].clone())
 }
 
-/// One MIMU4444 file through one filter: the gravity errors of its unsaturated moves, deg.
-fn mimu_moves(raig: &Path, exp: &str, filter: &str, work: &Path) -> anyhow::Result<Vec<f64>> {
-    let input = data().join(format!("mimu4444-array/{exp}.csv"));
-    let out = work.join(format!("{exp}-{filter}.csv"));
+/// `raig filter INPUT --array arrays/ARRAY.toml --axes xyz --calibration 20s --filter FILTER
+/// -o OUT`: how every recording here is fused.
+fn fuse(raig: &Path, input: &Path, array: &str, filter: &str, out: &Path) -> anyhow::Result<()> {
     run(Command::new(raig)
         .arg("filter")
-        .arg(&input)
+        .arg(input)
         .arg("--array")
-        .arg(root().join("arrays/mimu4444-board.toml"))
+        .arg(root().join(format!("arrays/{array}.toml")))
         .args([
             "--axes",
             "xyz",
@@ -111,7 +110,15 @@ fn mimu_moves(raig: &Path, exp: &str, filter: &str, work: &Path) -> anyhow::Resu
             filter,
             "-o",
         ])
-        .arg(&out))?;
+        .arg(out))?;
+    Ok(())
+}
+
+/// One MIMU4444 file through one filter: the gravity errors of its unsaturated moves, deg.
+fn mimu_moves(raig: &Path, exp: &str, filter: &str, work: &Path) -> anyhow::Result<Vec<f64>> {
+    let input = data().join(format!("mimu4444-array/{exp}.csv"));
+    let out = work.join(format!("{exp}-{filter}.csv"));
+    fuse(raig, &input, "mimu4444-board", filter, &out)?;
     let s = score(
         raig,
         &[
@@ -243,21 +250,7 @@ pub fn realdata(options: &Options) -> anyhow::Result<()> {
         let mut row = Vec::new();
         for filter in BROAD_FILTERS {
             let est = work.join(format!("broad{trial}-{filter}.csv"));
-            run(Command::new(&raig)
-                .arg("filter")
-                .arg(&path)
-                .arg("--array")
-                .arg(root().join("arrays/broad.toml"))
-                .args([
-                    "--axes",
-                    "xyz",
-                    "--calibration",
-                    "20s",
-                    "--filter",
-                    filter,
-                    "-o",
-                ])
-                .arg(&est))?;
+            fuse(&raig, &path, "broad", filter, &est)?;
             row.push(broad_score(&raig, &est, &path, "full")?);
         }
         let prefix = work.join(format!("broad{trial}"));

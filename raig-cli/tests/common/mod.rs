@@ -126,3 +126,46 @@ pub const MIMU_GRAVITY_FLAGS: [&str; 11] = [
     "--full-scale",
     "2000",
 ];
+
+/// MIMU4444 file `exp` through `filter` (`raig filter` with the board's array file, 3 axes, a
+/// 20-s calibration) into `dir`, then `raig score` with [`MIMU_GRAVITY_FLAGS`]: the estimate's
+/// path, the score's stdout and its JSON `result.score`.
+pub fn mimu_gravity_score(
+    exp: u32,
+    filter: &str,
+    dir: &Path,
+) -> (PathBuf, String, serde_json::Value) {
+    let m = mimu(exp);
+    let board = Path::new(env!("CARGO_MANIFEST_DIR")).join("../arrays/mimu4444-board.toml");
+    let out = dir.join(format!("exp{exp}-{filter}.csv"));
+    let (ok, _, stderr) = raig(&[
+        "filter",
+        m.to_str().unwrap(),
+        "--array",
+        board.to_str().unwrap(),
+        "--axes",
+        "xyz",
+        "--calibration",
+        "20s",
+        "--filter",
+        filter,
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    let json = dir.join(format!("exp{exp}-{filter}.json"));
+    let mut args = vec![
+        "score",
+        out.to_str().unwrap(),
+        "--recording",
+        m.to_str().unwrap(),
+        "--measure",
+    ];
+    args.extend(MIMU_GRAVITY_FLAGS);
+    args.extend(["--json", json.to_str().unwrap()]);
+    let (ok, stdout, stderr) = raig(&args);
+    assert!(ok, "{stderr}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    (out, stdout, v["result"]["score"].clone())
+}
