@@ -9,8 +9,7 @@ use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use raig_core::attitude::Quaternion;
 use raig_fuse::score::{
-    Align, HoldThresholds, find_holds, join_times, saturated_samples, score_gravity, score_heading,
-    score_orientation,
+    Align, GravityColumns, HoldThresholds, join_times, score_heading, score_orientation,
 };
 use raig_io::{NumericTable, read_numeric_columns};
 use serde_json::json;
@@ -45,6 +44,25 @@ pub struct ScoreArgs {
     /// knows gravity, `none` for one in the truth's earth frame.
     #[arg(long, value_enum, default_value = "full")]
     pub align: AlignArg,
+    #[command(flatten)]
+    pub gravity: GravityArgs,
+    /// The gyros' full scale, deg/s (gravity): a move during which any gyro reads within 1% of
+    /// it is reported as saturated and left out of the mean (the MIMU4444's 2000); absent,
+    /// every move counts.
+    #[arg(long, value_name = "DPS")]
+    pub full_scale: Option<f64>,
+    /// The estimate's heading column (heading).
+    #[arg(long, default_value = "heading_deg")]
+    pub heading_column: String,
+    /// Write the score as JSON here as well.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+/// Where the gravity reference is read from (`raig score --measure gravity`, `raig tune`'s
+/// gravity objective): the recording's accelerometer and gyro columns and the rest thresholds.
+#[derive(Debug, Args)]
+pub struct GravityArgs {
     /// The recording's accelerometer columns (gravity), `{axis}` standing for x, y and z; a
     /// glob averages several IMUs (`imu*_a{axis}` for the MIMU4444 board).
     #[arg(long, default_value = "a{axis}_mps2")]
@@ -65,17 +83,36 @@ pub struct ScoreArgs {
     /// Largest spread of the mean accelerometer in a 1-s block of a rest, g (gravity).
     #[arg(long, default_value_t = HoldThresholds::default().accel_spread_g)]
     pub rest_accel_g: f64,
-    /// The gyros' full scale, deg/s (gravity): a move during which any gyro reads within 1% of
-    /// it is reported as saturated and left out of the mean (the MIMU4444's 2000); absent,
-    /// every move counts.
-    #[arg(long, value_name = "DPS")]
-    pub full_scale: Option<f64>,
-    /// The estimate's heading column (heading).
-    #[arg(long, default_value = "heading_deg")]
-    pub heading_column: String,
-    /// Write the score as JSON here as well.
-    #[arg(long)]
-    pub json: Option<PathBuf>,
+}
+
+impl GravityArgs {
+    /// The columns as [`GravityColumns`], every number checked (the error names the flag),
+    /// with the gyros' full scale.
+    pub fn columns(&self, full_scale_dps: Option<f64>) -> anyhow::Result<GravityColumns> {
+        for (flag, value) in [
+            ("--accel-scale", self.accel_scale),
+            ("--gyro-scale", self.gyro_scale),
+            ("--rest-gyro-dps", self.rest_gyro_dps),
+            ("--rest-accel-g", self.rest_accel_g),
+            ("--full-scale", full_scale_dps.unwrap_or(1.0)),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                bail!("{flag}: expected a positive finite number, found {value}");
+            }
+        }
+        Ok(GravityColumns {
+            accel: self.accel.clone(),
+            accel_scale: self.accel_scale,
+            gyro: self.gyro.clone(),
+            gyro_scale: self.gyro_scale,
+            thresholds: HoldThresholds {
+                gyro_spread_dps: self.rest_gyro_dps,
+                accel_spread_g: self.rest_accel_g,
+                ..HoldThresholds::default()
+            },
+            full_scale_dps,
+        })
+    }
 }
 
 /// [`Align`] as a flag.
@@ -97,37 +134,19 @@ pub fn run(args: &ScoreArgs) -> anyhow::Result<()> {
         ensure_output(&args.estimate, json)?;
         ensure_output(&args.recording, json)?;
     }
-    for (flag, value) in [
-        ("--accel-scale", args.accel_scale),
-        ("--gyro-scale", args.gyro_scale),
-        ("--rest-gyro-dps", args.rest_gyro_dps),
-        ("--rest-accel-g", args.rest_accel_g),
-        ("--full-scale", args.full_scale.unwrap_or(1.0)),
-    ] {
-        if !(value.is_finite() && value > 0.0) {
-            bail!("{flag}: expected a positive finite number, found {value}");
-        }
-    }
+    let gravity = args.gravity.columns(args.full_scale)?;
     let heading = args.heading_column.as_str();
     let estimate = read_numeric_columns(&args.estimate, |name| {
         name == "t_s" || QUATERNION.contains(&name) || name == heading
     })?;
     let est_t = estimate.require("t_s", "time")?;
     let recording_path = args.recording.display().to_string();
-    let axis_patterns = |pattern: &str| ["x", "y", "z"].map(|a| pattern.replace("{axis}", a));
-    let accel = axis_patterns(&args.accel);
-    let gyro = axis_patterns(&args.gyro);
-    let matches = |patterns: &[String; 3], name: &str| {
-        patterns
-            .iter()
-            .any(|p| glob::Pattern::new(p).is_ok_and(|g| g.matches(name)))
-    };
     let recording = read_numeric_columns(&args.recording, |name| {
         name == "t_s"
             || name == "moving"
             || name == "truth_heading_deg"
             || TRUTH_QUATERNION.contains(&name)
-            || (args.measure == Measure::Gravity && (matches(&accel, name) || matches(&gyro, name)))
+            || (args.measure == Measure::Gravity && gravity.wants(name))
     })?;
     let rec_t = recording.require("t_s", "time")?;
     let rows = join_times(est_t, rec_t)
@@ -141,7 +160,7 @@ pub fn run(args: &ScoreArgs) -> anyhow::Result<()> {
     };
     let value = match args.measure {
         Measure::Orientation => orientation(&inputs)?,
-        Measure::Gravity => gravity(&inputs, &gyro, &accel)?,
+        Measure::Gravity => gravity_measure(&inputs, &gravity)?,
         Measure::Heading => heading_measure(&inputs)?,
     };
     if let Some(path) = &args.json {
@@ -203,59 +222,23 @@ fn orientation(inputs: &Inputs<'_>) -> anyhow::Result<serde_json::Value> {
     Ok(json!({"measure": "orientation", "score": s}))
 }
 
-/// `--measure gravity`, with the gyro and accelerometer column patterns per axis.
-fn gravity(
+/// `--measure gravity`, the rests read through `gravity`.
+fn gravity_measure(
     inputs: &Inputs<'_>,
-    gyro: &[String; 3],
-    accel: &[String; 3],
+    gravity: &GravityColumns,
 ) -> anyhow::Result<serde_json::Value> {
     let Inputs {
         args,
         estimate,
         recording,
-        rows,
+        rows: _,
         recording_path,
     } = *inputs;
-    let rec_t = recording.require("t_s", "time")?;
+    let est_t = estimate.require("t_s", "time")?;
     let est_q = quaternions(estimate, &QUATERNION, "estimate quaternion")?;
-    let mean = |patterns: &[String; 3], role: &str, scale: f64| {
-        let axes = patterns
-            .iter()
-            .map(|p| recording.matching(p, role))
-            .collect::<Result<Vec<_>, _>>()?;
-        let n = recording.rows();
-        let mut out = vec![[0.0; 3]; n];
-        for (axis, columns) in axes.iter().enumerate() {
-            for (k, row) in out.iter_mut().enumerate() {
-                let sum: f64 = columns.iter().map(|c| c[k]).sum();
-                row[axis] = scale * sum / columns.len() as f64;
-            }
-        }
-        Ok::<_, raig_io::CsvError>(out)
-    };
-    let gyro_dps = mean(gyro, "gyro", args.gyro_scale)?;
-    let saturated = match args.full_scale {
-        None => Vec::new(),
-        Some(full_scale_dps) => {
-            let mut largest = vec![0.0f64; recording.rows()];
-            for pattern in gyro {
-                for column in recording.matching(pattern, "gyro")? {
-                    for (l, v) in largest.iter_mut().zip(column) {
-                        *l = l.max((v * args.gyro_scale).abs());
-                    }
-                }
-            }
-            saturated_samples(&largest, full_scale_dps)
-        }
-    };
-    let accel_g = mean(accel, "accelerometer", args.accel_scale)?;
-    let thresholds = HoldThresholds {
-        gyro_spread_dps: args.rest_gyro_dps,
-        accel_spread_g: args.rest_accel_g,
-        ..HoldThresholds::default()
-    };
-    let holds = find_holds(rec_t, &gyro_dps, &accel_g, &thresholds);
-    let s = score_gravity(&holds, rows, &est_q, thresholds, &saturated)
+    let s = gravity
+        .reference(recording)?
+        .score(est_t, &est_q)
         .with_context(|| format!("{recording_path}: rests"))?;
     println!(
         "{}: gravity consistency over {} moves between {} rests: mean error {:.3} deg per move{}",

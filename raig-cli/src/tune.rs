@@ -1,6 +1,7 @@
 //! `raig tune`: choose a filter's free parameters from a recording (Nelder-Mead over the
-//! predictive log-likelihood, or over the heading error when the recording has truth), with
-//! a held-out split; writes a ready filter TOML and a report.
+//! predictive log-likelihood, over the gravity consistency across rests of an array with
+//! accelerometers, or over the heading error when the recording has truth), with a held-out
+//! split; writes a ready filter TOML and a report.
 
 use std::path::PathBuf;
 
@@ -8,7 +9,8 @@ use anyhow::Context;
 use clap::Args;
 
 use super::columns::{ColumnArgs, ensure_output};
-use raig_bench::tune::{TuneSpec, Tuning, load_spec, progress_bar};
+use super::score::GravityArgs;
+use raig_bench::tune::{Objective, TuneSpec, Tuning, load_spec, progress_bar};
 
 /// Arguments of `raig tune`.
 #[derive(Debug, Args)]
@@ -20,9 +22,14 @@ pub struct TuneArgs {
     /// sigma_b, bias smoothing and noise scale against the likelihood.
     #[arg(long, value_name = "TUNE.toml")]
     spec: Option<PathBuf>,
-    /// The gyros' full scale, deg/s (as for `raig filter`).
+    /// The gyros' full scale, deg/s (as for `raig filter`; with the gravity objective, moves
+    /// with a reading at it are also left out of the objective, as `raig score` leaves them).
     #[arg(long, value_name = "DPS")]
     full_scale: Option<f64>,
+    /// The gravity objective's rests (`objective = "gravity"` in the spec, with --array and
+    /// --axes xyz): the recording's accelerometer and gyro columns, as for `raig score`.
+    #[command(flatten)]
+    gravity: GravityArgs,
     /// JSON report: each parameter's bounds, start and tuned value, the objective before and
     /// after on the training and held-out segments.
     #[arg(long, value_name = "REPORT.json")]
@@ -62,9 +69,29 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<()> {
     if let Some(report) = &args.report {
         ensure_output(&args.columns.input, report)?;
     }
-    let (recording, _) = args.columns.read()?;
-    let tuning = Tuning::new(&recording, &spec, &origin, args.full_scale)
-        .with_context(|| args.columns.input.display().to_string())?
+    let input = args.columns.input.display().to_string();
+    let axes;
+    let reference;
+    let recording;
+    let tuning = if spec.objective == Objective::Gravity {
+        if args.columns.array.is_none() {
+            anyhow::bail!(
+                "{origin}: objective = \"gravity\" scores the attitude of an array's three body axes: give --array ARRAY.toml --axes xyz and the accelerometer columns (--accel, --accel-scale)"
+            );
+        }
+        let columns = args.gravity.columns(args.full_scale)?;
+        axes = args.columns.read_axes()?.0;
+        let table = raig_io::read_numeric_columns(&args.columns.input, |name| {
+            name == "t_s" || columns.wants(name)
+        })?;
+        reference = columns.reference(&table)?;
+        Tuning::for_gravity(&axes, &reference, &spec, &origin, args.full_scale)
+    } else {
+        recording = args.columns.read()?.0;
+        Tuning::new(&recording, &spec, &origin, args.full_scale)
+    };
+    let tuning = tuning
+        .with_context(|| input.clone())?
         .with_progress(progress_bar(&spec, "tune"));
     let (report, tuned) = tuning.run()?;
     let surface = match args.surface.as_slice() {

@@ -9,7 +9,9 @@ use raig_filters::{Calibration, CalibrationConfig, FaultConfig, FaultMonitor, ru
 use raig_io::{ColumnSelection, read_csv};
 
 mod common;
-use common::{mimu, mimu_gravity_score, static_holds, temp_dir};
+use common::{
+    MIMU_GRAVITY_FLAGS, mimu, mimu_gravity_score, mimu_gravity_score_of, static_holds, temp_dir,
+};
 
 /// MIMU4444 file `exp` through `filter`: its mean gravity-consistency error per move, deg
 /// (moves with a gyro at full scale left out).
@@ -188,4 +190,147 @@ fn faults_do_not_move_the_kalman_filter_at_rest_on_exp1() {
             "exp1 {axis}: faults on moved the rate by {worst} deg/s at rest"
         );
     }
+}
+
+/// `raig tune` on MIMU4444 file `exp` by the spec `experiments/tune/NAME.toml` through the
+/// board's array file (`axes`: `xyz` for the gravity objective): the tuned config's path and
+/// the report's `report` object. `--force`, so that a config worse held out is still written
+/// and can be scored.
+fn mimu_tune(
+    exp: u32,
+    name: &str,
+    axes: &str,
+    dir: &Path,
+) -> (std::path::PathBuf, serde_json::Value) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let spec = root.join(format!("experiments/tune/{name}.toml"));
+    let board = root.join("arrays/mimu4444-board.toml");
+    let (tuned, report) = (
+        dir.join(format!("exp{exp}-{name}.toml")),
+        dir.join(format!("exp{exp}-{name}.json")),
+    );
+    let m = mimu(exp);
+    let mut args: Vec<&str> = vec![
+        "tune",
+        m.to_str().unwrap(),
+        "--array",
+        board.to_str().unwrap(),
+        "--axes",
+        axes,
+        "--spec",
+        spec.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+        "--force",
+        "-o",
+        tuned.to_str().unwrap(),
+    ];
+    // The gravity flags of `raig score`, without the measure's name.
+    args.extend(&MIMU_GRAVITY_FLAGS[1..]);
+    let (ok, stdout, stderr) = common::raig(&args);
+    assert!(ok, "{stderr}");
+    println!("{stdout}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    (tuned, v["report"].clone())
+}
+
+/// The gravity objective is the report's measure: before tuning, its training and held-out
+/// values are the means of the odd and even moves (without a gyro at full scale) that `raig
+/// filter --axes xyz` then `raig score --measure gravity` give for the same config (the
+/// default `hmm`), to the digits the output CSV keeps. And tuned on exp1, applied to exp2,
+/// the config is not worse than the default there; the likelihood objective's config, tuned
+/// on exp1's z axis, is printed beside it (`--nocapture`).
+#[test]
+fn the_gravity_objective_is_the_measure_and_carries_from_exp1_to_exp2() {
+    let dir = temp_dir("realdata-tune");
+    let (tuned, report) = mimu_tune(1, "mimu4444-gravity", "xyz", &dir);
+    let (_, _, score) = mimu_gravity_score(1, "hmm", &dir);
+    let moves: Vec<f64> = score["moves"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|m| !m["saturated"].as_bool().unwrap())
+        .map(|m| m["error_deg"].as_f64().unwrap())
+        .collect();
+    let half = |odd: usize| {
+        let v: Vec<f64> = moves.iter().skip(odd).step_by(2).copied().collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    let [train, held] = ["train_before", "held_out_before"].map(|k| report[k].as_f64().unwrap());
+    assert!((train - half(0)).abs() < 1e-9, "{train} vs {}", half(0));
+    assert!((held - half(1)).abs() < 1e-9, "{held} vs {}", half(1));
+    assert_eq!(
+        report["segments"],
+        serde_json::json!([moves.len().div_ceil(2), moves.len() / 2])
+    );
+
+    let config = tuned.to_str().unwrap();
+    let default = mimu_gravity_score(2, "hmm", &dir).2["mean_error_deg"]
+        .as_f64()
+        .unwrap();
+    let on_exp2 = |config: &str, label: &str| {
+        let (_, _, s) = mimu_gravity_score_of(2, label, &["--config", config], &dir);
+        s["mean_error_deg"].as_f64().unwrap()
+    };
+    let gravity = on_exp2(config, "gravity");
+    let (likelihood_config, _) = mimu_tune(1, "mimu4444-likelihood", "z", &dir);
+    let likelihood = on_exp2(likelihood_config.to_str().unwrap(), "likelihood");
+    println!(
+        "exp2, deg per move: default hmm {default:.3}, tuned on exp1 by gravity {gravity:.3}, by likelihood {likelihood:.3}"
+    );
+    assert!(
+        gravity <= default,
+        "tuned by gravity on exp1: {gravity} on exp2 > the default's {default}"
+    );
+}
+
+/// The gravity objective needs an array's three body axes, and only it takes them.
+#[test]
+fn the_gravity_objective_needs_three_axes() {
+    let dir = temp_dir("realdata-tune-errors");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let spec = root.join("experiments/tune/mimu4444-gravity.toml");
+    let board = root.join("arrays/mimu4444-board.toml");
+    let m = mimu(1);
+    let out = dir.join("never.toml");
+    let tune = |axes: &str, spec: &Path| {
+        let mut args = vec![
+            "tune",
+            m.to_str().unwrap(),
+            "--array",
+            board.to_str().unwrap(),
+            "--axes",
+            axes,
+            "--spec",
+            spec.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ];
+        args.extend(&MIMU_GRAVITY_FLAGS[1..]);
+        common::raig(&args)
+    };
+    let (ok, _, err) = tune("z", &spec);
+    assert!(!ok);
+    assert!(
+        err.contains("needs the body axes x, y and z (--axes xyz); axis x is not read"),
+        "{err}"
+    );
+    let likelihood = root.join("experiments/tune/mimu4444-likelihood.toml");
+    let (ok, _, err) = tune("xyz", &likelihood);
+    assert!(!ok);
+    assert!(err.contains("this command reads one body axis"), "{err}");
+    let (ok, _, err) = common::raig(&[
+        "tune",
+        m.to_str().unwrap(),
+        "--gyros",
+        "imu*_gz",
+        "--spec",
+        spec.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!ok);
+    assert!(err.contains("give --array ARRAY.toml --axes xyz"), "{err}");
+    assert!(!out.exists());
 }

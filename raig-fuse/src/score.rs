@@ -17,6 +17,7 @@
 //! recording's (raig writes times as they were read).
 
 use raig_core::attitude::{EarthError, Quaternion, conjugate, multiply};
+use raig_io::{CsvError, NumericTable};
 use serde::Serialize;
 use thiserror::Error;
 
@@ -402,6 +403,124 @@ pub fn score_gravity(
         moves,
         mean_error_deg,
     })
+}
+
+/// Where a recording's gravity reference is read from: its accelerometer and gyro columns
+/// (each a pattern with `{axis}` for x, y and z; a glob averages several IMUs, as
+/// `imu*_a{axis}` on the MIMU4444 board), their scales, the rest thresholds and the gyros'
+/// full scale. `raig score --measure gravity` and `raig tune`'s gravity objective read the
+/// rests through it, so the two find the same holds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GravityColumns {
+    /// The accelerometer columns, `{axis}` for x, y and z.
+    pub accel: String,
+    /// Factor from the accelerometer's units to g.
+    pub accel_scale: f64,
+    /// The gyro columns (to find the rests), `{axis}` as for `accel`.
+    pub gyro: String,
+    /// Factor from the gyro's units to deg/s.
+    pub gyro_scale: f64,
+    /// What counts as a rest.
+    pub thresholds: HoldThresholds,
+    /// The gyros' full scale, deg/s: moves with a reading at it are reported, not averaged
+    /// ([`saturated_samples`]); `None`, every move counts.
+    pub full_scale_dps: Option<f64>,
+}
+
+impl GravityColumns {
+    fn patterns(pattern: &str) -> [String; 3] {
+        ["x", "y", "z"].map(|a| pattern.replace("{axis}", a))
+    }
+
+    /// Whether the column `name` is one this reference reads (to keep only those when a
+    /// table is read).
+    pub fn wants(&self, name: &str) -> bool {
+        Self::patterns(&self.accel)
+            .iter()
+            .chain(Self::patterns(&self.gyro).iter())
+            .any(|p| glob::Pattern::new(p).is_ok_and(|g| g.matches(name)))
+    }
+
+    /// The reference of the recording `table` (its `t_s` and the columns [`Self::wants`]):
+    /// its holds and which samples have a gyro at full scale.
+    pub fn reference(&self, table: &NumericTable) -> Result<GravityReference, CsvError> {
+        let time_s = table.require("t_s", "time")?.to_vec();
+        let n = table.rows();
+        let mean = |pattern: &str, role: &str, scale: f64| {
+            let mut out = vec![[0.0; 3]; n];
+            for (axis, p) in Self::patterns(pattern).iter().enumerate() {
+                let columns = table.matching(p, role)?;
+                for (k, row) in out.iter_mut().enumerate() {
+                    let sum: f64 = columns.iter().map(|c| c[k]).sum();
+                    row[axis] = scale * sum / columns.len() as f64;
+                }
+            }
+            Ok::<_, CsvError>(out)
+        };
+        let gyro_dps = mean(&self.gyro, "gyro", self.gyro_scale)?;
+        let saturated = match self.full_scale_dps {
+            None => Vec::new(),
+            Some(full_scale_dps) => {
+                let mut largest = vec![0.0f64; n];
+                for p in Self::patterns(&self.gyro) {
+                    for column in table.matching(&p, "gyro")? {
+                        for (l, v) in largest.iter_mut().zip(column) {
+                            *l = l.max((v * self.gyro_scale).abs());
+                        }
+                    }
+                }
+                saturated_samples(&largest, full_scale_dps)
+            }
+        };
+        let accel_g = mean(&self.accel, "accelerometer", self.accel_scale)?;
+        let holds = find_holds(&time_s, &gyro_dps, &accel_g, &self.thresholds);
+        Ok(GravityReference {
+            time_s,
+            holds,
+            saturated,
+            thresholds: self.thresholds,
+        })
+    }
+}
+
+/// A recording's rests and saturated samples ([`GravityColumns::reference`]): what an
+/// estimate of it is scored against by [`GravityReference::score`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct GravityReference {
+    /// The recording's times, s.
+    pub time_s: Vec<f64>,
+    /// Its holds.
+    pub holds: Vec<Hold>,
+    /// Its samples with a gyro at full scale (empty: none known).
+    pub saturated: Vec<bool>,
+    /// The thresholds the holds were found with.
+    pub thresholds: HoldThresholds,
+}
+
+impl GravityReference {
+    /// Score the orientations `estimate` at the times `estimate_t_s` (rows of this
+    /// recording, joined by time) across its holds ([`score_gravity`]).
+    pub fn score(
+        &self,
+        estimate_t_s: &[f64],
+        estimate: &[Quaternion],
+    ) -> Result<GravityScore, ScoreError> {
+        if estimate.len() != estimate_t_s.len() {
+            return Err(ScoreError::Length {
+                what: "estimate quaternions",
+                found: estimate.len(),
+                expected: estimate_t_s.len(),
+            });
+        }
+        let rows = join_times(estimate_t_s, &self.time_s)?;
+        score_gravity(
+            &self.holds,
+            &rows,
+            estimate,
+            self.thresholds,
+            &self.saturated,
+        )
+    }
 }
 
 /// An integrated heading against a truth heading, deg (both unwrapped, each relative to its

@@ -63,6 +63,7 @@ impl TunedFilter {
             match r.objective {
                 Objective::Likelihood => "likelihood",
                 Objective::Heading => "heading",
+                Objective::Gravity => "gravity",
             },
             values.join(", "),
             r.train_before,

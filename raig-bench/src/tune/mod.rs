@@ -12,6 +12,12 @@
 //!   a log gets parameters that make the readings most probable under the model;
 //! - `heading` (needs a truth heading): the absolute heading error over the segment, deg.
 //!
+//! The third objective, `gravity` (no truth: the accelerometers every IMU has), scores the
+//! attitude of an array recording's three body axes across its rests, the measure of `raig
+//! score --measure gravity` ([`raig_fuse::score`]). Each evaluation runs the filter on the
+//! three axes over the whole recording, as `raig filter --axes xyz` does, and the moves between
+//! rests (those without a gyro at full scale) alternate between training and held out.
+//!
 //! The optimiser is argmin's Nelder-Mead: the objective comes from running the filter, has no
 //! gradient (the bias smoothing and the window act through thresholds and argmaxes) and is
 //! noisy in the heading case, the parameters are few, and each evaluation is a full pass over
@@ -23,10 +29,12 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use argmin::core::{Executor, State};
 use argmin::solver::neldermead::NelderMead;
+use raig_core::attitude::{Axis, integrate_attitude};
 use raig_core::config::{FilterConfig, apply_overrides};
 use raig_core::heading::{heading_change_deg, signed_heading_error_deg};
-use raig_core::{Recording, Seconds};
+use raig_core::{RateSampling, Recording, Seconds};
 use raig_filters::{Calibration, CalibrationConfig, run_filter_range};
+use raig_fuse::score::{GravityReference, GravityScore};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -132,7 +140,7 @@ pub struct TuneReport {
     pub held_out_before: f64,
     /// ... and with the tuned one.
     pub held_out_after: f64,
-    /// Training and held-out segments.
+    /// Training and held-out segments (for `gravity`, moves between rests).
     pub segments: [usize; 2],
     /// Filter runs over the training segments (objective evaluations).
     pub evaluations: usize,
@@ -164,11 +172,28 @@ struct Segment {
     held_out: bool,
 }
 
-/// The tuning problem: the recording, its calibration and segments, and the spec.
+/// What a tuning runs the filter on.
+enum Data<'a> {
+    /// One recording cut into segments (`likelihood`, `heading`).
+    Segments {
+        recording: &'a Recording,
+        calibration: Calibration,
+        segments: Vec<Segment>,
+    },
+    /// The x, y and z body axes of an array recording, each run whole, and the rests they
+    /// are scored across (`gravity`).
+    Gravity {
+        axes: [&'a Recording; 3],
+        reference: &'a GravityReference,
+        /// Training and held-out moves.
+        moves: [usize; 2],
+    },
+}
+
+/// The tuning problem: the data (a recording's segments, or an array's axes and rests) and
+/// the spec.
 pub struct Tuning<'a> {
-    recording: &'a Recording,
-    calibration: Calibration,
-    segments: Vec<Segment>,
+    data: Data<'a>,
     spec: &'a TuneSpec,
     base: Box<dyn FilterConfig>,
     keys: Vec<String>,
@@ -193,27 +218,17 @@ impl<'a> Tuning<'a> {
         full_scale_dps: Option<f64>,
     ) -> Result<Self, TuneError> {
         let base = spec.base_config(origin)?;
+        if spec.objective == Objective::Gravity {
+            return Err(TuneError::Data(
+                "objective = \"gravity\" scores the attitude of three body axes across the rests: tune an array recording with `raig tune REC.csv --array ARRAY.toml --axes xyz --accel PATTERN --accel-scale F --gyro PATTERN --gyro-scale F`".into(),
+            ));
+        }
         if spec.objective == Objective::Heading && recording.truth_heading_deg().is_none() {
             return Err(TuneError::Data(
                 "objective = \"heading\" needs a truth heading column (--truth-heading COL, or one named truth_heading_deg); without truth use objective = \"likelihood\"".into(),
             ));
         }
-        let calibration = Calibration::from_recording(
-            recording,
-            &CalibrationConfig {
-                period: spec.calibration,
-                ..CalibrationConfig::default()
-            },
-        )
-        .map_err(FuseError::from)?;
-        // A moving calibration puts motion into every bias the objective then scores: an
-        // error here (`raig filter` warns and goes on; a tuned config would be fitted to it).
-        if let Some(warning) = calibration.warnings.first() {
-            return Err(TuneError::Data(format!(
-                "{warning}; `calibration` in the spec sets the segment ({} s now)",
-                spec.calibration.as_secs()
-            )));
-        }
+        let calibration = stationary_calibration(recording, spec)?;
         let dt = calibration.initial.sample_period_s;
         let frames = |s: Seconds| (s.as_secs() / dt).round() as usize;
         let (len, warm, first) = (
@@ -270,9 +285,11 @@ impl<'a> Tuning<'a> {
             .map(|(k, [lo, hi])| (k.clone(), Bound::new(*lo, *hi)))
             .unzip();
         Ok(Self {
-            recording,
-            calibration,
-            segments,
+            data: Data::Segments {
+                recording,
+                calibration,
+                segments,
+            },
             spec,
             base,
             keys,
@@ -281,6 +298,113 @@ impl<'a> Tuning<'a> {
             evaluations: AtomicUsize::new(0),
             progress: None,
         })
+    }
+
+    /// Tune on the three body `axes` of an array recording (x, y and z, in any order, as
+    /// `raig filter --axes xyz` reads them) against the gravity across its rests
+    /// (`reference`, read from the same recording): `spec.objective` must be `gravity`.
+    pub fn for_gravity(
+        axes: &'a [(Axis, Recording)],
+        reference: &'a GravityReference,
+        spec: &'a TuneSpec,
+        origin: &str,
+        full_scale_dps: Option<f64>,
+    ) -> Result<Self, TuneError> {
+        if spec.objective != Objective::Gravity {
+            return Err(TuneError::Spec {
+                origin: origin.to_string(),
+                key: "objective".into(),
+                message: "\"gravity\" to tune on an array's three axes against its rests (the other objectives tune one recording: one body axis)".into(),
+            });
+        }
+        let base = spec.base_config(origin)?;
+        let axis = |a: Axis| {
+            axes.iter()
+                .find(|(b, _)| *b == a)
+                .map(|(_, r)| r)
+                .ok_or_else(|| {
+                    TuneError::Data(format!(
+                        "objective = \"gravity\" needs the body axes x, y and z (--axes xyz); axis {a} is not read"
+                    ))
+                })
+        };
+        let axes = [axis(Axis::X)?, axis(Axis::Y)?, axis(Axis::Z)?];
+        for (a, recording) in Axis::ALL.iter().zip(axes) {
+            stationary_calibration(recording, spec)
+                .map_err(|e| TuneError::Data(format!("body axis {a}: {e}")))?;
+        }
+        // Which moves count depends on the rests and the saturated samples only: score a
+        // constant attitude to list them.
+        let identity = vec![[1.0, 0.0, 0.0, 0.0]; axes[0].len()];
+        let listed = reference
+            .score(axes[0].time_s(), &identity)
+            .map_err(|e| TuneError::Data(format!("the rests: {e}")))?;
+        let scored = listed.moves.iter().filter(|m| !m.saturated).count();
+        if scored < 2 {
+            return Err(TuneError::Data(format!(
+                "{scored} move(s) between rests without a gyro at full scale ({} rests found); the gravity objective needs two, one to train on and one held out",
+                listed.holds
+            )));
+        }
+        let (keys, bounds) = spec
+            .parameters
+            .iter()
+            .map(|(k, [lo, hi])| (k.clone(), Bound::new(*lo, *hi)))
+            .unzip();
+        Ok(Self {
+            data: Data::Gravity {
+                axes,
+                reference,
+                moves: [scored.div_ceil(2), scored / 2],
+            },
+            spec,
+            base,
+            keys,
+            bounds,
+            full_scale_dps,
+            evaluations: AtomicUsize::new(0),
+            progress: None,
+        })
+    }
+
+    /// The gravity score of `config` over every move (the objective's two halves together):
+    /// the three axes run as `raig filter --axes xyz` runs them and scored as `raig score
+    /// --measure gravity` scores its output.
+    pub fn gravity_score(&self, config: &dyn FilterConfig) -> Result<GravityScore, TuneError> {
+        let Data::Gravity {
+            axes, reference, ..
+        } = &self.data
+        else {
+            return Err(TuneError::Data(
+                "a gravity score needs a tuning made by Tuning::for_gravity".into(),
+            ));
+        };
+        let outputs = axes
+            .par_iter()
+            .map(|recording| {
+                raig_fuse::fuse(
+                    config,
+                    recording,
+                    self.spec.calibration,
+                    RateSampling::Instantaneous,
+                    self.full_scale_dps,
+                )
+                .map(|f| f.output)
+            })
+            .collect::<Result<Vec<_>, FuseError>>()?;
+        let time_s = &outputs[0].time_s;
+        let attitude = integrate_attitude(
+            time_s,
+            [
+                &outputs[0].rate_dps,
+                &outputs[1].rate_dps,
+                &outputs[2].rate_dps,
+            ],
+            RateSampling::Instantaneous,
+        );
+        reference
+            .score(time_s, &attitude)
+            .map_err(|e| TuneError::Data(format!("the rests: {e}")))
     }
 
     /// Show a progress bar while optimising.
@@ -331,11 +455,29 @@ impl<'a> Tuning<'a> {
     /// The objective of `config` on the training (`held_out = false`) or held-out segments:
     /// the mean over segments of the per-segment objective.
     pub fn objective(&self, config: &dyn FilterConfig, held_out: bool) -> Result<f64, TuneError> {
-        let values: Vec<Result<f64, TuneError>> = self
-            .segments
+        let (recording, calibration, segments) = match &self.data {
+            Data::Segments {
+                recording,
+                calibration,
+                segments,
+            } => (*recording, calibration, segments),
+            Data::Gravity { .. } => {
+                let score = self.gravity_score(config)?;
+                let half: Vec<f64> = score
+                    .moves
+                    .iter()
+                    .filter(|m| !m.saturated)
+                    .enumerate()
+                    .filter(|(k, _)| (k % 2 == 1) == held_out)
+                    .map(|(_, m)| m.error_deg)
+                    .collect();
+                return Ok(half.iter().sum::<f64>() / half.len() as f64);
+            }
+        };
+        let values: Vec<Result<f64, TuneError>> = segments
             .par_iter()
             .filter(|s| s.held_out == held_out)
-            .map(|s| self.segment_objective(config, *s))
+            .map(|s| self.segment_objective(recording, calibration, config, *s))
             .collect();
         let mut sum = 0.0;
         let mut count = 0usize;
@@ -346,20 +488,22 @@ impl<'a> Tuning<'a> {
         Ok(sum / count as f64)
     }
 
-    fn segment_objective(&self, config: &dyn FilterConfig, s: Segment) -> Result<f64, TuneError> {
-        let (mut filter, _) = build_calibrated(
-            config,
-            self.recording,
-            &self.calibration,
-            self.full_scale_dps,
-        )?;
+    fn segment_objective(
+        &self,
+        recording: &Recording,
+        calibration: &Calibration,
+        config: &dyn FilterConfig,
+        s: Segment,
+    ) -> Result<f64, TuneError> {
+        let (mut filter, _) =
+            build_calibrated(config, recording, calibration, self.full_scale_dps)?;
         let mut before = (0.0, 0.0);
         let output = run_filter_range(
             &mut filter,
-            self.recording,
+            recording,
             s.warm..s.end,
-            &self.calibration.initial,
-            raig_core::RateSampling::Instantaneous,
+            &calibration.initial,
+            RateSampling::Instantaneous,
             |k, _, _, f| {
                 if k + 1 == s.start {
                     let d = f.diagnostics();
@@ -388,8 +532,7 @@ impl<'a> Tuning<'a> {
                 })
             }
             Objective::Heading => {
-                let truth = self
-                    .recording
+                let truth = recording
                     .truth_heading_deg()
                     .expect("checked in Tuning::new");
                 let heading = &output.heading_deg;
@@ -397,6 +540,9 @@ impl<'a> Tuning<'a> {
                 let true_change = heading_change_deg(truth, s.start, s.end - 1);
                 Ok(signed_heading_error_deg(estimated, true_change).abs())
             }
+            Objective::Gravity => Err(TuneError::Data(
+                "objective = \"gravity\" scores a whole array recording, not a segment".into(),
+            )),
         }
     }
 
@@ -447,6 +593,9 @@ impl<'a> Tuning<'a> {
             unit: match self.spec.objective {
                 Objective::Likelihood => "nats per frame (-ln p(z_t | z_<t))".into(),
                 Objective::Heading => "deg (absolute heading error per segment)".into(),
+                Objective::Gravity => {
+                    "deg (gravity-consistency error per move between rests)".into()
+                }
             },
             parameters: self
                 .keys
@@ -466,16 +615,43 @@ impl<'a> Tuning<'a> {
             train_after: self.objective(best.as_ref(), false)?,
             held_out_before: self.objective(given.as_ref(), true)?,
             held_out_after: self.objective(best.as_ref(), true)?,
-            segments: [
-                self.segments.iter().filter(|s| !s.held_out).count(),
-                self.segments.iter().filter(|s| s.held_out).count(),
-            ],
+            segments: match &self.data {
+                Data::Segments { segments, .. } => [
+                    segments.iter().filter(|s| !s.held_out).count(),
+                    segments.iter().filter(|s| s.held_out).count(),
+                ],
+                Data::Gravity { moves, .. } => *moves,
+            },
             evaluations,
             iterations,
             termination,
         };
         Ok((report, without_evidence(best)?))
     }
+}
+
+/// The calibration of `recording` on the spec's stationary start: an error when it moves (a
+/// moving calibration puts motion into every bias the objective then scores; `raig filter`
+/// warns and goes on, but a tuned config would be fitted to it).
+fn stationary_calibration(
+    recording: &Recording,
+    spec: &TuneSpec,
+) -> Result<Calibration, TuneError> {
+    let calibration = Calibration::from_recording(
+        recording,
+        &CalibrationConfig {
+            period: spec.calibration,
+            ..CalibrationConfig::default()
+        },
+    )
+    .map_err(FuseError::from)?;
+    if let Some(warning) = calibration.warnings.first() {
+        return Err(TuneError::Data(format!(
+            "{warning}; `calibration` in the spec sets the segment ({} s now)",
+            spec.calibration.as_secs()
+        )));
+    }
+    Ok(calibration)
 }
 
 /// The progress bar of a tuning by `spec` (its length: about the evaluations Nelder-Mead makes

@@ -20,6 +20,9 @@ pub enum Objective {
     Likelihood,
     /// The absolute heading error over a segment, deg (needs a truth heading).
     Heading,
+    /// The gravity-consistency error per move between rests, deg: no truth, only the
+    /// accelerometers every IMU has (needs an array recording of three body axes).
+    Gravity,
 }
 
 /// A tuning spec (TOML): the filter, the objective, the split and the parameters with bounds.
@@ -29,7 +32,7 @@ pub struct TuneSpec {
     /// The filter config to tune (a table with its `type`; default the RAIG filter).
     #[serde(default = "default_filter")]
     pub filter: toml::Table,
-    /// `likelihood` (default) or `heading`.
+    /// `likelihood` (default), `heading` or `gravity`.
     #[serde(default)]
     pub objective: Objective,
     /// The stationary start every segment's filter is calibrated on.
@@ -167,7 +170,7 @@ impl TuneSpec {
                     origin: origin.to_string(),
                     key: "objective".into(),
                     message: format!(
-                        "`likelihood` is the RAIG filter's predictive log-likelihood (filter.type = \"hmm\"); to tune `{kind}` use objective = \"heading\" on a recording with a truth heading"
+                        "`likelihood` is the RAIG filter's predictive log-likelihood (filter.type = \"hmm\"); to tune `{kind}` use objective = \"gravity\" (accelerometers) or \"heading\" (a truth heading)"
                     ),
                 });
             }

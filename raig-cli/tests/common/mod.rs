@@ -135,10 +135,21 @@ pub fn mimu_gravity_score(
     filter: &str,
     dir: &Path,
 ) -> (PathBuf, String, serde_json::Value) {
+    mimu_gravity_score_of(exp, filter, &["--filter", filter], dir)
+}
+
+/// [`mimu_gravity_score`] with the filter chosen by `filter_args` (`--filter NAME`, `--config
+/// FILE`...), its files in `dir` named after `label`.
+pub fn mimu_gravity_score_of(
+    exp: u32,
+    label: &str,
+    filter_args: &[&str],
+    dir: &Path,
+) -> (PathBuf, String, serde_json::Value) {
     let m = mimu(exp);
     let board = Path::new(env!("CARGO_MANIFEST_DIR")).join("../arrays/mimu4444-board.toml");
-    let out = dir.join(format!("exp{exp}-{filter}.csv"));
-    let (ok, _, stderr) = raig(&[
+    let out = dir.join(format!("exp{exp}-{label}.csv"));
+    let mut args = vec![
         "filter",
         m.to_str().unwrap(),
         "--array",
@@ -147,13 +158,12 @@ pub fn mimu_gravity_score(
         "xyz",
         "--calibration",
         "20s",
-        "--filter",
-        filter,
-        "-o",
-        out.to_str().unwrap(),
-    ]);
+    ];
+    args.extend(filter_args);
+    args.extend(["-o", out.to_str().unwrap()]);
+    let (ok, _, stderr) = raig(&args);
     assert!(ok, "{stderr}");
-    let json = dir.join(format!("exp{exp}-{filter}.json"));
+    let json = dir.join(format!("exp{exp}-{label}.json"));
     let mut args = vec![
         "score",
         out.to_str().unwrap(),
