@@ -96,6 +96,17 @@ fn score(raig: &Path, args: &[&str], json_path: &Path) -> anyhow::Result<Value> 
 /// `raig filter INPUT --array arrays/ARRAY.toml --axes xyz --calibration 20s --filter FILTER
 /// -o OUT`: how every recording here is fused.
 fn fuse(raig: &Path, input: &Path, array: &str, filter: &str, out: &Path) -> anyhow::Result<()> {
+    fuse_with(raig, input, array, &["--filter", filter], out)
+}
+
+/// [`fuse`] with the filter chosen by `filter_args` (`--filter NAME` or `--config FILE`).
+fn fuse_with(
+    raig: &Path,
+    input: &Path,
+    array: &str,
+    filter_args: &[&str],
+    out: &Path,
+) -> anyhow::Result<()> {
     run(Command::new(raig)
         .arg("filter")
         .arg(input)
@@ -106,46 +117,120 @@ fn fuse(raig: &Path, input: &Path, array: &str, filter: &str, out: &Path) -> any
             "xyz",
             "--calibration",
             "20s",
-            "--filter",
-            filter,
-            "-o",
         ])
+        .args(filter_args)
+        .arg("-o")
         .arg(out))?;
     Ok(())
 }
 
+/// The MIMU4444 board's gravity flags of `raig score` (and of `raig tune`'s gravity
+/// objective): its accelerometers and gyros by glob, their count scales, the gyros' full scale.
+const MIMU_GRAVITY: &[&str] = &[
+    "--accel",
+    "imu*_a{axis}",
+    "--accel-scale",
+    "0.00048828125",
+    "--gyro",
+    "imu*_g{axis}",
+    "--gyro-scale",
+    "0.06097560975609756",
+    "--full-scale",
+    "2000",
+];
+
 /// One MIMU4444 file through one filter: the gravity errors of its unsaturated moves, deg.
 fn mimu_moves(raig: &Path, exp: &str, filter: &str, work: &Path) -> anyhow::Result<Vec<f64>> {
+    mimu_moves_with(raig, exp, filter, &["--filter", filter], work)
+}
+
+/// [`mimu_moves`] with the filter chosen by `filter_args`, its files named after `label`.
+fn mimu_moves_with(
+    raig: &Path,
+    exp: &str,
+    label: &str,
+    filter_args: &[&str],
+    work: &Path,
+) -> anyhow::Result<Vec<f64>> {
     let input = data().join(format!("mimu4444-array/{exp}.csv"));
-    let out = work.join(format!("{exp}-{filter}.csv"));
-    fuse(raig, &input, "mimu4444-board", filter, &out)?;
-    let s = score(
-        raig,
-        &[
-            out.to_str().context("path")?,
-            "--recording",
-            input.to_str().context("path")?,
-            "--measure",
-            "gravity",
-            "--accel",
-            "imu*_a{axis}",
-            "--accel-scale",
-            "0.00048828125",
-            "--gyro",
-            "imu*_g{axis}",
-            "--gyro-scale",
-            "0.06097560975609756",
-            "--full-scale",
-            "2000",
-        ],
-        &work.join(format!("{exp}-{filter}.json")),
-    )?;
+    let out = work.join(format!("{exp}-{label}.csv"));
+    fuse_with(raig, &input, "mimu4444-board", filter_args, &out)?;
+    let mut args = vec![
+        out.to_str().context("path")?,
+        "--recording",
+        input.to_str().context("path")?,
+        "--measure",
+        "gravity",
+    ];
+    args.extend(MIMU_GRAVITY);
+    let s = score(raig, &args, &work.join(format!("{exp}-{label}.json")))?;
     let moves = s["moves"].as_array().context("score without moves")?;
     Ok(moves
         .iter()
         .filter(|m| m["saturated"].as_bool() == Some(false))
         .filter_map(|m| m["error_deg"].as_f64())
         .collect())
+}
+
+/// The truth-free objectives `cargo xtask realdata` tunes by (`experiments/tune/mimu4444-*.toml`),
+/// with the body axes each reads.
+const TUNE_OBJECTIVES: &[(&str, &str)] = &[("gravity", "xyz"), ("likelihood", "z")];
+
+/// One tuning: on file `train` by `objective`, applied to `test`.
+struct Tuned {
+    train: &'static str,
+    test: &'static str,
+    objective: &'static str,
+    /// The tuner's report (`report` of `raig tune --report`).
+    report: Value,
+    /// The gravity errors on `test` with the tuned config, deg.
+    moves: Vec<f64>,
+}
+
+/// `raig tune` on MIMU4444 file `train` by `objective` (with `--force`: a config worse held
+/// out is written too, and reported as such), then the tuned config on `test`.
+fn mimu_tuned(
+    raig: &Path,
+    train: &'static str,
+    test: &'static str,
+    (objective, axes): (&'static str, &str),
+    work: &Path,
+) -> anyhow::Result<Tuned> {
+    let input = data().join(format!("mimu4444-array/{train}.csv"));
+    let config = work.join(format!("tuned-{objective}-{train}.toml"));
+    let report = work.join(format!("tuned-{objective}-{train}.json"));
+    let mut command = Command::new(raig);
+    command
+        .arg("tune")
+        .arg(&input)
+        .arg("--array")
+        .arg(root().join("arrays/mimu4444-board.toml"))
+        .args(["--axes", axes, "--spec"])
+        .arg(root().join(format!("experiments/tune/mimu4444-{objective}.toml")))
+        .args(MIMU_GRAVITY)
+        .arg("--force")
+        .arg("--report")
+        .arg(&report)
+        .arg("-o")
+        .arg(&config);
+    run(&mut command)?;
+    let text = std::fs::read_to_string(&report).with_context(|| report.display().to_string())?;
+    let report: Value = serde_json::from_str(&text)?;
+    let label = format!("tuned-{objective}-on-{train}");
+    let moves = mimu_moves_with(
+        raig,
+        test,
+        &label,
+        &["--config", config.to_str().context("path")?],
+        work,
+    )?;
+    Ok(Tuned {
+        train,
+        test,
+        objective,
+        report: report["report"].clone(),
+        moves,
+    })
 }
 
 /// The BROAD trial file whose name starts with `trial`.
@@ -235,6 +320,15 @@ pub fn realdata(options: &Options) -> anyhow::Result<()> {
         }
     }
 
+    // Tuned without truth on one file, applied to the other.
+    let mut tuned = Vec::new();
+    for (train, test) in [("exp1", "exp2"), ("exp2", "exp1")] {
+        for objective in TUNE_OBJECTIVES {
+            eprintln!("xtask realdata: tune on {train} by {}", objective.0);
+            tuned.push(mimu_tuned(&raig, train, test, *objective, &work)?);
+        }
+    }
+
     // BROAD.
     let trials: Vec<String> = if options.quick {
         QUICK_TRIALS.iter().map(|t| t.to_string()).collect()
@@ -265,13 +359,13 @@ pub fn realdata(options: &Options) -> anyhow::Result<()> {
         broad.push(row);
     }
 
-    let report = write_report(&out, &mimu, &trials, &methods, &broad, options.quick)?;
+    let report = write_report(&out, &mimu, &tuned, &trials, &methods, &broad, options.quick)?;
     eprintln!("wrote {}", out.join("REALDATA.md").display());
     if options.update_docs {
         update_docs(&report)?;
     }
     if options.check {
-        check(&mimu)?;
+        check(&mimu, &tuned)?;
     }
     Ok(())
 }
@@ -282,6 +376,7 @@ type MimuRow<'a> = (&'a str, &'a str, Interval, Vec<f64>);
 fn write_report(
     out: &Path,
     mimu: &[MimuRow<'_>],
+    tuned: &[Tuned],
     trials: &[String],
     methods: &[&str],
     broad: &[Vec<[f64; 2]>],
@@ -318,6 +413,49 @@ fn write_report(
         }
     }
     std::fs::write(out.join("realdata-mimu4444.csv"), csv)?;
+
+    writeln!(
+        tables,
+        "\nMIMU4444, tuned without truth (`raig tune`, the four default parameters of `hmm`, \
+         `experiments/tune/mimu4444-*.toml`) on one file and applied to the other: gravity error \
+         per move on the other file, deg, with its 95% interval; the tuner's own objective on the \
+         held-out half of the file it tuned on, given config -> tuned (`gravity`: deg per move, all \
+         three axes; `likelihood`: nats per frame, the z axis).\n"
+    )?;
+    writeln!(
+        tables,
+        "| tuned on | applied to | objective | default `hmm` | tuned | held out on the tuning file |"
+    )?;
+    writeln!(tables, "| --- | --- | --- | ---: | ---: | ---: |")?;
+    let mut csv = String::from(
+        "tuned_on,applied_to,objective,moves,mean_error_deg,ci95_low_deg,ci95_high_deg,held_out_before,held_out_after\n",
+    );
+    for t in tuned {
+        let default = mimu
+            .iter()
+            .find(|r| r.0 == t.test && r.1 == "hmm-paper")
+            .context("hmm-paper row")?;
+        let i = interval(&t.moves);
+        let (before, after) = (
+            t.report["held_out_before"].as_f64().unwrap_or(f64::NAN),
+            t.report["held_out_after"].as_f64().unwrap_or(f64::NAN),
+        );
+        writeln!(
+            tables,
+            "| {} | {} | {} | {} | {} | {before:.3} -> {after:.3} |",
+            t.train,
+            t.test,
+            t.objective,
+            shown(&default.2),
+            shown(&i)
+        )?;
+        writeln!(
+            csv,
+            "{},{},{},{},{},{},{},{before},{after}",
+            t.train, t.test, t.objective, i.n, i.mean, i.low, i.high
+        )?;
+    }
+    std::fs::write(out.join("realdata-tuned.csv"), csv)?;
 
     writeln!(
         tables,
@@ -360,6 +498,10 @@ fn write_report(
             "file": r.0, "filter": r.1, "moves": r.2.n, "mean_error_deg": r.2.mean,
             "ci95_deg": [r.2.low, r.2.high], "errors_deg": r.3,
         })).collect::<Vec<_>>(),
+        "tuned": tuned.iter().map(|t| json!({
+            "tuned_on": t.train, "applied_to": t.test, "objective": t.objective,
+            "mean_error_deg": interval(&t.moves).mean, "errors_deg": t.moves, "tune_report": t.report,
+        })).collect::<Vec<_>>(),
         "broad": trials.iter().zip(broad).map(|(t, row)| json!({
             "trial": t,
             "methods": methods.iter().zip(row).map(|(m, s)| json!({
@@ -399,8 +541,9 @@ fn update_docs(tables: &str) -> anyhow::Result<()> {
 }
 
 /// The figures that hold today and must not regress: on each MIMU4444 file `hmm-still` has at
-/// most half the mean filter's gravity error and less than the paper's filter's.
-fn check(mimu: &[MimuRow<'_>]) -> anyhow::Result<()> {
+/// most half the mean filter's gravity error and less than the paper's filter's, and `hmm`
+/// tuned by gravity on the other file is not worse than `hmm`'s defaults.
+fn check(mimu: &[MimuRow<'_>], tuned: &[Tuned]) -> anyhow::Result<()> {
     let find = |exp: &str, filter: &str| {
         mimu.iter()
             .find(|r| r.0 == exp && r.1 == filter)
@@ -422,6 +565,15 @@ fn check(mimu: &[MimuRow<'_>]) -> anyhow::Result<()> {
         if still >= paper {
             failures.push(format!(
                 "{exp}: hmm-still {still:.3} deg >= hmm-paper's {paper:.3}"
+            ));
+        }
+    }
+    for t in tuned.iter().filter(|t| t.objective == "gravity") {
+        let (default, got) = (find(t.test, "hmm-paper")?, interval(&t.moves).mean);
+        if got > default {
+            failures.push(format!(
+                "{}: hmm tuned by gravity on {} {got:.3} deg > the defaults' {default:.3}",
+                t.test, t.train
             ));
         }
     }
