@@ -139,7 +139,7 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<()> {
         );
     }
     println!(
-        "objective ({}): training {:.6} -> {:.6}, held out {:.6} -> {:.6} ({} + {} segments, {} evaluations, {} iterations, {})",
+        "objective ({}): training {:.6} -> {:.6}, held out {:.6} -> {:.6} ({} + {} {}, {} evaluations, {} iterations, {})",
         report.unit,
         report.train_before,
         report.train_after,
@@ -147,6 +147,11 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<()> {
         report.held_out_after,
         report.segments[0],
         report.segments[1],
+        if report.objective == Objective::Gravity {
+            "moves"
+        } else {
+            "segments"
+        },
         report.evaluations,
         report.iterations,
         report.termination

@@ -112,12 +112,7 @@ fn fuse_with(
         .arg(input)
         .arg("--array")
         .arg(root().join(format!("arrays/{array}.toml")))
-        .args([
-            "--axes",
-            "xyz",
-            "--calibration",
-            "20s",
-        ])
+        .args(["--axes", "xyz", "--calibration", "20s"])
         .args(filter_args)
         .arg("-o")
         .arg(out))?;
@@ -359,10 +354,27 @@ pub fn realdata(options: &Options) -> anyhow::Result<()> {
         broad.push(row);
     }
 
-    let report = write_report(&out, &mimu, &tuned, &trials, &methods, &broad, options.quick)?;
+    let report = write_report(
+        &out,
+        &mimu,
+        &tuned,
+        &trials,
+        &methods,
+        &broad,
+        options.quick,
+    )?;
     eprintln!("wrote {}", out.join("REALDATA.md").display());
     if options.update_docs {
-        update_docs(&report)?;
+        if options.quick {
+            bail!("--update-docs writes the full report's tables; run it without --quick");
+        }
+        update_between(&root().join("docs/realdata.md"), BEGIN, END, &report.all)?;
+        update_between(
+            &root().join("README.md"),
+            README_BEGIN,
+            README_END,
+            &report.readme,
+        )?;
     }
     if options.check {
         check(&mimu, &tuned)?;
@@ -381,7 +393,7 @@ fn write_report(
     methods: &[&str],
     broad: &[Vec<[f64; 2]>],
     quick: bool,
-) -> anyhow::Result<String> {
+) -> anyhow::Result<Tables> {
     let mut tables = String::new();
     writeln!(
         tables,
@@ -456,6 +468,7 @@ fn write_report(
         )?;
     }
     std::fs::write(out.join("realdata-tuned.csv"), csv)?;
+    let mimu_tables = tables.len();
 
     writeln!(
         tables,
@@ -521,21 +534,36 @@ fn write_report(
     );
     std::fs::write(out.join("REALDATA.md"), md)?;
     print!("{tables}");
-    Ok(tables)
+    let readme = tables[..mimu_tables].to_string();
+    Ok(Tables {
+        all: tables,
+        readme,
+    })
+}
+
+/// The report's markdown tables: all of them (REALDATA.md, `docs/realdata.md`) and the
+/// MIMU4444 ones the README shows.
+struct Tables {
+    all: String,
+    readme: String,
 }
 
 /// The markers in `docs/realdata.md` between which `--update-docs` writes the tables.
 const BEGIN: &str = "<!-- realdata tables: written by `cargo xtask realdata --update-docs` -->";
 const END: &str = "<!-- end of realdata tables -->";
 
-fn update_docs(tables: &str) -> anyhow::Result<()> {
-    let path = root().join("docs/realdata.md");
-    let text = std::fs::read_to_string(&path).with_context(|| path.display().to_string())?;
-    let (Some(a), Some(b)) = (text.find(BEGIN), text.find(END)) else {
-        bail!("{}: no `{BEGIN}` ... `{END}` markers", path.display());
+/// The markers in the README between which `--update-docs` writes the MIMU4444 tables.
+const README_BEGIN: &str = "<!-- realdata:mimu4444 (cargo xtask realdata --update-docs) -->";
+const README_END: &str = "<!-- /realdata:mimu4444 -->";
+
+/// Replace what lies between the markers `begin` and `end` of the file at `path` by `tables`.
+fn update_between(path: &Path, begin: &str, end: &str, tables: &str) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(path).with_context(|| path.display().to_string())?;
+    let (Some(a), Some(b)) = (text.find(begin), text.find(end)) else {
+        bail!("{}: no `{begin}` ... `{end}` markers", path.display());
     };
-    let updated = format!("{}{BEGIN}\n\n{tables}\n{}", &text[..a], &text[b..]);
-    std::fs::write(&path, updated)?;
+    let updated = format!("{}{begin}\n\n{tables}\n{}", &text[..a], &text[b..]);
+    std::fs::write(path, updated)?;
     eprintln!("updated {}", path.display());
     Ok(())
 }
