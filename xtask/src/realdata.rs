@@ -425,6 +425,29 @@ fn write_report(
         }
     }
     std::fs::write(out.join("realdata-mimu4444.csv"), csv)?;
+    writeln!(
+        tables,
+        "\nThe same moves, paired: each filter's error minus `zupt-mean`'s on the same move, mean \
+         and 95% interval over the moves, deg (an interval across 0: the two are not told apart \
+         on this file).\n"
+    )?;
+    writeln!(tables, "| file | {} |", MIMU_FILTERS.join(" | "))?;
+    writeln!(tables, "| --- |{}", " ---: |".repeat(MIMU_FILTERS.len()))?;
+    for exp in ["exp1", "exp2"] {
+        let rows: Vec<&MimuRow<'_>> = mimu.iter().filter(|r| r.0 == exp).collect();
+        let zupt = rows
+            .iter()
+            .find(|r| r.1 == "zupt-mean")
+            .context("zupt-mean row")?;
+        let cells: Vec<String> = rows
+            .iter()
+            .map(|r| {
+                let d: Vec<f64> = r.3.iter().zip(&zupt.3).map(|(a, b)| a - b).collect();
+                shown(&interval(&d))
+            })
+            .collect();
+        writeln!(tables, "| {exp} | {} |", cells.join(" | "))?;
+    }
 
     writeln!(
         tables,
