@@ -24,6 +24,9 @@ pub enum Measure {
     Orientation,
     /// The estimate's `q_w..q_z` across the recording's rests, from its accelerometers.
     Gravity,
+    /// The estimate's heading column through the recording's rests (found as for gravity),
+    /// where the true heading does not change.
+    RestDrift,
     /// The estimate's heading column against the recording's `truth_heading_deg`.
     Heading,
 }
@@ -146,7 +149,8 @@ pub fn run(args: &ScoreArgs) -> anyhow::Result<()> {
             || name == "moving"
             || name == "truth_heading_deg"
             || TRUTH_QUATERNION.contains(&name)
-            || (args.measure == Measure::Gravity && gravity.wants(name))
+            || (matches!(args.measure, Measure::Gravity | Measure::RestDrift)
+                && gravity.wants(name))
     })?;
     let rec_t = recording.require("t_s", "time")?;
     let rows = join_times(est_t, rec_t)
@@ -161,6 +165,7 @@ pub fn run(args: &ScoreArgs) -> anyhow::Result<()> {
     let value = match args.measure {
         Measure::Orientation => orientation(&inputs)?,
         Measure::Gravity => gravity_measure(&inputs, &gravity)?,
+        Measure::RestDrift => rest_drift_measure(&inputs, &gravity)?,
         Measure::Heading => heading_measure(&inputs)?,
     };
     if let Some(path) = &args.json {
@@ -256,6 +261,35 @@ fn gravity_measure(
         }
     );
     Ok(json!({"measure": "gravity", "score": s}))
+}
+
+/// `--measure rest-drift`, the rests read through `gravity`.
+fn rest_drift_measure(
+    inputs: &Inputs<'_>,
+    gravity: &GravityColumns,
+) -> anyhow::Result<serde_json::Value> {
+    let Inputs {
+        args,
+        estimate,
+        recording,
+        recording_path,
+        ..
+    } = *inputs;
+    let est_t = estimate.require("t_s", "time")?;
+    let heading = estimate.require(&args.heading_column, "estimate heading")?;
+    let s = gravity
+        .reference(recording)?
+        .rest_drift(est_t, heading)
+        .with_context(|| format!("{recording_path}: rests"))?;
+    println!(
+        "{}: heading drift through {} rests: {:+.3} deg ({:.3} deg in absolute value), final heading {:.3} deg",
+        args.estimate.display(),
+        s.rests,
+        s.drift_deg,
+        s.abs_drift_deg,
+        s.final_heading_deg
+    );
+    Ok(json!({"measure": "rest-drift", "score": s}))
 }
 
 /// `--measure heading`.

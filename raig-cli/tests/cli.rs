@@ -410,7 +410,8 @@ fn hmm_is_quieter_than_the_mean_filter_on_mimu4444_static_holds() {
 /// calibrate once (mean, Kalman, OLC) drift through them by about 13 deg while the ones that
 /// re-estimate biases when still (hmm, zupt-mean) drift less (the data README: "a filter that
 /// re-estimates biases while still gains here"). This test measures that truth-free error for
-/// every filter with the README's flags, prints every final heading and checks the ordering.
+/// every filter with the README's flags (the rests and the drift as `raig score --measure
+/// rest-drift` finds them), prints every final heading and checks the ordering.
 ///
 /// The faults issue also asked that the RAIG filter end within 3 deg of the Kalman filter. That
 /// is no longer checked: the final heading comes after 100 s of hand motion in which the gyros
@@ -421,7 +422,18 @@ fn hmm_is_quieter_than_the_mean_filter_on_mimu4444_static_holds() {
 #[test]
 fn on_exp1_static_holds_the_bias_estimating_filters_drift_least() {
     let path = mimu(1);
-    let holds = static_holds(&path);
+    // The rests as `raig score --measure rest-drift` finds them, with the board's columns.
+    let columns = raig_fuse::score::GravityColumns {
+        accel: "imu*_a{axis}".into(),
+        accel_scale: 1.0 / 2048.0,
+        gyro: "imu*_g{axis}".into(),
+        gyro_scale: 1.0 / 16.4,
+        thresholds: raig_fuse::score::HoldThresholds::default(),
+        full_scale_dps: None,
+    };
+    let table =
+        raig_io::read_numeric_columns(&path, |name| name == "t_s" || columns.wants(name)).unwrap();
+    let reference = columns.reference(&table).unwrap();
     let selection = ColumnSelection {
         gyros: vec!["imu*_gz".into()],
         scale: 0.06097561,
@@ -429,7 +441,6 @@ fn on_exp1_static_holds_the_bias_estimating_filters_drift_least() {
     };
     let (recording, _) = read_csv(&path, &selection).unwrap();
     let mut drift = std::collections::BTreeMap::new();
-    let mut finals = std::collections::BTreeMap::new();
     for name in ["mean", "hmm", "kalman", "olc", "zupt-mean"] {
         let config = raig_fuse::FilterChoice {
             name,
@@ -445,18 +456,18 @@ fn on_exp1_static_holds_the_bias_estimating_filters_drift_least() {
             None,
         )
         .unwrap();
-        let h = &fused.output.heading_deg;
-        // Heading change inside each hold (its true change is zero), summed.
-        let held: f64 = holds.iter().map(|r| h[r.end - 1] - h[r.start]).sum();
+        // Heading change inside each rest (its true change is zero), summed.
+        let d = reference
+            .rest_drift(&fused.output.time_s, &fused.output.heading_deg)
+            .unwrap();
         println!(
-            "{name:10} final heading {:8.3} deg, drift over the {} static holds {held:7.3} deg",
-            h.last().unwrap(),
-            holds.len()
+            "{name:10} final heading {:8.3} deg, drift over the {} rests {:7.3} deg",
+            d.final_heading_deg, d.rests, d.drift_deg
         );
-        drift.insert(name, held.abs());
-        finals.insert(name, *h.last().unwrap());
+        assert!(d.final_heading_deg.is_finite(), "{name}: {d:?}");
+        assert!(d.rests >= 20, "{name}: the README's 20 holds: {d:?}");
+        drift.insert(name, d.drift_deg.abs());
     }
-    assert!(finals.values().all(|h| h.is_finite()), "{finals:?}");
     for calibrate_once in ["mean", "kalman", "olc"] {
         for re_estimating in ["hmm", "zupt-mean"] {
             assert!(
@@ -467,6 +478,74 @@ fn on_exp1_static_holds_the_bias_estimating_filters_drift_least() {
             );
         }
     }
+}
+
+/// `raig score --measure rest-drift` on `raig filter`'s output is the drift the library
+/// computes from the same heading column (the worked example's table comes from the command).
+#[test]
+fn rest_drift_from_the_command_is_the_librarys() {
+    let dir = temp_dir("rest-drift");
+    let path = mimu(1);
+    let out = dir.join("z-zupt.csv");
+    let json = dir.join("z-zupt.json");
+    let (ok, _, err) = raig(&[
+        "filter",
+        path.to_str().unwrap(),
+        "--gyros",
+        "imu*_gz",
+        "--scale",
+        "0.06097561",
+        "--filter",
+        "zupt-mean",
+        "--calibration",
+        "20s",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let mut args = vec![
+        "score",
+        out.to_str().unwrap(),
+        "--recording",
+        path.to_str().unwrap(),
+        "--measure",
+        "rest-drift",
+    ];
+    args.extend(&common::MIMU_GRAVITY_FLAGS[1..]);
+    args.extend(["--json", json.to_str().unwrap()]);
+    let (ok, stdout, err) = raig(&args);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("heading drift through"), "{stdout}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let s = &v["result"]["score"];
+    let columns = raig_fuse::score::GravityColumns {
+        accel: "imu*_a{axis}".into(),
+        accel_scale: 0.00048828125,
+        gyro: "imu*_g{axis}".into(),
+        gyro_scale: 0.06097560975609756,
+        thresholds: raig_fuse::score::HoldThresholds::default(),
+        full_scale_dps: Some(2000.0),
+    };
+    let table =
+        raig_io::read_numeric_columns(&path, |name| name == "t_s" || columns.wants(name)).unwrap();
+    let estimate =
+        raig_io::read_numeric_columns(&out, |name| name == "t_s" || name == "heading_deg").unwrap();
+    let d = columns
+        .reference(&table)
+        .unwrap()
+        .rest_drift(
+            estimate.get("t_s").unwrap(),
+            estimate.get("heading_deg").unwrap(),
+        )
+        .unwrap();
+    assert_eq!(s["rests"].as_u64().unwrap() as usize, d.rests);
+    assert!(
+        (s["drift_deg"].as_f64().unwrap() - d.drift_deg).abs() < 1e-12,
+        "{s}"
+    );
+    assert!(d.abs_drift_deg >= d.drift_deg.abs());
+    assert_eq!(d.per_rest.len(), d.rests);
 }
 
 /// The full-scale line on stderr states the saturation margin the filter uses (not a fixed

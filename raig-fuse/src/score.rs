@@ -11,6 +11,8 @@
 //!   estimate predicts the gravity direction `a_{k+1} = R(q_{k+1})^T R(q_k) a_k` from the
 //!   measured `a_k`, and the error is its angle to the measured `a_{k+1}` (two of the three
 //!   degrees of freedom of the rotation through the move, without any truth);
+//! - **rest drift** (any recording with rests): the heading's change inside each rest, where
+//!   the true heading does not change ([`RestDrift`]);
 //! - **heading**: an integrated heading against a truth heading column, both unwrapped.
 //!
 //! An estimate's rows are joined to the recording's by their times, which must be among the
@@ -520,6 +522,67 @@ impl GravityReference {
             self.thresholds,
             &self.saturated,
         )
+    }
+}
+
+/// The heading drift through a recording's rests: inside a rest the true heading does not
+/// change, so whatever the estimate's heading does there is error (a truth-free measure, as
+/// the gravity one, of a heading output of one axis or of the attitude's yaw).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RestDrift {
+    /// The thresholds the rests were found with.
+    pub thresholds: HoldThresholds,
+    /// The rests the estimate covers, first to last sample.
+    pub rests: usize,
+    /// Per rest, its start and end (s) and the heading's change across it, deg.
+    pub per_rest: Vec<[f64; 3]>,
+    /// The changes summed, deg (signed: what the heading gained through the rests).
+    pub drift_deg: f64,
+    /// Their absolute values summed, deg.
+    pub abs_drift_deg: f64,
+    /// The estimate's last heading, deg.
+    pub final_heading_deg: f64,
+}
+
+impl GravityReference {
+    /// The drift of the heading `heading_deg` (at the times `estimate_t_s`, rows of this
+    /// recording) through the rests whose first and last samples it covers.
+    pub fn rest_drift(
+        &self,
+        estimate_t_s: &[f64],
+        heading_deg: &[f64],
+    ) -> Result<RestDrift, ScoreError> {
+        if heading_deg.len() != estimate_t_s.len() {
+            return Err(ScoreError::Length {
+                what: "estimate heading",
+                found: heading_deg.len(),
+                expected: estimate_t_s.len(),
+            });
+        }
+        let rows = join_times(estimate_t_s, &self.time_s)?;
+        let per_rest: Vec<[f64; 3]> = self
+            .holds
+            .iter()
+            .filter_map(|h| {
+                let first = rows.binary_search(&h.first).ok()?;
+                let last = rows.binary_search(&h.last).ok()?;
+                Some([h.start_s, h.end_s, heading_deg[last] - heading_deg[first]])
+            })
+            .collect();
+        if per_rest.is_empty() {
+            return Err(ScoreError::Nothing(format!(
+                "no rest lies within the estimate ({} in the recording)",
+                self.holds.len()
+            )));
+        }
+        Ok(RestDrift {
+            thresholds: self.thresholds,
+            rests: per_rest.len(),
+            drift_deg: per_rest.iter().map(|r| r[2]).sum(),
+            abs_drift_deg: per_rest.iter().map(|r| r[2].abs()).sum(),
+            final_heading_deg: heading_deg.last().copied().unwrap_or(0.0),
+            per_rest,
+        })
     }
 }
 

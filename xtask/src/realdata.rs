@@ -17,6 +17,8 @@ use crate::util::{build_release_bin, root, run, venv_python};
 
 /// The filters on the MIMU4444 board (3 axes, the board's array file).
 const MIMU_FILTERS: &[&str] = &["mean", "zupt-mean", "kalman", "hmm-paper", "hmm-still"];
+/// The filters of the README's worked example (MIMU4444 exp1, the z gyros by their columns).
+const WORKED_FILTERS: &[&str] = &["mean", "kalman", "olc", "hmm", "zupt-mean", "hmm-still"];
 /// The filters on BROAD (3 axes, the one-IMU array file).
 const BROAD_FILTERS: &[&str] = &["mean", "zupt-mean", "hmm-paper", "hmm-still"];
 /// The peers on BROAD (`xtask/peers/orientation.py`), which know gravity: aligned in heading only.
@@ -228,6 +230,44 @@ fn mimu_tuned(
     })
 }
 
+/// The README's worked example through `filter`: exp1's z gyros by their columns (`--gyros
+/// 'imu*_gz' --scale 0.06097561 --calibration 20s`), scored by `raig score --measure
+/// rest-drift`: its final heading and its heading drift through the rests, deg.
+fn worked_example(raig: &Path, filter: &str, work: &Path) -> anyhow::Result<[f64; 2]> {
+    let input = data().join("mimu4444-array/exp1.csv");
+    let out = work.join(format!("worked-{filter}.csv"));
+    run(Command::new(raig)
+        .arg("filter")
+        .arg(&input)
+        .args([
+            "--gyros",
+            "imu*_gz",
+            "--scale",
+            "0.06097561",
+            "--filter",
+            filter,
+            "--calibration",
+            "20s",
+            "-o",
+        ])
+        .arg(&out))?;
+    let mut args = vec![
+        out.to_str().context("path")?,
+        "--recording",
+        input.to_str().context("path")?,
+        "--measure",
+        "rest-drift",
+    ];
+    args.extend(MIMU_GRAVITY);
+    let s = score(raig, &args, &work.join(format!("worked-{filter}.json")))?;
+    Ok([
+        s["final_heading_deg"]
+            .as_f64()
+            .context("final_heading_deg")?,
+        s["drift_deg"].as_f64().context("drift_deg")?,
+    ])
+}
+
 /// The BROAD trial file whose name starts with `trial`.
 fn broad_trial(trial: &str) -> anyhow::Result<PathBuf> {
     let folder = data().join("broad");
@@ -315,6 +355,13 @@ pub fn realdata(options: &Options) -> anyhow::Result<()> {
         }
     }
 
+    // The README's worked example.
+    let mut worked = Vec::new();
+    for filter in WORKED_FILTERS {
+        eprintln!("xtask realdata: worked example {filter}");
+        worked.push(worked_example(&raig, filter, &work)?);
+    }
+
     // Tuned without truth on one file, applied to the other.
     let mut tuned = Vec::new();
     for (train, test) in [("exp1", "exp2"), ("exp2", "exp1")] {
@@ -356,6 +403,7 @@ pub fn realdata(options: &Options) -> anyhow::Result<()> {
 
     let report = write_report(
         &out,
+        &worked,
         &mimu,
         &tuned,
         &trials,
@@ -375,6 +423,12 @@ pub fn realdata(options: &Options) -> anyhow::Result<()> {
             README_END,
             &report.readme,
         )?;
+        update_between(
+            &root().join("README.md"),
+            WORKED_BEGIN,
+            WORKED_END,
+            &report.worked,
+        )?;
     }
     if options.check {
         check(&mimu, &tuned)?;
@@ -385,8 +439,10 @@ pub fn realdata(options: &Options) -> anyhow::Result<()> {
 type MimuRow<'a> = (&'a str, &'a str, Interval, Vec<f64>);
 
 /// The tables (markdown), realdata.json and the CSVs; returns the markdown tables.
+#[allow(clippy::too_many_arguments)]
 fn write_report(
     out: &Path,
+    worked: &[[f64; 2]],
     mimu: &[MimuRow<'_>],
     tuned: &[Tuned],
     trials: &[String],
@@ -394,7 +450,21 @@ fn write_report(
     broad: &[Vec<[f64; 2]>],
     quick: bool,
 ) -> anyhow::Result<Tables> {
+    let mut worked_table = String::from(
+        "| filter | final heading (deg) | drift over the static holds (deg) |\n| --- | ---: | ---: |\n",
+    );
+    for (filter, [last, drift]) in WORKED_FILTERS.iter().zip(worked) {
+        writeln!(worked_table, "| `{filter}` | {last:.2} | {drift:+.2} |")?;
+    }
     let mut tables = String::new();
+    writeln!(
+        tables,
+        "MIMU4444 exp1, the z gyros alone (the README's worked example: `--gyros 'imu*_gz' \
+         --scale 0.06097561 --calibration 20s`), final heading and heading drift through the \
+         rests (`raig score --measure rest-drift`), where the true heading does not change:\n"
+    )?;
+    writeln!(tables, "{worked_table}")?;
+    let worked_len = tables.len();
     writeln!(
         tables,
         "MIMU4444 (8 IMUs, 3 axes), gravity consistency: mean error per move between rests, deg, \
@@ -534,6 +604,9 @@ fn write_report(
             "file": r.0, "filter": r.1, "moves": r.2.n, "mean_error_deg": r.2.mean,
             "ci95_deg": [r.2.low, r.2.high], "errors_deg": r.3,
         })).collect::<Vec<_>>(),
+        "worked_example": WORKED_FILTERS.iter().zip(worked).map(|(f, [last, drift])| json!({
+            "filter": f, "final_heading_deg": last, "rest_drift_deg": drift,
+        })).collect::<Vec<_>>(),
         "tuned": tuned.iter().map(|t| json!({
             "tuned_on": t.train, "applied_to": t.test, "objective": t.objective,
             "mean_error_deg": interval(&t.moves).mean, "errors_deg": t.moves, "tune_report": t.report,
@@ -557,24 +630,29 @@ fn write_report(
     );
     std::fs::write(out.join("REALDATA.md"), md)?;
     print!("{tables}");
-    let readme = tables[..mimu_tables].to_string();
+    let readme = tables[worked_len..mimu_tables].to_string();
     Ok(Tables {
         all: tables,
         readme,
+        worked: worked_table,
     })
 }
 
-/// The report's markdown tables: all of them (REALDATA.md, `docs/realdata.md`) and the
-/// MIMU4444 ones the README shows.
+/// The report's markdown tables: all of them (REALDATA.md, `docs/realdata.md`), the MIMU4444
+/// ones the README shows in its arrays section, and its worked example's.
 struct Tables {
     all: String,
     readme: String,
+    worked: String,
 }
 
 /// The markers in `docs/realdata.md` between which `--update-docs` writes the tables.
 const BEGIN: &str = "<!-- realdata tables: written by `cargo xtask realdata --update-docs` -->";
 const END: &str = "<!-- end of realdata tables -->";
 
+/// The markers in the README's worked example between which `--update-docs` writes its table.
+const WORKED_BEGIN: &str = "<!-- realdata:worked-example (cargo xtask realdata --update-docs) -->";
+const WORKED_END: &str = "<!-- /realdata:worked-example -->";
 /// The markers in the README between which `--update-docs` writes the MIMU4444 tables.
 const README_BEGIN: &str = "<!-- realdata:mimu4444 (cargo xtask realdata --update-docs) -->";
 const README_END: &str = "<!-- /realdata:mimu4444 -->";
