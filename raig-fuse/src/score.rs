@@ -475,13 +475,13 @@ impl GravityColumns {
             }
         };
         let accel_g = mean(&self.accel, "accelerometer", self.accel_scale)?;
-        let holds = find_holds(&time_s, &gyro_dps, &accel_g, &self.thresholds);
-        Ok(GravityReference {
+        Ok(GravityReference::from_samples(
             time_s,
-            holds,
+            &gyro_dps,
+            &accel_g,
+            self.thresholds,
             saturated,
-            thresholds: self.thresholds,
-        })
+        ))
     }
 }
 
@@ -500,6 +500,25 @@ pub struct GravityReference {
 }
 
 impl GravityReference {
+    /// The reference of a recording given as samples: its times (s), mean gyro (deg/s) and
+    /// mean accelerometer (g) per sample, the rest thresholds and which samples have a gyro at
+    /// full scale ([`saturated_samples`]; empty: none known).
+    pub fn from_samples(
+        time_s: Vec<f64>,
+        gyro_dps: &[[f64; 3]],
+        accel_g: &[[f64; 3]],
+        thresholds: HoldThresholds,
+        saturated: Vec<bool>,
+    ) -> Self {
+        let holds = find_holds(&time_s, gyro_dps, accel_g, &thresholds);
+        Self {
+            time_s,
+            holds,
+            saturated,
+            thresholds,
+        }
+    }
+
     /// Score the orientations `estimate` at the times `estimate_t_s` (rows of this
     /// recording, joined by time) across its holds ([`score_gravity`]).
     pub fn score(

@@ -199,6 +199,7 @@ fn _raig(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(filter_config_toml, m)?)?;
     m.add_function(wrap_pyfunction!(score::score_orientation_json, m)?)?;
     m.add_function(wrap_pyfunction!(score::score_gravity_json, m)?)?;
+    m.add_function(wrap_pyfunction!(score::score_rest_drift_json, m)?)?;
     m.add_function(wrap_pyfunction!(score::score_heading_json, m)?)?;
     m.add_class::<NativeFilter>()?;
     Ok(())

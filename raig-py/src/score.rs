@@ -1,13 +1,12 @@
 //! Scoring from Python (`raig_fuse::score`): orientation (BROAD's measure), gravity
-//! consistency across rests, heading, each returned as the JSON `raig score --json` writes.
+//! consistency across rests, the heading's drift through them, heading, each returned as the JSON `raig score --json` writes.
 
 use numpy::{PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use raig_core::attitude::Quaternion;
 use raig_fuse::score::{
-    Align, HoldThresholds, find_holds, saturated_samples, score_gravity, score_heading,
-    score_orientation,
+    Align, GravityReference, HoldThresholds, saturated_samples, score_heading, score_orientation,
 };
 
 use crate::convert::value_error_in;
@@ -81,21 +80,20 @@ pub(crate) fn score_orientation_json(
     json(&score)
 }
 
-/// Gravity consistency across the rests (the native half of `raig.score_gravity`).
-#[pyfunction]
-#[pyo3(signature = (t, gyro_dps, accel_g, estimate, rest_gyro_dps, rest_accel_g, largest_abs_dps=None, full_scale_dps=None))]
+/// A recording's rests from Python's arrays: its times, the mean gyro and accelerometer per
+/// sample, the rest thresholds and, optionally, the saturated samples (every input checked,
+/// naming it).
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn score_gravity_json(
-    py: Python<'_>,
-    t: PyReadonlyArray1<'_, f64>,
-    gyro_dps: PyReadonlyArray2<'_, f64>,
-    accel_g: PyReadonlyArray2<'_, f64>,
-    estimate: PyReadonlyArray2<'_, f64>,
+fn reference(
+    t: &PyReadonlyArray1<'_, f64>,
+    gyro_dps: &PyReadonlyArray2<'_, f64>,
+    accel_g: &PyReadonlyArray2<'_, f64>,
     rest_gyro_dps: f64,
     rest_accel_g: f64,
-    largest_abs_dps: Option<PyReadonlyArray1<'_, f64>>,
+    largest_abs_dps: Option<&PyReadonlyArray1<'_, f64>>,
     full_scale_dps: Option<f64>,
-) -> PyResult<String> {
+    estimate: (&str, usize),
+) -> PyResult<GravityReference> {
     for (name, value) in [
         ("rest_gyro_dps", rest_gyro_dps),
         ("rest_accel_g", rest_accel_g),
@@ -106,14 +104,13 @@ pub(crate) fn score_gravity_json(
             )));
         }
     }
-    let t = slice(&t, "t")?;
-    let gyro: Vec<[f64; 3]> = rows(&gyro_dps, "gyro_dps")?;
-    let accel: Vec<[f64; 3]> = rows(&accel_g, "accel_g")?;
-    let estimate: Vec<Quaternion> = rows(&estimate, "estimate")?;
+    let t = slice(t, "t")?;
+    let gyro: Vec<[f64; 3]> = rows(gyro_dps, "gyro_dps")?;
+    let accel: Vec<[f64; 3]> = rows(accel_g, "accel_g")?;
     for (name, n) in [
         ("gyro_dps", gyro.len()),
         ("accel_g", accel.len()),
-        ("estimate", estimate.len()),
+        (estimate.0, estimate.1),
     ] {
         if n != t.len() {
             return Err(PyValueError::new_err(format!(
@@ -122,7 +119,7 @@ pub(crate) fn score_gravity_json(
             )));
         }
     }
-    let saturated = match (&largest_abs_dps, full_scale_dps) {
+    let saturated = match (largest_abs_dps, full_scale_dps) {
         (None, None) => Vec::new(),
         (Some(largest), Some(full_scale)) => {
             if !(full_scale.is_finite() && full_scale > 0.0) {
@@ -151,17 +148,89 @@ pub(crate) fn score_gravity_json(
         accel_spread_g: rest_accel_g,
         ..HoldThresholds::default()
     };
+    Ok(GravityReference::from_samples(
+        t.to_vec(),
+        &gyro,
+        &accel,
+        thresholds,
+        saturated,
+    ))
+}
+
+/// Gravity consistency across the rests (the native half of `raig.score_gravity`).
+#[pyfunction]
+#[pyo3(signature = (t, gyro_dps, accel_g, estimate, rest_gyro_dps, rest_accel_g, largest_abs_dps=None, full_scale_dps=None))]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn score_gravity_json(
+    py: Python<'_>,
+    t: PyReadonlyArray1<'_, f64>,
+    gyro_dps: PyReadonlyArray2<'_, f64>,
+    accel_g: PyReadonlyArray2<'_, f64>,
+    estimate: PyReadonlyArray2<'_, f64>,
+    rest_gyro_dps: f64,
+    rest_accel_g: f64,
+    largest_abs_dps: Option<PyReadonlyArray1<'_, f64>>,
+    full_scale_dps: Option<f64>,
+) -> PyResult<String> {
+    let estimate: Vec<Quaternion> = rows(&estimate, "estimate")?;
+    let reference = reference(
+        &t,
+        &gyro_dps,
+        &accel_g,
+        rest_gyro_dps,
+        rest_accel_g,
+        largest_abs_dps.as_ref(),
+        full_scale_dps,
+        ("estimate", estimate.len()),
+    )?;
     let score = py
         .detach(|| {
-            let holds = find_holds(t, &gyro, &accel, &thresholds);
             // A row of NaN is a sample without an estimate (before the filter's start).
-            let rows: Vec<usize> = (0..t.len())
+            let rows: Vec<usize> = (0..estimate.len())
                 .filter(|&k| estimate[k].iter().all(|v| v.is_finite()))
                 .collect();
+            let times: Vec<f64> = rows.iter().map(|&k| reference.time_s[k]).collect();
             let estimated: Vec<Quaternion> = rows.iter().map(|&k| estimate[k]).collect();
-            score_gravity(&holds, &rows, &estimated, thresholds, &saturated)
+            reference.score(&times, &estimated)
         })
         .map_err(|e| value_error_in("estimate", &e))?;
+    json(&score)
+}
+
+/// The heading's drift through the rests (the native half of `raig.score_rest_drift`).
+#[pyfunction]
+#[pyo3(signature = (t, gyro_dps, accel_g, heading_deg, rest_gyro_dps, rest_accel_g))]
+pub(crate) fn score_rest_drift_json(
+    py: Python<'_>,
+    t: PyReadonlyArray1<'_, f64>,
+    gyro_dps: PyReadonlyArray2<'_, f64>,
+    accel_g: PyReadonlyArray2<'_, f64>,
+    heading_deg: PyReadonlyArray1<'_, f64>,
+    rest_gyro_dps: f64,
+    rest_accel_g: f64,
+) -> PyResult<String> {
+    let heading = slice(&heading_deg, "heading_deg")?;
+    let reference = reference(
+        &t,
+        &gyro_dps,
+        &accel_g,
+        rest_gyro_dps,
+        rest_accel_g,
+        None,
+        None,
+        ("heading_deg", heading.len()),
+    )?;
+    let score = py
+        .detach(|| {
+            // A NaN is a sample without an estimate.
+            let rows: Vec<usize> = (0..heading.len())
+                .filter(|&k| heading[k].is_finite())
+                .collect();
+            let times: Vec<f64> = rows.iter().map(|&k| reference.time_s[k]).collect();
+            let estimated: Vec<f64> = rows.iter().map(|&k| heading[k]).collect();
+            reference.rest_drift(&times, &estimated)
+        })
+        .map_err(|e| value_error_in("heading_deg", &e))?;
     json(&score)
 }
 

@@ -470,3 +470,32 @@ def test_score_equals_the_cli_on_broad_and_exp1(tmp_path: Path) -> None:
     assert len(py["moves"]) >= 19
     # The final hand motion saturates the gyros: reported, not averaged.
     assert py["saturated_moves"] >= 1 and py["moves"][-1]["saturated"]
+
+    # The heading's drift through the same rests (the README's worked example), z gyros alone.
+    z = tmp_path / "z.csv"
+    subprocess.run(
+        [
+            str(raig_bin()), "filter", str(EXP1), "--gyros", "imu*_gz", "--scale", "0.06097561",
+            "--calibration", "20s", "--filter", "mean", "-o", str(z),
+        ],
+        check=True, capture_output=True, text=True,
+    )
+    drift_json = tmp_path / "drift.json"
+    subprocess.run(
+        [
+            str(raig_bin()), "score", str(z), "--recording", str(EXP1), "--measure", "rest-drift",
+            "--accel", "imu*_a{axis}", "--accel-scale", "0.00048828125",
+            "--gyro", "imu*_g{axis}", "--gyro-scale", "0.06097560975609756",
+            "--json", str(drift_json),
+        ],
+        check=True, capture_output=True, text=True,
+    )
+    cli = json.loads(drift_json.read_text())["result"]["score"]
+    est = read_columns(z, ["t_s", "heading_deg"])
+    heading = np.full(len(raw["t_s"]), np.nan)
+    heading[np.searchsorted(raw["t_s"], est["t_s"])] = est["heading_deg"]
+    py = raig.score_rest_drift(raw["t_s"], gyro, accel, heading)
+    assert py == cli
+    assert py["rests"] >= 20 and py["drift_deg"] < -5
+    with pytest.raises(ValueError, match="heading_deg: 3 rows for"):
+        raig.score_rest_drift(raw["t_s"], gyro, accel, heading[:3])

@@ -45,6 +45,7 @@ __all__ = [
     "noise_terms",
     "run_experiment",
     "score_gravity",
+    "score_rest_drift",
     "score_heading",
     "score_orientation",
     "simulate",
@@ -412,6 +413,32 @@ def score_gravity(
             float(rest_accel_g),
             None if largest_abs_dps is None else _float_array(largest_abs_dps, "largest_abs_dps", 1),
             None if full_scale_dps is None else float(full_scale_dps),
+        )
+    )
+
+
+def score_rest_drift(
+    t: Any,
+    gyro_dps: Any,
+    accel_g: Any,
+    heading_deg: Any,
+    rest_gyro_dps: float = 0.3,
+    rest_accel_g: float = 0.01,
+) -> dict[str, Any]:
+    """The heading's drift through the rests, as ``raig score --measure rest-drift`` computes
+    it: inside a rest the true heading does not change, so what ``heading_deg`` (per sample,
+    deg; NaN where there is no estimate) does there is error. The rests are found as in
+    :func:`score_gravity` from ``gyro_dps`` and ``accel_g`` (samples, 3). Returns ``rests``,
+    ``per_rest`` (each start, end and change, s, s, deg), ``drift_deg`` (the changes summed),
+    ``abs_drift_deg`` and ``final_heading_deg``."""
+    return json.loads(
+        _raig.score_rest_drift_json(
+            _float_array(t, "t", 1),
+            _rows(gyro_dps, "gyro_dps", 3),
+            _rows(accel_g, "accel_g", 3),
+            _float_array(heading_deg, "heading_deg", 1),
+            float(rest_gyro_dps),
+            float(rest_accel_g),
         )
     )
 

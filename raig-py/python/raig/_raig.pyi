@@ -95,6 +95,16 @@ def score_gravity_json(
     estimate: npt.NDArray[np.float64],
     rest_gyro_dps: float,
     rest_accel_g: float,
+    largest_abs_dps: npt.NDArray[np.float64] | None = None,
+    full_scale_dps: float | None = None,
+) -> str: ...
+def score_rest_drift_json(
+    t: npt.NDArray[np.float64],
+    gyro_dps: npt.NDArray[np.float64],
+    accel_g: npt.NDArray[np.float64],
+    heading_deg: npt.NDArray[np.float64],
+    rest_gyro_dps: float,
+    rest_accel_g: float,
 ) -> str: ...
 def score_heading_json(
     estimate_deg: npt.NDArray[np.float64], truth_deg: npt.NDArray[np.float64]
