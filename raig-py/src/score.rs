@@ -157,6 +157,21 @@ fn reference(
     ))
 }
 
+/// The samples that have an estimate (`has` it: a row of NaN is a sample without one, before
+/// the filter's start), as times and values: what the scores join to the recording.
+fn estimated<T: Copy>(
+    time_s: &[f64],
+    values: &[T],
+    has: impl Fn(&T) -> bool,
+) -> (Vec<f64>, Vec<T>) {
+    time_s
+        .iter()
+        .zip(values)
+        .filter(|(_, v)| has(v))
+        .map(|(t, v)| (*t, *v))
+        .unzip()
+}
+
 /// Gravity consistency across the rests (the native half of `raig.score_gravity`).
 #[pyfunction]
 #[pyo3(signature = (t, gyro_dps, accel_g, estimate, rest_gyro_dps, rest_accel_g, largest_abs_dps=None, full_scale_dps=None))]
@@ -185,12 +200,9 @@ pub(crate) fn score_gravity_json(
     )?;
     let score = py
         .detach(|| {
-            // A row of NaN is a sample without an estimate (before the filter's start).
-            let rows: Vec<usize> = (0..estimate.len())
-                .filter(|&k| estimate[k].iter().all(|v| v.is_finite()))
-                .collect();
-            let times: Vec<f64> = rows.iter().map(|&k| reference.time_s[k]).collect();
-            let estimated: Vec<Quaternion> = rows.iter().map(|&k| estimate[k]).collect();
+            let (times, estimated) = estimated(&reference.time_s, &estimate, |q| {
+                q.iter().all(|v| v.is_finite())
+            });
             reference.score(&times, &estimated)
         })
         .map_err(|e| value_error_in("estimate", &e))?;
@@ -222,12 +234,7 @@ pub(crate) fn score_rest_drift_json(
     )?;
     let score = py
         .detach(|| {
-            // A NaN is a sample without an estimate.
-            let rows: Vec<usize> = (0..heading.len())
-                .filter(|&k| heading[k].is_finite())
-                .collect();
-            let times: Vec<f64> = rows.iter().map(|&k| reference.time_s[k]).collect();
-            let estimated: Vec<f64> = rows.iter().map(|&k| heading[k]).collect();
+            let (times, estimated) = estimated(&reference.time_s, heading, |h| h.is_finite());
             reference.rest_drift(&times, &estimated)
         })
         .map_err(|e| value_error_in("heading_deg", &e))?;

@@ -279,25 +279,16 @@ impl<'a> Tuning<'a> {
                 spec.warmup.as_secs()
             )));
         }
-        let (keys, bounds) = spec
-            .parameters
-            .iter()
-            .map(|(k, [lo, hi])| (k.clone(), Bound::new(*lo, *hi)))
-            .unzip();
-        Ok(Self {
-            data: Data::Segments {
+        Ok(Self::with_data(
+            Data::Segments {
                 recording,
                 calibration,
                 segments,
             },
             spec,
             base,
-            keys,
-            bounds,
             full_scale_dps,
-            evaluations: AtomicUsize::new(0),
-            progress: None,
-        })
+        ))
     }
 
     /// Tune on the three body `axes` of an array recording (x, y and z, in any order, as
@@ -346,17 +337,33 @@ impl<'a> Tuning<'a> {
                 listed.holds
             )));
         }
+        Ok(Self::with_data(
+            Data::Gravity {
+                axes,
+                reference,
+                moves: [scored.div_ceil(2), scored / 2],
+            },
+            spec,
+            base,
+            full_scale_dps,
+        ))
+    }
+
+    /// The tuning of `data` by `spec` from the config `base`, its parameters and bounds read
+    /// off the spec.
+    fn with_data(
+        data: Data<'a>,
+        spec: &'a TuneSpec,
+        base: Box<dyn FilterConfig>,
+        full_scale_dps: Option<f64>,
+    ) -> Self {
         let (keys, bounds) = spec
             .parameters
             .iter()
             .map(|(k, [lo, hi])| (k.clone(), Bound::new(*lo, *hi)))
             .unzip();
-        Ok(Self {
-            data: Data::Gravity {
-                axes,
-                reference,
-                moves: [scored.div_ceil(2), scored / 2],
-            },
+        Self {
+            data,
             spec,
             base,
             keys,
@@ -364,7 +371,7 @@ impl<'a> Tuning<'a> {
             full_scale_dps,
             evaluations: AtomicUsize::new(0),
             progress: None,
-        })
+        }
     }
 
     /// The gravity score of `config` over every move (the objective's two halves together):
