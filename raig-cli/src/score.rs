@@ -7,10 +7,13 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
+use raig_core::attitude::Axis;
 use raig_core::attitude::Quaternion;
 use raig_fuse::score::{
-    Align, GravityColumns, HoldThresholds, join_times, score_heading, score_orientation,
+    Align, GravityColumns, GravityReference, HoldThresholds, join_times, score_heading,
+    score_orientation,
 };
+use raig_io::ArrayDescription;
 use raig_io::{NumericTable, read_numeric_columns};
 use serde_json::json;
 
@@ -49,6 +52,11 @@ pub struct ScoreArgs {
     pub align: AlignArg,
     #[command(flatten)]
     pub gravity: GravityArgs,
+    /// Read the rests (gravity, rest-drift) through an array file instead of --accel and
+    /// --gyro: the recording's body axes x, y and z and the accelerometers its IMUs declare
+    /// (`accel` and `accel_scale` in each [[imu]]), as `raig filter --array` reads them.
+    #[arg(long, value_name = "ARRAY.toml")]
+    pub array: Option<PathBuf>,
     /// The gyros' full scale, deg/s (gravity): a move during which any gyro reads within 1% of
     /// it is reported as saturated and left out of the mean (the MIMU4444's 2000); absent,
     /// every move counts.
@@ -162,10 +170,14 @@ pub fn run(args: &ScoreArgs) -> anyhow::Result<()> {
         rows: &rows,
         recording_path: &recording_path,
     };
+    let rests = || match &args.array {
+        Some(array) => array_reference(array, &args.recording, gravity.thresholds, args.full_scale),
+        None => Ok(gravity.reference(&recording)?),
+    };
     let value = match args.measure {
         Measure::Orientation => orientation(&inputs)?,
-        Measure::Gravity => gravity_measure(&inputs, &gravity)?,
-        Measure::RestDrift => rest_drift_measure(&inputs, &gravity)?,
+        Measure::Gravity => gravity_measure(&inputs, &rests()?)?,
+        Measure::RestDrift => rest_drift_measure(&inputs, &rests()?)?,
         Measure::Heading => heading_measure(&inputs)?,
     };
     if let Some(path) = &args.json {
@@ -227,22 +239,57 @@ fn orientation(inputs: &Inputs<'_>) -> anyhow::Result<serde_json::Value> {
     Ok(json!({"measure": "orientation", "score": s}))
 }
 
-/// `--measure gravity`, the rests read through `gravity`.
+/// The rests of the recording at `input` read through the array file at `array` (its body axes
+/// x, y and z and its accelerometers).
+pub(crate) fn array_reference(
+    array: &Path,
+    input: &Path,
+    thresholds: HoldThresholds,
+    full_scale_dps: Option<f64>,
+) -> anyhow::Result<GravityReference> {
+    let description = ArrayDescription::load(array)?;
+    let origin = array.display().to_string();
+    let axes = description.read_body_axes(input, &Axis::ALL, &origin)?.0;
+    let axes: Vec<(Axis, raig_core::Recording)> = Axis::ALL.into_iter().zip(axes).collect();
+    array_reference_of(
+        &description,
+        &origin,
+        input,
+        &axes,
+        thresholds,
+        full_scale_dps,
+    )
+}
+
+/// [`array_reference`] with the body axes already read (`axes`, of `input` through
+/// `description`, whose file `origin` names).
+pub(crate) fn array_reference_of(
+    description: &ArrayDescription,
+    origin: &str,
+    input: &Path,
+    axes: &[(Axis, raig_core::Recording)],
+    thresholds: HoldThresholds,
+    full_scale_dps: Option<f64>,
+) -> anyhow::Result<GravityReference> {
+    let force = description.read_specific_force(input, origin)?.0;
+    GravityReference::from_array(axes, &force, thresholds, full_scale_dps)
+        .with_context(|| format!("{} through {origin}", input.display()))
+}
+
+/// `--measure gravity` across the rests `reference`.
 fn gravity_measure(
     inputs: &Inputs<'_>,
-    gravity: &GravityColumns,
+    reference: &GravityReference,
 ) -> anyhow::Result<serde_json::Value> {
     let Inputs {
         args,
         estimate,
-        recording,
-        rows: _,
         recording_path,
+        ..
     } = *inputs;
     let est_t = estimate.require("t_s", "time")?;
     let est_q = quaternions(estimate, &QUATERNION, "estimate quaternion")?;
-    let s = gravity
-        .reference(recording)?
+    let s = reference
         .score(est_t, &est_q)
         .with_context(|| format!("{recording_path}: rests"))?;
     println!(
@@ -263,22 +310,20 @@ fn gravity_measure(
     Ok(json!({"measure": "gravity", "score": s}))
 }
 
-/// `--measure rest-drift`, the rests read through `gravity`.
+/// `--measure rest-drift` through the rests `reference`.
 fn rest_drift_measure(
     inputs: &Inputs<'_>,
-    gravity: &GravityColumns,
+    reference: &GravityReference,
 ) -> anyhow::Result<serde_json::Value> {
     let Inputs {
         args,
         estimate,
-        recording,
         recording_path,
         ..
     } = *inputs;
     let est_t = estimate.require("t_s", "time")?;
     let heading = estimate.require(&args.heading_column, "estimate heading")?;
-    let s = gravity
-        .reference(recording)?
+    let s = reference
         .rest_drift(est_t, heading)
         .with_context(|| format!("{recording_path}: rests"))?;
     println!(

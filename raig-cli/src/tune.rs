@@ -9,7 +9,7 @@ use anyhow::Context;
 use clap::Args;
 
 use super::columns::{ColumnArgs, ensure_output};
-use super::score::GravityArgs;
+use super::score::{GravityArgs, array_reference_of};
 use raig_bench::tune::{Objective, TuneSpec, Tuning, load_spec, progress_bar};
 
 /// Arguments of `raig tune`.
@@ -27,7 +27,9 @@ pub struct TuneArgs {
     #[arg(long, value_name = "DPS")]
     full_scale: Option<f64>,
     /// The gravity objective's rests (`objective = "gravity"` in the spec, with --array and
-    /// --axes xyz): the recording's accelerometer and gyro columns, as for `raig score`.
+    /// --axes xyz): the array file's accelerometers and body axes when it declares
+    /// accelerometers (`accel` in its [[imu]]), else these accelerometer and gyro columns, as
+    /// for `raig score`.
     #[command(flatten)]
     gravity: GravityArgs,
     /// JSON report: each parameter's bounds, start and tuned value, the objective before and
@@ -74,17 +76,30 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<()> {
     let reference;
     let recording;
     let tuning = if spec.objective == Objective::Gravity {
-        if args.columns.array.is_none() {
+        let Some(array) = args.columns.array.as_deref() else {
             anyhow::bail!(
-                "{origin}: objective = \"gravity\" scores the attitude of an array's three body axes: give --array ARRAY.toml --axes xyz and the accelerometer columns (--accel, --accel-scale)"
+                "{origin}: objective = \"gravity\" scores the attitude of an array's three body axes: give --array ARRAY.toml --axes xyz, with accelerometers in the array file (`accel` in its [[imu]]) or their columns (--accel, --accel-scale)"
             );
-        }
+        };
         let columns = args.gravity.columns(args.full_scale)?;
         axes = args.columns.read_axes()?.0;
-        let table = raig_io::read_numeric_columns(&args.columns.input, |name| {
-            name == "t_s" || columns.wants(name)
-        })?;
-        reference = columns.reference(&table)?;
+        let description = raig_io::ArrayDescription::load(array)?;
+        reference = if description.has_accelerometers() {
+            // The array's own accelerometers and body axes give the rests.
+            array_reference_of(
+                &description,
+                &array.display().to_string(),
+                &args.columns.input,
+                &axes,
+                columns.thresholds,
+                args.full_scale,
+            )?
+        } else {
+            let table = raig_io::read_numeric_columns(&args.columns.input, |name| {
+                name == "t_s" || columns.wants(name)
+            })?;
+            columns.reference(&table)?
+        };
         Tuning::for_gravity(&axes, &reference, &spec, &origin, args.full_scale)
     } else {
         recording = args.columns.read()?.0;

@@ -334,3 +334,47 @@ fn the_gravity_objective_needs_three_axes() {
     assert!(err.contains("give --array ARRAY.toml --axes xyz"), "{err}");
     assert!(!out.exists());
 }
+
+/// The rests read through an array file that declares its accelerometers (`raig score --array`)
+/// are the ones the column flags give on the MIMU4444 board: the same gravity score; and the
+/// raw capture through its underside mountings gives the same score again.
+#[test]
+fn the_array_files_accelerometers_give_the_column_flags_rests() {
+    let dir = temp_dir("realdata-array-rests");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let (out, _, by_columns) = mimu_gravity_score(1, "mean", &dir);
+    let score_through = |array: &str, recording: &Path, label: &str| {
+        let json = dir.join(format!("{label}.json"));
+        let board = root.join("arrays").join(array);
+        let (ok, stdout, stderr) = common::raig(&[
+            "score",
+            out.to_str().unwrap(),
+            "--recording",
+            recording.to_str().unwrap(),
+            "--measure",
+            "gravity",
+            "--array",
+            board.to_str().unwrap(),
+            "--full-scale",
+            "2000",
+            "--json",
+            json.to_str().unwrap(),
+        ]);
+        assert!(ok, "{stderr}");
+        println!("{stdout}");
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        v["result"]["score"].clone()
+    };
+    let by_array = score_through("mimu4444-board.toml", &mimu(1), "board");
+    assert_eq!(by_array["holds"], by_columns["holds"]);
+    assert_eq!(by_array["saturated_moves"], by_columns["saturated_moves"]);
+    let (a, c) = (
+        by_array["mean_error_deg"].as_f64().unwrap(),
+        by_columns["mean_error_deg"].as_f64().unwrap(),
+    );
+    assert!((a - c).abs() < 1e-9, "{a} vs {c}");
+    let raw = common::shared_data().join("real/mimu4444-array/exp1-raw.csv");
+    let by_raw = score_through("mimu4444-raw.toml", &raw, "raw");
+    assert_eq!(by_raw, by_array);
+}

@@ -18,8 +18,10 @@
 //! An estimate's rows are joined to the recording's by their times, which must be among the
 //! recording's (raig writes times as they were read).
 
+use raig_core::Recording;
+use raig_core::attitude::Axis;
 use raig_core::attitude::{EarthError, Quaternion, conjugate, multiply};
-use raig_io::{CsvError, NumericTable};
+use raig_io::{CsvError, NumericTable, STANDARD_GRAVITY_MPS2, SpecificForce};
 use serde::Serialize;
 use thiserror::Error;
 
@@ -517,6 +519,61 @@ impl GravityReference {
             saturated,
             thresholds,
         }
+    }
+
+    /// The reference of an array recording: the rests from the body-frame mean gyro of its
+    /// body axes x, y and z (`axes`, read by [`raig_io::ArrayDescription::read_body_axes`])
+    /// and the mean specific force of its accelerometers (`force`, read from the same file),
+    /// the samples with any gyro's body-frame reading at `full_scale_dps` saturated.
+    pub fn from_array(
+        axes: &[(Axis, Recording)],
+        force: &SpecificForce,
+        thresholds: HoldThresholds,
+        full_scale_dps: Option<f64>,
+    ) -> Result<Self, ScoreError> {
+        let axis = |a: Axis| {
+            axes.iter()
+                .find(|(b, _)| *b == a)
+                .map(|(_, r)| r)
+                .ok_or_else(|| {
+                    ScoreError::Nothing(format!(
+                        "the rests of an array need its body axes x, y and z; axis {a} is not read"
+                    ))
+                })
+        };
+        let [x, y, z] = [axis(Axis::X)?, axis(Axis::Y)?, axis(Axis::Z)?];
+        let n = force.time_s.len();
+        for r in [x, y, z] {
+            if r.len() != n {
+                return Err(ScoreError::Length {
+                    what: "body-axis frames against accelerometer samples",
+                    found: r.len(),
+                    expected: n,
+                });
+            }
+        }
+        let mut gyro_dps = vec![[0.0; 3]; n];
+        let mut largest = vec![0.0f64; n];
+        for (a, r) in [x, y, z].into_iter().enumerate() {
+            for (k, frame) in r.frames().enumerate() {
+                let rates = frame.rates_dps;
+                gyro_dps[k][a] = rates.iter().sum::<f64>() / rates.len() as f64;
+                largest[k] = rates.iter().fold(largest[k], |l, v| l.max(v.abs()));
+            }
+        }
+        let accel_g: Vec<[f64; 3]> = force
+            .mean_mps2
+            .iter()
+            .map(|f| f.map(|v| v / STANDARD_GRAVITY_MPS2))
+            .collect();
+        let saturated = full_scale_dps.map_or_else(Vec::new, |fs| saturated_samples(&largest, fs));
+        Ok(Self::from_samples(
+            force.time_s.clone(),
+            &gyro_dps,
+            &accel_g,
+            thresholds,
+            saturated,
+        ))
     }
 
     /// Score the orientations `estimate` at the times `estimate_t_s` (rows of this

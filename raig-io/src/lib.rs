@@ -18,7 +18,7 @@ pub mod input;
 pub mod table;
 pub mod writer;
 
-pub use array::{ArrayDescription, ArrayError, ArrayFile};
+pub use array::{ArrayDescription, ArrayError, ArrayFile, STANDARD_GRAVITY_MPS2, SpecificForce};
 pub use atomic::{AtomicFile, refuse_same_file, write_atomic};
 pub use checks::{Implausible, TimeGap};
 pub use csv_io::{ColumnSelection, CsvError, ReadReport, read_csv, read_csv_from, read_csv_scaled};

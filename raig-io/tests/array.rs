@@ -238,3 +238,133 @@ fn bad_arrays_are_refused_naming_the_imu_and_key() {
         "{e}"
     );
 }
+
+/// Bad accelerometer declarations are refused naming the IMU and key: a missing axis, a scale
+/// of 0, a scale without an accelerometer, a column another key claims, a position that is
+/// not three numbers, and an accelerometer mounting that is not a rotation (it is the gyro's).
+#[test]
+fn bad_accelerometers_are_refused_naming_the_imu_and_key() {
+    let imu = |extra: &str| {
+        format!("[[imu]]\nname = \"a\"\ngyro = {{ x = \"gx\", y = \"gy\", z = \"gz\" }}\n{extra}\n")
+    };
+    let cases = [
+        (
+            imu("accel = { x = \"ax\", y = \"ay\" }"),
+            "imu `a`.accel.z",
+            "a column for each of x, y and z",
+        ),
+        (
+            imu("accel = { x = \"ax\", y = \"ay\", z = \"az\" }\naccel_scale = 0"),
+            "imu `a`.accel_scale",
+            "positive",
+        ),
+        (
+            imu("accel_scale = 9.80665"),
+            "imu `a`.accel_scale",
+            "an accelerometer to scale",
+        ),
+        (
+            imu("accel = { x = \"ax\", y = \"ay\", z = \"gz\" }"),
+            "imu `a`.accel.z",
+            "`imu `a`.gyro.z` already names",
+        ),
+        (
+            imu("accel = { x = \"ax\", y = \"ay\", z = \"az\" }\nposition_m = [0.1, 0.2]"),
+            "position_m",
+            "3",
+        ),
+        (
+            imu(
+                "accel = { x = \"ax\", y = \"ay\", z = \"az\" }\nmatrix = [[1, 0, 0], [0, 1, 0], [0, 0, -1]]",
+            ),
+            "imu `a`.matrix",
+            "determinant",
+        ),
+        (
+            format!(
+                "accel_scale = -1\n{}",
+                imu("accel = { x = \"ax\", y = \"ay\", z = \"az\" }")
+            ),
+            "accel_scale",
+            "positive",
+        ),
+    ];
+    for (text, key, expected) in cases {
+        let err = array(&text).expect_err(&text);
+        assert!(
+            err.contains(key) && err.contains(expected),
+            "{text}\n=> {err}"
+        );
+    }
+    let ok = array(&imu("accel = { x = \"ax\", y = \"ay\", z = \"az\" }")).unwrap();
+    assert!(ok.has_accelerometers());
+    assert!(!array(&imu("")).unwrap().has_accelerometers());
+}
+
+/// The MIMU4444 accelerometers: the raw capture through the underside mountings gives the board
+/// frame file's readings, bit for bit (the accelerometers are mounted as the gyros), their mean
+/// at rest is 1 g, a missing column is named by its key, and an array without accelerometers
+/// says so.
+#[test]
+fn the_mimu4444_accelerometers_through_their_mountings_are_the_board_frame() {
+    let data = shared_data().join("real/mimu4444-array");
+    let load = |name: &str| ArrayDescription::load(&repo().join("arrays").join(name)).unwrap();
+    let (board, _) = load("mimu4444-board.toml")
+        .read_specific_force(&data.join("exp1.csv"), "mimu4444-board.toml")
+        .unwrap();
+    let (raw, _) = load("mimu4444-raw.toml")
+        .read_specific_force(&data.join("exp1-raw.csv"), "mimu4444-raw.toml")
+        .unwrap();
+    assert_eq!(board.imus.len(), 8);
+    assert_eq!(board.time_s, raw.time_s);
+    assert_eq!(board.per_imu_mps2, raw.per_imu_mps2);
+    assert_eq!(board.mean_mps2, raw.mean_mps2);
+    // The first second is at rest: the mean specific force is gravity, within the
+    // accelerometers' calibration (a few percent).
+    let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let rest: Vec<f64> = board.mean_mps2[..60].iter().map(norm).collect();
+    let g = rest.iter().sum::<f64>() / rest.len() as f64;
+    assert!((g - 9.80665).abs() < 0.3, "{g} m/s^2 at rest");
+    // Each IMU is the board's columns times the count scale.
+    let selection = ColumnSelection {
+        gyros: vec!["imu3_ax".into(), "imu3_ay".into(), "imu3_az".into()],
+        scale: 9.80665 / 2048.0,
+        ..ColumnSelection::default()
+    };
+    let (columns, _) = read_csv(&data.join("exp1.csv"), &selection).unwrap();
+    for (k, f) in columns.frames().take(100).enumerate() {
+        assert_eq!(&board.per_imu_mps2[3][k][..], f.rates_dps, "sample {k}");
+    }
+
+    let dir = std::env::temp_dir().join(format!("raig-accel-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = write(
+        &dir,
+        "missing.toml",
+        "[[imu]]\nname = \"imu3\"\ngyro = { z = \"imu3_gz\" }\naccel = { x = \"imu3_ax\", y = \"imu3_ay\", z = \"imu3_aw\" }\n",
+    );
+    let err = ArrayDescription::load(&path)
+        .unwrap()
+        .read_specific_force(&data.join("exp1.csv"), "missing.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("`imu `imu3`.accel.z` names column `imu3_aw`"),
+        "{err}"
+    );
+    let path = write(
+        &dir,
+        "none.toml",
+        "[[imu]]\nname = \"imu3\"\ngyro = { z = \"imu3_gz\" }\n",
+    );
+    let err = ArrayDescription::load(&path)
+        .unwrap()
+        .read_specific_force(&data.join("exp1.csv"), "none.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("no enabled IMU declares an accelerometer"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -337,6 +337,7 @@ impl BodySim {
             name: Some("simulated 3-axis array".into()),
             time: "t_s".into(),
             scale: None,
+            accel_scale: None,
             truth_rate: AxisColumns {
                 x: Some("truth_rate_x_dps".into()),
                 y: Some("truth_rate_y_dps".into()),
@@ -354,6 +355,8 @@ impl BodySim {
                         z: Some(format!("{name}_gz")),
                     },
                     scale: None,
+                    accel: None,
+                    accel_scale: None,
                     axes: None,
                     rpy_deg: None,
                     quaternion: None,

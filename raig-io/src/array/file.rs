@@ -1,5 +1,5 @@
-//! The array file as TOML holds it: per IMU its gyro columns, scale, mounting, position and
-//! enable flag, validated on load (errors name the IMU and key), and what it becomes, an
+//! The array file as TOML holds it: per IMU its gyro columns, scale, its accelerometer columns
+//! and scale, mounting, position and enable flag, validated on load (errors name the IMU and key), and what it becomes, an
 //! [`ArrayDescription`].
 
 use std::collections::{BTreeMap, HashMap};
@@ -9,7 +9,7 @@ use raig_core::attitude::{Axis, Rotation};
 use raig_core::config::{Validate, require_positive};
 use serde::{Deserialize, Serialize};
 
-use super::{ArrayDescription, Imu};
+use super::{Accelerometer, ArrayDescription, Imu};
 
 fn default_time() -> String {
     crate::csv_io::DEFAULT_TIME_COLUMN.into()
@@ -56,6 +56,14 @@ pub struct ImuFile {
     /// File units -> deg/s for this IMU (default: the array's `scale`, else 1).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scale: Option<f64>,
+    /// Its accelerometer columns in its own frame (all of x, y and z, or none), mounted as its
+    /// gyro is: specific force, read for gravity (the rests and the gravity measure).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accel: Option<AxisColumns>,
+    /// File units -> m/s^2 for this IMU's accelerometer (default: the array's `accel_scale`,
+    /// else 1; 9.80665 for readings in g, 9.80665 / 2048 for the MIMU4444's counts).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accel_scale: Option<f64>,
     /// Mounting as a signed axis map, body x, y, z in turn: `"-y,-x,-z"`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub axes: Option<String>,
@@ -91,6 +99,9 @@ pub struct ArrayFile {
     /// (default 1).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scale: Option<f64>,
+    /// File units -> m/s^2 for every accelerometer without its own `accel_scale` (default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accel_scale: Option<f64>,
     /// Ground-truth body rates per axis (file units, scaled by `scale`).
     #[serde(default)]
     pub truth_rate: AxisColumns,
@@ -152,17 +163,24 @@ impl Validate for ArrayFile {
 /// mistake (a reading of one count would exceed any gyro's range).
 pub const MAX_ARRAY_SCALE: f64 = 1e6;
 
-/// A scale: positive, finite and at most [`MAX_ARRAY_SCALE`].
-fn require_scale(key: &str, scale: f64) -> Result<(), ConfigError> {
-    require_positive(key, scale, "deg/s per file unit")?;
+/// A scale: positive, finite and at most [`MAX_ARRAY_SCALE`] `unit` per file unit.
+fn require_scale_in(key: &str, scale: f64, unit: &str) -> Result<(), ConfigError> {
+    require_positive(key, scale, &format!("{unit} per file unit"))?;
     if scale > MAX_ARRAY_SCALE {
         return Err(ConfigError::invalid(
             key,
-            format!("a scale of at most {MAX_ARRAY_SCALE:e} deg/s per file unit (check the units)"),
+            format!(
+                "a scale of at most {MAX_ARRAY_SCALE:e} {unit} per file unit (check the units)"
+            ),
             scale,
         ));
     }
     Ok(())
+}
+
+/// A gyro scale, deg/s per file unit ([`require_scale_in`]).
+fn require_scale(key: &str, scale: f64) -> Result<(), ConfigError> {
+    require_scale_in(key, scale, "deg/s")
 }
 
 impl ArrayFile {
@@ -182,6 +200,8 @@ impl ArrayFile {
         }
         let default_scale = self.scale.unwrap_or(1.0);
         require_scale("scale", default_scale)?;
+        let default_accel_scale = self.accel_scale.unwrap_or(1.0);
+        require_scale_in("accel_scale", default_accel_scale, "m/s^2")?;
         if self.imu.is_empty() {
             return Err(ConfigError::invalid(
                 "imu",
@@ -249,6 +269,39 @@ impl ArrayFile {
                     "none",
                 ));
             }
+            let accel = match &imu.accel {
+                None => {
+                    if imu.accel_scale.is_some() {
+                        return Err(ConfigError::invalid(
+                            imu.key(index, "accel_scale"),
+                            "an accelerometer to scale: accel = { x = ..., y = ..., z = ... }",
+                            "accel_scale without accel",
+                        ));
+                    }
+                    None
+                }
+                Some(columns) => {
+                    let mut named: Vec<String> = Vec::with_capacity(3);
+                    for axis in Axis::ALL {
+                        let key = imu.key(index, &format!("accel.{axis}"));
+                        let Some(c) = columns.get(axis) else {
+                            return Err(ConfigError::invalid(
+                                key,
+                                "a column for each of x, y and z (gravity needs the whole vector)",
+                                "none",
+                            ));
+                        };
+                        claim(c, key)?;
+                        named.push(c.to_string());
+                    }
+                    let scale = imu.accel_scale.unwrap_or(default_accel_scale);
+                    require_scale_in(&imu.key(index, "accel_scale"), scale, "m/s^2")?;
+                    Some(Accelerometer {
+                        columns: [named[0].clone(), named[1].clone(), named[2].clone()],
+                        scale_to_mps2: scale,
+                    })
+                }
+            };
             let mounting = imu.mounting(index)?;
             if let Some(p) = imu.position_m
                 && let Some(v) = p.iter().find(|v| !v.is_finite())
@@ -263,6 +316,7 @@ impl ArrayFile {
                 name: imu.name.clone(),
                 columns,
                 scale_to_dps: scale,
+                accel,
                 mounting,
                 position_m: imu.position_m,
                 enabled: imu.enabled,

@@ -1,7 +1,8 @@
 //! Array descriptions: one TOML file for a physical array of IMUs (per IMU its gyro columns,
 //! their scale into deg/s, its mounting in the body frame, an optional position and an enable
-//! flag), validated on load with errors naming the IMU and key, and the reading of any body
-//! axis from it: each IMU's readings rotated into the body frame, one column per IMU, so the
+//! flag, and optionally its accelerometer columns and their scale into m/s^2), validated on
+//! load with errors naming the IMU and key, the reading of its accelerometers (`accel.rs`), and
+//! the reading of any body axis from it: each IMU's readings rotated into the body frame, one column per IMU, so the
 //! single-axis filters run on a body axis unchanged.
 //!
 //! ```toml
@@ -13,6 +14,8 @@
 //! name = "imu0"
 //! gyro = { x = "imu0_gx", y = "imu0_gy", z = "imu0_gz" }
 //! axes = "x,y,z"         # or rpy_deg = [r, p, y], quaternion = [w, x, y, z], matrix = [[..], ..]
+//! accel = { x = "imu0_ax", y = "imu0_ay", z = "imu0_az" }   # optional, mounted as the gyro
+//! accel_scale = 0.0047884033203125                         # file units -> m/s^2 (9.80665 / 2048)
 //!
 //! [[imu]]
 //! name = "imu1"
@@ -36,9 +39,11 @@ use thiserror::Error;
 
 use crate::csv_io::{ColumnSelection, CsvError, ReadReport, read_csv_scaled};
 
+mod accel;
 mod file;
 mod read;
 
+pub use accel::{STANDARD_GRAVITY_MPS2, SpecificForce};
 pub use file::{ArrayFile, AxisColumns, ImuFile, MAX_ARRAY_SCALE};
 pub use read::BodyAxisFrames;
 use read::{ReadPlan, combine_axes};
@@ -78,6 +83,14 @@ pub enum ArrayError {
         /// The recording's columns.
         header: String,
     },
+    /// No enabled IMU declares an accelerometer.
+    #[error(
+        "{array}: no enabled IMU declares an accelerometer (accel = {{ x = \"...\", y = \"...\", z = \"...\" }} and accel_scale in its [[imu]])"
+    )]
+    NoAccelerometer {
+        /// The array file.
+        array: String,
+    },
     /// No IMU can give this body axis.
     #[error("{array}: no enabled IMU gives body axis {axis}: {why}")]
     NoSource {
@@ -110,12 +123,23 @@ pub struct Imu {
     pub columns: [Option<String>; 3],
     /// File units -> deg/s.
     pub scale_to_dps: f64,
+    /// Its accelerometer, if the file declares one (mounted as the gyro).
+    pub accel: Option<Accelerometer>,
     /// `R_body_from_sensor`.
     pub mounting: Rotation,
     /// Position in the body frame, m.
     pub position_m: Option<[f64; 3]>,
     /// Whether it is used.
     pub enabled: bool,
+}
+
+/// An IMU's accelerometer: its x, y and z columns in the IMU's frame and their scale.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Accelerometer {
+    /// The x, y and z columns.
+    pub columns: [String; 3],
+    /// File units -> m/s^2.
+    pub scale_to_mps2: f64,
 }
 
 /// A checked array description.

@@ -116,29 +116,39 @@ impl ReadPlan {
 
     /// A reader's error, with a missing column named by the array key that names it.
     pub(super) fn csv_error(&self, e: CsvError, input: &str) -> ArrayError {
-        match e {
-            CsvError::NoMatch {
-                pattern, header, ..
-            } => match self
-                .needed
-                .iter()
-                .find(|(c, _, _)| glob::Pattern::escape(c) == pattern)
-            {
-                Some((column, _, key)) => ArrayError::UnknownColumn {
-                    array: self.origin_array.clone(),
-                    key: key.clone(),
-                    column: column.clone(),
-                    input: input.into(),
-                    header,
-                },
-                None => ArrayError::Csv(CsvError::NoMatch {
-                    path: input.into(),
-                    pattern,
-                    header,
-                }),
+        named_column_error(e, &self.needed, &self.origin_array, input)
+    }
+}
+
+/// A reader's error for a read of the columns `needed` ((column, scale, the array key that
+/// names it)): a missing column is named by its key.
+pub(super) fn named_column_error(
+    e: CsvError,
+    needed: &[(String, f64, String)],
+    origin_array: &str,
+    input: &str,
+) -> ArrayError {
+    match e {
+        CsvError::NoMatch {
+            pattern, header, ..
+        } => match needed
+            .iter()
+            .find(|(c, _, _)| glob::Pattern::escape(c) == pattern)
+        {
+            Some((column, _, key)) => ArrayError::UnknownColumn {
+                array: origin_array.into(),
+                key: key.clone(),
+                column: column.clone(),
+                input: input.into(),
+                header,
             },
-            other => ArrayError::Csv(other),
-        }
+            None => ArrayError::Csv(CsvError::NoMatch {
+                path: input.into(),
+                pattern,
+                header,
+            }),
+        },
+        other => ArrayError::Csv(other),
     }
 }
 
