@@ -312,8 +312,9 @@ fn the_gravity_objective_needs_three_axes() {
     };
     let (ok, _, err) = tune("z", &spec);
     assert!(!ok);
+    // The array's rests need the three axes before the tuner does.
     assert!(
-        err.contains("needs the body axes x, y and z (--axes xyz); axis x is not read"),
+        err.contains("body axes x, y and z") && err.contains("axis x is not read"),
         "{err}"
     );
     let likelihood = root.join("experiments/tune/mimu4444-likelihood.toml");
