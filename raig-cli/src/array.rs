@@ -1,6 +1,6 @@
 //! `raig array check`: what each body axis of an array file is made of, and whether each
 //! IMU's rotated readings agree with the others' (a flipped axis shows as a negative
-//! correlation, swapped axes as none).
+//! correlation, swapped axes as none), and its accelerometers' specific force too.
 
 use std::path::PathBuf;
 
@@ -79,7 +79,54 @@ fn check(args: &CheckArgs) -> anyhow::Result<()> {
             println!("  {name}: {r:+.4}{flag}");
         }
     }
+    if description.has_accelerometers() {
+        let (force, _) =
+            description.read_specific_force(&args.input, &args.array.display().to_string())?;
+        println!(
+            "accelerometers: {} IMUs; mean angle of each IMU's specific force to the mean of all (samples with the mean above {ACCEL_FLOOR_G} g)",
+            force.imus.len()
+        );
+        for (name, per_sample) in force.imus.iter().zip(&force.per_imu_mps2) {
+            let angle = mean_angle_deg(per_sample, &force.mean_mps2);
+            let flag = if angle > ACCEL_AGREES_DEG {
+                "  <- does not follow the others: check this IMU's mounting and accel columns"
+            } else {
+                ""
+            };
+            println!("  {name}: {angle:.2} deg{flag}");
+        }
+    }
     Ok(())
+}
+
+/// Above this mean angle to the array's mean specific force, an IMU's accelerometer is
+/// flagged (a flipped axis gives tens of degrees; lever arms and noise a degree or two).
+const ACCEL_AGREES_DEG: f64 = 20.0;
+/// Samples whose mean specific force is below this, in g, are left out of the angle (free
+/// fall, or gravity cancelled by motion: no direction to compare).
+const ACCEL_FLOOR_G: f64 = 0.5;
+
+/// The mean over samples of the angle between `a` and `b`, deg, over the samples where `b`
+/// exceeds [`ACCEL_FLOOR_G`] (0 when none does).
+fn mean_angle_deg(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
+    let floor = ACCEL_FLOOR_G * raig_io::STANDARD_GRAVITY_MPS2;
+    let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let (mut sum, mut count) = (0.0, 0usize);
+    for (u, v) in a.iter().zip(b) {
+        let (nu, nv) = (norm(u), norm(v));
+        if nv < floor || nu == 0.0 {
+            continue;
+        }
+        let cross = [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ];
+        let dot = u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+        sum += norm(&cross).atan2(dot).to_degrees();
+        count += 1;
+    }
+    if count == 0 { 0.0 } else { sum / count as f64 }
 }
 
 /// Below this correlation with the others' mean, an IMU's body axis is flagged: a flipped

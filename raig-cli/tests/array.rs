@@ -182,6 +182,8 @@ fn array_check_names_what_each_axis_is_made_of_and_flags_a_flipped_mounting() {
     assert!(stdout.contains("imu1: (-imu1_gy)"), "{stdout}");
     assert!(stdout.contains("37439 frames"), "{stdout}");
     assert!(!stdout.contains("does not follow"), "{stdout}");
+    // The accelerometers, mounted as the gyros, agree with each other too.
+    assert!(stdout.contains("accelerometers: 8 IMUs"), "{stdout}");
     // imu3 declared upright although it sits on the underside.
     let dir = temp_dir("array_check");
     let text = std::fs::read_to_string(arrays("mimu4444-raw.toml")).unwrap();
@@ -200,13 +202,18 @@ fn array_check_names_what_each_axis_is_made_of_and_flags_a_flipped_mounting() {
         raw.to_str().unwrap(),
     ]);
     assert!(ok, "{stderr}");
-    // Its z flips (correlation near -1), its x and y swap (near 0): flagged on each axis.
+    // Its z flips (correlation near -1), its x and y swap (near 0): flagged on each axis,
+    // and its accelerometer (mounted as its gyro) once.
     let flagged: Vec<&str> = stdout
         .lines()
         .filter(|l| l.contains("does not follow"))
         .collect();
-    assert_eq!(flagged.len(), 3, "{stdout}");
+    assert_eq!(flagged.len(), 4, "{stdout}");
     assert!(flagged.iter().all(|l| l.contains("imu3")), "{stdout}");
+    assert!(
+        flagged.iter().any(|l| l.contains("accel columns")),
+        "{stdout}"
+    );
     // A bad array file fails with the IMU and key.
     let bad = dir.join("bad.toml");
     std::fs::write(

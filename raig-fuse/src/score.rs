@@ -442,7 +442,7 @@ impl GravityColumns {
         Self::patterns(&self.accel)
             .iter()
             .chain(Self::patterns(&self.gyro).iter())
-            .any(|p| glob::Pattern::new(p).is_ok_and(|g| g.matches(name)))
+            .any(|p| raig_io::pattern_matches(p, name))
     }
 
     /// The reference of the recording `table` (its `t_s` and the columns [`Self::wants`]):

@@ -28,7 +28,7 @@ pub use csv_write::{
     write_csv, write_csv_to, write_table_csv,
 };
 pub use input::{Input, open_input};
-pub use table::{NumericTable, read_numeric_columns};
+pub use table::{NumericTable, pattern_matches, read_numeric_columns};
 pub use writer::{NpySidecar, RecordingWriter, read_npy, write_recording};
 
 /// Read a recording from `.csv` or `.npy` (by extension).

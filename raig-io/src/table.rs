@@ -77,6 +77,12 @@ impl NumericTable {
     }
 }
 
+/// Whether the column `name` matches the glob `pattern` (as [`NumericTable::matching`] and the
+/// CSV reader match them); a pattern that is not a glob matches nothing.
+pub fn pattern_matches(pattern: &str, name: &str) -> bool {
+    glob::Pattern::new(pattern).is_ok_and(|g| g.matches(name))
+}
+
 /// Read the columns of the CSV table at `path` whose names `keep` accepts, every field a
 /// number. The header must be followed by at least one row, every row as wide as the header.
 pub fn read_numeric_columns(
