@@ -336,6 +336,23 @@ fn the_mimu4444_accelerometers_through_their_mountings_are_the_board_frame() {
         assert_eq!(&board.per_imu_mps2[3][k][..], f.rates_dps, "sample {k}");
     }
 
+    // The same columns already in memory (as Python's block): the same force, bit for bit.
+    let names: Vec<String> = (0..8)
+        .flat_map(|k| ["x", "y", "z"].map(|a| format!("imu{k}_a{a}")))
+        .collect();
+    let (unscaled, _) = read_csv(
+        &data.join("exp1.csv"),
+        &ColumnSelection {
+            gyros: names,
+            ..ColumnSelection::default()
+        },
+    )
+    .unwrap();
+    let in_memory = load("mimu4444-board.toml")
+        .specific_force_of(&unscaled, "mimu4444-board.toml")
+        .unwrap();
+    assert_eq!(in_memory, board);
+
     let dir = std::env::temp_dir().join(format!("raig-accel-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = write(

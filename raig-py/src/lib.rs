@@ -130,6 +130,56 @@ fn body_axes_native<'py>(
     Ok(out)
 }
 
+/// The accelerometers of an array (the native half of `raig.specific_force`): `block`
+/// (frames, columns) holds the columns named `columns`; `array_toml` is an array file's text.
+/// Returns the IMUs with an accelerometer, per IMU its body-frame specific force (IMUs,
+/// frames, 3) and their mean (frames, 3), m/s^2.
+#[pyfunction]
+#[pyo3(signature = (block, columns, array_toml))]
+fn specific_force_native<'py>(
+    py: Python<'py>,
+    block: PyReadonlyArray2<'py, f64>,
+    columns: Vec<String>,
+    array_toml: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (slice, n) = rates_slice(&block, "block")?;
+    if columns.len() != n {
+        return Err(PyValueError::new_err(format!(
+            "columns: expected {n} names (one per column of block), found {}",
+            columns.len()
+        )));
+    }
+    let description = raig_io::ArrayDescription::from_toml(array_toml, "array")
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let frames = block.shape()[0];
+    let force = py.detach(|| -> PyResult<raig_io::SpecificForce> {
+        // Frame indices stand in for times: the rotation does not look at them.
+        let time_s: Vec<f64> = (0..frames).map(|k| k as f64).collect();
+        let recording = recording_named(slice, columns, &time_s, "block")?;
+        description
+            .specific_force_of(&recording, "array")
+            .map_err(|e| PyValueError::new_err(e.to_string()))
+    })?;
+    let imus = force.imus.len();
+    let per_imu: Vec<f64> = force
+        .per_imu_mps2
+        .iter()
+        .flatten()
+        .flatten()
+        .copied()
+        .collect();
+    let per_imu = numpy::ndarray::Array3::from_shape_vec((imus, frames, 3), per_imu)
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let mean: Vec<f64> = force.mean_mps2.iter().flatten().copied().collect();
+    let mean = Array2::from_shape_vec((frames, 3), mean)
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let out = PyDict::new(py);
+    out.set_item("imus", force.imus)?;
+    out.set_item("per_imu_mps2", per_imu.into_pyarray(py))?;
+    out.set_item("mean_mps2", mean.into_pyarray(py))?;
+    Ok(out)
+}
+
 /// Run an experiment file; returns its output (summary, claims, figures) as JSON. Part of the
 /// package's `lab` feature (raig-bench).
 #[cfg(feature = "lab")]
@@ -192,6 +242,7 @@ fn _raig(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(noise_terms_json, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_native, m)?)?;
     m.add_function(wrap_pyfunction!(body_axes_native, m)?)?;
+    m.add_function(wrap_pyfunction!(specific_force_native, m)?)?;
     #[cfg(feature = "lab")]
     m.add_function(wrap_pyfunction!(run_experiment_json, m)?)?;
     m.add_function(wrap_pyfunction!(filter_names, m)?)?;

@@ -385,6 +385,31 @@ def test_body_axes_read_the_raw_capture_as_the_board_frame() -> None:
         raig.body_axes(block, ROOT / "arrays" / "mimu4444-raw.toml")
 
 
+def test_specific_force_reads_the_raw_accelerometers_as_the_board_frame() -> None:
+    # The accelerometers of exp1-raw.csv, mounted as the gyros, through the shipped array
+    # file: exp1.csv's board-frame columns times the count scale, exactly; their mean at rest
+    # is gravity.
+    raw_path = EXP1.with_name("exp1-raw.csv")
+    names = [f"imu{k}_a{a}" for k in range(8) for a in "xyz"]
+    raw = read_columns(raw_path, names)
+    board = read_columns(EXP1, names)
+    block = np.column_stack([raw[n] for n in names])
+    force = raig.specific_force(block, ROOT / "arrays" / "mimu4444-raw.toml", columns=names)
+    assert force["imus"] == [f"imu{k}" for k in range(8)]
+    assert force["per_imu_mps2"].shape == (8, len(block), 3)
+    scale = 0.0047884033203125
+    for k in range(8):
+        expected = np.column_stack([board[f"imu{k}_a{a}"] * scale for a in "xyz"])
+        assert np.array_equal(force["per_imu_mps2"][k], expected)
+    g = np.linalg.norm(force["mean_mps2"][:60], axis=1).mean()
+    assert abs(g - 9.80665) < 0.3
+    # Errors name the key, or say that the array has no accelerometer.
+    with pytest.raises(ValueError, match=r"imu `imu0`\.accel\.z"):
+        raig.specific_force(block[:, :2], ROOT / "arrays" / "mimu4444-raw.toml", columns=names[:2])
+    with pytest.raises(ValueError, match="no enabled IMU declares an accelerometer"):
+        raig.specific_force(block[:, :3], '[[imu]]\nname = "a"\ngyro = { z = "imu0_az" }\n', columns=names[:3])
+
+
 BROAD04 = DATA / "broad" / "04_undisturbed_slow_rotation_with_breaks_A.csv.gz"
 
 

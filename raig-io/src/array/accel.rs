@@ -3,12 +3,16 @@
 
 use std::path::Path;
 
+use raig_core::Recording;
 use raig_core::attitude::Axis;
 
 use super::read::named_column_error;
-use super::{ArrayDescription, ArrayError};
+use super::{ArrayDescription, ArrayError, Imu};
 use crate::csv_io::ReadReport;
 use crate::csv_io::{ColumnSelection, read_csv_scaled};
+
+/// A column to read: its name, its scale and the array key that names it.
+type NamedColumn = (String, f64, String);
 
 /// Standard gravity, m/s^2 per g.
 pub const STANDARD_GRAVITY_MPS2: f64 = 9.80665;
@@ -33,6 +37,36 @@ impl ArrayDescription {
         self.imus.iter().any(|i| i.enabled && i.accel.is_some())
     }
 
+    /// The enabled IMUs with an accelerometer, and the columns to read for them: (column,
+    /// scale, the key that names it), x, y, z of each IMU in turn.
+    fn accel_plan(&self, origin_array: &str) -> Result<(Vec<&Imu>, Vec<NamedColumn>), ArrayError> {
+        let with_accel: Vec<&Imu> = self
+            .imus
+            .iter()
+            .filter(|i| i.enabled && i.accel.is_some())
+            .collect();
+        if with_accel.is_empty() {
+            return Err(ArrayError::NoAccelerometer {
+                array: origin_array.into(),
+            });
+        }
+        let needed = with_accel
+            .iter()
+            .flat_map(|imu| {
+                imu.accel.iter().flat_map(move |accel| {
+                    Axis::ALL.into_iter().map(move |axis| {
+                        (
+                            accel.columns[axis.index()].clone(),
+                            accel.scale_to_mps2,
+                            format!("imu `{}`.accel.{axis}", imu.name),
+                        )
+                    })
+                })
+            })
+            .collect();
+        Ok((with_accel, needed))
+    }
+
     /// Read the accelerometers of the CSV recording at `path` ([`SpecificForce`]); an error
     /// when no enabled IMU declares one, or naming the key of a column the recording lacks.
     pub fn read_specific_force(
@@ -41,30 +75,7 @@ impl ArrayDescription {
         origin_array: &str,
     ) -> Result<(SpecificForce, ReadReport), ArrayError> {
         let input = path.display().to_string();
-        let with_accel: Vec<_> = self
-            .imus
-            .iter()
-            .filter(|i| i.enabled)
-            .filter_map(|i| i.accel.as_ref().map(|a| (i, a)))
-            .collect();
-        if with_accel.is_empty() {
-            return Err(ArrayError::NoAccelerometer {
-                array: origin_array.into(),
-            });
-        }
-        // (column, scale, key) in read order: x, y, z of each IMU in turn.
-        let needed: Vec<(String, f64, String)> = with_accel
-            .iter()
-            .flat_map(|(imu, accel)| {
-                Axis::ALL.into_iter().map(move |axis| {
-                    (
-                        accel.columns[axis.index()].clone(),
-                        accel.scale_to_mps2,
-                        format!("imu `{}`.accel.{axis}", imu.name),
-                    )
-                })
-            })
-            .collect();
+        let (with_accel, needed) = self.accel_plan(origin_array)?;
         let selection = ColumnSelection {
             time: self.time.clone(),
             gyros: needed
@@ -78,33 +89,73 @@ impl ArrayDescription {
         let scales: Vec<f64> = needed.iter().map(|(_, s, _)| *s).collect();
         let (raw, report) = read_csv_scaled(path, &selection, &scales)
             .map_err(|e| named_column_error(e, &needed, origin_array, &input))?;
-        let n = raw.n_gyros();
-        let mut per_imu_mps2: Vec<Vec<[f64; 3]>> =
-            vec![Vec::with_capacity(raw.len()); with_accel.len()];
-        let mut mean_mps2 = Vec::with_capacity(raw.len());
-        for frame in raw.rates_dps().chunks_exact(n) {
-            let mut sum = [0.0; 3];
-            for (k, ((imu, _), out)) in with_accel.iter().zip(&mut per_imu_mps2).enumerate() {
-                let sensor = &frame[3 * k..3 * k + 3];
-                let body = Axis::ALL.map(|b| {
-                    let row = imu.mounting.row(b);
-                    row[0] * sensor[0] + row[1] * sensor[1] + row[2] * sensor[2]
-                });
-                for (s, v) in sum.iter_mut().zip(body) {
-                    *s += v;
-                }
-                out.push(body);
-            }
-            mean_mps2.push(sum.map(|s| s / with_accel.len() as f64));
-        }
         Ok((
-            SpecificForce {
-                time_s: raw.time_s().to_vec(),
-                imus: with_accel.iter().map(|(i, _)| i.name.clone()).collect(),
-                per_imu_mps2,
-                mean_mps2,
-            },
+            rotate(&with_accel, raw.time_s().to_vec(), raw.rates_dps()),
             report,
         ))
+    }
+
+    /// The accelerometers of a recording already in memory whose columns include every
+    /// accelerometer column the array names (by name, in file units: the array's scales
+    /// apply), e.g. a numpy block: what [`ArrayDescription::read_specific_force`] makes of the
+    /// same columns read from a file.
+    pub fn specific_force_of(
+        &self,
+        raw: &Recording,
+        origin_array: &str,
+    ) -> Result<SpecificForce, ArrayError> {
+        let (with_accel, needed) = self.accel_plan(origin_array)?;
+        let mut indices = Vec::with_capacity(needed.len());
+        for (column, _, key) in &needed {
+            let index = raw
+                .gyro_names()
+                .iter()
+                .position(|g| g == column)
+                .ok_or_else(|| ArrayError::UnknownColumn {
+                    array: origin_array.into(),
+                    key: key.clone(),
+                    column: column.clone(),
+                    input: raw.metadata().source.clone(),
+                    header: raw.gyro_names().join(", "),
+                })?;
+            indices.push(index);
+        }
+        let mut scaled = Vec::with_capacity(raw.len() * needed.len());
+        for frame in raw.frames() {
+            for (&i, (_, scale, _)) in indices.iter().zip(&needed) {
+                scaled.push(frame.rates_dps[i] * scale);
+            }
+        }
+        Ok(rotate(&with_accel, raw.time_s().to_vec(), &scaled))
+    }
+}
+
+/// The specific force of `imus` from their scaled readings `frames` (frame-major, x, y, z of
+/// each IMU in turn), rotated into the body frame, and its mean.
+fn rotate(imus: &[&Imu], time_s: Vec<f64>, frames: &[f64]) -> SpecificForce {
+    let width = 3 * imus.len();
+    let samples = frames.len() / width;
+    let mut per_imu_mps2: Vec<Vec<[f64; 3]>> = vec![Vec::with_capacity(samples); imus.len()];
+    let mut mean_mps2 = Vec::with_capacity(samples);
+    for frame in frames.chunks_exact(width) {
+        let mut sum = [0.0; 3];
+        for (k, (imu, out)) in imus.iter().zip(&mut per_imu_mps2).enumerate() {
+            let sensor = &frame[3 * k..3 * k + 3];
+            let body = Axis::ALL.map(|b| {
+                let row = imu.mounting.row(b);
+                row[0] * sensor[0] + row[1] * sensor[1] + row[2] * sensor[2]
+            });
+            for (s, v) in sum.iter_mut().zip(body) {
+                *s += v;
+            }
+            out.push(body);
+        }
+        mean_mps2.push(sum.map(|s| s / imus.len() as f64));
+    }
+    SpecificForce {
+        time_s,
+        imus: imus.iter().map(|i| i.name.clone()).collect(),
+        per_imu_mps2,
+        mean_mps2,
     }
 }

@@ -39,6 +39,7 @@ __all__ = [
     "__version__",
     "allan",
     "body_axes",
+    "specific_force",
     "filter",
     "filter_config",
     "filter_names",
@@ -497,6 +498,11 @@ def body_axes(
     if columns is None:
         raise ValueError("columns: name block's columns (or pass a pandas DataFrame)")
     rates = _float_array(block, "block", 2)
+    return _raig.body_axes_native(rates, list(columns), _array_text(array), axes)
+
+
+def _array_text(array: str | os.PathLike[str]) -> str:
+    """An array file's TOML text: ``array`` itself when it holds a newline, else its file."""
     text = str(array)
     if "\n" not in text:
         try:
@@ -504,7 +510,29 @@ def body_axes(
                 text = f.read()
         except OSError as e:
             raise ValueError(f"array: cannot read {array}: {e.strerror}") from None
-    return _raig.body_axes_native(rates, list(columns), text, axes)
+    return text
+
+
+def specific_force(
+    block: Any,
+    array: str | os.PathLike[str],
+    columns: Sequence[str] | None = None,
+) -> dict[str, Any]:
+    """The accelerometers of an array of mounted IMUs, in the body frame.
+
+    ``block``, ``columns`` and ``array`` are as for :func:`body_axes`; the array file declares
+    each IMU's ``accel`` columns and ``accel_scale`` (file units to m/s^2), mounted as its gyro.
+    Returns ``imus`` (the IMUs with an accelerometer), ``per_imu_mps2`` (IMUs, frames, 3: each
+    IMU's specific force rotated into the body frame) and ``mean_mps2`` (frames, 3: their
+    mean, no lever-arm terms), as ``raig score --array`` reads them.
+    """
+    if columns is None and hasattr(block, "columns") and hasattr(block, "to_numpy"):
+        columns = [str(c) for c in block.columns]
+        block = block.to_numpy(dtype=np.float64)
+    if columns is None:
+        raise ValueError("columns: name block's columns (or pass a pandas DataFrame)")
+    values = _float_array(block, "block", 2)
+    return _raig.specific_force_native(values, list(columns), _array_text(array))
 
 
 def run_experiment(
