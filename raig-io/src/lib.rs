@@ -1,7 +1,8 @@
 //! raig-io: recordings in and out of files. CSV with a header row, columns chosen by name or
 //! glob, a unit scale into deg/s, optional truth columns, plain or gzip-compressed (`input`),
 //! and errors that name the file, line and column. Writers emit plain CSV that pandas and numpy read as is, atomically (`atomic`).
-//! `array` reads arrays of mounted IMUs into body axes and `csv_stream` reads frame by frame.
+//! `array` reads arrays of mounted IMUs into body axes (and their accelerometers into the body
+//! frame) and `csv_stream` reads frame by frame.
 //! The simulator, which writes recordings of the same shape, is the `raig-sim` crate.
 
 pub mod array;
