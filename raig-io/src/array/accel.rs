@@ -6,7 +6,7 @@ use std::path::Path;
 use raig_core::Recording;
 use raig_core::attitude::Axis;
 
-use super::read::named_column_error;
+use super::read::{column_indices, named_column_error};
 use super::{ArrayDescription, ArrayError, Imu};
 use crate::csv_io::ReadReport;
 use crate::csv_io::{ColumnSelection, read_csv_scaled};
@@ -105,21 +105,7 @@ impl ArrayDescription {
         origin_array: &str,
     ) -> Result<SpecificForce, ArrayError> {
         let (with_accel, needed) = self.accel_plan(origin_array)?;
-        let mut indices = Vec::with_capacity(needed.len());
-        for (column, _, key) in &needed {
-            let index = raw
-                .gyro_names()
-                .iter()
-                .position(|g| g == column)
-                .ok_or_else(|| ArrayError::UnknownColumn {
-                    array: origin_array.into(),
-                    key: key.clone(),
-                    column: column.clone(),
-                    input: raw.metadata().source.clone(),
-                    header: raw.gyro_names().join(", "),
-                })?;
-            indices.push(index);
-        }
+        let indices = column_indices(raw, &needed, origin_array)?;
         let mut scaled = Vec::with_capacity(raw.len() * needed.len());
         for frame in raw.frames() {
             for (&i, (_, scale, _)) in indices.iter().zip(&needed) {

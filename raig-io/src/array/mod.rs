@@ -377,21 +377,7 @@ impl ArrayDescription {
     ) -> Result<Vec<Recording>, ArrayError> {
         let input = raw.metadata().source.clone();
         let plan = self.read_plan(axes, origin_array)?;
-        let mut indices = Vec::with_capacity(plan.needed.len());
-        for (column, _, key) in &plan.needed {
-            let index = raw
-                .gyro_names()
-                .iter()
-                .position(|g| g == column)
-                .ok_or_else(|| ArrayError::UnknownColumn {
-                    array: origin_array.into(),
-                    key: key.clone(),
-                    column: column.clone(),
-                    input: input.clone(),
-                    header: raw.gyro_names().join(", "),
-                })?;
-            indices.push(index);
-        }
+        let indices = read::column_indices(raw, &plan.needed, origin_array)?;
         // The columns in the plan's order, each scaled as the CSV reader scales it.
         let names = plan.needed.iter().map(|(c, _, _)| c.clone()).collect();
         let recording_error = |source| ArrayError::Recording {

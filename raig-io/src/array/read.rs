@@ -120,6 +120,30 @@ impl ReadPlan {
     }
 }
 
+/// The index among `raw`'s columns of each of the columns `needed` ((column, scale, the array
+/// key that names it)), by name; a missing one is named by its key.
+pub(super) fn column_indices(
+    raw: &Recording,
+    needed: &[(String, f64, String)],
+    origin_array: &str,
+) -> Result<Vec<usize>, ArrayError> {
+    needed
+        .iter()
+        .map(|(column, _, key)| {
+            raw.gyro_names()
+                .iter()
+                .position(|g| g == column)
+                .ok_or_else(|| ArrayError::UnknownColumn {
+                    array: origin_array.into(),
+                    key: key.clone(),
+                    column: column.clone(),
+                    input: raw.metadata().source.clone(),
+                    header: raw.gyro_names().join(", "),
+                })
+        })
+        .collect()
+}
+
 /// A reader's error for a read of the columns `needed` ((column, scale, the array key that
 /// names it)): a missing column is named by its key.
 pub(super) fn named_column_error(
