@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use raig_core::{RateFilter, RateSampling, Recording};
-use raig_filters::{Calibration, CalibrationConfig, MeanFilter, run_filter};
+use raig_filters::{Calibration, MeanFilter, run_filter};
 use raig_io::{ColumnSelection, read_csv};
 
 mod common;
@@ -181,26 +181,6 @@ fn calibration_on_a_moving_start_warns() {
 /// The foundation issue's acceptance: on a MIMU4444 static hold the mean-filter rate is within
 /// 0.05 deg/s of zero after calibration (20 s, inside the first hold). Checked on every hold of
 /// both files: the hold-averaged rate, which is what a bias error shows as.
-/// The MIMU4444 z gyros in deg/s (16.4 counts per deg/s), calibrated on the first 20 s (the
-/// first hold ends near 23 s).
-fn mimu_z_gyros_calibrated(path: &Path) -> (Recording, Calibration) {
-    let selection = ColumnSelection {
-        gyros: vec!["imu*_gz".into()],
-        scale: 1.0 / 16.4,
-        ..ColumnSelection::default()
-    };
-    let (rec, _) = read_csv(path, &selection).unwrap();
-    let cal = Calibration::from_recording(
-        &rec,
-        &CalibrationConfig {
-            period: raig_core::Seconds(20.0),
-            ..CalibrationConfig::default()
-        },
-    )
-    .unwrap();
-    (rec, cal)
-}
-
 #[test]
 fn mean_filter_is_near_zero_on_mimu4444_static_holds() {
     for exp in [1, 2] {
@@ -211,7 +191,7 @@ fn mean_filter_is_near_zero_on_mimu4444_static_holds() {
             "exp{exp}: found only {} holds",
             holds.len()
         );
-        let (rec, cal) = mimu_z_gyros_calibrated(&path);
+        let (rec, cal) = common::mimu_axis_calibrated(&path, "z");
         assert!(cal.warnings.is_empty(), "{:?}", cal.warnings);
         let mut filter = MeanFilter::new(rec.n_gyros());
         assert_eq!(filter.name(), "mean");
@@ -373,7 +353,7 @@ fn allan_writes_csv_and_plot_and_refuses_uneven_time() {
 fn hmm_is_quieter_than_the_mean_filter_on_mimu4444_static_holds() {
     let path = mimu(1);
     let holds = static_holds(&path);
-    let (rec, cal) = mimu_z_gyros_calibrated(&path);
+    let (rec, cal) = common::mimu_axis_calibrated(&path, "z");
     let context = raig_core::BuildContext::new(rec.n_gyros(), cal.initial.sample_period_s);
     let rms_over_holds = |config: &dyn raig_core::FilterConfig| {
         let mut filter = config.build(&context).unwrap();

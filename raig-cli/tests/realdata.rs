@@ -5,8 +5,7 @@
 use std::path::Path;
 
 use raig_core::{RateSampling, Recording};
-use raig_filters::{Calibration, CalibrationConfig, FaultConfig, FaultMonitor, run_filter};
-use raig_io::{ColumnSelection, read_csv};
+use raig_filters::{FaultConfig, FaultMonitor, run_filter};
 
 mod common;
 use common::{
@@ -45,26 +44,6 @@ fn the_still_or_moving_prior_halves_the_mean_filters_gravity_error_on_mimu4444()
     }
 }
 
-/// The MIMU4444 gyros of one board axis (`x`, `y`, `z`; the file is in the board frame) in
-/// deg/s, calibrated on the first 20 s.
-fn mimu_axis_calibrated(exp: u32, axis: &str) -> (Recording, Calibration) {
-    let selection = ColumnSelection {
-        gyros: vec![format!("imu*_g{axis}")],
-        scale: 1.0 / 16.4,
-        ..ColumnSelection::default()
-    };
-    let (rec, _) = read_csv(&mimu(exp), &selection).unwrap();
-    let cal = Calibration::from_recording(
-        &rec,
-        &CalibrationConfig {
-            period: raig_core::Seconds(20.0),
-            ..CalibrationConfig::default()
-        },
-    )
-    .unwrap();
-    (rec, cal)
-}
-
 /// Each gyro's residual against the others on each hold: the hold's mean of its
 /// bias-corrected reading less the mean of the others', deg/s.
 fn hold_residuals(rec: &Recording, biases: &[f64], hold: &std::ops::Range<usize>) -> Vec<f64> {
@@ -97,7 +76,7 @@ fn no_healthy_gyro_is_excluded_at_rest_on_mimu4444() {
         let holds = static_holds(&mimu(exp));
         assert!(holds.len() >= 15, "exp{exp}: {} holds", holds.len());
         for axis in ["x", "y", "z"] {
-            let (rec, cal) = mimu_axis_calibrated(exp, axis);
+            let (rec, cal) = common::mimu_axis_calibrated(&mimu(exp), axis);
             let n = rec.n_gyros();
             let biases = cal.initial.biases_dps.clone();
             let mut monitor = FaultMonitor::new(FaultConfig::default(), Some(2000.0));
@@ -159,7 +138,7 @@ fn no_healthy_gyro_is_excluded_at_rest_on_mimu4444() {
 fn faults_do_not_move_the_kalman_filter_at_rest_on_exp1() {
     let holds = static_holds(&mimu(1));
     for axis in ["x", "y", "z"] {
-        let (rec, cal) = mimu_axis_calibrated(1, axis);
+        let (rec, cal) = common::mimu_axis_calibrated(&mimu(1), axis);
         let context = raig_core::BuildContext::new(rec.n_gyros(), cal.initial.sample_period_s)
             .with_range(Some(2000.0), None);
         let run = |enabled: bool| {

@@ -66,6 +66,27 @@ pub fn mimu(exp: u32) -> PathBuf {
     shared_data().join(format!("real/mimu4444-array/exp{exp}.csv"))
 }
 
+/// The MIMU4444 gyros of one board axis (`x`, `y`, `z`; the files are in the board frame) of
+/// the recording at `path`, in deg/s (16.4 counts per deg/s), calibrated on the first 20 s
+/// (the first hold ends near 23 s).
+pub fn mimu_axis_calibrated(path: &Path, axis: &str) -> (Recording, raig_filters::Calibration) {
+    let selection = ColumnSelection {
+        gyros: vec![format!("imu*_g{axis}")],
+        scale: 1.0 / 16.4,
+        ..ColumnSelection::default()
+    };
+    let (rec, _) = read_csv(path, &selection).unwrap();
+    let cal = raig_filters::Calibration::from_recording(
+        &rec,
+        &raig_filters::CalibrationConfig {
+            period: raig_core::Seconds(20.0),
+            ..raig_filters::CalibrationConfig::default()
+        },
+    )
+    .unwrap();
+    (rec, cal)
+}
+
 /// The ADIS16405 static session.
 pub fn adis() -> PathBuf {
     shared_data().join("real/adis16405-static/session1.csv")
