@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::{Args, ValueEnum};
 use raig_core::attitude::Axis;
-use raig_core::config::apply_overrides;
+use raig_core::config::{AttitudeConfig, apply_overrides, from_toml_str};
 use raig_core::{RateSampling, Seconds, Smoothing};
 
 use super::columns::{ColumnArgs, ensure_output, ensure_parent, parse_seconds};
@@ -60,9 +60,10 @@ pub struct FilterArgs {
     /// readings are obviously clipped (held at their extreme), else none.
     #[arg(long, value_name = "DPS")]
     full_scale: Option<f64>,
-    /// How to integrate the heading.
-    #[arg(long, value_enum, default_value = "instantaneous")]
-    sampling: SamplingArg,
+    /// How to integrate the heading (and the attitude). Default: the array file's `sampling`
+    /// with --array, else instantaneous.
+    #[arg(long, value_enum)]
+    sampling: Option<SamplingArg>,
     /// An offline pass of the hmm filter over the whole log: `fixed-interval` (each frame's
     /// posterior given every frame), `lag:DURATION` (given the frames up to DURATION later,
     /// e.g. `lag:2s`) or `viterbi` (the most probable rate path; no rate_std_dps column).
@@ -89,11 +90,29 @@ pub struct FilterArgs {
         requires = "array"
     )]
     axis_config: Vec<String>,
+    /// With --array (its accelerometers) and --axes xyz: an attitude filter on the fused body
+    /// rates and the array's specific force, by name (see --help); its estimate replaces the
+    /// integrated attitude, followed by its residual biases and rests.
+    #[arg(long, value_name = "NAME", long_help = attitude_help(), requires = "array")]
+    attitude: Option<String>,
+    /// An attitude filter config file (TOML, `type = "6d"` and its keys; `raig config 6d`
+    /// prints them), instead of --attitude NAME.
+    #[arg(
+        long = "attitude-config",
+        value_name = "ATTITUDE.toml",
+        requires = "array",
+        conflicts_with = "attitude"
+    )]
+    attitude_config: Option<PathBuf>,
+    /// Override one attitude filter key, e.g. `--attitude-set tau_acc_s=2` (repeatable).
+    #[arg(long = "attitude-set", value_name = "KEY=VALUE")]
+    attitude_set: Vec<String>,
     /// Output CSV: t_s, rate_dps, heading_deg, and rate_std_dps where the filter has one.
     /// With several --axes: t_s, then per axis rate_{a}_dps, rate_std_{a}_dps and angle_{a}_deg
     /// (its rate integrated alone), and with xyz the attitude q_w, q_x, q_y, q_z (Hamilton,
     /// body to world, identity at the first fused frame) and roll_deg, pitch_deg, yaw_deg
-    /// (Z-Y-X).
+    /// (Z-Y-X); with --attitude the attitude filter's (body to earth, z up, heading 0 at the
+    /// start) and bias_x_dps, bias_y_dps, bias_z_dps, rest.
     #[arg(short, long, value_name = "OUT.csv")]
     output: PathBuf,
 }
@@ -113,6 +132,33 @@ fn filter_help() -> String {
     registry::help_text()
 }
 
+fn attitude_help() -> String {
+    registry::attitude_help_text()
+}
+
+/// The attitude filter config the flags ask for (--attitude NAME or --attitude-config FILE,
+/// then --attitude-set), or `None`.
+fn attitude_choice(args: &FilterArgs) -> anyhow::Result<Option<Box<dyn AttitudeConfig>>> {
+    let config: Box<dyn AttitudeConfig> = match (&args.attitude, &args.attitude_config) {
+        (Some(name), _) => registry::attitude_config(name).map_err(anyhow::Error::msg)?,
+        (None, Some(path)) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            if !is_dash(&args.output) {
+                ensure_output(path, &args.output)?;
+            }
+            from_toml_str(&text, &path.display().to_string())?
+        }
+        (None, None) => {
+            if !args.attitude_set.is_empty() {
+                anyhow::bail!("--attitude-set: needs --attitude NAME or --attitude-config FILE");
+            }
+            return Ok(None);
+        }
+    };
+    Ok(Some(apply_overrides(&config, &args.attitude_set)?))
+}
+
 pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
     let text = match &args.config {
         Some(path) => Some((
@@ -129,9 +175,31 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         overrides: &args.set,
     };
     let config = choice.config()?;
+    let attitude = attitude_choice(args)?;
+    if attitude.is_some() {
+        let all = args
+            .columns
+            .axes
+            .as_ref()
+            .is_some_and(|a| Axis::ALL.iter().all(|x| a.0.contains(x)));
+        if !all {
+            anyhow::bail!("--attitude: needs the three body axes (--axes xyz)");
+        }
+        if args.stream || is_dash(&args.columns.input) {
+            anyhow::bail!(
+                "--attitude: runs on a whole recording; the stream reader (--stream, INPUT -) reads no accelerometers yet"
+            );
+        }
+    }
     let sampling = match args.sampling {
-        SamplingArg::Instantaneous => RateSampling::Instantaneous,
-        SamplingArg::IntervalMean => RateSampling::IntervalMean,
+        Some(SamplingArg::Instantaneous) => RateSampling::Instantaneous,
+        Some(SamplingArg::IntervalMean) => RateSampling::IntervalMean,
+        None => match &args.columns.array {
+            Some(path) => raig_io::array::ArrayDescription::load(path)?
+                .sampling
+                .unwrap_or_default(),
+            None => RateSampling::default(),
+        },
     };
     if args.stream || is_dash(&args.columns.input) {
         if let Some(path) = &args.config
@@ -150,7 +218,7 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
     }
 
     if args.columns.axes.as_ref().is_some_and(|a| a.0.len() > 1) {
-        return run_axes(args, config.as_ref(), sampling);
+        return run_axes(args, config.as_ref(), attitude.as_deref(), sampling);
     }
     if !args.axis_config.is_empty() {
         anyhow::bail!("--axis-config: needs several --axes (one axis runs --filter/--config)");
@@ -268,6 +336,7 @@ fn axis_configs(
 fn run_axes(
     args: &FilterArgs,
     config: &dyn raig_core::FilterConfig,
+    attitude: Option<&dyn AttitudeConfig>,
     sampling: RateSampling,
 ) -> anyhow::Result<()> {
     if args.rerun.is_some() {
@@ -283,6 +352,7 @@ fn run_axes(
     }
     let input = args.columns.input.display().to_string();
     let mut outputs = Vec::with_capacity(axes.len());
+    let mut calibration = None;
     for (axis, recording) in &axes {
         let config = per_axis
             .iter()
@@ -311,9 +381,19 @@ fn run_axes(
             fused.filter_name,
             fused.output.heading_deg.last().copied().unwrap_or(0.0)
         );
+        calibration.get_or_insert((
+            fused.calibration.frames,
+            fused.calibration.initial.sample_period_s,
+        ));
         outputs.push((*axis, fused.output));
     }
-    let table = raig_fuse::axes_columns(&outputs, sampling)?;
+    let estimates = match (attitude, calibration) {
+        (Some(attitude), Some((frames, period_s))) => Some(run_attitude_filter(
+            args, attitude, &outputs, frames, period_s, sampling,
+        )?),
+        _ => None,
+    };
+    let table = raig_fuse::axes_columns(&outputs, sampling, estimates.as_deref())?;
     let names: Vec<&str> = table.iter().map(|(n, _)| n.as_str()).collect();
     let columns: Vec<&[f64]> = table.iter().map(|(_, c)| c.as_slice()).collect();
     raig_io::write_columns_csv(&args.output, &names, &columns)?;
@@ -324,6 +404,55 @@ fn run_axes(
         args.output.display()
     );
     Ok(())
+}
+
+/// The attitude filter over the fused body rates of `outputs` (x, y, z) and the array's
+/// specific force read from the input, started on the calibration segment's mean force.
+fn run_attitude_filter(
+    args: &FilterArgs,
+    attitude: &dyn AttitudeConfig,
+    outputs: &[(Axis, raig_filters::FilterOutput)],
+    calibration_frames: usize,
+    sample_period_s: f64,
+    sampling: RateSampling,
+) -> anyhow::Result<Vec<raig_core::AttitudeEstimate>> {
+    let array_path = args
+        .columns
+        .array
+        .as_ref()
+        .context("--attitude: needs --array")?;
+    let origin = array_path.display().to_string();
+    let description = raig_io::array::ArrayDescription::load(array_path)?;
+    let (force, _) = description
+        .read_specific_force(&args.columns.input, &origin)
+        .with_context(|| format!("--attitude: {}", args.columns.input.display()))?;
+    let rate = |axis: Axis| {
+        outputs
+            .iter()
+            .find(|(a, _)| *a == axis)
+            .map(|(_, o)| o.rate_dps.as_slice())
+            .unwrap_or(&[])
+    };
+    let time_s = &outputs[0].1.time_s;
+    let (name, estimates) = raig_fuse::run_attitude(
+        attitude,
+        time_s,
+        [rate(Axis::X), rate(Axis::Y), rate(Axis::Z)],
+        &force,
+        calibration_frames,
+        sample_period_s,
+        sampling,
+    )
+    .with_context(|| args.columns.input.display().to_string())?;
+    let used = estimates.iter().filter(|e| e.accel_used).count();
+    let rest = estimates.iter().filter(|e| e.rest).count();
+    eprintln!(
+        "attitude `{name}`: the mean specific force of {} accelerometers ({}; no lever-arm terms), used at {used} of {} frames, at rest at {rest}",
+        force.imus.len(),
+        force.imus.join(", "),
+        estimates.len()
+    );
+    Ok(estimates)
 }
 
 /// Arguments of `raig config`.
@@ -340,6 +469,11 @@ pub struct ConfigArgs {
 /// Print a filter's full config, with every default, as TOML (a starting point for
 /// `--config` files and experiment files).
 pub fn run_config(args: &ConfigArgs) -> anyhow::Result<()> {
+    if let Ok(attitude) = registry::attitude_config(&args.filter) {
+        let attitude = apply_overrides(&attitude, &args.set)?;
+        print!("{}", raig_core::config::to_toml_string(&attitude)?);
+        return Ok(());
+    }
     let config = registry::filter_config(&args.filter).map_err(anyhow::Error::msg)?;
     let config = apply_overrides(&config, &args.set)?;
     print!("{}", raig_core::config::to_toml_string(&config)?);

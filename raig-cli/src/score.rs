@@ -30,6 +30,10 @@ pub enum Measure {
     /// The estimate's heading column through the recording's rests (found as for gravity),
     /// where the true heading does not change.
     RestDrift,
+    /// The estimate's `q_w..q_z` through the recording's rests (found as for gravity): the
+    /// angle between its up and the rest's gravity direction, for an attitude in an earth
+    /// frame (`raig filter --attitude`).
+    RestTilt,
     /// The estimate's heading column against the recording's `truth_heading_deg`.
     Heading,
 }
@@ -157,8 +161,10 @@ pub fn run(args: &ScoreArgs) -> anyhow::Result<()> {
             || name == "moving"
             || name == "truth_heading_deg"
             || TRUTH_QUATERNION.contains(&name)
-            || (matches!(args.measure, Measure::Gravity | Measure::RestDrift)
-                && gravity.wants(name))
+            || (matches!(
+                args.measure,
+                Measure::Gravity | Measure::RestDrift | Measure::RestTilt
+            ) && gravity.wants(name))
     })?;
     let rec_t = recording.require("t_s", "time")?;
     let rows = join_times(est_t, rec_t)
@@ -178,6 +184,7 @@ pub fn run(args: &ScoreArgs) -> anyhow::Result<()> {
         Measure::Orientation => orientation(&inputs)?,
         Measure::Gravity => gravity_measure(&inputs, &rests()?)?,
         Measure::RestDrift => rest_drift_measure(&inputs, &rests()?)?,
+        Measure::RestTilt => rest_tilt_measure(&inputs, &rests()?)?,
         Measure::Heading => heading_measure(&inputs)?,
     };
     if let Some(path) = &args.json {
@@ -308,6 +315,32 @@ fn gravity_measure(
         }
     );
     Ok(json!({"measure": "gravity", "score": s}))
+}
+
+/// `--measure rest-tilt` through the rests `reference`.
+fn rest_tilt_measure(
+    inputs: &Inputs<'_>,
+    reference: &GravityReference,
+) -> anyhow::Result<serde_json::Value> {
+    let Inputs {
+        args,
+        estimate,
+        recording_path,
+        ..
+    } = *inputs;
+    let est_t = estimate.require("t_s", "time")?;
+    let est_q = quaternions(estimate, &QUATERNION, "estimate quaternion")?;
+    let s = reference
+        .rest_tilt(est_t, &est_q)
+        .with_context(|| format!("{recording_path}: rests"))?;
+    println!(
+        "{}: tilt against gravity through {} rests: mean {:.3} deg, worst {:.3} deg",
+        args.estimate.display(),
+        s.rests,
+        s.mean_deg,
+        s.worst_deg
+    );
+    Ok(json!({"measure": "rest-tilt", "score": s}))
 }
 
 /// `--measure rest-drift` through the rests `reference`.

@@ -74,6 +74,25 @@ pub trait FilterConfig: Debug + Send + Sync {
     }
 }
 
+/// An attitude-filter config (`raig filter --attitude NAME`, an `[attitude]` table): plain
+/// data, validated on load, built for the recording's nominal sample period.
+#[typetag::serde(tag = "type")]
+pub trait AttitudeConfig: Debug + Send + Sync {
+    /// Check every value, naming the key at fault.
+    fn validate(&self) -> Result<(), ConfigError>;
+    /// Make the runtime filter for frames `sample_period_s` apart (nominally).
+    fn build(
+        &self,
+        sample_period_s: f64,
+    ) -> Result<Box<dyn crate::orientation::AttitudeFilter>, ConfigError>;
+}
+
+impl Validate for Box<dyn AttitudeConfig> {
+    fn validate(&self) -> Result<(), ConfigError> {
+        (**self).validate()
+    }
+}
+
 /// The linear-Gaussian form of a noise model: white Gaussian noise on each gyro.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GaussianNoiseForm {

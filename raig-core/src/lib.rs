@@ -17,13 +17,15 @@ pub mod grid;
 pub mod heading;
 pub mod lanes;
 pub mod models;
+pub mod orientation;
 pub mod recording;
 pub mod units;
 
 pub use attitude::{Attitude, Axis, Rotation};
 pub use config::{
-    BiasModelConfig, BiasRandomWalkForm, BuildContext, FilterConfig, GaussianNoiseForm,
-    MotionModelConfig, NoiseModelConfig, RateRandomWalkForm, Validate, WindowConfig,
+    AttitudeConfig, BiasModelConfig, BiasRandomWalkForm, BuildContext, FilterConfig,
+    GaussianNoiseForm, MotionModelConfig, NoiseModelConfig, RateRandomWalkForm, Validate,
+    WindowConfig,
 };
 pub use duration::Seconds;
 pub use error::{ConfigError, RecordingError, excerpt, excerpt_within};
@@ -34,6 +36,7 @@ pub use filter::{
 pub use grid::{RateGrid, WindowSpan};
 pub use heading::{HeadingIntegrator, RateSampling, heading_error_deg, integrate_heading};
 pub use models::{BiasModel, MotionModel, NoiseModel, Quadratic, StateWindow};
+pub use orientation::{AttitudeEstimate, AttitudeFilter};
 pub use recording::{
     Frame, Metadata, PLAUSIBLE_RATE_DPS, Recording, RecordingColumns, StepCounts, check_frame,
     median_step_s,

@@ -3,6 +3,7 @@
 //! `RateFilter` over a recording and integrates its heading, and the RAIG filter's offline
 //! passes (smoothing, Viterbi).
 
+pub mod attitude;
 pub mod calibration;
 pub mod covariance;
 pub mod dense;
@@ -18,6 +19,7 @@ pub mod smooth;
 pub mod structured;
 pub mod zupt;
 
+pub use attitude::{SixD, SixDCoefficients, SixDConfig, SixDState};
 pub use calibration::{
     Calibration, CalibrationConfig, CalibrationError, CalibrationReference, CalibrationWarning,
 };

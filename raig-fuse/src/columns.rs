@@ -1,8 +1,9 @@
 //! The tables a fused run writes: `raig filter`'s columns (`t_s`, `rate_dps`, `heading_deg`,
-//! `rate_std_dps`) and a multi-axis run's body rates, per-axis angles and attitude.
+//! `rate_std_dps`) and a multi-axis run's body rates, per-axis angles and attitude (the rates
+//! integrated, or an attitude filter's estimate with its residual biases and rests).
 
-use raig_core::RateSampling;
 use raig_core::attitude::{Axis, Quaternion, integrate_attitude, rpy_deg};
+use raig_core::{AttitudeEstimate, RateSampling};
 use raig_filters::FilterOutput;
 
 use crate::prepare::FuseError;
@@ -30,8 +31,10 @@ pub fn output_column_names(with_std: bool) -> Vec<&'static str> {
 /// The columns of a multi-axis `raig filter`, in order (the one home of the layout): `t_s`,
 /// then per axis `rate_{a}_dps`, `rate_std_{a}_dps` (where its filter has one) and
 /// `angle_{a}_deg` (its rate integrated alone), and with all three axes the attitude `q_w,
-/// q_x, q_y, q_z` and `roll_deg, pitch_deg, yaw_deg`.
-pub fn axes_column_names(axes: &[Axis], with_std: &[bool]) -> Vec<String> {
+/// q_x, q_y, q_z` and `roll_deg, pitch_deg, yaw_deg`; with an attitude filter
+/// (`attitude_filter`) those are its estimate, followed by its residual biases `bias_x_dps,
+/// bias_y_dps, bias_z_dps` and `rest` (1 where it takes the body to be at rest, else 0).
+pub fn axes_column_names(axes: &[Axis], with_std: &[bool], attitude_filter: bool) -> Vec<String> {
     let mut names = vec!["t_s".to_string()];
     for (axis, &std) in axes.iter().zip(with_std) {
         names.push(format!("rate_{axis}_dps"));
@@ -53,8 +56,20 @@ pub fn axes_column_names(axes: &[Axis], with_std: &[bool]) -> Vec<String> {
             ]
             .map(String::from),
         );
+        if attitude_filter {
+            names.extend(["bias_x_dps", "bias_y_dps", "bias_z_dps", "rest"].map(String::from));
+        }
     }
     names
+}
+
+/// The attitude part of a multi-axis row: the rates integrated, or an attitude filter's.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum RowAttitude {
+    /// The body rates integrated (gyros only).
+    Integrated(Quaternion),
+    /// An attitude filter's estimate.
+    Filtered(AttitudeEstimate),
 }
 
 pub(crate) fn has_all_axes(axes: &[Axis]) -> bool {
@@ -67,7 +82,7 @@ pub(crate) fn axes_row(
     row: &mut Vec<f64>,
     time_s: f64,
     per_axis: &[(f64, Option<f64>, f64)],
-    attitude: Option<Quaternion>,
+    attitude: Option<RowAttitude>,
 ) {
     row.clear();
     row.push(time_s);
@@ -76,17 +91,28 @@ pub(crate) fn axes_row(
         row.extend(std);
         row.push(angle);
     }
-    if let Some(q) = attitude {
-        row.extend(q);
-        row.extend(rpy_deg(q));
+    match attitude {
+        Some(RowAttitude::Integrated(q)) => {
+            row.extend(q);
+            row.extend(rpy_deg(q));
+        }
+        Some(RowAttitude::Filtered(e)) => {
+            row.extend(e.q);
+            row.extend(rpy_deg(e.q));
+            row.extend(e.bias_dps);
+            row.push(if e.rest { 1.0 } else { 0.0 });
+        }
+        None => {}
     }
 }
 
 /// The columns of a multi-axis `raig filter` ([`axes_column_names`]) from each axis's output:
-/// the attitude is the exact quaternion exponential per step, identity at the first frame.
+/// the attitude is the exact quaternion exponential per step, identity at the first frame, or
+/// where given an attitude filter's estimates (one per frame, from [`crate::run_attitude`]).
 pub fn axes_columns(
     outputs: &[(Axis, FilterOutput)],
     sampling: RateSampling,
+    filtered: Option<&[AttitudeEstimate]>,
 ) -> Result<Vec<(String, Vec<f64>)>, FuseError> {
     let Some((_, first)) = outputs.first() else {
         return Ok(Vec::new());
@@ -102,15 +128,27 @@ pub fn axes_columns(
         .iter()
         .map(|(_, o)| o.rate_std_dps.is_some())
         .collect();
-    let names = axes_column_names(&axes, &with_std);
+    let filtered = filtered.filter(|_| has_all_axes(&axes));
+    let names = axes_column_names(&axes, &with_std, filtered.is_some());
     let rate = |axis: Axis| {
         outputs
             .iter()
             .find(|(a, _)| *a == axis)
             .map(|(_, o)| o.rate_dps.as_slice())
     };
-    let attitude = match (rate(Axis::X), rate(Axis::Y), rate(Axis::Z)) {
-        (Some(x), Some(y), Some(z)) => Some(integrate_attitude(&first.time_s, [x, y, z], sampling)),
+    let attitude = match (rate(Axis::X), rate(Axis::Y), rate(Axis::Z), filtered) {
+        (_, _, _, Some(estimates)) => {
+            if estimates.len() != first.time_s.len() {
+                return Err(FuseError::AttitudeFrames {
+                    estimates: estimates.len(),
+                    frames: first.time_s.len(),
+                });
+            }
+            None
+        }
+        (Some(x), Some(y), Some(z), None) => {
+            Some(integrate_attitude(&first.time_s, [x, y, z], sampling))
+        }
         _ => None,
     };
     let mut columns = vec![Vec::with_capacity(first.time_s.len()); names.len()];
@@ -125,7 +163,12 @@ pub fn axes_columns(
                 o.heading_deg[k],
             )
         }));
-        axes_row(&mut row, t, &per_axis, attitude.as_ref().map(|q| q[k]));
+        let at = match (&attitude, filtered) {
+            (_, Some(e)) => Some(RowAttitude::Filtered(e[k])),
+            (Some(q), None) => Some(RowAttitude::Integrated(q[k])),
+            (None, None) => None,
+        };
+        axes_row(&mut row, t, &per_axis, at);
         for (column, &v) in columns.iter_mut().zip(&row) {
             column.push(v);
         }

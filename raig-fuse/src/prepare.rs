@@ -56,6 +56,14 @@ pub enum FuseError {
         /// Frames per axis.
         frames: Vec<usize>,
     },
+    /// Attitude estimates that are not one per fused frame.
+    #[error("attitude filter: {estimates} estimates for {frames} fused frames")]
+    AttitudeFrames {
+        /// Estimates given.
+        estimates: usize,
+        /// Fused frames.
+        frames: usize,
+    },
 }
 
 /// How the filter is chosen: the CLI's `--filter`, `--motion`, `--config` and `--set`.

@@ -1,11 +1,12 @@
-//! Filters by name: the single source of the names `--filter`, `raig config`, the fuzz
-//! harness and the Python package accept, their help lines and their default configs (an
-//! experiment file writes the same configs as TOML, `type = "..."`).
+//! Filters by name: the single source of the names `--filter` (rate filters) and `--attitude`
+//! (attitude filters), `raig config`, the fuzz harness and the Python package accept, their
+//! help lines and their default configs (an experiment file writes the same configs as TOML,
+//! `type = "..."`).
 
-use raig_core::config::FilterConfig;
+use raig_core::config::{AttitudeConfig, FilterConfig};
 use raig_filters::{
     CorrelationSpec, GainMode, HmmFilterConfig, KalmanFilterConfig, MeanFilterConfig,
-    OlcFilterConfig, ZuptMeanConfig,
+    OlcFilterConfig, SixDConfig, ZuptMeanConfig,
 };
 
 /// One named filter: its name, one line on it and its default config.
@@ -162,4 +163,47 @@ pub fn hmm_with_motion(filter: &str, motion: &str) -> Result<Box<dyn FilterConfi
         motion,
         ..HmmFilterConfig::default()
     }))
+}
+
+/// One named attitude filter: its name, one line on it and its default config.
+pub struct NamedAttitude {
+    /// The name (`--attitude NAME`).
+    pub name: &'static str,
+    /// One line on it, for help texts.
+    pub about: &'static str,
+    /// Its default config.
+    pub config: fn() -> Box<dyn AttitudeConfig>,
+}
+
+/// Every named attitude filter, in help order.
+pub const ATTITUDES: &[NamedAttitude] = &[NamedAttitude {
+    name: "6d",
+    about: "the fused rates corrected by gravity (accelerometers low-passed in an almost inertial frame, VQF's defaults), horizontal bias learnt in motion, all axes at rest",
+    config: || Box::new(SixDConfig::default()),
+}];
+
+/// The `--attitude` help text: one line per name.
+pub fn attitude_help_text() -> String {
+    let mut text = String::from(
+        "The attitude filter, by name (needs --array with accelerometers and --axes xyz):\n",
+    );
+    for a in ATTITUDES {
+        text.push_str(&format!("  {:<17} {}\n", a.name, a.about));
+    }
+    text
+}
+
+/// The default config of the attitude filter called `name`.
+pub fn attitude_config(name: &str) -> Result<Box<dyn AttitudeConfig>, String> {
+    match ATTITUDES.iter().find(|a| a.name == name) {
+        Some(a) => Ok((a.config)()),
+        None => Err(format!(
+            "unknown attitude filter `{name}`; expected one of: {}",
+            ATTITUDES
+                .iter()
+                .map(|a| a.name)
+                .collect::<Vec<_>>()
+                .join(", ")
+        )),
+    }
 }

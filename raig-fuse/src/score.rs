@@ -662,6 +662,71 @@ impl GravityReference {
     }
 }
 
+/// The tilt of an earth-frame attitude (body to earth, z up: an attitude filter's, `raig
+/// filter --attitude`) through a recording's rests: at every sample of a rest the angle
+/// between the estimate's up in the body frame and the rest's mean accelerometer direction,
+/// deg, so roll and pitch against gravity, whatever the heading.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RestTilt {
+    /// The thresholds the rests were found with.
+    pub thresholds: HoldThresholds,
+    /// The rests the estimate covers, first to last sample.
+    pub rests: usize,
+    /// Per rest, its start and end (s), and the angle's mean and largest over it, deg.
+    pub per_rest: Vec<[f64; 4]>,
+    /// The largest angle at any sample of any rest, deg.
+    pub worst_deg: f64,
+    /// The per-rest means averaged, deg.
+    pub mean_deg: f64,
+}
+
+impl GravityReference {
+    /// The tilt error of the attitudes `estimate` (at the times `estimate_t_s`, rows of this
+    /// recording) through the rests whose first and last samples it covers ([`RestTilt`]).
+    pub fn rest_tilt(
+        &self,
+        estimate_t_s: &[f64],
+        estimate: &[Quaternion],
+    ) -> Result<RestTilt, ScoreError> {
+        if estimate.len() != estimate_t_s.len() {
+            return Err(ScoreError::Length {
+                what: "estimate quaternions",
+                found: estimate.len(),
+                expected: estimate_t_s.len(),
+            });
+        }
+        let rows = join_times(estimate_t_s, &self.time_s)?;
+        let per_rest: Vec<[f64; 4]> = self
+            .holds
+            .iter()
+            .filter_map(|h| {
+                let first = rows.binary_search(&h.first).ok()?;
+                let last = rows.binary_search(&h.last).ok()?;
+                let angles: Vec<f64> = estimate[first..=last]
+                    .iter()
+                    .map(|&q| angle_deg(rotate(conjugate(q), [0.0, 0.0, 1.0]), h.gravity))
+                    .collect();
+                let mean = angles.iter().sum::<f64>() / angles.len() as f64;
+                let worst = angles.iter().fold(0.0f64, |m, &a| m.max(a));
+                Some([h.start_s, h.end_s, mean, worst])
+            })
+            .collect();
+        if per_rest.is_empty() {
+            return Err(ScoreError::Nothing(format!(
+                "no rest lies within the estimate ({} in the recording)",
+                self.holds.len()
+            )));
+        }
+        Ok(RestTilt {
+            thresholds: self.thresholds,
+            rests: per_rest.len(),
+            worst_deg: per_rest.iter().fold(0.0f64, |m, r| m.max(r[3])),
+            mean_deg: per_rest.iter().map(|r| r[2]).sum::<f64>() / per_rest.len() as f64,
+            per_rest,
+        })
+    }
+}
+
 /// An integrated heading against a truth heading, deg (both unwrapped, each relative to its
 /// first scored sample).
 #[derive(Clone, Debug, PartialEq, Serialize)]

@@ -8,7 +8,7 @@ use raig_filters::{Calibration, FrameLoop};
 use raig_io::checks::{GapTally, TimeGap};
 use thiserror::Error;
 
-use crate::columns::{axes_column_names, axes_row, has_all_axes};
+use crate::columns::{RowAttitude, axes_column_names, axes_row, has_all_axes};
 use crate::prepare::{FuseError, FuseFrames, Prepared, prepare};
 
 /// Frames one at a time, for [`fuse_stream`]: a CSV stream of columns or of an array's body
@@ -297,10 +297,10 @@ pub fn fuse_stream_axes<R: std::io::Read>(
             Some(n) => n,
             None => {
                 let with_std: Vec<bool> = per_axis.iter().map(|a| a.1.is_some()).collect();
-                names.insert(axes_column_names(&axes, &with_std))
+                names.insert(axes_column_names(&axes, &with_std, false))
             }
         };
-        axes_row(&mut row, time_s, &per_axis, q);
+        axes_row(&mut row, time_s, &per_axis, q.map(RowAttitude::Integrated));
         if row.len() != names.len() {
             return Err(StreamError::StdGone { time_s });
         }

@@ -338,6 +338,7 @@ impl BodySim {
             time: "t_s".into(),
             scale: None,
             accel_scale: None,
+            sampling: None,
             truth_rate: AxisColumns {
                 x: Some("truth_rate_x_dps".into()),
                 y: Some("truth_rate_y_dps".into()),

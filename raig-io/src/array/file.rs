@@ -102,6 +102,12 @@ pub struct ArrayFile {
     /// File units -> m/s^2 for every accelerometer without its own `accel_scale` (default 1).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub accel_scale: Option<f64>,
+    /// How the gyros' logged values relate to the motion, a property of the logger:
+    /// `instantaneous` (rates at their time stamps: trapezoid rule) or `interval-mean` (mean
+    /// rates over the interval ending at their time stamp: rectangle sums). What `raig
+    /// filter --array` integrates with unless `--sampling` is given; default instantaneous.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sampling: Option<raig_core::RateSampling>,
     /// Ground-truth body rates per axis (file units, scaled by `scale`).
     #[serde(default)]
     pub truth_rate: AxisColumns,
@@ -332,6 +338,7 @@ impl ArrayFile {
         Ok(ArrayDescription {
             name: self.name.clone(),
             time: self.time.clone(),
+            sampling: self.sampling,
             truth_scale: default_scale,
             truth_rate: Axis::ALL.map(|a| self.truth_rate.get(a).map(str::to_string)),
             truth_heading: self.truth_heading.clone(),

@@ -149,6 +149,8 @@ pub struct ArrayDescription {
     pub name: Option<String>,
     /// The time column.
     pub time: String,
+    /// How the gyros' logged values relate to the motion, where the file says.
+    pub sampling: Option<raig_core::RateSampling>,
     /// File units -> deg/s of the truth rate.
     pub truth_scale: f64,
     /// Truth body-rate columns, x, y, z.
