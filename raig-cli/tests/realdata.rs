@@ -358,3 +358,232 @@ fn the_array_files_accelerometers_give_the_column_flags_rests() {
     let by_raw = score_through("mimu4444-raw.toml", &raw, "raw");
     assert_eq!(by_raw, by_array);
 }
+
+/// `raig filter --attitude 6d` on MIMU4444 file `exp` (the board's array file, its eight
+/// accelerometers, `hmm-still` per axis) into `dir`; then `raig score --measure MEASURE`
+/// through the array: the JSON `result.score` of each measure asked for.
+fn mimu_attitude_scores(exp: u32, dir: &Path, measures: &[&str]) -> Vec<serde_json::Value> {
+    let m = mimu(exp);
+    let board = Path::new(env!("CARGO_MANIFEST_DIR")).join("../arrays/mimu4444-board.toml");
+    let out = dir.join(format!("exp{exp}-6d.csv"));
+    let (ok, _, stderr) = common::raig(&[
+        "filter",
+        m.to_str().unwrap(),
+        "--array",
+        board.to_str().unwrap(),
+        "--axes",
+        "xyz",
+        "--calibration",
+        "20s",
+        "--filter",
+        "hmm-still",
+        "--attitude",
+        "6d",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    assert!(
+        stderr.contains("attitude `6d`: the mean specific force of 8 accelerometers"),
+        "{stderr}"
+    );
+    measures
+        .iter()
+        .map(|measure| {
+            let json = dir.join(format!("exp{exp}-6d-{measure}.json"));
+            let (ok, _, stderr) = common::raig(&[
+                "score",
+                out.to_str().unwrap(),
+                "--recording",
+                m.to_str().unwrap(),
+                "--array",
+                board.to_str().unwrap(),
+                "--full-scale",
+                "2000",
+                "--measure",
+                measure,
+                "--heading-column",
+                "yaw_deg",
+                "--json",
+                json.to_str().unwrap(),
+            ]);
+            assert!(ok, "{stderr}");
+            let v: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+            v["result"]["score"].clone()
+        })
+        .collect()
+}
+
+/// Issue 43 on the MIMU4444 board: the 6D filter's roll and pitch through every static hold
+/// agree with the accelerometers' gravity direction within 0.5 deg (each hold's mean angle),
+/// but for the holds that follow a move with a gyro at full scale, where no gyro measured the
+/// rotation and the tilt is still converging to gravity (reported, not asserted: `--nocapture`).
+#[test]
+fn the_6d_attitude_holds_gravity_through_the_mimu4444_rests() {
+    let dir = temp_dir("realdata-6d");
+    for exp in [1, 2] {
+        let [tilt, gravity] = <[serde_json::Value; 2]>::try_from(mimu_attitude_scores(
+            exp,
+            &dir,
+            &["rest-tilt", "gravity"],
+        ))
+        .unwrap();
+        let after_saturation: Vec<f64> = gravity["moves"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|m| m["saturated"].as_bool().unwrap())
+            .map(|m| m["to_s"].as_f64().unwrap())
+            .collect();
+        let rests = tilt["per_rest"].as_array().unwrap();
+        assert!(rests.len() >= 20, "exp{exp}: {} rests", rests.len());
+        for r in rests {
+            let [start, end, mean, worst] = [0, 1, 2, 3].map(|i| r[i].as_f64().unwrap());
+            let after = after_saturation.iter().any(|&t| (t - start).abs() < 1e-9);
+            println!(
+                "exp{exp}: rest {start:.1}-{end:.1} s: tilt mean {mean:.3}, worst {worst:.3} deg{}",
+                if after {
+                    " (after a saturated move)"
+                } else {
+                    ""
+                }
+            );
+            if !after {
+                assert!(
+                    mean < 0.5,
+                    "exp{exp}: rest at {start} s: mean tilt {mean} deg"
+                );
+            }
+        }
+    }
+}
+
+/// Issue 43 on BROAD's trial 14 (slow translation with breaks): the accelerometers take the
+/// tilt off the gyros, so the 6D filter's inclination error is below a third of the gyro-only
+/// attitude's (the same `hmm-still` rates), and its heading stays the gyros'.
+#[test]
+fn on_broad_the_6d_filter_takes_the_inclination_from_gravity() {
+    let trial = common::shared_data()
+        .join("real/broad/14_undisturbed_slow_translation_with_breaks_B.csv.gz");
+    let array = Path::new(env!("CARGO_MANIFEST_DIR")).join("../arrays/broad.toml");
+    let dir = temp_dir("realdata-6d-broad");
+    let run = |label: &str, extra: &[&str], align: &str| {
+        let out = dir.join(format!("b14-{label}.csv"));
+        let mut args = vec![
+            "filter",
+            trial.to_str().unwrap(),
+            "--array",
+            array.to_str().unwrap(),
+            "--axes",
+            "xyz",
+            "--calibration",
+            "20s",
+            "--filter",
+            "hmm-still",
+        ];
+        args.extend(extra);
+        args.extend(["-o", out.to_str().unwrap()]);
+        let (ok, _, stderr) = common::raig(&args);
+        assert!(ok, "{stderr}");
+        let json = dir.join(format!("b14-{label}.json"));
+        let (ok, _, stderr) = common::raig(&[
+            "score",
+            out.to_str().unwrap(),
+            "--recording",
+            trial.to_str().unwrap(),
+            "--measure",
+            "orientation",
+            "--align",
+            align,
+            "--json",
+            json.to_str().unwrap(),
+        ]);
+        assert!(ok, "{stderr}");
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        let s = &v["result"]["score"];
+        ["rmse_inclination_deg", "rmse_heading_deg"].map(|k| s[k].as_f64().unwrap())
+    };
+    let [gyro_incl, gyro_heading] = run("gyro", &[], "full");
+    let [six_incl, six_heading] = run("6d", &["--attitude", "6d"], "heading");
+    println!(
+        "trial 14: inclination {six_incl:.3} (gyros only {gyro_incl:.3}), heading {six_heading:.3} ({gyro_heading:.3}) deg"
+    );
+    assert!(six_incl < gyro_incl / 3.0, "{six_incl} against {gyro_incl}");
+    assert!(
+        six_heading < 1.25 * gyro_heading,
+        "{six_heading} against {gyro_heading}"
+    );
+}
+
+/// `--attitude` refuses what it cannot run, saying what to give: fewer than three axes, an
+/// unknown name, a bad key, a stream, an array without accelerometers; `raig config 6d`
+/// prints its keys.
+#[test]
+fn the_attitude_flags_refuse_what_they_cannot_run() {
+    let m = mimu(1);
+    let board = Path::new(env!("CARGO_MANIFEST_DIR")).join("../arrays/mimu4444-board.toml");
+    let dir = temp_dir("realdata-6d-refusals");
+    let out = dir.join("out.csv");
+    let base = |axes: &'static str, more: &[&'static str]| {
+        let mut a: Vec<String> = [
+            "filter",
+            m.to_str().unwrap(),
+            "--array",
+            board.to_str().unwrap(),
+            "--axes",
+            axes,
+            "-o",
+            out.to_str().unwrap(),
+        ]
+        .map(String::from)
+        .to_vec();
+        a.extend(more.iter().map(|s| s.to_string()));
+        common::raig(&a)
+    };
+    let (ok, _, e) = base("z", &["--attitude", "6d"]);
+    assert!(!ok && e.contains("--axes xyz"), "{e}");
+    let (ok, _, e) = base("xyz", &["--attitude", "7d"]);
+    assert!(
+        !ok && e.contains("unknown attitude filter `7d`") && e.contains("6d"),
+        "{e}"
+    );
+    let (ok, _, e) = base(
+        "xyz",
+        &["--attitude", "6d", "--attitude-set", "tau_acc_s=0"],
+    );
+    assert!(!ok && e.contains("tau_acc_s"), "{e}");
+    let (ok, _, e) = base("xyz", &["--attitude", "6d", "--stream"]);
+    assert!(!ok && e.contains("accelerometers"), "{e}");
+    let (ok, _, e) = base("xyz", &["--attitude-set", "tau_acc_s=2"]);
+    assert!(!ok && e.contains("--attitude NAME"), "{e}");
+    // The same array without its accelerometers.
+    let text = std::fs::read_to_string(&board).unwrap();
+    let bare: String = text
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("accel"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let bare_path = dir.join("no-accel.toml");
+    std::fs::write(&bare_path, bare).unwrap();
+    let (ok, _, e) = common::raig(&[
+        "filter",
+        m.to_str().unwrap(),
+        "--array",
+        bare_path.to_str().unwrap(),
+        "--axes",
+        "xyz",
+        "--attitude",
+        "6d",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!ok && e.contains("accel"), "{e}");
+    let (ok, stdout, e) = common::raig(&["config", "6d", "--set", "tau_acc_s=2"]);
+    assert!(ok, "{e}");
+    assert!(
+        stdout.contains("type = \"6d\"") && stdout.contains("tau_acc_s = 2.0"),
+        "{stdout}"
+    );
+}

@@ -21,8 +21,14 @@ const MIMU_FILTERS: &[&str] = &["mean", "zupt-mean", "kalman", "hmm-paper", "hmm
 const WORKED_FILTERS: &[&str] = &["mean", "kalman", "olc", "hmm", "zupt-mean", "hmm-still"];
 /// The filters on BROAD (3 axes, the one-IMU array file).
 const BROAD_FILTERS: &[&str] = &["mean", "zupt-mean", "hmm-paper", "hmm-still"];
+/// raig's attitude filter on BROAD: (label, rate filter, attitude filter); it knows gravity,
+/// so it is aligned in heading only, as the peers are.
+const BROAD_ATTITUDE: (&str, &str, &str) = ("hmm-still+6d", "hmm-still", "6d");
 /// The peers on BROAD (`xtask/peers/orientation.py`), which know gravity: aligned in heading only.
 const BROAD_PEERS: &[&str] = &["vqf", "fusion"];
+/// The rate filters under the 6D filter on the MIMU4444 board, and the gyro-only filter its
+/// yaw drift is compared with.
+const MIMU_ATTITUDE: (&str, &str) = ("hmm-still", "hmm");
 /// BROAD's trials with breaks (rests between motions), the quick form's.
 const QUICK_TRIALS: &[&str] = &["04", "08", "14"];
 
@@ -304,8 +310,8 @@ fn broad_trials() -> anyhow::Result<Vec<String>> {
     Ok(trials)
 }
 
-/// One BROAD score: (mean |heading error|, RMSE total), deg.
-fn broad_score(raig: &Path, est: &Path, trial: &Path, align: &str) -> anyhow::Result<[f64; 2]> {
+/// One BROAD score: mean |heading error|, RMSE total, RMSE heading, RMSE inclination, deg.
+fn broad_score(raig: &Path, est: &Path, trial: &Path, align: &str) -> anyhow::Result<[f64; 4]> {
     let s = score(
         raig,
         &[
@@ -324,7 +330,100 @@ fn broad_score(raig: &Path, est: &Path, trial: &Path, align: &str) -> anyhow::Re
             .as_f64()
             .context("mean_abs_heading_deg")?,
         s["rmse_total_deg"].as_f64().context("rmse_total_deg")?,
+        s["rmse_heading_deg"].as_f64().context("rmse_heading_deg")?,
+        s["rmse_inclination_deg"]
+            .as_f64()
+            .context("rmse_inclination_deg")?,
     ])
+}
+
+/// The 6D filter on MIMU4444 file `exp` and the gyro-only filter beside it: per rest the 6D
+/// tilt against gravity (mean over the rest, deg) and whether a saturated move led into it,
+/// and the yaw drift through the rests summed in absolute value, 6D and gyro-only (deg).
+struct MimuAttitude {
+    exp: &'static str,
+    /// (rest start s, mean tilt deg, after a saturated move).
+    tilt: Vec<(f64, f64, bool)>,
+    /// Largest tilt at any sample of any rest, deg.
+    worst_tilt_deg: f64,
+    /// Per rest (start s, 6D yaw change, gyro-only yaw change), deg.
+    drift: Vec<(f64, f64, f64)>,
+}
+
+fn mimu_attitude(raig: &Path, exp: &'static str, work: &Path) -> anyhow::Result<MimuAttitude> {
+    let input = data().join(format!("mimu4444-array/{exp}.csv"));
+    let array = root().join("arrays/mimu4444-board.toml");
+    let (rate, gyro_only) = MIMU_ATTITUDE;
+    let six = work.join(format!("{exp}-{rate}-6d.csv"));
+    fuse_with(
+        raig,
+        &input,
+        "mimu4444-board",
+        &["--filter", rate, "--attitude", "6d"],
+        &six,
+    )?;
+    let gyro = work.join(format!("{exp}-{gyro_only}.csv"));
+    fuse(raig, &input, "mimu4444-board", gyro_only, &gyro)?;
+    let measure = |est: &Path, measure: &str| {
+        score(
+            raig,
+            &[
+                est.to_str().context("path")?,
+                "--recording",
+                input.to_str().context("path")?,
+                "--array",
+                array.to_str().context("path")?,
+                "--full-scale",
+                "2000",
+                "--measure",
+                measure,
+                "--heading-column",
+                "yaw_deg",
+            ],
+            &est.with_extension(format!("{measure}.json")),
+        )
+    };
+    let after: Vec<f64> = measure(&six, "gravity")?["moves"]
+        .as_array()
+        .context("moves")?
+        .iter()
+        .filter(|m| m["saturated"].as_bool() == Some(true))
+        .filter_map(|m| m["to_s"].as_f64())
+        .collect();
+    let tilt_score = measure(&six, "rest-tilt")?;
+    let rests = tilt_score["per_rest"].as_array().context("per_rest")?;
+    let tilt = rests
+        .iter()
+        .map(|r| {
+            let start = r[0].as_f64().unwrap_or(f64::NAN);
+            let mean = r[2].as_f64().unwrap_or(f64::NAN);
+            (start, mean, after.iter().any(|t| (t - start).abs() < 1e-9))
+        })
+        .collect();
+    let drift_of = |est: &Path| -> anyhow::Result<Vec<(f64, f64)>> {
+        Ok(measure(est, "rest-drift")?["per_rest"]
+            .as_array()
+            .context("per_rest")?
+            .iter()
+            .map(|r| {
+                (
+                    r[0].as_f64().unwrap_or(f64::NAN),
+                    r[2].as_f64().unwrap_or(f64::NAN),
+                )
+            })
+            .collect())
+    };
+    let (d6, dg) = (drift_of(&six)?, drift_of(&gyro)?);
+    ensure!(
+        d6.len() == dg.len(),
+        "{exp}: the two runs cover different rests"
+    );
+    Ok(MimuAttitude {
+        exp,
+        tilt,
+        worst_tilt_deg: tilt_score["worst_deg"].as_f64().context("worst_deg")?,
+        drift: d6.iter().zip(&dg).map(|(a, b)| (a.0, a.1, b.1)).collect(),
+    })
 }
 
 /// `cargo xtask realdata`.
@@ -371,15 +470,27 @@ pub fn realdata(options: &Options) -> anyhow::Result<()> {
         }
     }
 
+    // The 6D filter on the MIMU4444 board.
+    let mut attitude = Vec::new();
+    for exp in ["exp1", "exp2"] {
+        eprintln!("xtask realdata: {exp} 6d");
+        attitude.push(mimu_attitude(&raig, exp, &work)?);
+    }
+
     // BROAD.
     let trials: Vec<String> = if options.quick {
         QUICK_TRIALS.iter().map(|t| t.to_string()).collect()
     } else {
         broad_trials()?
     };
-    let methods: Vec<&str> = BROAD_FILTERS.iter().chain(BROAD_PEERS).copied().collect();
-    // broad[trial][method] = [mean |heading|, RMSE total]
-    let mut broad: Vec<Vec<[f64; 2]>> = Vec::new();
+    let methods: Vec<&str> = BROAD_FILTERS
+        .iter()
+        .chain(&[BROAD_ATTITUDE.0])
+        .chain(BROAD_PEERS)
+        .copied()
+        .collect();
+    // broad[trial][method] = [mean |heading|, RMSE total, RMSE heading, RMSE inclination]
+    let mut broad: Vec<Vec<[f64; 4]>> = Vec::new();
     for trial in &trials {
         let path = broad_trial(trial)?;
         eprintln!("xtask realdata: BROAD {trial}");
@@ -389,6 +500,16 @@ pub fn realdata(options: &Options) -> anyhow::Result<()> {
             fuse(&raig, &path, "broad", filter, &est)?;
             row.push(broad_score(&raig, &est, &path, "full")?);
         }
+        let (label, rate, attitude) = BROAD_ATTITUDE;
+        let est = work.join(format!("broad{trial}-{label}.csv"));
+        fuse_with(
+            &raig,
+            &path,
+            "broad",
+            &["--filter", rate, "--attitude", attitude],
+            &est,
+        )?;
+        row.push(broad_score(&raig, &est, &path, "heading")?);
         let prefix = work.join(format!("broad{trial}"));
         run(Command::new(&python)
             .arg(root().join("xtask/peers/orientation.py"))
@@ -406,6 +527,7 @@ pub fn realdata(options: &Options) -> anyhow::Result<()> {
         &worked,
         &mimu,
         &tuned,
+        &attitude,
         &trials,
         &methods,
         &broad,
@@ -445,9 +567,10 @@ fn write_report(
     worked: &[[f64; 2]],
     mimu: &[MimuRow<'_>],
     tuned: &[Tuned],
+    attitude: &[MimuAttitude],
     trials: &[String],
     methods: &[&str],
-    broad: &[Vec<[f64; 2]>],
+    broad: &[Vec<[f64; 4]>],
     quick: bool,
 ) -> anyhow::Result<Tables> {
     let mut worked_table = String::from(
@@ -565,6 +688,64 @@ fn write_report(
 
     writeln!(
         tables,
+        "\nMIMU4444, the 6D attitude filter (`--filter {} --attitude 6d`, the eight \
+         accelerometers through the board's array file): its tilt against the accelerometers' \
+         gravity through the rests (`raig score --measure rest-tilt`, each rest's mean angle; \
+         the rests after a move with a gyro at full scale apart), and the yaw drift through \
+         the rests (`--measure rest-drift --heading-column yaw_deg`, summed in absolute value) \
+         beside the gyro-only `{}`'s:\n",
+        MIMU_ATTITUDE.0, MIMU_ATTITUDE.1
+    )?;
+    writeln!(
+        tables,
+        "| file | rests | largest rest mean tilt (deg) | after a saturated move (deg) | largest tilt at any sample (deg) | 6D yaw drift (deg) | gyro-only yaw drift (deg) | the same without the rests after a saturated move: 6D, gyro-only (deg) |\n| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"
+    )?;
+    let mut csv = String::from(
+        "file,rest_start_s,tilt_mean_deg,after_saturated_move,yaw_drift_6d_deg,yaw_drift_gyro_only_deg\n",
+    );
+    for a in attitude {
+        let normal = a
+            .tilt
+            .iter()
+            .filter(|t| !t.2)
+            .fold(0.0f64, |m, t| m.max(t.1));
+        let after: Vec<String> = a
+            .tilt
+            .iter()
+            .filter(|t| t.2)
+            .map(|t| format!("{:.3}", t.1))
+            .collect();
+        let sum = |f: &dyn Fn(&(f64, f64, f64)) -> f64, skip: bool| {
+            a.drift
+                .iter()
+                .filter(|d| !skip || !a.tilt.iter().any(|t| t.2 && (t.0 - d.0).abs() < 1e-9))
+                .map(|d| f(d).abs())
+                .sum::<f64>()
+        };
+        writeln!(
+            tables,
+            "| {} | {} | {normal:.3} | {} | {:.3} | {:.2} | {:.2} | {:.2}, {:.2} |",
+            a.exp,
+            a.tilt.len(),
+            if after.is_empty() {
+                "none".to_string()
+            } else {
+                after.join(", ")
+            },
+            a.worst_tilt_deg,
+            sum(&|d| d.1, false),
+            sum(&|d| d.2, false),
+            sum(&|d| d.1, true),
+            sum(&|d| d.2, true),
+        )?;
+        for (t, d) in a.tilt.iter().zip(&a.drift) {
+            writeln!(csv, "{},{},{},{},{},{}", a.exp, t.0, t.1, t.2, d.1, d.2)?;
+        }
+    }
+    std::fs::write(out.join("realdata-attitude.csv"), csv)?;
+
+    writeln!(
+        tables,
         "\nBROAD ({} trials, one IMU, 3 axes), mean absolute heading error over the motion, deg \
          (raig's gyro-only attitude aligned at the start of motion; the peers, which know \
          gravity, aligned in heading only):\n",
@@ -572,12 +753,14 @@ fn write_report(
     )?;
     writeln!(tables, "| trial | {} |", methods.join(" | "))?;
     writeln!(tables, "| --- |{}", " ---: |".repeat(methods.len()))?;
-    let mut csv = String::from("trial,method,mean_abs_heading_deg,rmse_total_deg\n");
+    let mut csv = String::from(
+        "trial,method,mean_abs_heading_deg,rmse_total_deg,rmse_heading_deg,rmse_inclination_deg\n",
+    );
     for (trial, row) in trials.iter().zip(broad) {
         let cells: Vec<String> = row.iter().map(|s| format!("{:.3}", s[0])).collect();
         writeln!(tables, "| {trial} | {} |", cells.join(" | "))?;
         for (method, s) in methods.iter().zip(row) {
-            writeln!(csv, "{trial},{method},{},{}", s[0], s[1])?;
+            writeln!(csv, "{trial},{method},{},{},{},{}", s[0], s[1], s[2], s[3])?;
         }
     }
     std::fs::write(out.join("realdata-broad.csv"), csv)?;
@@ -597,6 +780,7 @@ fn write_report(
         "| trials within 2% of `mean` or below | {} |",
         wins.join(" | ")
     )?;
+    broad_attitude_tables(&mut tables, trials, methods, broad)?;
 
     let json = json!({
         "quick": quick,
@@ -611,10 +795,18 @@ fn write_report(
             "tuned_on": t.train, "applied_to": t.test, "objective": t.objective,
             "mean_error_deg": interval(&t.moves).mean, "errors_deg": t.moves, "tune_report": t.report,
         })).collect::<Vec<_>>(),
+        "mimu4444_attitude": attitude.iter().map(|a| json!({
+            "file": a.exp, "worst_tilt_deg": a.worst_tilt_deg,
+            "rests": a.tilt.iter().zip(&a.drift).map(|(t, d)| json!({
+                "start_s": t.0, "tilt_mean_deg": t.1, "after_saturated_move": t.2,
+                "yaw_drift_6d_deg": d.1, "yaw_drift_gyro_only_deg": d.2,
+            })).collect::<Vec<_>>(),
+        })).collect::<Vec<_>>(),
         "broad": trials.iter().zip(broad).map(|(t, row)| json!({
             "trial": t,
             "methods": methods.iter().zip(row).map(|(m, s)| json!({
                 "method": m, "mean_abs_heading_deg": s[0], "rmse_total_deg": s[1],
+                "rmse_heading_deg": s[2], "rmse_inclination_deg": s[3],
             })).collect::<Vec<_>>(),
         })).collect::<Vec<_>>(),
     });
@@ -636,6 +828,83 @@ fn write_report(
         readme,
         worked: worked_table,
     })
+}
+
+/// BROAD's measures (RMSE total, heading, inclination over the motion, heading aligned at
+/// its start) for the estimates that know gravity: raig's 6D filter and the peers, per trial
+/// and as means with 95% intervals over the trials, over all of them and over those the
+/// BROAD array's `sampling` was not decided on (all but [`QUICK_TRIALS`]), and the trials
+/// where the 6D heading is below VQF's.
+fn broad_attitude_tables(
+    tables: &mut String,
+    trials: &[String],
+    methods: &[&str],
+    broad: &[Vec<[f64; 4]>],
+) -> anyhow::Result<()> {
+    let with_gravity: Vec<usize> = methods
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| **m == BROAD_ATTITUDE.0 || BROAD_PEERS.contains(m))
+        .map(|(i, _)| i)
+        .collect();
+    let names: Vec<&str> = with_gravity.iter().map(|&i| methods[i]).collect();
+    writeln!(
+        tables,
+        "\nBROAD, the estimates that know gravity (raig's `{}`: `--filter {} --attitude {}`, and \
+         the peers with their published defaults), BROAD's RMSE over the motion, deg, heading \
+         aligned at its start; total / heading / inclination:\n",
+        BROAD_ATTITUDE.0, BROAD_ATTITUDE.1, BROAD_ATTITUDE.2
+    )?;
+    writeln!(tables, "| trial | {} |", names.join(" | "))?;
+    writeln!(tables, "| --- |{}", " ---: |".repeat(names.len()))?;
+    for (trial, row) in trials.iter().zip(broad) {
+        let cells: Vec<String> = with_gravity
+            .iter()
+            .map(|&i| format!("{:.3} / {:.3} / {:.3}", row[i][1], row[i][2], row[i][3]))
+            .collect();
+        writeln!(tables, "| {trial} | {} |", cells.join(" | "))?;
+    }
+    let subsets: [(&str, Vec<usize>); 2] = [
+        ("all", (0..trials.len()).collect()),
+        (
+            "not the sampling subset",
+            (0..trials.len())
+                .filter(|&t| !QUICK_TRIALS.contains(&trials[t].as_str()))
+                .collect(),
+        ),
+    ];
+    for (label, rows) in &subsets {
+        if rows.is_empty() {
+            continue;
+        }
+        for (k, measure) in [(1, "total"), (2, "heading"), (3, "inclination")] {
+            let cells: Vec<String> = with_gravity
+                .iter()
+                .map(|&i| {
+                    shown(&interval(
+                        &rows.iter().map(|&t| broad[t][i][k]).collect::<Vec<_>>(),
+                    ))
+                })
+                .collect();
+            writeln!(
+                tables,
+                "| {measure}, mean [95%], {label} ({}) | {} |",
+                rows.len(),
+                cells.join(" | ")
+            )?;
+        }
+    }
+    let six = methods.iter().position(|m| *m == BROAD_ATTITUDE.0);
+    let vqf = methods.iter().position(|m| *m == "vqf");
+    if let (Some(six), Some(vqf)) = (six, vqf) {
+        let below = broad.iter().filter(|r| r[six][2] < r[vqf][2]).count();
+        writeln!(
+            tables,
+            "\nThe 6D heading RMSE is below VQF's on {below} of {} trials.",
+            broad.len()
+        )?;
+    }
+    Ok(())
 }
 
 /// The report's markdown tables: all of them (REALDATA.md, `docs/realdata.md`), the MIMU4444
