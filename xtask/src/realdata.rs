@@ -551,6 +551,12 @@ pub fn realdata(options: &Options) -> anyhow::Result<()> {
             WORKED_END,
             &report.worked,
         )?;
+        update_between(
+            &root().join("README.md"),
+            ATTITUDE_BEGIN,
+            ATTITUDE_END,
+            &report.attitude,
+        )?;
     }
     if options.check {
         check(&mimu, &tuned)?;
@@ -686,6 +692,7 @@ fn write_report(
     std::fs::write(out.join("realdata-tuned.csv"), csv)?;
     let mimu_tables = tables.len();
 
+    let attitude_start = tables.len();
     writeln!(
         tables,
         "\nMIMU4444, the 6D attitude filter (`--filter {} --attitude 6d`, the eight \
@@ -743,6 +750,7 @@ fn write_report(
         }
     }
     std::fs::write(out.join("realdata-attitude.csv"), csv)?;
+    let mut attitude_tables = tables[attitude_start..].to_string();
 
     writeln!(
         tables,
@@ -780,7 +788,9 @@ fn write_report(
         "| trials within 2% of `mean` or below | {} |",
         wins.join(" | ")
     )?;
+    let broad_attitude = tables.len();
     broad_attitude_tables(&mut tables, trials, methods, broad)?;
+    attitude_tables.push_str(&tables[broad_attitude..]);
 
     let json = json!({
         "quick": quick,
@@ -827,6 +837,7 @@ fn write_report(
         all: tables,
         readme,
         worked: worked_table,
+        attitude: attitude_tables,
     })
 }
 
@@ -913,6 +924,8 @@ struct Tables {
     all: String,
     readme: String,
     worked: String,
+    /// The 6D filter's tables (MIMU4444 and BROAD), for the README's attitude section.
+    attitude: String,
 }
 
 /// The markers in `docs/realdata.md` between which `--update-docs` writes the tables.
@@ -922,6 +935,9 @@ const END: &str = "<!-- end of realdata tables -->";
 /// The markers in the README's worked example between which `--update-docs` writes its table.
 const WORKED_BEGIN: &str = "<!-- realdata:worked-example (cargo xtask realdata --update-docs) -->";
 const WORKED_END: &str = "<!-- /realdata:worked-example -->";
+/// The markers in the README between which `--update-docs` writes the 6D filter's tables.
+const ATTITUDE_BEGIN: &str = "<!-- realdata:attitude (cargo xtask realdata --update-docs) -->";
+const ATTITUDE_END: &str = "<!-- /realdata:attitude -->";
 /// The markers in the README between which `--update-docs` writes the MIMU4444 tables.
 const README_BEGIN: &str = "<!-- realdata:mimu4444 (cargo xtask realdata --update-docs) -->";
 const README_END: &str = "<!-- /realdata:mimu4444 -->";
