@@ -360,42 +360,23 @@ fn the_array_files_accelerometers_give_the_column_flags_rests() {
 }
 
 /// `raig filter --attitude 6d` on MIMU4444 file `exp` (the board's array file, its eight
-/// accelerometers, `hmm-still` per axis) into `dir`; then `raig score --measure MEASURE`
+/// accelerometers, the default RAIG filter `hmm` per axis) into `dir`; then `raig score --measure MEASURE`
 /// through the array: the JSON `result.score` of each measure asked for.
 fn mimu_attitude_scores(exp: u32, dir: &Path, measures: &[&str]) -> Vec<serde_json::Value> {
     let m = mimu(exp);
-    let board = Path::new(env!("CARGO_MANIFEST_DIR")).join("../arrays/mimu4444-board.toml");
     let out = dir.join(format!("exp{exp}-6d.csv"));
-    let (ok, _, stderr) = common::raig(&[
-        "filter",
-        m.to_str().unwrap(),
-        "--array",
-        board.to_str().unwrap(),
-        "--axes",
-        "xyz",
-        "--calibration",
-        "20s",
-        "--filter",
-        "hmm-still",
-        "--attitude",
-        "6d",
-        "-o",
-        out.to_str().unwrap(),
-    ]);
-    assert!(ok, "{stderr}");
+    let args = ["--filter", "hmm", "--attitude", "6d"];
+    let stderr = common::fuse_xyz(&m, "mimu4444-board", &args, &out);
     assert!(
         stderr.contains("attitude `6d`: the mean specific force of 8 accelerometers"),
         "{stderr}"
     );
+    let board = Path::new(env!("CARGO_MANIFEST_DIR")).join("../arrays/mimu4444-board.toml");
     measures
         .iter()
         .map(|measure| {
             let json = dir.join(format!("exp{exp}-6d-{measure}.json"));
-            let (ok, _, stderr) = common::raig(&[
-                "score",
-                out.to_str().unwrap(),
-                "--recording",
-                m.to_str().unwrap(),
+            let args = [
                 "--array",
                 board.to_str().unwrap(),
                 "--full-scale",
@@ -404,13 +385,8 @@ fn mimu_attitude_scores(exp: u32, dir: &Path, measures: &[&str]) -> Vec<serde_js
                 measure,
                 "--heading-column",
                 "yaw_deg",
-                "--json",
-                json.to_str().unwrap(),
-            ]);
-            assert!(ok, "{stderr}");
-            let v: serde_json::Value =
-                serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-            v["result"]["score"].clone()
+            ];
+            common::score_json(&out, &m, &args, &json)
         })
         .collect()
 }
@@ -466,43 +442,19 @@ fn the_6d_attitude_holds_gravity_through_the_mimu4444_rests() {
 fn on_broad_the_6d_filter_takes_the_inclination_from_gravity() {
     let trial = common::shared_data()
         .join("real/broad/14_undisturbed_slow_translation_with_breaks_B.csv.gz");
-    let array = Path::new(env!("CARGO_MANIFEST_DIR")).join("../arrays/broad.toml");
     let dir = temp_dir("realdata-6d-broad");
     let run = |label: &str, extra: &[&str], align: &str| {
         let out = dir.join(format!("b14-{label}.csv"));
-        let mut args = vec![
-            "filter",
-            trial.to_str().unwrap(),
-            "--array",
-            array.to_str().unwrap(),
-            "--axes",
-            "xyz",
-            "--calibration",
-            "20s",
-            "--filter",
-            "hmm-still",
-        ];
+        let mut args = vec!["--filter", "hmm-still"];
         args.extend(extra);
-        args.extend(["-o", out.to_str().unwrap()]);
-        let (ok, _, stderr) = common::raig(&args);
-        assert!(ok, "{stderr}");
+        common::fuse_xyz(&trial, "broad", &args, &out);
         let json = dir.join(format!("b14-{label}.json"));
-        let (ok, _, stderr) = common::raig(&[
-            "score",
-            out.to_str().unwrap(),
-            "--recording",
-            trial.to_str().unwrap(),
-            "--measure",
-            "orientation",
-            "--align",
-            align,
-            "--json",
-            json.to_str().unwrap(),
-        ]);
-        assert!(ok, "{stderr}");
-        let v: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-        let s = &v["result"]["score"];
+        let s = common::score_json(
+            &out,
+            &trial,
+            &["--measure", "orientation", "--align", align],
+            &json,
+        );
         ["rmse_inclination_deg", "rmse_heading_deg"].map(|k| s[k].as_f64().unwrap())
     };
     let [gyro_incl, gyro_heading] = run("gyro", &[], "full");

@@ -621,6 +621,31 @@ pub struct RestDrift {
 }
 
 impl GravityReference {
+    /// The rests whose first and last samples the estimate at `estimate_t_s` (rows of this
+    /// recording) covers, each with its first and last estimate row; an error when none is.
+    fn covered_rests(
+        &self,
+        estimate_t_s: &[f64],
+    ) -> Result<Vec<(&Hold, usize, usize)>, ScoreError> {
+        let rows = join_times(estimate_t_s, &self.time_s)?;
+        let covered: Vec<(&Hold, usize, usize)> = self
+            .holds
+            .iter()
+            .filter_map(|h| {
+                let first = rows.binary_search(&h.first).ok()?;
+                let last = rows.binary_search(&h.last).ok()?;
+                Some((h, first, last))
+            })
+            .collect();
+        if covered.is_empty() {
+            return Err(ScoreError::Nothing(format!(
+                "no rest lies within the estimate ({} in the recording)",
+                self.holds.len()
+            )));
+        }
+        Ok(covered)
+    }
+
     /// The drift of the heading `heading_deg` (at the times `estimate_t_s`, rows of this
     /// recording) through the rests whose first and last samples it covers.
     pub fn rest_drift(
@@ -635,22 +660,11 @@ impl GravityReference {
                 expected: estimate_t_s.len(),
             });
         }
-        let rows = join_times(estimate_t_s, &self.time_s)?;
         let per_rest: Vec<[f64; 3]> = self
-            .holds
-            .iter()
-            .filter_map(|h| {
-                let first = rows.binary_search(&h.first).ok()?;
-                let last = rows.binary_search(&h.last).ok()?;
-                Some([h.start_s, h.end_s, heading_deg[last] - heading_deg[first]])
-            })
+            .covered_rests(estimate_t_s)?
+            .into_iter()
+            .map(|(h, first, last)| [h.start_s, h.end_s, heading_deg[last] - heading_deg[first]])
             .collect();
-        if per_rest.is_empty() {
-            return Err(ScoreError::Nothing(format!(
-                "no rest lies within the estimate ({} in the recording)",
-                self.holds.len()
-            )));
-        }
         Ok(RestDrift {
             thresholds: self.thresholds,
             rests: per_rest.len(),
@@ -695,28 +709,17 @@ impl GravityReference {
                 expected: estimate_t_s.len(),
             });
         }
-        let rows = join_times(estimate_t_s, &self.time_s)?;
         let per_rest: Vec<[f64; 4]> = self
-            .holds
-            .iter()
-            .filter_map(|h| {
-                let first = rows.binary_search(&h.first).ok()?;
-                let last = rows.binary_search(&h.last).ok()?;
-                let angles: Vec<f64> = estimate[first..=last]
+            .covered_rests(estimate_t_s)?
+            .into_iter()
+            .map(|(h, first, last)| {
+                let angles = estimate[first..=last]
                     .iter()
-                    .map(|&q| angle_deg(rotate(conjugate(q), [0.0, 0.0, 1.0]), h.gravity))
-                    .collect();
-                let mean = angles.iter().sum::<f64>() / angles.len() as f64;
-                let worst = angles.iter().fold(0.0f64, |m, &a| m.max(a));
-                Some([h.start_s, h.end_s, mean, worst])
+                    .map(|&q| angle_deg(rotate(conjugate(q), [0.0, 0.0, 1.0]), h.gravity));
+                let (sum, worst) = angles.fold((0.0, 0.0f64), |(s, m), a| (s + a, m.max(a)));
+                [h.start_s, h.end_s, sum / (last - first + 1) as f64, worst]
             })
             .collect();
-        if per_rest.is_empty() {
-            return Err(ScoreError::Nothing(format!(
-                "no rest lies within the estimate ({} in the recording)",
-                self.holds.len()
-            )));
-        }
         Ok(RestTilt {
             thresholds: self.thresholds,
             rests: per_rest.len(),

@@ -385,3 +385,21 @@ fn the_mimu4444_accelerometers_through_their_mountings_are_the_board_frame() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The array file's `sampling`: the logger's rule, read as given (BROAD's says
+/// `interval-mean`), absent when not given, and a value that is neither rule refused naming
+/// the key and both rules.
+#[test]
+fn the_sampling_key_is_read_and_checked() {
+    let imu = "[[imu]]\nname = \"a\"\ngyro = { z = \"g\" }\n";
+    let with = array(&format!("sampling = \"interval-mean\"\n{imu}")).unwrap();
+    assert_eq!(with.sampling, Some(raig_core::RateSampling::IntervalMean));
+    assert_eq!(array(imu).unwrap().sampling, None);
+    let broad = ArrayDescription::load(&repo().join("arrays/broad.toml")).unwrap();
+    assert_eq!(broad.sampling, Some(raig_core::RateSampling::IntervalMean));
+    let e = array(&format!("sampling = \"trapezoid\"\n{imu}")).unwrap_err();
+    assert!(
+        e.contains("sampling") && e.contains("instantaneous") && e.contains("interval-mean"),
+        "{e}"
+    );
+}

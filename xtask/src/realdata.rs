@@ -22,13 +22,15 @@ const WORKED_FILTERS: &[&str] = &["mean", "kalman", "olc", "hmm", "zupt-mean", "
 /// The filters on BROAD (3 axes, the one-IMU array file).
 const BROAD_FILTERS: &[&str] = &["mean", "zupt-mean", "hmm-paper", "hmm-still"];
 /// raig's attitude filter on BROAD: (label, rate filter, attitude filter); it knows gravity,
-/// so it is aligned in heading only, as the peers are.
-const BROAD_ATTITUDE: (&str, &str, &str) = ("hmm-still+6d", "hmm-still", "6d");
+/// so it is aligned in heading only, as the peers are. The rate filter under it was chosen on
+/// the trials with breaks alone ([`QUICK_TRIALS`]) among `mean`, `hmm` and `hmm-still`, by the
+/// mean heading RMSE (8.852, 8.854 and 8.927 deg): the default RAIG filter.
+const BROAD_ATTITUDE: (&str, &str, &str) = ("hmm+6d", "hmm", "6d");
 /// The peers on BROAD (`xtask/peers/orientation.py`), which know gravity: aligned in heading only.
 const BROAD_PEERS: &[&str] = &["vqf", "fusion"];
-/// The rate filters under the 6D filter on the MIMU4444 board, and the gyro-only filter its
-/// yaw drift is compared with.
-const MIMU_ATTITUDE: (&str, &str) = ("hmm-still", "hmm");
+/// The rate filter under the 6D filter on the MIMU4444 board (the same as on BROAD), and the
+/// gyro-only filter its yaw drift is compared with.
+const MIMU_ATTITUDE: (&str, &str) = ("hmm", "hmm");
 /// BROAD's trials with breaks (rests between motions), the quick form's.
 const QUICK_TRIALS: &[&str] = &["04", "08", "14"];
 
@@ -354,7 +356,7 @@ fn mimu_attitude(raig: &Path, exp: &'static str, work: &Path) -> anyhow::Result<
     let input = data().join(format!("mimu4444-array/{exp}.csv"));
     let array = root().join("arrays/mimu4444-board.toml");
     let (rate, gyro_only) = MIMU_ATTITUDE;
-    let six = work.join(format!("{exp}-{rate}-6d.csv"));
+    let six = work.join(format!("{exp}-{rate}+6d.csv"));
     fuse_with(
         raig,
         &input,

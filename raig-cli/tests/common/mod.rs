@@ -200,3 +200,47 @@ pub fn mimu_gravity_score_of(
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     (out, stdout, v["result"]["score"].clone())
 }
+
+/// `raig filter INPUT --array ARRAY --axes xyz --calibration 20s FILTER_ARGS -o OUT` (the
+/// array file by its name under `arrays/`), asserting it succeeds: its stderr.
+pub fn fuse_xyz(input: &Path, array: &str, filter_args: &[&str], out: &Path) -> String {
+    let array = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../arrays/{array}.toml"));
+    let mut args = vec![
+        "filter",
+        input.to_str().unwrap(),
+        "--array",
+        array.to_str().unwrap(),
+        "--axes",
+        "xyz",
+        "--calibration",
+        "20s",
+    ];
+    args.extend(filter_args);
+    args.extend(["-o", out.to_str().unwrap()]);
+    let (ok, _, stderr) = raig(&args);
+    assert!(ok, "{stderr}");
+    stderr
+}
+
+/// `raig score ESTIMATE --recording INPUT SCORE_ARGS --json JSON`, asserting it succeeds: the
+/// JSON's `result.score`.
+pub fn score_json(
+    estimate: &Path,
+    input: &Path,
+    score_args: &[&str],
+    json: &Path,
+) -> serde_json::Value {
+    let mut args = vec![
+        "score",
+        estimate.to_str().unwrap(),
+        "--recording",
+        input.to_str().unwrap(),
+    ];
+    args.extend(score_args);
+    args.extend(["--json", json.to_str().unwrap()]);
+    let (ok, _, stderr) = raig(&args);
+    assert!(ok, "{stderr}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
+    v["result"]["score"].clone()
+}
