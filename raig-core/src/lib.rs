@@ -1,5 +1,5 @@
 //! raig-core: the shared vocabulary of raig (grids, recordings, model and filter traits,
-//! serializable configs, heading metrics, mountings and attitude, size caps, errors). Light by design: no linear algebra, no I/O
+//! serializable configs, heading metrics, mountings and attitude, the attitude-filter trait, size caps, errors). Light by design: no linear algebra, no I/O
 //! formats, no plotting.
 //!
 //! The crates around it implement these traits (`raig-models`), run them (`raig-filters`),

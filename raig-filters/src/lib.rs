@@ -1,7 +1,8 @@
 //! raig-filters: the rate filters (generic over the raig-core model traits), the stationary-start
 //! bias calibration and the fault monitor they all share, and `run_filter`, which drives any
 //! `RateFilter` over a recording and integrates its heading, and the RAIG filter's offline
-//! passes (smoothing, Viterbi).
+//! passes (smoothing, Viterbi); and the `6d` attitude filter (`attitude`), which corrects the
+//! fused body rates' attitude by gravity.
 
 pub mod attitude;
 pub mod calibration;
