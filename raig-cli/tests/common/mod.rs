@@ -168,22 +168,8 @@ pub fn mimu_gravity_score_of(
     dir: &Path,
 ) -> (PathBuf, String, serde_json::Value) {
     let m = mimu(exp);
-    let board = Path::new(env!("CARGO_MANIFEST_DIR")).join("../arrays/mimu4444-board.toml");
     let out = dir.join(format!("exp{exp}-{label}.csv"));
-    let mut args = vec![
-        "filter",
-        m.to_str().unwrap(),
-        "--array",
-        board.to_str().unwrap(),
-        "--axes",
-        "xyz",
-        "--calibration",
-        "20s",
-    ];
-    args.extend(filter_args);
-    args.extend(["-o", out.to_str().unwrap()]);
-    let (ok, _, stderr) = raig(&args);
-    assert!(ok, "{stderr}");
+    fuse_xyz(&m, "mimu4444-board", filter_args, &out);
     let json = dir.join(format!("exp{exp}-{label}.json"));
     let mut args = vec![
         "score",
