@@ -374,9 +374,16 @@ pub fn multiply(a: Quaternion, b: Quaternion) -> Quaternion {
     ]
 }
 
-fn normalise(q: Quaternion) -> Quaternion {
+/// `q / |q|`: a quaternion back on the unit sphere after rounding.
+pub fn normalise(q: Quaternion) -> Quaternion {
     let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
     q.map(|v| v / norm)
+}
+
+/// `R(q) v`: the vector `v` rotated by the unit quaternion `q` (`q v q*`).
+pub fn rotate(q: Quaternion, v: [f64; 3]) -> [f64; 3] {
+    let p = multiply(multiply(q, [0.0, v[0], v[1], v[2]]), conjugate(q));
+    [p[1], p[2], p[3]]
 }
 
 /// Z-Y-X roll, pitch, yaw of a unit quaternion, degrees: roll and yaw in (-180, 180], pitch

@@ -20,7 +20,7 @@
 
 use raig_core::Recording;
 use raig_core::attitude::Axis;
-use raig_core::attitude::{EarthError, Quaternion, conjugate, multiply};
+use raig_core::attitude::{EarthError, Quaternion, conjugate, multiply, rotate};
 use raig_io::{CsvError, NumericTable, STANDARD_GRAVITY_MPS2, SpecificForce};
 use serde::Serialize;
 use thiserror::Error;
@@ -299,12 +299,6 @@ fn angle_deg(a: [f64; 3], b: [f64; 3]) -> f64 {
     let sine = (cross[0] * cross[0] + cross[1] * cross[1] + cross[2] * cross[2]).sqrt();
     let cosine = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
     sine.atan2(cosine).to_degrees()
-}
-
-/// `R(q) v`: the vector `v` rotated by the unit quaternion `q`.
-fn rotate(q: Quaternion, v: [f64; 3]) -> [f64; 3] {
-    let p = multiply(multiply(q, [0.0, v[0], v[1], v[2]]), conjugate(q));
-    [p[1], p[2], p[3]]
 }
 
 /// One move between two holds and the gravity-consistency error across it.

@@ -25,7 +25,7 @@
 
 mod config;
 
-use raig_core::attitude::{Quaternion, conjugate, exp_rotation, multiply};
+use raig_core::attitude::{Quaternion, conjugate, exp_rotation, multiply, normalise, rotate};
 use raig_core::{AttitudeEstimate, AttitudeFilter};
 
 pub use config::SixDConfig;
@@ -315,17 +315,6 @@ fn norm(v: [f64; 3]) -> f64 {
 fn unit(v: [f64; 3]) -> Option<[f64; 3]> {
     let n = norm(v);
     (n.is_finite() && n > 1e-9).then(|| v.map(|x| x / n))
-}
-
-fn normalise(q: Quaternion) -> Quaternion {
-    let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
-    q.map(|v| v / n)
-}
-
-/// `v` rotated by the unit quaternion `q` (`q v q*`).
-fn rotate(q: Quaternion, v: [f64; 3]) -> [f64; 3] {
-    let r = multiply(multiply(q, [0.0, v[0], v[1], v[2]]), conjugate(q));
-    [r[1], r[2], r[3]]
 }
 
 /// The attitude of roll and pitch from the direction `up` of the specific force at rest (the
