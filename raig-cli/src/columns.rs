@@ -11,7 +11,8 @@ use raig_io::{ArrayDescription, ColumnSelection, ReadReport};
 /// Which columns of the input CSV to use.
 #[derive(Debug, Args, Clone)]
 pub struct ColumnArgs {
-    /// Input recording: CSV with a header row, or .npy with its .npy.json sidecar.
+    /// Input recording: CSV with a header row, .npy with its .npy.json sidecar, or a ROS 2
+    /// bag (.mcap, read through --array, whose IMUs name their sensor_msgs/msg/Imu topics).
     pub input: PathBuf,
     /// Name of the time column (seconds).
     #[arg(long, default_value = "t_s", value_name = "COL")]
@@ -65,6 +66,12 @@ impl ColumnArgs {
     /// --array, the one body axis --axes names.
     pub fn read(&self) -> anyhow::Result<(Recording, ReadReport)> {
         if self.array.is_none() {
+            if is_bag(&self.input) {
+                anyhow::bail!(
+                    "{}: a ROS 2 bag is read through an array file whose IMUs name their topics (--array A.toml, topic = \"/imu0/data_raw\" in each [[imu]])",
+                    self.input.display()
+                );
+            }
             let (recording, report) = raig_io::read_recording(&self.input, &self.selection())?;
             report_gaps(&self.input, &report);
             return Ok((recording, report));
@@ -99,6 +106,24 @@ impl ColumnArgs {
             let (recording, report) = self.read()?;
             return Ok((vec![(Axis::Z, recording)], report));
         };
+        if is_bag(&self.input) {
+            let axes = self.axes.clone().map_or_else(|| vec![Axis::Z], |a| a.0);
+            let (description, raw, report) = read_bag(&self.input, array_path)?;
+            note_absent(&description, &axes, array_path);
+            let recordings =
+                description.body_axes_of(&raw, &axes, &array_path.display().to_string())?;
+            let report = ReadReport {
+                rows: report.frames,
+                gaps: raig_io::checks::find_gaps(
+                    raw.time_s(),
+                    raig_core::recording::median_step_s(raw.time_s()),
+                    |row| row as u64 + 1,
+                ),
+                gyro_columns: raw.gyro_names().to_vec(),
+                implausible: Default::default(),
+            };
+            return Ok((axes.into_iter().zip(recordings).collect(), report));
+        }
         if self
             .input
             .extension()
@@ -111,19 +136,47 @@ impl ColumnArgs {
         }
         let axes = self.axes.clone().map_or_else(|| vec![Axis::Z], |a| a.0);
         let description = ArrayDescription::load(array_path)?;
-        for &axis in &axes {
-            for (imu, why) in description.plan(axis).absent {
-                eprintln!(
-                    "note: {}: body {axis}: {} not used, {why}",
-                    array_path.display(),
-                    description.imus[imu].name
-                );
-            }
-        }
+        note_absent(&description, &axes, array_path);
         let (recordings, report) =
             description.read_body_axes(&self.input, &axes, &array_path.display().to_string())?;
         report_gaps(&self.input, &report);
         Ok((axes.into_iter().zip(recordings).collect(), report))
+    }
+}
+
+/// Whether `path` is a ROS 2 bag (`.mcap`).
+pub fn is_bag(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
+}
+
+/// Read the IMU topics of the array file `array_path` from the bag `input` (raw columns, as
+/// [`raig_io::bag::read_bag`] gives them), printing how the frames were formed and every
+/// topic's gaps and drops to stderr.
+pub fn read_bag(
+    input: &Path,
+    array_path: &Path,
+) -> anyhow::Result<(ArrayDescription, Recording, raig_io::bag::BagReport)> {
+    let description = ArrayDescription::load(array_path)?;
+    let (raw, report) =
+        raig_io::bag::read_bag(input, &description, &array_path.display().to_string())?;
+    eprintln!("{}: {}", input.display(), report.method_line());
+    for line in report.warnings() {
+        eprintln!("warning: {}: {line}", input.display());
+    }
+    Ok((description, raw, report))
+}
+
+/// A note per IMU of `description` that gives none of body `axes`' readings, and why.
+fn note_absent(description: &ArrayDescription, axes: &[Axis], array_path: &Path) {
+    for &axis in axes {
+        for (imu, why) in description.plan(axis).absent {
+            eprintln!(
+                "note: {}: body {axis}: {} not used, {why}",
+                array_path.display(),
+                description.imus[imu].name
+            );
+        }
     }
 }
 

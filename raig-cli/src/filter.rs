@@ -201,6 +201,13 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
             None => RateSampling::default(),
         },
     };
+    if (args.stream || is_dash(&args.columns.input)) && super::columns::is_bag(&args.columns.input)
+    {
+        anyhow::bail!(
+            "--stream: reads CSV frame by frame; a bag ({}) is read whole (drop --stream)",
+            args.columns.input.display()
+        );
+    }
     if args.stream || is_dash(&args.columns.input) {
         if let Some(path) = &args.config
             && !is_dash(&args.output)
@@ -222,6 +229,12 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
     }
     if !args.axis_config.is_empty() {
         anyhow::bail!("--axis-config: needs several --axes (one axis runs --filter/--config)");
+    }
+    if super::columns::is_bag(&args.output) {
+        anyhow::bail!(
+            "-o {}: a sensor_msgs/msg/Imu carries the three body axes; fuse them with --array A.toml --axes xyz",
+            args.output.display()
+        );
     }
     let (recording, _) = args.columns.read()?;
     let rerun_log = match &args.rerun {
@@ -387,12 +400,23 @@ fn run_axes(
         ));
         outputs.push((*axis, fused.output));
     }
-    let estimates = match (attitude, calibration) {
+    let attitude_run = match (attitude, calibration) {
         (Some(attitude), Some((frames, period_s))) => Some(run_attitude_filter(
             args, attitude, &outputs, frames, period_s, sampling,
         )?),
         _ => None,
     };
+    if super::columns::is_bag(&args.output) {
+        let start_stamp_ns = axes[0]
+            .1
+            .metadata()
+            .extra
+            .get("start_stamp_ns")
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(0);
+        return write_fused_bag(args, &outputs, attitude_run.as_ref(), start_stamp_ns);
+    }
+    let estimates = attitude_run.map(|(e, _)| e);
     let table = raig_fuse::axes_columns(&outputs, sampling, estimates.as_deref())?;
     let names: Vec<&str> = table.iter().map(|(n, _)| n.as_str()).collect();
     let columns: Vec<&[f64]> = table.iter().map(|(_, c)| c.as_slice()).collect();
@@ -415,17 +439,31 @@ fn run_attitude_filter(
     calibration_frames: usize,
     sample_period_s: f64,
     sampling: RateSampling,
-) -> anyhow::Result<Vec<raig_core::AttitudeEstimate>> {
+) -> anyhow::Result<(Vec<raig_core::AttitudeEstimate>, Vec<[f64; 3]>)> {
     let array_path = args
         .columns
         .array
         .as_ref()
         .context("--attitude: needs --array")?;
     let origin = array_path.display().to_string();
-    let description = raig_io::array::ArrayDescription::load(array_path)?;
-    let (force, _) = description
-        .read_specific_force(&args.columns.input, &origin)
-        .with_context(|| format!("--attitude: {}", args.columns.input.display()))?;
+    let force = if super::columns::is_bag(&args.columns.input) {
+        let (description, raw, report) = super::columns::read_bag(&args.columns.input, array_path)?;
+        if let Some(t) = report.topics.iter().find(|t| t.no_acceleration > 0) {
+            anyhow::bail!(
+                "--attitude: {}: topic `{}` says {} of its messages carry no linear acceleration (linear_acceleration_covariance[0] = -1)",
+                args.columns.input.display(),
+                t.topic,
+                t.no_acceleration
+            );
+        }
+        description.specific_force_of(&raw, &origin)?
+    } else {
+        let description = raig_io::array::ArrayDescription::load(array_path)?;
+        description
+            .read_specific_force(&args.columns.input, &origin)
+            .with_context(|| format!("--attitude: {}", args.columns.input.display()))?
+            .0
+    };
     let rate = |axis: Axis| {
         outputs
             .iter()
@@ -452,7 +490,45 @@ fn run_attitude_filter(
         force.imus.join(", "),
         estimates.len()
     );
-    Ok(estimates)
+    // The force of the fused frames (the last ones, when --after-calibration dropped some).
+    let skip = force.mean_mps2.len().saturating_sub(estimates.len());
+    Ok((estimates, force.mean_mps2[skip..].to_vec()))
+}
+
+/// `-o fused.mcap`: the fused estimate as `sensor_msgs/msg/Imu` on [`raig_fuse::bag::FUSED_TOPIC`].
+fn write_fused_bag(
+    args: &FilterArgs,
+    outputs: &[(Axis, raig_filters::FilterOutput)],
+    attitude: Option<&(Vec<raig_core::AttitudeEstimate>, Vec<[f64; 3]>)>,
+    start_stamp_ns: i64,
+) -> anyhow::Result<()> {
+    use raig_fuse::bag::{FUSED_TOPIC, for_each_fused_message};
+    let frames = outputs.first().map_or(0, |(_, o)| o.time_s.len());
+    raig_io::bag::write_imu_bag(&args.output, &[FUSED_TOPIC], |writer| {
+        for_each_fused_message(
+            outputs,
+            attitude.map(|(e, _)| e.as_slice()),
+            attitude.map(|(_, f)| f.as_slice()),
+            start_stamp_ns,
+            |m| writer.write(0, m).map_err(anyhow::Error::from),
+        )
+        .map_err(|e: anyhow::Error| raig_io::bag::BagError::Write {
+            path: args.output.display().to_string(),
+            what: format!("{e:#}"),
+        })
+    })?;
+    eprintln!(
+        "{}: {frames} frames, sensor_msgs/msg/Imu on {FUSED_TOPIC} (frame id {}{}) -> {}",
+        args.columns.input.display(),
+        raig_fuse::bag::FUSED_FRAME_ID,
+        if attitude.is_some() {
+            ", with orientation and specific force"
+        } else {
+            "; no orientation: orientation_covariance[0] = -1"
+        },
+        args.output.display()
+    );
+    Ok(())
 }
 
 /// Arguments of `raig config`.

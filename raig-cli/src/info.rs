@@ -35,6 +35,9 @@ struct Summary {
 }
 
 pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
+    if super::columns::is_bag(&args.columns.input) && args.columns.array.is_none() {
+        return super::bag::info(&args.columns.input, args.json);
+    }
     let (recording, report) = args.columns.read()?;
     let frames = recording.len() as f64;
     let gyros = recording

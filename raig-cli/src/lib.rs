@@ -5,6 +5,7 @@
 
 mod analysis;
 mod array;
+mod bag;
 mod columns;
 mod experiment;
 mod filter;
@@ -37,6 +38,10 @@ enum Command {
     Info(info::InfoArgs),
     /// Fuse the gyros of a recording into one rate (deg/s) and heading (deg).
     Filter(filter::FilterArgs),
+    /// ROS 2 bags (MCAP): `raig bag from-csv` writes a recording as one sensor_msgs/msg/Imu
+    /// topic per IMU, `raig bag info` lists a bag's topics.
+    #[command(subcommand)]
+    Bag(bag::BagCommand),
     /// Array files (IMUs, columns, mountings): `raig array check ARRAY.toml INPUT.csv`.
     #[command(subcommand)]
     Array(array::ArrayCommand),
@@ -108,6 +113,7 @@ where
 fn dispatch(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Info(args) => info::run(&args),
+        Command::Bag(command) => bag::run(&command),
         Command::Filter(args) => filter::run(&args),
         Command::Array(command) => array::run(&command),
         Command::Config(args) => filter::run_config(&args),

@@ -6,6 +6,7 @@
 //! experiment code comes with it.
 
 pub mod attitude;
+pub mod bag;
 pub mod columns;
 pub mod prepare;
 pub mod registry;

@@ -57,7 +57,7 @@ impl Implausible {
 }
 
 /// A jump in time larger than [`GAP_FACTOR`] nominal periods.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct TimeGap {
     /// File line of the first row after the gap (the header is line 1; for `.npy`, the row
     /// counted from 1).

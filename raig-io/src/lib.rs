@@ -7,6 +7,7 @@
 
 pub mod array;
 pub mod atomic;
+pub mod bag;
 pub mod checks;
 pub mod csv_error;
 pub mod csv_io;

@@ -364,6 +364,7 @@ impl BodySim {
                     matrix: Some(*rotation.matrix()),
                     position_m: None,
                     enabled: true,
+                    topic: None,
                 })
                 .collect(),
         }

@@ -35,6 +35,11 @@ pub struct AxisColumns {
 }
 
 impl AxisColumns {
+    /// Whether no axis has a column.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_none() && self.y.is_none() && self.z.is_none()
+    }
+
     /// The column of `axis`.
     pub fn get(&self, axis: Axis) -> Option<&str> {
         match axis {
@@ -51,8 +56,14 @@ impl AxisColumns {
 pub struct ImuFile {
     /// Its name, unique in the array (names its gyro in every report).
     pub name: String,
-    /// Its gyro columns in its own frame (any of x, y, z).
+    /// Its gyro columns in its own frame (any of x, y, z); none with `topic`.
+    #[serde(default, skip_serializing_if = "AxisColumns::is_empty")]
     pub gyro: AxisColumns,
+    /// In a ROS 2 bag (MCAP): the topic of its `sensor_msgs/msg/Imu` messages, instead of
+    /// columns (`gyro`, `accel`, `scale` and `accel_scale` then come from the message: rad/s
+    /// and m/s^2 in the IMU's own frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub topic: Option<String>,
     /// File units -> deg/s for this IMU (default: the array's `scale`, else 1).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scale: Option<f64>,
@@ -109,7 +120,7 @@ pub struct ArrayFile {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sampling: Option<raig_core::RateSampling>,
     /// Ground-truth body rates per axis (file units, scaled by `scale`).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "AxisColumns::is_empty")]
     pub truth_rate: AxisColumns,
     /// Ground-truth heading (yaw), deg.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -157,6 +168,76 @@ impl ImuFile {
             Ok(Rotation::IDENTITY)
         }
     }
+}
+
+/// The name the bag reader gives field `field` (`angular_velocity.x`, ...) of `topic`'s
+/// messages, as the column an IMU read from a bag names.
+pub fn topic_column(topic: &str, field: &str) -> String {
+    format!("{topic}#{field}")
+}
+
+/// The IMU an `[[imu]]` with `topic` makes: its gyro and accelerometer are the message's
+/// angular velocity (rad/s, so deg/s is `to_degrees`'s factor) and linear acceleration (m/s^2).
+fn topic_imu(
+    imu: &ImuFile,
+    index: usize,
+    topic: &str,
+    claim: &mut impl FnMut(&str, String) -> Result<(), ConfigError>,
+) -> Result<Imu, ConfigError> {
+    let key = imu.key(index, "topic");
+    if topic.trim().is_empty() {
+        return Err(ConfigError::invalid(
+            key,
+            "a topic name, e.g. \"/imu0/data_raw\"",
+            "\"\"",
+        ));
+    }
+    let given = [
+        ("gyro", !imu.gyro.is_empty()),
+        ("scale", imu.scale.is_some()),
+        ("accel", imu.accel.is_some()),
+        ("accel_scale", imu.accel_scale.is_some()),
+    ];
+    if let Some((field, _)) = given.iter().find(|(_, g)| *g) {
+        return Err(ConfigError::invalid(
+            imu.key(index, field),
+            "no columns or scales with `topic` (sensor_msgs/msg/Imu gives rad/s and m/s^2)",
+            format!("`{field}` beside topic `{topic}`"),
+        ));
+    }
+    let column = |field: &str, axis: Axis| topic_column(topic, &format!("{field}.{axis}"));
+    for axis in Axis::ALL {
+        claim(&column("angular_velocity", axis), key.clone()).map_err(|_| {
+            ConfigError::invalid(
+                key.clone(),
+                "a topic no other IMU reads",
+                format!("`{topic}`, which another IMU reads"),
+            )
+        })?;
+    }
+    let mounting = imu.mounting(index)?;
+    if let Some(p) = imu.position_m
+        && let Some(v) = p.iter().find(|v| !v.is_finite())
+    {
+        return Err(ConfigError::invalid(
+            imu.key(index, "position_m"),
+            "three finite coordinates in m",
+            v,
+        ));
+    }
+    Ok(Imu {
+        name: imu.name.clone(),
+        columns: Axis::ALL.map(|a| Some(column("angular_velocity", a))),
+        scale_to_dps: 180.0f64 / std::f64::consts::PI,
+        accel: Some(Accelerometer {
+            columns: Axis::ALL.map(|a| column("linear_acceleration", a)),
+            scale_to_mps2: 1.0,
+        }),
+        mounting,
+        position_m: imu.position_m,
+        enabled: imu.enabled,
+        topic: Some(topic.to_string()),
+    })
 }
 
 impl Validate for ArrayFile {
@@ -259,6 +340,10 @@ impl ArrayFile {
                     format!("`{}`, the name of imu[{first}] too", imu.name),
                 ));
             }
+            if let Some(topic) = &imu.topic {
+                imus.push(topic_imu(imu, index, topic, &mut claim)?);
+                continue;
+            }
             let scale = imu.scale.unwrap_or(default_scale);
             require_scale(&imu.key(index, "scale"), scale)?;
             let mut columns: [Option<String>; 3] = Default::default();
@@ -326,7 +411,30 @@ impl ArrayFile {
                 mounting,
                 position_m: imu.position_m,
                 enabled: imu.enabled,
+                topic: None,
             });
+        }
+        let topics = imus.iter().filter(|i| i.topic.is_some()).count();
+        if topics > 0 {
+            if let Some((index, imu)) = self.imu.iter().enumerate().find(|(_, i)| i.topic.is_none())
+            {
+                return Err(ConfigError::invalid(
+                    imu.key(index, "topic"),
+                    "a topic for every IMU or for none (a bag or a CSV recording)",
+                    "columns here, topics elsewhere",
+                ));
+            }
+            let truth = [
+                ("truth_rate", !self.truth_rate.is_empty()),
+                ("truth_heading", self.truth_heading.is_some()),
+            ];
+            if let Some((key, _)) = truth.iter().find(|(_, given)| *given) {
+                return Err(ConfigError::invalid(
+                    *key,
+                    "no truth columns with IMU topics (a bag's sensor_msgs/msg/Imu carries no truth)",
+                    "truth columns",
+                ));
+            }
         }
         if imus.iter().all(|i| !i.enabled) {
             return Err(ConfigError::invalid(

@@ -44,7 +44,7 @@ mod file;
 mod read;
 
 pub use accel::{STANDARD_GRAVITY_MPS2, SpecificForce};
-pub use file::{ArrayFile, AxisColumns, ImuFile, MAX_ARRAY_SCALE};
+pub use file::{ArrayFile, AxisColumns, ImuFile, MAX_ARRAY_SCALE, topic_column};
 pub use read::BodyAxisFrames;
 use read::{ReadPlan, combine_axes};
 
@@ -131,6 +131,9 @@ pub struct Imu {
     pub position_m: Option<[f64; 3]>,
     /// Whether it is used.
     pub enabled: bool,
+    /// The ROS 2 topic of its messages, for an IMU read from a bag (its columns are then
+    /// [`topic_column`]'s names of the message's fields).
+    pub topic: Option<String>,
 }
 
 /// An IMU's accelerometer: its x, y and z columns in the IMU's frame and their scale.
