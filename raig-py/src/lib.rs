@@ -130,6 +130,49 @@ fn body_axes_native<'py>(
     Ok(out)
 }
 
+/// Body axes of an array read from a ROS 2 bag (the native half of `raig.read_bag`): the
+/// IMU topics of `array_toml` (an array file's text whose IMUs name topics) read from the
+/// bag at `path` and rotated into the body frame. Per axis `rates_dps` (frames, IMUs),
+/// `gyro_names`, `t_s` (seconds after the first frame's stamp) and `start_stamp_ns`.
+#[pyfunction]
+#[pyo3(signature = (path, array_toml, axes))]
+fn read_bag_native<'py>(
+    py: Python<'py>,
+    path: std::path::PathBuf,
+    array_toml: &str,
+    axes: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let axes = raig_core::attitude::Axis::parse_list(axes)
+        .map_err(|e| PyValueError::new_err(format!("axes: {e}")))?;
+    let description = raig_io::ArrayDescription::from_toml(array_toml, "array")
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let (start_stamp_ns, out_axes) = py.detach(|| -> PyResult<(i64, Vec<Recording>)> {
+        let (raw, report) = raig_io::bag::read_bag(&path, &description, "array")
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let axes = description
+            .body_axes_of(&raw, &axes, "array")
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        Ok((report.start_stamp_ns, axes))
+    })?;
+    let out = PyDict::new(py);
+    for (axis, recording) in axes.iter().zip(out_axes) {
+        let (frames, k) = (recording.len(), recording.n_gyros());
+        let names = recording.gyro_names().to_vec();
+        let RecordingColumns {
+            time_s, rates_dps, ..
+        } = recording.into_columns();
+        let rates = Array2::from_shape_vec((frames, k), rates_dps)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let entry = PyDict::new(py);
+        entry.set_item("rates_dps", rates.into_pyarray(py))?;
+        entry.set_item("gyro_names", names)?;
+        entry.set_item("t_s", time_s.into_pyarray(py))?;
+        entry.set_item("start_stamp_ns", start_stamp_ns)?;
+        out.set_item(axis.name(), entry)?;
+    }
+    Ok(out)
+}
+
 /// The accelerometers of an array (the native half of `raig.specific_force`): `block`
 /// (frames, columns) holds the columns named `columns`; `array_toml` is an array file's text.
 /// Returns the IMUs with an accelerometer, per IMU its body-frame specific force (IMUs,
@@ -242,6 +285,7 @@ fn _raig(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(noise_terms_json, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_native, m)?)?;
     m.add_function(wrap_pyfunction!(body_axes_native, m)?)?;
+    m.add_function(wrap_pyfunction!(read_bag_native, m)?)?;
     m.add_function(wrap_pyfunction!(specific_force_native, m)?)?;
     #[cfg(feature = "lab")]
     m.add_function(wrap_pyfunction!(run_experiment_json, m)?)?;

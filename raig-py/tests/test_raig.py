@@ -524,3 +524,152 @@ def test_score_equals_the_cli_on_broad_and_exp1(tmp_path: Path) -> None:
     assert py["rests"] >= 20 and py["drift_deg"] < -5
     with pytest.raises(ValueError, match="heading_deg: 3 rows for"):
         raig.score_rest_drift(raw["t_s"], gyro, accel, heading[:3])
+
+
+# sensor_msgs/msg/Imu as rosbag2 stores it (ros2msg), for bags written by the PyPI writer.
+IMU_MSGDEF = """std_msgs/Header header
+geometry_msgs/Quaternion orientation
+float64[9] orientation_covariance
+geometry_msgs/Vector3 angular_velocity
+float64[9] angular_velocity_covariance
+geometry_msgs/Vector3 linear_acceleration
+float64[9] linear_acceleration_covariance
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+================================================================================
+MSG: geometry_msgs/Quaternion
+float64 x 0
+float64 y 0
+float64 z 0
+float64 w 1
+================================================================================
+MSG: geometry_msgs/Vector3
+float64 x
+float64 y
+float64 z
+"""
+
+BAG_ARRAY = """
+name = "pair"
+[[imu]]
+name = "a"
+topic = "/a/imu"
+[[imu]]
+name = "b"
+topic = "/b/imu"
+axes = "-y,-x,-z"
+"""
+
+
+def _write_ros2_bag(path: Path, frames: int = 3000) -> tuple[np.ndarray, np.ndarray]:
+    """A two-IMU bag at 100 Hz written by `mcap-ros2-support` (another implementation than
+    raig's): 10 s at rest, then a turn about z; `/b` is mounted upside down and stamped 2 ms
+    late. Returns the stamps (ns) and each IMU's angular velocity (frames, 2, 3), rad/s."""
+    from mcap_ros2.writer import Writer
+
+    rng = np.random.default_rng(7)
+    start = 1_700_000_000_000_000_000
+    stamps = start + np.arange(frames, dtype=np.int64) * 10_000_000
+    t = (stamps - start) * 1e-9
+    yaw = np.where(t > 10.0, 0.3 * np.sin(0.5 * (t - 10.0)), 0.0)
+    rates = np.zeros((frames, 2, 3))
+    rates[:, 0, 2] = yaw
+    rates[:, 1, 2] = -yaw  # body z = -z of b
+    rates += 0.002 * rng.standard_normal(rates.shape)
+    accel = [[0.0, 0.0, 9.81], [0.0, 0.0, -9.81]]
+    with open(path, "wb") as f:
+        writer = Writer(f)
+        schema = writer.register_msgdef("sensor_msgs/msg/Imu", IMU_MSGDEF)
+        for k, stamp in enumerate(stamps):
+            for i, (topic, late) in enumerate([("/a/imu", 0), ("/b/imu", 2_000_000)]):
+                ns = int(stamp) + late
+                vec = lambda v: {"x": float(v[0]), "y": float(v[1]), "z": float(v[2])}  # noqa: E731
+                writer.write_message(
+                    topic,
+                    schema,
+                    {
+                        "header": {
+                            "stamp": {"sec": ns // 10**9, "nanosec": ns % 10**9},
+                            "frame_id": topic[1:2],
+                        },
+                        "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+                        "orientation_covariance": [-1.0] + [0.0] * 8,
+                        "angular_velocity": vec(rates[k, i]),
+                        "angular_velocity_covariance": [0.0] * 9,
+                        "linear_acceleration": vec(accel[i]),
+                        "linear_acceleration_covariance": [0.0] * 9,
+                    },
+                    log_time=ns,
+                    publish_time=ns,
+                    sequence=k,
+                )
+        writer.finish()
+    return stamps, rates
+
+
+def test_read_bag_reads_a_bag_another_implementation_wrote(tmp_path: Path) -> None:
+    bag = tmp_path / "pair.mcap"
+    stamps, rates = _write_ros2_bag(bag)
+    axes = raig.read_bag(bag, BAG_ARRAY, axes="xyz")
+    z = axes["z"]
+    assert z["gyro_names"] == ["a", "b"]
+    assert z["start_stamp_ns"] == int(stamps[0])
+    np.testing.assert_array_equal(z["t_s"], (stamps - stamps[0]) / 1e9)
+    # rad/s into deg/s, b turned by its mounting (body z = -z, body x = -y).
+    np.testing.assert_array_equal(z["rates_dps"][:, 0], rates[:, 0, 2] * (180.0 / np.pi))
+    np.testing.assert_array_equal(z["rates_dps"][:, 1], -rates[:, 1, 2] * (180.0 / np.pi))
+    np.testing.assert_array_equal(axes["x"]["rates_dps"][:, 1], -rates[:, 1, 1] * (180.0 / np.pi))
+    with pytest.raises(ValueError, match=r"`imu `b`.topic` names topic `/missing/imu`"):
+        raig.read_bag(bag, BAG_ARRAY.replace("/b/imu", "/missing/imu"), axes="z")
+
+
+def test_the_fused_bag_decodes_with_mcap_ros2_as_the_csv_output(tmp_path: Path) -> None:
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    bag = tmp_path / "pair.mcap"
+    stamps, _ = _write_ros2_bag(bag)
+    array = tmp_path / "pair.toml"
+    array.write_text(BAG_ARRAY)
+    outputs = {}
+    for ext in ("csv", "mcap"):
+        outputs[ext] = tmp_path / f"fused.{ext}"
+        subprocess.run(
+            [
+                str(raig_bin()), "filter", str(bag), "--array", str(array), "--axes", "xyz",
+                "--filter", "hmm", "--calibration", "5s", "-o", str(outputs[ext]),
+            ],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
+    names = [f"rate_{a}_dps" for a in "xyz"] + [f"rate_std_{a}_dps" for a in "xyz"]
+    cli = read_columns(outputs["csv"], ["t_s", *names])
+    with open(outputs["mcap"], "rb") as f:
+        decoded = list(make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages())
+    assert len(decoded) == len(cli["t_s"]) == len(stamps)
+    assert {channel.topic for _, channel, _, _ in decoded} == {"/raig/imu"}
+    assert {schema.name for schema, _, _, _ in decoded} == {"sensor_msgs/msg/Imu"}
+    messages = [ros_msg for _, _, _, ros_msg in decoded]
+    got_stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in messages])
+    np.testing.assert_array_equal(got_stamps, stamps)
+    np.testing.assert_array_equal(got_stamps, [record.log_time for _, _, record, _ in decoded])
+    np.testing.assert_array_equal(
+        got_stamps, int(stamps[0]) + np.round(cli["t_s"] * 1e9).astype(np.int64)
+    )
+    for k, a in enumerate("xyz"):
+        rate = np.array([getattr(m.angular_velocity, a) for m in messages])
+        np.testing.assert_array_equal(rate, np.radians(cli[f"rate_{a}_dps"]))
+        var = np.array([m.angular_velocity_covariance[4 * k] for m in messages])
+        np.testing.assert_array_equal(var, np.radians(cli[f"rate_std_{a}_dps"]) ** 2)
+    first = messages[0]
+    assert first.header.frame_id == "raig_body"
+    assert first.orientation_covariance[0] == -1.0
+    assert first.linear_acceleration_covariance[0] == -1.0
+    assert all(first.angular_velocity_covariance[i] == 0.0 for i in (1, 2, 3, 5, 6, 7))

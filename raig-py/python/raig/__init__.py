@@ -39,6 +39,7 @@ __all__ = [
     "__version__",
     "allan",
     "body_axes",
+    "read_bag",
     "specific_force",
     "filter",
     "filter_config",
@@ -499,6 +500,25 @@ def body_axes(
         raise ValueError("columns: name block's columns (or pass a pandas DataFrame)")
     rates = _float_array(block, "block", 2)
     return _raig.body_axes_native(rates, list(columns), _array_text(array), axes)
+
+
+def read_bag(
+    path: str | os.PathLike[str],
+    array: str | os.PathLike[str],
+    axes: str = "xyz",
+) -> dict[str, dict[str, Any]]:
+    """Body axes of an array read from a ROS 2 bag (MCAP; ``raig filter bag.mcap --array``'s
+    reading).
+
+    ``array`` is an array file's path or TOML text whose IMUs name their
+    ``sensor_msgs/msg/Imu`` topics (``topic = "/imu0/data_raw"``); the frames are the first
+    IMU topic's stamps, each other topic's message nearest in stamp within half its nominal
+    period joining them. Returns what :func:`body_axes` returns, per axis in ``axes``:
+    ``rates_dps`` (frames, IMUs) and ``gyro_names``, with ``t_s`` (seconds after the first
+    frame's stamp) and ``start_stamp_ns`` (that stamp). A bad bag raises ValueError naming the
+    topic and message.
+    """
+    return _raig.read_bag_native(os.fspath(path), _array_text(array), axes)
 
 
 def _array_text(array: str | os.PathLike[str]) -> str:
