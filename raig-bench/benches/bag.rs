@@ -67,6 +67,7 @@ fn write_inputs(dir: &Path, frames: usize) -> (ArrayDescription, ArrayDescriptio
         &dir.join("array.csv"),
         &csv_array,
         &topics,
+        raig_io::bag::BagCompression::Zstd,
         &dir.join("array.mcap"),
     )
     .unwrap();

@@ -35,6 +35,9 @@ pub struct FromCsvArgs {
     /// The topic of each IMU, `{imu}` standing for its name.
     #[arg(long, default_value = "/{imu}/data_raw", value_name = "TEMPLATE")]
     topic: String,
+    /// Chunk compression: zstd (rosbag2's default), lz4 or none.
+    #[arg(long, default_value = "zstd", value_name = "KIND")]
+    compression: raig_io::bag::BagCompression,
     /// Also write the array file that reads the bag (the IMUs' topics instead of columns).
     #[arg(long, value_name = "BAG-ARRAY.toml")]
     array_out: Option<PathBuf>,
@@ -83,8 +86,13 @@ fn from_csv(args: &FromCsvArgs) -> anyhow::Result<()> {
             anyhow::bail!("--array-out: {} is also -o", out.display());
         }
     }
-    let written =
-        raig_io::bag::write_bag_from_csv(&args.input, &description, &topics, &args.output)?;
+    let written = raig_io::bag::write_bag_from_csv(
+        &args.input,
+        &description,
+        &topics,
+        args.compression,
+        &args.output,
+    )?;
     eprintln!(
         "{}: {} frames of {} IMUs, one sensor_msgs/msg/Imu topic each ({}) -> {}",
         args.input.display(),

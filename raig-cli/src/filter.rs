@@ -504,19 +504,24 @@ fn write_fused_bag(
 ) -> anyhow::Result<()> {
     use raig_fuse::bag::{FUSED_TOPIC, for_each_fused_message};
     let frames = outputs.first().map_or(0, |(_, o)| o.time_s.len());
-    raig_io::bag::write_imu_bag(&args.output, &[FUSED_TOPIC], |writer| {
-        for_each_fused_message(
-            outputs,
-            attitude.map(|(e, _)| e.as_slice()),
-            attitude.map(|(_, f)| f.as_slice()),
-            start_stamp_ns,
-            |m| writer.write(0, m).map_err(anyhow::Error::from),
-        )
-        .map_err(|e: anyhow::Error| raig_io::bag::BagError::Write {
-            path: args.output.display().to_string(),
-            what: format!("{e:#}"),
-        })
-    })?;
+    raig_io::bag::write_imu_bag(
+        &args.output,
+        &[FUSED_TOPIC],
+        raig_io::bag::BagCompression::default(),
+        |writer| {
+            for_each_fused_message(
+                outputs,
+                attitude.map(|(e, _)| e.as_slice()),
+                attitude.map(|(_, f)| f.as_slice()),
+                start_stamp_ns,
+                |m| writer.write(0, m).map_err(anyhow::Error::from),
+            )
+            .map_err(|e: anyhow::Error| raig_io::bag::BagError::Write {
+                path: args.output.display().to_string(),
+                what: format!("{e:#}"),
+            })
+        },
+    )?;
     eprintln!(
         "{}: {frames} frames, sensor_msgs/msg/Imu on {FUSED_TOPIC} (frame id {}{}) -> {}",
         args.columns.input.display(),

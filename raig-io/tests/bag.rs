@@ -39,8 +39,13 @@ fn message(stamp_ns: i64, k: usize) -> ImuMessage {
 
 /// A bag of topics `/a/imu` and `/b/imu`, messages in file order as `(topic, stamp, k)`.
 fn bag(messages: &[(usize, i64, usize)]) -> Vec<u8> {
-    let mut writer =
-        ImuBagWriter::new(Cursor::new(Vec::new()), &["/a/imu", "/b/imu"], "test").unwrap();
+    let mut writer = ImuBagWriter::new(
+        Cursor::new(Vec::new()),
+        &["/a/imu", "/b/imu"],
+        Default::default(),
+        "test",
+    )
+    .unwrap();
     for &(topic, stamp, k) in messages {
         writer.write(topic, &message(stamp, k)).unwrap();
     }
@@ -278,8 +283,13 @@ fn stamps_that_do_not_increase_and_readings_that_are_not_finite_are_refused() {
 
 #[test]
 fn a_topic_the_bag_lacks_is_refused_naming_the_key_and_the_topics_present() {
-    let mut writer =
-        ImuBagWriter::new(Cursor::new(Vec::new()), &["/a/imu", "/c/imu"], "test").unwrap();
+    let mut writer = ImuBagWriter::new(
+        Cursor::new(Vec::new()),
+        &["/a/imu", "/c/imu"],
+        Default::default(),
+        "test",
+    )
+    .unwrap();
     writer.write(0, &message(10, 0)).unwrap();
     let bytes = writer.finish().unwrap().into_inner();
     let err = read(&bytes).unwrap_err();
@@ -293,8 +303,13 @@ fn a_topic_the_bag_lacks_is_refused_naming_the_key_and_the_topics_present() {
         "{text}"
     );
     // A channel without messages is refused too.
-    let mut writer =
-        ImuBagWriter::new(Cursor::new(Vec::new()), &["/a/imu", "/b/imu"], "test").unwrap();
+    let mut writer = ImuBagWriter::new(
+        Cursor::new(Vec::new()),
+        &["/a/imu", "/b/imu"],
+        Default::default(),
+        "test",
+    )
+    .unwrap();
     writer.write(0, &message(10, 0)).unwrap();
     let err = read(&writer.finish().unwrap().into_inner()).unwrap_err();
     assert!(

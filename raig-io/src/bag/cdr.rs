@@ -109,14 +109,64 @@ pub fn imu_payload_len(frame_id_len: usize) -> usize {
     ENCAPSULATION + header + 8 * FLOATS
 }
 
-/// The stamp (ns) and the 37 float64 of a `sensor_msgs/msg/Imu` CDR payload, without copying
-/// its frame id: what the bag reader takes of every message.
-pub fn decode_imu_fields(payload: &[u8]) -> Result<(i64, [f64; FLOATS]), CdrError> {
-    parse(payload).map(|(stamp, _, floats)| (stamp, floats))
+/// The stamp (ns), angular velocity (rad/s), linear acceleration (m/s^2) and the first
+/// entry of the linear acceleration's covariance of a `sensor_msgs/msg/Imu` CDR payload,
+/// without copying its frame id or reading the other fields: what the bag reader takes of
+/// every message (the layout checked as [`decode_imu`] checks it).
+pub fn decode_imu_rates(payload: &[u8]) -> Result<(i64, [f64; 7]), CdrError> {
+    let (stamp, little, start) = header(payload)?;
+    let at = |k: usize| {
+        let from = ENCAPSULATION + start + 8 * k;
+        let bytes: [u8; 8] = payload[from..from + 8].try_into().unwrap_or_default();
+        if little {
+            f64::from_le_bytes(bytes)
+        } else {
+            f64::from_be_bytes(bytes)
+        }
+    };
+    Ok((
+        stamp,
+        [at(13), at(14), at(15), at(25), at(26), at(27), at(28)],
+    ))
 }
 
 /// The stamp, frame id and floats of a payload, every length and string checked.
 fn parse(payload: &[u8]) -> Result<(i64, &str, [f64; FLOATS]), CdrError> {
+    let (stamp, little, start) = header(payload)?;
+    let string_len = start_string_len(payload, little);
+    let text = &payload[ENCAPSULATION + 12..ENCAPSULATION + 12 + string_len];
+    let frame_id = match text.split_last() {
+        Some((0, name)) => std::str::from_utf8(name).map_err(|_| CdrError::FrameId)?,
+        _ => return Err(CdrError::FrameId),
+    };
+    let mut floats = [0.0; FLOATS];
+    for (k, value) in floats.iter_mut().enumerate() {
+        let at = ENCAPSULATION + start + 8 * k;
+        let bytes: [u8; 8] = payload[at..at + 8].try_into().unwrap_or_default();
+        *value = if little {
+            f64::from_le_bytes(bytes)
+        } else {
+            f64::from_be_bytes(bytes)
+        };
+    }
+    Ok((stamp, frame_id, floats))
+}
+
+/// The frame id's length field (with its NUL) of a payload whose header checked.
+fn start_string_len(payload: &[u8], little: bool) -> usize {
+    let bytes: [u8; 4] = payload[ENCAPSULATION + 8..ENCAPSULATION + 12]
+        .try_into()
+        .unwrap_or_default();
+    (if little {
+        u32::from_le_bytes(bytes)
+    } else {
+        u32::from_be_bytes(bytes)
+    }) as usize
+}
+
+/// The stamp, byte order and offset of the floats (from the end of the encapsulation header)
+/// of a payload: the encapsulation, length, NUL of the frame id and nanoseconds checked.
+fn header(payload: &[u8]) -> Result<(i64, bool, usize), CdrError> {
     if payload.len() < ENCAPSULATION + 12 {
         return Err(CdrError::Length {
             expected: imu_payload_len(0),
@@ -148,29 +198,16 @@ fn parse(payload: &[u8]) -> Result<(i64, &str, [f64; FLOATS]), CdrError> {
             found: payload.len(),
         });
     }
+    if body[12 + string_len - 1] != 0 {
+        return Err(CdrError::FrameId);
+    }
     if nanosec >= 1_000_000_000 {
         return Err(CdrError::Nanosec(nanosec));
     }
-    let text = &body[12..12 + string_len];
-    let frame_id = match text.split_last() {
-        Some((0, name)) => std::str::from_utf8(name).map_err(|_| CdrError::FrameId)?,
-        _ => return Err(CdrError::FrameId),
-    };
-    let start = (12 + string_len).next_multiple_of(8);
-    let mut floats = [0.0; FLOATS];
-    for (k, value) in floats.iter_mut().enumerate() {
-        let at = start + 8 * k;
-        let bytes: [u8; 8] = body[at..at + 8].try_into().unwrap_or_default();
-        *value = if little {
-            f64::from_le_bytes(bytes)
-        } else {
-            f64::from_be_bytes(bytes)
-        };
-    }
     Ok((
         i64::from(sec) * 1_000_000_000 + i64::from(nanosec),
-        frame_id,
-        floats,
+        little,
+        (12 + string_len).next_multiple_of(8),
     ))
 }
 

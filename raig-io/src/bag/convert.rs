@@ -52,6 +52,7 @@ pub fn write_bag_from_csv(
     input: &Path,
     description: &ArrayDescription,
     topics: &[String],
+    compression: super::BagCompression,
     out: &Path,
 ) -> Result<BagWritten, BagError> {
     let name = input.display().to_string();
@@ -115,7 +116,7 @@ pub fn write_bag_from_csv(
         linear_acceleration_covariance: [0.0; 9],
     };
     message.orientation_covariance[0] = -1.0;
-    write_imu_bag(out, &topic_refs, |writer| {
+    write_imu_bag(out, &topic_refs, compression, |writer| {
         for (row, frame) in raw.frames().enumerate() {
             let stamp = frame.time_s * 1e9;
             if !stamp.is_finite() || stamp.abs() > 9.2e18 {

@@ -7,13 +7,14 @@
 pub mod cdr;
 mod convert;
 mod read;
+mod records;
 mod write;
 
 use thiserror::Error;
 
 pub use convert::{BagWritten, bag_array_file, write_bag_from_csv};
 pub use read::{BagInfo, BagReport, ChannelInfo, PERIOD_SAMPLE, TopicReport, bag_info, read_bag};
-pub use write::{ImuBagWriter, write_imu_bag};
+pub use write::{BagCompression, ImuBagWriter, write_imu_bag};
 
 /// What is wrong with one message of a topic.
 #[derive(Debug, Error)]
@@ -61,6 +62,16 @@ pub enum BagError {
         at: String,
         /// What the `mcap` crate said.
         source: mcap::McapError,
+    },
+    /// A chunk cannot be opened.
+    #[error("{path}: chunk {chunk}: {what}")]
+    Chunk {
+        /// The bag.
+        path: String,
+        /// The chunk's number in the file, from 1.
+        chunk: usize,
+        /// What is wrong.
+        what: String,
     },
     /// An array topic holds another message type.
     #[error(

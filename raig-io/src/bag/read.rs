@@ -1,71 +1,22 @@
-//! Reading a bag: the MCAP records in file order through `mcap`'s sans-io linear reader (a
-//! buffer and one chunk at a time, never the whole file), the IMU topics' messages decoded,
-//! checked (type, CDR layout, finite values, increasing stamps) and aligned into the array's
-//! frames; and the summary `raig info` prints.
+//! Reading a bag: its records in file order (`records`: a batch of chunks at a time, never the
+//! whole file), the IMU topics' messages checked (type, CDR layout, finite values, increasing
+//! stamps) and aligned into the array's frames; and the summary `raig info` prints.
 
 use std::collections::{HashMap, VecDeque};
-use std::fs::File;
-use std::io::Read;
 use std::path::Path;
 
-use mcap::records::Record;
-use mcap::sans_io::{LinearReadEvent, LinearReader};
 use raig_core::attitude::Axis;
 use raig_core::{Metadata, Recording};
 use serde::Serialize;
 
 use super::BagError;
-use super::cdr::{IMU_TYPE, decode_imu_fields};
+use super::cdr::IMU_TYPE;
+use super::records::{Item, for_each_item};
 use crate::array::{ArrayDescription, topic_column};
 use crate::checks::{GapTally, TimeGap};
 
 /// Intervals of a topic's first stamps whose median is its nominal period.
 pub const PERIOD_SAMPLE: usize = 16;
-
-/// Bytes asked of the file at a time (the reader's own hint when larger).
-const READ_SIZE: usize = 1 << 16;
-
-/// Every record of the MCAP file at `path`, in file order, to `f` (chunks opened one at a
-/// time); `progress` names how far the reading got in an error (e.g. the messages seen).
-fn for_each_record(
-    path: &Path,
-    mut f: impl FnMut(Record<'_>) -> Result<(), BagError>,
-    progress: impl Fn() -> String,
-) -> Result<(), BagError> {
-    let name = path.display().to_string();
-    let mut file = File::open(path).map_err(|source| BagError::Io {
-        path: name.clone(),
-        source,
-    })?;
-    let mut reader = LinearReader::new();
-    while let Some(event) = reader.next_event() {
-        let event = event.map_err(|source| BagError::Mcap {
-            path: name.clone(),
-            at: progress(),
-            source,
-        })?;
-        match event {
-            LinearReadEvent::ReadRequest(need) => {
-                let n = file
-                    .read(reader.insert(need.max(READ_SIZE)))
-                    .map_err(|source| BagError::Io {
-                        path: name.clone(),
-                        source,
-                    })?;
-                reader.notify_read(n);
-            }
-            LinearReadEvent::Record { opcode, data } => {
-                let record = mcap::parse_record(opcode, data).map_err(|source| BagError::Mcap {
-                    path: name.clone(),
-                    at: progress(),
-                    source,
-                })?;
-                f(record)?;
-            }
-        }
-    }
-    Ok(())
-}
 
 /// The nominal period of the first stamps `stamps_ns` (the median interval), ns.
 fn median_interval_ns(stamps_ns: &[i64]) -> Option<i64> {
@@ -382,35 +333,41 @@ pub fn read_bag(
     let mut present: Vec<String> = Vec::new();
     let messages = std::cell::Cell::new(0u64);
     let progress = || format!("after {} messages", messages.get());
-    for_each_record(
+    for_each_item(
         path,
-        |record| {
-            match record {
-                Record::Schema { header, .. } => {
-                    schemas.insert(header.id, header.name);
+        |item| {
+            match item {
+                Item::Schema { id, name } => {
+                    schemas.insert(id, name);
                 }
-                Record::Channel(channel) => {
+                Item::Channel(channel) => {
                     present.push(channel.topic.clone());
-                    if let Some(slot) = sync.topics.iter().position(|w| w.topic == channel.topic) {
-                        let found = schemas
-                            .get(&channel.schema_id)
-                            .cloned()
-                            .unwrap_or_else(|| "no schema".into());
-                        if found != IMU_TYPE || channel.message_encoding != "cdr" {
-                            return Err(BagError::WrongType {
-                                path: name.clone(),
-                                topic: channel.topic,
-                                found,
-                                encoding: channel.message_encoding,
-                            });
-                        }
-                        sync.topics[slot].channel = true;
-                        channels.insert(channel.id, slot);
+                    let Some(slot) = sync.topics.iter().position(|w| w.topic == channel.topic)
+                    else {
+                        return Ok(());
+                    };
+                    let found = schemas
+                        .get(&channel.schema_id)
+                        .cloned()
+                        .unwrap_or_else(|| "no schema".into());
+                    if found != IMU_TYPE || channel.message_encoding != "cdr" {
+                        return Err(BagError::WrongType {
+                            path: name.clone(),
+                            topic: channel.topic,
+                            found,
+                            encoding: channel.message_encoding,
+                        });
                     }
+                    sync.topics[slot].channel = true;
+                    channels.insert(channel.id, slot);
                 }
-                Record::Message { header, data } => {
+                Item::Message {
+                    channel_id,
+                    decoded,
+                    ..
+                } => {
                     messages.set(messages.get() + 1);
-                    let Some(&slot) = channels.get(&header.channel_id) else {
+                    let Some(&slot) = channels.get(&channel_id) else {
                         return Ok(());
                     };
                     let w = &mut sync.topics[slot];
@@ -421,12 +378,8 @@ pub fn read_bag(
                         index,
                         what,
                     };
-                    let (stamp, floats) = decode_imu_fields(&data)
-                        .map_err(|e| message_error(super::MessageFault::Cdr(e)))?;
-                    let mut values = [0.0; 6];
-                    values[..3].copy_from_slice(&floats[13..16]);
-                    values[3..].copy_from_slice(&floats[25..28]);
-                    if let Some(k) = values.iter().position(|v| !v.is_finite()) {
+                    let d = decoded.map_err(|e| message_error(super::MessageFault::Cdr(e)))?;
+                    if let Some(k) = d.values.iter().position(|v| !v.is_finite()) {
                         let field = if k < 3 {
                             "angular_velocity"
                         } else {
@@ -434,25 +387,24 @@ pub fn read_bag(
                         };
                         return Err(message_error(super::MessageFault::NotFinite {
                             field: format!("{field}.{}", Axis::ALL[k % 3].name()),
-                            value: values[k],
+                            value: d.values[k],
                         }));
                     }
                     if let Some(previous) = w.stamps.last_ns
-                        && stamp <= previous
+                        && d.stamp_ns <= previous
                     {
                         return Err(message_error(super::MessageFault::Stamp {
-                            stamp_ns: stamp,
+                            stamp_ns: d.stamp_ns,
                             previous_ns: previous,
                         }));
                     }
-                    if floats[28] == -1.0 {
+                    if d.no_acceleration {
                         w.no_acceleration += 1;
                     }
-                    w.stamps.push(stamp);
-                    w.queue.push_back((stamp, values));
+                    w.stamps.push(d.stamp_ns);
+                    w.queue.push_back((d.stamp_ns, d.values));
                     sync.drain(false, &name)?;
                 }
-                _ => {}
             }
             Ok(())
         },
@@ -574,15 +526,15 @@ pub fn bag_info(path: &Path) -> Result<BagInfo, BagError> {
     let mut slots: HashMap<u16, usize> = HashMap::new();
     let mut channels: Vec<(ChannelInfo, StampTally, bool)> = Vec::new();
     let messages = std::cell::Cell::new(0u64);
-    for_each_record(
+    for_each_item(
         path,
-        |record| {
-            match record {
-                Record::Schema { header, .. } => {
-                    schemas.insert(header.id, header.name);
+        |item| {
+            match item {
+                Item::Schema { id, name } => {
+                    schemas.insert(id, name);
                 }
                 // The summary section repeats the channels: each is listed once.
-                Record::Channel(channel) if !slots.contains_key(&channel.id) => {
+                Item::Channel(channel) if !slots.contains_key(&channel.id) => {
                     let message_type = schemas.get(&channel.schema_id).cloned().unwrap_or_default();
                     let imu = message_type == IMU_TYPE && channel.message_encoding == "cdr";
                     slots.insert(channel.id, channels.len());
@@ -604,23 +556,28 @@ pub fn bag_info(path: &Path) -> Result<BagInfo, BagError> {
                         imu,
                     ));
                 }
-                Record::Message { header, data } => {
+                Item::Channel(_) => {}
+                Item::Message {
+                    channel_id,
+                    log_time,
+                    decoded,
+                } => {
                     messages.set(messages.get() + 1);
-                    let Some(&slot) = slots.get(&header.channel_id) else {
+                    let Some(&slot) = slots.get(&channel_id) else {
                         return Ok(());
                     };
                     let (info, stamps, imu) = &mut channels[slot];
                     let stamp = if *imu {
-                        decode_imu_fields(&data)
+                        decoded
                             .map_err(|e| BagError::Message {
                                 path: name.clone(),
                                 topic: info.topic.clone(),
                                 index: stamps.messages + info.not_increasing + 1,
                                 what: super::MessageFault::Cdr(e),
                             })?
-                            .0
+                            .stamp_ns
                     } else {
-                        i64::try_from(header.log_time).unwrap_or(i64::MAX)
+                        i64::try_from(log_time).unwrap_or(i64::MAX)
                     };
                     if stamps.last_ns.is_some_and(|p| stamp <= p) {
                         info.not_increasing += 1;
@@ -630,7 +587,6 @@ pub fn bag_info(path: &Path) -> Result<BagInfo, BagError> {
                     info.first_s.get_or_insert(stamp as f64 * 1e-9);
                     info.last_s = Some(stamp as f64 * 1e-9);
                 }
-                _ => {}
             }
             Ok(())
         },

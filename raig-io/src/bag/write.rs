@@ -12,6 +12,30 @@ use super::BagError;
 use super::cdr::{IMU_SCHEMA, IMU_TYPE, ImuMessage, encode_imu};
 use crate::atomic::AtomicFile;
 
+/// How a bag's chunks are compressed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum BagCompression {
+    /// zstd (the MCAP writers' default, rosbag2's too).
+    #[default]
+    Zstd,
+    /// lz4 (faster to read, larger).
+    Lz4,
+    /// None (the largest, the fastest to read).
+    None,
+}
+
+impl std::str::FromStr for BagCompression {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "zstd" => Ok(Self::Zstd),
+            "lz4" => Ok(Self::Lz4),
+            "none" => Ok(Self::None),
+            other => Err(format!("`{other}`: expected zstd, lz4 or none")),
+        }
+    }
+}
+
 /// Writes Imu messages to a fixed set of topics.
 pub struct ImuBagWriter<W: Write + Seek> {
     writer: mcap::Writer<W>,
@@ -22,15 +46,26 @@ pub struct ImuBagWriter<W: Write + Seek> {
 }
 
 impl<W: Write + Seek> ImuBagWriter<W> {
-    /// A bag on `w` with one `sensor_msgs/msg/Imu` channel per topic; `path` names it in
-    /// errors.
-    pub fn new(w: W, topics: &[&str], path: &str) -> Result<Self, BagError> {
+    /// A bag on `w` with one `sensor_msgs/msg/Imu` channel per topic, its chunks compressed
+    /// by `compression`; `path` names it in errors.
+    pub fn new(
+        w: W,
+        topics: &[&str],
+        compression: BagCompression,
+        path: &str,
+    ) -> Result<Self, BagError> {
         let error = |e: mcap::McapError| BagError::Write {
             path: path.into(),
             what: e.to_string(),
         };
-        let options =
-            mcap::WriteOptions::new().library(concat!("raig ", env!("CARGO_PKG_VERSION")));
+        let options = mcap::WriteOptions::new()
+            .profile("ros2")
+            .library(concat!("raig ", env!("CARGO_PKG_VERSION")))
+            .compression(match compression {
+                BagCompression::Zstd => Some(mcap::Compression::Zstd),
+                BagCompression::Lz4 => Some(mcap::Compression::Lz4),
+                BagCompression::None => None,
+            });
         let mut writer = mcap::Writer::with_options(w, options).map_err(error)?;
         let schema = writer
             .add_schema(IMU_TYPE, "ros2msg", IMU_SCHEMA.as_bytes())
@@ -90,6 +125,7 @@ impl<W: Write + Seek> ImuBagWriter<W> {
 pub fn write_imu_bag(
     path: &Path,
     topics: &[&str],
+    compression: BagCompression,
     fill: impl FnOnce(&mut ImuBagWriter<BufWriter<&mut std::fs::File>>) -> Result<(), BagError>,
 ) -> Result<(), BagError> {
     let name = path.display().to_string();
@@ -99,7 +135,8 @@ pub fn write_imu_bag(
     };
     let mut atomic = AtomicFile::create(path).map_err(io)?;
     {
-        let mut writer = ImuBagWriter::new(BufWriter::new(atomic.file()), topics, &name)?;
+        let mut writer =
+            ImuBagWriter::new(BufWriter::new(atomic.file()), topics, compression, &name)?;
         fill(&mut writer)?;
         writer.finish()?.flush().map_err(io)?;
     }
