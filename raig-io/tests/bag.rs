@@ -368,3 +368,69 @@ fn array_files_with_topics_are_checked_naming_the_imu_and_key() {
     assert_eq!(ok.imus[1].topic.as_deref(), Some("/b/imu"));
     assert_eq!(ok.imus[1].scale_to_dps, 1f64.to_degrees());
 }
+
+#[test]
+fn every_compression_and_thread_count_reads_the_same_frames() {
+    let messages = interleaved(5000);
+    let mut first: Option<raig_core::Recording> = None;
+    for compression in [
+        raig_io::bag::BagCompression::Zstd,
+        raig_io::bag::BagCompression::Lz4,
+        raig_io::bag::BagCompression::None,
+    ] {
+        let mut writer = ImuBagWriter::new(
+            Cursor::new(Vec::new()),
+            &["/a/imu", "/b/imu"],
+            compression,
+            "test",
+        )
+        .unwrap();
+        for &(topic, stamp, k) in &messages {
+            writer.write(topic, &message(stamp, k)).unwrap();
+        }
+        let bytes = writer.finish().unwrap().into_inner();
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let (raw, report) = pool.install(|| read(&bytes)).unwrap();
+            assert_eq!(report.frames, 5000, "{compression:?}, {threads} threads");
+            match &first {
+                None => first = Some(raw),
+                Some(f) => {
+                    assert_eq!(f.time_s(), raw.time_s(), "{compression:?}, {threads}");
+                    assert_eq!(f.rates_dps(), raw.rates_dps(), "{compression:?}, {threads}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_chunk_whose_records_do_not_match_its_crc_is_refused_naming_it() {
+    let mut writer = ImuBagWriter::new(
+        Cursor::new(Vec::new()),
+        &["/a/imu", "/b/imu"],
+        raig_io::bag::BagCompression::None,
+        "test",
+    )
+    .unwrap();
+    for &(topic, stamp, k) in &interleaved(100) {
+        writer.write(topic, &message(stamp, k)).unwrap();
+    }
+    let mut bytes = writer.finish().unwrap().into_inner();
+    // A byte of a message payload, inside the (uncompressed) first chunk: its last float.
+    let payload = imu_payload(0, 0);
+    let tail = &payload[payload.len() - 8..];
+    let at = bytes
+        .windows(8)
+        .position(|w| w == tail)
+        .expect("the first message's last float is in the file");
+    bytes[at] ^= 1;
+    let err = read(&bytes).unwrap_err();
+    assert!(
+        matches!(&err, BagError::Chunk { chunk: 1, .. }) && err.to_string().contains("CRC"),
+        "{err}"
+    );
+}
