@@ -74,6 +74,41 @@ fn write_inputs(dir: &Path, frames: usize) -> (ArrayDescription, ArrayDescriptio
     (csv_array, bag_array)
 }
 
+/// Write the readings of `bag` as the CSV `out` (columns named after the topics' fields) and
+/// return the array that reads them.
+fn float_csv_of(bag: &Path, bag_array: &ArrayDescription, out: &Path) -> ArrayDescription {
+    let (raw, _) = raig_io::bag::read_bag(bag, bag_array, "bag.toml").unwrap();
+    let names: Vec<String> = raw
+        .gyro_names()
+        .iter()
+        .map(|n| n.replace(['/', '#', '.'], "_"))
+        .collect();
+    let columns: Vec<Vec<f64>> = (0..raw.n_gyros())
+        .map(|g| raw.gyro_rates_dps(g).collect())
+        .collect();
+    let mut refs = vec!["t_s"];
+    refs.extend(names.iter().map(String::as_str));
+    let mut slices: Vec<&[f64]> = vec![raw.time_s()];
+    slices.extend(columns.iter().map(Vec::as_slice));
+    raig_io::write_columns_csv(out, &refs, &slices).unwrap();
+    let mut text = format!("scale = {:?}\n", 1f64.to_degrees());
+    for (k, imu) in bag_array.imus.iter().enumerate() {
+        let col = |field: &str, a: &str| format!("\"_imu{k}_data_raw_{field}_{a}\"");
+        text += &format!(
+            "[[imu]]\nname = \"{}\"\ngyro = {{ x = {}, y = {}, z = {} }}\naccel = {{ x = {}, y = {}, z = {} }}\nmatrix = {:?}\n",
+            imu.name,
+            col("angular_velocity", "x"),
+            col("angular_velocity", "y"),
+            col("angular_velocity", "z"),
+            col("linear_acceleration", "x"),
+            col("linear_acceleration", "y"),
+            col("linear_acceleration", "z"),
+            imu.mounting.matrix()
+        );
+    }
+    ArrayDescription::from_toml(&text, "f.toml").unwrap()
+}
+
 fn read_bag_against_csv(c: &mut Criterion) {
     let minutes: f64 = std::env::var("RAIG_BENCH_BAG_MINUTES")
         .ok()
@@ -103,6 +138,26 @@ fn read_bag_against_csv(c: &mut Criterion) {
             (axes, force)
         })
     });
+    // The bag's own numbers (rad/s, m/s^2) as CSV, shortest round-trip decimals: what a bag
+    // exported to CSV holds.
+    let float_csv = dir.path().join("array-floats.csv");
+    let float_array = float_csv_of(&dir.path().join("array.mcap"), &bag_array, &float_csv);
+    println!(
+        "the bag's numbers as CSV: {:.0} MB",
+        size("array-floats.csv")
+    );
+    group.bench_function("csv of the bag's numbers", |b| {
+        b.iter(|| {
+            let (axes, _) = float_array
+                .read_body_axes(&float_csv, &Axis::ALL, "f.toml")
+                .unwrap();
+            let (force, _) = float_array
+                .read_specific_force(&float_csv, "f.toml")
+                .unwrap();
+            assert_eq!(axes[0].len(), frames);
+            (axes, force)
+        })
+    });
     let bag = dir.path().join("array.mcap");
     group.bench_function("bag", |b| {
         b.iter(|| {
@@ -114,6 +169,12 @@ fn read_bag_against_csv(c: &mut Criterion) {
             assert_eq!(axes[0].len(), frames);
             (axes, force)
         })
+    });
+    group.bench_function("bag, frames only (read_bag)", |b| {
+        b.iter(|| raig_io::bag::read_bag(&bag, &bag_array, "bag.toml").unwrap())
+    });
+    group.bench_function("bag, records only (raig info)", |b| {
+        b.iter(|| raig_io::bag::bag_info(&bag).unwrap())
     });
     group.finish();
 }

@@ -23,7 +23,7 @@ pub enum ArrayCommand {
 pub struct CheckArgs {
     /// The array file (TOML).
     array: PathBuf,
-    /// A recording to read through it (CSV).
+    /// A recording to read through it (CSV, or a ROS 2 bag when the IMUs name topics).
     input: PathBuf,
 }
 
@@ -80,8 +80,11 @@ fn check(args: &CheckArgs) -> anyhow::Result<()> {
         }
     }
     if description.has_accelerometers() {
-        let (force, _) =
-            description.read_specific_force(&args.input, &args.array.display().to_string())?;
+        let force = super::columns::specific_force(
+            &description,
+            &args.input,
+            &args.array.display().to_string(),
+        )?;
         println!(
             "accelerometers: {} IMUs; mean angle of each IMU's specific force to the mean of all (samples with the mean above {ACCEL_FLOOR_G} g)",
             force.imus.len()

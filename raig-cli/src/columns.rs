@@ -167,6 +167,42 @@ pub fn read_bag(
     Ok((description, raw, report))
 }
 
+/// The specific force of the array `description` (its file `origin`) in `input`: from a bag's
+/// IMU topics or from a CSV's accelerometer columns.
+pub fn specific_force(
+    description: &ArrayDescription,
+    input: &Path,
+    origin: &str,
+) -> anyhow::Result<raig_io::SpecificForce> {
+    if !is_bag(input) {
+        return Ok(description.read_specific_force(input, origin)?.0);
+    }
+    let (raw, report) = raig_io::bag::read_bag(input, description, origin)?;
+    if let Some(t) = report.topics.iter().find(|t| t.no_acceleration > 0) {
+        anyhow::bail!(
+            "{}: topic `{}` says {} of its messages carry no linear acceleration (linear_acceleration_covariance[0] = -1)",
+            input.display(),
+            t.topic,
+            t.no_acceleration
+        );
+    }
+    Ok(description.specific_force_of(&raw, origin)?)
+}
+
+/// Body axes `axes` of the array `description` (its file `origin`) in `input`, a bag or a CSV.
+pub fn body_axes(
+    description: &ArrayDescription,
+    input: &Path,
+    axes: &[Axis],
+    origin: &str,
+) -> anyhow::Result<Vec<Recording>> {
+    if !is_bag(input) {
+        return Ok(description.read_body_axes(input, axes, origin)?.0);
+    }
+    let (raw, _) = raig_io::bag::read_bag(input, description, origin)?;
+    Ok(description.body_axes_of(&raw, axes, origin)?)
+}
+
 /// A note per IMU of `description` that gives none of body `axes`' readings, and why.
 fn note_absent(description: &ArrayDescription, axes: &[Axis], array_path: &Path) {
     for &axis in axes {

@@ -446,24 +446,9 @@ fn run_attitude_filter(
         .as_ref()
         .context("--attitude: needs --array")?;
     let origin = array_path.display().to_string();
-    let force = if super::columns::is_bag(&args.columns.input) {
-        let (description, raw, report) = super::columns::read_bag(&args.columns.input, array_path)?;
-        if let Some(t) = report.topics.iter().find(|t| t.no_acceleration > 0) {
-            anyhow::bail!(
-                "--attitude: {}: topic `{}` says {} of its messages carry no linear acceleration (linear_acceleration_covariance[0] = -1)",
-                args.columns.input.display(),
-                t.topic,
-                t.no_acceleration
-            );
-        }
-        description.specific_force_of(&raw, &origin)?
-    } else {
-        let description = raig_io::array::ArrayDescription::load(array_path)?;
-        description
-            .read_specific_force(&args.columns.input, &origin)
-            .with_context(|| format!("--attitude: {}", args.columns.input.display()))?
-            .0
-    };
+    let description = raig_io::array::ArrayDescription::load(array_path)?;
+    let force = super::columns::specific_force(&description, &args.columns.input, &origin)
+        .with_context(|| format!("--attitude: {}", args.columns.input.display()))?;
     let rate = |axis: Axis| {
         outputs
             .iter()

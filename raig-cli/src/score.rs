@@ -256,7 +256,7 @@ pub(crate) fn array_reference(
 ) -> anyhow::Result<GravityReference> {
     let description = ArrayDescription::load(array)?;
     let origin = array.display().to_string();
-    let axes = description.read_body_axes(input, &Axis::ALL, &origin)?.0;
+    let axes = super::columns::body_axes(&description, input, &Axis::ALL, &origin)?;
     let axes: Vec<(Axis, raig_core::Recording)> = Axis::ALL.into_iter().zip(axes).collect();
     array_reference_of(
         &description,
@@ -278,7 +278,7 @@ pub(crate) fn array_reference_of(
     thresholds: HoldThresholds,
     full_scale_dps: Option<f64>,
 ) -> anyhow::Result<GravityReference> {
-    let force = description.read_specific_force(input, origin)?.0;
+    let force = super::columns::specific_force(description, input, origin)?;
     GravityReference::from_array(axes, &force, thresholds, full_scale_dps)
         .with_context(|| format!("{} through {origin}", input.display()))
 }

@@ -1,6 +1,6 @@
 //! raig-fuse: the product path, what a robot or the Python package embeds. Filters by name
 //! (`registry`), preparing and running one on a recording (`prepare`) or on a stream frame by
-//! frame (`stream`), an attitude filter on the fused rates and the specific force (`attitude`), the output tables (`columns`), the run's summary lines (`summary`) and
+//! frame (`stream`), an attitude filter on the fused rates and the specific force (`attitude`), the output tables (`columns`) and the fused estimate as ROS 2 Imu messages (`bag`), the run's summary lines (`summary`) and
 //! scoring an output against a recording's truth (`score`). It
 //! depends only on raig-core, raig-models, raig-filters and raig-io: no CLI, plotting, tuning or
 //! experiment code comes with it.

@@ -2,7 +2,8 @@
 //! glob, a unit scale into deg/s, optional truth columns, plain or gzip-compressed (`input`),
 //! and errors that name the file, line and column. Writers emit plain CSV that pandas and numpy read as is, atomically (`atomic`).
 //! `array` reads arrays of mounted IMUs into body axes (and their accelerometers into the body
-//! frame) and `csv_stream` reads frame by frame.
+//! frame) and `csv_stream` reads frame by frame; `bag` reads an array's IMU topics from a ROS 2
+//! bag (MCAP) and writes `sensor_msgs/msg/Imu` messages.
 //! The simulator, which writes recordings of the same shape, is the `raig-sim` crate.
 
 pub mod array;

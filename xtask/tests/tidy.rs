@@ -197,6 +197,9 @@ fn crates_depend_only_on_what_their_layer_allows() {
                 "fast-float2",
                 "flate2",
                 "glob",
+                // ROS 2 bags: the MCAP container and its chunk codecs.
+                "lz4",
+                "mcap",
                 "memchr",
                 "npyz",
                 "rayon",
@@ -206,6 +209,7 @@ fn crates_depend_only_on_what_their_layer_allows() {
                 "tempfile",
                 "thiserror",
                 "toml",
+                "zstd",
             ],
         ),
         (

@@ -331,85 +331,77 @@ pub fn read_bag(
     let mut schemas: HashMap<u16, String> = HashMap::new();
     let mut channels: HashMap<u16, usize> = HashMap::new();
     let mut present: Vec<String> = Vec::new();
-    let messages = std::cell::Cell::new(0u64);
-    let progress = || format!("after {} messages", messages.get());
-    for_each_item(
-        path,
-        |item| {
-            match item {
-                Item::Schema { id, name } => {
-                    schemas.insert(id, name);
-                }
-                Item::Channel(channel) => {
-                    present.push(channel.topic.clone());
-                    let Some(slot) = sync.topics.iter().position(|w| w.topic == channel.topic)
-                    else {
-                        return Ok(());
-                    };
-                    let found = schemas
-                        .get(&channel.schema_id)
-                        .cloned()
-                        .unwrap_or_else(|| "no schema".into());
-                    if found != IMU_TYPE || channel.message_encoding != "cdr" {
-                        return Err(BagError::WrongType {
-                            path: name.clone(),
-                            topic: channel.topic,
-                            found,
-                            encoding: channel.message_encoding,
-                        });
-                    }
-                    sync.topics[slot].channel = true;
-                    channels.insert(channel.id, slot);
-                }
-                Item::Message {
-                    channel_id,
-                    decoded,
-                    ..
-                } => {
-                    messages.set(messages.get() + 1);
-                    let Some(&slot) = channels.get(&channel_id) else {
-                        return Ok(());
-                    };
-                    let w = &mut sync.topics[slot];
-                    let index = w.stamps.messages + 1;
-                    let message_error = |what: super::MessageFault| BagError::Message {
-                        path: name.clone(),
-                        topic: w.topic.clone(),
-                        index,
-                        what,
-                    };
-                    let d = decoded.map_err(|e| message_error(super::MessageFault::Cdr(e)))?;
-                    if let Some(k) = d.values.iter().position(|v| !v.is_finite()) {
-                        let field = if k < 3 {
-                            "angular_velocity"
-                        } else {
-                            "linear_acceleration"
-                        };
-                        return Err(message_error(super::MessageFault::NotFinite {
-                            field: format!("{field}.{}", Axis::ALL[k % 3].name()),
-                            value: d.values[k],
-                        }));
-                    }
-                    if let Some(previous) = w.stamps.last_ns
-                        && d.stamp_ns <= previous
-                    {
-                        return Err(message_error(super::MessageFault::Stamp {
-                            stamp_ns: d.stamp_ns,
-                            previous_ns: previous,
-                        }));
-                    }
-                    if d.no_acceleration {
-                        w.no_acceleration += 1;
-                    }
-                    w.stamps.push(d.stamp_ns);
-                    w.queue.push_back((d.stamp_ns, d.values));
-                    sync.drain(false, &name)?;
-                }
+    for_each_item(path, |item| {
+        match item {
+            Item::Schema { id, name } => {
+                schemas.insert(id, name);
             }
-            Ok(())
-        },
-        progress,
-    )?;
+            Item::Channel(channel) => {
+                present.push(channel.topic.clone());
+                let Some(slot) = sync.topics.iter().position(|w| w.topic == channel.topic) else {
+                    return Ok(());
+                };
+                let found = schemas
+                    .get(&channel.schema_id)
+                    .cloned()
+                    .unwrap_or_else(|| "no schema".into());
+                if found != IMU_TYPE || channel.message_encoding != "cdr" {
+                    return Err(BagError::WrongType {
+                        path: name.clone(),
+                        topic: channel.topic,
+                        found,
+                        encoding: channel.message_encoding,
+                    });
+                }
+                sync.topics[slot].channel = true;
+                channels.insert(channel.id, slot);
+            }
+            Item::Message {
+                channel_id,
+                decoded,
+                ..
+            } => {
+                let Some(&slot) = channels.get(&channel_id) else {
+                    return Ok(());
+                };
+                let w = &mut sync.topics[slot];
+                let index = w.stamps.messages + 1;
+                let message_error = |what: super::MessageFault| BagError::Message {
+                    path: name.clone(),
+                    topic: w.topic.clone(),
+                    index,
+                    what,
+                };
+                let d = decoded.map_err(|e| message_error(super::MessageFault::Cdr(e)))?;
+                if let Some(k) = d.values.iter().position(|v| !v.is_finite()) {
+                    let field = if k < 3 {
+                        "angular_velocity"
+                    } else {
+                        "linear_acceleration"
+                    };
+                    return Err(message_error(super::MessageFault::NotFinite {
+                        field: format!("{field}.{}", Axis::ALL[k % 3].name()),
+                        value: d.values[k],
+                    }));
+                }
+                if let Some(previous) = w.stamps.last_ns
+                    && d.stamp_ns <= previous
+                {
+                    return Err(message_error(super::MessageFault::Stamp {
+                        stamp_ns: d.stamp_ns,
+                        previous_ns: previous,
+                    }));
+                }
+                if d.no_acceleration {
+                    w.no_acceleration += 1;
+                }
+                w.stamps.push(d.stamp_ns);
+                w.queue.push_back((d.stamp_ns, d.values));
+                sync.drain(false, &name)?;
+            }
+        }
+        Ok(())
+    })?;
     for w in &sync.topics {
         if !w.channel {
             present.sort();
@@ -525,73 +517,67 @@ pub fn bag_info(path: &Path) -> Result<BagInfo, BagError> {
     let mut schemas: HashMap<u16, String> = HashMap::new();
     let mut slots: HashMap<u16, usize> = HashMap::new();
     let mut channels: Vec<(ChannelInfo, StampTally, bool)> = Vec::new();
-    let messages = std::cell::Cell::new(0u64);
-    for_each_item(
-        path,
-        |item| {
-            match item {
-                Item::Schema { id, name } => {
-                    schemas.insert(id, name);
-                }
-                // The summary section repeats the channels: each is listed once.
-                Item::Channel(channel) if !slots.contains_key(&channel.id) => {
-                    let message_type = schemas.get(&channel.schema_id).cloned().unwrap_or_default();
-                    let imu = message_type == IMU_TYPE && channel.message_encoding == "cdr";
-                    slots.insert(channel.id, channels.len());
-                    channels.push((
-                        ChannelInfo {
-                            topic: channel.topic,
-                            message_type,
-                            encoding: channel.message_encoding,
-                            messages: 0,
-                            first_s: None,
-                            last_s: None,
-                            rate_hz: None,
-                            nominal_period_s: None,
-                            gaps: Vec::new(),
-                            gap_count: 0,
-                            not_increasing: 0,
-                        },
-                        StampTally::default(),
-                        imu,
-                    ));
-                }
-                Item::Channel(_) => {}
-                Item::Message {
-                    channel_id,
-                    log_time,
-                    decoded,
-                } => {
-                    messages.set(messages.get() + 1);
-                    let Some(&slot) = slots.get(&channel_id) else {
-                        return Ok(());
-                    };
-                    let (info, stamps, imu) = &mut channels[slot];
-                    let stamp = if *imu {
-                        decoded
-                            .map_err(|e| BagError::Message {
-                                path: name.clone(),
-                                topic: info.topic.clone(),
-                                index: stamps.messages + info.not_increasing + 1,
-                                what: super::MessageFault::Cdr(e),
-                            })?
-                            .stamp_ns
-                    } else {
-                        i64::try_from(log_time).unwrap_or(i64::MAX)
-                    };
-                    if stamps.last_ns.is_some_and(|p| stamp <= p) {
-                        info.not_increasing += 1;
-                    } else {
-                        stamps.push(stamp);
-                    }
-                    info.first_s.get_or_insert(stamp as f64 * 1e-9);
-                    info.last_s = Some(stamp as f64 * 1e-9);
-                }
+    for_each_item(path, |item| {
+        match item {
+            Item::Schema { id, name } => {
+                schemas.insert(id, name);
             }
-            Ok(())
-        },
-        || format!("after {} messages", messages.get()),
-    )?;
+            // The summary section repeats the channels: each is listed once.
+            Item::Channel(channel) if !slots.contains_key(&channel.id) => {
+                let message_type = schemas.get(&channel.schema_id).cloned().unwrap_or_default();
+                let imu = message_type == IMU_TYPE && channel.message_encoding == "cdr";
+                slots.insert(channel.id, channels.len());
+                channels.push((
+                    ChannelInfo {
+                        topic: channel.topic,
+                        message_type,
+                        encoding: channel.message_encoding,
+                        messages: 0,
+                        first_s: None,
+                        last_s: None,
+                        rate_hz: None,
+                        nominal_period_s: None,
+                        gaps: Vec::new(),
+                        gap_count: 0,
+                        not_increasing: 0,
+                    },
+                    StampTally::default(),
+                    imu,
+                ));
+            }
+            Item::Channel(_) => {}
+            Item::Message {
+                channel_id,
+                log_time,
+                decoded,
+            } => {
+                let Some(&slot) = slots.get(&channel_id) else {
+                    return Ok(());
+                };
+                let (info, stamps, imu) = &mut channels[slot];
+                let stamp = if *imu {
+                    decoded
+                        .map_err(|e| BagError::Message {
+                            path: name.clone(),
+                            topic: info.topic.clone(),
+                            index: stamps.messages + info.not_increasing + 1,
+                            what: super::MessageFault::Cdr(e),
+                        })?
+                        .stamp_ns
+                } else {
+                    i64::try_from(log_time).unwrap_or(i64::MAX)
+                };
+                if stamps.last_ns.is_some_and(|p| stamp <= p) {
+                    info.not_increasing += 1;
+                } else {
+                    stamps.push(stamp);
+                }
+                info.first_s.get_or_insert(stamp as f64 * 1e-9);
+                info.last_s = Some(stamp as f64 * 1e-9);
+            }
+        }
+        Ok(())
+    })?;
     Ok(BagInfo {
         file: name,
         channels: channels
