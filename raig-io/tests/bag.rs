@@ -370,7 +370,7 @@ fn array_files_with_topics_are_checked_naming_the_imu_and_key() {
 }
 
 #[test]
-fn every_compression_and_thread_pool_reads_the_same_frames() {
+fn every_compression_and_thread_count_reads_the_same_frames() {
     let messages = interleaved(5000);
     let mut first: Option<raig_core::Recording> = None;
     for compression in [

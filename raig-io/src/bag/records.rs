@@ -1,9 +1,9 @@
-//! The records of an MCAP file in file order, read on a thread of their own: the file goes
-//! through `mcap`'s sans-io linear reader, which hands over each chunk whole; a batch of
-//! chunks is decompressed (zstd, lz4 or none), checked against its CRC and scanned into
-//! schemas, channels and decoded messages there, while the caller takes the batch before (at
-//! most two wait, so memory is bounded by the batch, not the file). The order is the file's
-//! whatever the threads.
+//! The records of an MCAP file in file order, with its chunks decompressed and their messages
+//! decoded in parallel: the file is read through `mcap`'s sans-io linear reader, which hands
+//! over each chunk whole; a batch of chunks (a few per thread, so memory stays bounded by the
+//! batch, not the file) is decompressed (zstd, lz4 or none), checked against its CRC and
+//! scanned on rayon's threads, then its schemas, channels and messages reach the caller in
+//! file order, whatever the thread count.
 
 use std::fs::File;
 use std::io::Read;
@@ -11,6 +11,7 @@ use std::path::Path;
 
 use mcap::records::{Channel, Record, op};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use rayon::prelude::*;
 
 use super::BagError;
 use super::cdr::{CdrError, decode_imu_rates};
@@ -18,8 +19,8 @@ use super::cdr::{CdrError, decode_imu_rates};
 /// Bytes asked of the file at a time (the reader's own hint when larger).
 const READ_SIZE: usize = 1 << 16;
 
-/// Chunks decoded together and handed over as one batch.
-const CHUNKS_PER_BATCH: usize = 4;
+/// Chunks decoded together, per rayon thread.
+const CHUNKS_PER_THREAD: usize = 4;
 
 /// The largest chunk accepted, uncompressed: a larger one is a damaged size field, or a file
 /// that no bounded reader can take.
@@ -153,109 +154,87 @@ fn chunk_items(body: &[u8]) -> Result<Vec<Item>, String> {
     Ok(items)
 }
 
-/// Every schema, channel and message of the MCAP file at `path` to `f`, in file order. A
-/// reader thread reads the file and decodes its chunks, a batch at a time, while `f` takes
-/// the batch before: at most two batches wait between them, so memory is bounded by the
-/// batch size, not the file.
+/// Every schema, channel and message of the MCAP file at `path` to `f`, in file order: a
+/// batch of chunks at a time is decoded on rayon's threads, then its items go to `f`.
 pub(super) fn for_each_item(
     path: &Path,
     mut f: impl FnMut(Item) -> Result<(), BagError>,
 ) -> Result<(), BagError> {
     let name = path.display().to_string();
-    let file = File::open(path).map_err(|source| BagError::Io {
+    let mut file = File::open(path).map_err(|source| BagError::Io {
         path: name.clone(),
         source,
     })?;
-    let (send, receive) = std::sync::mpsc::sync_channel::<Result<Vec<Item>, BagError>>(2);
-    std::thread::scope(|scope| {
-        // The sender moves to the reader thread: its end closes the channel.
-        let name = &name;
-        scope.spawn(move || read_batches(file, name, send));
-        for batch in receive {
-            for item in batch? {
+    let mut reader =
+        LinearReader::new_with_options(LinearReaderOptions::default().with_emit_chunks(true));
+    let batch_size = CHUNKS_PER_THREAD * rayon::current_num_threads();
+    let mut batch: Vec<Vec<u8>> = Vec::with_capacity(batch_size);
+    let mut chunks = 0usize;
+    let mut records = 0usize;
+    let progress = |chunks: usize, records: usize| {
+        format!("after {chunks} chunks and {records} other records")
+    };
+    let flush = |batch: &mut Vec<Vec<u8>>,
+                 chunks: &mut usize,
+                 f: &mut dyn FnMut(Item) -> Result<(), BagError>|
+     -> Result<(), BagError> {
+        let decoded: Vec<Result<Vec<Item>, String>> =
+            batch.par_iter().map(|body| chunk_items(body)).collect();
+        batch.clear();
+        for items in decoded {
+            *chunks += 1;
+            let items = items.map_err(|what| BagError::Chunk {
+                path: name.clone(),
+                chunk: *chunks,
+                what,
+            })?;
+            for item in items {
                 f(item)?;
             }
         }
         Ok(())
-    })
-}
-
-/// The reader thread of [`for_each_item`]: the file's items in batches to `send`, an error
-/// last; it stops when the receiver is gone.
-fn read_batches(
-    mut file: File,
-    name: &str,
-    send: std::sync::mpsc::SyncSender<Result<Vec<Item>, BagError>>,
-) {
-    let mut reader =
-        LinearReader::new_with_options(LinearReaderOptions::default().with_emit_chunks(true));
-    let batch_size = CHUNKS_PER_BATCH;
-    let mut batch: Vec<Vec<u8>> = Vec::with_capacity(batch_size);
-    let (mut chunks, mut records) = (0usize, 0usize);
-    // Decode the pending chunks into their items, in order.
-    let flush = |batch: &mut Vec<Vec<u8>>, chunks: &mut usize| -> Result<Vec<Item>, BagError> {
-        let decoded: Vec<Result<Vec<Item>, String>> =
-            batch.iter().map(|body| chunk_items(body)).collect();
-        batch.clear();
-        let mut items = Vec::new();
-        for chunk in decoded {
-            *chunks += 1;
-            items.extend(chunk.map_err(|what| BagError::Chunk {
-                path: name.into(),
-                chunk: *chunks,
-                what,
-            })?);
-        }
-        Ok(items)
     };
-    let mcap_error = |source, chunks: usize, records: usize| BagError::Mcap {
-        path: name.into(),
-        at: format!("after {chunks} chunks and {records} other records"),
-        source,
-    };
-    let result = (|| -> Result<(), BagError> {
-        while let Some(event) = reader.next_event() {
-            match event.map_err(|e| mcap_error(e, chunks, records))? {
-                LinearReadEvent::ReadRequest(need) => {
-                    let n = file
-                        .read(reader.insert(need.max(READ_SIZE)))
-                        .map_err(|source| BagError::Io {
-                            path: name.into(),
-                            source,
-                        })?;
-                    reader.notify_read(n);
+    while let Some(event) = reader.next_event() {
+        let event = event.map_err(|source| BagError::Mcap {
+            path: name.clone(),
+            at: progress(chunks, records),
+            source,
+        })?;
+        match event {
+            LinearReadEvent::ReadRequest(need) => {
+                let n = file
+                    .read(reader.insert(need.max(READ_SIZE)))
+                    .map_err(|source| BagError::Io {
+                        path: name.clone(),
+                        source,
+                    })?;
+                reader.notify_read(n);
+            }
+            LinearReadEvent::Record { opcode, data } => {
+                if opcode == op::CHUNK {
+                    batch.push(data.to_vec());
+                    if batch.len() >= batch_size {
+                        flush(&mut batch, &mut chunks, &mut f)?;
+                    }
+                    continue;
                 }
-                LinearReadEvent::Record { opcode, data } => {
-                    if opcode == op::CHUNK {
-                        batch.push(data.to_vec());
-                        if batch.len() >= batch_size {
-                            let items = flush(&mut batch, &mut chunks)?;
-                            if send.send(Ok(items)).is_err() {
-                                return Ok(());
-                            }
-                        }
-                        continue;
-                    }
-                    records += 1;
-                    // A record between chunks comes after the chunks before it.
-                    let item = if opcode == op::MESSAGE {
-                        message(data)
-                    } else {
-                        other(opcode, data).map_err(|e| mcap_error(e, chunks, records))?
-                    };
-                    let mut items = flush(&mut batch, &mut chunks)?;
-                    items.extend(item);
-                    if send.send(Ok(items)).is_err() {
-                        return Ok(());
-                    }
+                records += 1;
+                // A record between chunks comes after the chunks before it.
+                let item = if opcode == op::MESSAGE {
+                    message(data)
+                } else {
+                    other(opcode, data).map_err(|source| BagError::Mcap {
+                        path: name.clone(),
+                        at: progress(chunks, records),
+                        source,
+                    })?
+                };
+                flush(&mut batch, &mut chunks, &mut f)?;
+                if let Some(item) = item {
+                    f(item)?;
                 }
             }
         }
-        let items = flush(&mut batch, &mut chunks)?;
-        let _ = send.send(Ok(items));
-        Ok(())
-    })();
-    if let Err(e) = result {
-        let _ = send.send(Err(e));
     }
+    flush(&mut batch, &mut chunks, &mut f)
 }
