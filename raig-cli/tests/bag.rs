@@ -135,7 +135,7 @@ fn mimu4444_exp1_as_an_eight_topic_bag_fuses_as_the_csv_does_for_every_filter() 
         );
         let stderr = fuse(&bag, &bag_array, filter, &[], &from_bag);
         assert!(
-            stderr.contains("37439 frames at the stamps of /imu0/data_raw"),
+            stderr.contains("37439 frames at the header stamps of /imu0/data_raw"),
             "{stderr}"
         );
         fuse(&rad_csv, &rad_array, filter, &[], &from_rad);

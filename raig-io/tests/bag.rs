@@ -434,3 +434,62 @@ fn a_chunk_whose_records_do_not_match_its_crc_is_refused_naming_it() {
         "{err}"
     );
 }
+
+#[test]
+fn a_driver_that_leaves_header_stamps_empty_is_read_by_log_time() {
+    // Both topics' headers say 0; the recorder's log times step by 10 ms.
+    let mut w = mcap::Writer::new(Cursor::new(Vec::new())).unwrap();
+    let schema = w
+        .add_schema(
+            "sensor_msgs/msg/Imu",
+            "ros2msg",
+            raig_io::bag::cdr::IMU_SCHEMA.as_bytes(),
+        )
+        .unwrap();
+    let channels =
+        ["/a/imu", "/b/imu"].map(|t| w.add_channel(schema, t, "cdr", &BTreeMap::new()).unwrap());
+    for k in 0..40u64 {
+        for (i, &channel_id) in channels.iter().enumerate() {
+            let log_time = 5_000_000_000 + k * 10_000_000 + i as u64 * 1_000_000;
+            let header = MessageHeader {
+                channel_id,
+                sequence: k as u32,
+                log_time,
+                publish_time: log_time,
+            };
+            w.write_to_known_channel(&header, &imu_payload(0, k as usize))
+                .unwrap();
+        }
+    }
+    w.finish().unwrap();
+    let bytes = w.into_inner().into_inner();
+    let err = read(&bytes).unwrap_err();
+    assert!(
+        matches!(
+            &err,
+            BagError::Message {
+                index: 2,
+                what: MessageFault::Stamp { .. },
+                ..
+            }
+        ),
+        "{err}"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("t.mcap");
+    std::fs::write(&path, &bytes).unwrap();
+    let by_log = format!("stamps = \"log-time\"\n{ARRAY}");
+    let description = ArrayDescription::from_toml(&by_log, "two.toml").unwrap();
+    let (raw, report) = read_bag(&path, &description, "two.toml").unwrap();
+    assert_eq!(raw.len(), 40);
+    assert_eq!(report.start_stamp_ns, 5_000_000_000);
+    assert_eq!(raw.time_s()[39], 0.39);
+    assert!(report.method_line().contains("log-time stamps of /a/imu"));
+    // `stamps` belongs to topics.
+    let err = ArrayDescription::from_toml(
+        "stamps = \"log-time\"\n[[imu]]\nname = \"a\"\ngyro = { z = \"g\" }\n",
+        "c.toml",
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("stamps"), "{err}");
+}

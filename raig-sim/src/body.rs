@@ -339,6 +339,7 @@ impl BodySim {
             scale: None,
             accel_scale: None,
             sampling: None,
+            stamps: None,
             truth_rate: AxisColumns {
                 x: Some("truth_rate_x_dps".into()),
                 y: Some("truth_rate_y_dps".into()),

@@ -96,6 +96,17 @@ pub struct ImuFile {
     pub enabled: bool,
 }
 
+/// Which time of a bag's message stamps it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BagStamps {
+    /// The message's `header.stamp`.
+    #[default]
+    Header,
+    /// The MCAP message record's log time (when the recorder received it).
+    LogTime,
+}
+
 /// An array file: the TOML form of an [`ArrayDescription`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -119,6 +130,11 @@ pub struct ArrayFile {
     /// filter --array` integrates with unless `--sampling` is given; default instantaneous.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sampling: Option<raig_core::RateSampling>,
+    /// With IMU topics (a ROS 2 bag): which time stamps a message's, `header` (its
+    /// `header.stamp`, the sensor's time; default) or `log-time` (when the recorder logged it,
+    /// for drivers that leave the header's stamp empty).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stamps: Option<BagStamps>,
     /// Ground-truth body rates per axis (file units, scaled by `scale`).
     #[serde(default, skip_serializing_if = "AxisColumns::is_empty")]
     pub truth_rate: AxisColumns,
@@ -415,6 +431,13 @@ impl ArrayFile {
             });
         }
         let topics = imus.iter().filter(|i| i.topic.is_some()).count();
+        if topics == 0 && self.stamps.is_some() {
+            return Err(ConfigError::invalid(
+                "stamps",
+                "IMUs read from topics (`stamps` chooses a bag message's time)",
+                "columns",
+            ));
+        }
         if topics > 0 {
             if let Some((index, imu)) = self.imu.iter().enumerate().find(|(_, i)| i.topic.is_none())
             {
@@ -447,6 +470,7 @@ impl ArrayFile {
             name: self.name.clone(),
             time: self.time.clone(),
             sampling: self.sampling,
+            stamps: self.stamps.unwrap_or_default(),
             truth_scale: default_scale,
             truth_rate: Axis::ALL.map(|a| self.truth_rate.get(a).map(str::to_string)),
             truth_heading: self.truth_heading.clone(),

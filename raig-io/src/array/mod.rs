@@ -44,7 +44,7 @@ mod file;
 mod read;
 
 pub use accel::{STANDARD_GRAVITY_MPS2, SpecificForce};
-pub use file::{ArrayFile, AxisColumns, ImuFile, MAX_ARRAY_SCALE, topic_column};
+pub use file::{ArrayFile, AxisColumns, BagStamps, ImuFile, MAX_ARRAY_SCALE, topic_column};
 pub use read::BodyAxisFrames;
 use read::{ReadPlan, combine_axes};
 
@@ -154,6 +154,8 @@ pub struct ArrayDescription {
     pub time: String,
     /// How the gyros' logged values relate to the motion, where the file says.
     pub sampling: Option<raig_core::RateSampling>,
+    /// Which time stamps a bag's message (IMUs read from topics).
+    pub stamps: BagStamps,
     /// File units -> deg/s of the truth rate.
     pub truth_scale: f64,
     /// Truth body-rate columns, x, y, z.

@@ -12,7 +12,7 @@ use serde::Serialize;
 use super::BagError;
 use super::cdr::IMU_TYPE;
 use super::records::{Item, for_each_item};
-use crate::array::{ArrayDescription, topic_column};
+use crate::array::{ArrayDescription, BagStamps, topic_column};
 use crate::checks::{GapTally, TimeGap};
 
 /// Intervals of a topic's first stamps whose median is its nominal period.
@@ -112,6 +112,8 @@ pub struct BagReport {
     pub start_stamp_ns: i64,
     /// The topic whose stamps are the frames' (the first IMU's).
     pub reference_topic: String,
+    /// Which time stamped the messages (`header` or `log-time`, the array file's `stamps`).
+    pub stamps: BagStamps,
     /// The tolerance within which another topic's message joins a frame: half the reference's
     /// nominal period, ns.
     pub tolerance_ns: i64,
@@ -123,8 +125,12 @@ impl BagReport {
     /// A line on how the frames were formed, for the CLI.
     pub fn method_line(&self) -> String {
         format!(
-            "{} frames at the stamps of {}: each other topic's message nearest in stamp within {} us (half its nominal period); t_s is seconds after stamp {} ns",
+            "{} frames at the {} stamps of {}: each other topic's message nearest in stamp within {} us (half its nominal period); t_s is seconds after stamp {} ns",
             self.frames,
+            match self.stamps {
+                BagStamps::Header => "header",
+                BagStamps::LogTime => "log-time",
+            },
             self.reference_topic,
             self.tolerance_ns as f64 / 1e3,
             self.start_stamp_ns
@@ -358,8 +364,8 @@ pub fn read_bag(
             }
             Item::Message {
                 channel_id,
+                log_time,
                 decoded,
-                ..
             } => {
                 let Some(&slot) = channels.get(&channel_id) else {
                     return Ok(());
@@ -372,7 +378,10 @@ pub fn read_bag(
                     index,
                     what,
                 };
-                let d = decoded.map_err(|e| message_error(super::MessageFault::Cdr(e)))?;
+                let mut d = decoded.map_err(|e| message_error(super::MessageFault::Cdr(e)))?;
+                if description.stamps == BagStamps::LogTime {
+                    d.stamp_ns = i64::try_from(log_time).unwrap_or(i64::MAX);
+                }
                 if let Some(k) = d.values.iter().position(|v| !v.is_finite()) {
                     let field = if k < 3 {
                         "angular_velocity"
@@ -467,6 +476,7 @@ pub fn read_bag(
             frames,
             start_stamp_ns,
             reference_topic,
+            stamps: description.stamps,
             tolerance_ns: tolerance_ns.unwrap_or(0),
             topics,
         },
