@@ -74,38 +74,10 @@ fn write_inputs(dir: &Path, frames: usize) -> (ArrayDescription, ArrayDescriptio
     (csv_array, bag_array)
 }
 
-/// Write the readings of `bag` as the CSV `out` (columns named after the topics' fields) and
-/// return the array that reads them.
+/// Write the readings of `bag` as the CSV `out` and return the array that reads them.
 fn float_csv_of(bag: &Path, bag_array: &ArrayDescription, out: &Path) -> ArrayDescription {
     let (raw, _) = raig_io::bag::read_bag(bag, bag_array, "bag.toml").unwrap();
-    let names: Vec<String> = raw
-        .gyro_names()
-        .iter()
-        .map(|n| n.replace(['/', '#', '.'], "_"))
-        .collect();
-    let columns: Vec<Vec<f64>> = (0..raw.n_gyros())
-        .map(|g| raw.gyro_rates_dps(g).collect())
-        .collect();
-    let mut refs = vec!["t_s"];
-    refs.extend(names.iter().map(String::as_str));
-    let mut slices: Vec<&[f64]> = vec![raw.time_s()];
-    slices.extend(columns.iter().map(Vec::as_slice));
-    raig_io::write_columns_csv(out, &refs, &slices).unwrap();
-    let mut text = format!("scale = {:?}\n", 1f64.to_degrees());
-    for (k, imu) in bag_array.imus.iter().enumerate() {
-        let col = |field: &str, a: &str| format!("\"_imu{k}_data_raw_{field}_{a}\"");
-        text += &format!(
-            "[[imu]]\nname = \"{}\"\ngyro = {{ x = {}, y = {}, z = {} }}\naccel = {{ x = {}, y = {}, z = {} }}\nmatrix = {:?}\n",
-            imu.name,
-            col("angular_velocity", "x"),
-            col("angular_velocity", "y"),
-            col("angular_velocity", "z"),
-            col("linear_acceleration", "x"),
-            col("linear_acceleration", "y"),
-            col("linear_acceleration", "z"),
-            imu.mounting.matrix()
-        );
-    }
+    let text = raig_io::bag::write_csv_from_bag(&raw, bag, bag_array, out).unwrap();
     ArrayDescription::from_toml(&text, "f.toml").unwrap()
 }
 

@@ -1,5 +1,6 @@
 //! `raig bag`: ROS 2 bags (MCAP). `raig bag from-csv` writes a CSV recording of an array as
 //! a bag, one `sensor_msgs/msg/Imu` topic per IMU, with the array file that reads it back;
+//! `raig bag to-csv` writes a bag's IMU readings as a CSV recording with its array file;
 //! `raig bag info` lists a bag's topics, types, counts, rates and gaps (as `raig info
 //! bag.mcap` does).
 
@@ -20,8 +21,28 @@ pub enum BagCommand {
     /// accelerometer (m/s^2) in its own frame on its own sensor_msgs/msg/Imu topic, stamped by
     /// the time column.
     FromCsv(FromCsvArgs),
+    /// Write a bag's IMU readings (through an array file naming their topics) as a CSV
+    /// recording: t_s, then per IMU its angular velocity (rad/s) and linear acceleration
+    /// (m/s^2) in its own frame, with the array file that reads it.
+    ToCsv(ToCsvArgs),
     /// List a bag's topics: message type, encoding, count, rate, gaps.
     Info(BagInfoArgs),
+}
+
+/// Arguments of `raig bag to-csv`.
+#[derive(Debug, Args)]
+pub struct ToCsvArgs {
+    /// The bag.
+    input: PathBuf,
+    /// Its array file (TOML whose IMUs name topics).
+    #[arg(long, value_name = "BAG-ARRAY.toml")]
+    array: PathBuf,
+    /// Also write the array file that reads the CSV.
+    #[arg(long, value_name = "CSV-ARRAY.toml")]
+    array_out: Option<PathBuf>,
+    /// The CSV to write.
+    #[arg(short, long, value_name = "OUT.csv")]
+    output: PathBuf,
 }
 
 /// Arguments of `raig bag from-csv`.
@@ -59,6 +80,7 @@ pub struct BagInfoArgs {
 pub fn run(command: &BagCommand) -> anyhow::Result<()> {
     match command {
         BagCommand::FromCsv(args) => from_csv(args),
+        BagCommand::ToCsv(args) => to_csv(args),
         BagCommand::Info(args) => info(&args.input, args.json),
     }
 }
@@ -103,6 +125,34 @@ fn from_csv(args: &FromCsvArgs) -> anyhow::Result<()> {
     );
     if let Some(out) = &args.array_out {
         write_bag_array(&file, &topic_of, out, &args.array)?;
+    }
+    Ok(())
+}
+
+fn to_csv(args: &ToCsvArgs) -> anyhow::Result<()> {
+    ensure_output(&args.input, &args.output)?;
+    ensure_output(&args.array, &args.output)?;
+    if let Some(out) = &args.array_out {
+        ensure_output(&args.input, out)?;
+        ensure_output(&args.array, out)?;
+        if out == &args.output {
+            anyhow::bail!("--array-out: {} is also -o", out.display());
+        }
+    }
+    let (description, raw, report) = super::columns::read_bag(&args.input, &args.array)?;
+    let text = raig_io::bag::write_csv_from_bag(&raw, &args.input, &description, &args.output)?;
+    eprintln!(
+        "{}: {} frames of {} IMU topics -> {}",
+        args.input.display(),
+        report.frames,
+        report.topics.len(),
+        args.output.display()
+    );
+    if let Some(out) = &args.array_out {
+        ArrayDescription::from_toml(&text, &out.display().to_string())?;
+        raig_io::write_atomic(out, text.as_bytes())
+            .with_context(|| format!("cannot write {}", out.display()))?;
+        eprintln!("the array file that reads it -> {}", out.display());
     }
     Ok(())
 }

@@ -4,11 +4,10 @@
 
 use std::path::{Path, PathBuf};
 
-use raig_core::attitude::Axis;
 use raig_io::ArrayDescription;
 
 mod common;
-use common::{fresh_dir, mimu, raig};
+use common::{fresh_dir, fuse_xyz_at, mimu, raig};
 
 fn array(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../arrays/{name}.toml"))
@@ -22,21 +21,9 @@ fn run(args: &[&str]) -> String {
 
 /// `raig filter INPUT --array ARRAY --axes xyz --calibration 20s --filter FILTER EXTRA -o OUT`.
 fn fuse(input: &Path, array: &Path, filter: &str, extra: &[&str], out: &Path) -> String {
-    let mut args = vec![
-        "filter",
-        input.to_str().unwrap(),
-        "--array",
-        array.to_str().unwrap(),
-        "--axes",
-        "xyz",
-        "--calibration",
-        "20s",
-        "--filter",
-        filter,
-    ];
+    let mut args = vec!["--filter", filter];
     args.extend(extra);
-    args.extend(["-o", out.to_str().unwrap()]);
-    run(&args)
+    fuse_xyz_at(input, array, &args, out)
 }
 
 /// A CSV output: header and rows of numbers.
@@ -69,44 +56,20 @@ fn exp1_bag(dir: &Path) -> (PathBuf, PathBuf) {
 }
 
 /// The bag's readings as raig reads them (rad/s, m/s^2), written as a CSV recording with the
-/// array file that reads those columns (gyro scale `to_degrees`'s factor, as for a topic):
-/// the same numbers by another reader.
+/// array file that reads those columns (`raig bag to-csv`): the same numbers by another reader.
 fn bag_as_csv(bag: &Path, bag_array: &Path, dir: &Path) -> (PathBuf, PathBuf) {
-    let description = ArrayDescription::load(bag_array).unwrap();
-    let (raw, _) = raig_io::bag::read_bag(bag, &description, "bag array").unwrap();
-    let names: Vec<String> = raw
-        .gyro_names()
-        .iter()
-        .map(|n| n.replace(['/', '#', '.'], "_"))
-        .collect();
-    let columns: Vec<Vec<f64>> = (0..raw.n_gyros())
-        .map(|g| raw.gyro_rates_dps(g).collect())
-        .collect();
-    let mut refs: Vec<&str> = vec!["t_s"];
-    refs.extend(names.iter().map(String::as_str));
-    let mut slices: Vec<&[f64]> = vec![raw.time_s()];
-    slices.extend(columns.iter().map(Vec::as_slice));
-    let csv = dir.join("exp1-rad.csv");
-    raig_io::write_columns_csv(&csv, &refs, &slices).unwrap();
-    let mut text = format!("scale = {:?}\n", 1f64.to_degrees());
-    for imu in &description.imus {
-        let topic = imu.topic.as_deref().unwrap().replace('/', "_");
-        let col = |field: &str, a: Axis| format!("\"{topic}_{field}_{}\"", a.name());
-        let axes = |field: &str| {
-            Axis::ALL
-                .map(|a| format!("{} = {}", a.name(), col(field, a)))
-                .join(", ")
-        };
-        text += &format!(
-            "[[imu]]\nname = \"{}\"\ngyro = {{ {} }}\naccel = {{ {} }}\nmatrix = {:?}\n",
-            imu.name,
-            axes("angular_velocity"),
-            axes("linear_acceleration"),
-            imu.mounting.matrix()
-        );
-    }
-    let csv_array = dir.join("exp1-rad.toml");
-    std::fs::write(&csv_array, text).unwrap();
+    let (csv, csv_array) = (dir.join("exp1-rad.csv"), dir.join("exp1-rad.toml"));
+    run(&[
+        "bag",
+        "to-csv",
+        bag.to_str().unwrap(),
+        "--array",
+        bag_array.to_str().unwrap(),
+        "-o",
+        csv.to_str().unwrap(),
+        "--array-out",
+        csv_array.to_str().unwrap(),
+    ]);
     (csv, csv_array)
 }
 

@@ -85,21 +85,13 @@ pub fn for_each_fused_message<E: From<FusedBagError>>(
         (Some(a), Some(b), Some(c)) => Some([a, b, c]),
         _ => None,
     };
-    let mut m = ImuMessage {
-        stamp_ns: 0,
-        frame_id: FUSED_FRAME_ID.into(),
-        orientation: [0.0, 0.0, 0.0, 1.0],
-        orientation_covariance: [0.0; 9],
-        angular_velocity_rps: [0.0; 3],
-        angular_velocity_covariance: [0.0; 9],
-        linear_acceleration_mps2: [0.0; 3],
-        linear_acceleration_covariance: [0.0; 9],
-    };
-    if attitude.is_none() {
-        m.orientation_covariance[0] = -1.0;
+    let mut m = ImuMessage::empty(FUSED_FRAME_ID);
+    if attitude.is_some() {
+        // An orientation, its covariance unknown.
+        m.orientation_covariance[0] = 0.0;
     }
-    if force_mps2.is_none() {
-        m.linear_acceleration_covariance[0] = -1.0;
+    if force_mps2.is_some() {
+        m.linear_acceleration_covariance[0] = 0.0;
     }
     for k in 0..frames {
         let time_s = x.time_s[k];

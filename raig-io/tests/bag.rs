@@ -174,8 +174,9 @@ fn a_truncated_bag_is_refused_saying_how_far_it_got() {
     }
 }
 
-/// A bag whose `/b/imu` is written by hand with `schema` and `payload`s.
-fn bag_with(schema: (&str, &str), payloads: &[(i64, Vec<u8>)]) -> Vec<u8> {
+/// An MCAP writer in memory with the `sensor_msgs/msg/Imu` schema added: the writer and the
+/// schema's id, for bags written by hand.
+fn raw_writer() -> (mcap::Writer<Cursor<Vec<u8>>>, u16) {
     let mut w = mcap::Writer::new(Cursor::new(Vec::new())).unwrap();
     let imu = w
         .add_schema(
@@ -184,6 +185,12 @@ fn bag_with(schema: (&str, &str), payloads: &[(i64, Vec<u8>)]) -> Vec<u8> {
             raig_io::bag::cdr::IMU_SCHEMA.as_bytes(),
         )
         .unwrap();
+    (w, imu)
+}
+
+/// A bag whose `/b/imu` is written by hand with `schema` and `payload`s.
+fn bag_with(schema: (&str, &str), payloads: &[(i64, Vec<u8>)]) -> Vec<u8> {
+    let (mut w, imu) = raw_writer();
     let other = w.add_schema(schema.0, "ros2msg", b"").unwrap();
     let a = w
         .add_channel(imu, "/a/imu", "cdr", &BTreeMap::new())
@@ -438,14 +445,7 @@ fn a_chunk_whose_records_do_not_match_its_crc_is_refused_naming_it() {
 #[test]
 fn a_driver_that_leaves_header_stamps_empty_is_read_by_log_time() {
     // Both topics' headers say 0; the recorder's log times step by 10 ms.
-    let mut w = mcap::Writer::new(Cursor::new(Vec::new())).unwrap();
-    let schema = w
-        .add_schema(
-            "sensor_msgs/msg/Imu",
-            "ros2msg",
-            raig_io::bag::cdr::IMU_SCHEMA.as_bytes(),
-        )
-        .unwrap();
+    let (mut w, schema) = raw_writer();
     let channels =
         ["/a/imu", "/b/imu"].map(|t| w.add_channel(schema, t, "cdr", &BTreeMap::new()).unwrap());
     for k in 0..40u64 {

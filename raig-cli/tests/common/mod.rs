@@ -191,6 +191,11 @@ pub fn mimu_gravity_score_of(
 /// array file by its name under `arrays/`), asserting it succeeds: its stderr.
 pub fn fuse_xyz(input: &Path, array: &str, filter_args: &[&str], out: &Path) -> String {
     let array = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../arrays/{array}.toml"));
+    fuse_xyz_at(input, &array, filter_args, out)
+}
+
+/// [`fuse_xyz`] with the array file at `array`.
+pub fn fuse_xyz_at(input: &Path, array: &Path, filter_args: &[&str], out: &Path) -> String {
     let mut args = vec![
         "filter",
         input.to_str().unwrap(),

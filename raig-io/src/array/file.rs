@@ -154,6 +154,20 @@ impl ImuFile {
         }
     }
 
+    /// A position, when given, is three finite coordinates.
+    fn check_position(&self, index: usize) -> Result<(), ConfigError> {
+        if let Some(p) = self.position_m
+            && let Some(v) = p.iter().find(|v| !v.is_finite())
+        {
+            return Err(ConfigError::invalid(
+                self.key(index, "position_m"),
+                "three finite coordinates in m",
+                v,
+            ));
+        }
+        Ok(())
+    }
+
     /// The mounting, from whichever form is given (identity when none is).
     fn mounting(&self, index: usize) -> Result<Rotation, ConfigError> {
         let given: Vec<&str> = [
@@ -232,15 +246,7 @@ fn topic_imu(
         })?;
     }
     let mounting = imu.mounting(index)?;
-    if let Some(p) = imu.position_m
-        && let Some(v) = p.iter().find(|v| !v.is_finite())
-    {
-        return Err(ConfigError::invalid(
-            imu.key(index, "position_m"),
-            "three finite coordinates in m",
-            v,
-        ));
-    }
+    imu.check_position(index)?;
     Ok(Imu {
         name: imu.name.clone(),
         columns: Axis::ALL.map(|a| Some(column("angular_velocity", a))),
@@ -410,15 +416,7 @@ impl ArrayFile {
                 }
             };
             let mounting = imu.mounting(index)?;
-            if let Some(p) = imu.position_m
-                && let Some(v) = p.iter().find(|v| !v.is_finite())
-            {
-                return Err(ConfigError::invalid(
-                    imu.key(index, "position_m"),
-                    "three finite coordinates in m",
-                    v,
-                ));
-            }
+            imu.check_position(index)?;
             imus.push(Imu {
                 name: imu.name.clone(),
                 columns,

@@ -70,6 +70,26 @@ pub struct ImuMessage {
     pub linear_acceleration_covariance: [f64; 9],
 }
 
+impl ImuMessage {
+    /// A message of frame `frame_id` that carries nothing yet: identity orientation and zero
+    /// readings, the orientation and linear acceleration marked absent (covariance `[0] =
+    /// -1`, as the message defines), the angular velocity's covariance unknown (zero).
+    pub fn empty(frame_id: &str) -> Self {
+        let mut absent = [0.0; 9];
+        absent[0] = -1.0;
+        ImuMessage {
+            stamp_ns: 0,
+            frame_id: frame_id.into(),
+            orientation: [0.0, 0.0, 0.0, 1.0],
+            orientation_covariance: absent,
+            angular_velocity_rps: [0.0; 3],
+            angular_velocity_covariance: [0.0; 9],
+            linear_acceleration_mps2: [0.0; 3],
+            linear_acceleration_covariance: absent,
+        }
+    }
+}
+
 /// Why a payload is not a plain-CDR `sensor_msgs/msg/Imu`.
 #[derive(Debug, Error, PartialEq)]
 pub enum CdrError {

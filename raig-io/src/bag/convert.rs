@@ -1,7 +1,8 @@
 //! A CSV recording of an array written as a ROS 2 bag, one `sensor_msgs/msg/Imu` topic per
 //! IMU in its own frame (its gyro scaled into rad/s, its accelerometer into m/s^2, the time
 //! column as header stamps), with the array file that reads the bag back: what a robot's
-//! recorder would have logged, for tests and for users moving recordings to ROS tools.
+//! recorder would have logged, for tests and for users moving recordings to ROS tools; and
+//! back, a bag's readings as a CSV recording with the array file that reads it.
 
 use std::path::Path;
 
@@ -105,17 +106,7 @@ pub fn write_bag_from_csv(
         .map(|c| raw.gyro_names().iter().position(|n| n == c).unwrap_or(0))
         .collect();
     let topic_refs: Vec<&str> = topics.iter().map(String::as_str).collect();
-    let mut message = ImuMessage {
-        stamp_ns: 0,
-        frame_id: String::new(),
-        orientation: [0.0, 0.0, 0.0, 1.0],
-        orientation_covariance: [0.0; 9],
-        angular_velocity_rps: [0.0; 3],
-        angular_velocity_covariance: [0.0; 9],
-        linear_acceleration_mps2: [0.0; 3],
-        linear_acceleration_covariance: [0.0; 9],
-    };
-    message.orientation_covariance[0] = -1.0;
+    let mut message = ImuMessage::empty("");
     write_imu_bag(out, &topic_refs, compression, |writer| {
         for (row, frame) in raw.frames().enumerate() {
             let stamp = frame.time_s * 1e9;
@@ -153,4 +144,64 @@ pub fn write_bag_from_csv(
         frames: raw.len(),
         topics: topics.to_vec(),
     })
+}
+
+/// The CSV column name of a topic field's column (`/imu0/data_raw#angular_velocity.x` ->
+/// `imu0_data_raw_angular_velocity_x`).
+fn csv_column(column: &str) -> String {
+    column.trim_start_matches('/').replace(['/', '#', '.'], "_")
+}
+
+/// Write the readings `raw` of the bag `bag` as [`super::read_bag`] read them through
+/// `description` (whose IMUs name topics) as the CSV recording `out`: `t_s` (seconds after
+/// the first frame's stamp), then per IMU its angular velocity (rad/s) and linear
+/// acceleration (m/s^2), shortest round-trip decimals. Returns the array file (TOML) that
+/// reads that CSV as the bag is read: the same numbers, so the same output bit for bit.
+pub fn write_csv_from_bag(
+    raw: &raig_core::Recording,
+    bag: &Path,
+    description: &ArrayDescription,
+    out: &Path,
+) -> Result<String, BagError> {
+    let names: Vec<String> = raw.gyro_names().iter().map(|n| csv_column(n)).collect();
+    let columns: Vec<Vec<f64>> = (0..raw.n_gyros())
+        .map(|g| raw.gyro_rates_dps(g).collect())
+        .collect();
+    let mut refs: Vec<&str> = vec![crate::csv_io::DEFAULT_TIME_COLUMN];
+    refs.extend(names.iter().map(String::as_str));
+    let mut slices: Vec<&[f64]> = vec![raw.time_s()];
+    slices.extend(columns.iter().map(Vec::as_slice));
+    crate::write_columns_csv(out, &refs, &slices)?;
+    let mut text = format!(
+        "# The readings of {} as CSV (rad/s and m/s^2): scale is to_degrees' factor.\nscale = {:?}\n",
+        bag.display(),
+        1f64.to_degrees()
+    );
+    if let Some(name) = &description.name {
+        text = format!("name = {name:?}\n{text}");
+    }
+    for imu in description.imus.iter().filter(|i| i.topic.is_some()) {
+        let col = |c: &Option<String>| csv_column(c.as_deref().unwrap_or_default());
+        let accel = imu
+            .accel
+            .as_ref()
+            .map(|a| a.columns.clone())
+            .unwrap_or_default();
+        text += &format!(
+            "\n[[imu]]\nname = {:?}\ngyro = {{ x = {:?}, y = {:?}, z = {:?} }}\naccel = {{ x = {:?}, y = {:?}, z = {:?} }}\nmatrix = {:?}\nenabled = {}\n",
+            imu.name,
+            col(&imu.columns[0]),
+            col(&imu.columns[1]),
+            col(&imu.columns[2]),
+            csv_column(&accel[0]),
+            csv_column(&accel[1]),
+            csv_column(&accel[2]),
+            imu.mounting.matrix(),
+            imu.enabled
+        );
+        if let Some(p) = imu.position_m {
+            text += &format!("position_m = {p:?}\n");
+        }
+    }
+    Ok(text)
 }

@@ -12,7 +12,7 @@ mod write;
 
 use thiserror::Error;
 
-pub use convert::{BagWritten, bag_array_file, write_bag_from_csv};
+pub use convert::{BagWritten, bag_array_file, write_bag_from_csv, write_csv_from_bag};
 pub use read::{BagInfo, BagReport, ChannelInfo, PERIOD_SAMPLE, TopicReport, bag_info, read_bag};
 pub use write::{BagCompression, ImuBagWriter, write_imu_bag};
 
