@@ -2,18 +2,26 @@
 //! numbers from CSV (`cargo bench -p raig-bench --bench bag`): 8 IMUs (gyro and accelerometer
 //! each) for `RAIG_BENCH_BAG_MINUTES` minutes (default 60) at 200 Hz, written once to a
 //! temporary folder as CSV (raw 16-bit counts, as loggers write them) and as the 8-topic bag
-//! `raig bag from-csv` makes of it (zstd chunks); each read gives the three body axes and the
-//! specific force, as `raig filter --axes xyz --attitude` reads them (issue 45: the bag at
-//! least as fast as the CSV).
+//! `raig bag from-csv` makes of it (zstd chunks, the MCAP default; lz4 and uncompressed beside). Two groups: the three body axes, as
+//! `raig filter --array A --axes xyz` reads them, and the body axes with the specific force,
+//! as `--attitude` reads them (issue 45: the bag at least as fast as the CSV).
 
 use std::path::Path;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use raig_core::attitude::Axis;
 use raig_io::ArrayDescription;
+use raig_io::bag::BagCompression;
 
 const IMUS: usize = 8;
 const RATE_HZ: f64 = 200.0;
+
+/// The bags written, by chunk compression: zstd (the MCAP writers' default) first.
+const COMPRESSIONS: [(BagCompression, &str); 3] = [
+    (BagCompression::Zstd, "array.mcap"),
+    (BagCompression::Lz4, "array-lz4.mcap"),
+    (BagCompression::None, "array-none.mcap"),
+];
 
 fn array_toml(topics: bool) -> String {
     let mut text = String::from("scale = 0.06097560975609756\naccel_scale = 0.0047884033203125\n");
@@ -63,14 +71,16 @@ fn write_inputs(dir: &Path, frames: usize) -> (ArrayDescription, ArrayDescriptio
     let slices: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
     raig_io::write_columns_csv(&dir.join("array.csv"), &refs, &slices).unwrap();
     let topics: Vec<String> = (0..IMUS).map(|k| format!("/imu{k}/data_raw")).collect();
-    raig_io::bag::write_bag_from_csv(
-        &dir.join("array.csv"),
-        &csv_array,
-        &topics,
-        raig_io::bag::BagCompression::Zstd,
-        &dir.join("array.mcap"),
-    )
-    .unwrap();
+    for (compression, name) in COMPRESSIONS {
+        raig_io::bag::write_bag_from_csv(
+            &dir.join("array.csv"),
+            &csv_array,
+            &topics,
+            compression,
+            &dir.join(name),
+        )
+        .unwrap();
+    }
     (csv_array, bag_array)
 }
 
@@ -89,63 +99,113 @@ fn read_bag_against_csv(c: &mut Criterion) {
     let frames = (minutes * 60.0 * RATE_HZ) as usize;
     let dir = tempfile::tempdir().unwrap();
     let (csv_array, bag_array) = write_inputs(dir.path(), frames);
+    // `RAIG_BENCH_BAG_KEEP=DIR` copies the inputs there, to profile a read on its own.
+    if let Ok(keep) = std::env::var("RAIG_BENCH_BAG_KEEP") {
+        std::fs::create_dir_all(&keep).unwrap();
+        for name in [
+            "array.csv",
+            "array.mcap",
+            "array-lz4.mcap",
+            "array-none.mcap",
+        ] {
+            std::fs::copy(dir.path().join(name), Path::new(&keep).join(name)).unwrap();
+        }
+        std::fs::write(Path::new(&keep).join("bag.toml"), array_toml(true)).unwrap();
+        std::fs::write(Path::new(&keep).join("csv.toml"), array_toml(false)).unwrap();
+    }
     let size = |name: &str| std::fs::metadata(dir.path().join(name)).unwrap().len() as f64 / 1e6;
     println!(
-        "{IMUS} IMUs x {minutes} min at {RATE_HZ} Hz ({frames} frames): CSV {:.0} MB, bag {:.0} MB",
+        "{IMUS} IMUs x {minutes} min at {RATE_HZ} Hz ({frames} frames): CSV {:.0} MB, bags {:.0} MB (zstd), {:.0} MB (lz4), {:.0} MB (none)",
         size("array.csv"),
-        size("array.mcap")
+        size("array.mcap"),
+        size("array-lz4.mcap"),
+        size("array-none.mcap")
     );
-    let mut group = c.benchmark_group(format!(
-        "read {IMUS} IMUs x {minutes} min, body axes and force"
-    ));
-    group.sample_size(10);
     let csv = dir.path().join("array.csv");
-    group.bench_function("csv", |b| {
-        b.iter(|| {
-            let (axes, _) = csv_array
-                .read_body_axes(&csv, &Axis::ALL, "csv.toml")
-                .unwrap();
-            let (force, _) = csv_array.read_specific_force(&csv, "csv.toml").unwrap();
-            assert_eq!(axes[0].len(), frames);
-            (axes, force)
-        })
-    });
+    let bag = dir.path().join("array.mcap");
     // The bag's own numbers (rad/s, m/s^2) as CSV, shortest round-trip decimals: what a bag
     // exported to CSV holds.
     let float_csv = dir.path().join("array-floats.csv");
-    let float_array = float_csv_of(&dir.path().join("array.mcap"), &bag_array, &float_csv);
+    let float_array = float_csv_of(&bag, &bag_array, &float_csv);
     println!(
         "the bag's numbers as CSV: {:.0} MB",
         size("array-floats.csv")
     );
-    group.bench_function("csv of the bag's numbers", |b| {
-        b.iter(|| {
-            let (axes, _) = float_array
-                .read_body_axes(&float_csv, &Axis::ALL, "f.toml")
-                .unwrap();
-            let (force, _) = float_array
-                .read_specific_force(&float_csv, "f.toml")
-                .unwrap();
-            assert_eq!(axes[0].len(), frames);
-            (axes, force)
-        })
-    });
-    let bag = dir.path().join("array.mcap");
-    group.bench_function("bag", |b| {
-        b.iter(|| {
-            let (raw, _) = raig_io::bag::read_bag(&bag, &bag_array, "bag.toml").unwrap();
-            let axes = bag_array
-                .body_axes_of(&raw, &Axis::ALL, "bag.toml")
-                .unwrap();
-            let force = bag_array.specific_force_of(&raw, "bag.toml").unwrap();
-            assert_eq!(axes[0].len(), frames);
-            (axes, force)
-        })
-    });
-    group.bench_function("bag, frames only (read_bag)", |b| {
+    let bag_axes = |bag: &Path| {
+        let (raw, _) = raig_io::bag::read_bag(bag, &bag_array, "bag.toml").unwrap();
+        let axes = bag_array
+            .body_axes_of(&raw, &Axis::ALL, "bag.toml")
+            .unwrap();
+        assert_eq!(axes[0].len(), frames);
+        (raw, axes)
+    };
+
+    // What `raig filter --array A --axes xyz` reads.
+    let mut group = c.benchmark_group(format!("read {IMUS} IMUs x {minutes} min, body axes"));
+    group.sample_size(10);
+    for (name, path, array, origin) in [
+        ("csv", &csv, &csv_array, "csv.toml"),
+        (
+            "csv of the bag's numbers",
+            &float_csv,
+            &float_array,
+            "f.toml",
+        ),
+    ] {
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                let (axes, _) = array.read_body_axes(path, &Axis::ALL, origin).unwrap();
+                assert_eq!(axes[0].len(), frames);
+                axes
+            })
+        });
+    }
+    for (compression, name) in COMPRESSIONS {
+        let bag = dir.path().join(name);
+        group.bench_function(format!("bag, {compression:?}"), |b| {
+            b.iter(|| bag_axes(&bag))
+        });
+    }
+    group.finish();
+
+    // What `--attitude` reads besides: the specific force (a CSV read twice, as the CLI
+    // does; the bag once).
+    let mut group = c.benchmark_group(format!(
+        "read {IMUS} IMUs x {minutes} min, body axes and force"
+    ));
+    group.sample_size(10);
+    for (name, path, array, origin) in [
+        ("csv", &csv, &csv_array, "csv.toml"),
+        (
+            "csv of the bag's numbers",
+            &float_csv,
+            &float_array,
+            "f.toml",
+        ),
+    ] {
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                let (axes, _) = array.read_body_axes(path, &Axis::ALL, origin).unwrap();
+                let (force, _) = array.read_specific_force(path, origin).unwrap();
+                assert_eq!(axes[0].len(), frames);
+                (axes, force)
+            })
+        });
+    }
+    for (compression, name) in COMPRESSIONS {
+        let bag = dir.path().join(name);
+        group.bench_function(format!("bag, {compression:?}"), |b| {
+            b.iter(|| {
+                let (raw, axes) = bag_axes(&bag);
+                let force = bag_array.specific_force_of(&raw, "bag.toml").unwrap();
+                (axes, force)
+            })
+        });
+    }
+    group.bench_function("bag, Zstd, frames only (read_bag)", |b| {
         b.iter(|| raig_io::bag::read_bag(&bag, &bag_array, "bag.toml").unwrap())
     });
-    group.bench_function("bag, records only (raig info)", |b| {
+    group.bench_function("bag, Zstd, records only (raig info)", |b| {
         b.iter(|| raig_io::bag::bag_info(&bag).unwrap())
     });
     group.finish();

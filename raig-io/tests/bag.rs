@@ -378,6 +378,8 @@ fn array_files_with_topics_are_checked_naming_the_imu_and_key() {
 
 #[test]
 fn every_compression_and_thread_count_reads_the_same_frames() {
+    // Chunks of 8 KiB: hundreds of them (3.6 MB of messages), so that at every thread count
+    // the reader goes through many batches, each decoded while the one before is handed over.
     let messages = interleaved(5000);
     let mut first: Option<raig_core::Recording> = None;
     for compression in [
@@ -385,10 +387,11 @@ fn every_compression_and_thread_count_reads_the_same_frames() {
         raig_io::bag::BagCompression::Lz4,
         raig_io::bag::BagCompression::None,
     ] {
-        let mut writer = ImuBagWriter::new(
+        let mut writer = ImuBagWriter::with_chunk_bytes(
             Cursor::new(Vec::new()),
             &["/a/imu", "/b/imu"],
             compression,
+            Some(8 << 10),
             "test",
         )
         .unwrap();
@@ -396,6 +399,14 @@ fn every_compression_and_thread_count_reads_the_same_frames() {
             writer.write(topic, &message(stamp, k)).unwrap();
         }
         let bytes = writer.finish().unwrap().into_inner();
+        let info = {
+            let dir = tempfile::tempdir().unwrap();
+            let path = dir.path().join("t.mcap");
+            std::fs::write(&path, &bytes).unwrap();
+            bag_info(&path).unwrap()
+        };
+        assert_eq!(info.channels.len(), 2);
+        assert!(info.channels.iter().all(|c| c.messages == 5000));
         for threads in [1, 2, 3] {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)

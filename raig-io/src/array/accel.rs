@@ -90,7 +90,9 @@ impl ArrayDescription {
         let (raw, report) = read_csv_scaled(path, &selection, &scales)
             .map_err(|e| named_column_error(e, &needed, origin_array, &input))?;
         Ok((
-            rotate(&with_accel, raw.time_s().to_vec(), raw.rates_dps()),
+            rotate(&with_accel, raw.time_s().to_vec(), |f, j| {
+                raw.rates_dps()[f * 3 * with_accel.len() + j]
+            }),
             report,
         ))
     }
@@ -106,27 +108,30 @@ impl ArrayDescription {
     ) -> Result<SpecificForce, ArrayError> {
         let (with_accel, needed) = self.accel_plan(origin_array)?;
         let indices = column_indices(raw, &needed, origin_array)?;
-        let mut scaled = Vec::with_capacity(raw.len() * needed.len());
-        for frame in raw.frames() {
-            for (&i, (_, scale, _)) in indices.iter().zip(&needed) {
-                scaled.push(frame.rates_dps[i] * scale);
-            }
-        }
-        Ok(rotate(&with_accel, raw.time_s().to_vec(), &scaled))
+        // Each accelerometer reading is its raw column scaled as the CSV reader scales it.
+        let columns: Vec<(usize, f64)> = indices
+            .into_iter()
+            .zip(needed.iter().map(|(_, s, _)| *s))
+            .collect();
+        let width = raw.n_gyros();
+        Ok(rotate(&with_accel, raw.time_s().to_vec(), |f, j| {
+            let (column, scale) = columns[j];
+            raw.rates_dps()[f * width + column] * scale
+        }))
     }
 }
 
-/// The specific force of `imus` from their scaled readings `frames` (frame-major, x, y, z of
-/// each IMU in turn), rotated into the body frame, and its mean.
-fn rotate(imus: &[&Imu], time_s: Vec<f64>, frames: &[f64]) -> SpecificForce {
-    let width = 3 * imus.len();
-    let samples = frames.len() / width;
+/// The specific force of `imus` at the frames `time_s` from their scaled readings
+/// (`reading(frame, j)`, `j` counting x, y, z of each IMU in turn), rotated into the body
+/// frame, and its mean.
+fn rotate(imus: &[&Imu], time_s: Vec<f64>, reading: impl Fn(usize, usize) -> f64) -> SpecificForce {
+    let samples = time_s.len();
     let mut per_imu_mps2: Vec<Vec<[f64; 3]>> = vec![Vec::with_capacity(samples); imus.len()];
     let mut mean_mps2 = Vec::with_capacity(samples);
-    for frame in frames.chunks_exact(width) {
+    for f in 0..samples {
         let mut sum = [0.0; 3];
         for (k, (imu, out)) in imus.iter().zip(&mut per_imu_mps2).enumerate() {
-            let sensor = &frame[3 * k..3 * k + 3];
+            let sensor = [0, 1, 2].map(|a| reading(f, 3 * k + a));
             let body = Axis::ALL.map(|b| {
                 let row = imu.mounting.row(b);
                 row[0] * sensor[0] + row[1] * sensor[1] + row[2] * sensor[2]

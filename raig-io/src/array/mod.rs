@@ -385,29 +385,9 @@ impl ArrayDescription {
         let input = raw.metadata().source.clone();
         let plan = self.read_plan(axes, origin_array)?;
         let indices = read::column_indices(raw, &plan.needed, origin_array)?;
-        // The columns in the plan's order, each scaled as the CSV reader scales it.
-        let names = plan.needed.iter().map(|(c, _, _)| c.clone()).collect();
-        let recording_error = |source| ArrayError::Recording {
-            path: input.clone(),
-            source,
-        };
-        let mut ordered = Recording::with_capacity(names, raw.metadata().clone(), raw.len())
-            .map_err(recording_error)?;
-        let mut row = vec![0.0; indices.len()];
-        for frame in raw.frames() {
-            for (v, (&i, &scale)) in row.iter_mut().zip(indices.iter().zip(&plan.scales)) {
-                *v = frame.rates_dps[i] * scale;
-            }
-            ordered
-                .push_frame(
-                    frame.time_s,
-                    &row,
-                    frame.truth_rate_dps,
-                    frame.truth_heading_deg,
-                )
-                .map_err(recording_error)?;
-        }
-        combine_axes(plan, &ordered, &input)
+        // Each read slot is its raw column scaled as the CSV reader scales it.
+        let columns: Vec<(usize, f64)> = indices.into_iter().zip(plan.scales.clone()).collect();
+        combine_axes(plan, raw, &columns, &input)
     }
 
     /// Read body axes `axes` of the CSV recording at `path`: one recording per axis, whose
@@ -423,7 +403,9 @@ impl ArrayDescription {
         let plan = self.read_plan(axes, origin_array)?;
         let (raw, report) = read_csv_scaled(path, &plan.selection, &plan.scales)
             .map_err(|e| plan.csv_error(e, &input))?;
-        let out = combine_axes(plan, &raw, &input)?;
+        // The reader scaled the plan's columns, in its order.
+        let columns: Vec<(usize, f64)> = (0..plan.needed.len()).map(|s| (s, 1.0)).collect();
+        let out = combine_axes(plan, &raw, &columns, &input)?;
         Ok((out, report))
     }
 }

@@ -3,70 +3,71 @@
 
 use raig_core::attitude::Axis;
 use raig_core::{Metadata, Recording};
+use rayon::prelude::*;
 
 use super::{ArrayDescription, ArrayError, BodyAxisPlan};
 use crate::csv_io::{ColumnSelection, CsvError};
 use crate::csv_stream::{CsvFrames, Prefetched, StreamFrame};
 
-/// The body-axis recordings of `raw`, whose gyros are `plan`'s columns in its order.
+/// The body-axis recordings of `plan` from the frames of `raw`, whose column `columns[s].0`
+/// times `columns[s].1` is the plan's read slot `s` (identity and 1 for a reader that read
+/// the plan's columns scaled; exact either way). The axes are combined on rayon's threads,
+/// each axis by itself, so the result is the same for any thread count.
 pub(super) fn combine_axes(
     plan: ReadPlan,
     raw: &Recording,
+    columns: &[(usize, f64)],
     input: &str,
 ) -> Result<Vec<Recording>, ArrayError> {
     let origin_array = plan.origin_array.clone();
-    let input = input.to_string();
     let axes = plan.into_axes();
-    let mut out = Vec::with_capacity(axes.len());
     let n_raw = raw.n_gyros();
-    for AxisRead {
-        axis,
-        slots: per_imu,
-        truth,
-        names,
-    } in axes
-    {
+    let one_axis = |read: AxisRead| -> Result<Recording, ArrayError> {
+        let AxisRead {
+            axis,
+            slots: per_imu,
+            truth,
+            names,
+        } = read;
+        let recording_error = |source| ArrayError::Recording {
+            path: input.to_string(),
+            source,
+        };
         let mut metadata: Metadata = raw.metadata().clone();
         metadata.extra.insert("array".into(), origin_array.clone());
         metadata
             .extra
             .insert("body_axis".into(), axis.name().to_string());
         let mut recording =
-            Recording::with_capacity(names, metadata, raw.len()).map_err(|source| {
-                ArrayError::Recording {
-                    path: input.clone(),
-                    source,
-                }
-            })?;
+            Recording::with_capacity(names, metadata, raw.len()).map_err(recording_error)?;
+        let truth = truth.map(|s| columns[s]);
         let mut rates = vec![0.0; per_imu.len()];
         let heading = (axis == Axis::Z).then(|| raw.truth_heading_deg()).flatten();
         for (k, frame) in raw.rates_dps().chunks_exact(n_raw).enumerate() {
             for (rate, terms) in rates.iter_mut().zip(&per_imu) {
-                *rate = combine(frame, terms);
+                *rate = combine(terms, |s| frame[columns[s].0] * columns[s].1);
             }
             recording
                 .push_frame(
                     raw.time_s()[k],
                     &rates,
-                    truth.map(|s| frame[s]),
+                    truth.map(|(c, scale)| frame[c] * scale),
                     heading.map(|h| h[k]),
                 )
-                .map_err(|source| ArrayError::Recording {
-                    path: input.clone(),
-                    source,
-                })?;
+                .map_err(recording_error)?;
         }
-        out.push(recording);
-    }
-    Ok(out)
+        Ok(recording)
+    };
+    let out: Vec<Result<Recording, ArrayError>> = axes.into_par_iter().map(one_axis).collect();
+    out.into_iter().collect()
 }
 
 /// One IMU's body-axis reading: `coef * value` for one term (exact for +-1), the sum in
 /// sensor-axis order for more.
-fn combine(frame: &[f64], terms: &[(usize, f64)]) -> f64 {
+fn combine(terms: &[(usize, f64)], value: impl Fn(usize) -> f64) -> f64 {
     match terms {
-        [(slot, coef)] => coef * frame[*slot],
-        _ => terms.iter().map(|&(slot, coef)| coef * frame[slot]).sum(),
+        [(slot, coef)] => coef * value(*slot),
+        _ => terms.iter().map(|&(slot, coef)| coef * value(slot)).sum(),
     }
 }
 
@@ -271,7 +272,7 @@ impl<R: std::io::Read> BodyAxisFrames<R> {
         };
         for axis in &mut self.axes {
             for (rate, terms) in axis.rates.iter_mut().zip(&axis.slots) {
-                *rate = combine(frame.rates_dps, terms);
+                *rate = combine(terms, |s| frame.rates_dps[s]);
             }
             axis.truth_rate = axis.truth.map(|s| frame.rates_dps[s]);
         }

@@ -15,6 +15,24 @@ use super::records::{Item, for_each_item};
 use crate::array::{ArrayDescription, BagStamps, topic_column};
 use crate::checks::{GapTally, TimeGap};
 
+/// A slot per channel id (the message loop's lookup: an index, not a hash, per message).
+#[derive(Default)]
+struct ChannelSlots(Vec<Option<usize>>);
+
+impl ChannelSlots {
+    fn insert(&mut self, id: u16, slot: usize) {
+        let i = usize::from(id);
+        if self.0.len() <= i {
+            self.0.resize(i + 1, None);
+        }
+        self.0[i] = Some(slot);
+    }
+
+    fn get(&self, id: u16) -> Option<usize> {
+        self.0.get(usize::from(id)).copied().flatten()
+    }
+}
+
 /// Intervals of a topic's first stamps whose median is its nominal period.
 pub const PERIOD_SAMPLE: usize = 16;
 
@@ -227,14 +245,18 @@ impl Sync {
                     w.queue.pop_front();
                     w.unused += 1;
                 }
-                // The nearest of the messages within the tolerance (the earlier on a tie).
-                let best = w
-                    .queue
-                    .iter()
-                    .take_while(|&&(s, _)| s <= t.saturating_add(tolerance))
-                    .enumerate()
-                    .min_by_key(|(_, (s, _))| (s - t).abs())
-                    .map(|(k, _)| k);
+                // The nearest of the messages within the tolerance (the earlier on a tie):
+                // the stamps increase, so the distance falls then rises, and the search
+                // stops at the first message farther than the best.
+                let mut best: Option<(usize, i64)> = None;
+                for (k, &(s, _)) in w.queue.iter().enumerate() {
+                    let d = (s - t).abs();
+                    if s > t.saturating_add(tolerance) || best.is_some_and(|(_, b)| d >= b) {
+                        break;
+                    }
+                    best = Some((k, d));
+                }
+                let best = best.map(|(k, _)| k);
                 match best {
                     Some(k) => {
                         w.unused += k as u64;
@@ -335,7 +357,7 @@ pub fn read_bag(
         out,
     };
     let mut schemas: HashMap<u16, String> = HashMap::new();
-    let mut channels: HashMap<u16, usize> = HashMap::new();
+    let mut channels = ChannelSlots::default();
     let mut present: Vec<String> = Vec::new();
     for_each_item(path, |item| {
         match item {
@@ -367,7 +389,7 @@ pub fn read_bag(
                 log_time,
                 decoded,
             } => {
-                let Some(&slot) = channels.get(&channel_id) else {
+                let Some(slot) = channels.get(channel_id) else {
                     return Ok(());
                 };
                 let w = &mut sync.topics[slot];
@@ -525,7 +547,7 @@ pub struct BagInfo {
 pub fn bag_info(path: &Path) -> Result<BagInfo, BagError> {
     let name = path.display().to_string();
     let mut schemas: HashMap<u16, String> = HashMap::new();
-    let mut slots: HashMap<u16, usize> = HashMap::new();
+    let mut slots = ChannelSlots::default();
     let mut channels: Vec<(ChannelInfo, StampTally, bool)> = Vec::new();
     for_each_item(path, |item| {
         match item {
@@ -533,7 +555,7 @@ pub fn bag_info(path: &Path) -> Result<BagInfo, BagError> {
                 schemas.insert(id, name);
             }
             // The summary section repeats the channels: each is listed once.
-            Item::Channel(channel) if !slots.contains_key(&channel.id) => {
+            Item::Channel(channel) if slots.get(channel.id).is_none() => {
                 let message_type = schemas.get(&channel.schema_id).cloned().unwrap_or_default();
                 let imu = message_type == IMU_TYPE && channel.message_encoding == "cdr";
                 slots.insert(channel.id, channels.len());
@@ -561,7 +583,7 @@ pub fn bag_info(path: &Path) -> Result<BagInfo, BagError> {
                 log_time,
                 decoded,
             } => {
-                let Some(&slot) = slots.get(&channel_id) else {
+                let Some(slot) = slots.get(channel_id) else {
                     return Ok(());
                 };
                 let (info, stamps, imu) = &mut channels[slot];

@@ -5,6 +5,7 @@
 //! scanned on rayon's threads, then its schemas, channels and messages reach the caller in
 //! file order, whatever the thread count.
 
+use std::cell::RefCell;
 use std::fs::File;
 use std::io::Read;
 use std::path::Path;
@@ -87,8 +88,16 @@ fn other(opcode: u8, body: &[u8]) -> Result<Option<Item>, mcap::McapError> {
     })
 }
 
-/// Decompress, check and scan one chunk record's body into its items.
-fn chunk_items(body: &[u8]) -> Result<Vec<Item>, String> {
+thread_local! {
+    /// Each thread's buffer for a decompressed chunk and its zstd context, kept from chunk to
+    /// chunk: a fresh megabyte per chunk would cost a page fault per 4 KiB.
+    static SCRATCH: RefCell<(Vec<u8>, Option<zstd::bulk::Decompressor<'static>>)> =
+        const { RefCell::new((Vec::new(), None)) };
+}
+
+/// Decompress, check and scan one chunk record's body into `items` (cleared first).
+fn chunk_items(body: &[u8], items: &mut Vec<Item>) -> Result<(), String> {
+    items.clear();
     let Record::Chunk { header, data } =
         mcap::parse_record(op::CHUNK, body).map_err(|e| e.to_string())?
     else {
@@ -101,37 +110,50 @@ fn chunk_items(body: &[u8]) -> Result<Vec<Item>, String> {
         ));
     }
     let size = header.uncompressed_size as usize;
-    let owned;
-    let records: &[u8] = match header.compression.as_str() {
-        "" => &data,
-        "zstd" => {
-            owned = zstd::bulk::decompress(&data, size).map_err(|e| format!("zstd: {e}"))?;
-            &owned
+    if header.compression.is_empty() {
+        return scan_chunk(&data, size, header.uncompressed_crc, items);
+    }
+    SCRATCH.with_borrow_mut(|(out, zstd)| {
+        out.clear();
+        out.reserve(size);
+        match header.compression.as_str() {
+            "zstd" => {
+                if zstd.is_none() {
+                    *zstd =
+                        Some(zstd::bulk::Decompressor::new().map_err(|e| format!("zstd: {e}"))?);
+                }
+                if let Some(z) = zstd {
+                    z.decompress_to_buffer(&data[..], out)
+                        .map_err(|e| format!("zstd: {e}"))?;
+                }
+            }
+            "lz4" => {
+                lz4::Decoder::new(&data[..])
+                    .and_then(|mut d| d.read_to_end(out))
+                    .map_err(|e| format!("lz4: {e}"))?;
+            }
+            other => {
+                return Err(format!(
+                    "chunk compression `{other}` is not zstd, lz4 or none"
+                ));
+            }
         }
-        "lz4" => {
-            let mut out = Vec::with_capacity(size);
-            lz4::Decoder::new(&data[..])
-                .and_then(|mut d| d.read_to_end(&mut out))
-                .map_err(|e| format!("lz4: {e}"))?;
-            owned = out;
-            &owned
-        }
-        other => {
-            return Err(format!(
-                "chunk compression `{other}` is not zstd, lz4 or none"
-            ));
-        }
-    };
+        scan_chunk(out, size, header.uncompressed_crc, items)
+    })
+}
+
+/// Check a chunk's decompressed `records` against its header's size and CRC, and scan them
+/// into `items`.
+fn scan_chunk(records: &[u8], size: usize, crc: u32, items: &mut Vec<Item>) -> Result<(), String> {
     if records.len() != size {
         return Err(format!(
             "a chunk of {} bytes where its header says {size}",
             records.len()
         ));
     }
-    if header.uncompressed_crc != 0 && crc32fast::hash(records) != header.uncompressed_crc {
+    if crc != 0 && crc32fast::hash(records) != crc {
         return Err("a chunk whose CRC does not match its records".into());
     }
-    let mut items = Vec::new();
     let mut at = 0;
     while at < records.len() {
         let head = records
@@ -151,14 +173,125 @@ fn chunk_items(body: &[u8]) -> Result<Vec<Item>, String> {
         };
         items.extend(item);
     }
-    Ok(items)
+    Ok(())
 }
 
-/// Every schema, channel and message of the MCAP file at `path` to `f`, in file order: a
-/// batch of chunks at a time is decoded on rayon's threads, then its items go to `f`.
+/// One chunk of a batch: its record's body and, once decoded, its items; both buffers kept
+/// from batch to batch.
+#[derive(Default)]
+struct Slot {
+    body: Vec<u8>,
+    items: Vec<Item>,
+    /// What decoding it found wrong, if anything.
+    fault: Option<String>,
+}
+
+/// A batch of chunks: the first `filled` slots are in use.
+struct Batch {
+    slots: Vec<Slot>,
+    filled: usize,
+}
+
+impl Batch {
+    fn new(size: usize) -> Self {
+        Batch {
+            slots: (0..size).map(|_| Slot::default()).collect(),
+            filled: 0,
+        }
+    }
+
+    fn is_full(&self) -> bool {
+        self.filled == self.slots.len()
+    }
+
+    fn push(&mut self, body: &[u8]) {
+        let slot = &mut self.slots[self.filled];
+        slot.body.clear();
+        slot.body.extend_from_slice(body);
+        self.filled += 1;
+    }
+
+    /// Decompress, check and scan every chunk of the batch on rayon's threads.
+    fn decode(&mut self) {
+        self.slots[..self.filled]
+            .par_iter_mut()
+            .for_each(|slot| slot.fault = chunk_items(&slot.body, &mut slot.items).err());
+    }
+}
+
+/// Reading a file's records: the batch being filled, the one decoded and waiting for the
+/// caller, and the chunks handed over so far.
+struct Pipeline {
+    filling: Batch,
+    ready: Batch,
+    chunks: usize,
+    name: String,
+}
+
+impl Pipeline {
+    /// Hand the decoded batch's items to `f`, in order (a chunk that failed is an error
+    /// naming its number).
+    fn consume(
+        ready: &mut Batch,
+        chunks: &mut usize,
+        name: &str,
+        f: &mut (impl FnMut(Item) -> Result<(), BagError> + Send),
+    ) -> Result<(), BagError> {
+        let filled = std::mem::take(&mut ready.filled);
+        for slot in &mut ready.slots[..filled] {
+            *chunks += 1;
+            if let Some(what) = slot.fault.take() {
+                return Err(BagError::Chunk {
+                    path: name.into(),
+                    chunk: *chunks,
+                    what,
+                });
+            }
+            for item in slot.items.drain(..) {
+                f(item)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The batch being filled is full: decode it while the caller takes the one before.
+    fn step(
+        &mut self,
+        f: &mut (impl FnMut(Item) -> Result<(), BagError> + Send),
+    ) -> Result<(), BagError> {
+        let Pipeline {
+            filling,
+            ready,
+            chunks,
+            name,
+        } = self;
+        let ((), consumed) = rayon::join(
+            || filling.decode(),
+            || Self::consume(ready, chunks, name, f),
+        );
+        consumed?;
+        std::mem::swap(filling, ready);
+        Ok(())
+    }
+
+    /// Every chunk so far to the caller (before a record outside the chunks, and at the
+    /// end).
+    fn flush(
+        &mut self,
+        f: &mut (impl FnMut(Item) -> Result<(), BagError> + Send),
+    ) -> Result<(), BagError> {
+        Self::consume(&mut self.ready, &mut self.chunks, &self.name, f)?;
+        self.filling.decode();
+        Self::consume(&mut self.filling, &mut self.chunks, &self.name, f)
+    }
+}
+
+/// Every schema, channel and message of the MCAP file at `path` to `f`, in file order.
+/// Chunks are decoded a batch at a time on rayon's threads, the next batch while `f` takes
+/// the items of the one before; memory is bounded by two batches, not the file.
 pub(super) fn for_each_item(
     path: &Path,
-    mut f: impl FnMut(Item) -> Result<(), BagError>,
+    mut f: impl FnMut(Item) -> Result<(), BagError> + Send,
 ) -> Result<(), BagError> {
     let name = path.display().to_string();
     let mut file = File::open(path).map_err(|source| BagError::Io {
@@ -168,36 +301,20 @@ pub(super) fn for_each_item(
     let mut reader =
         LinearReader::new_with_options(LinearReaderOptions::default().with_emit_chunks(true));
     let batch_size = CHUNKS_PER_THREAD * rayon::current_num_threads();
-    let mut batch: Vec<Vec<u8>> = Vec::with_capacity(batch_size);
-    let mut chunks = 0usize;
+    let mut pipeline = Pipeline {
+        filling: Batch::new(batch_size),
+        ready: Batch::new(batch_size),
+        chunks: 0,
+        name: name.clone(),
+    };
     let mut records = 0usize;
     let progress = |chunks: usize, records: usize| {
         format!("after {chunks} chunks and {records} other records")
     };
-    let flush = |batch: &mut Vec<Vec<u8>>,
-                 chunks: &mut usize,
-                 f: &mut dyn FnMut(Item) -> Result<(), BagError>|
-     -> Result<(), BagError> {
-        let decoded: Vec<Result<Vec<Item>, String>> =
-            batch.par_iter().map(|body| chunk_items(body)).collect();
-        batch.clear();
-        for items in decoded {
-            *chunks += 1;
-            let items = items.map_err(|what| BagError::Chunk {
-                path: name.clone(),
-                chunk: *chunks,
-                what,
-            })?;
-            for item in items {
-                f(item)?;
-            }
-        }
-        Ok(())
-    };
     while let Some(event) = reader.next_event() {
         let event = event.map_err(|source| BagError::Mcap {
             path: name.clone(),
-            at: progress(chunks, records),
+            at: progress(pipeline.chunks, records),
             source,
         })?;
         match event {
@@ -212,29 +329,36 @@ pub(super) fn for_each_item(
             }
             LinearReadEvent::Record { opcode, data } => {
                 if opcode == op::CHUNK {
-                    batch.push(data.to_vec());
-                    if batch.len() >= batch_size {
-                        flush(&mut batch, &mut chunks, &mut f)?;
+                    pipeline.filling.push(data);
+                    if pipeline.filling.is_full() {
+                        pipeline.step(&mut f)?;
                     }
                     continue;
                 }
                 records += 1;
-                // A record between chunks comes after the chunks before it.
+                // Message indexes (one per channel after every chunk), chunk indexes,
+                // statistics and the like carry nothing the readers use: they must not
+                // flush the batch, or every chunk would be decoded alone.
+                if !matches!(opcode, op::SCHEMA | op::CHANNEL | op::MESSAGE) {
+                    continue;
+                }
+                // A schema, channel or message between chunks comes after the chunks before
+                // it.
                 let item = if opcode == op::MESSAGE {
                     message(data)
                 } else {
                     other(opcode, data).map_err(|source| BagError::Mcap {
                         path: name.clone(),
-                        at: progress(chunks, records),
+                        at: progress(pipeline.chunks, records),
                         source,
                     })?
                 };
-                flush(&mut batch, &mut chunks, &mut f)?;
+                pipeline.flush(&mut f)?;
                 if let Some(item) = item {
                     f(item)?;
                 }
             }
         }
     }
-    flush(&mut batch, &mut chunks, &mut f)
+    pipeline.flush(&mut f)
 }

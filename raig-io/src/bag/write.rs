@@ -54,6 +54,19 @@ impl<W: Write + Seek> ImuBagWriter<W> {
         compression: BagCompression,
         path: &str,
     ) -> Result<Self, BagError> {
+        Self::with_chunk_bytes(w, topics, compression, None, path)
+    }
+
+    /// As [`ImuBagWriter::new`], with chunks of about `chunk_bytes` uncompressed (the `mcap`
+    /// writer's default for `None`): smaller chunks for a reader to check its batching, larger
+    /// ones for a better compression.
+    pub fn with_chunk_bytes(
+        w: W,
+        topics: &[&str],
+        compression: BagCompression,
+        chunk_bytes: Option<u64>,
+        path: &str,
+    ) -> Result<Self, BagError> {
         let error = |e: mcap::McapError| BagError::Write {
             path: path.into(),
             what: e.to_string(),
@@ -66,6 +79,10 @@ impl<W: Write + Seek> ImuBagWriter<W> {
                 BagCompression::Lz4 => Some(mcap::Compression::Lz4),
                 BagCompression::None => None,
             });
+        let options = match chunk_bytes {
+            Some(bytes) => options.chunk_size(Some(bytes)),
+            None => options,
+        };
         let mut writer = mcap::Writer::with_options(w, options).map_err(error)?;
         let schema = writer
             .add_schema(IMU_TYPE, "ros2msg", IMU_SCHEMA.as_bytes())
