@@ -28,24 +28,23 @@ use rayon::prelude::*;
 const RUNS: u64 = 50;
 const CALIBRATION_S: f64 = 30.0;
 
-/// |roll|, |pitch|, |yaw| of the error rotation at the end and its total angle, deg, for
-/// `filter` on one run's body axes.
-fn attitude_error(
+/// The fused output of `filter` on each of one run's body axes, and the calibration's frames
+/// and sample period.
+fn fused(
     filter: &str,
     axes: &[raig_core::Recording],
-    truth_start: Quaternion,
-    truth_end: Quaternion,
-) -> [f64; 4] {
+) -> (Vec<raig_filters::FilterOutput>, usize, f64) {
     let config = FilterChoice {
         name: filter,
         ..Default::default()
     }
     .config()
     .unwrap();
-    let outputs: Vec<_> = axes
+    let mut calibration = (0, 0.0);
+    let outputs = axes
         .iter()
         .map(|rec| {
-            fuse_observed(
+            let fused = fuse_observed(
                 config.as_ref(),
                 rec,
                 Seconds(CALIBRATION_S),
@@ -55,10 +54,39 @@ fn attitude_error(
                 None,
                 |_, _, _, _| {},
             )
-            .unwrap()
-            .output
+            .unwrap();
+            calibration = (
+                fused.calibration.frames,
+                fused.calibration.initial.sample_period_s,
+            );
+            fused.output
         })
         .collect();
+    (outputs, calibration.0, calibration.1)
+}
+
+/// |roll|, |pitch|, |yaw| of the error rotation at the end and its total angle, deg, of the
+/// estimate `estimated` of the rotation from `truth_start` to `truth_end`.
+fn end_error(truth_start: Quaternion, truth_end: Quaternion, estimated: Quaternion) -> [f64; 4] {
+    AttitudeError::of(rotation_between(truth_start, truth_end), estimated).to_array()
+}
+
+/// [`end_error`] of `filter`'s rates on one run's body axes, integrated alone.
+fn attitude_error(
+    filter: &str,
+    axes: &[raig_core::Recording],
+    truth_start: Quaternion,
+    truth_end: Quaternion,
+) -> [f64; 4] {
+    gyro_only_end(&fused(filter, axes).0, truth_start, truth_end)
+}
+
+/// [`end_error`] of the rates `outputs` (x, y, z) integrated alone.
+fn gyro_only_end(
+    outputs: &[raig_filters::FilterOutput],
+    truth_start: Quaternion,
+    truth_end: Quaternion,
+) -> [f64; 4] {
     let time = &outputs[0].time_s;
     let q = integrate_attitude(
         time,
@@ -69,9 +97,8 @@ fn attitude_error(
         ],
         RateSampling::IntervalMean,
     );
-    let estimated = *q.last().unwrap();
     // The truth over the same frames: from the calibration's end to the last frame.
-    AttitudeError::of(rotation_between(truth_start, truth_end), estimated).to_array()
+    end_error(truth_start, truth_end, *q.last().unwrap())
 }
 
 /// The sensor error sources a run keeps.
@@ -86,9 +113,18 @@ enum Errors {
     ScaleFactorOnly,
 }
 
-/// The mean filter's and the RAIG filter's end errors (as [`attitude_error`]) on run `run`
-/// (seed 1000 + run) of the ground robot with `n` IMUs of mixed mountings.
-fn run_pair(n: usize, run: u64, errors: Errors) -> ([f64; 4], [f64; 4]) {
+/// Run `run` (seed 1000 + run) of the ground robot with `n` IMUs of mixed mountings, 10
+/// minutes, keeping the sensor errors `errors`: the simulation, its array file's description
+/// and its three body axes.
+fn simulated(
+    n: usize,
+    run: u64,
+    errors: Errors,
+) -> (
+    raig_sim::body::BodySim,
+    ArrayDescription,
+    Vec<raig_core::Recording>,
+) {
     let mut config = BodySimConfig::new(
         n,
         BodyProfile::GroundRobot,
@@ -119,12 +155,69 @@ fn run_pair(n: usize, run: u64, errors: Errors) -> ([f64; 4], [f64; 4]) {
     let axes = description
         .body_axes_of(&sim.recording().unwrap(), &Axis::ALL, "sim.toml")
         .unwrap();
+    (sim, description, axes)
+}
+
+/// The mean filter's and the RAIG filter's end errors (as [`attitude_error`]) on run `run`
+/// of [`simulated`].
+fn run_pair(n: usize, run: u64, errors: Errors) -> ([f64; 4], [f64; 4]) {
+    let (sim, _, axes) = simulated(n, run, errors);
     let start = axes[0].index_after(CALIBRATION_S);
     let truth_start = sim.truth_attitude[start];
     let truth_end = *sim.truth_attitude.last().unwrap();
     (
         attitude_error("mean", &axes, truth_start, truth_end),
         attitude_error("hmm", &axes, truth_start, truth_end),
+    )
+}
+
+/// On run `run` of [`simulated`] (every error source), the RAIG filter's rates integrated
+/// alone and through the 6D attitude filter with the array's accelerometers (`raig filter
+/// --axes xyz --attitude 6d`): their end errors (as [`end_error`]).
+fn gyro_only_and_6d(n: usize, run: u64) -> ([f64; 4], [f64; 4], [f64; 2]) {
+    let (sim, description, axes) = simulated(n, run, Errors::All);
+    let start = axes[0].index_after(CALIBRATION_S);
+    let truth_start = sim.truth_attitude[start];
+    let truth_end = *sim.truth_attitude.last().unwrap();
+    let (outputs, calibration_frames, period_s) = fused("hmm", &axes);
+    let force = description
+        .specific_force_of(&sim.recording().unwrap(), "sim.toml")
+        .unwrap();
+    let attitude = raig_fuse::registry::attitude_config("6d").unwrap();
+    let (_, estimates) = raig_fuse::run_attitude(
+        attitude.as_ref(),
+        &outputs[0].time_s,
+        [
+            &outputs[0].rate_dps,
+            &outputs[1].rate_dps,
+            &outputs[2].rate_dps,
+        ],
+        &force,
+        calibration_frames,
+        period_s,
+        RateSampling::IntervalMean,
+    )
+    .unwrap();
+    // The 6D estimate is body to a level earth frame whose heading is the start's; the truth
+    // starts level, at rest, so the same rotation compares with both.
+    // The floor no filter goes below without another reference: the tilt of the array's
+    // mean accelerometer bias (in the body frame) against gravity, roll from y, pitch from x.
+    let mut bias = [0.0; 3];
+    for ((_, mounting), b) in sim.imus.iter().zip(&sim.accel_bias_mps2) {
+        let body = mounting.apply(*b);
+        for (s, v) in bias.iter_mut().zip(body) {
+            *s += v / n as f64;
+        }
+    }
+    let g = raig_sim::body::STANDARD_GRAVITY_MPS2;
+    let floor = [
+        bias[1].atan2(g).to_degrees().abs(),
+        bias[0].atan2(g).to_degrees().abs(),
+    ];
+    (
+        gyro_only_end(&outputs, truth_start, truth_end),
+        end_error(truth_start, truth_end, estimates.last().unwrap().q),
+        floor,
     )
 }
 
@@ -230,4 +323,63 @@ fn the_yaw_margin_at_n_8_is_bounded_by_the_common_scale_factor_error() {
         drift_low / sf_hmm,
         drift_high / sf_hmm
     );
+}
+
+/// Issue 43: the accelerometers against roll and pitch drift. On the same 50 runs at n = 8 and 24 (the
+/// simulator's accelerometers: gravity and the robot's fore-aft acceleration of up to
+/// 0.5 m/s^2, biases of 20 mg and 400 ug/sqrt(Hz) of noise, as the MIMU4444's at rest), the
+/// RAIG filter's rates through the 6D filter against the same rates integrated alone, at the
+/// end of each run. Printed: each error, the ratios, and the floor the accelerometers' biases
+/// set (the tilt of the array's mean bias against gravity, which no filter without another
+/// reference removes). Asserted is what the runs establish at 95%: the 6D filter's roll and
+/// its total attitude error are below the gyro-only ones, and its yaw error is not worse (the
+/// paired difference's interval reaches 0 or below).
+///
+/// Issue 43 asks roll and pitch at a tenth of the gyro-only error. When written: roll 0.231
+/// (n = 8) and 0.265 (n = 24) of it, against an accelerometer-bias floor of 0.186 and 0.174;
+/// pitch 0.423 and 0.740, against a floor of 0.222 and 0.268. The tenth is below the floor,
+/// and pitch, the axis the robot accelerates along, stays well above it: at n = 24 it is not
+/// below the gyro-only error at 95%, so pitch is printed, not asserted.
+#[test]
+fn with_the_accelerometers_the_6d_filter_beats_gyros_alone_in_roll_and_yaw_is_not_worse() {
+    for n in [8, 24] {
+        let rows: Vec<([f64; 4], [f64; 4], [f64; 2])> = (0..RUNS)
+            .into_par_iter()
+            .map(|run| gyro_only_and_6d(n, run))
+            .collect();
+        let pairs: Vec<([f64; 4], [f64; 4])> = rows.iter().map(|r| (r.0, r.1)).collect();
+        let mut high = [0.0; 4];
+        let mut low = [0.0; 4];
+        for (c, name) in ["roll", "pitch", "yaw", "attitude"].iter().enumerate() {
+            let (gyro, six, l, h) = paired(&pairs, c);
+            (low[c], high[c]) = (l, h);
+            let floor = if c < 2 {
+                let f = rows.iter().map(|r| r.2[c]).sum::<f64>() / RUNS as f64;
+                format!(
+                    ", accelerometer-bias floor {f:.4} deg ({:.3} of gyro-only)",
+                    f / gyro
+                )
+            } else {
+                String::new()
+            };
+            println!(
+                "n = {n:2}, {RUNS} runs of 10 min, {name:8}: hmm gyros only {gyro:.4} deg, hmm+6d {six:.4} deg, 6d/gyro-only {:.3} (paired difference {:+.4} +- {:.4} deg, 95%){floor}",
+                six / gyro,
+                (l + h) / 2.0,
+                (h - l) / 2.0
+            );
+        }
+        for (c, name) in [(0, "roll"), (3, "total attitude")] {
+            assert!(
+                high[c] < 0.0,
+                "n = {n}: the 6D filter's {name} error is not below the gyro-only one at 95% (paired difference up to {:+.4} deg)",
+                high[c]
+            );
+        }
+        assert!(
+            low[2] <= 0.0,
+            "n = {n}: the 6D filter's yaw error is worse than the gyro-only one at 95% (paired difference from {:+.4} deg)",
+            low[2]
+        );
+    }
 }

@@ -215,9 +215,11 @@ fn run_body(
             _ => MountingSet::Identity,
         },
         still_start_s: 30.0,
+        accel: Default::default(),
     };
     let mut sized = body.base.clone();
-    sized.n_gyros = 3 * imus;
+    // Three gyro and three accelerometer columns per IMU.
+    sized.n_gyros = 6 * imus;
     raig_core::budget::check(
         format!("raig simulate --body: {}", sized.size_description()),
         sized.disk_estimate_bytes(false),

@@ -4,7 +4,9 @@
 //! three axes: the paper's servo (yaw only) or a ground robot (drives, turns and stops, with
 //! roll and pitch vibration while it moves). Each gyro channel is the single-axis simulator's
 //! gyro (noise, bias, temperature, scale factor, digitisation) driven by the body rate
-//! projected on its sensor axis; the truth is the body rates and the attitude.
+//! projected on its sensor axis; the truth is the body rates and the attitude. Each IMU also
+//! has three accelerometers on its gyros' axes ([`AccelSim`]): gravity and the ground robot's
+//! fore-aft acceleration in its frame, with biases and white noise.
 //!
 //! The channels are independent gyros: the within-board shared term of the single-axis
 //! simulator (Fig. 4) is drawn per channel here, not shared across an IMU's three axes.
@@ -13,11 +15,11 @@ use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use rayon::prelude::*;
 
-use raig_core::attitude::{Axis, Quaternion, Rotation, multiply};
+use raig_core::attitude::{Axis, Quaternion, Rotation, conjugate, multiply, rotate};
 use raig_core::{ConfigError, Seconds, Validate};
 
 use crate::config::{MotionConfig, Segment, SimConfig};
-use crate::{SimError, simulate, stream_seed};
+use crate::{SimError, normal, simulate, stream_seed};
 use raig_io::array::{ArrayFile, AxisColumns, ImuFile};
 
 /// How the body moves.
@@ -57,7 +59,76 @@ pub struct BodySimConfig {
     pub mountings: MountingSet,
     /// Still time at the start of the ground robot's run (for a calibration), s.
     pub still_start_s: f64,
+    /// Every IMU's accelerometers, and how the ground robot drives.
+    pub accel: AccelSim,
 }
+
+/// The simulated accelerometers (three per IMU, on the gyros' axes) and the ground robot's
+/// driving, which is what they feel besides gravity.
+///
+/// The IMUs sit at the body's origin (no lever arm). The ground robot drives forward (body x)
+/// with a trapezoidal speed profile in every drive segment (from rest to
+/// `cruise_speed_mps` at `acceleration_mps2`, cruising, and braking to rest at its end), and
+/// turns and stops at rest, so its specific force is gravity plus that fore-aft acceleration.
+/// The servo profile turns on the spot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AccelSim {
+    /// White noise density, m/s^2/sqrt(Hz): each sample's standard deviation is this times
+    /// the square root of the log rate.
+    pub noise_mps2_per_sqrt_hz: f64,
+    /// Standard deviation of each axis's constant bias (drawn once per run), m/s^2.
+    pub bias_sd_mps2: f64,
+    /// The ground robot's cruising speed, m/s.
+    pub cruise_speed_mps: f64,
+    /// Its acceleration and braking, m/s^2.
+    pub acceleration_mps2: f64,
+}
+
+impl Default for AccelSim {
+    /// Consumer MEMS accelerometers as the MIMU4444 board's are at rest (its eight IMUs, the
+    /// first 15 s of exp1: white noise of 425-618 ug/sqrt(Hz) per axis, and means that differ
+    /// from IMU to IMU by a standard deviation of 17-23 mg on x and y, 49 mg on z): 400
+    /// ug/sqrt(Hz) and biases of 20 mg, on a robot that drives at 1 m/s and accelerates and
+    /// brakes at 0.5 m/s^2.
+    fn default() -> Self {
+        Self {
+            noise_mps2_per_sqrt_hz: 400e-6 * STANDARD_GRAVITY_MPS2,
+            bias_sd_mps2: 0.02 * STANDARD_GRAVITY_MPS2,
+            cruise_speed_mps: 1.0,
+            acceleration_mps2: 0.5,
+        }
+    }
+}
+
+impl AccelSim {
+    fn validate(&self) -> Result<(), ConfigError> {
+        for (key, value, unit) in [
+            (
+                "accel.noise_mps2_per_sqrt_hz",
+                self.noise_mps2_per_sqrt_hz,
+                "m/s^2/sqrt(Hz)",
+            ),
+            ("accel.bias_sd_mps2", self.bias_sd_mps2, "m/s^2"),
+            ("accel.cruise_speed_mps", self.cruise_speed_mps, "m/s"),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ConfigError::invalid(
+                    key,
+                    format!("a finite value >= 0 ({unit})"),
+                    value,
+                ));
+            }
+        }
+        raig_core::config::require_positive(
+            "accel.acceleration_mps2",
+            self.acceleration_mps2,
+            "m/s^2",
+        )
+    }
+}
+
+/// Standard gravity, m/s^2.
+pub const STANDARD_GRAVITY_MPS2: f64 = 9.80665;
 
 impl BodySimConfig {
     /// `imus` IMUs of the paper's sensors (the `paper-servo` preset) for `duration`.
@@ -77,6 +148,7 @@ impl BodySimConfig {
             profile,
             mountings,
             still_start_s: 30.0,
+            accel: AccelSim::default(),
         })
     }
 
@@ -85,6 +157,7 @@ impl BodySimConfig {
             return Err(ConfigError::invalid("imus", "at least one IMU", 0));
         }
         raig_core::config::require_positive("still_start_s", self.still_start_s, "s")?;
+        self.accel.validate()?;
         if self.still_start_s >= self.base.duration.as_secs() {
             return Err(ConfigError::invalid(
                 "still_start_s",
@@ -127,10 +200,12 @@ impl Pwl {
     }
 }
 
-/// The body's three rates on common breakpoints.
+/// The body's three rates on common breakpoints, and the ground robot's drive segments
+/// (start and end, s), in which it moves forward.
 struct BodyMotion {
     t: Vec<f64>,
     rates: [Vec<f64>; 3],
+    drives: Vec<(f64, f64)>,
 }
 
 impl BodyMotion {
@@ -143,7 +218,40 @@ impl BodyMotion {
             let mut cursor = 0;
             t.iter().map(|&x| a.at(x, &mut cursor)).collect()
         });
-        BodyMotion { t, rates }
+        BodyMotion {
+            t,
+            rates,
+            drives: Vec::new(),
+        }
+    }
+
+    /// The forward (body x) acceleration at `t` of the trapezoidal speed profile of the drive
+    /// segment holding it (from rest to `cruise_mps` at `accel_mps2`, braking to rest at its
+    /// end; a short segment peaks lower), m/s^2; `cursor` moves forward.
+    fn forward_accel_mps2(
+        &self,
+        t: f64,
+        cruise_mps: f64,
+        accel_mps2: f64,
+        cursor: &mut usize,
+    ) -> f64 {
+        while *cursor < self.drives.len() && self.drives[*cursor].1 <= t {
+            *cursor += 1;
+        }
+        let Some(&(start, end)) = self.drives.get(*cursor) else {
+            return 0.0;
+        };
+        if t < start {
+            return 0.0;
+        }
+        let ramp_s = (cruise_mps / accel_mps2).min(0.5 * (end - start));
+        if t < start + ramp_s {
+            accel_mps2
+        } else if t >= end - ramp_s {
+            -accel_mps2
+        } else {
+            0.0
+        }
     }
 
     /// The segments of the rate `p . omega` (a sensor axis's truth).
@@ -196,6 +304,7 @@ fn ground_robot(seed: u64, duration_s: f64, still_s: f64) -> BodyMotion {
     }
     let mut t = still_s;
     let mut previous_moved = false;
+    let mut drives = Vec::new();
     while t < duration_s {
         // After a drive: a turn or a stop; after either: a drive.
         let phase = if !previous_moved {
@@ -210,6 +319,7 @@ fn ground_robot(seed: u64, duration_s: f64, still_s: f64) -> BodyMotion {
             0 => {
                 t += rng.random_range(3.0..10.0);
                 yaw.push(t, 0.0);
+                drives.push((start, t));
                 previous_moved = true;
             }
             1 => {
@@ -249,7 +359,9 @@ fn ground_robot(seed: u64, duration_s: f64, still_s: f64) -> BodyMotion {
             pitch.push(t, 0.0);
         }
     }
-    BodyMotion::merge([roll, pitch, yaw])
+    let mut motion = BodyMotion::merge([roll, pitch, yaw]);
+    motion.drives = drives;
+    motion
 }
 
 /// A 3-axis array simulation's output.
@@ -261,6 +373,12 @@ pub struct BodySim {
     pub imus: Vec<(String, Rotation)>,
     /// Frame-major readings, deg/s: per IMU its x, y, z gyro in its own frame.
     pub readings_dps: Vec<f64>,
+    /// Frame-major accelerometer readings, m/s^2: per IMU its x, y, z specific force in its
+    /// own frame, at each frame's instant.
+    pub accel_mps2: Vec<f64>,
+    /// Each IMU's accelerometer biases (x, y, z in its own frame), m/s^2: the truth a test
+    /// compares a tilt estimate's floor with.
+    pub accel_bias_mps2: Vec<[f64; 3]>,
     /// The true body rates, x, y, z, deg/s: each frame's mean over its interval.
     pub truth_rate_dps: [Vec<f64>; 3],
     /// The true attitude at each frame (body to world, identity at time 0).
@@ -268,7 +386,8 @@ pub struct BodySim {
 }
 
 impl BodySim {
-    /// Column names: `t_s`, `imu{i}_g{x,y,z}`, `truth_rate_{x,y,z}_dps`, `truth_q_{w,x,y,z}`.
+    /// Column names: `t_s`, `imu{i}_g{x,y,z}`, `truth_rate_{x,y,z}_dps`, `truth_q_{w,x,y,z}`,
+    /// then `imu{i}_a{x,y,z}` (the accelerometers, m/s^2).
     pub fn column_names(&self) -> Vec<String> {
         let mut names = vec!["t_s".to_string()];
         for (name, _) in &self.imus {
@@ -282,7 +401,16 @@ impl BodySim {
         for c in ["w", "x", "y", "z"] {
             names.push(format!("truth_q_{c}"));
         }
+        names.extend(self.accel_column_names());
         names
+    }
+
+    /// The accelerometer columns, `imu{i}_a{x,y,z}`.
+    fn accel_column_names(&self) -> Vec<String> {
+        self.imus
+            .iter()
+            .flat_map(|(name, _)| Axis::ALL.map(|axis| format!("{name}_a{axis}")))
+            .collect()
     }
 
     /// Write the simulation as CSV (shortest round-trip floats).
@@ -300,18 +428,23 @@ impl BodySim {
         for c in 0..4 {
             columns.push(self.truth_attitude.iter().map(|q| q[c]).collect());
         }
+        for c in 0..n {
+            columns.push((0..frames).map(|k| self.accel_mps2[k * n + c]).collect());
+        }
         let refs: Vec<&str> = names.iter().map(String::as_str).collect();
         let slices: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
         raig_io::write_columns_csv(path, &refs, &slices)
     }
 
-    /// The simulation as one recording whose gyros are every reading column and the three
-    /// truth-rate columns (by [`BodySim::column_names`]), for
-    /// [`raig_io::ArrayDescription::body_axes_of`] with [`BodySim::array_file`].
+    /// The simulation as one recording whose gyros are every reading column, the three
+    /// truth-rate columns and the accelerometer columns (by [`BodySim::column_names`]), for
+    /// [`raig_io::ArrayDescription::body_axes_of`] and
+    /// [`raig_io::ArrayDescription::specific_force_of`] with [`BodySim::array_file`].
     pub fn recording(&self) -> Result<raig_core::Recording, SimError> {
         let names = self.column_names();
         let n = self.imus.len() * 3;
-        let gyros: Vec<String> = names[1..=n + 3].to_vec();
+        let mut gyros: Vec<String> = names[1..=n + 3].to_vec();
+        gyros.extend(self.accel_column_names());
         let metadata = raig_core::Metadata {
             source: format!("simulated 3-axis array of {} IMUs", self.imus.len()),
             scale_to_dps: 1.0,
@@ -319,19 +452,21 @@ impl BodySim {
         };
         let mut recording =
             raig_core::Recording::with_capacity(gyros, metadata, self.time_s.len())?;
-        let mut row = vec![0.0; n + 3];
+        let mut row = vec![0.0; 2 * n + 3];
         for (k, &t) in self.time_s.iter().enumerate() {
             row[..n].copy_from_slice(&self.readings_dps[k * n..(k + 1) * n]);
             for a in 0..3 {
                 row[n + a] = self.truth_rate_dps[a][k];
             }
+            row[n + 3..].copy_from_slice(&self.accel_mps2[k * n..(k + 1) * n]);
             recording.push_frame(t, &row, None, None)?;
         }
         Ok(recording)
     }
 
-    /// The array file that reads [`BodySim::write_csv`]'s output: each IMU's columns and its
-    /// mounting as a matrix, the truth body rates.
+    /// The array file that reads [`BodySim::write_csv`]'s output: each IMU's gyro and
+    /// accelerometer columns (m/s^2, the array files' default unit) and its mounting as a
+    /// matrix, the truth body rates.
     pub fn array_file(&self) -> ArrayFile {
         ArrayFile {
             name: Some("simulated 3-axis array".into()),
@@ -357,7 +492,11 @@ impl BodySim {
                         z: Some(format!("{name}_gz")),
                     },
                     scale: None,
-                    accel: None,
+                    accel: Some(AxisColumns {
+                        x: Some(format!("{name}_ax")),
+                        y: Some(format!("{name}_ay")),
+                        z: Some(format!("{name}_az")),
+                    }),
                     accel_scale: None,
                     axes: None,
                     rpy_deg: None,
@@ -412,6 +551,68 @@ fn mountings(set: MountingSet, imus: usize, seed: u64) -> Vec<Rotation> {
 const STREAM_BODY_MOTION: u64 = 1 << 40;
 const STREAM_MOUNTINGS: u64 = (1 << 40) + 1;
 const STREAM_CHANNEL: u64 = (1 << 40) + 1024;
+/// Each IMU's accelerometers (its biases and noise): this plus the IMU's index.
+const STREAM_ACCEL: u64 = 1 << 41;
+
+/// Every IMU's accelerometer readings (frame-major, x, y, z of each IMU in its own frame,
+/// m/s^2) and biases: gravity and the forward acceleration of `motion` in the body frame at each frame
+/// of `attitude` (body to world, z up), in each IMU's frame, plus its biases and white noise.
+fn accelerometers(
+    config: &BodySimConfig,
+    rotations: &[Rotation],
+    time_s: &[f64],
+    attitude: &[Quaternion],
+    motion: Option<&BodyMotion>,
+) -> (Vec<f64>, Vec<[f64; 3]>) {
+    let a = &config.accel;
+    let sd = a.noise_mps2_per_sqrt_hz * config.base.log_rate_hz.sqrt();
+    let mut cursor = 0;
+    let body: Vec<[f64; 3]> = time_s
+        .iter()
+        .zip(attitude)
+        .map(|(&t, &q)| {
+            // The specific force is the acceleration minus gravity's (0, 0, -g).
+            let up = rotate(conjugate(q), [0.0, 0.0, STANDARD_GRAVITY_MPS2]);
+            let forward = motion.map_or(0.0, |m| {
+                m.forward_accel_mps2(t, a.cruise_speed_mps, a.acceleration_mps2, &mut cursor)
+            });
+            [up[0] + forward, up[1], up[2]]
+        })
+        .collect();
+    let per_imu: Vec<([f64; 3], Vec<[f64; 3]>)> = rotations
+        .par_iter()
+        .enumerate()
+        .map(|(i, rotation)| {
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(stream_seed(
+                config.base.seed,
+                STREAM_ACCEL + i as u64,
+            ));
+            let bias: [f64; 3] = std::array::from_fn(|_| a.bias_sd_mps2 * normal(&mut rng));
+            let m = rotation.matrix();
+            let readings = body
+                .iter()
+                .map(|f| {
+                    // v_sensor = R^T v_body: column `axis` of the mounting.
+                    std::array::from_fn(|axis| {
+                        m[0][axis] * f[0]
+                            + m[1][axis] * f[1]
+                            + m[2][axis] * f[2]
+                            + bias[axis]
+                            + sd * normal(&mut rng)
+                    })
+                })
+                .collect();
+            (bias, readings)
+        })
+        .collect();
+    let mut out = Vec::with_capacity(time_s.len() * 3 * rotations.len());
+    for k in 0..time_s.len() {
+        for (_, imu) in &per_imu {
+            out.extend_from_slice(&imu[k]);
+        }
+    }
+    (out, per_imu.into_iter().map(|(bias, _)| bias).collect())
+}
 
 /// Simulate a 3-axis array.
 pub fn simulate_body(config: &BodySimConfig) -> Result<BodySim, SimError> {
@@ -521,6 +722,13 @@ pub fn simulate_body(config: &BodySimConfig) -> Result<BodySim, SimError> {
             truth_attitude.push(q);
         }
     }
+    let (accel_mps2, accel_bias_mps2) = accelerometers(
+        config,
+        &rotations,
+        &time_s,
+        &truth_attitude,
+        motion.as_ref(),
+    );
     Ok(BodySim {
         time_s,
         imus: rotations
@@ -529,6 +737,8 @@ pub fn simulate_body(config: &BodySimConfig) -> Result<BodySim, SimError> {
             .map(|(i, r)| (format!("imu{i}"), r))
             .collect(),
         readings_dps,
+        accel_mps2,
+        accel_bias_mps2,
         truth_rate_dps,
         truth_attitude,
     })

@@ -74,7 +74,7 @@ const STREAM_TEMPERATURE: u64 = 2;
 const STREAM_BOARD: u64 = 1 << 16;
 const STREAM_GYRO: u64 = 1 << 32;
 
-fn normal(rng: &mut Xoshiro256PlusPlus) -> f64 {
+pub(crate) fn normal(rng: &mut Xoshiro256PlusPlus) -> f64 {
     StandardNormal.sample(rng)
 }
 

@@ -97,3 +97,79 @@ fn the_servo_profile_turns_about_z_and_runs_are_reproducible() {
     let e = simulate_body(&mixed).unwrap_err().to_string();
     assert!(e.contains("mountings") && e.contains("about z"), "{e}");
 }
+
+/// Noise- and bias-free accelerometers read back through their mountings give gravity in the
+/// body frame of the true attitude plus the robot's fore-aft acceleration alone: zero at rest
+/// and in turns, +-0.5 m/s^2 while a drive speeds up or brakes; with the default model, each
+/// IMU's reading minus that truth has the biases the simulation reports as its mean.
+#[test]
+fn accelerometers_read_gravity_in_the_true_attitude_and_the_forward_acceleration() {
+    use raig_core::attitude::{conjugate, rotate};
+    use raig_sim::body::STANDARD_GRAVITY_MPS2;
+    let mut config = BodySimConfig::new(
+        8,
+        BodyProfile::GroundRobot,
+        MountingSet::Mixed,
+        Seconds(120.0),
+        5,
+    )
+    .unwrap();
+    config.accel.noise_mps2_per_sqrt_hz = 0.0;
+    config.accel.bias_sd_mps2 = 0.0;
+    let sim = simulate_body(&config).unwrap();
+    let n = sim.imus.len() * 3;
+    let (mut speeding_up, mut braking, mut worst) = (0, 0, 0.0f64);
+    for (k, &q) in sim.truth_attitude.iter().enumerate() {
+        let gravity = rotate(conjugate(q), [0.0, 0.0, STANDARD_GRAVITY_MPS2]);
+        for (i, (_, rotation)) in sim.imus.iter().enumerate() {
+            let body = rotation.apply([0, 1, 2].map(|j| sim.accel_mps2[k * n + 3 * i + j]));
+            let forward = body[0] - gravity[0];
+            match forward {
+                f if (f - 0.5).abs() < 1e-9 => speeding_up += 1,
+                f if (f + 0.5).abs() < 1e-9 => braking += 1,
+                f => worst = worst.max(f.abs()),
+            }
+            worst = worst
+                .max((body[1] - gravity[1]).abs())
+                .max((body[2] - gravity[2]).abs());
+        }
+        if k < sim.time_s.iter().position(|&t| t >= 30.0).unwrap() {
+            assert!(
+                (gravity[2] - STANDARD_GRAVITY_MPS2).abs() < 1e-12,
+                "level at rest"
+            );
+        }
+    }
+    assert!(worst < 1e-9, "worst {worst} m/s^2");
+    assert!(
+        speeding_up > 100 && braking > 100,
+        "{speeding_up} {braking}"
+    );
+    // The default model: the readings' mean error is each IMU's bias, to the noise's standard
+    // error (the same seed: the same motion and attitude).
+    let noise_free = sim;
+    let sim = simulate_body(&BodySimConfig {
+        accel: Default::default(),
+        ..config.clone()
+    })
+    .unwrap();
+    let frames = sim.time_s.len();
+    let sd =
+        400e-6 * STANDARD_GRAVITY_MPS2 * config.base.log_rate_hz.sqrt() / (frames as f64).sqrt();
+    for (i, bias) in sim.accel_bias_mps2.iter().enumerate() {
+        for a in 0..3 {
+            let mean = (0..frames)
+                .map(|k| {
+                    sim.accel_mps2[k * n + 3 * i + a] - noise_free.accel_mps2[k * n + 3 * i + a]
+                })
+                .sum::<f64>()
+                / frames as f64;
+            assert!(
+                (mean - bias[a]).abs() < 5.0 * sd,
+                "imu{i} axis {a}: {mean} against {}",
+                bias[a]
+            );
+        }
+    }
+    assert!(sim.accel_bias_mps2.iter().flatten().any(|b| b.abs() > 0.01));
+}
