@@ -156,8 +156,8 @@ fn accelerometers_read_gravity_in_the_true_attitude_and_the_forward_acceleration
     let frames = sim.time_s.len();
     let sd =
         400e-6 * STANDARD_GRAVITY_MPS2 * config.base.log_rate_hz.sqrt() / (frames as f64).sqrt();
-    for (i, bias) in sim.accel_bias_mps2.iter().enumerate() {
-        for a in 0..3 {
+    for (i, biases) in sim.accel_bias_mps2.iter().enumerate() {
+        for (a, bias) in biases.iter().enumerate() {
             let mean = (0..frames)
                 .map(|k| {
                     sim.accel_mps2[k * n + 3 * i + a] - noise_free.accel_mps2[k * n + 3 * i + a]
@@ -165,9 +165,8 @@ fn accelerometers_read_gravity_in_the_true_attitude_and_the_forward_acceleration
                 .sum::<f64>()
                 / frames as f64;
             assert!(
-                (mean - bias[a]).abs() < 5.0 * sd,
-                "imu{i} axis {a}: {mean} against {}",
-                bias[a]
+                (mean - bias).abs() < 5.0 * sd,
+                "imu{i} axis {a}: {mean} against {bias}"
             );
         }
     }
