@@ -18,6 +18,7 @@ use raig_core::{Recording, RecordingColumns, Seconds};
 use raig_fuse::FilterChoice;
 
 mod allan;
+mod attitude;
 mod convert;
 mod filter;
 mod score;
@@ -297,5 +298,6 @@ fn _raig(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(score::score_rest_drift_json, m)?)?;
     m.add_function(wrap_pyfunction!(score::score_heading_json, m)?)?;
     m.add_class::<NativeFilter>()?;
+    m.add_class::<attitude::NativeAttitude>()?;
     Ok(())
 }

@@ -673,3 +673,57 @@ def test_the_fused_bag_decodes_with_mcap_ros2_as_the_csv_output(tmp_path: Path) 
     assert first.orientation_covariance[0] == -1.0
     assert first.linear_acceleration_covariance[0] == -1.0
     assert all(first.angular_velocity_covariance[i] == 0.0 for i in (1, 2, 3, 5, 6, 7))
+
+
+def test_attitude_pushed_frame_by_frame_gives_the_cli_s_6d_attitude(tmp_path: Path) -> None:
+    # A simulated ground robot with accelerometers; `raig filter --axes xyz --attitude 6d`
+    # writes its fused rates and attitude. raig.Attitude, pushed those rates and the array's
+    # mean specific force (raig.specific_force) frame by frame, started on the calibration's
+    # mean force, gives the same quaternions: to 1e-12, since the CLI's filter is built for the
+    # whole log's median frame spacing and this one for the nominal 0.01 s.
+    csv_path = tmp_path / "robot.csv"
+    sim = subprocess.run(
+        [str(raig_bin()), "simulate", "--body", "ground-robot", "--imus", "4", "--mountings",
+         "mixed", "--duration", "60s", "--seed", "3", "-o", str(csv_path)],
+        capture_output=True, text=True,
+    )
+    assert sim.returncode == 0, sim.stderr
+    array = tmp_path / "robot.array.toml"
+    out = tmp_path / "att.csv"
+    done = subprocess.run(
+        [str(raig_bin()), "filter", str(csv_path), "--array", str(array), "--axes", "xyz",
+         "--attitude", "6d", "--calibration", "30s", "-o", str(out)],
+        capture_output=True, text=True,
+    )
+    assert done.returncode == 0, done.stderr
+    cli = read_columns(out, ["t_s", "rate_x_dps", "rate_y_dps", "rate_z_dps",
+                             "q_w", "q_x", "q_y", "q_z", "rest"])
+    names = [f"imu{k}_a{a}" for k in range(4) for a in "xyz"]
+    accel = read_columns(csv_path, names)
+    force = raig.specific_force(np.column_stack([accel[n] for n in names]), array, columns=names)
+    mean = force["mean_mps2"]
+    t = cli["t_s"]
+    calibration = int(np.count_nonzero(t < 30.0))  # the calibration: the frames before 30 s
+    attitude = raig.Attitude(
+        "6d", sample_period_s=0.01, initial_force_mps2=mean[:calibration].mean(axis=0)
+    )
+    assert attitude.name == "6d"
+    q = np.empty((len(t), 4))
+    rest = np.empty(len(t))
+    for k in range(len(t)):
+        rates = [cli["rate_x_dps"][k], cli["rate_y_dps"][k], cli["rate_z_dps"][k]]
+        q[k], _, rest[k], _ = attitude.push(t[k], rates, mean[k])
+    expected = np.column_stack([cli["q_w"], cli["q_x"], cli["q_y"], cli["q_z"]])
+    np.testing.assert_allclose(q, expected, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(rest, cli["rest"])
+    # The robot drove: the attitude moved far from its start.
+    assert np.abs(q[-1] - q[0]).max() > 0.1
+    # Bad frames and configs are refused naming the argument or key.
+    with pytest.raises(ValueError, match="rate_dps"):
+        attitude.push(t[-1] + 0.01, [float("nan"), 0.0, 0.0], mean[-1])
+    with pytest.raises(ValueError, match=r"^t: "):
+        attitude.push(t[0], [0.0, 0.0, 0.0], mean[-1])
+    with pytest.raises(ValueError, match="tau_acc_s"):
+        raig.Attitude("6d", sample_period_s=0.01, initial_force_mps2=[0, 0, 9.8], tau_acc_s=-1.0)
+    with pytest.raises(ValueError, match="unknown attitude filter"):
+        raig.Attitude("7d", sample_period_s=0.01, initial_force_mps2=[0, 0, 9.8])

@@ -5,7 +5,9 @@ second implementation), with the GIL released while it works. Units are in the n
 ``_dps`` deg/s, ``_deg`` degrees, ``_s`` seconds, ``_hz`` hertz.
 
 - :func:`filter` fuses a whole recording (frames x gyros) with any filter the CLI knows;
-- :class:`Filter` does the same frame by frame for online use;
+- :class:`Filter` does the same frame by frame for online use, and :class:`Attitude` turns
+  three fused body rates and the accelerometers' specific force into an attitude, frame by
+  frame (``raig filter --axes xyz --attitude 6d``);
 - :func:`allan` and :func:`noise_terms` characterise gyro noise (Allan deviation, IEEE-952);
 - :func:`simulate` runs the simulated 72-gyro testbed of the paper;
 - :func:`body_axes` reads body axes of an array of mounted IMUs through an array file;
@@ -34,6 +36,7 @@ HAS_LAB: bool = hasattr(_raig, "run_experiment_json")
 
 __all__ = [
     "HAS_LAB",
+    "Attitude",
     "Filter",
     "FilterResult",
     "__version__",
@@ -305,6 +308,71 @@ class Filter:
     def frames_stepped(self) -> int:
         """Frames stepped since the last calibration."""
         return self._native.frames_stepped
+
+
+class Attitude:
+    """An attitude filter for online use: body to an earth frame with z up, from the fused
+    body rates (deg/s) and the specific force (m/s^2) of each frame, started level on the mean
+    specific force at rest; without a magnetometer the heading is relative to the start. It
+    is what ``raig filter --axes xyz --attitude 6d`` runs on its fused rates and the array's
+    mean specific force (:func:`specific_force`), so the same frames give the same estimates.
+
+    >>> a = raig.Attitude("6d", sample_period_s=0.01, initial_force_mps2=force_at_rest)
+    >>> q_wxyz, bias_dps, rest, accel_used = a.push(t, [rate_x, rate_y, rate_z], [fx, fy, fz])
+
+    ``config`` (a dict, TOML text or a path) replaces the named filter; keyword overrides set
+    its keys (``tau_acc_s=2.0``). ``sampling`` is how the rates were sampled, as for
+    :class:`Filter`.
+    """
+
+    def __init__(
+        self,
+        filter: str | None = "6d",
+        *,
+        sample_period_s: float,
+        initial_force_mps2: Sequence[float],
+        config: Any = None,
+        sampling: str = "instantaneous",
+        **overrides: Any,
+    ) -> None:
+        text, origin = _config_args(config)
+        force = _float_array(initial_force_mps2, "initial_force_mps2", 1)
+        if force.shape != (3,):
+            raise ValueError(
+                f"initial_force_mps2: expected 3 numbers (body x, y, z), found {force.shape[0]}"
+            )
+        self._native = _raig.NativeAttitude(
+            filter,
+            text,
+            origin,
+            _overrides(overrides),
+            float(sample_period_s),
+            sampling,
+            [float(v) for v in force],
+        )
+
+    def push(
+        self, t: float, rate_dps: Sequence[float], specific_force_mps2: Sequence[float]
+    ) -> tuple[np.ndarray, np.ndarray, bool, bool]:
+        """The frame at time ``t`` s: its fused body rates (x, y, z, deg/s) and specific force
+        (x, y, z, m/s^2; a non-finite one is not used). Returns ``(q_wxyz, bias_dps, rest,
+        accel_used)``: the attitude, the residual bias of the rates the filter subtracted, and
+        whether it takes the body to be at rest and used this frame's specific force."""
+        rates = _float_array(rate_dps, "rate_dps", 1)
+        force = np.asarray(specific_force_mps2, dtype=np.float64)
+        if rates.shape != (3,) or force.shape != (3,):
+            raise ValueError(
+                f"rate_dps and specific_force_mps2: expected 3 numbers each, found {rates.shape} and {force.shape}"
+            )
+        q, bias, rest, used = self._native.push(
+            float(t), [float(v) for v in rates], [float(v) for v in force]
+        )
+        return np.array(q), np.array(bias), rest, used
+
+    @property
+    def name(self) -> str:
+        """The attitude filter's registered name."""
+        return self._native.name
 
 
 def allan(

@@ -22,6 +22,23 @@ def filter_batch(
     full_scale_dps: float | None = None,
 ) -> dict[str, Any]: ...
 
+class NativeAttitude:
+    def __init__(
+        self,
+        name: str | None,
+        config_toml: str | None,
+        config_origin: str,
+        overrides: dict[str, Any] | None,
+        sample_period_s: float,
+        sampling: str,
+        initial_force_mps2: list[float],
+    ) -> None: ...
+    def push(
+        self, t: float, rate_dps: list[float], specific_force_mps2: list[float]
+    ) -> tuple[list[float], list[float], bool, bool]: ...
+    @property
+    def name(self) -> str: ...
+
 class NativeFilter:
     def __init__(
         self,
