@@ -140,10 +140,8 @@ fn read_bag_against_csv(c: &mut Criterion) {
         (raw, axes)
     };
 
-    // What `raig filter --array A --axes xyz` reads.
-    let mut group = c.benchmark_group(format!("read {IMUS} IMUs x {minutes} min, body axes"));
-    group.sample_size(10);
-    for (name, path, array, origin) in [
+    // The two CSVs: (name, file, array, its origin).
+    let csvs = [
         ("csv", &csv, &csv_array, "csv.toml"),
         (
             "csv of the bag's numbers",
@@ -151,7 +149,12 @@ fn read_bag_against_csv(c: &mut Criterion) {
             &float_array,
             "f.toml",
         ),
-    ] {
+    ];
+
+    // What `raig filter --array A --axes xyz` reads.
+    let mut group = c.benchmark_group(format!("read {IMUS} IMUs x {minutes} min, body axes"));
+    group.sample_size(10);
+    for (name, path, array, origin) in csvs {
         group.bench_function(name, |b| {
             b.iter(|| {
                 let (axes, _) = array.read_body_axes(path, &Axis::ALL, origin).unwrap();
@@ -174,15 +177,7 @@ fn read_bag_against_csv(c: &mut Criterion) {
         "read {IMUS} IMUs x {minutes} min, body axes and force"
     ));
     group.sample_size(10);
-    for (name, path, array, origin) in [
-        ("csv", &csv, &csv_array, "csv.toml"),
-        (
-            "csv of the bag's numbers",
-            &float_csv,
-            &float_array,
-            "f.toml",
-        ),
-    ] {
+    for (name, path, array, origin) in csvs {
         group.bench_function(name, |b| {
             b.iter(|| {
                 let (axes, _) = array.read_body_axes(path, &Axis::ALL, origin).unwrap();
