@@ -39,10 +39,23 @@ fn message(stamp_ns: i64, k: usize) -> ImuMessage {
 
 /// A bag of topics `/a/imu` and `/b/imu`, messages in file order as `(topic, stamp, k)`.
 fn bag(messages: &[(usize, i64, usize)]) -> Vec<u8> {
-    let mut writer = ImuBagWriter::new(
+    bag_of(&["/a/imu", "/b/imu"], messages, Default::default(), None)
+}
+
+/// A bag of `topics`, messages in file order as `(topic index, stamp, k)`, its chunks
+/// compressed by `compression` and about `chunk_bytes` long (the writer's default for
+/// `None`).
+fn bag_of(
+    topics: &[&str],
+    messages: &[(usize, i64, usize)],
+    compression: raig_io::bag::BagCompression,
+    chunk_bytes: Option<u64>,
+) -> Vec<u8> {
+    let mut writer = ImuBagWriter::with_chunk_bytes(
         Cursor::new(Vec::new()),
-        &["/a/imu", "/b/imu"],
-        Default::default(),
+        topics,
+        compression,
+        chunk_bytes,
         "test",
     )
     .unwrap();
@@ -290,15 +303,12 @@ fn stamps_that_do_not_increase_and_readings_that_are_not_finite_are_refused() {
 
 #[test]
 fn a_topic_the_bag_lacks_is_refused_naming_the_key_and_the_topics_present() {
-    let mut writer = ImuBagWriter::new(
-        Cursor::new(Vec::new()),
+    let bytes = bag_of(
         &["/a/imu", "/c/imu"],
+        &[(0, 10, 0)],
         Default::default(),
-        "test",
-    )
-    .unwrap();
-    writer.write(0, &message(10, 0)).unwrap();
-    let bytes = writer.finish().unwrap().into_inner();
+        None,
+    );
     let err = read(&bytes).unwrap_err();
     let text = err.to_string();
     assert!(
@@ -310,15 +320,7 @@ fn a_topic_the_bag_lacks_is_refused_naming_the_key_and_the_topics_present() {
         "{text}"
     );
     // A channel without messages is refused too.
-    let mut writer = ImuBagWriter::new(
-        Cursor::new(Vec::new()),
-        &["/a/imu", "/b/imu"],
-        Default::default(),
-        "test",
-    )
-    .unwrap();
-    writer.write(0, &message(10, 0)).unwrap();
-    let err = read(&writer.finish().unwrap().into_inner()).unwrap_err();
+    let err = read(&bag(&[(0, 10, 0)])).unwrap_err();
     assert!(
         err.to_string().contains("topic `/b/imu` has no messages"),
         "{err}"
@@ -387,18 +389,7 @@ fn every_compression_and_thread_count_reads_the_same_frames() {
         raig_io::bag::BagCompression::Lz4,
         raig_io::bag::BagCompression::None,
     ] {
-        let mut writer = ImuBagWriter::with_chunk_bytes(
-            Cursor::new(Vec::new()),
-            &["/a/imu", "/b/imu"],
-            compression,
-            Some(8 << 10),
-            "test",
-        )
-        .unwrap();
-        for &(topic, stamp, k) in &messages {
-            writer.write(topic, &message(stamp, k)).unwrap();
-        }
-        let bytes = writer.finish().unwrap().into_inner();
+        let bytes = bag_of(&["/a/imu", "/b/imu"], &messages, compression, Some(8 << 10));
         let info = {
             let dir = tempfile::tempdir().unwrap();
             let path = dir.path().join("t.mcap");
@@ -427,17 +418,12 @@ fn every_compression_and_thread_count_reads_the_same_frames() {
 
 #[test]
 fn a_chunk_whose_records_do_not_match_its_crc_is_refused_naming_it() {
-    let mut writer = ImuBagWriter::new(
-        Cursor::new(Vec::new()),
+    let mut bytes = bag_of(
         &["/a/imu", "/b/imu"],
+        &interleaved(100),
         raig_io::bag::BagCompression::None,
-        "test",
-    )
-    .unwrap();
-    for &(topic, stamp, k) in &interleaved(100) {
-        writer.write(topic, &message(stamp, k)).unwrap();
-    }
-    let mut bytes = writer.finish().unwrap().into_inner();
+        None,
+    );
     // A byte of a message payload, inside the (uncompressed) first chunk: its last float.
     let payload = imu_payload(0, 0);
     let tail = &payload[payload.len() - 8..];
