@@ -16,7 +16,12 @@
 //!
 //! The second test shows what bounds the yaw margin at n = 8: the gyros' scale-factor errors,
 //! which no filter without a rotation reference removes. Without them the RAIG filter's yaw
-//! error is a fraction of the mean filter's; with them alone the two filters are equal.
+//! error is a fraction of the mean filter's; with them alone the two filters are equal. The
+//! third sets the 6D attitude filter (with the simulated accelerometers) against gyros alone.
+//!
+//! The runs with every error source are simulated and fused once (at n = 8 and at n = 24,
+//! [`rows`]) and shared by the three tests, which run on parallel threads; only the
+//! scale-factor test's two sensor variants are simulated on their own.
 
 use raig_core::attitude::{AttitudeError, Axis, Quaternion, integrate_attitude, rotation_between};
 use raig_core::{RateSampling, Seconds};
@@ -24,6 +29,7 @@ use raig_fuse::{FilterChoice, FuseFrames, fuse_observed};
 use raig_io::ArrayDescription;
 use raig_sim::body::{BodyProfile, BodySimConfig, MountingSet, simulate_body};
 use rayon::prelude::*;
+use std::sync::OnceLock;
 
 const RUNS: u64 = 50;
 const CALIBRATION_S: f64 = 30.0;
@@ -171,10 +177,20 @@ fn run_pair(n: usize, run: u64, errors: Errors) -> ([f64; 4], [f64; 4]) {
     )
 }
 
-/// On run `run` of [`simulated`] (every error source), the RAIG filter's rates integrated
-/// alone and through the 6D attitude filter with the array's accelerometers (`raig filter
-/// --axes xyz --attitude 6d`): their end errors (as [`end_error`]).
-fn gyro_only_and_6d(n: usize, run: u64) -> ([f64; 4], [f64; 4], [f64; 2]) {
+/// One run's end errors (as [`end_error`]) with every error source: the mean filter's and
+/// the RAIG filter's rates integrated alone, and the RAIG filter's rates through the 6D
+/// attitude filter with the array's accelerometers (`raig filter --axes xyz --attitude 6d`),
+/// with the accelerometer-bias floor of roll and pitch.
+#[derive(Clone, Copy)]
+struct Row {
+    mean: [f64; 4],
+    hmm: [f64; 4],
+    six_d: [f64; 4],
+    floor: [f64; 2],
+}
+
+/// The [`Row`] of run `run` of [`simulated`] (every error source).
+fn full_run(n: usize, run: u64) -> Row {
     let (sim, description, axes) = simulated(n, run, Errors::All);
     let start = axes[0].index_after(CALIBRATION_S);
     let truth_start = sim.truth_attitude[start];
@@ -210,15 +226,32 @@ fn gyro_only_and_6d(n: usize, run: u64) -> ([f64; 4], [f64; 4], [f64; 2]) {
         }
     }
     let g = raig_sim::body::STANDARD_GRAVITY_MPS2;
-    let floor = [
-        bias[1].atan2(g).to_degrees().abs(),
-        bias[0].atan2(g).to_degrees().abs(),
-    ];
-    (
-        gyro_only_end(&outputs, truth_start, truth_end),
-        end_error(truth_start, truth_end, estimates.last().unwrap().q),
-        floor,
-    )
+    Row {
+        mean: attitude_error("mean", &axes, truth_start, truth_end),
+        hmm: gyro_only_end(&outputs, truth_start, truth_end),
+        six_d: end_error(truth_start, truth_end, estimates.last().unwrap().q),
+        floor: [
+            bias[1].atan2(g).to_degrees().abs(),
+            bias[0].atan2(g).to_degrees().abs(),
+        ],
+    }
+}
+
+/// The 50 [`Row`]s at `n` (8 or 24), simulated once for every test that reads them (the
+/// tests of this file run on parallel threads; the second to ask waits for the first).
+fn rows(n: usize) -> &'static [Row] {
+    static ROWS: [OnceLock<Vec<Row>>; 2] = [OnceLock::new(), OnceLock::new()];
+    let slot = match n {
+        8 => &ROWS[0],
+        24 => &ROWS[1],
+        _ => panic!("rows are kept for n = 8 and 24, not {n}"),
+    };
+    slot.get_or_init(|| {
+        (0..RUNS)
+            .into_par_iter()
+            .map(|run| full_run(n, run))
+            .collect()
+    })
 }
 
 /// Over runs of (mean filter's errors, RAIG filter's errors), for component `c` of
@@ -238,10 +271,7 @@ fn paired(rows: &[([f64; 4], [f64; 4])], c: usize) -> (f64, f64, f64, f64) {
 #[test]
 fn on_the_ground_robot_the_raig_filter_beats_the_mean_filter_in_yaw() {
     for n in [8, 24] {
-        let rows: Vec<([f64; 4], [f64; 4])> = (0..RUNS)
-            .into_par_iter()
-            .map(|run| run_pair(n, run, Errors::All))
-            .collect();
+        let rows: Vec<([f64; 4], [f64; 4])> = rows(n).iter().map(|r| (r.mean, r.hmm)).collect();
         let names = ["roll", "pitch", "yaw", "attitude"];
         let mut upper = [0.0; 4];
         for (c, name) in names.iter().enumerate() {
@@ -287,7 +317,7 @@ fn the_yaw_margin_at_n_8_is_bounded_by_the_common_scale_factor_error() {
             .collect()
     };
     let (all, no_sf, sf_only) = (
-        of(Errors::All),
+        rows(n).iter().map(|r| (r.mean, r.hmm)).collect::<Vec<_>>(),
         of(Errors::NoScaleFactor),
         of(Errors::ScaleFactorOnly),
     );
@@ -343,18 +373,15 @@ fn the_yaw_margin_at_n_8_is_bounded_by_the_common_scale_factor_error() {
 #[test]
 fn with_the_accelerometers_the_6d_filter_beats_gyros_alone_in_roll_and_yaw_is_not_worse() {
     for n in [8, 24] {
-        let rows: Vec<([f64; 4], [f64; 4], [f64; 2])> = (0..RUNS)
-            .into_par_iter()
-            .map(|run| gyro_only_and_6d(n, run))
-            .collect();
-        let pairs: Vec<([f64; 4], [f64; 4])> = rows.iter().map(|r| (r.0, r.1)).collect();
+        let rows = rows(n);
+        let pairs: Vec<([f64; 4], [f64; 4])> = rows.iter().map(|r| (r.hmm, r.six_d)).collect();
         let mut high = [0.0; 4];
         let mut low = [0.0; 4];
         for (c, name) in ["roll", "pitch", "yaw", "attitude"].iter().enumerate() {
             let (gyro, six, l, h) = paired(&pairs, c);
             (low[c], high[c]) = (l, h);
             let floor = if c < 2 {
-                let f = rows.iter().map(|r| r.2[c]).sum::<f64>() / RUNS as f64;
+                let f = rows.iter().map(|r| r.floor[c]).sum::<f64>() / RUNS as f64;
                 format!(
                     ", accelerometer-bias floor {f:.4} deg ({:.3} of gyro-only)",
                     f / gyro
