@@ -40,6 +40,7 @@ fn frame_with_attitude(c: &mut Criterion) {
                             rates_dps: &data[axis][k],
                             truth_rate_dps: None,
                             truth_heading_deg: None,
+                            inputs: &[],
                         };
                         body[axis] = filter.step(&frame, dt).rate_dps;
                     }

@@ -28,7 +28,9 @@ fn step_zero_velocity(c: &mut Criterion) {
     c.bench_function("hmm step, zero-velocity, n = 72, window 128", |b| {
         b.iter(|| {
             k = (k + 1) % data.len();
-            std::hint::black_box(filter.step_full(&data[k], 0.01))
+            std::hint::black_box(
+                filter.step_full(&data[k], &raig_core::StepContext::new(0.0, 0.01)),
+            )
         })
     });
 }
@@ -58,7 +60,9 @@ fn step_learned(c: &mut Criterion) {
     c.bench_function("hmm step, learned, n = 72, window 128", |b| {
         b.iter(|| {
             k = (k + 1) % data.len();
-            std::hint::black_box(filter.step_full(&data[k], 0.01))
+            std::hint::black_box(
+                filter.step_full(&data[k], &raig_core::StepContext::new(0.0, 0.01)),
+            )
         })
     });
 }

@@ -55,6 +55,7 @@ fn bench_step(c: &mut Criterion, label: &str, params: KalmanParams) {
                 rates_dps: &data[k],
                 truth_rate_dps: None,
                 truth_heading_deg: None,
+                inputs: &[],
             };
             std::hint::black_box(filter.step(&frame, 0.01))
         })

@@ -40,7 +40,10 @@ fn memory_of_an_hour() {
     let before = peak_rss_kib();
     let frames_per_hour = 360_000;
     for k in 0..frames_per_hour {
-        f.step_full(&data[k % data.len()], 0.01);
+        f.step_full(
+            &data[k % data.len()],
+            &raig_core::StepContext::new(0.0, 0.01),
+        );
     }
     let smoothed = f.smoothed(Smoothing::FixedInterval).unwrap();
     let tape = f.diagnostics()["smoothing_tape_bytes"];
@@ -83,13 +86,13 @@ fn passes_for<M: MotionModel>(c: &mut Criterion, name: &str, motion: impl Fn() -
         b.iter(|| {
             let mut f = filter(n, motion());
             for z in &data {
-                std::hint::black_box(f.step_full(z, 0.01));
+                std::hint::black_box(f.step_full(z, &raig_core::StepContext::new(0.0, 0.01)));
             }
         })
     });
     let mut f = filter(n, motion());
     for z in &data {
-        f.step_full(z, 0.01);
+        f.step_full(z, &raig_core::StepContext::new(0.0, 0.01));
     }
     for smoothing in ["fixed-interval", "lag:1s", "viterbi"] {
         let mode: Smoothing = smoothing.parse().unwrap();

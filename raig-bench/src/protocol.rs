@@ -278,7 +278,13 @@ pub fn run_case_group(
     let (full_scale, range) = sensor_range(&part, None);
     let mut results = Vec::with_capacity(configs.len());
     for config in configs {
-        let mut filter = build_in_range(*config, part.n_gyros(), &calibration, full_scale, range)?;
+        let mut filter = build_in_range(
+            *config,
+            (part.n_gyros(), part.input_names()),
+            &calibration,
+            full_scale,
+            range,
+        )?;
         let mut output = run_filter_range(
             &mut filter,
             &part,

@@ -4,7 +4,7 @@
 //! registered is refused naming it.
 
 use raig_core::config::{BuildContext, MotionModelConfig, require_positive};
-use raig_core::{ConfigError, MotionModel, RateGrid, WindowSpan};
+use raig_core::{ConfigError, MotionModel, RateGrid, StepContext, WindowSpan};
 use serde::{Deserialize, Serialize};
 
 /// A motion model the built-in registry does not have: the rate keeps its state with
@@ -17,6 +17,7 @@ impl MotionModel for Sticky {
     fn propagate(
         &self,
         grid: &RateGrid,
+        _ctx: &StepContext<'_>,
         from: WindowSpan,
         prior: &[f64],
         to: WindowSpan,

@@ -3,6 +3,11 @@
 //! moves (`MotionModel`). Every method works on a whole window and writes into caller-owned
 //! slices; none allocates.
 //!
+//! Each step's [`StepContext`] (its time, the time since the previous frame and the
+//! recording's declared inputs at that frame) reaches every model: the noise and bias models in
+//! the forward pass, the motion model there and again, with the same context, in the offline
+//! passes (fixed-interval, lag, Viterbi). Models that need none of it ignore it.
+//!
 //! Boxed trait objects implement the traits too, so a filter generic over them can be built
 //! from serialized configs (`Box<dyn NoiseModel>`) or monomorphised for speed.
 
@@ -51,6 +56,43 @@ impl Quadratic {
     }
 }
 
+/// What a model may know of a step besides the gyro readings.
+///
+/// The motion model's transition into frame `t` gets frame `t`'s context; the offline passes
+/// replay the forward pass's contexts exactly, so a model whose transition depends on an input
+/// is smoothed with the same transitions it was filtered with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepContext<'a> {
+    /// Time of this frame, s.
+    pub time_s: f64,
+    /// Time since the previous frame, s.
+    pub dt_s: f64,
+    /// The recording's inputs at this frame, one per declared input in the order of
+    /// [`crate::config::BuildContext::input_names`] (a model finds its input's index there when
+    /// it is built); empty when the recording declares none.
+    pub inputs: &'a [f64],
+}
+
+impl<'a> StepContext<'a> {
+    /// A step at `time_s`, `dt_s` after the previous frame, with no inputs.
+    pub const fn new(time_s: f64, dt_s: f64) -> Self {
+        Self {
+            time_s,
+            dt_s,
+            inputs: &[],
+        }
+    }
+
+    /// The same step with the frame's `inputs`.
+    pub const fn with_inputs(self, inputs: &'a [f64]) -> Self {
+        Self {
+            time_s: self.time_s,
+            dt_s: self.dt_s,
+            inputs,
+        }
+    }
+}
+
 /// Chooses, each step, which contiguous run of grid states is active.
 ///
 /// Implementers guarantee: `place` returns a span inside the grid whose length is between 1
@@ -81,9 +123,11 @@ pub trait NoiseModel: Send {
     }
 
     /// Add each state's log-likelihood of the bias-corrected readings `rates_dps - biases_dps`.
+    #[allow(clippy::too_many_arguments)]
     fn add_log_likelihood(
         &self,
         grid: &RateGrid,
+        ctx: &StepContext<'_>,
         span: WindowSpan,
         rates_dps: &[f64],
         biases_dps: &[f64],
@@ -96,11 +140,12 @@ pub trait NoiseModel: Send {
     /// filter evaluates `add_log_likelihood` state by state.
     fn quadratic_log_likelihood(
         &self,
+        ctx: &StepContext<'_>,
         rates_dps: &[f64],
         biases_dps: &[f64],
         active: &[bool],
     ) -> Option<Quadratic> {
-        let _ = (rates_dps, biases_dps, active);
+        let _ = (ctx, rates_dps, biases_dps, active);
         None
     }
 }
@@ -121,31 +166,37 @@ pub trait BiasModel: Send {
     fn biases_dps(&self) -> &[f64];
 
     /// Add the bias term `log P(bias change | x)` of the `active` gyros for each state of the
-    /// span to `out`. `dt_s` is the time since the previous frame.
+    /// span to `out` (`ctx.dt_s` is the time since the previous frame).
     fn add_log_likelihood(
         &self,
         grid: &RateGrid,
+        ctx: &StepContext<'_>,
         span: WindowSpan,
         rates_dps: &[f64],
         active: &[bool],
-        dt_s: f64,
         out: &mut [f64],
     );
 
     /// Advance the biases of the gyros `learn` marks after the filter settled on
     /// `estimate_rate_dps` for this frame (the others keep theirs: a saturated or stuck
     /// reading says nothing about its bias).
-    fn update(&mut self, rates_dps: &[f64], learn: &[bool], estimate_rate_dps: f64, dt_s: f64);
+    fn update(
+        &mut self,
+        ctx: &StepContext<'_>,
+        rates_dps: &[f64],
+        learn: &[bool],
+        estimate_rate_dps: f64,
+    );
 
     /// The bias term as a [`Quadratic`] in the rate, when it is one (`add_log_likelihood` must
     /// then add exactly it, up to a constant); `None` (the default): evaluated state by state.
     fn quadratic_log_likelihood(
         &self,
+        ctx: &StepContext<'_>,
         rates_dps: &[f64],
         active: &[bool],
-        dt_s: f64,
     ) -> Option<Quadratic> {
-        let _ = (rates_dps, active, dt_s);
+        let _ = (ctx, rates_dps, active);
         None
     }
 
@@ -170,11 +221,14 @@ pub trait MotionModel: Send {
         0
     }
 
-    /// `out[j] = sum_k prior[k] * P(x_t = grid[to.start + j] | x_{t-1} = grid[from.start + k])`.
+    /// `out[j] = sum_k prior[k] * P(x_t = grid[to.start + j] | x_{t-1} = grid[from.start + k])`,
+    /// the transition into the frame `ctx` describes.
     /// `prior.len() == from.len`, `out.len() == to.len`; `out` is overwritten.
+    #[allow(clippy::too_many_arguments)]
     fn propagate(
         &self,
         grid: &RateGrid,
+        ctx: &StepContext<'_>,
         from: WindowSpan,
         prior: &[f64],
         to: WindowSpan,
@@ -196,9 +250,11 @@ pub trait MotionModel: Send {
     ///
     /// The default reads the transition off `propagate`, one unit prior per state of `from`
     /// (`from.len` propagations); models with a structure override it with an O(window) form.
+    #[allow(clippy::too_many_arguments)]
     fn propagate_back(
         &self,
         grid: &RateGrid,
+        ctx: &StepContext<'_>,
         from: WindowSpan,
         to: WindowSpan,
         weights: &[f64],
@@ -210,7 +266,7 @@ pub trait MotionModel: Send {
         unit.fill(0.0);
         for (k, o) in out.iter_mut().enumerate() {
             unit[k] = 1.0;
-            self.propagate(grid, from, unit, to, row, inner);
+            self.propagate(grid, ctx, from, unit, to, row, inner);
             unit[k] = 0.0;
             *o = row.iter().zip(weights).map(|(p, w)| p * w).sum();
         }
@@ -227,6 +283,7 @@ pub trait MotionModel: Send {
     fn propagate_max(
         &self,
         grid: &RateGrid,
+        ctx: &StepContext<'_>,
         from: WindowSpan,
         prior: &[f64],
         to: WindowSpan,
@@ -241,7 +298,7 @@ pub trait MotionModel: Send {
         argmax.fill(0);
         for (k, p) in prior.iter().enumerate() {
             unit[k] = 1.0;
-            self.propagate(grid, from, unit, to, row, inner);
+            self.propagate(grid, ctx, from, unit, to, row, inner);
             unit[k] = 0.0;
             for ((o, a), r) in out.iter_mut().zip(argmax.iter_mut()).zip(row.iter()) {
                 let v = p * r;
@@ -270,21 +327,23 @@ impl<T: NoiseModel + ?Sized> NoiseModel for Box<T> {
     fn add_log_likelihood(
         &self,
         grid: &RateGrid,
+        ctx: &StepContext<'_>,
         span: WindowSpan,
         rates_dps: &[f64],
         biases_dps: &[f64],
         active: &[bool],
         out: &mut [f64],
     ) {
-        (**self).add_log_likelihood(grid, span, rates_dps, biases_dps, active, out);
+        (**self).add_log_likelihood(grid, ctx, span, rates_dps, biases_dps, active, out);
     }
     fn quadratic_log_likelihood(
         &self,
+        ctx: &StepContext<'_>,
         rates_dps: &[f64],
         biases_dps: &[f64],
         active: &[bool],
     ) -> Option<Quadratic> {
-        (**self).quadratic_log_likelihood(rates_dps, biases_dps, active)
+        (**self).quadratic_log_likelihood(ctx, rates_dps, biases_dps, active)
     }
 }
 
@@ -298,24 +357,30 @@ impl<T: BiasModel + ?Sized> BiasModel for Box<T> {
     fn add_log_likelihood(
         &self,
         grid: &RateGrid,
+        ctx: &StepContext<'_>,
         span: WindowSpan,
         rates_dps: &[f64],
         active: &[bool],
-        dt_s: f64,
         out: &mut [f64],
     ) {
-        (**self).add_log_likelihood(grid, span, rates_dps, active, dt_s, out);
+        (**self).add_log_likelihood(grid, ctx, span, rates_dps, active, out);
     }
-    fn update(&mut self, rates_dps: &[f64], learn: &[bool], estimate_rate_dps: f64, dt_s: f64) {
-        (**self).update(rates_dps, learn, estimate_rate_dps, dt_s);
+    fn update(
+        &mut self,
+        ctx: &StepContext<'_>,
+        rates_dps: &[f64],
+        learn: &[bool],
+        estimate_rate_dps: f64,
+    ) {
+        (**self).update(ctx, rates_dps, learn, estimate_rate_dps);
     }
     fn quadratic_log_likelihood(
         &self,
+        ctx: &StepContext<'_>,
         rates_dps: &[f64],
         active: &[bool],
-        dt_s: f64,
     ) -> Option<Quadratic> {
-        (**self).quadratic_log_likelihood(rates_dps, active, dt_s)
+        (**self).quadratic_log_likelihood(ctx, rates_dps, active)
     }
     fn time_constant_s(&self) -> Option<f64> {
         (**self).time_constant_s()
@@ -329,13 +394,14 @@ impl<T: MotionModel + ?Sized> MotionModel for Box<T> {
     fn propagate(
         &self,
         grid: &RateGrid,
+        ctx: &StepContext<'_>,
         from: WindowSpan,
         prior: &[f64],
         to: WindowSpan,
         out: &mut [f64],
         scratch: &mut [f64],
     ) {
-        (**self).propagate(grid, from, prior, to, out, scratch);
+        (**self).propagate(grid, ctx, from, prior, to, out, scratch);
     }
     fn smoothing_scratch_len(&self, max_window_len: usize) -> usize {
         (**self).smoothing_scratch_len(max_window_len)
@@ -343,18 +409,19 @@ impl<T: MotionModel + ?Sized> MotionModel for Box<T> {
     fn propagate_back(
         &self,
         grid: &RateGrid,
+        ctx: &StepContext<'_>,
         from: WindowSpan,
         to: WindowSpan,
         weights: &[f64],
         out: &mut [f64],
         scratch: &mut [f64],
     ) {
-        (**self).propagate_back(grid, from, to, weights, out, scratch);
+        (**self).propagate_back(grid, ctx, from, to, weights, out, scratch);
     }
-    #[allow(clippy::too_many_arguments)]
     fn propagate_max(
         &self,
         grid: &RateGrid,
+        ctx: &StepContext<'_>,
         from: WindowSpan,
         prior: &[f64],
         to: WindowSpan,
@@ -362,6 +429,6 @@ impl<T: MotionModel + ?Sized> MotionModel for Box<T> {
         argmax: &mut [u32],
         scratch: &mut [f64],
     ) {
-        (**self).propagate_max(grid, from, prior, to, out, argmax, scratch);
+        (**self).propagate_max(grid, ctx, from, prior, to, out, argmax, scratch);
     }
 }

@@ -6,7 +6,9 @@
 use raig_core::config::{
     BuildContext, FilterConfig, MotionModelConfig, from_toml_str, require_positive,
 };
-use raig_core::{ConfigError, Frame, InitialConditions, MotionModel, RateGrid, WindowSpan};
+use raig_core::{
+    ConfigError, Frame, InitialConditions, MotionModel, RateGrid, StepContext, WindowSpan,
+};
 use serde::{Deserialize, Serialize};
 
 /// Next yaw rate: with probability `straight` a Gaussian of `straight_sigma_dps` around 0
@@ -20,6 +22,7 @@ impl MotionModel for MostlyStraight {
     fn propagate(
         &self,
         grid: &RateGrid,
+        _ctx: &StepContext<'_>,
         _from: WindowSpan,
         prior: &[f64],
         to: WindowSpan,
@@ -105,6 +108,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             rates_dps: &rates,
             truth_rate_dps: Some(truth),
             truth_heading_deg: None,
+            inputs: &[],
         };
         heading += filter.step(&frame, 0.01).rate_dps * 0.01;
     }

@@ -5,17 +5,18 @@
 //! order makes results independent of the CPU's vector width. The offline passes'
 //! posterior summary (`map_and_std`, `first_argmax`) lives here too.
 
-use raig_core::MotionModel;
 use raig_core::grid::{RateGrid, WindowSpan};
 use raig_core::lanes::sum4;
+use raig_core::{MotionModel, StepContext};
 
 /// The prior of a step: the previous posterior propagated through the motion model into
 /// `span` (uniform on the first step after a start or an off-grid frame). Returns the mass
-/// that fell outside the window. The forward pass and the smoothing passes' recomputation
+/// that fell outside the window; `ctx` is the step's (the transition into it). The forward pass and the smoothing passes' recomputation
 /// share it, so they produce the same floats.
 pub(crate) fn predict<M: MotionModel>(
     motion: &M,
     grid: &RateGrid,
+    ctx: &StepContext<'_>,
     previous: Option<(WindowSpan, &[f64])>,
     span: WindowSpan,
     predicted: &mut [f64],
@@ -23,7 +24,7 @@ pub(crate) fn predict<M: MotionModel>(
 ) -> f64 {
     match previous {
         Some((from, prior)) => {
-            motion.propagate(grid, from, prior, span, predicted, scratch);
+            motion.propagate(grid, ctx, from, prior, span, predicted, scratch);
             (1.0 - sum4(predicted)).clamp(0.0, 1.0)
         }
         None => {

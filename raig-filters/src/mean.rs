@@ -82,7 +82,8 @@ impl<B: BiasModel> RateFilter for MeanFilter<B> {
             screened.mean_and_std(self.bias.biases_dps(), self.rate_std_dps);
         if screened.active_count() > 0 {
             let learn = screened.learnable_at(rate_dps);
-            self.bias.update(frame.rates_dps, learn, rate_dps, dt_s);
+            self.bias
+                .update(&frame.context(dt_s), frame.rates_dps, learn, rate_dps);
         }
         RateEstimate {
             rate_dps,
@@ -164,6 +165,7 @@ mod tests {
             rates_dps: &[11.0, 9.0, 10.5],
             truth_rate_dps: None,
             truth_heading_deg: None,
+            inputs: &[],
         };
         let estimate = filter.step(&frame, 0.01);
         assert_eq!(estimate.rate_dps, 10.0);

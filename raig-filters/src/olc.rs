@@ -151,7 +151,8 @@ impl<B: BiasModel> RateFilter for OptimalLinearCombination<B> {
             };
             if screened.active_count() > 0 {
                 let learn = screened.learnable_at(rate_dps);
-                self.bias.update(frame.rates_dps, learn, rate_dps, dt_s);
+                self.bias
+                    .update(&frame.context(dt_s), frame.rates_dps, learn, rate_dps);
             }
             return RateEstimate {
                 rate_dps,
@@ -165,8 +166,12 @@ impl<B: BiasModel> RateFilter for OptimalLinearCombination<B> {
             .zip(&self.weights)
             .map(|((z, b), w)| w * (z - b))
             .sum::<f64>();
-        self.bias
-            .update(frame.rates_dps, screened.active, rate_dps, dt_s);
+        self.bias.update(
+            &frame.context(dt_s),
+            frame.rates_dps,
+            screened.active,
+            rate_dps,
+        );
         RateEstimate {
             rate_dps,
             rate_std_dps: self.rate_std_dps.is_finite().then_some(self.rate_std_dps),
@@ -307,6 +312,7 @@ mod tests {
             rates_dps: &z,
             truth_rate_dps: None,
             truth_heading_deg: None,
+            inputs: &[],
         };
         let a = olc.step(&frame, 0.01).rate_dps;
         let b = mean.step(&frame, 0.01).rate_dps;

@@ -274,6 +274,7 @@ mod tests {
             rates_dps: z,
             truth_rate_dps: None,
             truth_heading_deg: None,
+            inputs: &[],
         }
     }
 

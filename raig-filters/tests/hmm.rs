@@ -5,7 +5,9 @@
 //! dense references written here.
 
 use raig_core::config::{BuildContext, FilterConfig, from_toml_str};
-use raig_core::{Frame, InitialConditions, RateFilter, RateGrid, Smoothing, SmoothingError};
+use raig_core::{
+    Frame, InitialConditions, RateFilter, RateGrid, Smoothing, SmoothingError, StepContext,
+};
 use raig_filters::{HmmFilterConfig, WindowedForward};
 use raig_models::{
     CalibratedBias, FullGrid, GaussianNoise, PrefilterWindow, Uninformative, ZeroVelocity,
@@ -72,12 +74,23 @@ fn dense_forward_scaled(
     sigma: f64,
     data: &[Vec<f64>],
 ) -> (Vec<Vec<f64>>, Vec<f64>) {
+    dense_forward_switched(grid, &vec![peak; data.len()], sigma, data)
+}
+
+/// [`dense_forward_scaled`] with the zero-velocity peak of each step's transition into it
+/// (`peaks[t]`, a model switched by an input).
+fn dense_forward_switched(
+    grid: &RateGrid,
+    peaks: &[f64],
+    sigma: f64,
+    data: &[Vec<f64>],
+) -> (Vec<Vec<f64>>, Vec<f64>) {
     let n_states = grid.len();
-    let transition = zero_velocity_matrix(grid, peak);
     let likelihood = dense_likelihoods(grid, sigma, data);
     let mut belief: Vec<f64> = vec![1.0 / n_states as f64; n_states];
     let (mut out, mut scale) = (Vec::new(), Vec::new());
     for (k, l) in likelihood.iter().enumerate() {
+        let transition = zero_velocity_matrix(grid, peaks[k]);
         let mut next = vec![0.0; n_states];
         for (to, value) in next.iter_mut().enumerate() {
             let prior: f64 = if k == 0 {
@@ -111,13 +124,24 @@ fn dense_forward_backward(
     sigma: f64,
     data: &[Vec<f64>],
 ) -> Vec<Vec<f64>> {
+    dense_forward_backward_switched(grid, &vec![peak; data.len()], sigma, data)
+}
+
+/// [`dense_forward_backward`] with each step's own zero-velocity peak (as
+/// [`dense_forward_switched`]).
+fn dense_forward_backward_switched(
+    grid: &RateGrid,
+    peaks: &[f64],
+    sigma: f64,
+    data: &[Vec<f64>],
+) -> Vec<Vec<f64>> {
     let n_states = grid.len();
-    let transition = zero_velocity_matrix(grid, peak);
     let likelihood = dense_likelihoods(grid, sigma, data);
-    let (alpha, scale) = dense_forward_scaled(grid, peak, sigma, data);
+    let (alpha, scale) = dense_forward_switched(grid, peaks, sigma, data);
     let steps = data.len();
     let mut beta = vec![vec![1.0; n_states]; steps];
     for t in (0..steps - 1).rev() {
+        let transition = zero_velocity_matrix(grid, peaks[t + 1]);
         for from in 0..n_states {
             beta[t][from] = (0..n_states)
                 .map(|to| transition[from][to] * likelihood[t + 1][to] * beta[t + 1][to])
@@ -136,12 +160,22 @@ fn dense_forward_backward(
 
 /// Dense Viterbi in log space: the most probable state path.
 fn dense_viterbi(grid: &RateGrid, peak: f64, sigma: f64, data: &[Vec<f64>]) -> Vec<usize> {
+    dense_viterbi_switched(grid, &vec![peak; data.len()], sigma, data)
+}
+
+/// [`dense_viterbi`] with each step's own zero-velocity peak.
+fn dense_viterbi_switched(
+    grid: &RateGrid,
+    peaks: &[f64],
+    sigma: f64,
+    data: &[Vec<f64>],
+) -> Vec<usize> {
     let n_states = grid.len();
-    let transition = zero_velocity_matrix(grid, peak);
     let likelihood = dense_likelihoods(grid, sigma, data);
     let mut delta: Vec<f64> = likelihood[0].iter().map(|l| l.ln()).collect();
     let mut pointers = vec![vec![0usize; n_states]];
-    for l in &likelihood[1..] {
+    for (k, l) in likelihood.iter().enumerate().skip(1) {
+        let transition = zero_velocity_matrix(grid, peaks[k]);
         let mut next = vec![f64::NEG_INFINITY; n_states];
         let mut back = vec![0usize; n_states];
         for to in 0..n_states {
@@ -185,7 +219,7 @@ fn full_grid_window_equals_the_dense_forward_algorithm() {
         .unwrap();
     let expected = dense_forward(&grid, 10.0, sigma, &data);
     for (k, z) in data.iter().enumerate() {
-        filter.step_full(z, 0.01);
+        filter.step_full(z, &StepContext::new(0.0, 0.01));
         let post = filter.posterior();
         assert_eq!(post.len(), grid.len());
         let sum: f64 = post.iter().sum();
@@ -233,7 +267,7 @@ fn fixed_interval_smoothing_equals_a_dense_forward_backward() {
     let data = readings(1300, n);
     let mut filter = small_full_grid_filter(grid, n, sigma);
     for z in &data {
-        filter.step_full(z, 0.01);
+        filter.step_full(z, &StepContext::new(0.0, 0.01));
     }
     let expected = dense_forward_backward(&grid, 10.0, sigma, &data);
     let mut seen = 0;
@@ -276,7 +310,7 @@ fn evidence_is_the_dense_log_likelihood_of_the_readings() {
         .reset(&InitialConditions::zero_bias(n, sigma, 0.01))
         .unwrap();
     for z in &data {
-        filter.step_full(z, 0.01);
+        filter.step_full(z, &StepContext::new(0.0, 0.01));
     }
     let (_, scale) = dense_forward_scaled(&grid, 10.0, sigma, &data);
     let constant = n as f64 * (-(sigma.ln()) - 0.5 * (2.0 * std::f64::consts::PI).ln());
@@ -299,7 +333,7 @@ fn viterbi_equals_a_dense_viterbi() {
     let data = readings(1300, n);
     let mut filter = small_full_grid_filter(grid, n, sigma);
     for z in &data {
-        filter.step_full(z, 0.01);
+        filter.step_full(z, &StepContext::new(0.0, 0.01));
     }
     let expected = dense_viterbi(&grid, 10.0, sigma, &data);
     let path = filter.smoothed(Smoothing::Viterbi).unwrap();
@@ -334,7 +368,7 @@ fn fixed_lag_spans_the_forward_filter_and_fixed_interval_smoothing() {
     let forward: Vec<(f64, Option<f64>)> = data
         .iter()
         .map(|z| {
-            let out = filter.step_full(z, 0.01);
+            let out = filter.step_full(z, &StepContext::new(0.0, 0.01));
             (out.map_dps, Some(out.std_dps))
         })
         .collect();
@@ -378,7 +412,7 @@ fn smoothing_without_a_tape_or_a_backward_pass_is_refused() {
     filter
         .reset(&InitialConditions::zero_bias(2, 0.2, 0.01))
         .unwrap();
-    filter.step_full(&[0.0, 0.1], 0.01);
+    filter.step_full(&[0.0, 0.1], &StepContext::new(0.0, 0.01));
     assert_eq!(
         filter.smoothed(Smoothing::FixedInterval),
         Err(SmoothingError::NotRecorded)
@@ -413,7 +447,7 @@ fn uninformative_map_is_the_mean_of_the_gyros() {
         .reset(&InitialConditions::zero_bias(n, 0.1, 0.01))
         .unwrap();
     for z in &data {
-        let out = filter.step_full(z, 0.01);
+        let out = filter.step_full(z, &StepContext::new(0.0, 0.01));
         let mean = z.iter().sum::<f64>() / n as f64;
         assert!(
             (out.map_dps - mean).abs() <= grid.step_dps(),
@@ -445,6 +479,7 @@ fn wild_readings_never_produce_nan() {
             rates_dps: rates,
             truth_rate_dps: None,
             truth_heading_deg: None,
+            inputs: &[],
         };
         let est = filter.step(&frame, 0.01);
         assert!(
@@ -464,6 +499,7 @@ impl raig_core::MotionModel for StayPut {
     fn propagate(
         &self,
         _grid: &RateGrid,
+        _ctx: &StepContext<'_>,
         from: raig_core::WindowSpan,
         prior: &[f64],
         to: raig_core::WindowSpan,
@@ -490,12 +526,12 @@ fn vanished_mass_reinitialises_from_the_observation_and_is_counted() {
     filter
         .reset(&InitialConditions::zero_bias(2, 0.05, 0.01))
         .unwrap();
-    filter.step_full(&[0.0, 0.0], 0.01);
-    let jumped = filter.step_full(&[50.0, 50.0], 0.01);
+    filter.step_full(&[0.0, 0.0], &StepContext::new(0.0, 0.01));
+    let jumped = filter.step_full(&[50.0, 50.0], &StepContext::new(0.0, 0.01));
     assert!(jumped.reinitialised);
     assert!((jumped.map_dps - 50.0).abs() <= grid.step_dps());
     assert_eq!(jumped.dropped_fraction, 1.0);
-    let stays = filter.step_full(&[50.0, 50.01], 0.01);
+    let stays = filter.step_full(&[50.0, 50.01], &StepContext::new(0.0, 0.01));
     assert!(!stays.reinitialised && stays.map_dps.is_finite());
     assert_eq!(filter.diagnostics()["reinitialisations"], 1.0);
 }
@@ -558,6 +594,7 @@ impl raig_core::NoiseModel for Opaque {
     fn add_log_likelihood(
         &self,
         grid: &RateGrid,
+        ctx: &StepContext<'_>,
         span: raig_core::WindowSpan,
         rates_dps: &[f64],
         biases_dps: &[f64],
@@ -565,7 +602,7 @@ impl raig_core::NoiseModel for Opaque {
         out: &mut [f64],
     ) {
         self.0
-            .add_log_likelihood(grid, span, rates_dps, biases_dps, active, out);
+            .add_log_likelihood(grid, ctx, span, rates_dps, biases_dps, active, out);
     }
 }
 
@@ -598,8 +635,8 @@ fn quadratic_fast_path_equals_the_state_by_state_path() {
     fast.reset(&init).unwrap();
     slow.reset(&init).unwrap();
     for (k, z) in data.iter().enumerate() {
-        let a = fast.step_full(z, 0.01);
-        let b = slow.step_full(z, 0.01);
+        let a = fast.step_full(z, &StepContext::new(0.0, 0.01));
+        let b = slow.step_full(z, &StepContext::new(0.0, 0.01));
         assert_eq!(a.map_dps, b.map_dps, "step {k}");
         assert_eq!(a.span, b.span, "step {k}");
         for (j, (p, q)) in fast.posterior().iter().zip(slow.posterior()).enumerate() {
@@ -679,7 +716,10 @@ fn re_estimated_biases_remove_the_forward_passs_lag_behind_a_drifting_bias() {
             .with_bias_rounds(rounds);
             filter.enable_smoothing().unwrap();
             filter.reset(&calibration).unwrap();
-            let forward = heading_of(data.iter().map(|z| filter.step_full(z, 0.01).map_dps));
+            let forward = heading_of(
+                data.iter()
+                    .map(|z| filter.step_full(z, &StepContext::new(0.0, 0.01)).map_dps),
+            );
             let smoothed = filter.smoothed(Smoothing::FixedInterval).unwrap();
             assert!(smoothed.iter().all(|e| e.rate_dps.is_finite()));
             let viterbi = filter.smoothed(Smoothing::Viterbi).unwrap();
@@ -741,6 +781,7 @@ fn bias_rounds_zero_keeps_the_forward_biases() {
                     rates_dps: z,
                     truth_rate_dps: None,
                     truth_heading_deg: None,
+                    inputs: &[],
                 },
                 0.01,
             );
@@ -799,7 +840,7 @@ fn a_rate_passing_near_zero_teaches_no_bias_when_rests_must_last() {
             .unwrap();
         let maps: Vec<f64> = data
             .iter()
-            .map(|z| filter.step_full(&[*z], dt).map_dps)
+            .map(|z| filter.step_full(&[*z], &StepContext::new(0.0, dt)).map_dps)
             .collect();
         (maps, filter.bias().biases_dps()[0])
     };
@@ -817,4 +858,94 @@ fn a_rate_passing_near_zero_teaches_no_bias_when_rests_must_last() {
         plain_bias.abs() > 2.0 * gated_bias.abs().max(0.005),
         "ungated {plain_bias}, gated {gated_bias}"
     );
+}
+
+/// Issue 44: a motion model switched by an input (`input-gated`: zero-velocity with peak 10
+/// while `motors_on` is 1, with peak 10^4 while it is 0) is filtered and smoothed with each
+/// step's own transition. The forward posteriors, the fixed-interval posteriors and the
+/// Viterbi path equal dense references whose transition switches with the input (to 1e-12,
+/// over 1300 frames: the offline passes recompute across two checkpoint blocks, so they must
+/// replay each step's input as the forward pass had it). Stepping without the inputs gives
+/// another result, so the input is used.
+#[test]
+fn an_input_gated_model_is_filtered_and_smoothed_with_each_step_s_transition() {
+    let grid = RateGrid::symmetric(1.0, 1.0 / 32.0).unwrap();
+    let (n, sigma) = (4, 0.2);
+    let data = readings(1300, n);
+    // Motors off in stretches of 150 frames out of every 400.
+    let motors: Vec<f64> = (0..data.len())
+        .map(|k| if k % 400 < 150 { 0.0 } else { 1.0 })
+        .collect();
+    let peaks: Vec<f64> = motors
+        .iter()
+        .map(|&m| if m > 0.5 { 10.0 } else { 1e4 })
+        .collect();
+    let gated = || {
+        raig_models::InputGated::new(
+            1,
+            0.5,
+            Box::new(ZeroVelocity { peak: 10.0 }),
+            Box::new(ZeroVelocity { peak: 1e4 }),
+        )
+    };
+    let mut filter = WindowedForward::new(
+        grid,
+        GaussianNoise::new(n, Some(sigma)),
+        CalibratedBias::new(n),
+        gated(),
+        FullGrid,
+    );
+    filter.enable_smoothing().unwrap();
+    filter
+        .reset(&InitialConditions::zero_bias(n, sigma, 0.01))
+        .unwrap();
+    let forward = dense_forward_switched(&grid, &peaks, sigma, &data).0;
+    let mut maps = Vec::new();
+    for (k, z) in data.iter().enumerate() {
+        // The gate reads input 1; input 0 is another signal it ignores.
+        let inputs = [-3.0, motors[k]];
+        let ctx = StepContext::new(k as f64 * 0.01, 0.01).with_inputs(&inputs);
+        maps.push(filter.step_full(z, &ctx).map_dps);
+        for (j, (a, b)) in filter.posterior().iter().zip(&forward[k]).enumerate() {
+            assert!(
+                (a - b).abs() < 1e-12,
+                "step {k}, state {j}: {a} vs dense {b}"
+            );
+        }
+    }
+    let expected = dense_forward_backward_switched(&grid, &peaks, sigma, &data);
+    let mut seen = 0;
+    filter
+        .smoothed_posteriors(|t, _, gamma| {
+            for (j, (a, b)) in gamma.iter().zip(&expected[t]).enumerate() {
+                assert!(
+                    (a - b).abs() < 1e-12,
+                    "frame {t}, state {j}: {a} vs dense {b}"
+                );
+            }
+            seen += 1;
+        })
+        .unwrap();
+    assert_eq!(seen, data.len());
+    let path = filter.smoothed(Smoothing::Viterbi).unwrap();
+    let dense_path = dense_viterbi_switched(&grid, &peaks, sigma, &data);
+    for (t, (e, s)) in path.iter().zip(&dense_path).enumerate() {
+        assert_eq!(e.rate_dps, grid.rate_dps(*s), "frame {t}");
+    }
+    // Without the inputs the gate holds `on` throughout: another filter.
+    let mut blind = WindowedForward::new(
+        grid,
+        GaussianNoise::new(n, Some(sigma)),
+        CalibratedBias::new(n),
+        gated(),
+        FullGrid,
+    );
+    blind
+        .reset(&InitialConditions::zero_bias(n, sigma, 0.01))
+        .unwrap();
+    let blind_maps: Vec<f64> = data
+        .iter()
+        .map(|z| blind.step_full(z, &StepContext::new(0.0, 0.01)).map_dps)
+        .collect();
+    assert_ne!(blind_maps, maps);
 }

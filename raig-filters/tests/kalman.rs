@@ -18,6 +18,7 @@ fn frame(rates: &[f64]) -> Frame<'_> {
         rates_dps: rates,
         truth_rate_dps: None,
         truth_heading_deg: None,
+        inputs: &[],
     }
 }
 

@@ -73,6 +73,7 @@ fn no_filter_step_allocates() {
             rates_dps: z,
             truth_rate_dps: None,
             truth_heading_deg: None,
+            inputs: &[],
         }
     }
     // The counter sees allocations at all.

@@ -80,6 +80,7 @@ fn every_built_filter_refuses_another_gyro_count_or_sample_period() {
             rates_dps: &rates,
             truth_rate_dps: None,
             truth_heading_deg: None,
+            inputs: &[],
         };
         assert!(filter.step(&frame, 0.01).rate_dps.is_finite(), "{name}");
     }

@@ -2,7 +2,7 @@
 //! and adds no likelihood term (the paper's baseline assumption, and the mean filter's).
 
 use raig_core::config::{BiasModelConfig, BiasRandomWalkForm, BuildContext};
-use raig_core::{BiasModel, ConfigError, Quadratic, RateGrid, WindowSpan};
+use raig_core::{BiasModel, ConfigError, Quadratic, RateGrid, StepContext, WindowSpan};
 use serde::{Deserialize, Serialize};
 
 /// Biases fixed at their initial (calibrated) values: no penalty, no update.
@@ -33,22 +33,28 @@ impl BiasModel for CalibratedBias {
     fn add_log_likelihood(
         &self,
         _grid: &RateGrid,
+        _ctx: &StepContext<'_>,
         _span: WindowSpan,
         _rates_dps: &[f64],
         _active: &[bool],
-        _dt_s: f64,
         _out: &mut [f64],
     ) {
     }
 
-    fn update(&mut self, _rates_dps: &[f64], _learn: &[bool], _estimate_rate_dps: f64, _dt_s: f64) {
+    fn update(
+        &mut self,
+        _ctx: &StepContext<'_>,
+        _rates_dps: &[f64],
+        _learn: &[bool],
+        _estimate_rate_dps: f64,
+    ) {
     }
 
     fn quadratic_log_likelihood(
         &self,
+        _ctx: &StepContext<'_>,
         _rates_dps: &[f64],
         _active: &[bool],
-        _dt_s: f64,
     ) -> Option<Quadratic> {
         Some(Quadratic::FLAT)
     }
@@ -85,15 +91,20 @@ mod tests {
     fn holds_the_calibration() {
         let mut model = CalibratedBias::new(2);
         model.reset(&[0.5, -0.25]);
-        model.update(&[10.0, 10.0], &[true, true], 3.0, 0.01);
+        model.update(
+            &StepContext::new(0.0, 0.01),
+            &[10.0, 10.0],
+            &[true, true],
+            3.0,
+        );
         assert_eq!(model.biases_dps(), &[0.5, -0.25]);
         let mut out = vec![1.0; 4];
         model.add_log_likelihood(
             &RateGrid::default(),
+            &StepContext::new(0.0, 0.01),
             WindowSpan { start: 0, len: 4 },
             &[0.0, 0.0],
             &[true, true],
-            0.01,
             &mut out,
         );
         assert_eq!(out, vec![1.0; 4], "adds no term");
@@ -175,13 +186,13 @@ impl BiasModel for RandomWalkBias {
     fn add_log_likelihood(
         &self,
         grid: &RateGrid,
+        ctx: &StepContext<'_>,
         span: WindowSpan,
         rates_dps: &[f64],
         active: &[bool],
-        dt_s: f64,
         out: &mut [f64],
     ) {
-        let q = self.quadratic(rates_dps, active, dt_s);
+        let q = self.quadratic(rates_dps, active, ctx.dt_s);
         for (k, o) in out.iter_mut().enumerate() {
             let d = grid.rate_dps(span.start + k) - q.centre_dps;
             *o -= 0.5 * q.curvature * d * d;
@@ -190,11 +201,11 @@ impl BiasModel for RandomWalkBias {
 
     fn quadratic_log_likelihood(
         &self,
+        ctx: &StepContext<'_>,
         rates_dps: &[f64],
         active: &[bool],
-        dt_s: f64,
     ) -> Option<Quadratic> {
-        Some(self.quadratic(rates_dps, active, dt_s))
+        Some(self.quadratic(rates_dps, active, ctx.dt_s))
     }
 
     /// The low-pass time constant `smoothing_s`.
@@ -202,8 +213,14 @@ impl BiasModel for RandomWalkBias {
         Some(self.smoothing_s)
     }
 
-    fn update(&mut self, rates_dps: &[f64], learn: &[bool], estimate_rate_dps: f64, dt_s: f64) {
-        let keep = self.keep(dt_s);
+    fn update(
+        &mut self,
+        ctx: &StepContext<'_>,
+        rates_dps: &[f64],
+        learn: &[bool],
+        estimate_rate_dps: f64,
+    ) {
+        let keep = self.keep(ctx.dt_s);
         for ((b, z), l) in self.biases_dps.iter_mut().zip(rates_dps).zip(learn) {
             if *l {
                 *b = keep * *b + (1.0 - keep) * (z - estimate_rate_dps);

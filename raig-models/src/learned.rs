@@ -8,7 +8,7 @@ use std::path::Path;
 
 use raig_core::config::require_positive;
 use raig_core::grid::RateGridConfig;
-use raig_core::{ConfigError, MotionModel, RateGrid, WindowSpan};
+use raig_core::{ConfigError, MotionModel, RateGrid, StepContext, WindowSpan};
 use serde::{Deserialize, Serialize};
 
 mod config;
@@ -350,6 +350,7 @@ impl MotionModel for LearnedMotion {
     fn propagate(
         &self,
         grid: &RateGrid,
+        _ctx: &StepContext<'_>,
         from: WindowSpan,
         prior: &[f64],
         to: WindowSpan,
@@ -444,6 +445,7 @@ impl MotionModel for LearnedMotion {
     fn propagate_back(
         &self,
         grid: &RateGrid,
+        _ctx: &StepContext<'_>,
         from: WindowSpan,
         to: WindowSpan,
         weights: &[f64],
@@ -519,6 +521,7 @@ impl MotionModel for LearnedMotion {
     fn propagate_max(
         &self,
         grid: &RateGrid,
+        _ctx: &StepContext<'_>,
         from: WindowSpan,
         prior: &[f64],
         to: WindowSpan,

@@ -5,7 +5,7 @@
 //! a rest and a motion last), so that one config means the same at any grid and sample rate.
 
 use raig_core::config::{BuildContext, MotionModelConfig, require_positive};
-use raig_core::{ConfigError, MotionModel, RateGrid, WindowSpan};
+use raig_core::{ConfigError, MotionModel, RateGrid, StepContext, WindowSpan};
 use serde::{Deserialize, Serialize};
 
 /// Every next state equally likely over the whole grid: `P = 1/N`.
@@ -16,6 +16,7 @@ impl MotionModel for Uninformative {
     fn propagate(
         &self,
         grid: &RateGrid,
+        _ctx: &StepContext<'_>,
         _from: WindowSpan,
         prior: &[f64],
         _to: WindowSpan,
@@ -33,6 +34,7 @@ impl MotionModel for Uninformative {
     fn propagate_back(
         &self,
         grid: &RateGrid,
+        _ctx: &StepContext<'_>,
         _from: WindowSpan,
         _to: WindowSpan,
         weights: &[f64],
@@ -46,6 +48,7 @@ impl MotionModel for Uninformative {
     fn propagate_max(
         &self,
         grid: &RateGrid,
+        _ctx: &StepContext<'_>,
         _from: WindowSpan,
         prior: &[f64],
         _to: WindowSpan,
@@ -83,6 +86,7 @@ impl MotionModel for ZeroVelocity {
     fn propagate(
         &self,
         grid: &RateGrid,
+        _ctx: &StepContext<'_>,
         from: WindowSpan,
         prior: &[f64],
         to: WindowSpan,
@@ -119,6 +123,7 @@ impl MotionModel for ZeroVelocity {
     fn propagate_back(
         &self,
         grid: &RateGrid,
+        _ctx: &StepContext<'_>,
         from: WindowSpan,
         to: WindowSpan,
         weights: &[f64],
@@ -144,6 +149,7 @@ impl MotionModel for ZeroVelocity {
     fn propagate_max(
         &self,
         grid: &RateGrid,
+        _ctx: &StepContext<'_>,
         from: WindowSpan,
         prior: &[f64],
         to: WindowSpan,
@@ -227,6 +233,7 @@ impl MotionModel for StillOrMoving {
     fn propagate(
         &self,
         grid: &RateGrid,
+        _ctx: &StepContext<'_>,
         from: WindowSpan,
         prior: &[f64],
         to: WindowSpan,
@@ -250,6 +257,7 @@ impl MotionModel for StillOrMoving {
     fn propagate_back(
         &self,
         grid: &RateGrid,
+        _ctx: &StepContext<'_>,
         from: WindowSpan,
         to: WindowSpan,
         weights: &[f64],
@@ -269,6 +277,7 @@ impl MotionModel for StillOrMoving {
     fn propagate_max(
         &self,
         grid: &RateGrid,
+        _ctx: &StepContext<'_>,
         from: WindowSpan,
         prior: &[f64],
         to: WindowSpan,
@@ -455,13 +464,14 @@ mod tests {
         fn propagate(
             &self,
             grid: &RateGrid,
+            ctx: &StepContext<'_>,
             from: WindowSpan,
             prior: &[f64],
             to: WindowSpan,
             out: &mut [f64],
             scratch: &mut [f64],
         ) {
-            self.0.propagate(grid, from, prior, to, out, scratch);
+            self.0.propagate(grid, ctx, from, prior, to, out, scratch);
         }
     }
 
@@ -503,20 +513,62 @@ mod tests {
                     let prior: Vec<f64> = (0..fl).map(|_| next()).collect();
                     let weights: Vec<f64> = (0..tl).map(|_| next()).collect();
                     let (mut fast, mut slow) = (vec![0.0; fl], vec![0.0; fl]);
-                    model.propagate_back(&grid, from, to, &weights, &mut fast, &mut own);
-                    plain.propagate_back(&grid, from, to, &weights, &mut slow, &mut scratch);
+                    model.propagate_back(
+                        &grid,
+                        &StepContext::new(0.0, 0.01),
+                        from,
+                        to,
+                        &weights,
+                        &mut fast,
+                        &mut own,
+                    );
+                    plain.propagate_back(
+                        &grid,
+                        &StepContext::new(0.0, 0.01),
+                        from,
+                        to,
+                        &weights,
+                        &mut slow,
+                        &mut scratch,
+                    );
                     for (a, b) in fast.iter().zip(&slow) {
                         approx::assert_relative_eq!(*a, *b, max_relative = 1e-14);
                     }
                     let mut forward = vec![0.0; tl];
-                    model.propagate(&grid, from, &prior, to, &mut forward, &mut own);
+                    model.propagate(
+                        &grid,
+                        &StepContext::new(0.0, 0.01),
+                        from,
+                        &prior,
+                        to,
+                        &mut forward,
+                        &mut own,
+                    );
                     let lhs: f64 = forward.iter().zip(&weights).map(|(a, b)| a * b).sum();
                     let rhs: f64 = prior.iter().zip(&fast).map(|(a, b)| a * b).sum();
                     approx::assert_relative_eq!(lhs, rhs, max_relative = 1e-13);
                     let (mut fv, mut fa) = (vec![0.0; tl], vec![0u32; tl]);
                     let (mut sv, mut sa) = (vec![0.0; tl], vec![0u32; tl]);
-                    model.propagate_max(&grid, from, &prior, to, &mut fv, &mut fa, &mut own);
-                    plain.propagate_max(&grid, from, &prior, to, &mut sv, &mut sa, &mut scratch);
+                    model.propagate_max(
+                        &grid,
+                        &StepContext::new(0.0, 0.01),
+                        from,
+                        &prior,
+                        to,
+                        &mut fv,
+                        &mut fa,
+                        &mut own,
+                    );
+                    plain.propagate_max(
+                        &grid,
+                        &StepContext::new(0.0, 0.01),
+                        from,
+                        &prior,
+                        to,
+                        &mut sv,
+                        &mut sa,
+                        &mut scratch,
+                    );
                     assert_eq!(fa, sa, "argmax, from {from:?} to {to:?}");
                     for (a, b) in fv.iter().zip(&sv) {
                         approx::assert_relative_eq!(*a, *b, max_relative = 1e-15);
@@ -535,13 +587,29 @@ mod tests {
             let mut prior = vec![0.0; 9];
             prior[from_state] = 1.0;
             let mut out = vec![0.0; 9];
-            ZeroVelocity { peak: 10.0 }.propagate(&grid, full, &prior, full, &mut out, &mut []);
+            ZeroVelocity { peak: 10.0 }.propagate(
+                &grid,
+                &StepContext::new(0.0, 0.01),
+                full,
+                &prior,
+                full,
+                &mut out,
+                &mut [],
+            );
             approx::assert_relative_eq!(out.iter().sum::<f64>(), 1.0, max_relative = 1e-12);
             if from_state == 4 {
                 approx::assert_relative_eq!(out[4], 10.0 / 18.0, max_relative = 1e-12);
                 approx::assert_relative_eq!(out[0], 1.0 / 18.0, max_relative = 1e-12);
             }
-            Uninformative.propagate(&grid, full, &prior, full, &mut out, &mut []);
+            Uninformative.propagate(
+                &grid,
+                &StepContext::new(0.0, 0.01),
+                full,
+                &prior,
+                full,
+                &mut out,
+                &mut [],
+            );
             approx::assert_relative_eq!(out.iter().sum::<f64>(), 1.0, max_relative = 1e-12);
         }
     }
@@ -564,8 +632,24 @@ mod tests {
             );
             let prior: Vec<f64> = (0..fl).map(|k| 1.0 + k as f64 * 0.37).collect();
             let (mut a, mut b) = (vec![0.0; tl], vec![0.0; tl]);
-            paper.propagate(&grid, from, &prior, to, &mut a, &mut []);
-            chain.propagate(&grid, from, &prior, to, &mut b, &mut []);
+            paper.propagate(
+                &grid,
+                &StepContext::new(0.0, 0.01),
+                from,
+                &prior,
+                to,
+                &mut a,
+                &mut [],
+            );
+            chain.propagate(
+                &grid,
+                &StepContext::new(0.0, 0.01),
+                from,
+                &prior,
+                to,
+                &mut b,
+                &mut [],
+            );
             for (x, y) in a.iter().zip(&b) {
                 approx::assert_relative_eq!(*x, *y, max_relative = 1e-14);
             }
@@ -594,7 +678,15 @@ mod tests {
                 let mut prior = vec![0.0; 9];
                 prior[from_state] = 1.0;
                 let mut out = vec![0.0; 9];
-                model.propagate(&grid, full, &prior, full, &mut out, &mut []);
+                model.propagate(
+                    &grid,
+                    &StepContext::new(0.0, 0.01),
+                    full,
+                    &prior,
+                    full,
+                    &mut out,
+                    &mut [],
+                );
                 approx::assert_relative_eq!(out.iter().sum::<f64>(), 1.0, max_relative = 1e-12);
                 let to_zero = if from_state == 4 {
                     model.stay_still

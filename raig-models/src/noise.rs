@@ -3,7 +3,9 @@
 //! O(n x window).
 
 use raig_core::config::{BuildContext, NoiseModelConfig, require_positive};
-use raig_core::{ConfigError, InitialConditions, NoiseModel, Quadratic, RateGrid, WindowSpan};
+use raig_core::{
+    ConfigError, InitialConditions, NoiseModel, Quadratic, RateGrid, StepContext, WindowSpan,
+};
 use serde::{Deserialize, Serialize};
 
 /// `out[i] = 1 / sigma_i^2` for the fixed sigma or each gyro's calibration one. A gyro whose
@@ -78,6 +80,7 @@ impl NoiseModel for GaussianNoise {
     fn add_log_likelihood(
         &self,
         grid: &RateGrid,
+        _ctx: &StepContext<'_>,
         span: WindowSpan,
         rates_dps: &[f64],
         biases_dps: &[f64],
@@ -93,6 +96,7 @@ impl NoiseModel for GaussianNoise {
 
     fn quadratic_log_likelihood(
         &self,
+        _ctx: &StepContext<'_>,
         rates_dps: &[f64],
         biases_dps: &[f64],
         active: &[bool],
@@ -236,6 +240,7 @@ impl NoiseModel for StudentTNoise {
     fn add_log_likelihood(
         &self,
         grid: &RateGrid,
+        _ctx: &StepContext<'_>,
         span: WindowSpan,
         rates_dps: &[f64],
         biases_dps: &[f64],
@@ -315,6 +320,7 @@ mod tests {
         let active = vec![true; rates.len()];
         model.add_log_likelihood(
             &grid,
+            &StepContext::new(0.0, 0.01),
             span,
             rates,
             &vec![0.0; rates.len()],
@@ -351,11 +357,21 @@ mod tests {
         let mut g = GaussianNoise::new(3, None);
         g.reset(&init);
         let q = g
-            .quadratic_log_likelihood(&[1.0, 2.0, 100.0], &[0.0; 3], &[true, true, false])
+            .quadratic_log_likelihood(
+                &StepContext::new(0.0, 0.01),
+                &[1.0, 2.0, 100.0],
+                &[0.0; 3],
+                &[true, true, false],
+            )
             .unwrap();
         assert!((q.centre_dps - 1.5).abs() < 1e-12);
         let flat = g
-            .quadratic_log_likelihood(&[1.0, 2.0, 100.0], &[0.0; 3], &[false; 3])
+            .quadratic_log_likelihood(
+                &StepContext::new(0.0, 0.01),
+                &[1.0, 2.0, 100.0],
+                &[0.0; 3],
+                &[false; 3],
+            )
             .unwrap();
         assert_eq!(flat, Quadratic::FLAT);
     }

@@ -242,6 +242,7 @@ impl NativeFilter {
                 rates_dps: rates,
                 truth_rate_dps: None,
                 truth_heading_deg: None,
+                inputs: &[],
             },
         );
         running.stepped += 1;
@@ -276,6 +277,7 @@ impl NativeFilter {
                         rates_dps: rates,
                         truth_rate_dps: None,
                         truth_heading_deg: None,
+                        inputs: &[],
                     },
                 );
                 rate.push(estimate.rate_dps);

@@ -245,7 +245,12 @@ impl FilterConfig for HmmFilterConfig {
                 .build(&BuildContext::new(1, 0.01))
                 .map_err(|e| e.within("noise"))?;
             if noise
-                .quadratic_log_likelihood(&[0.0], &[0.0], &[true])
+                .quadratic_log_likelihood(
+                    &raig_core::StepContext::new(0.0, 0.01),
+                    &[0.0],
+                    &[0.0],
+                    &[true],
+                )
                 .is_none()
             {
                 return Err(ConfigError::Incompatible {

@@ -8,7 +8,7 @@
 use raig_core::{
     ArrayShape, BiasModel, FilterDiagnostics, Frame, InitialConditions, MotionModel, NoiseModel,
     PosteriorView, Quadratic, RateEstimate, RateFilter, RateGrid, ResetError, Smoothing,
-    SmoothingError, StateWindow, WindowSpan,
+    SmoothingError, StateWindow, StepContext, WindowSpan,
 };
 
 mod config;
@@ -225,8 +225,10 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         &self.grid
     }
 
-    /// One step, with every output.
-    pub fn step_full(&mut self, rates_dps: &[f64], dt_s: f64) -> StepOutput {
+    /// One step, with every output; `ctx` is the frame's (its time, the time since the
+    /// previous frame and its inputs), which the models get and the tape records.
+    pub fn step_full(&mut self, rates_dps: &[f64], ctx: &StepContext<'_>) -> StepOutput {
+        let dt_s = ctx.dt_s;
         // Every frame's readings rescaled to the array's mean gain (with gain matching on),
         // for the likelihood and the bias model alike: the implicit biases then hold each
         // gyro's offset, not its scale-factor disagreement with the estimate, and a gyro that
@@ -249,7 +251,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             && prefilter <= self.grid.rate_dps(span.start + span.len - 1);
         if active_count == 0 || !inside {
             let prefilter_std = Self::prefilter_std_dps(&screened, full_scale_dps, &self.grid);
-            return self.off_grid_step(prefilter, prefilter_std, active_count, dt_s);
+            return self.off_grid_step(prefilter, prefilter_std, active_count, ctx);
         }
         let len = span.len;
 
@@ -263,7 +265,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             (&self.noise, &self.bias, &self.grid),
             span,
             (rates_dps, biases, active),
-            dt_s,
+            ctx,
             weights,
         );
 
@@ -272,6 +274,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         let dropped_fraction = predict(
             &self.motion,
             &self.grid,
+            ctx,
             previous,
             span,
             predicted,
@@ -320,7 +323,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             };
             if map_dps != 0.0 || self.still_s >= self.learn_at_rest_after_s {
                 let learn = screened.learnable_at(map_dps);
-                self.bias.update(rates_dps, learn, map_dps, dt_s);
+                self.bias.update(ctx, rates_dps, learn, map_dps);
             }
         }
         let log_likelihood = if reinitialised {
@@ -340,7 +343,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             off_grid: at_edge,
             active_gyros: active_count,
         };
-        self.finish_step(output, quadratic, peak, dt_s)
+        self.finish_step(output, quadratic, peak, ctx)
     }
 
     /// Count a step on the grid, keep it as the last, and record it on the tape (with
@@ -350,7 +353,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         out: StepOutput,
         quadratic: Option<Quadratic>,
         peak: f64,
-        dt_s: f64,
+        ctx: &StepContext<'_>,
     ) -> StepOutput {
         let len = out.span.len;
         self.span = Some(out.span);
@@ -375,10 +378,11 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
                 reinitialised: out.reinitialised,
                 edge: out.off_grid,
                 forward,
-                dt_s,
+                dt_s: ctx.dt_s,
+                time_s: ctx.time_s,
             };
             let dense = quadratic.is_none().then_some(&self.log_likelihood[..len]);
-            tape.push(step, dense, &self.posterior[..len]);
+            tape.push(step, ctx.inputs, dense, &self.posterior[..len]);
         }
         self.last
     }
@@ -404,7 +408,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
         prefilter: f64,
         prefilter_std: f64,
         active: usize,
-        dt_s: f64,
+        ctx: &StepContext<'_>,
     ) -> StepOutput {
         if self.span.is_some() || self.steps == 0 {
             self.off_grid_episodes += 1;
@@ -435,8 +439,10 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
                         rate_dps: prefilter,
                         rate_std_dps: Some(prefilter_std),
                     },
-                    dt_s,
+                    dt_s: ctx.dt_s,
+                    time_s: ctx.time_s,
                 },
+                ctx.inputs,
                 None,
                 &[],
             );
@@ -487,13 +493,13 @@ fn observe<N: NoiseModel, B: BiasModel>(
     (noise, bias, grid): (&N, &B, &RateGrid),
     span: WindowSpan,
     (rates_dps, biases, active): (&[f64], &[f64], &[bool]),
-    dt_s: f64,
+    ctx: &StepContext<'_>,
     weights: &mut [f64],
 ) -> Observed {
-    let noise_quadratic = noise.quadratic_log_likelihood(rates_dps, biases, active);
+    let noise_quadratic = noise.quadratic_log_likelihood(ctx, rates_dps, biases, active);
     let quadratic = match (
         noise_quadratic,
-        bias.quadratic_log_likelihood(rates_dps, active, dt_s),
+        bias.quadratic_log_likelihood(ctx, rates_dps, active),
     ) {
         (Some(a), Some(b)) => Some(a.plus(b)),
         _ => None,
@@ -502,8 +508,8 @@ fn observe<N: NoiseModel, B: BiasModel>(
         Some(q) => gaussian_weights(weights, grid.rate_dps(span.start), grid.step_dps(), q),
         None => {
             weights.fill(0.0);
-            noise.add_log_likelihood(grid, span, rates_dps, biases, active, weights);
-            bias.add_log_likelihood(grid, span, rates_dps, active, dt_s, weights);
+            noise.add_log_likelihood(grid, ctx, span, rates_dps, biases, active, weights);
+            bias.add_log_likelihood(grid, ctx, span, rates_dps, active, weights);
             let peak = weights.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
             weights.iter_mut().for_each(|l| *l = (*l - peak).exp());
             peak
@@ -548,7 +554,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
     }
 
     fn step(&mut self, frame: &Frame<'_>, dt_s: f64) -> RateEstimate {
-        let out = self.step_full(frame.rates_dps, dt_s);
+        let out = self.step_full(frame.rates_dps, &frame.context(dt_s));
         RateEstimate {
             rate_dps: out.map_dps,
             rate_std_dps: Some(out.std_dps),

@@ -50,7 +50,8 @@
 //! keep the forward estimate.
 
 use raig_core::{
-    MotionModel, Quadratic, RateEstimate, RateGrid, Smoothing, SmoothingError, WindowSpan,
+    MotionModel, Quadratic, RateEstimate, RateGrid, Smoothing, SmoothingError, StepContext,
+    WindowSpan,
 };
 
 mod paths;
@@ -105,6 +106,8 @@ pub(crate) struct TapeStep {
     pub forward: RateEstimate,
     /// Time since the previous frame, s.
     pub dt_s: f64,
+    /// Time of the frame, s.
+    pub time_s: f64,
 }
 
 /// What the forward pass records for the offline passes.
@@ -117,6 +120,10 @@ pub(crate) struct Tape {
     /// (`checkpoint_offsets[b]..checkpoint_offsets[b + 1]`, empty for an off-grid step).
     pub checkpoints: Vec<f64>,
     pub checkpoint_offsets: Vec<usize>,
+    /// Every step's inputs, step-major (`input_width` per step): the offline passes hand the
+    /// motion model each step's context as the forward pass did.
+    pub inputs: Vec<f64>,
+    pub input_width: usize,
 }
 
 impl Tape {
@@ -127,10 +134,24 @@ impl Tape {
         self.checkpoints.clear();
         self.checkpoint_offsets.clear();
         self.checkpoint_offsets.push(0);
+        self.inputs.clear();
+        self.input_width = 0;
     }
 
-    /// Record a step; `posterior` is its forward posterior (empty off the grid).
-    pub fn push(&mut self, step: TapeStep, weights: Option<&[f64]>, posterior: &[f64]) {
+    /// Record a step; `posterior` is its forward posterior (empty off the grid), `inputs` the
+    /// step's context's inputs (as many every step).
+    pub fn push(
+        &mut self,
+        step: TapeStep,
+        inputs: &[f64],
+        weights: Option<&[f64]>,
+        posterior: &[f64],
+    ) {
+        if self.steps.is_empty() {
+            self.input_width = inputs.len();
+        }
+        debug_assert_eq!(inputs.len(), self.input_width, "inputs of every step alike");
+        self.inputs.extend_from_slice(inputs);
         let mut step = step;
         if let (Observation::Dense { offset, .. }, Some(w)) = (&mut step.observation, weights) {
             *offset = self.dense.len();
@@ -143,6 +164,13 @@ impl Tape {
         }
     }
 
+    /// Step `t`'s context, as the forward pass gave it to the models.
+    pub(crate) fn context(&self, t: usize) -> StepContext<'_> {
+        let step = &self.steps[t];
+        let w = self.input_width;
+        StepContext::new(step.time_s, step.dt_s).with_inputs(&self.inputs[t * w..(t + 1) * w])
+    }
+
     /// The checkpoint at the end of block `b`.
     fn checkpoint(&self, b: usize) -> &[f64] {
         &self.checkpoints[self.checkpoint_offsets[b]..self.checkpoint_offsets[b + 1]]
@@ -153,6 +181,7 @@ impl Tape {
         self.steps.capacity() * size_of::<TapeStep>()
             + (self.dense.capacity() + self.checkpoints.capacity()) * 8
             + self.checkpoint_offsets.capacity() * size_of::<usize>()
+            + self.inputs.capacity() * 8
     }
 
     /// Whether step `t + 1` continues step `t`'s chain.
@@ -270,6 +299,7 @@ impl<M: MotionModel> Passes<'_, M> {
             predict(
                 self.motion,
                 self.grid,
+                &self.tape.context(t),
                 previous,
                 span,
                 predicted,
@@ -330,9 +360,11 @@ impl<M: MotionModel> Passes<'_, M> {
         }
         let next = self.tape.steps[t + 1].span;
         let predicted = &mut work.predicted[..next.len];
+        let ctx = self.tape.context(t + 1);
         predict(
             self.motion,
             self.grid,
+            &ctx,
             Some((span, &alpha_t[..span.len])),
             next,
             predicted,
@@ -347,6 +379,7 @@ impl<M: MotionModel> Passes<'_, M> {
         }
         self.motion.propagate_back(
             self.grid,
+            &ctx,
             span,
             next,
             &work.ratio[..next.len],

@@ -187,6 +187,7 @@ impl<M: MotionModel> Passes<'_, M> {
                 };
                 self.motion.propagate_max(
                     self.grid,
+                    &self.tape.context(t),
                     previous_span,
                     previous,
                     span,

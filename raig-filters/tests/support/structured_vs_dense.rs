@@ -63,6 +63,7 @@ pub fn structured_vs_dense(
             rates_dps: z,
             truth_rate_dps: None,
             truth_heading_deg: None,
+            inputs: &[],
         };
         let dt = if k % 3 == 2 { 1.5 * dt_s } else { dt_s };
         let d = dense.step(&frame, dt).rate_dps;

@@ -42,7 +42,15 @@ fn check_forward(model: &LearnedMotion, grid: RateGrid) {
         let prior: Vec<f64> = (0..len).map(|k| 1.0 + (k % 7) as f64).collect();
         let mut fast = vec![0.0; len];
         let mut scratch = vec![0.0; model.scratch_len(len)];
-        model.propagate(&grid, from, &prior, to, &mut fast, &mut scratch);
+        model.propagate(
+            &grid,
+            &StepContext::new(0.0, 0.01),
+            from,
+            &prior,
+            to,
+            &mut fast,
+            &mut scratch,
+        );
         for (j, f) in fast.iter().enumerate() {
             let direct: f64 = prior
                 .iter()
@@ -89,9 +97,26 @@ fn check_backward_and_max(model: &LearnedMotion, grid: RateGrid) {
         let weights: Vec<f64> = (0..len).map(|k| 1.0 + (k % 5) as f64).collect();
         let mut scratch = vec![0.0; model.smoothing_scratch_len(len)];
         let mut back = vec![0.0; len];
-        model.propagate_back(&grid, from, to, &weights, &mut back, &mut scratch);
+        model.propagate_back(
+            &grid,
+            &StepContext::new(0.0, 0.01),
+            from,
+            to,
+            &weights,
+            &mut back,
+            &mut scratch,
+        );
         let (mut best, mut at) = (vec![0.0; len], vec![0u32; len]);
-        model.propagate_max(&grid, from, &prior, to, &mut best, &mut at, &mut scratch);
+        model.propagate_max(
+            &grid,
+            &StepContext::new(0.0, 0.01),
+            from,
+            &prior,
+            to,
+            &mut best,
+            &mut at,
+            &mut scratch,
+        );
         for (k, b) in back.iter().enumerate() {
             let direct: f64 = weights
                 .iter()

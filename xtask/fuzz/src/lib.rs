@@ -195,6 +195,7 @@ fn drive(
                 rates_dps: &rates,
                 truth_rate_dps: None,
                 truth_heading_deg: None,
+                inputs: &[],
             },
             dt.max(1e-9),
         );
