@@ -32,6 +32,12 @@ pub struct ColumnArgs {
     /// Ground-truth heading column, deg. Default: `truth_heading_deg` when the file has it.
     #[arg(long, value_name = "COL")]
     pub truth_heading: Option<String>,
+    /// Input columns by name or glob, e.g. 'motors_on,cmd_*' (repeat or separate with
+    /// commas): signals other than gyros and truth (a motors-on flag, a commanded velocity, a
+    /// wheel-odometry rate), read as plain numbers and handed to the models every step by
+    /// name (`input = "motors_on"` in a model's config). Never gyros.
+    #[arg(long, value_name = "PATTERN", value_delimiter = ',')]
+    pub inputs: Vec<String>,
     /// An array file (TOML: per IMU its gyro columns, scale and mounting; see
     /// `arrays/*.toml`) instead of --gyros/--scale/--truth-*: the gyros are the IMUs' readings
     /// rotated into the body frame.
@@ -59,6 +65,7 @@ impl ColumnArgs {
             scale: self.scale,
             truth_rate: self.truth_rate.clone(),
             truth_heading: self.truth_heading.clone(),
+            inputs: self.inputs.clone(),
         }
     }
 
@@ -94,6 +101,7 @@ impl ColumnArgs {
             scale: 1.0,
             truth_rate: None,
             truth_heading: None,
+            inputs: Vec::new(),
             array: Some(array),
             axes: Some(AxisList(axes)),
         }
@@ -106,6 +114,11 @@ impl ColumnArgs {
             let (recording, report) = self.read()?;
             return Ok((vec![(Axis::Z, recording)], report));
         };
+        if !self.inputs.is_empty() {
+            anyhow::bail!(
+                "--inputs: read with --gyros for now; an array file's body axes do not carry inputs yet"
+            );
+        }
         if is_bag(&self.input) {
             let axes = self.axes.clone().map_or_else(|| vec![Axis::Z], |a| a.0);
             let (description, raw, report) = read_bag(&self.input, array_path)?;

@@ -27,6 +27,10 @@ pub struct BuildContext {
     /// The largest rate the filter must represent, deg/s (the full scale, or the data's
     /// largest reading); an HMM without an explicit grid covers it.
     pub rate_range_dps: Option<f64>,
+    /// The recording's declared inputs, in the order every step's
+    /// [`crate::StepContext::inputs`] holds them (empty: none). A model that reads an input
+    /// finds its index here when it is built ([`BuildContext::input_index`]).
+    pub input_names: Vec<String>,
 }
 
 impl BuildContext {
@@ -38,7 +42,36 @@ impl BuildContext {
             grid: RateGrid::default(),
             full_scale_dps: None,
             rate_range_dps: None,
+            input_names: Vec::new(),
         }
+    }
+
+    /// The same context for a recording that declares these inputs.
+    pub fn with_inputs(mut self, input_names: Vec<String>) -> Self {
+        self.input_names = input_names;
+        self
+    }
+
+    /// The index in every step's inputs of the input called `name`, which the config's key
+    /// `key` asks for; an error naming the key, the input and the inputs there are when the
+    /// recording has no such input.
+    pub fn input_index(&self, key: &str, name: &str) -> Result<usize, ConfigError> {
+        self.input_names
+            .iter()
+            .position(|n| n == name)
+            .ok_or_else(|| {
+                let present = if self.input_names.is_empty() {
+                    "the recording declares no inputs (declare columns with --inputs, or \
+                     `[inputs]` in the array file)"
+                        .to_string()
+                } else {
+                    format!("the recording's inputs are {}", self.input_names.join(", "))
+                };
+                ConfigError::Incompatible {
+                    key: key.into(),
+                    message: format!("no input `{name}`: {present}"),
+                }
+            })
     }
 
     /// The same context for a sensor of `full_scale_dps` whose data reach `rate_range_dps`.
@@ -187,6 +220,12 @@ pub trait WindowConfig: Debug + Send + Sync {
 }
 
 impl Validate for Box<dyn FilterConfig> {
+    fn validate(&self) -> Result<(), ConfigError> {
+        (**self).validate()
+    }
+}
+
+impl Validate for Box<dyn MotionModelConfig> {
     fn validate(&self) -> Result<(), ConfigError> {
         (**self).validate()
     }

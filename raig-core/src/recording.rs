@@ -30,6 +30,18 @@ pub struct Frame<'a> {
     pub truth_rate_dps: Option<f64>,
     /// Ground-truth heading, deg, where the recording has it.
     pub truth_heading_deg: Option<f64>,
+    /// The recording's declared inputs at this frame (commanded velocity, a motors-on flag,
+    /// a wheel-odometry rate: signals other than gyros and truth), in the order of
+    /// [`Recording::input_names`]; empty when it declares none. The filters hand them to
+    /// their models in the step's [`crate::StepContext`].
+    pub inputs: &'a [f64],
+}
+
+impl<'a> Frame<'a> {
+    /// The context of this frame's step, `dt_s` after the previous frame.
+    pub fn context(&self, dt_s: f64) -> crate::StepContext<'a> {
+        crate::StepContext::new(self.time_s, dt_s).with_inputs(self.inputs)
+    }
 }
 
 /// No gyro measures beyond this rate, deg/s (about 280 revolutions per second): a reading past
@@ -52,6 +64,8 @@ pub struct Recording {
     rates_dps: Vec<f64>,
     truth_rate_dps: Option<Vec<f64>>,
     truth_heading_deg: Option<Vec<f64>>,
+    input_names: Vec<String>,
+    inputs: Vec<f64>,
     metadata: Metadata,
 }
 
@@ -230,6 +244,10 @@ pub struct RecordingColumns {
     pub truth_rate_dps: Option<Vec<f64>>,
     /// Truth heading per frame, deg.
     pub truth_heading_deg: Option<Vec<f64>>,
+    /// Names of the declared inputs.
+    pub input_names: Vec<String>,
+    /// Frame-major inputs (`len() * input_names.len()` values).
+    pub inputs: Vec<f64>,
     /// Provenance.
     pub metadata: Metadata,
 }
@@ -246,8 +264,98 @@ impl Recording {
             rates_dps: Vec::new(),
             truth_rate_dps: None,
             truth_heading_deg: None,
+            input_names: Vec::new(),
+            inputs: Vec::new(),
             metadata,
         })
+    }
+
+    /// Attach the declared inputs to every frame: `values` frame-major, one per name per
+    /// frame, each finite. Inputs are attached last: frames cannot be appended afterwards
+    /// (they would have none). Replaces any inputs attached before.
+    pub fn set_inputs(
+        &mut self,
+        names: Vec<String>,
+        values: Vec<f64>,
+    ) -> Result<(), RecordingError> {
+        let expected = self.len() * names.len();
+        if values.len() != expected {
+            return Err(RecordingError::OutOfRange {
+                what: "inputs",
+                detail: format!(
+                    "{} values for {} frames of {} inputs (expected {expected})",
+                    values.len(),
+                    self.len(),
+                    names.len()
+                ),
+            });
+        }
+        if let Some(k) = values.iter().position(|v| !v.is_finite()) {
+            return Err(RecordingError::NonFinite {
+                frame: k / names.len(),
+                what: format!("input `{}`", names[k % names.len()]),
+                value: values[k],
+            });
+        }
+        self.input_names = names;
+        self.inputs = values;
+        Ok(())
+    }
+
+    /// The same recording with its last `count` gyro columns made its inputs (a reader that
+    /// parsed and checked them as it does gyros), the rates compacted in place. At least one
+    /// gyro stays; no inputs may be attached already.
+    pub fn split_inputs(mut self, count: usize) -> Result<Self, RecordingError> {
+        if count == 0 {
+            return Ok(self);
+        }
+        let n = self.n_gyros();
+        if count >= n || !self.input_names.is_empty() {
+            return Err(RecordingError::OutOfRange {
+                what: "inputs",
+                detail: format!("{count} of {n} columns as inputs"),
+            });
+        }
+        let gyros = n - count;
+        let frames = self.len();
+        let mut inputs = Vec::with_capacity(frames * count);
+        for k in 0..frames {
+            inputs.extend_from_slice(&self.rates_dps[k * n + gyros..(k + 1) * n]);
+            self.rates_dps.copy_within(k * n..k * n + gyros, k * gyros);
+        }
+        self.rates_dps.truncate(frames * gyros);
+        self.input_names = self.gyro_names.split_off(gyros);
+        self.inputs = inputs;
+        Ok(self)
+    }
+
+    /// Names of the declared inputs (empty: none).
+    pub fn input_names(&self) -> &[String] {
+        &self.input_names
+    }
+
+    /// Every frame's inputs, frame-major (`input_names().len()` per frame).
+    pub fn inputs(&self) -> &[f64] {
+        &self.inputs
+    }
+
+    /// No frame can be appended once inputs are attached.
+    fn appendable(&self) -> Result<(), RecordingError> {
+        if self.input_names.is_empty() {
+            Ok(())
+        } else {
+            Err(RecordingError::OutOfRange {
+                what: "frames",
+                detail: "frames cannot be appended once inputs are attached (attach them last)"
+                    .into(),
+            })
+        }
+    }
+
+    /// The inputs of the frames in `range`.
+    fn inputs_in(&self, range: Range<usize>) -> Vec<f64> {
+        let m = self.input_names.len();
+        self.inputs[range.start * m..range.end * m].to_vec()
     }
 
     /// An empty recording with room for `frames` frames.
@@ -287,6 +395,7 @@ impl Recording {
         truth_rate_dps: Option<f64>,
         truth_heading_deg: Option<f64>,
     ) -> Result<(), RecordingError> {
+        self.appendable()?;
         let frame = self.time_s.len();
         let names = &self.gyro_names;
         check_frame(
@@ -338,6 +447,7 @@ impl Recording {
         truth_rate_dps: Option<&[f64]>,
         truth_heading_deg: Option<&[f64]>,
     ) -> Result<(), RecordingError> {
+        self.appendable()?;
         let n = self.n_gyros();
         let frames = time_s.len();
         let fits = |v: Option<&[f64]>, have: bool| match v {
@@ -443,6 +553,8 @@ impl Recording {
             rates_dps: self.rates_dps,
             truth_rate_dps: self.truth_rate_dps,
             truth_heading_deg: self.truth_heading_deg,
+            input_names: self.input_names,
+            inputs: self.inputs,
             metadata: self.metadata,
         }
     }
@@ -505,6 +617,10 @@ impl Recording {
             rates_dps: &self.rates_dps[index * n..(index + 1) * n],
             truth_rate_dps: self.truth_rate_dps.as_ref().map(|v| v[index]),
             truth_heading_deg: self.truth_heading_deg.as_ref().map(|v| v[index]),
+            inputs: {
+                let m = self.input_names.len();
+                &self.inputs[index * m..(index + 1) * m]
+            },
         }
     }
 
@@ -642,6 +758,8 @@ impl Recording {
         out.time_s.clone_from(&self.time_s);
         out.truth_rate_dps.clone_from(&self.truth_rate_dps);
         out.truth_heading_deg.clone_from(&self.truth_heading_deg);
+        out.input_names.clone_from(&self.input_names);
+        out.inputs.clone_from(&self.inputs);
         Ok(out)
     }
 
@@ -675,7 +793,12 @@ impl Recording {
             .truth_rate_dps
             .as_ref()
             .map(|v| v[range.clone()].to_vec());
-        out.truth_heading_deg = self.truth_heading_deg.as_ref().map(|v| v[range].to_vec());
+        out.truth_heading_deg = self
+            .truth_heading_deg
+            .as_ref()
+            .map(|v| v[range.clone()].to_vec());
+        out.input_names.clone_from(&self.input_names);
+        out.inputs = self.inputs_in(range);
         Ok(out)
     }
 
@@ -696,7 +819,12 @@ impl Recording {
                 .truth_rate_dps
                 .as_ref()
                 .map(|v| v[range.clone()].to_vec()),
-            truth_heading_deg: self.truth_heading_deg.as_ref().map(|v| v[range].to_vec()),
+            truth_heading_deg: self
+                .truth_heading_deg
+                .as_ref()
+                .map(|v| v[range.clone()].to_vec()),
+            input_names: self.input_names.clone(),
+            inputs: self.inputs_in(range),
             metadata: self.metadata.clone(),
         })
     }

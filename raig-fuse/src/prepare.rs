@@ -159,23 +159,31 @@ pub fn build_calibrated(
 ) -> Result<(Box<dyn RateFilter>, Option<f64>), FuseError> {
     check_full_scale(full_scale_dps)?;
     let (full_scale, range) = sensor_range(recording, full_scale_dps);
-    let filter = build_in_range(config, recording.n_gyros(), calibration, full_scale, range)?;
+    let filter = build_in_range(
+        config,
+        (recording.n_gyros(), recording.input_names()),
+        calibration,
+        full_scale,
+        range,
+    )?;
     Ok((filter, full_scale))
 }
 
-/// Build `config` for `n_gyros` gyros at the calibration's sample period, for a sensor range
+/// Build `config` for `n_gyros` gyros and a recording of the inputs `input_names` at the
+/// calibration's sample period, for a sensor range
 /// already read off ([`sensor_range`]: `full_scale_dps`, and the rate range `range_dps` to
 /// cover), not yet reset. [`build_calibrated`] reads the range off the recording; an
 /// experiment case reads it once for all the filters it compares.
 pub fn build_in_range(
     config: &dyn FilterConfig,
-    n_gyros: usize,
+    (n_gyros, input_names): (usize, &[String]),
     calibration: &Calibration,
     full_scale_dps: Option<f64>,
     range_dps: Option<f64>,
 ) -> Result<Box<dyn RateFilter>, FuseError> {
     let context = BuildContext::new(n_gyros, calibration.initial.sample_period_s)
-        .with_range(full_scale_dps, range_dps);
+        .with_range(full_scale_dps, range_dps)
+        .with_inputs(input_names.to_vec());
     Ok(config.build(&context)?)
 }
 

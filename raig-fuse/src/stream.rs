@@ -162,6 +162,7 @@ pub fn fuse_stream<S: FrameSource + ?Sized>(
             rates_dps: frame.rates_dps,
             truth_rate_dps: frame.truth_rate_dps,
             truth_heading_deg: frame.truth_heading_deg,
+            inputs: &[],
         };
         step(&view, &mut filter)?;
     }
@@ -313,6 +314,7 @@ pub fn fuse_stream_axes<R: std::io::Read>(
         rates_dps: &[],
         truth_rate_dps: None,
         truth_heading_deg: None,
+        inputs: &[],
     };
     for k in start..segments[0].len() {
         let mut views = [empty; 3];
@@ -336,6 +338,7 @@ pub fn fuse_stream_axes<R: std::io::Read>(
                 rates_dps: frame.rates_dps,
                 truth_rate_dps: frame.truth_rate_dps,
                 truth_heading_deg: frame.truth_heading_deg,
+                inputs: &[],
             };
         }
         gaps.check(source.axis_frame(0).line, views[0].time_s);

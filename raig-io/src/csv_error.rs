@@ -66,25 +66,30 @@ pub enum CsvError {
         /// The header's names, comma-separated.
         header: String,
     },
-    /// A gyro pattern that matches no column.
+    /// A gyro or input pattern that matches no column.
     #[error(
-        "{path}, line 1: the gyro pattern `{}` matches no column; the header has: {}"
+        "{path}, line 1: the {role} pattern `{}` matches no column; the header has: {}"
     , raig_core::excerpt(.pattern), .header)]
     NoMatch {
         /// The file.
         path: String,
+        /// `gyro` or `input`.
+        role: &'static str,
         /// The pattern.
         pattern: String,
         /// The header's names.
         header: String,
     },
-    /// A gyro pattern that matches only the time or truth columns.
+    /// A gyro or input pattern that matches only the time, truth (or, for a gyro, input)
+    /// columns.
     #[error(
-        "{path}, line 1: the gyro pattern `{}` matches only `{}`, which is the time or a truth column and cannot also be a gyro"
+        "{path}, line 1: the {role} pattern `{}` matches only `{}`, which is the time, a truth or an input column and cannot also be a {role}"
     , raig_core::excerpt(.pattern), raig_core::excerpt(.name))]
     ReservedMatch {
         /// The file.
         path: String,
+        /// `gyro` or `input`.
+        role: &'static str,
         /// The pattern.
         pattern: String,
         /// The reserved column it matched.

@@ -293,6 +293,24 @@ fn start(
     Ok((plan, Assembly::new(recording)))
 }
 
+/// The names of the plan's gyro columns (its inputs left out).
+fn recording_gyros(header: &[String], plan: &Plan) -> Vec<String> {
+    let gyros = plan.gyros.len() - plan.inputs;
+    plan.gyros[..gyros]
+        .iter()
+        .map(|&i| header[i].clone())
+        .collect()
+}
+
+/// The names of the plan's input columns.
+fn recording_inputs(header: &[String], plan: &Plan) -> Vec<String> {
+    let gyros = plan.gyros.len() - plan.inputs;
+    plan.gyros[gyros..]
+        .iter()
+        .map(|&i| header[i].clone())
+        .collect()
+}
+
 /// The recording and its report (rows, gaps with their lines, implausible readings).
 fn finish(
     assembly: Assembly,
@@ -315,14 +333,31 @@ fn finish(
             }
         }
     };
-    let recording = assembly.recording;
+    let mut recording = assembly
+        .recording
+        .split_inputs(plan.inputs)
+        .map_err(|source| CsvError::Recording {
+            path: origin.into(),
+            source,
+        })?;
+    if plan.inputs > 0 {
+        let extra = &mut recording.metadata_mut().extra;
+        extra.insert(
+            "gyro_columns".into(),
+            recording_gyros(header, plan).join(","),
+        );
+        extra.insert(
+            "input_columns".into(),
+            recording_inputs(header, plan).join(","),
+        );
+    }
     let gaps = gaps_in_halves(recording.time_s(), line_of);
     Ok((
         recording,
         ReadReport {
             rows: assembly.rows,
             gaps,
-            gyro_columns: plan.gyros.iter().map(|&i| header[i].clone()).collect(),
+            gyro_columns: recording_gyros(header, plan),
             implausible: assembly.implausible,
         },
     ))

@@ -32,6 +32,12 @@ pub struct ColumnSelection {
     /// Optional ground-truth heading column, deg; `None`: [`TRUTH_HEADING_COLUMN`] when the
     /// header has it.
     pub truth_heading: Option<String>,
+    /// Input columns (commanded velocity, a motors-on flag, a wheel-odometry rate): exact
+    /// names or glob patterns, each matching at least one column, read as plain numbers
+    /// (unscaled, every field finite) into the recording's inputs, which the models get every
+    /// step. They are never gyros: the default gyro set leaves them out, and a gyro pattern
+    /// skips them.
+    pub inputs: Vec<String>,
 }
 
 impl Default for ColumnSelection {
@@ -42,6 +48,7 @@ impl Default for ColumnSelection {
             scale: 1.0,
             truth_rate: None,
             truth_heading: None,
+            inputs: Vec::new(),
         }
     }
 }
@@ -49,7 +56,11 @@ impl Default for ColumnSelection {
 /// Where each recording field comes from in a row.
 pub(crate) struct Plan {
     pub(crate) time: usize,
+    /// The gyro columns, then the input columns (the last `inputs` of them, scale 1): a row's
+    /// inputs are parsed and checked as its gyros are, and split off at the end.
     pub(crate) gyros: Vec<usize>,
+    /// How many of `gyros` are inputs.
+    pub(crate) inputs: usize,
     /// Each gyro column's factor into deg/s (the selection's `scale`, or per column).
     pub(crate) gyro_scales: Vec<f64>,
     pub(crate) truth_rate: Option<usize>,
@@ -81,14 +92,16 @@ impl Plan {
         origin: &str,
     ) -> Result<(), CsvError> {
         if let Some(scales) = gyro_scales {
-            if scales.len() != self.gyros.len() {
+            let gyros = self.gyros.len() - self.inputs;
+            if scales.len() != gyros {
                 return Err(CsvError::ScaleCount {
                     path: origin.into(),
                     scales: scales.len(),
-                    columns: self.gyros.len(),
+                    columns: gyros,
                 });
             }
             self.gyro_scales = scales.to_vec();
+            self.gyro_scales.resize(self.gyros.len(), 1.0);
         }
         Ok(())
     }
@@ -157,7 +170,45 @@ pub(crate) fn plan_columns(
         TRUTH_HEADING_COLUMN,
         "truth heading",
     )?;
-    let reserved = |i: usize| i == time || Some(i) == truth_rate || Some(i) == truth_heading;
+    let truth = |i: usize| i == time || Some(i) == truth_rate || Some(i) == truth_heading;
+    let mut is_input = vec![false; header.len()];
+    let mut inputs = Vec::new();
+    for pattern in &columns.inputs {
+        let glob = glob::Pattern::new(pattern).map_err(|e| CsvError::BadPattern {
+            pattern: pattern.clone(),
+            message: e.to_string(),
+        })?;
+        let before = inputs.len();
+        let mut reserved_match = None;
+        for (i, name) in header.iter().enumerate() {
+            if !glob.matches(name) {
+                continue;
+            }
+            if truth(i) {
+                reserved_match.get_or_insert(name.clone());
+            } else if !is_input[i] {
+                is_input[i] = true;
+                inputs.push(i);
+            }
+        }
+        if inputs.len() == before {
+            return Err(match reserved_match {
+                Some(name) => CsvError::ReservedMatch {
+                    role: "input",
+                    path: origin.into(),
+                    pattern: pattern.clone(),
+                    name,
+                },
+                None => CsvError::NoMatch {
+                    role: "input",
+                    path: origin.into(),
+                    pattern: pattern.clone(),
+                    header: header_list(),
+                },
+            });
+        }
+    }
+    let reserved = |i: usize| truth(i) || is_input[i];
 
     let mut gyros = Vec::new();
     if columns.gyros.is_empty() {
@@ -188,11 +239,13 @@ pub(crate) fn plan_columns(
             if gyros.len() == before {
                 return Err(match reserved_match {
                     Some(name) => CsvError::ReservedMatch {
+                        role: "gyro",
                         path: origin.into(),
                         pattern: pattern.clone(),
                         name,
                     },
                     None => CsvError::NoMatch {
+                        role: "gyro",
                         path: origin.into(),
                         pattern: pattern.clone(),
                         header: header_list(),
@@ -207,6 +260,10 @@ pub(crate) fn plan_columns(
             header: header_list(),
         });
     }
+    let mut gyro_scales = vec![columns.scale; gyros.len()];
+    gyro_scales.resize(gyros.len() + inputs.len(), 1.0);
+    let n_inputs = inputs.len();
+    gyros.extend(inputs);
     let mut roles = Some(vec![Role::Skip; header.len()]);
     let assigned = std::iter::once((time, Role::Time))
         .chain(gyros.iter().enumerate().map(|(k, &g)| (g, Role::Gyro(k))))
@@ -220,8 +277,9 @@ pub(crate) fn plan_columns(
     }
     Ok(Plan {
         time,
-        gyro_scales: vec![columns.scale; gyros.len()],
+        gyro_scales,
         gyros,
+        inputs: n_inputs,
         truth_rate,
         truth_heading,
         roles,

@@ -184,7 +184,8 @@ impl<'a> RowParser<'a> {
         truth_heading: Option<f64>,
         out: &mut Rows,
     ) {
-        for (&rate, &column) in rates.iter().zip(&self.plan.gyros) {
+        let gyros = self.plan.gyros.len() - self.plan.inputs;
+        for (&rate, &column) in rates[..gyros].iter().zip(&self.plan.gyros) {
             out.implausible
                 .check(line, || self.header[column].clone(), rate);
         }

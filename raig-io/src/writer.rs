@@ -357,11 +357,15 @@ pub fn read_npy(
         })?;
     let mut rates = vec![0.0; names.len()];
     let mut implausible = crate::checks::Implausible::default();
+    // The plan's last `plan.inputs` columns are the inputs: unscaled, not readings.
+    let gyros = plan.gyros.len() - plan.inputs;
     for (r, row) in data.chunks_exact(cols).enumerate() {
-        for (v, &c) in rates.iter_mut().zip(&plan.gyros) {
-            *v = row[c] * columns.scale;
+        for (k, (v, &c)) in rates.iter_mut().zip(&plan.gyros).enumerate() {
+            *v = row[c] * plan.gyro_scales[k];
             // Rows are "lines" of the array, counted from 1 like a CSV's data.
-            implausible.check(r as u64 + 1, || sidecar.columns[c].clone(), *v);
+            if k < gyros {
+                implausible.check(r as u64 + 1, || sidecar.columns[c].clone(), *v);
+            }
         }
         let tr = plan.truth_rate.map(|c| row[c] * columns.scale);
         let th = plan.truth_heading.map(|c| row[c]);
@@ -372,7 +376,14 @@ pub fn read_npy(
                 source,
             })?;
     }
+    let recording = recording
+        .split_inputs(plan.inputs)
+        .map_err(|source| CsvError::Recording {
+            path: origin.clone(),
+            source,
+        })?;
     let rows = recording.len();
+    let gyro_columns = recording.gyro_names().to_vec();
     // Gaps as a CSV's are found: against the median spacing, each at the row after it.
     let gaps = crate::checks::find_gaps(
         recording.time_s(),
@@ -384,7 +395,7 @@ pub fn read_npy(
         ReadReport {
             rows,
             gaps,
-            gyro_columns: names,
+            gyro_columns,
             implausible,
         },
     ))

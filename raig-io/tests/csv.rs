@@ -513,3 +513,74 @@ fn a_gzip_compressed_csv_reads_as_its_plain_text() {
     let message = read_csv(&truncated, &columns).unwrap_err().to_string();
     assert!(message.contains("cut.csv.gz"), "{message}");
 }
+
+/// Issue 44: input columns are read as plain numbers into the recording's inputs, never as
+/// gyros (the default gyro set and a gyro glob skip them), unscaled, with no implausible-rate
+/// warning for their values; a NaN input is refused with the file, the line and the column;
+/// an input pattern that matches nothing names the header.
+#[test]
+fn input_columns_are_the_recording_s_inputs_never_gyros() {
+    let text = "t_s,g0,g1,motors_on,wheel_ticks\n0,1,2,0,250000\n0.5,10,20,1,250100\n";
+    let columns = ColumnSelection {
+        inputs: vec!["motors_on".into(), "wheel_*".into()],
+        scale: 0.5,
+        ..ColumnSelection::default()
+    };
+    let (rec, report) = read_csv_from(Cursor::new(text.as_bytes()), "in.csv", &columns).unwrap();
+    assert_eq!(rec.gyro_names(), &["g0".to_string(), "g1".to_string()]);
+    assert_eq!(
+        rec.input_names(),
+        &["motors_on".to_string(), "wheel_ticks".to_string()]
+    );
+    assert_eq!(rec.frame(1).rates_dps, &[5.0, 10.0]);
+    assert_eq!(rec.frame(0).inputs, &[0.0, 250000.0]);
+    assert_eq!(rec.frame(1).inputs, &[1.0, 250100.0]);
+    assert_eq!(report.gyro_columns, rec.gyro_names());
+    assert_eq!(report.implausible.count, 0, "inputs are not gyro readings");
+    assert_eq!(
+        rec.metadata().extra["input_columns"],
+        "motors_on,wheel_ticks"
+    );
+    assert_eq!(rec.metadata().extra["gyro_columns"], "g0,g1");
+    // A gyro glob that would take an input leaves it to the inputs.
+    let rec = read(
+        text,
+        &ColumnSelection {
+            gyros: vec!["*".into()],
+            inputs: vec!["motors_on".into()],
+            ..ColumnSelection::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(rec.n_gyros(), 3, "{:?}", rec.gyro_names());
+    assert_eq!(rec.input_names(), &["motors_on".to_string()]);
+    // The same through the csv crate's path (a quoted header).
+    let quoted = text.replacen("motors_on", "\"motors_on\"", 1);
+    let rec = read(&quoted, &columns).unwrap();
+    assert_eq!(rec.frame(1).inputs, &[1.0, 250100.0]);
+    for bad in ["NaN", "inf"] {
+        let text = err(
+            &format!("t_s,g0,motors_on\n0,1,0\n0.01,1,{bad}\n"),
+            &ColumnSelection {
+                inputs: vec!["motors_on".into()],
+                ..ColumnSelection::default()
+            },
+        );
+        assert!(
+            text.contains("in.csv, line 3, column 3 (`motors_on`)"),
+            "{text}"
+        );
+    }
+    let text = err(
+        "t_s,g0\n0,1\n",
+        &ColumnSelection {
+            inputs: vec!["motors_on".into()],
+            ..ColumnSelection::default()
+        },
+    );
+    assert!(
+        text.contains("the input pattern `motors_on` matches no column")
+            && text.contains("t_s, g0"),
+        "{text}"
+    );
+}

@@ -67,6 +67,7 @@ fn simulate_native<'py>(
         truth_rate_dps,
         truth_heading_deg,
         metadata,
+        ..
     } = recording.into_columns();
     let frames = time_s.len();
     let rates = Array2::from_shape_vec((frames, n), rates_dps)

@@ -61,6 +61,9 @@ pub enum DataSource {
         truth_rate: Option<String>,
         /// Truth heading column (needed for heading errors).
         truth_heading: String,
+        /// Input columns (names or globs) the models read by name (`input = "motors_on"`).
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
+        inputs: Vec<String>,
     },
 }
 
@@ -145,6 +148,7 @@ impl DataSource {
                     scale,
                     truth_rate,
                     truth_heading,
+                    inputs,
                 },
             ) => {
                 let selection = ColumnSelection {
@@ -153,6 +157,7 @@ impl DataSource {
                     scale: *scale,
                     truth_rate: truth_rate.clone(),
                     truth_heading: Some(truth_heading.clone()),
+                    inputs: inputs.clone(),
                 };
                 raig_io::read_recording(&base_dir.join(path), &selection)
                     .map(|(r, _)| r)

@@ -85,6 +85,7 @@ impl ArrayDescription {
             scale: 1.0,
             truth_rate: None,
             truth_heading: None,
+            inputs: Vec::new(),
         };
         let scales: Vec<f64> = needed.iter().map(|(_, s, _)| *s).collect();
         let (raw, report) = read_csv_scaled(path, &selection, &scales)

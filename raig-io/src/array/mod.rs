@@ -349,6 +349,7 @@ impl ArrayDescription {
             scale: self.truth_scale,
             truth_rate: None,
             truth_heading: self.truth_heading.clone(),
+            inputs: Vec::new(),
         };
         let scales = needed.iter().map(|(_, s, _)| *s).collect();
         let names = plans

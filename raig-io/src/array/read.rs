@@ -155,7 +155,10 @@ pub(super) fn named_column_error(
 ) -> ArrayError {
     match e {
         CsvError::NoMatch {
-            pattern, header, ..
+            pattern,
+            header,
+            role,
+            ..
         } => match needed
             .iter()
             .find(|(c, _, _)| glob::Pattern::escape(c) == pattern)
@@ -169,6 +172,7 @@ pub(super) fn named_column_error(
             },
             None => ArrayError::Csv(CsvError::NoMatch {
                 path: input.into(),
+                role,
                 pattern,
                 header,
             }),

@@ -99,6 +99,7 @@ pub fn write_bag_from_csv(
         scale: 1.0,
         truth_rate: None,
         truth_heading: None,
+        inputs: Vec::new(),
     };
     let (raw, _) = read_csv_scaled(input, &selection, &scales)?;
     let index: Vec<usize> = columns
