@@ -6,6 +6,7 @@
 #[cfg(feature = "allan")]
 pub mod allan;
 pub mod bias;
+pub mod gated;
 pub mod learned;
 pub mod motion;
 pub mod noise;
@@ -15,6 +16,7 @@ pub use bias::{
     CalibratedBias, CalibratedBiasConfig, RandomWalkBias, RandomWalkBiasConfig,
     RateRandomWalkBiasConfig,
 };
+pub use gated::{InputGated, InputGatedConfig};
 pub use learned::{LearnedMotion, LearnedMotionConfig, LearnedMotionError};
 pub use motion::{
     StillOrMoving, StillOrMovingConfig, Uninformative, UninformativeConfig, ZeroVelocity,
