@@ -1,0 +1,145 @@
+//! A recording's inputs reach the motion model through the CLI: `--inputs` declares columns
+//! that are not gyros, `input-gated` switches on one of them, and what the recording lacks or
+//! holds badly is refused naming the key, the file, the line and the column.
+
+use std::path::{Path, PathBuf};
+
+mod common;
+use common::{raig, temp_dir};
+
+/// Two gyros reading a slow turn that starts at 40 s, with a `motors_on` flag (`on` before the
+/// turn, or everywhere when `always_on`) and a `speed_mps` input; `bad_line` (1-based file
+/// line) holds `nan` in `motors_on` when given.
+fn recording(dir: &Path, name: &str, always_on: bool, bad_line: Option<usize>) -> PathBuf {
+    let path = dir.join(name);
+    let mut text = String::from("t_s,g0,motors_on,g1,speed_mps\n");
+    for k in 0..6000 {
+        let t = k as f64 * 0.01;
+        let rate = if t > 40.0 { 5.0 * (t - 40.0).sin() } else { 0.0 };
+        let noise = |i: usize| 0.05 * (((k * 7919 + i * 104729) % 1000) as f64 / 500.0 - 1.0);
+        let moving = t > 35.0;
+        let on = if always_on || moving { "1" } else { "0" };
+        let on = if bad_line == Some(k + 2) { "nan" } else { on };
+        text.push_str(&format!(
+            "{t},{},{on},{},{}\n",
+            rate + noise(0),
+            rate + noise(1) + 0.01,
+            if moving { 0.4 } else { 0.0 }
+        ));
+    }
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn gated_config(dir: &Path, input: &str) -> PathBuf {
+    let path = dir.join(format!("gated-{input}.toml"));
+    std::fs::write(
+        &path,
+        format!(
+            "type = \"hmm\"\n[motion]\ntype = \"input-gated\"\ninput = \"{input}\"\n\
+             [motion.on]\ntype = \"zero-velocity\"\n\
+             [motion.off]\ntype = \"still-or-moving\"\nmean_rest_s = 3600.0\n"
+        ),
+    )
+    .unwrap();
+    path
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn filter(input: &Path, extra: &[&str], out: &Path) -> (bool, String, String) {
+    let mut args = vec![
+        "filter",
+        s(input),
+        "--gyros",
+        "g*",
+        "--calibration",
+        "20s",
+        "-o",
+        s(out),
+    ];
+    args.extend(extra);
+    raig(&args)
+}
+
+/// An input that is always on picks the `on` model at every step: the output is the plain
+/// RAIG filter's, byte for byte; a flag that is off at rest changes the estimate there.
+#[test]
+fn an_always_on_gate_is_the_plain_filter_and_an_off_gate_changes_the_rest() {
+    let dir = temp_dir("model-inputs-gate");
+    let on = recording(&dir, "on.csv", true, None);
+    let config = gated_config(&dir, "motors_on");
+    let (gated, plain) = (dir.join("gated.csv"), dir.join("plain.csv"));
+    let (ok, _, err) = filter(
+        &on,
+        &["--inputs", "motors_on,speed_*", "--config", s(&config)],
+        &gated,
+    );
+    assert!(ok, "{err}");
+    let (ok, _, err) = filter(&on, &["--inputs", "motors_on,speed_*", "--filter", "hmm"], &plain);
+    assert!(ok, "{err}");
+    let gated_text = std::fs::read_to_string(&gated).unwrap();
+    assert!(gated_text.lines().count() > 5000, "{}", gated_text.len());
+    assert_eq!(gated_text, std::fs::read_to_string(&plain).unwrap());
+
+    // The inputs are not gyros: declaring them leaves the two-gyro estimate as it was.
+    let (ok, _, err) = filter(&on, &["--filter", "hmm"], &dir.join("no-inputs.csv"));
+    assert!(ok, "{err}");
+    assert_eq!(
+        std::fs::read_to_string(dir.join("no-inputs.csv")).unwrap(),
+        gated_text
+    );
+
+    let off = recording(&dir, "off.csv", false, None);
+    let (ok, _, err) = filter(
+        &off,
+        &["--inputs", "motors_on", "--config", s(&config)],
+        &dir.join("gated-off.csv"),
+    );
+    assert!(ok, "{err}");
+    assert_ne!(
+        std::fs::read_to_string(dir.join("gated-off.csv")).unwrap(),
+        gated_text,
+        "the off model is used where the motors are off"
+    );
+}
+
+/// A model's input the recording does not declare is refused naming the key and the inputs
+/// present; an input with NaN names the file, the line and the column; a pattern that
+/// matches no column is refused naming it.
+#[test]
+fn missing_and_bad_inputs_are_refused_naming_the_key_file_line_and_column() {
+    let dir = temp_dir("model-inputs-refused");
+    let on = recording(&dir, "on.csv", true, None);
+    let out = dir.join("o.csv");
+    let config = gated_config(&dir, "armed");
+    let (ok, _, err) = filter(
+        &on,
+        &["--inputs", "motors_on,speed_mps", "--config", s(&config)],
+        &out,
+    );
+    assert!(!ok, "a missing input is refused");
+    assert!(
+        err.contains("motion.input")
+            && err.contains("armed")
+            && err.contains("motors_on, speed_mps"),
+        "{err}"
+    );
+    let (ok, _, err) = filter(&on, &["--config", s(&config)], &out);
+    assert!(!ok && err.contains("motion.input") && err.contains("--inputs"), "{err}");
+
+    let bad = recording(&dir, "nan.csv", true, Some(1234));
+    let config = gated_config(&dir, "motors_on");
+    let (ok, _, err) = filter(&bad, &["--inputs", "motors_on", "--config", s(&config)], &out);
+    assert!(!ok, "a NaN input is refused");
+    assert!(
+        err.contains("nan.csv") && err.contains("line 1234") && err.contains("motors_on"),
+        "{err}"
+    );
+
+    let (ok, _, err) = filter(&on, &["--inputs", "wheel_*", "--config", s(&config)], &out);
+    assert!(!ok && err.contains("wheel_*"), "{err}");
+    assert!(!out.exists(), "nothing was written");
+}
