@@ -40,6 +40,7 @@ fn step_learned(c: &mut Criterion) {
     let data = frames(n, 4000);
     let model = LearnedMotion::train(
         &common::servo_truth(3600.0),
+        0.01,
         RateGrid::default(),
         1.0,
         2.0,

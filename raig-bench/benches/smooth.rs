@@ -108,6 +108,7 @@ fn passes(c: &mut Criterion) {
     passes_for(c, "zero-velocity", || ZeroVelocity { peak: 10.0 });
     let model = LearnedMotion::train(
         &common::servo_truth(3600.0),
+        0.01,
         RateGrid::default(),
         1.0,
         2.0,

@@ -199,6 +199,7 @@ fn hmm_zero_velocity_beats_the_mean_filter_on_the_servo() {
     let train = simulate(training).unwrap();
     let model = raig_models::LearnedMotion::train(
         train.truth_rate_dps().unwrap(),
+        train.sample_period_s().unwrap(),
         raig_core::RateGrid::default(),
         1.0,
         2.0,

@@ -43,8 +43,15 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
             args.columns.input.display()
         );
     };
+    let period_s = recording.sample_period_s().with_context(|| {
+        format!(
+            "{}: fewer than two frames: no sample period to train at",
+            args.columns.input.display()
+        )
+    })?;
     let model = LearnedMotion::train_with(
         truth,
+        period_s,
         RateGrid::default(),
         args.bin,
         args.kernel,

@@ -15,7 +15,11 @@ fn recording(dir: &Path, name: &str, always_on: bool, bad_line: Option<usize>) -
     let mut text = String::from("t_s,g0,motors_on,g1,speed_mps\n");
     for k in 0..6000 {
         let t = k as f64 * 0.01;
-        let rate = if t > 40.0 { 5.0 * (t - 40.0).sin() } else { 0.0 };
+        let rate = if t > 40.0 {
+            5.0 * (t - 40.0).sin()
+        } else {
+            0.0
+        };
         let noise = |i: usize| 0.05 * (((k * 7919 + i * 104729) % 1000) as f64 / 500.0 - 1.0);
         let moving = t > 35.0;
         let on = if always_on || moving { "1" } else { "0" };
@@ -78,7 +82,11 @@ fn an_always_on_gate_is_the_plain_filter_and_an_off_gate_changes_the_rest() {
         &gated,
     );
     assert!(ok, "{err}");
-    let (ok, _, err) = filter(&on, &["--inputs", "motors_on,speed_*", "--filter", "hmm"], &plain);
+    let (ok, _, err) = filter(
+        &on,
+        &["--inputs", "motors_on,speed_*", "--filter", "hmm"],
+        &plain,
+    );
     assert!(ok, "{err}");
     let gated_text = std::fs::read_to_string(&gated).unwrap();
     assert!(gated_text.lines().count() > 5000, "{}", gated_text.len());
@@ -128,11 +136,18 @@ fn missing_and_bad_inputs_are_refused_naming_the_key_file_line_and_column() {
         "{err}"
     );
     let (ok, _, err) = filter(&on, &["--config", s(&config)], &out);
-    assert!(!ok && err.contains("motion.input") && err.contains("--inputs"), "{err}");
+    assert!(
+        !ok && err.contains("motion.input") && err.contains("--inputs"),
+        "{err}"
+    );
 
     let bad = recording(&dir, "nan.csv", true, Some(1234));
     let config = gated_config(&dir, "motors_on");
-    let (ok, _, err) = filter(&bad, &["--inputs", "motors_on", "--config", s(&config)], &out);
+    let (ok, _, err) = filter(
+        &bad,
+        &["--inputs", "motors_on", "--config", s(&config)],
+        &out,
+    );
     assert!(!ok, "a NaN input is refused");
     assert!(
         err.contains("nan.csv") && err.contains("line 1234") && err.contains("motors_on"),

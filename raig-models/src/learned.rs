@@ -38,6 +38,12 @@ pub struct LearnedMotion {
     pub stay_zero: f64,
     /// Transition pairs it was trained on.
     pub samples: usize,
+    /// The time between the training frames, s: a transition histogram is a transition over
+    /// this period, and a filter running at another period is refused when the model is
+    /// built (`None` in files written before raig stored it; such a file is refused too, with
+    /// how to mend it).
+    #[serde(default)]
+    pub sample_period_s: Option<f64>,
     /// Where the training data came from.
     pub trained_from: String,
 }
@@ -65,11 +71,13 @@ pub enum LearnedMotionError {
 }
 
 impl LearnedMotion {
-    /// Train from a truth-rate series (deg/s, one value per frame) on `grid`, with coarse bins
+    /// Train from a truth-rate series (deg/s, one value per frame, `sample_period_s` apart) on
+    /// `grid`, with coarse bins
     /// of `bin_dps` spanning the observed rates and a Gaussian kernel of `kernel_sigma_dps`,
     /// with the exact-zero component (see [`Self::train_with`]).
     pub fn train(
         truth_rate_dps: &[f64],
+        sample_period_s: f64,
         grid: RateGrid,
         bin_dps: f64,
         kernel_sigma_dps: f64,
@@ -77,6 +85,7 @@ impl LearnedMotion {
     ) -> Result<Self, LearnedMotionError> {
         Self::train_with(
             truth_rate_dps,
+            sample_period_s,
             grid,
             bin_dps,
             kernel_sigma_dps,
@@ -92,6 +101,7 @@ impl LearnedMotion {
     /// the zero state, so that state is like its neighbours).
     pub fn train_with(
         truth_rate_dps: &[f64],
+        sample_period_s: f64,
         grid: RateGrid,
         bin_dps: f64,
         kernel_sigma_dps: f64,
@@ -100,6 +110,7 @@ impl LearnedMotion {
     ) -> Result<Self, LearnedMotionError> {
         require_positive("bin_dps", bin_dps, "deg/s")?;
         require_positive("kernel_sigma_dps", kernel_sigma_dps, "deg/s")?;
+        require_positive("sample_period_s", sample_period_s, "s")?;
         if truth_rate_dps.len() < 100 {
             return Err(LearnedMotionError::TooFewSamples(truth_rate_dps.len()));
         }
@@ -202,6 +213,7 @@ impl LearnedMotion {
             to_zero,
             stay_zero,
             samples: truth_rate_dps.len() - 1,
+            sample_period_s: Some(sample_period_s),
             trained_from: trained_from.to_string(),
         })
     }
@@ -262,6 +274,28 @@ impl LearnedMotion {
         Ok(model)
     }
 
+    /// Refuse a filter period other than the training period, naming both: the histogram is
+    /// a transition over one training period, and applying it over another would make the
+    /// prior too sticky or too loose with no sign of it. Periods within 0.5% are the same
+    /// rate (a recording's median spacing wanders in its last digits).
+    pub fn check_period(&self, filter_period_s: f64) -> Result<(), String> {
+        let Some(trained) = self.sample_period_s else {
+            return Err(format!(
+                "the model does not say the sample period it was trained at (written before raig stored it); train it again with raig train-motion, or add \"sample_period_s\": {filter_period_s} to the file if it was trained at the filter's {filter_period_s} s"
+            ));
+        };
+        if (trained - filter_period_s).abs() > 0.005 * trained {
+            return Err(format!(
+                "the model was trained at a sample period of {trained} s ({:.4} Hz) and the filter runs at {filter_period_s} s ({:.4} Hz); a transition histogram holds for its own period only: train it on a recording at {:.4} Hz, or resample the recording to {:.4} Hz",
+                1.0 / trained,
+                1.0 / filter_period_s,
+                1.0 / filter_period_s,
+                1.0 / trained,
+            ));
+        }
+        Ok(())
+    }
+
     /// Every value a probability model can hold: finite non-negative densities whose rows
     /// integrate to 1 (to 1e-6), probabilities in [0, 1], a
     /// positive bin and kernel. The message names the key and the first bad entry.
@@ -276,6 +310,13 @@ impl LearnedMotion {
             return Err(format!(
                 "`kernel_sigma_dps`: expected a positive width in deg/s, found {}",
                 self.kernel_sigma_dps
+            ));
+        }
+        if let Some(p) = self.sample_period_s
+            && !(p.is_finite() && p > 0.0)
+        {
+            return Err(format!(
+                "`sample_period_s`: expected a positive period in s, found {p}"
             ));
         }
         if !self.min_dps.is_finite() {

@@ -59,8 +59,14 @@ impl Experiment {
                     "learn[{i}].data: the training data has no truth rate"
                 ))
             })?;
+            let period_s = rec.sample_period_s().ok_or_else(|| {
+                self.error(format!(
+                    "learn[{i}].data: fewer than two frames, no sample period"
+                ))
+            })?;
             let model = LearnedMotion::train_with(
                 truth,
+                period_s,
                 raig_core::RateGrid::default(),
                 l.bin_dps,
                 l.kernel_dps,

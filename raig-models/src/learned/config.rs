@@ -1,5 +1,5 @@
 //! The learned model's TOML config (`type = "learned"`, `path = "motion.json"`): the file
-//! loaded at build, refused when it was trained for another grid.
+//! loaded at build, refused when it was trained for another grid or sample period.
 
 use std::path::PathBuf;
 
@@ -51,6 +51,12 @@ impl MotionModelConfig for LearnedMotionConfig {
                 ),
             });
         }
+        model
+            .check_period(context.sample_period_s)
+            .map_err(|message| ConfigError::Incompatible {
+                key: "path".into(),
+                message: format!("{}: {message}", self.path.display()),
+            })?;
         Ok(Box::new(model))
     }
 }

@@ -20,9 +20,16 @@ fn fast_propagation_equals_the_direct_sum_and_rows_are_normalised() {
     let grid = RateGrid::default();
     // raig's model and the paper's (no exact-zero component).
     for exact_zero in [true, false] {
-        let model =
-            LearnedMotion::train_with(&servo_like_truth(), grid, 1.0, 2.0, exact_zero, "test")
-                .unwrap();
+        let model = LearnedMotion::train_with(
+            &servo_like_truth(),
+            0.01,
+            grid,
+            1.0,
+            2.0,
+            exact_zero,
+            "test",
+        )
+        .unwrap();
         check_forward(&model, grid);
     }
 }
@@ -73,9 +80,16 @@ fn fast_backward_and_max_forms_equal_the_direct_ones() {
     let grid = RateGrid::default();
     // raig's model and the paper's (no exact-zero component).
     for exact_zero in [true, false] {
-        let model =
-            LearnedMotion::train_with(&servo_like_truth(), grid, 1.0, 2.0, exact_zero, "test")
-                .unwrap();
+        let model = LearnedMotion::train_with(
+            &servo_like_truth(),
+            0.01,
+            grid,
+            1.0,
+            2.0,
+            exact_zero,
+            "test",
+        )
+        .unwrap();
         check_backward_and_max(&model, grid);
     }
 }
@@ -145,7 +159,7 @@ fn check_backward_and_max(model: &LearnedMotion, grid: RateGrid) {
 #[test]
 fn rows_sum_to_one_and_zero_is_resolved() {
     let grid = RateGrid::default();
-    let model = LearnedMotion::train(&servo_like_truth(), grid, 1.0, 2.0, "test").unwrap();
+    let model = LearnedMotion::train(&servo_like_truth(), 0.01, grid, 1.0, 2.0, "test").unwrap();
     // Rows sum to 1 over the grid (checked on the states of two rows).
     for from_dps in [0.0, 15.0] {
         let f = grid.nearest_index(from_dps).unwrap();
@@ -165,8 +179,8 @@ fn rows_sum_to_one_and_zero_is_resolved() {
 #[test]
 fn without_the_exact_zero_component_zero_is_one_bin_among_others() {
     let grid = RateGrid::default();
-    let model =
-        LearnedMotion::train_with(&servo_like_truth(), grid, 1.0, 2.0, false, "test").unwrap();
+    let model = LearnedMotion::train_with(&servo_like_truth(), 0.01, grid, 1.0, 2.0, false, "test")
+        .unwrap();
     let zero = grid.zero_index().unwrap();
     // A row falls short of 1 by p (1 - p), p its probability of the zero state: that state
     // takes its share of the histogram, which the moving part (scaled by 1 - p) also
@@ -190,14 +204,14 @@ fn without_the_exact_zero_component_zero_is_one_bin_among_others() {
         stay < 1e-2 && (stay / step - 1.0).abs() < 1e-3,
         "stay {stay}, step {step}"
     );
-    let with = LearnedMotion::train(&servo_like_truth(), grid, 1.0, 2.0, "test").unwrap();
+    let with = LearnedMotion::train(&servo_like_truth(), 0.01, grid, 1.0, 2.0, "test").unwrap();
     assert!(with.probability(&grid, zero, zero) > 100.0 * stay);
 }
 
 #[test]
 fn saves_and_loads_and_refuses_another_grid() {
     let grid = RateGrid::default();
-    let model = LearnedMotion::train(&servo_like_truth(), grid, 1.0, 2.0, "test").unwrap();
+    let model = LearnedMotion::train(&servo_like_truth(), 0.01, grid, 1.0, 2.0, "test").unwrap();
     let path = std::env::temp_dir().join(format!("raig-learned-{}.json", std::process::id()));
     std::fs::write(&path, model.to_json().unwrap()).unwrap();
     let back = LearnedMotion::load(&path).unwrap();
@@ -220,7 +234,64 @@ fn saves_and_loads_and_refuses_another_grid() {
     assert!(LearnedMotion::load(&path).is_err());
     std::fs::remove_file(&path).ok();
     assert!(matches!(
-        LearnedMotion::train(&[0.0; 10], grid, 1.0, 2.0, "x"),
+        LearnedMotion::train(&[0.0; 10], 0.01, grid, 1.0, 2.0, "x"),
         Err(LearnedMotionError::TooFewSamples(10))
     ));
+}
+
+/// The model keeps the period it was trained at: a filter at that period (to within 0.5%)
+/// builds it; one at 62.5 Hz or 250 Hz is refused naming both periods; a file from before
+/// the period was stored is refused with how to mend it; a bad stored period is named.
+#[test]
+fn a_filter_at_another_sample_period_is_refused_naming_both() {
+    let grid = RateGrid::default();
+    let model = LearnedMotion::train(&servo_like_truth(), 0.01, grid, 1.0, 2.0, "test").unwrap();
+    assert_eq!(model.sample_period_s, Some(0.01));
+    let path = std::env::temp_dir().join(format!("raig-period-{}.json", std::process::id()));
+    std::fs::write(&path, model.to_json().unwrap()).unwrap();
+    let config = LearnedMotionConfig { path: path.clone() };
+    assert!(config.build(&BuildContext::new(4, 0.01)).is_ok());
+    assert!(config.build(&BuildContext::new(4, 0.01 * 1.004)).is_ok());
+    for (period, hz) in [(0.016, "62.5000 Hz"), (0.004, "250.0000 Hz")] {
+        let err = config
+            .build(&BuildContext::new(4, period))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            err.contains("`path`")
+                && err.contains("0.01 s (100.0000 Hz)")
+                && err.contains(&format!("{period} s ({hz})")),
+            "{err}"
+        );
+    }
+    let mut json: serde_json::Value = serde_json::from_str(&model.to_json().unwrap()).unwrap();
+    json.as_object_mut().unwrap().remove("sample_period_s");
+    std::fs::write(&path, json.to_string()).unwrap();
+    let old = LearnedMotion::load(&path).unwrap();
+    assert_eq!(old.sample_period_s, None);
+    let err = config
+        .build(&BuildContext::new(4, 0.01))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("does not say the sample period") && err.contains("\"sample_period_s\": 0.01"),
+        "{err}"
+    );
+    json["sample_period_s"] = serde_json::json!(-1.0);
+    std::fs::write(&path, json.to_string()).unwrap();
+    let err = LearnedMotion::load(&path).err().unwrap().to_string();
+    assert!(
+        err.contains("`sample_period_s`") && err.contains("-1"),
+        "{err}"
+    );
+    std::fs::remove_file(&path).ok();
+    assert!(
+        LearnedMotion::train(&servo_like_truth(), 0.0, grid, 1.0, 2.0, "x")
+            .err()
+            .unwrap()
+            .to_string()
+            .contains("sample_period_s")
+    );
 }
