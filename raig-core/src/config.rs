@@ -10,7 +10,7 @@ use serde::de::DeserializeOwned;
 use crate::error::ConfigError;
 use crate::filter::RateFilter;
 use crate::grid::RateGrid;
-use crate::models::{BiasModel, MotionModel, NoiseModel, StateWindow};
+use crate::models::{BiasModel, MotionModel, NoiseModel, RateObservation, StateWindow};
 
 /// What a config needs to know to build its runtime object.
 #[derive(Clone, Debug, PartialEq)]
@@ -192,6 +192,16 @@ pub trait BiasModelConfig: Debug + Send + Sync {
     }
 }
 
+/// A config of an observation of the rate other than the gyros ([`RateObservation`]); the
+/// HMM's `[[observations]]` tables.
+#[typetag::serde(tag = "type")]
+pub trait RateObservationConfig: Debug + Send + Sync {
+    /// Check every value, naming the key at fault.
+    fn validate(&self) -> Result<(), ConfigError>;
+    /// Make the runtime model (its input resolved against `context`'s inputs).
+    fn build(&self, context: &BuildContext) -> Result<Box<dyn RateObservation>, ConfigError>;
+}
+
 /// A motion-model config.
 #[typetag::serde(tag = "type")]
 pub trait MotionModelConfig: Debug + Send + Sync {
@@ -220,6 +230,12 @@ pub trait WindowConfig: Debug + Send + Sync {
 }
 
 impl Validate for Box<dyn FilterConfig> {
+    fn validate(&self) -> Result<(), ConfigError> {
+        (**self).validate()
+    }
+}
+
+impl Validate for Box<dyn RateObservationConfig> {
     fn validate(&self) -> Result<(), ConfigError> {
         (**self).validate()
     }

@@ -35,7 +35,9 @@ pub use filter::{
 };
 pub use grid::{RateGrid, WindowSpan};
 pub use heading::{HeadingIntegrator, RateSampling, heading_error_deg, integrate_heading};
-pub use models::{BiasModel, MotionModel, NoiseModel, Quadratic, StateWindow, StepContext};
+pub use models::{
+    BiasModel, MotionModel, NoiseModel, Quadratic, RateObservation, StateWindow, StepContext,
+};
 pub use orientation::{AttitudeEstimate, AttitudeFilter};
 pub use recording::{
     Frame, Metadata, PLAUSIBLE_RATE_DPS, Recording, RecordingColumns, StepCounts, check_frame,

@@ -93,6 +93,27 @@ impl<'a> StepContext<'a> {
     }
 }
 
+/// An observation of the rate by something other than the gyros: a wheel-odometry yaw rate, a
+/// commanded rate, a second estimator's output, read from the step's inputs
+/// ([`StepContext::inputs`]). It is a likelihood of its own beside the gyros' noise model, with
+/// its own noise and outliers; it does not pose as one more gyro (no bias, no calibration, no
+/// fault screening, no place in the prefilter that positions the window).
+///
+/// Implementers guarantee: `add_log_likelihood` adds, for every `k < span.len`, a finite
+/// `log P(input | x = grid.rate_dps(span.start + k))` (up to one constant shared by the span)
+/// to `out[k]`, or nothing at all when the step carries no usable observation (a non-finite
+/// input); it neither allocates nor panics; `out.len() == span.len`.
+pub trait RateObservation: Send {
+    /// Add each state's log-likelihood of this step's observation.
+    fn add_log_likelihood(
+        &self,
+        grid: &RateGrid,
+        ctx: &StepContext<'_>,
+        span: WindowSpan,
+        out: &mut [f64],
+    );
+}
+
 /// Chooses, each step, which contiguous run of grid states is active.
 ///
 /// Implementers guarantee: `place` returns a span inside the grid whose length is between 1

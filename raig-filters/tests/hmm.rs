@@ -949,3 +949,109 @@ fn an_input_gated_model_is_filtered_and_smoothed_with_each_step_s_transition() {
         .collect();
     assert_ne!(blind_maps, maps);
 }
+
+/// An observation of the rate from an input with the gyros' noise and no outliers is, to the
+/// filter, one more gyro: the forward posteriors, the fixed-interval smoothing and the Viterbi
+/// path of four gyros and an `input-rate` observation equal dense references of five gyros
+/// (to 1e-12 over 1300 frames, across the offline passes' checkpoint blocks); the fifth
+/// reading read from the inputs, not from the gyros.
+#[test]
+fn an_input_rate_observation_is_one_more_reading_in_every_pass() {
+    let grid = RateGrid::symmetric(1.0, 1.0 / 32.0).unwrap();
+    let (n, sigma) = (4, 0.2);
+    let data = readings(1300, n + 1);
+    let peaks = vec![10.0; data.len()];
+    let mut filter = WindowedForward::new(
+        grid,
+        GaussianNoise::new(n, Some(sigma)),
+        CalibratedBias::new(n),
+        ZeroVelocity { peak: 10.0 },
+        FullGrid,
+    )
+    .with_observations(vec![Box::new(raig_models::InputRate::new(
+        0, sigma, 0.0, 1.0,
+    ))]);
+    filter.enable_smoothing().unwrap();
+    filter
+        .reset(&InitialConditions::zero_bias(n, sigma, 0.01))
+        .unwrap();
+    let forward = dense_forward_switched(&grid, &peaks, sigma, &data).0;
+    for (k, z) in data.iter().enumerate() {
+        let inputs = [z[n]];
+        let ctx = StepContext::new(k as f64 * 0.01, 0.01).with_inputs(&inputs);
+        filter.step_full(&z[..n], &ctx);
+        for (j, (a, b)) in filter.posterior().iter().zip(&forward[k]).enumerate() {
+            assert!(
+                (a - b).abs() < 1e-12,
+                "step {k}, state {j}: {a} vs dense {b}"
+            );
+        }
+    }
+    let expected = dense_forward_backward_switched(&grid, &peaks, sigma, &data);
+    let mut seen = 0;
+    filter
+        .smoothed_posteriors(|t, _, gamma| {
+            for (j, (a, b)) in gamma.iter().zip(&expected[t]).enumerate() {
+                assert!(
+                    (a - b).abs() < 1e-12,
+                    "frame {t}, state {j}: {a} vs dense {b}"
+                );
+            }
+            seen += 1;
+        })
+        .unwrap();
+    assert_eq!(seen, data.len());
+    let path = filter.smoothed(Smoothing::Viterbi).unwrap();
+    let dense_path = dense_viterbi_switched(&grid, &peaks, sigma, &data);
+    for (t, (e, s)) in path.iter().zip(&dense_path).enumerate() {
+        assert_eq!(e.rate_dps, grid.rate_dps(*s), "frame {t}");
+    }
+}
+
+/// Through the TOML config: `[[observations]]` builds against the recording's inputs and
+/// names its index and key when the input is missing; a slipping odometry (a reading of
+/// 300 deg/s on a still platform) moves the estimate less than a hundredth of a deg/s, and an
+/// odometry that reads a steady rate inside the window moves it.
+#[test]
+fn an_odometry_observation_loads_by_toml_and_a_slip_is_bounded() {
+    let text = |p: f64| {
+        format!(
+            "type = \"hmm\"\n[[observations]]\ntype = \"input-rate\"\ninput = \"odom_yaw_dps\"\nsigma_dps = 0.5\noutlier_probability = {p}\n"
+        )
+    };
+    let context = BuildContext::new(2, 0.01).with_inputs(vec!["odom_yaw_dps".into()]);
+    let err = from_toml_str::<Box<dyn FilterConfig>>(&text(0.02), "f.toml")
+        .unwrap()
+        .build(&BuildContext::new(2, 0.01).with_inputs(vec!["motors_on".into()]))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("observations[0].input") && err.contains("motors_on"),
+        "{err}"
+    );
+    let run = |p: f64, slip: f64, steady: f64| {
+        let config = from_toml_str::<Box<dyn FilterConfig>>(&text(p), "f.toml").unwrap();
+        let mut filter = config.build(&context).unwrap();
+        filter
+            .reset(&InitialConditions::zero_bias(2, 0.1, 0.01))
+            .unwrap();
+        let mut worst: f64 = 0.0;
+        for k in 0..500 {
+            let odom = [if k == 300 { slip } else { steady }];
+            let frame = Frame {
+                time_s: k as f64 * 0.01,
+                rates_dps: &[0.01, -0.01],
+                truth_rate_dps: None,
+                truth_heading_deg: None,
+                inputs: &odom,
+            };
+            worst = worst.max(filter.step(&frame, 0.01).rate_dps.abs());
+        }
+        worst
+    };
+    let slipped = run(0.02, 300.0, 0.0);
+    assert!(slipped < 0.01, "a slip: {slipped}");
+    let steady = run(0.02, 0.05, 0.05);
+    assert!(steady > 0.001, "a steady odometry rate: {steady}");
+}

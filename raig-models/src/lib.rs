@@ -10,6 +10,7 @@ pub mod gated;
 pub mod learned;
 pub mod motion;
 pub mod noise;
+pub mod observation;
 pub mod window;
 
 pub use bias::{
@@ -23,6 +24,7 @@ pub use motion::{
     ZeroVelocityConfig,
 };
 pub use noise::{GaussianNoise, GaussianNoiseConfig, StudentTNoise, StudentTNoiseConfig};
+pub use observation::{InputRate, InputRateConfig};
 pub use window::{FullGrid, FullGridConfig, PrefilterWindow, PrefilterWindowConfig};
 
 /// Does nothing but guarantees this crate is linked, so that its typetag model registrations

@@ -1,8 +1,9 @@
-//! The RAIG filter's TOML config (`type = "hmm"`): the grid, the four models, faults,
-//! smoothing and evidence, validated on load (errors name the key), and `build`.
+//! The RAIG filter's TOML config (`type = "hmm"`): the grid, the four models, other
+//! observations of the rate, faults, smoothing and evidence, validated on load (errors name the key), and `build`.
 
 use raig_core::config::{
-    BiasModelConfig, BuildContext, FilterConfig, MotionModelConfig, NoiseModelConfig, WindowConfig,
+    BiasModelConfig, BuildContext, FilterConfig, MotionModelConfig, NoiseModelConfig,
+    RateObservationConfig, WindowConfig,
 };
 use raig_core::grid::{DEFAULT_FULL_SCALE_DPS, DEFAULT_STEP_DPS};
 use raig_core::{
@@ -40,6 +41,11 @@ pub struct HmmFilterConfig {
     /// Fault detection and exclusion (saturated, stuck and outlying gyros).
     #[serde(default)]
     pub faults: FaultConfig,
+    /// Observations of the rate besides the gyros, from the recording's inputs
+    /// (`[[observations]]` tables, such as `type = "input-rate"` for a wheel-odometry yaw
+    /// rate); none by default.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub observations: Vec<Box<dyn RateObservationConfig>>,
     /// An offline pass over the whole log: `"fixed-interval"`, `"lag:2s"` or `"viterbi"`
     /// (absent: the forward filter's estimates). See [`crate::smooth`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -183,6 +189,7 @@ impl Default for HmmFilterConfig {
             bias: default_bias(),
             motion: default_motion(),
             faults: FaultConfig::default(),
+            observations: Vec::new(),
             smooth: None,
             smooth_bias_rounds: 1,
             learn_at_rest_after_s: 0.0,
@@ -225,6 +232,10 @@ impl FilterConfig for HmmFilterConfig {
         self.noise.validate().map_err(|e| e.within("noise"))?;
         self.bias.validate().map_err(|e| e.within("bias"))?;
         self.motion.validate().map_err(|e| e.within("motion"))?;
+        for (i, o) in self.observations.iter().enumerate() {
+            o.validate()
+                .map_err(|e| e.within(&format!("observations[{i}]")))?;
+        }
         if !(self.learn_at_rest_after_s.is_finite() && self.learn_at_rest_after_s >= 0.0) {
             return Err(ConfigError::invalid(
                 "learn_at_rest_after_s",
@@ -279,8 +290,18 @@ impl FilterConfig for HmmFilterConfig {
             .motion
             .build(&context)
             .map_err(|e| e.within("motion"))?;
+        let observations = self
+            .observations
+            .iter()
+            .enumerate()
+            .map(|(i, o)| {
+                o.build(&context)
+                    .map_err(|e| e.within(&format!("observations[{i}]")))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         let mut filter: DynWindowedForward =
             WindowedForward::new(grid, noise, bias, motion, window)
+                .with_observations(observations)
                 .with_faults(FaultMonitor::new(
                     self.faults.clone(),
                     context.full_scale_dps,

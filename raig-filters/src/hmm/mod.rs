@@ -7,8 +7,8 @@
 
 use raig_core::{
     ArrayShape, BiasModel, FilterDiagnostics, Frame, InitialConditions, MotionModel, NoiseModel,
-    PosteriorView, Quadratic, RateEstimate, RateFilter, RateGrid, ResetError, Smoothing,
-    SmoothingError, StateWindow, StepContext, WindowSpan,
+    PosteriorView, Quadratic, RateEstimate, RateFilter, RateGrid, RateObservation, ResetError,
+    Smoothing, SmoothingError, StateWindow, StepContext, WindowSpan,
 };
 
 mod config;
@@ -84,6 +84,8 @@ pub struct WindowedForward<N, B, M, W> {
     learn_at_rest_after_s: f64,
     /// How long the MAP has been exactly 0, s.
     still_s: f64,
+    /// Observations of the rate other than the gyros (wheel odometry), from the inputs.
+    observations: Vec<Box<dyn RateObservation>>,
 }
 
 impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForward<N, B, M, W> {
@@ -118,6 +120,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             bias_rounds: 1,
             learn_at_rest_after_s: 0.0,
             still_s: 0.0,
+            observations: Vec::new(),
         }
     }
 
@@ -163,6 +166,15 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
     /// one gyro, such a frame would put the rate itself into the bias).
     pub fn with_rest_learning(mut self, after_s: f64) -> Self {
         self.learn_at_rest_after_s = after_s;
+        self
+    }
+
+    /// The same filter with these observations of the rate besides the gyros (each step adds
+    /// their log-likelihoods to the gyros'; the window is still placed by the gyros). With
+    /// any, every step's observation is evaluated state by state and the smoothing passes
+    /// replay the stored terms.
+    pub fn with_observations(mut self, observations: Vec<Box<dyn RateObservation>>) -> Self {
+        self.observations = observations;
         self
     }
 
@@ -263,6 +275,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             peak,
         } = observe(
             (&self.noise, &self.bias, &self.grid),
+            &self.observations,
             span,
             (rates_dps, biases, active),
             ctx,
@@ -488,9 +501,11 @@ struct Observed {
 
 /// Observation weights `exp(log-likelihood - peak)` over the window `span` into `weights`:
 /// from the combined quadratic when the noise and bias models are both Gaussian in the rate
-/// (a few exponentials per window), else state by state.
+/// and there are no other observations (a few exponentials per window), else state by state,
+/// with the `observations` added.
 fn observe<N: NoiseModel, B: BiasModel>(
     (noise, bias, grid): (&N, &B, &RateGrid),
+    observations: &[Box<dyn RateObservation>],
     span: WindowSpan,
     (rates_dps, biases, active): (&[f64], &[f64], &[bool]),
     ctx: &StepContext<'_>,
@@ -501,7 +516,7 @@ fn observe<N: NoiseModel, B: BiasModel>(
         noise_quadratic,
         bias.quadratic_log_likelihood(ctx, rates_dps, active),
     ) {
-        (Some(a), Some(b)) => Some(a.plus(b)),
+        (Some(a), Some(b)) if observations.is_empty() => Some(a.plus(b)),
         _ => None,
     };
     let peak = match quadratic {
@@ -510,6 +525,9 @@ fn observe<N: NoiseModel, B: BiasModel>(
             weights.fill(0.0);
             noise.add_log_likelihood(grid, ctx, span, rates_dps, biases, active, weights);
             bias.add_log_likelihood(grid, ctx, span, rates_dps, active, weights);
+            for observation in observations {
+                observation.add_log_likelihood(grid, ctx, span, weights);
+            }
             let peak = weights.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
             weights.iter_mut().for_each(|l| *l = (*l - peak).exp());
             peak
