@@ -216,10 +216,11 @@ fn run_body(
         },
         still_start_s: 30.0,
         accel: Default::default(),
+        signals: Default::default(),
     };
     let mut sized = body.base.clone();
-    // Three gyro and three accelerometer columns per IMU.
-    sized.n_gyros = 6 * imus;
+    // Three gyro and three accelerometer columns per IMU, and the robot's signals.
+    sized.n_gyros = 6 * imus + raig_sim::body::ROBOT_SIGNALS.len();
     raig_core::budget::check(
         format!("raig simulate --body: {}", sized.size_description()),
         sized.disk_estimate_bytes(false),

@@ -61,6 +61,173 @@ pub struct BodySimConfig {
     pub still_start_s: f64,
     /// Every IMU's accelerometers, and how the ground robot drives.
     pub accel: AccelSim,
+    /// The ground robot's own signals (motors, commands, wheel odometry).
+    pub signals: RobotSignalsSim,
+}
+
+/// The signals a ground robot logs besides its IMUs, which a motion or observation model can
+/// use (`BodySim::input_names`): `motors_on` (1 or 0), the commanded forward speed
+/// `cmd_speed_mps` and yaw rate `cmd_yaw_dps`, and the wheel-odometry yaw rate
+/// `odom_yaw_dps`.
+///
+/// The commands are what the controller asked for: a step at each phase's start, which the
+/// body follows through its 0.5-s ramps (a turn's command drops when its ramp down begins).
+/// The motors are on while the robot drives or turns, from `motors_on_lead_s` before its first
+/// drive, and in a stop they are switched off with probability `motors_off_probability`,
+/// `motors_off_delay_s` after it begins, until `motors_on_lead_s` before it ends; in the other
+/// stops they stay on, holding (the robot is still with its motors on). The odometry reads
+/// the body's yaw rate with a scale error (the track width, `N(0, odometry_scale_sd^2)` per
+/// run), white noise `odometry_noise_dps` per frame and slips: a turn slips with probability
+/// `slip_probability`, over 0.2-1 s of it, where the wheels read 1.2-2 times the body's rate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotSignalsSim {
+    /// Probability that a stop switches the motors off.
+    pub motors_off_probability: f64,
+    /// How long after a stop begins the motors go off, s.
+    pub motors_off_delay_s: f64,
+    /// How long before a drive the motors come on, s.
+    pub motors_on_lead_s: f64,
+    /// The odometry's white noise, deg/s per frame.
+    pub odometry_noise_dps: f64,
+    /// Standard deviation of the odometry's scale error (a fraction).
+    pub odometry_scale_sd: f64,
+    /// Probability that a turn slips.
+    pub slip_probability: f64,
+}
+
+impl Default for RobotSignalsSim {
+    /// A differential-drive robot's controller and encoders: most stops switch the motors off
+    /// (70%) half a second in and back on 0.3 s before driving; odometry from 1024-line
+    /// encoders over a 0.3-m track at 100 Hz reads the yaw rate to about 0.5 deg/s, with a
+    /// track-width error of 1% and a slip in 30% of the turns on the spot.
+    fn default() -> Self {
+        Self {
+            motors_off_probability: 0.7,
+            motors_off_delay_s: 0.5,
+            motors_on_lead_s: 0.3,
+            odometry_noise_dps: 0.5,
+            odometry_scale_sd: 0.01,
+            slip_probability: 0.3,
+        }
+    }
+}
+
+impl RobotSignalsSim {
+    fn validate(&self) -> Result<(), ConfigError> {
+        for (key, p) in [
+            ("signals.motors_off_probability", self.motors_off_probability),
+            ("signals.slip_probability", self.slip_probability),
+        ] {
+            if !(0.0..=1.0).contains(&p) {
+                return Err(ConfigError::invalid(key, "a probability in [0, 1]", p));
+            }
+        }
+        for (key, value, unit) in [
+            ("signals.motors_off_delay_s", self.motors_off_delay_s, "s"),
+            ("signals.motors_on_lead_s", self.motors_on_lead_s, "s"),
+            ("signals.odometry_noise_dps", self.odometry_noise_dps, "deg/s"),
+            ("signals.odometry_scale_sd", self.odometry_scale_sd, "a fraction"),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ConfigError::invalid(
+                    key,
+                    format!("a finite value >= 0 ({unit})"),
+                    value,
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The names of the ground robot's signals, in the order of [`BodySim::inputs`].
+pub const ROBOT_SIGNALS: [&str; 4] = ["motors_on", "cmd_speed_mps", "cmd_yaw_dps", "odom_yaw_dps"];
+
+/// The ground robot's signals at `time_s` (columns in the order of [`ROBOT_SIGNALS`]), from its
+/// phases, the body's yaw rate per frame and the signals' own random stream.
+fn robot_signals(
+    config: &BodySimConfig,
+    motion: &BodyMotion,
+    time_s: &[f64],
+    yaw_rate_dps: &[f64],
+) -> Vec<Vec<f64>> {
+    let sig = &config.signals;
+    let mut rng =
+        Xoshiro256PlusPlus::seed_from_u64(stream_seed(config.base.seed, STREAM_SIGNALS));
+    let scale = 1.0 + sig.odometry_scale_sd * normal(&mut rng);
+    // Per phase: the motors-off interval of a stop, a turn's slip (interval and gain).
+    let mut off: Vec<(f64, f64)> = Vec::new();
+    let mut slips: Vec<(f64, f64, f64)> = Vec::new();
+    for phase in &motion.phases {
+        match *phase {
+            Phase::Stop { start_s, end_s } => {
+                let switch = rng.random::<f64>() < sig.motors_off_probability;
+                let (a, b) = (start_s + sig.motors_off_delay_s, end_s - sig.motors_on_lead_s);
+                if switch && b > a {
+                    off.push((a, b));
+                }
+            }
+            Phase::Turn { start_s, end_s, .. } => {
+                if rng.random::<f64>() < sig.slip_probability {
+                    let length = rng.random_range(0.2..1.0f64).min(end_s - start_s);
+                    let from = start_s + rng.random::<f64>() * (end_s - start_s - length);
+                    slips.push((from, from + length, rng.random_range(1.2..2.0)));
+                }
+            }
+            Phase::Drive { .. } => {}
+        }
+    }
+    let first_drive = motion.phases.iter().find_map(|p| match p {
+        Phase::Drive { start_s, .. } => Some(*start_s),
+        _ => None,
+    });
+    let on_from = first_drive.map_or(f64::INFINITY, |t| t - sig.motors_on_lead_s);
+    let (mut p, mut o, mut s) = (0usize, 0usize, 0usize);
+    let mut columns = vec![Vec::with_capacity(time_s.len()); ROBOT_SIGNALS.len()];
+    for (&t, &yaw) in time_s.iter().zip(yaw_rate_dps) {
+        while p < motion.phases.len() && phase_end(&motion.phases[p]) <= t {
+            p += 1;
+        }
+        while o < off.len() && off[o].1 <= t {
+            o += 1;
+        }
+        while s < slips.len() && slips[s].1 <= t {
+            s += 1;
+        }
+        let (speed, yaw_cmd) = match motion.phases.get(p) {
+            Some(Phase::Drive { start_s, .. }) if t >= *start_s => {
+                (config.accel.cruise_speed_mps, 0.0)
+            }
+            Some(Phase::Turn {
+                start_s,
+                release_s,
+                peak_dps,
+                ..
+            }) if t >= *start_s && t < *release_s => (0.0, *peak_dps),
+            _ => (0.0, 0.0),
+        };
+        let motors_off = t < on_from || off.get(o).is_some_and(|&(a, _)| t >= a);
+        let gain = slips
+            .get(s)
+            .filter(|&&(a, _, _)| t >= a)
+            .map_or(1.0, |&(_, _, g)| g);
+        let odometry = yaw * scale * gain + sig.odometry_noise_dps * normal(&mut rng);
+        for (column, value) in columns.iter_mut().zip([
+            if motors_off { 0.0 } else { 1.0 },
+            speed,
+            yaw_cmd,
+            odometry,
+        ]) {
+            column.push(value);
+        }
+    }
+    columns
+}
+
+fn phase_end(phase: &Phase) -> f64 {
+    match *phase {
+        Phase::Drive { end_s, .. } | Phase::Turn { end_s, .. } | Phase::Stop { end_s, .. } => end_s,
+    }
 }
 
 /// The simulated accelerometers (three per IMU, on the gyros' axes) and the ground robot's
@@ -149,6 +316,7 @@ impl BodySimConfig {
             mountings,
             still_start_s: 30.0,
             accel: AccelSim::default(),
+            signals: RobotSignalsSim::default(),
         })
     }
 
@@ -158,6 +326,7 @@ impl BodySimConfig {
         }
         raig_core::config::require_positive("still_start_s", self.still_start_s, "s")?;
         self.accel.validate()?;
+        self.signals.validate()?;
         if self.still_start_s >= self.base.duration.as_secs() {
             return Err(ConfigError::invalid(
                 "still_start_s",
@@ -206,6 +375,25 @@ struct BodyMotion {
     t: Vec<f64>,
     rates: [Vec<f64>; 3],
     drives: Vec<(f64, f64)>,
+    /// The ground robot's phases in order after its still start: what it was commanded.
+    phases: Vec<Phase>,
+}
+
+/// One commanded phase of the ground robot, from `start_s` to `end_s`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Phase {
+    /// Drive forward at the cruising speed.
+    Drive { start_s: f64, end_s: f64 },
+    /// Turn on the spot: the command is `peak_dps` from `start_s` until the ramp down begins
+    /// at `release_s` (the body's rate lags it by a 0.5-s ramp each way).
+    Turn {
+        start_s: f64,
+        release_s: f64,
+        end_s: f64,
+        peak_dps: f64,
+    },
+    /// Stand still.
+    Stop { start_s: f64, end_s: f64 },
 }
 
 impl BodyMotion {
@@ -222,6 +410,7 @@ impl BodyMotion {
             t,
             rates,
             drives: Vec::new(),
+            phases: Vec::new(),
         }
     }
 
@@ -305,6 +494,7 @@ fn ground_robot(seed: u64, duration_s: f64, still_s: f64) -> BodyMotion {
     let mut t = still_s;
     let mut previous_moved = false;
     let mut drives = Vec::new();
+    let mut phases = Vec::new();
     while t < duration_s {
         // After a drive: a turn or a stop; after either: a drive.
         let phase = if !previous_moved {
@@ -320,6 +510,10 @@ fn ground_robot(seed: u64, duration_s: f64, still_s: f64) -> BodyMotion {
                 t += rng.random_range(3.0..10.0);
                 yaw.push(t, 0.0);
                 drives.push((start, t));
+                phases.push(Phase::Drive {
+                    start_s: start,
+                    end_s: t,
+                });
                 previous_moved = true;
             }
             1 => {
@@ -330,11 +524,21 @@ fn ground_robot(seed: u64, duration_s: f64, still_s: f64) -> BodyMotion {
                 yaw.push(t + 0.5 + hold, peak);
                 t += 1.0 + hold;
                 yaw.push(t, 0.0);
+                phases.push(Phase::Turn {
+                    start_s: start,
+                    release_s: start + 0.5 + hold,
+                    end_s: t,
+                    peak_dps: peak,
+                });
                 previous_moved = true;
             }
             _ => {
                 t += rng.random_range(2.0..8.0);
                 yaw.push(t, 0.0);
+                phases.push(Phase::Stop {
+                    start_s: start,
+                    end_s: t,
+                });
                 previous_moved = false;
             }
         }
@@ -361,6 +565,7 @@ fn ground_robot(seed: u64, duration_s: f64, still_s: f64) -> BodyMotion {
     }
     let mut motion = BodyMotion::merge([roll, pitch, yaw]);
     motion.drives = drives;
+    motion.phases = phases;
     motion
 }
 
@@ -383,11 +588,17 @@ pub struct BodySim {
     pub truth_rate_dps: [Vec<f64>; 3],
     /// The true attitude at each frame (body to world, identity at time 0).
     pub truth_attitude: Vec<Quaternion>,
+    /// The body's signals besides its IMUs, by name ([`ROBOT_SIGNALS`] for the ground robot,
+    /// none for the servo).
+    pub input_names: Vec<String>,
+    /// Their values, one column (a value per frame) per name.
+    pub inputs: Vec<Vec<f64>>,
 }
 
 impl BodySim {
     /// Column names: `t_s`, `imu{i}_g{x,y,z}`, `truth_rate_{x,y,z}_dps`, `truth_q_{w,x,y,z}`,
-    /// then `imu{i}_a{x,y,z}` (the accelerometers, m/s^2).
+    /// then `imu{i}_a{x,y,z}` (the accelerometers, m/s^2) and the body's signals
+    /// ([`BodySim::input_names`]).
     pub fn column_names(&self) -> Vec<String> {
         let mut names = vec!["t_s".to_string()];
         for (name, _) in &self.imus {
@@ -402,6 +613,7 @@ impl BodySim {
             names.push(format!("truth_q_{c}"));
         }
         names.extend(self.accel_column_names());
+        names.extend(self.input_names.iter().cloned());
         names
     }
 
@@ -431,6 +643,7 @@ impl BodySim {
         for c in 0..n {
             columns.push((0..frames).map(|k| self.accel_mps2[k * n + c]).collect());
         }
+        columns.extend(self.inputs.iter().cloned());
         let refs: Vec<&str> = names.iter().map(String::as_str).collect();
         let slices: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
         raig_io::write_columns_csv(path, &refs, &slices)
@@ -461,6 +674,60 @@ impl BodySim {
             row[n + 3..].copy_from_slice(&self.accel_mps2[k * n..(k + 1) * n]);
             recording.push_frame(t, &row, None, None)?;
         }
+        self.attach_inputs(&mut recording)?;
+        Ok(recording)
+    }
+
+    /// The body's signals as the recording's inputs (frame-major).
+    fn attach_inputs(&self, recording: &mut raig_core::Recording) -> Result<(), SimError> {
+        if self.input_names.is_empty() {
+            return Ok(());
+        }
+        let values: Vec<f64> = (0..self.time_s.len())
+            .flat_map(|k| self.inputs.iter().map(move |c| c[k]))
+            .collect();
+        recording.set_inputs(self.input_names.clone(), values)?;
+        Ok(())
+    }
+
+    /// The yaw axis as a single-axis recording, for arrays whose IMUs all keep body z their
+    /// own z (`MountingSet::Identity`, the paper's block): the gyros `imu{i}_gz`, the truth
+    /// yaw rate and heading (the exact yaw angle at each frame) and the body's signals as
+    /// inputs. What a yaw-rate experiment on the ground robot reads.
+    pub fn yaw_recording(&self) -> Result<raig_core::Recording, SimError> {
+        if let Some((name, _)) = self
+            .imus
+            .iter()
+            .find(|(_, r)| r.matrix()[2] != [0.0, 0.0, 1.0])
+        {
+            return Err(SimError::Config(ConfigError::invalid(
+                "mountings",
+                "IMUs whose z axis is the body's (upright, or turned about z) for a yaw recording",
+                format!("{name}'s mounting"),
+            )));
+        }
+        let n = self.imus.len();
+        let names = self.imus.iter().map(|(name, _)| format!("{name}_gz")).collect();
+        let metadata = raig_core::Metadata {
+            source: format!("simulated ground robot, yaw of {n} IMUs"),
+            scale_to_dps: 1.0,
+            extra: Default::default(),
+        };
+        let mut recording =
+            raig_core::Recording::with_capacity(names, metadata, self.time_s.len())?;
+        let mut row = vec![0.0; n];
+        let mut heading = 0.0;
+        for (k, &t) in self.time_s.iter().enumerate() {
+            for (i, r) in row.iter_mut().enumerate() {
+                *r = self.readings_dps[k * 3 * n + 3 * i + 2];
+            }
+            let rate = self.truth_rate_dps[2][k];
+            if k > 0 {
+                heading += rate * (t - self.time_s[k - 1]);
+            }
+            recording.push_frame(t, &row, Some(rate), Some(heading))?;
+        }
+        self.attach_inputs(&mut recording)?;
         Ok(recording)
     }
 
@@ -553,6 +820,8 @@ const STREAM_MOUNTINGS: u64 = (1 << 40) + 1;
 const STREAM_CHANNEL: u64 = (1 << 40) + 1024;
 /// Each IMU's accelerometers (its biases and noise): this plus the IMU's index.
 const STREAM_ACCEL: u64 = 1 << 41;
+/// The ground robot's signals.
+const STREAM_SIGNALS: u64 = 1 << 42;
 
 /// Every IMU's accelerometer readings (frame-major, x, y, z of each IMU in its own frame,
 /// m/s^2) and biases: gravity and the forward acceleration of `motion` in the body frame at each frame
@@ -729,6 +998,13 @@ pub fn simulate_body(config: &BodySimConfig) -> Result<BodySim, SimError> {
         &truth_attitude,
         motion.as_ref(),
     );
+    let (input_names, inputs) = match &motion {
+        Some(body) => (
+            ROBOT_SIGNALS.map(String::from).to_vec(),
+            robot_signals(config, body, &time_s, &truth_rate_dps[2]),
+        ),
+        None => (Vec::new(), Vec::new()),
+    };
     Ok(BodySim {
         time_s,
         imus: rotations
@@ -741,5 +1017,7 @@ pub fn simulate_body(config: &BodySimConfig) -> Result<BodySim, SimError> {
         accel_bias_mps2,
         truth_rate_dps,
         truth_attitude,
+        input_names,
+        inputs,
     })
 }

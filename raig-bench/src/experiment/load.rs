@@ -95,9 +95,10 @@ impl Experiment {
         let mut file: ExperimentFile = toml::from_str(&text)
             .map_err(|e| invalid(path, raig_core::config::toml_error_message(&text, &e)))?;
         if quick && let Some(q) = file.quick.clone() {
-            if let (Some(d), DataSource::Simulator { duration, .. }) = (q.duration, &mut file.data)
-            {
-                *duration = Some(d);
+            match (q.duration, &mut file.data) {
+                (Some(d), DataSource::Simulator { duration, .. }) => *duration = Some(d),
+                (Some(d), DataSource::GroundRobot { duration, .. }) => *duration = d,
+                _ => {}
             }
             if let Some(p) = q.period {
                 file.protocol.period = p;

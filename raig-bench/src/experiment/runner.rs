@@ -206,7 +206,10 @@ impl Experiment {
             check_fits(&recording, &protocol, n).map_err(|e| self.protocol_error(e))?;
             for (label, config) in self.labels().iter().zip(self.run_configs(&tuned)) {
                 config
-                    .build(&BuildContext::new(n, dt))
+                    .build(
+                        &BuildContext::new(n, dt)
+                            .with_inputs(recording.input_names().to_vec()),
+                    )
                     .map_err(|e| self.error(format!("filters (`{label}`): at n = {n}: {e}")))?;
             }
         }
@@ -216,7 +219,7 @@ impl Experiment {
         let exact_heading_deg = self
             .file
             .data
-            .sim_config(&self.base_dir())
+            .servo_sim_config(&self.base_dir())
             .map_err(|m| self.error(m))?
             .and_then(|sim| raig_sim::exact_heading_deg(&sim));
         Ok(Prepared {

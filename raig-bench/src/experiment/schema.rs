@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use raig_core::{RateSampling, Recording, Seconds};
 use raig_io::ColumnSelection;
 use raig_sim::SimConfig;
+use raig_sim::body::{BodyProfile, BodySimConfig, MountingSet};
 use serde::{Deserialize, Serialize};
 
 use crate::protocol::{SegmentChoice, SubsetChoice};
@@ -65,6 +66,24 @@ pub enum DataSource {
         #[serde(default, skip_serializing_if = "Vec::is_empty")]
         inputs: Vec<String>,
     },
+    /// The simulated ground robot (`raig simulate --body ground-robot`): `imus` upright IMUs of
+    /// the paper's sensors (the `paper-servo` preset's gyros, read at its rates) on a robot
+    /// that drives, turns and stops, fused about yaw: the gyros are the IMUs' z gyros, the
+    /// truth the body's yaw rate and heading, and the robot's signals (`motors_on`,
+    /// `cmd_speed_mps`, `cmd_yaw_dps`, `odom_yaw_dps`) its inputs.
+    GroundRobot {
+        /// Length of the recording.
+        duration: Seconds,
+        /// Simulator seed.
+        #[serde(default = "default_seed")]
+        seed: u64,
+        /// IMUs simulated (the gyro counts of the protocol draw from their z gyros).
+        imus: usize,
+    },
+}
+
+fn default_seed() -> u64 {
+    1
 }
 
 fn default_preset() -> String {
@@ -132,11 +151,55 @@ impl DataSource {
                 }
                 Ok(None)
             }
+            // The base of the body simulation, with one gyro per IMU (what the protocol draws
+            // from), for the checks of duration, gyro counts and memory.
+            Self::GroundRobot { .. } => {
+                let body = self.body_config().expect("a ground robot source")?;
+                Ok(Some(SimConfig {
+                    n_gyros: body.imus,
+                    ..body.base
+                }))
+            }
+        }
+    }
+
+    /// The 3-axis simulation a `ground-robot` source runs (None for the others).
+    pub fn body_config(&self) -> Option<Result<BodySimConfig, String>> {
+        let Self::GroundRobot {
+            duration,
+            seed,
+            imus,
+        } = self
+        else {
+            return None;
+        };
+        Some(
+            BodySimConfig::new(
+                *imus,
+                BodyProfile::GroundRobot,
+                MountingSet::Identity,
+                *duration,
+                *seed,
+            )
+            .map_err(|e| format!("data: {e}")),
+        )
+    }
+
+    /// The single-axis simulator whose motion the recording's truth follows, when there is
+    /// one (the `simulator` source; the ground robot's is its own).
+    pub fn servo_sim_config(&self, base_dir: &Path) -> Result<Option<SimConfig>, String> {
+        match self {
+            Self::GroundRobot { .. } => Ok(None),
+            _ => self.sim_config(base_dir),
         }
     }
 
     /// Produce the recording (simulate or read).
     pub fn load(&self, base_dir: &Path) -> Result<Recording, String> {
+        if let Some(body) = self.body_config() {
+            let sim = raig_sim::body::simulate_body(&body?).map_err(|e| format!("data: {e}"))?;
+            return sim.yaw_recording().map_err(|e| format!("data: {e}"));
+        }
         match (self.sim_config(base_dir)?, self) {
             (Some(sim), _) => raig_sim::simulate(sim).map_err(|e| format!("data: {e}")),
             (
