@@ -1,6 +1,7 @@
 //! A recording's inputs reach the motion model through the CLI: `--inputs` declares columns
 //! that are not gyros, `input-gated` switches on one of them, and what the recording lacks or
-//! holds badly is refused naming the key, the file, the line and the column.
+//! holds badly is refused naming the key, the file, the line and the column; whole or
+//! streamed.
 
 use std::path::{Path, PathBuf};
 
@@ -107,10 +108,21 @@ fn an_always_on_gate_is_the_plain_filter_and_an_off_gate_changes_the_rest() {
         &dir.join("gated-off.csv"),
     );
     assert!(ok, "{err}");
+    let gated_off = std::fs::read_to_string(dir.join("gated-off.csv")).unwrap();
     assert_ne!(
-        std::fs::read_to_string(dir.join("gated-off.csv")).unwrap(),
-        gated_text,
+        gated_off, gated_text,
         "the off model is used where the motors are off"
+    );
+    // Streamed, frame by frame, the inputs reach the model the same way: the same bytes.
+    let (ok, _, err) = filter(
+        &off,
+        &["--inputs", "motors_on", "--config", s(&config), "--stream"],
+        &dir.join("gated-off-stream.csv"),
+    );
+    assert!(ok, "{err}");
+    assert_eq!(
+        std::fs::read_to_string(dir.join("gated-off-stream.csv")).unwrap(),
+        gated_off
     );
 }
 

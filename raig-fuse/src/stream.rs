@@ -16,6 +16,10 @@ use crate::prepare::{FuseError, FuseFrames, Prepared, prepare};
 pub trait FrameSource {
     /// The gyros' names.
     fn gyro_names(&self) -> Vec<String>;
+    /// The declared inputs' names, in the order of every frame's `inputs` (none by default).
+    fn input_names(&self) -> Vec<String> {
+        Vec::new()
+    }
     /// The next frame, `None` at the end of the input.
     fn next_frame(&mut self) -> Result<Option<raig_io::StreamFrame<'_>>, raig_io::CsvError>;
 }
@@ -23,6 +27,9 @@ pub trait FrameSource {
 impl<R: std::io::Read> FrameSource for raig_io::CsvFrames<R> {
     fn gyro_names(&self) -> Vec<String> {
         raig_io::CsvFrames::gyro_names(self)
+    }
+    fn input_names(&self) -> Vec<String> {
+        raig_io::CsvFrames::input_names(self)
     }
     fn next_frame(&mut self) -> Result<Option<raig_io::StreamFrame<'_>>, raig_io::CsvError> {
         raig_io::CsvFrames::next_frame(self)
@@ -41,6 +48,9 @@ impl<R: std::io::Read> FrameSource for raig_io::array::BodyAxisFrames<R> {
 impl FrameSource for raig_io::Prefetched {
     fn gyro_names(&self) -> Vec<String> {
         raig_io::Prefetched::gyro_names(self).to_vec()
+    }
+    fn input_names(&self) -> Vec<String> {
+        raig_io::Prefetched::input_names(self).to_vec()
     }
     fn next_frame(&mut self) -> Result<Option<raig_io::StreamFrame<'_>>, raig_io::CsvError> {
         raig_io::Prefetched::next_frame(self)
@@ -117,11 +127,17 @@ pub fn fuse_stream<S: FrameSource + ?Sized>(
     let mut segment = Recording::new(gyro_names.clone(), raig_core::Metadata::default())?;
     let period_s = calibration.as_secs();
     let mut frames_read = 0;
+    let mut inputs = Vec::new();
     while let Some(frame) = source.next_frame()? {
         frames_read += 1;
+        inputs.extend_from_slice(frame.inputs);
         if hold(&mut segment, &frame, period_s)? {
             break;
         }
+    }
+    let input_names = source.input_names();
+    if !input_names.is_empty() {
+        segment.set_inputs(input_names, inputs)?;
     }
     let Prepared {
         calibration,
@@ -162,7 +178,7 @@ pub fn fuse_stream<S: FrameSource + ?Sized>(
             rates_dps: frame.rates_dps,
             truth_rate_dps: frame.truth_rate_dps,
             truth_heading_deg: frame.truth_heading_deg,
-            inputs: &[],
+            inputs: frame.inputs,
         };
         step(&view, &mut filter)?;
     }

@@ -294,7 +294,7 @@ fn start(
 }
 
 /// The names of the plan's gyro columns (its inputs left out).
-fn recording_gyros(header: &[String], plan: &Plan) -> Vec<String> {
+pub(crate) fn recording_gyros(header: &[String], plan: &Plan) -> Vec<String> {
     let gyros = plan.gyros.len() - plan.inputs;
     plan.gyros[..gyros]
         .iter()
@@ -303,7 +303,7 @@ fn recording_gyros(header: &[String], plan: &Plan) -> Vec<String> {
 }
 
 /// The names of the plan's input columns.
-fn recording_inputs(header: &[String], plan: &Plan) -> Vec<String> {
+pub(crate) fn recording_inputs(header: &[String], plan: &Plan) -> Vec<String> {
     let gyros = plan.gyros.len() - plan.inputs;
     plan.gyros[gyros..]
         .iter()

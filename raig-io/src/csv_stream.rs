@@ -69,6 +69,9 @@ pub struct StreamFrame<'a> {
     pub truth_rate_dps: Option<f64>,
     /// Truth heading, deg, where selected.
     pub truth_heading_deg: Option<f64>,
+    /// The declared inputs' values (`ColumnSelection::inputs`), in the order of
+    /// [`CsvFrames::input_names`]; empty when none are declared.
+    pub inputs: &'a [f64],
 }
 
 /// Frames of a CSV recording, one row at a time.
@@ -160,13 +163,14 @@ impl<R: Read> CsvFrames<R> {
         })
     }
 
-    /// The selected gyro columns' names, in order.
+    /// The selected gyro columns' names, in order (the inputs left out).
     pub fn gyro_names(&self) -> Vec<String> {
-        self.plan
-            .gyros
-            .iter()
-            .map(|&i| self.header[i].clone())
-            .collect()
+        crate::csv_io::recording_gyros(&self.header, &self.plan)
+    }
+
+    /// The declared input columns' names, in order.
+    pub fn input_names(&self) -> Vec<String> {
+        crate::csv_io::recording_inputs(&self.header, &self.plan)
     }
 
     /// Whether a truth rate / truth heading column is selected.
@@ -242,12 +246,17 @@ impl<R: Read> CsvFrames<R> {
         let time_s = out.time_s[0];
         self.previous_s = Some(time_s);
         self.frames += 1;
+        // The row holds the gyros, then the inputs (parsed and checked alike).
+        let (rates_dps, inputs) = out
+            .rates_dps
+            .split_at(self.plan.gyros.len() - self.plan.inputs);
         Ok(Some(StreamFrame {
             line,
             time_s,
-            rates_dps: &out.rates_dps,
+            rates_dps,
             truth_rate_dps: out.truth_rate_dps.first().copied(),
             truth_heading_deg: out.truth_heading_deg.first().copied(),
+            inputs,
         }))
     }
 
@@ -276,6 +285,7 @@ struct FrameBatch {
     rates_dps: Vec<f64>,
     truth_rate_dps: Vec<Option<f64>>,
     truth_heading_deg: Vec<Option<f64>>,
+    inputs: Vec<f64>,
     /// How the source ended after these frames, if it did: `Ok` at its end, or its error.
     end: Option<Result<(), CsvError>>,
 }
@@ -291,6 +301,7 @@ pub struct Prefetched {
     current: FrameBatch,
     next: usize,
     gyro_names: Vec<String>,
+    input_names: Vec<String>,
     origin: String,
 }
 
@@ -298,6 +309,7 @@ impl Prefetched {
     /// Read `source` ahead on a new thread.
     pub fn new<R: Read + Send + 'static>(mut source: CsvFrames<R>) -> Self {
         let gyro_names = source.gyro_names();
+        let input_names = source.input_names();
         let origin = source.origin.clone();
         let (send, batches) = std::sync::mpsc::sync_channel(PREFETCH_BATCHES);
         let (spent, recycled) = std::sync::mpsc::channel::<FrameBatch>();
@@ -309,6 +321,7 @@ impl Prefetched {
                 batch.rates_dps.clear();
                 batch.truth_rate_dps.clear();
                 batch.truth_heading_deg.clear();
+                batch.inputs.clear();
                 while batch.end.is_none() && batch.time_s.len() < PREFETCH_FRAMES {
                     match source.next_frame() {
                         Ok(Some(frame)) => {
@@ -317,6 +330,7 @@ impl Prefetched {
                             batch.rates_dps.extend_from_slice(frame.rates_dps);
                             batch.truth_rate_dps.push(frame.truth_rate_dps);
                             batch.truth_heading_deg.push(frame.truth_heading_deg);
+                            batch.inputs.extend_from_slice(frame.inputs);
                         }
                         Ok(None) => batch.end = Some(Ok(())),
                         Err(e) => batch.end = Some(Err(e)),
@@ -335,6 +349,7 @@ impl Prefetched {
             current: FrameBatch::default(),
             next: 0,
             gyro_names,
+            input_names,
             origin,
         }
     }
@@ -342,6 +357,11 @@ impl Prefetched {
     /// The selected gyro columns' names, in order.
     pub fn gyro_names(&self) -> &[String] {
         &self.gyro_names
+    }
+
+    /// The declared input columns' names, in order.
+    pub fn input_names(&self) -> &[String] {
+        &self.input_names
     }
 
     /// The next frame, `None` at the end of the input (see [`CsvFrames::next_frame`]).
@@ -364,13 +384,14 @@ impl Prefetched {
         }
         let k = self.next;
         self.next += 1;
-        let n = self.gyro_names.len();
+        let (n, m) = (self.gyro_names.len(), self.input_names.len());
         Ok(Some(StreamFrame {
             line: self.current.lines[k],
             time_s: self.current.time_s[k],
             rates_dps: &self.current.rates_dps[k * n..(k + 1) * n],
             truth_rate_dps: self.current.truth_rate_dps[k],
             truth_heading_deg: self.current.truth_heading_deg[k],
+            inputs: &self.current.inputs[k * m..(k + 1) * m],
         }))
     }
 }

@@ -295,6 +295,8 @@ impl<R: std::io::Read> BodyAxisFrames<R> {
             rates_dps: &axis.rates,
             truth_rate_dps: axis.truth_rate,
             truth_heading_deg: if axis.axis == Axis::Z { heading } else { None },
+            // An array file's body axes declare no inputs yet.
+            inputs: &[],
         }
     }
 
