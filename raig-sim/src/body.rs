@@ -115,7 +115,10 @@ impl Default for RobotSignalsSim {
 impl RobotSignalsSim {
     fn validate(&self) -> Result<(), ConfigError> {
         for (key, p) in [
-            ("signals.motors_off_probability", self.motors_off_probability),
+            (
+                "signals.motors_off_probability",
+                self.motors_off_probability,
+            ),
             ("signals.slip_probability", self.slip_probability),
         ] {
             if !(0.0..=1.0).contains(&p) {
@@ -125,8 +128,16 @@ impl RobotSignalsSim {
         for (key, value, unit) in [
             ("signals.motors_off_delay_s", self.motors_off_delay_s, "s"),
             ("signals.motors_on_lead_s", self.motors_on_lead_s, "s"),
-            ("signals.odometry_noise_dps", self.odometry_noise_dps, "deg/s"),
-            ("signals.odometry_scale_sd", self.odometry_scale_sd, "a fraction"),
+            (
+                "signals.odometry_noise_dps",
+                self.odometry_noise_dps,
+                "deg/s",
+            ),
+            (
+                "signals.odometry_scale_sd",
+                self.odometry_scale_sd,
+                "a fraction",
+            ),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(ConfigError::invalid(
@@ -152,8 +163,7 @@ fn robot_signals(
     yaw_rate_dps: &[f64],
 ) -> Vec<Vec<f64>> {
     let sig = &config.signals;
-    let mut rng =
-        Xoshiro256PlusPlus::seed_from_u64(stream_seed(config.base.seed, STREAM_SIGNALS));
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(stream_seed(config.base.seed, STREAM_SIGNALS));
     let scale = 1.0 + sig.odometry_scale_sd * normal(&mut rng);
     // Per phase: the motors-off interval of a stop, a turn's slip (interval and gain).
     let mut off: Vec<(f64, f64)> = Vec::new();
@@ -162,7 +172,10 @@ fn robot_signals(
         match *phase {
             Phase::Stop { start_s, end_s } => {
                 let switch = rng.random::<f64>() < sig.motors_off_probability;
-                let (a, b) = (start_s + sig.motors_off_delay_s, end_s - sig.motors_on_lead_s);
+                let (a, b) = (
+                    start_s + sig.motors_off_delay_s,
+                    end_s - sig.motors_on_lead_s,
+                );
                 if switch && b > a {
                     off.push((a, b));
                 }
@@ -212,12 +225,11 @@ fn robot_signals(
             .filter(|&&(a, _, _)| t >= a)
             .map_or(1.0, |&(_, _, g)| g);
         let odometry = yaw * scale * gain + sig.odometry_noise_dps * normal(&mut rng);
-        for (column, value) in columns.iter_mut().zip([
-            if motors_off { 0.0 } else { 1.0 },
-            speed,
-            yaw_cmd,
-            odometry,
-        ]) {
+        for (column, value) in
+            columns
+                .iter_mut()
+                .zip([if motors_off { 0.0 } else { 1.0 }, speed, yaw_cmd, odometry])
+        {
             column.push(value);
         }
     }
@@ -707,7 +719,11 @@ impl BodySim {
             )));
         }
         let n = self.imus.len();
-        let names = self.imus.iter().map(|(name, _)| format!("{name}_gz")).collect();
+        let names = self
+            .imus
+            .iter()
+            .map(|(name, _)| format!("{name}_gz"))
+            .collect();
         let metadata = raig_core::Metadata {
             source: format!("simulated ground robot, yaw of {n} IMUs"),
             scale_to_dps: 1.0,

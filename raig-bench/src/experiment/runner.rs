@@ -206,10 +206,7 @@ impl Experiment {
             check_fits(&recording, &protocol, n).map_err(|e| self.protocol_error(e))?;
             for (label, config) in self.labels().iter().zip(self.run_configs(&tuned)) {
                 config
-                    .build(
-                        &BuildContext::new(n, dt)
-                            .with_inputs(recording.input_names().to_vec()),
-                    )
+                    .build(&BuildContext::new(n, dt).with_inputs(recording.input_names().to_vec()))
                     .map_err(|e| self.error(format!("filters (`{label}`): at n = {n}: {e}")))?;
             }
         }
