@@ -222,3 +222,76 @@ pub(crate) fn calibration_dict<'py>(
     d.set_item("warnings", warnings)?;
     Ok(d)
 }
+
+/// Declared inputs from Python: their names and values (frame-major), checked finite.
+pub(crate) struct Inputs {
+    names: Vec<String>,
+    values: Vec<f64>,
+}
+
+impl Inputs {
+    /// `names` and the array of their values (one row per frame, a column per name), or
+    /// none when neither is given.
+    pub(crate) fn from_python(
+        names: Option<Vec<String>>,
+        values: Option<&PyReadonlyArray2<'_, f64>>,
+    ) -> PyResult<Option<Self>> {
+        let (names, values) = match (names, values) {
+            (None, None) => return Ok(None),
+            (Some(n), Some(v)) => (n, v),
+            _ => {
+                return Err(PyValueError::new_err(
+                    "inputs: give the input names and their values together",
+                ));
+            }
+        };
+        let shape = values.shape();
+        if shape[1] != names.len() {
+            return Err(PyValueError::new_err(format!(
+                "inputs: expected {} columns ({}), found {}",
+                names.len(),
+                names.join(", "),
+                shape[1]
+            )));
+        }
+        let slice = values
+            .as_slice()
+            .map_err(|_| PyValueError::new_err("inputs: expected a C-contiguous float64 array"))?;
+        check_inputs(&names, slice, 0)?;
+        Ok(Some(Self {
+            names,
+            values: slice.to_vec(),
+        }))
+    }
+
+    /// Attach them to `recording`, one row per frame.
+    pub(crate) fn attach(self, recording: &mut Recording) -> PyResult<()> {
+        let rows = self.values.len() / self.names.len().max(1);
+        if rows != recording.len() {
+            return Err(PyValueError::new_err(format!(
+                "inputs: expected {} frames (the rates' rows), found {rows}",
+                recording.len()
+            )));
+        }
+        recording
+            .set_inputs(self.names, self.values)
+            .map_err(|e| value_error_in("inputs", &e))
+    }
+}
+
+/// Every input value finite (frame-major, frames counted from `first_frame`), or an error
+/// naming the input and the frame.
+pub(crate) fn check_inputs(names: &[String], values: &[f64], first_frame: usize) -> PyResult<()> {
+    if names.is_empty() {
+        return Ok(());
+    }
+    if let Some(k) = values.iter().position(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "inputs[{:?}]: frame {}: expected a finite number, found {}",
+            names[k % names.len()],
+            first_frame + k / names.len(),
+            values[k]
+        )));
+    }
+    Ok(())
+}

@@ -16,7 +16,7 @@ use crate::convert::*;
 
 /// Fuse a whole recording (the native half of `raig.filter`).
 #[pyfunction]
-#[pyo3(signature = (rates, t, rate_hz, filter, motion, config_toml, config_origin, overrides, calibration_s, sampling, full_scale_dps=None))]
+#[pyo3(signature = (rates, t, rate_hz, filter, motion, config_toml, config_origin, overrides, calibration_s, sampling, full_scale_dps=None, input_names=None, inputs=None))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn filter_batch<'py>(
     py: Python<'py>,
@@ -31,15 +31,21 @@ pub(crate) fn filter_batch<'py>(
     calibration_s: f64,
     sampling: &str,
     full_scale_dps: Option<f64>,
+    input_names: Option<Vec<String>>,
+    inputs: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let config = config_from(filter, motion, config_toml, config_origin, overrides)?;
     let sampling = sampling_from(sampling)?;
     let (slice, n) = rates_slice(&rates, "rates")?;
     let frames = rates.shape()[0];
     let t_slice = optional_slice(t.as_ref(), "t")?;
+    let inputs = Inputs::from_python(input_names, inputs.as_ref())?;
     let fused = py.detach(|| -> PyResult<fuse::Fused> {
         let time_s = times(frames, t_slice, rate_hz, 0)?;
-        let recording = recording_from(slice, n, &time_s, "numpy array")?;
+        let mut recording = recording_from(slice, n, &time_s, "numpy array")?;
+        if let Some(inputs) = inputs {
+            inputs.attach(&mut recording)?;
+        }
         fuse::fuse(
             config.as_ref(),
             &recording,
@@ -74,6 +80,28 @@ struct Running {
     filter: Box<dyn RateFilter>,
     frames: FrameLoop,
     stepped: usize,
+    /// The inputs the calibration declared, which every stepped frame gives.
+    input_names: Vec<String>,
+}
+
+/// A stepped block's inputs: `frames` rows of the calibration's inputs, checked finite, or
+/// none when it declared none.
+fn step_inputs<'a>(
+    running: &Running,
+    inputs: Option<&'a [f64]>,
+    frames: usize,
+) -> PyResult<&'a [f64]> {
+    let m = running.input_names.len();
+    let given = inputs.unwrap_or(&[]);
+    if given.len() != m * frames {
+        return Err(PyValueError::new_err(format!(
+            "inputs: the calibration declared {m} inputs ({}), so each frame needs {m} values; found {} for {frames} frames",
+            running.input_names.join(", "),
+            given.len()
+        )));
+    }
+    check_inputs(&running.input_names, given, running.stepped)?;
+    Ok(given)
 }
 
 /// The streaming filter (the native half of `raig.Filter`).
@@ -170,27 +198,34 @@ impl NativeFilter {
     }
 
     /// Calibrate on the first `calibration_s` of `block` and (re)start the filter.
-    #[pyo3(signature = (block, t=None))]
+    #[pyo3(signature = (block, t=None, input_names=None, inputs=None))]
     fn calibrate<'py>(
         &self,
         py: Python<'py>,
         block: PyReadonlyArray2<'py, f64>,
         t: Option<PyReadonlyArray1<'py, f64>>,
+        input_names: Option<Vec<String>>,
+        inputs: Option<PyReadonlyArray2<'py, f64>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let (slice, n) = self.block_slice(&block)?;
         let t_slice = optional_slice(t.as_ref(), "t")?;
         let frames = block.shape()[0];
-        let prepared = py.detach(|| -> PyResult<Prepared> {
+        let inputs = Inputs::from_python(input_names, inputs.as_ref())?;
+        let (prepared, names) = py.detach(|| -> PyResult<(Prepared, Vec<String>)> {
             let time_s = times(frames, t_slice, self.rate_hz, 0)?;
-            let recording = recording_from(slice, n, &time_s, "calibration block")?;
-            fuse::prepare(
+            let mut recording = recording_from(slice, n, &time_s, "calibration block")?;
+            if let Some(inputs) = inputs {
+                inputs.attach(&mut recording)?;
+            }
+            let prepared = fuse::prepare(
                 self.config.as_ref(),
                 &recording,
                 Seconds(self.calibration_s),
                 self.sample_period_s,
                 self.full_scale_dps,
             )
-            .map_err(|e: FuseError| value_error(&e))
+            .map_err(|e: FuseError| value_error(&e))?;
+            Ok((prepared, recording.input_names().to_vec()))
         })?;
         let info = calibration_dict(py, &prepared.calibration)?;
         info.set_item("filter", prepared.filter.name())?;
@@ -199,17 +234,20 @@ impl NativeFilter {
             filter: prepared.filter,
             frames: FrameLoop::new(self.sampling, prepared.calibration.initial.sample_period_s),
             stepped: 0,
+            input_names: names,
         });
         Ok(info)
     }
 
     /// Step one frame; returns `(rate_dps, rate_std_dps or None, heading_deg)`.
-    #[pyo3(signature = (frame, t=None))]
+    #[pyo3(signature = (frame, t=None, inputs=None))]
     fn step(
         &self,
         frame: PyReadonlyArray1<'_, f64>,
         t: Option<f64>,
+        inputs: Option<PyReadonlyArray1<'_, f64>>,
     ) -> PyResult<(f64, Option<f64>, f64)> {
+        let inputs = optional_slice(inputs.as_ref(), "inputs")?;
         let rates = frame
             .as_slice()
             .map_err(|_| PyValueError::new_err("frame: expected a contiguous float64 array"))?;
@@ -235,6 +273,7 @@ impl NativeFilter {
             |g| g.to_string(),
         )
         .map_err(|e| value_error_in("frame", &e))?;
+        let inputs = step_inputs(running, inputs, 1)?;
         let (estimate, heading) = running.frames.step(
             &mut running.filter,
             &Frame {
@@ -242,7 +281,7 @@ impl NativeFilter {
                 rates_dps: rates,
                 truth_rate_dps: None,
                 truth_heading_deg: None,
-                inputs: &[],
+                inputs,
             },
         );
         running.stepped += 1;
@@ -250,14 +289,21 @@ impl NativeFilter {
     }
 
     /// Step every frame of `block` (frames, gyros); returns a dict of arrays.
-    #[pyo3(signature = (block, t=None))]
+    #[pyo3(signature = (block, t=None, inputs=None))]
     fn step_many<'py>(
         &self,
         py: Python<'py>,
         block: PyReadonlyArray2<'py, f64>,
         t: Option<PyReadonlyArray1<'py, f64>>,
+        inputs: Option<PyReadonlyArray2<'py, f64>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let (slice, n) = self.block_slice(&block)?;
+        let input_values: Option<&[f64]> = match &inputs {
+            Some(a) => Some(a.as_slice().map_err(|_| {
+                PyValueError::new_err("inputs: expected a C-contiguous float64 array")
+            })?),
+            None => None,
+        };
         let t_slice = optional_slice(t.as_ref(), "t")?;
         type Columns = (Vec<f64>, Vec<f64>, Option<Vec<f64>>, Vec<f64>);
         let (time_s, rate, std, heading) = py.detach(|| -> PyResult<Columns> {
@@ -265,11 +311,13 @@ impl NativeFilter {
             let running = guard.as_mut().ok_or_else(not_calibrated)?;
             let time_s = block_times(slice, n, t_slice, self.rate_hz, running)?;
             let frames = time_s.len();
+            let inputs = step_inputs(running, input_values, frames)?;
+            let m = running.input_names.len();
             let mut rate = Vec::with_capacity(frames);
             let mut std = Vec::with_capacity(frames);
             let mut all_std = true;
             let mut heading = Vec::with_capacity(frames);
-            for (rates, &t_s) in slice.chunks_exact(n).zip(&time_s) {
+            for (k, (rates, &t_s)) in slice.chunks_exact(n).zip(&time_s).enumerate() {
                 let (estimate, h) = running.frames.step(
                     &mut running.filter,
                     &Frame {
@@ -277,7 +325,7 @@ impl NativeFilter {
                         rates_dps: rates,
                         truth_rate_dps: None,
                         truth_heading_deg: None,
-                        inputs: &[],
+                        inputs: &inputs[k * m..(k + 1) * m],
                     },
                 );
                 rate.push(estimate.rate_dps);

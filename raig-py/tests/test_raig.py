@@ -727,3 +727,56 @@ def test_attitude_pushed_frame_by_frame_gives_the_cli_s_6d_attitude(tmp_path: Pa
         raig.Attitude("6d", sample_period_s=0.01, initial_force_mps2=[0, 0, 9.8], tau_acc_s=-1.0)
     with pytest.raises(ValueError, match="unknown attitude filter"):
         raig.Attitude("7d", sample_period_s=0.01, initial_force_mps2=[0, 0, 9.8])
+
+
+GATED = {
+    "type": "hmm",
+    "motion": {
+        "type": "input-gated",
+        "input": "motors_on",
+        "on": {"type": "zero-velocity"},
+        "off": {"type": "still-or-moving", "mean_rest_s": 3600.0},
+    },
+}
+
+
+def test_inputs_reach_the_models_batch_and_streamed() -> None:
+    rng = np.random.default_rng(11)
+    frames = 6000
+    t = np.arange(frames) / 100.0
+    truth = np.where(t > 40.0, 5.0 * np.sin(t - 40.0), 0.0)
+    rates = truth[:, None] + 0.05 * rng.standard_normal((frames, 3)) + np.array([0.01, -0.02, 0.0])
+    motors = (t > 35.0).astype(float)
+    # Always on: the gate is the plain filter, bit for bit.
+    on = raig.filter(rates, t, config=GATED, calibration_s=20.0, inputs={"motors_on": np.ones(frames)})
+    plain = raig.filter(rates, t, filter="hmm", calibration_s=20.0)
+    assert np.array_equal(on.rate_dps, plain.rate_dps)
+    gated = raig.filter(rates, t, config=GATED, calibration_s=20.0, inputs={"motors_on": motors})
+    assert not np.array_equal(gated.rate_dps, plain.rate_dps)
+    # Streamed with the same inputs: the batch call's estimates, block by block and frame by frame.
+    same = dict(sample_period_s=gated.calibration["sample_period_s"],
+                full_scale_dps=gated.calibration["full_scale_dps"])
+    f = raig.Filter(3, config=GATED, calibration_s=20.0, **same)
+    f.calibrate(rates[:2001], t[:2001], inputs={"motors_on": motors[:2001]})
+    parts = [f.step_many(rates[a:a + 1000], t[a:a + 1000], inputs={"motors_on": motors[a:a + 1000]})
+             for a in range(0, frames, 1000)]
+    assert np.array_equal(np.concatenate([p["rate_dps"] for p in parts]), gated.rate_dps)
+    g = raig.Filter(3, config=GATED, calibration_s=20.0, **same)
+    g.calibrate(rates[:2001], t[:2001], inputs={"motors_on": motors[:2001]})
+    steps = [g.step(rates[k], t[k], inputs={"motors_on": motors[k]})[0] for k in range(4500)]
+    assert np.array_equal(steps, gated.rate_dps[:4500])
+    with pytest.raises(ValueError, match="motors_on"):
+        g.step(rates[4500], t[4500])
+
+
+def test_bad_inputs_are_refused_naming_the_key() -> None:
+    rates = np.zeros((3000, 2))
+    with pytest.raises(ValueError, match=r"motion\.input.*armed|armed.*motion\.input"):
+        raig.filter(rates, rate_hz=100.0, config={**GATED, "motion": {**GATED["motion"], "input": "armed"}},
+                    calibration_s=10.0, inputs={"motors_on": np.ones(3000)})
+    bad = np.ones(3000)
+    bad[1234] = np.nan
+    with pytest.raises(ValueError, match=r"inputs\[\"motors_on\"\]: frame 1234"):
+        raig.filter(rates, rate_hz=100.0, config=GATED, calibration_s=10.0, inputs={"motors_on": bad})
+    with pytest.raises(ValueError, match=r"inputs\['motors_on'\]: expected 3000 values"):
+        raig.filter(rates, rate_hz=100.0, config=GATED, calibration_s=10.0, inputs={"motors_on": np.ones(10)})

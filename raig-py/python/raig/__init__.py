@@ -79,6 +79,29 @@ def _float_array(value: Any, name: str, ndim: int) -> np.ndarray:
     return np.ascontiguousarray(array, dtype=np.float64)
 
 
+def _inputs_block(inputs: Any, frames: int) -> tuple[list[str] | None, np.ndarray | None]:
+    """A mapping of input names to one value per frame as (names, (frames, inputs) array), or
+    (None, None); a ValueError names the input at fault."""
+    if inputs is None:
+        return None, None
+    if not hasattr(inputs, "items"):
+        raise ValueError(
+            f"inputs: expected a mapping of input names to arrays, found {type(inputs).__name__}"
+        )
+    names = [str(k) for k in inputs]
+    if not names:
+        return None, None
+    columns = []
+    for name, value in inputs.items():
+        column = _float_array(value, f"inputs[{name!r}]", 1)
+        if column.shape[0] != frames:
+            raise ValueError(
+                f"inputs[{name!r}]: expected {frames} values (one per frame), found {column.shape[0]}"
+            )
+        columns.append(column)
+    return names, np.ascontiguousarray(np.column_stack(columns), dtype=np.float64)
+
+
 def _config_args(config: Any) -> tuple[str | None, str]:
     """A filter config given as a dict, TOML text or a path: (TOML text, where it came from)."""
     if config is None:
@@ -177,6 +200,7 @@ def filter(
     motion: str | None = None,
     sampling: str = "instantaneous",
     full_scale_dps: float | None = None,
+    inputs: Any = None,
     **overrides: Any,
 ) -> FilterResult:
     """Fuse a recording of ``n`` gyros into one rate and heading.
@@ -205,6 +229,10 @@ def filter(
     full_scale_dps : float, optional
         The gyros' full scale, deg/s (``raig filter --full-scale``): readings within 1% of it
         are saturated and left out. Default: the data's clipping level when obviously clipped.
+    inputs : mapping of str to array (frames,), optional
+        The recording's inputs (``raig filter --inputs``): signals other than gyros, such as a
+        motors-on flag or a wheel-odometry rate, handed to the models every frame by name
+        (``input = "motors_on"`` in a model's config). NaN or infinite values are refused.
     **overrides
         Config keys as ``raig filter --set`` takes them, e.g. ``rho=-0.01``,
         ``noise__sigma_dps=0.05`` (``__`` stands for ``.``).
@@ -216,11 +244,14 @@ def filter(
     """
     rates = _float_array(rates, "rates", 2)
     t_array = None if t is None else _float_array(t, "t", 1)
+    input_names, input_values = _inputs_block(inputs, rates.shape[0])
     out = _raig.filter_batch(
         rates,
         t_array,
         *_native_choice(rate_hz, filter, motion, config, overrides, calibration_s, sampling),
         None if full_scale_dps is None else float(full_scale_dps),
+        input_names,
+        input_values,
     )
     return FilterResult(
         t_s=out["t_s"],
@@ -275,30 +306,66 @@ class Filter:
             None if full_scale_dps is None else float(full_scale_dps),
         )
         self.calibration: dict[str, Any] | None = None
+        self._input_names: list[str] = []
 
-    def calibrate(self, block: Any, t: Any = None) -> dict[str, Any]:
+    def calibrate(self, block: Any, t: Any = None, inputs: Any = None) -> dict[str, Any]:
         """Calibrate on the first ``calibration_s`` of ``block`` (frames, gyros), deg/s, and
         (re)start the filter; returns the calibration (biases, noise, warnings). Without ``t``
-        the block's frames are timed ``k / rate_hz``."""
+        the block's frames are timed ``k / rate_hz``. ``inputs`` (a mapping of names to one
+        value per frame, as :func:`filter` takes it) declares the inputs every later frame
+        gives."""
         block = _float_array(block, "block", 2)
         t_array = None if t is None else _float_array(t, "t", 1)
-        self.calibration = self._native.calibrate(block, t_array)
+        names, values = _inputs_block(inputs, block.shape[0])
+        self.calibration = self._native.calibrate(block, t_array, names, values)
+        self._input_names = names or []
         return self.calibration
 
-    def step(self, frame: Any, t: float | None = None) -> tuple[float, float | None, float]:
-        """Step one frame (gyros,), deg/s, at time ``t`` s (default: the next ``k / rate_hz``,
-        ``k`` counting frames stepped since calibration). Returns ``(rate_dps, rate_std_dps or
-        None, heading_deg)``."""
-        frame = _float_array(frame, "frame", 1)
-        return self._native.step(frame, None if t is None else float(t))
+    def _frame_inputs(self, inputs: Any) -> np.ndarray | None:
+        """One frame's inputs, a mapping of the calibration's input names to numbers."""
+        if not self._input_names and inputs is None:
+            return None
+        if not hasattr(inputs, "items") or set(inputs) != set(self._input_names):
+            raise ValueError(
+                f"inputs: expected a value for each of the calibration's inputs "
+                f"({', '.join(self._input_names) or 'none'}), found "
+                f"{sorted(inputs) if hasattr(inputs, 'items') else type(inputs).__name__}"
+            )
+        return np.array([float(inputs[name]) for name in self._input_names], dtype=np.float64)
 
-    def step_many(self, block: Any, t: Any = None) -> dict[str, np.ndarray | None]:
-        """Step every frame of ``block`` (frames, gyros), deg/s; returns ``t_s``, ``rate_dps``,
+    def step(
+        self, frame: Any, t: float | None = None, inputs: Any = None
+    ) -> tuple[float, float | None, float]:
+        """Step one frame (gyros,), deg/s, at time ``t`` s (default: the next ``k / rate_hz``,
+        ``k`` counting frames stepped since calibration), with the frame's ``inputs`` (a
+        mapping of the calibration's input names to numbers). Returns ``(rate_dps,
+        rate_std_dps or None, heading_deg)``."""
+        frame = _float_array(frame, "frame", 1)
+        return self._native.step(
+            frame, None if t is None else float(t), self._frame_inputs(inputs)
+        )
+
+    def step_many(
+        self, block: Any, t: Any = None, inputs: Any = None
+    ) -> dict[str, np.ndarray | None]:
+        """Step every frame of ``block`` (frames, gyros), deg/s, with ``inputs`` (a mapping of
+        the calibration's input names to one value per frame); returns ``t_s``, ``rate_dps``,
         ``heading_deg`` and ``rate_std_dps`` (None where the filter has none). The block is
         checked whole before any frame is stepped."""
         block = _float_array(block, "block", 2)
         t_array = None if t is None else _float_array(t, "t", 1)
-        return self._native.step_many(block, t_array)
+        if inputs is not None and (
+            not hasattr(inputs, "items") or set(inputs) != set(self._input_names)
+        ):
+            found = sorted(inputs) if hasattr(inputs, "items") else type(inputs).__name__
+            raise ValueError(
+                f"inputs: expected the calibration's inputs "
+                f"({', '.join(self._input_names) or 'none'}), found {found}"
+            )
+        _, values = _inputs_block(
+            None if inputs is None else {n: inputs[n] for n in self._input_names}, block.shape[0]
+        )
+        return self._native.step_many(block, t_array, values)
 
     def diagnostics(self) -> dict[str, float]:
         """The filter's counters since calibration."""
