@@ -166,6 +166,23 @@ fn missing_and_bad_inputs_are_refused_naming_the_key_file_line_and_column() {
         "{err}"
     );
 
+    // An input of the wrong kind (text where a number belongs) is refused the same way.
+    let text = std::fs::read_to_string(&on).unwrap();
+    let mut lines: Vec<&str> = text.lines().collect();
+    let edited = lines[99].replacen(",1,", ",on,", 1);
+    lines[99] = &edited;
+    let worded = dir.join("worded.csv");
+    std::fs::write(&worded, lines.join("\n") + "\n").unwrap();
+    let (ok, _, err) = filter(
+        &worded,
+        &["--inputs", "motors_on", "--config", s(&config)],
+        &out,
+    );
+    assert!(
+        !ok && err.contains("worded.csv") && err.contains("line 100") && err.contains("motors_on"),
+        "{err}"
+    );
+
     let (ok, _, err) = filter(&on, &["--inputs", "wheel_*", "--config", s(&config)], &out);
     assert!(!ok && err.contains("wheel_*"), "{err}");
     assert!(!out.exists(), "nothing was written");

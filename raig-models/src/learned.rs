@@ -286,7 +286,7 @@ impl LearnedMotion {
         };
         if (trained - filter_period_s).abs() > 0.005 * trained {
             return Err(format!(
-                "the model was trained at a sample period of {trained} s ({:.4} Hz) and the filter runs at {filter_period_s} s ({:.4} Hz); a transition histogram holds for its own period only: train it on a recording at {:.4} Hz, or resample the recording to {:.4} Hz",
+                "the model was trained at a sample period of {trained:.6} s ({:.3} Hz) and the filter runs at {filter_period_s:.6} s ({:.3} Hz); a transition histogram holds for its own period only: train it on a recording at {:.3} Hz, or resample the recording to {:.3} Hz",
                 1.0 / trained,
                 1.0 / filter_period_s,
                 1.0 / filter_period_s,

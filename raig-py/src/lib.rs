@@ -252,6 +252,44 @@ fn run_experiment_json(
     })
 }
 
+/// Train a learned motion model from a truth rate (deg/s, one value per frame,
+/// `sample_period_s` apart) on the default grid; the model file's JSON (what `raig
+/// train-motion` writes), its sample period stored.
+#[pyfunction]
+#[pyo3(signature = (truth_rate_dps, sample_period_s, bin_dps, kernel_dps, exact_zero, trained_from))]
+fn train_motion_json(
+    py: Python<'_>,
+    truth_rate_dps: numpy::PyReadonlyArray1<'_, f64>,
+    sample_period_s: f64,
+    bin_dps: f64,
+    kernel_dps: f64,
+    exact_zero: bool,
+    trained_from: &str,
+) -> PyResult<String> {
+    let truth = truth_rate_dps.as_slice().map_err(|_| {
+        PyValueError::new_err("truth_rate_dps: expected a C-contiguous float64 array")
+    })?;
+    if let Some(k) = truth.iter().position(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "truth_rate_dps: sample {k}: expected a finite rate in deg/s, found {}",
+            truth[k]
+        )));
+    }
+    py.detach(|| {
+        let model = raig_models::LearnedMotion::train_with(
+            truth,
+            sample_period_s,
+            raig_core::RateGrid::default(),
+            bin_dps,
+            kernel_dps,
+            exact_zero,
+            trained_from,
+        )
+        .map_err(|e| value_error(&e))?;
+        model.to_json().map_err(|e| value_error(&e))
+    })
+}
+
 /// A config given as a Python dict (JSON text) as TOML text, for the config loaders (the
 /// `toml` crate writes it; a value TOML has no form for, such as None, is refused).
 #[pyfunction]
@@ -292,6 +330,7 @@ fn _raig(m: &Bound<'_, PyModule>) -> PyResult<()> {
     #[cfg(feature = "lab")]
     m.add_function(wrap_pyfunction!(run_experiment_json, m)?)?;
     m.add_function(wrap_pyfunction!(filter_names, m)?)?;
+    m.add_function(wrap_pyfunction!(train_motion_json, m)?)?;
     m.add_function(wrap_pyfunction!(toml_from_json, m)?)?;
     m.add_function(wrap_pyfunction!(filter_config_toml, m)?)?;
     m.add_function(wrap_pyfunction!(score::score_orientation_json, m)?)?;

@@ -8,6 +8,7 @@ Needs the real recordings in ../shared/data beside the repository and the `raig`
 from __future__ import annotations
 
 import csv
+import json
 import os
 import re
 import subprocess
@@ -780,3 +781,35 @@ def test_bad_inputs_are_refused_naming_the_key() -> None:
         raig.filter(rates, rate_hz=100.0, config=GATED, calibration_s=10.0, inputs={"motors_on": bad})
     with pytest.raises(ValueError, match=r"inputs\['motors_on'\]: expected 3000 values"):
         raig.filter(rates, rate_hz=100.0, config=GATED, calibration_s=10.0, inputs={"motors_on": np.ones(10)})
+
+
+def test_a_learned_model_trained_from_numpy_is_the_cli_s(tmp_path) -> None:
+    rng = np.random.default_rng(3)
+    # A servo-like truth: still, ramp to a random speed, hold, stop; 100 Hz.
+    parts = []
+    for _ in range(40):
+        speed = rng.uniform(10.0, 60.0)
+        parts += [np.zeros(300), np.linspace(0.0, speed, 50), np.full(150, speed)]
+    truth = np.concatenate(parts)
+    t = np.arange(len(truth)) / 100.0
+    model = raig.train_motion(truth, 0.01, tmp_path / "py.json")
+    assert model["sample_period_s"] == 0.01 and model["samples"] == len(truth) - 1
+    csv_path = tmp_path / "truth.csv"
+    with open(csv_path, "w") as f:
+        f.write("t_s,g0,truth_rate_dps\n")
+        for tk, xk in zip(t, truth):
+            f.write(f"{float(tk)!r},0,{float(xk)!r}\n")
+    out = subprocess.run([str(raig_bin()), "train-motion", str(csv_path), "-o", str(tmp_path / "cli.json")],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    cli = json.loads((tmp_path / "cli.json").read_text())
+    for key in ("density", "to_zero", "stay_zero", "bins", "min_dps"):
+        assert cli[key] == model[key], key
+    # The CLI's period is the CSV times' median spacing, 0.01 to the last bits.
+    assert abs(cli["sample_period_s"] - 0.01) < 1e-12
+    # Applied at another period it is refused, naming both.
+    rates = truth[:, None] + 0.05 * rng.standard_normal((len(truth), 2))
+    with pytest.raises(ValueError, match=r"0\.010000 s \(100\.000 Hz\).*0\.016000 s \(62\.500 Hz\)"):
+        raig.filter(rates, rate_hz=62.5, motion=f"learned:{tmp_path / 'py.json'}", calibration_s=2.0)
+    with pytest.raises(ValueError, match="truth_rate_dps: sample 5"):
+        raig.train_motion(np.where(np.arange(200) == 5, np.nan, 0.0), 0.01)

@@ -252,7 +252,10 @@ fn a_filter_at_another_sample_period_is_refused_naming_both() {
     let config = LearnedMotionConfig { path: path.clone() };
     assert!(config.build(&BuildContext::new(4, 0.01)).is_ok());
     assert!(config.build(&BuildContext::new(4, 0.01 * 1.004)).is_ok());
-    for (period, hz) in [(0.016, "62.5000 Hz"), (0.004, "250.0000 Hz")] {
+    for (period, shown) in [
+        (0.016, "0.016000 s (62.500 Hz)"),
+        (0.004, "0.004000 s (250.000 Hz)"),
+    ] {
         let err = config
             .build(&BuildContext::new(4, period))
             .err()
@@ -260,8 +263,8 @@ fn a_filter_at_another_sample_period_is_refused_naming_both() {
             .to_string();
         assert!(
             err.contains("`path`")
-                && err.contains("0.01 s (100.0000 Hz)")
-                && err.contains(&format!("{period} s ({hz})")),
+                && err.contains("0.010000 s (100.000 Hz)")
+                && err.contains(shown),
             "{err}"
         );
     }

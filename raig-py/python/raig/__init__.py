@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
@@ -47,6 +48,7 @@ __all__ = [
     "filter",
     "filter_config",
     "filter_names",
+    "train_motion",
     "noise_terms",
     "run_experiment",
     "score_gravity",
@@ -722,6 +724,31 @@ def run_experiment(
     frame = pd.DataFrame(result["summary"])
     frame.attrs.update({k: v for k, v in result.items() if k != "summary"})
     return frame
+
+
+def train_motion(
+    truth_rate_dps: Any,
+    sample_period_s: float,
+    output: Any = None,
+    *,
+    bin_dps: float = 1.0,
+    kernel_dps: float = 2.0,
+    exact_zero: bool = True,
+) -> dict[str, Any]:
+    """Train a learned motion model (``raig train-motion``) from a truth rate, deg/s, one value
+    per frame ``sample_period_s`` apart: the transition histogram in coarse bins of ``bin_dps``
+    regularised by a Gaussian kernel of ``kernel_dps``, with an exact-zero component unless
+    ``exact_zero=False``. Returns the model (the JSON file's dict); with ``output`` (a path)
+    also writes it there, for ``motion="learned:PATH"``. The model keeps its sample period: a
+    filter at another period refuses it, naming both."""
+    truth = _float_array(truth_rate_dps, "truth_rate_dps", 1)
+    text = _raig.train_motion_json(
+        truth, float(sample_period_s), float(bin_dps), float(kernel_dps), bool(exact_zero),
+        "numpy array",
+    )
+    if output is not None:
+        Path(output).write_text(text)
+    return json.loads(text)
 
 
 def filter_names() -> dict[str, str]:

@@ -20,6 +20,8 @@ def filter_batch(
     calibration_s: float,
     sampling: str,
     full_scale_dps: float | None = None,
+    input_names: list[str] | None = None,
+    inputs: npt.NDArray[np.float64] | None = None,
 ) -> dict[str, Any]: ...
 
 class NativeAttitude:
@@ -55,13 +57,23 @@ class NativeFilter:
         full_scale_dps: float | None = None,
     ) -> None: ...
     def calibrate(
-        self, block: npt.NDArray[np.float64], t: npt.NDArray[np.float64] | None = None
+        self,
+        block: npt.NDArray[np.float64],
+        t: npt.NDArray[np.float64] | None = None,
+        input_names: list[str] | None = None,
+        inputs: npt.NDArray[np.float64] | None = None,
     ) -> dict[str, Any]: ...
     def step(
-        self, frame: npt.NDArray[np.float64], t: float | None = None
+        self,
+        frame: npt.NDArray[np.float64],
+        t: float | None = None,
+        inputs: npt.NDArray[np.float64] | None = None,
     ) -> tuple[float, float | None, float]: ...
     def step_many(
-        self, block: npt.NDArray[np.float64], t: npt.NDArray[np.float64] | None = None
+        self,
+        block: npt.NDArray[np.float64],
+        t: npt.NDArray[np.float64] | None = None,
+        inputs: npt.NDArray[np.float64] | None = None,
     ) -> dict[str, npt.NDArray[np.float64] | None]: ...
     def diagnostics(self) -> list[tuple[str, float]]: ...
     @property
@@ -99,6 +111,14 @@ def specific_force_native(
 ) -> dict[str, Any]: ...
 def run_experiment_json(path: str, out: str, quick: bool, threads: int) -> str: ...
 def filter_names() -> list[tuple[str, str]]: ...
+def train_motion_json(
+    truth_rate_dps: npt.NDArray[np.float64],
+    sample_period_s: float,
+    bin_dps: float,
+    kernel_dps: float,
+    exact_zero: bool,
+    trained_from: str,
+) -> str: ...
 def toml_from_json(json: str) -> str: ...
 def filter_config_toml(name: str) -> str: ...
 
