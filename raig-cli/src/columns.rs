@@ -114,14 +114,21 @@ impl ColumnArgs {
             let (recording, report) = self.read()?;
             return Ok((vec![(Axis::Z, recording)], report));
         };
-        if !self.inputs.is_empty() {
-            anyhow::bail!(
-                "--inputs: read with --gyros for now; an array file's body axes do not carry inputs yet"
-            );
-        }
         if is_bag(&self.input) {
+            if !self.inputs.is_empty() {
+                anyhow::bail!(
+                    "--inputs: a bag's IMU topics carry no input columns; read the inputs from a CSV recording"
+                );
+            }
             let axes = self.axes.clone().map_or_else(|| vec![Axis::Z], |a| a.0);
             let (description, raw, report) = read_bag(&self.input, array_path)?;
+            if !description.inputs.is_empty() {
+                anyhow::bail!(
+                    "{}: `inputs`: a bag's IMU topics carry no input columns ({} declared); read the inputs from a CSV recording",
+                    array_path.display(),
+                    description.inputs.join(", ")
+                );
+            }
             note_absent(&description, &axes, array_path);
             let recordings =
                 description.body_axes_of(&raw, &axes, &array_path.display().to_string())?;
@@ -148,7 +155,9 @@ impl ColumnArgs {
             );
         }
         let axes = self.axes.clone().map_or_else(|| vec![Axis::Z], |a| a.0);
-        let description = ArrayDescription::load(array_path)?;
+        let mut description = ArrayDescription::load(array_path)?;
+        // --inputs adds to the inputs the array file declares.
+        description.inputs.extend(self.inputs.iter().cloned());
         note_absent(&description, &axes, array_path);
         let (recordings, report) =
             description.read_body_axes(&self.input, &axes, &array_path.display().to_string())?;

@@ -187,3 +187,71 @@ fn missing_and_bad_inputs_are_refused_naming_the_key_file_line_and_column() {
     assert!(!ok && err.contains("wheel_*"), "{err}");
     assert!(!out.exists(), "nothing was written");
 }
+
+/// An array file declares its inputs (`inputs = [...]`, as `raig simulate --body` writes it
+/// for the ground robot's signals): every body axis carries them to the models, whole and
+/// streamed alike (the same bytes), and `--inputs` adds to them.
+#[test]
+fn an_array_file_s_inputs_reach_the_models_whole_and_streamed() {
+    let dir = temp_dir("model-inputs-array");
+    let csv = dir.join("robot.csv");
+    let (ok, _, err) = raig(&[
+        "simulate",
+        "--body",
+        "ground-robot",
+        "--imus",
+        "2",
+        "--duration",
+        "3min",
+        "-o",
+        s(&csv),
+    ]);
+    assert!(ok, "{err}");
+    let array = dir.join("robot.array.toml");
+    let text = std::fs::read_to_string(&array).unwrap();
+    assert!(
+        text.contains(
+            "inputs = [\"motors_on\", \"cmd_speed_mps\", \"cmd_yaw_dps\", \"odom_yaw_dps\"]"
+        ),
+        "{text}"
+    );
+    let config = gated_config(&dir, "motors_on");
+    let run = |extra: &[&str], out: &Path| {
+        let mut args = vec![
+            "filter",
+            s(&csv),
+            "--array",
+            s(&array),
+            "--calibration",
+            "20s",
+            "--config",
+            s(&config),
+            "-o",
+            s(out),
+        ];
+        args.extend(extra);
+        raig(&args)
+    };
+    let (whole, streamed) = (dir.join("whole.csv"), dir.join("streamed.csv"));
+    let (ok, _, err) = run(&[], &whole);
+    assert!(ok, "{err}");
+    let (ok, _, err) = run(&["--stream"], &streamed);
+    assert!(ok, "{err}");
+    assert_eq!(
+        std::fs::read_to_string(&whole).unwrap(),
+        std::fs::read_to_string(&streamed).unwrap()
+    );
+    // Without the declaration the gate's input is missing, and named.
+    std::fs::write(
+        &array,
+        text.lines()
+            .filter(|l| !l.starts_with("inputs"))
+            .collect::<Vec<_>>()
+            .join("\n"),
+    )
+    .unwrap();
+    let (ok, _, err) = run(&[], &whole);
+    assert!(!ok && err.contains("motion.input"), "{err}");
+    let (ok, _, err) = run(&["--inputs", "motors_on"], &whole);
+    assert!(ok, "{err}");
+}

@@ -40,6 +40,9 @@ impl<R: std::io::Read> FrameSource for raig_io::array::BodyAxisFrames<R> {
     fn gyro_names(&self) -> Vec<String> {
         raig_io::array::BodyAxisFrames::gyro_names(self).to_vec()
     }
+    fn input_names(&self) -> Vec<String> {
+        raig_io::array::BodyAxisFrames::input_names(self).to_vec()
+    }
     fn next_frame(&mut self) -> Result<Option<raig_io::StreamFrame<'_>>, raig_io::CsvError> {
         raig_io::array::BodyAxisFrames::next_frame(self)
     }
@@ -246,14 +249,22 @@ fn calibrate_axes<R: std::io::Read>(
         .collect::<Result<Vec<_>, _>>()?;
     let period_s = calibration.as_secs();
     let mut frames_read = 0;
+    let mut inputs = Vec::new();
     while source.advance()? {
         frames_read += 1;
+        inputs.extend_from_slice(source.axis_frame(0).inputs);
         let mut beyond = false;
         for (i, segment) in segments.iter_mut().enumerate() {
             beyond |= hold(segment, &source.axis_frame(i), period_s)?;
         }
         if beyond {
             break;
+        }
+    }
+    let input_names = source.input_names().to_vec();
+    if !input_names.is_empty() {
+        for segment in &mut segments {
+            segment.set_inputs(input_names.clone(), inputs.clone())?;
         }
     }
     let mut prepared = Vec::with_capacity(axes.len());
@@ -354,7 +365,7 @@ pub fn fuse_stream_axes<R: std::io::Read>(
                 rates_dps: frame.rates_dps,
                 truth_rate_dps: frame.truth_rate_dps,
                 truth_heading_deg: frame.truth_heading_deg,
-                inputs: &[],
+                inputs: frame.inputs,
             };
         }
         gaps.check(source.axis_frame(0).line, views[0].time_s);

@@ -764,6 +764,7 @@ impl BodySim {
                 z: Some("truth_rate_z_dps".into()),
             },
             truth_heading: None,
+            inputs: self.input_names.clone(),
             imu: self
                 .imus
                 .iter()

@@ -141,6 +141,11 @@ pub struct ArrayFile {
     /// Ground-truth heading (yaw), deg.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub truth_heading: Option<String>,
+    /// Input columns, names or globs (`inputs = ["motors_on", "odom_*"]`): signals other than
+    /// the IMUs' (a motors-on flag, a commanded velocity, wheel odometry), read as plain
+    /// numbers (no scale) and handed to the models every frame by name, on every body axis.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub inputs: Vec<String>,
     /// The IMUs.
     pub imu: Vec<ImuFile>,
 }
@@ -472,6 +477,7 @@ impl ArrayFile {
             truth_scale: default_scale,
             truth_rate: Axis::ALL.map(|a| self.truth_rate.get(a).map(str::to_string)),
             truth_heading: self.truth_heading.clone(),
+            inputs: self.inputs.clone(),
             imus,
         })
     }

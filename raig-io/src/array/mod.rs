@@ -162,6 +162,9 @@ pub struct ArrayDescription {
     pub truth_rate: [Option<String>; 3],
     /// Truth heading column, deg.
     pub truth_heading: Option<String>,
+    /// Input columns (names or globs): signals other than the IMUs' (a motors-on flag, wheel
+    /// odometry), read as plain numbers and carried by every body axis to the models.
+    pub inputs: Vec<String>,
     /// The IMUs, in file order.
     pub imus: Vec<Imu>,
 }
@@ -349,7 +352,7 @@ impl ArrayDescription {
             scale: self.truth_scale,
             truth_rate: None,
             truth_heading: self.truth_heading.clone(),
-            inputs: Vec::new(),
+            inputs: self.inputs.clone(),
         };
         let scales = needed.iter().map(|(_, s, _)| *s).collect();
         let names = plans

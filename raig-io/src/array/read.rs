@@ -20,6 +20,7 @@ pub(super) fn combine_axes(
     input: &str,
 ) -> Result<Vec<Recording>, ArrayError> {
     let origin_array = plan.origin_array.clone();
+    let inputs = plan.inputs_of(raw);
     let axes = plan.into_axes();
     let n_raw = raw.n_gyros();
     let one_axis = |read: AxisRead| -> Result<Recording, ArrayError> {
@@ -56,6 +57,11 @@ pub(super) fn combine_axes(
                 )
                 .map_err(recording_error)?;
         }
+        if !inputs.0.is_empty() {
+            recording
+                .set_inputs(inputs.0.clone(), inputs.1.clone())
+                .map_err(recording_error)?;
+        }
         Ok(recording)
     };
     let out: Vec<Result<Recording, ArrayError>> = axes.into_par_iter().map(one_axis).collect();
@@ -85,6 +91,33 @@ pub(super) struct ReadPlan {
     /// Per axis, its gyros' (IMUs') names.
     pub(super) names: Vec<Vec<String>>,
     pub(super) origin_array: String,
+}
+
+impl ReadPlan {
+    /// The inputs of `raw` the array declares (names matching its `inputs` patterns, in
+    /// `raw`'s order) and their values, frame-major.
+    fn inputs_of(&self, raw: &Recording) -> (Vec<String>, Vec<f64>) {
+        let patterns: Vec<glob::Pattern> = self
+            .selection
+            .inputs
+            .iter()
+            .filter_map(|p| glob::Pattern::new(p).ok())
+            .collect();
+        let names = raw.input_names();
+        let keep: Vec<usize> = (0..names.len())
+            .filter(|&i| patterns.iter().any(|p| p.matches(&names[i])))
+            .collect();
+        if keep.is_empty() {
+            return (Vec::new(), Vec::new());
+        }
+        let m = names.len();
+        let values = raw
+            .inputs()
+            .chunks_exact(m)
+            .flat_map(|row| keep.iter().map(move |&i| row[i]))
+            .collect();
+        (keep.iter().map(|&i| names[i].clone()).collect(), values)
+    }
 }
 
 /// One body axis of a [`ReadPlan`]: what its readings are made of.
@@ -188,6 +221,9 @@ pub struct BodyAxisFrames<R: std::io::Read> {
     axes: Vec<AxisStream>,
     /// The last frame's line, time and truth heading.
     current: (u64, f64, Option<f64>),
+    /// The array's declared inputs: their names, and the last frame's values.
+    input_names: Vec<String>,
+    inputs: Vec<f64>,
 }
 
 /// The CSV frames of a [`BodyAxisFrames`]: read on demand, or ahead on their own thread.
@@ -229,6 +265,7 @@ impl ArrayDescription {
         let plan = self.read_plan(axes, origin_array)?;
         let frames = CsvFrames::new(reader, input, &plan.selection, Some(&plan.scales))
             .map_err(|e| plan.csv_error(e, input))?;
+        let input_names = frames.input_names();
         let axes = plan
             .into_axes()
             .into_iter()
@@ -245,6 +282,8 @@ impl ArrayDescription {
             frames: Frames::Direct(Box::new(frames)),
             axes,
             current: (0, 0.0, None),
+            inputs: vec![0.0; input_names.len()],
+            input_names,
         })
     }
 }
@@ -253,6 +292,11 @@ impl<R: std::io::Read> BodyAxisFrames<R> {
     /// The first axis's gyros (the contributing IMUs' names).
     pub fn gyro_names(&self) -> &[String] {
         &self.axes[0].names
+    }
+
+    /// The array's declared inputs (every axis's frames carry them).
+    pub fn input_names(&self) -> &[String] {
+        &self.input_names
     }
 
     /// The streamed axes, in order.
@@ -281,6 +325,7 @@ impl<R: std::io::Read> BodyAxisFrames<R> {
             axis.truth_rate = axis.truth.map(|s| frame.rates_dps[s]);
         }
         self.current = (frame.line, frame.time_s, frame.truth_heading_deg);
+        self.inputs.copy_from_slice(frame.inputs);
         Ok(true)
     }
 
@@ -295,8 +340,7 @@ impl<R: std::io::Read> BodyAxisFrames<R> {
             rates_dps: &axis.rates,
             truth_rate_dps: axis.truth_rate,
             truth_heading_deg: if axis.axis == Axis::Z { heading } else { None },
-            // An array file's body axes declare no inputs yet.
-            inputs: &[],
+            inputs: &self.inputs,
         }
     }
 

@@ -25,7 +25,7 @@ pub struct BagWritten {
 
 /// The array file that reads the bag [`write_bag_from_csv`] writes from a recording of `file`:
 /// each IMU keeps its name, mounting, position and enable flag and reads topic
-/// `topic_of(name)` instead of columns (no time, scales or truth columns).
+/// `topic_of(name)` instead of columns (no time, scales, truth or input columns).
 pub fn bag_array_file(file: &ArrayFile, topic_of: &dyn Fn(&str) -> String) -> ArrayFile {
     let mut out = file.clone();
     out.time = crate::csv_io::DEFAULT_TIME_COLUMN.into();
@@ -33,6 +33,8 @@ pub fn bag_array_file(file: &ArrayFile, topic_of: &dyn Fn(&str) -> String) -> Ar
     out.accel_scale = None;
     out.truth_rate = AxisColumns::default();
     out.truth_heading = None;
+    // The bag holds the IMUs' messages alone.
+    out.inputs = Vec::new();
     for imu in &mut out.imu {
         imu.topic = Some(topic_of(&imu.name));
         imu.gyro = AxisColumns::default();
