@@ -441,6 +441,19 @@ pub fn to_toml_string<T: Serialize + ?Sized>(value: &T) -> Result<String, Config
     })
 }
 
+/// Require `name` (a model's `input` key) to name an input: not empty. Whether the recording
+/// has it is checked when the model is built ([`BuildContext::input_index`]).
+pub fn require_input_name(key: &str, name: &str) -> Result<(), ConfigError> {
+    if name.trim().is_empty() {
+        return Err(ConfigError::invalid(
+            key,
+            "the name of one of the recording's inputs",
+            "an empty name",
+        ));
+    }
+    Ok(())
+}
+
 /// Require `value` to be finite and positive.
 pub fn require_positive(key: &str, value: f64, unit: &str) -> Result<(), ConfigError> {
     if value.is_finite() && value > 0.0 {

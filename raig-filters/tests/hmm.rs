@@ -860,6 +860,42 @@ fn a_rate_passing_near_zero_teaches_no_bias_when_rests_must_last() {
     );
 }
 
+/// The fixed-interval smoothing and the Viterbi path of `filter` (stepped through `data` with
+/// smoothing on) equal the dense references with the per-step zero-velocity `peaks` (to 1e-12
+/// per state, and state for state).
+fn assert_offline_passes_equal_dense<N, B, M, W>(
+    filter: &WindowedForward<N, B, M, W>,
+    grid: &RateGrid,
+    peaks: &[f64],
+    sigma: f64,
+    data: &[Vec<f64>],
+) where
+    N: raig_core::NoiseModel,
+    B: raig_core::BiasModel,
+    M: raig_core::MotionModel,
+    W: raig_core::StateWindow,
+{
+    let expected = dense_forward_backward_switched(grid, peaks, sigma, data);
+    let mut seen = 0;
+    filter
+        .smoothed_posteriors(|t, _, gamma| {
+            for (j, (a, b)) in gamma.iter().zip(&expected[t]).enumerate() {
+                assert!(
+                    (a - b).abs() < 1e-12,
+                    "frame {t}, state {j}: {a} vs dense {b}"
+                );
+            }
+            seen += 1;
+        })
+        .unwrap();
+    assert_eq!(seen, data.len());
+    let path = filter.smoothed(Smoothing::Viterbi).unwrap();
+    let dense_path = dense_viterbi_switched(grid, peaks, sigma, data);
+    for (t, (e, s)) in path.iter().zip(&dense_path).enumerate() {
+        assert_eq!(e.rate_dps, grid.rate_dps(*s), "frame {t}");
+    }
+}
+
 /// Issue 44: a motion model switched by an input (`input-gated`: zero-velocity with peak 10
 /// while `motors_on` is 1, with peak 10^4 while it is 0) is filtered and smoothed with each
 /// step's own transition. The forward posteriors, the fixed-interval posteriors and the
@@ -913,25 +949,7 @@ fn an_input_gated_model_is_filtered_and_smoothed_with_each_step_s_transition() {
             );
         }
     }
-    let expected = dense_forward_backward_switched(&grid, &peaks, sigma, &data);
-    let mut seen = 0;
-    filter
-        .smoothed_posteriors(|t, _, gamma| {
-            for (j, (a, b)) in gamma.iter().zip(&expected[t]).enumerate() {
-                assert!(
-                    (a - b).abs() < 1e-12,
-                    "frame {t}, state {j}: {a} vs dense {b}"
-                );
-            }
-            seen += 1;
-        })
-        .unwrap();
-    assert_eq!(seen, data.len());
-    let path = filter.smoothed(Smoothing::Viterbi).unwrap();
-    let dense_path = dense_viterbi_switched(&grid, &peaks, sigma, &data);
-    for (t, (e, s)) in path.iter().zip(&dense_path).enumerate() {
-        assert_eq!(e.rate_dps, grid.rate_dps(*s), "frame {t}");
-    }
+    assert_offline_passes_equal_dense(&filter, &grid, &peaks, sigma, &data);
     // Without the inputs the gate holds `on` throughout: another filter.
     let mut blind = WindowedForward::new(
         grid,
@@ -987,25 +1005,7 @@ fn an_input_rate_observation_is_one_more_reading_in_every_pass() {
             );
         }
     }
-    let expected = dense_forward_backward_switched(&grid, &peaks, sigma, &data);
-    let mut seen = 0;
-    filter
-        .smoothed_posteriors(|t, _, gamma| {
-            for (j, (a, b)) in gamma.iter().zip(&expected[t]).enumerate() {
-                assert!(
-                    (a - b).abs() < 1e-12,
-                    "frame {t}, state {j}: {a} vs dense {b}"
-                );
-            }
-            seen += 1;
-        })
-        .unwrap();
-    assert_eq!(seen, data.len());
-    let path = filter.smoothed(Smoothing::Viterbi).unwrap();
-    let dense_path = dense_viterbi_switched(&grid, &peaks, sigma, &data);
-    for (t, (e, s)) in path.iter().zip(&dense_path).enumerate() {
-        assert_eq!(e.rate_dps, grid.rate_dps(*s), "frame {t}");
-    }
+    assert_offline_passes_equal_dense(&filter, &grid, &peaks, sigma, &data);
 }
 
 /// Through the TOML config: `[[observations]]` builds against the recording's inputs and

@@ -171,89 +171,21 @@ pub(crate) fn plan_columns(
         "truth heading",
     )?;
     let truth = |i: usize| i == time || Some(i) == truth_rate || Some(i) == truth_heading;
+    let inputs = match_columns(header, &columns.inputs, "input", &truth, origin)?;
     let mut is_input = vec![false; header.len()];
-    let mut inputs = Vec::new();
-    for pattern in &columns.inputs {
-        let glob = glob::Pattern::new(pattern).map_err(|e| CsvError::BadPattern {
-            pattern: pattern.clone(),
-            message: e.to_string(),
-        })?;
-        let before = inputs.len();
-        let mut reserved_match = None;
-        for (i, name) in header.iter().enumerate() {
-            if !glob.matches(name) {
-                continue;
-            }
-            if truth(i) {
-                reserved_match.get_or_insert(name.clone());
-            } else if !is_input[i] {
-                is_input[i] = true;
-                inputs.push(i);
-            }
-        }
-        if inputs.len() == before {
-            return Err(match reserved_match {
-                Some(name) => CsvError::ReservedMatch {
-                    role: "input",
-                    path: origin.into(),
-                    pattern: pattern.clone(),
-                    name,
-                },
-                None => CsvError::NoMatch {
-                    role: "input",
-                    path: origin.into(),
-                    pattern: pattern.clone(),
-                    header: header_list(),
-                },
-            });
-        }
+    for &i in &inputs {
+        is_input[i] = true;
     }
     let reserved = |i: usize| truth(i) || is_input[i];
 
-    let mut gyros = Vec::new();
-    if columns.gyros.is_empty() {
+    let mut gyros = if columns.gyros.is_empty() {
         // Every other column but those named as truth (`truth_q_w`, `truth_rate_x_dps`, ...).
-        gyros.extend(
-            (0..header.len()).filter(|&i| !reserved(i) && !header[i].starts_with(TRUTH_PREFIX)),
-        );
+        (0..header.len())
+            .filter(|&i| !reserved(i) && !header[i].starts_with(TRUTH_PREFIX))
+            .collect()
     } else {
-        let mut taken = vec![false; header.len()];
-        for pattern in &columns.gyros {
-            let glob = glob::Pattern::new(pattern).map_err(|e| CsvError::BadPattern {
-                pattern: pattern.clone(),
-                message: e.to_string(),
-            })?;
-            let before = gyros.len();
-            let mut reserved_match = None;
-            for (i, name) in header.iter().enumerate() {
-                if !glob.matches(name) {
-                    continue;
-                }
-                if reserved(i) {
-                    reserved_match.get_or_insert(name.clone());
-                } else if !taken[i] {
-                    taken[i] = true;
-                    gyros.push(i);
-                }
-            }
-            if gyros.len() == before {
-                return Err(match reserved_match {
-                    Some(name) => CsvError::ReservedMatch {
-                        role: "gyro",
-                        path: origin.into(),
-                        pattern: pattern.clone(),
-                        name,
-                    },
-                    None => CsvError::NoMatch {
-                        role: "gyro",
-                        path: origin.into(),
-                        pattern: pattern.clone(),
-                        header: header_list(),
-                    },
-                });
-            }
-        }
-    }
+        match_columns(header, &columns.gyros, "gyro", &reserved, origin)?
+    };
     if gyros.is_empty() {
         return Err(CsvError::NoGyros {
             path: origin.into(),
@@ -307,4 +239,54 @@ fn list_names(header: &[String]) -> String {
             header.len()
         )
     }
+}
+
+/// The columns of `header` the glob `patterns` match, each once, in pattern then header order,
+/// for the `role` (`gyro`, `input`) they play: a pattern that matches nothing, or only columns
+/// `reserved` keeps for another role, is an error naming it.
+fn match_columns(
+    header: &[String],
+    patterns: &[String],
+    role: &'static str,
+    reserved: &dyn Fn(usize) -> bool,
+    origin: &str,
+) -> Result<Vec<usize>, CsvError> {
+    let mut taken = vec![false; header.len()];
+    let mut out = Vec::new();
+    for pattern in patterns {
+        let glob = glob::Pattern::new(pattern).map_err(|e| CsvError::BadPattern {
+            pattern: pattern.clone(),
+            message: e.to_string(),
+        })?;
+        let before = out.len();
+        let mut reserved_match = None;
+        for (i, name) in header.iter().enumerate() {
+            if !glob.matches(name) {
+                continue;
+            }
+            if reserved(i) {
+                reserved_match.get_or_insert(name.clone());
+            } else if !taken[i] {
+                taken[i] = true;
+                out.push(i);
+            }
+        }
+        if out.len() == before {
+            return Err(match reserved_match {
+                Some(name) => CsvError::ReservedMatch {
+                    role,
+                    path: origin.into(),
+                    pattern: pattern.clone(),
+                    name,
+                },
+                None => CsvError::NoMatch {
+                    role,
+                    path: origin.into(),
+                    pattern: pattern.clone(),
+                    header: list_names(header),
+                },
+            });
+        }
+    }
+    Ok(out)
 }

@@ -4,7 +4,7 @@
 //! step's input (`StepContext::inputs`) against a threshold; the offline passes replay the same
 //! choice, so smoothing sees the transitions the forward pass used.
 
-use raig_core::config::{BuildContext, MotionModelConfig};
+use raig_core::config::{BuildContext, MotionModelConfig, require_input_name};
 use raig_core::{ConfigError, MotionModel, RateGrid, StepContext, WindowSpan};
 use serde::{Deserialize, Serialize};
 
@@ -128,13 +128,7 @@ fn half() -> f64 {
 #[typetag::serde(name = "input-gated")]
 impl MotionModelConfig for InputGatedConfig {
     fn validate(&self) -> Result<(), ConfigError> {
-        if self.input.trim().is_empty() {
-            return Err(ConfigError::invalid(
-                "input",
-                "the name of one of the recording's inputs",
-                "an empty name",
-            ));
-        }
+        require_input_name("input", &self.input)?;
         if !self.threshold.is_finite() {
             return Err(ConfigError::invalid(
                 "threshold",

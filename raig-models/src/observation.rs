@@ -3,7 +3,9 @@
 //! its own Gaussian noise and a share of outliers (a wheel that slips reads a rate that has
 //! nothing to do with the body's).
 
-use raig_core::config::{BuildContext, RateObservationConfig, require_positive};
+use raig_core::config::{
+    BuildContext, RateObservationConfig, require_input_name, require_positive,
+};
 use raig_core::{ConfigError, RateGrid, RateObservation, StepContext, WindowSpan};
 use serde::{Deserialize, Serialize};
 
@@ -103,13 +105,7 @@ fn default_outlier_probability() -> f64 {
 #[typetag::serde(name = "input-rate")]
 impl RateObservationConfig for InputRateConfig {
     fn validate(&self) -> Result<(), ConfigError> {
-        if self.input.trim().is_empty() {
-            return Err(ConfigError::invalid(
-                "input",
-                "the name of one of the recording's inputs",
-                "an empty name",
-            ));
-        }
+        require_input_name("input", &self.input)?;
         require_positive("sigma_dps", self.sigma_dps, "deg/s")?;
         if !(0.0..1.0).contains(&self.outlier_probability) {
             return Err(ConfigError::invalid(
