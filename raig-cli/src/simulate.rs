@@ -217,6 +217,7 @@ fn run_body(
         still_start_s: 30.0,
         accel: Default::default(),
         signals: Default::default(),
+        wander: Default::default(),
     };
     let mut sized = body.base.clone();
     // Three gyro and three accelerometer columns per IMU, and the robot's signals.

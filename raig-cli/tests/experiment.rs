@@ -169,6 +169,25 @@ fn bad_experiments_fail_before_any_work_naming_the_key() {
             "unused",
         ),
     ];
+    let robot = |extra: &str| {
+        SMALL.replace(
+            "[data]\ntype = \"simulator\"\npreset = \"paper-servo\"\nduration = \"20min\"\nseed = 3\nn_gyros = 8",
+            &format!("[data]\ntype = \"ground-robot\"\nduration = \"20min\"\nimus = 8\n{extra}"),
+        )
+    };
+    let mut cases = cases;
+    cases.extend([
+        (robot("drive_wander_dps = -0.5"), "data.drive_wander_dps"),
+        (
+            robot("drive_wander_time_s = 0.0"),
+            "data.drive_wander_time_s",
+        ),
+        (robot("set = { \"sensor.nope\" = 1.0 }"), "data.set"),
+        (
+            robot("set = { \"sensor.scale_factor_error_sd\" = -0.1 }"),
+            "scale_factor_error_sd",
+        ),
+    ]);
     for (i, (text, needle)) in cases.iter().enumerate() {
         let file = write(&d, &format!("bad{i}.toml"), text);
         let err = Experiment::load(&file, false, &d.join("out"))

@@ -63,6 +63,45 @@ pub struct BodySimConfig {
     pub accel: AccelSim,
     /// The ground robot's own signals (motors, commands, wheel odometry).
     pub signals: RobotSignalsSim,
+    /// The ground robot's heading wander while it drives (off by default: straight drives).
+    pub wander: DriveWanderSim,
+}
+
+/// The yaw rate of a ground robot that holds its heading while driving on a real floor: wheel
+/// slip, caster drag and the heading controller's corrections give a small yaw rate that wanders
+/// about zero, never exactly zero. It is a Gauss-Markov (Ornstein-Uhlenbeck) process of
+/// standard deviation `sd_dps` and correlation time `time_s`, drawn every tenth of the
+/// correlation time and linear between, starting and ending each drive at zero (the drive's
+/// 0.5-s speed ramps carry it in and out). It has its own random stream: with `sd_dps = 0`
+/// (the default) the robot drives straight and every other stream is unchanged.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DriveWanderSim {
+    /// Standard deviation of the yaw rate while driving, deg/s.
+    pub sd_dps: f64,
+    /// Its correlation time, s.
+    pub time_s: f64,
+}
+
+impl Default for DriveWanderSim {
+    fn default() -> Self {
+        Self {
+            sd_dps: 0.0,
+            time_s: 1.0,
+        }
+    }
+}
+
+impl DriveWanderSim {
+    fn validate(&self) -> Result<(), ConfigError> {
+        if !(self.sd_dps.is_finite() && self.sd_dps >= 0.0) {
+            return Err(ConfigError::invalid(
+                "wander.sd_dps",
+                "a finite value >= 0 (deg/s)",
+                self.sd_dps,
+            ));
+        }
+        raig_core::config::require_positive("wander.time_s", self.time_s, "s")
+    }
 }
 
 /// The signals a ground robot logs besides its IMUs, which a motion or observation model can
@@ -329,6 +368,7 @@ impl BodySimConfig {
             still_start_s: 30.0,
             accel: AccelSim::default(),
             signals: RobotSignalsSim::default(),
+            wander: DriveWanderSim::default(),
         })
     }
 
@@ -339,6 +379,7 @@ impl BodySimConfig {
         raig_core::config::require_positive("still_start_s", self.still_start_s, "s")?;
         self.accel.validate()?;
         self.signals.validate()?;
+        self.wander.validate()?;
         if self.still_start_s >= self.base.duration.as_secs() {
             return Err(ConfigError::invalid(
                 "still_start_s",
@@ -494,8 +535,15 @@ impl BodyMotion {
 }
 
 /// The ground robot's motion from `seed` over `duration_s`.
-fn ground_robot(seed: u64, duration_s: f64, still_s: f64) -> BodyMotion {
+fn ground_robot(
+    seed: u64,
+    duration_s: f64,
+    still_s: f64,
+    wander: &DriveWanderSim,
+    wander_seed: u64,
+) -> BodyMotion {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let mut wander_rng = Xoshiro256PlusPlus::seed_from_u64(wander_seed);
     let mut yaw = Pwl::default();
     let mut roll = Pwl::default();
     let mut pitch = Pwl::default();
@@ -520,6 +568,18 @@ fn ground_robot(seed: u64, duration_s: f64, still_s: f64) -> BodyMotion {
         match phase {
             0 => {
                 t += rng.random_range(3.0..10.0);
+                if wander.sd_dps > 0.0 {
+                    // Interior breakpoints of the Gauss-Markov wander, 0.5 s clear of each end.
+                    let step = 0.1 * wander.time_s;
+                    let keep = (-step / wander.time_s).exp();
+                    let innovation = wander.sd_dps * (1.0 - keep * keep).sqrt();
+                    let (mut s, mut rate) = (start + 0.5, 0.0);
+                    while s < t - 0.5 {
+                        yaw.push(s, rate);
+                        rate = keep * rate + innovation * normal(&mut wander_rng);
+                        s += step;
+                    }
+                }
                 yaw.push(t, 0.0);
                 drives.push((start, t));
                 phases.push(Phase::Drive {
@@ -839,6 +899,8 @@ const STREAM_CHANNEL: u64 = (1 << 40) + 1024;
 const STREAM_ACCEL: u64 = 1 << 41;
 /// The ground robot's signals.
 const STREAM_SIGNALS: u64 = 1 << 42;
+/// The ground robot's heading wander while driving.
+const STREAM_WANDER: u64 = 1 << 43;
 
 /// Every IMU's accelerometer readings (frame-major, x, y, z of each IMU in its own frame,
 /// m/s^2) and biases: gravity and the forward acceleration of `motion` in the body frame at each frame
@@ -916,6 +978,8 @@ pub fn simulate_body(config: &BodySimConfig) -> Result<BodySim, SimError> {
             stream_seed(base.seed, STREAM_BODY_MOTION),
             duration_s,
             config.still_start_s,
+            &config.wander,
+            stream_seed(base.seed, STREAM_WANDER),
         )),
         BodyProfile::Servo => {
             if let Some(i) = rotations

@@ -172,3 +172,76 @@ fn accelerometers_read_gravity_in_the_true_attitude_and_the_forward_acceleration
     }
     assert!(sim.accel_bias_mps2.iter().flatten().any(|b| b.abs() > 0.01));
 }
+
+/// The ground robot's drive wander: while it drives its yaw rate wanders with the stated
+/// standard deviation (2 h of drives hold about a thousand correlation times, so the sample
+/// standard deviation is within 10% of it); outside the drives, and on the other axes, the run
+/// is the straight-driving one (the wander has its own random stream).
+#[test]
+fn the_drive_wander_moves_the_yaw_rate_in_drives_alone() {
+    let straight = BodySimConfig::new(
+        2,
+        BodyProfile::GroundRobot,
+        MountingSet::Identity,
+        Seconds(7200.0),
+        11,
+    )
+    .unwrap();
+    let wander = BodySimConfig {
+        wander: raig_sim::body::DriveWanderSim {
+            sd_dps: 0.5,
+            time_s: 1.0,
+        },
+        ..straight.clone()
+    };
+    let (a, b) = (
+        simulate_body(&straight).unwrap(),
+        simulate_body(&wander).unwrap(),
+    );
+    assert_eq!(a.time_s, b.time_s);
+    let speed = a
+        .input_names
+        .iter()
+        .position(|n| n == "cmd_speed_mps")
+        .unwrap();
+    let dt = a.time_s[1] - a.time_s[0];
+    let (mut sum2, mut count, mut drive_start) = (0.0, 0usize, None);
+    for k in 0..a.time_s.len() {
+        for axis in 0..2 {
+            assert!((a.truth_rate_dps[axis][k] - b.truth_rate_dps[axis][k]).abs() < 1e-9);
+        }
+        let (ya, yb) = (a.truth_rate_dps[2][k], b.truth_rate_dps[2][k]);
+        let driving = a.inputs[speed][k] > 0.0;
+        if !driving {
+            drive_start = None;
+            // A frame's truth is its interval's mean: the one after a drive holds its end.
+            if k > 0 && a.inputs[speed][k - 1] == 0.0 {
+                assert!((ya - yb).abs() < 1e-9, "frame {k}: {ya} against {yb}");
+            }
+            continue;
+        }
+        assert_eq!(ya, 0.0, "frame {k}: a straight drive does not turn");
+        let start = *drive_start.get_or_insert(k);
+        // Stationary: 3 s into the drive (the wander starts at zero 0.5 s in, and after 2.5
+        // correlation times holds 99.3% of its variance) and 1 s before its end.
+        let end = (k..a.time_s.len())
+            .find(|&j| a.inputs[speed][j] == 0.0)
+            .unwrap_or(a.time_s.len());
+        if (k - start) as f64 * dt >= 3.0 && (end - k) as f64 * dt >= 1.0 {
+            sum2 += yb * yb;
+            count += 1;
+        }
+    }
+    assert!(count > 50_000, "{count} frames of drives");
+    let sd = (sum2 / count as f64).sqrt();
+    assert!((0.45..0.55).contains(&sd), "drive yaw-rate sd {sd} deg/s");
+    let bad = BodySimConfig {
+        wander: raig_sim::body::DriveWanderSim {
+            sd_dps: -1.0,
+            time_s: 1.0,
+        },
+        ..straight
+    };
+    let e = simulate_body(&bad).unwrap_err().to_string();
+    assert!(e.contains("wander.sd_dps"), "{e}");
+}

@@ -79,7 +79,22 @@ pub enum DataSource {
         seed: u64,
         /// IMUs simulated (the gyro counts of the protocol draw from their z gyros).
         imus: usize,
+        /// Standard deviation of the yaw rate's wander while driving, deg/s (0, the default:
+        /// straight drives; see `raig_sim::body::DriveWanderSim`).
+        #[serde(default)]
+        drive_wander_dps: f64,
+        /// Correlation time of that wander, s.
+        #[serde(default = "default_drive_wander_time")]
+        drive_wander_time_s: f64,
+        /// Further keys of the sensors' simulator config to set, as in the `simulator`
+        /// source (`set = { "sensor.scale_factor_error_sd" = 0.001 }`).
+        #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+        set: BTreeMap<String, toml::Value>,
     },
+}
+
+fn default_drive_wander_time() -> f64 {
+    raig_sim::body::DriveWanderSim::default().time_s
 }
 
 fn default_seed() -> u64 {
@@ -169,10 +184,23 @@ impl DataSource {
             duration,
             seed,
             imus,
+            drive_wander_dps,
+            drive_wander_time_s,
+            set,
         } = self
         else {
             return None;
         };
+        if !(drive_wander_dps.is_finite() && *drive_wander_dps >= 0.0) {
+            return Some(Err(format!(
+                "data.drive_wander_dps: expected a finite value >= 0 (deg/s), found {drive_wander_dps}"
+            )));
+        }
+        if !(drive_wander_time_s.is_finite() && *drive_wander_time_s > 0.0) {
+            return Some(Err(format!(
+                "data.drive_wander_time_s: expected a finite value > 0 (s), found {drive_wander_time_s}"
+            )));
+        }
         Some(
             BodySimConfig::new(
                 *imus,
@@ -181,7 +209,25 @@ impl DataSource {
                 *duration,
                 *seed,
             )
-            .map_err(|e| format!("data: {e}")),
+            .map_err(|e| format!("data: {e}"))
+            .and_then(|body| {
+                let base = if set.is_empty() {
+                    body.base
+                } else {
+                    let overrides: Vec<String> =
+                        set.iter().map(|(k, v)| format!("{k}={v}")).collect();
+                    raig_core::config::apply_overrides(&body.base, &overrides)
+                        .map_err(|e| format!("data.set: {e}"))?
+                };
+                Ok(BodySimConfig {
+                    base,
+                    wander: raig_sim::body::DriveWanderSim {
+                        sd_dps: *drive_wander_dps,
+                        time_s: *drive_wander_time_s,
+                    },
+                    ..body
+                })
+            }),
         )
     }
 
