@@ -732,6 +732,8 @@ fn the_shipped_experiment_files_load() {
         "smoothing/smoothing.toml",
         "smoothing/no-scale-factor.toml",
         "paper/sensitivity.toml",
+        "robot/inputs.toml",
+        "robot/inputs-uncalibrated.toml",
     ] {
         let experiment = Experiment::load(&root.join(name), false, &d.join("out"))
             .unwrap_or_else(|e| panic!("{name}: {e}"));

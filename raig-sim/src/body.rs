@@ -2,7 +2,8 @@
 //! orientation (identity, the paper's block turned 90 degrees about z, or mixed: upright, the
 //! MIMU4444's underside, turned about z, and general rotations), on a body that turns about
 //! three axes: the paper's servo (yaw only) or a ground robot (drives, turns and stops, with
-//! roll and pitch vibration while it moves). Each gyro channel is the single-axis simulator's
+//! roll and pitch vibration while it moves, and optionally a heading wander while it drives,
+//! [`DriveWanderSim`]). Each gyro channel is the single-axis simulator's
 //! gyro (noise, bias, temperature, scale factor, digitisation) driven by the body rate
 //! projected on its sensor axis; the truth is the body rates and the attitude. Each IMU also
 //! has three accelerometers on its gyros' axes ([`AccelSim`]): gravity and the ground robot's
