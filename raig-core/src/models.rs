@@ -102,7 +102,10 @@ impl<'a> StepContext<'a> {
 /// Implementers guarantee: `add_log_likelihood` adds, for every `k < span.len`, a finite
 /// `log P(input | x = grid.rate_dps(span.start + k))` (up to one constant shared by the span)
 /// to `out[k]`, or nothing at all when the step carries no usable observation (a non-finite
-/// input); it neither allocates nor panics; `out.len() == span.len`.
+/// input); it neither allocates nor panics; `out.len() == span.len`. A model that learns (a
+/// scale it calibrates against the gyros) does it in `update`, which the forward pass calls
+/// after each step it learns from (the bias model's steps); the offline passes replay the
+/// forward pass's likelihoods from its tape, so they see what it saw.
 pub trait RateObservation: Send {
     /// Add each state's log-likelihood of this step's observation.
     fn add_log_likelihood(
@@ -112,6 +115,12 @@ pub trait RateObservation: Send {
         span: WindowSpan,
         out: &mut [f64],
     );
+
+    /// Learn from this step's estimate of the rate, deg/s. Default: nothing.
+    fn update(&mut self, _ctx: &StepContext<'_>, _estimate_rate_dps: f64) {}
+
+    /// Forget what `update` learned (the filter's reset). Default: nothing.
+    fn reset(&mut self) {}
 }
 
 /// Chooses, each step, which contiguous run of grid states is active.

@@ -1055,3 +1055,52 @@ fn an_odometry_observation_loads_by_toml_and_a_slip_is_bounded() {
     let steady = run(0.02, 0.05, 0.05);
     assert!(steady > 0.001, "a steady odometry rate: {steady}");
 }
+
+/// An odometry that learns its scale (`learn_scale`) in the filter: on a steady 30 deg/s
+/// turn read 5% high by the odometry, the learned scale lets the odometry agree with the gyros,
+/// so the posterior narrows below the odometry's white noise, which the same odometry without
+/// learning (its noise widened by the scale's 5% spread) does not reach; a reset forgets what
+/// was learned, so a second run after a reset is step for step the first.
+#[test]
+fn an_odometry_learning_its_scale_narrows_the_posterior_and_a_reset_forgets_it() {
+    let text = "type = \"hmm\"\n[[observations]]\ntype = \"input-rate\"\ninput = \"odom_yaw_dps\"\nsigma_dps = 0.02\nscale_sd = 0.05\nlearn_scale = true\n";
+    let context = BuildContext::new(2, 0.01).with_inputs(vec!["odom_yaw_dps".into()]);
+    let config = from_toml_str::<Box<dyn FilterConfig>>(text, "f.toml").unwrap();
+    let mut filter = config.build(&context).unwrap();
+    let run = |filter: &mut Box<dyn RateFilter>| {
+        filter
+            .reset(&InitialConditions::zero_bias(2, 0.1, 0.01))
+            .unwrap();
+        (0..400)
+            .map(|k| {
+                let odom = [31.5];
+                let frame = Frame {
+                    time_s: k as f64 * 0.01,
+                    rates_dps: &[30.0, 30.0],
+                    truth_rate_dps: None,
+                    truth_heading_deg: None,
+                    inputs: &odom,
+                };
+                let e = filter.step(&frame, 0.01);
+                (e.rate_dps, e.rate_std_dps.unwrap())
+            })
+            .collect::<Vec<_>>()
+    };
+    let first = run(&mut filter);
+    let second = run(&mut filter);
+    assert_eq!(first, second);
+    // Not learning, the odometry's noise stays sqrt(0.02^2 + (0.05 x 31.5)^2) = 1.6 deg/s and
+    // the posterior is the gyros' and the prior's; learned, the odometry reads to its white
+    // noise, 0.02 deg/s, and the posterior narrows below it.
+    let plain =
+        from_toml_str::<Box<dyn FilterConfig>>(&text.replace("learn_scale = true\n", ""), "f.toml")
+            .unwrap();
+    let plain_end = run(&mut plain.build(&context).unwrap())[399].1;
+    let end = first[399].1;
+    assert!(
+        end < 0.02 && 0.02 < plain_end,
+        "posterior sd {end} (learned) against {plain_end}"
+    );
+    assert!(first.iter().all(|(r, s)| r.is_finite() && s.is_finite()));
+    assert!((first[399].0 - 30.0).abs() < 0.01, "{:?}", first[399]);
+}

@@ -18,11 +18,24 @@ use serde::{Deserialize, Serialize};
 /// floor bounds what one wild reading can cost any state, so a slip moves the estimate no more
 /// than the floor allows. A non-finite input (the sensor had no reading this frame) adds
 /// nothing.
+///
+/// With scale learning on ([`InputRate::learning_scale`]) the scale error `s` is a constant
+/// of the run, `z = (1 + s) x + e`, with the prior `s ~ N(0, scale_sd^2)`, and each step the
+/// filter learns from (its estimate `x`, an inlier reading `z`) updates its Gaussian posterior
+/// exactly (Bayesian linear regression of `z - x` on `x`): precision `1 / scale_sd^2 + sum x^2 /
+/// sigma^2`, mean `sum x (z - x) / sigma^2` over the precision. The likelihood then reads `z`
+/// against `(1 + s_hat) x` with the posterior's variance in place of `scale_sd^2`, so a track
+/// width known to a percent is learned within the first turns, and its error no longer leaks
+/// into the estimate turn after turn (as a per-frame noise, which averages as if it were
+/// independent, lets it). A reading more than 3 standard deviations from `(1 + s_hat) x` (a
+/// slip) teaches nothing.
 #[derive(Clone, Debug, PartialEq)]
 pub struct InputRate {
     input: usize,
     sigma_dps: f64,
     scale_sd: f64,
+    /// Scale learning: `(prior precision, sum x^2 / sigma^2, sum x (z - x) / sigma^2)`.
+    learned: Option<[f64; 3]>,
     log_one_minus_p: f64,
     /// `-1 / (2 sigma^2)`, per (deg/s)^2.
     curvature: f64,
@@ -45,6 +58,7 @@ impl InputRate {
             input,
             sigma_dps,
             scale_sd: 0.0,
+            learned: None,
             log_one_minus_p: (1.0 - p).ln(),
             curvature: -0.5 / (sigma_dps * sigma_dps),
             log_inlier: (1.0 - p).ln() - (sigma_dps * (2.0 * std::f64::consts::PI).sqrt()).ln(),
@@ -63,13 +77,33 @@ impl InputRate {
         self
     }
 
-    /// `(curvature, log_inlier)` at reading `z`.
-    fn terms(&self, z: f64) -> (f64, f64) {
-        if self.scale_sd == 0.0 {
-            return (self.curvature, self.log_inlier);
+    /// The same learning its scale error from the run, `scale_sd` (> 0) its prior spread.
+    pub fn learning_scale(mut self) -> Self {
+        self.learned = Some([1.0 / (self.scale_sd * self.scale_sd), 0.0, 0.0]);
+        self
+    }
+
+    /// The scale error's current estimate and its standard deviation (the prior's `(0,
+    /// scale_sd)` without learning).
+    pub fn scale(&self) -> (f64, f64) {
+        match self.learned {
+            Some([prior, xx, xr]) => {
+                let precision = prior + xx;
+                (xr / precision, precision.sqrt().recip())
+            }
+            None => (0.0, self.scale_sd),
         }
-        let s = self.sigma_dps.hypot(self.scale_sd * z);
+    }
+
+    /// `(gain, curvature, log_inlier)` at reading `z`: the reading is `gain x` plus noise.
+    fn terms(&self, z: f64) -> (f64, f64, f64) {
+        let (s_hat, s_sd) = self.scale();
+        if s_sd == 0.0 {
+            return (1.0, self.curvature, self.log_inlier);
+        }
+        let s = self.sigma_dps.hypot(s_sd * z);
         (
+            1.0 + s_hat,
             -0.5 / (s * s),
             self.log_one_minus_p - (s * (2.0 * std::f64::consts::PI).sqrt()).ln(),
         )
@@ -91,9 +125,9 @@ impl RateObservation for InputRate {
             return;
         }
         let (x0, h) = (grid.rate_dps(span.start), grid.step_dps());
-        let (curvature, log_inlier) = self.terms(z);
+        let (gain, curvature, log_inlier) = self.terms(z);
         for (k, o) in out.iter_mut().enumerate() {
-            let d = z - (x0 + k as f64 * h);
+            let d = z - gain * (x0 + k as f64 * h);
             let inlier = log_inlier + curvature * d * d;
             // ln(e^a + e^b), the larger term first.
             let (hi, lo) = if inlier >= self.log_outlier {
@@ -102,6 +136,33 @@ impl RateObservation for InputRate {
                 (self.log_outlier, inlier)
             };
             *o += hi + (lo - hi).exp().ln_1p();
+        }
+    }
+
+    fn update(&mut self, ctx: &StepContext<'_>, estimate_rate_dps: f64) {
+        let Some(&z) = ctx.inputs.get(self.input) else {
+            return;
+        };
+        let x = estimate_rate_dps;
+        if self.learned.is_none() || !z.is_finite() || !x.is_finite() {
+            return;
+        }
+        let (s_hat, s_sd) = self.scale();
+        let d = z - (1.0 + s_hat) * x;
+        let var = self.sigma_dps * self.sigma_dps + (s_sd * x).powi(2);
+        if d * d > 9.0 * var {
+            return;
+        }
+        if let Some([_, xx, xr]) = &mut self.learned {
+            let w = 1.0 / (self.sigma_dps * self.sigma_dps);
+            *xx += w * x * x;
+            *xr += w * x * (z - x);
+        }
+    }
+
+    fn reset(&mut self) {
+        if let Some([_, xx, xr]) = &mut self.learned {
+            (*xx, *xr) = (0.0, 0.0);
         }
     }
 }
@@ -124,6 +185,10 @@ pub struct InputRateConfig {
     /// default: none.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub scale_sd: f64,
+    /// Learn the scale error from the run (`scale_sd` its prior spread, which must be > 0):
+    /// the odometry calibrated against the gyros as the robot turns. Default: off.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub learn_scale: bool,
     /// The probability that a reading is an outlier (a slip), in [0, 1).
     #[serde(default = "default_outlier_probability")]
     pub outlier_probability: f64,
@@ -153,6 +218,13 @@ impl RateObservationConfig for InputRateConfig {
                 self.scale_sd,
             ));
         }
+        if self.learn_scale && self.scale_sd == 0.0 {
+            return Err(ConfigError::invalid(
+                "learn_scale",
+                "scale_sd > 0 beside it (the prior spread of the scale it learns)",
+                "scale_sd = 0",
+            ));
+        }
         if !(0.0..1.0).contains(&self.outlier_probability) {
             return Err(ConfigError::invalid(
                 "outlier_probability",
@@ -175,10 +247,13 @@ impl RateObservationConfig for InputRateConfig {
                 .abs()
                 .max(grid.rate_dps(grid.len() - 1).abs())
         });
-        Ok(Box::new(
-            InputRate::new(input, self.sigma_dps, self.outlier_probability, half_range)
-                .with_scale_sd(self.scale_sd),
-        ))
+        let model = InputRate::new(input, self.sigma_dps, self.outlier_probability, half_range)
+            .with_scale_sd(self.scale_sd);
+        Ok(Box::new(if self.learn_scale {
+            model.learning_scale()
+        } else {
+            model
+        }))
     }
 }
 
@@ -258,9 +333,93 @@ mod tests {
         }
     }
 
+    /// Scale learning is the exact Gaussian posterior of a constant scale: fed readings
+    /// `(1 + s) x + e` over turns it finds `s` to within three of its own standard deviations,
+    /// which shrink as `sigma / sqrt(sum x^2)`; slips (1.5 x) teach nothing; the likelihood
+    /// then centres each reading on `x = z / (1 + s_hat)`; a reset forgets.
+    #[test]
+    fn a_learned_scale_is_the_posterior_of_a_constant_scale_and_ignores_slips() {
+        let (sigma, k, s_true) = (0.5, 0.01, 0.013);
+        let mut model = InputRate::new(0, sigma, 0.02, 300.0)
+            .with_scale_sd(k)
+            .learning_scale();
+        assert_eq!(model.scale(), (0.0, k));
+        // A deterministic noise sequence (a fixed-seed LCG mapped to +-sqrt(3) sigma, the
+        // uniform of variance sigma^2) and a 60 deg/s turn's rates.
+        let mut state = 12345u64;
+        let mut noise = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2.0 * 3f64.sqrt() * sigma
+        };
+        let mut sum_xx = 0.0;
+        for step in 0..2000 {
+            let x = 60.0 * ((step as f64) * 0.01).sin();
+            let slip = step % 97 == 0;
+            let z = if slip {
+                1.5 * x
+            } else {
+                (1.0 + s_true) * x + noise()
+            };
+            let inputs = [z];
+            let ctx = StepContext::new(step as f64 * 0.01, 0.01).with_inputs(&inputs);
+            model.update(&ctx, x);
+            if !slip || x.abs() < 1.0 {
+                sum_xx += x * x;
+            }
+        }
+        let (s_hat, s_sd) = model.scale();
+        let expected_sd = (1.0 / (k * k) + sum_xx / (sigma * sigma)).sqrt().recip();
+        assert!(
+            (s_sd - expected_sd).abs() < 0.05 * expected_sd,
+            "{s_sd} against {expected_sd}"
+        );
+        assert!(s_sd < 0.001, "{s_sd}");
+        assert!(
+            (s_hat - s_true).abs() < 3.0 * s_sd,
+            "{s_hat} against {s_true} (sd {s_sd})"
+        );
+        // The likelihood peaks where (1 + s_hat) x = z.
+        let grid = RateGrid::default();
+        let z = 45.0;
+        let span = WindowSpan {
+            start: grid.nearest_index(z / (1.0 + s_hat)).unwrap() - 64,
+            len: 128,
+        };
+        let inputs = [z];
+        let ctx = StepContext::new(0.0, 0.01).with_inputs(&inputs);
+        let mut out = vec![0.0; 128];
+        model.add_log_likelihood(&grid, &ctx, span, &mut out);
+        let best = (0..128).max_by(|&a, &b| out[a].total_cmp(&out[b])).unwrap();
+        let peak = grid.rate_dps(span.start + best);
+        assert!(
+            (peak - z / (1.0 + s_hat)).abs() <= grid.step_dps(),
+            "{peak}"
+        );
+        model.reset();
+        assert_eq!(model.scale(), (0.0, k));
+        // Without learning, update changes nothing.
+        let mut plain = InputRate::new(0, sigma, 0.02, 300.0).with_scale_sd(k);
+        let before = plain.clone();
+        plain.update(&ctx, 44.0);
+        assert_eq!(plain, before);
+    }
+
     #[test]
     fn keys_are_checked_and_the_input_resolved_by_name() {
         let text = "type = \"input-rate\"\ninput = \"odom_yaw_dps\"\nsigma_dps = 1.5\n";
+        let err = raig_core::config::from_toml_str::<Box<dyn RateObservationConfig>>(
+            &format!("{text}learn_scale = true\n"),
+            "o.toml",
+        )
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+        assert!(
+            err.contains("learn_scale") && err.contains("scale_sd"),
+            "{err}"
+        );
         for bad in ["-0.1", "1.0", "nan"] {
             let err = raig_core::config::from_toml_str::<Box<dyn RateObservationConfig>>(
                 &format!("{text}scale_sd = {bad}\n"),

@@ -337,6 +337,9 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             if map_dps != 0.0 || self.still_s >= self.learn_at_rest_after_s {
                 let learn = screened.learnable_at(map_dps);
                 self.bias.update(ctx, rates_dps, learn, map_dps);
+                for observation in &mut self.observations {
+                    observation.update(ctx, map_dps);
+                }
             }
         }
         let log_likelihood = if reinitialised {
@@ -551,6 +554,9 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> RateFilter
         self.shape.check(init)?;
         self.noise.reset(init);
         self.bias.reset(&init.biases_dps);
+        for observation in &mut self.observations {
+            observation.reset();
+        }
         self.span = None;
         self.steps = 0;
         self.reinitialisations = 0;
