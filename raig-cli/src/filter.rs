@@ -185,11 +185,6 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         if !all {
             anyhow::bail!("--attitude: needs the three body axes (--axes xyz)");
         }
-        if args.stream || is_dash(&args.columns.input) {
-            anyhow::bail!(
-                "--attitude: runs on a whole recording; the stream reader (--stream, INPUT -) reads no accelerometers yet"
-            );
-        }
     }
     let sampling = match args.sampling {
         Some(SamplingArg::Instantaneous) => RateSampling::Instantaneous,
@@ -214,7 +209,7 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<()> {
         {
             ensure_output(path, &args.output)?;
         }
-        return run_stream(args, config.as_ref(), sampling);
+        return run_stream(args, config.as_ref(), attitude.as_deref(), sampling);
     }
     if is_dash(&args.output) {
         anyhow::bail!("-o -: stdout is written by --stream (add it)");
@@ -470,14 +465,21 @@ fn run_attitude_filter(
     let used = estimates.iter().filter(|e| e.accel_used).count();
     let rest = estimates.iter().filter(|e| e.rest).count();
     eprintln!(
-        "attitude `{name}`: the mean specific force of {} accelerometers ({}; no lever-arm terms), used at {used} of {} frames, at rest at {rest}",
-        force.imus.len(),
-        force.imus.join(", "),
-        estimates.len()
+        "{}",
+        attitude_line(&name, &force.imus, used, estimates.len(), rest)
     );
     // The force of the fused frames (the last ones, when --after-calibration dropped some).
     let skip = force.mean_mps2.len().saturating_sub(estimates.len());
     Ok((estimates, force.mean_mps2[skip..].to_vec()))
+}
+
+/// The stderr line on an attitude filter's run (whole-file and streamed alike).
+fn attitude_line(name: &str, imus: &[String], used: usize, frames: usize, rest: usize) -> String {
+    format!(
+        "attitude `{name}`: the mean specific force of {} accelerometers ({}; no lever-arm terms), used at {used} of {frames} frames, at rest at {rest}",
+        imus.len(),
+        imus.join(", "),
+    )
 }
 
 /// `-o fused.mcap`: the fused estimate as `sensor_msgs/msg/Imu` on [`raig_fuse::bag::FUSED_TOPIC`].

@@ -470,8 +470,8 @@ fn on_broad_the_6d_filter_takes_the_inclination_from_gravity() {
 }
 
 /// `--attitude` refuses what it cannot run, saying what to give: fewer than three axes, an
-/// unknown name, a bad key, a stream, an array without accelerometers; `raig config 6d`
-/// prints its keys.
+/// unknown name, a bad key, an array without accelerometers (whole and streamed); `raig
+/// config 6d` prints its keys.
 #[test]
 fn the_attitude_flags_refuse_what_they_cannot_run() {
     let m = mimu(1);
@@ -506,8 +506,6 @@ fn the_attitude_flags_refuse_what_they_cannot_run() {
         &["--attitude", "6d", "--attitude-set", "tau_acc_s=0"],
     );
     assert!(!ok && e.contains("tau_acc_s"), "{e}");
-    let (ok, _, e) = base("xyz", &["--attitude", "6d", "--stream"]);
-    assert!(!ok && e.contains("accelerometers"), "{e}");
     let (ok, _, e) = base("xyz", &["--attitude-set", "tau_acc_s=2"]);
     assert!(!ok && e.contains("--attitude NAME"), "{e}");
     // The same array without its accelerometers.
@@ -532,6 +530,23 @@ fn the_attitude_flags_refuse_what_they_cannot_run() {
         out.to_str().unwrap(),
     ]);
     assert!(!ok && e.contains("accel"), "{e}");
+    let (ok, _, e) = common::raig(&[
+        "filter",
+        m.to_str().unwrap(),
+        "--array",
+        bare_path.to_str().unwrap(),
+        "--axes",
+        "xyz",
+        "--attitude",
+        "6d",
+        "--stream",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        !ok && e.contains("--attitude") && e.contains("accel"),
+        "{e}"
+    );
     let (ok, stdout, e) = common::raig(&["config", "6d", "--set", "tau_acc_s=2"]);
     assert!(ok, "{e}");
     assert!(

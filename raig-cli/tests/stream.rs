@@ -1,6 +1,6 @@
 //! `raig filter --stream`: the bounded-memory path gives the in-memory output bit for bit
-//! (columns and arrays, one body axis or three and the attitude, every frame or after the
-//! calibration), reads stdin and writes stdout
+//! (columns and arrays, one body axis or three and the attitude, integrated or the `6d` filter's
+//! on the accelerometers, every frame or after the calibration), reads stdin and writes stdout
 //! a row at a time (the first estimate arrives before the last frame is written), and reports
 //! what it cannot know ahead (clipping) instead of guessing.
 
@@ -36,6 +36,24 @@ fn streamed_output_is_the_in_memory_output_bit_for_bit() {
         ("hmm", vec![raw.to_str().unwrap(), "--array", &raw_array]),
         // Three body axes and the attitude, one stream.
         ("hmm", vec![exp1, "--array", &board, "--axes", "xyz"]),
+        // The attitude filter on the accelerometers, read in the same stream.
+        (
+            "hmm",
+            vec![exp1, "--array", &board, "--axes", "xyz", "--attitude", "6d"],
+        ),
+        (
+            "mean",
+            vec![
+                exp1,
+                "--array",
+                &board,
+                "--axes",
+                "xyz",
+                "--attitude",
+                "6d",
+                "--after-calibration",
+            ],
+        ),
         (
             "zupt-mean",
             vec![raw.to_str().unwrap(), "--array", &raw_array, "--axes", "zx"],

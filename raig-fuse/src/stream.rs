@@ -2,12 +2,13 @@
 //! array's body axes), calibration on the held start, gap handling, and the three-axis stream.
 
 use raig_core::attitude::Attitude;
-use raig_core::config::FilterConfig;
+use raig_core::config::{AttitudeConfig, FilterConfig};
 use raig_core::{Frame, RateEstimate, RateFilter, RateSampling, Recording, Seconds};
 use raig_filters::{Calibration, FrameLoop};
 use raig_io::checks::{GapTally, TimeGap};
 use thiserror::Error;
 
+use crate::attitude::{AttitudeRun, mean_force};
 use crate::columns::{RowAttitude, axes_column_names, axes_row, has_all_axes};
 use crate::prepare::{FuseError, FuseFrames, Prepared, prepare};
 
@@ -84,6 +85,22 @@ pub struct Streamed {
     pub gaps: (Vec<TimeGap>, usize),
 }
 
+/// What a streamed run's attitude filter ends with (see [`fuse_stream_axes`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StreamedAttitude {
+    /// The attitude filter's registered name.
+    pub name: String,
+    /// The IMUs whose accelerometers' mean specific force it read.
+    pub imus: Vec<String>,
+    /// Frames it estimated, frames at which it used the accelerometers, and frames at which
+    /// it took the body to be at rest.
+    pub frames: usize,
+    /// Frames at which it used the accelerometers.
+    pub accel_used: usize,
+    /// Frames at which it took the body to be at rest.
+    pub rest: usize,
+}
+
 /// Why a streamed run stopped.
 #[derive(Debug, Error)]
 pub enum StreamError {
@@ -107,6 +124,15 @@ pub enum StreamError {
         /// The frame's time.
         time_s: f64,
     },
+    /// Building or starting the attitude filter.
+    #[error(transparent)]
+    Attitude(#[from] crate::attitude::AttitudeRunError),
+    /// An attitude filter asked of a stream that does not read the three body axes and the
+    /// accelerometers.
+    #[error(
+        "an attitude filter needs the three body axes and the accelerometers in the stream (ArrayDescription::stream_body_axes_with_force)"
+    )]
+    AttitudeInputs,
 }
 
 /// The streaming form of [`fuse`]: read frames from `source` one at a time, hold only the
@@ -229,15 +255,20 @@ fn gap_tally(nominal_s: f64, times: &[f64]) -> GapTally {
     gaps
 }
 
+/// What [`calibrate_axes`] returns: the segments, the prepared filters, the frames read and
+/// each read frame's specific force.
+type CalibratedAxes = (Vec<Recording>, Vec<Prepared>, usize, Vec<[f64; 3]>);
+
 /// The calibration of a multi-axis stream: frames read until every axis holds
 /// `calibration` (and the frame after), and each axis's filter prepared on its segment.
-/// Returns the segments, the prepared filters and the frames read.
+/// Returns the segments, the prepared filters, the frames read and, for a source streamed with
+/// its accelerometers, each read frame's specific force (else none).
 fn calibrate_axes<R: std::io::Read>(
     configs: &[&dyn FilterConfig],
     source: &mut raig_io::array::BodyAxisFrames<R>,
     calibration: Seconds,
     full_scale_dps: Option<f64>,
-) -> Result<(Vec<Recording>, Vec<Prepared>, usize), StreamError> {
+) -> Result<CalibratedAxes, StreamError> {
     let axes = source.axes();
     let mut segments = (0..axes.len())
         .map(|i| {
@@ -250,9 +281,11 @@ fn calibrate_axes<R: std::io::Read>(
     let period_s = calibration.as_secs();
     let mut frames_read = 0;
     let mut inputs = Vec::new();
+    let mut forces = Vec::new();
     while source.advance()? {
         frames_read += 1;
         inputs.extend_from_slice(source.axis_frame(0).inputs);
+        forces.extend(source.specific_force_mps2());
         let mut beyond = false;
         for (i, segment) in segments.iter_mut().enumerate() {
             beyond |= hold(segment, &source.axis_frame(i), period_s)?;
@@ -277,7 +310,7 @@ fn calibrate_axes<R: std::io::Read>(
             full_scale_dps,
         )?);
     }
-    Ok((segments, prepared, frames_read))
+    Ok((segments, prepared, frames_read, forces))
 }
 
 /// The streaming form of a multi-axis run: every body axis of `source` read from one stream,
@@ -285,7 +318,11 @@ fn calibrate_axes<R: std::io::Read>(
 /// segment as [`fuse_stream`] does, the attitude integrated as frames come (with all three
 /// axes), and each row ([`axes_column_names`]) handed to `write(names, row)` as soon as its
 /// frame is read; the same rows as [`axes_columns`] of the in-memory runs under
-/// [`fuse_stream`]'s conditions. Returns each axis's summary.
+/// [`fuse_stream`]'s conditions. With `attitude` (an attitude filter's config; the source
+/// streamed with its accelerometers, every body axis) the attitude is that filter's on the
+/// fused rates and the frame's specific force, started on the calibration segment's mean force,
+/// and the rows are those of [`axes_columns`] with [`crate::run_attitude`]'s estimates.
+/// Returns each axis's summary, and the attitude filter's.
 #[allow(clippy::too_many_arguments)]
 pub fn fuse_stream_axes<R: std::io::Read>(
     configs: &[&dyn FilterConfig],
@@ -294,16 +331,35 @@ pub fn fuse_stream_axes<R: std::io::Read>(
     sampling: RateSampling,
     full_scale_dps: Option<f64>,
     frames: FuseFrames,
+    attitude_config: Option<&dyn AttitudeConfig>,
     mut write: impl FnMut(&[String], &[f64]) -> Result<(), StreamError>,
-) -> Result<Vec<Streamed>, StreamError> {
+) -> Result<(Vec<Streamed>, Option<StreamedAttitude>), StreamError> {
     let axes = source.axes();
-    let (segments, mut prepared, mut frames_read) =
+    let force_imus = source.force_imus().map(<[String]>::to_vec);
+    if attitude_config.is_some() && !(has_all_axes(&axes) && force_imus.is_some()) {
+        return Err(StreamError::AttitudeInputs);
+    }
+    let (segments, mut prepared, mut frames_read, forces) =
         calibrate_axes(configs, source, calibration, full_scale_dps)?;
     let mut loops: Vec<FrameLoop> = prepared
         .iter()
         .map(|p| FrameLoop::new(sampling, p.calibration.initial.sample_period_s))
         .collect();
     let mut attitude = has_all_axes(&axes).then(|| Attitude::new(sampling));
+    let mut filtered = match attitude_config {
+        Some(config) => {
+            let calibration = &prepared[0].calibration;
+            let initial = mean_force(&forces[..calibration.frames.min(forces.len())])?;
+            Some(AttitudeRun::new(
+                config,
+                calibration.initial.sample_period_s,
+                sampling,
+                initial,
+            )?)
+        }
+        None => None,
+    };
+    let mut counts = (0usize, 0usize, 0usize);
     let start = match frames {
         FuseFrames::All => 0,
         FuseFrames::AfterCalibration => prepared[0].calibration.frames,
@@ -312,7 +368,8 @@ pub fn fuse_stream_axes<R: std::io::Read>(
     let mut row = Vec::new();
     let mut per_axis = vec![(0.0, None, 0.0); axes.len()];
     let mut fused = 0usize;
-    let mut step = |views: &[Frame<'_>], prepared: &mut [Prepared]| {
+    let with_filter = filtered.is_some();
+    let mut step = |views: &[Frame<'_>], prepared: &mut [Prepared], force: Option<[f64; 3]>| {
         let mut body = [0.0; 3];
         for (i, (view, p)) in views.iter().zip(prepared.iter_mut()).enumerate() {
             let (estimate, angle) = loops[i].step(p.filter.as_mut(), view);
@@ -320,15 +377,26 @@ pub fn fuse_stream_axes<R: std::io::Read>(
             body[axes[i].index()] = estimate.rate_dps;
         }
         let time_s = views[0].time_s;
-        let q = attitude.as_mut().map(|a| a.push(time_s, body));
+        let at = match (&mut filtered, force) {
+            (Some(run), Some(force)) => {
+                let e = run.push(time_s, body, force);
+                counts.0 += 1;
+                counts.1 += usize::from(e.accel_used);
+                counts.2 += usize::from(e.rest);
+                Some(RowAttitude::Filtered(e))
+            }
+            _ => attitude
+                .as_mut()
+                .map(|a| RowAttitude::Integrated(a.push(time_s, body))),
+        };
         let names = match &names {
             Some(n) => n,
             None => {
                 let with_std: Vec<bool> = per_axis.iter().map(|a| a.1.is_some()).collect();
-                names.insert(axes_column_names(&axes, &with_std, false))
+                names.insert(axes_column_names(&axes, &with_std, with_filter))
             }
         };
-        axes_row(&mut row, time_s, &per_axis, q.map(RowAttitude::Integrated));
+        axes_row(&mut row, time_s, &per_axis, at);
         if row.len() != names.len() {
             return Err(StreamError::StdGone { time_s });
         }
@@ -348,7 +416,7 @@ pub fn fuse_stream_axes<R: std::io::Read>(
         for (view, segment) in views.iter_mut().zip(&segments) {
             *view = segment.frame(k);
         }
-        step(&views[..axes.len()], &mut prepared)?;
+        step(&views[..axes.len()], &mut prepared, forces.get(k).copied())?;
     }
     let mut gaps = gap_tally(
         prepared[0].calibration.initial.sample_period_s,
@@ -369,10 +437,18 @@ pub fn fuse_stream_axes<R: std::io::Read>(
             };
         }
         gaps.check(source.axis_frame(0).line, views[0].time_s);
-        step(&views[..axes.len()], &mut prepared)?;
+        let force = source.specific_force_mps2();
+        step(&views[..axes.len()], &mut prepared, force)?;
     }
     let gaps = gaps.found();
-    Ok(prepared
+    let attitude_summary = filtered.map(|run| StreamedAttitude {
+        name: run.name().to_string(),
+        imus: force_imus.unwrap_or_default(),
+        frames: counts.0,
+        accel_used: counts.1,
+        rest: counts.2,
+    });
+    let per_axis_summaries = prepared
         .into_iter()
         .zip(&per_axis)
         .enumerate()
@@ -387,5 +463,6 @@ pub fn fuse_stream_axes<R: std::io::Read>(
             gaps: gaps.clone(),
             calibration: p.calibration,
         })
-        .collect())
+        .collect();
+    Ok((per_axis_summaries, attitude_summary))
 }

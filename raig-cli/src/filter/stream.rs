@@ -18,6 +18,7 @@ use crate::interrupt;
 pub(super) fn run_stream(
     args: &FilterArgs,
     config: &dyn raig_core::FilterConfig,
+    attitude: Option<&dyn raig_core::config::AttitudeConfig>,
     sampling: RateSampling,
 ) -> anyhow::Result<()> {
     if args.smooth.is_some() || config.smoothing().is_some() {
@@ -43,8 +44,8 @@ pub(super) fn run_stream(
     // `BodyAxisFrames::read_ahead`), stdin frame by frame, so that each estimate follows its
     // frame at once.
     let prefetch = !is_dash(input);
-    let body_axes = |reader: StreamInput, array_path: &PathBuf, axes: &[Axis]| {
-        open_body_axes(reader, array_path, axes, &origin, prefetch)
+    let body_axes = |reader: StreamInput, array_path: &PathBuf, axes: &[Axis], force: bool| {
+        open_body_axes(reader, array_path, axes, &origin, prefetch, force)
     };
     let reader: StreamInput = if is_dash(input) {
         Box::new(std::io::stdin())
@@ -61,8 +62,10 @@ pub(super) fn run_stream(
     if let (Some(array_path), Some(axes)) = (&args.columns.array, &args.columns.axes)
         && axes.0.len() > 1
     {
-        let source = body_axes(reader, array_path, &axes.0)?;
-        return stream_axes(args, config, sampling, source, &axes.0, &origin, out);
+        let source = body_axes(reader, array_path, &axes.0, attitude.is_some())?;
+        return stream_axes(
+            args, config, attitude, sampling, source, &axes.0, &origin, out,
+        );
     }
     let run = |source: &mut dyn raig_fuse::FrameSource, out: &mut StreamOutput| {
         raig_fuse::fuse_stream(
@@ -78,7 +81,10 @@ pub(super) fn run_stream(
     let streamed = match &args.columns.array {
         Some(array_path) => {
             let axis = args.columns.axes.as_ref().map_or(Axis::Z, |a| a.0[0]);
-            run(&mut body_axes(reader, array_path, &[axis])?, &mut out)
+            run(
+                &mut body_axes(reader, array_path, &[axis], false)?,
+                &mut out,
+            )
         }
         None => {
             let source = raig_io::CsvFrames::new(reader, &origin, &args.columns.selection(), None)?;
@@ -110,17 +116,24 @@ pub(super) fn run_stream(
 }
 
 /// The body axes `axes` of the array `array_path`, streamed from `reader` (named `origin`),
-/// read ahead on a thread of their own when `prefetch`.
+/// with the accelerometers when `force`, read ahead on a thread of their own when `prefetch`.
 fn open_body_axes(
     reader: StreamInput,
     array_path: &Path,
     axes: &[Axis],
     origin: &str,
     prefetch: bool,
+    force: bool,
 ) -> anyhow::Result<BodyAxisFrames<StreamInput>> {
     let description = raig_io::ArrayDescription::load(array_path)?;
-    let source =
-        description.stream_body_axes(reader, origin, axes, &array_path.display().to_string())?;
+    let array = array_path.display().to_string();
+    let source = if force {
+        description
+            .stream_body_axes_with_force(reader, origin, axes, &array)
+            .context("--attitude")?
+    } else {
+        description.stream_body_axes(reader, origin, axes, &array)?
+    };
     Ok(if prefetch {
         source.read_ahead()
     } else {
@@ -129,10 +142,13 @@ fn open_body_axes(
 }
 
 /// `raig filter --stream` on several body axes of an array: each axis its filter (its
-/// `--axis-config`, else `config`), one row a frame with every axis.
+/// `--axis-config`, else `config`), one row a frame with every axis (and with `attitude`,
+/// the attitude filter's estimate on the frame's specific force).
+#[allow(clippy::too_many_arguments)]
 fn stream_axes(
     args: &FilterArgs,
     config: &dyn raig_core::FilterConfig,
+    attitude: Option<&dyn raig_core::config::AttitudeConfig>,
     sampling: RateSampling,
     mut source: BodyAxisFrames<StreamInput>,
     axes: &[Axis],
@@ -157,6 +173,7 @@ fn stream_axes(
         sampling,
         args.full_scale,
         frames,
+        attitude,
         |names, row| out.write_row(names, row),
     );
     let streamed = match streamed {
@@ -164,8 +181,15 @@ fn stream_axes(
         other => other.with_context(|| origin.to_string())?,
     };
     out.finish()?;
+    let (streamed, attitude) = streamed;
     for (axis, s) in axes.iter().zip(&streamed) {
         report_streamed(origin, &format!("body {axis}: "), s);
+    }
+    if let Some(a) = attitude {
+        eprintln!(
+            "{}",
+            super::attitude_line(&a.name, &a.imus, a.accel_used, a.frames, a.rest)
+        );
     }
     eprintln!(
         "{origin}: {} frames read, {} fused, body axes {} -> {}",

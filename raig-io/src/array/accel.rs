@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use raig_core::Recording;
-use raig_core::attitude::Axis;
+use raig_core::attitude::{Axis, Rotation};
 
 use super::read::{column_indices, named_column_error};
 use super::{ArrayDescription, ArrayError, Imu};
@@ -39,7 +39,10 @@ impl ArrayDescription {
 
     /// The enabled IMUs with an accelerometer, and the columns to read for them: (column,
     /// scale, the key that names it), x, y, z of each IMU in turn.
-    fn accel_plan(&self, origin_array: &str) -> Result<(Vec<&Imu>, Vec<NamedColumn>), ArrayError> {
+    pub(super) fn accel_plan(
+        &self,
+        origin_array: &str,
+    ) -> Result<(Vec<&Imu>, Vec<NamedColumn>), ArrayError> {
         let with_accel: Vec<&Imu> = self
             .imus
             .iter()
@@ -122,6 +125,30 @@ impl ArrayDescription {
     }
 }
 
+/// One frame's specific force in the body frame, m/s^2: each IMU's scaled reading (`reading(j)`,
+/// `j` counting x, y, z of each IMU in turn) rotated by its mounting (`each(k, body)` gets IMU
+/// `k`'s), and the IMUs' mean, returned: the one home of the array's force, whole-file and
+/// streamed alike.
+pub(super) fn mean_body_force<M: std::borrow::Borrow<Rotation>>(
+    mountings: &[M],
+    reading: impl Fn(usize) -> f64,
+    mut each: impl FnMut(usize, [f64; 3]),
+) -> [f64; 3] {
+    let mut sum = [0.0; 3];
+    for (k, mounting) in mountings.iter().enumerate() {
+        let sensor = [0, 1, 2].map(|a| reading(3 * k + a));
+        let body = Axis::ALL.map(|b| {
+            let row = mounting.borrow().row(b);
+            row[0] * sensor[0] + row[1] * sensor[1] + row[2] * sensor[2]
+        });
+        for (s, v) in sum.iter_mut().zip(body) {
+            *s += v;
+        }
+        each(k, body);
+    }
+    sum.map(|s| s / mountings.len() as f64)
+}
+
 /// The specific force of `imus` at the frames `time_s` from their scaled readings
 /// (`reading(frame, j)`, `j` counting x, y, z of each IMU in turn), rotated into the body
 /// frame, and its mean.
@@ -129,20 +156,13 @@ fn rotate(imus: &[&Imu], time_s: Vec<f64>, reading: impl Fn(usize, usize) -> f64
     let samples = time_s.len();
     let mut per_imu_mps2: Vec<Vec<[f64; 3]>> = vec![Vec::with_capacity(samples); imus.len()];
     let mut mean_mps2 = Vec::with_capacity(samples);
+    let mountings: Vec<&Rotation> = imus.iter().map(|i| &i.mounting).collect();
     for f in 0..samples {
-        let mut sum = [0.0; 3];
-        for (k, (imu, out)) in imus.iter().zip(&mut per_imu_mps2).enumerate() {
-            let sensor = [0, 1, 2].map(|a| reading(f, 3 * k + a));
-            let body = Axis::ALL.map(|b| {
-                let row = imu.mounting.row(b);
-                row[0] * sensor[0] + row[1] * sensor[1] + row[2] * sensor[2]
-            });
-            for (s, v) in sum.iter_mut().zip(body) {
-                *s += v;
-            }
-            out.push(body);
-        }
-        mean_mps2.push(sum.map(|s| s / imus.len() as f64));
+        mean_mps2.push(mean_body_force(
+            &mountings,
+            |j| reading(f, j),
+            |k, body| per_imu_mps2[k].push(body),
+        ));
     }
     SpecificForce {
         time_s,

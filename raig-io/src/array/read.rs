@@ -1,10 +1,11 @@
 //! Reading a body axis from an array's recording: the read plan (which columns, rotated how),
 //! the whole file at once or streamed frame by frame.
 
-use raig_core::attitude::Axis;
+use raig_core::attitude::{Axis, Rotation};
 use raig_core::{Metadata, Recording};
 use rayon::prelude::*;
 
+use super::accel::mean_body_force;
 use super::{ArrayDescription, ArrayError, BodyAxisPlan};
 use crate::csv_io::{ColumnSelection, CsvError};
 use crate::csv_stream::{CsvFrames, Prefetched, StreamFrame};
@@ -132,6 +133,25 @@ struct AxisRead {
 }
 
 impl ReadPlan {
+    /// Read `columns` ((column, scale, the key that names it)) as well: their slots, a column
+    /// the plan reads already (same name) keeping its slot.
+    pub(super) fn want_all(&mut self, columns: Vec<(String, f64, String)>) -> Vec<usize> {
+        columns
+            .into_iter()
+            .map(|(column, scale, key)| {
+                match self.needed.iter().position(|(c, _, _)| *c == column) {
+                    Some(slot) => slot,
+                    None => {
+                        self.selection.gyros.push(glob::Pattern::escape(&column));
+                        self.scales.push(scale);
+                        self.needed.push((column, scale, key));
+                        self.needed.len() - 1
+                    }
+                }
+            })
+            .collect()
+    }
+
     /// The plan's axes, each with its slots, truth and names.
     fn into_axes(self) -> Vec<AxisRead> {
         self.plans
@@ -224,6 +244,17 @@ pub struct BodyAxisFrames<R: std::io::Read> {
     /// The array's declared inputs: their names, and the last frame's values.
     input_names: Vec<String>,
     inputs: Vec<f64>,
+    /// The accelerometers, when streamed with them.
+    force: Option<ForceStream>,
+}
+
+/// The accelerometers of a [`BodyAxisFrames`]: each IMU's mounting and read slots (x, y, z
+/// in turn), and the last frame's mean specific force in the body frame.
+struct ForceStream {
+    imus: Vec<String>,
+    mountings: Vec<Rotation>,
+    slots: Vec<usize>,
+    mean_mps2: [f64; 3],
 }
 
 /// The CSV frames of a [`BodyAxisFrames`]: read on demand, or ahead on their own thread.
@@ -262,7 +293,44 @@ impl ArrayDescription {
         axes: &[Axis],
         origin_array: &str,
     ) -> Result<BodyAxisFrames<R>, ArrayError> {
-        let plan = self.read_plan(axes, origin_array)?;
+        self.stream_axes(reader, input, axes, origin_array, false)
+    }
+
+    /// Stream body axes `axes` and the accelerometers' specific force (what
+    /// [`ArrayDescription::read_specific_force`] reads of the same frames) from one read: an
+    /// error when no enabled IMU declares an accelerometer, or naming the key of a column the
+    /// stream lacks.
+    pub fn stream_body_axes_with_force<R: std::io::Read>(
+        &self,
+        reader: R,
+        input: &str,
+        axes: &[Axis],
+        origin_array: &str,
+    ) -> Result<BodyAxisFrames<R>, ArrayError> {
+        self.stream_axes(reader, input, axes, origin_array, true)
+    }
+
+    fn stream_axes<R: std::io::Read>(
+        &self,
+        reader: R,
+        input: &str,
+        axes: &[Axis],
+        origin_array: &str,
+        with_force: bool,
+    ) -> Result<BodyAxisFrames<R>, ArrayError> {
+        let mut plan = self.read_plan(axes, origin_array)?;
+        let force = if with_force {
+            let (imus, columns) = self.accel_plan(origin_array)?;
+            let slots = plan.want_all(columns);
+            Some(ForceStream {
+                imus: imus.iter().map(|i| i.name.clone()).collect(),
+                mountings: imus.iter().map(|i| i.mounting).collect(),
+                slots,
+                mean_mps2: [f64::NAN; 3],
+            })
+        } else {
+            None
+        };
         let frames = CsvFrames::new(reader, input, &plan.selection, Some(&plan.scales))
             .map_err(|e| plan.csv_error(e, input))?;
         let input_names = frames.input_names();
@@ -284,6 +352,7 @@ impl ArrayDescription {
             current: (0, 0.0, None),
             inputs: vec![0.0; input_names.len()],
             input_names,
+            force,
         })
     }
 }
@@ -297,6 +366,17 @@ impl<R: std::io::Read> BodyAxisFrames<R> {
     /// The array's declared inputs (every axis's frames carry them).
     pub fn input_names(&self) -> &[String] {
         &self.input_names
+    }
+
+    /// The IMUs whose accelerometers are streamed (`None`: streamed without them).
+    pub fn force_imus(&self) -> Option<&[String]> {
+        self.force.as_ref().map(|f| f.imus.as_slice())
+    }
+
+    /// The specific force of the frame [`BodyAxisFrames::advance`] read last, in the body
+    /// frame, m/s^2: its accelerometers' mean (`None`: streamed without them).
+    pub fn specific_force_mps2(&self) -> Option<[f64; 3]> {
+        self.force.as_ref().map(|f| f.mean_mps2)
     }
 
     /// The streamed axes, in order.
@@ -323,6 +403,11 @@ impl<R: std::io::Read> BodyAxisFrames<R> {
                 *rate = combine(terms, |s| frame.rates_dps[s]);
             }
             axis.truth_rate = axis.truth.map(|s| frame.rates_dps[s]);
+        }
+        if let Some(force) = &mut self.force {
+            let slots = &force.slots;
+            force.mean_mps2 =
+                mean_body_force(&force.mountings, |j| frame.rates_dps[slots[j]], |_, _| {});
         }
         self.current = (frame.line, frame.time_s, frame.truth_heading_deg);
         self.inputs.copy_from_slice(frame.inputs);
