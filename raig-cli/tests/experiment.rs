@@ -184,6 +184,10 @@ fn bad_experiments_fail_before_any_work_naming_the_key() {
         ),
         (robot("set = { \"sensor.nope\" = 1.0 }"), "data.set"),
         (
+            robot("set = { \"motion.hold_jitter_deg\" = 1.0 }"),
+            "motion.hold_jitter_deg",
+        ),
+        (
             robot("set = { \"sensor.scale_factor_error_sd\" = -0.1 }"),
             "scale_factor_error_sd",
         ),

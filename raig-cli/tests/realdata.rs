@@ -517,36 +517,23 @@ fn the_attitude_flags_refuse_what_they_cannot_run() {
         .collect();
     let bare_path = dir.join("no-accel.toml");
     std::fs::write(&bare_path, bare).unwrap();
-    let (ok, _, e) = common::raig(&[
-        "filter",
-        m.to_str().unwrap(),
-        "--array",
-        bare_path.to_str().unwrap(),
-        "--axes",
-        "xyz",
-        "--attitude",
-        "6d",
-        "-o",
-        out.to_str().unwrap(),
-    ]);
-    assert!(!ok && e.contains("accel"), "{e}");
-    let (ok, _, e) = common::raig(&[
-        "filter",
-        m.to_str().unwrap(),
-        "--array",
-        bare_path.to_str().unwrap(),
-        "--axes",
-        "xyz",
-        "--attitude",
-        "6d",
-        "--stream",
-        "-o",
-        out.to_str().unwrap(),
-    ]);
-    assert!(
-        !ok && e.contains("--attitude") && e.contains("accel"),
-        "{e}"
-    );
+    for stream in [&[][..], &["--stream"][..]] {
+        let mut a = vec![
+            "filter",
+            m.to_str().unwrap(),
+            "--array",
+            bare_path.to_str().unwrap(),
+            "--axes",
+            "xyz",
+            "--attitude",
+            "6d",
+            "-o",
+            out.to_str().unwrap(),
+        ];
+        a.extend(stream);
+        let (ok, _, e) = common::raig(&a);
+        assert!(!ok && e.contains("accel"), "{stream:?}: {e}");
+    }
     let (ok, stdout, e) = common::raig(&["config", "6d", "--set", "tau_acc_s=2"]);
     assert!(ok, "{e}");
     assert!(

@@ -87,7 +87,8 @@ pub enum DataSource {
         #[serde(default = "default_drive_wander_time")]
         drive_wander_time_s: f64,
         /// Further keys of the sensors' simulator config to set, as in the `simulator`
-        /// source (`set = { "sensor.scale_factor_error_sd" = 0.001 }`).
+        /// source (`set = { "sensor.scale_factor_error_sd" = 0.001 }`): keys under `sensor.`,
+        /// `temperature.`, `board.` and `outliers.`; others are refused.
         #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
         set: BTreeMap<String, toml::Value>,
     },
@@ -211,6 +212,17 @@ impl DataSource {
             )
             .map_err(|e| format!("data: {e}"))
             .and_then(|body| {
+                // The ground robot's own keys (duration, seed, its motion) are the source's.
+                const SENSOR_KEYS: [&str; 4] = ["sensor.", "temperature.", "board.", "outliers."];
+                if let Some(key) = set
+                    .keys()
+                    .find(|k| !SENSOR_KEYS.iter().any(|p| k.starts_with(p)))
+                {
+                    return Err(format!(
+                        "data.set: `{key}` is not a sensor key of the ground robot (expected a key under {})",
+                        SENSOR_KEYS.map(|p| format!("`{p}`")).join(", ")
+                    ));
+                }
                 let base = if set.is_empty() {
                     body.base
                 } else {

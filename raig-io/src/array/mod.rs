@@ -41,6 +41,7 @@ use crate::csv_io::{ColumnSelection, CsvError, ReadReport, read_csv_scaled};
 
 mod accel;
 mod file;
+mod force;
 mod read;
 
 pub use accel::{STANDARD_GRAVITY_MPS2, SpecificForce};

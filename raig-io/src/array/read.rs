@@ -5,7 +5,7 @@ use raig_core::attitude::{Axis, Rotation};
 use raig_core::{Metadata, Recording};
 use rayon::prelude::*;
 
-use super::accel::mean_body_force;
+use super::force::mean_body_force;
 use super::{ArrayDescription, ArrayError, BodyAxisPlan};
 use crate::csv_io::{ColumnSelection, CsvError};
 use crate::csv_stream::{CsvFrames, Prefetched, StreamFrame};
