@@ -56,6 +56,11 @@ pub struct SimulateArgs {
     /// mixed (upright, underside, turned about z, random rotations in turn).
     #[arg(long, value_name = "SET", requires = "body", value_parser = ["identity", "paper-block", "mixed"])]
     mountings: Option<String>,
+    /// With --body ground-robot: the standard deviation of the yaw rate's wander while it
+    /// drives, deg/s (a heading controller's corrections on a real floor; default 0: straight
+    /// drives), with a correlation time of 1 s.
+    #[arg(long, value_name = "DPS", requires = "body")]
+    drive_wander_dps: Option<f64>,
     /// Output: .csv (t_s, g00.., truth_rate_dps, truth_heading_deg) or .npy (+ .npy.json sidecar).
     #[arg(
         short,
@@ -217,8 +222,21 @@ fn run_body(
         still_start_s: 30.0,
         accel: Default::default(),
         signals: Default::default(),
-        wander: Default::default(),
+        wander: raig_sim::body::DriveWanderSim {
+            sd_dps: args.drive_wander_dps.unwrap_or(0.0),
+            ..Default::default()
+        },
     };
+    if args.drive_wander_dps.is_some() && profile != "ground-robot" {
+        anyhow::bail!(
+            "--drive-wander-dps: the ground robot's (--body ground-robot), not the servo's"
+        );
+    }
+    if let Some(w) = args.drive_wander_dps
+        && !(w.is_finite() && w >= 0.0)
+    {
+        anyhow::bail!("--drive-wander-dps: expected a finite value >= 0 (deg/s), found {w}");
+    }
     let mut sized = body.base.clone();
     // Three gyro and three accelerometer columns per IMU, and the robot's signals.
     sized.n_gyros = 6 * imus + raig_sim::body::ROBOT_SIGNALS.len();

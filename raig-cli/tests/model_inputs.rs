@@ -255,3 +255,76 @@ fn an_array_file_s_inputs_reach_the_models_whole_and_streamed() {
     let (ok, _, err) = run(&["--inputs", "motors_on"], &whole);
     assert!(ok, "{err}");
 }
+
+/// `raig simulate --body ground-robot --drive-wander-dps`: the robot's yaw wanders while it
+/// drives (the truth's yaw rate differs from the straight run's in drives alone, where the
+/// commanded speed is positive), and the flag is refused for the servo and for a negative
+/// value, naming itself.
+#[test]
+fn the_drive_wander_flag_moves_the_yaw_in_drives_and_is_checked() {
+    let dir = temp_dir("model-inputs-wander");
+    let simulate = |name: &str, extra: &[&str]| {
+        let csv = dir.join(name);
+        let mut args = vec![
+            "simulate",
+            "--body",
+            "ground-robot",
+            "--imus",
+            "1",
+            "--duration",
+            "2min",
+            "-o",
+            s(&csv),
+        ];
+        args.extend(extra);
+        let (ok, _, err) = raig(&args);
+        (ok, err, csv)
+    };
+    let (ok, err, straight) = simulate("straight.csv", &[]);
+    assert!(ok, "{err}");
+    let (ok, err, wander) = simulate("wander.csv", &["--drive-wander-dps", "0.5"]);
+    assert!(ok, "{err}");
+    let column = |path: &Path, name: &str| -> Vec<f64> {
+        let text = std::fs::read_to_string(path).unwrap();
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let i = header.iter().position(|h| *h == name).unwrap();
+        lines
+            .map(|l| l.split(',').nth(i).unwrap().parse().unwrap())
+            .collect()
+    };
+    let (a, b) = (
+        column(&straight, "truth_rate_z_dps"),
+        column(&wander, "truth_rate_z_dps"),
+    );
+    let speed = column(&straight, "cmd_speed_mps");
+    assert_eq!(a.len(), b.len());
+    let moved_in_drives = (0..a.len())
+        .filter(|&k| speed[k] > 0.0 && a[k] != b[k])
+        .count();
+    assert!(
+        moved_in_drives > 100,
+        "{moved_in_drives} drive frames moved"
+    );
+    for k in 1..a.len() {
+        if speed[k] == 0.0 && speed[k - 1] == 0.0 {
+            assert!((a[k] - b[k]).abs() < 1e-9, "frame {k} outside the drives");
+        }
+    }
+    let (ok, err, _) = simulate("bad.csv", &["--drive-wander-dps=-1"]);
+    assert!(!ok && err.contains("--drive-wander-dps"), "{err}");
+    let (ok, _, err) = raig(&[
+        "simulate",
+        "--body",
+        "servo",
+        "--imus",
+        "1",
+        "--duration",
+        "1min",
+        "--drive-wander-dps",
+        "0.5",
+        "-o",
+        s(&dir.join("servo.csv")),
+    ]);
+    assert!(!ok && err.contains("--drive-wander-dps"), "{err}");
+}
