@@ -179,6 +179,10 @@ fn bad_experiments_fail_before_any_work_naming_the_key() {
     cases.extend([
         (robot("drive_wander_dps = -0.5"), "data.drive_wander_dps"),
         (
+            robot("odometry_noise_dps = -0.5"),
+            "data.odometry_noise_dps",
+        ),
+        (
             robot("drive_wander_time_s = 0.0"),
             "data.drive_wander_time_s",
         ),

@@ -86,6 +86,10 @@ pub enum DataSource {
         /// Correlation time of that wander, s.
         #[serde(default = "default_drive_wander_time")]
         drive_wander_time_s: f64,
+        /// The wheel odometry's white noise, deg/s per frame (absent: `RobotSignalsSim`'s
+        /// default, 1024-line wheel encoders at the log rate).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        odometry_noise_dps: Option<f64>,
         /// Further keys of the sensors' simulator config to set, as in the `simulator`
         /// source (`set = { "sensor.scale_factor_error_sd" = 0.001 }`): keys under `sensor.`,
         /// `temperature.`, `board.` and `outliers.`; others are refused.
@@ -187,6 +191,7 @@ impl DataSource {
             imus,
             drive_wander_dps,
             drive_wander_time_s,
+            odometry_noise_dps,
             set,
         } = self
         else {
@@ -195,6 +200,13 @@ impl DataSource {
         if !(drive_wander_dps.is_finite() && *drive_wander_dps >= 0.0) {
             return Some(Err(format!(
                 "data.drive_wander_dps: expected a finite value >= 0 (deg/s), found {drive_wander_dps}"
+            )));
+        }
+        if let Some(noise) = odometry_noise_dps
+            && !(noise.is_finite() && *noise >= 0.0)
+        {
+            return Some(Err(format!(
+                "data.odometry_noise_dps: expected a finite value >= 0 (deg/s per frame), found {noise}"
             )));
         }
         if !(drive_wander_time_s.is_finite() && *drive_wander_time_s > 0.0) {
@@ -231,8 +243,13 @@ impl DataSource {
                     raig_core::config::apply_overrides(&body.base, &overrides)
                         .map_err(|e| format!("data.set: {e}"))?
                 };
+                let mut signals = body.signals.clone();
+                if let Some(noise) = odometry_noise_dps {
+                    signals.odometry_noise_dps = *noise;
+                }
                 Ok(BodySimConfig {
                     base,
+                    signals,
                     wander: raig_sim::body::DriveWanderSim {
                         sd_dps: *drive_wander_dps,
                         time_s: *drive_wander_time_s,
