@@ -1,5 +1,6 @@
 //! Fusing a stream frame by frame in bounded memory: the frame sources (a CSV of columns, an
-//! array's body axes), calibration on the held start, gap handling, and the three-axis stream.
+//! array's body axes), calibration on the held start, gap handling, and the three-axis stream (with an attitude
+//! filter on the streamed accelerometers).
 
 use raig_core::attitude::Attitude;
 use raig_core::config::{AttitudeConfig, FilterConfig};
@@ -92,8 +93,7 @@ pub struct StreamedAttitude {
     pub name: String,
     /// The IMUs whose accelerometers' mean specific force it read.
     pub imus: Vec<String>,
-    /// Frames it estimated, frames at which it used the accelerometers, and frames at which
-    /// it took the body to be at rest.
+    /// Frames it estimated.
     pub frames: usize,
     /// Frames at which it used the accelerometers.
     pub accel_used: usize,
