@@ -1,6 +1,6 @@
 //! Fusing a stream frame by frame in bounded memory: the frame sources (a CSV of columns, an
-//! array's body axes), calibration on the held start, gap handling, and the three-axis stream (with an attitude
-//! filter on the streamed accelerometers).
+//! array's body axes), calibration on the held start, gap handling, and the three-axis stream
+//! (with an attitude filter on the streamed accelerometers).
 
 use raig_core::attitude::Attitude;
 use raig_core::config::{AttitudeConfig, FilterConfig};
