@@ -270,22 +270,7 @@ fn fixed_interval_smoothing_equals_a_dense_forward_backward() {
         filter.step_full(z, &StepContext::new(0.0, 0.01));
     }
     let expected = dense_forward_backward(&grid, 10.0, sigma, &data);
-    let mut seen = 0;
-    filter
-        .smoothed_posteriors(|t, span, gamma| {
-            assert_eq!((span.start, span.len), (0, grid.len()));
-            let sum: f64 = gamma.iter().sum();
-            assert!((sum - 1.0).abs() < 1e-12, "frame {t}: sums to {sum}");
-            for (j, (a, b)) in gamma.iter().zip(&expected[t]).enumerate() {
-                assert!(
-                    (a - b).abs() < 1e-12,
-                    "frame {t}, state {j}: {a} vs dense {b}"
-                );
-            }
-            seen += 1;
-        })
-        .unwrap();
-    assert_eq!(seen, data.len());
+    assert_smoothed_posteriors_equal(&filter, &expected, Some(grid.len()));
     // The smoothed estimates are the marginals' MAP states.
     let smoothed = filter.smoothed(Smoothing::FixedInterval).unwrap();
     for (t, e) in smoothed.iter().enumerate() {
@@ -860,6 +845,39 @@ fn a_rate_passing_near_zero_teaches_no_bias_when_rests_must_last() {
     );
 }
 
+/// Every frame's fixed-interval posterior of `filter` equals `expected` (the dense
+/// forward-backward's, frame by frame) to 1e-12 per state and sums to 1; with `full_grid`
+/// (the grid's length) every frame's window is the whole grid.
+fn assert_smoothed_posteriors_equal<N, B, M, W>(
+    filter: &WindowedForward<N, B, M, W>,
+    expected: &[Vec<f64>],
+    full_grid: Option<usize>,
+) where
+    N: raig_core::NoiseModel,
+    B: raig_core::BiasModel,
+    M: raig_core::MotionModel,
+    W: raig_core::StateWindow,
+{
+    let mut seen = 0;
+    filter
+        .smoothed_posteriors(|t, span, gamma| {
+            if let Some(len) = full_grid {
+                assert_eq!((span.start, span.len), (0, len));
+            }
+            let sum: f64 = gamma.iter().sum();
+            assert!((sum - 1.0).abs() < 1e-12, "frame {t}: sums to {sum}");
+            for (j, (a, b)) in gamma.iter().zip(&expected[t]).enumerate() {
+                assert!(
+                    (a - b).abs() < 1e-12,
+                    "frame {t}, state {j}: {a} vs dense {b}"
+                );
+            }
+            seen += 1;
+        })
+        .unwrap();
+    assert_eq!(seen, expected.len());
+}
+
 /// The fixed-interval smoothing and the Viterbi path of `filter` (stepped through `data` with
 /// smoothing on) equal the dense references with the per-step zero-velocity `peaks` (to 1e-12
 /// per state, and state for state).
@@ -876,19 +894,7 @@ fn assert_offline_passes_equal_dense<N, B, M, W>(
     W: raig_core::StateWindow,
 {
     let expected = dense_forward_backward_switched(grid, peaks, sigma, data);
-    let mut seen = 0;
-    filter
-        .smoothed_posteriors(|t, _, gamma| {
-            for (j, (a, b)) in gamma.iter().zip(&expected[t]).enumerate() {
-                assert!(
-                    (a - b).abs() < 1e-12,
-                    "frame {t}, state {j}: {a} vs dense {b}"
-                );
-            }
-            seen += 1;
-        })
-        .unwrap();
-    assert_eq!(seen, data.len());
+    assert_smoothed_posteriors_equal(filter, &expected, None);
     let path = filter.smoothed(Smoothing::Viterbi).unwrap();
     let dense_path = dense_viterbi_switched(grid, peaks, sigma, data);
     for (t, (e, s)) in path.iter().zip(&dense_path).enumerate() {

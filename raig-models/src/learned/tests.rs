@@ -15,12 +15,10 @@ fn servo_like_truth() -> Vec<f64> {
     v
 }
 
-#[test]
-fn fast_propagation_equals_the_direct_sum_and_rows_are_normalised() {
-    let grid = RateGrid::default();
-    // raig's model and the paper's (no exact-zero component).
-    for exact_zero in [true, false] {
-        let model = LearnedMotion::train_with(
+/// raig's model and the paper's (no exact-zero component), trained on the servo-like truth.
+fn both_models(grid: RateGrid) -> [LearnedMotion; 2] {
+    [true, false].map(|exact_zero| {
+        LearnedMotion::train_with(
             &servo_like_truth(),
             0.01,
             grid,
@@ -29,7 +27,14 @@ fn fast_propagation_equals_the_direct_sum_and_rows_are_normalised() {
             exact_zero,
             "test",
         )
-        .unwrap();
+        .unwrap()
+    })
+}
+
+#[test]
+fn fast_propagation_equals_the_direct_sum_and_rows_are_normalised() {
+    let grid = RateGrid::default();
+    for model in both_models(grid) {
         check_forward(&model, grid);
     }
 }
@@ -78,18 +83,7 @@ fn check_forward(model: &LearnedMotion, grid: RateGrid) {
 #[test]
 fn fast_backward_and_max_forms_equal_the_direct_ones() {
     let grid = RateGrid::default();
-    // raig's model and the paper's (no exact-zero component).
-    for exact_zero in [true, false] {
-        let model = LearnedMotion::train_with(
-            &servo_like_truth(),
-            0.01,
-            grid,
-            1.0,
-            2.0,
-            exact_zero,
-            "test",
-        )
-        .unwrap();
+    for model in both_models(grid) {
         check_backward_and_max(&model, grid);
     }
 }
