@@ -44,7 +44,7 @@ fn frame_with_attitude(c: &mut Criterion) {
                         };
                         body[axis] = filter.step(&frame, dt).rate_dps;
                     }
-                    std::hint::black_box(attitude.step(dt, body, [0.1, -0.2, 9.8]))
+                    std::hint::black_box(attitude.step(dt, body, [0.1, -0.2, 9.8], false))
                 })
             });
         }

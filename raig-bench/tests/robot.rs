@@ -212,6 +212,7 @@ fn full_run(n: usize, run: u64) -> Row {
         calibration_frames,
         period_s,
         RateSampling::IntervalMean,
+        [None; 3],
     )
     .unwrap();
     // The 6D estimate is body to a level earth frame whose heading is the start's; the truth

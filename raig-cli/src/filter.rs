@@ -360,6 +360,7 @@ fn run_axes(
     }
     let input = args.columns.input.display().to_string();
     let mut outputs = Vec::with_capacity(axes.len());
+    let mut full_scale_dps = [None; 3];
     let mut calibration = None;
     for (axis, recording) in &axes {
         let config = per_axis
@@ -393,11 +394,17 @@ fn run_axes(
             fused.calibration.frames,
             fused.calibration.initial.sample_period_s,
         ));
+        full_scale_dps[axis.index()] = fused.full_scale_dps;
         outputs.push((*axis, fused.output));
     }
     let attitude_run = match (attitude, calibration) {
         (Some(attitude), Some((frames, period_s))) => Some(run_attitude_filter(
-            args, attitude, &outputs, frames, period_s, sampling,
+            args,
+            attitude,
+            &outputs,
+            (frames, period_s),
+            sampling,
+            full_scale_dps,
         )?),
         _ => None,
     };
@@ -426,14 +433,16 @@ fn run_axes(
 }
 
 /// The attitude filter over the fused body rates of `outputs` (x, y, z) and the array's
-/// specific force read from the input, started on the calibration segment's mean force.
+/// specific force read from the input, started on the calibration segment's mean force
+/// (`calibration`: its frames, and the sample period), for gyros of full scale
+/// `full_scale_dps` on body x, y and z.
 fn run_attitude_filter(
     args: &FilterArgs,
     attitude: &dyn AttitudeConfig,
     outputs: &[(Axis, raig_filters::FilterOutput)],
-    calibration_frames: usize,
-    sample_period_s: f64,
+    (calibration_frames, sample_period_s): (usize, f64),
     sampling: RateSampling,
+    full_scale_dps: [Option<f64>; 3],
 ) -> anyhow::Result<(Vec<raig_core::AttitudeEstimate>, Vec<[f64; 3]>)> {
     let array_path = args
         .columns
@@ -460,23 +469,33 @@ fn run_attitude_filter(
         calibration_frames,
         sample_period_s,
         sampling,
+        full_scale_dps,
     )
     .with_context(|| args.columns.input.display().to_string())?;
-    let used = estimates.iter().filter(|e| e.accel_used).count();
-    let rest = estimates.iter().filter(|e| e.rest).count();
-    eprintln!(
-        "{}",
-        attitude_line(&name, &force.imus, used, estimates.len(), rest)
-    );
+    let counts = raig_fuse::AttitudeCounts::of(&estimates);
+    eprintln!("{}", attitude_line(&name, &force.imus, &counts));
     // The force of the fused frames (the last ones, when --after-calibration dropped some).
     let skip = force.mean_mps2.len().saturating_sub(estimates.len());
     Ok((estimates, force.mean_mps2[skip..].to_vec()))
 }
 
 /// The stderr line on an attitude filter's run (whole-file and streamed alike).
-fn attitude_line(name: &str, imus: &[String], used: usize, frames: usize, rest: usize) -> String {
+fn attitude_line(name: &str, imus: &[String], counts: &raig_fuse::AttitudeCounts) -> String {
+    let raig_fuse::AttitudeCounts {
+        frames,
+        accel_used,
+        rest,
+        recovering,
+    } = counts;
+    let recovery = if *recovering > 0 {
+        format!(
+            "; re-acquiring the tilt from gravity after rates at full scale at {recovering} frames"
+        )
+    } else {
+        String::new()
+    };
     format!(
-        "attitude `{name}`: the mean specific force of {} accelerometers ({}; no lever-arm terms), used at {used} of {frames} frames, at rest at {rest}",
+        "attitude `{name}`: the mean specific force of {} accelerometers ({}; no lever-arm terms), used at {accel_used} of {frames} frames, at rest at {rest}{recovery}",
         imus.len(),
         imus.join(", "),
     )

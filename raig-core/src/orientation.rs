@@ -17,6 +17,10 @@ pub struct AttitudeEstimate {
     /// Whether this frame's specific force was used (false when it was not finite or not
     /// near gravity's size to be a direction: such frames are integrated by the rates alone).
     pub accel_used: bool,
+    /// Whether the filter is re-acquiring its tilt from the specific force at this frame,
+    /// after rates clipped at the gyros' full scale (the rates' integral is then wrong by an
+    /// unknown angle, and gravity is the better tilt until the body rests).
+    pub recovering: bool,
 }
 
 /// An attitude filter, stepped frame by frame. Its state lives inside; its parameters and the
@@ -29,11 +33,13 @@ pub trait AttitudeFilter: Send {
     /// body at rest: tilt from gravity, heading 0, no residual bias.
     fn reset(&mut self, specific_force_mps2: [f64; 3]);
     /// One frame `dt_s` after the previous one: the fused body rates (deg/s) and the specific
-    /// force (m/s^2) measured over it.
+    /// force (m/s^2) measured over it. `rates_clipped`: a rate of this frame is at the gyros'
+    /// full scale, so it says less than the rotation was (the caller knows the full scale).
     fn step(
         &mut self,
         dt_s: f64,
         rate_dps: [f64; 3],
         specific_force_mps2: [f64; 3],
+        rates_clipped: bool,
     ) -> AttitudeEstimate;
 }

@@ -110,6 +110,7 @@ fn main() -> anyhow::Result<()> {
                 period_s,
                 sampling,
                 initial,
+                [Some(2000.0); 3],
             )?)
         }
         false => None,

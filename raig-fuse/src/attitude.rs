@@ -37,30 +37,41 @@ pub enum AttitudeRunError {
 /// An attitude filter stepped frame by frame on fused body rates (deg/s) and the specific
 /// force (m/s^2), with the rate integration rule of the heading's (`RateSampling`): each step
 /// turns by the mean of its two ends' rates (instantaneous samples) or by the rate logged at
-/// its end (interval means).
+/// its end (interval means). A step whose rates reach an axis's full scale (less the fault
+/// monitor's default `saturation_margin`, as [`crate::score::saturated_samples`] counts) is
+/// passed to the filter as clipped.
 pub struct AttitudeRun {
     filter: Box<dyn AttitudeFilter>,
     sampling: RateSampling,
-    previous: Option<(f64, [f64; 3])>,
+    previous: Option<(f64, [f64; 3], bool)>,
     initial_force_mps2: [f64; 3],
+    clip_limit_dps: [f64; 3],
 }
 
 impl AttitudeRun {
     /// The filter of `config` for frames `sample_period_s` apart, started at rest on
-    /// `initial_force_mps2` (the mean specific force of the stationary calibration segment).
+    /// `initial_force_mps2` (the mean specific force of the stationary calibration segment),
+    /// for gyros of full scale `full_scale_dps` on body x, y and z (deg/s; `None`: not known,
+    /// no rate counts as clipped).
     pub fn new(
         config: &dyn AttitudeConfig,
         sample_period_s: f64,
         sampling: RateSampling,
         initial_force_mps2: [f64; 3],
+        full_scale_dps: [Option<f64>; 3],
     ) -> Result<Self, AttitudeRunError> {
         let mut filter = config.build(sample_period_s)?;
         filter.reset(initial_force_mps2);
+        let margin = raig_filters::FaultConfig::default().saturation_margin;
         Ok(Self {
             filter,
             sampling,
             previous: None,
             initial_force_mps2,
+            clip_limit_dps: full_scale_dps.map(|f| match f {
+                Some(f) if f.is_finite() && f > 0.0 => f * (1.0 - margin),
+                _ => f64::INFINITY,
+            }),
         })
     }
 
@@ -77,17 +88,24 @@ impl AttitudeRun {
         rate_dps: [f64; 3],
         specific_force_mps2: [f64; 3],
     ) -> AttitudeEstimate {
+        let clipped = (0..3).any(|i| rate_dps[i].abs() >= self.clip_limit_dps[i]);
         let estimate = match self.previous {
-            Some((t_prev, prev)) => {
-                let rate = match self.sampling {
-                    RateSampling::Instantaneous => [0, 1, 2].map(|i| 0.5 * (prev[i] + rate_dps[i])),
-                    RateSampling::IntervalMean => rate_dps,
+            Some((t_prev, prev, prev_clipped)) => {
+                let (rate, clipped) = match self.sampling {
+                    RateSampling::Instantaneous => (
+                        [0, 1, 2].map(|i| 0.5 * (prev[i] + rate_dps[i])),
+                        clipped || prev_clipped,
+                    ),
+                    RateSampling::IntervalMean => (rate_dps, clipped),
                 };
-                self.filter.step(time_s - t_prev, rate, specific_force_mps2)
+                self.filter
+                    .step(time_s - t_prev, rate, specific_force_mps2, clipped)
             }
-            None => self.filter.step(0.0, [0.0; 3], self.initial_force_mps2),
+            None => self
+                .filter
+                .step(0.0, [0.0; 3], self.initial_force_mps2, false),
         };
-        self.previous = Some((time_s, rate_dps));
+        self.previous = Some((time_s, rate_dps, clipped));
         estimate
     }
 }
@@ -112,7 +130,9 @@ pub fn mean_force(force: &[[f64; 3]]) -> Result<[f64; 3], AttitudeRunError> {
 /// The estimates of `config` over whole series: fused rates `rate_dps` (x, y, z) at `time_s`
 /// and the array's specific force `force` (its mean over the IMUs; a recording's every
 /// frame, in which the fused frames are found by time), the initial tilt from the force's
-/// first `calibration_frames` samples.
+/// first `calibration_frames` samples, for gyros of full scale `full_scale_dps` (see
+/// [`AttitudeRun::new`]).
+#[allow(clippy::too_many_arguments)]
 pub fn run_attitude(
     config: &dyn AttitudeConfig,
     time_s: &[f64],
@@ -121,6 +141,7 @@ pub fn run_attitude(
     calibration_frames: usize,
     sample_period_s: f64,
     sampling: RateSampling,
+    full_scale_dps: [Option<f64>; 3],
 ) -> Result<(String, Vec<AttitudeEstimate>), AttitudeRunError> {
     let (force_time_s, force_mps2) = (&force.time_s, &force.mean_mps2);
     let mismatch = || AttitudeRunError::Frames {
@@ -144,7 +165,7 @@ pub fn run_attitude(
         return Err(mismatch());
     }
     let initial = mean_force(&force_mps2[..calibration_frames.min(force_mps2.len())])?;
-    let mut run = AttitudeRun::new(config, sample_period_s, sampling, initial)?;
+    let mut run = AttitudeRun::new(config, sample_period_s, sampling, initial, full_scale_dps)?;
     let estimates = time_s
         .iter()
         .enumerate()
@@ -153,7 +174,68 @@ pub fn run_attitude(
     Ok((run.name().to_string(), estimates))
 }
 
+/// What an attitude run's frames were ([`AttitudeCounts::add`] one estimate at a time).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct AttitudeCounts {
+    /// Frames estimated.
+    pub frames: usize,
+    /// Frames at which the specific force was used.
+    pub accel_used: usize,
+    /// Frames at which the body was taken to be at rest.
+    pub rest: usize,
+    /// Frames at which the tilt was being re-acquired after rates at full scale.
+    pub recovering: usize,
+}
+
+impl AttitudeCounts {
+    /// Count one more frame's estimate.
+    pub fn add(&mut self, e: &AttitudeEstimate) {
+        self.frames += 1;
+        self.accel_used += usize::from(e.accel_used);
+        self.rest += usize::from(e.rest);
+        self.recovering += usize::from(e.recovering);
+    }
+
+    /// The counts of `estimates`.
+    pub fn of(estimates: &[AttitudeEstimate]) -> Self {
+        let mut counts = Self::default();
+        for e in estimates {
+            counts.add(e);
+        }
+        counts
+    }
+}
+
 /// The quaternions of `estimates`.
 pub fn quaternions(estimates: &[AttitudeEstimate]) -> Vec<Quaternion> {
     estimates.iter().map(|e| e.q).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Which frames start the filter's re-acquisition: a rate within the fault monitor's 1%
+    /// of its axis's full scale, on that axis alone; none when the scale is not known.
+    #[test]
+    fn rates_at_full_scale_are_passed_as_clipped() {
+        let config = crate::registry::attitude_config("6d").unwrap();
+        let recovering = |full_scale_dps: [Option<f64>; 3], rate_dps: [f64; 3]| {
+            let mut run = AttitudeRun::new(
+                config.as_ref(),
+                0.01,
+                RateSampling::IntervalMean,
+                [0.0, 0.0, 9.8],
+                full_scale_dps,
+            )
+            .unwrap();
+            run.push(0.0, [0.0; 3], [0.0, 0.0, 9.8]);
+            run.push(0.01, rate_dps, [0.0, 0.0, 9.8]).recovering
+        };
+        let z_only = [None, None, Some(2000.0)];
+        assert!(recovering(z_only, [0.0, 0.0, -1985.0]));
+        assert!(!recovering(z_only, [0.0, 0.0, 1975.0]));
+        assert!(!recovering(z_only, [5000.0, 0.0, 0.0]));
+        assert!(!recovering([None; 3], [0.0, 0.0, 2000.0]));
+    }
 }

@@ -93,12 +93,8 @@ pub struct StreamedAttitude {
     pub name: String,
     /// The IMUs whose accelerometers' mean specific force it read.
     pub imus: Vec<String>,
-    /// Frames it estimated.
-    pub frames: usize,
-    /// Frames at which it used the accelerometers.
-    pub accel_used: usize,
-    /// Frames at which it took the body to be at rest.
-    pub rest: usize,
+    /// What its frames were.
+    pub counts: crate::attitude::AttitudeCounts,
 }
 
 /// Why a streamed run stopped.
@@ -350,16 +346,21 @@ pub fn fuse_stream_axes<R: std::io::Read>(
         Some(config) => {
             let calibration = &prepared[0].calibration;
             let initial = mean_force(&forces[..calibration.frames.min(forces.len())])?;
+            let mut full_scale_dps = [None; 3];
+            for (axis, p) in axes.iter().zip(&prepared) {
+                full_scale_dps[axis.index()] = p.full_scale_dps;
+            }
             Some(AttitudeRun::new(
                 config,
                 calibration.initial.sample_period_s,
                 sampling,
                 initial,
+                full_scale_dps,
             )?)
         }
         None => None,
     };
-    let mut counts = (0usize, 0usize, 0usize);
+    let mut counts = crate::attitude::AttitudeCounts::default();
     let start = match frames {
         FuseFrames::All => 0,
         FuseFrames::AfterCalibration => prepared[0].calibration.frames,
@@ -380,9 +381,7 @@ pub fn fuse_stream_axes<R: std::io::Read>(
         let at = match (&mut filtered, force) {
             (Some(run), Some(force)) => {
                 let e = run.push(time_s, body, force);
-                counts.0 += 1;
-                counts.1 += usize::from(e.accel_used);
-                counts.2 += usize::from(e.rest);
+                counts.add(&e);
                 Some(RowAttitude::Filtered(e))
             }
             _ => attitude
@@ -444,9 +443,7 @@ pub fn fuse_stream_axes<R: std::io::Read>(
     let attitude_summary = filtered.map(|run| StreamedAttitude {
         name: run.name().to_string(),
         imus: force_imus.unwrap_or_default(),
-        frames: counts.0,
-        accel_used: counts.1,
-        rest: counts.2,
+        counts,
     });
     let per_axis_summaries = prepared
         .into_iter()

@@ -39,9 +39,10 @@ fn finite3(name: &str, v: [f64; 3]) -> PyResult<()> {
 impl NativeAttitude {
     /// The filter `name` (a registered attitude filter) or of `config_toml`, with `overrides`,
     /// for frames `sample_period_s` apart integrated with `sampling`, started level at rest on
-    /// `initial_force_mps2` (the calibration's mean specific force, body x, y, z).
+    /// `initial_force_mps2` (the calibration's mean specific force, body x, y, z), for gyros
+    /// of full scale `full_scale_dps` (body x, y, z, deg/s; `None`: not known).
     #[new]
-    #[pyo3(signature = (name, config_toml, config_origin, overrides, sample_period_s, sampling, initial_force_mps2))]
+    #[pyo3(signature = (name, config_toml, config_origin, overrides, sample_period_s, sampling, initial_force_mps2, full_scale_dps=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         name: Option<&str>,
@@ -51,6 +52,7 @@ impl NativeAttitude {
         sample_period_s: f64,
         sampling: &str,
         initial_force_mps2: [f64; 3],
+        full_scale_dps: Option<[f64; 3]>,
     ) -> PyResult<Self> {
         let config: Box<dyn AttitudeConfig> = match (name, config_toml) {
             (_, Some(text)) => from_toml_str(text, config_origin).map_err(|e| value_error(&e))?,
@@ -71,12 +73,20 @@ impl NativeAttitude {
             )));
         }
         finite3("initial_force_mps2", initial_force_mps2)?;
+        if let Some(f) =
+            full_scale_dps.and_then(|f| f.into_iter().find(|v| !(v.is_finite() && *v > 0.0)))
+        {
+            return Err(PyValueError::new_err(format!(
+                "full_scale_dps: expected positive finite rates in deg/s, found {f}"
+            )));
+        }
         let sampling: RateSampling = sampling_from(sampling)?;
         let run = AttitudeRun::new(
             config.as_ref(),
             sample_period_s,
             sampling,
             initial_force_mps2,
+            full_scale_dps.map_or([None; 3], |f| f.map(Some)),
         )
         .map_err(|e| value_error(&e))?;
         Ok(Self {

@@ -730,6 +730,30 @@ def test_attitude_pushed_frame_by_frame_gives_the_cli_s_6d_attitude(tmp_path: Pa
         raig.Attitude("7d", sample_period_s=0.01, initial_force_mps2=[0, 0, 9.8])
 
 
+def test_attitude_told_the_full_scale_reacquires_the_tilt_after_clipped_rates() -> None:
+    # Rates at the full scale say a turn of 199 deg about x that gravity does not see. Told
+    # the scale, the filter re-acquires its tilt from gravity (time constant 0.1 s); not told,
+    # it follows gravity at its 3-s pace and is still far off 1 s later.
+    def roll_after(full_scale_dps: float | None) -> float:
+        a = raig.Attitude(
+            "6d", sample_period_s=0.01, initial_force_mps2=[0, 0, 9.8],
+            full_scale_dps=full_scale_dps,
+        )
+        t = 0.0
+        for k in range(110):
+            t = 0.01 * k
+            a.push(t, [1990.0 if k >= 100 else 0.0, 0.0, 0.0], [0.0, 0.0, 9.8])
+        for k in range(100):
+            t += 0.01
+            q, _, _, _ = a.push(t, [0.0, 0.0, 0.0], [0.0, 0.0, 9.8])
+        return float(np.degrees(2 * np.arccos(min(1.0, abs(q[0])))))
+    assert roll_after(2000.0) < 0.1
+    assert roll_after(None) > 10.0
+    with pytest.raises(ValueError, match="full_scale_dps"):
+        raig.Attitude("6d", sample_period_s=0.01, initial_force_mps2=[0, 0, 9.8],
+                      full_scale_dps=[2000.0, 0.0, 2000.0])
+
+
 GATED = {
     "type": "hmm",
     "motion": {

@@ -186,10 +186,7 @@ fn stream_axes(
         report_streamed(origin, &format!("body {axis}: "), s);
     }
     if let Some(a) = attitude {
-        eprintln!(
-            "{}",
-            super::attitude_line(&a.name, &a.imus, a.accel_used, a.frames, a.rest)
-        );
+        eprintln!("{}", super::attitude_line(&a.name, &a.imus, &a.counts));
     }
     eprintln!(
         "{origin}: {} frames read, {} fused, body axes {} -> {}",

@@ -9,7 +9,8 @@ use super::{SixD, SixDCoefficients};
 
 /// The `6d` filter's parameters. The defaults are the published ones of VQF (Laidig and
 /// Seel, 2023: `tauAcc`, `restThGyr`, `restThAcc`, `restMinT`, `restFilterTau`,
-/// `biasForgettingTime`), not tuned on any recording here.
+/// `biasForgettingTime`) and, for the recovery after clipped rates, Fusion's initial gain;
+/// none is tuned on any recording here.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SixDConfig {
@@ -30,6 +31,13 @@ pub struct SixDConfig {
     pub rest_min_s: f64,
     /// Time constant of the rest detector's low-pass, s.
     pub rest_filter_tau_s: f64,
+    /// After rates clipped at full scale: time constant of the specific force's (first-order)
+    /// low-pass while the tilt is re-acquired, s. The default 0.1 s is Fusion's initial gain
+    /// (10 per second), which Fusion restarts when a gyro reaches its range.
+    pub recovery_tau_acc_s: f64,
+    /// The re-acquisition ends at the next rest, or this long after the last clipped frame
+    /// without one, s (a platform that never rests, in flight, returns to `tau_acc_s`).
+    pub recovery_max_s: f64,
 }
 
 impl Default for SixDConfig {
@@ -43,6 +51,8 @@ impl Default for SixDConfig {
             rest_accel_mps2: 0.5,
             rest_min_s: 1.5,
             rest_filter_tau_s: 0.5,
+            recovery_tau_acc_s: 0.1,
+            recovery_max_s: 10.0,
         }
     }
 }
@@ -57,6 +67,8 @@ impl AttitudeConfig for SixDConfig {
         require_positive("rest_accel_mps2", self.rest_accel_mps2, "m/s^2")?;
         require_positive("rest_min_s", self.rest_min_s, "s")?;
         require_positive("rest_filter_tau_s", self.rest_filter_tau_s, "s")?;
+        require_positive("recovery_tau_acc_s", self.recovery_tau_acc_s, "s")?;
+        require_positive("recovery_max_s", self.recovery_max_s, "s")?;
         Ok(())
     }
 

@@ -22,6 +22,16 @@
 //!   `rest_bias_tau_s`). With a RAIG rate filter underneath, which learns each axis's gyro
 //!   biases at its own rests, that residual is small: the attitude filter mostly corrects the
 //!   tilt and leaves the heading to the RAIG filter.
+//! - **Rates at full scale.** A frame whose rates were clipped at the gyros' full scale (the
+//!   caller knows the scale) leaves the rates' integral wrong by an angle no later frame can
+//!   tell: the tilt is lost, and gravity, even through the platform's accelerations, is the
+//!   better tilt. The filter then re-acquires it: the specific force in `I` is low-pass
+//!   filtered with the short time constant `recovery_tau_acc_s` (first order) instead, and no
+//!   bias is learnt from the correction (it repairs the clipping, not a bias), until the next
+//!   rest or `recovery_max_s` after the last clipped frame, when the slow filter takes over
+//!   from where the fast one is. This is the "angular rate recovery" of Fusion (Madgwick et
+//!   al., x-io Technologies), which restarts its high initial gain when a gyro reaches its
+//!   range, with the end at a rest, where gravity is the tilt.
 
 mod config;
 
@@ -116,6 +126,13 @@ pub struct SixDState {
     pub q_acc: Quaternion,
     /// The specific force's low-pass in the inertial frame.
     pub accel_lp: LowPassState,
+    /// The low-passed specific force in the inertial frame that the tilt is aligned with (the
+    /// output of the low-pass in use), m/s^2.
+    pub accel_lp_out: [f64; 3],
+    /// Re-acquiring the tilt after clipped rates: the fast low-pass's output, m/s^2 (in `I`).
+    pub recovery_lp: [f64; 3],
+    /// How long the re-acquisition may still last without a rest, s (0: not re-acquiring).
+    pub recovery_left_s: f64,
     /// The residual bias of the rates, body frame, rad/s.
     pub bias_rad_s: [f64; 3],
     /// The rest detector's low-pass of the rates, rad/s.
@@ -134,14 +151,18 @@ impl SixDState {
             Some(up) => level_from(up),
             None => IDENTITY,
         };
+        let f_lp = if unit(f).is_some() {
+            f
+        } else {
+            [0.0, 0.0, 1.0]
+        };
         Self {
             q_gyr: IDENTITY,
             q_acc,
-            accel_lp: coefficients.accel.steady(if unit(f).is_some() {
-                f
-            } else {
-                [0.0, 0.0, 1.0]
-            }),
+            accel_lp: coefficients.accel.steady(f_lp),
+            accel_lp_out: f_lp,
+            recovery_lp: f_lp,
+            recovery_left_s: 0.0,
             bias_rad_s: [0.0; 3],
             rest_rate_lp: coefficients.rest.steady([0.0; 3]),
             rest_accel_lp: coefficients
@@ -222,6 +243,33 @@ impl SixD {
         self.rest
     }
 
+    /// Whether the filter is re-acquiring its tilt after clipped rates.
+    pub fn recovering(&self) -> bool {
+        self.state.recovery_left_s > 0.0
+    }
+
+    /// The recovery update, after the rest detector's: a frame with `rates_clipped` starts
+    /// (or prolongs) the tilt's re-acquisition from the specific force; a rest, or
+    /// `recovery_max_s` without a clipped frame, ends it, the slow low-pass taking over from
+    /// the fast one's output.
+    pub fn update_recovery(&mut self, dt_s: f64, rates_clipped: bool) {
+        let p = &self.coefficients.params;
+        if rates_clipped {
+            if !self.recovering() {
+                self.state.recovery_lp = self.state.accel_lp_out;
+            }
+            self.state.recovery_left_s = p.recovery_max_s;
+        } else if self.recovering() {
+            if dt_s.is_finite() && dt_s > 0.0 {
+                self.state.recovery_left_s -= dt_s;
+            }
+            if self.rest || self.state.recovery_left_s <= 0.0 {
+                self.state.recovery_left_s = 0.0;
+                self.state.accel_lp = self.coefficients.accel.steady(self.state.recovery_lp);
+            }
+        }
+    }
+
     /// The gyro update: integrate the rates (deg/s) less the residual bias over `dt_s`.
     pub fn update_gyro(&mut self, dt_s: f64, rate_dps: [f64; 3]) {
         if !(finite(rate_dps) && dt_s.is_finite() && dt_s > 0.0) {
@@ -241,18 +289,27 @@ impl SixD {
             return false;
         }
         let f_inertial = rotate(self.state.q_gyr, f);
-        let f_lp = self
-            .coefficients
-            .accel
-            .step(&mut self.state.accel_lp, f_inertial);
+        let p = &self.coefficients.params;
+        let recovering = self.state.recovery_left_s > 0.0;
+        let f_lp = if recovering {
+            let k = (dt_s / p.recovery_tau_acc_s).min(1.0);
+            for (r, x) in self.state.recovery_lp.iter_mut().zip(f_inertial) {
+                *r += k * (x - *r);
+            }
+            self.state.recovery_lp
+        } else {
+            self.coefficients
+                .accel
+                .step(&mut self.state.accel_lp, f_inertial)
+        };
+        self.state.accel_lp_out = f_lp;
         let Some(up) = unit(rotate(self.state.q_acc, f_lp)) else {
             return true;
         };
         let before = self.state.quaternion();
         let correction = tilt_onto_vertical(up);
         self.state.q_acc = normalise(multiply(correction, self.state.q_acc));
-        let p = &self.coefficients.params;
-        if p.motion_bias && !self.rest {
+        if p.motion_bias && !self.rest && !recovering {
             // The correction as a rotation vector in earth, its rate in the body frame.
             let angle = 2.0
                 * correction[1..]
@@ -290,8 +347,10 @@ impl AttitudeFilter for SixD {
         dt_s: f64,
         rate_dps: [f64; 3],
         specific_force_mps2: [f64; 3],
+        rates_clipped: bool,
     ) -> AttitudeEstimate {
         let rest = self.update_rest(dt_s, rate_dps, specific_force_mps2);
+        self.update_recovery(dt_s, rates_clipped);
         self.update_gyro(dt_s, rate_dps);
         let accel_used = self.update_accel(dt_s, specific_force_mps2);
         AttitudeEstimate {
@@ -299,6 +358,7 @@ impl AttitudeFilter for SixD {
             bias_dps: self.state.bias_rad_s.map(f64::to_degrees),
             rest,
             accel_used,
+            recovering: self.recovering(),
         }
     }
 }

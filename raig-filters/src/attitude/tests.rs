@@ -69,7 +69,7 @@ fn a_tilted_body_at_rest_reads_its_tilt_with_heading_zero() {
     filter.reset(f);
     let mut last = None;
     for _ in 0..1000 {
-        last = Some(filter.step(0.01, [0.0; 3], f));
+        last = Some(filter.step(0.01, [0.0; 3], f, false));
     }
     let e = last.unwrap();
     let [roll, pitch, yaw] = rpy_deg(e.q);
@@ -97,7 +97,7 @@ fn exact_rates_and_gravity_give_the_true_attitude() {
     let mut heading = Vec::new();
     for _ in 0..4000 {
         truth = multiply(truth, exp_rotation(rate_dps.map(|r| r.to_radians() * dt)));
-        let e = filter.step(dt, rate_dps, gravity_in_body(truth));
+        let e = filter.step(dt, rate_dps, gravity_in_body(truth), false);
         let error = EarthError::of(truth, e.q);
         worst = worst.max(error.inclination_deg);
         heading.push(error.heading_deg);
@@ -130,7 +130,7 @@ fn gravity_in_motion_learns_the_horizontal_bias() {
             let rate = [0.0, 0.0, yaw_rate];
             truth = multiply(truth, exp_rotation(rate.map(|r: f64| r.to_radians() * dt)));
             let measured = [0, 1, 2].map(|i| rate[i] + bias_dps[i]);
-            let e = filter.step(dt, measured, gravity_in_body(truth));
+            let e = filter.step(dt, measured, gravity_in_body(truth), false);
             if k > steps * 9 / 10 {
                 let [r, p, _] = rpy_deg(e.q);
                 let [tr, tp, _] = rpy_deg(truth);
@@ -160,15 +160,15 @@ fn forces_without_a_direction_are_skipped_and_nothing_is_nan() {
     let mut filter = filter(&SixDConfig::default(), 0.01);
     filter.reset([0.0, 0.0, G]);
     for f in [[f64::NAN, 0.0, G], [0.0; 3], [f64::INFINITY, 1.0, 1.0]] {
-        let e = filter.step(0.01, [1.0, 2.0, 3.0], f);
+        let e = filter.step(0.01, [1.0, 2.0, 3.0], f, false);
         assert!(!e.accel_used);
         assert!(e.q.iter().all(|v| v.is_finite()));
     }
-    let e = filter.step(0.01, [f64::NAN, 0.0, 0.0], [0.0, 0.0, G]);
+    let e = filter.step(0.01, [f64::NAN, 0.0, 0.0], [0.0, 0.0, G], false);
     assert!(e.q.iter().all(|v| v.is_finite()) && e.accel_used);
     // Upside down: the correction is defined.
     filter.reset([0.0, 0.0, -G]);
-    let e = filter.step(0.01, [0.0; 3], [0.0, 0.0, -G]);
+    let e = filter.step(0.01, [0.0; 3], [0.0, 0.0, -G], false);
     assert!(e.q.iter().all(|v| v.is_finite()));
     assert!(rpy_deg(e.q)[0].abs() > 179.0);
 }
@@ -196,4 +196,79 @@ fn the_toml_names_the_key_at_fault() {
         e.to_string().contains("tau_acc_s") && e.to_string().contains("Nyquist"),
         "{e}"
     );
+}
+
+/// A flip faster than the gyros' range (2500 deg/s about x for 0.1 s, read as 2000: the
+/// rates' integral ends 50 deg short), then rest: told that the rates were clipped, the
+/// filter re-acquires the tilt from gravity within a second, learns no bias from it, and
+/// hands back to the slow correction at the rest; not told, it is still far off then.
+#[test]
+fn after_clipped_rates_the_tilt_is_reacquired_from_gravity_by_the_rest() {
+    let dt = 0.01;
+    let run = |told: bool| {
+        let mut filter = filter(&SixDConfig::default(), dt);
+        let mut truth = about([0.0, 1.0, 0.0], 10.0);
+        filter.reset(gravity_in_body(truth));
+        for _ in 0..100 {
+            filter.step(dt, [0.0; 3], gravity_in_body(truth), false);
+        }
+        for _ in 0..10 {
+            truth = multiply(truth, about([1.0, 0.0, 0.0], 2500.0 * dt));
+            let e = filter.step(dt, [2000.0, 0.0, 0.0], gravity_in_body(truth), told);
+            assert_eq!(e.recovering, told);
+        }
+        let mut at_rest = Vec::new();
+        for _ in 0..1000 {
+            at_rest.push(filter.step(dt, [0.0; 3], gravity_in_body(truth), false));
+        }
+        let tilt = |e: &AttitudeEstimate| EarthError::of(truth, e.q).inclination_deg;
+        (at_rest.iter().map(tilt).collect::<Vec<_>>(), at_rest)
+    };
+    let (tilt, estimates) = run(true);
+    let (untold, _) = run(false);
+    // 1 s into the rest: the fast correction (0.1 s) has taken the 50 deg out.
+    assert!(tilt[99] < 0.01, "told: {} deg after 1 s", tilt[99]);
+    assert!(untold[99] > 10.0, "not told: {} deg after 1 s", untold[99]);
+    // It re-acquires until the rest detector sees a rest, then stops; the tilt stays.
+    let first_rest = estimates.iter().position(|e| e.rest).unwrap();
+    assert!(estimates[..first_rest].iter().all(|e| e.recovering));
+    assert!(estimates[first_rest..].iter().all(|e| !e.recovering));
+    assert!(tilt[first_rest..].iter().all(|&t| t < 0.01), "{tilt:?}");
+    // No bias was learnt from the repair.
+    assert!(
+        estimates[first_rest - 1]
+            .bias_dps
+            .iter()
+            .all(|b| b.abs() < 1e-12),
+        "{:?}",
+        estimates[first_rest - 1].bias_dps
+    );
+}
+
+/// A platform that never rests after its rates clipped returns to the slow correction
+/// `recovery_max_s` after the last clipped frame.
+#[test]
+fn without_a_rest_the_reacquisition_ends_after_its_longest() {
+    let dt = 0.01;
+    let config = SixDConfig {
+        recovery_max_s: 2.0,
+        ..SixDConfig::default()
+    };
+    let mut filter = filter(&config, dt);
+    filter.reset([0.0, 0.0, G]);
+    let mut recovering = Vec::new();
+    for k in 0..500 {
+        let clipped = k == 100 || k == 150;
+        recovering.push(
+            filter
+                .step(dt, [0.0, 0.0, 30.0], [0.0, 0.0, G], clipped)
+                .recovering,
+        );
+    }
+    let first = recovering.iter().position(|&r| r).unwrap();
+    let last = recovering.iter().rposition(|&r| r).unwrap();
+    assert_eq!(first, 100);
+    // 2 s after frame 150 (floating-point sums of dt decide the last frame within one).
+    assert!((349..=351).contains(&last), "last {last}");
+    assert!(recovering[first..=last].iter().all(|&r| r));
 }

@@ -391,7 +391,10 @@ class Attitude:
 
     ``config`` (a dict, TOML text or a path) replaces the named filter; keyword overrides set
     its keys (``tau_acc_s=2.0``). ``sampling`` is how the rates were sampled, as for
-    :class:`Filter`.
+    :class:`Filter`. ``full_scale_dps`` (one rate, or body x, y, z, deg/s) is the gyros' full
+    scale: a frame with a fused rate there has clipped rates, after which the filter
+    re-acquires its tilt from gravity, as ``raig filter`` does with the scale it detects or
+    is given.
     """
 
     def __init__(
@@ -402,6 +405,7 @@ class Attitude:
         initial_force_mps2: Sequence[float],
         config: Any = None,
         sampling: str = "instantaneous",
+        full_scale_dps: float | Sequence[float] | None = None,
         **overrides: Any,
     ) -> None:
         text, origin = _config_args(config)
@@ -410,6 +414,13 @@ class Attitude:
             raise ValueError(
                 f"initial_force_mps2: expected 3 numbers (body x, y, z), found {force.shape[0]}"
             )
+        scale = None
+        if full_scale_dps is not None:
+            scale = np.broadcast_to(np.asarray(full_scale_dps, dtype=np.float64), (3,))
+            if scale.ndim != 1 or scale.shape != (3,):
+                raise ValueError(
+                    f"full_scale_dps: expected one rate or 3 (body x, y, z), found {np.shape(full_scale_dps)}"
+                )
         self._native = _raig.NativeAttitude(
             filter,
             text,
@@ -418,6 +429,7 @@ class Attitude:
             float(sample_period_s),
             sampling,
             [float(v) for v in force],
+            None if scale is None else [float(v) for v in scale],
         )
 
     def push(

@@ -34,6 +34,7 @@ class NativeAttitude:
         sample_period_s: float,
         sampling: str,
         initial_force_mps2: list[float],
+        full_scale_dps: list[float] | None = None,
     ) -> None: ...
     def push(
         self, t: float, rate_dps: list[float], specific_force_mps2: list[float]
