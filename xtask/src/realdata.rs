@@ -561,7 +561,7 @@ pub fn realdata(options: &Options) -> anyhow::Result<()> {
         )?;
     }
     if options.check {
-        check(&mimu, &tuned)?;
+        check(&mimu, &tuned, &attitude)?;
     }
     Ok(())
 }
@@ -958,8 +958,10 @@ fn update_between(path: &Path, begin: &str, end: &str, tables: &str) -> anyhow::
 
 /// The figures that hold today and must not regress: on each MIMU4444 file `hmm-still` has at
 /// most half the mean filter's gravity error and less than the paper's filter's, and `hmm`
-/// tuned by gravity on the other file is not worse than `hmm`'s defaults.
-fn check(mimu: &[MimuRow<'_>], tuned: &[Tuned]) -> anyhow::Result<()> {
+/// tuned by gravity on the other file is not worse than `hmm`'s defaults; the 6D filter's mean
+/// tilt at every rest (those after clipped moves too) is within 0.5 deg of gravity, and its
+/// yaw drift through the rests at most the gyro-only filter's.
+fn check(mimu: &[MimuRow<'_>], tuned: &[Tuned], attitude: &[MimuAttitude]) -> anyhow::Result<()> {
     let find = |exp: &str, filter: &str| {
         mimu.iter()
             .find(|r| r.0 == exp && r.1 == filter)
@@ -990,6 +992,22 @@ fn check(mimu: &[MimuRow<'_>], tuned: &[Tuned]) -> anyhow::Result<()> {
             failures.push(format!(
                 "{}: hmm tuned by gravity on {} {got:.3} deg > the defaults' {default:.3}",
                 t.test, t.train
+            ));
+        }
+    }
+    for a in attitude {
+        if let Some((start, tilt, _)) = a.tilt.iter().find(|(_, tilt, _)| !(*tilt <= 0.5)) {
+            failures.push(format!(
+                "{}: the 6D tilt {tilt:.3} deg from gravity at the rest from {start:.1} s > 0.5",
+                a.exp
+            ));
+        }
+        let six: f64 = a.drift.iter().map(|d| d.1.abs()).sum();
+        let gyro: f64 = a.drift.iter().map(|d| d.2.abs()).sum();
+        if !(six <= gyro) {
+            failures.push(format!(
+                "{}: the 6D yaw drift {six:.2} deg through the rests > the gyro-only {gyro:.2}",
+                a.exp
             ));
         }
     }
