@@ -996,7 +996,11 @@ fn check(mimu: &[MimuRow<'_>], tuned: &[Tuned], attitude: &[MimuAttitude]) -> an
         }
     }
     for a in attitude {
-        if let Some((start, tilt, _)) = a.tilt.iter().find(|(_, tilt, _)| !(*tilt <= 0.5)) {
+        if let Some((start, tilt, _)) = a
+            .tilt
+            .iter()
+            .find(|(_, tilt, _)| tilt.is_nan() || *tilt > 0.5)
+        {
             failures.push(format!(
                 "{}: the 6D tilt {tilt:.3} deg from gravity at the rest from {start:.1} s > 0.5",
                 a.exp
@@ -1004,7 +1008,7 @@ fn check(mimu: &[MimuRow<'_>], tuned: &[Tuned], attitude: &[MimuAttitude]) -> an
         }
         let six: f64 = a.drift.iter().map(|d| d.1.abs()).sum();
         let gyro: f64 = a.drift.iter().map(|d| d.2.abs()).sum();
-        if !(six <= gyro) {
+        if six.is_nan() || six > gyro {
             failures.push(format!(
                 "{}: the 6D yaw drift {six:.2} deg through the rests > the gyro-only {gyro:.2}",
                 a.exp
