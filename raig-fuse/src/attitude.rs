@@ -62,14 +62,14 @@ impl AttitudeRun {
     ) -> Result<Self, AttitudeRunError> {
         let mut filter = config.build(sample_period_s)?;
         filter.reset(initial_force_mps2);
-        let margin = raig_filters::FaultConfig::default().saturation_margin;
+        let faults = raig_filters::FaultConfig::default();
         Ok(Self {
             filter,
             sampling,
             previous: None,
             initial_force_mps2,
             clip_limit_dps: full_scale_dps.map(|f| match f {
-                Some(f) if f.is_finite() && f > 0.0 => f * (1.0 - margin),
+                Some(f) if f.is_finite() && f > 0.0 => faults.saturation_limit_dps(f),
                 _ => f64::INFINITY,
             }),
         })

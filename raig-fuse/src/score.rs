@@ -319,8 +319,7 @@ pub struct MoveScore {
 /// reading of any gyro at sample `k`; a reading within the fault monitor's default
 /// `saturation_margin` (1%) of `full_scale_dps` counts, as it does for the filters.
 pub fn saturated_samples(largest_abs_dps: &[f64], full_scale_dps: f64) -> Vec<bool> {
-    let margin = raig_filters::FaultConfig::default().saturation_margin;
-    let limit = full_scale_dps * (1.0 - margin);
+    let limit = raig_filters::FaultConfig::default().saturation_limit_dps(full_scale_dps);
     largest_abs_dps.iter().map(|&r| r >= limit).collect()
 }
 

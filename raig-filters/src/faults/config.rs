@@ -68,6 +68,12 @@ impl Default for FaultConfig {
 }
 
 impl FaultConfig {
+    /// The rate at and beyond which a reading of gyros of full scale `full_scale_dps` counts
+    /// as saturated: the full scale less `saturation_margin` of it, deg/s.
+    pub fn saturation_limit_dps(&self, full_scale_dps: f64) -> f64 {
+        full_scale_dps * (1.0 - self.saturation_margin)
+    }
+
     /// Every value usable; errors name the key (relative to the `faults` table).
     pub fn validate(&self) -> Result<(), ConfigError> {
         if !(self.false_alarm > 0.0 && self.false_alarm < 0.5) {

@@ -33,7 +33,7 @@ impl FaultMonitor {
         let full_scale = Some(
             self.full_scale_dps
                 .map_or(raig_core::PLAUSIBLE_RATE_DPS, |f| {
-                    f * (1.0 - self.config.saturation_margin)
+                    self.config.saturation_limit_dps(f)
                 }),
         );
         if !self.config.enabled {
