@@ -237,11 +237,9 @@ fn run_body(
     {
         anyhow::bail!("--drive-wander-dps: expected a finite value >= 0 (deg/s), found {w}");
     }
-    let mut sized = body.base.clone();
-    // Three gyro and three accelerometer columns per IMU, and the robot's signals.
-    sized.n_gyros = 6 * imus + raig_sim::body::ROBOT_SIGNALS.len();
+    let sized = body.sized();
     raig_core::budget::check(
-        format!("raig simulate --body: {}", sized.size_description()),
+        format!("raig simulate --body: {}", body.size_description()),
         sized.disk_estimate_bytes(false),
         raig_core::budget::Resource::Disk,
         args.allow_large,

@@ -126,6 +126,22 @@ fn oversize_requests_are_refused_with_their_estimate() {
             "{err}"
         );
     }
+    // A ground robot of 24 IMUs for 30 h holds 155 values a frame (three gyros and three
+    // accelerometers per IMU, the attitude, the signals): about 13 GB, refused, where one
+    // gyro per IMU would have passed (2.3 GB).
+    let robot = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/robot/inputs.toml");
+    let text = std::fs::read_to_string(&robot).unwrap();
+    let edited = text.replace("duration = \"2h\"", "duration = \"30h\"");
+    assert_ne!(edited, text);
+    let file = dir.join("robot.toml");
+    std::fs::write(&file, edited).unwrap();
+    let (ok, _, err) = raig(&["experiment", s(&file), "-o", s(&dir.join("out"))]);
+    assert!(
+        !ok && err.contains("24 IMUs (152 values a frame)")
+            && err.contains("GB")
+            && err.contains("allow_large"),
+        "{err}"
+    );
     let train = training_csv(&dir, 100.0);
     let (ok, _, err) = raig(&[
         "train-motion",

@@ -350,6 +350,36 @@ impl AccelSim {
 pub const STANDARD_GRAVITY_MPS2: f64 = 9.80665;
 
 impl BodySimConfig {
+    /// The run sized as a flat simulation of every value it holds per frame ([`BodySim`]:
+    /// three gyros and three accelerometers per IMU, the true attitude's four components and
+    /// the ground robot's signals, beside the time and true rates that
+    /// [`SimConfig::memory_estimate_bytes`] counts anyway): for the size description and the
+    /// memory and disk estimates checked before a run.
+    pub fn sized(&self) -> SimConfig {
+        let signals = match self.profile {
+            BodyProfile::GroundRobot => ROBOT_SIGNALS.len(),
+            _ => 0,
+        };
+        SimConfig {
+            n_gyros: 6 * self.imus + 4 + signals,
+            ..self.base.clone()
+        }
+    }
+
+    /// What the run is, for size messages: `24 IMUs (152 values a frame) x 6000 frames (60 s
+    /// at 100 Hz)`.
+    pub fn size_description(&self) -> String {
+        let sized = self.sized();
+        format!(
+            "{} IMUs ({} values a frame) x {} frames ({} s at {} Hz)",
+            self.imus,
+            sized.n_gyros,
+            sized.frames(),
+            sized.duration.as_secs(),
+            sized.log_rate_hz
+        )
+    }
+
     /// `imus` IMUs of the paper's sensors (the `paper-servo` preset) for `duration`.
     pub fn new(
         imus: usize,

@@ -9,7 +9,7 @@ use raig_core::config::FilterConfig;
 use raig_sim::SimConfig;
 
 use super::error::{ExperimentError, invalid};
-use super::schema::{Claim, ExperimentFile};
+use super::schema::{Claim, DataSource, ExperimentFile};
 use crate::protocol::SegmentChoice;
 use crate::tune::TuneSpec;
 
@@ -218,9 +218,19 @@ pub(super) fn check_budget(
         p.n.len(),
         file.filters.len()
     );
-    if let Some(sim) = &sim {
-        estimate += sim.memory_estimate_bytes();
-        what.push_str(&format!(" on {}", sim.size_description()));
+    // A body simulation holds every IMU's three axes and accelerometers, not the one gyro per
+    // IMU its checks of gyro counts see.
+    let held = |data: &DataSource, sim: SimConfig| match data.body_config() {
+        Some(Ok(body)) => (body.sized(), body.size_description()),
+        _ => {
+            let description = sim.size_description();
+            (sim, description)
+        }
+    };
+    if let Some(sim) = sim {
+        let (sized, description) = held(&file.data, sim.clone());
+        estimate += sized.memory_estimate_bytes();
+        what.push_str(&format!(" on {description}"));
     }
     for data in file
         .learn
@@ -229,7 +239,7 @@ pub(super) fn check_budget(
         .chain(file.tune.iter().map(|t| &t.data))
     {
         if let Ok(Some(sim)) = data.sim_config(base_dir) {
-            estimate += sim.memory_estimate_bytes();
+            estimate += held(data, sim).0.memory_estimate_bytes();
         }
     }
     raig_core::budget::check(
