@@ -55,7 +55,14 @@ fn check(args: &CheckArgs) -> anyhow::Result<()> {
         print!("{}", description.describe(plan));
     }
     let columns = ColumnArgs::for_array(args.input.clone(), args.array.clone(), axes.clone());
-    let (recordings, report) = columns.read_axes()?;
+    // The accelerometers, when the array has them, in the same read as the gyros.
+    let (recordings, report, force) = if description.has_accelerometers() {
+        let (recordings, report, force) = columns.read_axes_with_force()?;
+        (recordings, report, Some(force))
+    } else {
+        let (recordings, report) = columns.read_axes()?;
+        (recordings, report, None)
+    };
     println!(
         "{}: {} frames, {} columns read",
         args.input.display(),
@@ -79,12 +86,7 @@ fn check(args: &CheckArgs) -> anyhow::Result<()> {
             println!("  {name}: {r:+.4}{flag}");
         }
     }
-    if description.has_accelerometers() {
-        let force = super::columns::specific_force(
-            &description,
-            &args.input,
-            &args.array.display().to_string(),
-        )?;
+    if let Some(force) = force {
         println!(
             "accelerometers: {} IMUs; mean angle of each IMU's specific force to the mean of all (samples with the mean above {ACCEL_FLOOR_G} g)",
             force.imus.len()

@@ -110,10 +110,29 @@ impl ColumnArgs {
     /// The body axes --axes names (z by default), each its own recording; without --array,
     /// the columns' recording as axis z.
     pub fn read_axes(&self) -> anyhow::Result<(Vec<(Axis, Recording)>, ReadReport)> {
+        let (axes, report, _) = self.read_axes_and_force(false)?;
+        Ok((axes, report))
+    }
+
+    /// [`ColumnArgs::read_axes`] and the array's specific force (a bag's IMU topics' or a CSV's
+    /// accelerometer columns) in one read of the input.
+    pub fn read_axes_with_force(
+        &self,
+    ) -> anyhow::Result<(BodyAxes, ReadReport, raig_io::SpecificForce)> {
+        let (axes, report, force) = self.read_axes_and_force(true)?;
+        let force = force.context("--array: the specific force needs an array file")?;
+        Ok((axes, report, force))
+    }
+
+    fn read_axes_and_force(
+        &self,
+        with_force: bool,
+    ) -> anyhow::Result<(BodyAxes, ReadReport, Option<raig_io::SpecificForce>)> {
         let Some(array_path) = &self.array else {
             let (recording, report) = self.read()?;
-            return Ok((vec![(Axis::Z, recording)], report));
+            return Ok((vec![(Axis::Z, recording)], report, None));
         };
+        let origin = array_path.display().to_string();
         if is_bag(&self.input) {
             if !self.inputs.is_empty() {
                 anyhow::bail!(
@@ -130,8 +149,17 @@ impl ColumnArgs {
                 );
             }
             note_absent(&description, &axes, array_path);
-            let recordings =
-                description.body_axes_of(&raw, &axes, &array_path.display().to_string())?;
+            let recordings = description.body_axes_of(&raw, &axes, &origin)?;
+            let force = match with_force {
+                true => Some(bag_force(
+                    &description,
+                    &raw,
+                    &report,
+                    &self.input,
+                    &origin,
+                )?),
+                false => None,
+            };
             let report = ReadReport {
                 rows: report.frames,
                 gaps: raig_io::checks::find_gaps(
@@ -142,7 +170,7 @@ impl ColumnArgs {
                 gyro_columns: raw.gyro_names().to_vec(),
                 implausible: Default::default(),
             };
-            return Ok((axes.into_iter().zip(recordings).collect(), report));
+            return Ok((axes.into_iter().zip(recordings).collect(), report, force));
         }
         if self
             .input
@@ -159,12 +187,21 @@ impl ColumnArgs {
         // --inputs adds to the inputs the array file declares.
         description.inputs.extend(self.inputs.iter().cloned());
         note_absent(&description, &axes, array_path);
-        let (recordings, report) =
-            description.read_body_axes(&self.input, &axes, &array_path.display().to_string())?;
+        let (recordings, force, report) = if with_force {
+            let (recordings, force, report) =
+                description.read_body_axes_with_force(&self.input, &axes, &origin)?;
+            (recordings, Some(force), report)
+        } else {
+            let (recordings, report) = description.read_body_axes(&self.input, &axes, &origin)?;
+            (recordings, None, report)
+        };
         report_gaps(&self.input, &report);
-        Ok((axes.into_iter().zip(recordings).collect(), report))
+        Ok((axes.into_iter().zip(recordings).collect(), report, force))
     }
 }
+
+/// Body axes, each with its recording.
+pub type BodyAxes = Vec<(Axis, Recording)>;
 
 /// Whether `path` is a ROS 2 bag (`.mcap`).
 pub fn is_bag(path: &Path) -> bool {
@@ -189,17 +226,15 @@ pub fn read_bag(
     Ok((description, raw, report))
 }
 
-/// The specific force of the array `description` (its file `origin`) in `input`: from a bag's
-/// IMU topics or from a CSV's accelerometer columns.
-pub fn specific_force(
+/// The specific force of a bag's IMU topics already read (`raw`, as `report` says): refused
+/// when a topic says its messages carry none.
+fn bag_force(
     description: &ArrayDescription,
+    raw: &Recording,
+    report: &raig_io::bag::BagReport,
     input: &Path,
     origin: &str,
 ) -> anyhow::Result<raig_io::SpecificForce> {
-    if !is_bag(input) {
-        return Ok(description.read_specific_force(input, origin)?.0);
-    }
-    let (raw, report) = raig_io::bag::read_bag(input, description, origin)?;
     if let Some(t) = report.topics.iter().find(|t| t.no_acceleration > 0) {
         anyhow::bail!(
             "{}: topic `{}` says {} of its messages carry no linear acceleration (linear_acceleration_covariance[0] = -1)",
@@ -208,21 +243,24 @@ pub fn specific_force(
             t.no_acceleration
         );
     }
-    Ok(description.specific_force_of(&raw, origin)?)
+    Ok(description.specific_force_of(raw, origin)?)
 }
 
-/// Body axes `axes` of the array `description` (its file `origin`) in `input`, a bag or a CSV.
-pub fn body_axes(
+/// Body axes `axes` of the array `description` (its file `origin`) in `input`, a bag or a CSV,
+/// and its accelerometers' specific force, in one read.
+pub fn body_axes_with_force(
     description: &ArrayDescription,
     input: &Path,
     axes: &[Axis],
     origin: &str,
-) -> anyhow::Result<Vec<Recording>> {
+) -> anyhow::Result<(Vec<Recording>, raig_io::SpecificForce)> {
     if !is_bag(input) {
-        return Ok(description.read_body_axes(input, axes, origin)?.0);
+        let (recordings, force, _) = description.read_body_axes_with_force(input, axes, origin)?;
+        return Ok((recordings, force));
     }
-    let (raw, _) = raig_io::bag::read_bag(input, description, origin)?;
-    Ok(description.body_axes_of(&raw, axes, origin)?)
+    let (raw, report) = raig_io::bag::read_bag(input, description, origin)?;
+    let force = bag_force(description, &raw, &report, input, origin)?;
+    Ok((description.body_axes_of(&raw, axes, origin)?, force))
 }
 
 /// A note per IMU of `description` that gives none of body `axes`' readings, and why.

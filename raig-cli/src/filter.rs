@@ -351,7 +351,20 @@ fn run_axes(
         anyhow::bail!("--rerun: logs one filter; use one axis (--axes z) with it");
     }
     let per_axis = axis_configs(args)?;
-    let (axes, _) = args.columns.read_axes()?;
+    // With an attitude filter, the accelerometers are read in the same pass as the gyros.
+    let (axes, force) = match attitude {
+        Some(_) => {
+            if args.columns.array.is_none() {
+                anyhow::bail!("--attitude: needs --array");
+            }
+            let (axes, _, force) = args
+                .columns
+                .read_axes_with_force()
+                .with_context(|| format!("--attitude: {}", args.columns.input.display()))?;
+            (axes, Some(force))
+        }
+        None => (args.columns.read_axes()?.0, None),
+    };
     if let Some((axis, _)) = per_axis
         .iter()
         .find(|(a, _)| !axes.iter().any(|(b, _)| a == b))
@@ -397,11 +410,12 @@ fn run_axes(
         full_scale_dps[axis.index()] = fused.full_scale_dps;
         outputs.push((*axis, fused.output));
     }
-    let attitude_run = match (attitude, calibration) {
-        (Some(attitude), Some((frames, period_s))) => Some(run_attitude_filter(
+    let attitude_run = match (attitude, calibration, force) {
+        (Some(attitude), Some((frames, period_s)), Some(force)) => Some(run_attitude_filter(
             args,
             attitude,
             &outputs,
+            &force,
             (frames, period_s),
             sampling,
             full_scale_dps,
@@ -433,26 +447,18 @@ fn run_axes(
 }
 
 /// The attitude filter over the fused body rates of `outputs` (x, y, z) and the array's
-/// specific force read from the input, started on the calibration segment's mean force
-/// (`calibration`: its frames, and the sample period), for gyros of full scale
-/// `full_scale_dps` on body x, y and z.
+/// specific force `force` (read from the input with the gyros), started on the calibration
+/// segment's mean force (`calibration`: its frames, and the sample period), for gyros of full
+/// scale `full_scale_dps` on body x, y and z.
 fn run_attitude_filter(
     args: &FilterArgs,
     attitude: &dyn AttitudeConfig,
     outputs: &[(Axis, raig_filters::FilterOutput)],
+    force: &raig_io::SpecificForce,
     (calibration_frames, sample_period_s): (usize, f64),
     sampling: RateSampling,
     full_scale_dps: [Option<f64>; 3],
 ) -> anyhow::Result<(Vec<raig_core::AttitudeEstimate>, Vec<[f64; 3]>)> {
-    let array_path = args
-        .columns
-        .array
-        .as_ref()
-        .context("--attitude: needs --array")?;
-    let origin = array_path.display().to_string();
-    let description = raig_io::array::ArrayDescription::load(array_path)?;
-    let force = super::columns::specific_force(&description, &args.columns.input, &origin)
-        .with_context(|| format!("--attitude: {}", args.columns.input.display()))?;
     let rate = |axis: Axis| {
         outputs
             .iter()
@@ -465,7 +471,7 @@ fn run_attitude_filter(
         attitude,
         time_s,
         [rate(Axis::X), rate(Axis::Y), rate(Axis::Z)],
-        &force,
+        force,
         calibration_frames,
         sample_period_s,
         sampling,

@@ -256,30 +256,23 @@ pub(crate) fn array_reference(
 ) -> anyhow::Result<GravityReference> {
     let description = ArrayDescription::load(array)?;
     let origin = array.display().to_string();
-    let axes = super::columns::body_axes(&description, input, &Axis::ALL, &origin)?;
+    let (axes, force) =
+        super::columns::body_axes_with_force(&description, input, &Axis::ALL, &origin)?;
     let axes: Vec<(Axis, raig_core::Recording)> = Axis::ALL.into_iter().zip(axes).collect();
-    array_reference_of(
-        &description,
-        &origin,
-        input,
-        &axes,
-        thresholds,
-        full_scale_dps,
-    )
+    array_reference_of(&origin, input, &axes, &force, thresholds, full_scale_dps)
 }
 
-/// [`array_reference`] with the body axes already read (`axes`, of `input` through
-/// `description`, whose file `origin` names).
+/// [`array_reference`] with the body axes and the specific force already read (`axes` and
+/// `force`, of `input` through the array file `origin`).
 pub(crate) fn array_reference_of(
-    description: &ArrayDescription,
     origin: &str,
     input: &Path,
     axes: &[(Axis, raig_core::Recording)],
+    force: &raig_io::SpecificForce,
     thresholds: HoldThresholds,
     full_scale_dps: Option<f64>,
 ) -> anyhow::Result<GravityReference> {
-    let force = super::columns::specific_force(description, input, origin)?;
-    GravityReference::from_array(axes, &force, thresholds, full_scale_dps)
+    GravityReference::from_array(axes, force, thresholds, full_scale_dps)
         .with_context(|| format!("{} through {origin}", input.display()))
 }
 

@@ -82,19 +82,21 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<()> {
             );
         };
         let columns = args.gravity.columns(args.full_scale)?;
-        axes = args.columns.read_axes()?.0;
         let description = raig_io::ArrayDescription::load(array)?;
         reference = if description.has_accelerometers() {
-            // The array's own accelerometers and body axes give the rests.
+            // The array's own accelerometers and body axes give the rests (one read).
+            let force;
+            (axes, _, force) = args.columns.read_axes_with_force()?;
             array_reference_of(
-                &description,
                 &array.display().to_string(),
                 &args.columns.input,
                 &axes,
+                &force,
                 columns.thresholds,
                 args.full_scale,
             )?
         } else {
+            axes = args.columns.read_axes()?.0;
             let table = raig_io::read_numeric_columns(&args.columns.input, |name| {
                 name == "t_s" || columns.wants(name)
             })?;

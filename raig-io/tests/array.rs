@@ -319,6 +319,21 @@ fn the_mimu4444_accelerometers_through_their_mountings_are_the_board_frame() {
     assert_eq!(board.time_s, raw.time_s);
     assert_eq!(board.per_imu_mps2, raw.per_imu_mps2);
     assert_eq!(board.mean_mps2, raw.mean_mps2);
+    // Read with the body axes in one pass: the same force and the same axes, bit for bit.
+    let description = load("mimu4444-board.toml");
+    let (axes, together, _) = description
+        .read_body_axes_with_force(&data.join("exp1.csv"), &Axis::ALL, "mimu4444-board.toml")
+        .unwrap();
+    let (apart, _) = description
+        .read_body_axes(&data.join("exp1.csv"), &Axis::ALL, "mimu4444-board.toml")
+        .unwrap();
+    assert_eq!(together, board);
+    assert_eq!(axes.len(), 3);
+    for (a, b) in axes.iter().zip(&apart) {
+        assert_eq!(a.rates_dps(), b.rates_dps());
+        assert_eq!(a.time_s(), b.time_s());
+        assert_eq!(a.gyro_names(), b.gyro_names());
+    }
     // The first second is at rest: the mean specific force is gravity, within the
     // accelerometers' calibration (a few percent).
     let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();

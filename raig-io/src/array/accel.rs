@@ -129,7 +129,11 @@ impl ArrayDescription {
 /// The specific force of `imus` at the frames `time_s` from their scaled readings
 /// (`reading(frame, j)`, `j` counting x, y, z of each IMU in turn), rotated into the body
 /// frame, and its mean.
-fn rotate(imus: &[&Imu], time_s: Vec<f64>, reading: impl Fn(usize, usize) -> f64) -> SpecificForce {
+pub(super) fn rotate(
+    imus: &[&Imu],
+    time_s: Vec<f64>,
+    reading: impl Fn(usize, usize) -> f64,
+) -> SpecificForce {
     let samples = time_s.len();
     let mut per_imu_mps2: Vec<Vec<[f64; 3]>> = vec![Vec::with_capacity(samples); imus.len()];
     let mut mean_mps2 = Vec::with_capacity(samples);

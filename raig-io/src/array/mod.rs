@@ -413,4 +413,28 @@ impl ArrayDescription {
         let out = combine_axes(plan, &raw, &columns, &input)?;
         Ok((out, report))
     }
+
+    /// [`ArrayDescription::read_body_axes`] and [`ArrayDescription::read_specific_force`] in
+    /// one read of the file: the body axes and the accelerometers' specific force, the same
+    /// numbers as the two reads give.
+    pub fn read_body_axes_with_force(
+        &self,
+        path: &Path,
+        axes: &[Axis],
+        origin_array: &str,
+    ) -> Result<(Vec<Recording>, SpecificForce, ReadReport), ArrayError> {
+        let input = path.display().to_string();
+        let mut plan = self.read_plan(axes, origin_array)?;
+        let (with_accel, accel_columns) = self.accel_plan(origin_array)?;
+        let slots = plan.want_all(accel_columns);
+        let (raw, report) = read_csv_scaled(path, &plan.selection, &plan.scales)
+            .map_err(|e| plan.csv_error(e, &input))?;
+        let width = raw.n_gyros();
+        let force = accel::rotate(&with_accel, raw.time_s().to_vec(), |f, j| {
+            raw.rates_dps()[f * width + slots[j]]
+        });
+        let columns: Vec<(usize, f64)> = (0..plan.needed.len()).map(|s| (s, 1.0)).collect();
+        let out = combine_axes(plan, &raw, &columns, &input)?;
+        Ok((out, force, report))
+    }
 }
