@@ -171,8 +171,8 @@ fn read_bag_against_csv(c: &mut Criterion) {
     }
     group.finish();
 
-    // What `--attitude` reads besides: the specific force (a CSV read twice, as the CLI
-    // does; the bag once).
+    // What `--attitude` reads: the body axes and the specific force, in one read of the
+    // CSV or the bag, as the CLI does.
     let mut group = c.benchmark_group(format!(
         "read {IMUS} IMUs x {minutes} min, body axes and force"
     ));
@@ -180,8 +180,9 @@ fn read_bag_against_csv(c: &mut Criterion) {
     for (name, path, array, origin) in csvs {
         group.bench_function(name, |b| {
             b.iter(|| {
-                let (axes, _) = array.read_body_axes(path, &Axis::ALL, origin).unwrap();
-                let (force, _) = array.read_specific_force(path, origin).unwrap();
+                let (axes, force, _) = array
+                    .read_body_axes_with_force(path, &Axis::ALL, origin)
+                    .unwrap();
                 assert_eq!(axes[0].len(), frames);
                 (axes, force)
             })
