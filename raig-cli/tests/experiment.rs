@@ -183,6 +183,10 @@ fn bad_experiments_fail_before_any_work_naming_the_key() {
             "data.odometry_noise_dps",
         ),
         (
+            robot("encoder_counts_per_rev = 0"),
+            "data.encoder_counts_per_rev",
+        ),
+        (
             robot("drive_wander_time_s = 0.0"),
             "data.drive_wander_time_s",
         ),

@@ -115,10 +115,19 @@ impl DriveWanderSim {
 /// The motors are on while the robot drives or turns, from `motors_on_lead_s` before its first
 /// drive, and in a stop they are switched off with probability `motors_off_probability`,
 /// `motors_off_delay_s` after it begins, until `motors_on_lead_s` before it ends; in the other
-/// stops they stay on, holding (the robot is still with its motors on). The odometry reads
-/// the body's yaw rate with a scale error (the track width, `N(0, odometry_scale_sd^2)` per
-/// run), white noise `odometry_noise_dps` per frame and slips: a turn slips with probability
-/// `slip_probability`, over 0.2-1 s of it, where the wheels read 1.2-2 times the body's rate.
+/// stops they stay on, holding (the robot is still with its motors on).
+///
+/// The odometry is a differential drive's: each wheel's travel (the body's forward travel
+/// plus or minus half the track times its heading) read by an encoder of
+/// `encoder_counts_per_rev` counts per wheel turn, at a random phase of its first count; the
+/// yaw rate of a frame is the two counts' difference over the frame, over the track. Its
+/// error is therefore the encoders' quantisation of the wheels' *positions*: about 0.5 deg/s
+/// per frame with the defaults while the wheels turn, but the heading it integrates to stays
+/// within a count of the truth and never drifts, and a robot at rest reads exactly 0. Besides
+/// that it has a scale error (the track width, `N(0, odometry_scale_sd^2)` per run), slips (a
+/// turn slips with probability `slip_probability`, over 0.2-1 s of it, where the wheels turn
+/// 1.2-2 times as far as the body) and optionally white noise `odometry_noise_dps` per frame
+/// on top (0 by default: the slips are the floor's).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RobotSignalsSim {
     /// Probability that a stop switches the motors off.
@@ -127,7 +136,14 @@ pub struct RobotSignalsSim {
     pub motors_off_delay_s: f64,
     /// How long before a drive the motors come on, s.
     pub motors_on_lead_s: f64,
-    /// The odometry's white noise, deg/s per frame.
+    /// Each wheel encoder's counts per wheel turn (lines times 4 for a quadrature encoder).
+    pub encoder_counts_per_rev: u32,
+    /// The wheels' radius, m.
+    pub wheel_radius_m: f64,
+    /// The track: the distance between the wheels, m.
+    pub track_m: f64,
+    /// White noise on the odometry's yaw rate beyond the encoders' quantisation, deg/s per
+    /// frame.
     pub odometry_noise_dps: f64,
     /// Standard deviation of the odometry's scale error (a fraction).
     pub odometry_scale_sd: f64,
@@ -138,14 +154,19 @@ pub struct RobotSignalsSim {
 impl Default for RobotSignalsSim {
     /// A differential-drive robot's controller and encoders: most stops switch the motors off
     /// (70%) half a second in and back on 0.3 s before driving; odometry from 1024-line
-    /// encoders over a 0.3-m track at 100 Hz reads the yaw rate to about 0.5 deg/s, with a
-    /// track-width error of 1% and a slip in 30% of the turns on the spot.
+    /// quadrature encoders (4096 counts a turn) on 6-cm wheels over a 0.3-m track, which at
+    /// 100 Hz reads the yaw rate to about 0.5 deg/s per frame (one count, 0.046 mm of a wheel's
+    /// travel, is 0.009 deg of heading), with a track-width error of 1% and a slip in 30% of
+    /// the turns on the spot.
     fn default() -> Self {
         Self {
             motors_off_probability: 0.7,
             motors_off_delay_s: 0.5,
             motors_on_lead_s: 0.3,
-            odometry_noise_dps: 0.5,
+            encoder_counts_per_rev: 4096,
+            wheel_radius_m: 0.03,
+            track_m: 0.3,
+            odometry_noise_dps: 0.0,
             odometry_scale_sd: 0.01,
             slip_probability: 0.3,
         }
@@ -165,6 +186,15 @@ impl RobotSignalsSim {
                 return Err(ConfigError::invalid(key, "a probability in [0, 1]", p));
             }
         }
+        if self.encoder_counts_per_rev == 0 {
+            return Err(ConfigError::invalid(
+                "signals.encoder_counts_per_rev",
+                "at least one count per wheel turn",
+                0,
+            ));
+        }
+        raig_core::config::require_positive("signals.wheel_radius_m", self.wheel_radius_m, "m")?;
+        raig_core::config::require_positive("signals.track_m", self.track_m, "m")?;
         for (key, value, unit) in [
             ("signals.motors_off_delay_s", self.motors_off_delay_s, "s"),
             ("signals.motors_on_lead_s", self.motors_on_lead_s, "s"),
@@ -235,9 +265,20 @@ fn robot_signals(
         _ => None,
     });
     let on_from = first_drive.map_or(f64::INFINITY, |t| t - sig.motors_on_lead_s);
+    // The wheels: travel per count, each encoder's phase at the start, and each wheel's
+    // travel so far (m): the body's forward travel plus or minus half the (true) track times
+    // the heading the wheels have turned through (with the slips), rad.
+    let dt_s = 1.0 / config.base.log_rate_hz;
+    let count_m =
+        std::f64::consts::TAU * sig.wheel_radius_m / f64::from(sig.encoder_counts_per_rev);
+    let phase: [f64; 2] = [rng.random::<f64>(), rng.random::<f64>()];
+    let counts = |travel_m: f64, wheel: usize| (travel_m / count_m + phase[wheel]).floor();
+    let (mut forward_m, mut wheel_heading_rad, mut last_speed_mps) = (0.0f64, 0.0f64, 0.0f64);
+    let mut last_counts = [counts(0.0, 0), counts(0.0, 1)];
+    let mut drive_cursor = 0usize;
     let (mut p, mut o, mut s) = (0usize, 0usize, 0usize);
     let mut columns = vec![Vec::with_capacity(time_s.len()); ROBOT_SIGNALS.len()];
-    for (&t, &yaw) in time_s.iter().zip(yaw_rate_dps) {
+    for (k, (&t, &yaw)) in time_s.iter().zip(yaw_rate_dps).enumerate() {
         while p < motion.phases.len() && phase_end(&motion.phases[p]) <= t {
             p += 1;
         }
@@ -264,7 +305,26 @@ fn robot_signals(
             .get(s)
             .filter(|&&(a, _, _)| t >= a)
             .map_or(1.0, |&(_, _, g)| g);
-        let odometry = yaw * scale * gain + sig.odometry_noise_dps * normal(&mut rng);
+        let speed_mps = motion.forward_speed_mps(
+            t,
+            config.accel.cruise_speed_mps,
+            config.accel.acceleration_mps2,
+            &mut drive_cursor,
+        );
+        let mut odometry = 0.0;
+        if k > 0 {
+            forward_m += 0.5 * (last_speed_mps + speed_mps) * dt_s;
+            wheel_heading_rad += (yaw * gain).to_radians() * dt_s;
+            let half_m = 0.5 * sig.track_m * scale * wheel_heading_rad;
+            let now = [counts(forward_m + half_m, 0), counts(forward_m - half_m, 1)];
+            let turned_m = ((now[0] - last_counts[0]) - (now[1] - last_counts[1])) * count_m;
+            odometry = (turned_m / (sig.track_m * dt_s)).to_degrees();
+            last_counts = now;
+        }
+        last_speed_mps = speed_mps;
+        if sig.odometry_noise_dps > 0.0 {
+            odometry += sig.odometry_noise_dps * normal(&mut rng);
+        }
         for (column, value) in
             columns
                 .iter_mut()
@@ -525,6 +585,28 @@ impl BodyMotion {
         } else {
             0.0
         }
+    }
+
+    /// The forward speed at `t` of the same trapezoidal profile as
+    /// [`Self::forward_accel_mps2`], m/s; `cursor` moves forward.
+    fn forward_speed_mps(
+        &self,
+        t: f64,
+        cruise_mps: f64,
+        accel_mps2: f64,
+        cursor: &mut usize,
+    ) -> f64 {
+        while *cursor < self.drives.len() && self.drives[*cursor].1 <= t {
+            *cursor += 1;
+        }
+        let Some(&(start, end)) = self.drives.get(*cursor) else {
+            return 0.0;
+        };
+        if t < start {
+            return 0.0;
+        }
+        let ramp_s = (cruise_mps / accel_mps2).min(0.5 * (end - start));
+        accel_mps2 * (t - start).min(ramp_s).min(end - t).max(0.0)
     }
 
     /// The segments of the rate `p . omega` (a sensor axis's truth).

@@ -245,3 +245,85 @@ fn the_drive_wander_moves_the_yaw_rate_in_drives_alone() {
     let e = simulate_body(&bad).unwrap_err().to_string();
     assert!(e.contains("wander.sd_dps"), "{e}");
 }
+
+/// The wheel odometry is the encoders' counts: with neither scale error nor slips, the heading
+/// it integrates to stays within two counts (one per wheel) of the true heading through half
+/// an hour of drives and turns, where white noise of the same per-frame size would walk away;
+/// its per-frame error while the robot turns is the quantisation's, about 0.5 deg/s with the
+/// defaults (sqrt(1/3) counts of wheel travel over the track per frame); at rest it reads
+/// exactly zero; bad encoder keys are refused by name.
+#[test]
+fn the_wheel_odometry_quantises_the_wheels_travel_and_its_heading_does_not_drift() {
+    let mut config = BodySimConfig::new(
+        1,
+        BodyProfile::GroundRobot,
+        MountingSet::Identity,
+        Seconds(1800.0),
+        7,
+    )
+    .unwrap();
+    config.signals.odometry_scale_sd = 0.0;
+    config.signals.slip_probability = 0.0;
+    let sim = simulate_body(&config).unwrap();
+    let odom = sim
+        .input_names
+        .iter()
+        .position(|n| n == "odom_yaw_dps")
+        .unwrap();
+    let (odom, yaw) = (&sim.inputs[odom], &sim.truth_rate_dps[2]);
+    let dt = sim.time_s[1] - sim.time_s[0];
+    let s = &config.signals;
+    let count_deg = (std::f64::consts::TAU * s.wheel_radius_m
+        / f64::from(s.encoder_counts_per_rev)
+        / s.track_m)
+        .to_degrees();
+    let (mut heading_error_deg, mut largest_deg) = (0.0f64, 0.0f64);
+    let (mut sum2, mut turning) = (0.0, 0usize);
+    for k in 0..odom.len() {
+        heading_error_deg += (odom[k] - yaw[k]) * dt;
+        largest_deg = largest_deg.max(heading_error_deg.abs());
+        if yaw[k].abs() > 1.0 {
+            sum2 += (odom[k] - yaw[k]).powi(2);
+            turning += 1;
+        }
+        if sim.time_s[k] < config.still_start_s {
+            assert_eq!(odom[k], 0.0, "frame {k}: at rest");
+        }
+    }
+    assert!(
+        largest_deg < 2.0 * count_deg * (1.0 + 1e-6),
+        "the odometry's heading strayed {largest_deg} deg from the truth (a count is {count_deg} deg)"
+    );
+    assert!(turning > 10_000, "{turning} frames of turns");
+    let sd = (sum2 / turning as f64).sqrt();
+    let expected = count_deg / dt / 3f64.sqrt();
+    assert!(
+        (sd - expected).abs() < 0.1 * expected && (0.4..0.6).contains(&sd),
+        "per-frame error {sd} deg/s in turns, {expected} expected"
+    );
+    for (key, bad) in [
+        (
+            "signals.encoder_counts_per_rev",
+            BodySimConfig {
+                signals: raig_sim::body::RobotSignalsSim {
+                    encoder_counts_per_rev: 0,
+                    ..config.signals.clone()
+                },
+                ..config.clone()
+            },
+        ),
+        (
+            "signals.track_m",
+            BodySimConfig {
+                signals: raig_sim::body::RobotSignalsSim {
+                    track_m: -0.3,
+                    ..config.signals.clone()
+                },
+                ..config.clone()
+            },
+        ),
+    ] {
+        let e = simulate_body(&bad).unwrap_err().to_string();
+        assert!(e.contains(key), "{e}");
+    }
+}

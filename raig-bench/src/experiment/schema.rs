@@ -86,8 +86,12 @@ pub enum DataSource {
         /// Correlation time of that wander, s.
         #[serde(default = "default_drive_wander_time")]
         drive_wander_time_s: f64,
-        /// The wheel odometry's white noise, deg/s per frame (absent: `RobotSignalsSim`'s
-        /// default, 1024-line wheel encoders at the log rate).
+        /// The wheel encoders' counts per wheel turn (absent: `RobotSignalsSim`'s default,
+        /// 1024-line quadrature encoders, 4096).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        encoder_counts_per_rev: Option<u32>,
+        /// White noise on the wheel odometry's yaw rate beyond the encoders' quantisation,
+        /// deg/s per frame (absent: `RobotSignalsSim`'s default, none).
         #[serde(default, skip_serializing_if = "Option::is_none")]
         odometry_noise_dps: Option<f64>,
         /// Further keys of the sensors' simulator config to set, as in the `simulator`
@@ -191,6 +195,7 @@ impl DataSource {
             imus,
             drive_wander_dps,
             drive_wander_time_s,
+            encoder_counts_per_rev,
             odometry_noise_dps,
             set,
         } = self
@@ -208,6 +213,12 @@ impl DataSource {
             return Some(Err(format!(
                 "data.odometry_noise_dps: expected a finite value >= 0 (deg/s per frame), found {noise}"
             )));
+        }
+        if *encoder_counts_per_rev == Some(0) {
+            return Some(Err(
+                "data.encoder_counts_per_rev: expected at least one count per wheel turn, found 0"
+                    .to_string(),
+            ));
         }
         if !(drive_wander_time_s.is_finite() && *drive_wander_time_s > 0.0) {
             return Some(Err(format!(
@@ -246,6 +257,9 @@ impl DataSource {
                 let mut signals = body.signals.clone();
                 if let Some(noise) = odometry_noise_dps {
                     signals.odometry_noise_dps = *noise;
+                }
+                if let Some(counts) = encoder_counts_per_rev {
+                    signals.encoder_counts_per_rev = *counts;
                 }
                 Ok(BodySimConfig {
                     base,
