@@ -35,6 +35,12 @@ impl Quadratic {
         offset: 0.0,
     };
 
+    /// Its value at `rate_dps`: `offset - curvature (rate - centre)^2 / 2`.
+    pub fn at(self, rate_dps: f64) -> f64 {
+        let d = rate_dps - self.centre_dps;
+        self.offset - 0.5 * self.curvature * d * d
+    }
+
     /// The sum of two quadratics (the product of the two likelihoods).
     pub fn plus(self, other: Self) -> Self {
         let a = self.curvature + other.curvature;

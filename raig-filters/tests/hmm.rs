@@ -1014,6 +1014,63 @@ fn an_input_rate_observation_is_one_more_reading_in_every_pass() {
     assert_offline_passes_equal_dense(&filter, &grid, &peaks, sigma, &data);
 }
 
+/// The predictive log-likelihood (`evidence`, what `raig tune` maximises without truth) counts
+/// the other observations of the rate: four gyros and an `input-rate` observation with their
+/// noise and no outliers score what five gyros score, frame by frame summed (to 1e-9 of it),
+/// and not what the four alone score; with a slip share the observation's outliers count too.
+#[test]
+fn the_evidence_counts_an_input_rate_observation_as_one_more_reading() {
+    let grid = RateGrid::symmetric(1.0, 1.0 / 32.0).unwrap();
+    let (n, sigma) = (4, 0.2);
+    let data = readings(1300, n + 1);
+    let evidence = |gyros: usize, observation: Option<f64>| {
+        let mut filter = WindowedForward::new(
+            grid,
+            GaussianNoise::new(gyros, Some(sigma)),
+            CalibratedBias::new(gyros),
+            ZeroVelocity { peak: 10.0 },
+            FullGrid,
+        )
+        .with_observations(
+            observation
+                .map(|p| {
+                    Box::new(raig_models::InputRate::new(0, sigma, p, 1.0))
+                        as Box<dyn raig_core::RateObservation>
+                })
+                .into_iter()
+                .collect(),
+        );
+        filter.score_evidence();
+        filter
+            .reset(&InitialConditions::zero_bias(gyros, sigma, 0.01))
+            .unwrap();
+        for (k, z) in data.iter().enumerate() {
+            let inputs = [z[n]];
+            let ctx = StepContext::new(k as f64 * 0.01, 0.01).with_inputs(&inputs);
+            filter.step_full(&z[..gyros], &ctx);
+        }
+        let d = filter.diagnostics();
+        assert_eq!(d["evidence_frames"], data.len() as f64);
+        d["evidence"]
+    };
+    let five = evidence(n + 1, None);
+    let observed = evidence(n, Some(0.0));
+    let four = evidence(n, None);
+    assert!(
+        (observed - five).abs() < 1e-9 * five.abs(),
+        "four gyros and the observation {observed} nats, five gyros {five}"
+    );
+    assert!(
+        (four - five).abs() > 100.0,
+        "four gyros alone {four}, five {five}"
+    );
+    let slipping = evidence(n, Some(0.02));
+    assert!(
+        slipping.is_finite() && slipping != observed,
+        "with slips {slipping}, without {observed}"
+    );
+}
+
 /// Through the TOML config: `[[observations]]` builds against the recording's inputs and
 /// names its index and key when the input is missing; a slipping odometry (a reading of
 /// 300 deg/s on a still platform) moves the estimate less than a hundredth of a deg/s, and an

@@ -140,8 +140,9 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
     }
 
     /// Score every frame by its predictive log-likelihood `ln p(z_t | z_<t)`: the Gaussian
-    /// noise density of the readings (its normaliser included) averaged over the frame's
-    /// prediction, the prior before the observation (diagnostics `evidence`, nats summed over
+    /// noise density of the readings (its normaliser included), times the densities of the
+    /// other observations of the rate (`[[observations]]`, such as a wheel odometry), averaged
+    /// over the frame's prediction, the prior before the observation (diagnostics `evidence`, nats summed over
     /// the scored frames, and `evidence_frames`). The objective `raig tune` maximises without
     /// truth; frames off the grid are not scored, and the mass the window leaves out counts as
     /// 0. Costs one more weighting of the window a step; needs a Gaussian noise model.
@@ -294,7 +295,7 @@ impl<N: NoiseModel, B: BiasModel, M: MotionModel, W: StateWindow> WindowedForwar
             &mut self.scratch,
         );
         if let (Some(evidence), Some(q)) = (&mut self.evidence, noise_quadratic) {
-            evidence.score(predicted, self.grid.rate_dps(span.start), step, q);
+            evidence.score(predicted, (&self.grid, span), q, &self.observations, ctx);
         }
         let post = &mut self.posterior[..len];
         let Combined {
@@ -478,10 +479,30 @@ struct Evidence {
 
 impl Evidence {
     /// Score one frame: `ln p(z_t | z_<t)`, the noise density (the quadratic `q` over the
-    /// window starting at `start_dps`) averaged over the prediction.
-    fn score(&mut self, predicted: &[f64], start_dps: f64, step_dps: f64, q: Quadratic) {
+    /// window `span`) times the `observations`' densities, averaged over the prediction.
+    fn score(
+        &mut self,
+        predicted: &[f64],
+        (grid, span): (&RateGrid, WindowSpan),
+        q: Quadratic,
+        observations: &[Box<dyn RateObservation>],
+        ctx: &StepContext<'_>,
+    ) {
         let w = &mut self.weights[..predicted.len()];
-        let peak = gaussian_weights(w, start_dps, step_dps, q);
+        let (start_dps, step_dps) = (grid.rate_dps(span.start), grid.step_dps());
+        let peak = if observations.is_empty() {
+            gaussian_weights(w, start_dps, step_dps, q)
+        } else {
+            for (k, l) in w.iter_mut().enumerate() {
+                *l = q.at(start_dps + k as f64 * step_dps);
+            }
+            for observation in observations {
+                observation.add_log_likelihood(grid, ctx, span, w);
+            }
+            let peak = w.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            w.iter_mut().for_each(|l| *l = (*l - peak).exp());
+            peak
+        };
         let value = dot4(predicted, w).ln() + peak;
         if value.is_finite() {
             self.sum += value;
