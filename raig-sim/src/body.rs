@@ -558,9 +558,31 @@ impl BodyMotion {
         }
     }
 
-    /// The forward (body x) acceleration at `t` of the trapezoidal speed profile of the drive
-    /// segment holding it (from rest to `cruise_mps` at `accel_mps2`, braking to rest at its
-    /// end; a short segment peaks lower), m/s^2; `cursor` moves forward.
+    /// The drive segment holding `t`, as (its start, its end, its ramps' length), s, for the trapezoidal speed profile (from rest to `cruise_mps` at `accel_mps2`, braking
+    /// to rest at its end; a short segment peaks lower); None outside drives. `cursor` moves
+    /// forward.
+    fn drive_at(
+        &self,
+        t: f64,
+        cruise_mps: f64,
+        accel_mps2: f64,
+        cursor: &mut usize,
+    ) -> Option<(f64, f64, f64)> {
+        while *cursor < self.drives.len() && self.drives[*cursor].1 <= t {
+            *cursor += 1;
+        }
+        let &(start, end) = self.drives.get(*cursor)?;
+        (t >= start).then(|| {
+            (
+                start,
+                end,
+                (cruise_mps / accel_mps2).min(0.5 * (end - start)),
+            )
+        })
+    }
+
+    /// The forward (body x) acceleration at `t` of the drive's trapezoidal speed profile
+    /// ([`Self::drive_at`]), m/s^2; `cursor` moves forward.
     fn forward_accel_mps2(
         &self,
         t: f64,
@@ -568,27 +590,14 @@ impl BodyMotion {
         accel_mps2: f64,
         cursor: &mut usize,
     ) -> f64 {
-        while *cursor < self.drives.len() && self.drives[*cursor].1 <= t {
-            *cursor += 1;
-        }
-        let Some(&(start, end)) = self.drives.get(*cursor) else {
-            return 0.0;
-        };
-        if t < start {
-            return 0.0;
-        }
-        let ramp_s = (cruise_mps / accel_mps2).min(0.5 * (end - start));
-        if t < start + ramp_s {
-            accel_mps2
-        } else if t >= end - ramp_s {
-            -accel_mps2
-        } else {
-            0.0
+        match self.drive_at(t, cruise_mps, accel_mps2, cursor) {
+            Some((start, _, ramp_s)) if t < start + ramp_s => accel_mps2,
+            Some((_, end, ramp_s)) if t >= end - ramp_s => -accel_mps2,
+            _ => 0.0,
         }
     }
 
-    /// The forward speed at `t` of the same trapezoidal profile as
-    /// [`Self::forward_accel_mps2`], m/s; `cursor` moves forward.
+    /// The forward speed at `t` of the same profile, m/s; `cursor` moves forward.
     fn forward_speed_mps(
         &self,
         t: f64,
@@ -596,17 +605,10 @@ impl BodyMotion {
         accel_mps2: f64,
         cursor: &mut usize,
     ) -> f64 {
-        while *cursor < self.drives.len() && self.drives[*cursor].1 <= t {
-            *cursor += 1;
-        }
-        let Some(&(start, end)) = self.drives.get(*cursor) else {
-            return 0.0;
-        };
-        if t < start {
-            return 0.0;
-        }
-        let ramp_s = (cruise_mps / accel_mps2).min(0.5 * (end - start));
-        accel_mps2 * (t - start).min(ramp_s).min(end - t).max(0.0)
+        self.drive_at(t, cruise_mps, accel_mps2, cursor)
+            .map_or(0.0, |(start, end, ramp_s)| {
+                accel_mps2 * (t - start).min(ramp_s).min(end - t).max(0.0)
+            })
     }
 
     /// The segments of the rate `p . omega` (a sensor axis's truth).
