@@ -78,9 +78,9 @@ fn bag_as_csv(bag: &Path, bag_array: &Path, dir: &Path) -> (PathBuf, PathBuf) {
 /// counts, the times agree bit for bit and every other value within 1e-9 (relative to 1 deg
 /// or 1 deg/s): a reading in deg/s and its rad/s value differ by the rounding of the unit
 /// change (one ulp on 14% of the MIMU's count values; no f64 in rad/s reads back as the same
-/// deg/s for 5494 of the 65536), which the filters carry to about 1e-11 deg; except
-/// `kalman-steady`, whose rate gain inverts the Riccati solution and on exp1 turns those ulps
-/// into up to 3e-5 deg/s: printed, not asserted (the bit-for-bit check above holds for it).
+/// deg/s for 5494 of the 65536), which the filters carry to about 1e-11 deg (`kalman-steady`
+/// too, now that its gain is solved in the common-mode basis: it turned those ulps into up to
+/// 3e-5 deg/s when solved in the gyros' coordinates).
 #[test]
 fn mimu4444_exp1_as_an_eight_topic_bag_fuses_as_the_csv_does_for_every_filter() {
     let dir = fresh_dir("bag-exp1");
@@ -119,9 +119,7 @@ fn mimu4444_exp1_as_an_eight_topic_bag_fuses_as_the_csv_does_for_every_filter() 
             }
         }
         println!("{filter}: largest difference from the counts CSV {worst:e}");
-        if filter != "kalman-steady" {
-            assert!(worst <= 1e-9, "{filter}: {worst}");
-        }
+        assert!(worst <= 1e-9, "{filter}: {worst}");
     }
 }
 

@@ -1,6 +1,16 @@
 //! The Kalman virtual gyro's steady-state gain: the discrete algebraic Riccati equation of the
 //! observable coordinates (`c = omega + b`, F = H = I), solved by the structure-preserving
-//! doubling algorithm, and the rate and bias gains recovered from it.
+//! doubling algorithm in a basis whose first axis is the gyros' common mode, and the rate and
+//! bias gains recovered from it.
+//!
+//! Why that basis: the process noise of `c` is `q_rate 1 1^T + Q_b`, where the rate's `q_rate`
+//! is many orders of magnitude above the biases' `Q_b`, so the Riccati solution `X` has one
+//! eigenvalue about `n q_rate` (along `1`) and the others about `sqrt(Q_b R)`. Written in the
+//! gyros' own coordinates every entry of `X` carries `q_rate`, the small eigenvalues are lost
+//! to rounding (relative errors of 1e-7 to 1e-5 at n = 72 against the converged time-varying
+//! gain), and one ulp of `R` moved the gain as much. After the reflection that takes `1 / sqrt(n)`
+//! to the first axis, `q_rate` sits in one diagonal entry and the rest of the problem keeps its
+//! own scale.
 
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
@@ -8,7 +18,8 @@ use raig_core::ResetError;
 
 /// The steady-state gain (transposed, `n x (n+1)`) for process noise `q_per_s * dt_s` and
 /// measurement noise `r`, from the discrete algebraic Riccati equation of the observable
-/// coordinates `c = omega + b`, solved by the structure-preserving doubling algorithm.
+/// coordinates `c = omega + b`, solved by the structure-preserving doubling algorithm in the
+/// common-mode basis (module docs).
 pub fn steady_state_gain_t(
     q_per_s: &Mat<f64>,
     r: &Mat<f64>,
@@ -17,11 +28,17 @@ pub fn steady_state_gain_t(
     let n = r.nrows();
     let d = n + 1;
     let q_rate = q_per_s[(0, 0)] * dt_s;
-    // Process noise of c: q_rate 1 1^T + Q_b.
-    let qc = Mat::from_fn(n, n, |i, j| q_rate + q_per_s[(i + 1, j + 1)] * dt_s);
-    let x = solve_dare_identity(&qc, r)?;
-    // Gain of c: X (X + R)^-1 = ((X + R)^-1 X)^T.
-    let s = &x + r;
+    let u = common_mode_reflection(n);
+    // In the reflected basis (v' = U v; U is symmetric and orthogonal): the process noise of
+    // c, U Q_b U + n q_rate e_0 e_0^T, and the measurement noise U R U, symmetrised.
+    let symmetric = |m: Mat<f64>| Mat::from_fn(n, n, |i, j| 0.5 * (m[(i, j)] + m[(j, i)]));
+    let q_bias = Mat::from_fn(n, n, |i, j| q_per_s[(i + 1, j + 1)] * dt_s);
+    let mut qc = symmetric(&u * &q_bias * &u);
+    qc[(0, 0)] += n as f64 * q_rate;
+    let rc = symmetric(&u * r * &u);
+    let x = solve_dare_identity(&qc, &rc)?;
+    // Gain of c: X (X + R)^-1 = ((X + R)^-1 X)^T, back in the gyros' basis.
+    let s = &x + &rc;
     let llt_s = s
         .as_ref()
         .llt(Side::Lower)
@@ -29,8 +46,8 @@ pub fn steady_state_gain_t(
             what: "the steady-state innovation covariance".into(),
             detail: format!("{e:?}"),
         })?;
-    let kc_t = llt_s.solve(&x); // (X+R)^-1 X = Kc^T
-    // Gain of omega: q_rate 1^T X^-1.
+    let kc_t = &u * llt_s.solve(&x) * &u; // (X+R)^-1 X = Kc^T
+    // Gain of omega: q_rate 1^T X^-1, with U 1 = sqrt(n) e_0.
     let llt_x = x
         .as_ref()
         .llt(Side::Lower)
@@ -38,7 +55,9 @@ pub fn steady_state_gain_t(
             what: "the steady-state predicted covariance".into(),
             detail: format!("{e:?} (is q_rate or q_bias zero?)"),
         })?;
-    let x_inv_ones = llt_x.solve(Mat::<f64>::ones(n, 1));
+    let mut ones = Mat::<f64>::zeros(n, 1);
+    ones[(0, 0)] = (n as f64).sqrt();
+    let x_inv_ones = &u * llt_x.solve(&ones);
     let mut kt = Mat::zeros(n, d);
     for j in 0..n {
         let k_omega = q_rate * x_inv_ones[(j, 0)];
@@ -48,6 +67,22 @@ pub fn steady_state_gain_t(
         }
     }
     Ok(kt)
+}
+
+/// The Householder reflection `U = I - 2 v v^T / (v^T v)`, `v = e_0 - 1 / sqrt(n)`: symmetric,
+/// orthogonal, and `U e_0 = 1 / sqrt(n)` (the identity for one gyro).
+fn common_mode_reflection(n: usize) -> Mat<f64> {
+    let unit = 1.0 / (n as f64).sqrt();
+    let v: Vec<f64> = (0..n).map(|i| f64::from(u8::from(i == 0)) - unit).collect();
+    let vv: f64 = v.iter().map(|x| x * x).sum();
+    Mat::from_fn(n, n, |i, j| {
+        let identity = f64::from(u8::from(i == j));
+        if vv > 0.0 {
+            identity - 2.0 * v[i] * v[j] / vv
+        } else {
+            identity
+        }
+    })
 }
 
 /// The stabilising solution `X` (the predicted covariance) of `X = X - X (X + R)^-1 X + Q`

@@ -139,6 +139,56 @@ fn steady_state_gain_equals_the_converged_time_varying_gain() {
     }
 }
 
+/// The steady-state gain in the regime of real arrays, where the rate's process noise is many
+/// orders above the biases' (q_rate 1e4 (deg/s)^2/s against 1e-4 and 1e-6, n = 24 and 72): it
+/// equals the gain the structured time-varying recursion converges to, to 1e-12 (solved in the
+/// gyros' own coordinates it was off by 5e-9 and 4e-7), and one ulp more in one gyro's noise
+/// variance moves it by less than 1e-12 (it moved it by 1e-7).
+#[test]
+fn the_steady_state_gain_is_well_conditioned_for_many_gyros_and_a_fast_rate() {
+    for (n, q_bias) in [(24usize, 1e-4), (72, 1e-6)] {
+        let dt = 0.016;
+        let mut p = params(1e4, q_bias, -0.01, GainMode::TimeVarying);
+        p.algorithm = KalmanAlgorithm::Structured;
+        let mut filter = KalmanFilter::new(p, n, dt);
+        filter
+            .reset(&InitialConditions::zero_bias(n, 0.1, dt))
+            .unwrap();
+        let zeros = vec![0.0; n];
+        let mut previous = filter.gain_transposed();
+        let mut converged = false;
+        for _ in 0..100_000 {
+            filter.step(&frame(&zeros), dt);
+            let k = filter.gain_transposed();
+            if (&k - &previous).norm_max() <= 1e-16 * k.norm_max() {
+                converged = true;
+                break;
+            }
+            previous = k;
+        }
+        assert!(converged, "n = {n}: the time-varying gain did not settle");
+        let model = filter.model().unwrap();
+        let d = n + 1;
+        let q = faer::Mat::from_fn(d, d, |i, j| model.q_per_s[i * d + j]);
+        let r = faer::Mat::from_fn(n, n, |i, j| model.r[i * n + j]);
+        let steady = steady_state_gain_t(&q, &r, dt).unwrap();
+        let converged_gain = filter.gain_transposed();
+        let diff = (&steady - &converged_gain).norm_max() / converged_gain.norm_max();
+        assert!(
+            diff <= 1e-12,
+            "n = {n}: gains differ by {diff:e} (relative)"
+        );
+        let mut r_up = r.clone();
+        r_up[(1, 1)] = f64::from_bits(r_up[(1, 1)].to_bits() + 1);
+        let moved = steady_state_gain_t(&q, &r_up, dt).unwrap();
+        let change = (&moved - &steady).norm_max() / steady.norm_max();
+        assert!(
+            change <= 1e-12,
+            "n = {n}: one ulp of R moved the gain by {change:e}"
+        );
+    }
+}
+
 /// The freeze switch stops updating the covariance once the gain has converged.
 #[test]
 fn freeze_mode_freezes_once_converged() {
