@@ -94,6 +94,35 @@ fn time_varying_filter_matches_filterpy_golden_files() {
     }
 }
 
+/// Step `filter` on zero readings until its gain changes by at most `tolerance` (relative,
+/// largest entry) or `max_steps` pass: whether it settled, its gain, and its model's `Q` per
+/// second and `R` as matrices.
+fn settled_gain(
+    filter: &mut KalmanFilter,
+    n: usize,
+    dt: f64,
+    tolerance: f64,
+    max_steps: usize,
+) -> (bool, faer::Mat<f64>, faer::Mat<f64>, faer::Mat<f64>) {
+    let zeros = vec![0.0; n];
+    let mut previous = filter.gain_transposed();
+    let mut converged = false;
+    for _ in 0..max_steps {
+        filter.step(&frame(&zeros), dt);
+        let k = filter.gain_transposed();
+        if (&k - &previous).norm_max() <= tolerance * k.norm_max() {
+            converged = true;
+            break;
+        }
+        previous = k;
+    }
+    let model = filter.model().unwrap();
+    let d = n + 1;
+    let q = faer::Mat::from_fn(d, d, |i, j| model.q_per_s[i * d + j]);
+    let r = faer::Mat::from_fn(n, n, |i, j| model.r[i * n + j]);
+    (converged, filter.gain_transposed(), q, r)
+}
+
 /// Run the time-varying filter on zero data until its gain stops changing; the result equals
 /// the gain solved from the Riccati equation.
 #[test]
@@ -104,26 +133,10 @@ fn steady_state_gain_equals_the_converged_time_varying_gain() {
         filter
             .reset(&InitialConditions::zero_bias(n, 0.05, dt))
             .unwrap();
-        let zeros = vec![0.0; n];
-        let mut previous = filter.gain_transposed();
-        let mut converged = false;
-        for _ in 0..200_000 {
-            filter.step(&frame(&zeros), dt);
-            let k = filter.gain_transposed();
-            let change = (&k - &previous).norm_max();
-            if change <= 1e-15 * k.norm_max() {
-                converged = true;
-                break;
-            }
-            previous = k;
-        }
+        let (converged, converged_gain, q, r) = settled_gain(&mut filter, n, dt, 1e-15, 200_000);
         assert!(converged, "n = {n}: the time-varying gain did not settle");
-        let model = filter.model().unwrap();
-        let d = n + 1;
-        let q = faer::Mat::from_fn(d, d, |i, j| model.q_per_s[i * d + j]);
-        let r = faer::Mat::from_fn(n, n, |i, j| model.r[i * n + j]);
         let steady = steady_state_gain_t(&q, &r, dt).unwrap();
-        let diff = (&steady - &filter.gain_transposed()).norm_max();
+        let diff = (&steady - &converged_gain).norm_max();
         assert!(
             diff <= 1e-9 * steady.norm_max(),
             "n = {n}, rho = {rho}: gains differ by {diff:e}"
@@ -154,25 +167,9 @@ fn the_steady_state_gain_is_well_conditioned_for_many_gyros_and_a_fast_rate() {
         filter
             .reset(&InitialConditions::zero_bias(n, 0.1, dt))
             .unwrap();
-        let zeros = vec![0.0; n];
-        let mut previous = filter.gain_transposed();
-        let mut converged = false;
-        for _ in 0..100_000 {
-            filter.step(&frame(&zeros), dt);
-            let k = filter.gain_transposed();
-            if (&k - &previous).norm_max() <= 1e-16 * k.norm_max() {
-                converged = true;
-                break;
-            }
-            previous = k;
-        }
+        let (converged, converged_gain, q, r) = settled_gain(&mut filter, n, dt, 1e-16, 100_000);
         assert!(converged, "n = {n}: the time-varying gain did not settle");
-        let model = filter.model().unwrap();
-        let d = n + 1;
-        let q = faer::Mat::from_fn(d, d, |i, j| model.q_per_s[i * d + j]);
-        let r = faer::Mat::from_fn(n, n, |i, j| model.r[i * n + j]);
         let steady = steady_state_gain_t(&q, &r, dt).unwrap();
-        let converged_gain = filter.gain_transposed();
         let diff = (&steady - &converged_gain).norm_max() / converged_gain.norm_max();
         assert!(
             diff <= 1e-12,
