@@ -23,7 +23,9 @@
 //! `omega` and the common part of the biases are not separately observable (adding `d` to the
 //! rate and `-d` to every bias changes no reading), so the rate's variance grows without bound
 //! while the gain converges; the steady-state gain is therefore computed in the observable
-//! coordinates `c_i = omega + b_i`, where the Riccati equation has a stabilising solution.
+//! coordinates `c_i = omega + b_i`, where the Riccati equation has a stabilising solution
+//! (`riccati.rs`, in a basis whose first axis is their common mode, which keeps it well
+//! conditioned when the rate's process noise is orders above the biases').
 
 use faer::dyn_stack::MemBuffer;
 use faer::linalg::cholesky::llt::factor::cholesky_in_place_scratch;
